@@ -1,0 +1,27 @@
+//! Recorded sessions (`../shared/docs/recording-format.md`, version 1): 16-bit depth PNGs,
+//! optional colour, a TOML manifest and a CSV index. This module owns the on-disk format — the
+//! streaming reader the replay backend stands on, and the writer `synth` and `record` use.
+
+mod error;
+mod images;
+mod manifest;
+mod reader;
+mod writer;
+
+pub use error::RecordingError;
+pub use images::{
+    PngCompression, decode_depth_bytes, read_color_image, read_depth_png, write_depth_png,
+    write_rgb_png,
+};
+pub use manifest::{ColorModel, DepthModel, DeviceInfo, FORMAT_NAME, FORMAT_VERSION, Manifest};
+pub use reader::{Frames, IndexEntries, IndexEntry, RecordedFrame, Recording};
+pub use writer::{RecordingWriter, WriterOptions};
+
+/// The manifest's file name inside a recording.
+pub const MANIFEST_FILE: &str = "session.toml";
+/// The frame index's file name inside a recording.
+pub const INDEX_FILE: &str = "frames.csv";
+/// The columns every index starts with, in this order.
+pub const REQUIRED_COLUMNS: [&str; 4] = ["index", "timestamp_us", "depth", "color"];
+/// Ground-truth columns written by `synth` (empty when no whole piece is in view).
+pub const TRUTH_COLUMNS: [&str; 3] = ["true_length_mm", "true_width_mm", "true_thickness_mm"];

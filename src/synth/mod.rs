@@ -1,0 +1,838 @@
+//! The synthetic structured-light camera: an Astra Pro–like sensor looking down at a conveyor.
+//! It writes recordings with exact ground truth so that measurement can be tested and
+//! benchmarked without hardware. [`scene`] casts rays against the belt and the blocks on it,
+//! [`sensor`] forms depth the way the sensor does, [`conveyor`] moves pieces through the view,
+//! and this module turns options into a recording.
+
+pub mod conveyor;
+pub mod scene;
+pub mod sensor;
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use rand::SeedableRng;
+use rand::rngs::ChaCha8Rng;
+use serde::Serialize;
+
+use crate::frame::{ColorFrame, DepthFrame, Intrinsics};
+use crate::recording::{
+    ColorModel, DepthModel, DeviceInfo, Manifest, PngCompression, RecordingError, RecordingWriter,
+    TRUTH_COLUMNS, WriterOptions,
+};
+use conveyor::{
+    DebrisSpec, Layout, PieceSpec, PieceVariation, draw_debris, draw_pieces, frame_truth,
+};
+use scene::BeltPose;
+use sensor::SensorModel;
+
+/// The Astra Pro's horizontal depth field of view (paper, Table 1).
+pub const ASTRA_HFOV_DEG: f64 = 58.4;
+
+/// Depth modes of the Astra Pro.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
+pub enum Mode {
+    /// 640×480 at up to 30 fps.
+    #[value(name = "640x480")]
+    #[serde(rename = "640x480")]
+    Vga,
+    /// 1280×1024 at up to 7 fps on the real sensor.
+    #[value(name = "1280x1024")]
+    #[serde(rename = "1280x1024")]
+    Sxga,
+}
+
+impl Mode {
+    /// Width and height in pixels.
+    pub fn size(self) -> (u32, u32) {
+        match self {
+            Mode::Vga => (640, 480),
+            Mode::Sxga => (1280, 1024),
+        }
+    }
+
+    /// The ideal pinhole model of this mode.
+    pub fn intrinsics(self, hfov_deg: f64) -> Intrinsics {
+        let (w, h) = self.size();
+        Intrinsics::from_horizontal_fov(w, h, hfov_deg)
+    }
+}
+
+/// Which side of the IR camera the projector sits on; decides where the shadow falls.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ProjectorSide {
+    /// Projector at +x (image right) of the IR camera: shadows fall left of blocks.
+    Right,
+    /// Projector at −x (image left): shadows fall right of blocks.
+    Left,
+}
+
+/// PNG compression for the written images.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum CompressionArg {
+    /// Fast, larger files.
+    Fast,
+    /// The default balance.
+    Balanced,
+    /// Smallest files, slowest.
+    High,
+}
+
+/// Every option of `treadgauge synth`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct SynthOptions {
+    /// Directory to write the recording into (created if missing).
+    pub out: PathBuf,
+    /// Depth mode.
+    #[arg(long, value_enum, default_value = "640x480")]
+    pub mode: Mode,
+    /// Frames to write [default: 10 for a static scene; for --conveyor, until the last piece has left the view].
+    #[arg(long)]
+    pub frames: Option<u32>,
+    /// Frame rate; sets the timestamps (and the belt travel between frames).
+    #[arg(long, default_value_t = 30.0)]
+    pub fps: f64,
+    /// Seed of every random choice (scene layout, sensor noise); one seed, one recording.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(0..=i64::MAX as u64))]
+    pub seed: u64,
+
+    /// Perpendicular distance from the camera to the belt, mm.
+    #[arg(long, default_value_t = 700.0)]
+    pub distance_mm: f64,
+    /// Camera tilt about its x axis (image rows), degrees.
+    #[arg(long, default_value_t = 2.0, allow_negative_numbers = true)]
+    pub tilt_x_deg: f64,
+    /// Camera tilt about its y axis (image columns), degrees.
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub tilt_y_deg: f64,
+    /// Turn of the belt's running direction from the image x axis, degrees (a camera mounted
+    /// 5–10° turned avoids edges parallel to the pixel grid).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub camera_yaw_deg: f64,
+    /// Horizontal field of view of the depth camera, degrees; sets the focal length.
+    #[arg(long, default_value_t = ASTRA_HFOV_DEG)]
+    pub hfov_deg: f64,
+
+    /// Piece length (along the belt at zero yaw), mm.
+    #[arg(long, default_value_t = 200.28)]
+    pub length_mm: f64,
+    /// Piece width, mm.
+    #[arg(long, default_value_t = 150.17)]
+    pub width_mm: f64,
+    /// Piece thickness, mm.
+    #[arg(long, default_value_t = 25.98)]
+    pub thickness_mm: f64,
+    /// Piece turn from the belt's running direction, degrees.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub yaw_deg: f64,
+    /// Static scene: the first piece's centre along the belt from the view centre, mm.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub along_mm: f64,
+    /// The (first) piece's centre across the belt from the view centre, mm.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub across_mm: f64,
+    /// Number of pieces: in a static scene, extra pieces are placed at random free spots; on
+    /// the conveyor, the length of the sequence.
+    #[arg(long, default_value_t = 1)]
+    pub pieces: u32,
+    /// Crumbs of debris scattered on the belt (3–9 mm, 1–4 mm high).
+    #[arg(long, default_value_t = 0)]
+    pub debris: u32,
+
+    /// Conveyor mode: the belt moves and carries the pieces through the view one after another.
+    #[arg(long)]
+    pub conveyor: bool,
+    /// Conveyor: belt speed, mm/s.
+    #[arg(long, default_value_t = 300.0)]
+    pub speed_mm_s: f64,
+    /// Conveyor: free belt between consecutive pieces, mm.
+    #[arg(long, default_value_t = 300.0)]
+    pub gap_mm: f64,
+    /// Conveyor: cut-to-cut size variation, standard deviation as a fraction of each dimension.
+    #[arg(long, default_value_t = 0.002)]
+    pub size_sigma: f64,
+    /// Conveyor: largest random turn of a piece, degrees (uniform ±).
+    #[arg(long, default_value_t = 3.0)]
+    pub yaw_jitter_deg: f64,
+    /// Conveyor: largest random offset of a piece across the belt, mm (uniform ±).
+    #[arg(long, default_value_t = 10.0)]
+    pub across_jitter_mm: f64,
+    /// Conveyor: every n-th piece is made out of tolerance (too long, thin, narrow, thick in
+    /// turn); 0 for none.
+    #[arg(long, default_value_t = 5)]
+    pub reject_every: u32,
+
+    /// IR projector to IR camera distance, mm.
+    #[arg(long, default_value_t = 75.0)]
+    pub baseline_mm: f64,
+    /// Side of the IR camera the projector is on (decides the shadow's side).
+    #[arg(long, value_enum, default_value = "right")]
+    pub projector: ProjectorSide,
+    /// Standard deviation of the disparity noise, pixels.
+    #[arg(long, default_value_t = 0.05)]
+    pub disparity_noise_px: f64,
+    /// Disparity quantisation steps per pixel (8 = 1/8 pixel); 0 turns quantisation off.
+    #[arg(long, default_value_t = 8)]
+    pub subpixel: u32,
+    /// Millimetres per depth count: 1 (whole mm) or 0.1 (100 µm mode).
+    #[arg(long, default_value_t = 1.0)]
+    pub unit_mm: f64,
+    /// Share of pixels lost at random.
+    #[arg(long, default_value_t = 0.02)]
+    pub dropout: f64,
+    /// Probability that a pixel on a depth edge becomes a hole.
+    #[arg(long, default_value_t = 0.35)]
+    pub edge_hole: f64,
+    /// Probability that a surviving edge pixel reports a mixed (flying) depth.
+    #[arg(long, default_value_t = 0.6)]
+    pub edge_mix: f64,
+    /// No projector shadow.
+    #[arg(long)]
+    pub no_shadow: bool,
+    /// A perfect sensor: no noise, no quantisation, no artefacts (only the unit's rounding).
+    #[arg(long)]
+    pub ideal: bool,
+
+    /// Do not write colour images.
+    #[arg(long)]
+    pub no_color: bool,
+    /// Also write a false-colour PNG preview of one depth frame here.
+    #[arg(long)]
+    pub preview: Option<PathBuf>,
+    /// Frame to preview [default: the first with a whole piece in view].
+    #[arg(long)]
+    pub preview_frame: Option<u32>,
+    /// PNG compression of the recording's images.
+    #[arg(long, value_enum, default_value = "balanced")]
+    pub compression: CompressionArg,
+    /// Replace an existing recording in OUT.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// What can stop `synth`.
+#[derive(Debug, thiserror::Error)]
+pub enum SynthError {
+    /// An option value that makes no physical sense.
+    #[error("--{option}: {reason}")]
+    InvalidOption {
+        /// The option's name as on the command line.
+        option: &'static str,
+        /// What is wrong and what is allowed.
+        reason: String,
+    },
+    /// Writing the recording failed.
+    #[error(transparent)]
+    Recording(#[from] RecordingError),
+}
+
+/// What `synth` did.
+#[derive(Debug, Clone)]
+pub struct SynthSummary {
+    /// The recording directory.
+    pub out: PathBuf,
+    /// Frames written.
+    pub frames: u32,
+    /// Pieces in the scene or sequence.
+    pub pieces: usize,
+    /// Frames with exactly one whole piece in view (and so with ground truth in the
+    /// `true_*_mm` columns; frames with several whole pieces list them in `pieces_whole`).
+    pub frames_with_truth: u32,
+    /// Time spent rendering, seconds.
+    pub render_s: f64,
+    /// Total time, seconds.
+    pub total_s: f64,
+    /// The preview written, if any, with the frame it shows.
+    pub preview: Option<(PathBuf, u32)>,
+}
+
+/// Per-frame metadata columns `synth` writes after the required ones.
+/// `true_piece_id` names the piece the truth columns describe; `pieces_visible` and
+/// `pieces_whole` list (separated by `;`) the pieces any pixel sees and those wholly in view.
+pub const SYNTH_COLUMNS: [&str; 6] = [
+    TRUTH_COLUMNS[0],
+    TRUTH_COLUMNS[1],
+    TRUTH_COLUMNS[2],
+    "true_piece_id",
+    "pieces_visible",
+    "pieces_whole",
+];
+
+impl SynthOptions {
+    /// Options from command-line style arguments (without the program and subcommand name),
+    /// with every default `--help` documents; tests and benches build scenes this way.
+    pub fn parse_from<I, T>(args: I) -> Result<Self, clap::Error>
+    where
+        I: IntoIterator<Item = T>,
+        T: Into<std::ffi::OsString> + Clone,
+    {
+        #[derive(clap::Parser)]
+        struct Wrapper {
+            #[command(flatten)]
+            options: SynthOptions,
+        }
+        let args = std::iter::once(std::ffi::OsString::from("synth"))
+            .chain(args.into_iter().map(Into::into));
+        <Wrapper as clap::Parser>::try_parse_from(args).map(|w| w.options)
+    }
+
+    /// The sensor model these options describe.
+    pub fn sensor(&self) -> SensorModel {
+        if self.ideal {
+            return SensorModel {
+                baseline_mm: self.baseline_mm,
+                ..SensorModel::ideal(self.unit_mm)
+            };
+        }
+        SensorModel {
+            baseline_mm: self.baseline_mm,
+            projector_side: match self.projector {
+                ProjectorSide::Right => 1.0,
+                ProjectorSide::Left => -1.0,
+            },
+            disparity_noise_px: self.disparity_noise_px,
+            subpixel_steps: self.subpixel,
+            unit_mm: self.unit_mm,
+            dropout: self.dropout,
+            edge_hole: self.edge_hole,
+            edge_mix: self.edge_mix,
+            shadow: !self.no_shadow,
+            ..SensorModel::default()
+        }
+    }
+
+    /// The belt as these options place it.
+    pub fn belt(&self) -> BeltPose {
+        BeltPose::new(
+            self.distance_mm,
+            self.tilt_x_deg,
+            self.tilt_y_deg,
+            self.camera_yaw_deg,
+        )
+    }
+
+    fn validate(&self) -> Result<(), SynthError> {
+        let invalid = |option: &'static str, reason: &str| {
+            Err(SynthError::InvalidOption {
+                option,
+                reason: reason.to_owned(),
+            })
+        };
+        let positive = [
+            ("fps", self.fps),
+            ("distance-mm", self.distance_mm),
+            ("length-mm", self.length_mm),
+            ("width-mm", self.width_mm),
+            ("thickness-mm", self.thickness_mm),
+            ("baseline-mm", self.baseline_mm),
+            ("speed-mm-s", self.speed_mm_s),
+        ];
+        for (option, value) in positive {
+            if !(value.is_finite() && value > 0.0) {
+                return invalid(option, &format!("must be a positive number, got {value}"));
+            }
+        }
+        if !(self.hfov_deg > 1.0 && self.hfov_deg < 170.0) {
+            return invalid("hfov-deg", "must lie between 1 and 170 degrees");
+        }
+        for (option, value) in [
+            ("tilt-x-deg", self.tilt_x_deg),
+            ("tilt-y-deg", self.tilt_y_deg),
+        ] {
+            if value.is_nan() || value.abs() > 30.0 {
+                return invalid(
+                    option,
+                    "must lie within ±30 degrees (the camera looks down at the belt)",
+                );
+            }
+        }
+        if self.thickness_mm >= self.distance_mm {
+            return invalid("thickness-mm", "must be less than --distance-mm");
+        }
+        for (option, value) in [
+            ("dropout", self.dropout),
+            ("edge-hole", self.edge_hole),
+            ("edge-mix", self.edge_mix),
+        ] {
+            if !(0.0..=1.0).contains(&value) {
+                return invalid(option, &format!("is a probability, 0–1, got {value}"));
+            }
+        }
+        if !(self.disparity_noise_px >= 0.0 && self.disparity_noise_px.is_finite()) {
+            return invalid("disparity-noise-px", "must be ≥ 0");
+        }
+        if !(0.0..0.2).contains(&self.size_sigma) {
+            return invalid("size-sigma", "must be a fraction in [0, 0.2)");
+        }
+        if !(self.gap_mm >= 0.0 && self.gap_mm.is_finite()) {
+            return invalid("gap-mm", "must be ≥ 0");
+        }
+        if self.unit_mm != 1.0 && self.unit_mm != 0.1 {
+            return invalid(
+                "unit-mm",
+                "must be 1 (whole millimetres) or 0.1 (100 µm mode)",
+            );
+        }
+        if self.conveyor && self.pieces == 0 {
+            return invalid("pieces", "a conveyor sequence needs at least one piece");
+        }
+        if self.frames == Some(0) {
+            return invalid("frames", "must be at least 1");
+        }
+        Ok(())
+    }
+
+    /// How far the view reaches along the belt's running direction from the point below the
+    /// camera, mm, plus a margin so that pieces start and end wholly outside it.
+    fn view_half_length_mm(&self) -> f64 {
+        let intrinsics = self.mode.intrinsics(self.hfov_deg);
+        let belt = self.belt();
+        let (w, h) = (f64::from(intrinsics.width), f64::from(intrinsics.height));
+        let reach = [
+            (-0.5, -0.5),
+            (w - 0.5, -0.5),
+            (-0.5, h - 0.5),
+            (w - 0.5, h - 0.5),
+        ]
+        .into_iter()
+        .map(|(u, v)| {
+            let ray = nalgebra::Vector3::new(
+                (u - intrinsics.cx) / intrinsics.fx,
+                (v - intrinsics.cy) / intrinsics.fy,
+                1.0,
+            );
+            let t = belt.origin.dot(&belt.normal) / belt.normal.dot(&ray);
+            (ray * t - belt.origin).dot(&belt.running).abs()
+        })
+        .fold(0.0, f64::max);
+        reach + 30.0
+    }
+
+    /// The layout (static or conveyor) and debris these options describe.
+    pub fn layout(&self) -> Result<(Layout, Vec<DebrisSpec>), SynthError> {
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
+        let view_half = self.view_half_length_mm();
+        if self.conveyor {
+            let variation = PieceVariation {
+                length_mm: self.length_mm,
+                width_mm: self.width_mm,
+                thickness_mm: self.thickness_mm,
+                size_sigma: self.size_sigma,
+                yaw_jitter_deg: self.yaw_jitter_deg,
+                across_jitter_mm: self.across_jitter_mm,
+                reject_every: self.reject_every,
+            };
+            let pieces = draw_pieces(
+                self.pieces,
+                &variation,
+                self.yaw_deg,
+                self.across_mm,
+                &mut rng,
+            );
+            let train: f64 = pieces.iter().map(|p| p.length_mm + self.gap_mm).sum();
+            // Debris rides along the whole train, so it crosses the view with the pieces.
+            let debris = draw_debris(
+                self.debris,
+                -train / 2.0,
+                train + 2.0 * view_half,
+                self.width_mm * 2.0,
+                &mut rng,
+            );
+            Ok((
+                Layout::Conveyor {
+                    speed_mm_s: self.speed_mm_s,
+                    gap_mm: self.gap_mm,
+                    start_mm: -view_half,
+                    pieces,
+                },
+                debris,
+            ))
+        } else {
+            let mut pieces = Vec::new();
+            if self.pieces > 0 {
+                pieces.push((
+                    self.along_mm,
+                    PieceSpec {
+                        id: 0,
+                        length_mm: self.length_mm,
+                        width_mm: self.width_mm,
+                        thickness_mm: self.thickness_mm,
+                        yaw_deg: self.yaw_deg,
+                        across_mm: self.across_mm,
+                        out_of_tolerance: false,
+                    },
+                ));
+            }
+            let (w, h) = self.mode.size();
+            let half_along = self.distance_mm * (self.hfov_deg.to_radians() / 2.0).tan();
+            let half_across = half_along * f64::from(h) / f64::from(w);
+            for id in 1..self.pieces {
+                let radius = self.length_mm.hypot(self.width_mm) / 2.0;
+                let mut placed = None;
+                for _ in 0..2000 {
+                    let along = rand::RngExt::random_range(&mut rng, -half_along..=half_along);
+                    let across = rand::RngExt::random_range(&mut rng, -half_across..=half_across);
+                    let clear = pieces.iter().all(|(a, p): &(f64, PieceSpec)| {
+                        (a - along).hypot(p.across_mm - across)
+                            > radius + p.length_mm.hypot(p.width_mm) / 2.0 + 10.0
+                    });
+                    if clear {
+                        placed = Some((along, across));
+                        break;
+                    }
+                }
+                let Some((along, across)) = placed else {
+                    return Err(SynthError::InvalidOption {
+                        option: "pieces",
+                        reason: format!(
+                            "no free spot for piece {} of {} (pieces overlap); use fewer or smaller pieces",
+                            id + 1,
+                            self.pieces
+                        ),
+                    });
+                };
+                let yaw = rand::RngExt::random_range(&mut rng, -90.0..90.0);
+                pieces.push((
+                    along,
+                    PieceSpec {
+                        id,
+                        length_mm: self.length_mm,
+                        width_mm: self.width_mm,
+                        thickness_mm: self.thickness_mm,
+                        yaw_deg: yaw,
+                        across_mm: across,
+                        out_of_tolerance: false,
+                    },
+                ));
+            }
+            let debris = draw_debris(
+                self.debris,
+                0.0,
+                2.0 * half_along,
+                2.0 * half_across,
+                &mut rng,
+            );
+            Ok((Layout::Static { pieces }, debris))
+        }
+    }
+
+    fn frame_count(&self, layout: &Layout) -> u32 {
+        if let Some(frames) = self.frames {
+            return frames;
+        }
+        match layout.duration_s(self.view_half_length_mm()) {
+            Some(duration) => ((duration * self.fps).ceil() as u32).max(1),
+            None => 10,
+        }
+    }
+
+    fn manifest(&self, layout: &Layout, debris: &[DebrisSpec]) -> Result<Manifest, SynthError> {
+        let intrinsics = self.mode.intrinsics(self.hfov_deg);
+        let mut manifest = Manifest::new(
+            DeviceInfo {
+                model: "synthetic".to_owned(),
+                serial: String::new(),
+                created: None,
+            },
+            DepthModel::from_intrinsics(&intrinsics, self.unit_mm),
+        );
+        if !self.no_color {
+            manifest.color = Some(ColorModel {
+                width: intrinsics.width,
+                height: intrinsics.height,
+                registered_to_depth: true,
+                fx: None,
+                fy: None,
+                cx: None,
+                cy: None,
+                distortion: None,
+                rotation: None,
+                translation_mm: None,
+            });
+        }
+        let sensor = self.sensor();
+        let extra = SceneRecord {
+            generator: "treadgauge synth",
+            generator_version: env!("CARGO_PKG_VERSION"),
+            seed: self.seed as i64,
+            mode: self.mode,
+            layout: if self.conveyor { "conveyor" } else { "static" },
+            fps: self.fps,
+            distance_mm: self.distance_mm,
+            tilt_x_deg: self.tilt_x_deg,
+            tilt_y_deg: self.tilt_y_deg,
+            camera_yaw_deg: self.camera_yaw_deg,
+            hfov_deg: self.hfov_deg,
+            sensor: SensorRecord {
+                baseline_mm: sensor.baseline_mm,
+                projector_side: if sensor.projector_side > 0.0 {
+                    "right"
+                } else {
+                    "left"
+                },
+                disparity_noise_px: sensor.disparity_noise_px,
+                subpixel_steps: sensor.subpixel_steps,
+                dropout: sensor.dropout,
+                edge_hole: sensor.edge_hole,
+                edge_mix: sensor.edge_mix,
+                shadow: sensor.shadow,
+            },
+            conveyor: match layout {
+                Layout::Conveyor {
+                    speed_mm_s,
+                    gap_mm,
+                    start_mm,
+                    ..
+                } => Some(ConveyorRecord {
+                    speed_mm_s: *speed_mm_s,
+                    gap_mm: *gap_mm,
+                    start_mm: *start_mm,
+                }),
+                Layout::Static { .. } => None,
+            },
+            pieces: match layout {
+                Layout::Static { pieces } => pieces
+                    .iter()
+                    .map(|(along, p)| PieceRecord::new(p, Some(*along)))
+                    .collect(),
+                Layout::Conveyor { pieces, .. } => {
+                    pieces.iter().map(|p| PieceRecord::new(p, None)).collect()
+                }
+            },
+            debris: debris
+                .iter()
+                .map(|d| DebrisRecord {
+                    along_mm: d.along_mm,
+                    across_mm: d.across_mm,
+                    size_mm: d.size_mm,
+                    height_mm: d.height_mm,
+                    yaw_deg: d.yaw_deg,
+                })
+                .collect(),
+        };
+        manifest.extra = toml::Table::try_from(&extra).map_err(|err| {
+            SynthError::Recording(RecordingError::Write {
+                path: self.out.join(crate::recording::MANIFEST_FILE),
+                message: format!("cannot record the scene parameters: {err}"),
+            })
+        })?;
+        Ok(manifest)
+    }
+}
+
+/// The scene parameters as written under `[extra]` of the manifest.
+#[derive(Serialize)]
+struct SceneRecord {
+    generator: &'static str,
+    generator_version: &'static str,
+    seed: i64,
+    mode: Mode,
+    layout: &'static str,
+    fps: f64,
+    distance_mm: f64,
+    tilt_x_deg: f64,
+    tilt_y_deg: f64,
+    camera_yaw_deg: f64,
+    hfov_deg: f64,
+    sensor: SensorRecord,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    conveyor: Option<ConveyorRecord>,
+    pieces: Vec<PieceRecord>,
+    debris: Vec<DebrisRecord>,
+}
+
+#[derive(Serialize)]
+struct SensorRecord {
+    baseline_mm: f64,
+    projector_side: &'static str,
+    disparity_noise_px: f64,
+    subpixel_steps: u32,
+    dropout: f64,
+    edge_hole: f64,
+    edge_mix: f64,
+    shadow: bool,
+}
+
+#[derive(Serialize)]
+struct ConveyorRecord {
+    speed_mm_s: f64,
+    gap_mm: f64,
+    start_mm: f64,
+}
+
+#[derive(Serialize)]
+struct PieceRecord {
+    id: u32,
+    length_mm: f64,
+    width_mm: f64,
+    thickness_mm: f64,
+    yaw_deg: f64,
+    across_mm: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    along_mm: Option<f64>,
+    out_of_tolerance: bool,
+}
+
+impl PieceRecord {
+    fn new(p: &PieceSpec, along_mm: Option<f64>) -> Self {
+        Self {
+            id: p.id,
+            length_mm: p.length_mm,
+            width_mm: p.width_mm,
+            thickness_mm: p.thickness_mm,
+            yaw_deg: p.yaw_deg,
+            across_mm: p.across_mm,
+            along_mm,
+            out_of_tolerance: p.out_of_tolerance,
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct DebrisRecord {
+    along_mm: f64,
+    across_mm: f64,
+    size_mm: f64,
+    height_mm: f64,
+    yaw_deg: f64,
+}
+
+/// The RNG of frame `index`: independent of every other frame, so any frame can be rendered
+/// alone and gives the same pixels as in the full run.
+pub fn frame_rng(seed: u64, index: u64) -> ChaCha8Rng {
+    let mut z = seed ^ index.wrapping_add(1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    ChaCha8Rng::seed_from_u64(z ^ (z >> 31))
+}
+
+/// Renders frame `index` of the session the options describe, with its truth.
+pub fn render_frame(
+    options: &SynthOptions,
+    layout: &Layout,
+    debris: &[DebrisSpec],
+    index: u32,
+) -> (sensor::Rendered, conveyor::FrameTruth, DepthFrame) {
+    let intrinsics = options.mode.intrinsics(options.hfov_deg);
+    let belt = options.belt();
+    let timestamp_us = (f64::from(index) * 1e6 / options.fps).round() as u64;
+    let scene = layout.scene_at(&belt, debris, timestamp_us as f64 / 1e6);
+    let mut rng = frame_rng(options.seed, u64::from(index));
+    let rendered = sensor::render(&scene, &intrinsics, &options.sensor(), &mut rng);
+    let truth = frame_truth(&scene, &rendered.block_visible, &intrinsics);
+    let depth = DepthFrame {
+        width: intrinsics.width,
+        height: intrinsics.height,
+        unit_mm: options.unit_mm,
+        data: rendered.depth.clone(),
+        index: u64::from(index),
+        timestamp_us,
+    };
+    (rendered, truth, depth)
+}
+
+/// Writes the recording the options describe.
+pub fn generate(options: &SynthOptions) -> Result<SynthSummary, SynthError> {
+    let started = Instant::now();
+    options.validate()?;
+    let (layout, debris) = options.layout()?;
+    let manifest = options.manifest(&layout, &debris)?;
+    let pieces = layout.pieces();
+    let writer_options = WriterOptions {
+        overwrite: options.force,
+        compression: match options.compression {
+            CompressionArg::Fast => PngCompression::Fast,
+            CompressionArg::Balanced => PngCompression::Balanced,
+            CompressionArg::High => PngCompression::High,
+        },
+    };
+    let mut writer =
+        RecordingWriter::create(&options.out, &manifest, &SYNTH_COLUMNS, writer_options)?;
+    let frames = options.frame_count(&layout);
+    let mut render_s = 0.0;
+    let mut frames_with_truth = 0;
+    let mut preview = None;
+    for index in 0..frames {
+        let render_started = Instant::now();
+        let (rendered, truth, depth) = render_frame(options, &layout, &debris, index);
+        render_s += render_started.elapsed().as_secs_f64();
+        let whole = match truth.whole.as_slice() {
+            [id] => pieces.iter().find(|p| p.id == *id),
+            _ => None,
+        };
+        let mut metadata: Vec<String> = match whole {
+            Some(p) => vec![
+                format!("{:.4}", p.length_mm),
+                format!("{:.4}", p.width_mm),
+                format!("{:.4}", p.thickness_mm),
+                p.id.to_string(),
+            ],
+            None => vec![String::new(); 4],
+        };
+        let id_list = |ids: &[u32]| ids.iter().map(u32::to_string).collect::<Vec<_>>().join(";");
+        metadata.push(id_list(&truth.visible));
+        metadata.push(id_list(&truth.whole));
+        if whole.is_some() {
+            frames_with_truth += 1;
+        }
+        let color = (!options.no_color).then_some(ColorFrame {
+            width: depth.width,
+            height: depth.height,
+            rgb: rendered.rgb,
+        });
+        writer.write_frame(&depth, color.as_ref(), &metadata)?;
+        if let Some(path) = &options.preview {
+            let wanted = match options.preview_frame {
+                Some(k) => k == index,
+                None => preview.is_none() && (whole.is_some() || index + 1 == frames),
+            };
+            if wanted {
+                crate::preview::write_depth_preview(path, &depth)?;
+                preview = Some((path.clone(), index));
+            }
+        }
+    }
+    if let (Some(path), None) = (&options.preview, &preview) {
+        return Err(SynthError::InvalidOption {
+            option: "preview-frame",
+            reason: format!(
+                "frame {} was not written (only {frames} frames); no preview at {}",
+                options.preview_frame.unwrap_or(0),
+                path.display()
+            ),
+        });
+    }
+    let out = writer.finish()?;
+    Ok(SynthSummary {
+        out,
+        frames,
+        pieces: pieces.len(),
+        frames_with_truth,
+        render_s,
+        total_s: started.elapsed().as_secs_f64(),
+        preview,
+    })
+}
+
+impl std::fmt::Display for SynthSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "wrote {} frames ({} with a whole piece in view, {} pieces) to {} in {:.2} s ({:.1} ms/frame rendering)",
+            self.frames,
+            self.frames_with_truth,
+            self.pieces,
+            self.out.display(),
+            self.total_s,
+            1e3 * self.render_s / f64::from(self.frames.max(1))
+        )?;
+        if let Some((path, frame)) = &self.preview {
+            write!(
+                f,
+                "\npreview of frame {frame} written to {}",
+                path.display()
+            )?;
+        }
+        Ok(())
+    }
+}
