@@ -4,14 +4,26 @@
 //! Data flow: frames (camera or [`recording`] replay) → measurement → piece verdict → PLC.
 //! This crate is the library behind the `treadgauge` binary; `main.rs` only parses arguments.
 //!
+//! - [`config`]: strict TOML loading with file, line and column in errors.
 //! - [`frame`]: owned depth/colour frames and the pinhole model, the currency of the system.
 //! - [`recording`]: the on-disk session format, streaming reader and writer.
 //! - [`synth`]: the synthetic structured-light camera that makes recordings with ground truth.
+//! - [`measure`]: the pure measuring pipeline, frame in, measurement out.
+//! - [`verdict`]: recipes, tolerance grades, pass/fail.
+//! - [`offline`]: `treadgauge measure`, the pipeline over a recording with its outputs.
+//! - [`pcd`]: PCL point-cloud files, for checks on real data.
 //! - [`info`]: the readable summary of a recording.
-//! - [`preview`]: false-colour depth pictures for people.
+//! - [`preview`], [`report`], [`ply`]: pictures and clouds for people and viewers.
 
+pub mod config;
 pub mod frame;
 pub mod info;
+pub mod measure;
+pub mod offline;
+pub mod pcd;
+pub mod ply;
 pub mod preview;
 pub mod recording;
+pub mod report;
 pub mod synth;
+pub mod verdict;

@@ -19,6 +19,9 @@ struct Cli {
 enum Command {
     /// Write a synthetic recording of an Astra Pro–like camera over a belt, with ground truth.
     Synth(Box<treadgauge::synth::SynthOptions>),
+    /// Measure every frame of a recording: a table (or JSON lines), a summary with the errors
+    /// against ground truth where the recording has it, optional PLY dumps and a PNG report.
+    Measure(Box<treadgauge::offline::MeasureOptions>),
     /// Summarise a recording (device, camera model, frames, depth statistics, truth) and check
     /// every frame of it.
     Info {
@@ -43,6 +46,10 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Synth(options) => {
             let summary = treadgauge::synth::generate(&options)?;
             println!("{summary}");
+        }
+        Command::Measure(options) => {
+            let stdout = std::io::stdout();
+            treadgauge::offline::run(&options, &mut stdout.lock())?;
         }
         Command::Info { recording } => {
             print!("{}", treadgauge::info::inspect(&recording)?);

@@ -1,0 +1,581 @@
+//! `treadgauge measure`: the pipeline over a recorded session, frame by frame, with a table or
+//! JSON lines, a closing summary (errors against ground truth where the recording has it),
+//! PLY dumps of every stage's cloud and a PNG report. This is the I/O around the pure
+//! [`crate::measure`] code.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use crate::config::{ConfigError, load_recipe};
+use crate::frame::DepthFrame;
+use crate::measure::deproject::{DisparityModel, ProjectorSide};
+use crate::measure::segment::RoiShape;
+use crate::measure::{
+    Detail, MeasureConfig, MeasureConfigError, Measurement, Measurer, SorMethod, StageTimes,
+};
+use crate::recording::{Recording, RecordingError, TRUTH_COLUMNS};
+use crate::verdict::{Recipe, Verdict, judge_piece};
+
+/// Options of `treadgauge measure`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct MeasureOptions {
+    /// The recording directory.
+    pub recording: PathBuf,
+    /// Recipe TOML (nominal dimensions and grades); without one, no pass/fail is given.
+    #[arg(long)]
+    pub recipe: Option<PathBuf>,
+    /// Region of interest in pixels: `x0,y0,x1,y1` (a rectangle, end exclusive) or a polygon
+    /// `x,y;x,y;x,y;…`.
+    #[arg(long, value_parser = parse_roi)]
+    pub roi: Option<RoiShape>,
+    /// One JSON object per frame, one per line, instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Leave the per-frame and per-stage times out (byte-identical output run to run).
+    #[arg(long)]
+    pub no_timings: bool,
+    /// Write the clouds of every stage of every frame as PLY files into this directory.
+    #[arg(long)]
+    pub dump: Option<PathBuf>,
+    /// Write a PNG report of one frame here.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Frame for the report [default: the first valid measurement].
+    #[arg(long)]
+    pub report_frame: Option<u64>,
+    /// Neighbour search of the statistical outlier removal.
+    #[arg(long, value_enum, default_value = "grid")]
+    pub sor: SorMethod,
+    /// Depth sensor baseline, mm, for snapping depth onto disparity levels [default: the
+    /// recording's `[extra.sensor]` when it has one, else no snapping].
+    #[arg(long)]
+    pub baseline_mm: Option<f64>,
+    /// Disparity steps per pixel with --baseline-mm.
+    #[arg(long, default_value_t = 8)]
+    pub subpixel: u32,
+    /// Do not snap depth onto disparity levels even when the recording describes its sensor.
+    #[arg(long)]
+    pub no_snap: bool,
+}
+
+fn parse_roi(text: &str) -> Result<RoiShape, String> {
+    let numbers = |part: &str| -> Result<Vec<f64>, String> {
+        part.split(',')
+            .map(|v| {
+                v.trim()
+                    .parse::<f64>()
+                    .map_err(|_| format!("`{v}` is not a number"))
+            })
+            .collect()
+    };
+    if text.contains(';') {
+        let vertices: Vec<[f64; 2]> = text
+            .split(';')
+            .filter(|p| !p.trim().is_empty())
+            .map(|p| match numbers(p)?.as_slice() {
+                [x, y] => Ok([*x, *y]),
+                _ => Err(format!("polygon vertex `{p}` is not `x,y`")),
+            })
+            .collect::<Result<_, _>>()?;
+        if vertices.len() < 3 {
+            return Err("a polygon needs at least three vertices".into());
+        }
+        return Ok(RoiShape::Polygon(vertices));
+    }
+    match numbers(text)?.as_slice() {
+        [x0, y0, x1, y1] if x1 > x0 && y1 > y0 && *x0 >= 0.0 && *y0 >= 0.0 => Ok(RoiShape::Rect {
+            x0: *x0 as u32,
+            y0: *y0 as u32,
+            x1: *x1 as u32,
+            y1: *y1 as u32,
+        }),
+        _ => Err("expected x0,y0,x1,y1 with x1 > x0 ≥ 0 and y1 > y0 ≥ 0, or x,y;x,y;x,y".into()),
+    }
+}
+
+/// What stops `measure`.
+#[derive(Debug, thiserror::Error)]
+pub enum MeasureError {
+    /// The recording cannot be opened.
+    #[error(transparent)]
+    Recording(#[from] RecordingError),
+    /// The recipe cannot be used.
+    #[error(transparent)]
+    Recipe(#[from] ConfigError),
+    /// The measuring configuration cannot be used.
+    #[error(transparent)]
+    Config(#[from] MeasureConfigError),
+    /// Writing output failed.
+    #[error("{}: {source}", path.display())]
+    Output {
+        /// What was being written.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// Some frames could not be read; the others were measured and reported.
+    #[error("{failed} of {total} frames could not be read (first: {first})")]
+    DamagedFrames {
+        /// Frames that failed.
+        failed: usize,
+        /// Frames in the index.
+        total: usize,
+        /// The first frame's error.
+        first: String,
+    },
+}
+
+/// Ground truth of a frame, when the recording has it.
+#[derive(Debug, Clone, Copy, Serialize)]
+struct Truth {
+    length_mm: f64,
+    width_mm: f64,
+    thickness_mm: f64,
+}
+
+#[derive(Serialize)]
+struct Grades {
+    length: u8,
+    width: u8,
+    thickness: u8,
+}
+
+/// One JSON line.
+#[derive(Serialize)]
+struct FrameRecord<'a> {
+    frame: u64,
+    timestamp_us: u64,
+    valid: bool,
+    length_mm: Option<f64>,
+    width_mm: Option<f64>,
+    thickness_mm: Option<f64>,
+    pass: Option<bool>,
+    grades: Option<Grades>,
+    overall_grade: Option<u8>,
+    quality: u16,
+    flags: Vec<&'static str>,
+    plc_flags: u16,
+    pieces_in_view: usize,
+    yaw_deg: Option<f64>,
+    center_mm: Option<[f64; 2]>,
+    top_tilt_deg: Option<f64>,
+    thickness_plane_offset_mm: Option<f64>,
+    min_area_rect_mm: Option<[f64; 2]>,
+    pca_box_mm: Option<[f64; 2]>,
+    counts: &'a crate::measure::PointCounts,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    truth: Option<Truth>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    elapsed_us: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    stages: Option<StageTimes>,
+}
+
+/// Running error statistics of one dimension.
+#[derive(Debug, Clone, Default)]
+pub struct ErrorStats {
+    /// Errors (measured − true), mm.
+    pub errors: Vec<f64>,
+}
+
+impl ErrorStats {
+    /// Mean error, mm.
+    pub fn mean(&self) -> f64 {
+        self.errors.iter().sum::<f64>() / self.errors.len().max(1) as f64
+    }
+    /// Sample standard deviation, mm.
+    pub fn sd(&self) -> f64 {
+        let n = self.errors.len();
+        if n < 2 {
+            return 0.0;
+        }
+        let m = self.mean();
+        (self.errors.iter().map(|e| (e - m).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
+    }
+    /// Largest absolute error, mm.
+    pub fn max_abs(&self) -> f64 {
+        self.errors.iter().fold(0.0, |a, e| a.max(e.abs()))
+    }
+}
+
+/// What `measure` found over the whole recording.
+#[derive(Debug, Clone, Default)]
+pub struct MeasureSummary {
+    /// Frames measured.
+    pub frames: usize,
+    /// Frames with a valid measurement.
+    pub valid: usize,
+    /// Valid frames that passed / failed the recipe.
+    pub passed: usize,
+    /// Valid frames that failed the recipe.
+    pub failed: usize,
+    /// Counts of flags over invalid frames.
+    pub invalid_reasons: Vec<(&'static str, usize)>,
+    /// Frames with ground truth, and of those the ones measured valid.
+    pub truth_frames: usize,
+    /// Errors against truth per dimension.
+    pub length: ErrorStats,
+    /// Width errors.
+    pub width: ErrorStats,
+    /// Thickness errors.
+    pub thickness: ErrorStats,
+    /// Measuring time per frame, µs.
+    pub times_us: Vec<u64>,
+    /// Frames that could not be read.
+    pub damaged: usize,
+}
+
+/// The measuring configuration for a recording: the options plus, unless told otherwise, the
+/// sensor's disparity model from the recording's `[extra.sensor]`.
+pub fn measure_config(recording: &Recording, options: &MeasureOptions) -> MeasureConfig {
+    let mut config = MeasureConfig {
+        roi: options.roi.clone(),
+        sor_method: options.sor,
+        ..MeasureConfig::default()
+    };
+    if options.no_snap {
+        return config;
+    }
+    config.disparity = match options.baseline_mm {
+        Some(baseline_mm) => Some(DisparityModel {
+            baseline_mm,
+            subpixel_steps: options.subpixel,
+            projector: ProjectorSide::Right,
+        }),
+        None => sensor_from_manifest(recording),
+    };
+    config
+}
+
+fn sensor_from_manifest(recording: &Recording) -> Option<DisparityModel> {
+    let sensor = recording.manifest().extra.get("sensor")?.as_table()?;
+    let baseline_mm = sensor.get("baseline_mm")?.as_float()?;
+    let steps = sensor.get("subpixel_steps")?.as_integer()?;
+    if steps <= 0 || baseline_mm <= 0.0 {
+        return None;
+    }
+    let projector = match sensor.get("projector_side").and_then(|v| v.as_str()) {
+        Some("left") => ProjectorSide::Left,
+        _ => ProjectorSide::Right,
+    };
+    Some(DisparityModel {
+        baseline_mm,
+        subpixel_steps: steps as u32,
+        projector,
+    })
+}
+
+/// Runs `measure` over a recording, writing lines to `out`.
+pub fn run(options: &MeasureOptions, out: &mut dyn Write) -> Result<MeasureSummary, MeasureError> {
+    let recording = Recording::open(&options.recording)?;
+    let recipe: Option<Recipe> = options.recipe.as_deref().map(load_recipe).transpose()?;
+    let mut measurer = Measurer::new(&recording.intrinsics(), measure_config(&recording, options))?;
+    let truth_columns: Vec<Option<usize>> =
+        TRUTH_COLUMNS.iter().map(|c| recording.column(c)).collect();
+    if let Some(dir) = &options.dump {
+        std::fs::create_dir_all(dir).map_err(|source| MeasureError::Output {
+            path: dir.clone(),
+            source,
+        })?;
+    }
+    let write_err = |source| MeasureError::Output {
+        path: PathBuf::from("standard output"),
+        source,
+    };
+    let mut summary = MeasureSummary::default();
+    let mut reasons: std::collections::BTreeMap<&'static str, usize> = Default::default();
+    let mut report_source: Option<(DepthFrame, Measurement, Detail, Option<Verdict>)> = None;
+    let mut first_damage = None;
+    let mut total = 0;
+    if !options.json {
+        writeln!(
+            out,
+            "{}",
+            table_header(truth_columns.iter().all(Option::is_some))
+        )
+        .map_err(write_err)?;
+    }
+    for item in recording.frames()? {
+        total += 1;
+        let frame = match item {
+            Ok(frame) => frame,
+            Err(err) => {
+                summary.damaged += 1;
+                eprintln!("treadgauge: skipping a frame: {err}");
+                first_damage.get_or_insert(err.to_string());
+                continue;
+            }
+        };
+        let truth = match truth_columns
+            .iter()
+            .map(|c| frame.entry.meta(*c).and_then(|v| v.parse::<f64>().ok()))
+            .collect::<Vec<_>>()
+            .as_slice()
+        {
+            [Some(l), Some(w), Some(t)] => Some(Truth {
+                length_mm: *l,
+                width_mm: *w,
+                thickness_mm: *t,
+            }),
+            _ => None,
+        };
+        let want_detail =
+            options.dump.is_some() || (options.report.is_some() && report_source.is_none());
+        let (m, detail) = if want_detail {
+            let (m, d) = measurer.measure_detailed(&frame.depth);
+            (m, Some(d))
+        } else {
+            (measurer.measure(&frame.depth), None)
+        };
+        let verdict = recipe
+            .as_ref()
+            .filter(|_| m.valid)
+            .map(|r| judge_piece(r, m.length_mm, m.width_mm, m.thickness_mm));
+        summary.frames += 1;
+        summary.times_us.push(m.times.total_us);
+        if m.valid {
+            summary.valid += 1;
+            match verdict {
+                Some(v) if v.pass => summary.passed += 1,
+                Some(_) => summary.failed += 1,
+                None => {}
+            }
+        } else {
+            for name in m.flags.names() {
+                *reasons.entry(name).or_default() += 1;
+            }
+        }
+        if let Some(t) = truth {
+            summary.truth_frames += 1;
+            if let (Some(l), Some(w), Some(th)) = (m.length_mm, m.width_mm, m.thickness_mm) {
+                summary.length.errors.push(l - t.length_mm);
+                summary.width.errors.push(w - t.width_mm);
+                summary.thickness.errors.push(th - t.thickness_mm);
+            }
+        }
+        if options.json {
+            let record = FrameRecord {
+                frame: frame.entry.index,
+                timestamp_us: frame.entry.timestamp_us,
+                valid: m.valid,
+                length_mm: m.length_mm,
+                width_mm: m.width_mm,
+                thickness_mm: m.thickness_mm,
+                pass: verdict.map(|v| v.pass),
+                grades: verdict.map(|v| Grades {
+                    length: v.length.grade,
+                    width: v.width.grade,
+                    thickness: v.thickness.grade,
+                }),
+                overall_grade: verdict.map(|v| v.overall_grade),
+                quality: m.quality,
+                flags: m.flags.names(),
+                plc_flags: m.flags.plc_bits(),
+                pieces_in_view: m.pieces_in_view,
+                yaw_deg: m.yaw_deg,
+                center_mm: m.center_mm,
+                top_tilt_deg: m.top_tilt_deg,
+                thickness_plane_offset_mm: m.thickness_plane_offset_mm,
+                min_area_rect_mm: m.min_area_rect_mm,
+                pca_box_mm: m.pca_box_mm,
+                counts: &m.counts,
+                truth,
+                elapsed_us: (!options.no_timings).then_some(m.times.total_us),
+                stages: (!options.no_timings).then_some(m.times),
+            };
+            let line =
+                serde_json::to_string(&record).map_err(|e| write_err(std::io::Error::other(e)))?;
+            writeln!(out, "{line}").map_err(write_err)?;
+        } else {
+            writeln!(
+                out,
+                "{}",
+                table_row(
+                    frame.entry.index,
+                    frame.entry.timestamp_us,
+                    &m,
+                    verdict.as_ref(),
+                    truth.as_ref(),
+                    options.no_timings
+                )
+            )
+            .map_err(write_err)?;
+        }
+        if let (Some(dir), Some(d)) = (&options.dump, &detail) {
+            dump(dir, frame.entry.index, d)?;
+        }
+        if options.report.is_some() && report_source.is_none() {
+            let chosen = match options.report_frame {
+                Some(k) => k == frame.entry.index,
+                None => m.valid,
+            };
+            if chosen && let Some(d) = detail {
+                report_source = Some((frame.depth, m, d, verdict));
+            }
+        }
+    }
+    summary.invalid_reasons = reasons.into_iter().collect();
+    if !options.json {
+        write!(out, "{summary}").map_err(write_err)?;
+    }
+    if let Some(path) = &options.report {
+        match &report_source {
+            Some((depth, m, d, v)) => crate::report::write_report(path, depth, m, d, v.as_ref())?,
+            None => eprintln!(
+                "treadgauge: no report written: no frame matched (--report-frame, or no valid measurement)"
+            ),
+        }
+    }
+    if let Some(first) = first_damage {
+        return Err(MeasureError::DamagedFrames {
+            failed: summary.damaged,
+            total,
+            first,
+        });
+    }
+    Ok(summary)
+}
+
+fn dump(dir: &Path, index: u64, d: &Detail) -> Result<(), MeasureError> {
+    let stages = [
+        ("belt", &d.belt, [90, 90, 200]),
+        ("piece", &d.piece, [230, 140, 40]),
+        ("top", &d.top, [220, 40, 40]),
+        ("top_clean", &d.top_kept, [40, 200, 40]),
+    ];
+    for (name, points, color) in stages {
+        if points.is_empty() {
+            continue;
+        }
+        let path = dir.join(format!("frame_{index:06}_{name}.ply"));
+        crate::ply::write_ply(&path, points, Some(color))
+            .map_err(|source| MeasureError::Output { path, source })?;
+    }
+    Ok(())
+}
+
+fn table_header(with_truth: bool) -> String {
+    let mut s = format!(
+        "{:>6} {:>8} {:>5} {:>8} {:>7} {:>6}  {:<5} {:<4} {:>4}",
+        "frame", "t (s)", "valid", "length", "width", "thick", "grade", "pass", "q"
+    );
+    if with_truth {
+        s.push_str(&format!(" {:>6} {:>6} {:>6}", "dL", "dW", "dT"));
+    }
+    s.push_str(&format!(" {:>7}  flags", "ms"));
+    s
+}
+
+fn table_row(
+    index: u64,
+    timestamp_us: u64,
+    m: &Measurement,
+    v: Option<&Verdict>,
+    truth: Option<&Truth>,
+    no_timings: bool,
+) -> String {
+    let mm = |x: Option<f64>, width: usize| {
+        x.map_or(format!("{:>width$}", "-"), |x| format!("{x:>width$.2}"))
+    };
+    let grade = v.map_or("-".to_owned(), |v| {
+        format!("{}{}{}", v.length.grade, v.width.grade, v.thickness.grade)
+    });
+    let pass = v.map_or("-", |v| if v.pass { "PASS" } else { "FAIL" });
+    let mut s = format!(
+        "{index:>6} {:>8.3} {:>5} {} {} {}  {grade:<5} {pass:<4} {:>4}",
+        timestamp_us as f64 / 1e6,
+        if m.valid { "yes" } else { "no" },
+        mm(m.length_mm, 8),
+        mm(m.width_mm, 7),
+        mm(m.thickness_mm, 6),
+        m.quality
+    );
+    if let Some(t) = truth {
+        let d = |x: Option<f64>, truth: f64| {
+            x.map_or(format!("{:>6}", "-"), |x| format!("{:>+6.2}", x - truth))
+        };
+        s.push_str(&format!(
+            " {} {} {}",
+            d(m.length_mm, t.length_mm),
+            d(m.width_mm, t.width_mm),
+            d(m.thickness_mm, t.thickness_mm)
+        ));
+    } else {
+        s.push_str(&format!(" {:>6} {:>6} {:>6}", "", "", ""));
+    }
+    if no_timings {
+        s.push_str(&format!(" {:>7}", ""));
+    } else {
+        s.push_str(&format!(" {:>7.2}", m.times.total_us as f64 / 1e3));
+    }
+    let flags = m.flags.names().join(",");
+    if !flags.is_empty() {
+        s.push_str("  ");
+        s.push_str(&flags);
+    }
+    s.trim_end().to_owned()
+}
+
+impl std::fmt::Display for MeasureSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(f)?;
+        write!(
+            f,
+            "{} frames: {} valid, {} invalid",
+            self.frames,
+            self.valid,
+            self.frames - self.valid
+        )?;
+        if !self.invalid_reasons.is_empty() {
+            let reasons: Vec<String> = self
+                .invalid_reasons
+                .iter()
+                .map(|(n, c)| format!("{n} {c}"))
+                .collect();
+            write!(f, " ({})", reasons.join(", "))?;
+        }
+        writeln!(f)?;
+        if self.passed + self.failed > 0 {
+            writeln!(f, "verdicts: {} pass, {} fail", self.passed, self.failed)?;
+        }
+        if self.truth_frames > 0 {
+            writeln!(
+                f,
+                "against truth: {} frames with a whole piece, {} measured",
+                self.truth_frames,
+                self.length.errors.len()
+            )?;
+            for (name, stats) in [
+                ("length", &self.length),
+                ("width", &self.width),
+                ("thickness", &self.thickness),
+            ] {
+                if !stats.errors.is_empty() {
+                    writeln!(
+                        f,
+                        "  {name:<9} mean {:+.3} mm, sd {:.3} mm, max |error| {:.3} mm",
+                        stats.mean(),
+                        stats.sd(),
+                        stats.max_abs()
+                    )?;
+                }
+            }
+        }
+        if !self.times_us.is_empty() {
+            let mean = self.times_us.iter().sum::<u64>() as f64 / self.times_us.len() as f64;
+            let max = self.times_us.iter().max().copied().unwrap_or(0);
+            writeln!(
+                f,
+                "measuring time per frame: mean {:.2} ms, max {:.2} ms",
+                mean / 1e3,
+                max as f64 / 1e3
+            )?;
+        }
+        if self.damaged > 0 {
+            writeln!(f, "{} frames could not be read", self.damaged)?;
+        }
+        Ok(())
+    }
+}
