@@ -46,6 +46,11 @@ impl RayTable {
         self.height
     }
 
+    /// Every pixel's normalised undistorted coordinates (x/z, y/z), row-major.
+    pub fn normalised(&self) -> &[[f64; 2]] {
+        &self.rays
+    }
+
     /// The ray (z = 1) through pixel index `i` (row-major).
     pub fn ray(&self, i: usize) -> Vector3<f64> {
         let [x, y] = self.rays[i];

@@ -144,6 +144,25 @@ pub enum SorMethod {
 /// k-d tree; 7 × 7 already agrees on 99.98 % of points).
 pub const SOR_GRID_RADIUS: u32 = 4;
 
+/// The points that are leftmost or rightmost in their image row. A planar set's pixels in one
+/// row lie on one line in space, so only these can be vertices of its convex hull (up to
+/// depth noise): the minimum-area rectangle needs no more, and is found much faster.
+fn row_extremes(pixels: &[usize], points: &[Vector3<f64>], width: usize) -> Vec<Vector3<f64>> {
+    let mut rows: std::collections::BTreeMap<usize, (usize, usize)> = Default::default();
+    for (k, &i) in pixels.iter().enumerate() {
+        let entry = rows.entry(i / width).or_insert((k, k));
+        if i % width < pixels[entry.0] % width {
+            entry.0 = k;
+        }
+        if i % width > pixels[entry.1] % width {
+            entry.1 = k;
+        }
+    }
+    rows.values()
+        .flat_map(|&(a, b)| [points[a], points[b]])
+        .collect()
+}
+
 /// Noise-following RANSAC threshold at depth `z_mm`.
 pub fn default_threshold_mm(z_mm: f64) -> f64 {
     (2.8 * (z_mm / 700.0).powi(2)).max(1.5)
@@ -341,8 +360,11 @@ impl Measurer {
         if !(config.sor_ratio.is_finite() && config.sor_ratio > 0.0) {
             return err("sor_ratio", "must be positive".into());
         }
-        if config.sor_neighbours < 2 {
-            return err("sor_neighbours", "must be at least 2".into());
+        if !(2..=sor::MAX_GRID_NEIGHBOURS).contains(&config.sor_neighbours) {
+            return err(
+                "sor_neighbours",
+                format!("must be 2…{}", sor::MAX_GRID_NEIGHBOURS),
+            );
         }
         if config.ransac_iterations == 0 {
             return err("ransac_iterations", "must be at least 1".into());
@@ -490,18 +512,27 @@ impl Measurer {
         // 3. Heights above the belt and the regions standing on it.
         let mut roi_count = 0;
         let mut belt_count = 0;
-        for i in 0..frame.data.len() {
-            let count = frame.data[i];
-            if count == 0 || !self.roi.inside[i] {
-                self.heights[i] = f64::NAN;
-                self.above[i] = false;
+        let gate = self.config.height_threshold_mm;
+        // h = n·(z·ray) + d, written as one pass over parallel arrays (no bounds checks).
+        let (nx, ny, nz, d) = (belt.normal.x, belt.normal.y, belt.normal.z, belt.offset);
+        for ((((height, above), &count), &inside), &[rx, ry]) in self
+            .heights
+            .iter_mut()
+            .zip(self.above.iter_mut())
+            .zip(&frame.data)
+            .zip(&self.roi.inside)
+            .zip(self.rays.normalised())
+        {
+            if count == 0 || !inside {
+                *height = f64::NAN;
+                *above = false;
                 continue;
             }
-            let height = belt.signed_distance(&self.rays.point(i, self.lut.mm(count)));
-            self.heights[i] = height;
-            self.above[i] = height > self.config.height_threshold_mm;
+            let h = self.lut.mm(count) * (nx * rx + ny * ry + nz) + d;
+            *height = h;
+            *above = h > gate;
             roi_count += 1;
-            belt_count += usize::from(height.abs() <= belt_threshold);
+            belt_count += usize::from(h.abs() <= belt_threshold);
         }
         m.counts.roi = roi_count;
         m.counts.belt = belt_count;
@@ -636,11 +667,27 @@ impl Measurer {
             return self.finish(m, times, started);
         };
         let flat: Vec<Vector2<f64>> = kept.iter().map(|p| frame2d.to_2d(p)).collect();
-        m.min_area_rect_mm = rect::min_area_rect(&flat).map(|r| r.aligned_to(&Vector2::x()).extent);
+        let w = self.rays.width() as usize;
+        let top_pixels: Vec<usize> = top.inliers.iter().map(|&k| piece_points[k].1).collect();
+        let kept_pixels: Vec<usize> = top_pixels
+            .iter()
+            .zip(&sor.keep)
+            .filter(|(_, k)| **k)
+            .map(|(i, _)| *i)
+            .collect();
+        let kept_outline: Vec<Vector2<f64>> = row_extremes(&kept_pixels, &kept, w)
+            .iter()
+            .map(|p| frame2d.to_2d(p))
+            .collect();
+        m.min_area_rect_mm =
+            rect::min_area_rect(&kept_outline).map(|r| r.aligned_to(&Vector2::x()).extent);
         m.pca_box_mm = rect::pca_box(&flat).map(|r| r.aligned_to(&Vector2::x()).extent);
         // The edge search starts from the rectangle of all top points: outlier removal strips
         // the outline ring, which would start it a pixel inside every side.
-        let all_top: Vec<Vector2<f64>> = top_points.iter().map(|p| frame2d.to_2d(p)).collect();
+        let all_top: Vec<Vector2<f64>> = row_extremes(&top_pixels, &top_points, w)
+            .iter()
+            .map(|p| frame2d.to_2d(p))
+            .collect();
         let Some(coarse) = rect::min_area_rect(&all_top).map(|r| r.aligned_to(&Vector2::x()))
         else {
             m.flags.0 |= Flags::LOW_POINT_DENSITY;

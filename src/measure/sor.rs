@@ -85,6 +85,9 @@ pub fn remove_outliers_kdtree(points: &[Vector3<f64>], k: usize, ratio: f64) -> 
     decide(means, ratio)
 }
 
+/// Most neighbours the grid search keeps per point.
+pub const MAX_GRID_NEIGHBOURS: usize = 64;
+
 /// The fast variant for organised clouds: each point's k nearest are sought among the points
 /// whose pixels lie within `radius` pixels of its own. `pixel_of[i]` is point i's (x, y) and
 /// `ray_slope[i]` the length of its ray's (x/z, y/z); `focal_px` the focal length.
@@ -134,44 +137,44 @@ pub fn remove_outliers_grid(
     let z_min = points.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
     // The k smallest squared distances so far, ascending; candidates come nearest first, so
     // most are rejected by one comparison with the worst kept.
-    let mut best: Vec<f64> = Vec::with_capacity(k + 1);
+    let k = k.min(MAX_GRID_NEIGHBOURS);
+    let mut best = [0.0f64; MAX_GRID_NEIGHBOURS];
     let means = points
         .iter()
         .zip(pixel_of)
         .zip(ray_slope)
         .map(|((p, pixel), slope)| {
-            best.clear();
+            let mut len = 0usize;
             let centre = cell(pixel);
-            let gather = |range: &[(i64, i64)], best: &mut Vec<f64>| {
+            let gather = |range: &[(i64, i64)],
+                          best: &mut [f64; MAX_GRID_NEIGHBOURS],
+                          len: &mut usize| {
                 for &(dx, dy) in range {
                     let [x, y, z] = grid[(centre + dy * gw + dx) as usize];
                     let d2 = (x - p.x) * (x - p.x) + (y - p.y) * (y - p.y) + (z - p.z) * (z - p.z);
                     // NaN (an empty cell) fails every comparison and is skipped here.
-                    if d2.is_nan() || (best.len() == k && d2 >= best[k - 1]) {
+                    if d2.is_nan() || (*len == k && d2 >= best[k - 1]) {
                         continue;
                     }
-                    if best.len() == k {
-                        best.pop();
-                    }
-                    let mut at = best.len();
-                    best.push(d2);
+                    let mut at = if *len == k { k - 1 } else { *len };
                     while at > 0 && best[at - 1] > d2 {
                         best[at] = best[at - 1];
                         at -= 1;
                     }
                     best[at] = d2;
+                    *len = (*len + 1).min(k);
                 }
             };
-            gather(&offsets[..first_stage], &mut best);
+            gather(&offsets[..first_stage], &mut best, &mut len);
             let slope_max = slope + f64::from(radius) / focal_px;
             let bound = z_min * next_g / (focal_px * (1.0 + slope_max * slope_max).sqrt());
-            if !(best.len() == k && best[k - 1] <= bound * bound) {
-                gather(&offsets[first_stage..], &mut best);
+            if !(len == k && best[k - 1] <= bound * bound) {
+                gather(&offsets[first_stage..], &mut best, &mut len);
             }
-            if best.is_empty() {
+            if len == 0 {
                 return -1.0;
             }
-            best.iter().map(|d| d.sqrt()).sum::<f64>() / best.len() as f64
+            best[..len].iter().map(|d| d.sqrt()).sum::<f64>() / len as f64
         })
         .collect();
     decide(means, ratio)

@@ -1,0 +1,166 @@
+//! Time per frame of the measuring pipeline at 640×480 and 1280×1024, single-threaded: the
+//! whole pipeline with criterion (throughput in pixels), a per-stage breakdown from the
+//! pipeline's own stopwatch, and the heaviest algorithms alone.
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use nalgebra::{Vector2, Vector3};
+use treadgauge::frame::DepthFrame;
+use treadgauge::measure::deproject::DisparityModel;
+use treadgauge::measure::{MeasureConfig, Measurer, StageTimes, ransac, rect, sor};
+use treadgauge::synth::{self, SynthOptions};
+
+struct Case {
+    name: &'static str,
+    opts: SynthOptions,
+    depth: DepthFrame,
+}
+
+fn case(name: &'static str, args: &str) -> Case {
+    let opts = SynthOptions::parse_from(std::iter::once("bench").chain(args.split_whitespace()))
+        .expect("options");
+    let (layout, debris) = opts.layout().expect("layout");
+    let (_, _, depth) = synth::render_frame(&opts, &layout, &debris, 0);
+    Case { name, opts, depth }
+}
+
+fn cases() -> Vec<Case> {
+    vec![
+        case(
+            "640x480 aliquot",
+            "--yaw-deg 7 --length-mm 150.17 --width-mm 37",
+        ),
+        case("640x480 big", "--yaw-deg 7"),
+        case(
+            "1280x1024 aliquot",
+            "--mode 1280x1024 --yaw-deg 7 --length-mm 150.17 --width-mm 37",
+        ),
+        case("1280x1024 big", "--mode 1280x1024 --yaw-deg 7"),
+    ]
+}
+
+fn measurer(c: &Case) -> Measurer {
+    let config = MeasureConfig {
+        disparity: Some(DisparityModel {
+            baseline_mm: 75.0,
+            subpixel_steps: 8,
+            projector: Default::default(),
+        }),
+        ..MeasureConfig::default()
+    };
+    Measurer::new(&c.opts.mode.intrinsics(c.opts.hfov_deg), config).expect("config")
+}
+
+/// Mean stage times over many runs, printed as a table.
+fn stage_breakdown(cases: &[Case]) {
+    println!("\nper-stage time per frame (µs, mean of 50 runs, single thread)");
+    println!(
+        "{:<18} {:>9} {:>6} {:>8} {:>6} {:>6} {:>6} {:>7}",
+        "case", "deproject", "belt", "segment", "top", "sor", "edges", "total"
+    );
+    for c in cases {
+        let mut m = measurer(c);
+        let runs = 50u64;
+        let mut sum = StageTimes::default();
+        for _ in 0..runs {
+            let t = m.measure(&c.depth).times;
+            sum.deproject_us += t.deproject_us;
+            sum.belt_us += t.belt_us;
+            sum.segment_us += t.segment_us;
+            sum.top_us += t.top_us;
+            sum.sor_us += t.sor_us;
+            sum.edges_us += t.edges_us;
+            sum.total_us += t.total_us;
+        }
+        println!(
+            "{:<18} {:>9} {:>6} {:>8} {:>6} {:>6} {:>6} {:>7}",
+            c.name,
+            sum.deproject_us / runs,
+            sum.belt_us / runs,
+            sum.segment_us / runs,
+            sum.top_us / runs,
+            sum.sor_us / runs,
+            sum.edges_us / runs,
+            sum.total_us / runs
+        );
+    }
+    println!();
+}
+
+fn pipeline(crit: &mut Criterion) {
+    let cases = cases();
+    stage_breakdown(&cases);
+    let mut group = crit.benchmark_group("pipeline");
+    group
+        .measurement_time(Duration::from_secs(3))
+        .sample_size(20);
+    for c in &cases {
+        let mut m = measurer(c);
+        group.throughput(Throughput::Elements(c.depth.data.len() as u64));
+        group.bench_function(BenchmarkId::from_parameter(c.name), |b| {
+            b.iter(|| black_box(m.measure(black_box(&c.depth))))
+        });
+    }
+    group.finish();
+}
+
+fn algorithms(crit: &mut Criterion) {
+    let c = case("640x480 big", "--yaw-deg 7");
+    let (_, detail) = measurer(&c).measure_detailed(&c.depth);
+    let top = detail.top.clone();
+    let mut group = crit.benchmark_group("algorithms");
+    group
+        .measurement_time(Duration::from_secs(3))
+        .sample_size(20);
+    group.throughput(Throughput::Elements(top.len() as u64));
+    group.bench_function("sor k-d tree, top of 640x480 big piece", |b| {
+        b.iter(|| black_box(sor::remove_outliers_kdtree(black_box(&top), 15, 1.5)))
+    });
+    let rays =
+        treadgauge::measure::deproject::RayTable::new(&c.opts.mode.intrinsics(c.opts.hfov_deg));
+    let (pixels, slopes): (Vec<(u32, u32)>, Vec<f64>) = top
+        .iter()
+        .map(|p| {
+            let (u, v) = rays.project(p).expect("in front");
+            let (x, y) = (u.round() as u32, v.round() as u32);
+            ((x, y), (p.x / p.z).hypot(p.y / p.z))
+        })
+        .unzip();
+    group.bench_function("sor grid, top of 640x480 big piece", |b| {
+        b.iter(|| {
+            black_box(sor::remove_outliers_grid(
+                black_box(&top),
+                &pixels,
+                &slopes,
+                c.opts.mode.intrinsics(c.opts.hfov_deg).fx,
+                4,
+                15,
+                1.5,
+            ))
+        })
+    });
+    let belt: Vec<Vector3<f64>> = detail.belt.iter().step_by(14).copied().collect();
+    group.throughput(Throughput::Elements(belt.len() as u64));
+    group.bench_function("ransac belt, 20k points", |b| {
+        b.iter(|| {
+            black_box(ransac::fit_plane(
+                black_box(&belt),
+                &ransac::RansacParams {
+                    threshold: 2.8,
+                    ..Default::default()
+                },
+            ))
+        })
+    });
+    let flat: Vec<Vector2<f64>> = top.iter().map(|p| Vector2::new(p.x, p.y)).collect();
+    group.throughput(Throughput::Elements(flat.len() as u64));
+    group.bench_function("min-area rectangle, top points", |b| {
+        b.iter(|| black_box(rect::min_area_rect(black_box(&flat))))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, pipeline, algorithms);
+criterion_main!(benches);
