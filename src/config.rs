@@ -55,3 +55,257 @@ pub fn load_recipe(path: &Path) -> Result<crate::verdict::Recipe, ConfigError> {
     })?;
     Ok(recipe)
 }
+
+/// The daemon's configuration file (`treadgauge run --config FILE`).
+#[derive(Debug, Clone, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DaemonConfig {
+    /// Frames from a recording (exactly one of `replay` and `camera`).
+    #[serde(default)]
+    pub replay: Option<ReplayConfig>,
+    /// Frames from the live camera (needs the OpenNI2 backend).
+    #[serde(default)]
+    pub camera: Option<toml::Table>,
+    /// Acquisition → measurement channel.
+    #[serde(default)]
+    pub pipeline: PipelineConfig,
+    /// The measuring pipeline.
+    #[serde(default)]
+    pub measure: crate::measure::MeasureConfig,
+    /// The recipe file, relative to this file.
+    pub recipe: PathBuf,
+    /// Piece tracking.
+    #[serde(default)]
+    pub tracker: crate::track::TrackerConfig,
+    /// The Modbus TCP server.
+    #[serde(default)]
+    pub plc: PlcConfig,
+    /// Logging.
+    #[serde(default)]
+    pub log: LogConfig,
+}
+
+/// `[replay]`.
+#[derive(Debug, Clone, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReplayConfig {
+    /// The recording directory, relative to the configuration file.
+    pub recording: PathBuf,
+    /// `recorded`: frames at their recorded timestamps; `fast`: as fast as the worker takes them.
+    #[serde(default)]
+    pub pace: Pace,
+    /// Start again at the end (timestamps keep increasing).
+    #[serde(default = "default_true", rename = "loop")]
+    pub repeat: bool,
+}
+
+/// How a replay is paced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Pace {
+    /// At the recorded timestamps; a slow worker makes frames drop, as with a camera.
+    #[default]
+    Recorded,
+    /// As fast as the worker takes frames; none is dropped.
+    Fast,
+}
+
+/// `[pipeline]`.
+#[derive(Debug, Clone, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PipelineConfig {
+    /// Frames waiting for the worker at most; when full the oldest is dropped and counted.
+    #[serde(default = "default_channel_capacity")]
+    pub channel_capacity: usize,
+}
+
+impl Default for PipelineConfig {
+    fn default() -> Self {
+        Self {
+            channel_capacity: default_channel_capacity(),
+        }
+    }
+}
+
+/// `[plc]`.
+#[derive(Debug, Clone, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlcConfig {
+    /// Address and port to serve Modbus TCP on (502 needs CAP_NET_BIND_SERVICE).
+    #[serde(default = "default_bind")]
+    pub bind: String,
+    /// Results kept for the PLC in buffered mode.
+    #[serde(default = "default_fifo_depth")]
+    pub fifo_depth: usize,
+    /// Unit ids answered; empty answers any, others get exception 0x0B.
+    #[serde(default)]
+    pub unit_ids: Vec<u8>,
+    /// Refuse writes to holding registers (recipes come only from the config file).
+    #[serde(default)]
+    pub holding_read_only: bool,
+    /// Power-on handshake mode (HR 2 b0): buffered with acknowledge (true) or latest result.
+    #[serde(default = "default_true")]
+    pub buffered: bool,
+    /// After this long without a change of HR 1, status b7 is set, ms.
+    #[serde(default = "default_plc_heartbeat_timeout_ms")]
+    pub plc_heartbeat_timeout_ms: u64,
+    /// Word order of 32/64-bit values.
+    #[serde(default)]
+    pub word_order: crate::plc::map::WordOrder,
+    /// Simultaneous connections at most.
+    #[serde(default = "default_max_connections")]
+    pub max_connections: usize,
+    /// A connection silent this long is closed, s.
+    #[serde(default = "default_idle_timeout_s")]
+    pub idle_timeout_s: u64,
+}
+
+impl Default for PlcConfig {
+    fn default() -> Self {
+        Self {
+            bind: default_bind(),
+            fifo_depth: default_fifo_depth(),
+            unit_ids: Vec::new(),
+            holding_read_only: false,
+            buffered: true,
+            plc_heartbeat_timeout_ms: default_plc_heartbeat_timeout_ms(),
+            word_order: Default::default(),
+            max_connections: default_max_connections(),
+            idle_timeout_s: default_idle_timeout_s(),
+        }
+    }
+}
+
+/// `[log]`.
+#[derive(Debug, Clone, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LogConfig {
+    /// `text` for people, `json` for collectors.
+    #[serde(default)]
+    pub format: LogFormat,
+    /// A tracing filter, e.g. `info` or `treadgauge=debug`.
+    #[serde(default = "default_log_level")]
+    pub level: String,
+}
+
+impl Default for LogConfig {
+    fn default() -> Self {
+        Self {
+            format: LogFormat::default(),
+            level: default_log_level(),
+        }
+    }
+}
+
+/// Log line format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LogFormat {
+    /// Human-readable lines (journald keeps them as they are).
+    #[default]
+    Text,
+    /// One JSON object per line.
+    Json,
+}
+
+fn default_true() -> bool {
+    true
+}
+fn default_channel_capacity() -> usize {
+    4
+}
+fn default_bind() -> String {
+    "127.0.0.1:5020".to_owned()
+}
+fn default_fifo_depth() -> usize {
+    32
+}
+fn default_plc_heartbeat_timeout_ms() -> u64 {
+    2000
+}
+fn default_max_connections() -> usize {
+    16
+}
+fn default_idle_timeout_s() -> u64 {
+    60
+}
+fn default_log_level() -> String {
+    "info".to_owned()
+}
+
+/// A validated daemon configuration with its paths resolved.
+#[derive(Debug, Clone)]
+pub struct LoadedConfig {
+    /// The file it came from.
+    pub path: PathBuf,
+    /// The settings.
+    pub config: DaemonConfig,
+    /// The recipe, read and checked.
+    pub recipe: crate::verdict::Recipe,
+    /// The recording to replay, resolved against the file's directory.
+    pub recording: PathBuf,
+}
+
+/// Reads, checks and resolves a daemon configuration.
+pub fn load_daemon_config(path: &Path) -> Result<LoadedConfig, ConfigError> {
+    let config: DaemonConfig = load_toml(path)?;
+    let invalid = |message: String| ConfigError::Invalid {
+        path: path.to_owned(),
+        message,
+    };
+    let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let recording = match (&config.replay, &config.camera) {
+        (Some(replay), None) => base.join(&replay.recording),
+        (None, Some(_)) => {
+            return Err(invalid(
+                "[camera]: the live OpenNI2 backend is not built yet; use [replay] with a recording".into(),
+            ));
+        }
+        (Some(_), Some(_)) => {
+            return Err(invalid("give either [replay] or [camera], not both".into()));
+        }
+        (None, None) => {
+            return Err(invalid(
+                "no frame source: add a [replay] section (or [camera])".into(),
+            ));
+        }
+    };
+    if !recording.join(crate::recording::MANIFEST_FILE).is_file() {
+        return Err(invalid(format!(
+            "replay.recording: {} is not a recording (no session.toml)",
+            recording.display()
+        )));
+    }
+    if config.pipeline.channel_capacity == 0 {
+        return Err(invalid(
+            "pipeline.channel_capacity: must be at least 1".into(),
+        ));
+    }
+    if config.plc.fifo_depth == 0 || config.plc.fifo_depth > 1000 {
+        return Err(invalid("plc.fifo_depth: must be 1…1000".into()));
+    }
+    if config.plc.bind.parse::<std::net::SocketAddr>().is_err() {
+        return Err(invalid(format!(
+            "plc.bind: `{}` is not an address:port",
+            config.plc.bind
+        )));
+    }
+    if config.plc.max_connections == 0 {
+        return Err(invalid("plc.max_connections: must be at least 1".into()));
+    }
+    if config.tracker.gate_mm.is_nan()
+        || config.tracker.gate_mm <= 0.0
+        || config.tracker.lost_frames == 0
+    {
+        return Err(invalid(
+            "tracker.gate_mm must be > 0 and tracker.lost_frames ≥ 1".into(),
+        ));
+    }
+    let recipe = load_recipe(&base.join(&config.recipe))?;
+    Ok(LoadedConfig {
+        path: path.to_owned(),
+        config,
+        recipe,
+        recording,
+    })
+}

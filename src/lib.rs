@@ -16,14 +16,17 @@
 //! - [`preview`], [`report`], [`ply`]: pictures and clouds for people and viewers.
 
 pub mod config;
+pub mod daemon;
 pub mod frame;
 pub mod info;
 pub mod measure;
 pub mod offline;
 pub mod pcd;
+pub mod plc;
 pub mod ply;
 pub mod preview;
 pub mod recording;
 pub mod report;
 pub mod synth;
+pub mod track;
 pub mod verdict;

@@ -22,6 +22,23 @@ enum Command {
     /// Measure every frame of a recording: a table (or JSON lines), a summary with the errors
     /// against ground truth where the recording has it, optional PLY dumps and a PNG report.
     Measure(Box<treadgauge::offline::MeasureOptions>),
+    /// Run the service: acquisition, measurement, piece tracking, Modbus TCP for the PLC.
+    Run {
+        /// The configuration file (see config/treadgauge.toml).
+        #[arg(long)]
+        config: PathBuf,
+        /// Stop after publishing this many pieces.
+        #[arg(long)]
+        max_pieces: Option<u64>,
+        /// Do not start the replay again at its end; stop when it is measured.
+        #[arg(long)]
+        no_loop: bool,
+    },
+    /// Check a configuration file (and the recipe and recording it names) without running.
+    CheckConfig {
+        /// The configuration file.
+        config: PathBuf,
+    },
     /// Summarise a recording (device, camera model, frames, depth statistics, truth) and check
     /// every frame of it.
     Info {
@@ -41,6 +58,39 @@ fn main() -> ExitCode {
     }
 }
 
+fn init_logging(log: &treadgauge::config::LogConfig) {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .or_else(|_| tracing_subscriber::EnvFilter::try_new(&log.level))
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let builder = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr);
+    match log.format {
+        treadgauge::config::LogFormat::Json => builder.json().init(),
+        treadgauge::config::LogFormat::Text => builder.init(),
+    }
+}
+
+/// Starts the daemon, tells systemd it is ready once every task runs, and stops it on SIGTERM,
+/// SIGINT or after `--max-pieces`.
+async fn serve(
+    loaded: treadgauge::config::LoadedConfig,
+    options: treadgauge::daemon::RunOptions,
+) -> anyhow::Result<()> {
+    let daemon = treadgauge::daemon::Daemon::start(&loaded, options).await?;
+    let _ = sd_notify::notify(false, &[sd_notify::NotifyState::Ready]);
+    let mut stop = daemon.stop_requested();
+    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
+    tokio::select! {
+        _ = term.recv() => tracing::info!("SIGTERM: finishing the piece in flight"),
+        _ = tokio::signal::ctrl_c() => tracing::info!("interrupted: finishing the piece in flight"),
+        _ = stop.wait_for(|s| *s) => {}
+    }
+    let _ = sd_notify::notify(false, &[sd_notify::NotifyState::Stopping]);
+    daemon.shutdown().await;
+    Ok(())
+}
+
 fn run(command: Command) -> anyhow::Result<()> {
     match command {
         Command::Synth(options) => {
@@ -50,6 +100,37 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Measure(options) => {
             let stdout = std::io::stdout();
             treadgauge::offline::run(&options, &mut stdout.lock())?;
+        }
+        Command::Run {
+            config,
+            max_pieces,
+            no_loop,
+        } => {
+            let loaded = treadgauge::config::load_daemon_config(&config)?;
+            init_logging(&loaded.config.log);
+            let options = treadgauge::daemon::RunOptions {
+                max_pieces,
+                no_loop,
+            };
+            let runtime = tokio::runtime::Builder::new_multi_thread()
+                .enable_all()
+                .build()?;
+            runtime.block_on(serve(loaded, options))?;
+        }
+        Command::CheckConfig { config } => {
+            let loaded = treadgauge::config::load_daemon_config(&config)?;
+            treadgauge::measure::Measurer::new(
+                &treadgauge::recording::Recording::open(&loaded.recording)?.intrinsics(),
+                loaded.config.measure.clone(),
+            )?;
+            println!(
+                "{}: ok (replay {}, recipe {} \"{}\", Modbus on {})",
+                config.display(),
+                loaded.recording.display(),
+                loaded.recipe.id,
+                loaded.recipe.name,
+                loaded.config.plc.bind
+            );
         }
         Command::Info { recording } => {
             print!("{}", treadgauge::info::inspect(&recording)?);

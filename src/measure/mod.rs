@@ -288,12 +288,27 @@ pub struct Measurement {
     pub flags: Flags,
     /// Regions standing above the belt that are large enough to be pieces, whole or cut.
     pub pieces_in_view: usize,
+    /// Where those regions are, for tracking pieces from frame to frame.
+    pub regions: Vec<RegionSummary>,
     /// Points through the stages.
     pub counts: PointCounts,
     /// The belt plane `[a, b, c, d]`, normal towards the camera.
     pub belt_plane: Option<[f64; 4]>,
     /// Time per stage.
     pub times: StageTimes,
+}
+
+/// A region standing above the belt, in belt coordinates.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RegionSummary {
+    /// Centre along the running direction, mm (from the camera's foot on the belt).
+    pub along_mm: f64,
+    /// Centre across it, mm.
+    pub across_mm: f64,
+    /// Not cut by the ROI or image border.
+    pub whole: bool,
+    /// Pixels.
+    pub pixels: usize,
 }
 
 /// Intermediate clouds and shapes of one measurement, for `--dump` and `--report`.
@@ -461,6 +476,7 @@ impl Measurer {
             quality: 0,
             flags: Flags::default(),
             pieces_in_view: 0,
+            regions: Vec::new(),
             counts: PointCounts::default(),
             belt_plane: None,
             times,
@@ -548,6 +564,31 @@ impl Measurer {
             .max(4.0) as usize;
         let regions = segment::components(&self.above, &self.roi, min_pixels);
         m.pieces_in_view = regions.len();
+        let [dx, dy] = self.config.running_direction;
+        let frame2d = BeltFrame::new(belt, &Vector3::new(dx, dy, 0.0));
+        if let Some(frame2d) = &frame2d {
+            let w = self.rays.width() as usize;
+            for region in &regions {
+                let n = region.pixels.len() as f64;
+                let (mut u, mut v, mut h) = (0.0, 0.0, 0.0);
+                for &i in &region.pixels {
+                    u += (i % w) as f64;
+                    v += (i / w) as f64;
+                    h += self.heights[i];
+                }
+                let centre = belt
+                    .shifted(h / n)
+                    .intersect_ray(&self.rays.ray_at(u / n, v / n));
+                if let Some(c) = centre.map(|c| frame2d.to_2d(&c)) {
+                    m.regions.push(RegionSummary {
+                        along_mm: c.x,
+                        across_mm: c.y,
+                        whole: !region.touches_border,
+                        pixels: region.pixels.len(),
+                    });
+                }
+            }
+        }
         let whole: Vec<&segment::Component> =
             regions.iter().filter(|c| !c.touches_border).collect();
         times.segment_us = lap();
@@ -661,8 +702,7 @@ impl Measurer {
         m.thickness_mm = Some(thickness);
 
         // 7. Length and width from the edges.
-        let [dx, dy] = self.config.running_direction;
-        let Some(frame2d) = BeltFrame::new(belt, &Vector3::new(dx, dy, 0.0)) else {
+        let Some(frame2d) = frame2d else {
             m.flags.0 |= Flags::NO_BELT;
             return self.finish(m, times, started);
         };

@@ -1,0 +1,596 @@
+//! The service: wires the tasks, the channels and shutdown. An acquisition thread replays a
+//! recording (or, later, reads the camera) into the bounded [`queue`]; a measurement thread
+//! measures each frame, follows pieces with the tracker and publishes one result per piece into
+//! the PLC register map; tokio tasks serve Modbus TCP, advance the heartbeat and ping the systemd
+//! watchdog while frames are being measured. Shutdown is a call, so tests can trigger it.
+
+pub mod queue;
+
+use std::net::SocketAddr;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use tokio::sync::{broadcast, watch};
+
+use crate::config::{LoadedConfig, Pace};
+use crate::frame::DepthFrame;
+use crate::measure::Measurer;
+use crate::plc::map::{
+    CameraState, DimensionResult, MapSettings, PieceReport, PlcMap, Published, error_code,
+};
+use crate::plc::server::{ServerSettings, SharedMap};
+use crate::recording::Recording;
+use crate::track::{Piece, Tracker};
+use crate::verdict::{DimensionVerdict, Recipe, judge_piece};
+use queue::{FrameQueue, Pop};
+
+/// A frame on its way to the worker.
+struct Acquired {
+    /// The depth image, with a frame number and timestamp that keep increasing across loops.
+    depth: DepthFrame,
+    /// When it was acquired, for latency.
+    at: Instant,
+    /// UTC µs of acquisition.
+    utc_us: u64,
+}
+
+/// A result as it was published, for logs and tests.
+#[derive(Debug, Clone)]
+pub struct PublishedPiece {
+    /// What the PLC sees.
+    pub published: Published,
+    /// Fused length, width, thickness, mm (None: invalid).
+    pub dimensions: Option<[f64; 3]>,
+    /// Whole-in-view frames fused.
+    pub samples: usize,
+}
+
+/// What can stop the daemon from starting.
+#[derive(Debug, thiserror::Error)]
+pub enum DaemonError {
+    /// The Modbus address could not be bound.
+    #[error("plc.bind {addr}: {source}")]
+    Bind {
+        /// The address.
+        addr: String,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// The measuring configuration is unusable.
+    #[error(transparent)]
+    Measure(#[from] crate::measure::MeasureConfigError),
+    /// The recording cannot be opened.
+    #[error(transparent)]
+    Recording(#[from] crate::recording::RecordingError),
+    /// A thread could not be started.
+    #[error("cannot start the {what} thread: {source}")]
+    Thread {
+        /// Which.
+        what: &'static str,
+        /// The OS error.
+        source: std::io::Error,
+    },
+}
+
+/// Options of one run beyond the configuration file.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RunOptions {
+    /// Stop after publishing this many pieces.
+    pub max_pieces: Option<u64>,
+    /// Do not start the replay again at its end.
+    pub no_loop: bool,
+}
+
+/// A running daemon.
+pub struct Daemon {
+    /// Where Modbus is served.
+    modbus_addr: SocketAddr,
+    /// The register map.
+    shared: SharedMap,
+    /// Published results, for subscribers.
+    results: broadcast::Sender<PublishedPiece>,
+    /// Asks every task to stop.
+    stop: Arc<AtomicBool>,
+    /// Set when a stop is asked for (by `shutdown` or by `max_pieces`).
+    stop_requested: watch::Sender<bool>,
+    /// The frame channel, closed at shutdown.
+    queue: Arc<FrameQueue<Acquired>>,
+    /// Frames measured, for the watchdog.
+    measured: Arc<AtomicU64>,
+    /// Threads to join.
+    acquisition: Option<std::thread::JoinHandle<()>>,
+    /// The measurement thread.
+    worker: Option<std::thread::JoinHandle<u64>>,
+    /// Tokio tasks to end after the worker.
+    tasks: Vec<tokio::task::JoinHandle<()>>,
+    /// Tells the Modbus server to stop.
+    server_stop: Option<tokio::sync::oneshot::Sender<()>>,
+}
+
+impl Daemon {
+    /// Binds the Modbus port and starts every task. Call inside a tokio runtime.
+    pub async fn start(loaded: &LoadedConfig, options: RunOptions) -> Result<Self, DaemonError> {
+        let config = &loaded.config;
+        let recording = Recording::open(&loaded.recording)?;
+        let intrinsics = recording.intrinsics();
+        let measurer = Measurer::new(&intrinsics, config.measure.clone())?;
+        let epoch = Instant::now();
+        let settings = MapSettings {
+            fifo_depth: config.plc.fifo_depth,
+            holding_read_only: config.plc.holding_read_only,
+            plc_heartbeat_timeout_ms: config.plc.plc_heartbeat_timeout_ms,
+            word_order: config.plc.word_order,
+            buffered: config.plc.buffered,
+            replay: true,
+            version: version(),
+        };
+        let shared = SharedMap {
+            map: Arc::new(Mutex::new(PlcMap::new(
+                settings,
+                Some(loaded.recipe.clone()),
+                0,
+            ))),
+            epoch,
+        };
+        let listener = tokio::net::TcpListener::bind(&config.plc.bind)
+            .await
+            .map_err(|source| DaemonError::Bind {
+                addr: config.plc.bind.clone(),
+                source,
+            })?;
+        let modbus_addr = listener.local_addr().map_err(|source| DaemonError::Bind {
+            addr: config.plc.bind.clone(),
+            source,
+        })?;
+        let (results, _) = broadcast::channel(4096);
+        let stop = Arc::new(AtomicBool::new(false));
+        let (stop_requested, _) = watch::channel(false);
+        let queue = Arc::new(FrameQueue::new(config.pipeline.channel_capacity));
+        let measured = Arc::new(AtomicU64::new(0));
+
+        let (server_stop, server_stopped) = tokio::sync::oneshot::channel::<()>();
+        let server_settings = ServerSettings {
+            unit_ids: config.plc.unit_ids.clone(),
+            max_connections: config.plc.max_connections,
+            idle_timeout: Duration::from_secs(config.plc.idle_timeout_s.max(1)),
+        };
+        let mut tasks = vec![tokio::spawn(crate::plc::server::serve(
+            listener,
+            shared.clone(),
+            server_settings,
+            async {
+                let _ = server_stopped.await;
+            },
+        ))];
+        let heartbeat_map = shared.clone();
+        let heartbeat_stop = stop.clone();
+        tasks.push(tokio::spawn(async move {
+            let mut tick = tokio::time::interval(Duration::from_millis(100));
+            while !heartbeat_stop.load(Ordering::SeqCst) {
+                tick.tick().await;
+                let now = heartbeat_map.now_ms();
+                heartbeat_map.with(|m| m.tick(now));
+            }
+        }));
+        tasks.push(tokio::spawn(watchdog(measured.clone(), stop.clone())));
+
+        let replay = config.replay.clone().ok_or_else(|| DaemonError::Thread {
+            what: "acquisition",
+            source: std::io::Error::other("no [replay] source"),
+        })?;
+        let acquisition = {
+            let (queue, stop, shared) = (queue.clone(), stop.clone(), shared.clone());
+            let dir = loaded.recording.clone();
+            let repeat = replay.repeat && !options.no_loop;
+            std::thread::Builder::new()
+                .name("acquisition".into())
+                .spawn(move || replay_frames(&dir, replay.pace, repeat, &queue, &stop, &shared))
+                .map_err(|source| DaemonError::Thread {
+                    what: "acquisition",
+                    source,
+                })?
+        };
+        let worker = {
+            let (queue, shared, results, measured) = (
+                queue.clone(),
+                shared.clone(),
+                results.clone(),
+                measured.clone(),
+            );
+            let tracker = Tracker::new(config.tracker);
+            let stop_requested = stop_requested.clone();
+            let max = options.max_pieces;
+            std::thread::Builder::new()
+                .name("measure".into())
+                .spawn(move || {
+                    let mut worker = Worker {
+                        measurer,
+                        tracker,
+                        shared,
+                        results,
+                        measured,
+                        captured: Default::default(),
+                        published: 0,
+                    };
+                    worker.run(&queue, max, &stop_requested)
+                })
+                .map_err(|source| DaemonError::Thread {
+                    what: "measure",
+                    source,
+                })?
+        };
+        tracing::info!(modbus = %modbus_addr, recording = %loaded.recording.display(), recipe = loaded.recipe.id, "treadgauge running");
+        Ok(Self {
+            modbus_addr,
+            shared,
+            results,
+            stop,
+            stop_requested,
+            queue,
+            measured,
+            acquisition: Some(acquisition),
+            worker: Some(worker),
+            tasks,
+            server_stop: Some(server_stop),
+        })
+    }
+
+    /// Where Modbus TCP is served.
+    pub fn modbus_addr(&self) -> SocketAddr {
+        self.modbus_addr
+    }
+
+    /// The register map.
+    pub fn map(&self) -> &SharedMap {
+        &self.shared
+    }
+
+    /// Results as they are published.
+    pub fn subscribe(&self) -> broadcast::Receiver<PublishedPiece> {
+        self.results.subscribe()
+    }
+
+    /// Frames measured so far.
+    pub fn frames_measured(&self) -> u64 {
+        self.measured.load(Ordering::SeqCst)
+    }
+
+    /// Resolves when a stop has been asked for (for example after `max_pieces`).
+    pub fn stop_requested(&self) -> watch::Receiver<bool> {
+        self.stop_requested.subscribe()
+    }
+
+    /// Stops acquisition, lets the worker finish the frames in the channel and the piece in
+    /// flight, then stops the server. Returns the number of pieces published.
+    pub async fn shutdown(mut self) -> u64 {
+        self.stop.store(true, Ordering::SeqCst);
+        let acquisition = self.acquisition.take();
+        let queue = self.queue.clone();
+        let worker = self.worker.take();
+        let published = tokio::task::spawn_blocking(move || {
+            if let Some(a) = acquisition {
+                let _ = a.join();
+            }
+            queue.close();
+            worker.and_then(|w| w.join().ok()).unwrap_or(0)
+        })
+        .await
+        .unwrap_or(0);
+        if let Some(tx) = self.server_stop.take() {
+            let _ = tx.send(());
+        }
+        for task in self.tasks.drain(..) {
+            task.abort();
+            let _ = task.await;
+        }
+        tracing::info!(pieces = published, "treadgauge stopped");
+        published
+    }
+}
+
+fn version() -> [u16; 3] {
+    let mut parts = env!("CARGO_PKG_VERSION")
+        .split('.')
+        .map(|p| p.parse::<u16>().unwrap_or(0));
+    [
+        parts.next().unwrap_or(0),
+        parts.next().unwrap_or(0),
+        parts.next().unwrap_or(0),
+    ]
+}
+
+/// Pings the systemd watchdog while frames are being measured; a stalled pipeline stops the
+/// pings and systemd restarts the service.
+async fn watchdog(measured: Arc<AtomicU64>, stop: Arc<AtomicBool>) {
+    let mut usec = 0;
+    if !sd_notify::watchdog_enabled(false, &mut usec) || usec == 0 {
+        return;
+    }
+    let mut tick = tokio::time::interval(Duration::from_micros(usec / 2));
+    let mut last = measured.load(Ordering::SeqCst);
+    while !stop.load(Ordering::SeqCst) {
+        tick.tick().await;
+        let now = measured.load(Ordering::SeqCst);
+        if now != last {
+            let _ = sd_notify::notify(false, &[sd_notify::NotifyState::Watchdog]);
+            last = now;
+        } else {
+            tracing::warn!("no frame measured since the last watchdog ping");
+        }
+    }
+}
+
+fn utc_us() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_micros() as u64)
+}
+
+/// The replay backend: frames at their recorded pace (dropping the oldest when the worker
+/// falls behind) or as fast as the worker takes them; looping keeps frame numbers and
+/// timestamps increasing.
+fn replay_frames(
+    dir: &std::path::Path,
+    pace: Pace,
+    repeat: bool,
+    queue: &FrameQueue<Acquired>,
+    stop: &AtomicBool,
+    shared: &SharedMap,
+) {
+    let mut index_offset = 0u64;
+    let mut time_offset = 0u64;
+    let started = Instant::now();
+    loop {
+        let recording = match Recording::open(dir) {
+            Ok(r) => r,
+            Err(err) => {
+                tracing::error!(error = %err, "replay cannot open its recording");
+                shared.with(|m| {
+                    m.set_camera(CameraState::Disconnected, 0, error_code::REPLAY_FAILED)
+                });
+                if sleep_unless(stop, Duration::from_secs(1)) {
+                    return;
+                }
+                continue;
+            }
+        };
+        let frames = match recording.frames() {
+            Ok(f) => f,
+            Err(err) => {
+                tracing::error!(error = %err, "replay cannot read its index");
+                shared.with(|m| {
+                    m.set_camera(CameraState::Disconnected, 0, error_code::REPLAY_FAILED)
+                });
+                if sleep_unless(stop, Duration::from_secs(1)) {
+                    return;
+                }
+                continue;
+            }
+        };
+        let mut last = (0u64, 0u64);
+        let mut fps_window: std::collections::VecDeque<Instant> = Default::default();
+        for frame in frames {
+            if stop.load(Ordering::SeqCst) {
+                return;
+            }
+            let frame = match frame {
+                Ok(f) => f,
+                Err(err) => {
+                    tracing::warn!(error = %err, "replay skips a damaged frame");
+                    continue;
+                }
+            };
+            let mut depth = frame.depth;
+            depth.index += index_offset;
+            depth.timestamp_us += time_offset;
+            last = (depth.index, depth.timestamp_us);
+            if pace == Pace::Recorded {
+                let due = started + Duration::from_micros(depth.timestamp_us);
+                if let Some(wait) = due.checked_duration_since(Instant::now())
+                    && sleep_unless(stop, wait)
+                {
+                    return;
+                }
+            }
+            let now = Instant::now();
+            fps_window.push_back(now);
+            while fps_window.len() > 30 {
+                fps_window.pop_front();
+            }
+            let fps_x10 = match (fps_window.front(), fps_window.len()) {
+                (Some(first), n) if n > 1 => ((n - 1) as f64 * 10.0
+                    / now.duration_since(*first).as_secs_f64().max(1e-6))
+                .round() as u16,
+                _ => 0,
+            };
+            shared.with(|m| m.set_camera(CameraState::Ok, fps_x10, error_code::NONE));
+            let item = Acquired {
+                depth,
+                at: now,
+                utc_us: utc_us(),
+            };
+            match pace {
+                Pace::Recorded => {
+                    if queue.push_drop_oldest(item) {
+                        tracing::warn!(
+                            dropped = queue.dropped(),
+                            "measurement falls behind: dropped the oldest frame"
+                        );
+                    }
+                }
+                Pace::Fast => {
+                    if !queue.push_wait(item) {
+                        return;
+                    }
+                }
+            }
+            shared.with(|m| m.set_frames_dropped(queue.dropped()));
+        }
+        if !repeat {
+            shared.with(|m| m.set_camera(CameraState::NoFrames, 0, error_code::NONE));
+            tracing::info!("replay reached the end of the recording");
+            queue.close();
+            return;
+        }
+        index_offset = last.0 + 1;
+        time_offset = last.1 + 100_000;
+    }
+}
+
+/// Sleeps up to `total`, waking early when asked to stop; true when stopping.
+fn sleep_unless(stop: &AtomicBool, total: Duration) -> bool {
+    let end = Instant::now() + total;
+    while Instant::now() < end {
+        if stop.load(Ordering::SeqCst) {
+            return true;
+        }
+        std::thread::sleep((end - Instant::now()).min(Duration::from_millis(20)));
+    }
+    stop.load(Ordering::SeqCst)
+}
+
+/// The measurement thread's state.
+struct Worker {
+    /// The pipeline.
+    measurer: Measurer,
+    /// Piece tracking; each piece carries the recipe in force when it appeared.
+    tracker: Tracker<Option<Recipe>>,
+    /// The register map.
+    shared: SharedMap,
+    /// Published results.
+    results: broadcast::Sender<PublishedPiece>,
+    /// Frames measured.
+    measured: Arc<AtomicU64>,
+    /// Acquisition times of recent frames, for latency and UTC stamps.
+    captured: std::collections::VecDeque<(u64, Instant, u64)>,
+    /// Pieces published.
+    published: u64,
+}
+
+impl Worker {
+    fn run(
+        &mut self,
+        queue: &FrameQueue<Acquired>,
+        max: Option<u64>,
+        stop_requested: &watch::Sender<bool>,
+    ) -> u64 {
+        loop {
+            match queue.pop_timeout(Duration::from_millis(200)) {
+                Pop::Item(frame) => self.frame(frame),
+                Pop::Timeout => continue,
+                Pop::Closed => break,
+            }
+            if max.is_some_and(|max| self.published >= max) {
+                let _ = stop_requested.send(true);
+            }
+        }
+        for piece in self.tracker.flush() {
+            self.publish(piece);
+        }
+        self.published
+    }
+
+    fn frame(&mut self, frame: Acquired) {
+        if !self.shared.with(|m| m.measure_enabled()) {
+            return;
+        }
+        let m = self.measurer.measure(&frame.depth);
+        self.measured.fetch_add(1, Ordering::SeqCst);
+        self.captured
+            .push_back((frame.depth.index, frame.at, frame.utc_us));
+        while self.captured.len() > 512 {
+            self.captured.pop_front();
+        }
+        let shared = self.shared.clone();
+        let pieces = self
+            .tracker
+            .push(frame.depth.index, frame.depth.timestamp_us, &m, || {
+                shared.with(|map| map.piece_boundary(true))
+            });
+        for piece in pieces {
+            self.publish(piece);
+        }
+        if !self.tracker.busy() {
+            self.shared.with(|map| {
+                map.piece_boundary(false);
+            });
+        }
+    }
+
+    fn publish(&mut self, piece: Piece<Option<Recipe>>) {
+        let (at, utc) = self
+            .captured
+            .iter()
+            .find(|(id, _, _)| *id == piece.frame_id)
+            .map_or((Instant::now(), utc_us()), |(_, at, utc)| (*at, *utc));
+        let dims = piece.fused;
+        let verdict = piece.context.as_ref().map(|r| {
+            judge_piece(
+                r,
+                dims.map(|d| d[0]),
+                dims.map(|d| d[1]),
+                dims.map(|d| d[2]),
+            )
+        });
+        let dim = |v: Option<&DimensionVerdict>| {
+            v.map_or(DimensionResult::default(), |v| DimensionResult {
+                value_um: v.value_um,
+                deviation_um: v.deviation_um,
+                deviation_cpct: v.deviation_cpct,
+                grade: u16::from(v.grade),
+                pass: v.pass,
+                too_small: v.too_small,
+                too_large: v.too_large,
+            })
+        };
+        let report = PieceReport {
+            pass: verdict.is_some_and(|v| v.pass),
+            valid: dims.is_some(),
+            length: dim(verdict.as_ref().map(|v| &v.length)),
+            width: dim(verdict.as_ref().map(|v| &v.width)),
+            thickness: dim(verdict.as_ref().map(|v| &v.thickness)),
+            overall_grade: verdict.map_or(0, |v| u16::from(v.overall_grade)),
+            quality: piece.quality,
+            quality_flags: piece.flags,
+            recipe_id: piece.context.as_ref().map_or(0, |r| r.id),
+            timestamp_us: utc,
+            frame_id: piece.frame_id as u32,
+            latency_ms: at.elapsed().as_millis().min(u128::from(u16::MAX)) as u16,
+        };
+        let busy = self.tracker.busy();
+        let published = self.shared.with(|map| {
+            let p = map.publish(report);
+            if !busy {
+                map.piece_done();
+            }
+            p
+        });
+        self.published += 1;
+        match dims {
+            Some([l, w, t]) => tracing::info!(
+                piece = published.piece_no,
+                seq = published.seq,
+                "piece {}: {l:.2} × {w:.2} × {t:.2} mm {} (grades {}/{}/{}, quality {}, {} frames)",
+                published.piece_no,
+                if report.pass { "PASS" } else { "FAIL" },
+                report.length.grade,
+                report.width.grade,
+                report.thickness.grade,
+                report.quality,
+                piece.samples.len()
+            ),
+            None => tracing::warn!(
+                piece = published.piece_no,
+                seq = published.seq,
+                "piece {}: not measured whole (partly out of view) FAIL",
+                published.piece_no
+            ),
+        }
+        let _ = self.results.send(PublishedPiece {
+            published,
+            dimensions: dims,
+            samples: piece.samples.len(),
+        });
+    }
+}

@@ -1,0 +1,218 @@
+//! The Modbus TCP server (tokio-modbus) around the register map. tokio-modbus 0.17 has hazards
+//! this module contains: each connection runs in its own task, so a decoder panic on a malformed
+//! frame costs that connection only (the daemon is never built with `panic = "abort"`);
+//! `serve()` returns on any accept error and drops every client, so it is restarted at once
+//! (results wait in the map, so none is lost); there is no idle timeout, so every connection is
+//! wrapped in one; and connections beyond a cap are refused.
+
+use std::future::{Ready, ready};
+use std::io;
+use std::net::SocketAddr;
+use std::pin::Pin;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+use std::task::{Context, Poll};
+use std::time::{Duration, Instant};
+
+use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
+use tokio::net::{TcpListener, TcpStream};
+use tokio_modbus::server::tcp::Server;
+use tokio_modbus::{ExceptionCode, Request, Response, SlaveRequest};
+
+use super::map::{Exception, PlcMap};
+
+/// Settings of the server.
+#[derive(Debug, Clone)]
+pub struct ServerSettings {
+    /// Unit ids answered; empty answers any.
+    pub unit_ids: Vec<u8>,
+    /// Most simultaneous connections.
+    pub max_connections: usize,
+    /// A connection silent for this long is closed.
+    pub idle_timeout: Duration,
+}
+
+/// The map shared between the server and the daemon's tasks, with the clock its times count from.
+#[derive(Debug, Clone)]
+pub struct SharedMap {
+    /// The register map.
+    pub map: Arc<Mutex<PlcMap>>,
+    /// Time zero of the map's milliseconds.
+    pub epoch: Instant,
+}
+
+impl SharedMap {
+    /// Milliseconds since the epoch.
+    pub fn now_ms(&self) -> u64 {
+        self.epoch.elapsed().as_millis() as u64
+    }
+
+    /// Runs `f` on the locked map. A poisoned lock (a panic while holding it) is taken over:
+    /// the map's state is plain data, always consistent between calls.
+    pub fn with<T>(&self, f: impl FnOnce(&mut PlcMap) -> T) -> T {
+        let mut guard = self
+            .map
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
+        f(&mut guard)
+    }
+}
+
+/// One connection's service.
+struct PlcService {
+    /// The map.
+    shared: SharedMap,
+    /// Allowed unit ids (empty: any).
+    unit_ids: Arc<Vec<u8>>,
+}
+
+fn exception(e: Exception) -> ExceptionCode {
+    match e {
+        Exception::IllegalFunction => ExceptionCode::IllegalFunction,
+        Exception::IllegalAddress => ExceptionCode::IllegalDataAddress,
+        Exception::IllegalValue => ExceptionCode::IllegalDataValue,
+    }
+}
+
+impl tokio_modbus::server::Service for PlcService {
+    type Request = SlaveRequest<'static>;
+    type Response = Response;
+    type Exception = ExceptionCode;
+    type Future = Ready<Result<Response, ExceptionCode>>;
+
+    fn call(&self, req: Self::Request) -> Self::Future {
+        if !self.unit_ids.is_empty() && !self.unit_ids.contains(&req.slave) {
+            return ready(Err(ExceptionCode::GatewayTargetDevice));
+        }
+        let now = self.shared.now_ms();
+        let result = self.shared.with(|map| match req.request {
+            Request::ReadInputRegisters(addr, qty) => map
+                .read_input_registers(addr, qty, now)
+                .map(Response::ReadInputRegisters),
+            Request::ReadHoldingRegisters(addr, qty) => map
+                .read_holding_registers(addr, qty, now)
+                .map(Response::ReadHoldingRegisters),
+            Request::WriteSingleRegister(addr, value) => map
+                .write_holding_registers(addr, &[value], now)
+                .map(|()| Response::WriteSingleRegister(addr, value)),
+            Request::WriteMultipleRegisters(addr, values) => map
+                .write_holding_registers(addr, &values, now)
+                .map(|()| Response::WriteMultipleRegisters(addr, values.len() as u16)),
+            Request::ReadWriteMultipleRegisters(read_addr, qty, write_addr, values) => {
+                // Checked before anything is written, so a bad read leaves the registers alone.
+                map.read_holding_registers(read_addr, qty, now)?;
+                map.write_holding_registers(write_addr, &values, now)?;
+                map.read_holding_registers(read_addr, qty, now)
+                    .map(Response::ReadWriteMultipleRegisters)
+            }
+            _ => Err(Exception::IllegalFunction),
+        });
+        ready(result.map_err(exception))
+    }
+}
+
+/// A TCP stream that fails reads after a silence, and counts itself among open connections.
+struct GuardedStream {
+    /// The connection.
+    inner: TcpStream,
+    /// Allowed silence.
+    idle: Duration,
+    /// When the silence runs out.
+    deadline: Pin<Box<tokio::time::Sleep>>,
+    /// Open connections, decremented on drop.
+    open: Arc<AtomicUsize>,
+}
+
+impl Drop for GuardedStream {
+    fn drop(&mut self) {
+        self.open.fetch_sub(1, Ordering::SeqCst);
+    }
+}
+
+impl AsyncRead for GuardedStream {
+    fn poll_read(
+        mut self: Pin<&mut Self>,
+        cx: &mut Context<'_>,
+        buf: &mut ReadBuf<'_>,
+    ) -> Poll<io::Result<()>> {
+        match Pin::new(&mut self.inner).poll_read(cx, buf) {
+            Poll::Ready(result) => {
+                let next = tokio::time::Instant::now() + self.idle;
+                self.deadline.as_mut().reset(next);
+                Poll::Ready(result)
+            }
+            Poll::Pending => match self.deadline.as_mut().poll(cx) {
+                Poll::Ready(()) => {
+                    Poll::Ready(Err(io::Error::new(io::ErrorKind::TimedOut, "idle timeout")))
+                }
+                Poll::Pending => Poll::Pending,
+            },
+        }
+    }
+}
+
+impl AsyncWrite for GuardedStream {
+    fn poll_write(
+        mut self: Pin<&mut Self>,
+        cx: &mut Context<'_>,
+        buf: &[u8],
+    ) -> Poll<io::Result<usize>> {
+        Pin::new(&mut self.inner).poll_write(cx, buf)
+    }
+    fn poll_flush(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<io::Result<()>> {
+        Pin::new(&mut self.inner).poll_flush(cx)
+    }
+    fn poll_shutdown(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<io::Result<()>> {
+        Pin::new(&mut self.inner).poll_shutdown(cx)
+    }
+}
+
+use std::future::Future as _;
+
+/// Serves the map on `listener` until `shutdown` resolves, restarting tokio-modbus's accept
+/// loop whenever it gives up.
+pub async fn serve(
+    listener: TcpListener,
+    shared: SharedMap,
+    settings: ServerSettings,
+    shutdown: impl std::future::Future<Output = ()>,
+) {
+    let server = Server::new(listener);
+    let open = Arc::new(AtomicUsize::new(0));
+    let unit_ids = Arc::new(settings.unit_ids.clone());
+    let on_connected = |stream: TcpStream, peer: SocketAddr| {
+        let open = open.clone();
+        let shared = shared.clone();
+        let unit_ids = unit_ids.clone();
+        let (max, idle) = (settings.max_connections, settings.idle_timeout);
+        async move {
+            if open.fetch_add(1, Ordering::SeqCst) >= max {
+                open.fetch_sub(1, Ordering::SeqCst);
+                tracing::warn!(%peer, max, "Modbus connection refused: too many connections");
+                return Ok(None);
+            }
+            let _ = stream.set_nodelay(true);
+            tracing::debug!(%peer, "Modbus client connected");
+            let stream = GuardedStream {
+                inner: stream,
+                idle,
+                deadline: Box::pin(tokio::time::sleep(idle)),
+                open,
+            };
+            Ok(Some((PlcService { shared, unit_ids }, stream)))
+        }
+    };
+    let on_error = |err: io::Error| tracing::info!(error = %err, "Modbus connection closed");
+    tokio::pin!(shutdown);
+    loop {
+        tokio::select! {
+            result = server.serve(&on_connected, on_error) => {
+                if let Err(err) = result {
+                    tracing::warn!(error = %err, "Modbus accept failed; restarting the server");
+                    tokio::time::sleep(Duration::from_millis(100)).await;
+                }
+            }
+            () = &mut shutdown => break,
+        }
+    }
+}

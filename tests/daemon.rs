@@ -1,0 +1,368 @@
+//! The running daemon end to end: a synthetic conveyor of 22 pieces (some out of tolerance) is
+//! replayed through it while a Modbus client in the test plays PLC, in buffered and in latest
+//! mode, with a recipe written over Modbus; plus a bad configuration and SIGTERM.
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use tokio_modbus::client::{Reader, Writer};
+use treadgauge::config::load_daemon_config;
+use treadgauge::daemon::{Daemon, RunOptions};
+use treadgauge::plc::map::{status, verdict_bits};
+use treadgauge::synth::{self, SynthOptions};
+
+const PIECES: usize = 22;
+
+/// A conveyor recording of `PIECES` aliquots, every fourth out of tolerance; the true pieces.
+fn conveyor(dir: &Path) -> (PathBuf, Vec<toml::Table>) {
+    let out = dir.join("conveyor");
+    let args = format!(
+        "unused --conveyor --fps 10 --speed-mm-s 500 --length-mm 150.17 --width-mm 37 --gap-mm 450 --pieces {PIECES} \
+         --reject-every 4 --no-color --seed 21 --compression fast"
+    );
+    let opts = SynthOptions::parse_from(args.split_whitespace()).expect("options");
+    synth::generate(&SynthOptions {
+        out: out.clone(),
+        ..opts
+    })
+    .expect("generate");
+    let rec = treadgauge::recording::Recording::open(&out).expect("open");
+    let pieces = rec.manifest().extra["pieces"]
+        .as_array()
+        .expect("pieces")
+        .iter()
+        .map(|p| p.as_table().expect("table").clone())
+        .collect();
+    (out, pieces)
+}
+
+fn write_config(dir: &Path, recording: &Path, extra_plc: &str) -> PathBuf {
+    std::fs::write(
+        dir.join("recipe.toml"),
+        "id = 1\n[length]\nnominal_mm = 150.17\n[width]\nnominal_mm = 37.0\n[thickness]\nnominal_mm = 25.98\n",
+    )
+    .expect("recipe");
+    let path = dir.join("treadgauge.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "recipe = \"recipe.toml\"\n[replay]\nrecording = \"{}\"\npace = \"fast\"\nloop = false\n\
+             [measure.disparity]\nbaseline_mm = 75.0\nsubpixel_steps = 8\n[plc]\nbind = \"127.0.0.1:0\"\nfifo_depth = 64\n{extra_plc}",
+            recording.display()
+        ),
+    )
+    .expect("config");
+    path
+}
+
+/// One result as the PLC read it.
+#[derive(Debug, Clone)]
+struct Seen {
+    seq: u16,
+    piece_no: u32,
+    verdict: u16,
+    length_um: i32,
+    width_um: i32,
+    thickness_um: i32,
+    recipe_id: u16,
+}
+
+fn i32_at(r: &[u16], k: usize) -> i32 {
+    (u32::from(r[k]) << 16 | u32::from(r[k + 1])) as i32
+}
+
+fn seen(block: &[u16]) -> Seen {
+    Seen {
+        seq: block[4],
+        piece_no: i32_at(block, 5) as u32,
+        verdict: block[7],
+        length_um: i32_at(block, 12),
+        width_um: i32_at(block, 14),
+        thickness_um: i32_at(block, 16),
+        recipe_id: block[29],
+    }
+}
+
+fn check_against_truth(results: &[Seen], pieces: &[toml::Table], from_recipe_9: Option<usize>) {
+    assert_eq!(results.len(), PIECES, "one result per piece: {results:#?}");
+    for (k, (r, truth)) in results.iter().zip(pieces).enumerate() {
+        assert_eq!(r.piece_no, k as u32 + 1, "piece_no has no gaps");
+        let f = |key: &str| truth[key].as_float().expect("float");
+        let errors = [
+            f64::from(r.length_um) / 1000.0 - f("length_mm"),
+            f64::from(r.width_um) / 1000.0 - f("width_mm"),
+            f64::from(r.thickness_um) / 1000.0 - f("thickness_mm"),
+        ];
+        assert!(r.verdict & verdict_bits::VALID != 0, "piece {k} measured");
+        assert!(
+            errors[0].abs() <= 1.0 && errors[1].abs() <= 1.0 && errors[2].abs() <= 0.3,
+            "piece {k}: errors {errors:?}"
+        );
+        let expect_pass = !truth["out_of_tolerance"].as_bool().expect("bool");
+        match from_recipe_9 {
+            Some(j) if k >= j => {
+                assert_eq!(r.recipe_id, 9, "piece {k}");
+                assert!(
+                    r.verdict & verdict_bits::PASS == 0
+                        && r.verdict & verdict_bits::TOO_NARROW != 0,
+                    "piece {k}: {r:?}"
+                );
+            }
+            _ => {
+                assert_eq!(r.recipe_id, 1, "piece {k}");
+                assert_eq!(
+                    r.verdict & verdict_bits::PASS != 0,
+                    expect_pass,
+                    "piece {k}: {r:?} truth {truth:?}"
+                );
+            }
+        }
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn buffered_handshake_one_result_per_piece_and_a_recipe_change() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (recording, pieces) = conveyor(dir.path());
+    let loaded = load_daemon_config(&write_config(dir.path(), &recording, "")).expect("config");
+    let daemon = Daemon::start(
+        &loaded,
+        RunOptions {
+            no_loop: true,
+            ..Default::default()
+        },
+    )
+    .await
+    .expect("start");
+    let mut plc = tokio_modbus::client::tcp::connect(daemon.modbus_addr())
+        .await
+        .expect("connect");
+    let first_heartbeat = plc
+        .read_input_registers(100, 1)
+        .await
+        .expect("io")
+        .expect("read")[0];
+    let mut results: Vec<Seen> = Vec::new();
+    let mut last_consumed = 0u16;
+    let mut recipe_sent_after = None;
+    let mut plc_heartbeat = 0u16;
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while results.len() < PIECES && Instant::now() < deadline {
+        let block = plc
+            .read_input_registers(100, 40)
+            .await
+            .expect("io")
+            .expect("read");
+        let (st, seq, tail) = (block[1], block[4], block[39]);
+        plc_heartbeat = plc_heartbeat.wrapping_add(1);
+        plc.write_single_register(1, plc_heartbeat)
+            .await
+            .expect("io")
+            .expect("heartbeat");
+        if st & status::RESULT_AVAILABLE != 0 && seq != last_consumed && seq == tail {
+            results.push(seen(&block));
+            last_consumed = seq;
+            plc.write_single_register(0, seq)
+                .await
+                .expect("io")
+                .expect("ack");
+            if results.len() == 6 {
+                // Recipe 9: width 38.5 mm, which every normal piece fails (−4 %). HR 10–20 in
+                // one write, HR 20 (the apply sequence) last.
+                let mut block = [0u16; 11];
+                block[0] = 9;
+                for (k, um) in [150_170u32, 38_500, 25_980].into_iter().enumerate() {
+                    (block[1 + 2 * k], block[2 + 2 * k]) = ((um >> 16) as u16, um as u16);
+                }
+                block[7..10].copy_from_slice(&[2, 2, 2]);
+                block[10] = 1;
+                plc.write_multiple_registers(10, &block)
+                    .await
+                    .expect("io")
+                    .expect("recipe");
+                let diag = plc
+                    .read_input_registers(4, 3)
+                    .await
+                    .expect("io")
+                    .expect("read");
+                assert!(diag[1] == 0 || diag[1] == 1, "recipe accepted: {diag:?}");
+                assert_eq!(diag[2], 1, "recipe_ack_seq echoes HR 20");
+                recipe_sent_after = Some(results.len());
+            }
+        } else {
+            tokio::time::sleep(Duration::from_millis(2)).await;
+        }
+    }
+    let last_heartbeat = plc
+        .read_input_registers(100, 1)
+        .await
+        .expect("io")
+        .expect("read")[0];
+    assert_ne!(first_heartbeat, last_heartbeat, "heartbeat advances");
+    let diag = plc
+        .read_input_registers(0, 40)
+        .await
+        .expect("io")
+        .expect("read");
+    assert_eq!(diag[0], 0x0100);
+    assert_eq!(diag[4], 9, "recipe 9 active");
+    assert_eq!(i32_at(&diag, 11), PIECES as i32, "pieces_total");
+    assert_eq!(i32_at(&diag, 15), 0, "no result dropped");
+    assert_eq!(diag[17], 0, "no frame dropped with fast replay");
+    // Results already queued were judged with recipe 1; from some piece on, all with recipe 9.
+    let switch = results
+        .iter()
+        .position(|r| r.recipe_id == 9)
+        .expect("recipe 9 reached a piece");
+    assert!(
+        switch >= recipe_sent_after.expect("sent"),
+        "a queued verdict is not re-judged"
+    );
+    check_against_truth(&results, &pieces, Some(switch));
+    assert_eq!(daemon.shutdown().await, PIECES as u64);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn latest_mode_shows_every_piece_to_a_fast_poller() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (recording, pieces) = conveyor(dir.path());
+    let loaded = load_daemon_config(&write_config(dir.path(), &recording, "buffered = false\n"))
+        .expect("config");
+    let daemon = Daemon::start(
+        &loaded,
+        RunOptions {
+            no_loop: true,
+            ..Default::default()
+        },
+    )
+    .await
+    .expect("start");
+    let mut plc = tokio_modbus::client::tcp::connect(daemon.modbus_addr())
+        .await
+        .expect("connect");
+    let mut results: Vec<Seen> = Vec::new();
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while results.len() < PIECES && Instant::now() < deadline {
+        // FC03 on the mirror, as a PLC limited to holding registers would read it.
+        let block = plc
+            .read_holding_registers(1100, 40)
+            .await
+            .expect("io")
+            .expect("read");
+        assert_eq!(block[1] & status::BUFFERED_MODE, 0);
+        let (seq, tail) = (block[4], block[39]);
+        if seq != 0 && seq == tail && results.last().is_none_or(|r| r.seq != seq) {
+            results.push(seen(&block));
+        }
+    }
+    check_against_truth(&results, &pieces, None);
+    daemon.shutdown().await;
+}
+
+#[test]
+fn a_bad_config_is_rejected_with_its_line() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("bad.toml");
+    std::fs::write(
+        &path,
+        "recipe = \"r.toml\"\n[replay]\nrecording = \"x\"\n[plc]\nfifo = 3\n",
+    )
+    .expect("write");
+    let err = load_daemon_config(&path).expect_err("rejected").to_string();
+    assert!(
+        err.contains("bad.toml") && err.contains("line 5") && err.contains("fifo"),
+        "{err}"
+    );
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_treadgauge"))
+        .arg("check-config")
+        .arg(&path)
+        .output()
+        .expect("run");
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("line 5"));
+    let demo = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/demo.toml");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_treadgauge"))
+        .arg("check-config")
+        .arg(&demo)
+        .output()
+        .expect("run");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn sigterm_finishes_the_piece_in_flight_and_exits_cleanly() {
+    let demo = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/demo.toml");
+    let dir = tempfile::tempdir().expect("tempdir");
+    // The demo configuration on a free port.
+    let text = std::fs::read_to_string(&demo)
+        .expect("demo")
+        .replace("127.0.0.1:5020", "127.0.0.1:0");
+    let text = text.replace(
+        "recipe-aliquot.toml",
+        &Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("config/recipe-aliquot.toml")
+            .display()
+            .to_string(),
+    );
+    let text = text.replace(
+        "../tests/data/demo",
+        &Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/data/demo")
+            .display()
+            .to_string(),
+    );
+    let config = dir.path().join("demo.toml");
+    std::fs::write(&config, text).expect("write");
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_treadgauge"))
+        .args(["run", "--config"])
+        .arg(&config)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    // Piece 1 is published about 2.1 s in; stop while piece 2 is in view.
+    std::thread::sleep(Duration::from_millis(2600));
+    let status = std::process::Command::new("kill")
+        .arg("-TERM")
+        .arg(child.id().to_string())
+        .status()
+        .expect("kill");
+    assert!(status.success());
+    let out = child.wait_with_output().expect("wait");
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "exit status {:?}: {log}", out.status);
+    assert!(
+        log.contains("SIGTERM: finishing the piece in flight"),
+        "{log}"
+    );
+    assert!(
+        log.contains("piece 2:"),
+        "the piece in flight is published: {log}"
+    );
+    assert!(log.contains("treadgauge stopped"), "{log}");
+}
+
+#[test]
+fn the_production_example_fits_the_schema_and_its_defaults() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/treadgauge.toml");
+    let config: treadgauge::config::DaemonConfig =
+        treadgauge::config::load_toml(&path).expect("schema");
+    // The file documents the defaults: they must be the defaults.
+    assert_eq!(
+        config.measure,
+        treadgauge::measure::MeasureConfig {
+            disparity: config.measure.disparity,
+            ..Default::default()
+        }
+    );
+    assert_eq!(config.tracker, treadgauge::track::TrackerConfig::default());
+    assert_eq!(config.plc.fifo_depth, 32);
+    // The recording it names does not exist on a development machine: a clear error.
+    let err = load_daemon_config(&path)
+        .expect_err("no recording here")
+        .to_string();
+    assert!(err.contains("replay.recording"), "{err}");
+}
