@@ -180,7 +180,7 @@ impl Default for PlcConfig {
 #[derive(Debug, Clone, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LogConfig {
-    /// `text` for people, `json` for collectors.
+    /// `text` for people, `json` for collectors, `journald` for the systemd journal.
     #[serde(default)]
     pub format: LogFormat,
     /// A tracing filter, e.g. `info` or `treadgauge=debug`.
@@ -206,6 +206,8 @@ pub enum LogFormat {
     Text,
     /// One JSON object per line.
     Json,
+    /// Native journald entries (fields kept), for the systemd service.
+    Journald,
 }
 
 fn default_true() -> bool {

@@ -58,16 +58,33 @@ fn main() -> ExitCode {
     }
 }
 
-fn init_logging(log: &treadgauge::config::LogConfig) {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+fn filter_for(log: &treadgauge::config::LogConfig) -> tracing_subscriber::EnvFilter {
+    tracing_subscriber::EnvFilter::try_from_default_env()
         .or_else(|_| tracing_subscriber::EnvFilter::try_new(&log.level))
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"))
+}
+
+fn init_logging(log: &treadgauge::config::LogConfig) {
     let builder = tracing_subscriber::fmt()
-        .with_env_filter(filter)
+        .with_env_filter(filter_for(log))
         .with_writer(std::io::stderr);
     match log.format {
         treadgauge::config::LogFormat::Json => builder.json().init(),
         treadgauge::config::LogFormat::Text => builder.init(),
+        treadgauge::config::LogFormat::Journald => {
+            use tracing_subscriber::layer::SubscriberExt as _;
+            use tracing_subscriber::util::SubscriberInitExt as _;
+            match tracing_journald::layer() {
+                Ok(journald) => tracing_subscriber::registry()
+                    .with(filter_for(log))
+                    .with(journald)
+                    .init(),
+                Err(err) => {
+                    builder.init();
+                    tracing::warn!(error = %err, "journald is not reachable; logging to stderr");
+                }
+            }
+        }
     }
 }
 

@@ -86,6 +86,8 @@ pub struct Piece<R> {
     pub timestamp_us: u64,
     /// Frames the piece was seen in.
     pub frames_seen: u32,
+    /// The last frame the piece was seen in.
+    pub last_frame: u64,
 }
 
 #[derive(Debug, Clone)]
@@ -270,6 +272,7 @@ fn finish<R>(t: Track<R>, min_whole: usize) -> Piece<R> {
             timestamp_us: t.samples.last().map_or(t.last_us, |s| s.timestamp_us),
             samples: t.samples,
             frames_seen: t.frames_seen,
+            last_frame: t.last_frame,
         };
     }
     let fused = [
@@ -297,6 +300,7 @@ fn finish<R>(t: Track<R>, min_whole: usize) -> Piece<R> {
         frame_id: representative.frame_id,
         timestamp_us: representative.timestamp_us,
         frames_seen: t.frames_seen,
+        last_frame: t.last_frame,
         samples: t.samples,
     }
 }

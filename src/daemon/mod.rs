@@ -44,6 +44,9 @@ pub struct PublishedPiece {
     pub dimensions: Option<[f64; 3]>,
     /// Whole-in-view frames fused.
     pub samples: usize,
+    /// From the acquisition of the last frame the piece was seen in to publication, ms: how
+    /// long after a piece leaves the view its verdict is in the registers.
+    pub after_last_frame_ms: f64,
 }
 
 /// What can stop the daemon from starting.
@@ -98,6 +101,8 @@ pub struct Daemon {
     queue: Arc<FrameQueue<Acquired>>,
     /// Frames measured, for the watchdog.
     measured: Arc<AtomicU64>,
+    /// Acquisition to measurement done, µs, of recent frames.
+    frame_latency_us: Arc<Mutex<std::collections::VecDeque<u32>>>,
     /// Threads to join.
     acquisition: Option<std::thread::JoinHandle<()>>,
     /// The measurement thread.
@@ -191,7 +196,9 @@ impl Daemon {
                     source,
                 })?
         };
+        let frame_latency_us: Arc<Mutex<std::collections::VecDeque<u32>>> = Default::default();
         let worker = {
+            let frame_latency_us = frame_latency_us.clone();
             let (queue, shared, results, measured) = (
                 queue.clone(),
                 shared.clone(),
@@ -212,6 +219,7 @@ impl Daemon {
                         measured,
                         captured: Default::default(),
                         published: 0,
+                        frame_latency_us: frame_latency_us.clone(),
                     };
                     worker.run(&queue, max, &stop_requested)
                 })
@@ -229,6 +237,7 @@ impl Daemon {
             stop_requested,
             queue,
             measured,
+            frame_latency_us,
             acquisition: Some(acquisition),
             worker: Some(worker),
             tasks,
@@ -249,6 +258,16 @@ impl Daemon {
     /// Results as they are published.
     pub fn subscribe(&self) -> broadcast::Receiver<PublishedPiece> {
         self.results.subscribe()
+    }
+
+    /// Acquisition-to-measured times of the most recent frames (up to 10 000), µs.
+    pub fn frame_latencies_us(&self) -> Vec<u32> {
+        self.frame_latency_us
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .iter()
+            .copied()
+            .collect()
     }
 
     /// Frames measured so far.
@@ -466,6 +485,8 @@ struct Worker {
     captured: std::collections::VecDeque<(u64, Instant, u64)>,
     /// Pieces published.
     published: u64,
+    /// Acquisition to measurement done, µs, of recent frames.
+    frame_latency_us: Arc<Mutex<std::collections::VecDeque<u32>>>,
 }
 
 impl Worker {
@@ -497,6 +518,16 @@ impl Worker {
         }
         let m = self.measurer.measure(&frame.depth);
         self.measured.fetch_add(1, Ordering::SeqCst);
+        {
+            let mut latencies = self
+                .frame_latency_us
+                .lock()
+                .unwrap_or_else(|p| p.into_inner());
+            latencies.push_back(frame.at.elapsed().as_micros().min(u128::from(u32::MAX)) as u32);
+            if latencies.len() > 10_000 {
+                latencies.pop_front();
+            }
+        }
         self.captured
             .push_back((frame.depth.index, frame.at, frame.utc_us));
         while self.captured.len() > 512 {
@@ -559,13 +590,20 @@ impl Worker {
             latency_ms: at.elapsed().as_millis().min(u128::from(u16::MAX)) as u16,
         };
         let busy = self.tracker.busy();
-        let published = self.shared.with(|map| {
+        let (published, overflowed) = self.shared.with(|map| {
+            let dropped_before = map.results_dropped();
             let p = map.publish(report);
             if !busy {
                 map.piece_done();
             }
-            p
+            (p, map.results_dropped() != dropped_before)
         });
+        if overflowed {
+            tracing::warn!(
+                piece = published.piece_no,
+                "results FIFO full: the oldest unacknowledged result was dropped (status b6)"
+            );
+        }
         self.published += 1;
         match dims {
             Some([l, w, t]) => tracing::info!(
@@ -587,10 +625,16 @@ impl Worker {
                 published.piece_no
             ),
         }
+        let after_last_frame_ms = self
+            .captured
+            .iter()
+            .find(|(id, _, _)| *id == piece.last_frame)
+            .map_or(0.0, |(_, at, _)| at.elapsed().as_secs_f64() * 1e3);
         let _ = self.results.send(PublishedPiece {
             published,
             dimensions: dims,
             samples: piece.samples.len(),
+            after_last_frame_ms,
         });
     }
 }

@@ -402,6 +402,11 @@ impl PlcMap {
         }
     }
 
+    /// Results dropped from the full FIFO since counters were cleared.
+    pub fn results_dropped(&self) -> u32 {
+        self.results_dropped
+    }
+
     /// Unacknowledged results (buffered mode).
     pub fn buffered_count(&self) -> usize {
         if self.buffered() { self.fifo.len() } else { 0 }

@@ -1,0 +1,109 @@
+//! A measured run of the daemon: frame-to-verdict latency in the registers at 30 fps replay
+//! (IR 138, p50/p99 over the pieces), and Modbus requests per second served on loopback to 16
+//! concurrent clients. `cargo bench --bench daemon`.
+
+use std::time::{Duration, Instant};
+
+use tokio_modbus::client::Reader;
+use treadgauge::config::load_daemon_config;
+use treadgauge::daemon::{Daemon, RunOptions};
+use treadgauge::synth::{self, SynthOptions};
+
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
+}
+
+fn main() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("belt30");
+    let args = "bench --conveyor --fps 30 --speed-mm-s 300 --length-mm 150.17 --width-mm 37 --gap-mm 250 --pieces 10 \
+                --reject-every 4 --no-color --seed 5 --compression fast";
+    let opts = SynthOptions::parse_from(args.split_whitespace()).expect("options");
+    let made = synth::generate(&SynthOptions {
+        out: out.clone(),
+        ..opts
+    })
+    .expect("generate");
+    println!("recording: {} frames at 30 fps, 10 pieces", made.frames);
+    let recipe = dir.path().join("recipe.toml");
+    std::fs::write(&recipe, "[length]\nnominal_mm = 150.17\n[width]\nnominal_mm = 37\n[thickness]\nnominal_mm = 25.98\n").expect("recipe");
+    let config = dir.path().join("bench.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "recipe = \"recipe.toml\"\n[replay]\nrecording = \"{}\"\npace = \"recorded\"\nloop = false\n\
+             [measure.disparity]\nbaseline_mm = 75.0\nsubpixel_steps = 8\n[plc]\nbind = \"127.0.0.1:0\"\nfifo_depth = 64\n",
+            out.display()
+        ),
+    )
+    .expect("config");
+    let loaded = load_daemon_config(&config).expect("config");
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .expect("runtime");
+    runtime.block_on(async {
+        let daemon = Daemon::start(&loaded, RunOptions { no_loop: true, ..Default::default() }).await.expect("start");
+        let mut results = daemon.subscribe();
+        let mut latencies = Vec::new();
+        let mut behind_last_frame = Vec::new();
+        while latencies.len() < 10 {
+            match tokio::time::timeout(Duration::from_secs(30), results.recv()).await {
+                Ok(Ok(p)) => {
+                    latencies.push(f64::from(p.published.report.latency_ms));
+                    behind_last_frame.push(p.after_last_frame_ms);
+                }
+                _ => break,
+            }
+        }
+        latencies.sort_by(f64::total_cmp);
+        let dropped = daemon.map().with(|m| m.input_registers(0)[17]);
+        println!(
+            "frame to verdict in the registers (IR 138, from the frame the verdict rests on), {} pieces: p50 {:.0} ms, p99 {:.0} ms; frames dropped {dropped}",
+            latencies.len(),
+            percentile(&latencies, 0.5),
+            percentile(&latencies, 0.99)
+        );
+        behind_last_frame.sort_by(f64::total_cmp);
+        println!(
+            "piece leaves the view to verdict in the registers: p50 {:.0} ms, p99 {:.0} ms (tracker waits {} frames)",
+            percentile(&behind_last_frame, 0.5),
+            percentile(&behind_last_frame, 0.99),
+            loaded.config.tracker.lost_frames
+        );
+        let mut frames: Vec<f64> = daemon.frame_latencies_us().into_iter().map(|us| f64::from(us) / 1e3).collect();
+        frames.sort_by(f64::total_cmp);
+        println!(
+            "frame acquired to measured, {} frames: p50 {:.1} ms, p99 {:.1} ms",
+            frames.len(),
+            percentile(&frames, 0.5),
+            percentile(&frames, 0.99)
+        );
+
+        // Throughput: 16 clients reading the 40-register result block as fast as they can.
+        let addr = daemon.modbus_addr();
+        let run_for = Duration::from_secs(3);
+        let started = Instant::now();
+        let clients: Vec<_> = (0..16)
+            .map(|_| {
+                tokio::spawn(async move {
+                    let mut ctx = tokio_modbus::client::tcp::connect(addr).await.expect("connect");
+                    let mut n = 0u64;
+                    while started.elapsed() < run_for {
+                        ctx.read_input_registers(100, 40).await.expect("io").expect("read");
+                        n += 1;
+                    }
+                    n
+                })
+            })
+            .collect();
+        let mut total = 0;
+        for c in clients {
+            total += c.await.expect("client");
+        }
+        let secs = started.elapsed().as_secs_f64();
+        println!("Modbus: 16 concurrent clients, {total} reads of IR 100-139 in {secs:.1} s = {:.0} requests/s", total as f64 / secs);
+        daemon.shutdown().await;
+    });
+}

@@ -1,0 +1,164 @@
+#!/usr/bin/env python3
+"""Drives the running daemon with Modbus clients that no one here wrote (pymodbus, mbpoll) and
+with raw malformed frames, then stops it with SIGTERM. Run by .ci/run after the cargo tests:
+
+    python3 tests/plc_clients.py target/release/treadgauge
+
+Prints one line per check and a closing 'N passed, M failed'; exits non-zero on any failure.
+"""
+import os
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+
+from pymodbus.client import ModbusTcpClient
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PORT = 15020
+results = {"passed": 0, "failed": 0}
+
+
+def check(name, ok, detail=""):
+    results["passed" if ok else "failed"] += 1
+    print(("ok   " if ok else "FAIL ") + name + (f": {detail}" if detail and not ok else ""))
+
+
+def client():
+    c = ModbusTcpClient("127.0.0.1", port=PORT, timeout=3)
+    assert c.connect(), "cannot connect"
+    return c
+
+
+def int32(regs):
+    return ModbusTcpClient.convert_from_registers(regs, data_type=ModbusTcpClient.DATATYPE.INT32, word_order="big")
+
+
+def raw_exchange(frame, expect_reply=True):
+    """Sends raw bytes on a fresh connection; returns what came back (b'' when closed)."""
+    with socket.create_connection(("127.0.0.1", PORT), timeout=3) as s:
+        s.sendall(frame)
+        try:
+            return s.recv(260) if expect_reply else b""
+        except (socket.timeout, ConnectionResetError):
+            return b""
+
+
+def mbap(pdu, unit=1, tid=7):
+    return struct.pack(">HHHB", tid, 0, len(pdu) + 1, unit) + pdu
+
+
+def still_serving():
+    c = client()
+    rr = c.read_input_registers(0, count=1)
+    c.close()
+    return not rr.isError() and rr.registers[0] == 0x0100
+
+
+def main():
+    binary = sys.argv[1] if len(sys.argv) > 1 else os.path.join(ROOT, "target/release/treadgauge")
+    with tempfile.TemporaryDirectory() as tmp:
+        config = os.path.join(tmp, "treadgauge.toml")
+        with open(config, "w") as f:
+            f.write(f'recipe = "{ROOT}/config/recipe-aliquot.toml"\n'
+                    f'[replay]\nrecording = "{ROOT}/tests/data/demo"\npace = "recorded"\nloop = true\n'
+                    f'[measure.disparity]\nbaseline_mm = 75.0\nsubpixel_steps = 8\n'
+                    f'[plc]\nbind = "127.0.0.1:{PORT}"\n')
+        log = open(os.path.join(tmp, "daemon.log"), "w+")
+        daemon = subprocess.Popen([binary, "run", "--config", config], stderr=log)
+        try:
+            run_checks(daemon)
+        finally:
+            if daemon.poll() is None:
+                daemon.send_signal(signal.SIGTERM)
+                try:
+                    code = daemon.wait(timeout=20)
+                except subprocess.TimeoutExpired:
+                    daemon.kill()
+                    code = None
+                check("SIGTERM: clean exit", code == 0, f"exit {code}")
+            log.seek(0)
+            text = log.read()
+            check("daemon log has one line per piece", "piece 1:" in text and "PASS" in text, text[-2000:])
+    print(f"{results['passed']} passed, {results['failed']} failed")
+    return 1 if results["failed"] else 0
+
+
+def run_checks(daemon):
+    deadline = time.time() + 20
+    while time.time() < deadline:
+        try:
+            if still_serving():
+                break
+        except Exception:
+            time.sleep(0.2)
+    check("daemon serves map_version 0x0100", still_serving())
+
+    # pymodbus as the PLC: three results, read in one request, decoded ABCD, acknowledged.
+    c = client()
+    consumed, got = 0, []
+    deadline = time.time() + 30
+    hb = 0
+    while len(got) < 3 and time.time() < deadline:
+        hb += 1
+        c.write_register(1, hb)
+        rr = c.read_input_registers(100, count=40)
+        if rr.isError():
+            check("read result block", False, str(rr))
+            break
+        r = rr.registers
+        if r[1] & 0b10 and r[4] != consumed and r[4] == r[39]:
+            got.append((r[4], int32(r[5:7]), r[7], int32(r[12:14]), int32(r[14:16]), int32(r[16:18])))
+            consumed = r[4]
+            c.write_register(0, consumed)
+        else:
+            time.sleep(0.05)
+    check("pymodbus: three results arrive", len(got) == 3, str(got))
+    check("pymodbus: piece_no counts 1, 2, 3", [g[1] for g in got] == [1, 2, 3], str(got))
+    dims_ok = all(abs(g[3] - 150_000) < 8_000 and abs(g[4] - 37_000) < 1_000 and abs(g[5] - 26_000) < 500 for g in got)
+    check("pymodbus: int32 ABCD dimensions decode to ~150 x 37 x 26 mm", dims_ok, str(got))
+    check("pymodbus: third piece fails (4 % too long), first two pass",
+          [bool(g[2] & 1) for g in got] == [True, True, False], str(got))
+    echo = c.read_input_registers(7, count=1).registers[0]
+    check("pymodbus: result_ack_echo shows the last acknowledge", echo == consumed, f"{echo} vs {consumed}")
+    mirror = c.read_holding_registers(1000, count=40)
+    check("pymodbus: FC03 mirror of IR 0-39", not mirror.isError() and mirror.registers[0] == 0x0100)
+    rr = c.read_input_registers(50, count=1)
+    check("exception 02 for an address outside the map", rr.isError() and rr.exception_code == 2, str(rr))
+    # pymodbus will not send more than 125 registers, so this one goes raw.
+    reply = raw_exchange(mbap(bytes([0x04, 0, 100, 0, 126])))
+    check("exception 03 for a quantity over 125", reply[7:9] == bytes([0x84, 0x03]), reply.hex())
+    rr = c.write_register(1000, 1)
+    check("exception 02 for a write to a mirror", rr.isError() and rr.exception_code == 2, str(rr))
+    rr = c.write_register(3, 9)
+    check("exception 03 for an unknown command", rr.isError() and rr.exception_code == 3, str(rr))
+    rr = c.read_coils(0, count=1)
+    check("exception 01 for an unsupported function", rr.isError() and rr.exception_code == 1, str(rr))
+    c.close()
+
+    # mbpoll, another independent client.
+    out = subprocess.run(["mbpoll", "-m", "tcp", "-p", str(PORT), "-a", "1", "-0", "-r", "0", "-c", "1", "-t", "3", "-1", "127.0.0.1"],
+                         capture_output=True, text=True, timeout=20)
+    check("mbpoll: FC04 reads map_version 256", out.returncode == 0 and "[0]: \t256" in out.stdout, out.stdout + out.stderr)
+    out = subprocess.run(["mbpoll", "-m", "tcp", "-p", str(PORT), "-a", "1", "-0", "-r", "1100", "-c", "40", "-t", "4", "-1", "127.0.0.1"],
+                         capture_output=True, text=True, timeout=20)
+    check("mbpoll: FC03 reads the 40-register result mirror", out.returncode == 0 and "[1139]:" in out.stdout, out.stdout + out.stderr)
+
+    # Raw malformed frames: each costs at most its own connection.
+    raw_exchange(mbap(bytes([0x0F, 0, 0, 0x01, 0x00, 0x01, 0xFF])))  # FC15: quantity 256 > 8 × 1 byte
+    check("after a malformed FC15 frame the daemon serves another connection", still_serving())
+    raw_exchange(mbap(bytes([0x10, 0, 0, 0x80, 0x00, 0x00])))  # FC16 with quantity 0x8000
+    check("after an FC16 with quantity 0x8000 the daemon serves another connection", still_serving())
+    raw_exchange(b"\x00\x01\x00\x00\x00\x02", expect_reply=False)  # truncated MBAP header
+    raw_exchange(os.urandom(64), expect_reply=False)
+    check("after truncated and random bytes the daemon serves another connection", still_serving())
+    reply = raw_exchange(mbap(bytes([0x04, 0, 100, 0, 40]), unit=77))
+    check("any unit id is answered by default", len(reply) == 9 + 80, reply.hex())
+    check("daemon process still alive", daemon.poll() is None)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
