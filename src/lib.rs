@@ -25,6 +25,7 @@ pub mod pcd;
 pub mod plc;
 pub mod ply;
 pub mod preview;
+pub mod psnr;
 pub mod recording;
 pub mod report;
 pub mod synth;

@@ -13,6 +13,7 @@
 
 pub mod deproject;
 pub mod edges;
+pub mod icp;
 pub mod plane;
 pub mod ransac;
 pub mod rect;
