@@ -366,3 +366,54 @@ fn the_production_example_fits_the_schema_and_its_defaults() {
         .to_string();
     assert!(err.contains("replay.recording"), "{err}");
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn connection_cap_idle_timeout_and_unit_allow_list() {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let dir = tempfile::tempdir().expect("tempdir");
+    let demo = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/demo");
+    let config = write_config(
+        dir.path(),
+        &demo,
+        "max_connections = 2\nidle_timeout_s = 1\nunit_ids = [1]\n",
+    );
+    let loaded = load_daemon_config(&config).expect("config");
+    let daemon = Daemon::start(&loaded, RunOptions::default())
+        .await
+        .expect("start");
+    let addr = daemon.modbus_addr();
+    let read_ir0 = |unit: u8| [0u8, 1, 0, 0, 0, 6, unit, 0x04, 0, 0, 0, 1];
+    let mut a = tokio::net::TcpStream::connect(addr).await.expect("a");
+    let mut b = tokio::net::TcpStream::connect(addr).await.expect("b");
+    let mut reply = [0u8; 64];
+    a.write_all(&read_ir0(1)).await.expect("write");
+    let n = a.read(&mut reply).await.expect("read");
+    assert_eq!(
+        &reply[7..n],
+        &[0x04, 2, 0x01, 0x00],
+        "allowed unit answered"
+    );
+    b.write_all(&read_ir0(2)).await.expect("write");
+    let n = b.read(&mut reply).await.expect("read");
+    assert_eq!(&reply[7..n], &[0x84, 0x0B], "other unit: exception 0x0B");
+    // A third connection is refused: closed without an answer.
+    let mut c = tokio::net::TcpStream::connect(addr).await.expect("c");
+    let _ = c.write_all(&read_ir0(1)).await;
+    let n = tokio::time::timeout(Duration::from_secs(3), c.read(&mut reply))
+        .await
+        .expect("closed in time")
+        .unwrap_or(0);
+    assert_eq!(n, 0, "over the cap: closed");
+    // After a second of silence both are closed, and a new connection is served again.
+    tokio::time::sleep(Duration::from_millis(1600)).await;
+    let n = tokio::time::timeout(Duration::from_secs(3), a.read(&mut reply))
+        .await
+        .expect("closed in time")
+        .unwrap_or(0);
+    assert_eq!(n, 0, "idle connection closed");
+    let mut d = tokio::net::TcpStream::connect(addr).await.expect("d");
+    d.write_all(&read_ir0(1)).await.expect("write");
+    let n = d.read(&mut reply).await.expect("read");
+    assert_eq!(&reply[7..n], &[0x04, 2, 0x01, 0x00]);
+    daemon.shutdown().await;
+}
