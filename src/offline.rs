@@ -153,6 +153,8 @@ struct FrameRecord<'a> {
     thickness_mm: Option<f64>,
     pass: Option<bool>,
     grades: Option<Grades>,
+    deviations_um: Option<[Option<i32>; 3]>,
+    deviations_cpct: Option<[Option<i16>; 3]>,
     overall_grade: Option<u8>,
     quality: u16,
     flags: Vec<&'static str>,
@@ -368,6 +370,20 @@ pub fn run(options: &MeasureOptions, out: &mut dyn Write) -> Result<MeasureSumma
                     length: v.length.grade,
                     width: v.width.grade,
                     thickness: v.thickness.grade,
+                }),
+                deviations_um: verdict.map(|v| {
+                    [
+                        v.length.deviation_um,
+                        v.width.deviation_um,
+                        v.thickness.deviation_um,
+                    ]
+                }),
+                deviations_cpct: verdict.map(|v| {
+                    [
+                        v.length.deviation_cpct,
+                        v.width.deviation_cpct,
+                        v.thickness.deviation_cpct,
+                    ]
                 }),
                 overall_grade: verdict.map(|v| v.overall_grade),
                 quality: m.quality,
