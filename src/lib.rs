@@ -12,6 +12,7 @@
 //! - [`verdict`]: recipes, tolerance grades, pass/fail.
 //! - [`offline`]: `treadgauge measure`, the pipeline over a recording with its outputs.
 //! - [`pcd`]: PCL point-cloud files, for checks on real data.
+//! - [`scale`]: `treadgauge check-scale`, the depth correction from gauge blocks.
 //! - [`info`]: the readable summary of a recording.
 //! - [`preview`], [`report`], [`ply`]: pictures and clouds for people and viewers.
 
@@ -28,6 +29,7 @@ pub mod preview;
 pub mod psnr;
 pub mod recording;
 pub mod report;
+pub mod scale;
 pub mod synth;
 pub mod track;
 pub mod verdict;

@@ -34,6 +34,8 @@ enum Command {
         #[arg(long)]
         no_loop: bool,
     },
+    /// Measure gauge blocks of known thickness and derive the depth scale correction.
+    CheckScale(Box<treadgauge::scale::CheckScaleOptions>),
     /// Check a configuration file (and the recipe and recording it names) without running.
     CheckConfig {
         /// The configuration file.
@@ -133,6 +135,9 @@ fn run(command: Command) -> anyhow::Result<()> {
                 .enable_all()
                 .build()?;
             runtime.block_on(serve(loaded, options))?;
+        }
+        Command::CheckScale(options) => {
+            treadgauge::scale::run(&options)?;
         }
         Command::CheckConfig { config } => {
             let loaded = treadgauge::config::load_daemon_config(&config)?;

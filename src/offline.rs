@@ -58,6 +58,34 @@ pub struct MeasureOptions {
     /// Do not snap depth onto disparity levels even when the recording describes its sensor.
     #[arg(long)]
     pub no_snap: bool,
+    /// Depth correction from `check-scale`: reported / true depth.
+    #[arg(long, default_value_t = 1.0)]
+    pub depth_scale: f64,
+    /// Depth correction from `check-scale`: offset, mm.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub depth_offset_mm: f64,
+}
+
+impl MeasureOptions {
+    /// The defaults of `measure` for a recording, with an optional sensor baseline.
+    pub fn for_recording(recording: &Path, baseline_mm: Option<f64>) -> Self {
+        Self {
+            recording: recording.to_owned(),
+            recipe: None,
+            roi: None,
+            json: false,
+            no_timings: true,
+            dump: None,
+            report: None,
+            report_frame: None,
+            sor: SorMethod::Grid,
+            baseline_mm,
+            subpixel: 8,
+            no_snap: false,
+            depth_scale: 1.0,
+            depth_offset_mm: 0.0,
+        }
+    }
 }
 
 fn parse_roi(text: &str) -> Result<RoiShape, String> {
@@ -235,6 +263,8 @@ pub fn measure_config(recording: &Recording, options: &MeasureOptions) -> Measur
     let mut config = MeasureConfig {
         roi: options.roi.clone(),
         sor_method: options.sor,
+        depth_scale: options.depth_scale,
+        depth_offset_mm: options.depth_offset_mm,
         ..MeasureConfig::default()
     };
     if options.no_snap {

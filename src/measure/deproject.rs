@@ -163,11 +163,17 @@ pub struct DepthLut {
 
 impl DepthLut {
     /// The plain conversion `count × unit_mm`, or the snapped one for `model` and focal
-    /// length `focal_px`.
-    pub fn new(unit_mm: f64, snap: Option<(DisparityModel, f64)>) -> Self {
+    /// length `focal_px`; then the depth correction (reported − offset) / scale. The sensor's
+    /// levels lie at scale × f·b·steps / k, since a scale error comes from its own conversion.
+    pub fn new(
+        unit_mm: f64,
+        snap: Option<(DisparityModel, f64)>,
+        scale: f64,
+        offset_mm: f64,
+    ) -> Self {
         let mut table: Vec<f64> = (0..=u16::MAX).map(|c| f64::from(c) * unit_mm).collect();
         if let Some((model, focal_px)) = snap {
-            let fb = focal_px * model.baseline_mm;
+            let fb = focal_px * model.baseline_mm * scale;
             let steps = f64::from(model.subpixel_steps.max(1));
             for (count, value) in table.iter_mut().enumerate().skip(1) {
                 // Every disparity level k/steps whose depth rounds to this count.
@@ -183,6 +189,11 @@ impl DepthLut {
                 if !levels.is_empty() {
                     *value = levels.iter().sum::<f64>() / levels.len() as f64;
                 }
+            }
+        }
+        if scale != 1.0 || offset_mm != 0.0 {
+            for value in table.iter_mut().skip(1) {
+                *value = (*value - offset_mm) / scale;
             }
         }
         Self { table }
@@ -221,13 +232,15 @@ mod tests {
             projector: ProjectorSide::Right,
         };
         let f = 572.5725820812426;
-        let lut = DepthLut::new(1.0, Some((model, f)));
+        let lut = DepthLut::new(1.0, Some((model, f)), 1.0, 0.0);
         // Level k = 491 (disparity 61.375 px) lies at 699.656… mm, which rounds to 700.
         let level = f * 75.0 * 8.0 / 491.0;
         assert_eq!(level.round(), 700.0);
         assert!((lut.mm(700) - level).abs() < 1e-9);
         assert_eq!(lut.mm(0), 0.0);
-        let plain = DepthLut::new(0.1, None);
+        let plain = DepthLut::new(0.1, None, 1.0, 0.0);
+        let corrected = DepthLut::new(1.0, None, 1.01, 2.0);
+        assert!((corrected.mm(709) - 700.0).abs() < 1e-9);
         assert!((plain.mm(7000) - 700.0).abs() < 1e-9);
     }
 }

@@ -77,6 +77,13 @@ pub struct MeasureConfig {
     /// The sensor's disparity model; when given, depth is snapped onto disparity levels.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub disparity: Option<DisparityModel>,
+    /// Depth correction: true depth = (reported − `depth_offset_mm`) / `depth_scale`, as
+    /// `treadgauge check-scale` derives it from gauge blocks.
+    #[serde(default = "default_depth_scale")]
+    pub depth_scale: f64,
+    /// Depth offset of the correction, mm.
+    #[serde(default)]
+    pub depth_offset_mm: f64,
     /// A taught belt plane `[a, b, c, d]` (a·x + b·y + c·z + d = 0, camera frame, mm) used
     /// instead of searching for the belt.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -88,6 +95,9 @@ fn default_height_threshold_mm() -> f64 {
 }
 fn default_min_piece_area_mm2() -> f64 {
     400.0
+}
+fn default_depth_scale() -> f64 {
+    1.0
 }
 fn default_ransac_iterations() -> u32 {
     500
@@ -124,6 +134,8 @@ impl Default for MeasureConfig {
             sor_method: SorMethod::default(),
             running_direction: default_running_direction(),
             disparity: None,
+            depth_scale: default_depth_scale(),
+            depth_offset_mm: 0.0,
             belt_plane: None,
         }
     }
@@ -382,6 +394,12 @@ impl Measurer {
                 format!("must be 2…{}", sor::MAX_GRID_NEIGHBOURS),
             );
         }
+        if !(0.5..=2.0).contains(&config.depth_scale) || !config.depth_offset_mm.is_finite() {
+            return err(
+                "depth_scale",
+                "must lie within 0.5–2.0, with a finite depth_offset_mm".into(),
+            );
+        }
         if config.ransac_iterations == 0 {
             return err("ransac_iterations", "must be at least 1".into());
         }
@@ -421,7 +439,12 @@ impl Measurer {
             fy_px: intrinsics.fy,
             rays: RayTable::new(intrinsics),
             roi,
-            lut: DepthLut::new(1.0, config.disparity.map(|d| (d, intrinsics.fx))),
+            lut: DepthLut::new(
+                1.0,
+                config.disparity.map(|d| (d, intrinsics.fx)),
+                config.depth_scale,
+                config.depth_offset_mm,
+            ),
             lut_unit: 1.0,
             heights: vec![f64::NAN; pixels],
             above: vec![false; pixels],
@@ -492,6 +515,8 @@ impl Measurer {
             self.lut = DepthLut::new(
                 frame.unit_mm,
                 self.config.disparity.map(|d| (d, self.focal_px)),
+                self.config.depth_scale,
+                self.config.depth_offset_mm,
             );
             self.lut_unit = frame.unit_mm;
         }

@@ -192,6 +192,9 @@ pub struct SynthOptions {
     /// A perfect sensor: no noise, no quantisation, no artefacts (only the unit's rounding).
     #[arg(long)]
     pub ideal: bool,
+    /// Scale error of the reported depth (1.01: every depth 1 % long), as a miscalibrated sensor.
+    #[arg(long, default_value_t = 1.0)]
+    pub depth_scale: f64,
 
     /// Do not write colour images.
     #[arg(long)]
@@ -281,6 +284,7 @@ impl SynthOptions {
         if self.ideal {
             return SensorModel {
                 baseline_mm: self.baseline_mm,
+                depth_scale: self.depth_scale,
                 ..SensorModel::ideal(self.unit_mm)
             };
         }
@@ -297,6 +301,7 @@ impl SynthOptions {
             edge_hole: self.edge_hole,
             edge_mix: self.edge_mix,
             shadow: !self.no_shadow,
+            depth_scale: self.depth_scale,
             ..SensorModel::default()
         }
     }
@@ -366,6 +371,9 @@ impl SynthOptions {
         }
         if !(self.gap_mm >= 0.0 && self.gap_mm.is_finite()) {
             return invalid("gap-mm", "must be ≥ 0");
+        }
+        if !(0.8..=1.2).contains(&self.depth_scale) {
+            return invalid("depth-scale", "must lie within 0.8–1.2");
         }
         if self.unit_mm != 1.0 && self.unit_mm != 0.1 {
             return invalid(
@@ -576,6 +584,7 @@ impl SynthOptions {
                 edge_hole: sensor.edge_hole,
                 edge_mix: sensor.edge_mix,
                 shadow: sensor.shadow,
+                depth_scale: sensor.depth_scale,
             },
             conveyor: match layout {
                 Layout::Conveyor {
@@ -651,6 +660,7 @@ struct SensorRecord {
     edge_hole: f64,
     edge_mix: f64,
     shadow: bool,
+    depth_scale: f64,
 }
 
 #[derive(Serialize)]

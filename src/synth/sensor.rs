@@ -39,6 +39,9 @@ pub struct SensorModel {
     pub shadow: bool,
     /// Sub-samples per pixel side used to resolve edge pixels.
     pub edge_samples: u32,
+    /// Scale error of the reported depth (1.0: none); consumer RGB-D cameras are often ~1 % off,
+    /// from a baseline or focal length slightly off in the sensor's own conversion.
+    pub depth_scale: f64,
 }
 
 impl Default for SensorModel {
@@ -56,6 +59,7 @@ impl Default for SensorModel {
             edge_mix: 0.6,
             shadow: true,
             edge_samples: 4,
+            depth_scale: 1.0,
         }
     }
 }
@@ -254,7 +258,7 @@ pub fn render(
             if disparity <= 0.0 {
                 continue;
             }
-            let depth_mm = focal_baseline / disparity;
+            let depth_mm = sensor.depth_scale * focal_baseline / disparity;
             if !(sensor.min_range_mm..=sensor.max_range_mm).contains(&depth_mm) {
                 continue;
             }
