@@ -74,6 +74,13 @@ pub struct DaemonConfig {
     pub measure: crate::measure::MeasureConfig,
     /// The recipe file, relative to this file.
     pub recipe: PathBuf,
+    /// A taught belt (`treadgauge teach-belt`), relative to this file: measurement uses its
+    /// plane, and the drift watch compares the belt against it.
+    #[serde(default)]
+    pub belt_reference: Option<PathBuf>,
+    /// Limits of the drift watch.
+    #[serde(default)]
+    pub drift: crate::belt::DriftConfig,
     /// Piece tracking.
     #[serde(default)]
     pub tracker: crate::track::TrackerConfig,
@@ -246,6 +253,8 @@ pub struct LoadedConfig {
     pub recipe: crate::verdict::Recipe,
     /// The recording to replay, resolved against the file's directory.
     pub recording: PathBuf,
+    /// The taught belt, when configured.
+    pub belt: Option<crate::belt::BeltReference>,
 }
 
 /// Reads, checks and resolves a daemon configuration.
@@ -304,10 +313,20 @@ pub fn load_daemon_config(path: &Path) -> Result<LoadedConfig, ConfigError> {
         ));
     }
     let recipe = load_recipe(&base.join(&config.recipe))?;
+    let belt = config
+        .belt_reference
+        .as_ref()
+        .map(|p| crate::belt::BeltReference::load(&base.join(p)))
+        .transpose()?;
+    let mut config = config;
+    if let Some(reference) = &belt {
+        config.measure.belt_plane = Some(reference.plane);
+    }
     Ok(LoadedConfig {
         path: path.to_owned(),
         config,
         recipe,
         recording,
+        belt,
     })
 }

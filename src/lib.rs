@@ -4,6 +4,7 @@
 //! Data flow: frames (camera or [`recording`] replay) → measurement → piece verdict → PLC.
 //! This crate is the library behind the `treadgauge` binary; `main.rs` only parses arguments.
 //!
+//! - [`belt`]: the taught belt reference and the drift watch.
 //! - [`config`]: strict TOML loading with file, line and column in errors.
 //! - [`frame`]: owned depth/colour frames and the pinhole model, the currency of the system.
 //! - [`recording`]: the on-disk session format, streaming reader and writer.
@@ -16,6 +17,7 @@
 //! - [`info`]: the readable summary of a recording.
 //! - [`preview`], [`report`], [`ply`]: pictures and clouds for people and viewers.
 
+pub mod belt;
 pub mod config;
 pub mod daemon;
 pub mod frame;

@@ -36,6 +36,19 @@ enum Command {
     },
     /// Measure gauge blocks of known thickness and derive the depth scale correction.
     CheckScale(Box<treadgauge::scale::CheckScaleOptions>),
+    /// Teach the empty belt from the configured recording: its plane and a downsampled cloud,
+    /// for measurement and the drift watch (`belt_reference` in the configuration).
+    TeachBelt {
+        /// The configuration file (its [replay] recording and [measure] settings are used).
+        #[arg(long)]
+        config: PathBuf,
+        /// Empty-belt frames to use.
+        #[arg(long, default_value_t = 10)]
+        frames: u32,
+        /// Where to write the reference.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Check a configuration file (and the recipe and recording it names) without running.
     CheckConfig {
         /// The configuration file.
@@ -135,6 +148,23 @@ fn run(command: Command) -> anyhow::Result<()> {
                 .enable_all()
                 .build()?;
             runtime.block_on(serve(loaded, options))?;
+        }
+        Command::TeachBelt {
+            config,
+            frames,
+            out,
+        } => {
+            let loaded = treadgauge::config::load_daemon_config(&config)?;
+            let reference =
+                treadgauge::belt::teach(&loaded.recording, &loaded.config.measure, frames)?;
+            treadgauge::belt::write_reference(&out, &reference)?;
+            let [a, b, c, d] = reference.plane;
+            println!(
+                "taught from {} empty-belt frames: plane {a:.5} x + {b:.5} y + {c:.5} z + {d:.2} = 0 ({} points) -> {}",
+                reference.frames,
+                reference.cloud.len(),
+                out.display()
+            );
         }
         Command::CheckScale(options) => {
             treadgauge::scale::run(&options)?;

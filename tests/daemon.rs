@@ -359,6 +359,7 @@ fn the_production_example_fits_the_schema_and_its_defaults() {
         }
     );
     assert_eq!(config.tracker, treadgauge::track::TrackerConfig::default());
+    assert_eq!(config.drift, treadgauge::belt::DriftConfig::default());
     assert_eq!(config.plc.fifo_depth, 32);
     // The recording it names does not exist on a development machine: a clear error.
     let err = load_daemon_config(&path)

@@ -120,7 +120,8 @@ fn recovers_known_motions_of_a_synthetic_scene() {
                 ..Default::default()
             },
         );
-        let angle_err = result.rotation.angle_to(&r).to_degrees();
+        let angle_err =
+            treadgauge::measure::icp::rotation_angle_deg(&(result.rotation.inverse() * r));
         let trans_err = (result.translation - t).norm();
         println!(
             "{deg:>5}° + {:>5.1} mm: angle error {angle_err:.4}°, translation error {trans_err:.4} mm, RMSE {:.3} mm, {} iterations, inliers {:.3}",
@@ -181,7 +182,8 @@ fn recovers_a_known_motion_of_the_real_table_scene() {
                 ..Default::default()
             },
         );
-        let angle_err = result.rotation.angle_to(&r).to_degrees();
+        let angle_err =
+            treadgauge::measure::icp::rotation_angle_deg(&(result.rotation.inverse() * r));
         let trans_err = (result.translation - t).norm();
         println!(
             "table scene, {} points, {deg}°: angle error {angle_err:.5}°, translation error {trans_err:.5} mm, RMSE {:.4} mm, {} iterations",

@@ -197,6 +197,19 @@ impl Daemon {
                 })?
         };
         let frame_latency_us: Arc<Mutex<std::collections::VecDeque<u32>>> = Default::default();
+        let belt = loaded.belt.as_ref().map(|reference| {
+            let points = reference.points();
+            let stride = (points.len() / 3000).max(1);
+            let [a, b, c, _] = reference.plane;
+            DriftWatch {
+                reference: points.into_iter().step_by(stride).collect(),
+                plane: crate::measure::plane::Plane {
+                    normal: nalgebra::Vector3::new(a, b, c).normalize(),
+                    offset: reference.plane[3] / nalgebra::Vector3::new(a, b, c).norm(),
+                },
+                limits: config.drift,
+            }
+        });
         let worker = {
             let frame_latency_us = frame_latency_us.clone();
             let (queue, shared, results, measured) = (
@@ -212,6 +225,7 @@ impl Daemon {
                 .name("measure".into())
                 .spawn(move || {
                     let mut worker = Worker {
+                        drift: belt,
                         measurer,
                         tracker,
                         shared,
@@ -469,8 +483,20 @@ fn sleep_unless(stop: &AtomicBool, total: Duration) -> bool {
     stop.load(Ordering::SeqCst)
 }
 
+/// The drift watch's reference and limits.
+struct DriftWatch {
+    /// The taught belt cloud, downsampled.
+    reference: Vec<nalgebra::Vector3<f64>>,
+    /// The taught belt plane.
+    plane: crate::measure::plane::Plane,
+    /// When to raise the alarm.
+    limits: crate::belt::DriftConfig,
+}
+
 /// The measurement thread's state.
 struct Worker {
+    /// The drift watch, with a taught belt.
+    drift: Option<DriftWatch>,
     /// The pipeline.
     measurer: Measurer,
     /// Piece tracking; each piece carries the recipe in force when it appeared.
@@ -533,6 +559,7 @@ impl Worker {
         while self.captured.len() > 512 {
             self.captured.pop_front();
         }
+        self.watch_drift(&frame.depth);
         let shared = self.shared.clone();
         let pieces = self
             .tracker
@@ -546,6 +573,45 @@ impl Worker {
             self.shared.with(|map| {
                 map.piece_boundary(false);
             });
+        }
+    }
+
+    /// Every few frames, aligns the belt this frame shows to the taught one and raises the
+    /// alarm when it has tilted or moved beyond the limits.
+    fn watch_drift(&mut self, depth: &DepthFrame) {
+        let Some(watch) = &self.drift else { return };
+        let count = self.measured.load(Ordering::SeqCst);
+        if !count.is_multiple_of(watch.limits.every_frames.max(1)) {
+            return;
+        }
+        let Some((_, points)) = self.measurer.belt_sample(depth) else {
+            return;
+        };
+        let stride = (points.len() / 3000).max(1);
+        let current: Vec<nalgebra::Vector3<f64>> = points.into_iter().step_by(stride).collect();
+        let reading =
+            crate::belt::check_drift(&current, &watch.reference, &watch.plane, &watch.limits);
+        tracing::debug!(
+            frame = depth.index,
+            angle_deg = reading.angle_deg,
+            shift_mm = reading.shift_mm,
+            "drift check"
+        );
+        if reading.out_of_spec {
+            let first = self.shared.with(|m| {
+                let first = m.drift_frame().is_none();
+                m.raise_drift(depth.index);
+                first
+            });
+            if first {
+                tracing::warn!(
+                    frame = depth.index,
+                    angle_deg = reading.angle_deg,
+                    shift_mm = reading.shift_mm,
+                    rmse_mm = reading.rmse_mm,
+                    "the belt moved against its taught reference: device out of spec until re-taught"
+                );
+            }
         }
     }
 

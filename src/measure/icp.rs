@@ -53,8 +53,16 @@ pub struct IcpResult {
 impl IcpResult {
     /// The rotation's angle, degrees.
     pub fn angle_deg(&self) -> f64 {
-        self.rotation.angle().to_degrees()
+        rotation_angle_deg(&self.rotation)
     }
+}
+
+/// The angle of a rotation, degrees, robust near zero (through the quaternion, not acos of the
+/// trace, which rounding can push past 1).
+pub fn rotation_angle_deg(r: &Rotation3<f64>) -> f64 {
+    nalgebra::UnitQuaternion::from_rotation_matrix(r)
+        .angle()
+        .to_degrees()
 }
 
 /// The rigid motion that best maps `from[i]` onto `to[i]` in the least-squares sense.
@@ -158,6 +166,11 @@ mod tests {
         let t = Vector3::new(5.0, -3.0, 12.0);
         let to: Vec<Vector3<f64>> = from.iter().map(|p| r * p + t).collect();
         let (fr, ft) = rigid_fit(&from, &to).expect("fit");
-        assert!(fr.angle_to(&r) < 1e-9 && (ft - t).norm() < 1e-9);
+        let angle = rotation_angle_deg(&(fr.inverse() * r));
+        assert!(
+            angle < 1e-7 && (ft - t).norm() < 1e-9,
+            "{angle} {}",
+            (ft - t).norm()
+        );
     }
 }

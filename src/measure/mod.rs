@@ -853,6 +853,37 @@ impl Measurer {
         m
     }
 
+    /// The belt as this frame alone shows it (the taught plane ignored): a plane and its inlier
+    /// points from the sparse sample, for checking the belt against its reference.
+    pub fn belt_sample(&self, frame: &DepthFrame) -> Option<(Plane, Vec<Vector3<f64>>)> {
+        if (frame.width, frame.height) != (self.rays.width(), self.rays.height())
+            || frame.unit_mm != self.lut_unit
+        {
+            return None;
+        }
+        let step = self.belt_sample_step();
+        let (w, h) = (self.rays.width() as usize, self.rays.height() as usize);
+        let mut sample = Vec::new();
+        for y in (step / 2..h).step_by(step) {
+            for x in (step / 2..w).step_by(step) {
+                let i = y * w + x;
+                if frame.data[i] != 0 && self.roi.inside[i] {
+                    sample.push(self.rays.point(i, self.lut.mm(frame.data[i])));
+                }
+            }
+        }
+        let plane = self.search_belt(&sample)?;
+        let threshold = self
+            .config
+            .belt_threshold_mm
+            .unwrap_or_else(|| default_threshold_mm(-plane.offset));
+        let inliers = sample
+            .into_iter()
+            .filter(|p| plane.signed_distance(p).abs() <= threshold)
+            .collect();
+        Some((plane, inliers))
+    }
+
     /// Grid step of the belt sample: about 20 000 pixels whatever the resolution.
     fn belt_sample_step(&self) -> usize {
         let pixels = self.rays.width() as usize * self.rays.height() as usize;
@@ -862,18 +893,21 @@ impl Measurer {
     /// The belt: the taught plane when configured, else the farthest large plane facing the
     /// camera, found by RANSAC on a subsample and refitted on all its inliers.
     fn find_belt(&self, points: &[Vector3<f64>]) -> Option<Plane> {
-        if let Some([a, b, c, d]) = self.config.belt_plane {
-            let norm = (a * a + b * b + c * c).sqrt();
-            if norm > 0.0 {
-                return Some(
-                    Plane {
-                        normal: Vector3::new(a, b, c) / norm,
-                        offset: d / norm,
-                    }
-                    .facing(&Vector3::zeros()),
-                );
+        let Some([a, b, c, d]) = self.config.belt_plane else {
+            return self.search_belt(points);
+        };
+        let norm = (a * a + b * b + c * c).sqrt();
+        (norm > 0.0).then(|| {
+            Plane {
+                normal: Vector3::new(a, b, c) / norm,
+                offset: d / norm,
             }
-        }
+            .facing(&Vector3::zeros())
+        })
+    }
+
+    /// The farthest large plane facing the camera, by RANSAC on `points`, refitted.
+    fn search_belt(&self, points: &[Vector3<f64>]) -> Option<Plane> {
         if points.len() < 50 {
             return None;
         }

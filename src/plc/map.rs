@@ -84,6 +84,8 @@ pub mod error_code {
     pub const RECIPE_INVALID: u16 = 4;
     /// The measurement worker stopped.
     pub const WORKER_STOPPED: u16 = 5;
+    /// The belt has moved against its taught reference (camera bumped or sagging).
+    pub const DRIFT: u16 = 6;
 }
 
 /// A Modbus exception, for protocol errors only.
@@ -251,6 +253,8 @@ pub struct PlcMap {
     command: (u16, u16),
     /// When the PLC's heartbeat last changed, ms; start time until it does.
     plc_heartbeat_at: u64,
+    /// The frame at which the drift watch raised its alarm, while it stands.
+    drift_frame: Option<u64>,
     /// Start time, ms, for uptime.
     started_at: u64,
     /// Last time seen, ms.
@@ -289,6 +293,7 @@ impl PlcMap {
             recipe_ack: 0,
             command: (0, 0),
             plc_heartbeat_at: now_ms,
+            drift_frame: None,
             started_at: now_ms,
             now: now_ms,
         }
@@ -331,6 +336,20 @@ impl PlcMap {
         {
             self.error = error;
         }
+    }
+
+    /// Raises the drift alarm (device_state 2, error_code 6) at `frame`; it stands until
+    /// cleared by command 2 (and is raised again if the belt is still out).
+    pub fn raise_drift(&mut self, frame: u64) {
+        if self.drift_frame.is_none() {
+            self.drift_frame = Some(frame);
+        }
+        self.error = error_code::DRIFT;
+    }
+
+    /// The frame the standing drift alarm was raised at.
+    pub fn drift_frame(&self) -> Option<u64> {
+        self.drift_frame
     }
 
     /// Sets or clears an error code.
@@ -471,8 +490,20 @@ impl PlcMap {
         let now = self.now.max(now_ms);
         let mut ir = [0u16; 140];
         ir[0] = MAP_VERSION;
-        let camera_ok = self.camera.0 == CameraState::Ok;
-        ir[1] = if self.error != 0 && !camera_ok { 4 } else { 0 };
+        let failure = matches!(
+            self.error,
+            error_code::CAMERA_DISCONNECTED
+                | error_code::NO_FRAMES
+                | error_code::REPLAY_FAILED
+                | error_code::WORKER_STOPPED
+        );
+        ir[1] = if failure {
+            4
+        } else if self.drift_frame.is_some() {
+            2
+        } else {
+            0
+        };
         ir[2] = self.camera.0 as u16;
         ir[3] = self.camera.1;
         ir[4] = self.active.as_ref().map_or(0, |r| r.id);
@@ -678,6 +709,7 @@ impl PlcMap {
             }
             2 => {
                 self.overflow = false;
+                self.drift_frame = None;
                 if self.error != error_code::RECIPE_INVALID {
                     self.error = error_code::NONE;
                 }

@@ -192,6 +192,13 @@ pub struct SynthOptions {
     /// A perfect sensor: no noise, no quantisation, no artefacts (only the unit's rounding).
     #[arg(long)]
     pub ideal: bool,
+    /// From this frame on the camera is tilted by a further --tilt-change-deg about its x axis
+    /// (a bumped camera, for drift tests).
+    #[arg(long)]
+    pub tilt_change_frame: Option<u32>,
+    /// The extra tilt from --tilt-change-frame on, degrees.
+    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
+    pub tilt_change_deg: f64,
     /// Scale error of the reported depth (1.01: every depth 1 % long), as a miscalibrated sensor.
     #[arg(long, default_value_t = 1.0)]
     pub depth_scale: f64,
@@ -571,6 +578,12 @@ impl SynthOptions {
             tilt_y_deg: self.tilt_y_deg,
             camera_yaw_deg: self.camera_yaw_deg,
             hfov_deg: self.hfov_deg,
+            tilt_change_frame: self.tilt_change_frame,
+            tilt_change_deg: if self.tilt_change_frame.is_some() {
+                self.tilt_change_deg
+            } else {
+                0.0
+            },
             sensor: SensorRecord {
                 baseline_mm: sensor.baseline_mm,
                 projector_side: if sensor.projector_side > 0.0 {
@@ -643,6 +656,9 @@ struct SceneRecord {
     tilt_y_deg: f64,
     camera_yaw_deg: f64,
     hfov_deg: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    tilt_change_frame: Option<u32>,
+    tilt_change_deg: f64,
     sensor: SensorRecord,
     #[serde(skip_serializing_if = "Option::is_none")]
     conveyor: Option<ConveyorRecord>,
@@ -724,7 +740,16 @@ pub fn render_frame(
     index: u32,
 ) -> (sensor::Rendered, conveyor::FrameTruth, DepthFrame) {
     let intrinsics = options.mode.intrinsics(options.hfov_deg);
-    let belt = options.belt();
+    let belt = match options.tilt_change_frame {
+        // A bumped camera: from this frame on it is tilted further about its x axis.
+        Some(k) if index >= k => BeltPose::new(
+            options.distance_mm,
+            options.tilt_x_deg + options.tilt_change_deg,
+            options.tilt_y_deg,
+            options.camera_yaw_deg,
+        ),
+        _ => options.belt(),
+    };
     let timestamp_us = (f64::from(index) * 1e6 / options.fps).round() as u64;
     let scene = layout.scene_at(&belt, debris, timestamp_us as f64 / 1e6);
     let mut rng = frame_rng(options.seed, u64::from(index));

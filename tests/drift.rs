@@ -1,0 +1,116 @@
+//! The taught belt and the drift watch: a conveyor on which the camera tilts by 0.5° half-way
+//! makes the daemon raise the drift alarm within a few frames, and not before; without the tilt
+//! it never does, and the pieces are measured right against the taught belt.
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use treadgauge::belt::{teach, write_reference};
+use treadgauge::config::load_daemon_config;
+use treadgauge::daemon::{Daemon, RunOptions};
+use treadgauge::measure::MeasureConfig;
+use treadgauge::synth::{self, SynthOptions};
+
+fn make(dir: &Path, name: &str, args: &str) -> (PathBuf, u32) {
+    let out = dir.join(name);
+    let opts = SynthOptions::parse_from(std::iter::once("unused").chain(args.split_whitespace()))
+        .expect("options");
+    let summary = synth::generate(&SynthOptions {
+        out: out.clone(),
+        ..opts
+    })
+    .expect("generate");
+    (out, summary.frames)
+}
+
+const BELT: &str = "--conveyor --fps 10 --speed-mm-s 500 --length-mm 150.17 --width-mm 37 --gap-mm 350 --pieces 4 --no-color --compression fast";
+
+/// Runs the daemon over a recording with the taught belt; returns the frame the drift alarm
+/// was raised at, the diagnostics registers, and the pieces published.
+async fn run(
+    dir: &Path,
+    recording: &Path,
+    frames: u32,
+) -> (
+    Option<u64>,
+    Vec<u16>,
+    Vec<treadgauge::daemon::PublishedPiece>,
+) {
+    std::fs::write(dir.join("recipe.toml"), "[length]\nnominal_mm = 150.17\n[width]\nnominal_mm = 37\n[thickness]\nnominal_mm = 25.98\n").expect("recipe");
+    let config = dir.join("drift.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "recipe = \"recipe.toml\"\nbelt_reference = \"belt.toml\"\n[drift]\nevery_frames = 2\n\
+             [replay]\nrecording = \"{}\"\npace = \"fast\"\nloop = false\n[plc]\nbind = \"127.0.0.1:0\"\n",
+            recording.display()
+        ),
+    )
+    .expect("config");
+    let loaded = load_daemon_config(&config).expect("config");
+    assert!(
+        loaded.config.measure.belt_plane.is_some(),
+        "the taught plane is the belt"
+    );
+    let daemon = Daemon::start(
+        &loaded,
+        RunOptions {
+            no_loop: true,
+            ..Default::default()
+        },
+    )
+    .await
+    .expect("start");
+    let mut results = daemon.subscribe();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while daemon.frames_measured() < u64::from(frames) && Instant::now() < deadline {
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let drift = daemon.map().with(|m| m.drift_frame());
+    let diag = daemon.map().with(|m| m.input_registers(0)[..140].to_vec());
+    daemon.shutdown().await;
+    let mut pieces = Vec::new();
+    while let Ok(p) = results.try_recv() {
+        pieces.push(p);
+    }
+    (drift, diag, pieces)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_tilted_camera_raises_the_alarm_within_a_few_frames_and_not_before() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (empty, _) = make(
+        dir.path(),
+        "empty",
+        "--pieces 0 --frames 6 --no-color --compression fast",
+    );
+    let reference = teach(&empty, &MeasureConfig::default(), 5).expect("teach");
+    assert_eq!(reference.frames, 5);
+    assert!(reference.cloud.len() > 1000);
+    write_reference(&dir.path().join("belt.toml"), &reference).expect("write");
+
+    let (steady, frames) = make(dir.path(), "steady", BELT);
+    let (drift, diag, pieces) = run(dir.path(), &steady, frames).await;
+    assert_eq!(drift, None, "no drift, no alarm");
+    assert_eq!((diag[1], diag[102]), (0, 0));
+    assert_eq!(pieces.len(), 4);
+    for p in &pieces {
+        let [l, w, t] = p.dimensions.expect("measured");
+        assert!(
+            (l - 150.17).abs() < 1.0 && (w - 37.0).abs() < 1.0 && (t - 25.98).abs() < 0.3,
+            "{l} {w} {t}"
+        );
+    }
+
+    let (tilted, frames) = make(
+        dir.path(),
+        "tilted",
+        &format!("{BELT} --tilt-change-frame 30 --tilt-change-deg 0.5"),
+    );
+    let (drift, diag, _) = run(dir.path(), &tilted, frames).await;
+    let at = drift.expect("the alarm is raised");
+    println!("tilt at frame 30, alarm at frame {at}");
+    assert!((30..=36).contains(&at), "raised at frame {at}");
+    assert_eq!(diag[1], 2, "device_state: out of spec");
+    assert_eq!(diag[102], 6, "error_code: drift");
+}
