@@ -114,3 +114,85 @@ async fn a_tilted_camera_raises_the_alarm_within_a_few_frames_and_not_before() {
     assert_eq!(diag[1], 2, "device_state: out of spec");
     assert_eq!(diag[102], 6, "error_code: drift");
 }
+
+#[test]
+fn taught_belt_measures_at_least_as_well_including_a_piece_over_half_the_view() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (empty, _) = make(
+        dir.path(),
+        "empty",
+        "--pieces 0 --frames 4 --no-color --compression fast",
+    );
+    let reference = teach(&empty, &MeasureConfig::default(), 3).expect("teach");
+    let sensor = treadgauge::measure::deproject::DisparityModel {
+        baseline_mm: 75.0,
+        subpixel_steps: 8,
+        projector: Default::default(),
+    };
+    let untaught = MeasureConfig {
+        disparity: Some(sensor),
+        ..MeasureConfig::default()
+    };
+    let taught = MeasureConfig {
+        belt_plane: Some(reference.plane),
+        ..untaught.clone()
+    };
+    let measure = |args: &str, config: &MeasureConfig| -> Option<[f64; 3]> {
+        let opts =
+            SynthOptions::parse_from(std::iter::once("unused").chain(args.split_whitespace()))
+                .expect("options");
+        let (layout, debris) = opts.layout().expect("layout");
+        let (_, _, depth) = synth::render_frame(&opts, &layout, &debris, 0);
+        let m = treadgauge::measure::Measurer::new(
+            &opts.mode.intrinsics(opts.hfov_deg),
+            config.clone(),
+        )
+        .expect("config")
+        .measure(&depth);
+        m.length_mm
+            .zip(m.width_mm)
+            .zip(m.thickness_mm)
+            .map(|((l, w), t)| [l, w, t])
+    };
+    let truth = [150.17, 37.0, 25.98];
+    let mut errors = [[0.0f64; 3]; 2];
+    let seeds = 6;
+    for seed in 0..seeds {
+        let args = format!(
+            "--seed {seed} --yaw-deg {} --length-mm 150.17 --width-mm 37",
+            -25 + 10 * seed
+        );
+        for (k, config) in [&untaught, &taught].into_iter().enumerate() {
+            let got = measure(&args, config).unwrap_or_else(|| panic!("{args}: not measured"));
+            for d in 0..3 {
+                errors[k][d] += (got[d] - truth[d]).abs() / f64::from(seeds);
+            }
+        }
+    }
+    println!(
+        "aliquots, mean |error| (L, W, T) untaught {:.3?}, taught {:.3?}",
+        errors[0], errors[1]
+    );
+    for d in 0..3 {
+        assert!(
+            errors[1][d] <= errors[0][d] + 0.02,
+            "taught is worse in dimension {d}: {errors:?}"
+        );
+    }
+    // A 600 × 440 mm piece covers 57 % of the view, so its top is the largest plane. The taught
+    // belt measures it right; so does the search, because it takes the farthest large plane
+    // (a search for the largest would take the top for the belt).
+    let big = "--length-mm 600 --width-mm 440 --yaw-deg 1";
+    let error = |got: Option<[f64; 3]>| {
+        got.map(|g| {
+            (g[0] - 600.0)
+                .abs()
+                .max((g[1] - 440.0).abs())
+                .max((g[2] - 25.98).abs())
+        })
+    };
+    let (without, with) = (error(measure(big, &untaught)), error(measure(big, &taught)));
+    println!("600 x 440 mm piece: largest error untaught {without:?} mm, taught {with:?} mm");
+    assert!(with.is_some_and(|e| e < 1.0), "taught: {with:?}");
+    assert!(without.is_some_and(|e| e < 1.0), "untaught: {without:?}");
+}
