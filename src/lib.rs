@@ -14,12 +14,14 @@
 //! - [`offline`]: `treadgauge measure`, the pipeline over a recording with its outputs.
 //! - [`pcd`]: PCL point-cloud files, for checks on real data.
 //! - [`scale`]: `treadgauge check-scale`, the depth correction from gauge blocks.
+//! - [`denoise`]: `treadgauge eval-denoise`, the statistical filter scored by PSNR.
 //! - [`info`]: the readable summary of a recording.
 //! - [`preview`], [`report`], [`ply`]: pictures and clouds for people and viewers.
 
 pub mod belt;
 pub mod config;
 pub mod daemon;
+pub mod denoise;
 pub mod frame;
 pub mod info;
 pub mod measure;

@@ -49,6 +49,9 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Add the paper's noise types to a depth frame, run the statistical filter, and print PSNR
+    /// before and after (against the noise-free depth when synth wrote it).
+    EvalDenoise(Box<treadgauge::denoise::EvalDenoiseOptions>),
     /// Check a configuration file (and the recipe and recording it names) without running.
     CheckConfig {
         /// The configuration file.
@@ -165,6 +168,9 @@ fn run(command: Command) -> anyhow::Result<()> {
                 reference.cloud.len(),
                 out.display()
             );
+        }
+        Command::EvalDenoise(options) => {
+            treadgauge::denoise::run(&options)?;
         }
         Command::CheckScale(options) => {
             treadgauge::scale::run(&options)?;

@@ -206,6 +206,10 @@ pub struct SynthOptions {
     /// Do not write colour images.
     #[arg(long)]
     pub no_color: bool,
+    /// Also write each frame's noise-free depth (exact ray cast, no artefacts) as a 16-bit PNG
+    /// under `true_depth/`, named in a `true_depth` column, to score denoising against truth.
+    #[arg(long)]
+    pub true_depth: bool,
     /// Also write a false-colour PNG preview of one depth frame here.
     #[arg(long)]
     pub preview: Option<PathBuf>,
@@ -255,6 +259,9 @@ pub struct SynthSummary {
     /// The preview written, if any, with the frame it shows.
     pub preview: Option<(PathBuf, u32)>,
 }
+
+/// The column naming a frame's noise-free depth image (`synth --true-depth`).
+pub const TRUE_DEPTH_COLUMN: &str = "true_depth";
 
 /// Per-frame metadata columns `synth` writes after the required ones.
 /// `true_piece_id` names the piece the truth columns describe; `pieces_visible` and
@@ -781,8 +788,16 @@ pub fn generate(options: &SynthOptions) -> Result<SynthSummary, SynthError> {
             CompressionArg::High => PngCompression::High,
         },
     };
-    let mut writer =
-        RecordingWriter::create(&options.out, &manifest, &SYNTH_COLUMNS, writer_options)?;
+    let mut columns: Vec<&str> = SYNTH_COLUMNS.to_vec();
+    if options.true_depth {
+        columns.push(TRUE_DEPTH_COLUMN);
+        let dir = options.out.join("true_depth");
+        std::fs::create_dir_all(&dir).map_err(|e| RecordingError::Io {
+            path: dir,
+            source: e,
+        })?;
+    }
+    let mut writer = RecordingWriter::create(&options.out, &manifest, &columns, writer_options)?;
     let frames = options.frame_count(&layout);
     let mut render_s = 0.0;
     let mut frames_with_truth = 0;
@@ -807,6 +822,26 @@ pub fn generate(options: &SynthOptions) -> Result<SynthSummary, SynthError> {
         let id_list = |ids: &[u32]| ids.iter().map(u32::to_string).collect::<Vec<_>>().join(";");
         metadata.push(id_list(&truth.visible));
         metadata.push(id_list(&truth.whole));
+        if options.true_depth {
+            let rel = format!("true_depth/{index:06}.png");
+            let counts: Vec<u16> = rendered
+                .true_depth_mm
+                .iter()
+                .map(|&z| {
+                    (f64::from(z) / options.unit_mm)
+                        .round()
+                        .clamp(0.0, f64::from(u16::MAX)) as u16
+                })
+                .collect();
+            crate::recording::write_depth_png(
+                &options.out.join(&rel),
+                depth.width,
+                depth.height,
+                &counts,
+                writer_options.compression,
+            )?;
+            metadata.push(rel);
+        }
         if whole.is_some() {
             frames_with_truth += 1;
         }
