@@ -123,7 +123,6 @@ fn taught_belt_measures_at_least_as_well_including_a_piece_over_half_the_view() 
         "empty",
         "--pieces 0 --frames 4 --no-color --compression fast",
     );
-    let reference = teach(&empty, &MeasureConfig::default(), 3).expect("teach");
     let sensor = treadgauge::measure::deproject::DisparityModel {
         baseline_mm: 75.0,
         subpixel_steps: 8,
@@ -133,6 +132,8 @@ fn taught_belt_measures_at_least_as_well_including_a_piece_over_half_the_view() 
         disparity: Some(sensor),
         ..MeasureConfig::default()
     };
+    // Taught with the measuring configuration itself, so the plane sees the same snapped depth.
+    let reference = teach(&empty, &untaught, 3).expect("teach");
     let taught = MeasureConfig {
         belt_plane: Some(reference.plane),
         ..untaught.clone()
@@ -175,7 +176,7 @@ fn taught_belt_measures_at_least_as_well_including_a_piece_over_half_the_view() 
     );
     for d in 0..3 {
         assert!(
-            errors[1][d] <= errors[0][d] + 0.02,
+            errors[1][d] <= errors[0][d] + 0.005,
             "taught is worse in dimension {d}: {errors:?}"
         );
     }
