@@ -375,10 +375,14 @@ fn replay_frames(
     let mut time_offset = 0u64;
     let started = Instant::now();
     loop {
-        let recording = match Recording::open(dir) {
-            Ok(r) => r,
+        // Opening the recording or its index can fail (a disk unmounted, a file replaced):
+        // report it, wait, and try again rather than stop the daemon.
+        let opened =
+            Recording::open(dir).and_then(|recording| recording.entries().map(|_| recording));
+        let recording = match opened {
+            Ok(recording) => recording,
             Err(err) => {
-                tracing::error!(error = %err, "replay cannot open its recording");
+                tracing::error!(error = %err, "replay cannot read its recording");
                 shared.with(|m| {
                     m.set_camera(CameraState::Disconnected, 0, error_code::REPLAY_FAILED)
                 });
@@ -388,18 +392,8 @@ fn replay_frames(
                 continue;
             }
         };
-        let frames = match recording.frames() {
-            Ok(f) => f,
-            Err(err) => {
-                tracing::error!(error = %err, "replay cannot read its index");
-                shared.with(|m| {
-                    m.set_camera(CameraState::Disconnected, 0, error_code::REPLAY_FAILED)
-                });
-                if sleep_unless(stop, Duration::from_secs(1)) {
-                    return;
-                }
-                continue;
-            }
+        let Ok(frames) = recording.frames() else {
+            continue;
         };
         let mut last = (0u64, 0u64);
         let mut fps_window: std::collections::VecDeque<Instant> = Default::default();
