@@ -19,6 +19,7 @@
 //! - [`preview`], [`report`], [`ply`]: pictures and clouds for people and viewers.
 
 pub mod belt;
+pub mod calib;
 pub mod config;
 pub mod daemon;
 pub mod denoise;
