@@ -52,6 +52,9 @@ enum Command {
     /// Add the paper's noise types to a depth frame, run the statistical filter, and print PSNR
     /// before and after (against the noise-free depth when synth wrote it).
     EvalDenoise(Box<treadgauge::denoise::EvalDenoiseOptions>),
+    /// What the camera covers at a mounting distance (paper Eq. 11), one pixel's size on the
+    /// belt and the depth step there.
+    Fov(treadgauge::calib::fov::FovOptions),
     /// Check a configuration file (and the recipe and recording it names) without running.
     CheckConfig {
         /// The configuration file.
@@ -171,6 +174,9 @@ fn run(command: Command) -> anyhow::Result<()> {
         }
         Command::EvalDenoise(options) => {
             treadgauge::denoise::run(&options)?;
+        }
+        Command::Fov(options) => {
+            println!("{}", treadgauge::calib::fov::coverage(&options));
         }
         Command::CheckScale(options) => {
             treadgauge::scale::run(&options)?;

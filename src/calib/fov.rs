@@ -1,0 +1,105 @@
+//! `treadgauge fov`: what the camera covers at a mounting distance (paper Eq. 11), the size of
+//! one pixel on the belt and the depth quantisation step there, so that a line engineer can
+//! choose the mounting height for a piece size.
+
+use crate::synth::{ASTRA_HFOV_DEG, Mode};
+
+/// Options of `treadgauge fov`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct FovOptions {
+    /// Perpendicular distance from the camera to the belt, mm.
+    #[arg(long)]
+    pub distance: f64,
+    /// Depth mode.
+    #[arg(long, value_enum, default_value = "640x480")]
+    pub mode: Mode,
+    /// Horizontal field of view, degrees.
+    #[arg(long, default_value_t = ASTRA_HFOV_DEG)]
+    pub hfov_deg: f64,
+    /// Projector–camera baseline, mm.
+    #[arg(long, default_value_t = 75.0)]
+    pub baseline_mm: f64,
+    /// Disparity steps per pixel.
+    #[arg(long, default_value_t = 8)]
+    pub subpixel: u32,
+}
+
+/// The figures `fov` prints.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Coverage {
+    /// Belt length covered along the image's x axis, mm: 2·D·tan(θH/2).
+    pub length_mm: f64,
+    /// Belt width covered along the image's y axis, mm: 2·D·tan(θV/2).
+    pub width_mm: f64,
+    /// Vertical field of view of the mode, degrees.
+    pub vfov_deg: f64,
+    /// Belt footprint of one pixel, mm: D / f.
+    pub pixel_mm: f64,
+    /// Depth step of one disparity step at D, mm: D² / (f·b·steps).
+    pub depth_step_mm: f64,
+}
+
+/// Computes the coverage.
+pub fn coverage(options: &FovOptions) -> Coverage {
+    let k = options.mode.intrinsics(options.hfov_deg);
+    let half_h = (options.hfov_deg.to_radians() / 2.0).tan();
+    let half_v = f64::from(k.height) / 2.0 / k.fy;
+    let d = options.distance;
+    Coverage {
+        length_mm: 2.0 * d * half_h,
+        width_mm: 2.0 * d * half_v,
+        vfov_deg: 2.0 * half_v.atan().to_degrees(),
+        pixel_mm: d / k.fx,
+        depth_step_mm: d * d / (k.fx * options.baseline_mm * f64::from(options.subpixel.max(1))),
+    }
+}
+
+impl std::fmt::Display for Coverage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "belt covered   {:.0} × {:.0} mm (vertical FOV {:.1}°)",
+            self.length_mm, self.width_mm, self.vfov_deg
+        )?;
+        writeln!(f, "one pixel      {:.2} mm on the belt", self.pixel_mm)?;
+        write!(
+            f,
+            "depth step     {:.2} mm (one disparity step)",
+            self.depth_step_mm
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn matches_the_paper_and_the_sensor_model() {
+        let at = |distance: f64, mode: Mode| {
+            coverage(&FovOptions {
+                distance,
+                mode,
+                hfov_deg: 58.4,
+                baseline_mm: 75.0,
+                subpixel: 8,
+            })
+        };
+        // Eq. 11 over 0.6–8 m: 0.67–8.94 m by 0.44–5.86 m (paper, with θV = 45.5°).
+        let near = at(600.0, Mode::Vga);
+        let far = at(8000.0, Mode::Vga);
+        assert!(
+            (near.length_mm - 671.0).abs() < 2.0 && (far.length_mm - 8943.0).abs() < 10.0,
+            "{near:?} {far:?}"
+        );
+        assert!((near.width_mm - 503.0).abs() < 2.0, "{near:?}");
+        assert!((near.vfov_deg - 45.5).abs() < 0.2);
+        // About 1.2 mm per pixel at 0.7 m, and the 1.43 mm disparity step the synth tests check.
+        let line = at(700.0, Mode::Vga);
+        assert!(
+            (line.pixel_mm - 1.22).abs() < 0.01 && (line.depth_step_mm - 1.43).abs() < 0.01,
+            "{line:?}"
+        );
+        assert!((at(700.0, Mode::Sxga).pixel_mm - 0.61).abs() < 0.01);
+    }
+}
