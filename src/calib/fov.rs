@@ -85,14 +85,15 @@ mod tests {
                 subpixel: 8,
             })
         };
-        // Eq. 11 over 0.6–8 m: 0.67–8.94 m by 0.44–5.86 m (paper, with θV = 45.5°).
+        // Eq. 11 over 0.6–8 m gives the paper's lengths, 0.67–8.94 m. Its widths, 0.44–5.86 m,
+        // follow from the colour camera's 40.2°; the depth camera's 45.5° gives 0.50–6.71 m.
         let near = at(600.0, Mode::Vga);
         let far = at(8000.0, Mode::Vga);
         assert!(
             (near.length_mm - 671.0).abs() < 2.0 && (far.length_mm - 8943.0).abs() < 10.0,
             "{near:?} {far:?}"
         );
-        assert!((near.width_mm - 503.0).abs() < 2.0, "{near:?}");
+        assert!((near.width_mm - 503.0).abs() < 2.0 && (far.width_mm - 6709.0).abs() < 10.0);
         assert!((near.vfov_deg - 45.5).abs() < 0.2);
         // About 1.2 mm per pixel at 0.7 m, and the 1.43 mm disparity step the synth tests check.
         let line = at(700.0, Mode::Vga);
