@@ -5,7 +5,7 @@
 //! (results wait in the map, so none is lost); there is no idle timeout, so every connection is
 //! wrapped in one; and connections beyond a cap are refused.
 
-use std::future::{Ready, ready};
+use std::future::{Future as _, Ready, ready};
 use std::io;
 use std::net::SocketAddr;
 use std::pin::Pin;
@@ -166,8 +166,6 @@ impl AsyncWrite for GuardedStream {
         Pin::new(&mut self.inner).poll_shutdown(cx)
     }
 }
-
-use std::future::Future as _;
 
 /// Serves the map on `listener` until `shutdown` resolves, restarting tokio-modbus's accept
 /// loop whenever it gives up.
