@@ -155,8 +155,8 @@ impl Recipe {
     }
 }
 
-/// The judgement of one dimension.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+/// The judgement of one dimension (also what the PLC map shows of it; the default is invalid).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
 pub struct DimensionVerdict {
     /// Measured value, µm; `None` when not measured.
     pub value_um: Option<i32>,

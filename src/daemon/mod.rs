@@ -16,9 +16,7 @@ use tokio::sync::{broadcast, watch};
 use crate::config::{LoadedConfig, Pace};
 use crate::frame::DepthFrame;
 use crate::measure::Measurer;
-use crate::plc::map::{
-    CameraState, DimensionResult, MapSettings, PieceReport, PlcMap, Published, error_code,
-};
+use crate::plc::map::{CameraState, MapSettings, PieceReport, PlcMap, Published, error_code};
 use crate::plc::server::{ServerSettings, SharedMap};
 use crate::recording::Recording;
 use crate::track::{Piece, Tracker};
@@ -624,17 +622,7 @@ impl Worker {
                 dims.map(|d| d[2]),
             )
         });
-        let dim = |v: Option<&DimensionVerdict>| {
-            v.map_or(DimensionResult::default(), |v| DimensionResult {
-                value_um: v.value_um,
-                deviation_um: v.deviation_um,
-                deviation_cpct: v.deviation_cpct,
-                grade: u16::from(v.grade),
-                pass: v.pass,
-                too_small: v.too_small,
-                too_large: v.too_large,
-            })
-        };
+        let dim = |v: Option<&DimensionVerdict>| v.copied().unwrap_or_default();
         let report = PieceReport {
             pass: verdict.is_some_and(|v| v.pass),
             valid: dims.is_some(),

@@ -523,18 +523,7 @@ impl Measurer {
 
         // 1. Deproject a sparse grid of valid ROI pixels: enough for the belt plane, and every
         //    other pixel's height is computed from its ray without building its point.
-        let step = self.belt_sample_step();
-        let (w, h) = (self.rays.width() as usize, self.rays.height() as usize);
-        let mut sample: Vec<Vector3<f64>> = Vec::with_capacity((w / step + 1) * (h / step + 1));
-        for y in (step / 2..h).step_by(step) {
-            for x in (step / 2..w).step_by(step) {
-                let i = y * w + x;
-                let count = frame.data[i];
-                if count != 0 && self.roi.inside[i] {
-                    sample.push(self.rays.point(i, self.lut.mm(count)));
-                }
-            }
-        }
+        let sample = self.sparse_sample(frame);
         times.deproject_us = lap();
 
         // 2. The belt: the farthest large plane, or the taught one.
@@ -861,17 +850,7 @@ impl Measurer {
         {
             return None;
         }
-        let step = self.belt_sample_step();
-        let (w, h) = (self.rays.width() as usize, self.rays.height() as usize);
-        let mut sample = Vec::new();
-        for y in (step / 2..h).step_by(step) {
-            for x in (step / 2..w).step_by(step) {
-                let i = y * w + x;
-                if frame.data[i] != 0 && self.roi.inside[i] {
-                    sample.push(self.rays.point(i, self.lut.mm(frame.data[i])));
-                }
-            }
-        }
+        let sample = self.sparse_sample(frame);
         let plane = self.search_belt(&sample)?;
         let threshold = self
             .config
@@ -882,6 +861,24 @@ impl Measurer {
             .filter(|p| plane.signed_distance(p).abs() <= threshold)
             .collect();
         Some((plane, inliers))
+    }
+
+    /// The 3D points of a sparse grid of valid ROI pixels (about 20 000 whatever the
+    /// resolution): enough for the belt plane.
+    fn sparse_sample(&self, frame: &DepthFrame) -> Vec<Vector3<f64>> {
+        let step = self.belt_sample_step();
+        let (w, h) = (self.rays.width() as usize, self.rays.height() as usize);
+        let mut sample = Vec::with_capacity((w / step + 1) * (h / step + 1));
+        for y in (step / 2..h).step_by(step) {
+            for x in (step / 2..w).step_by(step) {
+                let i = y * w + x;
+                let count = frame.data[i];
+                if count != 0 && self.roi.inside[i] {
+                    sample.push(self.rays.point(i, self.lut.mm(count)));
+                }
+            }
+        }
+        sample
     }
 
     /// Grid step of the belt sample: about 20 000 pixels whatever the resolution.

@@ -5,7 +5,7 @@
 
 use std::collections::VecDeque;
 
-use crate::verdict::{DimensionSpec, Recipe};
+use crate::verdict::{DimensionSpec, DimensionVerdict, Recipe};
 
 /// `map_version`, IR 0.
 pub const MAP_VERSION: u16 = 0x0100;
@@ -110,25 +110,6 @@ pub enum WordOrder {
     Cdab,
 }
 
-/// One dimension of a published result.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct DimensionResult {
-    /// Value, µm (`None`: invalid).
-    pub value_um: Option<i32>,
-    /// Deviation from nominal, µm.
-    pub deviation_um: Option<i32>,
-    /// Deviation, 0.01 %.
-    pub deviation_cpct: Option<i16>,
-    /// Grade 0–4.
-    pub grade: u16,
-    /// Pass.
-    pub pass: bool,
-    /// Below the lower bound.
-    pub too_small: bool,
-    /// Above the upper bound.
-    pub too_large: bool,
-}
-
 /// A piece's result as the PLC sees it (sequence numbers are added on publishing).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PieceReport {
@@ -137,11 +118,11 @@ pub struct PieceReport {
     /// The measurement is valid.
     pub valid: bool,
     /// Length.
-    pub length: DimensionResult,
+    pub length: DimensionVerdict,
     /// Width.
-    pub width: DimensionResult,
+    pub width: DimensionVerdict,
     /// Thickness.
-    pub thickness: DimensionResult,
+    pub thickness: DimensionVerdict,
     /// Worst grade, 0 if any invalid.
     pub overall_grade: u16,
     /// Confidence 0–1000.
@@ -574,7 +555,7 @@ impl PlcMap {
                 ir[107] = v;
                 ir[108] = r.overall_grade;
                 for k in 0..3 {
-                    ir[109 + k] = d[k].grade;
+                    ir[109 + k] = u16::from(d[k].grade);
                     self.put32(
                         &mut ir,
                         112 + 2 * k,
@@ -777,7 +758,7 @@ mod tests {
     }
 
     fn report(pass: bool, length_um: i32) -> PieceReport {
-        let dim = |v: i32| DimensionResult {
+        let dim = |v: i32| DimensionVerdict {
             value_um: Some(v),
             deviation_um: Some(v - 150_000),
             deviation_cpct: Some(((v - 150_000) / 15) as i16),
