@@ -20,6 +20,7 @@
 
 pub mod belt;
 pub mod calib;
+mod canvas;
 pub mod config;
 pub mod daemon;
 pub mod denoise;

@@ -52,6 +52,9 @@ enum Command {
     /// Add the paper's noise types to a depth frame, run the statistical filter, and print PSNR
     /// before and after (against the noise-free depth when synth wrote it).
     EvalDenoise(Box<treadgauge::denoise::EvalDenoiseOptions>),
+    /// Calibrate one camera or a depth/colour pair from checkerboard images, with the paper's
+    /// corner retention; writes the calibration file `measure --calibration` and `run` read.
+    Calibrate(Box<treadgauge::calib::command::CalibrateOptions>),
     /// What the camera covers at a mounting distance (paper Eq. 11), one pixel's size on the
     /// belt and the depth step there.
     Fov(treadgauge::calib::fov::FovOptions),
@@ -174,6 +177,10 @@ fn run(command: Command) -> anyhow::Result<()> {
         }
         Command::EvalDenoise(options) => {
             treadgauge::denoise::run(&options)?;
+        }
+        Command::Calibrate(options) => {
+            let stdout = std::io::stdout();
+            treadgauge::calib::command::run(&options, &mut stdout.lock())?;
         }
         Command::Fov(options) => {
             println!("{}", treadgauge::calib::fov::coverage(&options));

@@ -1,5 +1,24 @@
-//! Calibration (issue #6, in progress): so far the general multi-objective optimiser the paper
-//! uses for corner retention, and the coverage figures for choosing a mounting height.
+//! Calibration (issue #6): the checkerboard and its corners, Zhang's method refined by
+//! Levenberg–Marquardt, the IR↔RGB pair, the paper's corner retention scored honestly with the
+//! general multi-objective optimiser it uses, the calibration file, and the coverage figures
+//! for choosing a mounting height.
+//!
+//! - [`board`], [`subpix`]: finding and refining the board's inner corners.
+//! - [`camera`], [`zhang`], [`lm`], [`mono`], [`stereo`]: the models and their estimation.
+//! - [`retention`], [`nsga2`]: corner retention and the optimiser.
+//! - [`file`], [`plot`], [`command`]: `treadgauge calibrate`'s outputs and its I/O.
+//! - [`fov`]: `treadgauge fov`.
 
+pub mod board;
+pub mod camera;
+pub mod command;
+pub mod file;
 pub mod fov;
+pub mod lm;
+pub mod mono;
 pub mod nsga2;
+pub mod plot;
+pub mod retention;
+pub mod stereo;
+pub mod subpix;
+pub mod zhang;

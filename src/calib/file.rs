@@ -1,0 +1,173 @@
+//! The calibration file (TOML) `calibrate` writes and `measure` and `run` read: each camera's
+//! intrinsics and distortion, the depth→colour transform, the retention chosen and every error.
+//! The same structure is the `--json` summary.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::{ConfigError, load_toml};
+use crate::frame::Intrinsics;
+
+/// The file's format tag.
+pub const FORMAT: &str = "treadgauge-calibration";
+
+/// A whole calibration.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationFile {
+    /// Always [`FORMAT`], so a wrong file is refused by name.
+    pub format: String,
+    /// Format version, 1.
+    pub version: u32,
+    /// The board, `COLSxROWS` inner corners.
+    pub board: String,
+    /// Side of a square, mm; the unit of `translation`.
+    pub square_mm: f64,
+    /// Views (images, or pairs) the board was found in.
+    pub views: usize,
+    /// Corners per camera over all views.
+    pub corners: usize,
+    /// The depth/IR camera (the left of a pair).
+    pub left: CameraSection,
+    /// The colour camera, for pairs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub right: Option<CameraSection>,
+    /// Depth/IR camera coordinates → colour camera coordinates, for pairs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stereo: Option<StereoSection>,
+    /// The corner retention applied.
+    pub retention: RetentionSection,
+}
+
+/// One camera.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraSection {
+    /// Image width the calibration is for.
+    pub width: u32,
+    /// Image height.
+    pub height: u32,
+    /// Focal length x, px.
+    pub fx: f64,
+    /// Focal length y, px.
+    pub fy: f64,
+    /// Principal point x, px.
+    pub cx: f64,
+    /// Principal point y, px.
+    pub cy: f64,
+    /// k1, k2, p1, p2, k3 (OpenCV's order and model).
+    pub dist: [f64; 5],
+    /// RMS reprojection error on the corners used, px.
+    pub rms_px: f64,
+}
+
+impl CameraSection {
+    /// The pinhole model with distortion, as deprojection takes it.
+    pub fn intrinsics(&self) -> Intrinsics {
+        Intrinsics {
+            width: self.width,
+            height: self.height,
+            fx: self.fx,
+            fy: self.fy,
+            cx: self.cx,
+            cy: self.cy,
+            distortion: if self.dist.iter().all(|k| *k == 0.0) {
+                None
+            } else {
+                Some(self.dist)
+            },
+        }
+    }
+}
+
+/// The pair's transform.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StereoSection {
+    /// RMS over both images' corners with intrinsics fixed, px.
+    pub rms_px: f64,
+    /// Rotation matrix, rows, depth → colour.
+    pub rotation: [[f64; 3]; 3],
+    /// The same rotation as a rotation vector (axis × angle, rad).
+    pub rotation_vector: [f64; 3],
+    /// Translation depth → colour, mm (the board's unit).
+    pub translation: [f64; 3],
+    /// Distance between the optical centres, mm.
+    pub baseline_mm: f64,
+}
+
+/// What retention did.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RetentionSection {
+    /// `nsga`, `scan` or `off`.
+    pub mode: String,
+    /// The figure r was chosen by: `inliers` or `kept`.
+    pub selection: String,
+    /// The retention rate used.
+    pub r: f64,
+    /// Corners dropped (from each camera).
+    pub dropped: usize,
+    /// Corners the full calibration marked as gross errors.
+    pub gross_errors: usize,
+    /// The depth/IR camera's RMS on the kept corners (the paper's figure), px.
+    pub rms_kept_px: f64,
+    /// Its RMS on all corners, px.
+    pub rms_all_px: f64,
+    /// Its RMS on all corners but the gross errors (the selection figure), px.
+    pub rms_inliers_px: f64,
+    /// The pair's RMS on kept corners, px.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stereo_rms_kept_px: Option<f64>,
+    /// The pair's RMS on all corners, px.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stereo_rms_all_px: Option<f64>,
+    /// The pair's RMS on all corners but the gross errors, px.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stereo_rms_inliers_px: Option<f64>,
+}
+
+impl CalibrationFile {
+    /// Reads and checks a calibration file; errors name the file, line and field.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let file: Self = load_toml(path)?;
+        if file.format != FORMAT || file.version != 1 {
+            return Err(ConfigError::Invalid {
+                path: path.to_owned(),
+                message: format!(
+                    "`format` / `version` are \"{}\" / {}; a treadgauge calibration is \"{FORMAT}\" / 1",
+                    file.format, file.version
+                ),
+            });
+        }
+        let cameras =
+            std::iter::once(("left", &file.left)).chain(file.right.as_ref().map(|r| ("right", r)));
+        for (name, cam) in cameras {
+            if !(cam.fx > 0.0 && cam.fy > 0.0 && cam.width > 0 && cam.height > 0)
+                || cam.dist.iter().any(|k| !k.is_finite())
+            {
+                return Err(ConfigError::Invalid {
+                    path: path.to_owned(),
+                    message: format!(
+                        "[{name}]: fx, fy, width and height must be positive and dist finite"
+                    ),
+                });
+            }
+        }
+        Ok(file)
+    }
+
+    /// Writes the file with a header comment.
+    pub fn save(&self, path: &Path) -> std::io::Result<()> {
+        let body = toml::to_string(self).map_err(std::io::Error::other)?;
+        std::fs::write(
+            path,
+            format!(
+                "# treadgauge calibration: written by `treadgauge calibrate`. The [left] camera is\n\
+                 # the depth/IR one, used for deprojection; [stereo] maps it into the colour camera.\n\
+                 {body}"
+            ),
+        )
+    }
+}
