@@ -78,6 +78,10 @@ pub struct DaemonConfig {
     /// plane, and the drift watch compares the belt against it.
     #[serde(default)]
     pub belt_reference: Option<PathBuf>,
+    /// A calibration file (`treadgauge calibrate`), relative to this file: its depth camera's
+    /// intrinsics and distortion replace the camera's own for deprojection.
+    #[serde(default)]
+    pub calibration: Option<PathBuf>,
     /// Limits of the drift watch.
     #[serde(default)]
     pub drift: crate::belt::DriftConfig,
@@ -255,6 +259,9 @@ pub struct LoadedConfig {
     pub recording: PathBuf,
     /// The taught belt, when configured.
     pub belt: Option<crate::belt::BeltReference>,
+    /// The depth camera model to deproject with: the calibration file's when configured (its
+    /// image size checked against the frames), else the recording's.
+    pub intrinsics: crate::frame::Intrinsics,
 }
 
 /// Reads, checks and resolves a daemon configuration.
@@ -318,6 +325,16 @@ pub fn load_daemon_config(path: &Path) -> Result<LoadedConfig, ConfigError> {
         .as_ref()
         .map(|p| crate::belt::BeltReference::load(&base.join(p)))
         .transpose()?;
+    let recorded = crate::recording::Recording::open(&recording)
+        .map_err(|err| invalid(format!("replay.recording: {err}")))?
+        .intrinsics();
+    let intrinsics = match &config.calibration {
+        Some(file) => {
+            let file = base.join(file);
+            crate::calib::file::CalibrationFile::load(&file)?.depth_intrinsics(&file, &recorded)?
+        }
+        None => recorded,
+    };
     let mut config = config;
     if let Some(reference) = &belt {
         config.measure.belt_plane = Some(reference.plane);
@@ -328,5 +345,6 @@ pub fn load_daemon_config(path: &Path) -> Result<LoadedConfig, ConfigError> {
         recipe,
         recording,
         belt,
+        intrinsics,
     })
 }

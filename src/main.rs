@@ -190,10 +190,7 @@ fn run(command: Command) -> anyhow::Result<()> {
         }
         Command::CheckConfig { config } => {
             let loaded = treadgauge::config::load_daemon_config(&config)?;
-            treadgauge::measure::Measurer::new(
-                &treadgauge::recording::Recording::open(&loaded.recording)?.intrinsics(),
-                loaded.config.measure.clone(),
-            )?;
+            treadgauge::measure::Measurer::new(&loaded.intrinsics, loaded.config.measure.clone())?;
             println!(
                 "{}: ok (replay {}, recipe {} \"{}\", Modbus on {})",
                 config.display(),

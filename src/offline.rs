@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
+use crate::calib::file::CalibrationFile;
 use crate::config::{ConfigError, load_recipe};
 use crate::frame::DepthFrame;
 use crate::measure::deproject::{DisparityModel, ProjectorSide};
@@ -26,6 +27,10 @@ pub struct MeasureOptions {
     /// Recipe TOML (nominal dimensions and grades); without one, no pass/fail is given.
     #[arg(long)]
     pub recipe: Option<PathBuf>,
+    /// Calibration file (from `treadgauge calibrate`): its depth camera's intrinsics and
+    /// distortion replace the recording's for deprojection.
+    #[arg(long)]
+    pub calibration: Option<PathBuf>,
     /// Region of interest in pixels: `x0,y0,x1,y1` (a rectangle, end exclusive) or a polygon
     /// `x,y;x,y;x,y;…`.
     #[arg(long, value_parser = parse_roi)]
@@ -72,6 +77,7 @@ impl MeasureOptions {
         Self {
             recording: recording.to_owned(),
             recipe: None,
+            calibration: None,
             roi: None,
             json: false,
             no_timings: true,
@@ -303,7 +309,13 @@ fn sensor_from_manifest(recording: &Recording) -> Option<DisparityModel> {
 pub fn run(options: &MeasureOptions, out: &mut dyn Write) -> Result<MeasureSummary, MeasureError> {
     let recording = Recording::open(&options.recording)?;
     let recipe: Option<Recipe> = options.recipe.as_deref().map(load_recipe).transpose()?;
-    let mut measurer = Measurer::new(&recording.intrinsics(), measure_config(&recording, options))?;
+    let intrinsics = match &options.calibration {
+        Some(path) => {
+            CalibrationFile::load(path)?.depth_intrinsics(path, &recording.intrinsics())?
+        }
+        None => recording.intrinsics(),
+    };
+    let mut measurer = Measurer::new(&intrinsics, measure_config(&recording, options))?;
     let truth_columns: Vec<Option<usize>> =
         TRUTH_COLUMNS.iter().map(|c| recording.column(c)).collect();
     if let Some(dir) = &options.dump {

@@ -3,16 +3,20 @@
 //! `calibrate` command, and a calibration file's effect on `measure`.
 
 use std::path::{Path, PathBuf};
+use std::process::Command;
 
 use nalgebra::{Rotation3, Vector3};
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use treadgauge::calib::board::{Board, find_corners, match_labelling};
+use treadgauge::calib::file::{CalibrationFile, CameraSection, FORMAT, RetentionSection};
 use treadgauge::calib::mono::{self, Correspondences, FreeParams};
 use treadgauge::calib::retention::{CameraViews, Retention, SearchParams, Selection};
 use treadgauge::calib::stereo;
 use treadgauge::calib::subpix::SubpixParams;
+use treadgauge::offline::{self, MeasureOptions};
+use treadgauge::synth::{self, SynthOptions};
 
 const NUMBERS: [u32; 13] = [1, 2, 3, 4, 5, 6, 7, 8, 9, 11, 12, 13, 14];
 
@@ -371,4 +375,266 @@ fn nsga_on_the_sample_pair_agrees_with_the_dense_scan() {
             }
         }
     }
+}
+
+/// Equal JSON, numbers to 1e-12 relative (text round trips may move the last digit).
+fn same(a: &serde_json::Value, b: &serde_json::Value) -> bool {
+    use serde_json::Value;
+    match (a, b) {
+        (Value::Number(x), Value::Number(y)) => match (x.as_f64(), y.as_f64()) {
+            (Some(x), Some(y)) => (x - y).abs() <= 1e-12 * x.abs().max(y.abs()).max(1.0),
+            _ => x == y,
+        },
+        (Value::Array(x), Value::Array(y)) => {
+            x.len() == y.len() && x.iter().zip(y).all(|(p, q)| same(p, q))
+        }
+        (Value::Object(x), Value::Object(y)) => {
+            x.len() == y.len() && x.iter().all(|(k, v)| y.get(k).is_some_and(|w| same(v, w)))
+        }
+        _ => a == b,
+    }
+}
+
+fn treadgauge() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_treadgauge"))
+}
+
+fn camera(
+    width: u32,
+    height: u32,
+    k: &treadgauge::frame::Intrinsics,
+    dist: [f64; 5],
+) -> CameraSection {
+    CameraSection {
+        width,
+        height,
+        fx: k.fx,
+        fy: k.fy,
+        cx: k.cx,
+        cy: k.cy,
+        dist,
+        rms_px: 0.0,
+    }
+}
+
+fn calibration_file(left: CameraSection) -> CalibrationFile {
+    CalibrationFile {
+        format: FORMAT.to_owned(),
+        version: 1,
+        board: "9x6".to_owned(),
+        square_mm: 36.0,
+        views: 0,
+        corners: 0,
+        left,
+        right: None,
+        stereo: None,
+        retention: RetentionSection {
+            mode: "off".to_owned(),
+            selection: "inliers".to_owned(),
+            r: 1.0,
+            dropped: 0,
+            gross_errors: 0,
+            rms_kept_px: 0.0,
+            rms_all_px: 0.0,
+            rms_inliers_px: 0.0,
+            stereo_rms_kept_px: None,
+            stereo_rms_all_px: None,
+            stereo_rms_inliers_px: None,
+        },
+    }
+}
+
+#[test]
+fn measure_is_right_on_a_distorting_lens_only_with_the_calibration() {
+    let dir = tempfile::tempdir().expect("a temporary directory");
+    let recording = dir.path().join("distorted");
+    let dist = [-0.12, 0.05, 0.001, -0.0005, 0.0];
+    let options = SynthOptions::parse_from([
+        recording.to_str().expect("a UTF-8 path"),
+        "--frames",
+        "3",
+        "--no-color",
+        "--distortion=-0.12,0.05,0.001,-0.0005,0",
+        "--along-mm",
+        "80",
+        "--across-mm",
+        "50",
+    ])
+    .expect("options");
+    synth::generate(&options).expect("synth");
+    // A camera that reports a bare pinhole: the recording forgets its lens.
+    let session = recording.join("session.toml");
+    let text = std::fs::read_to_string(&session).expect("session.toml");
+    assert!(text.contains("distortion = "), "synth recorded the lens");
+    let bare: String = text
+        .lines()
+        .filter(|l| !l.starts_with("distortion = "))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(&session, bare).expect("rewrite");
+    let k = options.intrinsics();
+    let calib = dir.path().join("calib.toml");
+    calibration_file(camera(640, 480, &k, dist))
+        .save(&calib)
+        .expect("write");
+
+    let measure = |calibration: Option<PathBuf>| {
+        let mut opts = MeasureOptions::for_recording(&recording, None);
+        opts.calibration = calibration;
+        offline::run(&opts, &mut std::io::sink()).expect("measure")
+    };
+    let bare = measure(None);
+    let calibrated = measure(Some(calib.clone()));
+    println!(
+        "pinhole only: L {:+.3} W {:+.3} T {:+.3} mm; with the calibration: L {:+.3} W {:+.3} T {:+.3} mm",
+        bare.length.mean(),
+        bare.width.mean(),
+        bare.thickness.mean(),
+        calibrated.length.mean(),
+        calibrated.width.mean(),
+        calibrated.thickness.mean()
+    );
+    assert_eq!((bare.valid, calibrated.valid), (3, 3));
+    assert!(bare.length.mean().abs() > 1.5 && bare.width.mean().abs() > 1.0);
+    assert!(calibrated.length.mean().abs() < 0.4 && calibrated.width.mean().abs() < 0.2);
+    assert!(calibrated.thickness.mean().abs() < 0.05);
+
+    // A calibration for another image size is refused by name.
+    let wrong = dir.path().join("wrong.toml");
+    calibration_file(camera(1280, 1024, &k, dist))
+        .save(&wrong)
+        .expect("write");
+    let output = treadgauge()
+        .args([
+            "measure",
+            recording.to_str().unwrap_or_default(),
+            "--calibration",
+        ])
+        .arg(&wrong)
+        .output()
+        .expect("runs");
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success());
+    assert!(
+        stderr.contains("wrong.toml") && stderr.contains("1280x1024") && stderr.contains("640x480"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn the_calibrate_command_writes_what_it_reports() {
+    let dir = tempfile::tempdir().expect("a temporary directory");
+    let out = dir.path().join("pair.toml");
+    let plot = dir.path().join("retention.png");
+    let data = data_dir();
+    let output = treadgauge()
+        .args(["calibrate", "--board", "9x6", "--square-mm", "25", "--json"])
+        .arg("--left")
+        .arg(data.join("left*.jpg"))
+        .arg("--right")
+        .arg(data.join("right*.jpg"))
+        .arg("--out")
+        .arg(&out)
+        .arg("--plot")
+        .arg(&plot)
+        .output()
+        .expect("runs");
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let summary: serde_json::Value =
+        serde_json::from_slice(&output.stdout).expect("one JSON object");
+    assert_eq!(summary["views"], 13);
+    assert_eq!(summary["corners"], 702);
+    for camera in ["left", "right"] {
+        for field in ["rms_px", "fx", "fy", "cx", "cy"] {
+            assert!(summary[camera][field].is_f64(), "{camera}.{field}");
+        }
+        assert_eq!(summary[camera]["dist"].as_array().map(Vec::len), Some(5));
+    }
+    assert!(summary["stereo"]["rms_px"].is_f64());
+    assert_eq!(
+        summary["stereo"]["rotation"].as_array().map(Vec::len),
+        Some(3)
+    );
+    // Translations are in the board's unit: 3.33 squares of 25 mm.
+    let tx = summary["stereo"]["translation"][0]
+        .as_f64()
+        .unwrap_or_default();
+    assert!((tx + 83.2).abs() < 1.5, "{tx}");
+    for field in ["r", "rms_kept_px", "rms_all_px"] {
+        assert!(summary["retention"][field].is_f64(), "retention.{field}");
+    }
+    let file = CalibrationFile::load(&out).expect("the written file loads");
+    assert!(
+        same(&serde_json::to_value(&file).expect("json"), &summary),
+        "the file holds what --json printed"
+    );
+    let png = image::open(&plot).expect("the plot is a PNG");
+    assert!(png.width() > 400 && png.height() > 300);
+
+    // Clear refusals.
+    let run = |args: &[&str]| {
+        let o = treadgauge()
+            .arg("calibrate")
+            .args(args)
+            .output()
+            .expect("runs");
+        assert!(!o.status.success(), "{args:?} should fail");
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let nothing = dir.path().join("none-*.png");
+    assert!(run(&["--images", nothing.to_str().unwrap_or_default()]).contains("matches no files"));
+    assert!(run(&["--board", "9", "--images", "x"]).contains("COLSxROWS"));
+    let few = data.join("left0[12].jpg");
+    assert!(run(&["--images", few.to_str().unwrap_or_default()]).contains("at least 3 views"));
+    let text = std::fs::read_to_string(&out)
+        .expect("read")
+        .replace("treadgauge-calibration", "x");
+    std::fs::write(&out, text).expect("write");
+    let err = CalibrationFile::load(&out).expect_err("a wrong format");
+    assert!(
+        err.to_string().contains("pair.toml") && err.to_string().contains("format"),
+        "{err}"
+    );
+}
+
+#[test]
+fn the_daemon_configuration_takes_a_calibration_and_checks_its_size() {
+    let dir = tempfile::tempdir().expect("a temporary directory");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let demo = root.join("tests/data/demo");
+    let recipe = root.join("config/recipe-aliquot.toml");
+    let recorded = treadgauge::recording::Recording::open(&demo)
+        .expect("the demo")
+        .intrinsics();
+    let dist = [-0.05, 0.01, 0.0, 0.0, 0.0];
+    calibration_file(camera(640, 480, &recorded, dist))
+        .save(&dir.path().join("calib.toml"))
+        .expect("write");
+    calibration_file(camera(1280, 1024, &recorded, dist))
+        .save(&dir.path().join("sxga.toml"))
+        .expect("write");
+    let config = |calibration: &str| {
+        let path = dir.path().join(format!("{calibration}.conf.toml"));
+        std::fs::write(
+            &path,
+            format!(
+                "recipe = {recipe:?}\ncalibration = \"{calibration}.toml\"\n[replay]\nrecording = {demo:?}\n"
+            ),
+        )
+        .expect("write");
+        path
+    };
+    let loaded = treadgauge::config::load_daemon_config(&config("calib")).expect("loads");
+    assert_eq!(loaded.intrinsics.distortion, Some(dist));
+    let err = treadgauge::config::load_daemon_config(&config("sxga")).expect_err("wrong size");
+    assert!(
+        err.to_string().contains("sxga.toml") && err.to_string().contains("1280x1024"),
+        "{err}"
+    );
+    let err = treadgauge::config::load_daemon_config(&config("missing")).expect_err("no file");
+    assert!(err.to_string().contains("missing.toml"), "{err}");
 }

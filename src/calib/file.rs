@@ -158,6 +158,25 @@ impl CalibrationFile {
         Ok(file)
     }
 
+    /// The depth camera's model for frames shaped like `recording`'s, or an error naming the
+    /// file when the calibration was made at another image size.
+    pub fn depth_intrinsics(
+        &self,
+        path: &Path,
+        recording: &Intrinsics,
+    ) -> Result<Intrinsics, ConfigError> {
+        if (self.left.width, self.left.height) != (recording.width, recording.height) {
+            return Err(ConfigError::Invalid {
+                path: path.to_owned(),
+                message: format!(
+                    "[left] is calibrated for {}x{} images, but the depth frames are {}x{}",
+                    self.left.width, self.left.height, recording.width, recording.height
+                ),
+            });
+        }
+        Ok(self.left.intrinsics())
+    }
+
     /// Writes the file with a header comment.
     pub fn save(&self, path: &Path) -> std::io::Result<()> {
         let body = toml::to_string(self).map_err(std::io::Error::other)?;

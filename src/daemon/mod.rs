@@ -115,8 +115,7 @@ impl Daemon {
     /// Binds the Modbus port and starts every task. Call inside a tokio runtime.
     pub async fn start(loaded: &LoadedConfig, options: RunOptions) -> Result<Self, DaemonError> {
         let config = &loaded.config;
-        let recording = Recording::open(&loaded.recording)?;
-        let intrinsics = recording.intrinsics();
+        let intrinsics = loaded.intrinsics;
         let measurer = Measurer::new(&intrinsics, config.measure.clone())?;
         let epoch = Instant::now();
         let settings = MapSettings {

@@ -84,7 +84,7 @@ impl RayTable {
 }
 
 /// OpenCV's distortion of normalised coordinates (k1, k2, p1, p2, k3).
-fn distort(intrinsics: &Intrinsics, x: f64, y: f64) -> (f64, f64) {
+pub fn distort(intrinsics: &Intrinsics, x: f64, y: f64) -> (f64, f64) {
     let Some([k1, k2, p1, p2, k3]) = intrinsics.distortion else {
         return (x, y);
     };
@@ -96,8 +96,9 @@ fn distort(intrinsics: &Intrinsics, x: f64, y: f64) -> (f64, f64) {
     )
 }
 
-/// Inverts [`distort`] for a pixel by fixed-point iteration (as OpenCV's undistortPoints).
-fn undistort(intrinsics: &Intrinsics, u: f64, v: f64) -> [f64; 2] {
+/// Inverts [`distort`] for a pixel by fixed-point iteration (as OpenCV's undistortPoints):
+/// the normalised coordinates of the ray through pixel (u, v).
+pub fn undistort(intrinsics: &Intrinsics, u: f64, v: f64) -> [f64; 2] {
     let xd = (u - intrinsics.cx) / intrinsics.fx;
     let yd = (v - intrinsics.cy) / intrinsics.fy;
     let Some([k1, k2, p1, p2, k3]) = intrinsics.distortion else {

@@ -178,8 +178,11 @@ pub fn frame_truth(scene: &Scene, block_visible: &[bool], intrinsics: &Intrinsic
             if c.z <= 0.0 {
                 return false;
             }
-            let u = intrinsics.fx * c.x / c.z + intrinsics.cx;
-            let v = intrinsics.fy * c.y / c.z + intrinsics.cy;
+            let (x, y) = crate::measure::deproject::distort(intrinsics, c.x / c.z, c.y / c.z);
+            let (u, v) = (
+                intrinsics.fx * x + intrinsics.cx,
+                intrinsics.fy * y + intrinsics.cy,
+            );
             (0.0..=f64::from(intrinsics.width) - 1.0).contains(&u)
                 && (0.0..=f64::from(intrinsics.height) - 1.0).contains(&v)
         });

@@ -78,6 +78,15 @@ pub enum CompressionArg {
     High,
 }
 
+fn parse_distortion(text: &str) -> Result<[f64; 5], String> {
+    let values: Vec<f64> = text
+        .split(',')
+        .map(|v| v.trim().parse::<f64>().map_err(|e| format!("`{v}`: {e}")))
+        .collect::<Result<_, _>>()?;
+    <[f64; 5]>::try_from(values)
+        .map_err(|v| format!("{} values; distortion is five: k1,k2,p1,p2,k3", v.len()))
+}
+
 /// Every option of `treadgauge synth`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct SynthOptions {
@@ -199,6 +208,10 @@ pub struct SynthOptions {
     /// The extra tilt from --tilt-change-frame on, degrees.
     #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
     pub tilt_change_deg: f64,
+    /// Lens distortion of the depth camera, `k1,k2,p1,p2,k3` (OpenCV's model): pixels are cast
+    /// through the distorted lens and the manifest records the coefficients.
+    #[arg(long, value_parser = parse_distortion, allow_hyphen_values = true)]
+    pub distortion: Option<[f64; 5]>,
     /// Scale error of the reported depth (1.01: every depth 1 % long), as a miscalibrated sensor.
     #[arg(long, default_value_t = 1.0)]
     pub depth_scale: f64,
@@ -276,6 +289,14 @@ pub const SYNTH_COLUMNS: [&str; 6] = [
 ];
 
 impl SynthOptions {
+    /// The depth camera's model: the mode's pinhole with `--distortion`.
+    pub fn intrinsics(&self) -> Intrinsics {
+        Intrinsics {
+            distortion: self.distortion,
+            ..self.mode.intrinsics(self.hfov_deg)
+        }
+    }
+
     /// Options from command-line style arguments (without the program and subcommand name),
     /// with every default `--help` documents; tests and benches build scenes this way.
     pub fn parse_from<I, T>(args: I) -> Result<Self, clap::Error>
@@ -407,7 +428,7 @@ impl SynthOptions {
     /// How far the view reaches along the belt's running direction from the point below the
     /// camera, mm, plus a margin so that pieces start and end wholly outside it.
     fn view_half_length_mm(&self) -> f64 {
-        let intrinsics = self.mode.intrinsics(self.hfov_deg);
+        let intrinsics = self.intrinsics();
         let belt = self.belt();
         let (w, h) = (f64::from(intrinsics.width), f64::from(intrinsics.height));
         let reach = [
@@ -418,11 +439,8 @@ impl SynthOptions {
         ]
         .into_iter()
         .map(|(u, v)| {
-            let ray = nalgebra::Vector3::new(
-                (u - intrinsics.cx) / intrinsics.fx,
-                (v - intrinsics.cy) / intrinsics.fy,
-                1.0,
-            );
+            let [x, y] = crate::measure::deproject::undistort(&intrinsics, u, v);
+            let ray = nalgebra::Vector3::new(x, y, 1.0);
             let t = belt.origin.dot(&belt.normal) / belt.normal.dot(&ray);
             (ray * t - belt.origin).dot(&belt.running).abs()
         })
@@ -549,7 +567,7 @@ impl SynthOptions {
     }
 
     fn manifest(&self, layout: &Layout, debris: &[DebrisSpec]) -> Result<Manifest, SynthError> {
-        let intrinsics = self.mode.intrinsics(self.hfov_deg);
+        let intrinsics = self.intrinsics();
         let mut manifest = Manifest::new(
             DeviceInfo {
                 model: "synthetic".to_owned(),
@@ -746,7 +764,7 @@ pub fn render_frame(
     debris: &[DebrisSpec],
     index: u32,
 ) -> (sensor::Rendered, conveyor::FrameTruth, DepthFrame) {
-    let intrinsics = options.mode.intrinsics(options.hfov_deg);
+    let intrinsics = options.intrinsics();
     let belt = match options.tilt_change_frame {
         // A bumped camera: from this frame on it is tilted further about its x axis.
         Some(k) if index >= k => BeltPose::new(

@@ -134,11 +134,8 @@ pub fn render(
 ) -> Rendered {
     let (width, height) = (intrinsics.width as usize, intrinsics.height as usize);
     let ray = |u: f64, v: f64| {
-        Vector3::new(
-            (u - intrinsics.cx) / intrinsics.fx,
-            (v - intrinsics.cy) / intrinsics.fy,
-            1.0,
-        )
+        let [x, y] = crate::measure::deproject::undistort(intrinsics, u, v);
+        Vector3::new(x, y, 1.0)
     };
     let origin = Vector3::zeros();
     let projector = Vector3::new(sensor.projector_side * sensor.baseline_mm, 0.0, 0.0);
