@@ -5,6 +5,8 @@
 //! This crate is the library behind the `treadgauge` binary; `main.rs` only parses arguments.
 //!
 //! - [`belt`]: the taught belt reference and the drift watch.
+//! - [`camera`]: acquisition backends (replay, OpenNI2 live camera), `devices` and `record`.
+//! - [`calib`]: `calibrate` and `fov`.
 //! - [`config`]: strict TOML loading with file, line and column in errors.
 //! - [`frame`]: owned depth/colour frames and the pinhole model, the currency of the system.
 //! - [`recording`]: the on-disk session format, streaming reader and writer.
@@ -20,6 +22,7 @@
 
 pub mod belt;
 pub mod calib;
+pub mod camera;
 mod canvas;
 pub mod config;
 pub mod daemon;

@@ -55,6 +55,10 @@ enum Command {
     /// Calibrate one camera or a depth/colour pair from checkerboard images, with the paper's
     /// corner retention; writes the calibration file `measure --calibration` and `run` read.
     Calibrate(Box<treadgauge::calib::command::CalibrateOptions>),
+    /// List the OpenNI2 devices (URI, vendor, name, USB ids, depth modes).
+    Devices(treadgauge::camera::commands::DevicesOptions),
+    /// Record frames from an OpenNI2 device, `Dummy` or an `.oni` file into a recording.
+    Record(Box<treadgauge::camera::commands::RecordOptions>),
     /// What the camera covers at a mounting distance (paper Eq. 11), one pixel's size on the
     /// belt and the depth step there.
     Fov(treadgauge::calib::fov::FovOptions),
@@ -181,6 +185,20 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Calibrate(options) => {
             let stdout = std::io::stdout();
             treadgauge::calib::command::run(&options, &mut stdout.lock())?;
+        }
+        Command::Devices(options) => {
+            let (reports, text) = treadgauge::camera::commands::devices(&options)?;
+            if options.json {
+                for report in &reports {
+                    println!("{}", serde_json::to_string(report)?);
+                }
+            } else {
+                print!("{text}");
+            }
+        }
+        Command::Record(options) => {
+            let (_, summary) = treadgauge::camera::commands::record(&options)?;
+            println!("{summary}");
         }
         Command::Fov(options) => {
             println!("{}", treadgauge::calib::fov::coverage(&options));

@@ -1,0 +1,54 @@
+//! Acquisition: where frames come from. Every backend is a [`FrameSource`] the daemon's
+//! acquisition thread drains into the bounded channel:
+//!
+//! - [`replay::ReplaySource`]: a recorded session, at its recorded pace or as fast as taken.
+//! - [`live::LiveSource`]: a camera through a [`live::Connector`], with stall detection and
+//!   reconnection; [`openni`] is the OpenNI2 connector (the only `unsafe` here).
+//! - [`pairing`]: matching UVC colour frames to depth frames by timestamp.
+//! - [`commands`]: `treadgauge devices` and `treadgauge record`.
+
+pub mod commands;
+pub mod live;
+pub mod openni;
+pub mod pairing;
+pub mod replay;
+
+use std::sync::atomic::AtomicBool;
+
+use crate::frame::{ColorFrame, DepthFrame};
+use crate::plc::map::CameraState;
+
+/// What a source gave on one call.
+#[derive(Debug)]
+pub enum Next {
+    /// A frame, numbered and timestamped in increasing order, with its colour when paired.
+    Frame(Box<DepthFrame>, Option<Box<ColorFrame>>),
+    /// Nothing this time (waiting, stalled, reconnecting); [`FrameSource::status`] says why.
+    Idle,
+    /// The source is finished for good (a replay without looping).
+    End,
+}
+
+/// The state a source reports for the PLC's camera registers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SourceStatus {
+    /// camera_state.
+    pub state: CameraState,
+    /// error_code while in that state (0 for none).
+    pub error_code: u16,
+}
+
+/// A backend the acquisition thread reads frames from.
+pub trait FrameSource {
+    /// The next frame, blocking for at most a few hundred milliseconds so that `stop` is seen.
+    fn next(&mut self, stop: &AtomicBool) -> Next;
+    /// The source's state now.
+    fn status(&self) -> SourceStatus;
+    /// True when frames must never be dropped (a replay as fast as the worker takes them):
+    /// the acquisition then waits for room in the channel instead of dropping the oldest.
+    fn lossless(&self) -> bool {
+        false
+    }
+    /// What it is, for logs.
+    fn describe(&self) -> String;
+}
