@@ -63,9 +63,9 @@ pub struct DaemonConfig {
     /// Frames from a recording (exactly one of `replay` and `camera`).
     #[serde(default)]
     pub replay: Option<ReplayConfig>,
-    /// Frames from the live camera (needs the OpenNI2 backend).
+    /// Frames from the live camera through OpenNI2 (exactly one of `replay` and `camera`).
     #[serde(default)]
-    pub camera: Option<toml::Table>,
+    pub camera: Option<CameraConfig>,
     /// Acquisition → measurement channel.
     #[serde(default)]
     pub pipeline: PipelineConfig,
@@ -108,6 +108,98 @@ pub struct ReplayConfig {
     /// Start again at the end (timestamps keep increasing).
     #[serde(default = "default_true", rename = "loop")]
     pub repeat: bool,
+}
+
+/// `[camera]`: the live OpenNI2 camera.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraConfig {
+    /// The OpenNI2 library: Debian's `libOpenNI2.so.0` by default; for an Astra Pro, the
+    /// `libOpenNI2.so` of Orbbec's OpenNI2 SDK.
+    #[serde(default = "crate::camera::live::default_library")]
+    pub library: PathBuf,
+    /// The library's struct layout: `debian` or `orbbec`.
+    #[serde(default = "crate::camera::live::default_abi")]
+    pub abi: crate::camera::openni::Abi,
+    /// Device URI (see `treadgauge devices`); empty for the first device, `Dummy` for
+    /// OpenNI2's synthetic device, or an `.oni` file.
+    #[serde(default)]
+    pub uri: String,
+    /// Depth mode: `640x480` or `1280x1024`.
+    #[serde(default = "default_camera_mode")]
+    pub mode: crate::synth::Mode,
+    /// Frames per second of the mode.
+    #[serde(default = "default_camera_fps")]
+    pub fps: u32,
+    /// Millimetres per depth count: 1.0, or 0.1 for 100 µm.
+    #[serde(default = "default_camera_unit_mm")]
+    pub unit_mm: f64,
+    /// Keep the device's own video mode instead of setting `mode`, `fps` and `unit_mm` (for
+    /// `Dummy` and `.oni` files, whose modes are fixed).
+    #[serde(default)]
+    pub device_mode: bool,
+    /// Horizontal field of view for the pinhole model when no `calibration` is configured.
+    #[serde(default = "default_camera_hfov_deg")]
+    pub hfov_deg: f64,
+    /// Depth-to-colour registration where the device supports it.
+    #[serde(default = "default_true")]
+    pub registration: bool,
+    /// No frame for this long counts as a stall: the camera is closed and reopened.
+    #[serde(default = "default_camera_stall_ms")]
+    pub stall_ms: u64,
+    /// Longest wait between attempts to reopen a lost camera (the first is 250 ms, doubling).
+    #[serde(default = "default_camera_reconnect_max_ms")]
+    pub reconnect_max_ms: u64,
+    /// For an `.oni` file: start again at its end.
+    #[serde(default)]
+    pub file_loop: bool,
+}
+
+impl Default for CameraConfig {
+    fn default() -> Self {
+        Self {
+            library: crate::camera::live::default_library(),
+            abi: crate::camera::live::default_abi(),
+            uri: String::new(),
+            mode: default_camera_mode(),
+            fps: default_camera_fps(),
+            unit_mm: default_camera_unit_mm(),
+            device_mode: false,
+            hfov_deg: default_camera_hfov_deg(),
+            registration: true,
+            stall_ms: default_camera_stall_ms(),
+            reconnect_max_ms: default_camera_reconnect_max_ms(),
+            file_loop: false,
+        }
+    }
+}
+
+fn default_camera_mode() -> crate::synth::Mode {
+    crate::synth::Mode::Vga
+}
+fn default_camera_fps() -> u32 {
+    30
+}
+fn default_camera_unit_mm() -> f64 {
+    1.0
+}
+fn default_camera_hfov_deg() -> f64 {
+    crate::synth::ASTRA_HFOV_DEG
+}
+fn default_camera_stall_ms() -> u64 {
+    2000
+}
+fn default_camera_reconnect_max_ms() -> u64 {
+    5000
+}
+
+/// Where frames come from, resolved.
+#[derive(Debug, Clone)]
+pub enum Source {
+    /// A recording, resolved against the configuration file's directory.
+    Replay(PathBuf),
+    /// The live camera.
+    Camera(CameraConfig),
 }
 
 /// How a replay is paced.
@@ -255,8 +347,10 @@ pub struct LoadedConfig {
     pub config: DaemonConfig,
     /// The recipe, read and checked.
     pub recipe: crate::verdict::Recipe,
-    /// The recording to replay, resolved against the file's directory.
-    pub recording: PathBuf,
+    /// The recording to replay, resolved against the file's directory; `None` with `[camera]`.
+    pub recording: Option<PathBuf>,
+    /// Where frames come from.
+    pub source: Source,
     /// The taught belt, when configured.
     pub belt: Option<crate::belt::BeltReference>,
     /// The depth camera model to deproject with: the calibration file's when configured (its
@@ -272,12 +366,30 @@ pub fn load_daemon_config(path: &Path) -> Result<LoadedConfig, ConfigError> {
         message,
     };
     let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    let recording = match (&config.replay, &config.camera) {
-        (Some(replay), None) => base.join(&replay.recording),
-        (None, Some(_)) => {
-            return Err(invalid(
-                "[camera]: the live OpenNI2 backend is not built yet; use [replay] with a recording".into(),
-            ));
+    let source = match (&config.replay, &config.camera) {
+        (Some(replay), None) => {
+            let recording = base.join(&replay.recording);
+            if !recording.join(crate::recording::MANIFEST_FILE).is_file() {
+                return Err(invalid(format!(
+                    "replay.recording: {} is not a recording (no session.toml)",
+                    recording.display()
+                )));
+            }
+            Source::Replay(recording)
+        }
+        (None, Some(camera)) => {
+            if camera.unit_mm != 1.0 && camera.unit_mm != 0.1 {
+                return Err(invalid("camera.unit_mm: must be 1.0 or 0.1".into()));
+            }
+            if camera.stall_ms < 100 || camera.reconnect_max_ms < 250 {
+                return Err(invalid(
+                    "camera.stall_ms must be ≥ 100 and camera.reconnect_max_ms ≥ 250".into(),
+                ));
+            }
+            if !(1.0..179.0).contains(&camera.hfov_deg) {
+                return Err(invalid("camera.hfov_deg: must be between 1 and 179".into()));
+            }
+            Source::Camera(camera.clone())
         }
         (Some(_), Some(_)) => {
             return Err(invalid("give either [replay] or [camera], not both".into()));
@@ -288,12 +400,6 @@ pub fn load_daemon_config(path: &Path) -> Result<LoadedConfig, ConfigError> {
             ));
         }
     };
-    if !recording.join(crate::recording::MANIFEST_FILE).is_file() {
-        return Err(invalid(format!(
-            "replay.recording: {} is not a recording (no session.toml)",
-            recording.display()
-        )));
-    }
     if config.pipeline.channel_capacity == 0 {
         return Err(invalid(
             "pipeline.channel_capacity: must be at least 1".into(),
@@ -325,9 +431,15 @@ pub fn load_daemon_config(path: &Path) -> Result<LoadedConfig, ConfigError> {
         .as_ref()
         .map(|p| crate::belt::BeltReference::load(&base.join(p)))
         .transpose()?;
-    let recorded = crate::recording::Recording::open(&recording)
-        .map_err(|err| invalid(format!("replay.recording: {err}")))?
-        .intrinsics();
+    let recorded = match &source {
+        Source::Replay(recording) => crate::recording::Recording::open(recording)
+            .map_err(|err| invalid(format!("replay.recording: {err}")))?
+            .intrinsics(),
+        Source::Camera(camera) => {
+            let (w, h) = camera.mode.size();
+            crate::frame::Intrinsics::from_horizontal_fov(w, h, camera.hfov_deg)
+        }
+    };
     let intrinsics = match &config.calibration {
         Some(file) => {
             let file = base.join(file);
@@ -343,7 +455,11 @@ pub fn load_daemon_config(path: &Path) -> Result<LoadedConfig, ConfigError> {
         path: path.to_owned(),
         config,
         recipe,
-        recording,
+        recording: match &source {
+            Source::Replay(recording) => Some(recording.clone()),
+            Source::Camera(_) => None,
+        },
+        source,
         belt,
         intrinsics,
     })

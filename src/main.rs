@@ -168,8 +168,13 @@ fn run(command: Command) -> anyhow::Result<()> {
             out,
         } => {
             let loaded = treadgauge::config::load_daemon_config(&config)?;
-            let reference =
-                treadgauge::belt::teach(&loaded.recording, &loaded.config.measure, frames)?;
+            let Some(recording) = &loaded.recording else {
+                anyhow::bail!(
+                    "teach-belt reads a [replay] recording; record the empty belt first \
+                     (treadgauge record --device URI --frames 30 DIR) and point [replay] at it"
+                );
+            };
+            let reference = treadgauge::belt::teach(recording, &loaded.config.measure, frames)?;
             treadgauge::belt::write_reference(&out, &reference)?;
             let [a, b, c, d] = reference.plane;
             println!(
@@ -209,10 +214,22 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::CheckConfig { config } => {
             let loaded = treadgauge::config::load_daemon_config(&config)?;
             treadgauge::measure::Measurer::new(&loaded.intrinsics, loaded.config.measure.clone())?;
+            let source = match &loaded.source {
+                treadgauge::config::Source::Replay(dir) => format!("replay {}", dir.display()),
+                treadgauge::config::Source::Camera(camera) => {
+                    let openni =
+                        treadgauge::camera::openni::OpenNi::load(&camera.library, camera.abi)?;
+                    format!(
+                        "camera `{}` via {} ({} devices connected)",
+                        camera.uri,
+                        openni.library(),
+                        openni.devices()?.len()
+                    )
+                }
+            };
             println!(
-                "{}: ok (replay {}, recipe {} \"{}\", Modbus on {})",
+                "{}: ok ({source}, recipe {} \"{}\", Modbus on {})",
                 config.display(),
-                loaded.recording.display(),
                 loaded.recipe.id,
                 loaded.recipe.name,
                 loaded.config.plc.bind

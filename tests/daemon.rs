@@ -361,6 +361,18 @@ fn the_production_example_fits_the_schema_and_its_defaults() {
     assert_eq!(config.tracker, treadgauge::track::TrackerConfig::default());
     assert_eq!(config.drift, treadgauge::belt::DriftConfig::default());
     assert_eq!(config.plc.fifo_depth, 32);
+    // The commented [camera] section documents the camera's defaults.
+    let text = std::fs::read_to_string(&path).expect("read");
+    let camera: String = text
+        .lines()
+        .skip_while(|l| *l != "# [camera]")
+        .skip(1)
+        .take_while(|l| l.starts_with("# "))
+        .map(|l| format!("{}\n", &l[2..]))
+        .collect();
+    assert!(camera.contains("library"), "the [camera] block is there");
+    let camera: treadgauge::config::CameraConfig = toml::from_str(&camera).expect("camera schema");
+    assert_eq!(camera, treadgauge::config::CameraConfig::default());
     // The recording it names does not exist on a development machine: a clear error.
     let err = load_daemon_config(&path)
         .expect_err("no recording here")

@@ -11,7 +11,12 @@
 //! (1028 bytes, not this header's 772). Out-parameters of that type must be given oversized
 //! buffers and only the common prefix read; arrays of them have the library's stride.
 
-#![allow(non_upper_case_globals, non_camel_case_types, non_snake_case, missing_docs)]
+#![allow(
+    non_upper_case_globals,
+    non_camel_case_types,
+    non_snake_case,
+    missing_docs
+)]
 // bindgen writes unsafe fns whose bodies call unsafe fns, the edition-2021 style.
 #![allow(unsafe_op_in_unsafe_fn)]
 #![allow(clippy::all)]

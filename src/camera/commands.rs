@@ -10,7 +10,9 @@ use anyhow::{Context, bail};
 use super::live::{Connector, OpenNiConnector};
 use super::openni::{Abi, OpenNi, VideoMode};
 use crate::frame::Intrinsics;
-use crate::recording::{DepthModel, DeviceInfo, Manifest, PngCompression, RecordingWriter, WriterOptions};
+use crate::recording::{
+    DepthModel, DeviceInfo, Manifest, PngCompression, RecordingWriter, WriterOptions,
+};
 
 /// Where OpenNI2 comes from.
 #[derive(Debug, Clone, clap::Args)]
@@ -72,7 +74,9 @@ pub fn devices(options: &DevicesOptions) -> anyhow::Result<(Vec<DeviceReport>, S
     uris.extend(options.open.clone());
     let mut reports = Vec::new();
     for uri in &uris {
-        let device = openni.open(uri).with_context(|| format!("opening `{uri}`"))?;
+        let device = openni
+            .open(uri)
+            .with_context(|| format!("opening `{uri}`"))?;
         let mut info = device.info()?;
         if info.uri.is_empty() {
             info.uri.clone_from(uri);
@@ -180,9 +184,7 @@ pub fn record(options: &RecordOptions) -> anyhow::Result<(u64, String)> {
         file_repeat: false,
     };
     let is_file = connector.is_file();
-    let mut reader = connector
-        .connect()
-        .with_context(|| connector.describe())?;
+    let mut reader = connector.connect().with_context(|| connector.describe())?;
     let limit = options.frames.unwrap_or(u64::MAX);
     let deadline = options
         .seconds
@@ -208,7 +210,8 @@ pub fn record(options: &RecordOptions) -> anyhow::Result<(u64, String)> {
         let t0 = *first_timestamp.get_or_insert(depth.timestamp_us);
         depth.timestamp_us = depth.timestamp_us.saturating_sub(t0);
         if writer.is_none() {
-            let intrinsics = Intrinsics::from_horizontal_fov(depth.width, depth.height, options.hfov_deg);
+            let intrinsics =
+                Intrinsics::from_horizontal_fov(depth.width, depth.height, options.hfov_deg);
             let manifest = Manifest::new(
                 DeviceInfo {
                     model: if options.device.is_empty() {
@@ -244,5 +247,12 @@ pub fn record(options: &RecordOptions) -> anyhow::Result<(u64, String)> {
     };
     let count = writer.frame_count();
     let dir = writer.finish()?;
-    Ok((count, format!("wrote {count} frames from {} to {}", connector.describe(), dir.display())))
+    Ok((
+        count,
+        format!(
+            "wrote {count} frames from {} to {}",
+            connector.describe(),
+            dir.display()
+        ),
+    ))
 }

@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
-use super::openni::{Abi, Device, DepthStream, OpenNi, OpenNiError, VideoMode};
+use super::openni::{Abi, DepthStream, Device, OpenNi, OpenNiError, VideoMode};
 use super::replay::sleep_unless;
 use super::{FrameSource, Next, SourceStatus};
 use crate::frame::{ColorFrame, DepthFrame};
@@ -46,6 +46,11 @@ pub trait Connector {
     fn connect(&mut self) -> Result<Box<dyn DepthReader>, CameraError>;
     /// What it opens, for logs.
     fn describe(&self) -> String;
+    /// True when the camera is a file that ends (a read timeout after frames is then its end,
+    /// not a stall).
+    fn finite(&self) -> bool {
+        false
+    }
 }
 
 /// Timing of the live backend.
@@ -179,10 +184,23 @@ impl FrameSource for LiveSource {
                     state: CameraState::Ok,
                     error_code: error_code::NONE,
                 };
-                tracing::trace!(device_index = device.0, device_timestamp_us = device.1, "frame");
+                tracing::trace!(
+                    device_index = device.0,
+                    device_timestamp_us = device.1,
+                    "frame"
+                );
                 Next::Frame(Box::new(captured.depth), captured.color.map(Box::new))
             }
             Ok(None) => {
+                if self.connector.finite() && self.sequence > 0 {
+                    tracing::info!(camera = %self.connector.describe(), "end of the file");
+                    self.reader = None;
+                    self.status = SourceStatus {
+                        state: CameraState::NoFrames,
+                        error_code: error_code::NONE,
+                    };
+                    return Next::End;
+                }
                 if self.last_frame.elapsed() >= self.settings.stall_after {
                     let why = format!("no frame for {} ms", self.settings.stall_after.as_millis());
                     self.lose(CameraState::NoFrames, &why);
@@ -234,6 +252,20 @@ impl OpenNiConnector {
     pub fn is_file(&self) -> bool {
         self.uri.to_ascii_lowercase().ends_with(".oni")
     }
+
+    /// Opens the device once and reports the depth mode it would stream: `mode` when set,
+    /// else the first mode the device lists (without starting a stream).
+    pub fn probe_mode(&self) -> Result<VideoMode, CameraError> {
+        if let Some(mode) = self.mode {
+            return Ok(mode);
+        }
+        let device = self.openni.open(&self.uri)?;
+        device
+            .depth_modes()
+            .first()
+            .copied()
+            .ok_or(CameraError::OpenNi(OpenNiError::NoDepthSensor))
+    }
 }
 
 /// An open OpenNI2 device and its depth stream (dropped stream first).
@@ -277,10 +309,18 @@ impl Connector for OpenNiConnector {
         }))
     }
 
+    fn finite(&self) -> bool {
+        self.is_file() && !self.file_repeat
+    }
+
     fn describe(&self) -> String {
         format!(
             "OpenNI2 device `{}` via {}",
-            if self.uri.is_empty() { "any" } else { &self.uri },
+            if self.uri.is_empty() {
+                "any"
+            } else {
+                &self.uri
+            },
             self.openni.library()
         )
     }
@@ -404,8 +444,14 @@ mod tests {
                 states.push(state);
             }
         }
-        assert_eq!(frames.iter().map(|f| f.0).collect::<Vec<_>>(), (0..9).collect::<Vec<_>>());
-        assert!(frames.windows(2).all(|w| w[1].1 > w[0].1), "timestamps increase: {frames:?}");
+        assert_eq!(
+            frames.iter().map(|f| f.0).collect::<Vec<_>>(),
+            (0..9).collect::<Vec<_>>()
+        );
+        assert!(
+            frames.windows(2).all(|w| w[1].1 > w[0].1),
+            "timestamps increase: {frames:?}"
+        );
         assert_eq!(
             states,
             [

@@ -1,7 +1,8 @@
 //! The safe face of OpenNI2: the only `unsafe` outside `openni2-sys`. It loads the library at
 //! run time, keeps one initialised context for the process's life, and wraps devices, depth streams and
 //! recorders in handles that close themselves on `Drop` (streams before their device, recorders
-//! before their stream). Every C status becomes a typed [`OpenNiError`] carrying the call, the
+//! before their stream). Handles are neither `Send` nor `Sync`: they stay on the thread that
+//! opened them. Every C status becomes a typed [`OpenNiError`] carrying the call, the
 //! status and OpenNI's own message; frames are copied into owned buffers.
 //!
 //! Both Debian's `libOpenNI2.so.0` and Orbbec's SDK library are supported. They disagree on
@@ -13,6 +14,7 @@
 
 use std::ffi::{CStr, CString, c_int, c_void};
 use std::path::{Path, PathBuf};
+use std::rc::Rc;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -282,6 +284,15 @@ impl OpenNi {
         // SAFETY: plain call; the version is the one the bindings were generated for.
         let status = unsafe { context.api.oniInitialize(sys::ONI_API_VERSION as c_int) };
         context.check("oniInitialize", status)?;
+        if std::env::var_os("TREADGAUGE_OPENNI_LOG").is_some_and(|v| v == "1") {
+            // SAFETY: plain calls with values; OpenNI2 logs to the console from then on.
+            unsafe {
+                context.api.oniSetLogMinSeverity(0);
+                context.api.oniSetLogConsoleOutput(1);
+                context.api.oniSetLogFileOutput(1);
+            }
+        }
+
         let context = Arc::new(context);
         *shared = Some(context.clone());
         Ok(Self { context, abi })
@@ -335,21 +346,32 @@ impl OpenNi {
         let status = unsafe { self.context.api.oniDeviceOpen(uri_ptr, &mut handle) };
         self.context.check("oniDeviceOpen", status)?;
         Ok(Device {
-            inner: Arc::new(DeviceInner {
+            inner: Rc::new(DeviceInner {
                 context: self.context.clone(),
                 handle,
+                driver_joins_threads: !DUMMY_URIS.contains(&uri),
             }),
         })
     }
 }
 
+/// The URIs Debian's DummyDevice driver answers to.
+const DUMMY_URIS: [&str; 3] = ["Dummy", "Oz", "PingPong"];
+
 struct DeviceInner {
     context: Arc<Context>,
     handle: sys::OniDeviceHandle,
+    /// False for the Dummy driver: its `OzStream::stop` only clears a flag and the stream is
+    /// deleted while its thread still runs (use after free, a crash about 33 ms later). Its
+    /// streams are stopped but never destroyed, and the device never closed.
+    driver_joins_threads: bool,
 }
 
 impl Drop for DeviceInner {
     fn drop(&mut self) {
+        if !self.driver_joins_threads {
+            return;
+        }
         // SAFETY: the handle came from oniDeviceOpen; every stream holds an Arc to this, so
         // none is alive.
         let _ = unsafe { self.context.api.oniDeviceClose(self.handle) };
@@ -358,7 +380,7 @@ impl Drop for DeviceInner {
 
 /// An open device; closed when it and its streams are dropped.
 pub struct Device {
-    inner: Arc<DeviceInner>,
+    inner: Rc<DeviceInner>,
 }
 
 impl Device {
@@ -396,7 +418,10 @@ impl Device {
         // SAFETY: the returned pointer is owned by the device and valid while it is open; it
         // is read here and not kept.
         unsafe {
-            let info = d.context.api.oniDeviceGetSensorInfo(d.handle, sys::ONI_SENSOR_DEPTH);
+            let info = d
+                .context
+                .api
+                .oniDeviceGetSensorInfo(d.handle, sys::ONI_SENSOR_DEPTH);
             if info.is_null() || (*info).pSupportedVideoModes.is_null() {
                 return Vec::new();
             }
@@ -421,8 +446,11 @@ impl Device {
             sys::ONI_IMAGE_REGISTRATION_OFF
         };
         // SAFETY: plain query on a live handle.
-        let supported =
-            unsafe { d.context.api.oniDeviceIsImageRegistrationModeSupported(d.handle, mode) } != 0;
+        let supported = unsafe {
+            d.context
+                .api
+                .oniDeviceIsImageRegistrationModeSupported(d.handle, mode)
+        } != 0;
         if supported {
             self.set_property(
                 "oniDeviceSetProperty(IMAGE_REGISTRATION)",
@@ -451,18 +479,25 @@ impl Device {
     }
 
     /// Creates the depth stream, sets the mode (when given) and mirroring, and starts it.
-    pub fn start_depth(&self, mode: Option<VideoMode>, mirror: bool) -> Result<DepthStream, OpenNiError> {
+    pub fn start_depth(
+        &self,
+        mode: Option<VideoMode>,
+        mirror: bool,
+    ) -> Result<DepthStream, OpenNiError> {
         let d = &self.inner;
         if self.depth_modes().is_empty() {
             return Err(OpenNiError::NoDepthSensor);
         }
         let mut handle: sys::OniStreamHandle = std::ptr::null_mut();
         // SAFETY: valid device handle and out-pointer.
-        let status =
-            unsafe { d.context.api.oniDeviceCreateStream(d.handle, sys::ONI_SENSOR_DEPTH, &mut handle) };
+        let status = unsafe {
+            d.context
+                .api
+                .oniDeviceCreateStream(d.handle, sys::ONI_SENSOR_DEPTH, &mut handle)
+        };
         d.context.check("oniDeviceCreateStream", status)?;
         let stream = DepthStream {
-            inner: Arc::new(StreamInner {
+            inner: Rc::new(StreamInner {
                 device: d.clone(),
                 handle,
             }),
@@ -489,7 +524,7 @@ impl Device {
 }
 
 struct StreamInner {
-    device: Arc<DeviceInner>,
+    device: Rc<DeviceInner>,
     handle: sys::OniStreamHandle,
 }
 
@@ -500,14 +535,16 @@ impl Drop for StreamInner {
         // recorders hold an Arc to this, so none uses it any more.
         unsafe {
             api.oniStreamStop(self.handle);
-            api.oniStreamDestroy(self.handle);
+            if self.device.driver_joins_threads {
+                api.oniStreamDestroy(self.handle);
+            }
         }
     }
 }
 
 /// A started depth stream; stopped and destroyed on drop.
 pub struct DepthStream {
-    inner: Arc<StreamInner>,
+    inner: Rc<StreamInner>,
 }
 
 impl DepthStream {
@@ -539,7 +576,9 @@ impl DepthStream {
                 &mut size,
             )
         };
-        s.device.context.check("oniStreamGetProperty(VIDEO_MODE)", status)?;
+        s.device
+            .context
+            .check("oniStreamGetProperty(VIDEO_MODE)", status)?;
         Ok(VideoMode::from_raw(&mode))
     }
 
@@ -561,7 +600,9 @@ impl DepthStream {
         let status = unsafe { api.oniStreamReadFrame(s.handle, &mut frame) };
         s.device.context.check("oniStreamReadFrame", status)?;
         if frame.is_null() {
-            return Err(OpenNiError::BadFrame("oniStreamReadFrame gave no frame".into()));
+            return Err(OpenNiError::BadFrame(
+                "oniStreamReadFrame gave no frame".into(),
+            ));
         }
         // SAFETY: the frame is valid until released; its data holds `dataSize` bytes.
         let copied = unsafe { copy_depth(&*frame) };
@@ -608,7 +649,11 @@ unsafe fn copy_depth(frame: &sys::OniFrame) -> Result<RawDepth, OpenNiError> {
         )));
     }
     let (w, h) = (frame.width.max(0) as usize, frame.height.max(0) as usize);
-    let stride = if frame.stride > 0 { frame.stride as usize } else { w * 2 };
+    let stride = if frame.stride > 0 {
+        frame.stride as usize
+    } else {
+        w * 2
+    };
     let size = frame.dataSize.max(0) as usize;
     if frame.data.is_null() || stride < w * 2 || size < stride * h.saturating_sub(1) + w * 2 {
         return Err(OpenNiError::BadFrame(format!(
@@ -621,7 +666,10 @@ unsafe fn copy_depth(frame: &sys::OniFrame) -> Result<RawDepth, OpenNiError> {
     let mut data = Vec::with_capacity(w * h);
     for row in 0..h {
         let line = &bytes[row * stride..row * stride + w * 2];
-        data.extend(line.chunks_exact(2).map(|p| u16::from_ne_bytes([p[0], p[1]])));
+        data.extend(
+            line.chunks_exact(2)
+                .map(|p| u16::from_ne_bytes([p[0], p[1]])),
+        );
     }
     Ok(RawDepth {
         width: w as u32,
@@ -635,7 +683,7 @@ unsafe fn copy_depth(frame: &sys::OniFrame) -> Result<RawDepth, OpenNiError> {
 
 /// An `.oni` recorder attached to one stream; stopped and destroyed on drop.
 pub struct Recorder {
-    stream: Arc<StreamInner>,
+    stream: Rc<StreamInner>,
     handle: sys::OniRecorderHandle,
     /// The file being written.
     pub path: PathBuf,
@@ -647,6 +695,7 @@ impl Drop for Recorder {
         // SAFETY: the handle came from oniCreateRecorder; destroyed once.
         unsafe {
             api.oniRecorderStop(self.handle);
+            std::thread::sleep(std::time::Duration::from_millis(500));
             let _ = api.oniRecorderDestroy(&mut self.handle);
         }
     }
@@ -664,7 +713,10 @@ mod tests {
         bytes[512..521].copy_from_slice(b"Astra Pro");
         let info = device_info(&bytes);
         assert_eq!(info.uri, "2bc5/0403@1/7");
-        assert_eq!((info.vendor.as_str(), info.name.as_str()), ("Orbbec", "Astra Pro"));
+        assert_eq!(
+            (info.vendor.as_str(), info.name.as_str()),
+            ("Orbbec", "Astra Pro")
+        );
         assert_eq!((info.usb_vendor_id, info.usb_product_id), (0x2bc5, 0x0403));
         bytes[768..770].copy_from_slice(&0x1d27u16.to_ne_bytes());
         bytes[770..772].copy_from_slice(&0x0601u16.to_ne_bytes());

@@ -94,7 +94,11 @@ mod tests {
         assert_eq!(pairer.pair(33_333), Some(1));
         // A depth frame with no colour near it (a dropped colour frame) gets none.
         assert_eq!(pairer.pair(52_000), None);
-        assert_eq!(pairer.pair(100_000), Some(3), "colour 2 (74.7 ms) is 25 ms away");
+        assert_eq!(
+            pairer.pair(100_000),
+            Some(3),
+            "colour 2 (74.7 ms) is 25 ms away"
+        );
         assert_eq!(pairer.pending(), 1);
     }
 

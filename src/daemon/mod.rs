@@ -1,5 +1,5 @@
-//! The service: wires the tasks, the channels and shutdown. An acquisition thread replays a
-//! recording (or, later, reads the camera) into the bounded [`queue`]; a measurement thread
+//! The service: wires the tasks, the channels and shutdown. An acquisition thread drains a
+//! [`FrameSource`] (a replayed recording or the live camera) into the bounded [`queue`]; a measurement thread
 //! measures each frame, follows pieces with the tracker and publishes one result per piece into
 //! the PLC register map; tokio tasks serve Modbus TCP, advance the heartbeat and ping the systemd
 //! watchdog while frames are being measured. Shutdown is a call, so tests can trigger it.
@@ -13,12 +13,15 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use tokio::sync::{broadcast, watch};
 
-use crate::config::{LoadedConfig, Pace};
+use crate::camera::live::{LiveSettings, LiveSource, OpenNiConnector};
+use crate::camera::openni::{OpenNi, VideoMode};
+use crate::camera::replay::ReplaySource;
+use crate::camera::{FrameSource, Next};
+use crate::config::{LoadedConfig, Pace, Source};
 use crate::frame::DepthFrame;
 use crate::measure::Measurer;
 use crate::plc::map::{CameraState, MapSettings, PieceReport, PlcMap, Published, error_code};
 use crate::plc::server::{ServerSettings, SharedMap};
-use crate::recording::Recording;
 use crate::track::{Piece, Tracker};
 use crate::verdict::{DimensionVerdict, Recipe, judge_piece};
 use queue::{FrameQueue, Pop};
@@ -64,6 +67,12 @@ pub enum DaemonError {
     /// The recording cannot be opened.
     #[error(transparent)]
     Recording(#[from] crate::recording::RecordingError),
+    /// The camera backend cannot start (the OpenNI2 library is missing, or the probe failed).
+    #[error(transparent)]
+    Camera(#[from] crate::camera::openni::OpenNiError),
+    /// A calibration made for another image size than the camera's.
+    #[error("{0}")]
+    Calibration(String),
     /// A thread could not be started.
     #[error("cannot start the {what} thread: {source}")]
     Thread {
@@ -115,8 +124,9 @@ impl Daemon {
     /// Binds the Modbus port and starts every task. Call inside a tokio runtime.
     pub async fn start(loaded: &LoadedConfig, options: RunOptions) -> Result<Self, DaemonError> {
         let config = &loaded.config;
-        let intrinsics = loaded.intrinsics;
+        let (factory, intrinsics) = source_factory(loaded, options)?;
         let measurer = Measurer::new(&intrinsics, config.measure.clone())?;
+        let is_replay = matches!(loaded.source, Source::Replay(_));
         let epoch = Instant::now();
         let settings = MapSettings {
             fifo_depth: config.plc.fifo_depth,
@@ -124,7 +134,7 @@ impl Daemon {
             plc_heartbeat_timeout_ms: config.plc.plc_heartbeat_timeout_ms,
             word_order: config.plc.word_order,
             buffered: config.plc.buffered,
-            replay: true,
+            replay: is_replay,
             version: version(),
         };
         let shared = SharedMap {
@@ -177,17 +187,14 @@ impl Daemon {
         }));
         tasks.push(tokio::spawn(watchdog(measured.clone(), stop.clone())));
 
-        let replay = config.replay.clone().ok_or_else(|| DaemonError::Thread {
-            what: "acquisition",
-            source: std::io::Error::other("no [replay] source"),
-        })?;
         let acquisition = {
             let (queue, stop, shared) = (queue.clone(), stop.clone(), shared.clone());
-            let dir = loaded.recording.clone();
-            let repeat = replay.repeat && !options.no_loop;
             std::thread::Builder::new()
                 .name("acquisition".into())
-                .spawn(move || replay_frames(&dir, replay.pace, repeat, &queue, &stop, &shared))
+                .spawn(move || {
+                    let mut source = factory();
+                    acquire(source.as_mut(), &queue, &stop, &shared);
+                })
                 .map_err(|source| DaemonError::Thread {
                     what: "acquisition",
                     source,
@@ -239,7 +246,7 @@ impl Daemon {
                     source,
                 })?
         };
-        tracing::info!(modbus = %modbus_addr, recording = %loaded.recording.display(), recipe = loaded.recipe.id, "treadgauge running");
+        tracing::info!(modbus = %modbus_addr, source = %describe(&loaded.source), recipe = loaded.recipe.id, "treadgauge running");
         Ok(Self {
             modbus_addr,
             shared,
@@ -357,121 +364,167 @@ fn utc_us() -> u64 {
         .map_or(0, |d| d.as_micros() as u64)
 }
 
-/// The replay backend: frames at their recorded pace (dropping the oldest when the worker
-/// falls behind) or as fast as the worker takes them; looping keeps frame numbers and
-/// timestamps increasing.
-fn replay_frames(
-    dir: &std::path::Path,
-    pace: Pace,
-    repeat: bool,
+/// A source built inside the acquisition thread (camera handles stay on the thread that made
+/// them).
+type SourceFactory = Box<dyn FnOnce() -> Box<dyn FrameSource> + Send>;
+
+fn describe(source: &Source) -> String {
+    match source {
+        Source::Replay(dir) => format!("replay of {}", dir.display()),
+        Source::Camera(camera) => format!(
+            "OpenNI2 `{}` via {}",
+            if camera.uri.is_empty() {
+                "any device"
+            } else {
+                &camera.uri
+            },
+            camera.library.display()
+        ),
+    }
+}
+
+/// The frame source for the configuration and the camera model to measure with. For a camera,
+/// the library is loaded here, so a missing one stops the start with the error that says how
+/// to install it; with `device_mode` the device is opened once to learn its mode.
+fn source_factory(
+    loaded: &LoadedConfig,
+    options: RunOptions,
+) -> Result<(SourceFactory, crate::frame::Intrinsics), DaemonError> {
+    match &loaded.source {
+        Source::Replay(dir) => {
+            let replay =
+                loaded
+                    .config
+                    .replay
+                    .clone()
+                    .unwrap_or_else(|| crate::config::ReplayConfig {
+                        recording: dir.clone(),
+                        pace: Pace::Recorded,
+                        repeat: true,
+                    });
+            let dir = dir.clone();
+            let repeat = replay.repeat && !options.no_loop;
+            let factory: SourceFactory =
+                Box::new(move || Box::new(ReplaySource::new(&dir, replay.pace, repeat)));
+            Ok((factory, loaded.intrinsics))
+        }
+        Source::Camera(camera) => {
+            let openni = OpenNi::load(&camera.library, camera.abi)?;
+            let (w, h) = camera.mode.size();
+            let mode = VideoMode {
+                width: w,
+                height: h,
+                fps: camera.fps,
+                unit_mm: camera.unit_mm,
+            };
+            let connector = OpenNiConnector {
+                openni,
+                uri: camera.uri.clone(),
+                mode: (!camera.device_mode).then_some(mode),
+                registration: camera.registration,
+                mirror: false,
+                file_repeat: camera.file_loop && !options.no_loop,
+            };
+            let mut intrinsics = loaded.intrinsics;
+            if camera.device_mode {
+                // The device's own mode decides the image size; probe it once.
+                let probed = connector.probe_mode().map_err(|err| {
+                    DaemonError::Calibration(format!("[camera] probing `{}`: {err}", camera.uri))
+                })?;
+                if (probed.width, probed.height) != (intrinsics.width, intrinsics.height) {
+                    if loaded.config.calibration.is_some() {
+                        return Err(DaemonError::Calibration(format!(
+                            "the calibration is for {}x{}, but `{}` delivers {}x{}",
+                            intrinsics.width,
+                            intrinsics.height,
+                            camera.uri,
+                            probed.width,
+                            probed.height
+                        )));
+                    }
+                    intrinsics = crate::frame::Intrinsics::from_horizontal_fov(
+                        probed.width,
+                        probed.height,
+                        camera.hfov_deg,
+                    );
+                }
+            }
+            let settings = LiveSettings {
+                stall_after: Duration::from_millis(camera.stall_ms),
+                backoff_max: Duration::from_millis(camera.reconnect_max_ms),
+                ..LiveSettings::default()
+            };
+            let factory: SourceFactory =
+                Box::new(move || Box::new(LiveSource::new(Box::new(connector), settings)));
+            Ok((factory, intrinsics))
+        }
+    }
+}
+
+/// The acquisition loop: frames from `source` into the bounded channel, dropping the oldest
+/// when the worker falls behind (unless the source is lossless), camera state and frame rate
+/// into the PLC map.
+fn acquire(
+    source: &mut dyn FrameSource,
     queue: &FrameQueue<Acquired>,
     stop: &AtomicBool,
     shared: &SharedMap,
 ) {
-    let mut index_offset = 0u64;
-    let mut time_offset = 0u64;
-    let started = Instant::now();
+    tracing::info!(source = %source.describe(), "acquisition started");
+    let mut fps_window: std::collections::VecDeque<Instant> = Default::default();
+    let mut last_status = None;
     loop {
-        // Opening the recording or its index can fail (a disk unmounted, a file replaced):
-        // report it, wait, and try again rather than stop the daemon.
-        let opened =
-            Recording::open(dir).and_then(|recording| recording.entries().map(|_| recording));
-        let recording = match opened {
-            Ok(recording) => recording,
-            Err(err) => {
-                tracing::error!(error = %err, "replay cannot read its recording");
-                shared.with(|m| {
-                    m.set_camera(CameraState::Disconnected, 0, error_code::REPLAY_FAILED)
-                });
-                if sleep_unless(stop, Duration::from_secs(1)) {
-                    return;
+        if stop.load(Ordering::SeqCst) {
+            return;
+        }
+        match source.next(stop) {
+            Next::Frame(depth, _color) => {
+                let now = Instant::now();
+                fps_window.push_back(now);
+                while fps_window.len() > 30 {
+                    fps_window.pop_front();
                 }
-                continue;
-            }
-        };
-        let Ok(frames) = recording.frames() else {
-            continue;
-        };
-        let mut last = (0u64, 0u64);
-        let mut fps_window: std::collections::VecDeque<Instant> = Default::default();
-        for frame in frames {
-            if stop.load(Ordering::SeqCst) {
-                return;
-            }
-            let frame = match frame {
-                Ok(f) => f,
-                Err(err) => {
-                    tracing::warn!(error = %err, "replay skips a damaged frame");
-                    continue;
-                }
-            };
-            let mut depth = frame.depth;
-            depth.index += index_offset;
-            depth.timestamp_us += time_offset;
-            last = (depth.index, depth.timestamp_us);
-            if pace == Pace::Recorded {
-                let due = started + Duration::from_micros(depth.timestamp_us);
-                if let Some(wait) = due.checked_duration_since(Instant::now())
-                    && sleep_unless(stop, wait)
-                {
-                    return;
-                }
-            }
-            let now = Instant::now();
-            fps_window.push_back(now);
-            while fps_window.len() > 30 {
-                fps_window.pop_front();
-            }
-            let fps_x10 = match (fps_window.front(), fps_window.len()) {
-                (Some(first), n) if n > 1 => ((n - 1) as f64 * 10.0
-                    / now.duration_since(*first).as_secs_f64().max(1e-6))
-                .round() as u16,
-                _ => 0,
-            };
-            shared.with(|m| m.set_camera(CameraState::Ok, fps_x10, error_code::NONE));
-            let item = Acquired {
-                depth,
-                at: now,
-                utc_us: utc_us(),
-            };
-            match pace {
-                Pace::Recorded => {
-                    if queue.push_drop_oldest(item) {
-                        tracing::warn!(
-                            dropped = queue.dropped(),
-                            "measurement falls behind: dropped the oldest frame"
-                        );
-                    }
-                }
-                Pace::Fast => {
+                let fps_x10 = match (fps_window.front(), fps_window.len()) {
+                    (Some(first), n) if n > 1 => ((n - 1) as f64 * 10.0
+                        / now.duration_since(*first).as_secs_f64().max(1e-6))
+                    .round() as u16,
+                    _ => 0,
+                };
+                shared.with(|m| m.set_camera(CameraState::Ok, fps_x10, error_code::NONE));
+                last_status = None;
+                let item = Acquired {
+                    depth: *depth,
+                    at: now,
+                    utc_us: utc_us(),
+                };
+                if source.lossless() {
                     if !queue.push_wait(item) {
                         return;
                     }
+                } else if queue.push_drop_oldest(item) {
+                    tracing::warn!(
+                        dropped = queue.dropped(),
+                        "measurement falls behind: dropped the oldest frame"
+                    );
+                }
+                shared.with(|m| m.set_frames_dropped(queue.dropped()));
+            }
+            Next::Idle => {
+                let status = source.status();
+                if last_status != Some(status) && status.state != CameraState::Ok {
+                    fps_window.clear();
+                    shared.with(|m| m.set_camera(status.state, 0, status.error_code));
+                    last_status = Some(status);
                 }
             }
-            shared.with(|m| m.set_frames_dropped(queue.dropped()));
+            Next::End => {
+                let status = source.status();
+                shared.with(|m| m.set_camera(status.state, 0, status.error_code));
+                queue.close();
+                return;
+            }
         }
-        if !repeat {
-            shared.with(|m| m.set_camera(CameraState::NoFrames, 0, error_code::NONE));
-            tracing::info!("replay reached the end of the recording");
-            queue.close();
-            return;
-        }
-        index_offset = last.0 + 1;
-        time_offset = last.1 + 100_000;
     }
-}
-
-/// Sleeps up to `total`, waking early when asked to stop; true when stopping.
-fn sleep_unless(stop: &AtomicBool, total: Duration) -> bool {
-    let end = Instant::now() + total;
-    while Instant::now() < end {
-        if stop.load(Ordering::SeqCst) {
-            return true;
-        }
-        std::thread::sleep((end - Instant::now()).min(Duration::from_millis(20)));
-    }
-    stop.load(Ordering::SeqCst)
 }
 
 /// The drift watch's reference and limits.

@@ -30,7 +30,7 @@ use sensor::SensorModel;
 pub const ASTRA_HFOV_DEG: f64 = 58.4;
 
 /// Depth modes of the Astra Pro.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize, serde::Deserialize)]
 pub enum Mode {
     /// 640×480 at up to 30 fps.
     #[value(name = "640x480")]

@@ -11,7 +11,8 @@ use std::process::ExitCode;
 fn main() -> ExitCode {
     let check = std::env::args().any(|a| a == "--check");
     let crate_dir = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let include = std::env::var("OPENNI2_INCLUDE").unwrap_or_else(|_| "/usr/include/openni2".into());
+    let include =
+        std::env::var("OPENNI2_INCLUDE").unwrap_or_else(|_| "/usr/include/openni2".into());
     if !Path::new(&include).join("OniCAPI.h").is_file() {
         eprintln!(
             "openni2-sys-generate: {include}/OniCAPI.h not found; install libopenni2-dev or set OPENNI2_INCLUDE"
@@ -48,7 +49,10 @@ fn main() -> ExitCode {
                 .lines()
                 .zip(text.lines())
                 .position(|(a, b)| a != b)
-                .map_or(committed.lines().count().min(text.lines().count()) + 1, |n| n + 1);
+                .map_or(
+                    committed.lines().count().min(text.lines().count()) + 1,
+                    |n| n + 1,
+                );
             eprintln!(
                 "{} differs from a fresh generation against {include} (first at line {differing}); \
                  run openni2-sys/regenerate.sh and commit the result",
