@@ -153,6 +153,12 @@ pub struct CameraConfig {
     /// For an `.oni` file: start again at its end.
     #[serde(default)]
     pub file_loop: bool,
+    /// The Astra Pro's UVC colour camera (V4L2 node, such as `/dev/video2`); none by default.
+    #[serde(default)]
+    pub color_device: Option<PathBuf>,
+    /// Largest time between a depth frame and the colour frame paired with it, ms.
+    #[serde(default = "default_camera_color_window_ms")]
+    pub color_window_ms: u64,
 }
 
 impl Default for CameraConfig {
@@ -170,8 +176,14 @@ impl Default for CameraConfig {
             stall_ms: default_camera_stall_ms(),
             reconnect_max_ms: default_camera_reconnect_max_ms(),
             file_loop: false,
+            color_device: None,
+            color_window_ms: default_camera_color_window_ms(),
         }
     }
+}
+
+fn default_camera_color_window_ms() -> u64 {
+    20
 }
 
 fn default_camera_mode() -> crate::synth::Mode {

@@ -48,6 +48,7 @@ fn dummy(openni: &OpenNi) -> OpenNiConnector {
         registration: true,
         mirror: false,
         file_repeat: false,
+        color: None,
     }
 }
 
@@ -162,9 +163,10 @@ fn openni2s_recorder_writes_the_dummy_stream_and_the_file_driver_opens_it() {
 
 /// Fails with Debian's OpenNI2 2.2.0.33: its file driver opens a recording of the Dummy device
 /// (previous test) but never hands a frame to the stream, at playback speed 1 or −1, and even a
-/// blocking `oniStreamReadFrame` never returns. The file holds the frame records, the node and
-/// the seek table; the driver ships without symbols, so the cause inside it was not found.
-/// Run with `cargo test --release -- --ignored` after changing the library.
+/// blocking `oniStreamReadFrame` never returns. The file has its frames but no stride or
+/// cropping property (the Dummy answers neither, so the recorder writes none), and the
+/// player's `PlayerStream::OnNewDataCallback` drops frames whose source lacks them (read in
+/// OpenNI2's source; the driver ships without symbols). Run with `--ignored` to check again.
 #[test]
 #[ignore = "Debian's OniFile driver delivers no frames from a Dummy recording (see README)"]
 fn an_oni_file_made_by_openni2s_recorder_plays_back_frame_for_frame() {
@@ -249,7 +251,9 @@ fn the_daemon_measures_frames_from_the_dummy_camera() {
     std::fs::write(
         &config,
         format!(
-            "recipe = {recipe:?}\n[camera]\nuri = \"Dummy\"\ndevice_mode = true\n[plc]\nbind = \"127.0.0.1:0\"\n"
+            // A colour camera that is not there: depth alone goes on.
+            "recipe = {recipe:?}\n[camera]\nuri = \"Dummy\"\ndevice_mode = true\n\
+             color_device = \"/dev/nonexistent-video9\"\n[plc]\nbind = \"127.0.0.1:0\"\n"
         ),
     )
     .expect("write");

@@ -182,6 +182,7 @@ pub fn record(options: &RecordOptions) -> anyhow::Result<(u64, String)> {
         registration: true,
         mirror: false,
         file_repeat: false,
+        color: None,
     };
     let is_file = connector.is_file();
     let mut reader = connector.connect().with_context(|| connector.describe())?;

@@ -10,6 +10,7 @@ use std::time::{Duration, Instant};
 
 use super::openni::{Abi, DepthStream, Device, OpenNi, OpenNiError, VideoMode};
 use super::replay::sleep_unless;
+use super::uvc::{UvcColor, host_us};
 use super::{FrameSource, Next, SourceStatus};
 use crate::frame::{ColorFrame, DepthFrame};
 use crate::plc::map::{CameraState, error_code};
@@ -245,6 +246,21 @@ pub struct OpenNiConnector {
     pub mirror: bool,
     /// For `.oni` files: play as fast as read (one frame per wait) and loop or not.
     pub file_repeat: bool,
+    /// The UVC colour camera to pair with depth, if any.
+    pub color: Option<ColorSettings>,
+}
+
+/// A UVC colour camera beside the depth camera.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ColorSettings {
+    /// The V4L2 device node, such as `/dev/video2`.
+    pub device: PathBuf,
+    /// Requested width of the MJPEG stream.
+    pub width: u32,
+    /// Requested height.
+    pub height: u32,
+    /// Largest |t_colour − t_depth| paired, µs.
+    pub window_us: u64,
 }
 
 impl OpenNiConnector {
@@ -268,10 +284,11 @@ impl OpenNiConnector {
     }
 }
 
-/// An open OpenNI2 device and its depth stream (dropped stream first).
+/// An open OpenNI2 device and its depth stream (dropped stream first), with the colour camera.
 struct OpenNiReader {
     stream: DepthStream,
     _device: Device,
+    color: Option<UvcColor>,
 }
 
 impl DepthReader for OpenNiReader {
@@ -288,7 +305,7 @@ impl DepthReader for OpenNiReader {
                 index: raw.frame_index.max(0) as u64,
                 timestamp_us: raw.timestamp_us,
             },
-            color: None,
+            color: self.color.as_ref().and_then(|c| c.pair(host_us())),
         }))
     }
 }
@@ -303,9 +320,16 @@ impl Connector for OpenNiConnector {
             tracing::info!(uri = %self.uri, "the device has no depth-to-colour registration");
         }
         let stream = device.start_depth(self.mode, self.mirror)?;
+        // Depth alone is always usable: a colour camera that does not open is logged, not fatal.
+        let color = self.color.as_ref().and_then(|c| {
+            UvcColor::start(&c.device, c.width, c.height, c.window_us)
+                .inspect_err(|err| tracing::warn!(error = %err, "measuring without colour"))
+                .ok()
+        });
         Ok(Box::new(OpenNiReader {
             stream,
             _device: device,
+            color,
         }))
     }
 

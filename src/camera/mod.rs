@@ -4,7 +4,7 @@
 //! - [`replay::ReplaySource`]: a recorded session, at its recorded pace or as fast as taken.
 //! - [`live::LiveSource`]: a camera through a [`live::Connector`], with stall detection and
 //!   reconnection; [`openni`] is the OpenNI2 connector (the only `unsafe` here).
-//! - [`pairing`]: matching UVC colour frames to depth frames by timestamp.
+//! - [`uvc`], [`pairing`]: the Astra Pro's UVC colour camera, matched to depth by timestamp.
 //! - [`commands`]: `treadgauge devices` and `treadgauge record`.
 
 pub mod commands;
@@ -12,6 +12,7 @@ pub mod live;
 pub mod openni;
 pub mod pairing;
 pub mod replay;
+pub mod uvc;
 
 use std::sync::atomic::AtomicBool;
 

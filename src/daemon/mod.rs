@@ -13,7 +13,7 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use tokio::sync::{broadcast, watch};
 
-use crate::camera::live::{LiveSettings, LiveSource, OpenNiConnector};
+use crate::camera::live::{ColorSettings, LiveSettings, LiveSource, OpenNiConnector};
 use crate::camera::openni::{OpenNi, VideoMode};
 use crate::camera::replay::ReplaySource;
 use crate::camera::{FrameSource, Next};
@@ -424,6 +424,12 @@ fn source_factory(
                 registration: camera.registration,
                 mirror: false,
                 file_repeat: camera.file_loop && !options.no_loop,
+                color: camera.color_device.as_ref().map(|device| ColorSettings {
+                    device: device.clone(),
+                    width: w,
+                    height: h,
+                    window_us: camera.color_window_ms * 1000,
+                }),
             };
             let mut intrinsics = loaded.intrinsics;
             if camera.device_mode {
