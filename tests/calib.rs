@@ -568,6 +568,9 @@ fn the_calibrate_command_writes_what_it_reports() {
         assert!(summary["retention"][field].is_f64(), "retention.{field}");
     }
     let file = CalibrationFile::load(&out).expect("the written file loads");
+    let (colour, to_colour) = file.color_alignment().expect("a pair aligns colour");
+    assert!((colour.fx - summary["right"]["fx"].as_f64().unwrap_or_default()).abs() < 1e-9);
+    assert!((to_colour.translation.x - tx).abs() < 1e-9);
     assert!(
         same(&serde_json::to_value(&file).expect("json"), &summary),
         "the file holds what --json printed"

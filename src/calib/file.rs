@@ -177,6 +177,24 @@ impl CalibrationFile {
         Ok(self.left.intrinsics())
     }
 
+    /// The colour camera and the depth→colour transform, for
+    /// [`super::align::align_color_to_depth`]; `None` for a one-camera calibration.
+    pub fn color_alignment(&self) -> Option<(super::camera::CameraModel, super::camera::Pose)> {
+        let (right, stereo) = (self.right.as_ref()?, self.stereo.as_ref()?);
+        let model = super::camera::CameraModel {
+            fx: right.fx,
+            fy: right.fy,
+            cx: right.cx,
+            cy: right.cy,
+            dist: right.dist,
+        };
+        let pose = super::camera::Pose {
+            rotation: nalgebra::Vector3::from(stereo.rotation_vector),
+            translation: nalgebra::Vector3::from(stereo.translation),
+        };
+        Some((model, pose))
+    }
+
     /// Writes the file with a header comment.
     pub fn save(&self, path: &Path) -> std::io::Result<()> {
         let body = toml::to_string(self).map_err(std::io::Error::other)?;

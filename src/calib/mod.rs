@@ -7,8 +7,10 @@
 //! - [`camera`], [`zhang`], [`lm`], [`mono`], [`stereo`]: the models and their estimation.
 //! - [`retention`], [`nsga2`]: corner retention and the optimiser.
 //! - [`file`], [`plot`], [`command`]: `treadgauge calibrate`'s outputs and its I/O.
+//! - [`align`]: colour registered to depth with a pair's calibration.
 //! - [`fov`]: `treadgauge fov`.
 
+pub mod align;
 pub mod board;
 pub mod camera;
 pub mod command;
