@@ -285,11 +285,10 @@ impl OpenNi {
         let status = unsafe { context.api.oniInitialize(sys::ONI_API_VERSION as c_int) };
         context.check("oniInitialize", status)?;
         if std::env::var_os("TREADGAUGE_OPENNI_LOG").is_some_and(|v| v == "1") {
-            // SAFETY: plain calls with values; OpenNI2 logs to the console from then on.
+            // SAFETY: plain calls with values; OpenNI2 logs to the console (stdout) from then on.
             unsafe {
                 context.api.oniSetLogMinSeverity(0);
                 context.api.oniSetLogConsoleOutput(1);
-                context.api.oniSetLogFileOutput(1);
             }
         }
 
