@@ -48,9 +48,43 @@ pub enum UvcError {
     Decode(String),
 }
 
-/// Decodes one MJPEG frame to RGB.
+/// Whether a JPEG defines its Huffman tables (a DHT segment before the scan). UVC cameras often
+/// leave them out of MJPEG frames and rely on the standard tables.
+fn has_huffman_tables(bytes: &[u8]) -> bool {
+    let mut at = 2; // after SOI
+    while at + 4 <= bytes.len() && bytes[at] == 0xFF {
+        let marker = bytes[at + 1];
+        if marker == 0xC4 {
+            return true;
+        }
+        if marker == 0xDA {
+            return false; // start of scan: no table came before it
+        }
+        let length = usize::from(u16::from_be_bytes([bytes[at + 2], bytes[at + 3]]));
+        at += 2 + length;
+    }
+    false
+}
+
+/// The frame with an `AVI1` APP0 segment after SOI when it lacks Huffman tables: the JPEG
+/// decoder (zune-jpeg, behind `image`) then uses the standard MJPEG tables, as players do.
+fn with_standard_tables(bytes: &[u8]) -> std::borrow::Cow<'_, [u8]> {
+    if bytes.len() < 4 || bytes[..2] != [0xFF, 0xD8] || has_huffman_tables(bytes) {
+        return std::borrow::Cow::Borrowed(bytes);
+    }
+    let mut patched = Vec::with_capacity(bytes.len() + 18);
+    patched.extend_from_slice(&bytes[..2]);
+    patched.extend_from_slice(&[0xFF, 0xE0, 0x00, 0x10]);
+    patched.extend_from_slice(b"AVI1\0");
+    patched.extend_from_slice(&[0; 9]);
+    patched.extend_from_slice(&bytes[2..]);
+    std::borrow::Cow::Owned(patched)
+}
+
+/// Decodes one MJPEG frame to RGB, with the standard Huffman tables where the frame has none.
 pub fn decode_mjpeg(bytes: &[u8]) -> Result<ColorFrame, UvcError> {
-    let image = image::load_from_memory_with_format(bytes, image::ImageFormat::Jpeg)
+    let bytes = with_standard_tables(bytes);
+    let image = image::load_from_memory_with_format(&bytes, image::ImageFormat::Jpeg)
         .map_err(|err| UvcError::Decode(err.to_string()))?
         .to_rgb8();
     Ok(ColorFrame {
@@ -218,6 +252,25 @@ mod tests {
         assert!((i32::from(px[0]) - 160).abs() < 8 && (i32::from(px[1]) - 128).abs() < 8);
         assert!(decode_mjpeg(&jpeg[..jpeg.len() / 3]).is_err());
         assert!(decode_mjpeg(b"not a jpeg").is_err());
+
+        // The same frame as a UVC camera may send it: without its DHT segments.
+        let mut stripped = jpeg[..2].to_vec();
+        let mut at = 2;
+        while at + 4 <= jpeg.len() && jpeg[at] == 0xFF && jpeg[at + 1] != 0xDA {
+            let length = usize::from(u16::from_be_bytes([jpeg[at + 2], jpeg[at + 3]]));
+            if jpeg[at + 1] != 0xC4 {
+                stripped.extend_from_slice(&jpeg[at..at + 2 + length]);
+            }
+            at += 2 + length;
+        }
+        stripped.extend_from_slice(&jpeg[at..]);
+        assert!(has_huffman_tables(&jpeg) && !has_huffman_tables(&stripped));
+        assert!(
+            image::load_from_memory_with_format(&stripped, image::ImageFormat::Jpeg).is_err(),
+            "the decoder alone cannot read it"
+        );
+        let restored = decode_mjpeg(&stripped).expect("decodes with the standard tables");
+        assert_eq!(restored, frame, "the encoder used the standard tables too");
     }
 
     #[test]
