@@ -244,25 +244,6 @@ pub fn summarise(
     }
 }
 
-/// The pose of one view with the camera fixed, by LM from `start`.
-pub fn fit_pose(model: &CameraModel, view: &Correspondences, start: &Pose) -> Pose {
-    let problem = MonoProblem {
-        views: std::slice::from_ref(view),
-        base: model.params(),
-        free: FreeParams([false; 9]),
-    };
-    let solution = minimise(
-        &problem,
-        Vec::new(),
-        vec![start.params().to_vec()],
-        &LmParams::default(),
-    );
-    solution
-        .blocks
-        .first()
-        .map_or(*start, |b| Pose::from_params(b))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
