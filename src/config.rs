@@ -119,7 +119,7 @@ pub struct CameraConfig {
     #[serde(default = "crate::camera::live::default_library")]
     pub library: PathBuf,
     /// The library's struct layout: `debian` or `orbbec`.
-    #[serde(default = "crate::camera::live::default_abi")]
+    #[serde(default)]
     pub abi: crate::camera::openni::Abi,
     /// Device URI (see `treadgauge devices`); empty for the first device, `Dummy` for
     /// OpenNI2's synthetic device, or an `.oni` file.
@@ -165,7 +165,7 @@ impl Default for CameraConfig {
     fn default() -> Self {
         Self {
             library: crate::camera::live::default_library(),
-            abi: crate::camera::live::default_abi(),
+            abi: crate::camera::openni::Abi::default(),
             uri: String::new(),
             mode: default_camera_mode(),
             fps: default_camera_fps(),
@@ -208,8 +208,8 @@ fn default_camera_reconnect_max_ms() -> u64 {
 /// Where frames come from, resolved.
 #[derive(Debug, Clone)]
 pub enum Source {
-    /// A recording, resolved against the configuration file's directory.
-    Replay(PathBuf),
+    /// A recording; its path resolved against the configuration file's directory.
+    Replay(ReplayConfig),
     /// The live camera.
     Camera(CameraConfig),
 }
@@ -359,8 +359,6 @@ pub struct LoadedConfig {
     pub config: DaemonConfig,
     /// The recipe, read and checked.
     pub recipe: crate::verdict::Recipe,
-    /// The recording to replay, resolved against the file's directory; `None` with `[camera]`.
-    pub recording: Option<PathBuf>,
     /// Where frames come from.
     pub source: Source,
     /// The taught belt, when configured.
@@ -368,6 +366,16 @@ pub struct LoadedConfig {
     /// The depth camera model to deproject with: the calibration file's when configured (its
     /// image size checked against the frames), else the recording's.
     pub intrinsics: crate::frame::Intrinsics,
+}
+
+impl LoadedConfig {
+    /// The recording to replay; `None` with `[camera]`.
+    pub fn recording(&self) -> Option<&Path> {
+        match &self.source {
+            Source::Replay(replay) => Some(&replay.recording),
+            Source::Camera(_) => None,
+        }
+    }
 }
 
 /// Reads, checks and resolves a daemon configuration.
@@ -387,7 +395,10 @@ pub fn load_daemon_config(path: &Path) -> Result<LoadedConfig, ConfigError> {
                     recording.display()
                 )));
             }
-            Source::Replay(recording)
+            Source::Replay(ReplayConfig {
+                recording,
+                ..replay.clone()
+            })
         }
         (None, Some(camera)) => {
             if camera.unit_mm != 1.0 && camera.unit_mm != 0.1 {
@@ -444,7 +455,7 @@ pub fn load_daemon_config(path: &Path) -> Result<LoadedConfig, ConfigError> {
         .map(|p| crate::belt::BeltReference::load(&base.join(p)))
         .transpose()?;
     let recorded = match &source {
-        Source::Replay(recording) => crate::recording::Recording::open(recording)
+        Source::Replay(replay) => crate::recording::Recording::open(&replay.recording)
             .map_err(|err| invalid(format!("replay.recording: {err}")))?
             .intrinsics(),
         Source::Camera(camera) => {
@@ -467,10 +478,6 @@ pub fn load_daemon_config(path: &Path) -> Result<LoadedConfig, ConfigError> {
         path: path.to_owned(),
         config,
         recipe,
-        recording: match &source {
-            Source::Replay(recording) => Some(recording.clone()),
-            Source::Camera(_) => None,
-        },
         source,
         belt,
         intrinsics,

@@ -168,7 +168,7 @@ fn run(command: Command) -> anyhow::Result<()> {
             out,
         } => {
             let loaded = treadgauge::config::load_daemon_config(&config)?;
-            let Some(recording) = &loaded.recording else {
+            let Some(recording) = loaded.recording() else {
                 anyhow::bail!(
                     "teach-belt reads a [replay] recording; record the empty belt first \
                      (treadgauge record --device URI --frames 30 DIR) and point [replay] at it"
@@ -215,7 +215,9 @@ fn run(command: Command) -> anyhow::Result<()> {
             let loaded = treadgauge::config::load_daemon_config(&config)?;
             treadgauge::measure::Measurer::new(&loaded.intrinsics, loaded.config.measure.clone())?;
             let source = match &loaded.source {
-                treadgauge::config::Source::Replay(dir) => format!("replay {}", dir.display()),
+                treadgauge::config::Source::Replay(replay) => {
+                    format!("replay {}", replay.recording.display())
+                }
                 treadgauge::config::Source::Camera(camera) => {
                     let openni =
                         treadgauge::camera::openni::OpenNi::load(&camera.library, camera.abi)?;

@@ -74,6 +74,7 @@ pub fn align_color_to_depth(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::measure::deproject::undistort;
 
     /// A plane at 800 mm seen by a depth camera and by a colour camera 25 mm to its right,
     /// turned 2°, with a different lens; the colour image paints waves on the plane.
@@ -118,21 +119,20 @@ mod tests {
         // Render the colour image by ray casting its pixels onto the plane z = 800 (depth frame).
         let inverse = depth_to_color.rotation_matrix().inverse();
         let (cw, ch) = (200usize, 150usize);
+        let color_k = Intrinsics {
+            width: cw as u32,
+            height: ch as u32,
+            fx: color_model.fx,
+            fy: color_model.fy,
+            cx: color_model.cx,
+            cy: color_model.cy,
+            distortion: Some(color_model.dist),
+        };
         let mut rgb = vec![0u8; cw * ch * 3];
         for y in 0..ch {
             for x in 0..cw {
-                // Undistort by fixed point, then intersect the ray with the plane.
-                let (xd, yd) = (
-                    (x as f64 - color_model.cx) / color_model.fx,
-                    (y as f64 - color_model.cy) / color_model.fy,
-                );
-                let (mut xn, mut yn) = (xd, yd);
-                for _ in 0..20 {
-                    let r2 = xn * xn + yn * yn;
-                    let radial = 1.0 + r2 * (color_model.dist[0] + r2 * color_model.dist[1]);
-                    xn = xd / radial;
-                    yn = yd / radial;
-                }
+                // The pixel's ray through the colour lens, intersected with the plane.
+                let [xn, yn] = undistort(&color_k, x as f64, y as f64);
                 let dir = inverse * Vector3::new(xn, yn, 1.0);
                 let origin = inverse * (-depth_to_color.translation);
                 let t = (z - origin.z) / dir.z;

@@ -38,12 +38,7 @@ impl CameraModel {
 
     /// Pixel position of a point in camera coordinates (z forward).
     pub fn project(&self, p: &Vector3<f64>) -> [f64; 2] {
-        let (x, y) = (p.x / p.z, p.y / p.z);
-        let [k1, k2, p1, p2, k3] = self.dist;
-        let r2 = x * x + y * y;
-        let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
-        let xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x);
-        let yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y;
+        let (xd, yd) = crate::measure::deproject::distort_with(&self.dist, p.x / p.z, p.y / p.z);
         [self.fx * xd + self.cx, self.fy * yd + self.cy]
     }
 }

@@ -119,7 +119,7 @@ pub struct Retention<'a> {
     inliers: Vec<Vec<bool>>,
     /// Gross errors found in the full calibration.
     pub gross_errors: usize,
-    memo: RefCell<HashMap<usize, RetentionPoint>>,
+    memo: RefCell<HashMap<usize, (RetentionPoint, Fit)>>,
 }
 
 fn norm(r: [f64; 2]) -> f64 {
@@ -237,17 +237,20 @@ impl<'a> Retention<'a> {
         ((1.0 - r.clamp(0.0, 1.0)) * self.corner_count() as f64).round() as usize
     }
 
-    /// The calibration on the corners kept at `r`.
+    /// The calibration on the corners kept at `r` (the one [`Self::evaluate`] scored).
     pub fn fit_at(&self, r: f64) -> Result<Fit, CalibError> {
-        let keep = self.keep_mask(self.dropped_at(r));
-        fit(self.left, self.right, self.free, &keep, Some(&self.full))
+        self.evaluate_with_fit(r).map(|(_, fit)| fit)
     }
 
     /// Every figure at retention `r` (memoised by the number dropped).
     pub fn evaluate(&self, r: f64) -> Result<RetentionPoint, CalibError> {
+        self.evaluate_with_fit(r).map(|(point, _)| point)
+    }
+
+    fn evaluate_with_fit(&self, r: f64) -> Result<(RetentionPoint, Fit), CalibError> {
         let dropped = self.dropped_at(r);
-        if let Some(point) = self.memo.borrow().get(&dropped) {
-            return Ok(point.clone());
+        if let Some(memo) = self.memo.borrow().get(&dropped) {
+            return Ok(memo.clone());
         }
         let keep = self.keep_mask(dropped);
         let fitted = fit(self.left, self.right, self.free, &keep, Some(&self.full))?;
@@ -300,8 +303,10 @@ impl<'a> Retention<'a> {
                 inliers_px: on(&inlier_left, &inlier_right),
             });
         }
-        self.memo.borrow_mut().insert(dropped, point.clone());
-        Ok(point)
+        self.memo
+            .borrow_mut()
+            .insert(dropped, (point.clone(), fitted.clone()));
+        Ok((point, fitted))
     }
 }
 

@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
-use super::openni::{Abi, DepthStream, Device, OpenNi, OpenNiError, VideoMode};
+use super::openni::{DepthStream, Device, OpenNi, OpenNiError, VideoMode};
 use super::replay::sleep_unless;
 use super::uvc::{UvcColor, host_us};
 use super::{FrameSource, Next, SourceStatus};
@@ -353,11 +353,6 @@ impl Connector for OpenNiConnector {
 /// Where `[camera] library` points by default: Debian's OpenNI2.
 pub fn default_library() -> PathBuf {
     PathBuf::from(openni2_sys::DEBIAN_LIBRARY)
-}
-
-/// The struct layout to expect by default.
-pub fn default_abi() -> Abi {
-    Abi::Debian
 }
 
 #[cfg(test)]

@@ -17,7 +17,7 @@ use crate::camera::live::{ColorSettings, LiveSettings, LiveSource, OpenNiConnect
 use crate::camera::openni::{OpenNi, VideoMode};
 use crate::camera::replay::ReplaySource;
 use crate::camera::{FrameSource, Next};
-use crate::config::{LoadedConfig, Pace, Source};
+use crate::config::{LoadedConfig, Source};
 use crate::frame::DepthFrame;
 use crate::measure::Measurer;
 use crate::plc::map::{CameraState, MapSettings, PieceReport, PlcMap, Published, error_code};
@@ -370,7 +370,7 @@ type SourceFactory = Box<dyn FnOnce() -> Box<dyn FrameSource> + Send>;
 
 fn describe(source: &Source) -> String {
     match source {
-        Source::Replay(dir) => format!("replay of {}", dir.display()),
+        Source::Replay(replay) => format!("replay of {}", replay.recording.display()),
         Source::Camera(camera) => format!(
             "OpenNI2 `{}` via {}",
             if camera.uri.is_empty() {
@@ -391,21 +391,11 @@ fn source_factory(
     options: RunOptions,
 ) -> Result<(SourceFactory, crate::frame::Intrinsics), DaemonError> {
     match &loaded.source {
-        Source::Replay(dir) => {
-            let replay =
-                loaded
-                    .config
-                    .replay
-                    .clone()
-                    .unwrap_or_else(|| crate::config::ReplayConfig {
-                        recording: dir.clone(),
-                        pace: Pace::Recorded,
-                        repeat: true,
-                    });
-            let dir = dir.clone();
+        Source::Replay(replay) => {
+            let (dir, pace) = (replay.recording.clone(), replay.pace);
             let repeat = replay.repeat && !options.no_loop;
             let factory: SourceFactory =
-                Box::new(move || Box::new(ReplaySource::new(&dir, replay.pace, repeat)));
+                Box::new(move || Box::new(ReplaySource::new(&dir, pace, repeat)));
             Ok((factory, loaded.intrinsics))
         }
         Source::Camera(camera) => {

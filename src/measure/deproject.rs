@@ -85,9 +85,15 @@ impl RayTable {
 
 /// OpenCV's distortion of normalised coordinates (k1, k2, p1, p2, k3).
 pub fn distort(intrinsics: &Intrinsics, x: f64, y: f64) -> (f64, f64) {
-    let Some([k1, k2, p1, p2, k3]) = intrinsics.distortion else {
-        return (x, y);
-    };
+    match &intrinsics.distortion {
+        Some(coefficients) => distort_with(coefficients, x, y),
+        None => (x, y),
+    }
+}
+
+/// OpenCV's distortion model with the coefficients k1, k2, p1, p2, k3 given directly.
+pub fn distort_with(coefficients: &[f64; 5], x: f64, y: f64) -> (f64, f64) {
+    let [k1, k2, p1, p2, k3] = *coefficients;
     let r2 = x * x + y * y;
     let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
     (
