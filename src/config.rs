@@ -1,50 +1,12 @@
-//! Reading TOML files strictly: unknown keys are errors, and every error names the file and,
-//! from the TOML parser, the line, column and the expected value.
+//! The daemon's configuration: the schema of `treadgauge run --config FILE`, its defaults and
+//! its checks, and the composition root that resolves it into what each part needs (frame
+//! source, recipe, taught belt, camera model). Nothing below the daemon and the command line
+//! imports it.
 
 use std::path::{Path, PathBuf};
 
-use serde::de::DeserializeOwned;
-
-/// A configuration, recipe or calibration file that cannot be used.
-#[derive(Debug, thiserror::Error)]
-pub enum ConfigError {
-    /// The file could not be read.
-    #[error("{}: {source}", path.display())]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The OS error.
-        source: std::io::Error,
-    },
-    /// The file is not valid TOML for its schema.
-    #[error("{}: {message}", path.display())]
-    Syntax {
-        /// The file.
-        path: PathBuf,
-        /// The parser's message, with line and column.
-        message: String,
-    },
-    /// A value is outside what it may be.
-    #[error("{}: {message}", path.display())]
-    Invalid {
-        /// The file.
-        path: PathBuf,
-        /// Which field and why.
-        message: String,
-    },
-}
-
-/// Reads and parses a TOML file into `T`.
-pub fn load_toml<T: DeserializeOwned>(path: &Path) -> Result<T, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
-        path: path.to_owned(),
-        source,
-    })?;
-    toml::from_str(&text).map_err(|err| ConfigError::Syntax {
-        path: path.to_owned(),
-        message: err.to_string().trim_end().to_owned(),
-    })
-}
+pub use crate::camera::replay::Pace;
+pub use crate::toml_file::{ConfigError, load_toml};
 
 /// Reads a recipe file and checks its values.
 pub fn load_recipe(path: &Path) -> Result<crate::verdict::Recipe, ConfigError> {
@@ -127,7 +89,7 @@ pub struct CameraConfig {
     pub uri: String,
     /// Depth mode: `640x480` or `1280x1024`.
     #[serde(default = "default_camera_mode")]
-    pub mode: crate::synth::Mode,
+    pub mode: crate::camera::Mode,
     /// Frames per second of the mode.
     #[serde(default = "default_camera_fps")]
     pub fps: u32,
@@ -186,8 +148,8 @@ fn default_camera_color_window_ms() -> u64 {
     20
 }
 
-fn default_camera_mode() -> crate::synth::Mode {
-    crate::synth::Mode::Vga
+fn default_camera_mode() -> crate::camera::Mode {
+    crate::camera::Mode::Vga
 }
 fn default_camera_fps() -> u32 {
     30
@@ -196,7 +158,7 @@ fn default_camera_unit_mm() -> f64 {
     1.0
 }
 fn default_camera_hfov_deg() -> f64 {
-    crate::synth::ASTRA_HFOV_DEG
+    crate::camera::ASTRA_HFOV_DEG
 }
 fn default_camera_stall_ms() -> u64 {
     2000
@@ -212,17 +174,6 @@ pub enum Source {
     Replay(ReplayConfig),
     /// The live camera.
     Camera(CameraConfig),
-}
-
-/// How a replay is paced.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Pace {
-    /// At the recorded timestamps; a slow worker makes frames drop, as with a camera.
-    #[default]
-    Recorded,
-    /// As fast as the worker takes frames; none is dropped.
-    Fast,
 }
 
 /// `[pipeline]`.

@@ -15,7 +15,7 @@ use treadgauge::calib::mono::{self, Correspondences, FreeParams};
 use treadgauge::calib::retention::{CameraViews, Retention, SearchParams, Selection};
 use treadgauge::calib::stereo;
 use treadgauge::calib::subpix::SubpixParams;
-use treadgauge::offline::{self, MeasureOptions};
+use treadgauge::cli::measure::{self, MeasureOptions};
 use treadgauge::synth::{self, SynthOptions};
 
 const NUMBERS: [u32; 13] = [1, 2, 3, 4, 5, 6, 7, 8, 9, 11, 12, 13, 14];
@@ -481,7 +481,7 @@ fn measure_is_right_on_a_distorting_lens_only_with_the_calibration() {
     let measure = |calibration: Option<PathBuf>| {
         let mut opts = MeasureOptions::for_recording(&recording, None);
         opts.calibration = calibration;
-        offline::run(&opts, &mut std::io::sink()).expect("measure")
+        measure::run(&opts, &mut std::io::sink()).expect("measure")
     };
     let bare = measure(None);
     let calibrated = measure(Some(calib.clone()));

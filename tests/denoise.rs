@@ -1,7 +1,7 @@
 //! eval-denoise on a synthetic frame with its noise-free depth: the statistical filter raises
 //! PSNR for the sensor's own noise and for additive noise.
 
-use treadgauge::denoise::{EvalDenoiseOptions, run};
+use treadgauge::eval::denoise::{EvalDenoiseOptions, run};
 use treadgauge::synth::{self, SynthOptions};
 
 #[test]

@@ -149,7 +149,7 @@ fn recovers_a_known_motion_of_the_real_table_scene() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(
         "../shared/data/pcl_table_scene_mug_stereo_textured/table_scene_mug_stereo_textured.pcd",
     );
-    let cloud = treadgauge::pcd::read_pcd(&path).expect("pcd");
+    let cloud = treadgauge::formats::pcd::read_pcd(&path).expect("pcd");
     let source: Vec<Vector3<f64>> = cloud
         .finite()
         .iter()

@@ -5,8 +5,8 @@
 use std::path::PathBuf;
 
 use nalgebra::Vector3;
+use treadgauge::formats::pcd::read_pcd;
 use treadgauge::measure::ransac::{RansacParams, fit_plane};
-use treadgauge::pcd::read_pcd;
 
 fn shared(path: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use treadgauge::scale::{CheckScaleOptions, run};
+use treadgauge::cli::check_scale::{CheckScaleOptions, run};
 use treadgauge::synth::{self, SynthOptions};
 
 fn make(dir: &Path, name: &str, args: &str) -> std::path::PathBuf {
@@ -68,10 +68,10 @@ fn recovers_a_one_percent_scale_error_and_corrects_the_measurement() {
         "--length-mm 150.17 --width-mm 37 --depth-scale 1.01 --frames 6 --yaw-deg 9 --no-color --compression fast",
     );
     let measure = |scale: f64| {
-        let mut options = treadgauge::offline::MeasureOptions::for_recording(&piece, None);
+        let mut options = treadgauge::cli::measure::MeasureOptions::for_recording(&piece, None);
         options.depth_scale = scale;
         options.depth_offset_mm = 0.0;
-        treadgauge::offline::run(&options, &mut std::io::sink()).expect("measure")
+        treadgauge::cli::measure::run(&options, &mut std::io::sink()).expect("measure")
     };
     let raw = measure(1.0);
     let corrected = measure(correction.depth_scale);

@@ -6,8 +6,8 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{ConfigError, load_toml};
 use crate::frame::Intrinsics;
+use crate::toml_file::{ConfigError, load_toml};
 
 /// The file's format tag.
 pub const FORMAT: &str = "treadgauge-calibration";

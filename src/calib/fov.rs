@@ -2,7 +2,7 @@
 //! one pixel on the belt and the depth quantisation step there, so that a line engineer can
 //! choose the mounting height for a piece size.
 
-use crate::synth::{ASTRA_HFOV_DEG, Mode};
+use crate::camera::{ASTRA_HFOV_DEG, Mode};
 
 /// Options of `treadgauge fov`.
 #[derive(Debug, Clone, clap::Args)]

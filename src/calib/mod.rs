@@ -6,20 +6,18 @@
 //! - [`board`], [`subpix`]: finding and refining the board's inner corners.
 //! - [`camera`], [`zhang`], [`lm`], [`mono`], [`stereo`]: the models and their estimation.
 //! - [`retention`], [`nsga2`]: corner retention and the optimiser.
-//! - [`file`], [`plot`], [`command`]: `treadgauge calibrate`'s outputs and its I/O.
+//! - [`file`]: the calibration file `treadgauge calibrate` writes.
 //! - [`align`]: colour registered to depth with a pair's calibration.
 //! - [`fov`]: `treadgauge fov`.
 
 pub mod align;
 pub mod board;
 pub mod camera;
-pub mod command;
 pub mod file;
 pub mod fov;
 pub mod lm;
 pub mod mono;
 pub mod nsga2;
-pub mod plot;
 pub mod retention;
 pub mod stereo;
 pub mod subpix;

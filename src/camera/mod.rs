@@ -5,16 +5,17 @@
 //! - [`live::LiveSource`]: a camera through a [`live::Connector`], with stall detection and
 //!   reconnection; [`openni`] is the OpenNI2 connector (the only `unsafe` here).
 //! - [`uvc`], [`pairing`]: the Astra Pro's UVC colour camera, matched to depth by timestamp.
-//! - [`commands`]: `treadgauge devices` and `treadgauge record`.
 
-pub mod commands;
 pub mod live;
+mod mode;
 pub mod openni;
 pub mod pairing;
 pub mod replay;
 pub mod uvc;
 
 use std::sync::atomic::AtomicBool;
+
+pub use mode::{ASTRA_HFOV_DEG, Mode};
 
 use crate::frame::{ColorFrame, DepthFrame};
 use crate::plc::map::CameraState;

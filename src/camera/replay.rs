@@ -8,9 +8,19 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use super::{FrameSource, Next, SourceStatus};
-use crate::config::Pace;
 use crate::plc::map::{CameraState, error_code};
 use crate::recording::{IndexEntries, Recording};
+
+/// How a replay is paced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Pace {
+    /// At the recorded timestamps; a slow worker makes frames drop, as with a camera.
+    #[default]
+    Recorded,
+    /// As fast as the worker takes frames; none is dropped.
+    Fast,
+}
 
 /// A recording being replayed.
 pub struct ReplaySource {

@@ -142,7 +142,7 @@ impl Default for MeasureConfig {
 }
 
 /// Neighbour search of the statistical outlier removal.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SorMethod {
     /// Neighbours within a window of the pixel grid (fast; agrees with the k-d tree).

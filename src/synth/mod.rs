@@ -15,6 +15,7 @@ use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
 use serde::Serialize;
 
+use crate::camera::{ASTRA_HFOV_DEG, Mode};
 use crate::frame::{ColorFrame, DepthFrame, Intrinsics};
 use crate::recording::{
     ColorModel, DepthModel, DeviceInfo, Manifest, PngCompression, RecordingError, RecordingWriter,
@@ -25,38 +26,6 @@ use conveyor::{
 };
 use scene::BeltPose;
 use sensor::SensorModel;
-
-/// The Astra Pro's horizontal depth field of view (paper, Table 1).
-pub const ASTRA_HFOV_DEG: f64 = 58.4;
-
-/// Depth modes of the Astra Pro.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize, serde::Deserialize)]
-pub enum Mode {
-    /// 640×480 at up to 30 fps.
-    #[value(name = "640x480")]
-    #[serde(rename = "640x480")]
-    Vga,
-    /// 1280×1024 at up to 7 fps on the real sensor.
-    #[value(name = "1280x1024")]
-    #[serde(rename = "1280x1024")]
-    Sxga,
-}
-
-impl Mode {
-    /// Width and height in pixels.
-    pub fn size(self) -> (u32, u32) {
-        match self {
-            Mode::Vga => (640, 480),
-            Mode::Sxga => (1280, 1024),
-        }
-    }
-
-    /// The ideal pinhole model of this mode.
-    pub fn intrinsics(self, hfov_deg: f64) -> Intrinsics {
-        let (w, h) = self.size();
-        Intrinsics::from_horizontal_fov(w, h, hfov_deg)
-    }
-}
 
 /// Which side of the IR camera the projector sits on; decides where the shadow falls.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -875,7 +844,7 @@ pub fn generate(options: &SynthOptions) -> Result<SynthSummary, SynthError> {
                 None => preview.is_none() && (whole.is_some() || index + 1 == frames),
             };
             if wanted {
-                crate::preview::write_depth_preview(path, &depth)?;
+                crate::render::preview::write_depth_preview(path, &depth)?;
                 preview = Some((path.clone(), index));
             }
         }

@@ -5,8 +5,8 @@
 
 use std::path::PathBuf;
 
+use crate::cli::measure::MeasureError;
 use crate::measure::{MeasureConfig, Measurer};
-use crate::offline::MeasureError;
 use crate::recording::Recording;
 
 /// Options of `treadgauge check-scale`.
@@ -73,13 +73,13 @@ pub fn read_block(
     scale: Option<f64>,
 ) -> Result<BlockReading, MeasureError> {
     let rec = Recording::open(recording)?;
-    let options = crate::offline::MeasureOptions {
+    let options = crate::cli::measure::MeasureOptions {
         // Snapping onto disparity levels needs the scale: a wrong one snaps to wrong levels.
         no_snap: scale.is_none(),
         depth_scale: scale.unwrap_or(1.0),
-        ..crate::offline::MeasureOptions::for_recording(recording, None)
+        ..crate::cli::measure::MeasureOptions::for_recording(recording, None)
     };
-    let config: MeasureConfig = crate::offline::measure_config(&rec, &options);
+    let config: MeasureConfig = crate::cli::measure::measure_config(&rec, &options);
     if scale.is_some() && config.disparity.is_none() {
         return Err(MeasureError::DamagedFrames {
             failed: 0,

@@ -4,11 +4,11 @@
 
 use std::path::Path;
 
-use crate::canvas::Canvas;
 use crate::frame::DepthFrame;
 use crate::measure::{Detail, Measurement};
-use crate::preview::depth_to_rgb;
 use crate::recording::{PngCompression, RecordingError, write_rgb_png};
+use crate::render::canvas::Canvas;
+use crate::render::preview::depth_to_rgb;
 use crate::verdict::Verdict;
 
 impl Canvas {

@@ -480,7 +480,9 @@ pub fn run(options: &MeasureOptions, out: &mut dyn Write) -> Result<MeasureSumma
     }
     if let Some(path) = &options.report {
         match &report_source {
-            Some((depth, m, d, v)) => crate::report::write_report(path, depth, m, d, v.as_ref())?,
+            Some((depth, m, d, v)) => {
+                crate::render::report::write_report(path, depth, m, d, v.as_ref())?
+            }
             None => eprintln!(
                 "treadgauge: no report written: no frame matched (--report-frame, or no valid measurement)"
             ),
@@ -508,7 +510,7 @@ fn dump(dir: &Path, index: u64, d: &Detail) -> Result<(), MeasureError> {
             continue;
         }
         let path = dir.join(format!("frame_{index:06}_{name}.ply"));
-        crate::ply::write_ply(&path, points, Some(color))
+        crate::formats::ply::write_ply(&path, points, Some(color))
             .map_err(|source| MeasureError::Output { path, source })?;
     }
     Ok(())
@@ -635,5 +637,26 @@ impl std::fmt::Display for MeasureSummary {
             writeln!(f, "{} frames could not be read", self.damaged)?;
         }
         Ok(())
+    }
+}
+
+/// `--sor grid|kdtree`; implemented here so that the measuring core stays free of clap.
+impl clap::ValueEnum for SorMethod {
+    fn value_variants<'a>() -> &'a [Self] {
+        &[SorMethod::Grid, SorMethod::Kdtree]
+    }
+
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        let (name, help) = match self {
+            SorMethod::Grid => (
+                "grid",
+                "Neighbours within a window of the pixel grid (fast; agrees with the k-d tree)",
+            ),
+            SorMethod::Kdtree => (
+                "kdtree",
+                "Neighbours from a k-d tree over all top points (the reference)",
+            ),
+        };
+        Some(clap::builder::PossibleValue::new(name).help(help))
     }
 }

@@ -3,9 +3,9 @@
 
 use std::path::Path;
 
-use super::retention::{RetentionReport, Selection};
-use crate::canvas::Canvas;
+use crate::calib::retention::{RetentionReport, Selection};
 use crate::recording::{PngCompression, RecordingError, write_rgb_png};
+use crate::render::canvas::Canvas;
 
 const PANEL: (usize, usize) = (440, 360);
 const MARGIN: f64 = 48.0;
@@ -173,7 +173,7 @@ pub fn render(report: &RetentionReport) -> (u32, u32, Vec<u8>) {
     let (cx, _) = left.at(chosen.r, left.y_range.0);
     canvas.line((cx, MARGIN), (cx, PANEL.1 as f64 - MARGIN), [80, 220, 80]);
 
-    let selected = |s: &super::retention::Scores| match report.selection {
+    let selected = |s: &crate::calib::retention::Scores| match report.selection {
         Selection::Inliers => s.inliers_px,
         Selection::Kept => s.kept_px,
     };

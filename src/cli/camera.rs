@@ -7,8 +7,8 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 
-use super::live::{Connector, OpenNiConnector};
-use super::openni::{Abi, OpenNi, VideoMode};
+use crate::camera::live::{Connector, OpenNiConnector};
+use crate::camera::openni::{Abi, OpenNi, VideoMode};
 use crate::frame::Intrinsics;
 use crate::recording::{
     DepthModel, DeviceInfo, Manifest, PngCompression, RecordingWriter, WriterOptions,
@@ -62,7 +62,7 @@ pub struct DevicesOptions {
 pub struct DeviceReport {
     /// What the library says.
     #[serde(flatten)]
-    pub info: super::openni::DeviceInfo,
+    pub info: crate::camera::openni::DeviceInfo,
     /// Its depth modes.
     pub depth_modes: Vec<VideoMode>,
 }
@@ -142,7 +142,7 @@ pub struct RecordOptions {
     pub unit_mm: f64,
     /// Horizontal field of view for the manifest's pinhole model, degrees (Astra: 58.4); a
     /// calibration file replaces it at measuring time.
-    #[arg(long, default_value_t = crate::synth::ASTRA_HFOV_DEG)]
+    #[arg(long, default_value_t = crate::camera::ASTRA_HFOV_DEG)]
     pub hfov_deg: f64,
     /// Replace an existing recording in OUT.
     #[arg(long)]

@@ -10,10 +10,10 @@ use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Binomial, Distribution, Normal};
 
+use crate::eval::psnr::{psnr, quality_band};
 use crate::frame::{DepthFrame, Intrinsics};
 use crate::measure::deproject::RayTable;
 use crate::measure::sor;
-use crate::psnr::{psnr, quality_band};
 use crate::recording::{Recording, RecordingError};
 
 /// Options of `treadgauge eval-denoise`.

@@ -6,16 +6,16 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 
-use super::board::{Board, BoardSize, find_corners, match_labelling};
-use super::camera::Pose;
-use super::file::{CalibrationFile, CameraSection, FORMAT, RetentionSection, StereoSection};
-use super::mono::{Correspondences, FreeParams, MonoCalibration};
-use super::nsga2::Nsga2Params;
-use super::retention::{
+use crate::calib::board::{Board, BoardSize, find_corners, match_labelling};
+use crate::calib::camera::Pose;
+use crate::calib::file::{CalibrationFile, CameraSection, FORMAT, RetentionSection, StereoSection};
+use crate::calib::mono::{Correspondences, FreeParams, MonoCalibration};
+use crate::calib::nsga2::Nsga2Params;
+use crate::calib::retention::{
     CameraViews, Fit, Retention, RetentionPoint, RetentionReport, SearchParams, Selection,
 };
-use super::stereo;
-use super::subpix::SubpixParams;
+use crate::calib::stereo;
+use crate::calib::subpix::SubpixParams;
 
 /// How the retention rate is found.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -457,7 +457,7 @@ pub fn run(options: &CalibrateOptions, out: &mut impl std::io::Write) -> anyhow:
             .with_context(|| format!("writing {}", path.display()))?;
     }
     if let (Some(path), Some(report)) = (&options.plot, &outcome.report) {
-        super::plot::write_plot(path, report)?;
+        crate::render::retention_plot::write_plot(path, report)?;
     }
     if options.json {
         writeln!(out, "{}", serde_json::to_string(&outcome.file)?)?;

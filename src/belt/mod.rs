@@ -8,11 +8,11 @@ use std::path::{Path, PathBuf};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use crate::config::ConfigError;
 use crate::measure::icp::{IcpParams, icp};
 use crate::measure::plane::Plane;
 use crate::measure::{MeasureConfig, Measurer};
 use crate::recording::Recording;
+use crate::toml_file::ConfigError;
 
 /// Format version of the reference file.
 pub const REFERENCE_VERSION: u32 = 1;
@@ -38,7 +38,7 @@ pub struct BeltReference {
 impl BeltReference {
     /// Reads and checks a reference file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let reference: BeltReference = crate::config::load_toml(path)?;
+        let reference: BeltReference = crate::toml_file::load_toml(path)?;
         let invalid = |message: String| ConfigError::Invalid {
             path: path.to_owned(),
             message,
