@@ -15,6 +15,8 @@
 //! - [`synth`]: the synthetic structured-light camera that makes recordings with ground truth.
 //! - [`measure`]: the pure measuring pipeline, frame in, measurement out.
 //! - [`track`]: pieces followed along the belt, one fused result each.
+//! - [`inspect`]: the inspection core, measure + track + judge + drift watch, shared by the
+//!   daemon and `measure`.
 //! - [`verdict`]: recipes, tolerance grades, pass/fail.
 //! - [`plc`]: the register map and the Modbus TCP server.
 //! - [`daemon`]: the tasks of `treadgauge run` and their wiring.
@@ -30,6 +32,7 @@ pub mod daemon;
 pub mod eval;
 pub mod formats;
 pub mod frame;
+pub mod inspect;
 pub mod measure;
 pub mod plc;
 pub mod recording;

@@ -1,40 +1,29 @@
-//! The service: wires the tasks, the channels and shutdown. An acquisition thread drains a
-//! [`FrameSource`] (a replayed recording or the live camera) into the bounded [`queue`]; a measurement thread
-//! measures each frame, follows pieces with the tracker and publishes one result per piece into
-//! the PLC register map; tokio tasks serve Modbus TCP, advance the heartbeat and ping the systemd
-//! watchdog while frames are being measured. Shutdown is a call, so tests can trigger it.
+//! The service `treadgauge run`: wires the tasks, the channels and shutdown. The
+//! acquisition thread (`acquisition.rs`) drains a [`FrameSource`](crate::camera::FrameSource) (a replayed
+//! recording or the live camera) into the bounded [`queue`]; the measurement thread (`worker.rs`) runs each
+//! frame through the [`Inspector`] and publishes one result per piece into the PLC register
+//! map; tokio tasks serve Modbus TCP, advance the heartbeat and ping the systemd watchdog while
+//! frames are being measured. Shutdown is a call, so tests can trigger it.
 
+mod acquisition;
 pub mod queue;
+mod worker;
 
+use std::collections::VecDeque;
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use tokio::sync::{broadcast, watch};
 
-use crate::camera::live::{ColorSettings, LiveSettings, LiveSource, OpenNiConnector};
-use crate::camera::openni::{OpenNi, VideoMode};
-use crate::camera::replay::ReplaySource;
-use crate::camera::{FrameSource, Next};
-use crate::config::{LoadedConfig, Source};
-use crate::frame::DepthFrame;
+use crate::config::{LoadedConfig, PlcConfig, Source};
+use crate::inspect::{DriftWatch, Inspector};
 use crate::measure::Measurer;
-use crate::plc::map::{CameraState, MapSettings, PieceReport, PlcMap, Published, error_code};
+use crate::plc::map::{MapSettings, PlcMap, Published};
 use crate::plc::server::{ServerSettings, SharedMap};
-use crate::track::{Piece, Tracker};
-use crate::verdict::{DimensionVerdict, Recipe, judge_piece};
-use queue::{FrameQueue, Pop};
-
-/// A frame on its way to the worker.
-struct Acquired {
-    /// The depth image, with a frame number and timestamp that keep increasing across loops.
-    depth: DepthFrame,
-    /// When it was acquired, for latency.
-    at: Instant,
-    /// UTC µs of acquisition.
-    utc_us: u64,
-}
+use acquisition::Acquired;
+use queue::FrameQueue;
 
 /// A result as it was published, for logs and tests.
 #[derive(Debug, Clone)]
@@ -124,128 +113,36 @@ impl Daemon {
     /// Binds the Modbus port and starts every task. Call inside a tokio runtime.
     pub async fn start(loaded: &LoadedConfig, options: RunOptions) -> Result<Self, DaemonError> {
         let config = &loaded.config;
-        let (factory, intrinsics) = source_factory(loaded, options)?;
+        let (factory, intrinsics) = acquisition::source_factory(loaded, options)?;
         let measurer = Measurer::new(&intrinsics, config.measure.clone())?;
-        let is_replay = matches!(loaded.source, Source::Replay(_));
-        let epoch = Instant::now();
-        let settings = MapSettings {
-            fifo_depth: config.plc.fifo_depth,
-            holding_read_only: config.plc.holding_read_only,
-            plc_heartbeat_timeout_ms: config.plc.plc_heartbeat_timeout_ms,
-            word_order: config.plc.word_order,
-            buffered: config.plc.buffered,
-            replay: is_replay,
-            version: version(),
-        };
-        let shared = SharedMap {
-            map: Arc::new(Mutex::new(PlcMap::new(
-                settings,
-                Some(loaded.recipe.clone()),
-                0,
-            ))),
-            epoch,
-        };
-        let listener = tokio::net::TcpListener::bind(&config.plc.bind)
-            .await
-            .map_err(|source| DaemonError::Bind {
-                addr: config.plc.bind.clone(),
-                source,
-            })?;
-        let modbus_addr = listener.local_addr().map_err(|source| DaemonError::Bind {
-            addr: config.plc.bind.clone(),
-            source,
-        })?;
+        let shared = plc_map(loaded);
+        let (listener, modbus_addr) = bind_modbus(&config.plc).await?;
         let (results, _) = broadcast::channel(4096);
         let stop = Arc::new(AtomicBool::new(false));
         let (stop_requested, _) = watch::channel(false);
         let queue = Arc::new(FrameQueue::new(config.pipeline.channel_capacity));
         let measured = Arc::new(AtomicU64::new(0));
-
-        let (server_stop, server_stopped) = tokio::sync::oneshot::channel::<()>();
-        let server_settings = ServerSettings {
-            unit_ids: config.plc.unit_ids.clone(),
-            max_connections: config.plc.max_connections,
-            idle_timeout: Duration::from_secs(config.plc.idle_timeout_s.max(1)),
+        let (tasks, server_stop) = spawn_tasks(&config.plc, listener, &shared, &measured, &stop);
+        let acquisition = acquisition::spawn(factory, queue.clone(), stop.clone(), shared.clone())?;
+        let frame_latency_us: Arc<Mutex<VecDeque<u32>>> = Default::default();
+        let drift = loaded
+            .belt
+            .as_ref()
+            .map(|reference| DriftWatch::new(reference, config.drift));
+        let inspector = Inspector::new(measurer, config.tracker, drift);
+        let links = worker::Links {
+            shared: shared.clone(),
+            results: results.clone(),
+            measured: measured.clone(),
+            frame_latency_us: frame_latency_us.clone(),
         };
-        let mut tasks = vec![tokio::spawn(crate::plc::server::serve(
-            listener,
-            shared.clone(),
-            server_settings,
-            async {
-                let _ = server_stopped.await;
-            },
-        ))];
-        let heartbeat_map = shared.clone();
-        let heartbeat_stop = stop.clone();
-        tasks.push(tokio::spawn(async move {
-            let mut tick = tokio::time::interval(Duration::from_millis(100));
-            while !heartbeat_stop.load(Ordering::SeqCst) {
-                tick.tick().await;
-                let now = heartbeat_map.now_ms();
-                heartbeat_map.with(|m| m.tick(now));
-            }
-        }));
-        tasks.push(tokio::spawn(watchdog(measured.clone(), stop.clone())));
-
-        let acquisition = {
-            let (queue, stop, shared) = (queue.clone(), stop.clone(), shared.clone());
-            std::thread::Builder::new()
-                .name("acquisition".into())
-                .spawn(move || {
-                    let mut source = factory();
-                    acquire(source.as_mut(), &queue, &stop, &shared);
-                })
-                .map_err(|source| DaemonError::Thread {
-                    what: "acquisition",
-                    source,
-                })?
-        };
-        let frame_latency_us: Arc<Mutex<std::collections::VecDeque<u32>>> = Default::default();
-        let belt = loaded.belt.as_ref().map(|reference| {
-            let points = reference.points();
-            let stride = (points.len() / 3000).max(1);
-            let [a, b, c, _] = reference.plane;
-            DriftWatch {
-                reference: points.into_iter().step_by(stride).collect(),
-                plane: crate::measure::plane::Plane {
-                    normal: nalgebra::Vector3::new(a, b, c).normalize(),
-                    offset: reference.plane[3] / nalgebra::Vector3::new(a, b, c).norm(),
-                },
-                limits: config.drift,
-            }
-        });
-        let worker = {
-            let frame_latency_us = frame_latency_us.clone();
-            let (queue, shared, results, measured) = (
-                queue.clone(),
-                shared.clone(),
-                results.clone(),
-                measured.clone(),
-            );
-            let tracker = Tracker::new(config.tracker);
-            let stop_requested = stop_requested.clone();
-            let max = options.max_pieces;
-            std::thread::Builder::new()
-                .name("measure".into())
-                .spawn(move || {
-                    let mut worker = Worker {
-                        drift: belt,
-                        measurer,
-                        tracker,
-                        shared,
-                        results,
-                        measured,
-                        captured: Default::default(),
-                        published: 0,
-                        frame_latency_us: frame_latency_us.clone(),
-                    };
-                    worker.run(&queue, max, &stop_requested)
-                })
-                .map_err(|source| DaemonError::Thread {
-                    what: "measure",
-                    source,
-                })?
-        };
+        let worker = worker::spawn(
+            inspector,
+            links,
+            queue.clone(),
+            options.max_pieces,
+            stop_requested.clone(),
+        )?;
         tracing::info!(modbus = %modbus_addr, source = %describe(&loaded.source), recipe = loaded.recipe.id, "treadgauge running");
         Ok(Self {
             modbus_addr,
@@ -358,15 +255,89 @@ async fn watchdog(measured: Arc<AtomicU64>, stop: Arc<AtomicBool>) {
     }
 }
 
-fn utc_us() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_micros() as u64)
+/// The register map, with the recipe of the configuration in force.
+fn plc_map(loaded: &LoadedConfig) -> SharedMap {
+    let config = &loaded.config;
+    let is_replay = matches!(loaded.source, Source::Replay(_));
+    let epoch = Instant::now();
+    let settings = MapSettings {
+        fifo_depth: config.plc.fifo_depth,
+        holding_read_only: config.plc.holding_read_only,
+        plc_heartbeat_timeout_ms: config.plc.plc_heartbeat_timeout_ms,
+        word_order: config.plc.word_order,
+        buffered: config.plc.buffered,
+        replay: is_replay,
+        version: version(),
+    };
+    SharedMap {
+        map: Arc::new(Mutex::new(PlcMap::new(
+            settings,
+            Some(loaded.recipe.clone()),
+            0,
+        ))),
+        epoch,
+    }
 }
 
-/// A source built inside the acquisition thread (camera handles stay on the thread that made
-/// them).
-type SourceFactory = Box<dyn FnOnce() -> Box<dyn FrameSource> + Send>;
+/// Binds `plc.bind`; returns the listener and the address it got (port 0 picks one).
+async fn bind_modbus(
+    plc: &PlcConfig,
+) -> Result<(tokio::net::TcpListener, SocketAddr), DaemonError> {
+    let listener = tokio::net::TcpListener::bind(&plc.bind)
+        .await
+        .map_err(|source| DaemonError::Bind {
+            addr: plc.bind.clone(),
+            source,
+        })?;
+    let modbus_addr = listener.local_addr().map_err(|source| DaemonError::Bind {
+        addr: plc.bind.clone(),
+        source,
+    })?;
+    Ok((listener, modbus_addr))
+}
+
+/// The tokio tasks: the Modbus server (stopped through the returned sender), the heartbeat and
+/// the systemd watchdog.
+fn spawn_tasks(
+    plc: &PlcConfig,
+    listener: tokio::net::TcpListener,
+    shared: &SharedMap,
+    measured: &Arc<AtomicU64>,
+    stop: &Arc<AtomicBool>,
+) -> (
+    Vec<tokio::task::JoinHandle<()>>,
+    tokio::sync::oneshot::Sender<()>,
+) {
+    let (server_stop, server_stopped) = tokio::sync::oneshot::channel::<()>();
+    let server_settings = ServerSettings {
+        unit_ids: plc.unit_ids.clone(),
+        max_connections: plc.max_connections,
+        idle_timeout: Duration::from_secs(plc.idle_timeout_s.max(1)),
+    };
+    let tasks = vec![
+        tokio::spawn(crate::plc::server::serve(
+            listener,
+            shared.clone(),
+            server_settings,
+            async {
+                let _ = server_stopped.await;
+            },
+        )),
+        tokio::spawn(heartbeat(shared.clone(), stop.clone())),
+        tokio::spawn(watchdog(measured.clone(), stop.clone())),
+    ];
+    (tasks, server_stop)
+}
+
+/// Advances the map's heartbeat every 100 ms.
+async fn heartbeat(shared: SharedMap, stop: Arc<AtomicBool>) {
+    let mut tick = tokio::time::interval(Duration::from_millis(100));
+    while !stop.load(Ordering::SeqCst) {
+        tick.tick().await;
+        let now = shared.now_ms();
+        shared.with(|m| m.tick(now));
+    }
+}
 
 fn describe(source: &Source) -> String {
     match source {
@@ -380,357 +351,5 @@ fn describe(source: &Source) -> String {
             },
             camera.library.display()
         ),
-    }
-}
-
-/// The frame source for the configuration and the camera model to measure with. For a camera,
-/// the library is loaded here, so a missing one stops the start with the error that says how
-/// to install it; with `device_mode` the device is opened once to learn its mode.
-fn source_factory(
-    loaded: &LoadedConfig,
-    options: RunOptions,
-) -> Result<(SourceFactory, crate::frame::Intrinsics), DaemonError> {
-    match &loaded.source {
-        Source::Replay(replay) => {
-            let (dir, pace) = (replay.recording.clone(), replay.pace);
-            let repeat = replay.repeat && !options.no_loop;
-            let factory: SourceFactory =
-                Box::new(move || Box::new(ReplaySource::new(&dir, pace, repeat)));
-            Ok((factory, loaded.intrinsics))
-        }
-        Source::Camera(camera) => {
-            let openni = OpenNi::load(&camera.library, camera.abi)?;
-            let (w, h) = camera.mode.size();
-            let mode = VideoMode {
-                width: w,
-                height: h,
-                fps: camera.fps,
-                unit_mm: camera.unit_mm,
-            };
-            let connector = OpenNiConnector {
-                openni,
-                uri: camera.uri.clone(),
-                mode: (!camera.device_mode).then_some(mode),
-                registration: camera.registration,
-                mirror: false,
-                file_repeat: camera.file_loop && !options.no_loop,
-                color: camera.color_device.as_ref().map(|device| ColorSettings {
-                    device: device.clone(),
-                    width: w,
-                    height: h,
-                    window_us: camera.color_window_ms * 1000,
-                }),
-            };
-            let mut intrinsics = loaded.intrinsics;
-            if camera.device_mode {
-                // The device's own mode decides the image size; probe it once.
-                let probed = connector.probe_mode().map_err(|err| {
-                    DaemonError::Calibration(format!("[camera] probing `{}`: {err}", camera.uri))
-                })?;
-                if (probed.width, probed.height) != (intrinsics.width, intrinsics.height) {
-                    if loaded.config.calibration.is_some() {
-                        return Err(DaemonError::Calibration(format!(
-                            "the calibration is for {}x{}, but `{}` delivers {}x{}",
-                            intrinsics.width,
-                            intrinsics.height,
-                            camera.uri,
-                            probed.width,
-                            probed.height
-                        )));
-                    }
-                    intrinsics = crate::frame::Intrinsics::from_horizontal_fov(
-                        probed.width,
-                        probed.height,
-                        camera.hfov_deg,
-                    );
-                }
-            }
-            let settings = LiveSettings {
-                stall_after: Duration::from_millis(camera.stall_ms),
-                backoff_max: Duration::from_millis(camera.reconnect_max_ms),
-                ..LiveSettings::default()
-            };
-            let factory: SourceFactory =
-                Box::new(move || Box::new(LiveSource::new(Box::new(connector), settings)));
-            Ok((factory, intrinsics))
-        }
-    }
-}
-
-/// The acquisition loop: frames from `source` into the bounded channel, dropping the oldest
-/// when the worker falls behind (unless the source is lossless), camera state and frame rate
-/// into the PLC map.
-fn acquire(
-    source: &mut dyn FrameSource,
-    queue: &FrameQueue<Acquired>,
-    stop: &AtomicBool,
-    shared: &SharedMap,
-) {
-    tracing::info!(source = %source.describe(), "acquisition started");
-    let mut fps_window: std::collections::VecDeque<Instant> = Default::default();
-    let mut last_status = None;
-    loop {
-        if stop.load(Ordering::SeqCst) {
-            return;
-        }
-        match source.next(stop) {
-            Next::Frame(depth, _color) => {
-                let now = Instant::now();
-                fps_window.push_back(now);
-                while fps_window.len() > 30 {
-                    fps_window.pop_front();
-                }
-                let fps_x10 = match (fps_window.front(), fps_window.len()) {
-                    (Some(first), n) if n > 1 => ((n - 1) as f64 * 10.0
-                        / now.duration_since(*first).as_secs_f64().max(1e-6))
-                    .round() as u16,
-                    _ => 0,
-                };
-                shared.with(|m| m.set_camera(CameraState::Ok, fps_x10, error_code::NONE));
-                last_status = None;
-                let item = Acquired {
-                    depth: *depth,
-                    at: now,
-                    utc_us: utc_us(),
-                };
-                if source.lossless() {
-                    if !queue.push_wait(item) {
-                        return;
-                    }
-                } else if queue.push_drop_oldest(item) {
-                    tracing::warn!(
-                        dropped = queue.dropped(),
-                        "measurement falls behind: dropped the oldest frame"
-                    );
-                }
-                shared.with(|m| m.set_frames_dropped(queue.dropped()));
-            }
-            Next::Idle => {
-                let status = source.status();
-                if last_status != Some(status) && status.state != CameraState::Ok {
-                    fps_window.clear();
-                    shared.with(|m| m.set_camera(status.state, 0, status.error_code));
-                    last_status = Some(status);
-                }
-            }
-            Next::End => {
-                let status = source.status();
-                shared.with(|m| m.set_camera(status.state, 0, status.error_code));
-                queue.close();
-                return;
-            }
-        }
-    }
-}
-
-/// The drift watch's reference and limits.
-struct DriftWatch {
-    /// The taught belt cloud, downsampled.
-    reference: Vec<nalgebra::Vector3<f64>>,
-    /// The taught belt plane.
-    plane: crate::measure::plane::Plane,
-    /// When to raise the alarm.
-    limits: crate::belt::DriftConfig,
-}
-
-/// The measurement thread's state.
-struct Worker {
-    /// The drift watch, with a taught belt.
-    drift: Option<DriftWatch>,
-    /// The pipeline.
-    measurer: Measurer,
-    /// Piece tracking; each piece carries the recipe in force when it appeared.
-    tracker: Tracker<Option<Recipe>>,
-    /// The register map.
-    shared: SharedMap,
-    /// Published results.
-    results: broadcast::Sender<PublishedPiece>,
-    /// Frames measured.
-    measured: Arc<AtomicU64>,
-    /// Acquisition times of recent frames, for latency and UTC stamps.
-    captured: std::collections::VecDeque<(u64, Instant, u64)>,
-    /// Pieces published.
-    published: u64,
-    /// Acquisition to measurement done, µs, of recent frames.
-    frame_latency_us: Arc<Mutex<std::collections::VecDeque<u32>>>,
-}
-
-impl Worker {
-    fn run(
-        &mut self,
-        queue: &FrameQueue<Acquired>,
-        max: Option<u64>,
-        stop_requested: &watch::Sender<bool>,
-    ) -> u64 {
-        loop {
-            match queue.pop_timeout(Duration::from_millis(200)) {
-                Pop::Item(frame) => self.frame(frame),
-                Pop::Timeout => continue,
-                Pop::Closed => break,
-            }
-            if max.is_some_and(|max| self.published >= max) {
-                let _ = stop_requested.send(true);
-            }
-        }
-        for piece in self.tracker.flush() {
-            self.publish(piece);
-        }
-        self.published
-    }
-
-    fn frame(&mut self, frame: Acquired) {
-        if !self.shared.with(|m| m.measure_enabled()) {
-            return;
-        }
-        let m = self.measurer.measure(&frame.depth);
-        self.measured.fetch_add(1, Ordering::SeqCst);
-        {
-            let mut latencies = self
-                .frame_latency_us
-                .lock()
-                .unwrap_or_else(|p| p.into_inner());
-            latencies.push_back(frame.at.elapsed().as_micros().min(u128::from(u32::MAX)) as u32);
-            if latencies.len() > 10_000 {
-                latencies.pop_front();
-            }
-        }
-        self.captured
-            .push_back((frame.depth.index, frame.at, frame.utc_us));
-        while self.captured.len() > 512 {
-            self.captured.pop_front();
-        }
-        self.watch_drift(&frame.depth);
-        let shared = self.shared.clone();
-        let pieces = self
-            .tracker
-            .push(frame.depth.index, frame.depth.timestamp_us, &m, || {
-                shared.with(|map| map.piece_boundary(true))
-            });
-        for piece in pieces {
-            self.publish(piece);
-        }
-        if !self.tracker.busy() {
-            self.shared.with(|map| {
-                map.piece_boundary(false);
-            });
-        }
-    }
-
-    /// Every few frames, aligns the belt this frame shows to the taught one and raises the
-    /// alarm when it has tilted or moved beyond the limits.
-    fn watch_drift(&mut self, depth: &DepthFrame) {
-        let Some(watch) = &self.drift else { return };
-        let count = self.measured.load(Ordering::SeqCst);
-        if !count.is_multiple_of(watch.limits.every_frames.max(1)) {
-            return;
-        }
-        let Some((_, points)) = self.measurer.belt_sample(depth) else {
-            return;
-        };
-        let stride = (points.len() / 3000).max(1);
-        let current: Vec<nalgebra::Vector3<f64>> = points.into_iter().step_by(stride).collect();
-        let reading =
-            crate::belt::check_drift(&current, &watch.reference, &watch.plane, &watch.limits);
-        tracing::debug!(
-            frame = depth.index,
-            angle_deg = reading.angle_deg,
-            shift_mm = reading.shift_mm,
-            "drift check"
-        );
-        if reading.out_of_spec {
-            let first = self.shared.with(|m| {
-                let first = m.drift_frame().is_none();
-                m.raise_drift(depth.index);
-                first
-            });
-            if first {
-                tracing::warn!(
-                    frame = depth.index,
-                    angle_deg = reading.angle_deg,
-                    shift_mm = reading.shift_mm,
-                    rmse_mm = reading.rmse_mm,
-                    "the belt moved against its taught reference: device out of spec until re-taught"
-                );
-            }
-        }
-    }
-
-    fn publish(&mut self, piece: Piece<Option<Recipe>>) {
-        let (at, utc) = self
-            .captured
-            .iter()
-            .find(|(id, _, _)| *id == piece.frame_id)
-            .map_or((Instant::now(), utc_us()), |(_, at, utc)| (*at, *utc));
-        let dims = piece.fused;
-        let verdict = piece.context.as_ref().map(|r| {
-            judge_piece(
-                r,
-                dims.map(|d| d[0]),
-                dims.map(|d| d[1]),
-                dims.map(|d| d[2]),
-            )
-        });
-        let dim = |v: Option<&DimensionVerdict>| v.copied().unwrap_or_default();
-        let report = PieceReport {
-            pass: verdict.is_some_and(|v| v.pass),
-            valid: dims.is_some(),
-            length: dim(verdict.as_ref().map(|v| &v.length)),
-            width: dim(verdict.as_ref().map(|v| &v.width)),
-            thickness: dim(verdict.as_ref().map(|v| &v.thickness)),
-            overall_grade: verdict.map_or(0, |v| u16::from(v.overall_grade)),
-            quality: piece.quality,
-            quality_flags: piece.flags,
-            recipe_id: piece.context.as_ref().map_or(0, |r| r.id),
-            timestamp_us: utc,
-            frame_id: piece.frame_id as u32,
-            latency_ms: at.elapsed().as_millis().min(u128::from(u16::MAX)) as u16,
-        };
-        let busy = self.tracker.busy();
-        let (published, overflowed) = self.shared.with(|map| {
-            let dropped_before = map.results_dropped();
-            let p = map.publish(report);
-            if !busy {
-                map.piece_done();
-            }
-            (p, map.results_dropped() != dropped_before)
-        });
-        if overflowed {
-            tracing::warn!(
-                piece = published.piece_no,
-                "results FIFO full: the oldest unacknowledged result was dropped (status b6)"
-            );
-        }
-        self.published += 1;
-        match dims {
-            Some([l, w, t]) => tracing::info!(
-                piece = published.piece_no,
-                seq = published.seq,
-                "piece {}: {l:.2} × {w:.2} × {t:.2} mm {} (grades {}/{}/{}, quality {}, {} frames)",
-                published.piece_no,
-                if report.pass { "PASS" } else { "FAIL" },
-                report.length.grade,
-                report.width.grade,
-                report.thickness.grade,
-                report.quality,
-                piece.samples.len()
-            ),
-            None => tracing::warn!(
-                piece = published.piece_no,
-                seq = published.seq,
-                "piece {}: not measured whole (partly out of view) FAIL",
-                published.piece_no
-            ),
-        }
-        let after_last_frame_ms = self
-            .captured
-            .iter()
-            .find(|(id, _, _)| *id == piece.last_frame)
-            .map_or(0.0, |(_, at, _)| at.elapsed().as_secs_f64() * 1e3);
-        let _ = self.results.send(PublishedPiece {
-            published,
-            dimensions: dims,
-            samples: piece.samples.len(),
-            after_last_frame_ms,
-        });
     }
 }

@@ -1,0 +1,212 @@
+//! The acquisition side: the frame source the configuration asks for, and the thread that
+//! drains it into the bounded [`FrameQueue`], stamping each frame and keeping the camera's
+//! state and frame rate in the PLC map.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use crate::camera::live::{ColorSettings, LiveSettings, LiveSource, OpenNiConnector};
+use crate::camera::openni::{OpenNi, VideoMode};
+use crate::camera::replay::ReplaySource;
+use crate::camera::{FrameSource, Next};
+use crate::config::{CameraConfig, LoadedConfig, Source};
+use crate::frame::DepthFrame;
+use crate::plc::map::{CameraState, error_code};
+use crate::plc::server::SharedMap;
+
+use super::queue::FrameQueue;
+use super::{DaemonError, RunOptions};
+
+/// A frame on its way to the worker.
+pub(super) struct Acquired {
+    /// The depth image, with a frame number and timestamp that keep increasing across loops.
+    pub depth: DepthFrame,
+    /// When it was acquired, for latency.
+    pub at: Instant,
+    /// UTC µs of acquisition.
+    pub utc_us: u64,
+}
+
+pub(super) fn utc_us() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_micros() as u64)
+}
+
+/// A source built inside the acquisition thread (camera handles stay on the thread that made
+/// them).
+pub(super) type SourceFactory = Box<dyn FnOnce() -> Box<dyn FrameSource> + Send>;
+
+/// Starts the acquisition thread: the source is built there, then drained until `stop`.
+pub(super) fn spawn(
+    factory: SourceFactory,
+    queue: Arc<FrameQueue<Acquired>>,
+    stop: Arc<AtomicBool>,
+    shared: SharedMap,
+) -> Result<std::thread::JoinHandle<()>, DaemonError> {
+    std::thread::Builder::new()
+        .name("acquisition".into())
+        .spawn(move || {
+            let mut source = factory();
+            acquire(source.as_mut(), &queue, &stop, &shared);
+        })
+        .map_err(|source| DaemonError::Thread {
+            what: "acquisition",
+            source,
+        })
+}
+
+/// The frame source for the configuration and the camera model to measure with. For a camera,
+/// the library is loaded here, so a missing one stops the start with the error that says how
+/// to install it; with `device_mode` the device is opened once to learn its mode.
+pub(super) fn source_factory(
+    loaded: &LoadedConfig,
+    options: RunOptions,
+) -> Result<(SourceFactory, crate::frame::Intrinsics), DaemonError> {
+    match &loaded.source {
+        Source::Replay(replay) => {
+            let (dir, pace) = (replay.recording.clone(), replay.pace);
+            let repeat = replay.repeat && !options.no_loop;
+            let factory: SourceFactory =
+                Box::new(move || Box::new(ReplaySource::new(&dir, pace, repeat)));
+            Ok((factory, loaded.intrinsics))
+        }
+        Source::Camera(camera) => camera_factory(camera, loaded, options),
+    }
+}
+
+/// [`source_factory`] for the live camera.
+fn camera_factory(
+    camera: &CameraConfig,
+    loaded: &LoadedConfig,
+    options: RunOptions,
+) -> Result<(SourceFactory, crate::frame::Intrinsics), DaemonError> {
+    let openni = OpenNi::load(&camera.library, camera.abi)?;
+    let (w, h) = camera.mode.size();
+    let mode = VideoMode {
+        width: w,
+        height: h,
+        fps: camera.fps,
+        unit_mm: camera.unit_mm,
+    };
+    let connector = OpenNiConnector {
+        openni,
+        uri: camera.uri.clone(),
+        mode: (!camera.device_mode).then_some(mode),
+        registration: camera.registration,
+        mirror: false,
+        file_repeat: camera.file_loop && !options.no_loop,
+        color: camera.color_device.as_ref().map(|device| ColorSettings {
+            device: device.clone(),
+            width: w,
+            height: h,
+            window_us: camera.color_window_ms * 1000,
+        }),
+    };
+    let mut intrinsics = loaded.intrinsics;
+    if camera.device_mode {
+        intrinsics = probed_intrinsics(&connector, camera, loaded, intrinsics)?;
+    }
+    let settings = LiveSettings {
+        stall_after: Duration::from_millis(camera.stall_ms),
+        backoff_max: Duration::from_millis(camera.reconnect_max_ms),
+        ..LiveSettings::default()
+    };
+    let factory: SourceFactory =
+        Box::new(move || Box::new(LiveSource::new(Box::new(connector), settings)));
+    Ok((factory, intrinsics))
+}
+
+/// With `device_mode`, the device's own mode decides the image size: probe it once. A
+/// calibration for another size is an error; without one, the model follows the device.
+fn probed_intrinsics(
+    connector: &OpenNiConnector,
+    camera: &CameraConfig,
+    loaded: &LoadedConfig,
+    intrinsics: crate::frame::Intrinsics,
+) -> Result<crate::frame::Intrinsics, DaemonError> {
+    let probed = connector.probe_mode().map_err(|err| {
+        DaemonError::Calibration(format!("[camera] probing `{}`: {err}", camera.uri))
+    })?;
+    if (probed.width, probed.height) == (intrinsics.width, intrinsics.height) {
+        return Ok(intrinsics);
+    }
+    if loaded.config.calibration.is_some() {
+        return Err(DaemonError::Calibration(format!(
+            "the calibration is for {}x{}, but `{}` delivers {}x{}",
+            intrinsics.width, intrinsics.height, camera.uri, probed.width, probed.height
+        )));
+    }
+    Ok(crate::frame::Intrinsics::from_horizontal_fov(
+        probed.width,
+        probed.height,
+        camera.hfov_deg,
+    ))
+}
+
+/// The acquisition loop: frames from `source` into the bounded channel, dropping the oldest
+/// when the worker falls behind (unless the source is lossless), camera state and frame rate
+/// into the PLC map.
+fn acquire(
+    source: &mut dyn FrameSource,
+    queue: &FrameQueue<Acquired>,
+    stop: &AtomicBool,
+    shared: &SharedMap,
+) {
+    tracing::info!(source = %source.describe(), "acquisition started");
+    let mut fps_window: std::collections::VecDeque<Instant> = Default::default();
+    let mut last_status = None;
+    loop {
+        if stop.load(Ordering::SeqCst) {
+            return;
+        }
+        match source.next(stop) {
+            Next::Frame(depth, _color) => {
+                let now = Instant::now();
+                fps_window.push_back(now);
+                while fps_window.len() > 30 {
+                    fps_window.pop_front();
+                }
+                let fps_x10 = match (fps_window.front(), fps_window.len()) {
+                    (Some(first), n) if n > 1 => ((n - 1) as f64 * 10.0
+                        / now.duration_since(*first).as_secs_f64().max(1e-6))
+                    .round() as u16,
+                    _ => 0,
+                };
+                shared.with(|m| m.set_camera(CameraState::Ok, fps_x10, error_code::NONE));
+                last_status = None;
+                let item = Acquired {
+                    depth: *depth,
+                    at: now,
+                    utc_us: utc_us(),
+                };
+                if source.lossless() {
+                    if !queue.push_wait(item) {
+                        return;
+                    }
+                } else if queue.push_drop_oldest(item) {
+                    tracing::warn!(
+                        dropped = queue.dropped(),
+                        "measurement falls behind: dropped the oldest frame"
+                    );
+                }
+                shared.with(|m| m.set_frames_dropped(queue.dropped()));
+            }
+            Next::Idle => {
+                let status = source.status();
+                if last_status != Some(status) && status.state != CameraState::Ok {
+                    fps_window.clear();
+                    shared.with(|m| m.set_camera(status.state, 0, status.error_code));
+                    last_status = Some(status);
+                }
+            }
+            Next::End => {
+                let status = source.status();
+                shared.with(|m| m.set_camera(status.state, 0, status.error_code));
+                queue.close();
+                return;
+            }
+        }
+    }
+}
