@@ -2,10 +2,12 @@
 //! (IR 138, p50/p99 over the pieces), and Modbus requests per second served on loopback to 16
 //! concurrent clients. `cargo bench --bench daemon`.
 
+use std::net::SocketAddr;
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 use tokio_modbus::client::Reader;
-use treadgauge::config::load_daemon_config;
+use treadgauge::config::{LoadedConfig, load_daemon_config};
 use treadgauge::daemon::{Daemon, RunOptions};
 use treadgauge::synth::{self, SynthOptions};
 
@@ -13,9 +15,10 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * q).round() as usize]
 }
 
-fn main() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let out = dir.path().join("belt30");
+/// A 30 fps conveyor recording of 10 pieces, its recipe and a daemon configuration replaying
+/// it at the recorded pace.
+fn setup(dir: &Path) -> LoadedConfig {
+    let out = dir.join("belt30");
     let args = "bench --conveyor --fps 30 --speed-mm-s 300 --length-mm 150.17 --width-mm 37 --gap-mm 250 --pieces 10 \
                 --reject-every 4 --no-color --seed 5 --compression fast";
     let opts = SynthOptions::parse_from(args.split_whitespace()).expect("options");
@@ -25,9 +28,9 @@ fn main() {
     })
     .expect("generate");
     println!("recording: {} frames at 30 fps, 10 pieces", made.frames);
-    let recipe = dir.path().join("recipe.toml");
+    let recipe = dir.join("recipe.toml");
     std::fs::write(&recipe, "[length]\nnominal_mm = 150.17\n[width]\nnominal_mm = 37\n[thickness]\nnominal_mm = 25.98\n").expect("recipe");
-    let config = dir.path().join("bench.toml");
+    let config = dir.join("bench.toml");
     std::fs::write(
         &config,
         format!(
@@ -37,7 +40,45 @@ fn main() {
         ),
     )
     .expect("config");
-    let loaded = load_daemon_config(&config).expect("config");
+    load_daemon_config(&config).expect("config")
+}
+
+/// Throughput: 16 clients reading the 40-register result block as fast as they can.
+async fn modbus_throughput(addr: SocketAddr) {
+    let run_for = Duration::from_secs(3);
+    let started = Instant::now();
+    let clients: Vec<_> = (0..16)
+        .map(|_| {
+            tokio::spawn(async move {
+                let mut ctx = tokio_modbus::client::tcp::connect(addr)
+                    .await
+                    .expect("connect");
+                let mut n = 0u64;
+                while started.elapsed() < run_for {
+                    ctx.read_input_registers(100, 40)
+                        .await
+                        .expect("io")
+                        .expect("read");
+                    n += 1;
+                }
+                n
+            })
+        })
+        .collect();
+    let mut total = 0;
+    for c in clients {
+        total += c.await.expect("client");
+    }
+    let secs = started.elapsed().as_secs_f64();
+    println!(
+        "Modbus: 16 concurrent clients, {total} reads of IR 100-139 in {secs:.1} s = {:.0} requests/s",
+        total as f64 / secs
+    );
+}
+
+fn main() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let loaded = setup(dir.path());
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -81,29 +122,7 @@ fn main() {
             percentile(&frames, 0.99)
         );
 
-        // Throughput: 16 clients reading the 40-register result block as fast as they can.
-        let addr = daemon.modbus_addr();
-        let run_for = Duration::from_secs(3);
-        let started = Instant::now();
-        let clients: Vec<_> = (0..16)
-            .map(|_| {
-                tokio::spawn(async move {
-                    let mut ctx = tokio_modbus::client::tcp::connect(addr).await.expect("connect");
-                    let mut n = 0u64;
-                    while started.elapsed() < run_for {
-                        ctx.read_input_registers(100, 40).await.expect("io").expect("read");
-                        n += 1;
-                    }
-                    n
-                })
-            })
-            .collect();
-        let mut total = 0;
-        for c in clients {
-            total += c.await.expect("client");
-        }
-        let secs = started.elapsed().as_secs_f64();
-        println!("Modbus: 16 concurrent clients, {total} reads of IR 100-139 in {secs:.1} s = {:.0} requests/s", total as f64 / secs);
+        modbus_throughput(daemon.modbus_addr()).await;
         daemon.shutdown().await;
     });
 }

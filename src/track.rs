@@ -139,11 +139,43 @@ impl<R: Clone> Tracker<R> {
         m: &Measurement,
         mut start: impl FnMut() -> R,
     ) -> Vec<Piece<R>> {
+        // Leading regions first, so the piece furthest along claims its track before the one
+        // behind it can.
         let mut regions: Vec<(f64, bool)> =
             m.regions.iter().map(|r| (r.along_mm, r.whole)).collect();
         regions.sort_by(|a, b| b.0.total_cmp(&a.0));
-        let predicted: Vec<Option<f64>> = self
-            .tracks
+        // Predicted before any region moves a track, and only for tracks that existed before
+        // this frame: a region never matches a track another region of the same frame started.
+        let predicted = self.predicted_positions(timestamp_us);
+        let mut matched = vec![false; self.tracks.len()];
+        for &(along, whole) in &regions {
+            let k = match nearest_unmatched(&predicted, &matched, along, self.config.gate_mm) {
+                Some(k) => k,
+                None => {
+                    self.start_track(along, frame_id, timestamp_us, start());
+                    matched.push(false);
+                    self.tracks.len() - 1
+                }
+            };
+            matched[k] = true;
+            let gate_mm = self.config.gate_mm;
+            let t = &mut self.tracks[k];
+            t.observe(along, frame_id, timestamp_us);
+            if whole
+                && m.valid
+                && let Some(sample) = whole_sample(m, along, gate_mm, frame_id, timestamp_us)
+            {
+                t.samples.push(sample);
+            }
+        }
+        self.age_unmatched(&matched);
+        self.drain()
+    }
+
+    /// Where each track in view should be at `timestamp_us`, by its own speed or, before it has
+    /// one, the configured belt speed; `None` for finished tracks.
+    fn predicted_positions(&self, timestamp_us: u64) -> Vec<Option<f64>> {
+        self.tracks
             .iter()
             .map(|t| {
                 (!t.done).then(|| {
@@ -153,73 +185,27 @@ impl<R: Clone> Tracker<R> {
                     t.along + speed * timestamp_us.saturating_sub(t.last_us) as f64
                 })
             })
-            .collect();
-        let mut matched = vec![false; self.tracks.len()];
-        for &(along, whole) in &regions {
-            let nearest = predicted
-                .iter()
-                .enumerate()
-                .filter(|(k, p)| {
-                    !matched[*k] && p.is_some_and(|p| (p - along).abs() <= self.config.gate_mm)
-                })
-                .min_by(|a, b| {
-                    (a.1.unwrap_or(0.0) - along)
-                        .abs()
-                        .total_cmp(&(b.1.unwrap_or(0.0) - along).abs())
-                })
-                .map(|(k, _)| k);
-            let k = match nearest {
-                Some(k) => k,
-                None => {
-                    self.tracks.push(Track {
-                        id: self.next_id,
-                        context: start(),
-                        along,
-                        speed_mm_per_us: None,
-                        last_us: timestamp_us,
-                        last_frame: frame_id,
-                        missed: 0,
-                        frames_seen: 0,
-                        samples: Vec::new(),
-                        done: false,
-                    });
-                    self.next_id += 1;
-                    matched.push(false);
-                    self.tracks.len() - 1
-                }
-            };
-            matched[k] = true;
-            let t = &mut self.tracks[k];
-            let dt = timestamp_us.saturating_sub(t.last_us);
-            if t.frames_seen > 0 && dt > 0 {
-                let observed = (along - t.along) / dt as f64;
-                t.speed_mm_per_us = Some(
-                    t.speed_mm_per_us
-                        .map_or(observed, |s| 0.5 * s + 0.5 * observed),
-                );
-            }
-            t.along = along;
-            t.last_us = timestamp_us;
-            t.last_frame = frame_id;
-            t.missed = 0;
-            t.frames_seen += 1;
-            if whole && m.valid {
-                let centre = m.center_mm.map_or(f64::NAN, |c| c[0]);
-                if let (Some(l), Some(w), Some(th)) = (m.length_mm, m.width_mm, m.thickness_mm)
-                    && (centre - along).abs() <= self.config.gate_mm
-                {
-                    t.samples.push(Sample {
-                        frame_id,
-                        timestamp_us,
-                        length_mm: l,
-                        width_mm: w,
-                        thickness_mm: th,
-                        quality: m.quality,
-                        flags: m.flags.plc_bits(),
-                    });
-                }
-            }
-        }
+            .collect()
+    }
+
+    fn start_track(&mut self, along: f64, frame_id: u64, timestamp_us: u64, context: R) {
+        self.tracks.push(Track {
+            id: self.next_id,
+            context,
+            along,
+            speed_mm_per_us: None,
+            last_us: timestamp_us,
+            last_frame: frame_id,
+            missed: 0,
+            frames_seen: 0,
+            samples: Vec::new(),
+            done: false,
+        });
+        self.next_id += 1;
+    }
+
+    /// Tracks not seen this frame miss one more; after `lost_frames` their piece has gone.
+    fn age_unmatched(&mut self, matched: &[bool]) {
         for (k, t) in self.tracks.iter_mut().enumerate() {
             if !t.done && !matched[k] {
                 t.missed += 1;
@@ -228,7 +214,6 @@ impl<R: Clone> Tracker<R> {
                 }
             }
         }
-        self.drain()
     }
 
     /// Ends every track (shutdown, or the end of a recording) and returns their pieces.
@@ -248,6 +233,71 @@ impl<R: Clone> Tracker<R> {
             .map(|t| finish(t, min_whole))
             .collect()
     }
+}
+
+impl<R> Track<R> {
+    /// The track seen at `along`: its speed is learnt (smoothed) from the move since it was
+    /// last seen.
+    fn observe(&mut self, along: f64, frame_id: u64, timestamp_us: u64) {
+        let dt = timestamp_us.saturating_sub(self.last_us);
+        if self.frames_seen > 0 && dt > 0 {
+            let observed = (along - self.along) / dt as f64;
+            self.speed_mm_per_us = Some(
+                self.speed_mm_per_us
+                    .map_or(observed, |s| 0.5 * s + 0.5 * observed),
+            );
+        }
+        self.along = along;
+        self.last_us = timestamp_us;
+        self.last_frame = frame_id;
+        self.missed = 0;
+        self.frames_seen += 1;
+    }
+}
+
+/// The unmatched track whose prediction is nearest `along`, within the gate.
+fn nearest_unmatched(
+    predicted: &[Option<f64>],
+    matched: &[bool],
+    along: f64,
+    gate_mm: f64,
+) -> Option<usize> {
+    predicted
+        .iter()
+        .enumerate()
+        .filter(|(k, p)| !matched[*k] && p.is_some_and(|p| (p - along).abs() <= gate_mm))
+        .min_by(|a, b| {
+            (a.1.unwrap_or(0.0) - along)
+                .abs()
+                .total_cmp(&(b.1.unwrap_or(0.0) - along).abs())
+        })
+        .map(|(k, _)| k)
+}
+
+/// The frame's measurement as a sample of the whole region at `along`, when the measured piece
+/// is that region (its centre within the gate).
+fn whole_sample(
+    m: &Measurement,
+    along: f64,
+    gate_mm: f64,
+    frame_id: u64,
+    timestamp_us: u64,
+) -> Option<Sample> {
+    let centre = m.center_mm.map_or(f64::NAN, |c| c[0]);
+    if let (Some(l), Some(w), Some(th)) = (m.length_mm, m.width_mm, m.thickness_mm)
+        && (centre - along).abs() <= gate_mm
+    {
+        return Some(Sample {
+            frame_id,
+            timestamp_us,
+            length_mm: l,
+            width_mm: w,
+            thickness_mm: th,
+            quality: m.quality,
+            flags: m.flags.plc_bits(),
+        });
+    }
+    None
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
