@@ -1,9 +1,10 @@
-//! The service `treadgauge run`: wires the tasks, the channels and shutdown. The
-//! acquisition thread (`acquisition.rs`) drains a [`FrameSource`](crate::camera::FrameSource) (a replayed
-//! recording or the live camera) into the bounded [`queue`]; the measurement thread (`worker.rs`) runs each
-//! frame through the [`Inspector`] and publishes one result per piece into the PLC register
-//! map; tokio tasks serve Modbus TCP, advance the heartbeat and ping the systemd watchdog while
-//! frames are being measured. Shutdown is a call, so tests can trigger it.
+//! The service `treadgauge run`: wires the tasks, the channels and shutdown. The acquisition
+//! thread (`acquisition.rs`) drains a [`FrameSource`](crate::camera::FrameSource) (a replayed
+//! recording or the live camera) into the bounded [`queue`]; the measurement thread
+//! (`worker.rs`) runs each frame through the [`Inspector`] and publishes one result per piece
+//! into the PLC register map; tokio tasks serve Modbus TCP, advance the heartbeat and ping the
+//! systemd watchdog while frames are being measured. Shutdown is a call, so tests can trigger
+//! it.
 
 mod acquisition;
 pub mod queue;
