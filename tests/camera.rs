@@ -15,8 +15,7 @@ use std::time::{Duration, Instant};
 
 use treadgauge::camera::live::{Connector, LiveSettings, LiveSource, OpenNiConnector};
 use treadgauge::camera::openni::{Abi, OpenNi, OpenNiError};
-use treadgauge::camera::{FrameSource, Next};
-use treadgauge::plc::map::CameraState;
+use treadgauge::camera::{FrameSource, Next, SourceState};
 
 /// OpenNI2's context is process-wide: the tests that use it take turns.
 static OPENNI: Mutex<()> = Mutex::new(());
@@ -71,7 +70,7 @@ fn no_hardware_and_the_dummy_device_streams_through_the_live_source() {
         }
     }
     assert_eq!(frames.len(), 30, "30 frames within 10 s");
-    assert_eq!(source.status().state, CameraState::Ok);
+    assert_eq!(source.status().state, SourceState::Streaming);
     for (n, f) in frames.iter().enumerate() {
         assert_eq!((f.width, f.height, f.unit_mm), (320, 240, 1.0));
         assert_eq!(f.data.len(), 320 * 240);

@@ -1,5 +1,5 @@
 //! The live backend: a camera behind a [`Connector`], as a [`FrameSource`]. It publishes the
-//! camera's state (ok, disconnected, no frames); on a read error, or when no frame has come for
+//! camera's [`super::SourceState`]; on a read error, or when no frame has come for
 //! the stall time, it closes the camera, waits with capped exponential backoff, reopens it and
 //! carries on, without the daemon restarting. Frame numbers and timestamps keep increasing
 //! across reconnections, as the tracker needs; the device's own values are kept in the log.
@@ -11,9 +11,8 @@ use std::time::{Duration, Instant};
 use super::openni::{DepthStream, Device, OpenNi, OpenNiError, VideoMode};
 use super::replay::sleep_unless;
 use super::uvc::{UvcColor, host_us};
-use super::{FrameSource, Next, SourceStatus};
+use super::{FrameSource, LossReason, Next, SourceState, SourceStatus};
 use crate::frame::{ColorFrame, DepthFrame};
-use crate::plc::map::{CameraState, error_code};
 
 /// Why a camera could not be opened or read.
 #[derive(Debug, thiserror::Error)]
@@ -113,8 +112,7 @@ impl LiveSource {
             reader: None,
             settings,
             status: SourceStatus {
-                state: CameraState::Disconnected,
-                error_code: error_code::CAMERA_DISCONNECTED,
+                state: SourceState::Starting,
             },
             retry_at: now,
             backoff: settings.backoff_min,
@@ -126,15 +124,10 @@ impl LiveSource {
         }
     }
 
-    fn lose(&mut self, state: CameraState, why: &str) {
+    fn lose(&mut self, reason: LossReason, why: &str) {
         self.reader = None;
         self.status = SourceStatus {
-            state,
-            error_code: if state == CameraState::NoFrames {
-                error_code::NO_FRAMES
-            } else {
-                error_code::CAMERA_DISCONNECTED
-            },
+            state: SourceState::Lost { reason },
         };
         self.retry_at = Instant::now() + self.backoff;
         tracing::warn!(camera = %self.connector.describe(), reason = why, retry_in_ms = self.backoff.as_millis() as u64, "camera lost; reopening");
@@ -162,7 +155,7 @@ impl FrameSource for LiveSource {
                 }
                 Err(err) => {
                     let why = err.to_string();
-                    self.lose(CameraState::Disconnected, &why);
+                    self.lose(LossReason::Failed, &why);
                 }
             }
             return Next::Idle;
@@ -182,8 +175,7 @@ impl FrameSource for LiveSource {
                 self.last_frame = Instant::now();
                 self.backoff = self.settings.backoff_min;
                 self.status = SourceStatus {
-                    state: CameraState::Ok,
-                    error_code: error_code::NONE,
+                    state: SourceState::Streaming,
                 };
                 tracing::trace!(
                     device_index = device.0,
@@ -197,27 +189,25 @@ impl FrameSource for LiveSource {
                     tracing::info!(camera = %self.connector.describe(), "end of the file");
                     self.reader = None;
                     self.status = SourceStatus {
-                        state: CameraState::NoFrames,
-                        error_code: error_code::NONE,
+                        state: SourceState::Ended,
                     };
                     return Next::End;
                 }
                 if self.last_frame.elapsed() >= self.settings.stall_after {
                     let why = format!("no frame for {} ms", self.settings.stall_after.as_millis());
-                    self.lose(CameraState::NoFrames, &why);
-                } else if self.status.state == CameraState::Ok {
-                    // A short gap is not yet a stall; keep reporting ok.
+                    self.lose(LossReason::Stalled, &why);
+                } else if self.status.state == SourceState::Streaming {
+                    // A short gap is not yet a stall; keep reporting streaming.
                 } else {
                     self.status = SourceStatus {
-                        state: CameraState::NoFrames,
-                        error_code: error_code::NONE,
+                        state: SourceState::WaitingForFrames,
                     };
                 }
                 Next::Idle
             }
             Err(err) => {
                 let why = err.to_string();
-                self.lose(CameraState::Disconnected, &why);
+                self.lose(LossReason::Failed, &why);
                 Next::Idle
             }
         }
@@ -471,15 +461,18 @@ mod tests {
             frames.windows(2).all(|w| w[1].1 > w[0].1),
             "timestamps increase: {frames:?}"
         );
+        let lost = SourceState::Lost {
+            reason: LossReason::Failed,
+        };
         assert_eq!(
             states,
             [
-                CameraState::Disconnected,
-                CameraState::Ok,
-                CameraState::Disconnected,
-                CameraState::Ok,
-                CameraState::Disconnected,
-                CameraState::Ok
+                lost,
+                SourceState::Streaming,
+                lost,
+                SourceState::Streaming,
+                lost,
+                SourceState::Streaming
             ]
         );
         assert_eq!(*opened.lock().unwrap_or_else(|e| e.into_inner()), 3);
@@ -496,8 +489,9 @@ mod tests {
             source.next(&stop);
             saw_no_frames = source.status()
                 == SourceStatus {
-                    state: CameraState::NoFrames,
-                    error_code: error_code::NO_FRAMES,
+                    state: SourceState::Lost {
+                        reason: LossReason::Stalled,
+                    },
                 };
         }
         assert!(saw_no_frames, "the stall was reported");

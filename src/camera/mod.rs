@@ -18,7 +18,6 @@ use std::sync::atomic::AtomicBool;
 pub use mode::{ASTRA_HFOV_DEG, Mode};
 
 use crate::frame::{ColorFrame, DepthFrame};
-use crate::plc::map::CameraState;
 
 /// What a source gave on one call.
 #[derive(Debug)]
@@ -31,13 +30,40 @@ pub enum Next {
     End,
 }
 
-/// The state a source reports for the PLC's camera registers.
+/// What a source is doing, in its own terms (the PLC side maps it to its camera registers).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SourceState {
+    /// A live camera that has not been opened yet.
+    Starting,
+    /// Open (or reopened), but no frame has come since.
+    WaitingForFrames,
+    /// Frames arrive. A replay counts as streaming from the start: it has no camera to open.
+    Streaming,
+    /// The camera was lost; it is reopened after a backoff.
+    Lost {
+        /// Why.
+        reason: LossReason,
+    },
+    /// A finite source (a replay without looping, an `.oni` file) reached its end.
+    Ended,
+    /// The recording being replayed cannot be read; it is retried every second.
+    Unreadable,
+}
+
+/// Why a live camera was lost.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LossReason {
+    /// Opening it failed or a read returned an error (unplugged, driver error).
+    Failed,
+    /// No frame came for the stall time.
+    Stalled,
+}
+
+/// The state a source reports.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SourceStatus {
-    /// camera_state.
-    pub state: CameraState,
-    /// error_code while in that state (0 for none).
-    pub error_code: u16,
+    /// What the source is doing.
+    pub state: SourceState,
 }
 
 /// A backend the acquisition thread reads frames from.

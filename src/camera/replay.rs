@@ -7,8 +7,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use super::{FrameSource, Next, SourceStatus};
-use crate::plc::map::{CameraState, error_code};
+use super::{FrameSource, Next, SourceState, SourceStatus};
 use crate::recording::{IndexEntries, Recording};
 
 /// How a replay is paced.
@@ -56,8 +55,7 @@ impl ReplaySource {
             offsets: (0, 0),
             last: (0, 0),
             status: SourceStatus {
-                state: CameraState::Ok,
-                error_code: error_code::NONE,
+                state: SourceState::Streaming,
             },
             ended: false,
         }
@@ -90,8 +88,7 @@ impl FrameSource for ReplaySource {
                 Err(err) => {
                     tracing::error!(error = %err, "replay cannot read its recording");
                     self.status = SourceStatus {
-                        state: CameraState::Disconnected,
-                        error_code: error_code::REPLAY_FAILED,
+                        state: SourceState::Unreadable,
                     };
                     sleep_unless(stop, Duration::from_secs(1));
                     return Next::Idle;
@@ -106,8 +103,7 @@ impl FrameSource for ReplaySource {
             if !self.repeat {
                 tracing::info!("replay reached the end of the recording");
                 self.status = SourceStatus {
-                    state: CameraState::NoFrames,
-                    error_code: error_code::NONE,
+                    state: SourceState::Ended,
                 };
                 self.ended = true;
                 return Next::End;
@@ -135,8 +131,7 @@ impl FrameSource for ReplaySource {
             }
         }
         self.status = SourceStatus {
-            state: CameraState::Ok,
-            error_code: error_code::NONE,
+            state: SourceState::Streaming,
         };
         Next::Frame(Box::new(depth), frame.color.map(Box::new))
     }

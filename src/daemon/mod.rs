@@ -20,6 +20,7 @@ use crate::camera::{FrameSource, Next};
 use crate::config::{LoadedConfig, Source};
 use crate::frame::DepthFrame;
 use crate::measure::Measurer;
+use crate::plc::camera_codes::CameraCodes;
 use crate::plc::map::{CameraState, MapSettings, PieceReport, PlcMap, Published, error_code};
 use crate::plc::server::{ServerSettings, SharedMap};
 use crate::track::{Piece, Tracker};
@@ -506,7 +507,7 @@ fn acquire(
                 shared.with(|m| m.set_frames_dropped(queue.dropped()));
             }
             Next::Idle => {
-                let status = source.status();
+                let status = CameraCodes::from(source.status().state);
                 if last_status != Some(status) && status.state != CameraState::Ok {
                     fps_window.clear();
                     shared.with(|m| m.set_camera(status.state, 0, status.error_code));
@@ -514,7 +515,7 @@ fn acquire(
                 }
             }
             Next::End => {
-                let status = source.status();
+                let status = CameraCodes::from(source.status().state);
                 shared.with(|m| m.set_camera(status.state, 0, status.error_code));
                 queue.close();
                 return;

@@ -1,92 +1,20 @@
-//! The PLC register map (`plc-interface.md`, map version 1.0) as pure state: results FIFO and
-//! handshake, counters, status bits, heartbeats both ways, commands and recipe writes. It holds
-//! no clock: every call that depends on time is given the time in milliseconds. One lock around
-//! it makes every Modbus request one consistent snapshot.
+//! The PLC register map (`plc-interface.md`, map version 1.0) as pure state: the results
+//! handshake, counters, status, heartbeats both ways, commands and recipe writes. It holds no
+//! clock: every call that depends on time is given the time in milliseconds. One lock around it
+//! makes every Modbus request one consistent snapshot; reads encode straight from this state
+//! (through [`super::encode`]) without copying the FIFO or the recipes.
 
-use std::collections::VecDeque;
+use super::encode::{InputWords, StatusInputs, encode_active_recipe, encode_shown, status_word};
+use super::handshake::ResultQueue;
+use super::registers::{
+    command, command_result, control, device_state, hr, ir, quantity, recipe_status,
+};
+use crate::verdict::{DimensionSpec, Recipe};
 
-use crate::verdict::{DimensionSpec, DimensionVerdict, Recipe};
-
-/// `map_version`, IR 0.
-pub const MAP_VERSION: u16 = 0x0100;
-/// The invalid sentinel of int32 lengths.
-pub const INVALID_I32: i32 = i32::MIN;
-/// The invalid sentinel of int16 relative deviations.
-pub const INVALID_I16: i16 = i16::MIN;
-
-/// Status bits, IR 101.
-pub mod status {
-    /// Running, recipe valid, camera ok.
-    pub const READY: u16 = 1 << 0;
-    /// An unacknowledged result is shown (buffered mode).
-    pub const RESULT_AVAILABLE: u16 = 1 << 1;
-    /// A piece is being measured.
-    pub const BUSY: u16 = 1 << 2;
-    /// error_code ≠ 0.
-    pub const FAULT: u16 = 1 << 3;
-    /// The camera delivers frames.
-    pub const CAMERA_OK: u16 = 1 << 4;
-    /// The active recipe is valid.
-    pub const RECIPE_VALID: u16 = 1 << 5;
-    /// A result was dropped from the full FIFO (latched until cleared).
-    pub const BUFFER_OVERFLOW: u16 = 1 << 6;
-    /// The PLC's heartbeat has not changed within the timeout.
-    pub const PLC_HEARTBEAT_LOST: u16 = 1 << 7;
-    /// Buffered (acknowledge) mode.
-    pub const BUFFERED_MODE: u16 = 1 << 8;
-    /// Frames come from a recording.
-    pub const REPLAY: u16 = 1 << 9;
-}
-
-/// Verdict bits, IR 107.
-pub mod verdict_bits {
-    /// Piece pass.
-    pub const PASS: u16 = 1 << 0;
-    /// Length pass.
-    pub const LENGTH_PASS: u16 = 1 << 1;
-    /// Width pass.
-    pub const WIDTH_PASS: u16 = 1 << 2;
-    /// Thickness pass.
-    pub const THICKNESS_PASS: u16 = 1 << 3;
-    /// Measurement valid.
-    pub const VALID: u16 = 1 << 4;
-    /// Too short.
-    pub const TOO_SHORT: u16 = 1 << 5;
-    /// Too long.
-    pub const TOO_LONG: u16 = 1 << 6;
-    /// Too narrow.
-    pub const TOO_NARROW: u16 = 1 << 7;
-    /// Too wide.
-    pub const TOO_WIDE: u16 = 1 << 8;
-    /// Too thin.
-    pub const TOO_THIN: u16 = 1 << 9;
-    /// Too thick.
-    pub const TOO_THICK: u16 = 1 << 10;
-    /// Length invalid.
-    pub const LENGTH_INVALID: u16 = 1 << 11;
-    /// Width invalid.
-    pub const WIDTH_INVALID: u16 = 1 << 12;
-    /// Thickness invalid.
-    pub const THICKNESS_INVALID: u16 = 1 << 13;
-}
-
-/// `error_code`, IR 102 (documented in the README).
-pub mod error_code {
-    /// No error.
-    pub const NONE: u16 = 0;
-    /// The camera is disconnected.
-    pub const CAMERA_DISCONNECTED: u16 = 1;
-    /// The camera delivers no frames (stalled).
-    pub const NO_FRAMES: u16 = 2;
-    /// The recording being replayed failed or ended.
-    pub const REPLAY_FAILED: u16 = 3;
-    /// The configured recipe is invalid.
-    pub const RECIPE_INVALID: u16 = 4;
-    /// The measurement worker stopped.
-    pub const WORKER_STOPPED: u16 = 5;
-    /// The belt has moved against its taught reference (camera bumped or sagging).
-    pub const DRIFT: u16 = 6;
-}
+pub use super::encode::{PieceReport, Published, WordOrder};
+pub use super::registers::{
+    CameraState, INVALID_I16, INVALID_I32, MAP_VERSION, error_code, status, verdict_bits,
+};
 
 /// A Modbus exception, for protocol errors only.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -97,59 +25,6 @@ pub enum Exception {
     IllegalAddress,
     /// 03: quantity out of range or a value out of range for that register.
     IllegalValue,
-}
-
-/// Order of the 16-bit words of 32- and 64-bit values.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum WordOrder {
-    /// High word first (the map's default).
-    #[default]
-    Abcd,
-    /// Low word first.
-    Cdab,
-}
-
-/// A piece's result as the PLC sees it (sequence numbers are added on publishing).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct PieceReport {
-    /// The piece passes.
-    pub pass: bool,
-    /// The measurement is valid.
-    pub valid: bool,
-    /// Length.
-    pub length: DimensionVerdict,
-    /// Width.
-    pub width: DimensionVerdict,
-    /// Thickness.
-    pub thickness: DimensionVerdict,
-    /// Worst grade, 0 if any invalid.
-    pub overall_grade: u16,
-    /// Confidence 0–1000.
-    pub quality: u16,
-    /// Quality flags (PLC bits 0–5).
-    pub quality_flags: u16,
-    /// Recipe judged against.
-    pub recipe_id: u16,
-    /// UTC µs of the frame the verdict rests on.
-    pub timestamp_us: u64,
-    /// Camera frame number.
-    pub frame_id: u32,
-    /// Frame capture to publication, ms.
-    pub latency_ms: u16,
-}
-
-/// A published result.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Published {
-    /// `result_seq`, 1…65535.
-    pub seq: u16,
-    /// `piece_no`.
-    pub piece_no: u32,
-    /// The PLC's tag latched for this piece.
-    pub piece_tag: u32,
-    /// The result.
-    pub report: PieceReport,
 }
 
 /// Static settings of the map.
@@ -171,55 +46,35 @@ pub struct MapSettings {
     pub version: [u16; 3],
 }
 
-/// Camera state, IR 2.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum CameraState {
-    /// Frames arrive.
-    #[default]
-    Ok = 0,
-    /// The camera is gone.
-    Disconnected = 1,
-    /// No frames arrive.
-    NoFrames = 2,
-    /// Frames arrive but carry no usable depth.
-    DepthInvalid = 3,
-}
-
-const HR_COUNT: usize = 21;
-
 /// The whole map's state.
 #[derive(Debug, Clone)]
 pub struct PlcMap {
     /// Fixed settings.
     settings: MapSettings,
     /// HR 0–20 as last written.
-    holding: [u16; HR_COUNT],
-    /// Unacknowledged results, oldest (shown) first.
-    fifo: VecDeque<Published>,
-    /// What the block shows when the FIFO is empty, or the newest in latest mode.
-    last: Option<Published>,
-    /// The next `result_seq`.
-    next_seq: u16,
-    /// Pieces since counters were cleared.
-    piece_no: u32,
+    holding: [u16; hr::COUNT],
+    /// The results handshake.
+    results: ResultQueue,
     /// `pieces_total`.
     pieces_total: u32,
     /// `pieces_failed`.
     pieces_failed: u32,
     /// `results_dropped`.
     results_dropped: u32,
-    /// Frames dropped by the acquisition since counters were cleared.
+    /// Frames dropped by the acquisition since it started.
     frames_dropped: u64,
     /// Frames dropped before the last clear (the acquisition's counter only grows).
     frames_dropped_base: u64,
     /// IR 100, +1 every 100 ms.
     heartbeat: u16,
-    /// b6 latch.
+    /// The buffer-overflow latch (status b6).
     overflow: bool,
     /// `error_code`.
     error: u16,
-    /// Camera state and fps × 10.
-    camera: (CameraState, u16),
+    /// `camera_state`.
+    camera_state: CameraState,
+    /// `camera_fps_x10`.
+    camera_fps_x10: u16,
     /// Whether a piece is in flight.
     busy: bool,
     /// The recipe verdicts are judged against now.
@@ -230,8 +85,10 @@ pub struct PlcMap {
     recipe_status: u16,
     /// `recipe_ack_seq`.
     recipe_ack: u16,
-    /// `command_ack_seq`, `command_result`.
-    command: (u16, u16),
+    /// `command_ack_seq`.
+    command_ack: u16,
+    /// `command_result`.
+    command_result: u16,
     /// When the PLC's heartbeat last changed, ms; start time until it does.
     plc_heartbeat_at: u64,
     /// The frame at which the drift watch raised its alarm, while it stands.
@@ -245,15 +102,17 @@ pub struct PlcMap {
 impl PlcMap {
     /// A fresh map at time `now_ms` with the configured recipe (None: no valid recipe).
     pub fn new(settings: MapSettings, recipe: Option<Recipe>, now_ms: u64) -> Self {
-        let mut holding = [0u16; HR_COUNT];
-        holding[2] = if settings.buffered { 0b11 } else { 0b10 }; // measure enabled
+        let mut holding = [0u16; hr::COUNT];
+        holding[hr::CONTROL] = control::MEASURE_ENABLE
+            | if settings.buffered {
+                control::BUFFERED_MODE
+            } else {
+                0
+            };
         Self {
             settings,
             holding,
-            fifo: VecDeque::new(),
-            last: None,
-            next_seq: 1,
-            piece_no: 0,
+            results: ResultQueue::new(),
             pieces_total: 0,
             pieces_failed: 0,
             results_dropped: 0,
@@ -266,13 +125,15 @@ impl PlcMap {
             } else {
                 error_code::RECIPE_INVALID
             },
-            camera: (CameraState::Ok, 0),
+            camera_state: CameraState::Ok,
+            camera_fps_x10: 0,
             busy: false,
             active: recipe,
             pending: None,
-            recipe_status: 0,
+            recipe_status: recipe_status::APPLIED,
             recipe_ack: 0,
-            command: (0, 0),
+            command_ack: 0,
+            command_result: command_result::OK,
             plc_heartbeat_at: now_ms,
             drift_frame: None,
             started_at: now_ms,
@@ -280,14 +141,14 @@ impl PlcMap {
         }
     }
 
-    /// Buffered (acknowledge) mode is on.
+    /// Buffered (acknowledge) mode is on (HR 2 b0).
     pub fn buffered(&self) -> bool {
-        self.holding[2] & 1 != 0
+        self.holding[hr::CONTROL] & control::BUFFERED_MODE != 0
     }
 
     /// Measuring is enabled by the PLC (HR 2 b1).
     pub fn measure_enabled(&self) -> bool {
-        self.holding[2] & 2 != 0
+        self.holding[hr::CONTROL] & control::MEASURE_ENABLE != 0
     }
 
     /// The recipe in force.
@@ -297,7 +158,12 @@ impl PlcMap {
 
     /// The tag the PLC gave for the next piece.
     pub fn next_piece_tag(&self) -> u32 {
-        u32::from(self.holding[5]) << 16 | u32::from(self.holding[6])
+        self.holding_u32(hr::NEXT_PIECE_TAG)
+    }
+
+    /// A 32-bit value the PLC wrote at `at`, `at + 1`, high word first.
+    fn holding_u32(&self, at: usize) -> u32 {
+        u32::from(self.holding[at]) << 16 | u32::from(self.holding[at + 1])
     }
 
     /// Advances the heartbeat by one (called every 100 ms).
@@ -306,9 +172,11 @@ impl PlcMap {
         self.now = self.now.max(now_ms);
     }
 
-    /// Reports the camera's state and frame rate.
+    /// Reports the camera's state and frame rate. A camera error replaces any error; no error
+    /// clears only a camera error, so a recipe, worker or drift error stands.
     pub fn set_camera(&mut self, state: CameraState, fps_x10: u16, error: u16) {
-        self.camera = (state, fps_x10);
+        self.camera_state = state;
+        self.camera_fps_x10 = fps_x10;
         if error != error_code::NONE
             || matches!(
                 self.error,
@@ -348,7 +216,7 @@ impl PlcMap {
     pub fn piece_boundary(&mut self, piece_starts: bool) -> Option<Recipe> {
         if let Some(recipe) = self.pending.take() {
             self.active = Some(recipe);
-            self.recipe_status = 0;
+            self.recipe_status = recipe_status::APPLIED;
             if self.error == error_code::RECIPE_INVALID {
                 self.error = error_code::NONE;
             }
@@ -365,41 +233,26 @@ impl PlcMap {
     /// Publishes a piece's result: a new `result_seq` and `piece_no`, into the FIFO (buffered)
     /// or as the newest (latest). Returns what was published.
     pub fn publish(&mut self, report: PieceReport) -> Published {
-        let published = Published {
-            seq: self.next_seq,
-            piece_no: self.piece_no.wrapping_add(1),
-            piece_tag: self.next_piece_tag(),
+        let (published, dropped) = self.results.publish(
             report,
-        };
-        self.next_seq = if self.next_seq == u16::MAX {
-            1
-        } else {
-            self.next_seq + 1
-        };
-        self.piece_no = published.piece_no;
+            self.next_piece_tag(),
+            self.buffered(),
+            self.settings.fifo_depth,
+        );
         self.pieces_total = self.pieces_total.wrapping_add(1);
         if !report.pass {
             self.pieces_failed = self.pieces_failed.wrapping_add(1);
         }
-        if self.buffered() {
-            if self.fifo.len() >= self.settings.fifo_depth.max(1) {
-                self.fifo.pop_front();
-                self.overflow = true;
-                self.results_dropped = self.results_dropped.wrapping_add(1);
-            }
-            self.fifo.push_back(published);
+        if dropped {
+            self.overflow = true;
+            self.results_dropped = self.results_dropped.wrapping_add(1);
         }
-        self.last = Some(published);
         published
     }
 
     /// The result the block shows now.
     pub fn shown(&self) -> Option<&Published> {
-        if self.buffered() {
-            self.fifo.front().or(self.last.as_ref())
-        } else {
-            self.last.as_ref()
-        }
+        self.results.shown(self.buffered())
     }
 
     /// Results dropped from the full FIFO since counters were cleared.
@@ -409,68 +262,12 @@ impl PlcMap {
 
     /// Unacknowledged results (buffered mode).
     pub fn buffered_count(&self) -> usize {
-        if self.buffered() { self.fifo.len() } else { 0 }
+        self.results.waiting(self.buffered())
     }
 
-    fn status(&self) -> u16 {
-        let recipe_valid = self.active.is_some();
-        let camera_ok = self.camera.0 == CameraState::Ok;
-        let mut bits = 0;
-        let mut set = |bit: u16, on: bool| {
-            if on {
-                bits |= bit;
-            }
-        };
-        set(
-            status::READY,
-            recipe_valid && camera_ok && self.measure_enabled(),
-        );
-        set(
-            status::RESULT_AVAILABLE,
-            self.buffered() && !self.fifo.is_empty(),
-        );
-        set(status::BUSY, self.busy);
-        set(status::FAULT, self.error != 0);
-        set(status::CAMERA_OK, camera_ok);
-        set(status::RECIPE_VALID, recipe_valid);
-        set(status::BUFFER_OVERFLOW, self.overflow);
-        set(
-            status::PLC_HEARTBEAT_LOST,
-            self.now.saturating_sub(self.plc_heartbeat_at) > self.settings.plc_heartbeat_timeout_ms,
-        );
-        set(status::BUFFERED_MODE, self.buffered());
-        set(status::REPLAY, self.settings.replay);
-        bits
-    }
-
-    fn put32(&self, out: &mut [u16], at: usize, value: u32) {
-        let (hi, lo) = ((value >> 16) as u16, value as u16);
-        (out[at], out[at + 1]) = match self.settings.word_order {
-            WordOrder::Abcd => (hi, lo),
-            WordOrder::Cdab => (lo, hi),
-        };
-    }
-
-    fn put64(&self, out: &mut [u16], at: usize, value: u64) {
-        let words = [
-            (value >> 48) as u16,
-            (value >> 32) as u16,
-            (value >> 16) as u16,
-            value as u16,
-        ];
-        let ordered = match self.settings.word_order {
-            WordOrder::Abcd => words,
-            WordOrder::Cdab => [words[3], words[2], words[1], words[0]],
-        };
-        out[at..at + 4].copy_from_slice(&ordered);
-    }
-
-    /// Input registers 0–139 as one snapshot (40–99 are outside the map and read as 0 here;
-    /// the server refuses to serve them).
-    pub fn input_registers(&self, now_ms: u64) -> [u16; 140] {
-        let now = self.now.max(now_ms);
-        let mut ir = [0u16; 140];
-        ir[0] = MAP_VERSION;
+    /// `device_state`: failure while the camera, the replay or the worker is down, out of
+    /// spec while the drift alarm stands.
+    fn device_state(&self) -> u16 {
         let failure = matches!(
             self.error,
             error_code::CAMERA_DISCONNECTED
@@ -478,114 +275,78 @@ impl PlcMap {
                 | error_code::REPLAY_FAILED
                 | error_code::WORKER_STOPPED
         );
-        ir[1] = if failure {
-            4
+        if failure {
+            device_state::FAILURE
         } else if self.drift_frame.is_some() {
-            2
+            device_state::OUT_OF_SPEC
         } else {
-            0
-        };
-        ir[2] = self.camera.0 as u16;
-        ir[3] = self.camera.1;
-        ir[4] = self.active.as_ref().map_or(0, |r| r.id);
-        ir[5] = self.recipe_status;
-        ir[6] = self.recipe_ack;
-        ir[7] = self.holding[0];
-        ir[8] = self.holding[1];
-        ir[9] = self.command.0;
-        ir[10] = self.command.1;
-        self.put32(&mut ir, 11, self.pieces_total);
-        self.put32(&mut ir, 13, self.pieces_failed);
-        self.put32(&mut ir, 15, self.results_dropped);
-        ir[17] = (self.frames_dropped - self.frames_dropped_base.min(self.frames_dropped))
-            .min(u64::from(u16::MAX)) as u16;
-        self.put32(
-            &mut ir,
-            18,
+            device_state::OK
+        }
+    }
+
+    fn status_inputs(&self, now: u64) -> StatusInputs {
+        StatusInputs {
+            recipe_valid: self.active.is_some(),
+            camera_ok: self.camera_state == CameraState::Ok,
+            measure_enabled: self.measure_enabled(),
+            buffered: self.buffered(),
+            result_waiting: !self.results.fifo.is_empty(),
+            busy: self.busy,
+            fault: self.error != error_code::NONE,
+            overflow: self.overflow,
+            plc_heartbeat_lost: now.saturating_sub(self.plc_heartbeat_at)
+                > self.settings.plc_heartbeat_timeout_ms,
+            replay: self.settings.replay,
+        }
+    }
+
+    /// Input registers 0–139 as one snapshot (40–99 are outside the map and read as 0 here;
+    /// the server refuses to serve them).
+    pub fn input_registers(&self, now_ms: u64) -> [u16; ir::COUNT] {
+        let now = self.now.max(now_ms);
+        let mut out = InputWords::new(self.settings.word_order);
+        self.encode_diagnostics(&mut out, now);
+        out.words[ir::HEARTBEAT] = self.heartbeat;
+        out.words[ir::STATUS] = status_word(&self.status_inputs(now));
+        out.words[ir::ERROR_CODE] = self.error;
+        out.words[ir::RESULTS_BUFFERED] = self.buffered_count().min(usize::from(u16::MAX)) as u16;
+        encode_shown(&mut out, self.shown());
+        out.words
+    }
+
+    /// IR 0–31.
+    fn encode_diagnostics(&self, out: &mut InputWords, now: u64) {
+        let w = &mut out.words;
+        w[ir::MAP_VERSION] = MAP_VERSION;
+        w[ir::DEVICE_STATE] = self.device_state();
+        w[ir::CAMERA_STATE] = self.camera_state as u16;
+        w[ir::CAMERA_FPS_X10] = self.camera_fps_x10;
+        w[ir::ACTIVE_RECIPE_ID] = self.active.as_ref().map_or(0, |r| r.id);
+        w[ir::RECIPE_STATUS] = self.recipe_status;
+        w[ir::RECIPE_ACK_SEQ] = self.recipe_ack;
+        w[ir::RESULT_ACK_ECHO] = self.holding[hr::RESULT_ACK_SEQ];
+        w[ir::PLC_HEARTBEAT_ECHO] = self.holding[hr::PLC_HEARTBEAT];
+        w[ir::COMMAND_ACK_SEQ] = self.command_ack;
+        w[ir::COMMAND_RESULT] = self.command_result;
+        let since_clear = self.frames_dropped - self.frames_dropped_base.min(self.frames_dropped);
+        w[ir::FRAMES_DROPPED] = since_clear.min(u64::from(u16::MAX)) as u16;
+        let version = ir::SOFTWARE_VERSION..ir::SOFTWARE_VERSION + self.settings.version.len();
+        w[version].copy_from_slice(&self.settings.version);
+        out.put_u32(ir::PIECES_TOTAL, self.pieces_total);
+        out.put_u32(ir::PIECES_FAILED, self.pieces_failed);
+        out.put_u32(ir::RESULTS_DROPPED, self.results_dropped);
+        out.put_u32(
+            ir::UPTIME_S,
             (now.saturating_sub(self.started_at) / 1000) as u32,
         );
-        if let Some(r) = &self.active {
-            for (k, spec) in [&r.length, &r.width, &r.thickness].iter().enumerate() {
-                self.put32(&mut ir, 20 + 2 * k, um(spec.nominal_mm) as u32);
-                ir[26 + k] = u16::from(spec.grade);
-            }
-        }
-        ir[29..32].copy_from_slice(&self.settings.version);
-        // The result block.
-        ir[100] = self.heartbeat;
-        let mut snapshot = self.clone();
-        snapshot.now = now;
-        ir[101] = snapshot.status();
-        ir[102] = self.error;
-        ir[103] = self.buffered_count().min(usize::from(u16::MAX)) as u16;
-        let dims = |p: &Published| [p.report.length, p.report.width, p.report.thickness];
-        match self.shown() {
-            None => {
-                for k in 0..3 {
-                    self.put32(&mut ir, 112 + 2 * k, INVALID_I32 as u32);
-                    self.put32(&mut ir, 118 + 2 * k, INVALID_I32 as u32);
-                    ir[124 + k] = INVALID_I16 as u16;
-                }
-            }
-            Some(p) => {
-                ir[104] = p.seq;
-                self.put32(&mut ir, 105, p.piece_no);
-                let r = &p.report;
-                let d = dims(p);
-                let mut v = 0;
-                let mut set = |bit: u16, on: bool| {
-                    if on {
-                        v |= bit;
-                    }
-                };
-                set(verdict_bits::PASS, r.pass);
-                set(verdict_bits::LENGTH_PASS, d[0].pass);
-                set(verdict_bits::WIDTH_PASS, d[1].pass);
-                set(verdict_bits::THICKNESS_PASS, d[2].pass);
-                set(verdict_bits::VALID, r.valid);
-                set(verdict_bits::TOO_SHORT, d[0].too_small);
-                set(verdict_bits::TOO_LONG, d[0].too_large);
-                set(verdict_bits::TOO_NARROW, d[1].too_small);
-                set(verdict_bits::TOO_WIDE, d[1].too_large);
-                set(verdict_bits::TOO_THIN, d[2].too_small);
-                set(verdict_bits::TOO_THICK, d[2].too_large);
-                set(verdict_bits::LENGTH_INVALID, d[0].value_um.is_none());
-                set(verdict_bits::WIDTH_INVALID, d[1].value_um.is_none());
-                set(verdict_bits::THICKNESS_INVALID, d[2].value_um.is_none());
-                ir[107] = v;
-                ir[108] = r.overall_grade;
-                for k in 0..3 {
-                    ir[109 + k] = u16::from(d[k].grade);
-                    self.put32(
-                        &mut ir,
-                        112 + 2 * k,
-                        d[k].value_um.unwrap_or(INVALID_I32) as u32,
-                    );
-                    self.put32(
-                        &mut ir,
-                        118 + 2 * k,
-                        d[k].deviation_um.unwrap_or(INVALID_I32) as u32,
-                    );
-                    ir[124 + k] = d[k].deviation_cpct.unwrap_or(INVALID_I16) as u16;
-                }
-                ir[127] = r.quality;
-                ir[128] = r.quality_flags;
-                ir[129] = r.recipe_id;
-                self.put32(&mut ir, 130, p.piece_tag);
-                self.put64(&mut ir, 132, r.timestamp_us);
-                self.put32(&mut ir, 136, r.frame_id);
-                ir[138] = r.latency_ms;
-                ir[139] = p.seq;
-            }
-        }
-        ir
+        encode_active_recipe(out, self.active.as_ref());
     }
 
     /// FC04 (`mirror = false`) or FC03 on the mirrors at 1000 + n.
     fn read_input(&self, start: u16, count: u16, now_ms: u64) -> Result<Vec<u16>, Exception> {
         let (start, end) = (usize::from(start), usize::from(start) + usize::from(count));
-        let in_block = |lo: usize, hi: usize| start >= lo && end <= hi;
-        if !(in_block(0, 40) || in_block(100, 140)) {
+        let in_block = |block: std::ops::Range<usize>| start >= block.start && end <= block.end;
+        if !(in_block(ir::DIAGNOSTICS) || in_block(ir::RESULT_BLOCK)) {
             return Err(Exception::IllegalAddress);
         }
         Ok(self.input_registers(now_ms)[start..end].to_vec())
@@ -598,7 +359,7 @@ impl PlcMap {
         count: u16,
         now_ms: u64,
     ) -> Result<Vec<u16>, Exception> {
-        check_quantity(count, 125)?;
+        check_quantity(count, quantity::MAX_READ)?;
         self.read_input(start, count, now_ms)
     }
 
@@ -609,13 +370,13 @@ impl PlcMap {
         count: u16,
         now_ms: u64,
     ) -> Result<Vec<u16>, Exception> {
-        check_quantity(count, 125)?;
-        let end = u32::from(start) + u32::from(count);
-        if end <= HR_COUNT as u32 {
-            return Ok(self.holding[usize::from(start)..end as usize].to_vec());
+        check_quantity(count, quantity::MAX_READ)?;
+        let (start, end) = (usize::from(start), usize::from(start) + usize::from(count));
+        if end <= hr::COUNT {
+            return Ok(self.holding[start..end].to_vec());
         }
-        if start >= 1000 {
-            return self.read_input(start - 1000, count, now_ms);
+        if start >= hr::INPUT_MIRROR {
+            return self.read_input((start - hr::INPUT_MIRROR) as u16, count, now_ms);
         }
         Err(Exception::IllegalAddress)
     }
@@ -628,103 +389,113 @@ impl PlcMap {
         values: &[u16],
         now_ms: u64,
     ) -> Result<(), Exception> {
-        check_quantity(values.len().min(usize::from(u16::MAX)) as u16, 123)?;
-        let end = usize::from(start) + values.len();
-        if end > HR_COUNT || (usize::from(start)..end).any(|a| (7..=9).contains(&a)) {
+        let written = self.check_write(start, values)?;
+        self.now = self.now.max(now_ms);
+        let before = self.holding;
+        self.holding[written.clone()].copy_from_slice(values);
+        let changed = |a: usize| written.contains(&a) && self.holding[a] != before[a];
+        let (ack, heartbeat, command_due, recipe_due) = (
+            written.contains(&hr::RESULT_ACK_SEQ),
+            changed(hr::PLC_HEARTBEAT),
+            changed(hr::COMMAND_SEQ),
+            changed(hr::RECIPE_APPLY_SEQ),
+        );
+        let mode_changed = written.contains(&hr::CONTROL)
+            && (self.holding[hr::CONTROL] ^ before[hr::CONTROL]) & control::BUFFERED_MODE != 0;
+        if ack {
+            let buffered = self.buffered();
+            self.results
+                .acknowledge(self.holding[hr::RESULT_ACK_SEQ], buffered);
+        }
+        if heartbeat {
+            self.plc_heartbeat_at = self.now;
+        }
+        if mode_changed {
+            self.results.mode_changed();
+        }
+        if command_due {
+            self.run_command(self.holding[hr::COMMAND]);
+            self.command_ack = self.holding[hr::COMMAND_SEQ];
+        }
+        if recipe_due {
+            self.take_recipe();
+            self.recipe_ack = self.holding[hr::RECIPE_APPLY_SEQ];
+        }
+        Ok(())
+    }
+
+    /// The addresses a write would cover, if it is allowed and every value is acceptable.
+    fn check_write(&self, start: u16, values: &[u16]) -> Result<std::ops::Range<usize>, Exception> {
+        check_quantity(
+            values.len().min(usize::from(u16::MAX)) as u16,
+            quantity::MAX_WRITE,
+        )?;
+        let written = usize::from(start)..usize::from(start) + values.len();
+        if written.end > hr::COUNT || written.clone().any(|a| hr::UNMAPPED.contains(&a)) {
             return Err(Exception::IllegalAddress);
         }
         if self.settings.holding_read_only {
             return Err(Exception::IllegalAddress);
         }
-        for (k, &value) in values.iter().enumerate() {
-            let valid = match usize::from(start) + k {
-                2 => value & !0b11 == 0,
-                3 => value <= 2,
-                _ => true,
-            };
-            if !valid {
-                return Err(Exception::IllegalValue);
-            }
+        let acceptable = |(address, value): (usize, &u16)| match address {
+            hr::CONTROL => value & !control::ALL == 0,
+            hr::COMMAND => *value <= command::LAST,
+            _ => true,
+        };
+        if !written.clone().zip(values).all(acceptable) {
+            return Err(Exception::IllegalValue);
         }
-        self.now = self.now.max(now_ms);
-        let before = self.holding;
-        self.holding[usize::from(start)..end].copy_from_slice(values);
-        let wrote = |a: usize| (usize::from(start)..end).contains(&a);
-        if wrote(0) {
-            self.acknowledge(self.holding[0]);
-        }
-        if wrote(1) && self.holding[1] != before[1] {
-            self.plc_heartbeat_at = self.now;
-        }
-        if wrote(2) && (self.holding[2] & 1) != (before[2] & 1) {
-            // Leaving buffered mode shows the newest result; entering it starts an empty FIFO.
-            self.fifo.clear();
-        }
-        if wrote(4) && self.holding[4] != before[4] {
-            self.run_command(self.holding[3]);
-            self.command.0 = self.holding[4];
-        }
-        if wrote(20) && self.holding[20] != before[20] {
-            self.take_recipe();
-            self.recipe_ack = self.holding[20];
-        }
-        Ok(())
+        Ok(written)
     }
 
-    fn acknowledge(&mut self, seq: u16) {
-        if self.buffered() && self.fifo.front().is_some_and(|p| p.seq == seq) {
-            self.fifo.pop_front();
-        }
-    }
-
-    fn run_command(&mut self, command: u16) {
-        self.command.1 = match command {
-            0 => 0,
-            1 => {
-                self.piece_no = 0;
+    fn run_command(&mut self, code: u16) {
+        self.command_result = match code {
+            command::NONE => command_result::OK,
+            command::CLEAR_COUNTERS => {
+                self.results.piece_no = 0;
                 self.pieces_total = 0;
                 self.pieces_failed = 0;
                 self.results_dropped = 0;
                 self.frames_dropped_base = self.frames_dropped;
-                0
+                command_result::OK
             }
-            2 => {
+            command::CLEAR_LATCHED => {
                 self.overflow = false;
                 self.drift_frame = None;
                 if self.error != error_code::RECIPE_INVALID {
                     self.error = error_code::NONE;
                 }
-                0
+                command_result::OK
             }
-            _ => 1,
+            _ => command_result::FAILED,
         };
     }
 
+    /// Validates the recipe block HR 10–19 as a whole: a valid one waits for the next piece
+    /// boundary (at once when no piece is in flight), an invalid one is rejected.
     fn take_recipe(&mut self) {
-        let h = &self.holding;
-        let i32_at = |a: usize| (u32::from(h[a]) << 16 | u32::from(h[a + 1])) as i32;
-        let spec = |nominal_um: i32, grade: u16| DimensionSpec {
-            nominal_mm: f64::from(nominal_um) / 1000.0,
-            grade: grade.min(255) as u8,
+        let spec = |nominal_at: usize, grade_at: usize| DimensionSpec {
+            nominal_mm: f64::from(self.holding_u32(nominal_at) as i32) / 1000.0,
+            grade: self.holding[grade_at].min(255) as u8,
             lower_mm: None,
             upper_mm: None,
         };
         let recipe = Recipe {
-            id: h[10],
+            id: self.holding[hr::RECIPE_ID],
             name: String::new(),
-            length: spec(i32_at(11), h[17]),
-            width: spec(i32_at(13), h[18]),
-            thickness: spec(i32_at(15), h[19]),
+            length: spec(hr::NOMINAL_LENGTH_UM, hr::REQUIRED_LENGTH_GRADE),
+            width: spec(hr::NOMINAL_WIDTH_UM, hr::REQUIRED_WIDTH_GRADE),
+            thickness: spec(hr::NOMINAL_THICKNESS_UM, hr::REQUIRED_THICKNESS_GRADE),
         };
         if recipe.validate().is_ok() {
             self.pending = Some(recipe);
-            self.recipe_status = 1;
+            self.recipe_status = recipe_status::PENDING;
             if !self.busy {
                 self.piece_boundary(false);
             }
         } else {
             self.pending = None;
-            self.recipe_status = 2;
+            self.recipe_status = recipe_status::REJECTED;
         }
     }
 }
@@ -737,13 +508,10 @@ fn check_quantity(count: u16, max: u16) -> Result<(), Exception> {
     }
 }
 
-fn um(mm: f64) -> i32 {
-    (mm * 1000.0).round() as i32
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::verdict::DimensionVerdict;
 
     fn settings() -> MapSettings {
         MapSettings {
@@ -886,7 +654,7 @@ mod tests {
     #[test]
     fn sequence_wraps_and_skips_zero() {
         let mut m = map();
-        m.next_seq = u16::MAX;
+        m.results.next_seq = u16::MAX;
         assert_eq!(m.publish(report(true, 1)).seq, u16::MAX);
         assert_eq!(m.publish(report(true, 1)).seq, 1);
     }

@@ -1,0 +1,340 @@
+//! The register map of `plc-interface.md` (map version 1.0) in code: every address, bit and code
+//! the PLC programmer writes against, named once. The contract fixes them for good once shipped,
+//! so nothing else in `plc` spells a bare address or bit. Addresses are 0-based PDU addresses;
+//! 32- and 64-bit values start at the named address and span 2 or 4 registers.
+
+use std::ops::Range;
+
+/// `map_version`, IR 0: 1.0.
+pub const MAP_VERSION: u16 = 0x0100;
+/// The invalid / not measured sentinel of int32 lengths.
+pub const INVALID_I32: i32 = i32::MIN;
+/// The invalid sentinel of int16 relative deviations.
+pub const INVALID_I16: i16 = i16::MIN;
+
+/// Input registers (FC04), also readable as holding registers at [`hr::INPUT_MIRROR`] + n.
+pub mod ir {
+    use super::Range;
+
+    /// The diagnostics block, IR 0–39 (32–39 reserved, read as 0).
+    pub const DIAGNOSTICS: Range<usize> = 0..40;
+    /// The result block, IR 100–139, read in one request.
+    pub const RESULT_BLOCK: Range<usize> = 100..140;
+    /// Registers 0…139 as one snapshot (40–99 lie outside the map).
+    pub const COUNT: usize = 140;
+
+    // Diagnostics.
+    /// u16, [`super::MAP_VERSION`].
+    pub const MAP_VERSION: usize = 0;
+    /// u16, a [`super::device_state`] code.
+    pub const DEVICE_STATE: usize = 1;
+    /// u16, a [`super::CameraState`] code.
+    pub const CAMERA_STATE: usize = 2;
+    /// u16, frames per second × 10.
+    pub const CAMERA_FPS_X10: usize = 3;
+    /// u16.
+    pub const ACTIVE_RECIPE_ID: usize = 4;
+    /// u16, a [`super::recipe_status`] code.
+    pub const RECIPE_STATUS: usize = 5;
+    /// u16, echo of HR 20 once processed.
+    pub const RECIPE_ACK_SEQ: usize = 6;
+    /// u16, last HR 0 seen.
+    pub const RESULT_ACK_ECHO: usize = 7;
+    /// u16, echo of HR 1.
+    pub const PLC_HEARTBEAT_ECHO: usize = 8;
+    /// u16, echo of HR 4 once processed.
+    pub const COMMAND_ACK_SEQ: usize = 9;
+    /// u16, a [`super::command_result`] code.
+    pub const COMMAND_RESULT: usize = 10;
+    /// u32.
+    pub const PIECES_TOTAL: usize = 11;
+    /// u32.
+    pub const PIECES_FAILED: usize = 13;
+    /// u32.
+    pub const RESULTS_DROPPED: usize = 15;
+    /// u16, saturating.
+    pub const FRAMES_DROPPED: usize = 17;
+    /// u32.
+    pub const UPTIME_S: usize = 18;
+    /// i32 µm, IR 20–21.
+    pub const ACTIVE_NOMINAL_LENGTH_UM: usize = 20;
+    /// i32 µm, IR 22–23.
+    pub const ACTIVE_NOMINAL_WIDTH_UM: usize = 22;
+    /// i32 µm, IR 24–25.
+    pub const ACTIVE_NOMINAL_THICKNESS_UM: usize = 24;
+    /// u16, 1–3.
+    pub const ACTIVE_REQUIRED_LENGTH_GRADE: usize = 26;
+    /// u16, 1–3.
+    pub const ACTIVE_REQUIRED_WIDTH_GRADE: usize = 27;
+    /// u16, 1–3.
+    pub const ACTIVE_REQUIRED_THICKNESS_GRADE: usize = 28;
+    /// 3 × u16: major, minor, patch (IR 29–31).
+    pub const SOFTWARE_VERSION: usize = 29;
+
+    // The result block.
+    /// u16, +1 every 100 ms.
+    pub const HEARTBEAT: usize = 100;
+    /// [`super::status`] bits.
+    pub const STATUS: usize = 101;
+    /// u16, an [`super::error_code`].
+    pub const ERROR_CODE: usize = 102;
+    /// u16, unacknowledged results, the shown one included.
+    pub const RESULTS_BUFFERED: usize = 103;
+    /// u16, 1…65535, skips 0.
+    pub const RESULT_SEQ: usize = 104;
+    /// u32.
+    pub const PIECE_NO: usize = 105;
+    /// [`super::verdict_bits`].
+    pub const VERDICT: usize = 107;
+    /// u16, worst of the three grades; 0 if any is invalid.
+    pub const OVERALL_GRADE: usize = 108;
+    /// u16, SW scale.
+    pub const LENGTH_GRADE: usize = 109;
+    /// u16, SW scale.
+    pub const WIDTH_GRADE: usize = 110;
+    /// u16, ST scale.
+    pub const THICKNESS_GRADE: usize = 111;
+    /// i32.
+    pub const LENGTH_UM: usize = 112;
+    /// i32.
+    pub const WIDTH_UM: usize = 114;
+    /// i32.
+    pub const THICKNESS_UM: usize = 116;
+    /// i32, measured − nominal.
+    pub const LENGTH_DEV_UM: usize = 118;
+    /// i32.
+    pub const WIDTH_DEV_UM: usize = 120;
+    /// i32.
+    pub const THICKNESS_DEV_UM: usize = 122;
+    /// i16, 0.01 %.
+    pub const LENGTH_DEV_CPCT: usize = 124;
+    /// i16.
+    pub const WIDTH_DEV_CPCT: usize = 125;
+    /// i16.
+    pub const THICKNESS_DEV_CPCT: usize = 126;
+    /// u16, 0–1000.
+    pub const QUALITY_PERMILLE: usize = 127;
+    /// [`super::quality_flags`] bits.
+    pub const QUALITY_FLAGS: usize = 128;
+    /// u16, the recipe the verdict was judged against.
+    pub const RECIPE_ID: usize = 129;
+    /// u32, the PLC's tag (HR 5–6) latched for this piece.
+    pub const PIECE_TAG: usize = 130;
+    /// u64, UTC µs of the frame the verdict rests on.
+    pub const TIMESTAMP_US: usize = 132;
+    /// u32.
+    pub const FRAME_ID: usize = 136;
+    /// u16, frame capture to verdict published.
+    pub const LATENCY_MS: usize = 138;
+    /// u16, copy of [`RESULT_SEQ`]; a difference means a torn read.
+    pub const RESULT_SEQ_TAIL: usize = 139;
+}
+
+/// Holding registers (FC03 / FC06 / FC16): PLC → treadgauge.
+pub mod hr {
+    use super::Range;
+
+    /// HR 0–20.
+    pub const COUNT: usize = 21;
+    /// HR 7–9: inside the block but unmapped; writes answer 02.
+    pub const UNMAPPED: Range<usize> = 7..10;
+    /// Input register n reads as holding register `INPUT_MIRROR + n` (read-only).
+    pub const INPUT_MIRROR: usize = 1000;
+
+    /// u16, the result_seq the PLC consumed.
+    pub const RESULT_ACK_SEQ: usize = 0;
+    /// u16, changed by the PLC at least every 500 ms.
+    pub const PLC_HEARTBEAT: usize = 1;
+    /// [`super::control`] bits.
+    pub const CONTROL: usize = 2;
+    /// u16, a [`super::command`] code.
+    pub const COMMAND: usize = 3;
+    /// u16; the command runs when this changes.
+    pub const COMMAND_SEQ: usize = 4;
+    /// u32, HR 5–6, the cutter's id of the next piece.
+    pub const NEXT_PIECE_TAG: usize = 5;
+    /// u16; first register of the recipe block HR 10–20.
+    pub const RECIPE_ID: usize = 10;
+    /// i32 µm, > 0.
+    pub const NOMINAL_LENGTH_UM: usize = 11;
+    /// i32 µm, > 0.
+    pub const NOMINAL_WIDTH_UM: usize = 13;
+    /// i32 µm, > 0.
+    pub const NOMINAL_THICKNESS_UM: usize = 15;
+    /// u16, 1–3.
+    pub const REQUIRED_LENGTH_GRADE: usize = 17;
+    /// u16, 1–3.
+    pub const REQUIRED_WIDTH_GRADE: usize = 18;
+    /// u16, 1–3.
+    pub const REQUIRED_THICKNESS_GRADE: usize = 19;
+    /// u16, written last; a change validates and applies HR 10–19 as a whole.
+    pub const RECIPE_APPLY_SEQ: usize = 20;
+}
+
+/// Modbus quantity limits per request (the protocol's, not the map's).
+pub mod quantity {
+    /// Most registers in one FC03/FC04 read.
+    pub const MAX_READ: u16 = 125;
+    /// Most registers in one FC16 write.
+    pub const MAX_WRITE: u16 = 123;
+}
+
+/// Control bits, HR 2.
+pub mod control {
+    /// 1: acknowledge handshake with FIFO (the default); 0: latest result only.
+    pub const BUFFERED_MODE: u16 = 1 << 0;
+    /// Measuring enabled (default 1).
+    pub const MEASURE_ENABLE: u16 = 1 << 1;
+    /// Every defined bit; others are refused with exception 03.
+    pub const ALL: u16 = BUFFERED_MODE | MEASURE_ENABLE;
+}
+
+/// Command codes, HR 3.
+pub mod command {
+    /// No command.
+    pub const NONE: u16 = 0;
+    /// Clear counters (piece_no, pieces, results and frames dropped).
+    pub const CLEAR_COUNTERS: u16 = 1;
+    /// Clear latched errors, overflow and the drift alarm.
+    pub const CLEAR_LATCHED: u16 = 2;
+    /// The highest code a write may carry.
+    pub const LAST: u16 = CLEAR_LATCHED;
+}
+
+/// `command_result` codes, IR 10.
+pub mod command_result {
+    /// The command ran.
+    pub const OK: u16 = 0;
+    /// The command is unknown.
+    pub const FAILED: u16 = 1;
+}
+
+/// Status bits, IR 101.
+pub mod status {
+    /// Running, recipe valid, camera ok.
+    pub const READY: u16 = 1 << 0;
+    /// An unacknowledged result is shown (buffered mode).
+    pub const RESULT_AVAILABLE: u16 = 1 << 1;
+    /// A piece is being measured.
+    pub const BUSY: u16 = 1 << 2;
+    /// error_code ≠ 0.
+    pub const FAULT: u16 = 1 << 3;
+    /// The camera delivers frames.
+    pub const CAMERA_OK: u16 = 1 << 4;
+    /// The active recipe is valid.
+    pub const RECIPE_VALID: u16 = 1 << 5;
+    /// A result was dropped from the full FIFO (latched until cleared).
+    pub const BUFFER_OVERFLOW: u16 = 1 << 6;
+    /// The PLC's heartbeat has not changed within the timeout.
+    pub const PLC_HEARTBEAT_LOST: u16 = 1 << 7;
+    /// Buffered (acknowledge) mode.
+    pub const BUFFERED_MODE: u16 = 1 << 8;
+    /// Frames come from a recording.
+    pub const REPLAY: u16 = 1 << 9;
+}
+
+/// Verdict bits, IR 107.
+pub mod verdict_bits {
+    /// Piece pass.
+    pub const PASS: u16 = 1 << 0;
+    /// Length pass.
+    pub const LENGTH_PASS: u16 = 1 << 1;
+    /// Width pass.
+    pub const WIDTH_PASS: u16 = 1 << 2;
+    /// Thickness pass.
+    pub const THICKNESS_PASS: u16 = 1 << 3;
+    /// Measurement valid.
+    pub const VALID: u16 = 1 << 4;
+    /// Too short.
+    pub const TOO_SHORT: u16 = 1 << 5;
+    /// Too long.
+    pub const TOO_LONG: u16 = 1 << 6;
+    /// Too narrow.
+    pub const TOO_NARROW: u16 = 1 << 7;
+    /// Too wide.
+    pub const TOO_WIDE: u16 = 1 << 8;
+    /// Too thin.
+    pub const TOO_THIN: u16 = 1 << 9;
+    /// Too thick.
+    pub const TOO_THICK: u16 = 1 << 10;
+    /// Length invalid.
+    pub const LENGTH_INVALID: u16 = 1 << 11;
+    /// Width invalid.
+    pub const WIDTH_INVALID: u16 = 1 << 12;
+    /// Thickness invalid.
+    pub const THICKNESS_INVALID: u16 = 1 << 13;
+}
+
+/// Quality flag bits, IR 128. The measuring pipeline produces them (`QualityFlags::plc_bits`;
+/// `measure` imports nothing from here), so they are listed for the contract's sake.
+pub mod quality_flags {
+    /// Low point density.
+    pub const LOW_POINT_DENSITY: u16 = 1 << 0;
+    /// Edge not found.
+    pub const EDGE_NOT_FOUND: u16 = 1 << 1;
+    /// Piece partly out of view.
+    pub const PARTLY_OUT_OF_VIEW: u16 = 1 << 2;
+    /// Motion / smear.
+    pub const MOTION: u16 = 1 << 3;
+    /// Too many depth holes.
+    pub const DEPTH_HOLES: u16 = 1 << 4;
+    /// More than one piece in view.
+    pub const SEVERAL_PIECES: u16 = 1 << 5;
+}
+
+/// `device_state` codes, IR 1.
+pub mod device_state {
+    /// Ok.
+    pub const OK: u16 = 0;
+    /// Maintenance.
+    pub const MAINTENANCE: u16 = 1;
+    /// Out of spec (the belt drifted).
+    pub const OUT_OF_SPEC: u16 = 2;
+    /// Function check.
+    pub const FUNCTION_CHECK: u16 = 3;
+    /// Failure (camera, replay or worker down).
+    pub const FAILURE: u16 = 4;
+}
+
+/// Camera state, IR 2.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u16)]
+pub enum CameraState {
+    /// Frames arrive.
+    #[default]
+    Ok = 0,
+    /// The camera is gone.
+    Disconnected = 1,
+    /// No frames arrive.
+    NoFrames = 2,
+    /// Frames arrive but carry no usable depth.
+    DepthInvalid = 3,
+}
+
+/// `recipe_status` codes, IR 5.
+pub mod recipe_status {
+    /// The last recipe written is in force.
+    pub const APPLIED: u16 = 0;
+    /// Valid, applies at the next piece boundary.
+    pub const PENDING: u16 = 1;
+    /// Refused: invalid values.
+    pub const REJECTED: u16 = 2;
+}
+
+/// `error_code`, IR 102 (documented in the README).
+pub mod error_code {
+    /// No error.
+    pub const NONE: u16 = 0;
+    /// The camera is disconnected.
+    pub const CAMERA_DISCONNECTED: u16 = 1;
+    /// The camera delivers no frames (stalled).
+    pub const NO_FRAMES: u16 = 2;
+    /// The recording being replayed failed or ended.
+    pub const REPLAY_FAILED: u16 = 3;
+    /// The configured recipe is invalid.
+    pub const RECIPE_INVALID: u16 = 4;
+    /// The measurement worker stopped.
+    pub const WORKER_STOPPED: u16 = 5;
+    /// The belt has moved against its taught reference (camera bumped or sagging).
+    pub const DRIFT: u16 = 6;
+}
