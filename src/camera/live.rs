@@ -134,77 +134,88 @@ impl LiveSource {
         self.backoff = (self.backoff * 2).min(self.settings.backoff_max);
         self.time_offset = None;
     }
+
+    /// With no camera open: waits out the backoff, or tries to open it.
+    fn reopen(&mut self, stop: &AtomicBool) -> Next {
+        let now = Instant::now();
+        if now < self.retry_at {
+            sleep_unless(stop, (self.retry_at - now).min(self.settings.read_timeout));
+            return Next::Idle;
+        }
+        match self.connector.connect() {
+            Ok(reader) => {
+                tracing::info!(camera = %self.connector.describe(), "camera open");
+                if self.sequence > 0 {
+                    self.reconnects += 1;
+                }
+                self.reader = Some(reader);
+                self.last_frame = Instant::now();
+            }
+            Err(err) => {
+                let why = err.to_string();
+                self.lose(LossReason::Failed, &why);
+            }
+        }
+        Next::Idle
+    }
+
+    /// A frame came: renumbered and restamped so both keep increasing across reconnections.
+    fn deliver(&mut self, mut captured: Captured) -> Next {
+        let device = (captured.depth.index, captured.depth.timestamp_us);
+        let offset = *self.time_offset.get_or_insert_with(|| {
+            // Continue one nominal frame after the last timestamp given out.
+            i128::from(self.last_timestamp_us) + 33_333 - i128::from(device.1)
+        });
+        let timestamp = (i128::from(device.1) + offset).max(0) as u64;
+        captured.depth.timestamp_us = timestamp.max(self.last_timestamp_us + 1);
+        captured.depth.index = self.sequence;
+        self.sequence += 1;
+        self.last_timestamp_us = captured.depth.timestamp_us;
+        self.last_frame = Instant::now();
+        self.backoff = self.settings.backoff_min;
+        self.status = SourceStatus {
+            state: SourceState::Streaming,
+        };
+        tracing::trace!(
+            device_index = device.0,
+            device_timestamp_us = device.1,
+            "frame"
+        );
+        Next::Frame(Box::new(captured.depth), captured.color.map(Box::new))
+    }
+
+    /// A wait brought no frame: the end of a file, a stall, or a gap too short to matter.
+    fn no_frame(&mut self) -> Next {
+        if self.connector.finite() && self.sequence > 0 {
+            tracing::info!(camera = %self.connector.describe(), "end of the file");
+            self.reader = None;
+            self.status = SourceStatus {
+                state: SourceState::Ended,
+            };
+            return Next::End;
+        }
+        if self.last_frame.elapsed() >= self.settings.stall_after {
+            let why = format!("no frame for {} ms", self.settings.stall_after.as_millis());
+            self.lose(LossReason::Stalled, &why);
+        } else if self.status.state == SourceState::Streaming {
+            // A short gap is not yet a stall; keep reporting streaming.
+        } else {
+            self.status = SourceStatus {
+                state: SourceState::WaitingForFrames,
+            };
+        }
+        Next::Idle
+    }
 }
 
 impl FrameSource for LiveSource {
     fn next(&mut self, stop: &AtomicBool) -> Next {
         let Some(reader) = self.reader.as_mut() else {
-            let now = Instant::now();
-            if now < self.retry_at {
-                sleep_unless(stop, (self.retry_at - now).min(self.settings.read_timeout));
-                return Next::Idle;
-            }
-            match self.connector.connect() {
-                Ok(reader) => {
-                    tracing::info!(camera = %self.connector.describe(), "camera open");
-                    if self.sequence > 0 {
-                        self.reconnects += 1;
-                    }
-                    self.reader = Some(reader);
-                    self.last_frame = Instant::now();
-                }
-                Err(err) => {
-                    let why = err.to_string();
-                    self.lose(LossReason::Failed, &why);
-                }
-            }
-            return Next::Idle;
+            return self.reopen(stop);
         };
         match reader.read(self.settings.read_timeout) {
-            Ok(Some(mut captured)) => {
-                let device = (captured.depth.index, captured.depth.timestamp_us);
-                let offset = *self.time_offset.get_or_insert_with(|| {
-                    // Continue one nominal frame after the last timestamp given out.
-                    i128::from(self.last_timestamp_us) + 33_333 - i128::from(device.1)
-                });
-                let timestamp = (i128::from(device.1) + offset).max(0) as u64;
-                captured.depth.timestamp_us = timestamp.max(self.last_timestamp_us + 1);
-                captured.depth.index = self.sequence;
-                self.sequence += 1;
-                self.last_timestamp_us = captured.depth.timestamp_us;
-                self.last_frame = Instant::now();
-                self.backoff = self.settings.backoff_min;
-                self.status = SourceStatus {
-                    state: SourceState::Streaming,
-                };
-                tracing::trace!(
-                    device_index = device.0,
-                    device_timestamp_us = device.1,
-                    "frame"
-                );
-                Next::Frame(Box::new(captured.depth), captured.color.map(Box::new))
-            }
-            Ok(None) => {
-                if self.connector.finite() && self.sequence > 0 {
-                    tracing::info!(camera = %self.connector.describe(), "end of the file");
-                    self.reader = None;
-                    self.status = SourceStatus {
-                        state: SourceState::Ended,
-                    };
-                    return Next::End;
-                }
-                if self.last_frame.elapsed() >= self.settings.stall_after {
-                    let why = format!("no frame for {} ms", self.settings.stall_after.as_millis());
-                    self.lose(LossReason::Stalled, &why);
-                } else if self.status.state == SourceState::Streaming {
-                    // A short gap is not yet a stall; keep reporting streaming.
-                } else {
-                    self.status = SourceStatus {
-                        state: SourceState::WaitingForFrames,
-                    };
-                }
-                Next::Idle
-            }
+            Ok(Some(captured)) => self.deliver(captured),
+            Ok(None) => self.no_frame(),
             Err(err) => {
                 let why = err.to_string();
                 self.lose(LossReason::Failed, &why);

@@ -105,7 +105,7 @@ impl InputWords {
     }
 }
 
-/// Sets `bit` in a word built from (bit, on) pairs.
+/// The word with the bit of every pair that is on.
 fn bits(pairs: &[(u16, bool)]) -> u16 {
     pairs
         .iter()

@@ -342,7 +342,8 @@ impl PlcMap {
         encode_active_recipe(out, self.active.as_ref());
     }
 
-    /// FC04 (`mirror = false`) or FC03 on the mirrors at 1000 + n.
+    /// Input registers for FC04, or for FC03 on their mirrors: a request must lie inside one
+    /// block (diagnostics or result block).
     fn read_input(&self, start: u16, count: u16, now_ms: u64) -> Result<Vec<u16>, Exception> {
         let (start, end) = (usize::from(start), usize::from(start) + usize::from(count));
         let in_block = |block: std::ops::Range<usize>| start >= block.start && end <= block.end;
