@@ -1,5 +1,5 @@
 //! The live backend: a camera behind a [`Connector`], as a [`FrameSource`]. It publishes the
-//! camera's state (ok, disconnected, no frames); on a read error, or when no frame has come for
+//! camera's [`super::SourceState`]; on a read error, or when no frame has come for
 //! the stall time, it closes the camera, waits with capped exponential backoff, reopens it and
 //! carries on, without the daemon restarting. Frame numbers and timestamps keep increasing
 //! across reconnections, as the tracker needs; the device's own values are kept in the log.
@@ -11,9 +11,8 @@ use std::time::{Duration, Instant};
 use super::openni::{DepthStream, Device, OpenNi, OpenNiError, VideoMode};
 use super::replay::sleep_unless;
 use super::uvc::{UvcColor, host_us};
-use super::{FrameSource, Next, SourceStatus};
+use super::{FrameSource, LossReason, Next, SourceState, SourceStatus};
 use crate::frame::{ColorFrame, DepthFrame};
-use crate::plc::map::{CameraState, error_code};
 
 /// Why a camera could not be opened or read.
 #[derive(Debug, thiserror::Error)]
@@ -113,8 +112,7 @@ impl LiveSource {
             reader: None,
             settings,
             status: SourceStatus {
-                state: CameraState::Disconnected,
-                error_code: error_code::CAMERA_DISCONNECTED,
+                state: SourceState::Starting,
             },
             retry_at: now,
             backoff: settings.backoff_min,
@@ -126,98 +124,101 @@ impl LiveSource {
         }
     }
 
-    fn lose(&mut self, state: CameraState, why: &str) {
+    fn lose(&mut self, reason: LossReason, why: &str) {
         self.reader = None;
         self.status = SourceStatus {
-            state,
-            error_code: if state == CameraState::NoFrames {
-                error_code::NO_FRAMES
-            } else {
-                error_code::CAMERA_DISCONNECTED
-            },
+            state: SourceState::Lost { reason },
         };
         self.retry_at = Instant::now() + self.backoff;
         tracing::warn!(camera = %self.connector.describe(), reason = why, retry_in_ms = self.backoff.as_millis() as u64, "camera lost; reopening");
         self.backoff = (self.backoff * 2).min(self.settings.backoff_max);
         self.time_offset = None;
     }
+
+    /// With no camera open: waits out the backoff, or tries to open it.
+    fn reopen(&mut self, stop: &AtomicBool) -> Next {
+        let now = Instant::now();
+        if now < self.retry_at {
+            sleep_unless(stop, (self.retry_at - now).min(self.settings.read_timeout));
+            return Next::Idle;
+        }
+        match self.connector.connect() {
+            Ok(reader) => {
+                tracing::info!(camera = %self.connector.describe(), "camera open");
+                if self.sequence > 0 {
+                    self.reconnects += 1;
+                }
+                self.reader = Some(reader);
+                self.last_frame = Instant::now();
+            }
+            Err(err) => {
+                let why = err.to_string();
+                self.lose(LossReason::Failed, &why);
+            }
+        }
+        Next::Idle
+    }
+
+    /// A frame came: renumbered and restamped so both keep increasing across reconnections.
+    fn deliver(&mut self, mut captured: Captured) -> Next {
+        let device = (captured.depth.index, captured.depth.timestamp_us);
+        let offset = *self.time_offset.get_or_insert_with(|| {
+            // Continue one nominal frame after the last timestamp given out.
+            i128::from(self.last_timestamp_us) + 33_333 - i128::from(device.1)
+        });
+        let timestamp = (i128::from(device.1) + offset).max(0) as u64;
+        captured.depth.timestamp_us = timestamp.max(self.last_timestamp_us + 1);
+        captured.depth.index = self.sequence;
+        self.sequence += 1;
+        self.last_timestamp_us = captured.depth.timestamp_us;
+        self.last_frame = Instant::now();
+        self.backoff = self.settings.backoff_min;
+        self.status = SourceStatus {
+            state: SourceState::Streaming,
+        };
+        tracing::trace!(
+            device_index = device.0,
+            device_timestamp_us = device.1,
+            "frame"
+        );
+        Next::Frame(Box::new(captured.depth), captured.color.map(Box::new))
+    }
+
+    /// A wait brought no frame: the end of a file, a stall, or a gap too short to matter.
+    fn no_frame(&mut self) -> Next {
+        if self.connector.finite() && self.sequence > 0 {
+            tracing::info!(camera = %self.connector.describe(), "end of the file");
+            self.reader = None;
+            self.status = SourceStatus {
+                state: SourceState::Ended,
+            };
+            return Next::End;
+        }
+        if self.last_frame.elapsed() >= self.settings.stall_after {
+            let why = format!("no frame for {} ms", self.settings.stall_after.as_millis());
+            self.lose(LossReason::Stalled, &why);
+        } else if self.status.state == SourceState::Streaming {
+            // A short gap is not yet a stall; keep reporting streaming.
+        } else {
+            self.status = SourceStatus {
+                state: SourceState::WaitingForFrames,
+            };
+        }
+        Next::Idle
+    }
 }
 
 impl FrameSource for LiveSource {
     fn next(&mut self, stop: &AtomicBool) -> Next {
         let Some(reader) = self.reader.as_mut() else {
-            let now = Instant::now();
-            if now < self.retry_at {
-                sleep_unless(stop, (self.retry_at - now).min(self.settings.read_timeout));
-                return Next::Idle;
-            }
-            match self.connector.connect() {
-                Ok(reader) => {
-                    tracing::info!(camera = %self.connector.describe(), "camera open");
-                    if self.sequence > 0 {
-                        self.reconnects += 1;
-                    }
-                    self.reader = Some(reader);
-                    self.last_frame = Instant::now();
-                }
-                Err(err) => {
-                    let why = err.to_string();
-                    self.lose(CameraState::Disconnected, &why);
-                }
-            }
-            return Next::Idle;
+            return self.reopen(stop);
         };
         match reader.read(self.settings.read_timeout) {
-            Ok(Some(mut captured)) => {
-                let device = (captured.depth.index, captured.depth.timestamp_us);
-                let offset = *self.time_offset.get_or_insert_with(|| {
-                    // Continue one nominal frame after the last timestamp given out.
-                    i128::from(self.last_timestamp_us) + 33_333 - i128::from(device.1)
-                });
-                let timestamp = (i128::from(device.1) + offset).max(0) as u64;
-                captured.depth.timestamp_us = timestamp.max(self.last_timestamp_us + 1);
-                captured.depth.index = self.sequence;
-                self.sequence += 1;
-                self.last_timestamp_us = captured.depth.timestamp_us;
-                self.last_frame = Instant::now();
-                self.backoff = self.settings.backoff_min;
-                self.status = SourceStatus {
-                    state: CameraState::Ok,
-                    error_code: error_code::NONE,
-                };
-                tracing::trace!(
-                    device_index = device.0,
-                    device_timestamp_us = device.1,
-                    "frame"
-                );
-                Next::Frame(Box::new(captured.depth), captured.color.map(Box::new))
-            }
-            Ok(None) => {
-                if self.connector.finite() && self.sequence > 0 {
-                    tracing::info!(camera = %self.connector.describe(), "end of the file");
-                    self.reader = None;
-                    self.status = SourceStatus {
-                        state: CameraState::NoFrames,
-                        error_code: error_code::NONE,
-                    };
-                    return Next::End;
-                }
-                if self.last_frame.elapsed() >= self.settings.stall_after {
-                    let why = format!("no frame for {} ms", self.settings.stall_after.as_millis());
-                    self.lose(CameraState::NoFrames, &why);
-                } else if self.status.state == CameraState::Ok {
-                    // A short gap is not yet a stall; keep reporting ok.
-                } else {
-                    self.status = SourceStatus {
-                        state: CameraState::NoFrames,
-                        error_code: error_code::NONE,
-                    };
-                }
-                Next::Idle
-            }
+            Ok(Some(captured)) => self.deliver(captured),
+            Ok(None) => self.no_frame(),
             Err(err) => {
                 let why = err.to_string();
-                self.lose(CameraState::Disconnected, &why);
+                self.lose(LossReason::Failed, &why);
                 Next::Idle
             }
         }
@@ -471,15 +472,18 @@ mod tests {
             frames.windows(2).all(|w| w[1].1 > w[0].1),
             "timestamps increase: {frames:?}"
         );
+        let lost = SourceState::Lost {
+            reason: LossReason::Failed,
+        };
         assert_eq!(
             states,
             [
-                CameraState::Disconnected,
-                CameraState::Ok,
-                CameraState::Disconnected,
-                CameraState::Ok,
-                CameraState::Disconnected,
-                CameraState::Ok
+                lost,
+                SourceState::Streaming,
+                lost,
+                SourceState::Streaming,
+                lost,
+                SourceState::Streaming
             ]
         );
         assert_eq!(*opened.lock().unwrap_or_else(|e| e.into_inner()), 3);
@@ -496,8 +500,9 @@ mod tests {
             source.next(&stop);
             saw_no_frames = source.status()
                 == SourceStatus {
-                    state: CameraState::NoFrames,
-                    error_code: error_code::NO_FRAMES,
+                    state: SourceState::Lost {
+                        reason: LossReason::Stalled,
+                    },
                 };
         }
         assert!(saw_no_frames, "the stall was reported");

@@ -12,6 +12,7 @@ use crate::camera::replay::ReplaySource;
 use crate::camera::{FrameSource, Next};
 use crate::config::{CameraConfig, LoadedConfig, Source};
 use crate::frame::DepthFrame;
+use crate::plc::camera_codes::CameraCodes;
 use crate::plc::map::{CameraState, error_code};
 use crate::plc::server::SharedMap;
 
@@ -194,7 +195,7 @@ fn acquire(
                 shared.with(|m| m.set_frames_dropped(queue.dropped()));
             }
             Next::Idle => {
-                let status = source.status();
+                let status = CameraCodes::from(source.status().state);
                 if last_status != Some(status) && status.state != CameraState::Ok {
                     fps_window.clear();
                     shared.with(|m| m.set_camera(status.state, 0, status.error_code));
@@ -202,7 +203,7 @@ fn acquire(
                 }
             }
             Next::End => {
-                let status = source.status();
+                let status = CameraCodes::from(source.status().state);
                 shared.with(|m| m.set_camera(status.state, 0, status.error_code));
                 queue.close();
                 return;
