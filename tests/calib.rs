@@ -10,6 +10,7 @@ use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use treadgauge::calib::board::{Board, find_corners, match_labelling};
+use treadgauge::calib::camera::CameraModel;
 use treadgauge::calib::file::{CalibrationFile, CameraSection, FORMAT, RetentionSection};
 use treadgauge::calib::mono::{self, Correspondences, FreeParams};
 use treadgauge::calib::retention::{CameraViews, Retention, SearchParams, Selection};
@@ -405,14 +406,15 @@ fn camera(
     k: &treadgauge::frame::Intrinsics,
     dist: [f64; 5],
 ) -> CameraSection {
-    CameraSection {
-        width,
-        height,
+    let model = CameraModel {
         fx: k.fx,
         fy: k.fy,
         cx: k.cx,
         cy: k.cy,
         dist,
+    };
+    CameraSection {
+        intrinsics: model.intrinsics(width, height),
         rms_px: 0.0,
     }
 }

@@ -3,6 +3,8 @@
 
 use nalgebra::{Rotation3, Vector3};
 
+use crate::frame::Intrinsics;
+
 /// Intrinsics and distortion of one camera, in pixels.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CameraModel {
@@ -33,6 +35,31 @@ impl CameraModel {
             cx: p[2],
             cy: p[3],
             dist: [p[4], p[5], p[6], p[7], p[8]],
+        }
+    }
+
+    /// The model at an image size, in the form deprojection takes; all-zero coefficients are
+    /// an ideal pinhole, so deprojection skips undistorting.
+    pub fn intrinsics(&self, width: u32, height: u32) -> Intrinsics {
+        Intrinsics {
+            width,
+            height,
+            fx: self.fx,
+            fy: self.fy,
+            cx: self.cx,
+            cy: self.cy,
+            distortion: Some(self.dist).filter(|dist| dist.iter().any(|k| *k != 0.0)),
+        }
+    }
+
+    /// The inverse of [`Self::intrinsics`]: the image size dropped, no distortion as zeros.
+    pub fn from_intrinsics(intrinsics: &Intrinsics) -> Self {
+        Self {
+            fx: intrinsics.fx,
+            fy: intrinsics.fy,
+            cx: intrinsics.cx,
+            cy: intrinsics.cy,
+            dist: intrinsics.distortion.unwrap_or_default(),
         }
     }
 

@@ -6,6 +6,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use super::camera::{CameraModel, Pose};
 use crate::frame::Intrinsics;
 use crate::toml_file::{ConfigError, load_toml};
 
@@ -40,43 +41,65 @@ pub struct CalibrationFile {
     pub retention: RetentionSection,
 }
 
-/// One camera.
+/// One camera: its pinhole model and how well it fits the corners.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(from = "CameraFields", into = "CameraFields")]
 pub struct CameraSection {
-    /// Image width the calibration is for.
-    pub width: u32,
-    /// Image height.
-    pub height: u32,
-    /// Focal length x, px.
-    pub fx: f64,
-    /// Focal length y, px.
-    pub fy: f64,
-    /// Principal point x, px.
-    pub cx: f64,
-    /// Principal point y, px.
-    pub cy: f64,
-    /// k1, k2, p1, p2, k3 (OpenCV's order and model).
-    pub dist: [f64; 5],
+    /// The calibrated model at the image size it is for; no distortion is written as zeros.
+    pub intrinsics: Intrinsics,
     /// RMS reprojection error on the corners used, px.
     pub rms_px: f64,
 }
 
-impl CameraSection {
-    /// The pinhole model with distortion, as deprojection takes it.
-    pub fn intrinsics(&self) -> Intrinsics {
-        Intrinsics {
-            width: self.width,
-            height: self.height,
-            fx: self.fx,
-            fy: self.fy,
-            cx: self.cx,
-            cy: self.cy,
-            distortion: if self.dist.iter().all(|k| *k == 0.0) {
-                None
-            } else {
-                Some(self.dist)
-            },
+/// A camera as the file lays it out: `dist` is always five numbers (zeros for none), in
+/// OpenCV's order and model, so the section cannot embed [`Intrinsics`]' own layout.
+#[derive(Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CameraFields {
+    width: u32,
+    height: u32,
+    fx: f64,
+    fy: f64,
+    cx: f64,
+    cy: f64,
+    dist: [f64; 5],
+    rms_px: f64,
+}
+
+impl From<CameraFields> for CameraSection {
+    fn from(fields: CameraFields) -> Self {
+        let model = CameraModel {
+            fx: fields.fx,
+            fy: fields.fy,
+            cx: fields.cx,
+            cy: fields.cy,
+            dist: fields.dist,
+        };
+        Self {
+            intrinsics: model.intrinsics(fields.width, fields.height),
+            rms_px: fields.rms_px,
+        }
+    }
+}
+
+impl From<CameraSection> for CameraFields {
+    fn from(section: CameraSection) -> Self {
+        let CameraModel {
+            fx,
+            fy,
+            cx,
+            cy,
+            dist,
+        } = CameraModel::from_intrinsics(&section.intrinsics);
+        Self {
+            width: section.intrinsics.width,
+            height: section.intrinsics.height,
+            fx,
+            fy,
+            cx,
+            cy,
+            dist,
+            rms_px: section.rms_px,
         }
     }
 }
@@ -144,8 +167,10 @@ impl CalibrationFile {
         let cameras =
             std::iter::once(("left", &file.left)).chain(file.right.as_ref().map(|r| ("right", r)));
         for (name, cam) in cameras {
-            if !(cam.fx > 0.0 && cam.fy > 0.0 && cam.width > 0 && cam.height > 0)
-                || cam.dist.iter().any(|k| !k.is_finite())
+            let k = &cam.intrinsics;
+            if !(k.fx > 0.0 && k.fy > 0.0 && k.width > 0 && k.height > 0)
+                || k.distortion
+                    .is_some_and(|dist| dist.iter().any(|c| !c.is_finite()))
             {
                 return Err(ConfigError::Invalid {
                     path: path.to_owned(),
@@ -165,30 +190,25 @@ impl CalibrationFile {
         path: &Path,
         recording: &Intrinsics,
     ) -> Result<Intrinsics, ConfigError> {
-        if (self.left.width, self.left.height) != (recording.width, recording.height) {
+        let left = &self.left.intrinsics;
+        if (left.width, left.height) != (recording.width, recording.height) {
             return Err(ConfigError::Invalid {
                 path: path.to_owned(),
                 message: format!(
                     "[left] is calibrated for {}x{} images, but the depth frames are {}x{}",
-                    self.left.width, self.left.height, recording.width, recording.height
+                    left.width, left.height, recording.width, recording.height
                 ),
             });
         }
-        Ok(self.left.intrinsics())
+        Ok(*left)
     }
 
     /// The colour camera and the depth→colour transform, for
     /// [`super::align::align_color_to_depth`]; `None` for a one-camera calibration.
-    pub fn color_alignment(&self) -> Option<(super::camera::CameraModel, super::camera::Pose)> {
+    pub fn color_alignment(&self) -> Option<(CameraModel, Pose)> {
         let (right, stereo) = (self.right.as_ref()?, self.stereo.as_ref()?);
-        let model = super::camera::CameraModel {
-            fx: right.fx,
-            fy: right.fy,
-            cx: right.cx,
-            cy: right.cy,
-            dist: right.dist,
-        };
-        let pose = super::camera::Pose {
+        let model = CameraModel::from_intrinsics(&right.intrinsics);
+        let pose = Pose {
             rotation: nalgebra::Vector3::from(stereo.rotation_vector),
             translation: nalgebra::Vector3::from(stereo.translation),
         };

@@ -209,15 +209,8 @@ fn collect(options: &CalibrateOptions, board: &Board) -> anyhow::Result<Detected
 }
 
 fn camera_section(cal: &MonoCalibration, views: &CameraViews) -> CameraSection {
-    let m = cal.model;
     CameraSection {
-        width: views.width,
-        height: views.height,
-        fx: m.fx,
-        fy: m.fy,
-        cx: m.cx,
-        cy: m.cy,
-        dist: m.dist,
+        intrinsics: cal.model.intrinsics(views.width, views.height),
         rms_px: cal.rms_px,
     }
 }
@@ -337,10 +330,11 @@ pub fn calibrate(options: &CalibrateOptions) -> anyhow::Result<Outcome> {
 }
 
 fn camera_line(name: &str, c: &CameraSection) -> String {
-    let [k1, k2, p1, p2, k3] = c.dist;
+    let k = &c.intrinsics;
+    let [k1, k2, p1, p2, k3] = k.distortion.unwrap_or_default();
     format!(
         "{name}: rms {:.4} px  fx {:.2} fy {:.2} cx {:.2} cy {:.2}  k1 {k1:.4} k2 {k2:.4} p1 {p1:.5} p2 {p2:.5} k3 {k3:.4}",
-        c.rms_px, c.fx, c.fy, c.cx, c.cy
+        c.rms_px, k.fx, k.fy, k.cx, k.cy
     )
 }
 

@@ -47,27 +47,81 @@ pub struct DeviceInfo {
     pub created: Option<toml::value::Datetime>,
 }
 
-/// `[depth]`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// `[depth]`: the depth camera's pinhole model and its depth unit.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(from = "DepthSection", into = "DepthSection")]
 pub struct DepthModel {
-    /// Image width in pixels.
-    pub width: u32,
-    /// Image height in pixels.
-    pub height: u32,
-    /// Focal length x, pixels.
-    pub fx: f64,
-    /// Focal length y, pixels.
-    pub fy: f64,
-    /// Principal point x, pixels.
-    pub cx: f64,
-    /// Principal point y, pixels.
-    pub cy: f64,
+    /// The pinhole model, with distortion when the manifest has one.
+    pub intrinsics: Intrinsics,
     /// Millimetres per depth count.
     pub unit_mm: f64,
-    /// `[k1, k2, p1, p2, k3]`; absent means none.
+}
+
+/// `[depth]` as the recording format lays it out: the unit sits between the centre and the
+/// distortion, so the section cannot simply embed [`Intrinsics`]' own layout.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DepthSection {
+    width: u32,
+    height: u32,
+    fx: f64,
+    fy: f64,
+    cx: f64,
+    cy: f64,
+    unit_mm: f64,
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub distortion: Option<[f64; 5]>,
+    distortion: Option<[f64; 5]>,
+}
+
+impl From<DepthSection> for DepthModel {
+    fn from(section: DepthSection) -> Self {
+        let DepthSection {
+            width,
+            height,
+            fx,
+            fy,
+            cx,
+            cy,
+            unit_mm,
+            distortion,
+        } = section;
+        Self {
+            intrinsics: Intrinsics {
+                width,
+                height,
+                fx,
+                fy,
+                cx,
+                cy,
+                distortion,
+            },
+            unit_mm,
+        }
+    }
+}
+
+impl From<DepthModel> for DepthSection {
+    fn from(model: DepthModel) -> Self {
+        let Intrinsics {
+            width,
+            height,
+            fx,
+            fy,
+            cx,
+            cy,
+            distortion,
+        } = model.intrinsics;
+        Self {
+            width,
+            height,
+            fx,
+            fy,
+            cx,
+            cy,
+            unit_mm: model.unit_mm,
+            distortion,
+        }
+    }
 }
 
 /// `[color]`.
@@ -104,31 +158,110 @@ pub struct ColorModel {
 }
 
 impl DepthModel {
-    /// The pinhole model as the measuring code wants it.
-    pub fn intrinsics(&self) -> Intrinsics {
-        Intrinsics {
-            width: self.width,
-            height: self.height,
-            fx: self.fx,
-            fy: self.fy,
-            cx: self.cx,
-            cy: self.cy,
-            distortion: self.distortion,
-        }
-    }
-
     /// The manifest section for a camera model and depth unit.
     pub fn from_intrinsics(intrinsics: &Intrinsics, unit_mm: f64) -> Self {
         Self {
-            width: intrinsics.width,
-            height: intrinsics.height,
-            fx: intrinsics.fx,
-            fy: intrinsics.fy,
-            cx: intrinsics.cx,
-            cy: intrinsics.cy,
+            intrinsics: *intrinsics,
             unit_mm,
-            distortion: intrinsics.distortion,
         }
+    }
+}
+
+/// Builds the error for one manifest field: its dotted key, what it must be, what was found.
+type FieldError<'a> = dyn Fn(&str, &str, String) -> RecordingError + 'a;
+
+/// Image sides the format accepts, pixels.
+fn check_image_side(
+    field: &str,
+    value: u32,
+    field_error: &FieldError,
+) -> Result<(), RecordingError> {
+    if value == 0 || value > 16384 {
+        return Err(field_error(
+            field,
+            "must be 1…16384 pixels",
+            value.to_string(),
+        ));
+    }
+    Ok(())
+}
+
+impl DepthModel {
+    fn check(&self, field_error: &FieldError) -> Result<(), RecordingError> {
+        let k = &self.intrinsics;
+        check_image_side("depth.width", k.width, field_error)?;
+        check_image_side("depth.height", k.height, field_error)?;
+        for (field, value) in [("depth.fx", k.fx), ("depth.fy", k.fy)] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(field_error(
+                    field,
+                    "must be a positive focal length in pixels",
+                    value.to_string(),
+                ));
+            }
+        }
+        for (field, value) in [("depth.cx", k.cx), ("depth.cy", k.cy)] {
+            if !value.is_finite() {
+                return Err(field_error(
+                    field,
+                    "must be a finite number of pixels",
+                    value.to_string(),
+                ));
+            }
+        }
+        if !(self.unit_mm.is_finite() && self.unit_mm > 0.0) {
+            return Err(field_error(
+                "depth.unit_mm",
+                "must be a positive number of millimetres per count (1.0 or 0.1)",
+                self.unit_mm.to_string(),
+            ));
+        }
+        if let Some(k) = k.distortion
+            && k.iter().any(|c| !c.is_finite())
+        {
+            return Err(field_error(
+                "depth.distortion",
+                "must be five finite numbers",
+                format!("{k:?}"),
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl ColorModel {
+    fn check(&self, depth: &Intrinsics, field_error: &FieldError) -> Result<(), RecordingError> {
+        check_image_side("color.width", self.width, field_error)?;
+        check_image_side("color.height", self.height, field_error)?;
+        if self.registered_to_depth {
+            if (self.width, self.height) != (depth.width, depth.height) {
+                return Err(field_error(
+                    "color.width",
+                    &format!(
+                        "registered colour must have the depth size {}×{}",
+                        depth.width, depth.height
+                    ),
+                    format!("{}×{}", self.width, self.height),
+                ));
+            }
+            return Ok(());
+        }
+        let required = [
+            ("color.fx", self.fx.is_some()),
+            ("color.fy", self.fy.is_some()),
+            ("color.cx", self.cx.is_some()),
+            ("color.cy", self.cy.is_some()),
+            ("color.rotation", self.rotation.is_some()),
+            ("color.translation_mm", self.translation_mm.is_some()),
+        ];
+        if let Some((field, _)) = required.iter().find(|(_, present)| !present) {
+            return Err(field_error(
+                field,
+                "is required when color.registered_to_depth = false",
+                "nothing".to_owned(),
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -165,6 +298,15 @@ impl Manifest {
                 expected: expected.to_owned(),
                 found,
             };
+        self.check_format_keys(&field_error)?;
+        self.depth.check(&field_error)?;
+        if let Some(color) = &self.color {
+            color.check(&self.depth.intrinsics, &field_error)?;
+        }
+        Ok(())
+    }
+
+    fn check_format_keys(&self, field_error: &FieldError) -> Result<(), RecordingError> {
         if self.format != FORMAT_NAME {
             return Err(field_error(
                 "format",
@@ -178,89 +320,6 @@ impl Manifest {
                 &format!("this reader understands version {FORMAT_VERSION}"),
                 self.version.to_string(),
             ));
-        }
-        let depth = &self.depth;
-        for (field, value) in [("depth.width", depth.width), ("depth.height", depth.height)] {
-            if value == 0 || value > 16384 {
-                return Err(field_error(
-                    field,
-                    "must be 1…16384 pixels",
-                    value.to_string(),
-                ));
-            }
-        }
-        for (field, value) in [("depth.fx", depth.fx), ("depth.fy", depth.fy)] {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(field_error(
-                    field,
-                    "must be a positive focal length in pixels",
-                    value.to_string(),
-                ));
-            }
-        }
-        for (field, value) in [("depth.cx", depth.cx), ("depth.cy", depth.cy)] {
-            if !value.is_finite() {
-                return Err(field_error(
-                    field,
-                    "must be a finite number of pixels",
-                    value.to_string(),
-                ));
-            }
-        }
-        if !(depth.unit_mm.is_finite() && depth.unit_mm > 0.0) {
-            return Err(field_error(
-                "depth.unit_mm",
-                "must be a positive number of millimetres per count (1.0 or 0.1)",
-                depth.unit_mm.to_string(),
-            ));
-        }
-        if let Some(k) = depth.distortion
-            && k.iter().any(|c| !c.is_finite())
-        {
-            return Err(field_error(
-                "depth.distortion",
-                "must be five finite numbers",
-                format!("{k:?}"),
-            ));
-        }
-        if let Some(color) = &self.color {
-            for (field, value) in [("color.width", color.width), ("color.height", color.height)] {
-                if value == 0 || value > 16384 {
-                    return Err(field_error(
-                        field,
-                        "must be 1…16384 pixels",
-                        value.to_string(),
-                    ));
-                }
-            }
-            if color.registered_to_depth {
-                if (color.width, color.height) != (depth.width, depth.height) {
-                    return Err(field_error(
-                        "color.width",
-                        &format!(
-                            "registered colour must have the depth size {}×{}",
-                            depth.width, depth.height
-                        ),
-                        format!("{}×{}", color.width, color.height),
-                    ));
-                }
-            } else {
-                let required = [
-                    ("color.fx", color.fx.is_some()),
-                    ("color.fy", color.fy.is_some()),
-                    ("color.cx", color.cx.is_some()),
-                    ("color.cy", color.cy.is_some()),
-                    ("color.rotation", color.rotation.is_some()),
-                    ("color.translation_mm", color.translation_mm.is_some()),
-                ];
-                if let Some((field, _)) = required.iter().find(|(_, present)| !present) {
-                    return Err(field_error(
-                        field,
-                        "is required when color.registered_to_depth = false",
-                        "nothing".to_owned(),
-                    ));
-                }
-            }
         }
         Ok(())
     }

@@ -84,7 +84,7 @@ impl Recording {
 
     /// The depth camera model.
     pub fn intrinsics(&self) -> Intrinsics {
-        self.manifest.depth.intrinsics()
+        self.manifest.depth.intrinsics
     }
 
     /// Names of the metadata columns that follow the required four.
@@ -127,8 +127,8 @@ impl Recording {
         let depth_model = &self.manifest.depth;
         let data = read_depth_png(
             &self.dir.join(&entry.depth),
-            depth_model.width,
-            depth_model.height,
+            depth_model.intrinsics.width,
+            depth_model.intrinsics.height,
         )?;
         let color = match (&entry.color, &self.manifest.color) {
             (Some(path), Some(model)) => Some(read_color_image(
@@ -140,8 +140,8 @@ impl Recording {
         };
         Ok(RecordedFrame {
             depth: DepthFrame {
-                width: depth_model.width,
-                height: depth_model.height,
+                width: depth_model.intrinsics.width,
+                height: depth_model.intrinsics.height,
                 unit_mm: depth_model.unit_mm,
                 data,
                 index: entry.index,

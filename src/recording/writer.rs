@@ -113,19 +113,13 @@ impl RecordingWriter {
     ) -> Result<u64, RecordingError> {
         let index_path = self.dir.join(INDEX_FILE);
         let model = &self.manifest.depth;
-        if (depth.width, depth.height) != (model.width, model.height)
-            || depth.unit_mm != model.unit_mm
-        {
+        let (width, height) = (model.intrinsics.width, model.intrinsics.height);
+        if (depth.width, depth.height) != (width, height) || depth.unit_mm != model.unit_mm {
             return Err(RecordingError::Write {
                 path: index_path,
                 message: format!(
                     "frame is {}×{} at {} mm/count, the manifest says {}×{} at {} mm/count",
-                    depth.width,
-                    depth.height,
-                    depth.unit_mm,
-                    model.width,
-                    model.height,
-                    model.unit_mm
+                    depth.width, depth.height, depth.unit_mm, width, height, model.unit_mm
                 ),
             });
         }
