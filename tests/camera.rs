@@ -3,8 +3,9 @@
 //! OpenNI2's own recorder and played back, frames and pixels checked. Plus the clear errors for
 //! a missing library, which need no OpenNI2.
 //!
-//! Without OpenNI2 installed the library tests print that they were skipped; with
-//! `TREADGAUGE_REQUIRE_OPENNI=1` (set by `.ci/run`) a skip is a failure.
+//! The tests that need the library are `#[ignore]`d with the reason, so `cargo test` lists them
+//! as ignored instead of passing where OpenNI2 is missing; `.ci/run` installs it and runs them
+//! with `--ignored`, where a missing library is a failure.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -21,16 +22,12 @@ use treadgauge::plc::map::CameraState;
 /// OpenNI2's context is process-wide: the tests that use it take turns.
 static OPENNI: Mutex<()> = Mutex::new(());
 
-/// Debian's OpenNI2, or `None` (after saying so) where it is not installed.
-fn openni() -> Option<OpenNi> {
+/// Debian's OpenNI2; these tests run only when asked for, so a missing library fails them.
+fn openni() -> OpenNi {
     match OpenNi::load(Path::new(openni2_sys::DEBIAN_LIBRARY), Abi::Debian) {
-        Ok(openni) => Some(openni),
+        Ok(openni) => openni,
         Err(err @ OpenNiError::Library { .. }) => {
-            if std::env::var_os("TREADGAUGE_REQUIRE_OPENNI").is_some_and(|v| v == "1") {
-                panic!("TREADGAUGE_REQUIRE_OPENNI=1 but OpenNI2 is unavailable: {err}");
-            }
-            eprintln!("skipped: OpenNI2 is not installed here ({err})");
-            None
+            panic!("Debian's libopenni2-0 (OpenNI2) is needed but unavailable: {err}")
         }
         Err(err) => panic!("OpenNI2 is installed but does not initialise: {err}"),
     }
@@ -53,9 +50,10 @@ fn dummy(openni: &OpenNi) -> OpenNiConnector {
 }
 
 #[test]
+#[ignore = "needs Debian's libopenni2-0 (OpenNI2); CI runs them with --ignored"]
 fn no_hardware_and_the_dummy_device_streams_through_the_live_source() {
     let _turn = OPENNI.lock().unwrap_or_else(|e| e.into_inner());
-    let Some(openni) = openni() else { return };
+    let openni = openni();
     let devices = openni.devices().expect("the device list");
     // No hardware here; the Dummy is listed only once something has opened it by name.
     let hardware: Vec<_> = devices.iter().filter(|d| d.uri != "Dummy").collect();
@@ -131,9 +129,10 @@ fn oni_records(path: &Path) -> HashMap<u32, usize> {
 const ONI_NEW_DATA: u32 = 10;
 
 #[test]
+#[ignore = "needs Debian's libopenni2-0 (OpenNI2); CI runs them with --ignored"]
 fn openni2s_recorder_writes_the_dummy_stream_and_the_file_driver_opens_it() {
     let _turn = OPENNI.lock().unwrap_or_else(|e| e.into_inner());
-    let Some(openni) = openni() else { return };
+    let openni = openni();
     let dir = tempfile::tempdir().expect("a temporary directory");
     let oni = dir.path().join("dummy.oni");
     let seen = record_dummy(&openni, &oni, 30);
@@ -171,7 +170,7 @@ fn openni2s_recorder_writes_the_dummy_stream_and_the_file_driver_opens_it() {
 #[ignore = "Debian's OniFile driver delivers no frames from a Dummy recording (see README)"]
 fn an_oni_file_made_by_openni2s_recorder_plays_back_frame_for_frame() {
     let _turn = OPENNI.lock().unwrap_or_else(|e| e.into_inner());
-    let Some(openni) = openni() else { return };
+    let openni = openni();
     let dir = tempfile::tempdir().expect("a temporary directory");
     let oni = dir.path().join("dummy.oni");
     let seen = record_dummy(&openni, &oni, 30);
@@ -199,11 +198,11 @@ fn an_oni_file_made_by_openni2s_recorder_plays_back_frame_for_frame() {
 }
 
 #[test]
+#[ignore = "needs Debian's libopenni2-0 (OpenNI2); CI runs them with --ignored"]
 fn record_writes_dummy_frames_into_a_recording() {
     let _turn = OPENNI.lock().unwrap_or_else(|e| e.into_inner());
-    if openni().is_none() {
-        return;
-    }
+    // Fails here with the reason, not inside the command, where the library is missing.
+    openni();
     let dir = tempfile::tempdir().expect("a temporary directory");
     let out = dir.path().join("dummy");
     let output = treadgauge()
@@ -240,11 +239,11 @@ fn record_writes_dummy_frames_into_a_recording() {
 }
 
 #[test]
+#[ignore = "needs Debian's libopenni2-0 (OpenNI2); CI runs them with --ignored"]
 fn the_daemon_measures_frames_from_the_dummy_camera() {
     let _turn = OPENNI.lock().unwrap_or_else(|e| e.into_inner());
-    if openni().is_none() {
-        return;
-    }
+    // Fails here with the reason, not inside the command, where the library is missing.
+    openni();
     let dir = tempfile::tempdir().expect("a temporary directory");
     let recipe = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/recipe-aliquot.toml");
     let config = dir.path().join("camera.toml");
