@@ -71,11 +71,58 @@ pub fn parse_pcd(bytes: &[u8], path: &Path) -> Result<PointCloud, PcdError> {
         path: path.to_owned(),
         message,
     };
-    let mut fields: Vec<Field> = Vec::new();
-    let (mut sizes, mut types, mut counts) = (Vec::new(), Vec::new(), Vec::new());
-    let (mut width, mut height, mut points) = (None, None, None);
+    let header = read_header(bytes, &fail)?.check(&fail)?;
+    let xyz = header.xyz_fields(&fail)?;
+    let body = &bytes[header.body_offset.min(bytes.len())..];
+    let points = match header.data_kind.as_str() {
+        "ascii" => read_ascii(&header, xyz, body, &fail)?,
+        "binary" => read_binary(&header, xyz, body, &fail)?,
+        "binary_compressed" => read_binary_compressed(&header, xyz, body, &fail)?,
+        other => {
+            return Err(fail(format!(
+                "DATA `{other}` is not ascii, binary or binary_compressed"
+            )));
+        }
+    };
+    Ok(PointCloud {
+        width: header.width as u32,
+        height: header.height as u32,
+        points,
+    })
+}
+
+/// Builds the format error for a message.
+type Fail<'a> = dyn Fn(String) -> PcdError + 'a;
+
+/// The header's keys as written, before they are checked against each other.
+#[derive(Default)]
+struct RawHeader {
+    names: Vec<String>,
+    sizes: Vec<usize>,
+    types: Vec<char>,
+    counts: Vec<usize>,
+    width: Option<usize>,
+    height: Option<usize>,
+    points: Option<usize>,
+    data_kind: Option<String>,
+    /// Where the data starts: just past the `DATA` line.
+    body_offset: usize,
+}
+
+/// The checked header.
+struct Header {
+    fields: Vec<Field>,
+    width: usize,
+    height: usize,
+    points: usize,
+    data_kind: String,
+    body_offset: usize,
+}
+
+/// Reads header lines up to and including `DATA`.
+fn read_header(bytes: &[u8], fail: &Fail) -> Result<RawHeader, PcdError> {
+    let mut header = RawHeader::default();
     let mut offset = 0;
-    let mut data_kind = None;
     let mut line_no = 0;
     while offset < bytes.len() {
         let end = bytes[offset..]
@@ -90,6 +137,17 @@ pub fn parse_pcd(bytes: &[u8], path: &Path) -> Result<PointCloud, PcdError> {
         if line.is_empty() || line.starts_with('#') {
             continue;
         }
+        if header.read_line(&line, line_no, fail)? {
+            break;
+        }
+    }
+    header.body_offset = offset;
+    Ok(header)
+}
+
+impl RawHeader {
+    /// Takes one non-comment header line; `true` once it was the `DATA` line.
+    fn read_line(&mut self, line: &str, line_no: usize, fail: &Fail) -> Result<bool, PcdError> {
         let mut words = line.split_whitespace();
         let key = words.next().unwrap_or("");
         let values: Vec<&str> = words.collect();
@@ -100,33 +158,24 @@ pub fn parse_pcd(bytes: &[u8], path: &Path) -> Result<PointCloud, PcdError> {
                 ))
             })
         };
+        let first = values.first().copied().unwrap_or("");
         match key {
             "VERSION" | "VIEWPOINT" => {}
-            "FIELDS" => {
-                fields = values
-                    .iter()
-                    .map(|n| Field {
-                        name: n.to_string(),
-                        size: 4,
-                        kind: 'F',
-                        count: 1,
-                    })
-                    .collect()
-            }
-            "SIZE" => sizes = values.iter().map(|v| number(v)).collect::<Result<_, _>>()?,
+            "FIELDS" => self.names = values.iter().map(|n| n.to_string()).collect(),
+            "SIZE" => self.sizes = values.iter().map(|v| number(v)).collect::<Result<_, _>>()?,
             "TYPE" => {
-                types = values
+                self.types = values
                     .iter()
                     .map(|v| v.chars().next().unwrap_or('?'))
                     .collect()
             }
-            "COUNT" => counts = values.iter().map(|v| number(v)).collect::<Result<_, _>>()?,
-            "WIDTH" => width = Some(number(values.first().copied().unwrap_or(""))?),
-            "HEIGHT" => height = Some(number(values.first().copied().unwrap_or(""))?),
-            "POINTS" => points = Some(number(values.first().copied().unwrap_or(""))?),
+            "COUNT" => self.counts = values.iter().map(|v| number(v)).collect::<Result<_, _>>()?,
+            "WIDTH" => self.width = Some(number(first)?),
+            "HEIGHT" => self.height = Some(number(first)?),
+            "POINTS" => self.points = Some(number(first)?),
             "DATA" => {
-                data_kind = values.first().map(|v| v.to_string());
-                break;
+                self.data_kind = values.first().map(|v| v.to_string());
+                return Ok(true);
             }
             other => {
                 return Err(fail(format!(
@@ -134,143 +183,194 @@ pub fn parse_pcd(bytes: &[u8], path: &Path) -> Result<PointCloud, PcdError> {
                 )));
             }
         }
+        Ok(false)
     }
-    let data_kind = data_kind.ok_or_else(|| fail("no DATA line in the header".into()))?;
-    if sizes.len() != fields.len() || types.len() != fields.len() {
-        return Err(fail(format!(
-            "FIELDS has {} entries but SIZE {} and TYPE {}",
-            fields.len(),
-            sizes.len(),
-            types.len()
-        )));
-    }
-    for (i, f) in fields.iter_mut().enumerate() {
-        f.size = sizes[i];
-        f.kind = types[i];
-        f.count = counts.get(i).copied().unwrap_or(1);
-    }
-    let width = width.ok_or_else(|| fail("no WIDTH".into()))?;
-    let height = height.unwrap_or(1);
-    let n = points.unwrap_or(width * height);
-    if n != width * height {
-        return Err(fail(format!(
-            "POINTS {n} is not WIDTH × HEIGHT = {}",
-            width * height
-        )));
-    }
-    let index_of = |name: &str| {
-        fields
-            .iter()
-            .position(|f| f.name == name)
-            .ok_or_else(|| fail(format!("no `{name}` field")))
-    };
-    let xyz = [index_of("x")?, index_of("y")?, index_of("z")?];
-    for &i in &xyz {
-        let f = &fields[i];
-        if f.kind != 'F' || !(f.size == 4 || f.size == 8) || f.count != 1 {
+
+    /// The keys checked against each other: one size and type per field, the point count.
+    fn check(self, fail: &Fail) -> Result<Header, PcdError> {
+        let data_kind = self
+            .data_kind
+            .ok_or_else(|| fail("no DATA line in the header".into()))?;
+        if self.sizes.len() != self.names.len() || self.types.len() != self.names.len() {
             return Err(fail(format!(
-                "field `{}` must be a single F4 or F8",
-                f.name
+                "FIELDS has {} entries but SIZE {} and TYPE {}",
+                self.names.len(),
+                self.sizes.len(),
+                self.types.len()
             )));
         }
-    }
-    let body = &bytes[offset.min(bytes.len())..];
-    let mut out = vec![Vector3::new(f64::NAN, f64::NAN, f64::NAN); n];
-    let point_size: usize = fields.iter().map(|f| f.size * f.count).sum();
-    let read_float = |chunk: &[u8], size: usize| -> f64 {
-        if size == 4 {
-            f64::from(f32::from_le_bytes([chunk[0], chunk[1], chunk[2], chunk[3]]))
-        } else {
-            f64::from_le_bytes(chunk[..8].try_into().unwrap_or([0; 8]))
-        }
-    };
-    match data_kind.as_str() {
-        "ascii" => {
-            let text = String::from_utf8_lossy(body);
-            let columns: Vec<usize> = xyz
-                .iter()
-                .map(|&f| fields[..f].iter().map(|g| g.count).sum::<usize>())
-                .collect();
-            let mut rows = text.lines().filter(|l| !l.trim().is_empty());
-            for (i, point) in out.iter_mut().enumerate() {
-                let row = rows
-                    .next()
-                    .ok_or_else(|| fail(format!("ascii data ends after {i} of {n} points")))?;
-                let values: Vec<&str> = row.split_whitespace().collect();
-                for (axis, &col) in columns.iter().enumerate() {
-                    let v = values
-                        .get(col)
-                        .ok_or_else(|| fail(format!("point {i}: too few values")))?;
-                    point[axis] = if v.eq_ignore_ascii_case("nan") {
-                        f64::NAN
-                    } else {
-                        v.parse()
-                            .map_err(|_| fail(format!("point {i}: `{v}` is not a number")))?
-                    };
-                }
-            }
-        }
-        "binary" => {
-            if body.len() < n * point_size {
-                return Err(fail(format!(
-                    "binary data holds {} bytes, {n} points need {}",
-                    body.len(),
-                    n * point_size
-                )));
-            }
-            let offsets: Vec<usize> = xyz
-                .iter()
-                .map(|&f| fields[..f].iter().map(|g| g.size * g.count).sum())
-                .collect();
-            for (i, point) in out.iter_mut().enumerate() {
-                for (axis, &field) in xyz.iter().enumerate() {
-                    let at = i * point_size + offsets[axis];
-                    point[axis] = read_float(&body[at..], fields[field].size);
-                }
-            }
-        }
-        "binary_compressed" => {
-            if body.len() < 8 {
-                return Err(fail("binary_compressed data lacks its size header".into()));
-            }
-            let compressed = u32::from_le_bytes([body[0], body[1], body[2], body[3]]) as usize;
-            let raw_size = u32::from_le_bytes([body[4], body[5], body[6], body[7]]) as usize;
-            let payload = body.get(8..8 + compressed).ok_or_else(|| {
-                fail(format!(
-                    "compressed data is cut short: {} of {compressed} bytes",
-                    body.len() - 8
-                ))
-            })?;
-            if raw_size != n * point_size {
-                return Err(fail(format!(
-                    "uncompressed size {raw_size} is not {n} points × {point_size} bytes"
-                )));
-            }
-            let raw =
-                lzf::decompress(payload, raw_size).map_err(|e| fail(format!("LZF: {e:?}")))?;
-            // Compressed data is laid out field by field: all x, then all y, …
-            let mut field_start = 0;
-            let mut starts = Vec::new();
-            for f in &fields {
-                starts.push(field_start);
-                field_start += n * f.size * f.count;
-            }
-            for (i, point) in out.iter_mut().enumerate() {
-                for (axis, &field) in xyz.iter().enumerate() {
-                    let size = fields[field].size;
-                    point[axis] = read_float(&raw[starts[field] + i * size..], size);
-                }
-            }
-        }
-        other => {
+        let fields = (self.names.into_iter().enumerate())
+            .map(|(i, name)| Field {
+                name,
+                size: self.sizes[i],
+                kind: self.types[i],
+                count: self.counts.get(i).copied().unwrap_or(1),
+            })
+            .collect();
+        let width = self.width.ok_or_else(|| fail("no WIDTH".into()))?;
+        let height = self.height.unwrap_or(1);
+        let points = self.points.unwrap_or(width * height);
+        if points != width * height {
             return Err(fail(format!(
-                "DATA `{other}` is not ascii, binary or binary_compressed"
+                "POINTS {points} is not WIDTH × HEIGHT = {}",
+                width * height
             )));
         }
+        Ok(Header {
+            fields,
+            width,
+            height,
+            points,
+            data_kind,
+            body_offset: self.body_offset,
+        })
     }
-    Ok(PointCloud {
-        width: width as u32,
-        height: height as u32,
-        points: out,
-    })
+}
+
+impl Header {
+    /// The positions of the x, y and z fields, each a single F4 or F8.
+    fn xyz_fields(&self, fail: &Fail) -> Result<[usize; 3], PcdError> {
+        let index_of = |name: &str| {
+            self.fields
+                .iter()
+                .position(|f| f.name == name)
+                .ok_or_else(|| fail(format!("no `{name}` field")))
+        };
+        let xyz = [index_of("x")?, index_of("y")?, index_of("z")?];
+        for &i in &xyz {
+            let f = &self.fields[i];
+            if f.kind != 'F' || !(f.size == 4 || f.size == 8) || f.count != 1 {
+                return Err(fail(format!(
+                    "field `{}` must be a single F4 or F8",
+                    f.name
+                )));
+            }
+        }
+        Ok(xyz)
+    }
+
+    /// Bytes of one point in the interleaved binary layout.
+    fn point_size(&self) -> usize {
+        self.fields.iter().map(|f| f.size * f.count).sum()
+    }
+
+    /// Every point missing, to be filled in.
+    fn missing_points(&self) -> Vec<Vector3<f64>> {
+        vec![Vector3::new(f64::NAN, f64::NAN, f64::NAN); self.points]
+    }
+}
+
+/// A little-endian float of `size` (4 or 8) bytes at the start of `chunk`.
+fn read_float(chunk: &[u8], size: usize) -> f64 {
+    if size == 4 {
+        f64::from(f32::from_le_bytes([chunk[0], chunk[1], chunk[2], chunk[3]]))
+    } else {
+        f64::from_le_bytes(chunk[..8].try_into().unwrap_or([0; 8]))
+    }
+}
+
+/// `DATA ascii`: one point per non-empty line, values separated by whitespace.
+fn read_ascii(
+    header: &Header,
+    xyz: [usize; 3],
+    body: &[u8],
+    fail: &Fail,
+) -> Result<Vec<Vector3<f64>>, PcdError> {
+    let (fields, n) = (&header.fields, header.points);
+    let mut out = header.missing_points();
+    let text = String::from_utf8_lossy(body);
+    let columns: Vec<usize> = xyz
+        .iter()
+        .map(|&f| fields[..f].iter().map(|g| g.count).sum::<usize>())
+        .collect();
+    let mut rows = text.lines().filter(|l| !l.trim().is_empty());
+    for (i, point) in out.iter_mut().enumerate() {
+        let row = rows
+            .next()
+            .ok_or_else(|| fail(format!("ascii data ends after {i} of {n} points")))?;
+        let values: Vec<&str> = row.split_whitespace().collect();
+        for (axis, &col) in columns.iter().enumerate() {
+            let v = values
+                .get(col)
+                .ok_or_else(|| fail(format!("point {i}: too few values")))?;
+            point[axis] = if v.eq_ignore_ascii_case("nan") {
+                f64::NAN
+            } else {
+                v.parse()
+                    .map_err(|_| fail(format!("point {i}: `{v}` is not a number")))?
+            };
+        }
+    }
+    Ok(out)
+}
+
+/// `DATA binary`: points one after the other, fields interleaved.
+fn read_binary(
+    header: &Header,
+    xyz: [usize; 3],
+    body: &[u8],
+    fail: &Fail,
+) -> Result<Vec<Vector3<f64>>, PcdError> {
+    let (fields, n, point_size) = (&header.fields, header.points, header.point_size());
+    if body.len() < n * point_size {
+        return Err(fail(format!(
+            "binary data holds {} bytes, {n} points need {}",
+            body.len(),
+            n * point_size
+        )));
+    }
+    let offsets: Vec<usize> = xyz
+        .iter()
+        .map(|&f| fields[..f].iter().map(|g| g.size * g.count).sum())
+        .collect();
+    let mut out = header.missing_points();
+    for (i, point) in out.iter_mut().enumerate() {
+        for (axis, &field) in xyz.iter().enumerate() {
+            let at = i * point_size + offsets[axis];
+            point[axis] = read_float(&body[at..], fields[field].size);
+        }
+    }
+    Ok(out)
+}
+
+/// `DATA binary_compressed`: two sizes, then LZF-compressed data laid out field by field.
+fn read_binary_compressed(
+    header: &Header,
+    xyz: [usize; 3],
+    body: &[u8],
+    fail: &Fail,
+) -> Result<Vec<Vector3<f64>>, PcdError> {
+    let (fields, n, point_size) = (&header.fields, header.points, header.point_size());
+    if body.len() < 8 {
+        return Err(fail("binary_compressed data lacks its size header".into()));
+    }
+    let compressed = u32::from_le_bytes([body[0], body[1], body[2], body[3]]) as usize;
+    let raw_size = u32::from_le_bytes([body[4], body[5], body[6], body[7]]) as usize;
+    let payload = body.get(8..8 + compressed).ok_or_else(|| {
+        fail(format!(
+            "compressed data is cut short: {} of {compressed} bytes",
+            body.len() - 8
+        ))
+    })?;
+    if raw_size != n * point_size {
+        return Err(fail(format!(
+            "uncompressed size {raw_size} is not {n} points × {point_size} bytes"
+        )));
+    }
+    let raw = lzf::decompress(payload, raw_size).map_err(|e| fail(format!("LZF: {e:?}")))?;
+    // Compressed data is laid out field by field: all x, then all y, …
+    let mut field_start = 0;
+    let mut starts = Vec::new();
+    for f in fields {
+        starts.push(field_start);
+        field_start += n * f.size * f.count;
+    }
+    let mut out = header.missing_points();
+    for (i, point) in out.iter_mut().enumerate() {
+        for (axis, &field) in xyz.iter().enumerate() {
+            let size = fields[field].size;
+            point[axis] = read_float(&raw[starts[field] + i * size..], size);
+        }
+    }
+    Ok(out)
 }
