@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use crate::calib::retention::{RetentionReport, Selection};
+use crate::calib::retention::{RetentionReport, Scores, Selection};
 use crate::recording::{PngCompression, RecordingError, write_rgb_png};
 use crate::render::canvas::Canvas;
 
@@ -114,53 +114,58 @@ pub fn render(report: &RetentionReport) -> (u32, u32, Vec<u8>) {
         rgb: vec![18; w * h * 3],
     };
     let pair = report.scan.iter().all(|p| p.stereo.is_some());
-    let series: Vec<Series> = {
-        let mut s = vec![
-            (
-                "IR kept",
-                [120, 160, 255],
-                report.scan.iter().map(|p| (p.r, p.left.kept_px)).collect(),
-            ),
-            (
-                "IR inliers",
-                [40, 90, 255],
-                report
-                    .scan
-                    .iter()
-                    .map(|p| (p.r, p.left.inliers_px))
-                    .collect(),
-            ),
-        ];
-        if pair {
-            s.push((
-                "stereo kept",
-                [255, 170, 120],
-                report
-                    .scan
-                    .iter()
-                    .filter_map(|p| p.stereo.map(|st| (p.r, st.kept_px)))
-                    .collect(),
-            ));
-            s.push((
-                "stereo inliers",
-                [255, 90, 40],
-                report
-                    .scan
-                    .iter()
-                    .filter_map(|p| p.stereo.map(|st| (p.r, st.inliers_px)))
-                    .collect(),
-            ));
-        }
-        s
-    };
+    draw_error_panel(&mut canvas, report, &error_series(report, pair));
+    if pair {
+        draw_pareto_panel(&mut canvas, report);
+    }
+    canvas.text(8, PANEL.1 as i64 + 12, &caption(report), [230, 230, 230], 1);
+    (w as u32, h as u32, canvas.rgb)
+}
+
+/// The error curves against r: the IR camera's, and the pair's when there is one.
+fn error_series(report: &RetentionReport, pair: bool) -> Vec<Series<'static>> {
+    let scan = &report.scan;
+    let mut series = vec![
+        (
+            "IR kept",
+            [120, 160, 255],
+            scan.iter().map(|p| (p.r, p.left.kept_px)).collect(),
+        ),
+        (
+            "IR inliers",
+            [40, 90, 255],
+            scan.iter().map(|p| (p.r, p.left.inliers_px)).collect(),
+        ),
+    ];
+    if pair {
+        series.push((
+            "stereo kept",
+            [255, 170, 120],
+            scan.iter()
+                .filter_map(|p| p.stereo.map(|st| (p.r, st.kept_px)))
+                .collect(),
+        ));
+        series.push((
+            "stereo inliers",
+            [255, 90, 40],
+            scan.iter()
+                .filter_map(|p| p.stereo.map(|st| (p.r, st.inliers_px)))
+                .collect(),
+        ));
+    }
+    series
+}
+
+/// The left panel: the error curves, their names, and the chosen r as a vertical line.
+fn draw_error_panel(canvas: &mut Canvas, report: &RetentionReport, series: &[Series]) {
     let left = Axes {
         origin: (0.0, 0.0),
         x_range: range(report.scan.iter().map(|p| p.r)),
         y_range: range(series.iter().flat_map(|s| s.2.iter().map(|p| p.1))),
     };
-    left.frame(&mut canvas, "retention r", "RMS px");
+    left.frame(canvas, "retention r", "RMS px");
     for (n, (name, color, points)) in series.iter().enumerate() {
-        polyline(&mut canvas, &left, points, *color);
+        polyline(canvas, &left, points, *color);
         canvas.text(
             MARGIN as i64 + 8,
             MARGIN as i64 + 4 + 12 * n as i64,
@@ -169,84 +174,81 @@ pub fn render(report: &RetentionReport) -> (u32, u32, Vec<u8>) {
             1,
         );
     }
-    let chosen = &report.chosen;
-    let (cx, _) = left.at(chosen.r, left.y_range.0);
+    let (cx, _) = left.at(report.chosen.r, left.y_range.0);
     canvas.line((cx, MARGIN), (cx, PANEL.1 as f64 - MARGIN), [80, 220, 80]);
+}
 
-    let selected = |s: &crate::calib::retention::Scores| match report.selection {
+/// The right panel, for pairs: every scanned r as (IR, stereo) error, the scan's Pareto front,
+/// NSGA-II's front and the chosen point.
+fn draw_pareto_panel(canvas: &mut Canvas, report: &RetentionReport) {
+    let chosen = &report.chosen;
+    let selected = |s: &Scores| match report.selection {
         Selection::Inliers => s.inliers_px,
         Selection::Kept => s.kept_px,
     };
-    if pair {
-        let points: Vec<(f64, f64, f64)> = report
-            .scan
+    let points: Vec<(f64, f64, f64)> = report
+        .scan
+        .iter()
+        .filter_map(|p| p.stereo.map(|st| (p.r, selected(&p.left), selected(&st))))
+        .collect();
+    let right = Axes {
+        origin: (PANEL.0 as f64, 0.0),
+        x_range: range(points.iter().map(|p| p.1)),
+        y_range: range(points.iter().map(|p| p.2)),
+    };
+    right.frame(canvas, "IR error px", "stereo error px");
+    for p in &points {
+        let (x, y) = right.at(p.1, p.2);
+        canvas.put(x as i64, y as i64, [150, 150, 150]);
+    }
+    let on = |rs: &[f64]| -> Vec<(f64, f64)> {
+        points
             .iter()
-            .filter_map(|p| p.stereo.map(|st| (p.r, selected(&p.left), selected(&st))))
-            .collect();
-        let right = Axes {
-            origin: (PANEL.0 as f64, 0.0),
-            x_range: range(points.iter().map(|p| p.1)),
-            y_range: range(points.iter().map(|p| p.2)),
-        };
-        right.frame(&mut canvas, "IR error px", "stereo error px");
-        for p in &points {
-            let (x, y) = right.at(p.1, p.2);
-            canvas.put(x as i64, y as i64, [150, 150, 150]);
-        }
-        let on = |rs: &[f64]| -> Vec<(f64, f64)> {
-            points
-                .iter()
-                .filter(|p| rs.iter().any(|r| (r - p.0).abs() < report.step / 2.0))
-                .map(|p| (p.1, p.2))
-                .collect()
-        };
-        let mut scan_front = on(&report.scan_front);
-        scan_front.sort_by(|a, b| a.0.total_cmp(&b.0));
-        polyline(&mut canvas, &right, &scan_front, [90, 140, 255]);
-        for p in on(&report.nsga_front) {
-            mark(&mut canvas, right.at(p.0, p.1), [255, 80, 80], 3.0);
-        }
-        if let Some(st) = &chosen.stereo {
-            mark(
-                &mut canvas,
-                right.at(selected(&chosen.left), selected(st)),
-                [80, 220, 80],
-                5.0,
-            );
-        }
-        canvas.text(
-            PANEL.0 as i64 + MARGIN as i64 + 8,
-            MARGIN as i64 + 4,
-            "scan front",
-            [90, 140, 255],
-            1,
-        );
-        canvas.text(
-            PANEL.0 as i64 + MARGIN as i64 + 8,
-            MARGIN as i64 + 16,
-            "NSGA-II",
-            [255, 80, 80],
-            1,
-        );
-        canvas.text(
-            PANEL.0 as i64 + MARGIN as i64 + 8,
-            MARGIN as i64 + 28,
-            "chosen",
+            .filter(|p| rs.iter().any(|r| (r - p.0).abs() < report.step / 2.0))
+            .map(|p| (p.1, p.2))
+            .collect()
+    };
+    let mut scan_front = on(&report.scan_front);
+    scan_front.sort_by(|a, b| a.0.total_cmp(&b.0));
+    polyline(canvas, &right, &scan_front, [90, 140, 255]);
+    for p in on(&report.nsga_front) {
+        mark(canvas, right.at(p.0, p.1), [255, 80, 80], 3.0);
+    }
+    if let Some(st) = &chosen.stereo {
+        mark(
+            canvas,
+            right.at(selected(&chosen.left), selected(st)),
             [80, 220, 80],
+            5.0,
+        );
+    }
+    let legend = [
+        ("scan front", [90, 140, 255]),
+        ("NSGA-II", [255, 80, 80]),
+        ("chosen", [80, 220, 80]),
+    ];
+    for (n, (name, color)) in legend.into_iter().enumerate() {
+        canvas.text(
+            PANEL.0 as i64 + MARGIN as i64 + 8,
+            MARGIN as i64 + 4 + 12 * n as i64,
+            name,
+            color,
             1,
         );
     }
-    let caption = format!(
+}
+
+/// The line under both panels: the r chosen, by which figure, and what it dropped.
+fn caption(report: &RetentionReport) -> String {
+    format!(
         "chosen r = {:.2} by {} RMS ({} dropped); kept-corner RMS always falls as corners go",
-        chosen.r,
+        report.chosen.r,
         match report.selection {
             Selection::Inliers => "inlier",
             Selection::Kept => "kept-corner",
         },
-        chosen.dropped
-    );
-    canvas.text(8, PANEL.1 as i64 + 12, &caption, [230, 230, 230], 1);
-    (w as u32, h as u32, canvas.rgb)
+        report.chosen.dropped
+    )
 }
 
 /// Renders the plot and writes it as a PNG.
