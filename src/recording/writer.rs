@@ -111,39 +111,7 @@ impl RecordingWriter {
         color: Option<&ColorFrame>,
         metadata: &[String],
     ) -> Result<u64, RecordingError> {
-        let index_path = self.dir.join(INDEX_FILE);
-        let model = &self.manifest.depth;
-        let (width, height) = (model.intrinsics.width, model.intrinsics.height);
-        if (depth.width, depth.height) != (width, height) || depth.unit_mm != model.unit_mm {
-            return Err(RecordingError::Write {
-                path: index_path,
-                message: format!(
-                    "frame is {}×{} at {} mm/count, the manifest says {}×{} at {} mm/count",
-                    depth.width, depth.height, depth.unit_mm, width, height, model.unit_mm
-                ),
-            });
-        }
-        if metadata.len() != self.extra_columns {
-            return Err(RecordingError::Write {
-                path: index_path,
-                message: format!(
-                    "{} metadata values for {} columns",
-                    metadata.len(),
-                    self.extra_columns
-                ),
-            });
-        }
-        if let Some(previous) = self.last_timestamp
-            && depth.timestamp_us < previous
-        {
-            return Err(RecordingError::Write {
-                path: index_path,
-                message: format!(
-                    "timestamp {} µs is before the previous frame's {previous} µs",
-                    depth.timestamp_us
-                ),
-            });
-        }
+        self.check_frame(depth, metadata)?;
         let index = self.next_index;
         let depth_rel = format!("depth/{index:06}.png");
         write_depth_png(
@@ -153,36 +121,7 @@ impl RecordingWriter {
             &depth.data,
             self.compression,
         )?;
-        let color_rel = match (color, &self.manifest.color) {
-            (Some(frame), Some(model)) => {
-                if (frame.width, frame.height) != (model.width, model.height) {
-                    return Err(RecordingError::Write {
-                        path: index_path,
-                        message: format!(
-                            "colour frame is {}×{}, the manifest says {}×{}",
-                            frame.width, frame.height, model.width, model.height
-                        ),
-                    });
-                }
-                let rel = format!("color/{index:06}.png");
-                write_rgb_png(
-                    &self.dir.join(&rel),
-                    frame.width,
-                    frame.height,
-                    &frame.rgb,
-                    self.compression,
-                )?;
-                rel
-            }
-            (Some(_), None) => {
-                return Err(RecordingError::Write {
-                    path: index_path,
-                    message: "a colour frame was given but the manifest has no [color] section"
-                        .to_owned(),
-                });
-            }
-            (None, _) => String::new(),
-        };
+        let color_rel = self.write_color(index, color)?;
         let index_text = index.to_string();
         let timestamp_text = depth.timestamp_us.to_string();
         let row = [
@@ -193,6 +132,7 @@ impl RecordingWriter {
         ]
         .into_iter()
         .chain(metadata.iter().map(String::as_str));
+        let index_path = self.dir.join(INDEX_FILE);
         self.index
             .write_record(row)
             .map_err(|e| csv_write_error(&index_path, e))?;
@@ -202,6 +142,75 @@ impl RecordingWriter {
         self.next_index += 1;
         self.last_timestamp = Some(depth.timestamp_us);
         Ok(index)
+    }
+
+    /// Refuses a frame the manifest does not describe, a metadata row of the wrong width and
+    /// time running backwards.
+    fn check_frame(&self, depth: &DepthFrame, metadata: &[String]) -> Result<(), RecordingError> {
+        let refuse = |message: String| RecordingError::Write {
+            path: self.dir.join(INDEX_FILE),
+            message,
+        };
+        let model = &self.manifest.depth;
+        let (width, height) = (model.intrinsics.width, model.intrinsics.height);
+        if (depth.width, depth.height) != (width, height) || depth.unit_mm != model.unit_mm {
+            return Err(refuse(format!(
+                "frame is {}×{} at {} mm/count, the manifest says {}×{} at {} mm/count",
+                depth.width, depth.height, depth.unit_mm, width, height, model.unit_mm
+            )));
+        }
+        if metadata.len() != self.extra_columns {
+            return Err(refuse(format!(
+                "{} metadata values for {} columns",
+                metadata.len(),
+                self.extra_columns
+            )));
+        }
+        if let Some(previous) = self.last_timestamp
+            && depth.timestamp_us < previous
+        {
+            return Err(refuse(format!(
+                "timestamp {} µs is before the previous frame's {previous} µs",
+                depth.timestamp_us
+            )));
+        }
+        Ok(())
+    }
+
+    /// Writes frame `index`'s colour image, if it has one; returns its path for the index
+    /// (empty without colour).
+    fn write_color(
+        &self,
+        index: u64,
+        color: Option<&ColorFrame>,
+    ) -> Result<String, RecordingError> {
+        let refuse = |message: String| RecordingError::Write {
+            path: self.dir.join(INDEX_FILE),
+            message,
+        };
+        match (color, &self.manifest.color) {
+            (Some(frame), Some(model)) => {
+                if (frame.width, frame.height) != (model.width, model.height) {
+                    return Err(refuse(format!(
+                        "colour frame is {}×{}, the manifest says {}×{}",
+                        frame.width, frame.height, model.width, model.height
+                    )));
+                }
+                let rel = format!("color/{index:06}.png");
+                write_rgb_png(
+                    &self.dir.join(&rel),
+                    frame.width,
+                    frame.height,
+                    &frame.rgb,
+                    self.compression,
+                )?;
+                Ok(rel)
+            }
+            (Some(_), None) => Err(refuse(
+                "a colour frame was given but the manifest has no [color] section".to_owned(),
+            )),
+            (None, _) => Ok(String::new()),
+        }
     }
 
     /// Number of frames written so far.
