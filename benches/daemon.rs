@@ -16,12 +16,20 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
 fn main() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("belt30");
-    let args = "bench --conveyor --fps 30 --speed-mm-s 300 --length-mm 150.17 --width-mm 37 --gap-mm 250 --pieces 10 \
-                --reject-every 4 --no-color --seed 5 --compression fast";
-    let opts = SynthOptions::parse_from(args.split_whitespace()).expect("options");
     let made = synth::generate(&SynthOptions {
         out: out.clone(),
-        ..opts
+        conveyor: true,
+        fps: 30.0,
+        speed_mm_s: 300.0,
+        length_mm: 150.17,
+        width_mm: 37.0,
+        gap_mm: 250.0,
+        pieces: 10,
+        reject_every: 4,
+        no_color: true,
+        seed: 5,
+        compression: treadgauge::recording::PngCompression::Fast,
+        ..SynthOptions::default()
     })
     .expect("generate");
     println!("recording: {} frames at 30 fps, 10 pieces", made.frames);

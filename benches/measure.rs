@@ -7,6 +7,7 @@ use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::{Vector2, Vector3};
+use treadgauge::camera::Mode;
 use treadgauge::frame::DepthFrame;
 use treadgauge::measure::deproject::DisparityModel;
 use treadgauge::measure::{MeasureConfig, Measurer, StageTimes, ransac, rect, sor};
@@ -18,26 +19,31 @@ struct Case {
     depth: DepthFrame,
 }
 
-fn case(name: &'static str, args: &str) -> Case {
-    let opts = SynthOptions::parse_from(std::iter::once("bench").chain(args.split_whitespace()))
-        .expect("options");
+fn case(name: &'static str, opts: SynthOptions) -> Case {
     let (layout, debris) = opts.layout().expect("layout");
     let (_, _, depth) = synth::render_frame(&opts, &layout, &debris, 0);
     Case { name, opts, depth }
 }
 
 fn cases() -> Vec<Case> {
+    let big = SynthOptions {
+        yaw_deg: 7.0,
+        ..SynthOptions::default()
+    };
+    let aliquot = SynthOptions {
+        length_mm: 150.17,
+        width_mm: 37.0,
+        ..big.clone()
+    };
+    let sxga = |opts: &SynthOptions| SynthOptions {
+        mode: Mode::Sxga,
+        ..opts.clone()
+    };
     vec![
-        case(
-            "640x480 aliquot",
-            "--yaw-deg 7 --length-mm 150.17 --width-mm 37",
-        ),
-        case("640x480 big", "--yaw-deg 7"),
-        case(
-            "1280x1024 aliquot",
-            "--mode 1280x1024 --yaw-deg 7 --length-mm 150.17 --width-mm 37",
-        ),
-        case("1280x1024 big", "--mode 1280x1024 --yaw-deg 7"),
+        case("640x480 aliquot", aliquot.clone()),
+        case("640x480 big", big.clone()),
+        case("1280x1024 aliquot", sxga(&aliquot)),
+        case("1280x1024 big", sxga(&big)),
     ]
 }
 
@@ -107,7 +113,13 @@ fn pipeline(crit: &mut Criterion) {
 }
 
 fn algorithms(crit: &mut Criterion) {
-    let c = case("640x480 big", "--yaw-deg 7");
+    let c = case(
+        "640x480 big",
+        SynthOptions {
+            yaw_deg: 7.0,
+            ..SynthOptions::default()
+        },
+    );
     let (_, detail) = measurer(&c).measure_detailed(&c.depth);
     let top = detail.top.clone();
     let mut group = crit.benchmark_group("algorithms");

@@ -449,18 +449,15 @@ fn measure_is_right_on_a_distorting_lens_only_with_the_calibration() {
     let dir = tempfile::tempdir().expect("a temporary directory");
     let recording = dir.path().join("distorted");
     let dist = [-0.12, 0.05, 0.001, -0.0005, 0.0];
-    let options = SynthOptions::parse_from([
-        recording.to_str().expect("a UTF-8 path"),
-        "--frames",
-        "3",
-        "--no-color",
-        "--distortion=-0.12,0.05,0.001,-0.0005,0",
-        "--along-mm",
-        "80",
-        "--across-mm",
-        "50",
-    ])
-    .expect("options");
+    let options = SynthOptions {
+        out: recording.clone(),
+        frames: Some(3),
+        no_color: true,
+        distortion: Some([-0.12, 0.05, 0.001, -0.0005, 0.0]),
+        along_mm: 80.0,
+        across_mm: 50.0,
+        ..SynthOptions::default()
+    };
     synth::generate(&options).expect("synth");
     // A camera that reports a bare pinhole: the recording forgets its lens.
     let session = recording.join("session.toml");

@@ -6,53 +6,47 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use tokio_modbus::client::{Reader, Writer};
+mod support;
+
 use treadgauge::config::load_daemon_config;
-use treadgauge::daemon::{Daemon, RunOptions};
+use treadgauge::daemon::RunOptions;
 use treadgauge::plc::map::{status, verdict_bits};
-use treadgauge::synth::{self, SynthOptions};
+use treadgauge::synth::SynthOptions;
 
 const PIECES: usize = 22;
 
 /// A conveyor recording of `PIECES` aliquots, every fourth out of tolerance; the true pieces.
 fn conveyor(dir: &Path) -> (PathBuf, Vec<toml::Table>) {
-    let out = dir.join("conveyor");
-    let args = format!(
-        "unused --conveyor --fps 10 --speed-mm-s 500 --length-mm 150.17 --width-mm 37 --gap-mm 450 --pieces {PIECES} \
-         --reject-every 4 --no-color --seed 21 --compression fast"
-    );
-    let opts = SynthOptions::parse_from(args.split_whitespace()).expect("options");
-    synth::generate(&SynthOptions {
-        out: out.clone(),
-        ..opts
-    })
-    .expect("generate");
-    let rec = treadgauge::recording::Recording::open(&out).expect("open");
-    let pieces = rec.manifest().extra["pieces"]
-        .as_array()
-        .expect("pieces")
-        .iter()
-        .map(|p| p.as_table().expect("table").clone())
-        .collect();
+    let scene = support::depth_only(SynthOptions {
+        conveyor: true,
+        fps: 10.0,
+        speed_mm_s: 500.0,
+        gap_mm: 450.0,
+        pieces: PIECES as u32,
+        reject_every: 4,
+        seed: 21,
+        ..support::aliquot()
+    });
+    let (out, _) = support::write_recording(dir, "conveyor", scene);
+    let pieces = support::true_pieces(&out);
     (out, pieces)
 }
 
 fn write_config(dir: &Path, recording: &Path, extra_plc: &str) -> PathBuf {
-    std::fs::write(
-        dir.join("recipe.toml"),
+    support::write_file(
+        dir,
+        "recipe.toml",
         "id = 1\n[length]\nnominal_mm = 150.17\n[width]\nnominal_mm = 37.0\n[thickness]\nnominal_mm = 25.98\n",
-    )
-    .expect("recipe");
-    let path = dir.join("treadgauge.toml");
-    std::fs::write(
-        &path,
-        format!(
+    );
+    support::write_file(
+        dir,
+        "treadgauge.toml",
+        &format!(
             "recipe = \"recipe.toml\"\n[replay]\nrecording = \"{}\"\npace = \"fast\"\nloop = false\n\
              [measure.disparity]\nbaseline_mm = 75.0\nsubpixel_steps = 8\n[plc]\nbind = \"127.0.0.1:0\"\nfifo_depth = 64\n{extra_plc}",
             recording.display()
         ),
     )
-    .expect("config");
-    path
 }
 
 /// One result as the PLC read it.
@@ -124,16 +118,8 @@ fn check_against_truth(results: &[Seen], pieces: &[toml::Table], from_recipe_9: 
 async fn buffered_handshake_one_result_per_piece_and_a_recipe_change() {
     let dir = tempfile::tempdir().expect("tempdir");
     let (recording, pieces) = conveyor(dir.path());
-    let loaded = load_daemon_config(&write_config(dir.path(), &recording, "")).expect("config");
-    let daemon = Daemon::start(
-        &loaded,
-        RunOptions {
-            no_loop: true,
-            ..Default::default()
-        },
-    )
-    .await
-    .expect("start");
+    let config = write_config(dir.path(), &recording, "");
+    let daemon = support::start_daemon(&config, support::replay_once()).await;
     let mut plc = tokio_modbus::client::tcp::connect(daemon.modbus_addr())
         .await
         .expect("connect");
@@ -226,17 +212,8 @@ async fn buffered_handshake_one_result_per_piece_and_a_recipe_change() {
 async fn latest_mode_shows_every_piece_to_a_fast_poller() {
     let dir = tempfile::tempdir().expect("tempdir");
     let (recording, pieces) = conveyor(dir.path());
-    let loaded = load_daemon_config(&write_config(dir.path(), &recording, "buffered = false\n"))
-        .expect("config");
-    let daemon = Daemon::start(
-        &loaded,
-        RunOptions {
-            no_loop: true,
-            ..Default::default()
-        },
-    )
-    .await
-    .expect("start");
+    let config = write_config(dir.path(), &recording, "buffered = false\n");
+    let daemon = support::start_daemon(&config, support::replay_once()).await;
     let mut plc = tokio_modbus::client::tcp::connect(daemon.modbus_addr())
         .await
         .expect("connect");
@@ -390,10 +367,7 @@ async fn connection_cap_idle_timeout_and_unit_allow_list() {
         &demo,
         "max_connections = 2\nidle_timeout_s = 1\nunit_ids = [1]\n",
     );
-    let loaded = load_daemon_config(&config).expect("config");
-    let daemon = Daemon::start(&loaded, RunOptions::default())
-        .await
-        .expect("start");
+    let daemon = support::start_daemon(&config, RunOptions::default()).await;
     let addr = daemon.modbus_addr();
     let read_ir0 = |unit: u8| [0u8, 1, 0, 0, 0, 6, unit, 0x04, 0, 0, 0, 1];
     let mut a = tokio::net::TcpStream::connect(addr).await.expect("a");

@@ -1,30 +1,33 @@
 //! eval-denoise on a synthetic frame with its noise-free depth: the statistical filter raises
 //! PSNR for the sensor's own noise and for additive noise.
 
-use treadgauge::eval::denoise::{EvalDenoiseOptions, run};
+mod support;
+
+use treadgauge::eval::denoise::{EvalDenoiseOptions, evaluate};
 use treadgauge::synth::{self, SynthOptions};
 
 #[test]
 fn the_filter_raises_psnr_against_the_noise_free_depth() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let out = dir.path().join("frame");
-    let opts = SynthOptions::parse_from("unused --length-mm 150.17 --width-mm 37 --yaw-deg 8 --frames 1 --no-color --true-depth --compression fast".split_whitespace()).expect("options");
-    synth::generate(&SynthOptions {
-        out: out.clone(),
-        ..opts
-    })
-    .expect("generate");
+    let scene = support::depth_only(SynthOptions {
+        yaw_deg: 8.0,
+        frames: Some(1),
+        true_depth: true,
+        ..support::aliquot()
+    });
+    let (out, _) = support::write_recording(dir.path(), "frame", scene);
     let rec = treadgauge::recording::Recording::open(&out).expect("open");
     assert!(
         rec.column(synth::TRUE_DEPTH_COLUMN).is_some(),
         "synth --true-depth names the noise-free depth"
     );
-    let rows = run(&EvalDenoiseOptions {
+    let rows = evaluate(&EvalDenoiseOptions {
         recording: out,
         frame: 0,
         seed: 1,
     })
-    .expect("eval");
+    .expect("eval")
+    .rows;
     let row = |label: &str| {
         rows.iter()
             .find(|r| r.label.starts_with(label))

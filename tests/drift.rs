@@ -3,27 +3,40 @@
 //! it never does, and the pieces are measured right against the taught belt.
 
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+
+mod support;
+
+use std::time::Duration;
 
 use treadgauge::belt::{teach, write_reference};
-use treadgauge::config::load_daemon_config;
-use treadgauge::daemon::{Daemon, RunOptions};
 use treadgauge::measure::MeasureConfig;
-use treadgauge::synth::{self, SynthOptions};
+use treadgauge::synth::SynthOptions;
 
-fn make(dir: &Path, name: &str, args: &str) -> (PathBuf, u32) {
-    let out = dir.join(name);
-    let opts = SynthOptions::parse_from(std::iter::once("unused").chain(args.split_whitespace()))
-        .expect("options");
-    let summary = synth::generate(&SynthOptions {
-        out: out.clone(),
-        ..opts
-    })
-    .expect("generate");
+fn make(dir: &Path, name: &str, scene: SynthOptions) -> (PathBuf, u32) {
+    let (out, summary) = support::write_recording(dir, name, scene);
     (out, summary.frames)
 }
 
-const BELT: &str = "--conveyor --fps 10 --speed-mm-s 500 --length-mm 150.17 --width-mm 37 --gap-mm 350 --pieces 4 --no-color --compression fast";
+/// Four aliquots on the conveyor.
+fn belt() -> SynthOptions {
+    support::depth_only(SynthOptions {
+        conveyor: true,
+        fps: 10.0,
+        speed_mm_s: 500.0,
+        gap_mm: 350.0,
+        pieces: 4,
+        ..support::aliquot()
+    })
+}
+
+/// The empty belt, for teaching.
+fn empty_belt(frames: u32) -> SynthOptions {
+    support::depth_only(SynthOptions {
+        pieces: 0,
+        frames: Some(frames),
+        ..SynthOptions::default()
+    })
+}
 
 /// Runs the daemon over a recording with the taught belt; returns the frame the drift alarm
 /// was raised at, the diagnostics registers, and the pieces published.
@@ -36,36 +49,28 @@ async fn run(
     Vec<u16>,
     Vec<treadgauge::daemon::PublishedPiece>,
 ) {
-    std::fs::write(dir.join("recipe.toml"), "[length]\nnominal_mm = 150.17\n[width]\nnominal_mm = 37\n[thickness]\nnominal_mm = 25.98\n").expect("recipe");
-    let config = dir.join("drift.toml");
-    std::fs::write(
-        &config,
-        format!(
+    support::write_file(
+        dir,
+        "recipe.toml",
+        "[length]\nnominal_mm = 150.17\n[width]\nnominal_mm = 37\n[thickness]\nnominal_mm = 25.98\n",
+    );
+    let config = support::write_file(
+        dir,
+        "drift.toml",
+        &format!(
             "recipe = \"recipe.toml\"\nbelt_reference = \"belt.toml\"\n[drift]\nevery_frames = 2\n\
              [replay]\nrecording = \"{}\"\npace = \"fast\"\nloop = false\n[plc]\nbind = \"127.0.0.1:0\"\n",
             recording.display()
         ),
-    )
-    .expect("config");
-    let loaded = load_daemon_config(&config).expect("config");
+    );
+    let loaded = treadgauge::config::load_daemon_config(&config).expect("config");
     assert!(
         loaded.config.measure.belt_plane.is_some(),
         "the taught plane is the belt"
     );
-    let daemon = Daemon::start(
-        &loaded,
-        RunOptions {
-            no_loop: true,
-            ..Default::default()
-        },
-    )
-    .await
-    .expect("start");
+    let daemon = support::start_daemon(&config, support::replay_once()).await;
     let mut results = daemon.subscribe();
-    let deadline = Instant::now() + Duration::from_secs(60);
-    while daemon.frames_measured() < u64::from(frames) && Instant::now() < deadline {
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
+    support::wait_for_frames(&daemon, u64::from(frames), Duration::from_secs(60)).await;
     let drift = daemon.map().with(|m| m.drift_frame());
     let diag = daemon.map().with(|m| m.input_registers(0)[..140].to_vec());
     daemon.shutdown().await;
@@ -79,17 +84,13 @@ async fn run(
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_tilted_camera_raises_the_alarm_within_a_few_frames_and_not_before() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let (empty, _) = make(
-        dir.path(),
-        "empty",
-        "--pieces 0 --frames 6 --no-color --compression fast",
-    );
+    let (empty, _) = make(dir.path(), "empty", empty_belt(6));
     let reference = teach(&empty, &MeasureConfig::default(), 5).expect("teach");
     assert_eq!(reference.frames, 5);
     assert!(reference.cloud.len() > 1000);
     write_reference(&dir.path().join("belt.toml"), &reference).expect("write");
 
-    let (steady, frames) = make(dir.path(), "steady", BELT);
+    let (steady, frames) = make(dir.path(), "steady", belt());
     let (drift, diag, pieces) = run(dir.path(), &steady, frames).await;
     assert_eq!(drift, None, "no drift, no alarm");
     assert_eq!((diag[1], diag[102]), (0, 0));
@@ -102,11 +103,12 @@ async fn a_tilted_camera_raises_the_alarm_within_a_few_frames_and_not_before() {
         );
     }
 
-    let (tilted, frames) = make(
-        dir.path(),
-        "tilted",
-        &format!("{BELT} --tilt-change-frame 30 --tilt-change-deg 0.5"),
-    );
+    let tilted_scene = SynthOptions {
+        tilt_change_frame: Some(30),
+        tilt_change_deg: 0.5,
+        ..belt()
+    };
+    let (tilted, frames) = make(dir.path(), "tilted", tilted_scene);
     let (drift, diag, _) = run(dir.path(), &tilted, frames).await;
     let at = drift.expect("the alarm is raised");
     println!("tilt at frame 30, alarm at frame {at}");
@@ -118,11 +120,7 @@ async fn a_tilted_camera_raises_the_alarm_within_a_few_frames_and_not_before() {
 #[test]
 fn taught_belt_measures_at_least_as_well_including_a_piece_over_half_the_view() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let (empty, _) = make(
-        dir.path(),
-        "empty",
-        "--pieces 0 --frames 4 --no-color --compression fast",
-    );
+    let (empty, _) = make(dir.path(), "empty", empty_belt(4));
     let sensor = treadgauge::measure::deproject::DisparityModel {
         baseline_mm: 75.0,
         subpixel_steps: 8,
@@ -138,12 +136,8 @@ fn taught_belt_measures_at_least_as_well_including_a_piece_over_half_the_view() 
         belt_plane: Some(reference.plane),
         ..untaught.clone()
     };
-    let measure = |args: &str, config: &MeasureConfig| -> Option<[f64; 3]> {
-        let opts =
-            SynthOptions::parse_from(std::iter::once("unused").chain(args.split_whitespace()))
-                .expect("options");
-        let (layout, debris) = opts.layout().expect("layout");
-        let (_, _, depth) = synth::render_frame(&opts, &layout, &debris, 0);
+    let measure = |opts: &SynthOptions, config: &MeasureConfig| -> Option<[f64; 3]> {
+        let depth = support::render_first_frame(opts);
         let m = treadgauge::measure::Measurer::new(
             &opts.mode.intrinsics(opts.hfov_deg),
             config.clone(),
@@ -159,12 +153,13 @@ fn taught_belt_measures_at_least_as_well_including_a_piece_over_half_the_view() 
     let mut errors = [[0.0f64; 3]; 2];
     let seeds = 6;
     for seed in 0..seeds {
-        let args = format!(
-            "--seed {seed} --yaw-deg {} --length-mm 150.17 --width-mm 37",
-            -25 + 10 * seed
-        );
+        let args = SynthOptions {
+            seed: u64::try_from(seed).expect("seed"),
+            yaw_deg: f64::from(-25 + 10 * seed),
+            ..support::aliquot()
+        };
         for (k, config) in [&untaught, &taught].into_iter().enumerate() {
-            let got = measure(&args, config).unwrap_or_else(|| panic!("{args}: not measured"));
+            let got = measure(&args, config).unwrap_or_else(|| panic!("{args:?}: not measured"));
             for d in 0..3 {
                 errors[k][d] += (got[d] - truth[d]).abs() / f64::from(seeds);
             }
@@ -183,7 +178,12 @@ fn taught_belt_measures_at_least_as_well_including_a_piece_over_half_the_view() 
     // A 600 × 440 mm piece covers 57 % of the view, so its top is the largest plane. The taught
     // belt measures it right; so does the search, because it takes the farthest large plane
     // (a search for the largest would take the top for the belt).
-    let big = "--length-mm 600 --width-mm 440 --yaw-deg 1";
+    let big = &SynthOptions {
+        length_mm: 600.0,
+        width_mm: 440.0,
+        yaw_deg: 1.0,
+        ..SynthOptions::default()
+    };
     let error = |got: Option<[f64; 3]>| {
         got.map(|g| {
             (g[0] - 600.0)

@@ -3,23 +3,23 @@
 //! frames that must be refused; the grid outlier removal against the k-d tree; and the
 //! `measure` command's outputs and determinism.
 
+mod support;
+
 use std::collections::HashSet;
 
+use treadgauge::camera::Mode;
 use treadgauge::frame::DepthFrame;
 use treadgauge::measure::deproject::DisparityModel;
 use treadgauge::measure::{Flags, MeasureConfig, Measurement, Measurer, SorMethod};
-use treadgauge::synth::{self, SynthOptions};
+use treadgauge::synth::SynthOptions;
 
 const BIG: (f64, f64) = (200.28, 150.17);
 const ALIQUOT: (f64, f64) = (150.17, 37.00);
 const THICKNESS: f64 = 25.98;
 
 /// A static synthetic scene rendered to one depth frame.
-fn scene(args: &str) -> (SynthOptions, DepthFrame) {
-    let opts = SynthOptions::parse_from(std::iter::once("unused").chain(args.split_whitespace()))
-        .expect("options");
-    let (layout, debris) = opts.layout().expect("layout");
-    let (_, _, depth) = synth::render_frame(&opts, &layout, &debris, 0);
+fn scene(opts: SynthOptions) -> (SynthOptions, DepthFrame) {
+    let depth = support::render_first_frame(&opts);
     (opts, depth)
 }
 
@@ -65,7 +65,7 @@ impl Errors {
 }
 
 /// Measures the piece over seeds, yaws and tilts (up to 5°) at a resolution.
-fn sweep(mode: &str, piece: (f64, f64), seeds: u64, yaws: &[f64], snap: bool) -> (Errors, usize) {
+fn sweep(mode: Mode, piece: (f64, f64), seeds: u64, yaws: &[f64], snap: bool) -> (Errors, usize) {
     let mut errors = Errors::default();
     let mut invalid = 0;
     for seed in 0..seeds {
@@ -73,12 +73,18 @@ fn sweep(mode: &str, piece: (f64, f64), seeds: u64, yaws: &[f64], snap: bool) ->
             let tilt_x = (seed % 6) as f64;
             let tilt_y = -(((seed + k as u64) % 4) as f64);
             let along = ((seed * 7) % 60) as f64 - 30.0;
-            let args = format!(
-                "--mode {mode} --seed {seed} --yaw-deg {yaw} --tilt-x-deg={tilt_x} --tilt-y-deg={tilt_y} --along-mm={along} \
-                 --length-mm {} --width-mm {} --thickness-mm {THICKNESS}",
-                piece.0, piece.1
-            );
-            let (opts, depth) = scene(&args);
+            let (opts, depth) = scene(SynthOptions {
+                mode,
+                seed,
+                yaw_deg: yaw,
+                tilt_x_deg: tilt_x,
+                tilt_y_deg: tilt_y,
+                along_mm: along,
+                length_mm: piece.0,
+                width_mm: piece.1,
+                thickness_mm: THICKNESS,
+                ..SynthOptions::default()
+            });
             let config = if snap {
                 config_for(&opts)
             } else {
@@ -99,7 +105,7 @@ fn sweep(mode: &str, piece: (f64, f64), seeds: u64, yaws: &[f64], snap: bool) ->
 const YAWS: [f64; 7] = [-30.0, -17.0, -6.0, 0.0, 4.0, 15.0, 30.0];
 
 fn check_640(piece: (f64, f64), label: &str) {
-    let (errors, invalid) = sweep("640x480", piece, 20, &YAWS, true);
+    let (errors, invalid) = sweep(Mode::Vga, piece, 20, &YAWS, true);
     errors.print(label);
     assert_eq!(invalid, 0, "every frame of a whole piece is measured");
     for k in 0..2 {
@@ -133,7 +139,7 @@ fn accuracy_1280_is_tighter() {
         let mut all = Errors::default();
         for seed in 0..20u64 {
             let yaw = -30.0 + 60.0 * seed as f64 / 19.0;
-            let (e, invalid) = sweep_one("1280x1024", piece, seed, yaw);
+            let (e, invalid) = sweep_one(Mode::Sxga, piece, seed, yaw);
             assert_eq!(invalid, 0);
             all.0.extend(e.0);
         }
@@ -153,15 +159,18 @@ fn accuracy_1280_is_tighter() {
     }
 }
 
-fn sweep_one(mode: &str, piece: (f64, f64), seed: u64, yaw: f64) -> (Errors, usize) {
+fn sweep_one(mode: Mode, piece: (f64, f64), seed: u64, yaw: f64) -> (Errors, usize) {
     let mut e = Errors::default();
-    let args = format!(
-        "--mode {mode} --seed {seed} --yaw-deg={yaw} --tilt-x-deg={} --tilt-y-deg=-1 --length-mm {} --width-mm {}",
-        seed % 6,
-        piece.0,
-        piece.1
-    );
-    let (opts, depth) = scene(&args);
+    let (opts, depth) = scene(SynthOptions {
+        mode,
+        seed,
+        yaw_deg: yaw,
+        tilt_x_deg: (seed % 6) as f64,
+        tilt_y_deg: -1.0,
+        length_mm: piece.0,
+        width_mm: piece.1,
+        ..SynthOptions::default()
+    });
     let m = measure(&opts, &depth, config_for(&opts));
     match (m.length_mm, m.width_mm, m.thickness_mm) {
         (Some(l), Some(w), Some(t)) if m.valid => {
@@ -174,7 +183,7 @@ fn sweep_one(mode: &str, piece: (f64, f64), seed: u64, yaw: f64) -> (Errors, usi
 
 #[test]
 fn thickness_without_the_disparity_model_still_meets_the_bound() {
-    let (errors, invalid) = sweep("640x480", ALIQUOT, 20, &[-20.0, 0.0, 11.0], false);
+    let (errors, invalid) = sweep(Mode::Vga, ALIQUOT, 20, &[-20.0, 0.0, 11.0], false);
     errors.print("640x480 aliquot, no snapping");
     assert_eq!(invalid, 0);
     let (mean, _, _) = errors.stats(2);
@@ -189,9 +198,11 @@ fn edges_remove_the_footprint_bias_of_the_filtered_outline() {
         let mut edge = Vec::new();
         let mut outline = Vec::new();
         for seed in 0..6 {
-            let (opts, depth) = scene(&format!(
-                "--seed {seed} --yaw-deg={yaw} --length-mm 150.17 --width-mm 37"
-            ));
+            let (opts, depth) = scene(SynthOptions {
+                seed,
+                yaw_deg: yaw,
+                ..support::aliquot()
+            });
             let m = measure(&opts, &depth, config_for(&opts));
             let rect = m.min_area_rect_mm.expect("outline rectangle");
             edge.push(m.length_mm.expect("length") - ALIQUOT.0);
@@ -228,17 +239,30 @@ fn expect_invalid(depth: &DepthFrame, opts: &SynthOptions, flag: u16, what: &str
 
 #[test]
 fn frames_that_must_not_be_measured_as_whole() {
-    let (opts, empty) = scene("--pieces 0 --debris 20");
+    let (opts, empty) = scene(SynthOptions {
+        pieces: 0,
+        debris: 20,
+        ..SynthOptions::default()
+    });
     expect_invalid(&empty, &opts, Flags::NO_PIECE, "empty belt with debris");
 
     let mut zeros = empty.clone();
     zeros.data.iter_mut().for_each(|d| *d = 0);
     expect_invalid(&zeros, &opts, Flags::NO_BELT, "all-zero frame");
 
-    let (opts, two) = scene("--pieces 2 --length-mm 120 --width-mm 40 --seed 3");
+    let (opts, two) = scene(SynthOptions {
+        pieces: 2,
+        length_mm: 120.0,
+        width_mm: 40.0,
+        seed: 3,
+        ..SynthOptions::default()
+    });
     expect_invalid(&two, &opts, Flags::SEVERAL_PIECES, "two pieces");
 
-    let (opts, cut) = scene("--along-mm 330");
+    let (opts, cut) = scene(SynthOptions {
+        along_mm: 330.0,
+        ..SynthOptions::default()
+    });
     expect_invalid(
         &cut,
         &opts,
@@ -247,7 +271,10 @@ fn frames_that_must_not_be_measured_as_whole() {
     );
 
     // A frame of another size than the camera model is refused, not indexed out of bounds.
-    let (opts, _) = scene("--pieces 0");
+    let (opts, _) = scene(SynthOptions {
+        pieces: 0,
+        ..SynthOptions::default()
+    });
     let small = DepthFrame {
         width: 10,
         height: 10,
@@ -261,7 +288,7 @@ fn frames_that_must_not_be_measured_as_whole() {
 
 #[test]
 fn roi_cuts_a_piece_and_excludes_another() {
-    let (opts, depth) = scene("--length-mm 150.17 --width-mm 37");
+    let (opts, depth) = scene(support::aliquot());
     // An ROI through the piece: partly out of view.
     let config = MeasureConfig {
         roi: Some(treadgauge::measure::segment::RoiShape::Rect {
@@ -297,13 +324,29 @@ fn grid_outlier_removal_keeps_the_same_points_as_the_kdtree() {
     let mut total = 0usize;
     let mut differ = 0usize;
     for (args, _) in [
-        ("--yaw-deg 17 --seed 1", "640 big"),
         (
-            "--yaw-deg -9 --seed 2 --length-mm 150.17 --width-mm 37",
+            SynthOptions {
+                yaw_deg: 17.0,
+                seed: 1,
+                ..SynthOptions::default()
+            },
+            "640 big",
+        ),
+        (
+            SynthOptions {
+                yaw_deg: -9.0,
+                seed: 2,
+                ..support::aliquot()
+            },
             "640 aliquot",
         ),
         (
-            "--mode 1280x1024 --yaw-deg 23 --seed 3 --length-mm 150.17 --width-mm 37",
+            SynthOptions {
+                mode: Mode::Sxga,
+                yaw_deg: 23.0,
+                seed: 3,
+                ..support::aliquot()
+            },
             "1280 aliquot",
         ),
     ] {

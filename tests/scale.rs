@@ -1,36 +1,46 @@
 //! check-scale recovers an injected 1 % depth-scale error from gauge blocks to 0.05 %, and the
 //! correction brings the measurement back within its bounds.
 
+mod support;
+
 use std::path::Path;
 
 use treadgauge::cli::check_scale::{CheckScaleOptions, run};
-use treadgauge::synth::{self, SynthOptions};
+use treadgauge::synth::SynthOptions;
 
-fn make(dir: &Path, name: &str, args: &str) -> std::path::PathBuf {
-    let out = dir.join(name);
-    let opts = SynthOptions::parse_from(std::iter::once("unused").chain(args.split_whitespace()))
-        .expect("options");
-    synth::generate(&SynthOptions {
-        out: out.clone(),
-        ..opts
-    })
-    .expect("generate");
-    out
+fn make(dir: &Path, name: &str, scene: SynthOptions) -> std::path::PathBuf {
+    support::write_recording(dir, name, support::depth_only(scene)).0
 }
 
 #[test]
 fn recovers_a_one_percent_scale_error_and_corrects_the_measurement() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let block = "--length-mm 100 --width-mm 100 --depth-scale 1.01 --frames 10 --unit-mm 0.1 --no-color --compression fast";
+    let block = SynthOptions {
+        length_mm: 100.0,
+        width_mm: 100.0,
+        depth_scale: 1.01,
+        frames: Some(10),
+        unit_mm: 0.1,
+        ..SynthOptions::default()
+    };
     let first = make(
         dir.path(),
         "block25",
-        &format!("{block} --thickness-mm 25 --yaw-deg 8"),
+        SynthOptions {
+            thickness_mm: 25.0,
+            yaw_deg: 8.0,
+            ..block.clone()
+        },
     );
     let second = make(
         dir.path(),
         "block50",
-        &format!("{block} --thickness-mm 50 --yaw-deg -5 --seed 2"),
+        SynthOptions {
+            thickness_mm: 50.0,
+            yaw_deg: -5.0,
+            seed: 2,
+            ..block
+        },
     );
     let options = CheckScaleOptions {
         recording: first,
@@ -65,7 +75,12 @@ fn recovers_a_one_percent_scale_error_and_corrects_the_measurement() {
     let piece = make(
         dir.path(),
         "aliquot",
-        "--length-mm 150.17 --width-mm 37 --depth-scale 1.01 --frames 6 --yaw-deg 9 --no-color --compression fast",
+        SynthOptions {
+            depth_scale: 1.01,
+            frames: Some(6),
+            yaw_deg: 9.0,
+            ..support::aliquot()
+        },
     );
     let measure = |scale: f64| {
         let mut options = treadgauge::cli::measure::MeasureOptions::for_recording(&piece, None);

@@ -4,19 +4,14 @@
 
 use std::collections::BTreeSet;
 
+mod support;
+
 use nalgebra::Vector3;
-use treadgauge::recording::Recording;
+use treadgauge::recording::{PngCompression, Recording};
 use treadgauge::synth::sensor::{PixelKind, Rendered};
-use treadgauge::synth::{self, SynthOptions};
+use treadgauge::synth::{self, ProjectorSide, SynthOptions};
 
-fn options(args: &[&str]) -> SynthOptions {
-    let mut all = vec!["unused-out"];
-    all.extend_from_slice(args);
-    SynthOptions::parse_from(all).expect("valid options")
-}
-
-fn render(args: &[&str]) -> (SynthOptions, Rendered) {
-    let opts = options(args);
+fn render(opts: SynthOptions) -> (SynthOptions, Rendered) {
     let (layout, debris) = opts.layout().expect("layout");
     let (rendered, _, _) = synth::render_frame(&opts, &layout, &debris, 0);
     (opts, rendered)
@@ -29,15 +24,13 @@ fn ray(opts: &SynthOptions, x: usize, y: usize) -> Vector3<f64> {
 
 #[test]
 fn noise_free_top_depth_equals_the_exact_ray_cast() {
-    let (opts, out) = render(&[
-        "--ideal",
-        "--unit-mm",
-        "0.1",
-        "--yaw-deg",
-        "12",
-        "--tilt-x-deg",
-        "4",
-    ]);
+    let (opts, out) = render(SynthOptions {
+        ideal: true,
+        unit_mm: 0.1,
+        yaw_deg: 12.0,
+        tilt_x_deg: 4.0,
+        ..SynthOptions::default()
+    });
     let belt = opts.belt();
     let (w, h) = opts.mode.size();
     let mut top_pixels = 0;
@@ -70,19 +63,15 @@ fn noise_free_top_depth_equals_the_exact_ray_cast() {
 
 #[test]
 fn disparity_quantisation_step_matches_z2_over_fb8() {
-    let args = [
-        "--pieces",
-        "0",
-        "--disparity-noise-px",
-        "0",
-        "--dropout",
-        "0",
-        "--unit-mm",
-        "0.1",
-        "--tilt-x-deg",
-        "6",
-    ];
-    let (opts, out) = render(&args);
+    let args = SynthOptions {
+        pieces: 0,
+        disparity_noise_px: 0.0,
+        dropout: 0.0,
+        unit_mm: 0.1,
+        tilt_x_deg: 6.0,
+        ..SynthOptions::default()
+    };
+    let (opts, out) = render(args.clone());
     let k = opts.mode.intrinsics(opts.hfov_deg);
     let levels: BTreeSet<u16> = out.depth.iter().copied().filter(|&d| d != 0).collect();
     let levels: Vec<f64> = levels.into_iter().map(|d| f64::from(d) * 0.1).collect();
@@ -105,9 +94,11 @@ fn disparity_quantisation_step_matches_z2_over_fb8() {
     assert!((1.40..1.45).contains(&at_700), "{at_700}");
 
     // Without quantisation the same belt takes every 0.1 mm value: the steps came from it.
-    let mut unquantised = args.to_vec();
-    unquantised.extend(["--subpixel", "0"]);
-    let (_, smooth) = render(&unquantised);
+    let unquantised = SynthOptions {
+        subpixel: 0,
+        ..args
+    };
+    let (_, smooth) = render(unquantised);
     let smooth_levels: BTreeSet<u16> = smooth.depth.iter().copied().filter(|&d| d != 0).collect();
     assert!(
         smooth_levels.len() > 10 * levels.len(),
@@ -119,22 +110,16 @@ fn disparity_quantisation_step_matches_z2_over_fb8() {
 
 #[test]
 fn disparity_noise_has_the_modelled_depth_spread() {
-    let (opts, out) = render(&[
-        "--pieces",
-        "0",
-        "--disparity-noise-px",
-        "0.1",
-        "--subpixel",
-        "0",
-        "--dropout",
-        "0",
-        "--unit-mm",
-        "0.1",
-        "--tilt-x-deg",
-        "0",
-        "--tilt-y-deg",
-        "0",
-    ]);
+    let (opts, out) = render(SynthOptions {
+        pieces: 0,
+        disparity_noise_px: 0.1,
+        subpixel: 0,
+        dropout: 0.0,
+        unit_mm: 0.1,
+        tilt_x_deg: 0.0,
+        tilt_y_deg: 0.0,
+        ..SynthOptions::default()
+    });
     let k = opts.mode.intrinsics(opts.hfov_deg);
     let errors: Vec<f64> = out
         .depth
@@ -186,8 +171,15 @@ fn edge_band(out: &Rendered, w: usize, h: usize) -> Vec<bool> {
 #[test]
 #[allow(clippy::needless_range_loop)] // parallel per-pixel arrays are clearer indexed
 fn artefacts_occur_where_the_model_puts_them() {
-    for projector in ["right", "left"] {
-        let (opts, out) = render(&["--yaw-deg", "20", "--projector", projector]);
+    for (projector, side) in [
+        ("right", ProjectorSide::Right),
+        ("left", ProjectorSide::Left),
+    ] {
+        let (opts, out) = render(SynthOptions {
+            yaw_deg: 20.0,
+            projector: side,
+            ..SynthOptions::default()
+        });
         let (w, h) = (opts.mode.size().0 as usize, opts.mode.size().1 as usize);
         let band = edge_band(&out, w, h);
         let (mut band_holes, mut band_total, mut far_holes, mut far_total) = (0, 0, 0, 0);
@@ -258,19 +250,15 @@ fn same_seed_same_recording_other_seed_other_noise() {
     let dirs: Vec<_> = (0..3)
         .map(|_| tempfile::tempdir().expect("tempdir"))
         .collect();
-    for (dir, seed) in dirs.iter().zip(["5", "5", "6"]) {
-        let out = dir.path().join("rec");
-        let opts = options(&[
-            "--frames",
-            "2",
-            "--seed",
+    for (dir, seed) in dirs.iter().zip([5, 5, 6]) {
+        let opts = SynthOptions {
+            frames: Some(2),
             seed,
-            "--debris",
-            "5",
-            "--compression",
-            "fast",
-        ]);
-        synth::generate(&SynthOptions { out, ..opts }).expect("generate");
+            debris: 5,
+            compression: PngCompression::Fast,
+            ..SynthOptions::default()
+        };
+        support::write_recording(dir.path(), "rec", opts);
     }
     let depth = |dir: &tempfile::TempDir| -> Vec<Vec<u16>> {
         let rec = Recording::open(dir.path().join("rec")).expect("open");
@@ -293,32 +281,16 @@ fn same_seed_same_recording_other_seed_other_noise() {
 #[test]
 fn conveyor_carries_pieces_through_the_view_with_truth() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let out = dir.path().join("belt");
-    let opts = options(&[
-        "--conveyor",
-        "--fps",
-        "10",
-        "--speed-mm-s",
-        "500",
-        "--pieces",
-        "3",
-        "--gap-mm",
-        "500",
-        "--length-mm",
-        "150.17",
-        "--width-mm",
-        "37",
-        "--reject-every",
-        "3",
-        "--no-color",
-        "--compression",
-        "fast",
-    ]);
-    let summary = synth::generate(&SynthOptions {
-        out: out.clone(),
-        ..opts
-    })
-    .expect("generate");
+    let opts = support::depth_only(SynthOptions {
+        conveyor: true,
+        fps: 10.0,
+        speed_mm_s: 500.0,
+        pieces: 3,
+        gap_mm: 500.0,
+        reject_every: 3,
+        ..support::aliquot()
+    });
+    let (out, summary) = support::write_recording(dir.path(), "belt", opts);
     let rec = Recording::open(&out).expect("open");
     let extra = &rec.manifest().extra;
     let pieces = extra["pieces"].as_array().expect("pieces");
@@ -382,18 +354,14 @@ fn conveyor_carries_pieces_through_the_view_with_truth() {
 
 #[test]
 fn several_pieces_and_debris_in_a_static_scene() {
-    let opts = options(&[
-        "--pieces",
-        "2",
-        "--length-mm",
-        "120",
-        "--width-mm",
-        "40",
-        "--debris",
-        "30",
-        "--seed",
-        "3",
-    ]);
+    let opts = SynthOptions {
+        pieces: 2,
+        length_mm: 120.0,
+        width_mm: 40.0,
+        debris: 30,
+        seed: 3,
+        ..SynthOptions::default()
+    };
     let (layout, debris) = opts.layout().expect("layout");
     let (rendered, truth, _) = synth::render_frame(&opts, &layout, &debris, 0);
     assert_eq!(truth.visible.len(), 2);
@@ -413,18 +381,13 @@ fn several_pieces_and_debris_in_a_static_scene() {
 fn preview_is_a_false_colour_png() {
     let dir = tempfile::tempdir().expect("tempdir");
     let preview = dir.path().join("preview.png");
-    let opts = options(&[
-        "--frames",
-        "1",
-        "--no-color",
-        "--preview",
-        preview.to_str().expect("utf-8"),
-    ]);
-    synth::generate(&SynthOptions {
-        out: dir.path().join("rec"),
-        ..opts
-    })
-    .expect("generate");
+    let opts = SynthOptions {
+        frames: Some(1),
+        no_color: true,
+        preview: Some(preview.clone()),
+        ..SynthOptions::default()
+    };
+    support::write_recording(dir.path(), "rec", opts);
     let decoded = image::open(&preview).expect("decodes").into_rgb8();
     assert_eq!(decoded.dimensions(), (640, 480));
     let rec = Recording::open(dir.path().join("rec")).expect("open");
@@ -450,18 +413,49 @@ fn preview_is_a_false_colour_png() {
 
 #[test]
 fn bad_options_are_named() {
+    let default = SynthOptions::default;
     for (args, option) in [
-        (vec!["--dropout", "2"], "--dropout"),
-        (vec!["--unit-mm", "0.5"], "--unit-mm"),
-        (vec!["--distance-mm=-1"], "--distance-mm"),
-        (vec!["--conveyor", "--pieces", "0"], "--pieces"),
-        (vec!["--pieces", "40"], "--pieces"),
+        (
+            SynthOptions {
+                dropout: 2.0,
+                ..default()
+            },
+            "--dropout",
+        ),
+        (
+            SynthOptions {
+                unit_mm: 0.5,
+                ..default()
+            },
+            "--unit-mm",
+        ),
+        (
+            SynthOptions {
+                distance_mm: -1.0,
+                ..default()
+            },
+            "--distance-mm",
+        ),
+        (
+            SynthOptions {
+                conveyor: true,
+                pieces: 0,
+                ..default()
+            },
+            "--pieces",
+        ),
+        (
+            SynthOptions {
+                pieces: 40,
+                ..default()
+            },
+            "--pieces",
+        ),
     ] {
         let dir = tempfile::tempdir().expect("tempdir");
-        let opts = options(&args);
         let err = synth::generate(&SynthOptions {
             out: dir.path().join("rec"),
-            ..opts
+            ..args.clone()
         })
         .expect_err("rejected");
         assert!(err.to_string().starts_with(option), "{args:?}: {err}");
@@ -477,12 +471,15 @@ fn bundled_demo_is_what_synth_makes() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let bundled = Recording::open(root.join("tests/data/demo")).expect("the bundled demo opens");
     let dir = tempfile::tempdir().expect("tempdir");
-    let opts = options(&DEMO_ARGS.split_whitespace().collect::<Vec<_>>());
-    synth::generate(&SynthOptions {
-        out: dir.path().join("demo"),
-        ..opts
-    })
-    .expect("generate");
+    // Through the command line, as the README gives the command.
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_treadgauge"))
+        .arg("synth")
+        .arg(dir.path().join("demo"))
+        .args(DEMO_ARGS.split_whitespace())
+        .stdout(std::process::Stdio::null())
+        .status()
+        .expect("run synth");
+    assert!(status.success(), "synth {DEMO_ARGS}");
     let fresh = Recording::open(dir.path().join("demo")).expect("open");
     assert_eq!(bundled.manifest(), fresh.manifest());
     let read = |rec: &Recording| -> Vec<(u64, Vec<String>, Vec<u16>)> {

@@ -1,27 +1,40 @@
-//! `treadgauge fov`: what the camera covers at a mounting distance (paper Eq. 11), the size of
+//! The figures behind `treadgauge fov`: what the camera covers at a mounting distance (paper Eq. 11), the size of
 //! one pixel on the belt and the depth quantisation step there, so that a line engineer can
 //! choose the mounting height for a piece size.
 
 use crate::camera::{ASTRA_HFOV_DEG, Mode};
 
-/// Options of `treadgauge fov`.
-#[derive(Debug, Clone, clap::Args)]
+/// The Astra Pro's projector–camera baseline, mm: `fov`'s default.
+pub const ASTRA_BASELINE_MM: f64 = 75.0;
+/// The Astra Pro's disparity steps per pixel: `fov`'s default.
+pub const ASTRA_SUBPIXEL: u32 = 8;
+
+/// A camera mounted over the belt: what [`coverage`] needs.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FovOptions {
     /// Perpendicular distance from the camera to the belt, mm.
-    #[arg(long)]
     pub distance: f64,
     /// Depth mode.
-    #[arg(long, value_enum, default_value = "640x480")]
     pub mode: Mode,
     /// Horizontal field of view, degrees.
-    #[arg(long, default_value_t = ASTRA_HFOV_DEG)]
     pub hfov_deg: f64,
     /// Projector–camera baseline, mm.
-    #[arg(long, default_value_t = 75.0)]
     pub baseline_mm: f64,
     /// Disparity steps per pixel.
-    #[arg(long, default_value_t = 8)]
     pub subpixel: u32,
+}
+
+impl FovOptions {
+    /// An Astra Pro in its 640×480 mode at `distance` mm.
+    pub fn astra_at(distance: f64) -> Self {
+        Self {
+            distance,
+            mode: Mode::Vga,
+            hfov_deg: ASTRA_HFOV_DEG,
+            baseline_mm: ASTRA_BASELINE_MM,
+            subpixel: ASTRA_SUBPIXEL,
+        }
+    }
 }
 
 /// The figures `fov` prints.

@@ -10,6 +10,7 @@ pub mod live;
 mod mode;
 pub mod openni;
 pub mod pairing;
+pub mod recorder;
 pub mod replay;
 pub mod uvc;
 

@@ -9,14 +9,12 @@ use crate::frame::Intrinsics;
 pub const ASTRA_HFOV_DEG: f64 = 58.4;
 
 /// Depth modes of the Astra Pro.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
 pub enum Mode {
     /// 640×480 at up to 30 fps.
-    #[value(name = "640x480")]
     #[serde(rename = "640x480")]
     Vga,
     /// 1280×1024 at up to 7 fps on the real sensor.
-    #[value(name = "1280x1024")]
     #[serde(rename = "1280x1024")]
     Sxga,
 }

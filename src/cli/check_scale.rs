@@ -6,6 +6,8 @@
 use std::path::PathBuf;
 
 use crate::cli::measure::MeasureError;
+pub use crate::eval::scale::{BlockReading, ScaleCorrection};
+use crate::eval::scale::{fit_correction, median};
 use crate::measure::{MeasureConfig, Measurer};
 use crate::recording::Recording;
 
@@ -29,38 +31,6 @@ pub struct CheckScaleOptions {
     /// Write the correction as a `[measure]` TOML fragment here.
     #[arg(long)]
     pub out: Option<PathBuf>,
-}
-
-/// One block's measurements.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BlockReading {
-    /// True thickness, mm.
-    pub true_mm: f64,
-    /// Median measured thickness, mm.
-    pub measured_mm: f64,
-    /// Frames measured valid.
-    pub frames: usize,
-    /// Median belt distance along its normal, mm.
-    pub belt_mm: f64,
-}
-
-/// The derived correction.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ScaleCorrection {
-    /// Reported / true depth.
-    pub depth_scale: f64,
-    /// Reported − scale × true depth, mm (0 without a known belt distance).
-    pub depth_offset_mm: f64,
-    /// The readings it rests on.
-    pub blocks: Vec<BlockReading>,
-}
-
-fn median(mut v: Vec<f64>) -> Option<f64> {
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_by(f64::total_cmp);
-    Some(v[v.len() / 2])
 }
 
 /// Measures one block recording: from the raw depth (`scale = None`), or with depth snapped
@@ -119,14 +89,6 @@ pub fn read_block(
     }
 }
 
-fn fit_scale(blocks: &[BlockReading]) -> f64 {
-    blocks
-        .iter()
-        .map(|b| b.measured_mm * b.true_mm)
-        .sum::<f64>()
-        / blocks.iter().map(|b| b.true_mm * b.true_mm).sum::<f64>()
-}
-
 /// Runs `check-scale`: reads the blocks, fits the scale (through the origin, least squares
 /// over the blocks) and the offset, prints the result and writes the fragment.
 pub fn run(options: &CheckScaleOptions) -> Result<ScaleCorrection, MeasureError> {
@@ -140,16 +102,7 @@ pub fn run(options: &CheckScaleOptions) -> Result<ScaleCorrection, MeasureError>
             .map(|(path, mm)| read_block(path, *mm, scale))
             .collect()
     };
-    let blocks = read_all(None)?;
-    let depth_scale = fit_scale(&blocks);
-    let depth_offset_mm = options
-        .belt_distance_mm
-        .map_or(0.0, |d| blocks[0].belt_mm - depth_scale * d);
-    let correction = ScaleCorrection {
-        depth_scale,
-        depth_offset_mm,
-        blocks,
-    };
+    let correction = fit_correction(read_all(None)?, options.belt_distance_mm);
     for b in &correction.blocks {
         println!(
             "block {:.3} mm: measured {:.3} mm over {} frames (scale {:.5}), belt at {:.2} mm",

@@ -2,9 +2,22 @@
 //! depth statistics and ground truth — computed in one streaming pass.
 
 use std::fmt;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use crate::recording::{Recording, RecordingError, TRUTH_COLUMNS};
+
+/// Options of `treadgauge info`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct InfoArgs {
+    /// The recording directory.
+    pub recording: PathBuf,
+}
+
+/// Prints the summary of the recording.
+pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
+    print!("{}", inspect(&args.recording)?);
+    Ok(())
+}
 
 /// Everything `info` reports.
 #[derive(Debug, Clone)]

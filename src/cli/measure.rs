@@ -16,7 +16,7 @@ use crate::measure::segment::RoiShape;
 use crate::measure::{
     Detail, MeasureConfig, MeasureConfigError, Measurement, Measurer, SorMethod, StageTimes,
 };
-use crate::recording::{Recording, RecordingError, TRUTH_COLUMNS};
+use crate::recording::{IndexEntry, RecordedFrame, Recording, RecordingError, TRUTH_COLUMNS};
 use crate::verdict::{Recipe, Verdict, judge_piece};
 
 /// Options of `treadgauge measure`.
@@ -308,75 +308,55 @@ fn sensor_from_manifest(recording: &Recording) -> Option<DisparityModel> {
 /// Runs `measure` over a recording, writing lines to `out`.
 pub fn run(options: &MeasureOptions, out: &mut dyn Write) -> Result<MeasureSummary, MeasureError> {
     let recording = Recording::open(&options.recording)?;
-    let recipe: Option<Recipe> = options.recipe.as_deref().map(load_recipe).transpose()?;
-    let intrinsics = match &options.calibration {
-        Some(path) => {
-            CalibrationFile::load(path)?.depth_intrinsics(path, &recording.intrinsics())?
-        }
-        None => recording.intrinsics(),
-    };
-    let mut measurer = Measurer::new(&intrinsics, measure_config(&recording, options))?;
-    let truth_columns: Vec<Option<usize>> =
-        TRUTH_COLUMNS.iter().map(|c| recording.column(c)).collect();
+    let mut session = Session::open(options, &recording)?;
     if let Some(dir) = &options.dump {
         std::fs::create_dir_all(dir).map_err(|source| MeasureError::Output {
             path: dir.clone(),
             source,
         })?;
     }
-    let write_err = |source| MeasureError::Output {
+    if !options.json {
+        let with_truth = session.truth_columns.iter().all(Option::is_some);
+        writeln!(out, "{}", table_header(with_truth)).map_err(stdout_error)?;
+    }
+    let mut pass = Pass::default();
+    for item in recording.frames()? {
+        pass.total += 1;
+        match item {
+            Ok(frame) => session.measure_frame(frame, &mut pass, out)?,
+            Err(err) => {
+                pass.summary.damaged += 1;
+                eprintln!("treadgauge: skipping a frame: {err}");
+                pass.first_damage.get_or_insert(err.to_string());
+            }
+        }
+    }
+    pass.finish(options, out)
+}
+
+fn stdout_error(source: std::io::Error) -> MeasureError {
+    MeasureError::Output {
         path: PathBuf::from("standard output"),
         source,
-    };
-    let mut summary = MeasureSummary::default();
-    let mut reasons: std::collections::BTreeMap<&'static str, usize> = Default::default();
-    let mut report_source: Option<(DepthFrame, Measurement, Detail, Option<Verdict>)> = None;
-    let mut first_damage = None;
-    let mut total = 0;
-    if !options.json {
-        writeln!(
-            out,
-            "{}",
-            table_header(truth_columns.iter().all(Option::is_some))
-        )
-        .map_err(write_err)?;
     }
-    for item in recording.frames()? {
-        total += 1;
-        let frame = match item {
-            Ok(frame) => frame,
-            Err(err) => {
-                summary.damaged += 1;
-                eprintln!("treadgauge: skipping a frame: {err}");
-                first_damage.get_or_insert(err.to_string());
-                continue;
-            }
-        };
-        let truth = match truth_columns
-            .iter()
-            .map(|c| frame.entry.meta(*c).and_then(|v| v.parse::<f64>().ok()))
-            .collect::<Vec<_>>()
-            .as_slice()
-        {
-            [Some(l), Some(w), Some(t)] => Some(Truth {
-                length_mm: *l,
-                width_mm: *w,
-                thickness_mm: *t,
-            }),
-            _ => None,
-        };
-        let want_detail =
-            options.dump.is_some() || (options.report.is_some() && report_source.is_none());
-        let (m, detail) = if want_detail {
-            let (m, d) = measurer.measure_detailed(&frame.depth);
-            (m, Some(d))
-        } else {
-            (measurer.measure(&frame.depth), None)
-        };
-        let verdict = recipe
-            .as_ref()
-            .filter(|_| m.valid)
-            .map(|r| judge_piece(r, m.length_mm, m.width_mm, m.thickness_mm));
+}
+
+/// The frame `--report` pictures, kept until the end of the pass.
+type ReportSource = (DepthFrame, Measurement, Detail, Option<Verdict>);
+
+/// What one pass over the recording gathers.
+#[derive(Default)]
+struct Pass {
+    summary: MeasureSummary,
+    reasons: std::collections::BTreeMap<&'static str, usize>,
+    report_source: Option<ReportSource>,
+    first_damage: Option<String>,
+    total: usize,
+}
+
+impl Pass {
+    fn tally(&mut self, m: &Measurement, verdict: Option<&Verdict>, truth: Option<&Truth>) {
+        let summary = &mut self.summary;
         summary.frames += 1;
         summary.times_us.push(m.times.total_us);
         if m.valid {
@@ -388,7 +368,7 @@ pub fn run(options: &MeasureOptions, out: &mut dyn Write) -> Result<MeasureSumma
             }
         } else {
             for name in m.flags.names() {
-                *reasons.entry(name).or_default() += 1;
+                *self.reasons.entry(name).or_default() += 1;
             }
         }
         if let Some(t) = truth {
@@ -399,103 +379,187 @@ pub fn run(options: &MeasureOptions, out: &mut dyn Write) -> Result<MeasureSumma
                 summary.thickness.errors.push(th - t.thickness_mm);
             }
         }
-        if options.json {
-            let record = FrameRecord {
-                frame: frame.entry.index,
-                timestamp_us: frame.entry.timestamp_us,
-                valid: m.valid,
-                length_mm: m.length_mm,
-                width_mm: m.width_mm,
-                thickness_mm: m.thickness_mm,
-                pass: verdict.map(|v| v.pass),
-                grades: verdict.map(|v| Grades {
-                    length: v.length.grade,
-                    width: v.width.grade,
-                    thickness: v.thickness.grade,
-                }),
-                deviations_um: verdict.map(|v| {
-                    [
-                        v.length.deviation_um,
-                        v.width.deviation_um,
-                        v.thickness.deviation_um,
-                    ]
-                }),
-                deviations_cpct: verdict.map(|v| {
-                    [
-                        v.length.deviation_cpct,
-                        v.width.deviation_cpct,
-                        v.thickness.deviation_cpct,
-                    ]
-                }),
-                overall_grade: verdict.map(|v| v.overall_grade),
-                quality: m.quality,
-                flags: m.flags.names(),
-                plc_flags: m.flags.plc_bits(),
-                pieces_in_view: m.pieces_in_view,
-                yaw_deg: m.yaw_deg,
-                center_mm: m.center_mm,
-                top_tilt_deg: m.top_tilt_deg,
-                thickness_plane_offset_mm: m.thickness_plane_offset_mm,
-                min_area_rect_mm: m.min_area_rect_mm,
-                pca_box_mm: m.pca_box_mm,
-                counts: &m.counts,
-                truth,
-                elapsed_us: (!options.no_timings).then_some(m.times.total_us),
-                stages: (!options.no_timings).then_some(m.times),
-            };
-            let line =
-                serde_json::to_string(&record).map_err(|e| write_err(std::io::Error::other(e)))?;
-            writeln!(out, "{line}").map_err(write_err)?;
-        } else {
-            writeln!(
-                out,
-                "{}",
-                table_row(
-                    frame.entry.index,
-                    frame.entry.timestamp_us,
-                    &m,
-                    verdict.as_ref(),
-                    truth.as_ref(),
-                    options.no_timings
-                )
-            )
-            .map_err(write_err)?;
+    }
+
+    /// The summary, the report and the damage, once every frame is measured.
+    fn finish(
+        mut self,
+        options: &MeasureOptions,
+        out: &mut dyn Write,
+    ) -> Result<MeasureSummary, MeasureError> {
+        self.summary.invalid_reasons = self.reasons.into_iter().collect();
+        if !options.json {
+            write!(out, "{}", self.summary).map_err(stdout_error)?;
         }
+        if let Some(path) = &options.report {
+            match &self.report_source {
+                Some((depth, m, d, v)) => {
+                    crate::render::report::write_report(path, depth, m, d, v.as_ref())?
+                }
+                None => eprintln!(
+                    "treadgauge: no report written: no frame matched (--report-frame, or no valid measurement)"
+                ),
+            }
+        }
+        if let Some(first) = self.first_damage {
+            return Err(MeasureError::DamagedFrames {
+                failed: self.summary.damaged,
+                total: self.total,
+                first,
+            });
+        }
+        Ok(self.summary)
+    }
+}
+
+/// The options with what they load: the recipe, the measurer and the truth columns.
+struct Session<'a> {
+    options: &'a MeasureOptions,
+    recipe: Option<Recipe>,
+    measurer: Measurer,
+    truth_columns: Vec<Option<usize>>,
+}
+
+impl<'a> Session<'a> {
+    fn open(options: &'a MeasureOptions, recording: &Recording) -> Result<Self, MeasureError> {
+        let recipe: Option<Recipe> = options.recipe.as_deref().map(load_recipe).transpose()?;
+        let intrinsics = match &options.calibration {
+            Some(path) => {
+                CalibrationFile::load(path)?.depth_intrinsics(path, &recording.intrinsics())?
+            }
+            None => recording.intrinsics(),
+        };
+        let measurer = Measurer::new(&intrinsics, measure_config(recording, options))?;
+        let truth_columns = TRUTH_COLUMNS.iter().map(|c| recording.column(c)).collect();
+        Ok(Self {
+            options,
+            recipe,
+            measurer,
+            truth_columns,
+        })
+    }
+
+    fn truth(&self, entry: &IndexEntry) -> Option<Truth> {
+        match self
+            .truth_columns
+            .iter()
+            .map(|c| entry.meta(*c).and_then(|v| v.parse::<f64>().ok()))
+            .collect::<Vec<_>>()
+            .as_slice()
+        {
+            [Some(l), Some(w), Some(t)] => Some(Truth {
+                length_mm: *l,
+                width_mm: *w,
+                thickness_mm: *t,
+            }),
+            _ => None,
+        }
+    }
+
+    /// Measures, judges, tallies and writes one frame; dumps its clouds and keeps it for the
+    /// report where asked.
+    fn measure_frame(
+        &mut self,
+        frame: RecordedFrame,
+        pass: &mut Pass,
+        out: &mut dyn Write,
+    ) -> Result<(), MeasureError> {
+        let options = self.options;
+        let truth = self.truth(&frame.entry);
+        let want_detail =
+            options.dump.is_some() || (options.report.is_some() && pass.report_source.is_none());
+        let (m, detail) = if want_detail {
+            let (m, d) = self.measurer.measure_detailed(&frame.depth);
+            (m, Some(d))
+        } else {
+            (self.measurer.measure(&frame.depth), None)
+        };
+        let verdict = self
+            .recipe
+            .as_ref()
+            .filter(|_| m.valid)
+            .map(|r| judge_piece(r, m.length_mm, m.width_mm, m.thickness_mm));
+        pass.tally(&m, verdict.as_ref(), truth.as_ref());
+        let line = if options.json {
+            let record = frame_record(&frame.entry, &m, verdict, truth, options.no_timings);
+            serde_json::to_string(&record).map_err(|e| stdout_error(std::io::Error::other(e)))?
+        } else {
+            table_row(
+                frame.entry.index,
+                frame.entry.timestamp_us,
+                &m,
+                verdict.as_ref(),
+                truth.as_ref(),
+                options.no_timings,
+            )
+        };
+        writeln!(out, "{line}").map_err(stdout_error)?;
         if let (Some(dir), Some(d)) = (&options.dump, &detail) {
             dump(dir, frame.entry.index, d)?;
         }
-        if options.report.is_some() && report_source.is_none() {
+        if options.report.is_some() && pass.report_source.is_none() {
             let chosen = match options.report_frame {
                 Some(k) => k == frame.entry.index,
                 None => m.valid,
             };
             if chosen && let Some(d) = detail {
-                report_source = Some((frame.depth, m, d, verdict));
+                pass.report_source = Some((frame.depth, m, d, verdict));
             }
         }
+        Ok(())
     }
-    summary.invalid_reasons = reasons.into_iter().collect();
-    if !options.json {
-        write!(out, "{summary}").map_err(write_err)?;
+}
+
+fn frame_record<'a>(
+    entry: &IndexEntry,
+    m: &'a Measurement,
+    verdict: Option<Verdict>,
+    truth: Option<Truth>,
+    no_timings: bool,
+) -> FrameRecord<'a> {
+    FrameRecord {
+        frame: entry.index,
+        timestamp_us: entry.timestamp_us,
+        valid: m.valid,
+        length_mm: m.length_mm,
+        width_mm: m.width_mm,
+        thickness_mm: m.thickness_mm,
+        pass: verdict.map(|v| v.pass),
+        grades: verdict.map(|v| Grades {
+            length: v.length.grade,
+            width: v.width.grade,
+            thickness: v.thickness.grade,
+        }),
+        deviations_um: verdict.map(|v| {
+            [
+                v.length.deviation_um,
+                v.width.deviation_um,
+                v.thickness.deviation_um,
+            ]
+        }),
+        deviations_cpct: verdict.map(|v| {
+            [
+                v.length.deviation_cpct,
+                v.width.deviation_cpct,
+                v.thickness.deviation_cpct,
+            ]
+        }),
+        overall_grade: verdict.map(|v| v.overall_grade),
+        quality: m.quality,
+        flags: m.flags.names(),
+        plc_flags: m.flags.plc_bits(),
+        pieces_in_view: m.pieces_in_view,
+        yaw_deg: m.yaw_deg,
+        center_mm: m.center_mm,
+        top_tilt_deg: m.top_tilt_deg,
+        thickness_plane_offset_mm: m.thickness_plane_offset_mm,
+        min_area_rect_mm: m.min_area_rect_mm,
+        pca_box_mm: m.pca_box_mm,
+        counts: &m.counts,
+        truth,
+        elapsed_us: (!no_timings).then_some(m.times.total_us),
+        stages: (!no_timings).then_some(m.times),
     }
-    if let Some(path) = &options.report {
-        match &report_source {
-            Some((depth, m, d, v)) => {
-                crate::render::report::write_report(path, depth, m, d, v.as_ref())?
-            }
-            None => eprintln!(
-                "treadgauge: no report written: no frame matched (--report-frame, or no valid measurement)"
-            ),
-        }
-    }
-    if let Some(first) = first_damage {
-        return Err(MeasureError::DamagedFrames {
-            failed: summary.damaged,
-            total,
-            first,
-        });
-    }
-    Ok(summary)
 }
 
 fn dump(dir: &Path, index: u64, d: &Detail) -> Result<(), MeasureError> {
@@ -637,26 +701,5 @@ impl std::fmt::Display for MeasureSummary {
             writeln!(f, "{} frames could not be read", self.damaged)?;
         }
         Ok(())
-    }
-}
-
-/// `--sor grid|kdtree`; implemented here so that the measuring core stays free of clap.
-impl clap::ValueEnum for SorMethod {
-    fn value_variants<'a>() -> &'a [Self] {
-        &[SorMethod::Grid, SorMethod::Kdtree]
-    }
-
-    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
-        let (name, help) = match self {
-            SorMethod::Grid => (
-                "grid",
-                "Neighbours within a window of the pixel grid (fast; agrees with the k-d tree)",
-            ),
-            SorMethod::Kdtree => (
-                "kdtree",
-                "Neighbours from a k-d tree over all top points (the reference)",
-            ),
-        };
-        Some(clap::builder::PossibleValue::new(name).help(help))
     }
 }

@@ -1,4 +1,4 @@
-//! `treadgauge eval-denoise`: scores the statistical filter by PSNR (paper Eq. 7–8, Table 5–6).
+//! The denoising experiment behind `treadgauge eval-denoise`: scores the statistical filter by PSNR (paper Eq. 7–8, Table 5–6).
 //! The paper's noise types are added to a depth frame, the filter runs (outlier removal on the
 //! frame's cloud, Open3D's definition, with removed and empty pixels filled from the median of
 //! their kept neighbours), and PSNR is reported before and after. Where `synth` wrote the
@@ -10,22 +10,20 @@ use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Binomial, Distribution, Normal};
 
-use crate::eval::psnr::{psnr, quality_band};
+use crate::eval::psnr::psnr;
 use crate::frame::{DepthFrame, Intrinsics};
 use crate::measure::deproject::RayTable;
 use crate::measure::sor;
 use crate::recording::{Recording, RecordingError};
 
-/// Options of `treadgauge eval-denoise`.
-#[derive(Debug, Clone, clap::Args)]
+/// Which frame of which recording to score, and the seed of the added noise.
+#[derive(Debug, Clone, PartialEq)]
 pub struct EvalDenoiseOptions {
     /// The recording.
     pub recording: PathBuf,
-    /// The frame to use.
-    #[arg(long, default_value_t = 0)]
+    /// The frame to use (`eval-denoise` defaults to 0).
     pub frame: u64,
-    /// Seed of the added noise.
-    #[arg(long, default_value_t = 1)]
+    /// Seed of the added noise (`eval-denoise` defaults to 1).
     pub seed: u64,
 }
 
@@ -166,8 +164,19 @@ fn as_f64(v: &[u16]) -> Vec<f64> {
     v.iter().map(|&x| f64::from(x)).collect()
 }
 
-/// Runs the evaluation and prints the table.
-pub fn run(options: &EvalDenoiseOptions) -> Result<Vec<DenoiseRow>, RecordingError> {
+/// The outcome of [`evaluate`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct DenoiseReport {
+    /// Whether PSNR is taken against the noise-free depth (`synth --true-depth`) rather than
+    /// the recorded depth.
+    pub against_truth: bool,
+    /// One row per noise, in the table's order.
+    pub rows: Vec<DenoiseRow>,
+}
+
+/// Scores the filter on one frame: the sensor's own noise where the noise-free depth is
+/// recorded, then each of the paper's noise types added to the reference.
+pub fn evaluate(options: &EvalDenoiseOptions) -> Result<DenoiseReport, RecordingError> {
     let rec = Recording::open(&options.recording)?;
     let intrinsics = rec.intrinsics();
     let true_column = rec.column(crate::synth::TRUE_DEPTH_COLUMN);
@@ -214,30 +223,8 @@ pub fn run(options: &EvalDenoiseOptions) -> Result<Vec<DenoiseRow>, RecordingErr
             after_db: score(&filtered),
         });
     }
-    println!(
-        "eval-denoise {} frame {} (reference: {}; MAX = 65535)",
-        options.recording.display(),
-        options.frame,
-        if truth.is_some() {
-            "the noise-free depth"
-        } else {
-            "the recorded depth"
-        }
-    );
-    println!(
-        "{:<24} {:>20} {:>22}",
-        "noise", "PSNR noisy", "PSNR filtered"
-    );
-    for r in &rows {
-        let line = format!(
-            "{:<24} {:>8.2} dB {:<10} {:>8.2} dB {:<10}",
-            r.label,
-            r.before_db,
-            quality_band(r.before_db),
-            r.after_db,
-            quality_band(r.after_db)
-        );
-        println!("{}", line.trim_end());
-    }
-    Ok(rows)
+    Ok(DenoiseReport {
+        against_truth: truth.is_some(),
+        rows,
+    })
 }

@@ -1,5 +1,6 @@
-//! Evaluation of the sensor and its filters against references: PSNR and its bands, and the
-//! paper's denoising experiment.
+//! Evaluation of the sensor and its filters against references: PSNR and its bands, the
+//! paper's denoising experiment, and the depth scale correction from gauge blocks.
 
 pub mod denoise;
 pub mod psnr;
+pub mod scale;

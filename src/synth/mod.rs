@@ -15,7 +15,7 @@ use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
 use serde::Serialize;
 
-use crate::camera::{ASTRA_HFOV_DEG, Mode};
+use crate::camera::Mode;
 use crate::frame::{ColorFrame, DepthFrame, Intrinsics};
 use crate::recording::{
     ColorModel, DepthModel, DeviceInfo, Manifest, PngCompression, RecordingError, RecordingWriter,
@@ -28,7 +28,7 @@ use scene::BeltPose;
 use sensor::SensorModel;
 
 /// Which side of the IR camera the projector sits on; decides where the shadow falls.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ProjectorSide {
     /// Projector at +x (image right) of the IR camera: shadows fall left of blocks.
     Right,
@@ -36,174 +36,236 @@ pub enum ProjectorSide {
     Left,
 }
 
-/// PNG compression for the written images.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum CompressionArg {
-    /// Fast, larger files.
-    Fast,
-    /// The default balance.
-    Balanced,
-    /// Smallest files, slowest.
-    High,
+/// The default of every [`SynthOptions`] field that has one: the values `treadgauge synth`
+/// documents, written once for the library's `Default` and the command line.
+pub mod defaults {
+    use crate::camera::Mode;
+    use crate::recording::PngCompression;
+
+    use super::ProjectorSide;
+
+    /// Depth mode.
+    pub const MODE: Mode = Mode::Vga;
+    /// Frame rate, Hz.
+    pub const FPS: f64 = 30.0;
+    /// Seed of every random choice.
+    pub const SEED: u64 = 1;
+    /// Camera to belt, mm.
+    pub const DISTANCE_MM: f64 = 700.0;
+    /// Camera tilt about x, degrees.
+    pub const TILT_X_DEG: f64 = 2.0;
+    /// Camera tilt about y, degrees.
+    pub const TILT_Y_DEG: f64 = 1.0;
+    /// Belt direction against the image x axis, degrees.
+    pub const CAMERA_YAW_DEG: f64 = 0.0;
+    /// Horizontal field of view, degrees.
+    pub const HFOV_DEG: f64 = crate::camera::ASTRA_HFOV_DEG;
+    /// Piece length, mm.
+    pub const LENGTH_MM: f64 = 200.28;
+    /// Piece width, mm.
+    pub const WIDTH_MM: f64 = 150.17;
+    /// Piece thickness, mm.
+    pub const THICKNESS_MM: f64 = 25.98;
+    /// Piece yaw, degrees.
+    pub const YAW_DEG: f64 = 0.0;
+    /// Piece position along the belt, mm.
+    pub const ALONG_MM: f64 = 0.0;
+    /// Piece position across the belt, mm.
+    pub const ACROSS_MM: f64 = 0.0;
+    /// Pieces in the scene.
+    pub const PIECES: u32 = 1;
+    /// Crumbs of debris.
+    pub const DEBRIS: u32 = 0;
+    /// Belt speed, mm/s.
+    pub const SPEED_MM_S: f64 = 300.0;
+    /// Free belt between pieces, mm.
+    pub const GAP_MM: f64 = 300.0;
+    /// Cut-to-cut size variation, fraction.
+    pub const SIZE_SIGMA: f64 = 0.002;
+    /// Largest random turn, degrees.
+    pub const YAW_JITTER_DEG: f64 = 3.0;
+    /// Largest random offset across, mm.
+    pub const ACROSS_JITTER_MM: f64 = 10.0;
+    /// Every n-th piece out of tolerance.
+    pub const REJECT_EVERY: u32 = 5;
+    /// Projector to IR camera, mm.
+    pub const BASELINE_MM: f64 = 75.0;
+    /// Projector side.
+    pub const PROJECTOR: ProjectorSide = ProjectorSide::Right;
+    /// Disparity noise, pixels.
+    pub const DISPARITY_NOISE_PX: f64 = 0.05;
+    /// Disparity steps per pixel.
+    pub const SUBPIXEL: u32 = 8;
+    /// Millimetres per depth count.
+    pub const UNIT_MM: f64 = 1.0;
+    /// Share of pixels lost.
+    pub const DROPOUT: f64 = 0.02;
+    /// Probability of an edge hole.
+    pub const EDGE_HOLE: f64 = 0.35;
+    /// Probability of a mixed edge depth.
+    pub const EDGE_MIX: f64 = 0.6;
+    /// Extra tilt of a bumped camera, degrees.
+    pub const TILT_CHANGE_DEG: f64 = 0.5;
+    /// Scale error of the reported depth.
+    pub const DEPTH_SCALE: f64 = 1.0;
+    /// PNG compression.
+    pub const COMPRESSION: PngCompression = PngCompression::Balanced;
 }
 
-fn parse_distortion(text: &str) -> Result<[f64; 5], String> {
-    let values: Vec<f64> = text
-        .split(',')
-        .map(|v| v.trim().parse::<f64>().map_err(|e| format!("`{v}`: {e}")))
-        .collect::<Result<_, _>>()?;
-    <[f64; 5]>::try_from(values)
-        .map_err(|v| format!("{} values; distortion is five: k1,k2,p1,p2,k3", v.len()))
-}
-
-/// Every option of `treadgauge synth`.
-#[derive(Debug, Clone, clap::Args)]
+/// Everything that describes a synthetic recording: camera, scene, conveyor, sensor and
+/// output. `Default` gives the values `treadgauge synth --help` documents (see [`defaults`]);
+/// the option names in [`SynthError::InvalidOption`] are the command line's.
+#[derive(Debug, Clone, PartialEq)]
 pub struct SynthOptions {
     /// Directory to write the recording into (created if missing).
     pub out: PathBuf,
     /// Depth mode.
-    #[arg(long, value_enum, default_value = "640x480")]
     pub mode: Mode,
-    /// Frames to write [default: 10 for a static scene; for --conveyor, until the last piece has left the view].
-    #[arg(long)]
+    /// Frames to write; `None`: 10 for a static scene, for the conveyor until the last piece
+    /// has left the view.
     pub frames: Option<u32>,
     /// Frame rate; sets the timestamps (and the belt travel between frames).
-    #[arg(long, default_value_t = 30.0)]
     pub fps: f64,
     /// Seed of every random choice (scene layout, sensor noise); one seed, one recording.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(0..=i64::MAX as u64))]
     pub seed: u64,
 
     /// Perpendicular distance from the camera to the belt, mm.
-    #[arg(long, default_value_t = 700.0)]
     pub distance_mm: f64,
     /// Camera tilt about its x axis (image rows), degrees.
-    #[arg(long, default_value_t = 2.0, allow_negative_numbers = true)]
     pub tilt_x_deg: f64,
     /// Camera tilt about its y axis (image columns), degrees.
-    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub tilt_y_deg: f64,
-    /// Turn of the belt's running direction from the image x axis, degrees (a camera mounted
-    /// 5–10° turned avoids edges parallel to the pixel grid).
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    /// Turn of the belt's running direction from the image x axis, degrees.
     pub camera_yaw_deg: f64,
     /// Horizontal field of view of the depth camera, degrees; sets the focal length.
-    #[arg(long, default_value_t = ASTRA_HFOV_DEG)]
     pub hfov_deg: f64,
 
     /// Piece length (along the belt at zero yaw), mm.
-    #[arg(long, default_value_t = 200.28)]
     pub length_mm: f64,
     /// Piece width, mm.
-    #[arg(long, default_value_t = 150.17)]
     pub width_mm: f64,
     /// Piece thickness, mm.
-    #[arg(long, default_value_t = 25.98)]
     pub thickness_mm: f64,
     /// Piece turn from the belt's running direction, degrees.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub yaw_deg: f64,
     /// Static scene: the first piece's centre along the belt from the view centre, mm.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub along_mm: f64,
     /// The (first) piece's centre across the belt from the view centre, mm.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub across_mm: f64,
-    /// Number of pieces: in a static scene, extra pieces are placed at random free spots; on
-    /// the conveyor, the length of the sequence.
-    #[arg(long, default_value_t = 1)]
+    /// Number of pieces: extra ones at random free spots in a static scene, the length of the
+    /// sequence on the conveyor.
     pub pieces: u32,
     /// Crumbs of debris scattered on the belt (3–9 mm, 1–4 mm high).
-    #[arg(long, default_value_t = 0)]
     pub debris: u32,
 
     /// Conveyor mode: the belt moves and carries the pieces through the view one after another.
-    #[arg(long)]
     pub conveyor: bool,
     /// Conveyor: belt speed, mm/s.
-    #[arg(long, default_value_t = 300.0)]
     pub speed_mm_s: f64,
     /// Conveyor: free belt between consecutive pieces, mm.
-    #[arg(long, default_value_t = 300.0)]
     pub gap_mm: f64,
     /// Conveyor: cut-to-cut size variation, standard deviation as a fraction of each dimension.
-    #[arg(long, default_value_t = 0.002)]
     pub size_sigma: f64,
     /// Conveyor: largest random turn of a piece, degrees (uniform ±).
-    #[arg(long, default_value_t = 3.0)]
     pub yaw_jitter_deg: f64,
     /// Conveyor: largest random offset of a piece across the belt, mm (uniform ±).
-    #[arg(long, default_value_t = 10.0)]
     pub across_jitter_mm: f64,
-    /// Conveyor: every n-th piece is made out of tolerance (too long, thin, narrow, thick in
-    /// turn); 0 for none.
-    #[arg(long, default_value_t = 5)]
+    /// Conveyor: every n-th piece is made out of tolerance; 0 for none.
     pub reject_every: u32,
 
     /// IR projector to IR camera distance, mm.
-    #[arg(long, default_value_t = 75.0)]
     pub baseline_mm: f64,
     /// Side of the IR camera the projector is on (decides the shadow's side).
-    #[arg(long, value_enum, default_value = "right")]
     pub projector: ProjectorSide,
     /// Standard deviation of the disparity noise, pixels.
-    #[arg(long, default_value_t = 0.05)]
     pub disparity_noise_px: f64,
     /// Disparity quantisation steps per pixel (8 = 1/8 pixel); 0 turns quantisation off.
-    #[arg(long, default_value_t = 8)]
     pub subpixel: u32,
     /// Millimetres per depth count: 1 (whole mm) or 0.1 (100 µm mode).
-    #[arg(long, default_value_t = 1.0)]
     pub unit_mm: f64,
     /// Share of pixels lost at random.
-    #[arg(long, default_value_t = 0.02)]
     pub dropout: f64,
     /// Probability that a pixel on a depth edge becomes a hole.
-    #[arg(long, default_value_t = 0.35)]
     pub edge_hole: f64,
     /// Probability that a surviving edge pixel reports a mixed (flying) depth.
-    #[arg(long, default_value_t = 0.6)]
     pub edge_mix: f64,
     /// No projector shadow.
-    #[arg(long)]
     pub no_shadow: bool,
     /// A perfect sensor: no noise, no quantisation, no artefacts (only the unit's rounding).
-    #[arg(long)]
     pub ideal: bool,
-    /// From this frame on the camera is tilted by a further --tilt-change-deg about its x axis
-    /// (a bumped camera, for drift tests).
-    #[arg(long)]
+    /// From this frame on the camera is tilted by a further `tilt_change_deg` about its x axis.
     pub tilt_change_frame: Option<u32>,
-    /// The extra tilt from --tilt-change-frame on, degrees.
-    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
+    /// The extra tilt from `tilt_change_frame` on, degrees.
     pub tilt_change_deg: f64,
-    /// Lens distortion of the depth camera, `k1,k2,p1,p2,k3` (OpenCV's model): pixels are cast
-    /// through the distorted lens and the manifest records the coefficients.
-    #[arg(long, value_parser = parse_distortion, allow_hyphen_values = true)]
+    /// Lens distortion of the depth camera, `k1,k2,p1,p2,k3` (OpenCV's model).
     pub distortion: Option<[f64; 5]>,
-    /// Scale error of the reported depth (1.01: every depth 1 % long), as a miscalibrated sensor.
-    #[arg(long, default_value_t = 1.0)]
+    /// Scale error of the reported depth (1.01: every depth 1 % long).
     pub depth_scale: f64,
 
     /// Do not write colour images.
-    #[arg(long)]
     pub no_color: bool,
-    /// Also write each frame's noise-free depth (exact ray cast, no artefacts) as a 16-bit PNG
-    /// under `true_depth/`, named in a `true_depth` column, to score denoising against truth.
-    #[arg(long)]
+    /// Also write each frame's noise-free depth under `true_depth/`.
     pub true_depth: bool,
     /// Also write a false-colour PNG preview of one depth frame here.
-    #[arg(long)]
     pub preview: Option<PathBuf>,
-    /// Frame to preview [default: the first with a whole piece in view].
-    #[arg(long)]
+    /// Frame to preview; `None`: the first with a whole piece in view.
     pub preview_frame: Option<u32>,
     /// PNG compression of the recording's images.
-    #[arg(long, value_enum, default_value = "balanced")]
-    pub compression: CompressionArg,
-    /// Replace an existing recording in OUT.
-    #[arg(long)]
+    pub compression: PngCompression,
+    /// Replace an existing recording in `out`.
     pub force: bool,
+}
+
+impl Default for SynthOptions {
+    fn default() -> Self {
+        Self {
+            out: PathBuf::new(),
+            mode: defaults::MODE,
+            frames: None,
+            fps: defaults::FPS,
+            seed: defaults::SEED,
+            distance_mm: defaults::DISTANCE_MM,
+            tilt_x_deg: defaults::TILT_X_DEG,
+            tilt_y_deg: defaults::TILT_Y_DEG,
+            camera_yaw_deg: defaults::CAMERA_YAW_DEG,
+            hfov_deg: defaults::HFOV_DEG,
+            length_mm: defaults::LENGTH_MM,
+            width_mm: defaults::WIDTH_MM,
+            thickness_mm: defaults::THICKNESS_MM,
+            yaw_deg: defaults::YAW_DEG,
+            along_mm: defaults::ALONG_MM,
+            across_mm: defaults::ACROSS_MM,
+            pieces: defaults::PIECES,
+            debris: defaults::DEBRIS,
+            conveyor: false,
+            speed_mm_s: defaults::SPEED_MM_S,
+            gap_mm: defaults::GAP_MM,
+            size_sigma: defaults::SIZE_SIGMA,
+            yaw_jitter_deg: defaults::YAW_JITTER_DEG,
+            across_jitter_mm: defaults::ACROSS_JITTER_MM,
+            reject_every: defaults::REJECT_EVERY,
+            baseline_mm: defaults::BASELINE_MM,
+            projector: defaults::PROJECTOR,
+            disparity_noise_px: defaults::DISPARITY_NOISE_PX,
+            subpixel: defaults::SUBPIXEL,
+            unit_mm: defaults::UNIT_MM,
+            dropout: defaults::DROPOUT,
+            edge_hole: defaults::EDGE_HOLE,
+            edge_mix: defaults::EDGE_MIX,
+            no_shadow: false,
+            ideal: false,
+            tilt_change_frame: None,
+            tilt_change_deg: defaults::TILT_CHANGE_DEG,
+            distortion: None,
+            depth_scale: defaults::DEPTH_SCALE,
+            no_color: false,
+            true_depth: false,
+            preview: None,
+            preview_frame: None,
+            compression: defaults::COMPRESSION,
+            force: false,
+        }
+    }
 }
 
 /// What can stop `synth`.
@@ -264,23 +326,6 @@ impl SynthOptions {
             distortion: self.distortion,
             ..self.mode.intrinsics(self.hfov_deg)
         }
-    }
-
-    /// Options from command-line style arguments (without the program and subcommand name),
-    /// with every default `--help` documents; tests and benches build scenes this way.
-    pub fn parse_from<I, T>(args: I) -> Result<Self, clap::Error>
-    where
-        I: IntoIterator<Item = T>,
-        T: Into<std::ffi::OsString> + Clone,
-    {
-        #[derive(clap::Parser)]
-        struct Wrapper {
-            #[command(flatten)]
-            options: SynthOptions,
-        }
-        let args = std::iter::once(std::ffi::OsString::from("synth"))
-            .chain(args.into_iter().map(Into::into));
-        <Wrapper as clap::Parser>::try_parse_from(args).map(|w| w.options)
     }
 
     /// The sensor model these options describe.
@@ -769,11 +814,7 @@ pub fn generate(options: &SynthOptions) -> Result<SynthSummary, SynthError> {
     let pieces = layout.pieces();
     let writer_options = WriterOptions {
         overwrite: options.force,
-        compression: match options.compression {
-            CompressionArg::Fast => PngCompression::Fast,
-            CompressionArg::Balanced => PngCompression::Balanced,
-            CompressionArg::High => PngCompression::High,
-        },
+        compression: options.compression,
     };
     let mut columns: Vec<&str> = SYNTH_COLUMNS.to_vec();
     if options.true_depth {

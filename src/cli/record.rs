@@ -1,0 +1,103 @@
+//! `treadgauge record`: frames from an OpenNI2 device, `Dummy` or an `.oni` file into the
+//! recording format; the recording itself is [`crate::camera::recorder`].
+
+use std::path::PathBuf;
+
+use anyhow::{Context, bail};
+
+use crate::camera::live::{Connector, OpenNiConnector};
+use crate::camera::openni::{OpenNi, VideoMode};
+use crate::camera::recorder::{RecordPlan, record};
+use crate::cli::devices::LibraryArgs;
+
+/// Options of `treadgauge record`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct RecordOptions {
+    /// The library.
+    #[command(flatten)]
+    pub library: LibraryArgs,
+    /// Device URI: a listed device, `Dummy`, or an `.oni` file (played through OpenNI2's file
+    /// driver); empty for any device.
+    #[arg(long, default_value = "")]
+    pub device: String,
+    /// Stop after this many frames.
+    #[arg(long, required_unless_present = "seconds")]
+    pub frames: Option<u64>,
+    /// Stop after this many seconds.
+    #[arg(long)]
+    pub seconds: Option<f64>,
+    /// Depth mode `WIDTHxHEIGHT` (the device's modes are listed by `devices`); default: the
+    /// device's current mode.
+    #[arg(long)]
+    pub mode: Option<String>,
+    /// Frame rate of the mode.
+    #[arg(long, default_value_t = 30)]
+    pub fps: u32,
+    /// Depth unit: 1 mm or 0.1 mm counts.
+    #[arg(long, default_value_t = 1.0)]
+    pub unit_mm: f64,
+    /// Horizontal field of view for the manifest's pinhole model, degrees (Astra: 58.4); a
+    /// calibration file replaces it at measuring time.
+    #[arg(long, default_value_t = crate::camera::ASTRA_HFOV_DEG)]
+    pub hfov_deg: f64,
+    /// Replace an existing recording in OUT.
+    #[arg(long)]
+    pub force: bool,
+    /// The recording directory to write.
+    pub out: PathBuf,
+}
+
+fn parse_mode(text: &str, fps: u32, unit_mm: f64) -> anyhow::Result<VideoMode> {
+    let (w, h) = text
+        .split_once(['x', 'X'])
+        .and_then(|(w, h)| Some((w.parse().ok()?, h.parse().ok()?)))
+        .with_context(|| format!("--mode `{text}` is not WIDTHxHEIGHT"))?;
+    Ok(VideoMode {
+        width: w,
+        height: h,
+        fps,
+        unit_mm,
+    })
+}
+
+/// Records frames from a device into a recording and prints what was written.
+pub fn run(options: &RecordOptions) -> anyhow::Result<()> {
+    if options.unit_mm != 1.0 && options.unit_mm != 0.1 {
+        bail!("--unit-mm must be 1 or 0.1");
+    }
+    let mode = options
+        .mode
+        .as_deref()
+        .map(|m| parse_mode(m, options.fps, options.unit_mm))
+        .transpose()?;
+    let openni = OpenNi::load(&options.library.library, options.library.abi.into())?;
+    let mut connector = OpenNiConnector {
+        openni,
+        uri: options.device.clone(),
+        mode,
+        registration: true,
+        mirror: false,
+        file_repeat: false,
+        color: None,
+    };
+    let plan = RecordPlan {
+        out: options.out.clone(),
+        model: if options.device.is_empty() {
+            "OpenNI2 device".to_owned()
+        } else {
+            format!("OpenNI2 {}", options.device)
+        },
+        hfov_deg: options.hfov_deg,
+        frames: options.frames,
+        seconds: options.seconds,
+        overwrite: options.force,
+    };
+    let recorded = record(&mut connector, &plan)?;
+    println!(
+        "wrote {} frames from {} to {}",
+        recorded.frames,
+        connector.describe(),
+        recorded.dir.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,273 @@
+//! `treadgauge synth`: the command line of the synthetic camera. The options convert into the
+//! library's plain [`SynthOptions`], whose defaults ([`defaults`]) the attributes here show.
+
+use std::path::PathBuf;
+
+use crate::camera::Mode;
+use crate::recording::PngCompression;
+use crate::synth::{ProjectorSide, SynthOptions, defaults};
+
+/// The options of `treadgauge synth`; they convert into [`SynthOptions`].
+#[derive(Debug, Clone, clap::Args)]
+pub struct SynthArgs {
+    /// Directory to write the recording into (created if missing).
+    pub out: PathBuf,
+    /// Depth mode.
+    #[arg(long, value_enum, default_value_t = defaults::MODE)]
+    pub mode: Mode,
+    /// Frames to write [default: 10 for a static scene; for --conveyor, until the last piece has left the view].
+    #[arg(long)]
+    pub frames: Option<u32>,
+    /// Frame rate; sets the timestamps (and the belt travel between frames).
+    #[arg(long, default_value_t = defaults::FPS)]
+    pub fps: f64,
+    /// Seed of every random choice (scene layout, sensor noise); one seed, one recording.
+    #[arg(long, default_value_t = defaults::SEED, value_parser = clap::value_parser!(u64).range(0..=i64::MAX as u64))]
+    pub seed: u64,
+
+    /// Perpendicular distance from the camera to the belt, mm.
+    #[arg(long, default_value_t = defaults::DISTANCE_MM)]
+    pub distance_mm: f64,
+    /// Camera tilt about its x axis (image rows), degrees.
+    #[arg(long, default_value_t = defaults::TILT_X_DEG, allow_negative_numbers = true)]
+    pub tilt_x_deg: f64,
+    /// Camera tilt about its y axis (image columns), degrees.
+    #[arg(long, default_value_t = defaults::TILT_Y_DEG, allow_negative_numbers = true)]
+    pub tilt_y_deg: f64,
+    /// Turn of the belt's running direction from the image x axis, degrees (a camera mounted
+    /// 5–10° turned avoids edges parallel to the pixel grid).
+    #[arg(long, default_value_t = defaults::CAMERA_YAW_DEG, allow_negative_numbers = true)]
+    pub camera_yaw_deg: f64,
+    /// Horizontal field of view of the depth camera, degrees; sets the focal length.
+    #[arg(long, default_value_t = defaults::HFOV_DEG)]
+    pub hfov_deg: f64,
+
+    /// Piece length (along the belt at zero yaw), mm.
+    #[arg(long, default_value_t = defaults::LENGTH_MM)]
+    pub length_mm: f64,
+    /// Piece width, mm.
+    #[arg(long, default_value_t = defaults::WIDTH_MM)]
+    pub width_mm: f64,
+    /// Piece thickness, mm.
+    #[arg(long, default_value_t = defaults::THICKNESS_MM)]
+    pub thickness_mm: f64,
+    /// Piece turn from the belt's running direction, degrees.
+    #[arg(long, default_value_t = defaults::YAW_DEG, allow_negative_numbers = true)]
+    pub yaw_deg: f64,
+    /// Static scene: the first piece's centre along the belt from the view centre, mm.
+    #[arg(long, default_value_t = defaults::ALONG_MM, allow_negative_numbers = true)]
+    pub along_mm: f64,
+    /// The (first) piece's centre across the belt from the view centre, mm.
+    #[arg(long, default_value_t = defaults::ACROSS_MM, allow_negative_numbers = true)]
+    pub across_mm: f64,
+    /// Number of pieces: in a static scene, extra pieces are placed at random free spots; on
+    /// the conveyor, the length of the sequence.
+    #[arg(long, default_value_t = defaults::PIECES)]
+    pub pieces: u32,
+    /// Crumbs of debris scattered on the belt (3–9 mm, 1–4 mm high).
+    #[arg(long, default_value_t = defaults::DEBRIS)]
+    pub debris: u32,
+
+    /// Conveyor mode: the belt moves and carries the pieces through the view one after another.
+    #[arg(long)]
+    pub conveyor: bool,
+    /// Conveyor: belt speed, mm/s.
+    #[arg(long, default_value_t = defaults::SPEED_MM_S)]
+    pub speed_mm_s: f64,
+    /// Conveyor: free belt between consecutive pieces, mm.
+    #[arg(long, default_value_t = defaults::GAP_MM)]
+    pub gap_mm: f64,
+    /// Conveyor: cut-to-cut size variation, standard deviation as a fraction of each dimension.
+    #[arg(long, default_value_t = defaults::SIZE_SIGMA)]
+    pub size_sigma: f64,
+    /// Conveyor: largest random turn of a piece, degrees (uniform ±).
+    #[arg(long, default_value_t = defaults::YAW_JITTER_DEG)]
+    pub yaw_jitter_deg: f64,
+    /// Conveyor: largest random offset of a piece across the belt, mm (uniform ±).
+    #[arg(long, default_value_t = defaults::ACROSS_JITTER_MM)]
+    pub across_jitter_mm: f64,
+    /// Conveyor: every n-th piece is made out of tolerance (too long, thin, narrow, thick in
+    /// turn); 0 for none.
+    #[arg(long, default_value_t = defaults::REJECT_EVERY)]
+    pub reject_every: u32,
+
+    /// IR projector to IR camera distance, mm.
+    #[arg(long, default_value_t = defaults::BASELINE_MM)]
+    pub baseline_mm: f64,
+    /// Side of the IR camera the projector is on (decides the shadow's side).
+    #[arg(long, value_enum, default_value_t = defaults::PROJECTOR)]
+    pub projector: ProjectorSide,
+    /// Standard deviation of the disparity noise, pixels.
+    #[arg(long, default_value_t = defaults::DISPARITY_NOISE_PX)]
+    pub disparity_noise_px: f64,
+    /// Disparity quantisation steps per pixel (8 = 1/8 pixel); 0 turns quantisation off.
+    #[arg(long, default_value_t = defaults::SUBPIXEL)]
+    pub subpixel: u32,
+    /// Millimetres per depth count: 1 (whole mm) or 0.1 (100 µm mode).
+    #[arg(long, default_value_t = defaults::UNIT_MM)]
+    pub unit_mm: f64,
+    /// Share of pixels lost at random.
+    #[arg(long, default_value_t = defaults::DROPOUT)]
+    pub dropout: f64,
+    /// Probability that a pixel on a depth edge becomes a hole.
+    #[arg(long, default_value_t = defaults::EDGE_HOLE)]
+    pub edge_hole: f64,
+    /// Probability that a surviving edge pixel reports a mixed (flying) depth.
+    #[arg(long, default_value_t = defaults::EDGE_MIX)]
+    pub edge_mix: f64,
+    /// No projector shadow.
+    #[arg(long)]
+    pub no_shadow: bool,
+    /// A perfect sensor: no noise, no quantisation, no artefacts (only the unit's rounding).
+    #[arg(long)]
+    pub ideal: bool,
+    /// From this frame on the camera is tilted by a further --tilt-change-deg about its x axis
+    /// (a bumped camera, for drift tests).
+    #[arg(long)]
+    pub tilt_change_frame: Option<u32>,
+    /// The extra tilt from --tilt-change-frame on, degrees.
+    #[arg(long, default_value_t = defaults::TILT_CHANGE_DEG, allow_negative_numbers = true)]
+    pub tilt_change_deg: f64,
+    /// Lens distortion of the depth camera, `k1,k2,p1,p2,k3` (OpenCV's model): pixels are cast
+    /// through the distorted lens and the manifest records the coefficients.
+    #[arg(long, value_parser = parse_distortion, allow_hyphen_values = true)]
+    pub distortion: Option<[f64; 5]>,
+    /// Scale error of the reported depth (1.01: every depth 1 % long), as a miscalibrated sensor.
+    #[arg(long, default_value_t = defaults::DEPTH_SCALE)]
+    pub depth_scale: f64,
+
+    /// Do not write colour images.
+    #[arg(long)]
+    pub no_color: bool,
+    /// Also write each frame's noise-free depth (exact ray cast, no artefacts) as a 16-bit PNG
+    /// under `true_depth/`, named in a `true_depth` column, to score denoising against truth.
+    #[arg(long)]
+    pub true_depth: bool,
+    /// Also write a false-colour PNG preview of one depth frame here.
+    #[arg(long)]
+    pub preview: Option<PathBuf>,
+    /// Frame to preview [default: the first with a whole piece in view].
+    #[arg(long)]
+    pub preview_frame: Option<u32>,
+    /// PNG compression of the recording's images.
+    #[arg(long, value_enum, default_value_t = defaults::COMPRESSION)]
+    pub compression: PngCompression,
+    /// Replace an existing recording in OUT.
+    #[arg(long)]
+    pub force: bool,
+}
+
+impl From<SynthArgs> for SynthOptions {
+    fn from(args: SynthArgs) -> Self {
+        let SynthArgs {
+            out,
+            mode,
+            frames,
+            fps,
+            seed,
+            distance_mm,
+            tilt_x_deg,
+            tilt_y_deg,
+            camera_yaw_deg,
+            hfov_deg,
+            length_mm,
+            width_mm,
+            thickness_mm,
+            yaw_deg,
+            along_mm,
+            across_mm,
+            pieces,
+            debris,
+            conveyor,
+            speed_mm_s,
+            gap_mm,
+            size_sigma,
+            yaw_jitter_deg,
+            across_jitter_mm,
+            reject_every,
+            baseline_mm,
+            projector,
+            disparity_noise_px,
+            subpixel,
+            unit_mm,
+            dropout,
+            edge_hole,
+            edge_mix,
+            no_shadow,
+            ideal,
+            tilt_change_frame,
+            tilt_change_deg,
+            distortion,
+            depth_scale,
+            no_color,
+            true_depth,
+            preview,
+            preview_frame,
+            compression,
+            force,
+        } = args;
+        Self {
+            out,
+            mode,
+            frames,
+            fps,
+            seed,
+            distance_mm,
+            tilt_x_deg,
+            tilt_y_deg,
+            camera_yaw_deg,
+            hfov_deg,
+            length_mm,
+            width_mm,
+            thickness_mm,
+            yaw_deg,
+            along_mm,
+            across_mm,
+            pieces,
+            debris,
+            conveyor,
+            speed_mm_s,
+            gap_mm,
+            size_sigma,
+            yaw_jitter_deg,
+            across_jitter_mm,
+            reject_every,
+            baseline_mm,
+            projector,
+            disparity_noise_px,
+            subpixel,
+            unit_mm,
+            dropout,
+            edge_hole,
+            edge_mix,
+            no_shadow,
+            ideal,
+            tilt_change_frame,
+            tilt_change_deg,
+            distortion,
+            depth_scale,
+            no_color,
+            true_depth,
+            preview,
+            preview_frame,
+            compression,
+            force,
+        }
+    }
+}
+
+fn parse_distortion(text: &str) -> Result<[f64; 5], String> {
+    let values: Vec<f64> = text
+        .split(',')
+        .map(|v| v.trim().parse::<f64>().map_err(|e| format!("`{v}`: {e}")))
+        .collect::<Result<_, _>>()?;
+    <[f64; 5]>::try_from(values)
+        .map_err(|v| format!("{} values; distortion is five: k1,k2,p1,p2,k3", v.len()))
+}
+
+/// Writes the recording and prints what was written.
+pub fn run(args: SynthArgs) -> anyhow::Result<()> {
+    let summary = crate::synth::generate(&args.into())?;
+    println!("{summary}");
+    Ok(())
+}
