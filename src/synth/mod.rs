@@ -320,7 +320,7 @@ pub const SYNTH_COLUMNS: [&str; 6] = [
 ];
 
 impl SynthOptions {
-    /// The depth camera's model: the mode's pinhole with `--distortion`.
+    /// The depth camera's model: the mode's pinhole with [`SynthOptions::distortion`].
     pub fn intrinsics(&self) -> Intrinsics {
         Intrinsics {
             distortion: self.distortion,
