@@ -267,7 +267,7 @@ fn finish<R>(t: Track<R>, min_whole: usize) -> Piece<R> {
             context: t.context,
             fused: None,
             quality: 0,
-            flags: Flags::PARTLY_OUT_OF_VIEW,
+            flags: Flags::PARTLY_OUT_OF_VIEW.bits(),
             frame_id: t.samples.last().map_or(t.last_frame, |s| s.frame_id),
             timestamp_us: t.samples.last().map_or(t.last_us, |s| s.timestamp_us),
             samples: t.samples,
@@ -340,7 +340,7 @@ mod tests {
             times: Default::default(),
         };
         if !m.valid && regions.len() > 1 {
-            m.flags.0 |= Flags::SEVERAL_PIECES;
+            m.flags |= Flags::SEVERAL_PIECES;
         }
         m
     }
@@ -402,7 +402,7 @@ mod tests {
         out.extend(tracker.push(3, 300_000, &frame(&[], None), || ()));
         assert_eq!(out.len(), 1);
         assert!(out[0].fused.is_none());
-        assert_eq!(out[0].flags, Flags::PARTLY_OUT_OF_VIEW);
+        assert_eq!(out[0].flags, Flags::PARTLY_OUT_OF_VIEW.bits());
         assert_eq!(out[0].frames_seen, 2);
     }
 

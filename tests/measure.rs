@@ -216,10 +216,14 @@ fn edges_remove_the_footprint_bias_of_the_filtered_outline() {
     }
 }
 
-fn expect_invalid(depth: &DepthFrame, opts: &SynthOptions, flag: u16, what: &str) {
+fn expect_invalid(depth: &DepthFrame, opts: &SynthOptions, flag: Flags, what: &str) {
     let m = measure(opts, depth, config_for(opts));
     assert!(!m.valid, "{what}: measured as valid");
-    assert!(m.flags.has(flag), "{what}: flags {:?}", m.flags.names());
+    assert!(
+        m.flags.contains(flag),
+        "{what}: flags {:?}",
+        m.flags.names()
+    );
     assert!(
         m.length_mm.is_none() && m.width_mm.is_none() && m.quality == 0,
         "{what}"
@@ -274,7 +278,7 @@ fn roi_cuts_a_piece_and_excludes_another() {
     };
     let m = measure(&opts, &depth, config);
     assert!(
-        !m.valid && m.flags.has(Flags::PARTLY_OUT_OF_VIEW),
+        !m.valid && m.flags.contains(Flags::PARTLY_OUT_OF_VIEW),
         "{:?}",
         m.flags.names()
     );

@@ -152,7 +152,7 @@ pub fn teach(
         created: jiff::Timestamp::now().to_string(),
         calibration: "none".to_owned(),
         frames: used,
-        plane: [plane.normal.x, plane.normal.y, plane.normal.z, plane.offset],
+        plane: plane.to_coefficients(),
         cloud: points
             .iter()
             .step_by(stride)

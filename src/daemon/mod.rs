@@ -201,18 +201,14 @@ impl Daemon {
                 })?
         };
         let frame_latency_us: Arc<Mutex<std::collections::VecDeque<u32>>> = Default::default();
-        let belt = loaded.belt.as_ref().map(|reference| {
+        let belt = loaded.belt.as_ref().and_then(|reference| {
             let points = reference.points();
             let stride = (points.len() / 3000).max(1);
-            let [a, b, c, _] = reference.plane;
-            DriftWatch {
+            Some(DriftWatch {
                 reference: points.into_iter().step_by(stride).collect(),
-                plane: crate::measure::plane::Plane {
-                    normal: nalgebra::Vector3::new(a, b, c).normalize(),
-                    offset: reference.plane[3] / nalgebra::Vector3::new(a, b, c).norm(),
-                },
+                plane: crate::measure::plane::Plane::from_coefficients(reference.plane)?,
                 limits: config.drift,
-            }
+            })
         });
         let worker = {
             let frame_latency_us = frame_latency_us.clone();

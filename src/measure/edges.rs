@@ -200,15 +200,116 @@ pub fn fit_edges(
     params: &EdgeParams,
     shadow: Option<ShadowModel>,
 ) -> EdgeFit {
-    let normals = [coarse.axis, coarse.normal(), -coarse.axis, -coarse.normal()];
-    let half_extent = [
-        coarse.extent[0] / 2.0,
-        coarse.extent[1] / 2.0,
-        coarse.extent[0] / 2.0,
-        coarse.extent[1] / 2.0,
-    ];
-    let mut points: [Vec<Vector2<f64>>; 4] = Default::default();
-    for side in 0..4 {
+    let search = EdgeSearch {
+        map,
+        rays,
+        frame,
+        thickness,
+        params,
+        shadow,
+    };
+    let points = std::array::from_fn(|side| search.side_points(coarse, side));
+    fit_rectangle(points, coarse, params.min_samples)
+}
+
+/// What every side's search shares.
+struct EdgeSearch<'a> {
+    map: &'a HeightMap<'a>,
+    rays: &'a RayTable,
+    frame: &'a BeltFrame,
+    thickness: f64,
+    params: &'a EdgeParams,
+    shadow: Option<ShadowModel>,
+}
+
+/// One side of the coarse rectangle as the image shows it, and how scanlines cross it.
+struct SideScan {
+    /// The side's ends in the image.
+    a: (f64, f64),
+    b: (f64, f64),
+    /// Scanlines are image rows (the side runs up the image), else columns.
+    scan_rows: bool,
+    /// The side's outward unit normal in the image.
+    image_normal: (f64, f64),
+    /// Outward direction along the scan axis, ±1 pixel.
+    outward: f64,
+    /// The scanlines crossing the side away from its corners.
+    lines: std::ops::RangeInclusive<i64>,
+    /// The camera sees the side's wall.
+    wall_visible: bool,
+    /// The projector casts a shadow beyond the side.
+    wall_shadowed: bool,
+}
+
+impl SideScan {
+    /// Heights along `line` across the side, from inside the top outwards.
+    fn samples(
+        &self,
+        map: &HeightMap<'_>,
+        line: i64,
+        params: &EdgeParams,
+    ) -> Vec<(f64, Option<f64>)> {
+        let (a, b) = (self.a, self.b);
+        // Where the coarse edge meets this scanline.
+        let t = if self.scan_rows {
+            (line as f64 - a.1) / (b.1 - a.1)
+        } else {
+            (line as f64 - a.0) / (b.0 - a.0)
+        };
+        let at_edge = if self.scan_rows {
+            a.0 + t * (b.0 - a.0)
+        } else {
+            a.1 + t * (b.1 - a.1)
+        };
+        let base = at_edge.round() as i64;
+        (-params.inward_px..=params.outward_px)
+            .map(|k| {
+                let s = base + k * self.outward as i64;
+                let h = if self.scan_rows {
+                    map.at(s, line)
+                } else {
+                    map.at(line, s)
+                };
+                (s as f64, h)
+            })
+            .collect()
+    }
+
+    /// The image pixel at position `at` along scanline `line`.
+    fn to_image(&self, line: i64, at: f64) -> (f64, f64) {
+        if self.scan_rows {
+            (at, line as f64)
+        } else {
+            (line as f64, at)
+        }
+    }
+}
+
+impl EdgeSearch<'_> {
+    /// The crossings of one side (front, left, back, right), in belt coordinates.
+    fn side_points(&self, coarse: &Rect, side: usize) -> Vec<Vector2<f64>> {
+        let Some(scan) = self.scan(coarse, side) else {
+            return Vec::new();
+        };
+        scan.lines
+            .clone()
+            .filter_map(|line| {
+                let samples = scan.samples(self.map, line, self.params);
+                let c = crossing(&samples, self.thickness, scan.wall_visible)?;
+                self.edge_point(&scan, line, &c)
+            })
+            .collect()
+    }
+
+    /// How `side` of `coarse` lies in the image; `None` when it does not project.
+    fn scan(&self, coarse: &Rect, side: usize) -> Option<SideScan> {
+        let normals = [coarse.axis, coarse.normal(), -coarse.axis, -coarse.normal()];
+        let half_extent = [
+            coarse.extent[0] / 2.0,
+            coarse.extent[1] / 2.0,
+            coarse.extent[0] / 2.0,
+            coarse.extent[1] / 2.0,
+        ];
         let m = normals[side];
         let along = Vector2::new(-m.y, m.x);
         let middle = coarse.center + m * half_extent[side];
@@ -216,27 +317,20 @@ pub fn fit_edges(
         // The camera sees this side's wall when its foot (the 2D origin) lies outside it; the
         // projector lights it when its own foot does, and otherwise casts a shadow beyond it.
         let wall_visible = m.dot(&(Vector2::zeros() - middle)) > 0.0;
-        let wall_shadowed = shadow.is_some_and(|model| {
-            let projector = frame.to_2d(&Vector3::new(
+        let wall_shadowed = self.shadow.is_some_and(|model| {
+            let projector = self.frame.to_2d(&Vector3::new(
                 model.projector_side * model.baseline_mm,
                 0.0,
                 0.0,
             ));
             m.dot(&(projector - middle)) < 0.0
         });
-        let project = |q: Vector2<f64>| rays.project(&frame.to_3d(&q, thickness));
-        let (Some(a), Some(b), Some(out)) = (
-            project(middle - along * half_len),
-            project(middle + along * half_len),
-            project(middle + m * 5.0),
-        ) else {
-            continue;
-        };
-        let Some(centre) = project(middle) else {
-            continue;
-        };
+        let project = |q: Vector2<f64>| self.rays.project(&self.frame.to_3d(&q, self.thickness));
+        let a = project(middle - along * half_len)?;
+        let b = project(middle + along * half_len)?;
+        let out = project(middle + m * 5.0)?;
+        let centre = project(middle)?;
         let scan_rows = (b.0 - a.0).abs() < (b.1 - a.1).abs();
-        // The side's outward unit normal in the image.
         let image_normal = {
             let (ex, ey) = (b.0 - a.0, b.1 - a.1);
             let len = ex.hypot(ey).max(1e-9);
@@ -247,111 +341,91 @@ pub fn fit_edges(
                 (-nx, -ny)
             }
         };
-        // Outward direction along the scan axis, in pixels.
-        let outward = if scan_rows {
-            (out.0 - centre.0).signum()
+        let (outward, lo, hi) = if scan_rows {
+            ((out.0 - centre.0).signum(), a.1.min(b.1), a.1.max(b.1))
         } else {
-            (out.1 - centre.1).signum()
+            ((out.1 - centre.1).signum(), a.0.min(b.0), a.0.max(b.0))
         };
-        let (lo, hi) = if scan_rows {
-            (a.1.min(b.1), a.1.max(b.1))
-        } else {
-            (a.0.min(b.0), a.0.max(b.0))
-        };
-        let margin = (hi - lo) * params.corner_margin;
+        let margin = (hi - lo) * self.params.corner_margin;
         let (start, end) = ((lo + margin).ceil() as i64, (hi - margin).floor() as i64);
-        for line in start..=end {
-            // Where the coarse edge meets this scanline.
-            let t = if scan_rows {
-                (line as f64 - a.1) / (b.1 - a.1)
-            } else {
-                (line as f64 - a.0) / (b.0 - a.0)
-            };
-            let at_edge = if scan_rows {
-                a.0 + t * (b.0 - a.0)
-            } else {
-                a.1 + t * (b.1 - a.1)
-            };
-            let base = at_edge.round() as i64;
-            let samples: Vec<(f64, Option<f64>)> = (-params.inward_px..=params.outward_px)
-                .map(|k| {
-                    let s = base + k * outward as i64;
-                    let h = if scan_rows {
-                        map.at(s, line)
-                    } else {
-                        map.at(line, s)
-                    };
-                    (s as f64, h)
-                })
-                .collect();
-            let to_image = |at: f64| {
-                if scan_rows {
-                    (at, line as f64)
-                } else {
-                    (line as f64, at)
-                }
-            };
-            let Some(c) = crossing(&samples, thickness, wall_visible) else {
-                continue;
-            };
-            // Half a pixel beyond the outermost top sample.
-            let from_top = c.last_top + 0.5 * c.step;
-            // On a side facing away from the projector, belt beside the edge lies in shadow: the
-            // edge moved away from the projector along x by the disparity step between top and
-            // belt. Along this scan axis that is a shift of (t·n)/(d·n) pixels.
-            let shadow_shift = shadow.and_then(|model| {
-                let (u, v) = to_image(from_top);
-                let top_z = frame
-                    .plane
-                    .shifted(thickness)
-                    .intersect_ray(&rays.ray_at(u, v))?
-                    .z;
-                let (u, v) = to_image(c.first_low);
-                let belt_z = frame.plane.intersect_ray(&rays.ray_at(u, v))?.z;
-                let width_px = model.focal_baseline * (1.0 / top_z - 1.0 / belt_z);
-                let along_normal = -model.projector_side * image_normal.0;
-                let scan_dot = if scan_rows {
-                    outward * image_normal.0
-                } else {
-                    outward * image_normal.1
-                };
-                let shift = width_px * along_normal / scan_dot;
-                (wall_shadowed
-                    && c.gap >= 1
-                    && along_normal > 0.0
-                    && scan_dot > 0.05
-                    && shift > 0.05)
-                    .then_some(shift)
-            });
-            let (at, plane_height) = match shadow_shift {
-                Some(shift) => {
-                    // The shadow's far end, moved back by the shadow's width.
-                    let far = c.first_low - c.step * (0.5 + shift);
-                    // Beside a wide shadow, an edge hole on the outermost top pixel shows as a
-                    // top estimate well inside the shadow estimate: trust the shadow then.
-                    // Otherwise both estimates are as good: average them.
-                    let at = if shift >= 1.5 && (far - from_top) * c.step > 0.75 {
-                        far
-                    } else {
-                        (far + from_top) / 2.0
-                    };
-                    (at, thickness)
-                }
-                // Samples missing beside the top without a known projector: assume shadow.
-                None if c.gap >= 2 && shadow.is_none() => (from_top, thickness),
-                None => (c.at, c.height),
-            };
-            let (u, v) = to_image(at);
-            let point = frame
-                .plane
-                .shifted(plane_height)
-                .intersect_ray(&rays.ray_at(u, v));
-            if let Some(p) = point {
-                points[side].push(frame.to_2d(&p));
-            }
-        }
+        Some(SideScan {
+            a,
+            b,
+            scan_rows,
+            image_normal,
+            outward,
+            lines: start..=end,
+            wall_visible,
+            wall_shadowed,
+        })
     }
-    fit_rectangle(points, coarse, params.min_samples)
+
+    /// The belt-coordinate point of the edge that crossing `c` on `line` marks.
+    fn edge_point(&self, scan: &SideScan, line: i64, c: &Crossing) -> Option<Vector2<f64>> {
+        let thickness = self.thickness;
+        // Half a pixel beyond the outermost top sample.
+        let from_top = c.last_top + 0.5 * c.step;
+        let shadow_shift = self
+            .shadow
+            .and_then(|model| self.shadow_shift(scan, line, c, from_top, model));
+        let (at, plane_height) = match shadow_shift {
+            Some(shift) => {
+                // The shadow's far end, moved back by the shadow's width.
+                let far = c.first_low - c.step * (0.5 + shift);
+                // Beside a wide shadow, an edge hole on the outermost top pixel shows as a
+                // top estimate well inside the shadow estimate: trust the shadow then.
+                // Otherwise both estimates are as good: average them.
+                let at = if shift >= 1.5 && (far - from_top) * c.step > 0.75 {
+                    far
+                } else {
+                    (far + from_top) / 2.0
+                };
+                (at, thickness)
+            }
+            // Samples missing beside the top without a known projector: assume shadow.
+            None if c.gap >= 2 && self.shadow.is_none() => (from_top, thickness),
+            None => (c.at, c.height),
+        };
+        let (u, v) = scan.to_image(line, at);
+        let p = self
+            .frame
+            .plane
+            .shifted(plane_height)
+            .intersect_ray(&self.rays.ray_at(u, v))?;
+        Some(self.frame.to_2d(&p))
+    }
+
+    /// On a side facing away from the projector, belt beside the edge lies in shadow: the edge
+    /// moved away from the projector along x by the disparity step between top and belt.
+    /// Along the scan axis that is a shift of (t·n)/(d·n) pixels; `None` where no shadow is.
+    fn shadow_shift(
+        &self,
+        scan: &SideScan,
+        line: i64,
+        c: &Crossing,
+        from_top: f64,
+        model: ShadowModel,
+    ) -> Option<f64> {
+        let (u, v) = scan.to_image(line, from_top);
+        let top_z = self
+            .frame
+            .plane
+            .shifted(self.thickness)
+            .intersect_ray(&self.rays.ray_at(u, v))?
+            .z;
+        let (u, v) = scan.to_image(line, c.first_low);
+        let belt_z = self.frame.plane.intersect_ray(&self.rays.ray_at(u, v))?.z;
+        let width_px = model.focal_baseline * (1.0 / top_z - 1.0 / belt_z);
+        let along_normal = -model.projector_side * scan.image_normal.0;
+        let scan_dot = if scan.scan_rows {
+            scan.outward * scan.image_normal.0
+        } else {
+            scan.outward * scan.image_normal.1
+        };
+        let shift = width_px * along_normal / scan_dot;
+        (scan.wall_shadowed && c.gap >= 1 && along_normal > 0.0 && scan_dot > 0.05 && shift > 0.05)
+            .then_some(shift)
+    }
 }
 
 /// Residual of a point against side `k` of a rectangle turned by `theta`, given the side's offset.

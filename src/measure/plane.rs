@@ -24,6 +24,22 @@ pub struct PlaneFit {
 }
 
 impl Plane {
+    /// The plane `a·x + b·y + c·z + d = 0` from its coefficients `[a, b, c, d]` (the form
+    /// configurations and belt references store), normalised; `None` without a normal.
+    pub fn from_coefficients([a, b, c, d]: [f64; 4]) -> Option<Self> {
+        let normal = Vector3::new(a, b, c);
+        let norm = normal.norm();
+        (norm > 0.0).then(|| Self {
+            normal: normal / norm,
+            offset: d / norm,
+        })
+    }
+
+    /// The coefficients `[a, b, c, d]` of `a·x + b·y + c·z + d = 0`, unit normal.
+    pub fn to_coefficients(&self) -> [f64; 4] {
+        [self.normal.x, self.normal.y, self.normal.z, self.offset]
+    }
+
     /// The plane through three points; `None` when they are (nearly) collinear.
     pub fn through(a: &Vector3<f64>, b: &Vector3<f64>, c: &Vector3<f64>) -> Option<Self> {
         let normal = (b - a).cross(&(c - a));
@@ -154,6 +170,13 @@ mod tests {
         assert!((plane.offset.abs() - 700.0).abs() < 1e-9);
         assert!((fit.rms - 0.5).abs() < 1e-9);
         assert!(plane.signed_distance(&Vector3::zeros()) > 0.0);
+    }
+
+    #[test]
+    fn coefficients_round_trip_normalised() {
+        let plane = Plane::from_coefficients([0.0, 0.0, -2.0, 1400.0]).expect("a normal");
+        assert_eq!(plane.to_coefficients(), [0.0, 0.0, -1.0, 700.0]);
+        assert!(Plane::from_coefficients([0.0, 0.0, 0.0, 1.0]).is_none());
     }
 
     #[test]

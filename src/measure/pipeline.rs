@@ -1,0 +1,186 @@
+//! The chain of stages for one frame: each stage either hands its output on or rejects the
+//! frame with the flag that says why; whatever the stages found up to there is reported.
+
+use std::time::Instant;
+
+use super::stages::belt::Belt;
+use super::stages::mean_height;
+use super::stages::quality::{Quality, judge_quality};
+use super::stages::regions::Regions;
+use super::stages::sides::{Boxes, Sides};
+use super::stages::top::Top;
+use super::{Detail, Flags, Measurement, Measurer, PointCounts, StageTimes};
+use crate::frame::DepthFrame;
+
+/// A frame the pipeline stops measuring, and why. What the stages found before (and the
+/// stopping stage's own findings: its gate is checked after its work is recorded) is still
+/// reported, from [`Findings`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) struct Reject {
+    /// The flags that say why.
+    pub flags: Flags,
+}
+
+impl Reject {
+    pub(super) fn new(flags: Flags) -> Self {
+        Self { flags }
+    }
+}
+
+/// The stages' outputs so far: the one source the measurement is filled from.
+#[derive(Default)]
+struct Findings {
+    belt: Option<Belt>,
+    regions: Option<Regions>,
+    piece_pixels: usize,
+    top: Option<Top>,
+    top_kept: usize,
+    thickness_mm: Option<f64>,
+    boxes: Option<Boxes>,
+    sides: Option<Sides>,
+    quality: Option<Quality>,
+}
+
+/// Times the stages one after the other.
+struct Stopwatch {
+    started: Instant,
+    last: Instant,
+    times: StageTimes,
+}
+
+impl Stopwatch {
+    fn start() -> Self {
+        let now = Instant::now();
+        Self {
+            started: now,
+            last: now,
+            times: StageTimes::default(),
+        }
+    }
+
+    /// Microseconds since the previous lap.
+    fn lap(&mut self) -> u64 {
+        let now = Instant::now();
+        let us = now.duration_since(self.last).as_micros() as u64;
+        self.last = now;
+        us
+    }
+
+    fn finish(mut self) -> StageTimes {
+        self.times.total_us = self.started.elapsed().as_micros() as u64;
+        self.times
+    }
+}
+
+impl Measurer {
+    pub(super) fn run(&mut self, frame: &DepthFrame, detail: Option<&mut Detail>) -> Measurement {
+        if (frame.width, frame.height) != (self.rays.width(), self.rays.height())
+            || frame.data.len() != self.heights.len()
+        {
+            // Not this camera's frame: nothing was measured, not even the time.
+            return Findings::default().into_measurement(Flags::NO_BELT, StageTimes::default());
+        }
+        let mut clock = Stopwatch::start();
+        let mut found = Findings::default();
+        let flags = match self.stages(frame, detail, &mut clock, &mut found) {
+            Ok(flags) => flags,
+            Err(reject) => reject.flags,
+        };
+        found.into_measurement(flags, clock.finish())
+    }
+
+    /// Runs the stages in order, recording each output in `found`; the flags of a complete run.
+    fn stages(
+        &mut self,
+        frame: &DepthFrame,
+        mut detail: Option<&mut Detail>,
+        clock: &mut Stopwatch,
+        found: &mut Findings,
+    ) -> Result<Flags, Reject> {
+        let sample = self.deproject(frame);
+        clock.times.deproject_us = clock.lap();
+
+        let belt = self.belt(&sample);
+        clock.times.belt_us = clock.lap();
+        let belt = &*found.belt.insert(belt?);
+
+        let regions = self.segment(frame, belt, detail.as_deref_mut());
+        let regions = &*found.regions.insert(regions);
+        clock.times.segment_us = clock.lap();
+        let piece = regions.single_piece()?;
+        found.piece_pixels = piece.pixels.len();
+
+        let cloud = self.piece_cloud(frame, piece, detail.as_deref_mut());
+        let top = self.top(&cloud, &belt.plane);
+        clock.times.top_us = clock.lap();
+        let top = &*found.top.insert(top?);
+
+        let cleaned = self.remove_outliers(&cloud, top, &piece.pixels);
+        found.top_kept = cleaned.kept.len();
+        clock.times.sor_us = clock.lap();
+        if let Some(d) = detail.as_deref_mut() {
+            cleaned.record(d);
+        }
+        cleaned.enough()?;
+
+        let thickness = *found
+            .thickness_mm
+            .insert(mean_height(&belt.plane, &cleaned.kept));
+        let frame2d = regions.frame2d.ok_or(Reject::new(Flags::NO_BELT))?;
+        let top_pixels: Vec<usize> = top.inliers.iter().map(|&k| piece.pixels[k]).collect();
+        let boxes = &*found
+            .boxes
+            .insert(self.boxes(&frame2d, &cleaned, &top_pixels));
+        let coarse = boxes.coarse.ok_or(Reject::new(Flags::LOW_POINT_DENSITY))?;
+        let sides = self.fit_sides(&frame2d, &coarse, thickness, belt.depth);
+        let sides = &*found.sides.insert(sides);
+        clock.times.edges_us = clock.lap();
+        if let Some(d) = detail {
+            self.record_sides(d, sides, &frame2d, thickness);
+        }
+
+        let quality = judge_quality(
+            top.inliers.len(),
+            &coarse,
+            sides,
+            (belt.depth - thickness) / self.focal_px,
+            top.tilt_deg,
+        );
+        Ok(sides.flags | found.quality.insert(quality).flags)
+    }
+}
+
+impl Findings {
+    /// The one place a measurement is filled in.
+    fn into_measurement(self, flags: Flags, times: StageTimes) -> Measurement {
+        let (sides, top, boxes) = (self.sides.as_ref(), self.top.as_ref(), self.boxes.as_ref());
+        let quality = self.quality.as_ref();
+        let counts = PointCounts {
+            roi: self.regions.as_ref().map_or(0, |r| r.roi_pixels),
+            belt: self.regions.as_ref().map_or(0, |r| r.belt_pixels),
+            piece: self.piece_pixels,
+            top: top.map_or(0, |t| t.inliers.len()),
+            top_kept: self.top_kept,
+            edge_samples: sides.map_or([0; 4], |s| s.fit.samples),
+        };
+        Measurement {
+            valid: quality.is_some_and(|q| q.valid),
+            length_mm: sides.and_then(|s| s.length_mm),
+            width_mm: sides.and_then(|s| s.width_mm),
+            thickness_mm: self.thickness_mm,
+            thickness_plane_offset_mm: top.map(|t| t.plane_offset_thickness_mm),
+            min_area_rect_mm: boxes.and_then(|b| b.min_area_rect_mm),
+            pca_box_mm: boxes.and_then(|b| b.pca_box_mm),
+            top_tilt_deg: top.map(|t| t.tilt_deg),
+            yaw_deg: sides.map(|s| s.yaw_deg),
+            center_mm: sides.map(|s| s.center_mm),
+            quality: quality.map_or(0, |q| q.score),
+            flags,
+            pieces_in_view: self.regions.as_ref().map_or(0, |r| r.components.len()),
+            regions: self.regions.map(|r| r.summaries).unwrap_or_default(),
+            counts,
+            belt_plane: self.belt.map(|b| b.plane.to_coefficients()),
+            times,
+        }
+    }
+}
