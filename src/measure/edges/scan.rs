@@ -1,125 +1,11 @@
-//! Sub-pixel edges of the piece's top face, the fix for the footprint bias of fitting a
-//! rectangle to the piece's pixels.
-//!
-//! Each side of a coarse rectangle is crossed by many image scanlines (rows for sides that run
-//! up the image, columns for sides that run across it). Along each, the edge is where the height
-//! above the belt falls through half the thickness, interpolated between the two samples that
-//! straddle it. That image position is turned into a belt-plane position with the geometry of
-//! the side: where the side wall faces away from the camera the crossing marks the top corner
-//! (intersect with the top plane); where the camera sees the wall the crossing lies on the wall
-//! at half height (intersect there). Where two or more samples are missing next to the top (the
-//! projector's shadow), interpolating across the gap would push the edge out, so the top corner
-//! is put half a pixel beyond the outermost top sample instead. A rectangle with one common
-//! orientation is then fitted to the four sides' points, with outliers rejected.
+//! The edge search along scanlines: where each crosses the top's edge at half height, and
+//! where that puts the edge on the belt, beside the projector's shadow or not.
 
 use nalgebra::{Vector2, Vector3};
 
-use super::deproject::RayTable;
-use super::plane::Plane;
-use super::rect::Rect;
-
-/// The belt plane's 2D frame, in which rectangles live.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BeltFrame {
-    /// The belt plane, normal towards the camera.
-    pub plane: Plane,
-    /// The foot of the perpendicular from the camera: the 2D origin.
-    pub origin: Vector3<f64>,
-    /// First axis: the belt's running direction.
-    pub e1: Vector3<f64>,
-    /// Second axis: normal × e1.
-    pub e2: Vector3<f64>,
-}
-
-impl BeltFrame {
-    /// The frame of `plane` with its first axis along `running` projected onto the plane.
-    pub fn new(plane: Plane, running: &Vector3<f64>) -> Option<Self> {
-        let origin = -plane.offset * plane.normal;
-        let e1 = running - plane.normal * plane.normal.dot(running);
-        let norm = e1.norm();
-        if norm < 1e-9 {
-            return None;
-        }
-        let e1 = e1 / norm;
-        let e2 = plane.normal.cross(&e1);
-        Some(Self {
-            plane,
-            origin,
-            e1,
-            e2,
-        })
-    }
-
-    /// 2D belt coordinates of a point's foot on the belt.
-    pub fn to_2d(&self, p: &Vector3<f64>) -> Vector2<f64> {
-        let d = p - self.origin;
-        Vector2::new(d.dot(&self.e1), d.dot(&self.e2))
-    }
-
-    /// The 3D point at 2D belt coordinates and `height` above the belt.
-    pub fn to_3d(&self, q: &Vector2<f64>, height: f64) -> Vector3<f64> {
-        self.origin + self.e1 * q.x + self.e2 * q.y + self.plane.normal * height
-    }
-}
-
-/// How edges are searched.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct EdgeParams {
-    /// Samples inward from the coarse edge, pixels.
-    pub inward_px: i64,
-    /// Samples outward from the coarse edge, pixels (covers visible side walls).
-    pub outward_px: i64,
-    /// Share of each side left out at both ends, away from the corners.
-    pub corner_margin: f64,
-    /// Fewest crossings a side needs to count as found.
-    pub min_samples: usize,
-}
-
-impl Default for EdgeParams {
-    fn default() -> Self {
-        Self {
-            inward_px: 6,
-            outward_px: 14,
-            corner_margin: 0.12,
-            min_samples: 6,
-        }
-    }
-}
-
-/// The rectangle fitted to the edges.
-#[derive(Debug, Clone, PartialEq)]
-pub struct EdgeFit {
-    /// The rectangle: `axis` along the length, `extent` = [length, width].
-    pub rect: Rect,
-    /// Per side (front, left, back, right): whether enough crossings were found.
-    pub found: [bool; 4],
-    /// Per side: crossings used after outlier rejection.
-    pub samples: [usize; 4],
-    /// RMS distance of the used crossings from their fitted side, mm.
-    pub rms_mm: f64,
-    /// The crossings used, in belt coordinates, per side (for reports and dumps).
-    pub points: [Vec<Vector2<f64>>; 4],
-}
-
-/// Height above the belt per pixel (NaN where there is no data or outside the ROI).
-pub struct HeightMap<'a> {
-    /// Row-major heights, mm.
-    pub heights: &'a [f64],
-    /// Image width.
-    pub width: u32,
-    /// Image height.
-    pub height: u32,
-}
-
-impl HeightMap<'_> {
-    fn at(&self, x: i64, y: i64) -> Option<f64> {
-        if x < 0 || y < 0 || x >= i64::from(self.width) || y >= i64::from(self.height) {
-            return None;
-        }
-        let h = self.heights[(y * i64::from(self.width) + x) as usize];
-        h.is_finite().then_some(h)
-    }
-}
+use super::{BeltFrame, EdgeParams, HeightMap, ShadowModel};
+use crate::measure::deproject::RayTable;
+use crate::measure::rect::Rect;
 
 /// Where one scanline crosses the edge: the samples on either side of the half-height
 /// crossing and the interpolated position between them.
@@ -178,48 +64,15 @@ fn crossing(
     None
 }
 
-/// What the edge search knows of the projector, to place edges next to its shadow.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ShadowModel {
-    /// Focal length × baseline, pixel·mm: disparity = fb / depth.
-    pub focal_baseline: f64,
-    /// Projector to IR camera distance, mm.
-    pub baseline_mm: f64,
-    /// +1: the projector is at +x of the IR camera (shadows fall towards −x); −1: at −x.
-    pub projector_side: f64,
-}
-
-/// Finds the four sides of `coarse` (axis along the length) in the height map and fits a
-/// rectangle to them. `thickness` is the top's height above the belt.
-pub fn fit_edges(
-    map: &HeightMap<'_>,
-    rays: &RayTable,
-    frame: &BeltFrame,
-    coarse: &Rect,
-    thickness: f64,
-    params: &EdgeParams,
-    shadow: Option<ShadowModel>,
-) -> EdgeFit {
-    let search = EdgeSearch {
-        map,
-        rays,
-        frame,
-        thickness,
-        params,
-        shadow,
-    };
-    let points = std::array::from_fn(|side| search.side_points(coarse, side));
-    fit_rectangle(points, coarse, params.min_samples)
-}
-
 /// What every side's search shares.
-struct EdgeSearch<'a> {
-    map: &'a HeightMap<'a>,
-    rays: &'a RayTable,
-    frame: &'a BeltFrame,
-    thickness: f64,
-    params: &'a EdgeParams,
-    shadow: Option<ShadowModel>,
+pub(super) struct EdgeSearch<'a> {
+    pub map: &'a HeightMap<'a>,
+    pub rays: &'a RayTable,
+    pub frame: &'a BeltFrame,
+    /// The top's height above the belt, mm.
+    pub thickness: f64,
+    pub params: &'a EdgeParams,
+    pub shadow: Option<ShadowModel>,
 }
 
 /// One side of the coarse rectangle as the image shows it, and how scanlines cross it.
@@ -287,7 +140,7 @@ impl SideScan {
 
 impl EdgeSearch<'_> {
     /// The crossings of one side (front, left, back, right), in belt coordinates.
-    fn side_points(&self, coarse: &Rect, side: usize) -> Vec<Vector2<f64>> {
+    pub(super) fn side_points(&self, coarse: &Rect, side: usize) -> Vec<Vector2<f64>> {
         let Some(scan) = self.scan(coarse, side) else {
             return Vec::new();
         };
@@ -428,120 +281,6 @@ impl EdgeSearch<'_> {
     }
 }
 
-/// Residual of a point against side `k` of a rectangle turned by `theta`, given the side's offset.
-fn side_normal(theta: f64, side: usize) -> Vector2<f64> {
-    let (s, c) = theta.sin_cos();
-    match side {
-        0 => Vector2::new(c, s),
-        1 => Vector2::new(-s, c),
-        2 => Vector2::new(-c, -s),
-        _ => Vector2::new(s, -c),
-    }
-}
-
-fn offsets(points: &[Vec<Vector2<f64>>; 4], theta: f64) -> [Option<f64>; 4] {
-    std::array::from_fn(|k| {
-        let n = side_normal(theta, k);
-        (!points[k].is_empty())
-            .then(|| points[k].iter().map(|p| n.dot(p)).sum::<f64>() / points[k].len() as f64)
-    })
-}
-
-fn cost(points: &[Vec<Vector2<f64>>; 4], theta: f64) -> f64 {
-    let c = offsets(points, theta);
-    (0..4)
-        .map(|k| {
-            let n = side_normal(theta, k);
-            c[k].map_or(0.0, |ck| {
-                points[k].iter().map(|p| (n.dot(p) - ck).powi(2)).sum()
-            })
-        })
-        .sum()
-}
-
-/// Least-squares rectangle with one orientation for all four sides (golden-section search on
-/// the angle; offsets are the sides' means), then two rounds of rejecting crossings more than
-/// three robust deviations from their side.
-fn fit_rectangle(mut points: [Vec<Vector2<f64>>; 4], coarse: &Rect, min_samples: usize) -> EdgeFit {
-    let theta0 = coarse.axis.y.atan2(coarse.axis.x);
-    let mut theta = theta0;
-    for round in 0..3 {
-        let (mut lo, mut hi) = (theta - 0.05, theta + 0.05);
-        let golden = 0.618_033_988_749_895;
-        for _ in 0..40 {
-            let a = hi - golden * (hi - lo);
-            let b = lo + golden * (hi - lo);
-            if cost(&points, a) < cost(&points, b) {
-                hi = b;
-            } else {
-                lo = a;
-            }
-        }
-        theta = (lo + hi) / 2.0;
-        if round == 2 {
-            break;
-        }
-        let c = offsets(&points, theta);
-        for k in 0..4 {
-            let Some(ck) = c[k] else { continue };
-            let n = side_normal(theta, k);
-            let mut residuals: Vec<f64> = points[k].iter().map(|p| (n.dot(p) - ck).abs()).collect();
-            if residuals.len() < 4 {
-                continue;
-            }
-            residuals.sort_by(f64::total_cmp);
-            let scale = 1.4826 * residuals[residuals.len() / 2];
-            let limit = (3.0 * scale).max(0.15);
-            points[k].retain(|p| (n.dot(p) - ck).abs() <= limit);
-        }
-    }
-    let found: [bool; 4] = std::array::from_fn(|k| points[k].len() >= min_samples);
-    let c = offsets(&points, theta);
-    // A side without crossings keeps the coarse rectangle's side.
-    let coarse_offset = |k: usize| {
-        let n = side_normal(theta, k);
-        n.dot(&coarse.center) + coarse.extent[k % 2] / 2.0
-    };
-    let offset: [f64; 4] = std::array::from_fn(|k| {
-        if found[k] {
-            c[k].unwrap_or_else(|| coarse_offset(k))
-        } else {
-            coarse_offset(k)
-        }
-    });
-    let axis = side_normal(theta, 0);
-    let normal = side_normal(theta, 1);
-    let length = offset[0] + offset[2];
-    let width = offset[1] + offset[3];
-    let center = axis * (offset[0] - offset[2]) / 2.0 + normal * (offset[1] - offset[3]) / 2.0;
-    let used: usize = (0..4).filter(|&k| found[k]).map(|k| points[k].len()).sum();
-    let sq: f64 = (0..4)
-        .filter(|&k| found[k])
-        .map(|k| {
-            let n = side_normal(theta, k);
-            points[k]
-                .iter()
-                .map(|p| (n.dot(p) - offset[k]).powi(2))
-                .sum::<f64>()
-        })
-        .sum();
-    EdgeFit {
-        rect: Rect {
-            center,
-            axis,
-            extent: [length, width],
-        },
-        found,
-        samples: std::array::from_fn(|k| points[k].len()),
-        rms_mm: if used > 0 {
-            (sq / used as f64).sqrt()
-        } else {
-            0.0
-        },
-        points,
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -583,34 +322,5 @@ mod tests {
         // Not starting on the top, or a dip that rises again: no edge.
         assert!(crossing(&s(&[Some(2.0), Some(0.0)]), 26.0, false).is_none());
         assert!(crossing(&s(&[Some(26.0), Some(5.0), Some(26.0)]), 26.0, false).is_none());
-    }
-
-    #[test]
-    fn rectangle_fit_recovers_sides() {
-        let angle = 0.1f64;
-        let axis = Vector2::new(angle.cos(), angle.sin());
-        let normal = Vector2::new(-angle.sin(), angle.cos());
-        let centre = Vector2::new(10.0, -5.0);
-        let mut points: [Vec<Vector2<f64>>; 4] = Default::default();
-        for i in 0..40 {
-            let t = f64::from(i) - 20.0;
-            let jitter = if i % 2 == 0 { 0.05 } else { -0.05 };
-            points[0].push(centre + axis * (75.0 + jitter) + normal * t * 0.8);
-            points[2].push(centre - axis * (75.0 + jitter) + normal * t * 0.8);
-            points[1].push(centre + normal * (18.5 + jitter) + axis * t * 3.0);
-            points[3].push(centre - normal * (18.5 + jitter) + axis * t * 3.0);
-        }
-        points[1].push(centre + normal * 30.0); // an outlier
-        let coarse = Rect {
-            center: centre,
-            axis: Vector2::new(0.12f64.cos(), 0.12f64.sin()),
-            extent: [148.0, 36.0],
-        };
-        let fit = fit_rectangle(points, &coarse, 6);
-        assert!((fit.rect.extent[0] - 150.0).abs() < 1e-6, "{:?}", fit.rect);
-        assert!((fit.rect.extent[1] - 37.0).abs() < 1e-6);
-        assert!((fit.rect.center - centre).norm() < 1e-6);
-        assert!(fit.found.iter().all(|&f| f));
-        assert_eq!(fit.samples[1], 40, "outlier rejected");
     }
 }

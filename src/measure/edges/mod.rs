@@ -1,0 +1,161 @@
+//! Sub-pixel edges of the piece's top face, the fix for the footprint bias of fitting a
+//! rectangle to the piece's pixels.
+//!
+//! Each side of a coarse rectangle is crossed by many image scanlines (rows for sides that run
+//! up the image, columns for sides that run across it). Along each, the edge is where the height
+//! above the belt falls through half the thickness, interpolated between the two samples that
+//! straddle it. That image position is turned into a belt-plane position with the geometry of
+//! the side: where the side wall faces away from the camera the crossing marks the top corner
+//! (intersect with the top plane); where the camera sees the wall the crossing lies on the wall
+//! at half height (intersect there). Where two or more samples are missing next to the top (the
+//! projector's shadow), interpolating across the gap would push the edge out, so the top corner
+//! is put half a pixel beyond the outermost top sample instead. A rectangle with one common
+//! orientation is then fitted to the four sides' points, with outliers rejected.
+
+use nalgebra::{Vector2, Vector3};
+
+mod rectangle;
+mod scan;
+
+use super::deproject::RayTable;
+use super::plane::Plane;
+use super::rect::Rect;
+use rectangle::fit_rectangle;
+use scan::EdgeSearch;
+
+/// The belt plane's 2D frame, in which rectangles live.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BeltFrame {
+    /// The belt plane, normal towards the camera.
+    pub plane: Plane,
+    /// The foot of the perpendicular from the camera: the 2D origin.
+    pub origin: Vector3<f64>,
+    /// First axis: the belt's running direction.
+    pub e1: Vector3<f64>,
+    /// Second axis: normal × e1.
+    pub e2: Vector3<f64>,
+}
+
+impl BeltFrame {
+    /// The frame of `plane` with its first axis along `running` projected onto the plane.
+    pub fn new(plane: Plane, running: &Vector3<f64>) -> Option<Self> {
+        let origin = -plane.offset * plane.normal;
+        let e1 = running - plane.normal * plane.normal.dot(running);
+        let norm = e1.norm();
+        if norm < 1e-9 {
+            return None;
+        }
+        let e1 = e1 / norm;
+        let e2 = plane.normal.cross(&e1);
+        Some(Self {
+            plane,
+            origin,
+            e1,
+            e2,
+        })
+    }
+
+    /// 2D belt coordinates of a point's foot on the belt.
+    pub fn to_2d(&self, p: &Vector3<f64>) -> Vector2<f64> {
+        let d = p - self.origin;
+        Vector2::new(d.dot(&self.e1), d.dot(&self.e2))
+    }
+
+    /// The 3D point at 2D belt coordinates and `height` above the belt.
+    pub fn to_3d(&self, q: &Vector2<f64>, height: f64) -> Vector3<f64> {
+        self.origin + self.e1 * q.x + self.e2 * q.y + self.plane.normal * height
+    }
+}
+
+/// How edges are searched.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EdgeParams {
+    /// Samples inward from the coarse edge, pixels.
+    pub inward_px: i64,
+    /// Samples outward from the coarse edge, pixels (covers visible side walls).
+    pub outward_px: i64,
+    /// Share of each side left out at both ends, away from the corners.
+    pub corner_margin: f64,
+    /// Fewest crossings a side needs to count as found.
+    pub min_samples: usize,
+}
+
+impl Default for EdgeParams {
+    fn default() -> Self {
+        Self {
+            inward_px: 6,
+            outward_px: 14,
+            corner_margin: 0.12,
+            min_samples: 6,
+        }
+    }
+}
+
+/// The rectangle fitted to the edges.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EdgeFit {
+    /// The rectangle: `axis` along the length, `extent` = [length, width].
+    pub rect: Rect,
+    /// Per side (front, left, back, right): whether enough crossings were found.
+    pub found: [bool; 4],
+    /// Per side: crossings used after outlier rejection.
+    pub samples: [usize; 4],
+    /// RMS distance of the used crossings from their fitted side, mm.
+    pub rms_mm: f64,
+    /// The crossings used, in belt coordinates, per side (for reports and dumps).
+    pub points: [Vec<Vector2<f64>>; 4],
+}
+
+/// Height above the belt per pixel (NaN where there is no data or outside the ROI).
+pub struct HeightMap<'a> {
+    /// Row-major heights, mm.
+    pub heights: &'a [f64],
+    /// Image width.
+    pub width: u32,
+    /// Image height.
+    pub height: u32,
+}
+
+impl HeightMap<'_> {
+    fn at(&self, x: i64, y: i64) -> Option<f64> {
+        if x < 0 || y < 0 || x >= i64::from(self.width) || y >= i64::from(self.height) {
+            return None;
+        }
+        let h = self.heights[(y * i64::from(self.width) + x) as usize];
+        h.is_finite().then_some(h)
+    }
+}
+
+/// What the edge search knows of the projector, to place edges next to its shadow.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShadowModel {
+    /// Focal length × baseline, pixel·mm: disparity = fb / depth.
+    pub focal_baseline: f64,
+    /// Projector to IR camera distance, mm.
+    pub baseline_mm: f64,
+    /// +1: the projector is at +x of the IR camera (shadows fall towards −x); −1: at −x.
+    pub projector_side: f64,
+}
+
+/// Finds the four sides of `coarse` (axis along the length) in the height map and fits a
+/// rectangle to them. `thickness` is the top's height above the belt.
+pub fn fit_edges(
+    map: &HeightMap<'_>,
+    rays: &RayTable,
+    frame: &BeltFrame,
+    coarse: &Rect,
+    thickness: f64,
+    params: &EdgeParams,
+    shadow: Option<ShadowModel>,
+) -> EdgeFit {
+    let search = EdgeSearch {
+        map,
+        rays,
+        frame,
+        thickness,
+        params,
+        shadow,
+    };
+    let points = std::array::from_fn(|side| search.side_points(coarse, side));
+    fit_rectangle(points, coarse, params.min_samples)
+}

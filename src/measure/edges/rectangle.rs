@@ -1,0 +1,159 @@
+//! The rectangle fitted to the four sides' edge crossings: one orientation for all sides,
+//! least squares with robust rejection of stray crossings.
+
+use nalgebra::Vector2;
+
+use super::EdgeFit;
+use crate::measure::rect::Rect;
+
+/// Residual of a point against side `k` of a rectangle turned by `theta`, given the side's offset.
+fn side_normal(theta: f64, side: usize) -> Vector2<f64> {
+    let (s, c) = theta.sin_cos();
+    match side {
+        0 => Vector2::new(c, s),
+        1 => Vector2::new(-s, c),
+        2 => Vector2::new(-c, -s),
+        _ => Vector2::new(s, -c),
+    }
+}
+
+fn offsets(points: &[Vec<Vector2<f64>>; 4], theta: f64) -> [Option<f64>; 4] {
+    std::array::from_fn(|k| {
+        let n = side_normal(theta, k);
+        (!points[k].is_empty())
+            .then(|| points[k].iter().map(|p| n.dot(p)).sum::<f64>() / points[k].len() as f64)
+    })
+}
+
+fn cost(points: &[Vec<Vector2<f64>>; 4], theta: f64) -> f64 {
+    let c = offsets(points, theta);
+    (0..4)
+        .map(|k| {
+            let n = side_normal(theta, k);
+            c[k].map_or(0.0, |ck| {
+                points[k].iter().map(|p| (n.dot(p) - ck).powi(2)).sum()
+            })
+        })
+        .sum()
+}
+
+/// Least-squares rectangle with one orientation for all four sides (golden-section search on
+/// the angle; offsets are the sides' means), then two rounds of rejecting crossings more than
+/// three robust deviations from their side.
+pub(super) fn fit_rectangle(
+    mut points: [Vec<Vector2<f64>>; 4],
+    coarse: &Rect,
+    min_samples: usize,
+) -> EdgeFit {
+    let theta0 = coarse.axis.y.atan2(coarse.axis.x);
+    let mut theta = theta0;
+    for round in 0..3 {
+        let (mut lo, mut hi) = (theta - 0.05, theta + 0.05);
+        let golden = 0.618_033_988_749_895;
+        for _ in 0..40 {
+            let a = hi - golden * (hi - lo);
+            let b = lo + golden * (hi - lo);
+            if cost(&points, a) < cost(&points, b) {
+                hi = b;
+            } else {
+                lo = a;
+            }
+        }
+        theta = (lo + hi) / 2.0;
+        if round == 2 {
+            break;
+        }
+        let c = offsets(&points, theta);
+        for k in 0..4 {
+            let Some(ck) = c[k] else { continue };
+            let n = side_normal(theta, k);
+            let mut residuals: Vec<f64> = points[k].iter().map(|p| (n.dot(p) - ck).abs()).collect();
+            if residuals.len() < 4 {
+                continue;
+            }
+            residuals.sort_by(f64::total_cmp);
+            let scale = 1.4826 * residuals[residuals.len() / 2];
+            let limit = (3.0 * scale).max(0.15);
+            points[k].retain(|p| (n.dot(p) - ck).abs() <= limit);
+        }
+    }
+    let found: [bool; 4] = std::array::from_fn(|k| points[k].len() >= min_samples);
+    let c = offsets(&points, theta);
+    // A side without crossings keeps the coarse rectangle's side.
+    let coarse_offset = |k: usize| {
+        let n = side_normal(theta, k);
+        n.dot(&coarse.center) + coarse.extent[k % 2] / 2.0
+    };
+    let offset: [f64; 4] = std::array::from_fn(|k| {
+        if found[k] {
+            c[k].unwrap_or_else(|| coarse_offset(k))
+        } else {
+            coarse_offset(k)
+        }
+    });
+    let axis = side_normal(theta, 0);
+    let normal = side_normal(theta, 1);
+    let length = offset[0] + offset[2];
+    let width = offset[1] + offset[3];
+    let center = axis * (offset[0] - offset[2]) / 2.0 + normal * (offset[1] - offset[3]) / 2.0;
+    let used: usize = (0..4).filter(|&k| found[k]).map(|k| points[k].len()).sum();
+    let sq: f64 = (0..4)
+        .filter(|&k| found[k])
+        .map(|k| {
+            let n = side_normal(theta, k);
+            points[k]
+                .iter()
+                .map(|p| (n.dot(p) - offset[k]).powi(2))
+                .sum::<f64>()
+        })
+        .sum();
+    EdgeFit {
+        rect: Rect {
+            center,
+            axis,
+            extent: [length, width],
+        },
+        found,
+        samples: std::array::from_fn(|k| points[k].len()),
+        rms_mm: if used > 0 {
+            (sq / used as f64).sqrt()
+        } else {
+            0.0
+        },
+        points,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rectangle_fit_recovers_sides() {
+        let angle = 0.1f64;
+        let axis = Vector2::new(angle.cos(), angle.sin());
+        let normal = Vector2::new(-angle.sin(), angle.cos());
+        let centre = Vector2::new(10.0, -5.0);
+        let mut points: [Vec<Vector2<f64>>; 4] = Default::default();
+        for i in 0..40 {
+            let t = f64::from(i) - 20.0;
+            let jitter = if i % 2 == 0 { 0.05 } else { -0.05 };
+            points[0].push(centre + axis * (75.0 + jitter) + normal * t * 0.8);
+            points[2].push(centre - axis * (75.0 + jitter) + normal * t * 0.8);
+            points[1].push(centre + normal * (18.5 + jitter) + axis * t * 3.0);
+            points[3].push(centre - normal * (18.5 + jitter) + axis * t * 3.0);
+        }
+        points[1].push(centre + normal * 30.0); // an outlier
+        let coarse = Rect {
+            center: centre,
+            axis: Vector2::new(0.12f64.cos(), 0.12f64.sin()),
+            extent: [148.0, 36.0],
+        };
+        let fit = fit_rectangle(points, &coarse, 6);
+        assert!((fit.rect.extent[0] - 150.0).abs() < 1e-6, "{:?}", fit.rect);
+        assert!((fit.rect.extent[1] - 37.0).abs() < 1e-6);
+        assert!((fit.rect.center - centre).norm() < 1e-6);
+        assert!(fit.found.iter().all(|&f| f));
+        assert_eq!(fit.samples[1], 40, "outlier rejected");
+    }
+}
