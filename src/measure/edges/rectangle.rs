@@ -45,38 +45,57 @@ pub(super) fn fit_rectangle(
     coarse: &Rect,
     min_samples: usize,
 ) -> EdgeFit {
-    let theta0 = coarse.axis.y.atan2(coarse.axis.x);
-    let mut theta = theta0;
+    let mut theta = coarse.axis.y.atan2(coarse.axis.x);
     for round in 0..3 {
-        let (mut lo, mut hi) = (theta - 0.05, theta + 0.05);
-        let golden = 0.618_033_988_749_895;
-        for _ in 0..40 {
-            let a = hi - golden * (hi - lo);
-            let b = lo + golden * (hi - lo);
-            if cost(&points, a) < cost(&points, b) {
-                hi = b;
-            } else {
-                lo = a;
-            }
-        }
-        theta = (lo + hi) / 2.0;
+        theta = best_angle(&points, theta);
         if round == 2 {
             break;
         }
-        let c = offsets(&points, theta);
-        for k in 0..4 {
-            let Some(ck) = c[k] else { continue };
-            let n = side_normal(theta, k);
-            let mut residuals: Vec<f64> = points[k].iter().map(|p| (n.dot(p) - ck).abs()).collect();
-            if residuals.len() < 4 {
-                continue;
-            }
-            residuals.sort_by(f64::total_cmp);
-            let scale = 1.4826 * residuals[residuals.len() / 2];
-            let limit = (3.0 * scale).max(0.15);
-            points[k].retain(|p| (n.dot(p) - ck).abs() <= limit);
+        reject_stray(&mut points, theta);
+    }
+    rectangle_at(points, theta, coarse, min_samples)
+}
+
+/// The angle within ±0.05 rad of `theta` with the least squared residuals (golden section).
+fn best_angle(points: &[Vec<Vector2<f64>>; 4], theta: f64) -> f64 {
+    let (mut lo, mut hi) = (theta - 0.05, theta + 0.05);
+    let golden = 0.618_033_988_749_895;
+    for _ in 0..40 {
+        let a = hi - golden * (hi - lo);
+        let b = lo + golden * (hi - lo);
+        if cost(points, a) < cost(points, b) {
+            hi = b;
+        } else {
+            lo = a;
         }
     }
+    (lo + hi) / 2.0
+}
+
+/// Drops crossings more than three robust deviations (at least 0.15 mm) from their side.
+fn reject_stray(points: &mut [Vec<Vector2<f64>>; 4], theta: f64) {
+    let c = offsets(points, theta);
+    for k in 0..4 {
+        let Some(ck) = c[k] else { continue };
+        let n = side_normal(theta, k);
+        let mut residuals: Vec<f64> = points[k].iter().map(|p| (n.dot(p) - ck).abs()).collect();
+        if residuals.len() < 4 {
+            continue;
+        }
+        residuals.sort_by(f64::total_cmp);
+        let scale = 1.4826 * residuals[residuals.len() / 2];
+        let limit = (3.0 * scale).max(0.15);
+        points[k].retain(|p| (n.dot(p) - ck).abs() <= limit);
+    }
+}
+
+/// The rectangle turned by `theta` through the sides' mean offsets, and its residual.
+fn rectangle_at(
+    points: [Vec<Vector2<f64>>; 4],
+    theta: f64,
+    coarse: &Rect,
+    min_samples: usize,
+) -> EdgeFit {
     let found: [bool; 4] = std::array::from_fn(|k| points[k].len() >= min_samples);
     let c = offsets(&points, theta);
     // A side without crossings keeps the coarse rectangle's side.
