@@ -38,17 +38,14 @@ pub struct DriftWatch {
 }
 
 impl DriftWatch {
-    /// A watch against a taught belt.
-    pub fn new(reference: &BeltReference, limits: DriftConfig) -> Self {
-        let [a, b, c, _] = reference.plane;
-        Self {
+    /// A watch against a taught belt; `None` when its plane has no normal (a loaded
+    /// reference never has one: [`BeltReference::load`] refuses it).
+    pub fn new(reference: &BeltReference, limits: DriftConfig) -> Option<Self> {
+        Some(Self {
             reference: downsample(reference.points()),
-            plane: crate::measure::plane::Plane {
-                normal: nalgebra::Vector3::new(a, b, c).normalize(),
-                offset: reference.plane[3] / nalgebra::Vector3::new(a, b, c).norm(),
-            },
+            plane: Plane::from_coefficients(reference.plane)?,
             limits,
-        }
+        })
     }
 
     /// Whether the `count`-th measured frame (counted from 1) is one to check.

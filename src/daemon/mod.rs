@@ -129,7 +129,7 @@ impl Daemon {
         let drift = loaded
             .belt
             .as_ref()
-            .map(|reference| DriftWatch::new(reference, config.drift));
+            .and_then(|reference| DriftWatch::new(reference, config.drift));
         let inspector = Inspector::new(measurer, config.tracker, drift);
         let links = worker::Links {
             shared: shared.clone(),

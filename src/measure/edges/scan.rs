@@ -1,0 +1,326 @@
+//! The edge search along scanlines: where each crosses the top's edge at half height, and
+//! where that puts the edge on the belt, beside the projector's shadow or not.
+
+use nalgebra::{Vector2, Vector3};
+
+use super::{BeltFrame, EdgeParams, HeightMap, ShadowModel};
+use crate::measure::deproject::RayTable;
+use crate::measure::rect::Rect;
+
+/// Where one scanline crosses the edge: the samples on either side of the half-height
+/// crossing and the interpolated position between them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Crossing {
+    /// Half-height position interpolated between `last_top` and `first_low`, pixels.
+    at: f64,
+    /// Height of the plane the interpolated position is to be intersected with, mm.
+    height: f64,
+    /// Position of the outermost sample at or above half height.
+    last_top: f64,
+    /// Position of the first sample below half height beyond it.
+    first_low: f64,
+    /// Missing samples between the two.
+    gap: usize,
+    /// +1 or −1: the outward direction along the scan axis.
+    step: f64,
+}
+
+fn crossing(
+    samples: &[(f64, Option<f64>)],
+    thickness: f64,
+    wall_visible: bool,
+) -> Option<Crossing> {
+    let half = thickness / 2.0;
+    let first_valid = samples.iter().position(|s| s.1.is_some())?;
+    // The scan starts inside the top face.
+    if samples[first_valid].1? < 0.75 * thickness {
+        return None;
+    }
+    let mut last_top = first_valid;
+    for (i, &(_, h)) in samples.iter().enumerate().skip(first_valid + 1) {
+        let Some(h) = h else { continue };
+        if h >= half {
+            last_top = i;
+            continue;
+        }
+        // First sample below half height after the top: the belt or the lower wall.
+        let (s_a, h_a) = (samples[last_top].0, samples[last_top].1?);
+        let after_is_low = samples[i + 1..]
+            .iter()
+            .find_map(|s| s.1)
+            .is_none_or(|next| next < half);
+        if !after_is_low {
+            return None;
+        }
+        return Some(Crossing {
+            at: s_a + (h_a - half) / (h_a - h) * (samples[i].0 - s_a),
+            height: if wall_visible { half } else { thickness },
+            last_top: s_a,
+            first_low: samples[i].0,
+            gap: i - last_top - 1,
+            step: (samples[i].0 - s_a).signum(),
+        });
+    }
+    None
+}
+
+/// What every side's search shares.
+pub(super) struct EdgeSearch<'a> {
+    pub map: &'a HeightMap<'a>,
+    pub rays: &'a RayTable,
+    pub frame: &'a BeltFrame,
+    /// The top's height above the belt, mm.
+    pub thickness: f64,
+    pub params: &'a EdgeParams,
+    pub shadow: Option<ShadowModel>,
+}
+
+/// One side of the coarse rectangle as the image shows it, and how scanlines cross it.
+struct SideScan {
+    /// The side's ends in the image.
+    a: (f64, f64),
+    b: (f64, f64),
+    /// Scanlines are image rows (the side runs up the image), else columns.
+    scan_rows: bool,
+    /// The side's outward unit normal in the image.
+    image_normal: (f64, f64),
+    /// Outward direction along the scan axis, ±1 pixel.
+    outward: f64,
+    /// The scanlines crossing the side away from its corners.
+    lines: std::ops::RangeInclusive<i64>,
+    /// The camera sees the side's wall.
+    wall_visible: bool,
+    /// The projector casts a shadow beyond the side.
+    wall_shadowed: bool,
+}
+
+impl SideScan {
+    /// Heights along `line` across the side, from inside the top outwards.
+    fn samples(
+        &self,
+        map: &HeightMap<'_>,
+        line: i64,
+        params: &EdgeParams,
+    ) -> Vec<(f64, Option<f64>)> {
+        let (a, b) = (self.a, self.b);
+        // Where the coarse edge meets this scanline.
+        let t = if self.scan_rows {
+            (line as f64 - a.1) / (b.1 - a.1)
+        } else {
+            (line as f64 - a.0) / (b.0 - a.0)
+        };
+        let at_edge = if self.scan_rows {
+            a.0 + t * (b.0 - a.0)
+        } else {
+            a.1 + t * (b.1 - a.1)
+        };
+        let base = at_edge.round() as i64;
+        (-params.inward_px..=params.outward_px)
+            .map(|k| {
+                let s = base + k * self.outward as i64;
+                let h = if self.scan_rows {
+                    map.at(s, line)
+                } else {
+                    map.at(line, s)
+                };
+                (s as f64, h)
+            })
+            .collect()
+    }
+
+    /// The image pixel at position `at` along scanline `line`.
+    fn to_image(&self, line: i64, at: f64) -> (f64, f64) {
+        if self.scan_rows {
+            (at, line as f64)
+        } else {
+            (line as f64, at)
+        }
+    }
+}
+
+impl EdgeSearch<'_> {
+    /// The crossings of one side (front, left, back, right), in belt coordinates.
+    pub(super) fn side_points(&self, coarse: &Rect, side: usize) -> Vec<Vector2<f64>> {
+        let Some(scan) = self.scan(coarse, side) else {
+            return Vec::new();
+        };
+        scan.lines
+            .clone()
+            .filter_map(|line| {
+                let samples = scan.samples(self.map, line, self.params);
+                let c = crossing(&samples, self.thickness, scan.wall_visible)?;
+                self.edge_point(&scan, line, &c)
+            })
+            .collect()
+    }
+
+    /// How `side` of `coarse` lies in the image; `None` when it does not project.
+    fn scan(&self, coarse: &Rect, side: usize) -> Option<SideScan> {
+        let normals = [coarse.axis, coarse.normal(), -coarse.axis, -coarse.normal()];
+        let half_extent = [
+            coarse.extent[0] / 2.0,
+            coarse.extent[1] / 2.0,
+            coarse.extent[0] / 2.0,
+            coarse.extent[1] / 2.0,
+        ];
+        let m = normals[side];
+        let along = Vector2::new(-m.y, m.x);
+        let middle = coarse.center + m * half_extent[side];
+        let half_len = half_extent[(side + 1) % 4];
+        // The camera sees this side's wall when its foot (the 2D origin) lies outside it; the
+        // projector lights it when its own foot does, and otherwise casts a shadow beyond it.
+        let wall_visible = m.dot(&(Vector2::zeros() - middle)) > 0.0;
+        let wall_shadowed = self.shadow.is_some_and(|model| {
+            let projector = self.frame.to_2d(&Vector3::new(
+                model.projector_side * model.baseline_mm,
+                0.0,
+                0.0,
+            ));
+            m.dot(&(projector - middle)) < 0.0
+        });
+        let project = |q: Vector2<f64>| self.rays.project(&self.frame.to_3d(&q, self.thickness));
+        let a = project(middle - along * half_len)?;
+        let b = project(middle + along * half_len)?;
+        let out = project(middle + m * 5.0)?;
+        let centre = project(middle)?;
+        let scan_rows = (b.0 - a.0).abs() < (b.1 - a.1).abs();
+        let image_normal = {
+            let (ex, ey) = (b.0 - a.0, b.1 - a.1);
+            let len = ex.hypot(ey).max(1e-9);
+            let (nx, ny) = (-ey / len, ex / len);
+            if nx * (out.0 - centre.0) + ny * (out.1 - centre.1) >= 0.0 {
+                (nx, ny)
+            } else {
+                (-nx, -ny)
+            }
+        };
+        let (outward, lo, hi) = if scan_rows {
+            ((out.0 - centre.0).signum(), a.1.min(b.1), a.1.max(b.1))
+        } else {
+            ((out.1 - centre.1).signum(), a.0.min(b.0), a.0.max(b.0))
+        };
+        let margin = (hi - lo) * self.params.corner_margin;
+        let (start, end) = ((lo + margin).ceil() as i64, (hi - margin).floor() as i64);
+        Some(SideScan {
+            a,
+            b,
+            scan_rows,
+            image_normal,
+            outward,
+            lines: start..=end,
+            wall_visible,
+            wall_shadowed,
+        })
+    }
+
+    /// The belt-coordinate point of the edge that crossing `c` on `line` marks.
+    fn edge_point(&self, scan: &SideScan, line: i64, c: &Crossing) -> Option<Vector2<f64>> {
+        let thickness = self.thickness;
+        // Half a pixel beyond the outermost top sample.
+        let from_top = c.last_top + 0.5 * c.step;
+        let shadow_shift = self
+            .shadow
+            .and_then(|model| self.shadow_shift(scan, line, c, from_top, model));
+        let (at, plane_height) = match shadow_shift {
+            Some(shift) => {
+                // The shadow's far end, moved back by the shadow's width.
+                let far = c.first_low - c.step * (0.5 + shift);
+                // Beside a wide shadow, an edge hole on the outermost top pixel shows as a
+                // top estimate well inside the shadow estimate: trust the shadow then.
+                // Otherwise both estimates are as good: average them.
+                let at = if shift >= 1.5 && (far - from_top) * c.step > 0.75 {
+                    far
+                } else {
+                    (far + from_top) / 2.0
+                };
+                (at, thickness)
+            }
+            // Samples missing beside the top without a known projector: assume shadow.
+            None if c.gap >= 2 && self.shadow.is_none() => (from_top, thickness),
+            None => (c.at, c.height),
+        };
+        let (u, v) = scan.to_image(line, at);
+        let p = self
+            .frame
+            .plane
+            .shifted(plane_height)
+            .intersect_ray(&self.rays.ray_at(u, v))?;
+        Some(self.frame.to_2d(&p))
+    }
+
+    /// On a side facing away from the projector, belt beside the edge lies in shadow: the edge
+    /// moved away from the projector along x by the disparity step between top and belt.
+    /// Along the scan axis that is a shift of (t·n)/(d·n) pixels; `None` where no shadow is.
+    fn shadow_shift(
+        &self,
+        scan: &SideScan,
+        line: i64,
+        c: &Crossing,
+        from_top: f64,
+        model: ShadowModel,
+    ) -> Option<f64> {
+        let (u, v) = scan.to_image(line, from_top);
+        let top_z = self
+            .frame
+            .plane
+            .shifted(self.thickness)
+            .intersect_ray(&self.rays.ray_at(u, v))?
+            .z;
+        let (u, v) = scan.to_image(line, c.first_low);
+        let belt_z = self.frame.plane.intersect_ray(&self.rays.ray_at(u, v))?.z;
+        let width_px = model.focal_baseline * (1.0 / top_z - 1.0 / belt_z);
+        let along_normal = -model.projector_side * scan.image_normal.0;
+        let scan_dot = if scan.scan_rows {
+            scan.outward * scan.image_normal.0
+        } else {
+            scan.outward * scan.image_normal.1
+        };
+        let shift = width_px * along_normal / scan_dot;
+        (scan.wall_shadowed && c.gap >= 1 && along_normal > 0.0 && scan_dot > 0.05 && shift > 0.05)
+            .then_some(shift)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn crossing_interpolates_at_half_height() {
+        let s = |v: &[Option<f64>]| {
+            v.iter()
+                .enumerate()
+                .map(|(i, h)| (i as f64, *h))
+                .collect::<Vec<_>>()
+        };
+        // Top 26 mm, a mixed pixel at 13 → crossing exactly there.
+        let c = crossing(
+            &s(&[Some(26.0), Some(26.0), Some(13.0), Some(0.0)]),
+            26.0,
+            false,
+        )
+        .expect("edge");
+        assert_eq!(
+            (c.at, c.height, c.last_top, c.first_low, c.gap),
+            (2.0, 26.0, 2.0, 3.0, 0)
+        );
+        // Straight from 26 to 0: halfway between the two pixels; visible wall → half height.
+        let c = crossing(&s(&[Some(26.0), Some(26.0), Some(0.0)]), 26.0, true).expect("edge");
+        assert_eq!((c.at, c.height), (1.5, 13.0));
+        // A shadow gap of three pixels, scanning towards lower positions.
+        let backwards: Vec<(f64, Option<f64>)> =
+            [Some(26.0), Some(26.0), None, None, None, Some(0.0)]
+                .iter()
+                .enumerate()
+                .map(|(i, h)| (10.0 - i as f64, *h))
+                .collect();
+        let c = crossing(&backwards, 26.0, true).expect("edge");
+        assert_eq!(
+            (c.last_top, c.first_low, c.gap, c.step),
+            (9.0, 5.0, 3, -1.0)
+        );
+        // Not starting on the top, or a dip that rises again: no edge.
+        assert!(crossing(&s(&[Some(2.0), Some(0.0)]), 26.0, false).is_none());
+        assert!(crossing(&s(&[Some(26.0), Some(5.0), Some(26.0)]), 26.0, false).is_none());
+    }
+}
