@@ -11,13 +11,15 @@ use serde::Serialize;
 use crate::calib::file::CalibrationFile;
 use crate::config::{ConfigError, load_recipe};
 use crate::frame::DepthFrame;
+use crate::inspect::Inspector;
 use crate::measure::deproject::{DisparityModel, ProjectorSide};
 use crate::measure::segment::RoiShape;
 use crate::measure::{
     Detail, MeasureConfig, MeasureConfigError, Measurement, Measurer, SorMethod, StageTimes,
 };
 use crate::recording::{IndexEntry, RecordedFrame, Recording, RecordingError, TRUTH_COLUMNS};
-use crate::verdict::{Recipe, Verdict, judge_piece};
+use crate::track::TrackerConfig;
+use crate::verdict::{Recipe, Verdict};
 
 /// Options of `treadgauge measure`.
 #[derive(Debug, Clone, clap::Args)]
@@ -412,11 +414,13 @@ impl Pass {
     }
 }
 
-/// The options with what they load: the recipe, the measurer and the truth columns.
+/// The options with what they load: the recipe, the inspection core and the truth columns.
 struct Session<'a> {
     options: &'a MeasureOptions,
     recipe: Option<Recipe>,
-    measurer: Measurer,
+    /// The daemon's inspection core, so that `measure` and the line give the same measurement
+    /// for the same frame; `measure` reports frames, the daemon the pieces it follows.
+    inspector: Inspector,
     truth_columns: Vec<Option<usize>>,
 }
 
@@ -430,11 +434,12 @@ impl<'a> Session<'a> {
             None => recording.intrinsics(),
         };
         let measurer = Measurer::new(&intrinsics, measure_config(recording, options))?;
+        let inspector = Inspector::new(measurer, TrackerConfig::default(), None);
         let truth_columns = TRUTH_COLUMNS.iter().map(|c| recording.column(c)).collect();
         Ok(Self {
             options,
             recipe,
-            measurer,
+            inspector,
             truth_columns,
         })
     }
@@ -468,17 +473,17 @@ impl<'a> Session<'a> {
         let truth = self.truth(&frame.entry);
         let want_detail =
             options.dump.is_some() || (options.report.is_some() && pass.report_source.is_none());
-        let (m, detail) = if want_detail {
-            let (m, d) = self.measurer.measure_detailed(&frame.depth);
-            (m, Some(d))
+        let recipe = &self.recipe;
+        let (outcome, detail) = if want_detail {
+            let (outcome, d) = self
+                .inspector
+                .frame_detailed(&frame.depth, || recipe.clone());
+            (outcome, Some(d))
         } else {
-            (self.measurer.measure(&frame.depth), None)
+            (self.inspector.frame(&frame.depth, || recipe.clone()), None)
         };
-        let verdict = self
-            .recipe
-            .as_ref()
-            .filter(|_| m.valid)
-            .map(|r| judge_piece(r, m.length_mm, m.width_mm, m.thickness_mm));
+        let verdict = recipe.as_ref().and_then(|r| outcome.frame_verdict(r));
+        let m = outcome.measurement;
         pass.tally(&m, verdict.as_ref(), truth.as_ref());
         let line = if options.json {
             let record = frame_record(&frame.entry, &m, verdict, truth, options.no_timings);
