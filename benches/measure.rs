@@ -21,7 +21,7 @@ struct Case {
 
 fn case(name: &'static str, opts: SynthOptions) -> Case {
     let (layout, debris) = opts.layout().expect("layout");
-    let (_, _, depth) = synth::render_frame(&opts, &layout, &debris, 0);
+    let (_, _, depth) = synth::render_frame(&opts, &layout, &debris, 0).expect("render");
     Case { name, opts, depth }
 }
 
@@ -104,7 +104,7 @@ fn pipeline(crit: &mut Criterion) {
         .sample_size(20);
     for c in &cases {
         let mut m = measurer(c);
-        group.throughput(Throughput::Elements(c.depth.data.len() as u64));
+        group.throughput(Throughput::Elements(c.depth.data().len() as u64));
         group.bench_function(BenchmarkId::from_parameter(c.name), |b| {
             b.iter(|| black_box(m.measure(black_box(&c.depth))))
         });

@@ -45,24 +45,118 @@ impl Intrinsics {
     }
 }
 
+/// A depth buffer whose length does not match the image size it was given.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("a {width}×{height} depth frame needs {expected} pixels, found {found}")]
+pub struct FrameSizeError {
+    /// Width the frame was to have.
+    pub width: u32,
+    /// Height the frame was to have.
+    pub height: u32,
+    /// `width × height`.
+    pub expected: usize,
+    /// Length of the buffer handed in.
+    pub found: usize,
+}
+
 /// One depth image, row-major, with its place in time.
+///
+/// The fields are private so that `data().len() == width × height` holds for every frame:
+/// indexing by `y × width + x` can then never fall outside the buffer.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DepthFrame {
-    /// Width in pixels.
-    pub width: u32,
-    /// Height in pixels.
-    pub height: u32,
+    width: u32,
+    height: u32,
     /// Millimetres per depth count (1.0, or 0.1 for 100 µm modes).
-    pub unit_mm: f64,
+    unit_mm: f64,
     /// Depth counts, row-major; 0 means "no data", never a point at the camera.
-    pub data: Vec<u16>,
+    data: Vec<u16>,
     /// Frame number from the source (recording index or camera frame counter).
-    pub index: u64,
+    index: u64,
     /// Capture time in microseconds since the start of the session.
-    pub timestamp_us: u64,
+    timestamp_us: u64,
 }
 
 impl DepthFrame {
+    /// A frame of `width × height` depth counts, refused when `data` has another length.
+    ///
+    /// `unit_mm` is taken as given: every source checks it where it is read (manifest, OpenNI
+    /// pixel format, synth options), and `synth::render_frame` renders unchecked options.
+    pub fn new(
+        width: u32,
+        height: u32,
+        unit_mm: f64,
+        data: Vec<u16>,
+        index: u64,
+        timestamp_us: u64,
+    ) -> Result<Self, FrameSizeError> {
+        let expected = width as usize * height as usize;
+        if data.len() != expected {
+            return Err(FrameSizeError {
+                width,
+                height,
+                expected,
+                found: data.len(),
+            });
+        }
+        Ok(Self {
+            width,
+            height,
+            unit_mm,
+            data,
+            index,
+            timestamp_us,
+        })
+    }
+
+    /// Width in pixels.
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    /// Height in pixels.
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// Millimetres per depth count (1.0, or 0.1 for 100 µm modes).
+    pub fn unit_mm(&self) -> f64 {
+        self.unit_mm
+    }
+
+    /// Depth counts, row-major, exactly `width × height` of them; 0 means "no data".
+    pub fn data(&self) -> &[u16] {
+        &self.data
+    }
+
+    /// The depth counts for editing in place; a slice, so the length cannot change.
+    pub fn data_mut(&mut self) -> &mut [u16] {
+        &mut self.data
+    }
+
+    /// Gives up the frame for its depth buffer.
+    pub fn into_data(self) -> Vec<u16> {
+        self.data
+    }
+
+    /// Frame number from the source (recording index or camera frame counter).
+    pub fn index(&self) -> u64 {
+        self.index
+    }
+
+    /// Capture time in microseconds since the start of the session.
+    pub fn timestamp_us(&self) -> u64 {
+        self.timestamp_us
+    }
+
+    /// The same image with another frame number and capture time (a replay that loops
+    /// renumbers its frames so time keeps running forward).
+    pub fn with_time(mut self, index: u64, timestamp_us: u64) -> Self {
+        self.index = index;
+        self.timestamp_us = timestamp_us;
+        self
+    }
+
     /// The depth count at pixel (x, y); `None` outside the image.
     pub fn get(&self, x: u32, y: u32) -> Option<u16> {
         if x >= self.width || y >= self.height {

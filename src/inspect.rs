@@ -203,8 +203,8 @@ impl Inspector {
         let finished = self
             .tracker
             .push(
-                depth.index,
-                depth.timestamp_us,
+                depth.index(),
+                depth.timestamp_us(),
                 &measurement,
                 recipe_for_new_piece,
             )

@@ -70,15 +70,15 @@ fn no_hardware_and_the_dummy_device_streams_through_the_live_source() {
     assert_eq!(frames.len(), 30, "30 frames within 10 s");
     assert_eq!(source.status().state, SourceState::Streaming);
     for (n, f) in frames.iter().enumerate() {
-        assert_eq!((f.width, f.height, f.unit_mm), (320, 240, 1.0));
-        assert_eq!(f.data.len(), 320 * 240);
-        assert_eq!(f.index, n as u64, "numbered from 0 without gaps");
+        assert_eq!((f.width(), f.height(), f.unit_mm()), (320, 240, 1.0));
+        assert_eq!(f.data().len(), 320 * 240);
+        assert_eq!(f.index(), n as u64, "numbered from 0 without gaps");
         // The Dummy draws a 2000 mm top row and a moving ball.
-        assert!(f.data[..320].iter().all(|d| *d == 2000));
+        assert!(f.data()[..320].iter().all(|d| *d == 2000));
     }
     let steps: Vec<u64> = frames
         .windows(2)
-        .map(|w| w[1].timestamp_us - w[0].timestamp_us)
+        .map(|w| w[1].timestamp_us() - w[0].timestamp_us())
         .collect();
     // The Dummy stamps frame k at k·33 000 µs; the source keeps those steps.
     assert!(steps.iter().all(|s| *s > 0 && s % 33_000 == 0), "{steps:?}");
@@ -186,7 +186,10 @@ fn an_oni_file_made_by_openni2s_recorder_plays_back_frame_for_frame() {
     }
     let matched = played
         .iter()
-        .filter(|f| seen.get(&(f.index as i64)).is_some_and(|d| *d == f.data))
+        .filter(|f| {
+            seen.get(&(f.index() as i64))
+                .is_some_and(|d| *d == f.data())
+        })
         .count();
     println!(
         "played {} frames back, {matched} identical to the frames read live",
@@ -222,18 +225,19 @@ fn record_writes_dummy_frames_into_a_recording() {
         .expect("every frame reads");
     assert_eq!(frames.len(), 12);
     assert_eq!(
-        frames[0].depth.timestamp_us, 0,
+        frames[0].depth.timestamp_us(),
+        0,
         "time starts at the first frame"
     );
     assert!(
         frames
             .windows(2)
-            .all(|w| w[1].depth.timestamp_us > w[0].depth.timestamp_us)
+            .all(|w| w[1].depth.timestamp_us() > w[0].depth.timestamp_us())
     );
     assert!(
         frames
             .iter()
-            .all(|f| (f.depth.width, f.depth.height) == (320, 240))
+            .all(|f| (f.depth.width(), f.depth.height()) == (320, 240))
     );
 }
 

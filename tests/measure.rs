@@ -251,7 +251,7 @@ fn frames_that_must_not_be_measured_as_whole() {
     expect_invalid(&empty, &opts, Flags::NO_PIECE, "empty belt with debris");
 
     let mut zeros = empty.clone();
-    zeros.data.iter_mut().for_each(|d| *d = 0);
+    zeros.data_mut().iter_mut().for_each(|d| *d = 0);
     expect_invalid(&zeros, &opts, Flags::NO_BELT, "all-zero frame");
 
     let (opts, two) = scene(SynthOptions {
@@ -279,14 +279,7 @@ fn frames_that_must_not_be_measured_as_whole() {
         pieces: 0,
         ..SynthOptions::default()
     });
-    let small = DepthFrame {
-        width: 10,
-        height: 10,
-        unit_mm: 1.0,
-        data: vec![700; 100],
-        index: 0,
-        timestamp_us: 0,
-    };
+    let small = DepthFrame::new(10, 10, 1.0, vec![700; 100], 0, 0).expect("10×10 pixels");
     expect_invalid(&small, &opts, Flags::NO_BELT, "frame of the wrong size");
 }
 

@@ -52,14 +52,7 @@ fn depth(seed: u16, timestamp_us: u64) -> DepthFrame {
                 .wrapping_add(seed.wrapping_mul(40503)),
         })
         .collect();
-    DepthFrame {
-        width: W,
-        height: H,
-        unit_mm: 1.0,
-        data,
-        index: 99,
-        timestamp_us,
-    }
+    DepthFrame::new(W, H, 1.0, data, 99, timestamp_us).expect("W×H pixels")
 }
 
 fn color(seed: u8) -> ColorFrame {
@@ -134,9 +127,9 @@ fn round_trip_is_bit_exact() {
         .expect("decode");
     assert_eq!(frames.len(), 3);
     for (i, (read, original)) in frames.iter().zip(&written).enumerate() {
-        assert_eq!(read.depth.data, original.data, "depth of frame {i}");
-        assert_eq!(read.depth.index, i as u64, "index restarts at 0");
-        assert_eq!(read.depth.timestamp_us, original.timestamp_us);
+        assert_eq!(read.depth.data(), original.data(), "depth of frame {i}");
+        assert_eq!(read.depth.index(), i as u64, "index restarts at 0");
+        assert_eq!(read.depth.timestamp_us(), original.timestamp_us());
     }
     assert_eq!(
         frames[0].color.as_ref().map(|c| &c.rgb),
@@ -191,8 +184,7 @@ fn writer_rejects_time_running_backwards_and_wrong_sizes() {
         err.to_string().contains("before the previous frame"),
         "{err}"
     );
-    let mut small = depth(1, 200);
-    small.width = 4;
+    let small = DepthFrame::new(4, H, 1.0, vec![700; 4 * H as usize], 99, 200).expect("4×H pixels");
     let err = writer.write_frame(&small, None, &[]).expect_err("size");
     assert!(err.to_string().contains("the manifest says 8×6"), "{err}");
 }

@@ -13,7 +13,7 @@ use treadgauge::synth::{self, ProjectorSide, SynthOptions};
 
 fn render(opts: SynthOptions) -> (SynthOptions, Rendered) {
     let (layout, debris) = opts.layout().expect("layout");
-    let (rendered, _, _) = synth::render_frame(&opts, &layout, &debris, 0);
+    let (rendered, _, _) = synth::render_frame(&opts, &layout, &debris, 0).expect("render");
     (opts, rendered)
 }
 
@@ -264,7 +264,7 @@ fn same_seed_same_recording_other_seed_other_noise() {
         let rec = Recording::open(dir.path().join("rec")).expect("open");
         rec.frames()
             .expect("frames")
-            .map(|f| f.expect("frame").depth.data)
+            .map(|f| f.expect("frame").depth.into_data())
             .collect()
     };
     let (a, b, c) = (depth(&dirs[0]), depth(&dirs[1]), depth(&dirs[2]));
@@ -363,7 +363,7 @@ fn several_pieces_and_debris_in_a_static_scene() {
         ..SynthOptions::default()
     };
     let (layout, debris) = opts.layout().expect("layout");
-    let (rendered, truth, _) = synth::render_frame(&opts, &layout, &debris, 0);
+    let (rendered, truth, _) = synth::render_frame(&opts, &layout, &debris, 0).expect("render");
     assert_eq!(truth.visible.len(), 2);
     assert_eq!(debris.len(), 30);
     let debris_keys: BTreeSet<u32> = (2..32)
@@ -398,7 +398,7 @@ fn preview_is_a_false_colour_png() {
         .expect("one")
         .expect("frame")
         .depth;
-    for (pixel, &d) in decoded.pixels().zip(&depth.data) {
+    for (pixel, &d) in decoded.pixels().zip(depth.data()) {
         assert_eq!(
             pixel.0 == [0, 0, 0],
             d == 0,
@@ -486,7 +486,7 @@ fn bundled_demo_is_what_synth_makes() {
         rec.frames()
             .expect("frames")
             .map(|f| f.expect("frame"))
-            .map(|f| (f.entry.timestamp_us, f.entry.metadata, f.depth.data))
+            .map(|f| (f.entry.timestamp_us, f.entry.metadata, f.depth.into_data()))
             .collect()
     };
     let (a, b) = (read(&bundled), read(&fresh));

@@ -20,7 +20,7 @@ pub fn align_color_to_depth(
     depth_to_color: &Pose,
 ) -> ColorFrame {
     let rays = RayTable::new(depth_intrinsics);
-    let (w, h) = (depth.width as usize, depth.height as usize);
+    let (w, h) = (depth.width() as usize, depth.height() as usize);
     let mut rgb = vec![0u8; w * h * 3];
     let rotation = depth_to_color.rotation_matrix();
     let sample = |u: f64, v: f64| -> Option<[u8; 3]> {
@@ -40,21 +40,21 @@ pub fn align_color_to_depth(
     };
     if color.width == 0
         || color.height == 0
-        || rays.width() != depth.width
-        || rays.height() != depth.height
+        || rays.width() != depth.width()
+        || rays.height() != depth.height()
     {
         return ColorFrame {
-            width: depth.width,
-            height: depth.height,
+            width: depth.width(),
+            height: depth.height(),
             rgb,
         };
     }
     for i in 0..w * h {
-        let count = depth.data[i];
+        let count = depth.data()[i];
         if count == 0 {
             continue;
         }
-        let p: Vector3<f64> = rays.point(i, f64::from(count) * depth.unit_mm);
+        let p: Vector3<f64> = rays.point(i, f64::from(count) * depth.unit_mm());
         let q = rotation * p + depth_to_color.translation;
         if q.z <= 0.0 {
             continue;
@@ -65,8 +65,8 @@ pub fn align_color_to_depth(
         }
     }
     ColorFrame {
-        width: depth.width,
-        height: depth.height,
+        width: depth.width(),
+        height: depth.height(),
         rgb,
     }
 }
@@ -101,14 +101,7 @@ mod tests {
             Vector3::new(-25.0, 0.0, 0.0),
         );
         let z = 800.0;
-        let depth = DepthFrame {
-            width: 160,
-            height: 120,
-            unit_mm: 1.0,
-            data: vec![800; 160 * 120],
-            index: 0,
-            timestamp_us: 0,
-        };
+        let depth = DepthFrame::new(160, 120, 1.0, vec![800; 160 * 120], 0, 0).expect("160×120");
         // Paint: red and green waves along x and y (depth camera coordinates), 251 mm long.
         let paint = |p: &Vector3<f64>| {
             [

@@ -161,16 +161,17 @@ impl LiveSource {
 
     /// A frame came: renumbered and restamped so both keep increasing across reconnections.
     fn deliver(&mut self, mut captured: Captured) -> Next {
-        let device = (captured.depth.index, captured.depth.timestamp_us);
+        let device = (captured.depth.index(), captured.depth.timestamp_us());
         let offset = *self.time_offset.get_or_insert_with(|| {
             // Continue one nominal frame after the last timestamp given out.
             i128::from(self.last_timestamp_us) + 33_333 - i128::from(device.1)
         });
         let timestamp = (i128::from(device.1) + offset).max(0) as u64;
-        captured.depth.timestamp_us = timestamp.max(self.last_timestamp_us + 1);
-        captured.depth.index = self.sequence;
+        captured.depth = captured
+            .depth
+            .with_time(self.sequence, timestamp.max(self.last_timestamp_us + 1));
         self.sequence += 1;
-        self.last_timestamp_us = captured.depth.timestamp_us;
+        self.last_timestamp_us = captured.depth.timestamp_us();
         self.last_frame = Instant::now();
         self.backoff = self.settings.backoff_min;
         self.status = SourceStatus {
@@ -297,15 +298,17 @@ impl DepthReader for OpenNiReader {
         let Some(raw) = self.stream.read(timeout)? else {
             return Ok(None);
         };
+        let depth = DepthFrame::new(
+            raw.width,
+            raw.height,
+            raw.unit_mm,
+            raw.data,
+            raw.frame_index.max(0) as u64,
+            raw.timestamp_us,
+        )
+        .map_err(|err| OpenNiError::BadFrame(err.to_string()))?;
         Ok(Some(Captured {
-            depth: DepthFrame {
-                width: raw.width,
-                height: raw.height,
-                unit_mm: raw.unit_mm,
-                data: raw.data,
-                index: raw.frame_index.max(0) as u64,
-                timestamp_us: raw.timestamp_us,
-            },
+            depth,
             color: self.color.as_ref().and_then(|c| c.pair(host_us())),
         }))
     }
@@ -380,17 +383,9 @@ mod tests {
             }
             self.left -= 1;
             self.index += 1;
-            Ok(Some(Captured {
-                depth: DepthFrame {
-                    width: 2,
-                    height: 1,
-                    unit_mm: 1.0,
-                    data: vec![700, 701],
-                    index: self.index,
-                    timestamp_us: self.index * 33_333,
-                },
-                color: None,
-            }))
+            let depth = DepthFrame::new(2, 1, 1.0, vec![700, 701], self.index, self.index * 33_333)
+                .expect("a 2×1 frame of two pixels");
+            Ok(Some(Captured { depth, color: None }))
         }
     }
 
@@ -456,7 +451,7 @@ mod tests {
         let (mut frames, mut states) = (Vec::new(), Vec::new());
         while frames.len() < 9 {
             match source.next(&stop) {
-                Next::Frame(depth, _) => frames.push((depth.index, depth.timestamp_us)),
+                Next::Frame(depth, _) => frames.push((depth.index(), depth.timestamp_us())),
                 Next::Idle | Next::End => {}
             }
             let state = source.status().state;

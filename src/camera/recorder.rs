@@ -139,16 +139,18 @@ pub fn record(connector: &mut dyn Connector, plan: &RecordPlan) -> Result<Record
             continue;
         };
         stalled_since = None;
-        let mut depth = captured.depth;
-        let t0 = *first_timestamp.get_or_insert(depth.timestamp_us);
-        depth.timestamp_us = depth.timestamp_us.saturating_sub(t0);
+        let t0 = *first_timestamp.get_or_insert(captured.depth.timestamp_us());
+        let (index, timestamp_us) = (captured.depth.index(), captured.depth.timestamp_us());
+        let depth = captured
+            .depth
+            .with_time(index, timestamp_us.saturating_sub(t0));
         let w = match writer.as_mut() {
             Some(w) => w,
             None => writer.insert(create_writer(
                 plan,
-                depth.width,
-                depth.height,
-                depth.unit_mm,
+                depth.width(),
+                depth.height(),
+                depth.unit_mm(),
             )?),
         };
         w.write_frame(&depth, None, &[])?;

@@ -118,12 +118,13 @@ impl FrameSource for ReplaySource {
                 return Next::Idle;
             }
         };
-        let mut depth = frame.depth;
-        depth.index += self.offsets.0;
-        depth.timestamp_us += self.offsets.1;
-        self.last = (depth.index, depth.timestamp_us);
+        let (index, timestamp_us) = (frame.depth.index(), frame.depth.timestamp_us());
+        let depth = frame
+            .depth
+            .with_time(index + self.offsets.0, timestamp_us + self.offsets.1);
+        self.last = (depth.index(), depth.timestamp_us());
         if self.pace == Pace::Recorded {
-            let due = self.started + Duration::from_micros(depth.timestamp_us);
+            let due = self.started + Duration::from_micros(depth.timestamp_us());
             if let Some(wait) = due.checked_duration_since(Instant::now())
                 && sleep_unless(stop, wait)
             {

@@ -110,7 +110,7 @@ pub fn inspect(dir: &Path) -> Result<RecordingInfo, RecordingError> {
         valid_sum += valid;
         valid_min = valid_min.min(valid);
         valid_max = valid_max.max(valid);
-        for &d in frame.depth.data.iter().filter(|&&d| d != 0) {
+        for &d in frame.depth.data().iter().filter(|&&d| d != 0) {
             histogram[usize::from(d)] += 1;
         }
         if let Some((count, distinct)) = &mut info.truth {

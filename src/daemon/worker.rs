@@ -110,7 +110,7 @@ impl Worker {
         self.links.measured.fetch_add(1, Ordering::SeqCst);
         self.stamp(&frame);
         if let Some(reading) = outcome.drift {
-            self.drift_checked(frame.depth.index, &reading);
+            self.drift_checked(frame.depth.index(), &reading);
         }
         for piece in outcome.finished {
             self.publish(piece);
@@ -136,7 +136,7 @@ impl Worker {
             }
         }
         self.captured
-            .push_back((frame.depth.index, frame.at, frame.utc_us));
+            .push_back((frame.depth.index(), frame.at, frame.utc_us));
         while self.captured.len() > CAPTURED_KEPT {
             self.captured.pop_front();
         }

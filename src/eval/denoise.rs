@@ -191,21 +191,21 @@ pub fn evaluate(options: &EvalDenoiseOptions) -> Result<DenoiseReport, Recording
     let truth = match frame.entry.meta(true_column) {
         Some(path) => Some(crate::recording::read_depth_png(
             &rec.dir().join(path),
-            depth.width,
-            depth.height,
+            depth.width(),
+            depth.height(),
         )?),
         None => None,
     };
-    let reference = truth.clone().unwrap_or_else(|| depth.data.clone());
+    let reference = truth.clone().unwrap_or_else(|| depth.data().to_vec());
     let max = f64::from(u16::MAX);
     let mut rows = Vec::new();
     let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
     let score = |image: &[u16]| psnr(&as_f64(&reference), &as_f64(image), max).unwrap_or(f64::NAN);
     if truth.is_some() {
-        let filtered = statistical_filter(&depth.data, &intrinsics, depth.unit_mm);
+        let filtered = statistical_filter(depth.data(), &intrinsics, depth.unit_mm());
         rows.push(DenoiseRow {
             label: "the sensor's own noise".to_owned(),
-            before_db: score(&depth.data),
+            before_db: score(depth.data()),
             after_db: score(&filtered),
         });
     }
@@ -215,8 +215,8 @@ pub fn evaluate(options: &EvalDenoiseOptions) -> Result<DenoiseReport, Recording
         Noise::Impulse(0.5),
         Noise::Line(0.5),
     ] {
-        let noisy = add_noise(&reference, depth.width as usize, noise, &mut rng);
-        let filtered = statistical_filter(&noisy, &intrinsics, depth.unit_mm);
+        let noisy = add_noise(&reference, depth.width() as usize, noise, &mut rng);
+        let filtered = statistical_filter(&noisy, &intrinsics, depth.unit_mm());
         rows.push(DenoiseRow {
             label: noise.name(),
             before_db: score(&noisy),

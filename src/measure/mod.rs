@@ -405,8 +405,8 @@ impl Measurer {
     /// The belt as this frame alone shows it (the taught plane ignored): a plane and its inlier
     /// points from the sparse sample, for checking the belt against its reference.
     pub fn belt_sample(&self, frame: &DepthFrame) -> Option<(Plane, Vec<Vector3<f64>>)> {
-        if (frame.width, frame.height) != (self.rays.width(), self.rays.height())
-            || frame.unit_mm != self.lut_unit
+        if (frame.width(), frame.height()) != (self.rays.width(), self.rays.height())
+            || frame.unit_mm() != self.lut_unit
         {
             return None;
         }

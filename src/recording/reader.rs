@@ -125,11 +125,25 @@ impl Recording {
     /// Decodes the images of one index row.
     pub fn load(&self, entry: IndexEntry) -> Result<RecordedFrame, RecordingError> {
         let depth_model = &self.manifest.depth;
+        let depth_path = self.dir.join(&entry.depth);
         let data = read_depth_png(
-            &self.dir.join(&entry.depth),
+            &depth_path,
             depth_model.intrinsics.width,
             depth_model.intrinsics.height,
         )?;
+        let depth = DepthFrame::new(
+            depth_model.intrinsics.width,
+            depth_model.intrinsics.height,
+            depth_model.unit_mm,
+            data,
+            entry.index,
+            entry.timestamp_us,
+        )
+        .map_err(|err| RecordingError::ImageFormat {
+            path: depth_path,
+            expected: format!("{} depth pixels", err.expected),
+            found: format!("{} pixels", err.found),
+        })?;
         let color = match (&entry.color, &self.manifest.color) {
             (Some(path), Some(model)) => Some(read_color_image(
                 &self.dir.join(path),
@@ -139,14 +153,7 @@ impl Recording {
             _ => None,
         };
         Ok(RecordedFrame {
-            depth: DepthFrame {
-                width: depth_model.intrinsics.width,
-                height: depth_model.intrinsics.height,
-                unit_mm: depth_model.unit_mm,
-                data,
-                index: entry.index,
-                timestamp_us: entry.timestamp_us,
-            },
+            depth,
             color,
             entry,
         })

@@ -116,14 +116,14 @@ impl RecordingWriter {
         let depth_rel = format!("depth/{index:06}.png");
         write_depth_png(
             &self.dir.join(&depth_rel),
-            depth.width,
-            depth.height,
-            &depth.data,
+            depth.width(),
+            depth.height(),
+            depth.data(),
             self.compression,
         )?;
         let color_rel = self.write_color(index, color)?;
         let index_text = index.to_string();
-        let timestamp_text = depth.timestamp_us.to_string();
+        let timestamp_text = depth.timestamp_us().to_string();
         let row = [
             index_text.as_str(),
             timestamp_text.as_str(),
@@ -140,7 +140,7 @@ impl RecordingWriter {
             .flush()
             .map_err(|e| RecordingError::io(&index_path, e))?;
         self.next_index += 1;
-        self.last_timestamp = Some(depth.timestamp_us);
+        self.last_timestamp = Some(depth.timestamp_us());
         Ok(index)
     }
 
@@ -153,10 +153,15 @@ impl RecordingWriter {
         };
         let model = &self.manifest.depth;
         let (width, height) = (model.intrinsics.width, model.intrinsics.height);
-        if (depth.width, depth.height) != (width, height) || depth.unit_mm != model.unit_mm {
+        if (depth.width(), depth.height()) != (width, height) || depth.unit_mm() != model.unit_mm {
             return Err(refuse(format!(
                 "frame is {}×{} at {} mm/count, the manifest says {}×{} at {} mm/count",
-                depth.width, depth.height, depth.unit_mm, width, height, model.unit_mm
+                depth.width(),
+                depth.height(),
+                depth.unit_mm(),
+                width,
+                height,
+                model.unit_mm
             )));
         }
         if metadata.len() != self.extra_columns {
@@ -167,11 +172,11 @@ impl RecordingWriter {
             )));
         }
         if let Some(previous) = self.last_timestamp
-            && depth.timestamp_us < previous
+            && depth.timestamp_us() < previous
         {
             return Err(refuse(format!(
                 "timestamp {} µs is before the previous frame's {previous} µs",
-                depth.timestamp_us
+                depth.timestamp_us()
             )));
         }
         Ok(())

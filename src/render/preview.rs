@@ -30,7 +30,7 @@ pub fn palette(t: f64) -> [u8; 3] {
 /// The depth range shown: the 0.5th to 99.5th percentile of valid counts, so a few flying
 /// pixels do not wash out the picture. `None` when the frame has no data.
 pub fn display_range(frame: &DepthFrame) -> Option<(u16, u16)> {
-    let mut valid: Vec<u16> = frame.data.iter().copied().filter(|&d| d != 0).collect();
+    let mut valid: Vec<u16> = frame.data().iter().copied().filter(|&d| d != 0).collect();
     if valid.is_empty() {
         return None;
     }
@@ -43,12 +43,12 @@ pub fn display_range(frame: &DepthFrame) -> Option<(u16, u16)> {
 
 /// The false-colour RGB image of a depth frame.
 pub fn depth_to_rgb(frame: &DepthFrame) -> Vec<u8> {
-    let mut rgb = vec![0u8; frame.data.len() * 3];
+    let mut rgb = vec![0u8; frame.data().len() * 3];
     let Some((lo, hi)) = display_range(frame) else {
         return rgb;
     };
     let span = f64::from(hi - lo);
-    for (pixel, &d) in rgb.chunks_exact_mut(3).zip(&frame.data) {
+    for (pixel, &d) in rgb.chunks_exact_mut(3).zip(frame.data()) {
         if d != 0 {
             pixel.copy_from_slice(&palette(f64::from(d.saturating_sub(lo)) / span));
         }
@@ -60,8 +60,8 @@ pub fn depth_to_rgb(frame: &DepthFrame) -> Vec<u8> {
 pub fn write_depth_preview(path: &Path, frame: &DepthFrame) -> Result<(), RecordingError> {
     write_rgb_png(
         path,
-        frame.width,
-        frame.height,
+        frame.width(),
+        frame.height(),
         &depth_to_rgb(frame),
         PngCompression::Balanced,
     )

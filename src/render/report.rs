@@ -31,7 +31,7 @@ pub fn render(
     detail: &Detail,
     verdict: Option<&Verdict>,
 ) -> (u32, u32, Vec<u8>) {
-    let (w, h) = (frame.width as usize, frame.height as usize);
+    let (w, h) = (frame.width() as usize, frame.height() as usize);
     let band = 56;
     let mut canvas = Canvas {
         width: w,

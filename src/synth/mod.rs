@@ -16,7 +16,7 @@ use rand::rngs::ChaCha8Rng;
 use serde::Serialize;
 
 use crate::camera::Mode;
-use crate::frame::{ColorFrame, DepthFrame, Intrinsics};
+use crate::frame::{ColorFrame, DepthFrame, FrameSizeError, Intrinsics};
 use crate::recording::{
     ColorModel, DepthModel, DeviceInfo, Manifest, PngCompression, RecordingError, RecordingWriter,
     TRUTH_COLUMNS, WriterOptions,
@@ -282,6 +282,9 @@ pub enum SynthError {
     /// Writing the recording failed.
     #[error(transparent)]
     Recording(#[from] RecordingError),
+    /// The rendered depth image does not fit the camera model.
+    #[error(transparent)]
+    Frame(#[from] FrameSizeError),
 }
 
 /// What `synth` did.
@@ -771,13 +774,14 @@ pub fn frame_rng(seed: u64, index: u64) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(z ^ (z >> 31))
 }
 
-/// Renders frame `index` of the session the options describe, with its truth.
+/// Renders frame `index` of the session the options describe, with its truth; fails only if
+/// the sensor model rendered an image of another size than the camera's.
 pub fn render_frame(
     options: &SynthOptions,
     layout: &Layout,
     debris: &[DebrisSpec],
     index: u32,
-) -> (sensor::Rendered, conveyor::FrameTruth, DepthFrame) {
+) -> Result<(sensor::Rendered, conveyor::FrameTruth, DepthFrame), SynthError> {
     let intrinsics = options.intrinsics();
     let belt = match options.tilt_change_frame {
         // A bumped camera: from this frame on it is tilted further about its x axis.
@@ -794,15 +798,15 @@ pub fn render_frame(
     let mut rng = frame_rng(options.seed, u64::from(index));
     let rendered = sensor::render(&scene, &intrinsics, &options.sensor(), &mut rng);
     let truth = frame_truth(&scene, &rendered.block_visible, &intrinsics);
-    let depth = DepthFrame {
-        width: intrinsics.width,
-        height: intrinsics.height,
-        unit_mm: options.unit_mm,
-        data: rendered.depth.clone(),
-        index: u64::from(index),
+    let depth = DepthFrame::new(
+        intrinsics.width,
+        intrinsics.height,
+        options.unit_mm,
+        rendered.depth.clone(),
+        u64::from(index),
         timestamp_us,
-    };
-    (rendered, truth, depth)
+    )?;
+    Ok((rendered, truth, depth))
 }
 
 /// Writes the recording the options describe.
@@ -832,7 +836,7 @@ pub fn generate(options: &SynthOptions) -> Result<SynthSummary, SynthError> {
     let mut preview = None;
     for index in 0..frames {
         let render_started = Instant::now();
-        let (rendered, truth, depth) = render_frame(options, &layout, &debris, index);
+        let (rendered, truth, depth) = render_frame(options, &layout, &debris, index)?;
         render_s += render_started.elapsed().as_secs_f64();
         let whole = match truth.whole.as_slice() {
             [id] => pieces.iter().find(|p| p.id == *id),
@@ -863,8 +867,8 @@ pub fn generate(options: &SynthOptions) -> Result<SynthSummary, SynthError> {
                 .collect();
             crate::recording::write_depth_png(
                 &options.out.join(&rel),
-                depth.width,
-                depth.height,
+                depth.width(),
+                depth.height(),
                 &counts,
                 writer_options.compression,
             )?;
@@ -874,8 +878,8 @@ pub fn generate(options: &SynthOptions) -> Result<SynthSummary, SynthError> {
             frames_with_truth += 1;
         }
         let color = (!options.no_color).then_some(ColorFrame {
-            width: depth.width,
-            height: depth.height,
+            width: depth.width(),
+            height: depth.height(),
             rgb: rendered.rgb,
         });
         writer.write_frame(&depth, color.as_ref(), &metadata)?;

@@ -35,7 +35,7 @@ pub fn depth_only(options: SynthOptions) -> SynthOptions {
 /// Renders frame 0 of the static scene `options` describes, without writing anything.
 pub fn render_first_frame(options: &SynthOptions) -> DepthFrame {
     let (layout, debris) = options.layout().expect("layout");
-    let (_, _, depth) = synth::render_frame(options, &layout, &debris, 0);
+    let (_, _, depth) = synth::render_frame(options, &layout, &debris, 0).expect("render");
     depth
 }
 

@@ -52,9 +52,9 @@ impl Measurer {
     ) -> Regions {
         let (roi_pixels, belt_pixels) = self.fill_heights(frame, &belt.plane, belt.threshold);
         if let Some(d) = detail {
-            d.belt = (0..frame.data.len())
+            d.belt = (0..frame.data().len())
                 .filter(|&i| self.heights[i].abs() <= belt.threshold)
-                .map(|i| self.rays.point(i, self.lut.mm(frame.data[i])))
+                .map(|i| self.rays.point(i, self.lut.mm(frame.data()[i])))
                 .collect();
         }
         let footprint = belt.depth / self.focal_px;
@@ -88,7 +88,7 @@ impl Measurer {
             .heights
             .iter_mut()
             .zip(self.above.iter_mut())
-            .zip(&frame.data)
+            .zip(frame.data())
             .zip(&self.roi.inside)
             .zip(self.rays.normalised())
         {

@@ -13,14 +13,14 @@ const BELT_SAMPLE_PIXELS: f64 = 20_000.0;
 impl Measurer {
     /// The belt sample of `frame`, with the depth table brought to the frame's unit first.
     pub(in crate::measure) fn deproject(&mut self, frame: &DepthFrame) -> Vec<Vector3<f64>> {
-        if frame.unit_mm != self.lut_unit {
+        if frame.unit_mm() != self.lut_unit {
             self.lut = DepthLut::new(
-                frame.unit_mm,
+                frame.unit_mm(),
                 self.config.disparity.map(|d| (d, self.focal_px)),
                 self.config.depth_scale,
                 self.config.depth_offset_mm,
             );
-            self.lut_unit = frame.unit_mm;
+            self.lut_unit = frame.unit_mm();
         }
         self.sparse_sample(frame)
     }
@@ -34,7 +34,7 @@ impl Measurer {
         for y in (step / 2..h).step_by(step) {
             for x in (step / 2..w).step_by(step) {
                 let i = y * w + x;
-                let count = frame.data[i];
+                let count = frame.data()[i];
                 if count != 0 && self.roi.inside[i] {
                     sample.push(self.rays.point(i, self.lut.mm(count)));
                 }

@@ -36,7 +36,7 @@ impl Measurer {
         let cloud: Vec<Vector3<f64>> = piece
             .pixels
             .iter()
-            .map(|&i| self.rays.point(i, self.lut.mm(frame.data[i])))
+            .map(|&i| self.rays.point(i, self.lut.mm(frame.data()[i])))
             .collect();
         if let Some(d) = detail {
             d.piece = cloud.clone();
