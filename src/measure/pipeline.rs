@@ -74,9 +74,9 @@ impl Stopwatch {
 
 impl Measurer {
     pub(super) fn run(&mut self, frame: &DepthFrame, detail: Option<&mut Detail>) -> Measurement {
-        if (frame.width(), frame.height()) != (self.rays.width(), self.rays.height())
-            || frame.data().len() != self.heights.len()
-        {
+        // A frame's buffer is always width × height, so its size alone tells whether it fits
+        // the per-pixel tables.
+        if (frame.width(), frame.height()) != (self.rays.width(), self.rays.height()) {
             // Not this camera's frame: nothing was measured, not even the time.
             return Findings::default().into_measurement(Flags::NO_BELT, StageTimes::default());
         }
