@@ -45,15 +45,15 @@ impl Intrinsics {
     }
 }
 
-/// A depth buffer whose length does not match the image size it was given.
+/// An image buffer whose length does not match the image size it was given.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
-#[error("a {width}×{height} depth frame needs {expected} pixels, found {found}")]
+#[error("a {width}×{height} frame needs {expected} values, found {found}")]
 pub struct FrameSizeError {
     /// Width the frame was to have.
     pub width: u32,
     /// Height the frame was to have.
     pub height: u32,
-    /// `width × height`.
+    /// `width × height` depth counts, or `width × height × 3` colour bytes.
     pub expected: usize,
     /// Length of the buffer handed in.
     pub found: usize,
@@ -184,13 +184,57 @@ impl DepthFrame {
     }
 }
 
-/// One 8-bit RGB image, row-major, interleaved.
+/// One 8-bit RGB image, row-major, interleaved; like [`DepthFrame`], its buffer is always
+/// `width × height × 3` bytes.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ColorFrame {
+    width: u32,
+    height: u32,
+    /// R, G, B per pixel.
+    rgb: Vec<u8>,
+}
+
+impl ColorFrame {
+    /// An image of `width × height` RGB pixels, refused when `rgb` is not three bytes a pixel.
+    pub fn new(width: u32, height: u32, rgb: Vec<u8>) -> Result<Self, FrameSizeError> {
+        let expected = width as usize * height as usize * 3;
+        if rgb.len() != expected {
+            return Err(FrameSizeError {
+                width,
+                height,
+                expected,
+                found: rgb.len(),
+            });
+        }
+        Ok(Self { width, height, rgb })
+    }
+
+    /// An all-black image, to be painted through [`ColorFrame::rgb_mut`].
+    pub fn black(width: u32, height: u32) -> Self {
+        Self {
+            width,
+            height,
+            rgb: vec![0; width as usize * height as usize * 3],
+        }
+    }
+
     /// Width in pixels.
-    pub width: u32,
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
     /// Height in pixels.
-    pub height: u32,
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
     /// `width × height × 3` bytes, R, G, B.
-    pub rgb: Vec<u8>,
+    pub fn rgb(&self) -> &[u8] {
+        &self.rgb
+    }
+
+    /// The bytes for painting in place; a slice, so the length cannot change.
+    pub fn rgb_mut(&mut self) -> &mut [u8] {
+        &mut self.rgb
+    }
 }

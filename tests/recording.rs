@@ -56,13 +56,10 @@ fn depth(seed: u16, timestamp_us: u64) -> DepthFrame {
 }
 
 fn color(seed: u8) -> ColorFrame {
-    ColorFrame {
-        width: W,
-        height: H,
-        rgb: (0..W * H * 3)
-            .map(|i| (i as u8).wrapping_mul(7).wrapping_add(seed))
-            .collect(),
-    }
+    let rgb = (0..W * H * 3)
+        .map(|i| (i as u8).wrapping_mul(7).wrapping_add(seed))
+        .collect();
+    ColorFrame::new(W, H, rgb).expect("W×H RGB pixels")
 }
 
 /// A valid three-frame recording with colour on frames 0 and 2 and one metadata column.
@@ -132,13 +129,13 @@ fn round_trip_is_bit_exact() {
         assert_eq!(read.depth.timestamp_us(), original.timestamp_us());
     }
     assert_eq!(
-        frames[0].color.as_ref().map(|c| &c.rgb),
-        Some(&color(1).rgb)
+        frames[0].color.as_ref().map(ColorFrame::rgb),
+        Some(color(1).rgb())
     );
     assert!(frames[1].color.is_none());
     assert_eq!(
-        frames[2].color.as_ref().map(|c| &c.rgb),
-        Some(&color(3).rgb)
+        frames[2].color.as_ref().map(ColorFrame::rgb),
+        Some(color(3).rgb())
     );
     assert_eq!(frames[0].entry.meta(column), Some("150.5"));
     assert_eq!(frames[1].entry.meta(column), None);
@@ -294,7 +291,7 @@ fn depth_png_that_is_not_16_bit() {
     let dir = tempfile::tempdir().expect("tempdir");
     write_sample(dir.path());
     let frame = dir.path().join("depth/000001.png");
-    write_rgb_png(&frame, W, H, &color(0).rgb, Default::default()).expect("overwrite with RGB");
+    write_rgb_png(&frame, W, H, color(0).rgb(), Default::default()).expect("overwrite with RGB");
     let msg = first_error(dir.path()).to_string();
     assert!(
         msg.contains("depth/000001.png") && msg.contains("16-bit single-channel"),

@@ -21,34 +21,31 @@ pub fn align_color_to_depth(
 ) -> ColorFrame {
     let rays = RayTable::new(depth_intrinsics);
     let (w, h) = (depth.width() as usize, depth.height() as usize);
-    let mut rgb = vec![0u8; w * h * 3];
+    let mut aligned = ColorFrame::black(depth.width(), depth.height());
     let rotation = depth_to_color.rotation_matrix();
     let sample = |u: f64, v: f64| -> Option<[u8; 3]> {
-        let (cw, ch) = (color.width as usize, color.height as usize);
+        let (cw, ch) = (color.width() as usize, color.height() as usize);
         if !(u >= 0.0 && v >= 0.0 && u <= (cw - 1) as f64 && v <= (ch - 1) as f64) {
             return None;
         }
         let (x0, y0) = (u.floor() as usize, v.floor() as usize);
         let (x1, y1) = ((x0 + 1).min(cw - 1), (y0 + 1).min(ch - 1));
         let (fx, fy) = (u - x0 as f64, v - y0 as f64);
-        let at = |x: usize, y: usize, c: usize| f64::from(color.rgb[(y * cw + x) * 3 + c]);
+        let at = |x: usize, y: usize, c: usize| f64::from(color.rgb()[(y * cw + x) * 3 + c]);
         Some(std::array::from_fn(|c| {
             let top = at(x0, y0, c) * (1.0 - fx) + at(x1, y0, c) * fx;
             let bottom = at(x0, y1, c) * (1.0 - fx) + at(x1, y1, c) * fx;
             (top * (1.0 - fy) + bottom * fy).round() as u8
         }))
     };
-    if color.width == 0
-        || color.height == 0
+    if color.width() == 0
+        || color.height() == 0
         || rays.width() != depth.width()
         || rays.height() != depth.height()
     {
-        return ColorFrame {
-            width: depth.width(),
-            height: depth.height(),
-            rgb,
-        };
+        return aligned;
     }
+    let rgb = aligned.rgb_mut();
     for i in 0..w * h {
         let count = depth.data()[i];
         if count == 0 {
@@ -64,11 +61,7 @@ pub fn align_color_to_depth(
             rgb[i * 3..i * 3 + 3].copy_from_slice(&px);
         }
     }
-    ColorFrame {
-        width: depth.width(),
-        height: depth.height(),
-        rgb,
-    }
+    aligned
 }
 
 #[cfg(test)]
@@ -134,16 +127,12 @@ mod tests {
                 rgb[(y * cw + x) * 3 + 1] = g.round() as u8;
             }
         }
-        let color = ColorFrame {
-            width: cw as u32,
-            height: ch as u32,
-            rgb,
-        };
+        let color = ColorFrame::new(cw as u32, ch as u32, rgb).expect("cw×ch RGB pixels");
         let aligned = align_color_to_depth(&depth, &depth_k, &color, &color_model, &depth_to_color);
         let rays = RayTable::new(&depth_k);
         let mut checked = 0;
         for i in (0..160 * 120).step_by(7) {
-            let px = &aligned.rgb[i * 3..i * 3 + 3];
+            let px = &aligned.rgb()[i * 3..i * 3 + 3];
             if px == [0, 0, 0] {
                 continue;
             }
@@ -165,8 +154,8 @@ mod tests {
         );
         let errors: Vec<f64> = (0..160 * 120)
             .step_by(7)
-            .filter(|i| naive.rgb[i * 3..i * 3 + 3] != [0, 0, 0])
-            .map(|i| (f64::from(naive.rgb[i * 3]) - paint(&rays.point(i, z))[0]).abs())
+            .filter(|i| naive.rgb()[i * 3..i * 3 + 3] != [0, 0, 0])
+            .map(|i| (f64::from(naive.rgb()[i * 3]) - paint(&rays.point(i, z))[0]).abs())
             .collect();
         let mean = errors.iter().sum::<f64>() / errors.len().max(1) as f64;
         assert!(

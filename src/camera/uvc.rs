@@ -87,11 +87,8 @@ pub fn decode_mjpeg(bytes: &[u8]) -> Result<ColorFrame, UvcError> {
     let image = image::load_from_memory_with_format(&bytes, image::ImageFormat::Jpeg)
         .map_err(|err| UvcError::Decode(err.to_string()))?
         .to_rgb8();
-    Ok(ColorFrame {
-        width: image.width(),
-        height: image.height(),
-        rgb: image.into_raw(),
-    })
+    ColorFrame::new(image.width(), image.height(), image.into_raw())
+        .map_err(|err| UvcError::Decode(err.to_string()))
 }
 
 /// A running colour capture.
@@ -245,10 +242,10 @@ mod tests {
             .expect("encodes");
         let frame = decode_mjpeg(&jpeg).expect("decodes");
         assert_eq!(
-            (frame.width, frame.height, frame.rgb.len()),
+            (frame.width(), frame.height(), frame.rgb().len()),
             (w, h, (w * h * 3) as usize)
         );
-        let px = &frame.rgb[(10 * w as usize + 40) * 3..][..3];
+        let px = &frame.rgb()[(10 * w as usize + 40) * 3..][..3];
         assert!((i32::from(px[0]) - 160).abs() < 8 && (i32::from(px[1]) - 128).abs() < 8);
         assert!(decode_mjpeg(&jpeg[..jpeg.len() / 3]).is_err());
         assert!(decode_mjpeg(b"not a jpeg").is_err());

@@ -207,9 +207,11 @@ pub fn read_color_image(
             found_height: decoded.height(),
         });
     }
-    Ok(ColorFrame {
-        width,
-        height,
-        rgb: decoded.into_rgb8().into_raw(),
+    ColorFrame::new(width, height, decoded.into_rgb8().into_raw()).map_err(|err| {
+        RecordingError::ImageFormat {
+            path: path.to_owned(),
+            expected: format!("{} RGB bytes", err.expected),
+            found: format!("{} bytes", err.found),
+        }
     })
 }

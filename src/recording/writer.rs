@@ -195,18 +195,21 @@ impl RecordingWriter {
         };
         match (color, &self.manifest.color) {
             (Some(frame), Some(model)) => {
-                if (frame.width, frame.height) != (model.width, model.height) {
+                if (frame.width(), frame.height()) != (model.width, model.height) {
                     return Err(refuse(format!(
                         "colour frame is {}×{}, the manifest says {}×{}",
-                        frame.width, frame.height, model.width, model.height
+                        frame.width(),
+                        frame.height(),
+                        model.width,
+                        model.height
                     )));
                 }
                 let rel = format!("color/{index:06}.png");
                 write_rgb_png(
                     &self.dir.join(&rel),
-                    frame.width,
-                    frame.height,
-                    &frame.rgb,
+                    frame.width(),
+                    frame.height(),
+                    frame.rgb(),
                     self.compression,
                 )?;
                 Ok(rel)

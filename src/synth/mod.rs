@@ -877,11 +877,15 @@ pub fn generate(options: &SynthOptions) -> Result<SynthSummary, SynthError> {
         if whole.is_some() {
             frames_with_truth += 1;
         }
-        let color = (!options.no_color).then_some(ColorFrame {
-            width: depth.width(),
-            height: depth.height(),
-            rgb: rendered.rgb,
-        });
+        let color = if options.no_color {
+            None
+        } else {
+            Some(ColorFrame::new(
+                depth.width(),
+                depth.height(),
+                rendered.rgb,
+            )?)
+        };
         writer.write_frame(&depth, color.as_ref(), &metadata)?;
         if let Some(path) = &options.preview {
             let wanted = match options.preview_frame {
