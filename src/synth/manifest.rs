@@ -1,0 +1,198 @@
+//! The scene as the manifest records it under `[extra]`: generator, seed, mode, sensor,
+//! conveyor, every piece and crumb with its true size, so a recording carries its own truth.
+
+use serde::Serialize;
+
+use crate::camera::Mode;
+use crate::recording::{ColorModel, DepthModel, DeviceInfo, Manifest, RecordingError};
+
+use super::conveyor::{DebrisSpec, Layout, PieceSpec};
+use super::{SynthError, SynthOptions};
+
+impl SynthOptions {
+    /// The manifest of the recording these options describe.
+    pub(super) fn manifest(
+        &self,
+        layout: &Layout,
+        debris: &[DebrisSpec],
+    ) -> Result<Manifest, SynthError> {
+        let intrinsics = self.intrinsics();
+        let mut manifest = Manifest::new(
+            DeviceInfo {
+                model: "synthetic".to_owned(),
+                serial: String::new(),
+                created: None,
+            },
+            DepthModel::from_intrinsics(&intrinsics, self.unit_mm),
+        );
+        if !self.no_color {
+            manifest.color = Some(ColorModel {
+                width: intrinsics.width,
+                height: intrinsics.height,
+                registered_to_depth: true,
+                fx: None,
+                fy: None,
+                cx: None,
+                cy: None,
+                distortion: None,
+                rotation: None,
+                translation_mm: None,
+            });
+        }
+        let sensor = self.sensor();
+        let extra = SceneRecord {
+            generator: "treadgauge synth",
+            generator_version: env!("CARGO_PKG_VERSION"),
+            seed: self.seed as i64,
+            mode: self.mode,
+            layout: if self.conveyor { "conveyor" } else { "static" },
+            fps: self.fps,
+            distance_mm: self.distance_mm,
+            tilt_x_deg: self.tilt_x_deg,
+            tilt_y_deg: self.tilt_y_deg,
+            camera_yaw_deg: self.camera_yaw_deg,
+            hfov_deg: self.hfov_deg,
+            tilt_change_frame: self.tilt_change_frame,
+            tilt_change_deg: if self.tilt_change_frame.is_some() {
+                self.tilt_change_deg
+            } else {
+                0.0
+            },
+            sensor: SensorRecord {
+                baseline_mm: sensor.baseline_mm,
+                projector_side: if sensor.projector_side > 0.0 {
+                    "right"
+                } else {
+                    "left"
+                },
+                disparity_noise_px: sensor.disparity_noise_px,
+                subpixel_steps: sensor.subpixel_steps,
+                dropout: sensor.dropout,
+                edge_hole: sensor.edge_hole,
+                edge_mix: sensor.edge_mix,
+                shadow: sensor.shadow,
+                depth_scale: sensor.depth_scale,
+            },
+            conveyor: match layout {
+                Layout::Conveyor {
+                    speed_mm_s,
+                    gap_mm,
+                    start_mm,
+                    ..
+                } => Some(ConveyorRecord {
+                    speed_mm_s: *speed_mm_s,
+                    gap_mm: *gap_mm,
+                    start_mm: *start_mm,
+                }),
+                Layout::Static { .. } => None,
+            },
+            pieces: match layout {
+                Layout::Static { pieces } => pieces
+                    .iter()
+                    .map(|(along, p)| PieceRecord::new(p, Some(*along)))
+                    .collect(),
+                Layout::Conveyor { pieces, .. } => {
+                    pieces.iter().map(|p| PieceRecord::new(p, None)).collect()
+                }
+            },
+            debris: debris
+                .iter()
+                .map(|d| DebrisRecord {
+                    along_mm: d.along_mm,
+                    across_mm: d.across_mm,
+                    size_mm: d.size_mm,
+                    height_mm: d.height_mm,
+                    yaw_deg: d.yaw_deg,
+                })
+                .collect(),
+        };
+        manifest.extra = toml::Table::try_from(&extra).map_err(|err| {
+            SynthError::Recording(RecordingError::Write {
+                path: self.out.join(crate::recording::MANIFEST_FILE),
+                message: format!("cannot record the scene parameters: {err}"),
+            })
+        })?;
+        Ok(manifest)
+    }
+}
+
+/// The scene parameters as written under `[extra]` of the manifest.
+#[derive(Serialize)]
+struct SceneRecord {
+    generator: &'static str,
+    generator_version: &'static str,
+    seed: i64,
+    mode: Mode,
+    layout: &'static str,
+    fps: f64,
+    distance_mm: f64,
+    tilt_x_deg: f64,
+    tilt_y_deg: f64,
+    camera_yaw_deg: f64,
+    hfov_deg: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    tilt_change_frame: Option<u32>,
+    tilt_change_deg: f64,
+    sensor: SensorRecord,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    conveyor: Option<ConveyorRecord>,
+    pieces: Vec<PieceRecord>,
+    debris: Vec<DebrisRecord>,
+}
+
+#[derive(Serialize)]
+struct SensorRecord {
+    baseline_mm: f64,
+    projector_side: &'static str,
+    disparity_noise_px: f64,
+    subpixel_steps: u32,
+    dropout: f64,
+    edge_hole: f64,
+    edge_mix: f64,
+    shadow: bool,
+    depth_scale: f64,
+}
+
+#[derive(Serialize)]
+struct ConveyorRecord {
+    speed_mm_s: f64,
+    gap_mm: f64,
+    start_mm: f64,
+}
+
+#[derive(Serialize)]
+struct PieceRecord {
+    id: u32,
+    length_mm: f64,
+    width_mm: f64,
+    thickness_mm: f64,
+    yaw_deg: f64,
+    across_mm: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    along_mm: Option<f64>,
+    out_of_tolerance: bool,
+}
+
+impl PieceRecord {
+    fn new(p: &PieceSpec, along_mm: Option<f64>) -> Self {
+        Self {
+            id: p.id,
+            length_mm: p.length_mm,
+            width_mm: p.width_mm,
+            thickness_mm: p.thickness_mm,
+            yaw_deg: p.yaw_deg,
+            across_mm: p.across_mm,
+            along_mm,
+            out_of_tolerance: p.out_of_tolerance,
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct DebrisRecord {
+    along_mm: f64,
+    across_mm: f64,
+    size_mm: f64,
+    height_mm: f64,
+    yaw_deg: f64,
+}
