@@ -6,20 +6,22 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use serde::Serialize;
-
 use crate::calib::file::CalibrationFile;
 use crate::config::{ConfigError, load_recipe};
 use crate::frame::DepthFrame;
 use crate::inspect::Inspector;
 use crate::measure::deproject::{DisparityModel, ProjectorSide};
 use crate::measure::segment::RoiShape;
-use crate::measure::{
-    Detail, MeasureConfig, MeasureConfigError, Measurement, Measurer, SorMethod, StageTimes,
-};
+use crate::measure::{Detail, MeasureConfig, MeasureConfigError, Measurement, Measurer, SorMethod};
 use crate::recording::{IndexEntry, RecordedFrame, Recording, RecordingError, TRUTH_COLUMNS};
 use crate::track::TrackerConfig;
 use crate::verdict::{Recipe, Verdict};
+
+mod output;
+mod summary;
+
+use output::{Truth, dump, frame_record, table_header, table_row};
+pub use summary::{ErrorStats, MeasureSummary};
 
 /// Options of `treadgauge measure`.
 #[derive(Debug, Clone, clap::Args)]
@@ -161,108 +163,6 @@ pub enum MeasureError {
         /// The first frame's error.
         first: String,
     },
-}
-
-/// Ground truth of a frame, when the recording has it.
-#[derive(Debug, Clone, Copy, Serialize)]
-struct Truth {
-    length_mm: f64,
-    width_mm: f64,
-    thickness_mm: f64,
-}
-
-#[derive(Serialize)]
-struct Grades {
-    length: u8,
-    width: u8,
-    thickness: u8,
-}
-
-/// One JSON line.
-#[derive(Serialize)]
-struct FrameRecord<'a> {
-    frame: u64,
-    timestamp_us: u64,
-    valid: bool,
-    length_mm: Option<f64>,
-    width_mm: Option<f64>,
-    thickness_mm: Option<f64>,
-    pass: Option<bool>,
-    grades: Option<Grades>,
-    deviations_um: Option<[Option<i32>; 3]>,
-    deviations_cpct: Option<[Option<i16>; 3]>,
-    overall_grade: Option<u8>,
-    quality: u16,
-    flags: Vec<&'static str>,
-    plc_flags: u16,
-    pieces_in_view: usize,
-    yaw_deg: Option<f64>,
-    center_mm: Option<[f64; 2]>,
-    top_tilt_deg: Option<f64>,
-    thickness_plane_offset_mm: Option<f64>,
-    min_area_rect_mm: Option<[f64; 2]>,
-    pca_box_mm: Option<[f64; 2]>,
-    counts: &'a crate::measure::PointCounts,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    truth: Option<Truth>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    elapsed_us: Option<u64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    stages: Option<StageTimes>,
-}
-
-/// Running error statistics of one dimension.
-#[derive(Debug, Clone, Default)]
-pub struct ErrorStats {
-    /// Errors (measured − true), mm.
-    pub errors: Vec<f64>,
-}
-
-impl ErrorStats {
-    /// Mean error, mm.
-    pub fn mean(&self) -> f64 {
-        self.errors.iter().sum::<f64>() / self.errors.len().max(1) as f64
-    }
-    /// Sample standard deviation, mm.
-    pub fn sd(&self) -> f64 {
-        let n = self.errors.len();
-        if n < 2 {
-            return 0.0;
-        }
-        let m = self.mean();
-        (self.errors.iter().map(|e| (e - m).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
-    }
-    /// Largest absolute error, mm.
-    pub fn max_abs(&self) -> f64 {
-        self.errors.iter().fold(0.0, |a, e| a.max(e.abs()))
-    }
-}
-
-/// What `measure` found over the whole recording.
-#[derive(Debug, Clone, Default)]
-pub struct MeasureSummary {
-    /// Frames measured.
-    pub frames: usize,
-    /// Frames with a valid measurement.
-    pub valid: usize,
-    /// Valid frames that passed / failed the recipe.
-    pub passed: usize,
-    /// Valid frames that failed the recipe.
-    pub failed: usize,
-    /// Counts of flags over invalid frames.
-    pub invalid_reasons: Vec<(&'static str, usize)>,
-    /// Frames with ground truth, and of those the ones measured valid.
-    pub truth_frames: usize,
-    /// Errors against truth per dimension.
-    pub length: ErrorStats,
-    /// Width errors.
-    pub width: ErrorStats,
-    /// Thickness errors.
-    pub thickness: ErrorStats,
-    /// Measuring time per frame, µs.
-    pub times_us: Vec<u64>,
-    /// Frames that could not be read.
-    pub damaged: usize,
 }
 
 /// The measuring configuration for a recording: the options plus, unless told otherwise, the
@@ -510,200 +410,6 @@ impl<'a> Session<'a> {
             if chosen && let Some(d) = detail {
                 pass.report_source = Some((frame.depth, m, d, verdict));
             }
-        }
-        Ok(())
-    }
-}
-
-fn frame_record<'a>(
-    entry: &IndexEntry,
-    m: &'a Measurement,
-    verdict: Option<Verdict>,
-    truth: Option<Truth>,
-    no_timings: bool,
-) -> FrameRecord<'a> {
-    FrameRecord {
-        frame: entry.index,
-        timestamp_us: entry.timestamp_us,
-        valid: m.valid,
-        length_mm: m.length_mm,
-        width_mm: m.width_mm,
-        thickness_mm: m.thickness_mm,
-        pass: verdict.map(|v| v.pass),
-        grades: verdict.map(|v| Grades {
-            length: v.length.grade,
-            width: v.width.grade,
-            thickness: v.thickness.grade,
-        }),
-        deviations_um: verdict.map(|v| {
-            [
-                v.length.deviation_um,
-                v.width.deviation_um,
-                v.thickness.deviation_um,
-            ]
-        }),
-        deviations_cpct: verdict.map(|v| {
-            [
-                v.length.deviation_cpct,
-                v.width.deviation_cpct,
-                v.thickness.deviation_cpct,
-            ]
-        }),
-        overall_grade: verdict.map(|v| v.overall_grade),
-        quality: m.quality,
-        flags: m.flags.names(),
-        plc_flags: m.flags.plc_bits(),
-        pieces_in_view: m.pieces_in_view,
-        yaw_deg: m.yaw_deg,
-        center_mm: m.center_mm,
-        top_tilt_deg: m.top_tilt_deg,
-        thickness_plane_offset_mm: m.thickness_plane_offset_mm,
-        min_area_rect_mm: m.min_area_rect_mm,
-        pca_box_mm: m.pca_box_mm,
-        counts: &m.counts,
-        truth,
-        elapsed_us: (!no_timings).then_some(m.times.total_us),
-        stages: (!no_timings).then_some(m.times),
-    }
-}
-
-fn dump(dir: &Path, index: u64, d: &Detail) -> Result<(), MeasureError> {
-    let stages = [
-        ("belt", &d.belt, [90, 90, 200]),
-        ("piece", &d.piece, [230, 140, 40]),
-        ("top", &d.top, [220, 40, 40]),
-        ("top_clean", &d.top_kept, [40, 200, 40]),
-    ];
-    for (name, points, color) in stages {
-        if points.is_empty() {
-            continue;
-        }
-        let path = dir.join(format!("frame_{index:06}_{name}.ply"));
-        crate::formats::ply::write_ply(&path, points, Some(color))
-            .map_err(|source| MeasureError::Output { path, source })?;
-    }
-    Ok(())
-}
-
-fn table_header(with_truth: bool) -> String {
-    let mut s = format!(
-        "{:>6} {:>8} {:>5} {:>8} {:>7} {:>6}  {:<5} {:<4} {:>4}",
-        "frame", "t (s)", "valid", "length", "width", "thick", "grade", "pass", "q"
-    );
-    if with_truth {
-        s.push_str(&format!(" {:>6} {:>6} {:>6}", "dL", "dW", "dT"));
-    }
-    s.push_str(&format!(" {:>7}  flags", "ms"));
-    s
-}
-
-fn table_row(
-    index: u64,
-    timestamp_us: u64,
-    m: &Measurement,
-    v: Option<&Verdict>,
-    truth: Option<&Truth>,
-    no_timings: bool,
-) -> String {
-    let mm = |x: Option<f64>, width: usize| {
-        x.map_or(format!("{:>width$}", "-"), |x| format!("{x:>width$.2}"))
-    };
-    let grade = v.map_or("-".to_owned(), |v| {
-        format!("{}{}{}", v.length.grade, v.width.grade, v.thickness.grade)
-    });
-    let pass = v.map_or("-", |v| if v.pass { "PASS" } else { "FAIL" });
-    let mut s = format!(
-        "{index:>6} {:>8.3} {:>5} {} {} {}  {grade:<5} {pass:<4} {:>4}",
-        timestamp_us as f64 / 1e6,
-        if m.valid { "yes" } else { "no" },
-        mm(m.length_mm, 8),
-        mm(m.width_mm, 7),
-        mm(m.thickness_mm, 6),
-        m.quality
-    );
-    if let Some(t) = truth {
-        let d = |x: Option<f64>, truth: f64| {
-            x.map_or(format!("{:>6}", "-"), |x| format!("{:>+6.2}", x - truth))
-        };
-        s.push_str(&format!(
-            " {} {} {}",
-            d(m.length_mm, t.length_mm),
-            d(m.width_mm, t.width_mm),
-            d(m.thickness_mm, t.thickness_mm)
-        ));
-    } else {
-        s.push_str(&format!(" {:>6} {:>6} {:>6}", "", "", ""));
-    }
-    if no_timings {
-        s.push_str(&format!(" {:>7}", ""));
-    } else {
-        s.push_str(&format!(" {:>7.2}", m.times.total_us as f64 / 1e3));
-    }
-    let flags = m.flags.names().join(",");
-    if !flags.is_empty() {
-        s.push_str("  ");
-        s.push_str(&flags);
-    }
-    s.trim_end().to_owned()
-}
-
-impl std::fmt::Display for MeasureSummary {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        writeln!(f)?;
-        write!(
-            f,
-            "{} frames: {} valid, {} invalid",
-            self.frames,
-            self.valid,
-            self.frames - self.valid
-        )?;
-        if !self.invalid_reasons.is_empty() {
-            let reasons: Vec<String> = self
-                .invalid_reasons
-                .iter()
-                .map(|(n, c)| format!("{n} {c}"))
-                .collect();
-            write!(f, " ({})", reasons.join(", "))?;
-        }
-        writeln!(f)?;
-        if self.passed + self.failed > 0 {
-            writeln!(f, "verdicts: {} pass, {} fail", self.passed, self.failed)?;
-        }
-        if self.truth_frames > 0 {
-            writeln!(
-                f,
-                "against truth: {} frames with a whole piece, {} measured",
-                self.truth_frames,
-                self.length.errors.len()
-            )?;
-            for (name, stats) in [
-                ("length", &self.length),
-                ("width", &self.width),
-                ("thickness", &self.thickness),
-            ] {
-                if !stats.errors.is_empty() {
-                    writeln!(
-                        f,
-                        "  {name:<9} mean {:+.3} mm, sd {:.3} mm, max |error| {:.3} mm",
-                        stats.mean(),
-                        stats.sd(),
-                        stats.max_abs()
-                    )?;
-                }
-            }
-        }
-        if !self.times_us.is_empty() {
-            let mean = self.times_us.iter().sum::<u64>() as f64 / self.times_us.len() as f64;
-            let max = self.times_us.iter().max().copied().unwrap_or(0);
-            writeln!(
-                f,
-                "measuring time per frame: mean {:.2} ms, max {:.2} ms",
-                mean / 1e3,
-                max as f64 / 1e3
-            )?;
-        }
-        if self.damaged > 0 {
-            writeln!(f, "{} frames could not be read", self.damaged)?;
         }
         Ok(())
     }

@@ -1,0 +1,190 @@
+//! What `measure` writes per frame: the JSON line, the table row and the PLY dumps.
+
+use std::path::Path;
+
+use serde::Serialize;
+
+use super::MeasureError;
+use crate::measure::{Detail, Measurement, StageTimes};
+use crate::recording::IndexEntry;
+use crate::verdict::Verdict;
+
+/// Ground truth of a frame, when the recording has it.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub(super) struct Truth {
+    pub(super) length_mm: f64,
+    pub(super) width_mm: f64,
+    pub(super) thickness_mm: f64,
+}
+
+#[derive(Serialize)]
+struct Grades {
+    length: u8,
+    width: u8,
+    thickness: u8,
+}
+
+/// One JSON line.
+#[derive(Serialize)]
+pub(super) struct FrameRecord<'a> {
+    frame: u64,
+    timestamp_us: u64,
+    valid: bool,
+    length_mm: Option<f64>,
+    width_mm: Option<f64>,
+    thickness_mm: Option<f64>,
+    pass: Option<bool>,
+    grades: Option<Grades>,
+    deviations_um: Option<[Option<i32>; 3]>,
+    deviations_cpct: Option<[Option<i16>; 3]>,
+    overall_grade: Option<u8>,
+    quality: u16,
+    flags: Vec<&'static str>,
+    plc_flags: u16,
+    pieces_in_view: usize,
+    yaw_deg: Option<f64>,
+    center_mm: Option<[f64; 2]>,
+    top_tilt_deg: Option<f64>,
+    thickness_plane_offset_mm: Option<f64>,
+    min_area_rect_mm: Option<[f64; 2]>,
+    pca_box_mm: Option<[f64; 2]>,
+    counts: &'a crate::measure::PointCounts,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    truth: Option<Truth>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    elapsed_us: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    stages: Option<StageTimes>,
+}
+
+pub(super) fn frame_record<'a>(
+    entry: &IndexEntry,
+    m: &'a Measurement,
+    verdict: Option<Verdict>,
+    truth: Option<Truth>,
+    no_timings: bool,
+) -> FrameRecord<'a> {
+    FrameRecord {
+        frame: entry.index,
+        timestamp_us: entry.timestamp_us,
+        valid: m.valid,
+        length_mm: m.length_mm,
+        width_mm: m.width_mm,
+        thickness_mm: m.thickness_mm,
+        pass: verdict.map(|v| v.pass),
+        grades: verdict.map(|v| Grades {
+            length: v.length.grade,
+            width: v.width.grade,
+            thickness: v.thickness.grade,
+        }),
+        deviations_um: verdict.map(|v| {
+            [
+                v.length.deviation_um,
+                v.width.deviation_um,
+                v.thickness.deviation_um,
+            ]
+        }),
+        deviations_cpct: verdict.map(|v| {
+            [
+                v.length.deviation_cpct,
+                v.width.deviation_cpct,
+                v.thickness.deviation_cpct,
+            ]
+        }),
+        overall_grade: verdict.map(|v| v.overall_grade),
+        quality: m.quality,
+        flags: m.flags.names(),
+        plc_flags: m.flags.plc_bits(),
+        pieces_in_view: m.pieces_in_view,
+        yaw_deg: m.yaw_deg,
+        center_mm: m.center_mm,
+        top_tilt_deg: m.top_tilt_deg,
+        thickness_plane_offset_mm: m.thickness_plane_offset_mm,
+        min_area_rect_mm: m.min_area_rect_mm,
+        pca_box_mm: m.pca_box_mm,
+        counts: &m.counts,
+        truth,
+        elapsed_us: (!no_timings).then_some(m.times.total_us),
+        stages: (!no_timings).then_some(m.times),
+    }
+}
+
+pub(super) fn dump(dir: &Path, index: u64, d: &Detail) -> Result<(), MeasureError> {
+    let stages = [
+        ("belt", &d.belt, [90, 90, 200]),
+        ("piece", &d.piece, [230, 140, 40]),
+        ("top", &d.top, [220, 40, 40]),
+        ("top_clean", &d.top_kept, [40, 200, 40]),
+    ];
+    for (name, points, color) in stages {
+        if points.is_empty() {
+            continue;
+        }
+        let path = dir.join(format!("frame_{index:06}_{name}.ply"));
+        crate::formats::ply::write_ply(&path, points, Some(color))
+            .map_err(|source| MeasureError::Output { path, source })?;
+    }
+    Ok(())
+}
+
+pub(super) fn table_header(with_truth: bool) -> String {
+    let mut s = format!(
+        "{:>6} {:>8} {:>5} {:>8} {:>7} {:>6}  {:<5} {:<4} {:>4}",
+        "frame", "t (s)", "valid", "length", "width", "thick", "grade", "pass", "q"
+    );
+    if with_truth {
+        s.push_str(&format!(" {:>6} {:>6} {:>6}", "dL", "dW", "dT"));
+    }
+    s.push_str(&format!(" {:>7}  flags", "ms"));
+    s
+}
+
+pub(super) fn table_row(
+    index: u64,
+    timestamp_us: u64,
+    m: &Measurement,
+    v: Option<&Verdict>,
+    truth: Option<&Truth>,
+    no_timings: bool,
+) -> String {
+    let mm = |x: Option<f64>, width: usize| {
+        x.map_or(format!("{:>width$}", "-"), |x| format!("{x:>width$.2}"))
+    };
+    let grade = v.map_or("-".to_owned(), |v| {
+        format!("{}{}{}", v.length.grade, v.width.grade, v.thickness.grade)
+    });
+    let pass = v.map_or("-", |v| if v.pass { "PASS" } else { "FAIL" });
+    let mut s = format!(
+        "{index:>6} {:>8.3} {:>5} {} {} {}  {grade:<5} {pass:<4} {:>4}",
+        timestamp_us as f64 / 1e6,
+        if m.valid { "yes" } else { "no" },
+        mm(m.length_mm, 8),
+        mm(m.width_mm, 7),
+        mm(m.thickness_mm, 6),
+        m.quality
+    );
+    if let Some(t) = truth {
+        let d = |x: Option<f64>, truth: f64| {
+            x.map_or(format!("{:>6}", "-"), |x| format!("{:>+6.2}", x - truth))
+        };
+        s.push_str(&format!(
+            " {} {} {}",
+            d(m.length_mm, t.length_mm),
+            d(m.width_mm, t.width_mm),
+            d(m.thickness_mm, t.thickness_mm)
+        ));
+    } else {
+        s.push_str(&format!(" {:>6} {:>6} {:>6}", "", "", ""));
+    }
+    if no_timings {
+        s.push_str(&format!(" {:>7}", ""));
+    } else {
+        s.push_str(&format!(" {:>7.2}", m.times.total_us as f64 / 1e3));
+    }
+    let flags = m.flags.names().join(",");
+    if !flags.is_empty() {
+        s.push_str("  ");
+        s.push_str(&flags);
+    }
+    s.trim_end().to_owned()
+}
