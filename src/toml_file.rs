@@ -13,15 +13,12 @@ pub enum ConfigError {
     /// The file could not be read.
     #[error("{}: {source}", path.display())]
     Io {
-        /// The file.
         path: PathBuf,
-        /// The OS error.
         source: std::io::Error,
     },
     /// The file is not valid TOML for its schema.
     #[error("{}: {message}", path.display())]
     Syntax {
-        /// The file.
         path: PathBuf,
         /// The parser's message, with line and column.
         message: String,
@@ -29,7 +26,6 @@ pub enum ConfigError {
     /// A value is outside what it may be.
     #[error("{}: {message}", path.display())]
     Invalid {
-        /// The file.
         path: PathBuf,
         /// Which field and why.
         message: String,

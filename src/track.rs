@@ -107,7 +107,6 @@ struct Track<R> {
 /// The tracker's state.
 #[derive(Debug, Clone)]
 pub struct Tracker<R> {
-    /// Settings.
     config: TrackerConfig,
     /// Tracks in order of arrival, finished ones kept until every older one has finished.
     tracks: Vec<Track<R>>,

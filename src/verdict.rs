@@ -229,11 +229,8 @@ pub fn judge(
 pub struct Verdict {
     /// Recipe judged against.
     pub recipe_id: u16,
-    /// Length.
     pub length: DimensionVerdict,
-    /// Width.
     pub width: DimensionVerdict,
-    /// Thickness.
     pub thickness: DimensionVerdict,
     /// All three pass.
     pub pass: bool,

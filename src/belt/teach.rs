@@ -22,7 +22,6 @@ pub enum TeachError {
     /// Not enough empty-belt frames.
     #[error("{}: only {found} empty-belt frames among the first {looked} (need {wanted})", recording.display())]
     TooFewFrames {
-        /// The recording.
         recording: PathBuf,
         /// Frames found.
         found: u32,
@@ -34,7 +33,6 @@ pub enum TeachError {
     /// Writing the reference failed.
     #[error("{}: {message}", path.display())]
     Write {
-        /// The file.
         path: PathBuf,
         /// Why.
         message: String,

@@ -11,7 +11,6 @@ use rand::{RngExt, SeedableRng};
 pub struct Nsga2Params {
     /// Population size.
     pub population: usize,
-    /// Generations.
     pub generations: usize,
     /// Probability that a pair of parents is crossed.
     pub crossover_prob: f64,
@@ -21,7 +20,6 @@ pub struct Nsga2Params {
     pub eta_crossover: f64,
     /// Distribution index of the mutation.
     pub eta_mutation: f64,
-    /// Seed.
     pub seed: u64,
 }
 

@@ -371,7 +371,6 @@ pub struct RetentionReport {
     pub scan_front: Vec<f64>,
     /// NSGA-II's final front (r values on the grid), ascending r; empty when not run.
     pub nsga_front: Vec<f64>,
-    /// The chosen point.
     pub chosen: RetentionPoint,
 }
 

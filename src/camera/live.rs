@@ -85,7 +85,6 @@ pub struct LiveSource {
     reader: Option<Box<dyn DepthReader>>,
     /// Timing.
     settings: LiveSettings,
-    /// The state now.
     status: SourceStatus,
     /// When to try opening next.
     retry_at: Instant,

@@ -66,7 +66,6 @@ pub enum OpenNiError {
         call: &'static str,
         /// The OniStatus value.
         status: u32,
-        /// Its name.
         status_name: &'static str,
         /// `oniGetExtendedError()`, trimmed.
         message: String,
@@ -145,7 +144,6 @@ pub struct DeviceInfo {
     pub name: String,
     /// USB vendor id (0 when the library does not say).
     pub usb_vendor_id: u16,
-    /// USB product id.
     pub usb_product_id: u16,
 }
 

@@ -55,16 +55,10 @@ pub enum RecorderError {
     Recording(#[from] RecordingError),
     /// A live camera stopped sending frames.
     #[error("{camera}: no frame for 5 s")]
-    Stalled {
-        /// The camera.
-        camera: String,
-    },
+    Stalled { camera: String },
     /// The camera ended (or the limits were reached) before the first frame.
     #[error("{camera}: no frames arrived")]
-    NoFrames {
-        /// The camera.
-        camera: String,
-    },
+    NoFrames { camera: String },
 }
 
 /// A finished recording.

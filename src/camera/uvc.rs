@@ -32,7 +32,6 @@ pub enum UvcError {
     Device {
         /// The device node.
         path: PathBuf,
-        /// The OS error.
         source: std::io::Error,
     },
     /// The device offers no MJPEG.

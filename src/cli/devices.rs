@@ -57,7 +57,6 @@ pub struct DeviceReport {
     /// What the library says.
     #[serde(flatten)]
     pub info: crate::camera::openni::DeviceInfo,
-    /// Its depth modes.
     pub depth_modes: Vec<VideoMode>,
 }
 

@@ -48,7 +48,6 @@ pub enum DaemonError {
     Bind {
         /// The address.
         addr: String,
-        /// The OS error.
         source: std::io::Error,
     },
     /// The measuring configuration is unusable.
@@ -68,7 +67,6 @@ pub enum DaemonError {
     Thread {
         /// Which.
         what: &'static str,
-        /// The OS error.
         source: std::io::Error,
     },
 }
@@ -86,7 +84,6 @@ pub struct RunOptions {
 pub struct Daemon {
     /// Where Modbus is served.
     modbus_addr: SocketAddr,
-    /// The register map.
     shared: SharedMap,
     /// Published results, for subscribers.
     results: broadcast::Sender<PublishedPiece>,

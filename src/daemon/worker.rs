@@ -29,7 +29,6 @@ const LATENCIES_KEPT: usize = 10_000;
 pub(super) struct Links {
     /// The register map.
     pub shared: SharedMap,
-    /// Published results.
     pub results: broadcast::Sender<PublishedPiece>,
     /// Frames measured.
     pub measured: Arc<AtomicU64>,
@@ -72,7 +71,6 @@ struct Worker {
     /// Acquisition times of recent frames (frame number, instant, UTC µs), for latency and UTC
     /// stamps.
     captured: VecDeque<(u64, Instant, u64)>,
-    /// Pieces published.
     published: u64,
 }
 

@@ -19,7 +19,6 @@ use crate::recording::{Recording, RecordingError};
 /// Which frame of which recording to score, and the seed of the added noise.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EvalDenoiseOptions {
-    /// The recording.
     pub recording: PathBuf,
     /// The frame to use (`eval-denoise` defaults to 0).
     pub frame: u64,

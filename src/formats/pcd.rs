@@ -33,15 +33,12 @@ pub enum PcdError {
     /// The file could not be read.
     #[error("{}: {source}", path.display())]
     Io {
-        /// The file.
         path: PathBuf,
-        /// The OS error.
         source: std::io::Error,
     },
     /// The header or data is malformed.
     #[error("{}: {message}", path.display())]
     Format {
-        /// The file.
         path: PathBuf,
         /// What is wrong.
         message: String,

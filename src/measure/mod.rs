@@ -248,7 +248,6 @@ pub struct RegionSummary {
     pub across_mm: f64,
     /// Not cut by the ROI or image border.
     pub whole: bool,
-    /// Pixels.
     pub pixels: usize,
 }
 
@@ -291,7 +290,6 @@ pub struct Measurer {
     fy_px: f64,
     /// Pixel rays.
     rays: RayTable,
-    /// The ROI mask.
     roi: RoiMask,
     /// Depth count → mm for the frame's unit (rebuilt when the unit changes).
     lut: DepthLut,

@@ -23,11 +23,8 @@ pub struct PieceReport {
     pub pass: bool,
     /// The measurement is valid.
     pub valid: bool,
-    /// Length.
     pub length: DimensionVerdict,
-    /// Width.
     pub width: DimensionVerdict,
-    /// Thickness.
     pub thickness: DimensionVerdict,
     /// Worst grade, 0 if any invalid.
     pub overall_grade: u16,

@@ -60,7 +60,6 @@ impl SharedMap {
 
 /// One connection's service.
 struct PlcService {
-    /// The map.
     shared: SharedMap,
     /// Allowed unit ids (empty: any).
     unit_ids: Arc<Vec<u8>>,

@@ -20,7 +20,6 @@ pub struct WriterOptions {
 
 /// Writes one recording, frame by frame.
 pub struct RecordingWriter {
-    /// The recording directory.
     dir: PathBuf,
     /// The manifest, kept to check every frame against it.
     manifest: Manifest,

@@ -150,7 +150,6 @@ pub enum MeasureError {
     Output {
         /// What was being written.
         path: PathBuf,
-        /// The OS error.
         source: std::io::Error,
     },
     /// Some frames could not be read; the others were measured and reported.
