@@ -1,85 +1,183 @@
 //! The structure stays true: reads every file under `src/`, builds the graph of `crate::` imports
 //! between top-level modules (a file or folder directly under `src/`) and fails on a cycle among
-//! them, on a forbidden edge from the table below, on too many files at the `src/` root and on
-//! a function over the length limit. Every violation is reported at once, with file and line.
+//! them, on a forbidden edge from the table below, on too many files at the `src/` root, on a
+//! `main.rs` that grew, on a module file without a `//!` doc and on a function over the length
+//! limit. Every violation is reported at once, with file and line.
 //!
 //! The reading is lexical, not a compiler's: comments and string literals are dropped, `use`
-//! trees are expanded, `super::` is resolved against the file's (and inline `mod`'s) place, and
-//! any other `crate::…`, `std::…`, `tokio::…` path is counted wherever it appears. Code under
-//! `#[cfg(test)] mod … { }` is left out: tests may use fixtures the product must not.
+//! trees are expanded, `super::`/`self::` are resolved against the file's (and inline `mod`'s)
+//! place, names bound by `use … [as …]`, `extern crate … [as …]` and `mod` are followed, a
+//! `crate::a::b::Name` is also followed through the `use` bindings of module `a::b` (so a
+//! re-export cannot launder a path), and any other path into `crate`, the standard library or a
+//! `[dependencies]` crate of `Cargo.toml` is counted wherever it appears, `::std::…` included.
+//! A glob import that the reading cannot follow (of the crate root, or at the crate root) is
+//! itself a violation. Code under `#[cfg(test)] mod … { }` is left out: tests may use fixtures
+//! the product must not.
+//!
+//! Known limits of a lexical reading: macros' expansions, `#[path]` attributes, `include!` and
+//! globs of modules other than the crate root (their module path is still counted) are not
+//! followed.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// Where a rule applies: these modules (a module path prefix, `plc::map` is one file), or every
-/// module but these.
+/// module but these (the crate root, `lib.rs`, included).
 #[derive(Clone, Copy)]
 enum Scope {
     Only(&'static [&'static str]),
     AllBut(&'static [&'static str]),
 }
 
-/// One forbidden edge: modules in `from` must not name a path starting with any of `to`, except
-/// paths starting with one of `unless`.
+/// What a rule forbids naming: paths starting with one of these, or any path outside this crate
+/// (the standard library and every dependency).
+#[derive(Clone, Copy)]
+enum Names {
+    These(&'static [&'static str]),
+    AnyOtherCrate,
+}
+
+/// One forbidden edge: modules in `from` must not name a path in `names`, except paths starting
+/// with one of `unless`.
 struct Rule {
     from: Scope,
-    to: &'static [&'static str],
+    names: Names,
     unless: &'static [&'static str],
     why: &'static str,
 }
 
-/// The pure modules: no configuration, no I/O, no async, no CLI.
-const PURE: &[&str] = &["measure", "verdict", "track", "inspect", "plc::map"];
+/// The pure modules: no configuration, no I/O, no clock, no async, no CLI.
+const PURE: &[&str] = &[
+    "measure",
+    "verdict",
+    "track",
+    "inspect",
+    "plc::map",
+    "plc::encode",
+    "plc::handshake",
+    "plc::registers",
+];
+
+/// All the pure modules may name outside the crate. An allow-list, so that a new dependency
+/// (or a part of `std`) is I/O until someone shows here that it is not.
+const PURE_MAY_NAME: &[&str] = &[
+    // std's values, collections, traits and arithmetic: no file, socket, process, environment,
+    // thread or clock among them.
+    "std::array",
+    "std::borrow",
+    "std::cmp",
+    "std::collections",
+    "std::convert",
+    "std::error",
+    "std::f32",
+    "std::f64",
+    "std::fmt",
+    "std::hash",
+    "std::iter",
+    "std::marker",
+    "std::mem",
+    "std::num",
+    "std::ops",
+    "std::slice",
+    // Sharing immutable data between the worker and its caller; no lock, no atomics.
+    "std::sync::Arc",
+    // Points, planes, rotations and the least-squares fits.
+    "nalgebra",
+    // Derives only: the callers serialise results and parse recipes, not these modules.
+    "serde",
+    // The quality flags' type (`measure::Flags`).
+    "bitflags",
+    // RANSAC's sampling, from a generator the caller seeds, so results repeat. (`rand_distr`
+    // is not used by a pure module today; `synth` and `eval` use it.)
+    "rand",
+    // The k-d tree behind the outlier filter and ICP's nearest neighbours.
+    "kiddo",
+    // Typed errors (`derive(Error)`).
+    "thiserror",
+];
 
 /// The forbidden edges. Paths are written from the crate (`crate::x`) or an external crate.
 const FORBIDDEN: &[Rule] = &[
     Rule {
         from: Scope::Only(&["measure"]),
-        to: &["crate"],
+        names: Names::These(&["crate"]),
         unless: &["crate::frame", "crate::measure"],
         why: "measure imports only frame and its own files",
     },
     Rule {
         from: Scope::Only(PURE),
-        to: &["std::fs", "std::net", "tokio", "clap", "anyhow"],
-        unless: &[],
-        why: "pure modules do no I/O and no async",
+        names: Names::AnyOtherCrate,
+        unless: PURE_MAY_NAME,
+        why: "pure modules name only PURE_MAY_NAME: no I/O, clock, async or CLI",
     },
     Rule {
         from: Scope::Only(&["camera"]),
-        to: &["crate::plc"],
+        names: Names::These(&["crate::plc"]),
         unless: &[],
         why: "camera reports its own state; the PLC maps it to codes",
     },
     Rule {
         from: Scope::AllBut(&["cli"]),
-        to: &["clap", "anyhow"],
+        names: Names::These(&["clap", "anyhow"]),
         unless: &[],
         why: "clap and anyhow live in cli only",
     },
     Rule {
+        from: Scope::AllBut(&["cli"]),
+        names: Names::These(&["crate::cli"]),
+        unless: &[],
+        why: "the command line is the outermost layer; nothing calls into it",
+    },
+    Rule {
+        from: Scope::AllBut(&["cli", "daemon"]),
+        names: Names::These(&["crate::daemon"]),
+        unless: &[],
+        why: "only the command line starts the daemon",
+    },
+    Rule {
         from: Scope::AllBut(&["cli", "daemon", "config"]),
-        to: &["crate::config"],
+        names: Names::These(&["crate::config"]),
         unless: &[],
         why: "config is the composition root; nothing below it imports it",
     },
 ];
 
+/// A named exception to the rules: `module` may name paths starting with `path`.
+struct Exception {
+    module: &'static str,
+    path: &'static str,
+    why: &'static str,
+}
+
+const EXCEPTIONS: &[Exception] = &[Exception {
+    module: "measure::pipeline",
+    path: "std::time::Instant",
+    why: "the per-stage stopwatch: the times are reported beside the measurement (and left out by \
+          `--no-timings`), never read by a stage, so the result does not depend on the clock",
+}];
+
 /// At most this many files directly under `src/`.
 const MAX_ROOT_FILES: usize = 9;
 /// No function in `src/` longer than this, from its `fn` line to its closing brace.
 const MAX_FUNCTION_LINES: usize = 150;
-/// Path roots worth recording besides `crate`: the ones the rules name.
-const EXTERNAL_ROOTS: &[&str] = &["std", "tokio", "clap", "anyhow"];
+/// `src/main.rs` stays a hand-over to the library: fewer lines than this.
+const MAIN_LINES_UNDER: usize = 40;
+/// The crates every Rust file may name without a `Cargo.toml` entry.
+const STANDARD_CRATES: &[&str] = &["std", "core", "alloc"];
+
+/// Names a file binds, file-wide: `use a::b as c` binds `c`, `mod m` binds `m`; each name to
+/// every crate-rooted path it was bound to (a name bound twice in two inline modules is
+/// followed both ways).
+type Bindings = BTreeMap<String, BTreeSet<Vec<String>>>;
 
 /// One path a file names, resolved from the crate root (`crate::frame::Intrinsics`) or from an
 /// external crate (`std::fs::read`).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
 struct Reference {
     file: String,
     line: usize,
-    /// The module the reference is written in, e.g. `["plc", "map"]`.
+    /// The module the reference is written in, e.g. `["plc", "map"]`; empty at the crate root.
     module: Vec<String>,
     path: Vec<String>,
 }
@@ -90,7 +188,6 @@ enum Token {
     Punct(&'static str),
     Other(char),
 }
-
 /// `source` without comments and literals, as tokens with their 1-based line.
 fn tokenize(source: &str) -> Vec<(Token, usize)> {
     let chars: Vec<char> = source.chars().collect();
@@ -232,78 +329,271 @@ fn module_of(relative: &Path) -> Vec<String> {
     parts
 }
 
-/// A path as written, resolved: `super`/`self` against `module`, `crate` kept, an external
-/// root kept; `None` for anything else (a local or child-module path).
-fn resolve(written: &[String], module: &[String]) -> Option<Vec<String>> {
-    let first = written.first()?;
-    if first == "crate" {
-        return Some(written.to_vec());
+/// Keywords that may stand right before an absolute path (`as ::std::…`, `-> ::std::…` is a
+/// `>`); after any other name a `::` continues a path.
+const KEYWORDS: &[&str] = &[
+    "as", "async", "await", "box", "break", "const", "continue", "dyn", "else", "enum", "extern",
+    "fn", "for", "if", "impl", "in", "let", "loop", "match", "mod", "move", "mut", "pub", "ref",
+    "return", "static", "struct", "trait", "type", "unsafe", "use", "where", "while", "yield",
+];
+
+/// A `::` at `tokens[i]` that starts an absolute path (`::std::fs::read`): one that follows
+/// neither a name, the `>` of generics (`->` and `=>` do not count) nor `)`.
+fn starts_absolute_path(tokens: &[(Token, usize)], i: usize) -> bool {
+    if !is_path_sep(tokens.get(i)) || ident(tokens.get(i + 1)).is_none() {
+        return false;
     }
-    if first == "super" || first == "self" {
-        let mut base = module.to_vec();
-        let mut rest = written;
-        while let Some(head) = rest.first() {
-            match head.as_str() {
-                "super" => {
-                    base.pop();
-                }
-                "self" => {}
-                _ => break,
-            }
-            rest = &rest[1..];
+    let Some(before) = i.checked_sub(1) else {
+        return true;
+    };
+    match &tokens[before].0 {
+        Token::Ident(name) => KEYWORDS.contains(&name.as_str()),
+        Token::Other(')') => false,
+        Token::Other('>') => {
+            let arrow = before.checked_sub(1).map(|k| tokens.get(k));
+            arrow.is_some_and(|t| is(t, '-') || is(t, '='))
         }
-        let mut path = vec!["crate".to_owned()];
-        path.extend(base);
-        path.extend(rest.iter().cloned());
-        return Some(path);
+        _ => true,
     }
-    EXTERNAL_ROOTS
-        .contains(&first.as_str())
-        .then(|| written.to_vec())
 }
 
-/// Expands the `use` tree starting at `tokens[i]` (after `use`) into its full paths; returns
-/// them and the index past the tree.
-fn use_tree(
-    tokens: &[(Token, usize)],
-    mut i: usize,
-    prefix: &[String],
-) -> (Vec<Vec<String>>, usize) {
+/// The path `name::name::…` starting at `tokens[i]` and the index past it.
+fn path_at(tokens: &[(Token, usize)], i: usize) -> (Vec<String>, usize) {
+    let mut written: Vec<String> = ident(tokens.get(i))
+        .map(str::to_owned)
+        .into_iter()
+        .collect();
+    let mut j = i + 1;
+    while is_path_sep(tokens.get(j)) {
+        match ident(tokens.get(j + 1)) {
+            Some(name) => written.push(name.to_owned()),
+            None => break,
+        }
+        j += 2;
+    }
+    (written, j)
+}
+
+/// Where a path is written (file and line) and what it is resolved against: the module it is
+/// written in, the names its file binds and the crates outside this one.
+struct Site<'a> {
+    file: &'a str,
+    line: usize,
+    here: &'a [String],
+    bindings: &'a Bindings,
+    roots: &'a BTreeSet<String>,
+}
+
+impl Site<'_> {
+    /// A path as written, resolved: `super`/`self` against the module, `crate` kept, a bound
+    /// name replaced by what it is bound to, an external crate kept; nothing for anything else
+    /// (a local name). `absolute` for a path after a leading `::`, which names a crate only.
+    fn resolve(&self, written: &[String], absolute: bool) -> Vec<Vec<String>> {
+        let Some(first) = written.first() else {
+            return Vec::new();
+        };
+        if absolute {
+            return self
+                .roots
+                .contains(first)
+                .then(|| written.to_vec())
+                .into_iter()
+                .collect();
+        }
+        if first == "crate" {
+            return vec![written.to_vec()];
+        }
+        if first == "super" || first == "self" {
+            let mut base = self.here.to_vec();
+            let mut rest = written;
+            while let Some(head) = rest.first() {
+                match head.as_str() {
+                    "super" => {
+                        base.pop();
+                    }
+                    "self" => {}
+                    _ => break,
+                }
+                rest = &rest[1..];
+            }
+            let mut path = vec!["crate".to_owned()];
+            path.extend(base);
+            path.extend(rest.iter().cloned());
+            return vec![path];
+        }
+        let mut paths: Vec<Vec<String>> = self
+            .bindings
+            .get(first)
+            .into_iter()
+            .flatten()
+            .map(|bound| bound.iter().chain(&written[1..]).cloned().collect())
+            .collect();
+        if self.roots.contains(first) {
+            paths.push(written.to_vec());
+        }
+        paths
+    }
+}
+
+/// One leaf of a `use` tree.
+#[derive(Debug)]
+struct UseItem {
+    /// The path as written, a trailing `self` dropped.
+    path: Vec<String>,
+    /// `path::*`.
+    glob: bool,
+    /// The name the item binds: its `as` name, else its last segment; none for `as _`, a glob.
+    binds: Option<String>,
+}
+
+/// Expands the `use` tree starting at `tokens[i]` (after `use`) into its leaves; returns them
+/// and the index past the tree.
+fn use_tree(tokens: &[(Token, usize)], mut i: usize, prefix: &[String]) -> (Vec<UseItem>, usize) {
     let mut path = prefix.to_vec();
+    let mut alias: Option<Option<String>> = None;
+    let mut glob = false;
     let mut out = Vec::new();
     loop {
         if is_path_sep(tokens.get(i)) {
             i += 1;
+        } else if ident(tokens.get(i)) == Some("as") {
+            alias = Some(
+                ident(tokens.get(i + 1))
+                    .filter(|name| *name != "_")
+                    .map(str::to_owned),
+            );
+            i += 2;
         } else if let Some(name) = ident(tokens.get(i)) {
-            if name == "as" {
-                i += 2;
-                continue;
-            }
             path.push(name.to_owned());
             i += 1;
         } else if is(tokens.get(i), '*') {
+            glob = true;
             i += 1;
         } else if is(tokens.get(i), '{') {
             i += 1;
             while i < tokens.len() && !is(tokens.get(i), '}') {
                 let (inner, next) = use_tree(tokens, i, &path);
                 out.extend(inner);
-                i = next;
+                i = next.max(i + 1);
                 if is(tokens.get(i), ',') {
                     i += 1;
                 }
             }
             return (out, i + 1);
         } else {
-            out.push(path);
+            if path.len() > 1 && path.last().is_some_and(|last| last == "self") {
+                path.pop();
+            }
+            let binds = match alias {
+                Some(name) => name,
+                None if glob => None,
+                None => path.last().cloned(),
+            };
+            out.push(UseItem { path, glob, binds });
             return (out, i);
         }
     }
 }
 
-/// Every path the file names that [`resolve`] keeps, with where it is written.
-fn references(file: &str, module: &[String], tokens: &[(Token, usize)]) -> Vec<Reference> {
-    let mut found = Vec::new();
+/// What one file says: the paths it names, the names it binds and the glob imports the
+/// reading cannot follow (as violations).
+#[derive(Default)]
+struct Scan {
+    references: Vec<Reference>,
+    bindings: Bindings,
+    globs: Vec<String>,
+}
+
+impl Scan {
+    fn name(&mut self, site: &Site, path: Vec<String>) {
+        self.references.push(Reference {
+            file: site.file.to_owned(),
+            line: site.line,
+            module: site.here.to_vec(),
+            path,
+        });
+    }
+
+    /// Reads the path at `tokens[i]` (after a leading `::` if `absolute`); returns the index past it.
+    fn read_path(
+        &mut self,
+        site: &Site,
+        tokens: &[(Token, usize)],
+        i: usize,
+        absolute: bool,
+    ) -> usize {
+        let (written, next) = path_at(tokens, i);
+        for path in site.resolve(&written, absolute) {
+            self.name(site, path);
+        }
+        next
+    }
+
+    /// Reads `extern crate name [as alias];` from `tokens[i]` (at `extern`); returns the index
+    /// past it.
+    fn read_extern_crate(&mut self, site: &Site, tokens: &[(Token, usize)], i: usize) -> usize {
+        let (written, mut next) = path_at(tokens, i + 2);
+        let mut binds = written.first().cloned();
+        if ident(tokens.get(next)) == Some("as") {
+            binds = ident(tokens.get(next + 1))
+                .filter(|n| *n != "_")
+                .map(str::to_owned);
+            next += 2;
+        }
+        for path in site.resolve(&written, false) {
+            if let Some(name) = &binds {
+                self.bind(name, path.clone());
+            }
+            self.name(site, path);
+        }
+        next
+    }
+
+    /// Reads the `use` item at `tokens[i]` (at `use`); returns the index past it.
+    fn read_use(&mut self, site: &Site, tokens: &[(Token, usize)], i: usize) -> usize {
+        let (file, line) = (site.file, site.line);
+        let (items, next) = use_tree(tokens, i + 1, &[]);
+        for item in items {
+            let paths = site.resolve(&item.path, false);
+            if item.glob && site.here.is_empty() {
+                self.globs.push(format!(
+                    "{file}:{line}: glob import at the crate root (its names would reach \
+                     every module as `crate::…` unseen; name them)"
+                ));
+            } else if item.glob && paths.iter().any(|p| p == &["crate"]) {
+                self.globs.push(format!(
+                    "{file}:{line}: {} → glob import of the crate root (it hides which \
+                     modules are named; name them)",
+                    module_name(site.here)
+                ));
+            }
+            for path in paths {
+                if let Some(name) = &item.binds {
+                    self.bind(name, path.clone());
+                }
+                self.name(site, path);
+            }
+        }
+        next
+    }
+
+    fn bind(&mut self, name: &str, path: Vec<String>) {
+        self.bindings
+            .entry(name.to_owned())
+            .or_default()
+            .insert(path);
+    }
+}
+
+/// Reads one file with the names `known` to be bound in it (from an earlier reading).
+fn scan(
+    file: &str,
+    module: &[String],
+    tokens: &[(Token, usize)],
+    known: &Bindings,
+    roots: &BTreeSet<String>,
+) -> Scan {
+    let mut scan = Scan::default();
     // Inline `mod name {` blocks: their name and the brace depth they close at.
     let mut inline: Vec<(String, usize)> = Vec::new();
     let mut depth = 0;
@@ -314,14 +604,12 @@ fn references(file: &str, module: &[String], tokens: &[(Token, usize)]) -> Vec<R
             .cloned()
             .chain(inline.iter().map(|(name, _)| name.clone()))
             .collect();
-        let line = tokens[i].1;
-        let mut push = |path: Vec<String>| {
-            found.push(Reference {
-                file: file.to_owned(),
-                line,
-                module: here.clone(),
-                path,
-            })
+        let site = Site {
+            file,
+            line: tokens[i].1,
+            here: &here,
+            bindings: known,
+            roots,
         };
         match &tokens[i].0 {
             Token::Other('{') => depth += 1,
@@ -337,45 +625,108 @@ fn references(file: &str, module: &[String], tokens: &[(Token, usize)]) -> Vec<R
                     continue;
                 }
             }
-            Token::Ident(word) if word == "mod" && is(tokens.get(i + 2), '{') => {
+            Token::Ident(word) if word == "mod" => {
                 if let Some(name) = ident(tokens.get(i + 1)) {
-                    inline.push((name.to_owned(), depth));
-                }
-            }
-            Token::Ident(word) if word == "use" => {
-                let (paths, next) = use_tree(tokens, i + 1, &[]);
-                for written in paths {
-                    if let Some(path) = resolve(&written, &here) {
-                        push(path);
+                    let child = ["crate"].iter().map(|s| (*s).to_owned());
+                    scan.bind(
+                        name,
+                        child
+                            .chain(here.iter().cloned())
+                            .chain([name.to_owned()])
+                            .collect(),
+                    );
+                    if is(tokens.get(i + 2), '{') {
+                        inline.push((name.to_owned(), depth));
                     }
                 }
-                i = next;
+            }
+            Token::Ident(word) if word == "extern" && ident(tokens.get(i + 1)) == Some("crate") => {
+                i = scan.read_extern_crate(&site, tokens, i);
                 continue;
             }
-            Token::Ident(first) if is_path_sep(tokens.get(i + 1)) => {
-                let starts_path = !is_path_sep(tokens.get(i.wrapping_sub(1)));
-                let mut written = vec![first.clone()];
-                let mut j = i + 1;
-                while is_path_sep(tokens.get(j)) {
-                    match ident(tokens.get(j + 1)) {
-                        Some(name) => written.push(name.to_owned()),
-                        None => break,
-                    }
-                    j += 2;
-                }
-                if starts_path && let Some(path) = resolve(&written, &here) {
-                    push(path);
-                }
-                i = j;
+            Token::Ident(word) if word == "use" => {
+                i = scan.read_use(&site, tokens, i);
+                continue;
+            }
+            Token::Punct("::") if starts_absolute_path(tokens, i) => {
+                i = scan.read_path(&site, tokens, i + 1, true);
+                continue;
+            }
+            Token::Ident(name)
+                if is_path_sep(tokens.get(i + 1))
+                    && !is_path_sep(tokens.get(i.wrapping_sub(1)))
+                    && !KEYWORDS.contains(&name.as_str()) =>
+            {
+                i = scan.read_path(&site, tokens, i, false);
                 continue;
             }
             _ => {}
         }
         i += 1;
     }
-    found
+    scan
 }
 
+/// Reads a file until the names it binds stop changing (`use std as s; use s::fs as f;` takes
+/// three readings).
+fn scan_file(
+    file: &str,
+    module: &[String],
+    tokens: &[(Token, usize)],
+    roots: &BTreeSet<String>,
+) -> Scan {
+    let mut known = Bindings::new();
+    for _ in 0..8 {
+        let read = scan(file, module, tokens, &known, roots);
+        if read.bindings == known {
+            return read;
+        }
+        known = read.bindings;
+    }
+    scan(file, module, tokens, &known, roots)
+}
+
+/// Every reference also followed through the bindings of the modules it passes:
+/// `crate::frame::Mode`, where `frame` says `pub use crate::camera::Mode`, also names
+/// `crate::camera::Mode`.
+fn through_reexports(
+    references: Vec<Reference>,
+    bindings: &BTreeMap<Vec<String>, Bindings>,
+) -> Vec<Reference> {
+    let mut all: BTreeSet<Reference> = BTreeSet::new();
+    let mut pending = references;
+    while let Some(reference) = pending.pop() {
+        // A binding that names itself deeper (`use self::a::b as a`) would grow without end.
+        if reference.path.len() > 32 || !all.insert(reference.clone()) {
+            continue;
+        }
+        let path = &reference.path;
+        if path.first().map(String::as_str) != Some("crate") {
+            continue;
+        }
+        for at in 1..path.len() {
+            let Some(bound) = bindings.get(&path[1..at]).and_then(|b| b.get(&path[at])) else {
+                continue;
+            };
+            for target in bound {
+                if target[..] != path[..=at] {
+                    let mut followed = reference.clone();
+                    followed.path = target.iter().chain(&path[at + 1..]).cloned().collect();
+                    pending.push(followed);
+                }
+            }
+        }
+    }
+    all.into_iter().collect()
+}
+
+fn module_name(module: &[String]) -> String {
+    if module.is_empty() {
+        "(crate root)".to_owned()
+    } else {
+        module.join("::")
+    }
+}
 /// `#[cfg(test)]` at `tokens[i]`.
 fn is_cfg_test(tokens: &[(Token, usize)], i: usize) -> bool {
     is(tokens.get(i + 1), '[')
@@ -466,7 +817,7 @@ fn scope_matches(scope: Scope, module: &[String]) -> bool {
     };
     match scope {
         Scope::Only(modules) => within(modules),
-        Scope::AllBut(modules) => !module.is_empty() && !within(modules),
+        Scope::AllBut(modules) => !within(modules),
     }
 }
 
@@ -475,13 +826,32 @@ fn path_starts_with(path: &[String], prefix: &str) -> bool {
     path.len() >= prefix.len() && path.iter().zip(&prefix).all(|(a, b)| a == b)
 }
 
+/// `rule` forbids what `reference` names, and no [`EXCEPTIONS`] entry allows it.
+fn breaks(rule: &Rule, reference: &Reference) -> bool {
+    let path = &reference.path;
+    let named = match rule.names {
+        Names::These(prefixes) => prefixes.iter().any(|to| path_starts_with(path, to)),
+        Names::AnyOtherCrate => path.first().is_some_and(|root| root != "crate"),
+    };
+    named
+        && scope_matches(rule.from, &reference.module)
+        && !rule.unless.iter().any(|ok| path_starts_with(path, ok))
+        && excepted(reference).is_none()
+}
+
+fn excepted(reference: &Reference) -> Option<&'static Exception> {
+    EXCEPTIONS.iter().find(|exception| {
+        path_starts_with(&reference.module, exception.module)
+            && path_starts_with(&reference.path, exception.path)
+    })
+}
+
 /// The top-level module a crate path points into, if any (`crate::x::…` → `x`).
 fn target_module(path: &[String]) -> Option<&str> {
     (path.first().map(String::as_str) == Some("crate"))
         .then(|| path.get(1).map(String::as_str))
         .flatten()
 }
-
 /// One cycle through `start` in `graph` (top-level module → modules it imports), if any.
 fn cycle_through(graph: &BTreeMap<String, BTreeSet<String>>, start: &str) -> Option<Vec<String>> {
     fn walk(
@@ -511,20 +881,64 @@ fn cycle_through(graph: &BTreeMap<String, BTreeSet<String>>, start: &str) -> Opt
     walk(graph, start, &mut path, &mut BTreeSet::new()).then_some(path)
 }
 
-/// Every violation in the given sources (`src/`-relative path, text), one line each.
-fn check(sources: &[(PathBuf, String)]) -> Vec<String> {
+/// The crates a path may start with besides `crate`: the standard ones and the `[dependencies]`
+/// of `cargo_toml`, as code spells them (`tokio-modbus` → `tokio_modbus`).
+fn external_crates(cargo_toml: &str) -> BTreeSet<String> {
+    let manifest: toml::Table = cargo_toml.parse().expect("Cargo.toml is TOML");
+    let dependencies = manifest
+        .get("dependencies")
+        .and_then(toml::Value::as_table)
+        .expect("Cargo.toml has [dependencies]");
+    STANDARD_CRATES
+        .iter()
+        .map(|name| (*name).to_owned())
+        .chain(dependencies.keys().map(|name| name.replace('-', "_")))
+        .collect()
+}
+
+/// The file opens with a `//!` (or `/*!`) doc, after any `#![…]` attributes.
+fn has_module_doc(text: &str) -> bool {
+    text.lines()
+        .map(str::trim_start)
+        .find(|line| !line.is_empty() && !line.starts_with("#!["))
+        .is_some_and(|line| line.starts_with("//!") || line.starts_with("/*!"))
+}
+
+/// Violations of the files' shape: too many at the root, a long `main.rs`, a missing doc.
+fn layout_violations(sources: &[(PathBuf, String)]) -> Vec<String> {
     let mut violations = Vec::new();
-    let root_files: Vec<_> = sources
+    let root_files = sources
         .iter()
         .filter(|(path, _)| path.components().count() == 1)
-        .collect();
-    if root_files.len() > MAX_ROOT_FILES {
+        .count();
+    if root_files > MAX_ROOT_FILES {
         violations.push(format!(
-            "src/: {} files at the root, at most {MAX_ROOT_FILES}",
-            root_files.len()
+            "src/: {root_files} files at the root, at most {MAX_ROOT_FILES}"
         ));
     }
-    let mut edges: BTreeMap<(String, String), Reference> = BTreeMap::new();
+    for (relative, text) in sources {
+        let file = format!("src/{}", relative.display());
+        let lines = text.lines().count();
+        if relative == Path::new("main.rs") && lines >= MAIN_LINES_UNDER {
+            violations.push(format!(
+                "{file}: {lines} lines, fewer than {MAIN_LINES_UNDER} (the binary only hands over to cli::main)"
+            ));
+        }
+        if !has_module_doc(text) {
+            violations.push(format!(
+                "{file}:1: no `//!` doc saying what the module owns"
+            ));
+        }
+    }
+    violations
+}
+
+/// Every violation in the given sources (`src/`-relative path, text), one line each; `crates`
+/// are the names a path outside this crate may start with.
+fn check(sources: &[(PathBuf, String)], crates: &BTreeSet<String>) -> Vec<String> {
+    let mut violations = layout_violations(sources);
+    let mut references = Vec::new();
+    let mut bindings: BTreeMap<Vec<String>, Bindings> = BTreeMap::new();
     for (relative, text) in sources {
         let file = format!("src/{}", relative.display());
         let module = module_of(relative);
@@ -534,38 +948,50 @@ fn check(sources: &[(PathBuf, String)]) -> Vec<String> {
                 "{file}:{line}: fn {name} is {length} lines, at most {MAX_FUNCTION_LINES}"
             ));
         }
-        for reference in references(&file, &module, &tokens) {
-            for rule in FORBIDDEN {
-                if scope_matches(rule.from, &reference.module)
-                    && rule
-                        .to
-                        .iter()
-                        .any(|to| path_starts_with(&reference.path, to))
-                    && !rule
-                        .unless
-                        .iter()
-                        .any(|ok| path_starts_with(&reference.path, ok))
-                {
-                    violations.push(format!(
-                        "{}:{}: {} → {} ({})",
-                        reference.file,
-                        reference.line,
-                        reference.module.join("::"),
-                        reference.path.join("::"),
-                        rule.why
-                    ));
-                }
-            }
-            if let (Some(from), Some(to)) =
-                (reference.module.first(), target_module(&reference.path))
-                && from != to
-            {
-                edges
-                    .entry((from.clone(), to.to_owned()))
-                    .or_insert(reference);
+        let read = scan_file(&file, &module, &tokens, crates);
+        violations.extend(read.globs);
+        references.extend(read.references);
+        bindings.entry(module).or_default().extend(read.bindings);
+    }
+    let mut edges: BTreeMap<(String, String), Reference> = BTreeMap::new();
+    let mut reported = BTreeSet::new();
+    for reference in through_reexports(references, &bindings) {
+        if let Some(exception) = excepted(&reference) {
+            println!(
+                "excepted: {}:{}: {} ({})",
+                reference.file,
+                reference.line,
+                reference.path.join("::"),
+                exception.why
+            );
+        }
+        for rule in FORBIDDEN.iter().filter(|rule| breaks(rule, &reference)) {
+            let violation = format!(
+                "{}:{}: {} → {} ({})",
+                reference.file,
+                reference.line,
+                module_name(&reference.module),
+                reference.path.join("::"),
+                rule.why
+            );
+            if reported.insert(violation.clone()) {
+                violations.push(violation);
             }
         }
+        if let (Some(from), Some(to)) = (reference.module.first(), target_module(&reference.path))
+            && from != to
+        {
+            edges
+                .entry((from.clone(), to.to_owned()))
+                .or_insert(reference);
+        }
     }
+    violations.extend(cycles(&edges));
+    violations
+}
+
+/// Every cycle among the top-level modules, each once, with the line of every edge in it.
+fn cycles(edges: &BTreeMap<(String, String), Reference>) -> Vec<String> {
     let mut graph: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
     for (from, to) in edges.keys() {
         graph.entry(from.clone()).or_default().insert(to.clone());
@@ -575,6 +1001,7 @@ fn check(sources: &[(PathBuf, String)]) -> Vec<String> {
         let to: Vec<&str> = to.iter().map(String::as_str).collect();
         println!("{from} → {}", to.join(", "));
     }
+    let mut violations = Vec::new();
     let mut reported: BTreeSet<BTreeSet<String>> = BTreeSet::new();
     for start in graph.keys() {
         let Some(cycle) = cycle_through(&graph, start) else {
@@ -600,7 +1027,6 @@ fn check(sources: &[(PathBuf, String)]) -> Vec<String> {
     }
     violations
 }
-
 /// Every `.rs` file under `dir`, relative to `root`, sorted.
 fn rust_files(root: &Path, dir: &Path, out: &mut Vec<(PathBuf, String)>) {
     let mut entries: Vec<_> = std::fs::read_dir(dir)
@@ -619,13 +1045,24 @@ fn rust_files(root: &Path, dir: &Path, out: &mut Vec<(PathBuf, String)>) {
     }
 }
 
+fn crates() -> BTreeSet<String> {
+    let manifest = Path::new(env!("CARGO_MANIFEST_DIR")).join("Cargo.toml");
+    external_crates(&std::fs::read_to_string(manifest).expect("Cargo.toml is readable"))
+}
+
 #[test]
 fn the_source_tree_keeps_its_architecture() {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
     let mut sources = Vec::new();
     rust_files(&src, &src, &mut sources);
     assert!(sources.len() > 20, "found the sources");
-    let violations = check(&sources);
+    for entry in ["lib.rs", "main.rs"] {
+        assert!(
+            sources.iter().any(|(path, _)| path == Path::new(entry)),
+            "src/{entry} is read"
+        );
+    }
+    let violations = check(&sources, &crates());
     assert!(
         violations.is_empty(),
         "{} architecture violations:\n{}",
@@ -634,31 +1071,46 @@ fn the_source_tree_keeps_its_architecture() {
     );
 }
 
+/// Made-up sources, each opened with a `//!` doc line (so their code starts on line 2).
 fn made_up(files: &[(&str, &str)]) -> Vec<(PathBuf, String)> {
     files
         .iter()
-        .map(|(path, text)| (PathBuf::from(path), (*text).to_owned()))
+        .map(|(path, text)| (PathBuf::from(path), format!("//! Made up.\n{text}")))
         .collect()
 }
 
+/// `check` on `sources` gives exactly `expected`, in any order.
+fn assert_violations(sources: &[(PathBuf, String)], crates: &BTreeSet<String>, expected: &[&str]) {
+    let mut found = check(sources, crates);
+    found.sort();
+    let mut expected: Vec<String> = expected.iter().map(|s| (*s).to_owned()).collect();
+    expected.sort();
+    assert_eq!(found, expected);
+}
+
+const PURE_WHY: &str = "pure modules name only PURE_MAY_NAME: no I/O, clock, async or CLI";
+
 #[test]
 fn the_checker_names_a_made_up_cycle_with_its_lines() {
-    let violations = check(&made_up(&[
-        ("lib.rs", "pub mod a;\npub mod b;\n"),
-        (
-            "a/mod.rs",
-            "//! use crate::c;\nuse crate::{frame, b::Thing};\n",
-        ),
-        (
-            "b.rs",
-            "fn f() {\n    let s = \"crate::c::x\";\n    super::a::g();\n}\n",
-        ),
-        ("frame.rs", "pub struct Frame;\n"),
-    ]));
+    let violations = check(
+        &made_up(&[
+            ("lib.rs", "pub mod a;\npub mod b;\n"),
+            (
+                "a/mod.rs",
+                "//! use crate::c;\nuse crate::{frame, b::Thing};\n",
+            ),
+            (
+                "b.rs",
+                "fn f() {\n    let s = \"crate::c::x\";\n    super::a::g();\n}\n",
+            ),
+            ("frame.rs", "pub struct Frame;\n"),
+        ]),
+        &crates(),
+    );
     assert_eq!(violations.len(), 1, "{violations:?}");
     assert_eq!(
         violations[0],
-        "cycle: a → b → a\n    src/a/mod.rs:2: a → crate::b::Thing\n    src/b.rs:3: b → crate::a::g"
+        "cycle: a → b → a\n    src/a/mod.rs:3: a → crate::b::Thing\n    src/b.rs:4: b → crate::a::g"
     );
 }
 
@@ -690,20 +1142,247 @@ fn the_checker_reports_forbidden_edges_long_functions_and_root_files() {
         "r1.rs", "r2.rs", "r3.rs", "r4.rs", "r5.rs", "r6.rs", "r7.rs", "r8.rs",
     ];
     files.extend(roots.iter().map(|r| (*r, "")));
-    let violations = check(&made_up(&files));
-    let expected = [
-        "src/: 10 files at the root, at most 9",
-        "src/camera/live.rs:1: camera::live → crate::plc::map::CameraState (camera reports its own state; the PLC maps it to codes)",
-        "src/measure/mod.rs:1: measure → std::fs (pure modules do no I/O and no async)",
-        "src/measure/mod.rs:2: measure → crate::config::Config (measure imports only frame and its own files)",
-        "src/measure/mod.rs:2: measure → crate::config::Config (config is the composition root; nothing below it imports it)",
-        "src/plc/map.rs:1: plc::map → clap::ValueEnum (pure modules do no I/O and no async)",
-        "src/plc/map.rs:1: plc::map → clap::ValueEnum (clap and anyhow live in cli only)",
-        "src/synth.rs:1: fn long is 152 lines, at most 150",
+    assert_violations(
+        &made_up(&files),
+        &crates(),
+        &[
+            "src/: 10 files at the root, at most 9",
+            "src/camera/live.rs:2: camera::live → crate::plc::map::CameraState (camera reports its own state; the PLC maps it to codes)",
+            "src/measure/mod.rs:2: measure → std::fs (pure modules name only PURE_MAY_NAME: no I/O, clock, async or CLI)",
+            "src/measure/mod.rs:2: measure → std::io (pure modules name only PURE_MAY_NAME: no I/O, clock, async or CLI)",
+            "src/measure/mod.rs:3: measure → crate::config::Config (measure imports only frame and its own files)",
+            "src/measure/mod.rs:3: measure → crate::config::Config (config is the composition root; nothing below it imports it)",
+            "src/plc/map.rs:2: plc::map → clap::ValueEnum (pure modules name only PURE_MAY_NAME: no I/O, clock, async or CLI)",
+            "src/plc/map.rs:2: plc::map → clap::ValueEnum (clap and anyhow live in cli only)",
+            "src/synth.rs:2: fn long is 152 lines, at most 150",
+        ],
+    );
+}
+
+#[test]
+fn the_checker_reports_globs_it_cannot_follow() {
+    let glob_of_root =
+        "glob import of the crate root (it hides which modules are named; name them)";
+    assert_violations(
+        &made_up(&[
+            (
+                "camera/mod.rs",
+                "use super::*;\nfn f() -> plc::map::CameraState { todo!() }\n",
+            ),
+            ("track.rs", "use crate::*;\n"),
+            ("verdict.rs", "use crate::{frame, *};\n"),
+            ("lib.rs", "pub mod plc;\npub use plc::map::*;\n"),
+            // Globs of a module below the root are fine: the module's path is counted.
+            ("plc/map.rs", "use super::*;\n"),
+            ("measure/mod.rs", "use self::edges::*;\nmod edges;\n"),
+        ]),
+        &crates(),
+        &[
+            &format!("src/camera/mod.rs:2: camera → {glob_of_root}"),
+            &format!("src/track.rs:2: track → {glob_of_root}"),
+            &format!("src/verdict.rs:2: verdict → {glob_of_root}"),
+            "src/lib.rs:3: glob import at the crate root (its names would reach every module as `crate::…` unseen; name them)",
+        ],
+    );
+}
+
+#[test]
+fn the_checker_reads_paths_after_a_leading_path_separator() {
+    assert_violations(
+        &made_up(&[
+            (
+                "measure/mod.rs",
+                "fn f() {\n    let _ = ::std::fs::read(\"x\");\n    let v = Vec::<u8>::new();\n}\nfn g() -> ::std::io::Result<()> { Ok(()) }\n",
+            ),
+            (
+                "track.rs",
+                "fn h(x: u8) { match x { _ => ::tokio::spawn(j()) } }\n",
+            ),
+            (
+                "verdict.rs",
+                "impl ::std::fmt::Display for V {}\nfn k() -> Box<dyn ::std::any::Any> { todo!() }\n",
+            ),
+        ]),
+        &crates(),
+        &[
+            &format!("src/measure/mod.rs:3: measure → std::fs::read ({PURE_WHY})"),
+            &format!("src/measure/mod.rs:6: measure → std::io::Result ({PURE_WHY})"),
+            &format!("src/track.rs:2: track → tokio::spawn ({PURE_WHY})"),
+            &format!("src/verdict.rs:3: verdict → std::any::Any ({PURE_WHY})"),
+        ],
+    );
+}
+
+#[test]
+fn the_checker_reads_the_dependencies_and_allows_the_pure_modules_a_list() {
+    let cargo_toml = "[package]\nname = \"x\"\n[dependencies]\nserde-json = \"1\"\nnalgebra = { version = \"0.35\" }\n[dev-dependencies]\ntempfile = \"3\"\n";
+    let made_up_crates = external_crates(cargo_toml);
+    assert_eq!(
+        made_up_crates
+            .iter()
+            .map(String::as_str)
+            .collect::<Vec<_>>(),
+        ["alloc", "core", "nalgebra", "serde_json", "std"]
+    );
+    let real = crates();
+    assert!(
+        real.contains("tokio_modbus")
+            && real.contains("openni2_sys")
+            && !real.contains("criterion")
+    );
+    assert_violations(
+        &made_up(&[
+            (
+                "measure/mod.rs",
+                "use serde_json::to_string;\nuse nalgebra::Vector3;\nuse std::process::Command;\nuse std::collections::HashMap;\nuse tempfile::tempdir;\nuse std::time::Instant;\nfn f() { core::ptr::null::<u8>(); }\n",
+            ),
+            // The one named exception.
+            ("measure/pipeline.rs", "use std::time::Instant;\n"),
+            (
+                "inspect.rs",
+                "use std::time::Instant;\nuse std::sync::{Arc, Mutex};\n",
+            ),
+            // Not pure: anything goes.
+            (
+                "camera/live.rs",
+                "use serde_json::Value;\nuse std::process::Command;\n",
+            ),
+        ]),
+        &made_up_crates,
+        &[
+            &format!("src/measure/mod.rs:2: measure → serde_json::to_string ({PURE_WHY})"),
+            &format!("src/measure/mod.rs:4: measure → std::process::Command ({PURE_WHY})"),
+            &format!("src/measure/mod.rs:7: measure → std::time::Instant ({PURE_WHY})"),
+            &format!("src/measure/mod.rs:8: measure → core::ptr::null ({PURE_WHY})"),
+            &format!("src/inspect.rs:2: inspect → std::time::Instant ({PURE_WHY})"),
+            &format!("src/inspect.rs:3: inspect → std::sync::Mutex ({PURE_WHY})"),
+        ],
+    );
+}
+
+#[test]
+fn the_checker_holds_every_plc_file_but_the_server_pure() {
+    assert_violations(
+        &made_up(&[
+            ("plc/encode.rs", "use std::io::Write;\n"),
+            ("plc/handshake.rs", "fn f() { tokio::spawn(g()); }\n"),
+            ("plc/registers.rs", "use std::fs;\n"),
+            ("plc/map.rs", "use std::net::TcpStream;\n"),
+            ("plc/server.rs", "use tokio::net::TcpListener;\n"),
+        ]),
+        &crates(),
+        &[
+            &format!("src/plc/encode.rs:2: plc::encode → std::io::Write ({PURE_WHY})"),
+            &format!("src/plc/handshake.rs:2: plc::handshake → tokio::spawn ({PURE_WHY})"),
+            &format!("src/plc/registers.rs:2: plc::registers → std::fs ({PURE_WHY})"),
+            &format!("src/plc/map.rs:2: plc::map → std::net::TcpStream ({PURE_WHY})"),
+        ],
+    );
+}
+
+#[test]
+fn the_checker_keeps_cli_and_daemon_outermost_and_reads_lib_rs() {
+    assert_violations(
+        &made_up(&[
+            ("render/mod.rs", "use crate::cli::values;\n"),
+            ("camera/live.rs", "fn f() { crate::daemon::start(); }\n"),
+            ("config.rs", "use crate::daemon::Daemon;\n"),
+            // The command line may name both.
+            (
+                "cli/run.rs",
+                "use crate::daemon::Daemon;\nuse crate::cli::values;\n",
+            ),
+            (
+                "lib.rs",
+                "pub mod cli;\npub mod config;\npub use anyhow::Result;\npub use config::Config;\n",
+            ),
+        ]),
+        &crates(),
+        &[
+            "src/render/mod.rs:2: render → crate::cli::values (the command line is the outermost layer; nothing calls into it)",
+            "src/camera/live.rs:2: camera::live → crate::daemon::start (only the command line starts the daemon)",
+            "src/config.rs:2: config → crate::daemon::Daemon (only the command line starts the daemon)",
+            "src/lib.rs:4: (crate root) → anyhow::Result (clap and anyhow live in cli only)",
+            "src/lib.rs:5: (crate root) → crate::config::Config (config is the composition root; nothing below it imports it)",
+        ],
+    );
+}
+
+#[test]
+fn the_checker_follows_aliases_and_reexports() {
+    let camera_why = "camera reports its own state; the PLC maps it to codes";
+    assert_violations(
+        &made_up(&[
+            (
+                "measure/mod.rs",
+                "use std as s;\nfn f() { s::fs::read(\"x\"); }\n",
+            ),
+            (
+                "verdict.rs",
+                "extern crate clap as c;\n#[derive(c::Parser)]\nstruct A;\n",
+            ),
+            (
+                "camera/live.rs",
+                "use crate::plc as p;\nfn f() -> p::map::CameraState { todo!() }\n",
+            ),
+            (
+                "track.rs",
+                "use std as s;\nuse s::net as n;\nfn f() { n::TcpStream::connect(\"x\"); }\n",
+            ),
+            // A re-export does not launder a path.
+            ("frame.rs", "pub use crate::plc::map as wire;\n"),
+            (
+                "camera/mod.rs",
+                "fn f() -> crate::frame::wire::CameraState { todo!() }\n",
+            ),
+        ]),
+        &crates(),
+        &[
+            &format!("src/measure/mod.rs:2: measure → std ({PURE_WHY})"),
+            &format!("src/measure/mod.rs:3: measure → std::fs::read ({PURE_WHY})"),
+            &format!("src/verdict.rs:2: verdict → clap ({PURE_WHY})"),
+            "src/verdict.rs:2: verdict → clap (clap and anyhow live in cli only)",
+            &format!("src/verdict.rs:3: verdict → clap::Parser ({PURE_WHY})"),
+            "src/verdict.rs:3: verdict → clap::Parser (clap and anyhow live in cli only)",
+            &format!("src/camera/live.rs:2: camera::live → crate::plc ({camera_why})"),
+            &format!(
+                "src/camera/live.rs:3: camera::live → crate::plc::map::CameraState ({camera_why})"
+            ),
+            &format!("src/track.rs:2: track → std ({PURE_WHY})"),
+            &format!("src/track.rs:3: track → std::net ({PURE_WHY})"),
+            &format!("src/track.rs:4: track → std::net::TcpStream::connect ({PURE_WHY})"),
+            &format!("src/camera/mod.rs:2: camera → crate::plc::map::CameraState ({camera_why})"),
+        ],
+    );
+}
+
+#[test]
+fn the_checker_keeps_main_short_and_every_module_documented() {
+    let long_main = format!("//! The binary.\nfn main() {{}}\n{}", "//\n".repeat(38));
+    let files = [
+        ("main.rs", long_main.as_str()),
+        ("track.rs", "pub struct T;\n"),
+        (
+            "inspect.rs",
+            "/// An outer doc is not the module's.\npub struct I;\n",
+        ),
+        (
+            "verdict.rs",
+            "#![allow(unused)]\n\n//! Documented after its attributes.\n",
+        ),
+        ("plc/mod.rs", "/*! Documented. */\n"),
     ];
-    let mut sorted = violations.clone();
-    sorted.sort();
-    let mut expected: Vec<String> = expected.iter().map(|s| (*s).to_owned()).collect();
-    expected.sort();
-    assert_eq!(sorted, expected);
+    let sources: Vec<(PathBuf, String)> = files
+        .iter()
+        .map(|(path, text)| (PathBuf::from(path), (*text).to_owned()))
+        .collect();
+    assert_violations(
+        &sources,
+        &crates(),
+        &[
+            "src/main.rs: 40 lines, fewer than 40 (the binary only hands over to cli::main)",
+            "src/track.rs:1: no `//!` doc saying what the module owns",
+            "src/inspect.rs:1: no `//!` doc saying what the module owns",
+        ],
+    );
 }

@@ -271,3 +271,31 @@ pub fn run(args: SynthArgs) -> anyhow::Result<()> {
     println!("{summary}");
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use clap::Parser;
+
+    use super::*;
+
+    /// `synth` alone, as the command line holds it.
+    #[derive(Parser)]
+    struct Synth {
+        #[command(flatten)]
+        args: SynthArgs,
+    }
+
+    /// With no options the command line gives the library's defaults: the attributes above and
+    /// [`SynthOptions::default`] cannot drift apart.
+    #[test]
+    fn no_options_give_the_library_defaults() {
+        let parsed = Synth::try_parse_from(["synth", "OUT"]).expect("`synth OUT` parses");
+        assert_eq!(
+            SynthOptions::from(parsed.args),
+            SynthOptions {
+                out: PathBuf::from("OUT"),
+                ..SynthOptions::default()
+            }
+        );
+    }
+}

@@ -338,3 +338,36 @@ pub mod error_code {
     /// The belt has moved against its taught reference (camera bumped or sagging).
     pub const DRIFT: u16 = 6;
 }
+
+#[cfg(test)]
+mod tests {
+    use super::quality_flags;
+    use crate::measure::Flags;
+
+    /// The PLC's quality flag bits are the pipeline's bits 0–5, one for one, and no other flag
+    /// of the pipeline reaches the register: the map and the pipeline cannot drift apart.
+    #[test]
+    fn quality_flags_are_the_pipelines_plc_bits() {
+        let pairs = [
+            (quality_flags::LOW_POINT_DENSITY, Flags::LOW_POINT_DENSITY),
+            (quality_flags::EDGE_NOT_FOUND, Flags::EDGE_NOT_FOUND),
+            (quality_flags::PARTLY_OUT_OF_VIEW, Flags::PARTLY_OUT_OF_VIEW),
+            (quality_flags::MOTION, Flags::MOTION),
+            (quality_flags::DEPTH_HOLES, Flags::TOO_MANY_HOLES),
+            (quality_flags::SEVERAL_PIECES, Flags::SEVERAL_PIECES),
+        ];
+        for (bit, (register, flag)) in pairs.into_iter().enumerate() {
+            assert_eq!(register, 1 << bit, "quality_flags bit {bit}");
+            assert_eq!(flag.bits(), register, "{flag:?}");
+            assert_eq!(flag.plc_bits(), register, "{flag:?} reaches the PLC");
+        }
+        let mapped = Flags::from_bits_retain(pairs.iter().fold(0, |all, (bit, _)| all | bit));
+        for (name, flag) in Flags::all().iter_names() {
+            if !mapped.contains(flag) {
+                assert_eq!(flag.plc_bits(), 0, "{name} must not reach the PLC's bits");
+                assert!(!flag.intersects(mapped), "{name} overlaps a PLC bit");
+            }
+        }
+        assert_eq!(Flags::all().plc_bits(), mapped.bits());
+    }
+}
