@@ -1386,3 +1386,83 @@ fn the_checker_keeps_main_short_and_every_module_documented() {
         ],
     );
 }
+
+/// Public items — functions, types, traits, constants, statics — that carry no `///` doc.
+/// This stands in for rustc's `missing_docs`, which is off because it also demands a doc on
+/// every field and variant, where `/// The file.` above `path` says nothing. Items inside a
+/// `#[cfg(test)]` module, `pub(crate)`/`pub(super)` items and `pub mod` lines (their file has
+/// a `//!`) are exempt.
+fn undocumented_public_items(sources: &[(PathBuf, String)]) -> Vec<String> {
+    const ITEMS: &[&str] = &[
+        "fn ",
+        "const fn ",
+        "async fn ",
+        "unsafe fn ",
+        "struct ",
+        "enum ",
+        "trait ",
+        "const ",
+        "static ",
+        "type ",
+        "union ",
+    ];
+    let mut missing = Vec::new();
+    for (relative, text) in sources {
+        let lines: Vec<&str> = text.lines().collect();
+        let mut in_test_module = false;
+        for (i, line) in lines.iter().enumerate() {
+            let trimmed = line.trim_start();
+            if trimmed.starts_with("#[cfg(test)]") {
+                in_test_module = true;
+            }
+            let Some(rest) = trimmed.strip_prefix("pub ") else {
+                continue;
+            };
+            if in_test_module || !ITEMS.iter().any(|item| rest.starts_with(item)) {
+                continue;
+            }
+            let documented = lines[..i]
+                .iter()
+                .rev()
+                .map(|l| l.trim_start())
+                .find(|l| !l.starts_with("#[") && !l.starts_with("#!["))
+                .is_some_and(|l| l.starts_with("///") || l.starts_with("#[doc"));
+            if !documented {
+                missing.push(format!(
+                    "src/{}:{}: `{}` has no doc",
+                    relative.display(),
+                    i + 1,
+                    trimmed.trim_end_matches(['{', ' '])
+                ));
+            }
+        }
+    }
+    missing
+}
+
+#[test]
+fn every_public_item_is_documented() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut sources = Vec::new();
+    rust_files(&src, &src, &mut sources);
+    let missing = undocumented_public_items(&sources);
+    assert!(
+        missing.is_empty(),
+        "{} public items without a doc:\n{}",
+        missing.len(),
+        missing.join("\n")
+    );
+}
+
+#[test]
+fn the_doc_check_names_an_undocumented_item_and_passes_a_documented_one() {
+    let sources = made_up(&[(
+        "frame.rs",
+        "/// Documented.\n#[derive(Debug)]\npub struct Seen;\npub fn bare() {}\npub(crate) fn inner() {}\n\
+         #[cfg(test)]\nmod tests {\n    pub fn helper() {}\n}\n",
+    )]);
+    assert_eq!(
+        undocumented_public_items(&sources),
+        ["src/frame.rs:5: `pub fn bare() {}` has no doc"]
+    );
+}
