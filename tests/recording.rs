@@ -28,11 +28,7 @@ fn manifest(with_color: bool) -> Manifest {
             width: W,
             height: H,
             registered_to_depth: true,
-            fx: None,
-            fy: None,
-            cx: None,
-            cy: None,
-            distortion: None,
+            intrinsics: None,
             rotation: None,
             translation_mm: None,
         });

@@ -13,9 +13,9 @@ pub const FORMAT_NAME: &str = "treadgauge-recording";
 /// The one version this reader understands.
 pub const FORMAT_VERSION: u32 = 1;
 
-/// The whole manifest.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// The whole manifest. It is read only through [`Manifest::parse`], which checks the colour
+/// section's raw fields before they become a [`ColorModel`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Manifest {
     /// Must be `treadgauge-recording`; guards against pointing the reader at another dataset.
     pub format: String,
@@ -26,11 +26,26 @@ pub struct Manifest {
     /// The depth camera's pinhole model and depth unit.
     pub depth: DepthModel,
     /// Colour images, when the recording has them.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub color: Option<ColorModel>,
     /// Free-form data, e.g. a synthetic scene's parameters and ground truth.
-    #[serde(default, skip_serializing_if = "toml::Table::is_empty")]
+    #[serde(skip_serializing_if = "toml::Table::is_empty")]
     pub extra: toml::Table,
+}
+
+/// `session.toml` as read: the manifest with its `[color]` section still in the file's layout,
+/// because a partly given colour pinhole must be named field by field before it is dropped.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ManifestFile {
+    format: String,
+    version: u32,
+    device: DeviceInfo,
+    depth: DepthModel,
+    #[serde(default)]
+    color: Option<ColorSection>,
+    #[serde(default)]
+    extra: toml::Table,
 }
 
 /// `[device]`.
@@ -124,37 +139,105 @@ impl From<DepthModel> for DepthSection {
     }
 }
 
-/// `[color]`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// `[color]`: the colour camera, either registered to depth or with its own pinhole model and
+/// the depth→colour extrinsics.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(into = "ColorSection")]
 pub struct ColorModel {
-    /// Image width in pixels.
+    /// Image width in pixels; the section's `width`, also when `intrinsics` is given.
     pub width: u32,
-    /// Image height in pixels.
+    /// Image height in pixels; the section's `height`, also when `intrinsics` is given.
     pub height: u32,
     /// True when colour pixels are already aligned to depth pixels.
     pub registered_to_depth: bool,
-    /// Focal length x, pixels (unregistered colour only).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub fx: Option<f64>,
-    /// Focal length y, pixels (unregistered colour only).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub fy: Option<f64>,
-    /// Principal point x, pixels (unregistered colour only).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub cx: Option<f64>,
-    /// Principal point y, pixels (unregistered colour only).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub cy: Option<f64>,
-    /// Colour lens distortion, OpenCV order.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub distortion: Option<[f64; 5]>,
+    /// The colour pinhole model of the same `width` × `height` image (required for
+    /// unregistered colour); on disk its fields sit beside `width` and `height`.
+    pub intrinsics: Option<Intrinsics>,
     /// Depth→colour rotation, row-major.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rotation: Option<[f64; 9]>,
     /// Depth→colour translation in mm.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub translation_mm: Option<[f64; 3]>,
+}
+
+/// `[color]` as the recording format lays it out: every pinhole field optional on its own, so
+/// validation can name the first one missing.
+#[derive(Clone, Copy, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ColorSection {
+    width: u32,
+    height: u32,
+    registered_to_depth: bool,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    fx: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    fy: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    cx: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    cy: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    distortion: Option<[f64; 5]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    rotation: Option<[f64; 9]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    translation_mm: Option<[f64; 3]>,
+}
+
+/// Applied after [`ColorSection::check`]: a pinhole given only in part (which that check lets
+/// through for registered colour alone) has no [`Intrinsics`] and is dropped.
+impl From<ColorSection> for ColorModel {
+    fn from(section: ColorSection) -> Self {
+        let ColorSection {
+            width,
+            height,
+            registered_to_depth,
+            fx,
+            fy,
+            cx,
+            cy,
+            distortion,
+            rotation,
+            translation_mm,
+        } = section;
+        let intrinsics = match (fx, fy, cx, cy) {
+            (Some(fx), Some(fy), Some(cx), Some(cy)) => Some(Intrinsics {
+                width,
+                height,
+                fx,
+                fy,
+                cx,
+                cy,
+                distortion,
+            }),
+            _ => None,
+        };
+        Self {
+            width,
+            height,
+            registered_to_depth,
+            intrinsics,
+            rotation,
+            translation_mm,
+        }
+    }
+}
+
+impl From<ColorModel> for ColorSection {
+    fn from(model: ColorModel) -> Self {
+        let pinhole = model.intrinsics;
+        Self {
+            width: model.width,
+            height: model.height,
+            registered_to_depth: model.registered_to_depth,
+            fx: pinhole.map(|k| k.fx),
+            fy: pinhole.map(|k| k.fy),
+            cx: pinhole.map(|k| k.cx),
+            cy: pinhole.map(|k| k.cy),
+            distortion: pinhole.and_then(|k| k.distortion),
+            rotation: model.rotation,
+            translation_mm: model.translation_mm,
+        }
+    }
 }
 
 impl DepthModel {
@@ -229,7 +312,7 @@ impl DepthModel {
     }
 }
 
-impl ColorModel {
+impl ColorSection {
     fn check(&self, depth: &Intrinsics, field_error: &FieldError) -> Result<(), RecordingError> {
         check_image_side("color.width", self.width, field_error)?;
         check_image_side("color.height", self.height, field_error)?;
@@ -280,17 +363,36 @@ impl Manifest {
 
     /// Parses and validates manifest text; `path` only names the file in errors.
     pub fn parse(text: &str, path: &Path) -> Result<Self, RecordingError> {
-        let manifest: Manifest =
+        let file: ManifestFile =
             toml::from_str(text).map_err(|err| RecordingError::ManifestSyntax {
                 path: path.to_owned(),
                 message: err.to_string().trim_end().to_owned(),
             })?;
-        manifest.validate(path)?;
+        let color_section = file.color;
+        let manifest = Self {
+            format: file.format,
+            version: file.version,
+            device: file.device,
+            depth: file.depth,
+            color: color_section.map(ColorModel::from),
+            extra: file.extra,
+        };
+        manifest.validate_with_color(color_section.as_ref(), path)?;
         Ok(manifest)
     }
 
     /// Checks every value the schema alone cannot.
     pub fn validate(&self, path: &Path) -> Result<(), RecordingError> {
+        let color_section = self.color.map(ColorSection::from);
+        self.validate_with_color(color_section.as_ref(), path)
+    }
+
+    /// [`Manifest::validate`] with the colour section as the file lays it out.
+    fn validate_with_color(
+        &self,
+        color: Option<&ColorSection>,
+        path: &Path,
+    ) -> Result<(), RecordingError> {
         let field_error =
             |field: &str, expected: &str, found: String| RecordingError::ManifestField {
                 path: path.to_owned(),
@@ -300,7 +402,7 @@ impl Manifest {
             };
         self.check_format_keys(&field_error)?;
         self.depth.check(&field_error)?;
-        if let Some(color) = &self.color {
+        if let Some(color) = color {
             color.check(&self.depth.intrinsics, &field_error)?;
         }
         Ok(())

@@ -30,11 +30,7 @@ impl SynthOptions {
                 width: intrinsics.width,
                 height: intrinsics.height,
                 registered_to_depth: true,
-                fx: None,
-                fy: None,
-                cx: None,
-                cy: None,
-                distortion: None,
+                intrinsics: None,
                 rotation: None,
                 translation_mm: None,
             });
