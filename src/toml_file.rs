@@ -11,10 +11,10 @@ use serde::de::DeserializeOwned;
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
     /// The file could not be read.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {cause}", path.display())]
     Io {
         path: PathBuf,
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The file is not valid TOML for its schema.
     #[error("{}: {message}", path.display())]
@@ -36,7 +36,7 @@ pub enum ConfigError {
 pub fn load_toml<T: DeserializeOwned>(path: &Path) -> Result<T, ConfigError> {
     let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
         path: path.to_owned(),
-        source,
+        cause: source,
     })?;
     toml::from_str(&text).map_err(|err| ConfigError::Syntax {
         path: path.to_owned(),

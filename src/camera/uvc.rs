@@ -28,11 +28,11 @@ pub fn host_us() -> u64 {
 #[derive(Debug, thiserror::Error)]
 pub enum UvcError {
     /// Opening or configuring the device failed.
-    #[error("colour camera {}: {source}", path.display())]
+    #[error("colour camera {}: {cause}", path.display())]
     Device {
         /// The device node.
         path: PathBuf,
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The device offers no MJPEG.
     #[error("colour camera {}: no MJPEG format (it offers {formats})", path.display())]
@@ -115,7 +115,7 @@ impl UvcColor {
                 .spawn(move || capture(&node, width, height, &pairer, &stop, &opened_tx))
                 .map_err(|source| UvcError::Device {
                     path: path.to_owned(),
-                    source,
+                    cause: source,
                 })?
         };
         match opened_rx.recv() {
@@ -132,7 +132,7 @@ impl UvcColor {
                 let _ = thread.join();
                 Err(UvcError::Device {
                     path: path.to_owned(),
-                    source: std::io::Error::other("the capture thread ended before opening"),
+                    cause: std::io::Error::other("the capture thread ended before opening"),
                 })
             }
         }
@@ -166,7 +166,7 @@ fn capture(
 ) {
     let device_error = |source| UvcError::Device {
         path: path.to_owned(),
-        source,
+        cause: source,
     };
     let stream = (|| {
         let device = Device::open(path).map_err(device_error)?;

@@ -102,8 +102,10 @@ fn detect(
     board: &Board,
     subpix: &SubpixParams,
 ) -> anyhow::Result<(u32, u32, Vec<[f64; 2]>)> {
+    // The image crate's decoding errors repeat their source in their own message, so the
+    // message alone is kept: `{:#}` would print the reason twice.
     let image = image::open(path)
-        .with_context(|| format!("{}: not a readable image", path.display()))?
+        .map_err(|err| anyhow::anyhow!("{}: not a readable image: {err}", path.display()))?
         .to_luma8();
     let corners =
         find_corners(&image, board, subpix).with_context(|| path.display().to_string())?;

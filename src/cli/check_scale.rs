@@ -128,7 +128,7 @@ pub fn run(options: &CheckScaleOptions) -> Result<ScaleCorrection, MeasureError>
         );
         std::fs::write(path, text).map_err(|source| MeasureError::Output {
             path: path.clone(),
-            source,
+            cause: source,
         })?;
         println!("written to {}", path.display());
     }

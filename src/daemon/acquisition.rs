@@ -54,7 +54,7 @@ pub(super) fn spawn(
         })
         .map_err(|source| DaemonError::Thread {
             what: "acquisition",
-            source,
+            cause: source,
         })
 }
 

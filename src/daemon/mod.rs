@@ -44,11 +44,11 @@ pub struct PublishedPiece {
 #[derive(Debug, thiserror::Error)]
 pub enum DaemonError {
     /// The Modbus address could not be bound.
-    #[error("plc.bind {addr}: {source}")]
+    #[error("plc.bind {addr}: {cause}")]
     Bind {
         /// The address.
         addr: String,
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The measuring configuration is unusable.
     #[error(transparent)]
@@ -63,11 +63,11 @@ pub enum DaemonError {
     #[error("{0}")]
     Calibration(String),
     /// A thread could not be started.
-    #[error("cannot start the {what} thread: {source}")]
+    #[error("cannot start the {what} thread: {cause}")]
     Thread {
         /// Which.
         what: &'static str,
-        source: std::io::Error,
+        cause: std::io::Error,
     },
 }
 
@@ -285,11 +285,11 @@ async fn bind_modbus(
         .await
         .map_err(|source| DaemonError::Bind {
             addr: plc.bind.clone(),
-            source,
+            cause: source,
         })?;
     let modbus_addr = listener.local_addr().map_err(|source| DaemonError::Bind {
         addr: plc.bind.clone(),
-        source,
+        cause: source,
     })?;
     Ok((listener, modbus_addr))
 }

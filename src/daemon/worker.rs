@@ -58,7 +58,7 @@ pub(super) fn spawn(
         })
         .map_err(|source| super::DaemonError::Thread {
             what: "measure",
-            source,
+            cause: source,
         })
 }
 

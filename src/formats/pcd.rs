@@ -31,10 +31,10 @@ impl PointCloud {
 #[derive(Debug, thiserror::Error)]
 pub enum PcdError {
     /// The file could not be read.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {cause}", path.display())]
     Io {
         path: PathBuf,
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The header or data is malformed.
     #[error("{}: {message}", path.display())]
@@ -57,7 +57,7 @@ struct Field {
 pub fn read_pcd(path: &Path) -> Result<PointCloud, PcdError> {
     let bytes = std::fs::read(path).map_err(|source| PcdError::Io {
         path: path.to_owned(),
-        source,
+        cause: source,
     })?;
     parse_pcd(&bytes, path)
 }

@@ -139,7 +139,7 @@ pub fn generate(options: &SynthOptions) -> Result<SynthSummary, SynthError> {
         let dir = options.out.join("true_depth");
         std::fs::create_dir_all(&dir).map_err(|e| RecordingError::Io {
             path: dir,
-            source: e,
+            cause: e,
         })?;
     }
     let mut writer = RecordingWriter::create(&options.out, &manifest, &columns, writer_options)?;

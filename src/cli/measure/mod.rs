@@ -146,11 +146,11 @@ pub enum MeasureError {
     #[error(transparent)]
     Config(#[from] MeasureConfigError),
     /// Writing output failed.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {cause}", path.display())]
     Output {
         /// What was being written.
         path: PathBuf,
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// Some frames could not be read; the others were measured and reported.
     #[error("{failed} of {total} frames could not be read (first: {first})")]
@@ -213,7 +213,7 @@ pub fn run(options: &MeasureOptions, out: &mut dyn Write) -> Result<MeasureSumma
     if let Some(dir) = &options.dump {
         std::fs::create_dir_all(dir).map_err(|source| MeasureError::Output {
             path: dir.clone(),
-            source,
+            cause: source,
         })?;
     }
     if !options.json {
@@ -238,7 +238,7 @@ pub fn run(options: &MeasureOptions, out: &mut dyn Write) -> Result<MeasureSumma
 fn stdout_error(source: std::io::Error) -> MeasureError {
     MeasureError::Output {
         path: PathBuf::from("standard output"),
-        source,
+        cause: source,
     }
 }
 

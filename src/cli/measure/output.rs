@@ -121,8 +121,12 @@ pub(super) fn dump(dir: &Path, index: u64, d: &Detail) -> Result<(), MeasureErro
             continue;
         }
         let path = dir.join(format!("frame_{index:06}_{name}.ply"));
-        crate::formats::ply::write_ply(&path, points, Some(color))
-            .map_err(|source| MeasureError::Output { path, source })?;
+        crate::formats::ply::write_ply(&path, points, Some(color)).map_err(|source| {
+            MeasureError::Output {
+                path,
+                cause: source,
+            }
+        })?;
     }
     Ok(())
 }
