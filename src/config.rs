@@ -425,6 +425,9 @@ pub fn load_daemon_config(path: &Path) -> Result<LoadedConfig, ConfigError> {
     if let Some(reference) = &belt {
         config.measure.belt_plane = Some(reference.plane);
     }
+    // The measurer's own checks, here so that their message names this file like the others.
+    crate::measure::Measurer::new(&intrinsics, config.measure.clone())
+        .map_err(|err| invalid(err.to_string()))?;
     Ok(LoadedConfig {
         path: path.to_owned(),
         config,

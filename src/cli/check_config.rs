@@ -1,21 +1,38 @@
 //! `treadgauge check-config`: loads a configuration with everything it names (recipe,
 //! recording or camera library) and says what it would run, without running.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use crate::config::Source;
 
 /// Options of `treadgauge check-config`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct CheckConfigArgs {
-    /// The configuration file.
-    pub config: PathBuf,
+    /// The configuration file (or give it with --config).
+    #[arg(value_name = "FILE")]
+    pub file: Option<PathBuf>,
+    /// The configuration file, as `run` and `teach-belt` take it.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+}
+
+impl CheckConfigArgs {
+    /// The one configuration file given, positionally or with `--config`.
+    fn path(&self) -> anyhow::Result<&Path> {
+        match (&self.file, &self.config) {
+            (Some(path), None) | (None, Some(path)) => Ok(path),
+            (Some(_), Some(_)) => {
+                anyhow::bail!("give the configuration file once: either FILE or --config FILE")
+            }
+            (None, None) => anyhow::bail!("no configuration file: give FILE or --config FILE"),
+        }
+    }
 }
 
 /// Checks the configuration and prints one line about it.
 pub fn run(args: &CheckConfigArgs) -> anyhow::Result<()> {
-    let loaded = crate::config::load_daemon_config(&args.config)?;
-    crate::measure::Measurer::new(&loaded.intrinsics, loaded.config.measure.clone())?;
+    let path = args.path()?;
+    let loaded = crate::config::load_daemon_config(path)?;
     let source = match &loaded.source {
         Source::Replay(replay) => format!("replay {}", replay.recording.display()),
         Source::Camera(camera) => {
@@ -30,7 +47,7 @@ pub fn run(args: &CheckConfigArgs) -> anyhow::Result<()> {
     };
     println!(
         "{}: ok ({source}, recipe {} \"{}\", Modbus on {})",
-        args.config.display(),
+        path.display(),
         loaded.recipe.id,
         loaded.recipe.name,
         loaded.config.plc.bind
