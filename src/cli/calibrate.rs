@@ -44,7 +44,7 @@ pub struct CalibrateOptions {
     #[arg(long, default_value = "9x6")]
     pub board: BoardSize,
     /// Side of one square, mm.
-    #[arg(long, default_value_t = 36.0)]
+    #[arg(long, value_parser = crate::cli::values::positive_mm, default_value_t = 36.0)]
     pub square_mm: f64,
     /// Images of one camera (a quoted glob, such as 'dir/*.png').
     #[arg(long, conflicts_with_all = ["left", "right"], required_unless_present = "left")]

@@ -17,16 +17,16 @@ pub struct CheckScaleOptions {
     /// A recording of the belt with one gauge block in view.
     pub recording: PathBuf,
     /// The block's true thickness, mm.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::values::positive_mm)]
     pub block_mm: f64,
     /// A recording of a second block, to check that the error is a scale.
     #[arg(long, requires = "block2_mm")]
     pub block2: Option<PathBuf>,
     /// The second block's true thickness, mm.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::values::positive_mm)]
     pub block2_mm: Option<f64>,
     /// The true perpendicular distance from the camera to the belt, mm, to derive an offset.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::values::positive_mm)]
     pub belt_distance_mm: Option<f64>,
     /// Write the correction as a `[measure]` TOML fragment here.
     #[arg(long)]

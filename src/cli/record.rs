@@ -21,24 +21,24 @@ pub struct RecordOptions {
     #[arg(long, default_value = "")]
     pub device: String,
     /// Stop after this many frames.
-    #[arg(long, required_unless_present = "seconds")]
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..), required_unless_present = "seconds")]
     pub frames: Option<u64>,
     /// Stop after this many seconds.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::values::positive_rate)]
     pub seconds: Option<f64>,
     /// Depth mode `WIDTHxHEIGHT` (the device's modes are listed by `devices`); default: the
     /// device's current mode.
     #[arg(long)]
     pub mode: Option<String>,
     /// Frame rate of the mode.
-    #[arg(long, default_value_t = 30)]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..), default_value_t = 30)]
     pub fps: u32,
     /// Depth unit: 1 mm or 0.1 mm counts.
     #[arg(long, default_value_t = 1.0)]
     pub unit_mm: f64,
     /// Horizontal field of view for the manifest's pinhole model, degrees (Astra: 58.4); a
     /// calibration file replaces it at measuring time.
-    #[arg(long, default_value_t = crate::camera::ASTRA_HFOV_DEG)]
+    #[arg(long, value_parser = crate::cli::values::field_of_view_deg, default_value_t = crate::camera::ASTRA_HFOV_DEG)]
     pub hfov_deg: f64,
     /// Replace an existing recording in OUT.
     #[arg(long)]

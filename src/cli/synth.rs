@@ -16,17 +16,17 @@ pub struct SynthArgs {
     #[arg(long, value_enum, default_value_t = defaults::MODE)]
     pub mode: Mode,
     /// Frames to write [default: 10 for a static scene; for --conveyor, until the last piece has left the view].
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     pub frames: Option<u32>,
     /// Frame rate; sets the timestamps (and the belt travel between frames).
-    #[arg(long, default_value_t = defaults::FPS)]
+    #[arg(long, value_parser = crate::cli::values::positive_rate, default_value_t = defaults::FPS)]
     pub fps: f64,
     /// Seed of every random choice (scene layout, sensor noise); one seed, one recording.
     #[arg(long, default_value_t = defaults::SEED, value_parser = clap::value_parser!(u64).range(0..=i64::MAX as u64))]
     pub seed: u64,
 
     /// Perpendicular distance from the camera to the belt, mm.
-    #[arg(long, default_value_t = defaults::DISTANCE_MM)]
+    #[arg(long, value_parser = crate::cli::values::positive_mm, default_value_t = defaults::DISTANCE_MM)]
     pub distance_mm: f64,
     /// Camera tilt about its x axis (image rows), degrees.
     #[arg(long, default_value_t = defaults::TILT_X_DEG, allow_negative_numbers = true)]
@@ -39,17 +39,17 @@ pub struct SynthArgs {
     #[arg(long, default_value_t = defaults::CAMERA_YAW_DEG, allow_negative_numbers = true)]
     pub camera_yaw_deg: f64,
     /// Horizontal field of view of the depth camera, degrees; sets the focal length.
-    #[arg(long, default_value_t = defaults::HFOV_DEG)]
+    #[arg(long, value_parser = crate::cli::values::field_of_view_deg, default_value_t = defaults::HFOV_DEG)]
     pub hfov_deg: f64,
 
     /// Piece length (along the belt at zero yaw), mm.
-    #[arg(long, default_value_t = defaults::LENGTH_MM)]
+    #[arg(long, value_parser = crate::cli::values::positive_mm, default_value_t = defaults::LENGTH_MM)]
     pub length_mm: f64,
     /// Piece width, mm.
-    #[arg(long, default_value_t = defaults::WIDTH_MM)]
+    #[arg(long, value_parser = crate::cli::values::positive_mm, default_value_t = defaults::WIDTH_MM)]
     pub width_mm: f64,
     /// Piece thickness, mm.
-    #[arg(long, default_value_t = defaults::THICKNESS_MM)]
+    #[arg(long, value_parser = crate::cli::values::positive_mm, default_value_t = defaults::THICKNESS_MM)]
     pub thickness_mm: f64,
     /// Piece turn from the belt's running direction, degrees.
     #[arg(long, default_value_t = defaults::YAW_DEG, allow_negative_numbers = true)]
@@ -92,7 +92,7 @@ pub struct SynthArgs {
     pub reject_every: u32,
 
     /// IR projector to IR camera distance, mm.
-    #[arg(long, default_value_t = defaults::BASELINE_MM)]
+    #[arg(long, value_parser = crate::cli::values::positive_mm, default_value_t = defaults::BASELINE_MM)]
     pub baseline_mm: f64,
     /// Side of the IR camera the projector is on (decides the shadow's side).
     #[arg(long, value_enum, default_value_t = defaults::PROJECTOR)]
@@ -101,7 +101,7 @@ pub struct SynthArgs {
     #[arg(long, default_value_t = defaults::DISPARITY_NOISE_PX)]
     pub disparity_noise_px: f64,
     /// Disparity quantisation steps per pixel (8 = 1/8 pixel); 0 turns quantisation off.
-    #[arg(long, default_value_t = defaults::SUBPIXEL)]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..), default_value_t = defaults::SUBPIXEL)]
     pub subpixel: u32,
     /// Millimetres per depth count: 1 (whole mm) or 0.1 (100 µm mode).
     #[arg(long, default_value_t = defaults::UNIT_MM)]

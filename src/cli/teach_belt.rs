@@ -10,7 +10,7 @@ pub struct TeachBeltArgs {
     #[arg(long)]
     pub config: PathBuf,
     /// Empty-belt frames to use.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..), default_value_t = 10)]
     pub frames: u32,
     /// Where to write the reference.
     #[arg(long)]

@@ -86,3 +86,60 @@ impl ValueEnum for SorMethod {
         Some(PossibleValue::new(name).help(help))
     }
 }
+
+/// The largest length an option may give, mm: 1 km, past any belt or mounting.
+const MAX_LENGTH_MM: f64 = 1.0e6;
+
+/// A length in mm that must be positive (`fov --distance`, `--baseline-mm`, `--square-mm`…):
+/// zero, negative, NaN or absurd values are refused instead of giving nonsense.
+pub(crate) fn positive_mm(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(mm) if mm > 0.0 && mm <= MAX_LENGTH_MM => Ok(mm),
+        _ => Err("must be a positive distance in mm (at most 1 km)".to_owned()),
+    }
+}
+
+/// A horizontal field of view in degrees, strictly between 0 and 180.
+pub(crate) fn field_of_view_deg(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(deg) if deg > 0.0 && deg < 180.0 => Ok(deg),
+        _ => Err("must be an angle in degrees between 0 and 180".to_owned()),
+    }
+}
+
+/// A rate in frames per second: positive and finite.
+pub(crate) fn positive_rate(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(rate) if rate > 0.0 && rate.is_finite() => Ok(rate),
+        _ => Err("must be a positive number".to_owned()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lengths_must_be_positive_and_finite() {
+        assert_eq!(positive_mm("1000"), Ok(1000.0));
+        for bad in ["0", "-5", "NaN", "inf", "1e9", "abc"] {
+            assert!(positive_mm(bad).is_err(), "{bad} accepted");
+        }
+    }
+
+    #[test]
+    fn fields_of_view_lie_between_0_and_180() {
+        assert_eq!(field_of_view_deg("58.4"), Ok(58.4));
+        for bad in ["0", "180", "-1", "NaN"] {
+            assert!(field_of_view_deg(bad).is_err(), "{bad} accepted");
+        }
+    }
+
+    #[test]
+    fn rates_must_be_positive() {
+        assert_eq!(positive_rate("30"), Ok(30.0));
+        for bad in ["0", "-1", "NaN", "inf"] {
+            assert!(positive_rate(bad).is_err(), "{bad} accepted");
+        }
+    }
+}

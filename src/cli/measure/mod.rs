@@ -59,10 +59,10 @@ pub struct MeasureOptions {
     pub sor: SorMethod,
     /// Depth sensor baseline, mm, for snapping depth onto disparity levels [default: the
     /// recording's `[extra.sensor]` when it has one, else no snapping].
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::values::positive_mm)]
     pub baseline_mm: Option<f64>,
     /// Disparity steps per pixel with --baseline-mm.
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..), default_value_t = 8)]
     pub subpixel: u32,
     /// Do not snap depth onto disparity levels even when the recording describes its sensor.
     #[arg(long)]
