@@ -154,7 +154,9 @@ fn collect(options: &CalibrateOptions, board: &Board) -> anyhow::Result<Detected
         (Some(pattern), _, _) => {
             let paths = expand(pattern)?;
             offered = paths.len();
+            let bar = crate::cli::progress::bar(offered as u64, "detecting corners");
             for path in &paths {
+                bar.inc(1);
                 match detect(path, board, &subpix) {
                     Ok((w, h, corners)) => {
                         check_size(&mut size, path, w, h)?;
@@ -174,7 +176,9 @@ fn collect(options: &CalibrateOptions, board: &Board) -> anyhow::Result<Detected
                 );
             }
             offered = lp.len();
+            let bar = crate::cli::progress::bar(offered as u64, "detecting corners");
             for (lpath, rpath) in lp.iter().zip(&rp) {
+                bar.inc(1);
                 match (detect(lpath, board, &subpix), detect(rpath, board, &subpix)) {
                     (Ok((lw, lh, lc)), Ok((rw, rh, rc))) => {
                         check_size(&mut size, lpath, lw, lh)?;

@@ -62,7 +62,9 @@ pub fn read_block(
     }
     let mut measurer = Measurer::new(&rec.intrinsics(), config)?;
     let (mut thickness, mut belt) = (Vec::new(), Vec::new());
+    let bar = crate::cli::progress::frames_bar(&rec, "check-scale");
     for frame in rec.frames()? {
+        bar.inc(1);
         let m = measurer.measure(&frame?.depth);
         if let (true, Some(t), Some(plane)) = (m.valid, m.thickness_mm, m.belt_plane) {
             let undo = scale.unwrap_or(1.0);

@@ -100,7 +100,9 @@ pub fn inspect(dir: &Path) -> Result<RecordingInfo, RecordingError> {
     let mut valid_sum = 0.0;
     let mut valid_min = f64::INFINITY;
     let mut valid_max = 0.0f64;
+    let bar = crate::cli::progress::frames_bar(&recording, "info");
     for frame in recording.frames()? {
+        bar.inc(1);
         let frame = frame?;
         info.frames += 1;
         info.color_frames += u64::from(frame.color.is_some());

@@ -11,6 +11,7 @@ pub mod fov;
 pub mod info;
 pub mod logging;
 pub mod measure;
+mod progress;
 pub mod record;
 pub mod run;
 pub mod synth;

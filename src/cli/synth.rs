@@ -267,7 +267,12 @@ fn parse_distortion(text: &str) -> Result<[f64; 5], String> {
 
 /// Writes the recording and prints what was written.
 pub fn run(args: SynthArgs) -> anyhow::Result<()> {
-    let summary = crate::synth::generate(&args.into())?;
+    let bar = crate::cli::progress::bar(0, "synth");
+    let summary = crate::synth::generate_with_progress(&args.into(), &mut |done, total| {
+        bar.set_length(total);
+        bar.set_position(done);
+    })?;
+    drop(bar);
     println!("{summary}");
     Ok(())
 }

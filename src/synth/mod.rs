@@ -124,6 +124,15 @@ pub fn render_frame(
 
 /// Writes the recording the options describe.
 pub fn generate(options: &SynthOptions) -> Result<SynthSummary, SynthError> {
+    generate_with_progress(options, &mut |_, _| {})
+}
+
+/// [`generate`], telling `on_frame(frames_written, frames_total)` after every frame (the
+/// command line's progress bar).
+pub fn generate_with_progress(
+    options: &SynthOptions,
+    on_frame: &mut dyn FnMut(u64, u64),
+) -> Result<SynthSummary, SynthError> {
     let started = Instant::now();
     options.validate()?;
     let (layout, debris) = options.layout()?;
@@ -210,6 +219,7 @@ pub fn generate(options: &SynthOptions) -> Result<SynthSummary, SynthError> {
                 preview = Some((path.clone(), index));
             }
         }
+        on_frame(u64::from(index) + 1, u64::from(frames));
     }
     if let (Some(path), None) = (&options.preview, &preview) {
         return Err(SynthError::InvalidOption {

@@ -221,10 +221,13 @@ pub fn run(options: &MeasureOptions, out: &mut dyn Write) -> Result<MeasureSumma
         writeln!(out, "{}", table_header(with_truth)).map_err(stdout_error)?;
     }
     let mut pass = Pass::default();
+    let bar = crate::cli::progress::frames_bar(&recording, "measure");
     for item in recording.frames()? {
+        bar.inc(1);
         pass.total += 1;
         match item {
-            Ok(frame) => session.measure_frame(frame, &mut pass, out)?,
+            // The table goes to stdout between the bar's redraws, not through it.
+            Ok(frame) => bar.suspend(|| session.measure_frame(frame, &mut pass, out))?,
             Err(err) => {
                 pass.summary.damaged += 1;
                 eprintln!("treadgauge: skipping a frame: {err}");
