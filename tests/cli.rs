@@ -1,0 +1,241 @@
+//! The command line as a user meets it: the binary run as a child process, its exit status,
+//! stdout and stderr. Errors name their file and say each reason once, numeric options refuse
+//! nonsense, `check-config` takes its file either way, and progress bars stay off captured
+//! output.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn treadgauge(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_treadgauge"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("the treadgauge binary runs")
+}
+
+fn stderr(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
+fn repo(path: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(path)
+}
+
+/// A daemon configuration over the demo recording with `extra` appended, in `dir`.
+fn demo_config(dir: &Path, extra: &str) -> PathBuf {
+    let text = format!(
+        "recipe = {:?}\n\n[replay]\nrecording = {:?}\n\n{extra}\n",
+        repo("config/recipe-aliquot.toml"),
+        repo("tests/data/demo"),
+    );
+    let path = dir.join("treadgauge.toml");
+    std::fs::write(&path, text).expect("write the configuration");
+    path
+}
+
+fn assert_said_once(output: &Output, reason: &str) {
+    let text = stderr(output);
+    assert!(!output.status.success(), "succeeded: {text}");
+    assert_eq!(
+        text.matches(reason).count(),
+        1,
+        "`{reason}` not said once in: {text}"
+    );
+}
+
+#[test]
+fn version_prints_the_package_version() {
+    let output = treadgauge(&["--version"]);
+    assert!(output.status.success());
+    assert_eq!(
+        String::from_utf8_lossy(&output.stdout),
+        format!("treadgauge {}\n", env!("CARGO_PKG_VERSION"))
+    );
+}
+
+#[test]
+fn a_missing_config_is_reported_once() {
+    let output = treadgauge(&["run", "--config", "/nonexistent/treadgauge.toml"]);
+    assert_said_once(&output, "No such file or directory");
+    assert!(stderr(&output).starts_with("treadgauge: /nonexistent/treadgauge.toml: "));
+}
+
+#[test]
+fn an_unwritable_output_is_reported_once() {
+    let report = "/nonexistent/dir/report.png";
+    let output = treadgauge(&[
+        "measure",
+        "tests/data/demo",
+        "--no-timings",
+        "--report",
+        report,
+    ]);
+    assert_said_once(&output, "No such file or directory");
+}
+
+#[test]
+fn an_undecodable_calibration_image_is_reported_once() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    std::fs::write(dir.path().join("broken.png"), b"not a png").expect("write");
+    let pattern = format!("{}/*.png", dir.path().display());
+    let output = treadgauge(&["calibrate", "--images", &pattern]);
+    assert_said_once(&output, "Invalid PNG signature");
+}
+
+#[test]
+fn a_measure_config_error_names_its_file() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let config = demo_config(dir.path(), "[measure]\nheight_threshold_mm = -1.0");
+    let config = config.to_str().expect("utf-8 path");
+    let expected = format!("treadgauge: {config}: measure.height_threshold_mm: ");
+    for args in [
+        vec!["check-config", config],
+        vec!["run", "--config", config, "--no-loop"],
+        vec![
+            "teach-belt",
+            "--config",
+            config,
+            "--out",
+            "/nonexistent/belt.toml",
+        ],
+    ] {
+        let output = treadgauge(&args);
+        assert!(!output.status.success(), "{args:?} succeeded");
+        assert!(
+            stderr(&output).starts_with(&expected),
+            "{args:?}: {}",
+            stderr(&output)
+        );
+    }
+}
+
+#[test]
+fn check_config_takes_the_file_positionally_or_with_config() {
+    for args in [
+        ["check-config", "config/demo.toml"].as_slice(),
+        ["check-config", "--config", "config/demo.toml"].as_slice(),
+    ] {
+        let output = treadgauge(args);
+        assert!(output.status.success(), "{args:?}: {}", stderr(&output));
+        assert!(String::from_utf8_lossy(&output.stdout).starts_with("config/demo.toml: ok ("));
+    }
+}
+
+#[test]
+fn check_config_wants_exactly_one_file() {
+    let both = treadgauge(&[
+        "check-config",
+        "config/demo.toml",
+        "--config",
+        "config/demo.toml",
+    ]);
+    assert!(!both.status.success());
+    assert!(
+        stderr(&both).contains("either FILE or --config FILE"),
+        "{}",
+        stderr(&both)
+    );
+    let neither = treadgauge(&["check-config"]);
+    assert!(!neither.status.success());
+    assert!(
+        stderr(&neither).contains("give FILE or --config FILE"),
+        "{}",
+        stderr(&neither)
+    );
+}
+
+#[test]
+fn fov_refuses_a_distance_that_is_not_a_positive_length() {
+    for bad in ["0", "-5", "NaN", "inf", "1e12", "far"] {
+        let output = treadgauge(&["fov", "--distance", bad]);
+        let text = stderr(&output);
+        assert!(!output.status.success(), "--distance {bad} accepted");
+        assert!(text.contains("--distance"), "{bad}: {text}");
+        assert!(
+            text.contains("must be a positive distance in mm"),
+            "{bad}: {text}"
+        );
+    }
+    assert!(treadgauge(&["fov", "--distance", "1000"]).status.success());
+}
+
+#[test]
+fn numeric_options_refuse_nonsense() {
+    for args in [
+        ["fov", "--distance", "1000", "--hfov-deg", "0"].as_slice(),
+        ["fov", "--distance", "1000", "--hfov-deg", "180"].as_slice(),
+        ["fov", "--distance", "1000", "--baseline-mm", "0"].as_slice(),
+        ["fov", "--distance", "1000", "--subpixel", "0"].as_slice(),
+        ["synth", "--fps", "0", "/nonexistent/synth"].as_slice(),
+        ["synth", "--distance-mm", "0", "/nonexistent/synth"].as_slice(),
+        ["synth", "--frames", "0", "/nonexistent/synth"].as_slice(),
+        ["calibrate", "--square-mm", "0", "--images", "*.png"].as_slice(),
+        ["check-scale", "tests/data/demo", "--block-mm", "0"].as_slice(),
+        [
+            "teach-belt",
+            "--config",
+            "config/demo.toml",
+            "--frames",
+            "0",
+            "--out",
+            "x",
+        ]
+        .as_slice(),
+    ] {
+        let output = treadgauge(args);
+        let option = args
+            .iter()
+            .find(|a| a.starts_with("--"))
+            .expect("an option");
+        assert_eq!(
+            output.status.code(),
+            Some(2),
+            "{args:?}: {}",
+            stderr(&output)
+        );
+        assert!(
+            stderr(&output).contains("invalid value"),
+            "{args:?}: {}",
+            stderr(&output)
+        );
+        let named = args
+            .iter()
+            .filter(|a| a.starts_with("--"))
+            .any(|a| stderr(&output).contains(a));
+        assert!(
+            named,
+            "{args:?} (first option {option}): {}",
+            stderr(&output)
+        );
+    }
+}
+
+#[test]
+fn progress_stays_off_a_captured_stderr() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("synth");
+    let out = out.to_str().expect("utf-8 path");
+    let synth = treadgauge(&["synth", "--frames", "4", out]);
+    assert!(synth.status.success(), "{}", stderr(&synth));
+    assert_eq!(stderr(&synth), "", "synth wrote to a captured stderr");
+    let measure = treadgauge(&["measure", out, "--no-timings"]);
+    assert!(measure.status.success(), "{}", stderr(&measure));
+    assert_eq!(stderr(&measure), "", "measure wrote to a captured stderr");
+}
+
+#[test]
+fn synth_reports_every_frame_to_its_progress_hook() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let options = treadgauge::synth::SynthOptions {
+        out: dir.path().join("synth"),
+        frames: Some(3),
+        ..Default::default()
+    };
+    let mut seen = Vec::new();
+    treadgauge::synth::generate_with_progress(&options, &mut |done, total| {
+        seen.push((done, total))
+    })
+    .expect("synth");
+    assert_eq!(seen, [(1, 3), (2, 3), (3, 3)]);
+}
