@@ -44,7 +44,7 @@ pub struct CalibrateOptions {
     #[arg(long, default_value = "9x6")]
     pub board: BoardSize,
     /// Side of one square, mm.
-    #[arg(long, default_value_t = 36.0)]
+    #[arg(long, value_parser = crate::cli::values::positive_mm, default_value_t = 36.0)]
     pub square_mm: f64,
     /// Images of one camera (a quoted glob, such as 'dir/*.png').
     #[arg(long, conflicts_with_all = ["left", "right"], required_unless_present = "left")]
@@ -102,8 +102,10 @@ fn detect(
     board: &Board,
     subpix: &SubpixParams,
 ) -> anyhow::Result<(u32, u32, Vec<[f64; 2]>)> {
+    // The image crate's decoding errors repeat their source in their own message, so the
+    // message alone is kept: `{:#}` would print the reason twice.
     let image = image::open(path)
-        .with_context(|| format!("{}: not a readable image", path.display()))?
+        .map_err(|err| anyhow::anyhow!("{}: not a readable image: {err}", path.display()))?
         .to_luma8();
     let corners =
         find_corners(&image, board, subpix).with_context(|| path.display().to_string())?;
@@ -152,7 +154,9 @@ fn collect(options: &CalibrateOptions, board: &Board) -> anyhow::Result<Detected
         (Some(pattern), _, _) => {
             let paths = expand(pattern)?;
             offered = paths.len();
+            let bar = crate::cli::progress::bar(offered as u64, "detecting corners");
             for path in &paths {
+                bar.inc(1);
                 match detect(path, board, &subpix) {
                     Ok((w, h, corners)) => {
                         check_size(&mut size, path, w, h)?;
@@ -172,7 +176,9 @@ fn collect(options: &CalibrateOptions, board: &Board) -> anyhow::Result<Detected
                 );
             }
             offered = lp.len();
+            let bar = crate::cli::progress::bar(offered as u64, "detecting corners");
             for (lpath, rpath) in lp.iter().zip(&rp) {
+                bar.inc(1);
                 match (detect(lpath, board, &subpix), detect(rpath, board, &subpix)) {
                     (Ok((lw, lh, lc)), Ok((rw, rh, rc))) => {
                         check_size(&mut size, lpath, lw, lh)?;

@@ -17,16 +17,16 @@ pub struct CheckScaleOptions {
     /// A recording of the belt with one gauge block in view.
     pub recording: PathBuf,
     /// The block's true thickness, mm.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::values::positive_mm)]
     pub block_mm: f64,
     /// A recording of a second block, to check that the error is a scale.
     #[arg(long, requires = "block2_mm")]
     pub block2: Option<PathBuf>,
     /// The second block's true thickness, mm.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::values::positive_mm)]
     pub block2_mm: Option<f64>,
     /// The true perpendicular distance from the camera to the belt, mm, to derive an offset.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::values::positive_mm)]
     pub belt_distance_mm: Option<f64>,
     /// Write the correction as a `[measure]` TOML fragment here.
     #[arg(long)]
@@ -62,7 +62,9 @@ pub fn read_block(
     }
     let mut measurer = Measurer::new(&rec.intrinsics(), config)?;
     let (mut thickness, mut belt) = (Vec::new(), Vec::new());
+    let bar = crate::cli::progress::frames_bar(&rec, "check-scale");
     for frame in rec.frames()? {
+        bar.inc(1);
         let m = measurer.measure(&frame?.depth);
         if let (true, Some(t), Some(plane)) = (m.valid, m.thickness_mm, m.belt_plane) {
             let undo = scale.unwrap_or(1.0);
@@ -128,7 +130,7 @@ pub fn run(options: &CheckScaleOptions) -> Result<ScaleCorrection, MeasureError>
         );
         std::fs::write(path, text).map_err(|source| MeasureError::Output {
             path: path.clone(),
-            source,
+            cause: source,
         })?;
         println!("written to {}", path.display());
     }

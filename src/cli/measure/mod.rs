@@ -59,10 +59,10 @@ pub struct MeasureOptions {
     pub sor: SorMethod,
     /// Depth sensor baseline, mm, for snapping depth onto disparity levels [default: the
     /// recording's `[extra.sensor]` when it has one, else no snapping].
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::values::positive_mm)]
     pub baseline_mm: Option<f64>,
     /// Disparity steps per pixel with --baseline-mm.
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..), default_value_t = 8)]
     pub subpixel: u32,
     /// Do not snap depth onto disparity levels even when the recording describes its sensor.
     #[arg(long)]
@@ -146,11 +146,11 @@ pub enum MeasureError {
     #[error(transparent)]
     Config(#[from] MeasureConfigError),
     /// Writing output failed.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {cause}", path.display())]
     Output {
         /// What was being written.
         path: PathBuf,
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// Some frames could not be read; the others were measured and reported.
     #[error("{failed} of {total} frames could not be read (first: {first})")]
@@ -213,7 +213,7 @@ pub fn run(options: &MeasureOptions, out: &mut dyn Write) -> Result<MeasureSumma
     if let Some(dir) = &options.dump {
         std::fs::create_dir_all(dir).map_err(|source| MeasureError::Output {
             path: dir.clone(),
-            source,
+            cause: source,
         })?;
     }
     if !options.json {
@@ -221,10 +221,13 @@ pub fn run(options: &MeasureOptions, out: &mut dyn Write) -> Result<MeasureSumma
         writeln!(out, "{}", table_header(with_truth)).map_err(stdout_error)?;
     }
     let mut pass = Pass::default();
+    let bar = crate::cli::progress::frames_bar(&recording, "measure");
     for item in recording.frames()? {
+        bar.inc(1);
         pass.total += 1;
         match item {
-            Ok(frame) => session.measure_frame(frame, &mut pass, out)?,
+            // The table goes to stdout between the bar's redraws, not through it.
+            Ok(frame) => bar.suspend(|| session.measure_frame(frame, &mut pass, out))?,
             Err(err) => {
                 pass.summary.damaged += 1;
                 eprintln!("treadgauge: skipping a frame: {err}");
@@ -238,7 +241,7 @@ pub fn run(options: &MeasureOptions, out: &mut dyn Write) -> Result<MeasureSumma
 fn stdout_error(source: std::io::Error) -> MeasureError {
     MeasureError::Output {
         path: PathBuf::from("standard output"),
-        source,
+        cause: source,
     }
 }
 
