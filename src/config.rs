@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-pub use crate::camera::replay::Pace;
+use crate::camera::replay::Pace;
 pub use crate::toml_file::{ConfigError, load_toml};
 
 /// Reads a recipe file and checks its values.
@@ -409,10 +409,7 @@ pub fn load_daemon_config(path: &Path) -> Result<LoadedConfig, ConfigError> {
         Source::Replay(replay) => crate::recording::Recording::open(&replay.recording)
             .map_err(|err| invalid(format!("replay.recording: {err}")))?
             .intrinsics(),
-        Source::Camera(camera) => {
-            let (w, h) = camera.mode.size();
-            crate::frame::Intrinsics::from_horizontal_fov(w, h, camera.hfov_deg)
-        }
+        Source::Camera(camera) => camera.mode.intrinsics(camera.hfov_deg),
     };
     let intrinsics = match &config.calibration {
         Some(file) => {
@@ -426,7 +423,9 @@ pub fn load_daemon_config(path: &Path) -> Result<LoadedConfig, ConfigError> {
         config.measure.belt_plane = Some(reference.plane);
     }
     // The measurer's own checks, here so that their message names this file like the others.
-    crate::measure::Measurer::new(&intrinsics, config.measure.clone())
+    config
+        .measure
+        .check(&intrinsics)
         .map_err(|err| invalid(err.to_string()))?;
     Ok(LoadedConfig {
         path: path.to_owned(),

@@ -1,10 +1,11 @@
 //! The inspection core: measure + track + judge + drift watch. Depth frames go in; each frame
 //! gives its measurement, the pieces that left the view with their verdicts, and, every few
-//! frames with a taught belt, a drift reading. The daemon and the offline tool run frames
-//! through the same [`Inspector`], so both give the same answer for the same frames.
+//! frames with a taught belt, a drift reading. The daemon and the offline tool measure frames
+//! through the same [`Inspector`], so both give the same measurement for the same frame; the
+//! daemon also follows the pieces, `measure` reports frames ([`frame_verdict`]).
 //!
-//! Pure: no clock (frame numbers and capture times come with the frames), no I/O, no
-//! configuration loading, no PLC types. Whoever calls it stamps wall-clock times, publishes and
+//! Pure: no clock of its own (frame numbers and capture times come with the frames; only the
+//! pipeline's stage stopwatch reads one), no I/O, no configuration loading, no PLC types. Whoever calls it stamps wall-clock times, publishes and
 //! logs.
 
 use nalgebra::Vector3;
@@ -100,25 +101,12 @@ impl PieceResult {
     }
 }
 
-/// What one frame gave.
-#[derive(Debug, Clone)]
-pub struct FrameOutcome {
-    /// The frame's own measurement.
-    pub measurement: Measurement,
-    /// Pieces that left the view with this frame, oldest first.
-    pub finished: Vec<PieceResult>,
-    /// The belt against its taught reference, when this frame was one to check.
-    pub drift: Option<DriftReading>,
-}
-
-impl FrameOutcome {
-    /// This frame judged on its own (as `measure` reports frames): `None` when it holds no
-    /// valid measurement.
-    pub fn frame_verdict(&self, recipe: &Recipe) -> Option<Verdict> {
-        let m = &self.measurement;
-        m.valid
-            .then(|| judge_piece(recipe, m.length_mm, m.width_mm, m.thickness_mm))
-    }
+/// A frame judged on its own (as `measure` reports frames): `None` when it holds no valid
+/// measurement.
+pub fn frame_verdict(measurement: &Measurement, recipe: &Recipe) -> Option<Verdict> {
+    let m = measurement;
+    m.valid
+        .then(|| judge_piece(recipe, m.length_mm, m.width_mm, m.thickness_mm))
 }
 
 /// Frames in, measurements and piece results out.
@@ -144,28 +132,48 @@ impl Inspector {
         }
     }
 
-    /// Measures one frame and follows its pieces. `recipe_for_new_piece` is called once for
-    /// each piece that appears: the recipe it will be judged against.
-    pub fn frame(
-        &mut self,
-        depth: &DepthFrame,
-        recipe_for_new_piece: impl FnMut() -> Option<Recipe>,
-    ) -> FrameOutcome {
-        let measurement = self.measurer.measure(depth);
-        self.follow(depth, measurement, recipe_for_new_piece)
+    /// Measures one frame. The caller then asks for the drift reading and follows the pieces
+    /// ([`Inspector::watch_drift`], [`Inspector::follow`]), so that it can stamp the
+    /// measurement's time before the rest.
+    pub fn measure(&mut self, depth: &DepthFrame) -> Measurement {
+        self.measured += 1;
+        self.measurer.measure(depth)
     }
 
-    /// [`Inspector::frame`], keeping every stage's intermediate clouds.
-    pub fn frame_detailed(
+    /// [`Inspector::measure`], keeping every stage's intermediate clouds.
+    pub fn measure_detailed(&mut self, depth: &DepthFrame) -> (Measurement, Detail) {
+        self.measured += 1;
+        self.measurer.measure_detailed(depth)
+    }
+
+    /// The belt in the frame just measured against its taught reference, when that frame is
+    /// one to check (every `every_frames`-th measured frame with a taught belt).
+    pub fn watch_drift(&self, depth: &DepthFrame) -> Option<DriftReading> {
+        self.drift
+            .as_ref()
+            .filter(|watch| watch.due(self.measured))
+            .and_then(|watch| watch.check(&self.measurer, depth))
+    }
+
+    /// Follows the pieces of the frame just measured; the pieces that left the view with it,
+    /// judged, oldest first. `recipe_for_new_piece` is called once for each piece that
+    /// appears: the recipe it will be judged against.
+    pub fn follow(
         &mut self,
         depth: &DepthFrame,
+        measurement: &Measurement,
         recipe_for_new_piece: impl FnMut() -> Option<Recipe>,
-    ) -> (FrameOutcome, Detail) {
-        let (measurement, detail) = self.measurer.measure_detailed(depth);
-        (
-            self.follow(depth, measurement, recipe_for_new_piece),
-            detail,
-        )
+    ) -> Vec<PieceResult> {
+        self.tracker
+            .push(
+                depth.index(),
+                depth.timestamp_us(),
+                measurement,
+                recipe_for_new_piece,
+            )
+            .into_iter()
+            .map(PieceResult::judge)
+            .collect()
     }
 
     /// Ends every piece in flight (shutdown, or the end of a recording) and judges them.
@@ -180,41 +188,5 @@ impl Inspector {
     /// Whether a piece is being followed.
     pub fn busy(&self) -> bool {
         self.tracker.busy()
-    }
-
-    /// Frames measured so far.
-    pub fn frames_measured(&self) -> u64 {
-        self.measured
-    }
-
-    /// The drift watch and the tracker on a measured frame.
-    fn follow(
-        &mut self,
-        depth: &DepthFrame,
-        measurement: Measurement,
-        recipe_for_new_piece: impl FnMut() -> Option<Recipe>,
-    ) -> FrameOutcome {
-        self.measured += 1;
-        let drift = self
-            .drift
-            .as_ref()
-            .filter(|watch| watch.due(self.measured))
-            .and_then(|watch| watch.check(&self.measurer, depth));
-        let finished = self
-            .tracker
-            .push(
-                depth.index(),
-                depth.timestamp_us(),
-                &measurement,
-                recipe_for_new_piece,
-            )
-            .into_iter()
-            .map(PieceResult::judge)
-            .collect();
-        FrameOutcome {
-            measurement,
-            finished,
-            drift,
-        }
     }
 }

@@ -247,9 +247,6 @@ pub struct Outcome {
 
 /// Detects, calibrates, searches the retention and assembles the file.
 pub fn calibrate(options: &CalibrateOptions) -> anyhow::Result<Outcome> {
-    if options.square_mm.is_nan() || options.square_mm <= 0.0 {
-        bail!("--square-mm must be positive");
-    }
     if !(0.0..=0.5).contains(&options.retention_step) || options.retention_step == 0.0 {
         bail!("--retention-step must be in (0, 0.5]");
     }

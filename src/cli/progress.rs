@@ -23,14 +23,9 @@ impl Drop for Progress {
     }
 }
 
-/// A bar of `total` steps labelled `what`, hidden when stderr is not a terminal.
+/// A bar of `total` steps labelled `what`; indicatif hides it when stderr is not a terminal.
 pub(crate) fn bar(total: u64, what: &str) -> Progress {
-    let target = if std::io::stderr().is_terminal() {
-        ProgressDrawTarget::stderr()
-    } else {
-        ProgressDrawTarget::hidden()
-    };
-    let bar = ProgressBar::with_draw_target(Some(total), target);
+    let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
     let style = ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} ({eta} left)")
         .unwrap_or_else(|_| ProgressStyle::default_bar())
         .progress_chars("=> ");
@@ -39,10 +34,15 @@ pub(crate) fn bar(total: u64, what: &str) -> Progress {
     Progress(bar)
 }
 
-/// A bar over a recording's frames (its index rows counted without decoding images).
+/// A bar over a recording's frames (its index rows counted without decoding images). The rows
+/// are counted only for a bar that will be drawn: counting reads and checks the whole index.
 pub(crate) fn frames_bar(recording: &crate::recording::Recording, what: &str) -> Progress {
-    let total = recording
-        .entries()
-        .map_or(0, |entries| entries.count() as u64);
+    let total = if std::io::stderr().is_terminal() {
+        recording
+            .entries()
+            .map_or(0, |entries| entries.count() as u64)
+    } else {
+        0
+    };
     bar(total, what)
 }

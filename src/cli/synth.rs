@@ -101,7 +101,7 @@ pub struct SynthArgs {
     #[arg(long, default_value_t = defaults::DISPARITY_NOISE_PX)]
     pub disparity_noise_px: f64,
     /// Disparity quantisation steps per pixel (8 = 1/8 pixel); 0 turns quantisation off.
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..), default_value_t = defaults::SUBPIXEL)]
+    #[arg(long, default_value_t = defaults::SUBPIXEL)]
     pub subpixel: u32,
     /// Millimetres per depth count: 1 (whole mm) or 0.1 (100 µm mode).
     #[arg(long, default_value_t = defaults::UNIT_MM)]

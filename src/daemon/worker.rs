@@ -98,23 +98,25 @@ impl Worker {
     }
 
     fn frame(&mut self, frame: Acquired) {
-        let shared = self.links.shared.clone();
-        if !shared.with(|m| m.measure_enabled()) {
+        if !self.links.shared.with(|m| m.measure_enabled()) {
             return;
         }
-        let outcome = self
-            .inspector
-            .frame(&frame.depth, || shared.with(|map| map.piece_boundary(true)));
+        let measurement = self.inspector.measure(&frame.depth);
         self.links.measured.fetch_add(1, Ordering::SeqCst);
+        // Stamped here so that the latency is acquisition to measurement, as documented.
         self.stamp(&frame);
-        if let Some(reading) = outcome.drift {
+        if let Some(reading) = self.inspector.watch_drift(&frame.depth) {
             self.drift_checked(frame.depth.index(), &reading);
         }
-        for piece in outcome.finished {
+        let shared = &self.links.shared;
+        let finished = self.inspector.follow(&frame.depth, &measurement, || {
+            shared.with(|map| map.piece_boundary(true))
+        });
+        for piece in finished {
             self.publish(piece);
         }
         if !self.inspector.busy() {
-            shared.with(|map| {
+            self.links.shared.with(|map| {
                 map.piece_boundary(false);
             });
         }

@@ -301,35 +301,40 @@ pub struct Measurer {
     above: Vec<bool>,
 }
 
-impl Measurer {
-    /// Builds the tables for a camera model; checks the configuration.
-    pub fn new(intrinsics: &Intrinsics, config: MeasureConfig) -> Result<Self, MeasureConfigError> {
+impl MeasureConfig {
+    /// Checks every value against what it may be for a camera of this model, naming the field.
+    pub fn check(&self, intrinsics: &Intrinsics) -> Result<(), MeasureConfigError> {
+        self.checked_roi(intrinsics).map(drop)
+    }
+
+    /// The checks, and the ROI mask they end with (a ROI must cover a pixel of the image).
+    fn checked_roi(&self, intrinsics: &Intrinsics) -> Result<RoiMask, MeasureConfigError> {
         let err = |field: &'static str, reason: String| Err(MeasureConfigError { field, reason });
-        if !(config.height_threshold_mm.is_finite() && config.height_threshold_mm > 0.0) {
+        if !(self.height_threshold_mm.is_finite() && self.height_threshold_mm > 0.0) {
             return err(
                 "height_threshold_mm",
                 "must be a positive height in mm".into(),
             );
         }
-        if !(config.sor_ratio.is_finite() && config.sor_ratio > 0.0) {
+        if !(self.sor_ratio.is_finite() && self.sor_ratio > 0.0) {
             return err("sor_ratio", "must be positive".into());
         }
-        if !(2..=sor::MAX_GRID_NEIGHBOURS).contains(&config.sor_neighbours) {
+        if !(2..=sor::MAX_GRID_NEIGHBOURS).contains(&self.sor_neighbours) {
             return err(
                 "sor_neighbours",
                 format!("must be 2…{}", sor::MAX_GRID_NEIGHBOURS),
             );
         }
-        if !(0.5..=2.0).contains(&config.depth_scale) || !config.depth_offset_mm.is_finite() {
+        if !(0.5..=2.0).contains(&self.depth_scale) || !self.depth_offset_mm.is_finite() {
             return err(
                 "depth_scale",
                 "must lie within 0.5–2.0, with a finite depth_offset_mm".into(),
             );
         }
-        if config.ransac_iterations == 0 {
+        if self.ransac_iterations == 0 {
             return err("ransac_iterations", "must be at least 1".into());
         }
-        let [dx, dy] = config.running_direction;
+        let [dx, dy] = self.running_direction;
         if !(dx.is_finite() && dy.is_finite() && dx.hypot(dy) > 0.0) {
             return err(
                 "running_direction",
@@ -337,28 +342,33 @@ impl Measurer {
             );
         }
         for (field, value) in [
-            ("belt_threshold_mm", config.belt_threshold_mm),
-            ("top_threshold_mm", config.top_threshold_mm),
+            ("belt_threshold_mm", self.belt_threshold_mm),
+            ("top_threshold_mm", self.top_threshold_mm),
         ] {
             if value.is_some_and(|v| !(v.is_finite() && v > 0.0)) {
                 return err(field, "must be a positive distance in mm".into());
             }
         }
-        let roi = match &config.roi {
-            None => RoiMask::full(intrinsics.width, intrinsics.height),
+        match &self.roi {
+            None => Ok(RoiMask::full(intrinsics.width, intrinsics.height)),
             Some(shape) => match RoiMask::new(shape, intrinsics.width, intrinsics.height) {
-                Some(mask) => mask,
-                None => {
-                    return err(
-                        "roi",
-                        format!(
-                            "covers no pixel of the {}×{} image",
-                            intrinsics.width, intrinsics.height
-                        ),
-                    );
-                }
+                Some(mask) => Ok(mask),
+                None => err(
+                    "roi",
+                    format!(
+                        "covers no pixel of the {}×{} image",
+                        intrinsics.width, intrinsics.height
+                    ),
+                ),
             },
-        };
+        }
+    }
+}
+
+impl Measurer {
+    /// Builds the tables for a camera model; checks the configuration.
+    pub fn new(intrinsics: &Intrinsics, config: MeasureConfig) -> Result<Self, MeasureConfigError> {
+        let roi = config.checked_roi(intrinsics)?;
         let pixels = intrinsics.pixel_count();
         Ok(Self {
             focal_px: intrinsics.fx,

@@ -12,9 +12,8 @@ use super::registers::{
 use crate::verdict::{DimensionSpec, Recipe};
 
 pub use super::encode::{PieceReport, Published, WordOrder};
-pub use super::registers::{
-    CameraState, INVALID_I16, INVALID_I32, MAP_VERSION, error_code, status, verdict_bits,
-};
+use super::registers::MAP_VERSION;
+pub use super::registers::{CameraState, error_code, status, verdict_bits};
 
 /// A Modbus exception, for protocol errors only.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

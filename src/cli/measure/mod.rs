@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use crate::calib::file::CalibrationFile;
 use crate::config::{ConfigError, load_recipe};
 use crate::frame::DepthFrame;
-use crate::inspect::Inspector;
+use crate::inspect::{Inspector, frame_verdict};
 use crate::measure::deproject::{DisparityModel, ProjectorSide};
 use crate::measure::segment::RoiShape;
 use crate::measure::{Detail, MeasureConfig, MeasureConfigError, Measurement, Measurer, SorMethod};
@@ -375,17 +375,13 @@ impl<'a> Session<'a> {
         let truth = self.truth(&frame.entry);
         let want_detail =
             options.dump.is_some() || (options.report.is_some() && pass.report_source.is_none());
-        let recipe = &self.recipe;
-        let (outcome, detail) = if want_detail {
-            let (outcome, d) = self
-                .inspector
-                .frame_detailed(&frame.depth, || recipe.clone());
-            (outcome, Some(d))
+        let (m, detail) = if want_detail {
+            let (m, d) = self.inspector.measure_detailed(&frame.depth);
+            (m, Some(d))
         } else {
-            (self.inspector.frame(&frame.depth, || recipe.clone()), None)
+            (self.inspector.measure(&frame.depth), None)
         };
-        let verdict = recipe.as_ref().and_then(|r| outcome.frame_verdict(r));
-        let m = outcome.measurement;
+        let verdict = self.recipe.as_ref().and_then(|r| frame_verdict(&m, r));
         pass.tally(&m, verdict.as_ref(), truth.as_ref());
         let line = if options.json {
             let record = frame_record(&frame.entry, &m, verdict, truth, options.no_timings);
