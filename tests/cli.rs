@@ -212,6 +212,23 @@ fn numeric_options_refuse_nonsense() {
 }
 
 #[test]
+fn synth_still_takes_subpixel_zero_for_no_quantisation() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("unquantised");
+    let out = out.to_str().expect("a UTF-8 path");
+    let output = treadgauge(&[
+        "synth",
+        out,
+        "--subpixel",
+        "0",
+        "--frames",
+        "1",
+        "--no-color",
+    ]);
+    assert!(output.status.success(), "{}", stderr(&output));
+}
+
+#[test]
 fn progress_stays_off_a_captured_stderr() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("synth");
