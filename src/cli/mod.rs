@@ -11,6 +11,7 @@ pub mod fov;
 pub mod info;
 pub mod logging;
 pub mod measure;
+pub mod plc_status;
 mod progress;
 pub mod record;
 pub mod run;
@@ -60,6 +61,9 @@ enum Command {
     Fov(fov::FovArgs),
     /// Check a configuration file (and the recipe and recording it names) without running.
     CheckConfig(check_config::CheckConfigArgs),
+    /// Read a running daemon's diagnostics and result block over Modbus TCP and print them in
+    /// words (or JSON), once or with --watch.
+    PlcStatus(plc_status::PlcStatusArgs),
     /// Summarise a recording (device, camera model, frames, depth statistics, truth) and check
     /// every frame of it.
     Info(info::InfoArgs),
@@ -100,5 +104,6 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
         }
         Command::CheckConfig(args) => check_config::run(&args),
         Command::Info(args) => info::run(&args),
+        Command::PlcStatus(args) => plc_status::run(&args),
     }
 }
