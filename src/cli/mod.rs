@@ -8,6 +8,7 @@ pub mod check_scale;
 pub mod devices;
 pub mod eval_denoise;
 pub mod fov;
+pub mod generate_docs;
 pub mod info;
 pub mod logging;
 pub mod measure;
@@ -64,6 +65,9 @@ enum Command {
     /// Read a running daemon's diagnostics and result block over Modbus TCP and print them in
     /// words (or JSON), once or with --watch.
     PlcStatus(plc_status::PlcStatusArgs),
+    /// Write the man pages and shell completions (for packaging; see docs/).
+    #[command(hide = true)]
+    GenerateDocs(generate_docs::GenerateDocsArgs),
     /// Summarise a recording (device, camera model, frames, depth statistics, truth) and check
     /// every frame of it.
     Info(info::InfoArgs),
@@ -105,5 +109,8 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
         Command::CheckConfig(args) => check_config::run(&args),
         Command::Info(args) => info::run(&args),
         Command::PlcStatus(args) => plc_status::run(&args),
+        Command::GenerateDocs(args) => {
+            generate_docs::run(&args, <Cli as clap::CommandFactory>::command())
+        }
     }
 }

@@ -1,0 +1,194 @@
+# Print an optspec for argparse to handle cmd's options that are independent of any subcommand.
+function __fish_treadgauge_global_optspecs
+    string join \n h/help V/version
+end
+
+function __fish_treadgauge_needs_command
+    # Figure out if the current invocation already has a command.
+    set -l cmd (commandline -opc)
+    set -e cmd[1]
+    argparse -s (__fish_treadgauge_global_optspecs) -- $cmd 2>/dev/null
+    or return
+    if set -q argv[1]
+        # Also print the command, so this can be used to figure out what it is.
+        echo $argv[1]
+        return 1
+    end
+    return 0
+end
+
+function __fish_treadgauge_using_subcommand
+    set -l cmd (__fish_treadgauge_needs_command)
+    test -z "$cmd"
+    and return 1
+    contains -- $cmd[1] $argv
+end
+
+complete -c treadgauge -n "__fish_treadgauge_needs_command" -s h -l help -d 'Print help'
+complete -c treadgauge -n "__fish_treadgauge_needs_command" -s V -l version -d 'Print version'
+complete -c treadgauge -n "__fish_treadgauge_needs_command" -f -a "synth" -d 'Write a synthetic recording of an Astra Pro–like camera over a belt, with ground truth'
+complete -c treadgauge -n "__fish_treadgauge_needs_command" -f -a "measure" -d 'Measure every frame of a recording: a table (or JSON lines), a summary with the errors against ground truth where the recording has it, optional PLY dumps and a PNG report'
+complete -c treadgauge -n "__fish_treadgauge_needs_command" -f -a "run" -d 'Run the service: acquisition, measurement, piece tracking, Modbus TCP for the PLC'
+complete -c treadgauge -n "__fish_treadgauge_needs_command" -f -a "check-scale" -d 'Measure gauge blocks of known thickness and derive the depth scale correction'
+complete -c treadgauge -n "__fish_treadgauge_needs_command" -f -a "teach-belt" -d 'Teach the empty belt from the configured recording: its plane and a downsampled cloud, for measurement and the drift watch (`belt_reference` in the configuration)'
+complete -c treadgauge -n "__fish_treadgauge_needs_command" -f -a "eval-denoise" -d 'Add the paper\'s noise types to a depth frame, run the statistical filter, and print PSNR before and after (against the noise-free depth when synth wrote it)'
+complete -c treadgauge -n "__fish_treadgauge_needs_command" -f -a "calibrate" -d 'Calibrate one camera or a depth/colour pair from checkerboard images, with the paper\'s corner retention; writes the calibration file `measure --calibration` and `run` read'
+complete -c treadgauge -n "__fish_treadgauge_needs_command" -f -a "devices" -d 'List the OpenNI2 devices (URI, vendor, name, USB ids, depth modes)'
+complete -c treadgauge -n "__fish_treadgauge_needs_command" -f -a "record" -d 'Record frames from an OpenNI2 device, `Dummy` or an `.oni` file into a recording'
+complete -c treadgauge -n "__fish_treadgauge_needs_command" -f -a "fov" -d 'What the camera covers at a mounting distance (paper Eq. 11), one pixel\'s size on the belt and the depth step there'
+complete -c treadgauge -n "__fish_treadgauge_needs_command" -f -a "check-config" -d 'Check a configuration file (and the recipe and recording it names) without running'
+complete -c treadgauge -n "__fish_treadgauge_needs_command" -f -a "plc-status" -d 'Read a running daemon\'s diagnostics and result block over Modbus TCP and print them in words (or JSON), once or with --watch'
+complete -c treadgauge -n "__fish_treadgauge_needs_command" -f -a "generate-docs" -d 'Write the man pages and shell completions (for packaging; see docs/)'
+complete -c treadgauge -n "__fish_treadgauge_needs_command" -f -a "info" -d 'Summarise a recording (device, camera model, frames, depth statistics, truth) and check every frame of it'
+complete -c treadgauge -n "__fish_treadgauge_needs_command" -f -a "help" -d 'Print this message or the help of the given subcommand(s)'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l mode -d 'Depth mode' -r -f -a "640x480\t'640×480 at up to 30 fps'
+1280x1024\t'1280×1024 at up to 7 fps on the real sensor'"
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l frames -d 'Frames to write [default: 10 for a static scene; for --conveyor, until the last piece has left the view]' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l fps -d 'Frame rate; sets the timestamps (and the belt travel between frames)' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l seed -d 'Seed of every random choice (scene layout, sensor noise); one seed, one recording' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l distance-mm -d 'Perpendicular distance from the camera to the belt, mm' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l tilt-x-deg -d 'Camera tilt about its x axis (image rows), degrees' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l tilt-y-deg -d 'Camera tilt about its y axis (image columns), degrees' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l camera-yaw-deg -d 'Turn of the belt\'s running direction from the image x axis, degrees (a camera mounted 5–10° turned avoids edges parallel to the pixel grid)' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l hfov-deg -d 'Horizontal field of view of the depth camera, degrees; sets the focal length' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l length-mm -d 'Piece length (along the belt at zero yaw), mm' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l width-mm -d 'Piece width, mm' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l thickness-mm -d 'Piece thickness, mm' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l yaw-deg -d 'Piece turn from the belt\'s running direction, degrees' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l along-mm -d 'Static scene: the first piece\'s centre along the belt from the view centre, mm' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l across-mm -d 'The (first) piece\'s centre across the belt from the view centre, mm' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l pieces -d 'Number of pieces: in a static scene, extra pieces are placed at random free spots; on the conveyor, the length of the sequence' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l debris -d 'Crumbs of debris scattered on the belt (3–9 mm, 1–4 mm high)' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l speed-mm-s -d 'Conveyor: belt speed, mm/s' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l gap-mm -d 'Conveyor: free belt between consecutive pieces, mm' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l size-sigma -d 'Conveyor: cut-to-cut size variation, standard deviation as a fraction of each dimension' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l yaw-jitter-deg -d 'Conveyor: largest random turn of a piece, degrees (uniform ±)' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l across-jitter-mm -d 'Conveyor: largest random offset of a piece across the belt, mm (uniform ±)' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l reject-every -d 'Conveyor: every n-th piece is made out of tolerance (too long, thin, narrow, thick in turn); 0 for none' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l baseline-mm -d 'IR projector to IR camera distance, mm' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l projector -d 'Side of the IR camera the projector is on (decides the shadow\'s side)' -r -f -a "right\t'Projector at +x (image right) of the IR camera: shadows fall left of blocks'
+left\t'Projector at −x (image left): shadows fall right of blocks'"
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l disparity-noise-px -d 'Standard deviation of the disparity noise, pixels' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l subpixel -d 'Disparity quantisation steps per pixel (8 = 1/8 pixel); 0 turns quantisation off' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l unit-mm -d 'Millimetres per depth count: 1 (whole mm) or 0.1 (100 µm mode)' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l dropout -d 'Share of pixels lost at random' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l edge-hole -d 'Probability that a pixel on a depth edge becomes a hole' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l edge-mix -d 'Probability that a surviving edge pixel reports a mixed (flying) depth' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l tilt-change-frame -d 'From this frame on the camera is tilted by a further --tilt-change-deg about its x axis (a bumped camera, for drift tests)' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l tilt-change-deg -d 'The extra tilt from --tilt-change-frame on, degrees' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l distortion -d 'Lens distortion of the depth camera, `k1,k2,p1,p2,k3` (OpenCV\'s model): pixels are cast through the distorted lens and the manifest records the coefficients' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l depth-scale -d 'Scale error of the reported depth (1.01: every depth 1 % long), as a miscalibrated sensor' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l preview -d 'Also write a false-colour PNG preview of one depth frame here' -r -F
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l preview-frame -d 'Frame to preview [default: the first with a whole piece in view]' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l compression -d 'PNG compression of the recording\'s images' -r -f -a "fast\t'Fast, larger files'
+balanced\t'The default balance'
+high\t'Smallest files, slowest'"
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l conveyor -d 'Conveyor mode: the belt moves and carries the pieces through the view one after another'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l no-shadow -d 'No projector shadow'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l ideal -d 'A perfect sensor: no noise, no quantisation, no artefacts (only the unit\'s rounding)'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l no-color -d 'Do not write colour images'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l true-depth -d 'Also write each frame\'s noise-free depth (exact ray cast, no artefacts) as a 16-bit PNG under `true_depth/`, named in a `true_depth` column, to score denoising against truth'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l force -d 'Replace an existing recording in OUT'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -s h -l help -d 'Print help (see more with \'--help\')'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -l recipe -d 'Recipe TOML (nominal dimensions and grades); without one, no pass/fail is given' -r -F
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -l calibration -d 'Calibration file (from `treadgauge calibrate`): its depth camera\'s intrinsics and distortion replace the recording\'s for deprojection' -r -F
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -l roi -d 'Region of interest in pixels: `x0,y0,x1,y1` (a rectangle, end exclusive) or a polygon `x,y;x,y;x,y;…`' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -l dump -d 'Write the clouds of every stage of every frame as PLY files into this directory' -r -F
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -l report -d 'Write a PNG report of one frame here' -r -F
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -l report-frame -d 'Frame for the report [default: the first valid measurement]' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -l sor -d 'Neighbour search of the statistical outlier removal' -r -f -a "grid\t'Neighbours within a window of the pixel grid (fast; agrees with the k-d tree)'
+kdtree\t'Neighbours from a k-d tree over all top points (the reference)'"
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -l baseline-mm -d 'Depth sensor baseline, mm, for snapping depth onto disparity levels [default: the recording\'s `[extra.sensor]` when it has one, else no snapping]' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -l subpixel -d 'Disparity steps per pixel with --baseline-mm' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -l depth-scale -d 'Depth correction from `check-scale`: reported / true depth' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -l depth-offset-mm -d 'Depth correction from `check-scale`: offset, mm' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -l json -d 'One JSON object per frame, one per line, instead of the table'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -l no-timings -d 'Leave the per-frame and per-stage times out (byte-identical output run to run)'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -l no-snap -d 'Do not snap depth onto disparity levels even when the recording describes its sensor'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -s h -l help -d 'Print help (see more with \'--help\')'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand run" -l config -d 'The configuration file (see config/treadgauge.toml)' -r -F
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand run" -l max-pieces -d 'Stop after publishing this many pieces' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand run" -l no-loop -d 'Do not start the replay again at its end; stop when it is measured'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand run" -s h -l help -d 'Print help'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand check-scale" -l block-mm -d 'The block\'s true thickness, mm' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand check-scale" -l block2 -d 'A recording of a second block, to check that the error is a scale' -r -F
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand check-scale" -l block2-mm -d 'The second block\'s true thickness, mm' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand check-scale" -l belt-distance-mm -d 'The true perpendicular distance from the camera to the belt, mm, to derive an offset' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand check-scale" -l out -d 'Write the correction as a `[measure]` TOML fragment here' -r -F
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand check-scale" -s h -l help -d 'Print help'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand teach-belt" -l config -d 'The configuration file (its [replay] recording and [measure] settings are used)' -r -F
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand teach-belt" -l frames -d 'Empty-belt frames to use' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand teach-belt" -l out -d 'Where to write the reference' -r -F
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand teach-belt" -s h -l help -d 'Print help'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand eval-denoise" -l frame -d 'The frame to use' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand eval-denoise" -l seed -d 'Seed of the added noise' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand eval-denoise" -s h -l help -d 'Print help'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand calibrate" -l board -d 'Inner corners of the board, COLSxROWS' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand calibrate" -l square-mm -d 'Side of one square, mm' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand calibrate" -l images -d 'Images of one camera (a quoted glob, such as \'dir/*.png\')' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand calibrate" -l left -d 'The depth/IR camera\'s images of a pair (a quoted glob); matched to --right by sorted order' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand calibrate" -l right -d 'The colour camera\'s images of a pair (a quoted glob)' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand calibrate" -l retention -d 'How the retention rate is found' -r -f -a "nsga\t'NSGA-II over (IR, stereo) with the paper\'s settings, checked by a dense scan'
+scan\t'The dense scan of r alone'
+off\t'Keep every corner'"
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand calibrate" -l select -d 'Which figure chooses the retention rate' -r -f -a "inliers\t'RMS on every corner but the full calibration\'s gross errors (held-out corners count)'
+kept\t'The paper\'s RMS on the kept corners, which always prefers dropping more'"
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand calibrate" -l retention-step -d 'Grid step of the retention rate' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand calibrate" -l distortion -d 'Distortion coefficients to estimate: a list of k1,k2,p1,p2,k3, or none' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand calibrate" -l subpix-half-window -d 'Half-size of the sub-pixel refinement window, px (the window is 2n+1 wide)' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand calibrate" -l seed -d 'NSGA-II seed' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand calibrate" -l plot -d 'Write the error-against-r and Pareto-front plot here (PNG)' -r -F
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand calibrate" -l out -d 'Write the calibration file here (TOML), for `measure --calibration` and `run`' -r -F
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand calibrate" -l json -d 'Print one JSON summary object instead of the text report'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand calibrate" -s h -l help -d 'Print help (see more with \'--help\')'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand devices" -l library -d 'The OpenNI2 library: Debian\'s by default, or the libOpenNI2.so of Orbbec\'s SDK' -r -F
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand devices" -l abi -d 'The library\'s struct layout' -r -f -a "debian\t'Debian\'s OpenNI2 2.2'
+orbbec\t'Orbbec\'s OpenNI2 SDK'"
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand devices" -l open -d 'Also open this URI (such as `Dummy` or an `.oni` file, which are not listed) and show it' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand devices" -l json -d 'One JSON object per device'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand devices" -s h -l help -d 'Print help (see more with \'--help\')'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand record" -l library -d 'The OpenNI2 library: Debian\'s by default, or the libOpenNI2.so of Orbbec\'s SDK' -r -F
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand record" -l abi -d 'The library\'s struct layout' -r -f -a "debian\t'Debian\'s OpenNI2 2.2'
+orbbec\t'Orbbec\'s OpenNI2 SDK'"
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand record" -l device -d 'Device URI: a listed device, `Dummy`, or an `.oni` file (played through OpenNI2\'s file driver); empty for any device' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand record" -l frames -d 'Stop after this many frames' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand record" -l seconds -d 'Stop after this many seconds' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand record" -l mode -d 'Depth mode `WIDTHxHEIGHT` (the device\'s modes are listed by `devices`); default: the device\'s current mode' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand record" -l fps -d 'Frame rate of the mode' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand record" -l unit-mm -d 'Depth unit: 1 mm or 0.1 mm counts' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand record" -l hfov-deg -d 'Horizontal field of view for the manifest\'s pinhole model, degrees (Astra: 58.4); a calibration file replaces it at measuring time' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand record" -l force -d 'Replace an existing recording in OUT'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand record" -s h -l help -d 'Print help (see more with \'--help\')'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand fov" -l distance -d 'Perpendicular distance from the camera to the belt, mm' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand fov" -l mode -d 'Depth mode' -r -f -a "640x480\t'640×480 at up to 30 fps'
+1280x1024\t'1280×1024 at up to 7 fps on the real sensor'"
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand fov" -l hfov-deg -d 'Horizontal field of view, degrees' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand fov" -l baseline-mm -d 'Projector–camera baseline, mm' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand fov" -l subpixel -d 'Disparity steps per pixel' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand fov" -s h -l help -d 'Print help (see more with \'--help\')'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand check-config" -l config -d 'The configuration file, as `run` and `teach-belt` take it' -r -F
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand check-config" -s h -l help -d 'Print help'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand plc-status" -l unit -d 'Modbus unit id to address' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand plc-status" -l word-order -d 'Word order of 32/64-bit values, as the daemon\'s `plc.word_order`' -r -f -a "abcd\t''
+cdab\t''"
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand plc-status" -l interval -d 'Seconds between reads with `--watch`' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand plc-status" -l json -d 'Print one JSON object (`{"diagnostics": …, "result": …}`) instead of text'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand plc-status" -l watch -d 'Read again every `--interval` until interrupted'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand plc-status" -s h -l help -d 'Print help'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand generate-docs" -s h -l help -d 'Print help'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand info" -s h -l help -d 'Print help'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand help; and not __fish_seen_subcommand_from synth measure run check-scale teach-belt eval-denoise calibrate devices record fov check-config plc-status generate-docs info help" -f -a "synth" -d 'Write a synthetic recording of an Astra Pro–like camera over a belt, with ground truth'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand help; and not __fish_seen_subcommand_from synth measure run check-scale teach-belt eval-denoise calibrate devices record fov check-config plc-status generate-docs info help" -f -a "measure" -d 'Measure every frame of a recording: a table (or JSON lines), a summary with the errors against ground truth where the recording has it, optional PLY dumps and a PNG report'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand help; and not __fish_seen_subcommand_from synth measure run check-scale teach-belt eval-denoise calibrate devices record fov check-config plc-status generate-docs info help" -f -a "run" -d 'Run the service: acquisition, measurement, piece tracking, Modbus TCP for the PLC'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand help; and not __fish_seen_subcommand_from synth measure run check-scale teach-belt eval-denoise calibrate devices record fov check-config plc-status generate-docs info help" -f -a "check-scale" -d 'Measure gauge blocks of known thickness and derive the depth scale correction'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand help; and not __fish_seen_subcommand_from synth measure run check-scale teach-belt eval-denoise calibrate devices record fov check-config plc-status generate-docs info help" -f -a "teach-belt" -d 'Teach the empty belt from the configured recording: its plane and a downsampled cloud, for measurement and the drift watch (`belt_reference` in the configuration)'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand help; and not __fish_seen_subcommand_from synth measure run check-scale teach-belt eval-denoise calibrate devices record fov check-config plc-status generate-docs info help" -f -a "eval-denoise" -d 'Add the paper\'s noise types to a depth frame, run the statistical filter, and print PSNR before and after (against the noise-free depth when synth wrote it)'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand help; and not __fish_seen_subcommand_from synth measure run check-scale teach-belt eval-denoise calibrate devices record fov check-config plc-status generate-docs info help" -f -a "calibrate" -d 'Calibrate one camera or a depth/colour pair from checkerboard images, with the paper\'s corner retention; writes the calibration file `measure --calibration` and `run` read'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand help; and not __fish_seen_subcommand_from synth measure run check-scale teach-belt eval-denoise calibrate devices record fov check-config plc-status generate-docs info help" -f -a "devices" -d 'List the OpenNI2 devices (URI, vendor, name, USB ids, depth modes)'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand help; and not __fish_seen_subcommand_from synth measure run check-scale teach-belt eval-denoise calibrate devices record fov check-config plc-status generate-docs info help" -f -a "record" -d 'Record frames from an OpenNI2 device, `Dummy` or an `.oni` file into a recording'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand help; and not __fish_seen_subcommand_from synth measure run check-scale teach-belt eval-denoise calibrate devices record fov check-config plc-status generate-docs info help" -f -a "fov" -d 'What the camera covers at a mounting distance (paper Eq. 11), one pixel\'s size on the belt and the depth step there'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand help; and not __fish_seen_subcommand_from synth measure run check-scale teach-belt eval-denoise calibrate devices record fov check-config plc-status generate-docs info help" -f -a "check-config" -d 'Check a configuration file (and the recipe and recording it names) without running'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand help; and not __fish_seen_subcommand_from synth measure run check-scale teach-belt eval-denoise calibrate devices record fov check-config plc-status generate-docs info help" -f -a "plc-status" -d 'Read a running daemon\'s diagnostics and result block over Modbus TCP and print them in words (or JSON), once or with --watch'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand help; and not __fish_seen_subcommand_from synth measure run check-scale teach-belt eval-denoise calibrate devices record fov check-config plc-status generate-docs info help" -f -a "generate-docs" -d 'Write the man pages and shell completions (for packaging; see docs/)'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand help; and not __fish_seen_subcommand_from synth measure run check-scale teach-belt eval-denoise calibrate devices record fov check-config plc-status generate-docs info help" -f -a "info" -d 'Summarise a recording (device, camera model, frames, depth statistics, truth) and check every frame of it'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand help; and not __fish_seen_subcommand_from synth measure run check-scale teach-belt eval-denoise calibrate devices record fov check-config plc-status generate-docs info help" -f -a "help" -d 'Print this message or the help of the given subcommand(s)'
