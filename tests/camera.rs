@@ -11,8 +11,8 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::Mutex;
-use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
+use tokio_util::sync::CancellationToken;
 
 use treadgauge::camera::live::{Connector, LiveSettings, LiveSource, OpenNiConnector};
 use treadgauge::camera::openni::{Abi, OpenNi, OpenNiError};
@@ -59,7 +59,7 @@ fn no_hardware_and_the_dummy_device_streams_through_the_live_source() {
     println!("{} hardware devices: {hardware:?}", hardware.len());
 
     let mut source = LiveSource::new(Box::new(dummy(&openni)), LiveSettings::default());
-    let stop = AtomicBool::new(false);
+    let stop = CancellationToken::new();
     let started = Instant::now();
     let mut frames = Vec::new();
     while frames.len() < 30 && started.elapsed() < Duration::from_secs(10) {

@@ -5,8 +5,8 @@
 //! across reconnections, as the tracker needs; the device's own values are kept in the log.
 
 use std::path::PathBuf;
-use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
+use tokio_util::sync::CancellationToken;
 
 use super::openni::{DepthStream, Device, OpenNi, OpenNiError, VideoMode};
 use super::replay::sleep_unless;
@@ -135,7 +135,7 @@ impl LiveSource {
     }
 
     /// With no camera open: waits out the backoff, or tries to open it.
-    fn reopen(&mut self, stop: &AtomicBool) -> Next {
+    fn reopen(&mut self, stop: &CancellationToken) -> Next {
         let now = Instant::now();
         if now < self.retry_at {
             sleep_unless(stop, (self.retry_at - now).min(self.settings.read_timeout));
@@ -209,7 +209,7 @@ impl LiveSource {
 }
 
 impl FrameSource for LiveSource {
-    fn next(&mut self, stop: &AtomicBool) -> Next {
+    fn next(&mut self, stop: &CancellationToken) -> Next {
         let Some(reader) = self.reader.as_mut() else {
             return self.reopen(stop);
         };
@@ -446,7 +446,7 @@ mod tests {
             opened: opened.clone(),
         };
         let mut source = LiveSource::new(Box::new(connector), fast());
-        let stop = AtomicBool::new(false);
+        let stop = CancellationToken::new();
         let (mut frames, mut states) = (Vec::new(), Vec::new());
         while frames.len() < 9 {
             match source.next(&stop) {
@@ -487,7 +487,7 @@ mod tests {
     #[test]
     fn a_camera_that_stops_sending_is_reopened() {
         let mut source = LiveSource::new(Box::new(Stalling), fast());
-        let stop = AtomicBool::new(false);
+        let stop = CancellationToken::new();
         let started = Instant::now();
         let mut saw_no_frames = false;
         while started.elapsed() < Duration::from_millis(500) && !saw_no_frames {

@@ -14,7 +14,7 @@ pub mod recorder;
 pub mod replay;
 pub mod uvc;
 
-use std::sync::atomic::AtomicBool;
+use tokio_util::sync::CancellationToken;
 
 pub use mode::{ASTRA_HFOV_DEG, Mode};
 
@@ -69,8 +69,9 @@ pub struct SourceStatus {
 
 /// A backend the acquisition thread reads frames from.
 pub trait FrameSource {
-    /// The next frame, blocking for at most a few hundred milliseconds so that `stop` is seen.
-    fn next(&mut self, stop: &AtomicBool) -> Next;
+    /// The next frame, blocking for at most a few hundred milliseconds (a second at most) so
+    /// that a cancelled `stop` is seen.
+    fn next(&mut self, stop: &CancellationToken) -> Next;
     /// The source's state now.
     fn status(&self) -> SourceStatus;
     /// True when frames must never be dropped (a replay as fast as the worker takes them):

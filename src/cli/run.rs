@@ -1,10 +1,15 @@
 //! `treadgauge run`: the service. Loads the configuration, sets up logging, starts the daemon
-//! on a tokio runtime and stops it on a signal or after `--max-pieces`.
+//! on a tokio runtime and stops it, with the drain, on SIGTERM, SIGINT, SIGHUP, at the end of a
+//! recording that does not loop, after `--max-pieces`, or when a task fails (then non-zero).
+//!
+//! SIGHUP is a clean stop, like SIGTERM: the daemon holds no state that a reload could change
+//! safely while a piece is in flight, so the configuration is re-read by starting again
+//! (`systemctl restart treadgauge`).
 
 use std::path::PathBuf;
 
 use crate::config::LoadedConfig;
-use crate::daemon::{Daemon, RunOptions};
+use crate::daemon::{Daemon, InjectedFault, RunOptions, StopReason};
 
 /// Options of `treadgauge run`.
 #[derive(Debug, Clone, clap::Args)]
@@ -18,35 +23,61 @@ pub struct RunArgs {
     /// Do not start the replay again at its end; stop when it is measured.
     #[arg(long)]
     pub no_loop: bool,
+    /// For tests only: inject a fault into the worker (worker-panic-after=N,
+    /// worker-stall-after=N).
+    #[arg(long, hide = true)]
+    pub inject_fault: Option<InjectedFault>,
 }
 
-/// Runs the service until it is told to stop.
+/// Runs the service until it is told to stop or stops by itself; a failed task is an error.
 pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let loaded = crate::config::load_daemon_config(&args.config)?;
     crate::cli::logging::init(&loaded.config.log);
     let options = RunOptions {
         max_pieces: args.max_pieces,
         no_loop: args.no_loop,
+        inject_fault: args.inject_fault,
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?;
-    runtime.block_on(serve(loaded, options))
+    let outcome = runtime.block_on(serve(loaded, options));
+    // A worker stuck for good must not keep the process alive.
+    runtime.shutdown_background();
+    outcome
 }
 
-/// Starts the daemon, tells systemd it is ready once every task runs, and stops it on SIGTERM,
-/// SIGINT or after `--max-pieces`.
+/// Starts the daemon, tells systemd it is ready once every task runs, waits for a reason to
+/// stop, and stops with the drain.
 async fn serve(loaded: LoadedConfig, options: RunOptions) -> anyhow::Result<()> {
     let daemon = Daemon::start(&loaded, options).await?;
     let _ = sd_notify::notify(false, &[sd_notify::NotifyState::Ready]);
-    let mut stop = daemon.stop_requested();
-    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
-    tokio::select! {
-        _ = term.recv() => tracing::info!("SIGTERM: finishing the piece in flight"),
-        _ = tokio::signal::ctrl_c() => tracing::info!("interrupted: finishing the piece in flight"),
-        _ = stop.wait_for(|s| *s) => {}
-    }
+    let why = wait_for_stop(&daemon).await?;
+    tracing::info!("{why}");
     let _ = sd_notify::notify(false, &[sd_notify::NotifyState::Stopping]);
-    daemon.shutdown().await;
-    Ok(())
+    let outcome = daemon.stop().await;
+    match outcome.failure() {
+        Some(failure) => Err(anyhow::anyhow!(failure)),
+        None => Ok(()),
+    }
+}
+
+/// The first of: a signal, or the daemon's own reason to stop; said in words for the log.
+async fn wait_for_stop(daemon: &Daemon) -> anyhow::Result<String> {
+    use tokio::signal::unix::{SignalKind, signal};
+    let mut term = signal(SignalKind::terminate())?;
+    let mut hup = signal(SignalKind::hangup())?;
+    let mut reason = daemon.stop_reason();
+    let why = tokio::select! {
+        _ = term.recv() => "SIGTERM: finishing the piece in flight".to_owned(),
+        _ = tokio::signal::ctrl_c() => "interrupted: finishing the piece in flight".to_owned(),
+        _ = hup.recv() => "SIGHUP: stopping cleanly (restart the service to reload the configuration)".to_owned(),
+        reason = reason.wait_for(|r| r.is_some()) => match reason.ok().and_then(|r| r.clone()) {
+            Some(StopReason::MaxPieces) => "--max-pieces reached: stopping".to_owned(),
+            Some(StopReason::SourceEnded) => "the frame source ended: stopping".to_owned(),
+            Some(StopReason::Failed { task, message }) => format!("the {task} task failed ({message}): stopping"),
+            None => "stopping".to_owned(),
+        },
+    };
+    Ok(why)
 }

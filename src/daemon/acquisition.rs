@@ -3,7 +3,6 @@
 //! state and frame rate in the PLC map.
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use crate::camera::live::{ColorSettings, LiveSettings, LiveSource, OpenNiConnector};
@@ -15,8 +14,10 @@ use crate::frame::DepthFrame;
 use crate::plc::camera_codes::CameraCodes;
 use crate::plc::map::{CameraState, error_code};
 use crate::plc::server::SharedMap;
+use tokio_util::sync::CancellationToken;
 
 use super::queue::FrameQueue;
+use super::supervise::{StopReason, Supervision};
 use super::{DaemonError, RunOptions};
 
 /// A frame on its way to the worker.
@@ -39,23 +40,42 @@ pub(super) fn utc_us() -> u64 {
 /// them).
 pub(super) type SourceFactory = Box<dyn FnOnce() -> Box<dyn FrameSource> + Send>;
 
-/// Starts the acquisition thread: the source is built there, then drained until `stop`.
+/// Starts the supervised acquisition thread: the source is built there, then drained until
+/// `stop` is cancelled or the source ends (which asks the daemon to stop). Either way, or on a
+/// panic, the channel is closed so the worker finishes what is in it.
 pub(super) fn spawn(
     factory: SourceFactory,
     queue: Arc<FrameQueue<Acquired>>,
-    stop: Arc<AtomicBool>,
-    shared: SharedMap,
-) -> Result<std::thread::JoinHandle<()>, DaemonError> {
-    std::thread::Builder::new()
-        .name("acquisition".into())
-        .spawn(move || {
-            let mut source = factory();
-            acquire(source.as_mut(), &queue, &stop, &shared);
-        })
-        .map_err(|source| DaemonError::Thread {
-            what: "acquisition",
-            cause: source,
-        })
+    stop: CancellationToken,
+    supervision: Supervision,
+) -> Result<std::thread::JoinHandle<Option<()>>, DaemonError> {
+    let shared = supervision.shared.clone();
+    let stopper = supervision.stopper.clone();
+    super::supervise::spawn("acquisition", supervision, move || {
+        let _close = CloseOnDrop(queue.clone());
+        let mut source = factory();
+        if acquire(source.as_mut(), &queue, &stop, &shared) == Ended::Source {
+            stopper.request(StopReason::SourceEnded);
+        }
+    })
+}
+
+/// Closes the channel when the acquisition ends, by any way, panics included.
+struct CloseOnDrop(Arc<FrameQueue<Acquired>>);
+
+impl Drop for CloseOnDrop {
+    fn drop(&mut self) {
+        self.0.close();
+    }
+}
+
+/// How the acquisition loop ended.
+#[derive(Debug, PartialEq, Eq)]
+enum Ended {
+    /// Asked to stop.
+    Stopped,
+    /// The source finished.
+    Source,
 }
 
 /// The frame source for the configuration and the camera model to measure with. For a camera,
@@ -152,15 +172,15 @@ fn probed_intrinsics(
 fn acquire(
     source: &mut dyn FrameSource,
     queue: &FrameQueue<Acquired>,
-    stop: &AtomicBool,
+    stop: &CancellationToken,
     shared: &SharedMap,
-) {
+) -> Ended {
     tracing::info!(source = %source.describe(), "acquisition started");
     let mut fps_window: std::collections::VecDeque<Instant> = Default::default();
     let mut last_status = None;
     loop {
-        if stop.load(Ordering::SeqCst) {
-            return;
+        if stop.is_cancelled() {
+            return Ended::Stopped;
         }
         match source.next(stop) {
             Next::Frame(depth, _color) => {
@@ -184,7 +204,7 @@ fn acquire(
                 };
                 if source.lossless() {
                     if !queue.push_wait(item) {
-                        return;
+                        return Ended::Stopped;
                     }
                 } else if queue.push_drop_oldest(item) {
                     tracing::warn!(
@@ -205,8 +225,7 @@ fn acquire(
             Next::End => {
                 let status = CameraCodes::from(source.status().state);
                 shared.with(|m| m.set_camera(status.state, 0, status.error_code));
-                queue.close();
-                return;
+                return Ended::Source;
             }
         }
     }

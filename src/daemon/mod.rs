@@ -3,28 +3,45 @@
 //! recording or the live camera) into the bounded [`queue`]; the measurement thread
 //! (`worker.rs`) runs each frame through the [`Inspector`] and publishes one result per piece
 //! into the PLC register map; tokio tasks serve Modbus TCP, advance the heartbeat and ping the
-//! systemd watchdog while frames are being measured. Shutdown is a call, so tests can trigger
-//! it.
+//! systemd watchdog while every task is alive (`health.rs`). Both threads are supervised
+//! (`supervise.rs`): a panic sets the error code and asks for a stop with a failure.
+//!
+//! One [`CancellationToken`] ends everything; its child stops acquisition first. A stop
+//! ([`Daemon::stop`]) stops acquisition, lets the worker finish the channel and publish the
+//! pieces in flight, serves Modbus for up to `service.drain_s` while results wait to be
+//! acknowledged, then cancels the server, heartbeat and watchdog.
 
 mod acquisition;
+mod health;
 pub mod queue;
+mod supervise;
 mod worker;
 
 use std::collections::VecDeque;
 use std::net::SocketAddr;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use tokio::sync::{broadcast, watch};
+use tokio_util::sync::CancellationToken;
 
-use crate::config::{LoadedConfig, PlcConfig, Source};
+use crate::config::{LoadedConfig, PlcConfig, ServiceConfig, Source};
 use crate::inspect::{DriftWatch, Inspector};
 use crate::measure::Measurer;
 use crate::plc::map::{MapSettings, PlcMap, Published};
 use crate::plc::server::{ServerSettings, SharedMap};
 use acquisition::Acquired;
+use health::{Health, Judge};
 use queue::FrameQueue;
+use supervise::{Stopper, Supervision};
+
+pub use supervise::StopReason;
+
+/// Longest wait for the acquisition thread at a stop (its source blocks a second at most).
+const ACQUISITION_GRACE: Duration = Duration::from_secs(5);
+/// Longest wait for the Modbus server and the timers after the final cancel.
+const TASKS_GRACE: Duration = Duration::from_secs(2);
 
 /// A result as it was published, for logs and tests.
 #[derive(Debug, Clone)]
@@ -78,6 +95,61 @@ pub struct RunOptions {
     pub max_pieces: Option<u64>,
     /// Do not start the replay again at its end.
     pub no_loop: bool,
+    /// A fault to inject, for the tests of supervision and the watchdog only (the hidden
+    /// `run --inject-fault`); `None` in service.
+    pub inject_fault: Option<InjectedFault>,
+}
+
+/// A fault the tests inject into the worker to see the daemon's supervision at work.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InjectedFault {
+    /// The worker panics when it takes the frame after this many (`worker-panic-after=N`).
+    WorkerPanicAfter(u64),
+    /// The worker blocks for good at the frame after this many (`worker-stall-after=N`).
+    WorkerStallAfter(u64),
+}
+
+impl std::str::FromStr for InjectedFault {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        let (kind, count) = text.split_once('=').ok_or_else(|| {
+            format!("`{text}`: expected worker-panic-after=N or worker-stall-after=N")
+        })?;
+        let count: u64 = count
+            .parse()
+            .map_err(|_| format!("`{text}`: N must be a whole number"))?;
+        match kind {
+            "worker-panic-after" => Ok(Self::WorkerPanicAfter(count)),
+            "worker-stall-after" => Ok(Self::WorkerStallAfter(count)),
+            _ => Err(format!(
+                "`{text}`: expected worker-panic-after=N or worker-stall-after=N"
+            )),
+        }
+    }
+}
+
+/// How a stopped daemon ended.
+#[derive(Debug, Clone)]
+pub struct StopOutcome {
+    /// Pieces published.
+    pub pieces: u64,
+    /// Why it stopped by itself (`None`: asked from outside, by a signal or a call).
+    pub reason: Option<StopReason>,
+    /// Results still unacknowledged when the drain ended (buffered mode).
+    pub unacknowledged: usize,
+}
+
+impl StopOutcome {
+    /// The failure that stopped the daemon, for a non-zero exit.
+    pub fn failure(&self) -> Option<String> {
+        match &self.reason {
+            Some(StopReason::Failed { task, message }) => {
+                Some(format!("the {task} task failed: {message}"))
+            }
+            _ => None,
+        }
+    }
 }
 
 /// A running daemon.
@@ -87,24 +159,24 @@ pub struct Daemon {
     shared: SharedMap,
     /// Published results, for subscribers.
     results: broadcast::Sender<PublishedPiece>,
-    /// Asks every task to stop.
-    stop: Arc<AtomicBool>,
-    /// Set when a stop is asked for (by `shutdown` or by `max_pieces`).
-    stop_requested: watch::Sender<bool>,
-    /// The frame channel, closed at shutdown.
+    /// Ends every task; cancelled last.
+    shutdown: CancellationToken,
+    /// A child of `shutdown`: stops acquisition first.
+    acquisition_stop: CancellationToken,
+    /// Why the daemon stops by itself, and where a failure is recorded.
+    supervision: Supervision,
+    /// The frame channel.
     queue: Arc<FrameQueue<Acquired>>,
-    /// Frames measured, for the watchdog.
-    measured: Arc<AtomicU64>,
     /// Acquisition to measurement done, µs, of recent frames.
-    frame_latency_us: Arc<Mutex<std::collections::VecDeque<u32>>>,
-    /// Threads to join.
-    acquisition: Option<std::thread::JoinHandle<()>>,
-    /// The measurement thread.
-    worker: Option<std::thread::JoinHandle<u64>>,
-    /// Tokio tasks to end after the worker.
+    frame_latency_us: Arc<Mutex<VecDeque<u32>>>,
+    /// The threads, joined at the stop.
+    acquisition: Option<std::thread::JoinHandle<Option<()>>>,
+    /// The measurement thread; yields the pieces published.
+    worker: Option<std::thread::JoinHandle<Option<u64>>>,
+    /// Server, heartbeat, watchdog: they end with `shutdown`.
     tasks: Vec<tokio::task::JoinHandle<()>>,
-    /// Tells the Modbus server to stop.
-    server_stop: Option<tokio::sync::oneshot::Sender<()>>,
+    /// Drain and grace times.
+    service: ServiceConfig,
 }
 
 impl Daemon {
@@ -115,47 +187,82 @@ impl Daemon {
         let measurer = Measurer::new(&intrinsics, config.measure.clone())?;
         let shared = plc_map(loaded);
         let (listener, modbus_addr) = bind_modbus(&config.plc).await?;
-        let (results, _) = broadcast::channel(4096);
-        let stop = Arc::new(AtomicBool::new(false));
-        let (stop_requested, _) = watch::channel(false);
+        let shutdown = CancellationToken::new();
+        let supervision = Supervision {
+            stopper: Stopper(Arc::new(watch::channel(None).0)),
+            health: Arc::new(Health::default()),
+            shared: shared.clone(),
+        };
         let queue = Arc::new(FrameQueue::new(config.pipeline.channel_capacity));
-        let measured = Arc::new(AtomicU64::new(0));
-        let (tasks, server_stop) = spawn_tasks(&config.plc, listener, &shared, &measured, &stop);
-        let acquisition = acquisition::spawn(factory, queue.clone(), stop.clone(), shared.clone())?;
-        let frame_latency_us: Arc<Mutex<VecDeque<u32>>> = Default::default();
+        let judge = Judge::new(
+            supervision.health.clone(),
+            queue.clone(),
+            Duration::from_secs_f64(config.service.stuck_after_s),
+        );
+        let tasks = spawn_tasks(&config.plc, listener, &shared, judge, &shutdown);
+        let mut daemon = Self {
+            modbus_addr,
+            shared,
+            results: broadcast::channel(4096).0,
+            acquisition_stop: shutdown.child_token(),
+            shutdown,
+            supervision,
+            queue,
+            frame_latency_us: Default::default(),
+            acquisition: None,
+            worker: None,
+            tasks,
+            service: config.service,
+        };
+        if let Err(err) = daemon.start_threads(loaded, measurer, factory, options) {
+            daemon.acquisition_stop.cancel();
+            daemon.queue.close();
+            daemon.shutdown.cancel();
+            return Err(err);
+        }
+        tracing::info!(modbus = %modbus_addr, source = %describe(&loaded.source), recipe = loaded.recipe.id, "treadgauge running");
+        Ok(daemon)
+    }
+
+    /// Starts the acquisition and measurement threads.
+    fn start_threads(
+        &mut self,
+        loaded: &LoadedConfig,
+        measurer: Measurer,
+        factory: acquisition::SourceFactory,
+        options: RunOptions,
+    ) -> Result<(), DaemonError> {
+        let config = &loaded.config;
+        self.acquisition = Some(acquisition::spawn(
+            factory,
+            self.queue.clone(),
+            self.acquisition_stop.clone(),
+            self.supervision.clone(),
+        )?);
         let drift = loaded
             .belt
             .as_ref()
             .and_then(|reference| DriftWatch::new(reference, config.drift));
         let inspector = Inspector::new(measurer, config.tracker, drift);
         let links = worker::Links {
-            shared: shared.clone(),
-            results: results.clone(),
-            measured: measured.clone(),
-            frame_latency_us: frame_latency_us.clone(),
+            shared: self.shared.clone(),
+            results: self.results.clone(),
+            health: self.supervision.health.clone(),
+            frame_latency_us: self.frame_latency_us.clone(),
         };
-        let worker = worker::spawn(
+        let settings = worker::WorkerSettings {
+            max_pieces: options.max_pieces,
+            frame_budget: Duration::from_millis(config.service.frame_budget_ms),
+            inject_fault: options.inject_fault,
+        };
+        self.worker = Some(worker::spawn(
             inspector,
             links,
-            queue.clone(),
-            options.max_pieces,
-            stop_requested.clone(),
-        )?;
-        tracing::info!(modbus = %modbus_addr, source = %describe(&loaded.source), recipe = loaded.recipe.id, "treadgauge running");
-        Ok(Self {
-            modbus_addr,
-            shared,
-            results,
-            stop,
-            stop_requested,
-            queue,
-            measured,
-            frame_latency_us,
-            acquisition: Some(acquisition),
-            worker: Some(worker),
-            tasks,
-            server_stop: Some(server_stop),
-        })
+            self.queue.clone(),
+            settings,
+            self.supervision.clone(),
+        )?);
+        Ok(())
     }
 
     /// Where Modbus TCP is served.
@@ -185,40 +292,123 @@ impl Daemon {
 
     /// Frames measured so far.
     pub fn frames_measured(&self) -> u64 {
-        self.measured.load(Ordering::SeqCst)
+        self.supervision.health.measured.load(Ordering::SeqCst)
     }
 
-    /// Resolves when a stop has been asked for (for example after `max_pieces`).
-    pub fn stop_requested(&self) -> watch::Receiver<bool> {
-        self.stop_requested.subscribe()
+    /// Frames the worker took off the channel so far (measured, skipped or refused).
+    pub fn frames_taken(&self) -> u64 {
+        self.supervision.health.taken.load(Ordering::SeqCst)
     }
 
-    /// Stops acquisition, lets the worker finish the frames in the channel and the piece in
-    /// flight, then stops the server. Returns the number of pieces published.
-    pub async fn shutdown(mut self) -> u64 {
-        self.stop.store(true, Ordering::SeqCst);
-        let acquisition = self.acquisition.take();
+    /// Holds `Some` once the daemon asks to be stopped by itself: `--max-pieces` reached, the
+    /// source finished, or a task failed. The caller then calls [`Daemon::stop`].
+    pub fn stop_reason(&self) -> watch::Receiver<Option<StopReason>> {
+        self.supervision.stopper.0.subscribe()
+    }
+
+    /// Stops the daemon (see the module doc) and returns the number of pieces published.
+    pub async fn shutdown(self) -> u64 {
+        self.stop().await.pieces
+    }
+
+    /// Stops acquisition, lets the worker finish the frames in the channel and the pieces in
+    /// flight (waiting for a stuck one only so long, which then counts as a failure), serves
+    /// Modbus while results wait for the PLC's acknowledgement (up to `service.drain_s`), then
+    /// ends every task.
+    pub async fn stop(mut self) -> StopOutcome {
+        self.acquisition_stop.cancel();
+        let threads = (self.acquisition.take(), self.worker.take());
         let queue = self.queue.clone();
-        let worker = self.worker.take();
-        let published = tokio::task::spawn_blocking(move || {
-            if let Some(a) = acquisition {
-                let _ = a.join();
-            }
-            queue.close();
-            worker.and_then(|w| w.join().ok()).unwrap_or(0)
+        let supervision = self.supervision.clone();
+        let worker_grace = Duration::from_millis(self.service.frame_budget_ms)
+            + Duration::from_secs_f64(self.service.stuck_after_s);
+        let pieces = tokio::task::spawn_blocking(move || {
+            join_threads(threads, &queue, worker_grace, &supervision)
         })
         .await
         .unwrap_or(0);
-        if let Some(tx) = self.server_stop.take() {
-            let _ = tx.send(());
-        }
+        let unacknowledged = self.drain().await;
+        self.shutdown.cancel();
         for task in self.tasks.drain(..) {
-            task.abort();
-            let _ = task.await;
+            let abort = task.abort_handle();
+            if tokio::time::timeout(TASKS_GRACE, task).await.is_err() {
+                abort.abort();
+            }
         }
-        tracing::info!(pieces = published, "treadgauge stopped");
-        published
+        let reason = self.supervision.stopper.reason();
+        tracing::info!(pieces, unacknowledged, "treadgauge stopped");
+        StopOutcome {
+            pieces,
+            reason,
+            unacknowledged,
+        }
     }
+
+    /// Serves on while results wait for acknowledgement, `service.drain_s` at most; returns how
+    /// many still wait.
+    async fn drain(&self) -> usize {
+        let deadline = Instant::now() + Duration::from_secs_f64(self.service.drain_s);
+        let waiting = || self.shared.with(|m| m.buffered_count());
+        if waiting() > 0 {
+            tracing::info!(
+                waiting = waiting(),
+                drain_s = self.service.drain_s,
+                "serving on until the PLC acknowledges the results left"
+            );
+        }
+        while waiting() > 0 && Instant::now() < deadline {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+        let left = waiting();
+        if left > 0 {
+            tracing::warn!(left, "drain time over: results left unacknowledged");
+        }
+        left
+    }
+}
+
+/// The acquisition and measurement threads (the latter yields the pieces published).
+type Threads = (
+    Option<std::thread::JoinHandle<Option<()>>>,
+    Option<std::thread::JoinHandle<Option<u64>>>,
+);
+
+/// Joins acquisition (bounded), closes the channel, joins the worker within `worker_grace`;
+/// a worker that does not end in time is recorded as failed. Returns the pieces published.
+fn join_threads(
+    (acquisition, worker): Threads,
+    queue: &FrameQueue<Acquired>,
+    worker_grace: Duration,
+    supervision: &Supervision,
+) -> u64 {
+    if let Some(acquisition) = acquisition
+        && join_within(&acquisition, ACQUISITION_GRACE)
+    {
+        let _ = acquisition.join();
+    }
+    queue.close();
+    let Some(worker) = worker else { return 0 };
+    if !join_within(&worker, worker_grace) {
+        let message = format!(
+            "did not finish within {} s at the stop",
+            worker_grace.as_secs()
+        );
+        supervise::fail(supervision, "measure", message);
+        return 0;
+    }
+    worker.join().ok().flatten().unwrap_or(0)
+}
+
+/// Waits up to `grace` for a thread to finish; true when it has.
+fn join_within<T>(thread: &std::thread::JoinHandle<T>, grace: Duration) -> bool {
+    let deadline = Instant::now() + grace;
+    while !thread.is_finished() {
+        if Instant::now() >= deadline {
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    true
 }
 
 fn version() -> [u16; 3] {
@@ -230,27 +420,6 @@ fn version() -> [u16; 3] {
         parts.next().unwrap_or(0),
         parts.next().unwrap_or(0),
     ]
-}
-
-/// Pings the systemd watchdog while frames are being measured; a stalled pipeline stops the
-/// pings and systemd restarts the service.
-async fn watchdog(measured: Arc<AtomicU64>, stop: Arc<AtomicBool>) {
-    let mut usec = 0;
-    if !sd_notify::watchdog_enabled(false, &mut usec) || usec == 0 {
-        return;
-    }
-    let mut tick = tokio::time::interval(Duration::from_micros(usec / 2));
-    let mut last = measured.load(Ordering::SeqCst);
-    while !stop.load(Ordering::SeqCst) {
-        tick.tick().await;
-        let now = measured.load(Ordering::SeqCst);
-        if now != last {
-            let _ = sd_notify::notify(false, &[sd_notify::NotifyState::Watchdog]);
-            last = now;
-        } else {
-            tracing::warn!("no frame measured since the last watchdog ping");
-        }
-    }
 }
 
 /// The register map, with the recipe of the configuration in force.
@@ -294,44 +463,40 @@ async fn bind_modbus(
     Ok((listener, modbus_addr))
 }
 
-/// The tokio tasks: the Modbus server (stopped through the returned sender), the heartbeat and
-/// the systemd watchdog.
+/// The tokio tasks, all ended by `shutdown`: the Modbus server, the heartbeat and the
+/// systemd watchdog.
 fn spawn_tasks(
     plc: &PlcConfig,
     listener: tokio::net::TcpListener,
     shared: &SharedMap,
-    measured: &Arc<AtomicU64>,
-    stop: &Arc<AtomicBool>,
-) -> (
-    Vec<tokio::task::JoinHandle<()>>,
-    tokio::sync::oneshot::Sender<()>,
-) {
-    let (server_stop, server_stopped) = tokio::sync::oneshot::channel::<()>();
+    judge: Judge,
+    shutdown: &CancellationToken,
+) -> Vec<tokio::task::JoinHandle<()>> {
     let server_settings = ServerSettings {
         unit_ids: plc.unit_ids.clone(),
         max_connections: plc.max_connections,
         idle_timeout: Duration::from_secs(plc.idle_timeout_s.max(1)),
     };
-    let tasks = vec![
+    vec![
         tokio::spawn(crate::plc::server::serve(
             listener,
             shared.clone(),
             server_settings,
-            async {
-                let _ = server_stopped.await;
-            },
+            shutdown.clone().cancelled_owned(),
         )),
-        tokio::spawn(heartbeat(shared.clone(), stop.clone())),
-        tokio::spawn(watchdog(measured.clone(), stop.clone())),
-    ];
-    (tasks, server_stop)
+        tokio::spawn(heartbeat(shared.clone(), shutdown.clone())),
+        tokio::spawn(health::watchdog(judge, shutdown.clone())),
+    ]
 }
 
 /// Advances the map's heartbeat every 100 ms.
-async fn heartbeat(shared: SharedMap, stop: Arc<AtomicBool>) {
+async fn heartbeat(shared: SharedMap, shutdown: CancellationToken) {
     let mut tick = tokio::time::interval(Duration::from_millis(100));
-    while !stop.load(Ordering::SeqCst) {
-        tick.tick().await;
+    loop {
+        tokio::select! {
+            _ = shutdown.cancelled() => return,
+            _ = tick.tick() => {}
+        }
         let now = shared.now_ms();
         shared.with(|m| m.tick(now));
     }

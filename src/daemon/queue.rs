@@ -101,9 +101,24 @@ impl<T> FrameQueue<T> {
         self.changed.notify_all();
     }
 
-    /// Items dropped so far.
+    /// Items dropped so far (refused ones included).
     pub fn dropped(&self) -> u64 {
         self.lock().dropped
+    }
+
+    /// Counts an item taken but refused by the consumer as dropped.
+    pub fn count_refused(&self) {
+        self.lock().dropped += 1;
+    }
+
+    /// Items waiting now.
+    pub fn len(&self) -> usize {
+        self.lock().items.len()
+    }
+
+    /// Whether no item waits.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
     }
 }
 

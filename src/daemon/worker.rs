@@ -4,11 +4,11 @@
 //! broadcasts.
 
 use std::collections::VecDeque;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use tokio::sync::{broadcast, watch};
+use tokio::sync::broadcast;
 
 use crate::belt::DriftReading;
 use crate::inspect::{Inspector, PieceResult};
@@ -16,50 +16,66 @@ use crate::plc::map::{PieceReport, Published};
 use crate::plc::server::SharedMap;
 use crate::verdict::DimensionVerdict;
 
-use super::PublishedPiece;
 use super::acquisition::{Acquired, utc_us};
+use super::health::Health;
 use super::queue::{FrameQueue, Pop};
+use super::supervise::{StopReason, Stopper, Supervision};
+use super::{InjectedFault, PublishedPiece};
 
 /// Frames whose acquisition stamps are kept, to find the frame a piece's result rests on.
 const CAPTURED_KEPT: usize = 512;
 /// Frame latencies kept for [`super::Daemon::frame_latencies_us`].
 const LATENCIES_KEPT: usize = 10_000;
+/// Of the frames refused for overrunning the budget, one in this many is logged.
+const REFUSALS_LOGGED_EVERY: u64 = 100;
 
 /// What the worker shares with the daemon and its other tasks.
 pub(super) struct Links {
     /// The register map.
     pub shared: SharedMap,
     pub results: broadcast::Sender<PublishedPiece>,
-    /// Frames measured.
-    pub measured: Arc<AtomicU64>,
+    /// Frames taken and measured, for the watchdog.
+    pub health: Arc<Health>,
     /// Acquisition to measurement done, µs, of recent frames.
     pub frame_latency_us: Arc<Mutex<VecDeque<u32>>>,
 }
 
-/// Starts the measurement thread. It ends when the queue closes, returning the number of
-/// pieces published; after `max_pieces` it asks for a stop.
+/// What the worker is told beyond its links.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct WorkerSettings {
+    /// Stop after publishing this many pieces.
+    pub max_pieces: Option<u64>,
+    /// A frame measured for longer than this is refused.
+    pub frame_budget: Duration,
+    /// A fault for the tests of supervision and watchdog.
+    pub inject_fault: Option<InjectedFault>,
+}
+
+/// Starts the supervised measurement thread. It ends when the queue closes, after publishing
+/// the pieces still in flight, and returns the number of pieces published; after
+/// `max_pieces` it asks for a stop and measures no more.
 pub(super) fn spawn(
     inspector: Inspector,
     links: Links,
     queue: Arc<FrameQueue<Acquired>>,
-    max_pieces: Option<u64>,
-    stop_requested: watch::Sender<bool>,
-) -> Result<std::thread::JoinHandle<u64>, super::DaemonError> {
-    std::thread::Builder::new()
-        .name("measure".into())
-        .spawn(move || {
-            let mut worker = Worker {
-                inspector,
-                links,
-                captured: Default::default(),
-                published: 0,
-            };
-            worker.run(&queue, max_pieces, &stop_requested)
-        })
-        .map_err(|source| super::DaemonError::Thread {
-            what: "measure",
-            cause: source,
-        })
+    settings: WorkerSettings,
+    supervision: Supervision,
+) -> Result<std::thread::JoinHandle<Option<u64>>, super::DaemonError> {
+    let stopper = supervision.stopper.clone();
+    super::supervise::spawn("measure", supervision, move || {
+        let mut worker = Worker {
+            inspector,
+            links,
+            captured: Default::default(),
+            published: 0,
+            refused: 0,
+            settings,
+            stopper,
+            max_logged: false,
+        };
+        worker.run(&queue);
+        worker.published
+    })
 }
 
 /// The measurement thread's state.
@@ -72,37 +88,67 @@ struct Worker {
     /// stamps.
     captured: VecDeque<(u64, Instant, u64)>,
     published: u64,
+    /// Frames refused for overrunning the budget.
+    refused: u64,
+    settings: WorkerSettings,
+    /// Where `max_pieces` asks for the stop.
+    stopper: Stopper,
+    /// Whether reaching `max_pieces` was reported.
+    max_logged: bool,
 }
 
 impl Worker {
-    fn run(
-        &mut self,
-        queue: &FrameQueue<Acquired>,
-        max: Option<u64>,
-        stop_requested: &watch::Sender<bool>,
-    ) -> u64 {
+    /// Takes frames until the queue is closed and empty, then publishes the pieces in flight
+    /// (not after `max_pieces`: those would go beyond it).
+    fn run(&mut self, queue: &FrameQueue<Acquired>) {
         loop {
             match queue.pop_timeout(Duration::from_millis(200)) {
-                Pop::Item(frame) => self.frame(frame),
+                Pop::Item(frame) => {
+                    self.links.health.taken.fetch_add(1, Ordering::SeqCst);
+                    if !self.reached_max() {
+                        self.frame(frame, queue);
+                    }
+                }
                 Pop::Timeout => continue,
                 Pop::Closed => break,
             }
-            if max.is_some_and(|max| self.published >= max) {
-                let _ = stop_requested.send(true);
+            self.check_max();
+        }
+        if !self.reached_max() {
+            for piece in self.inspector.flush() {
+                self.publish(piece);
             }
+            self.check_max();
         }
-        for piece in self.inspector.flush() {
-            self.publish(piece);
-        }
-        self.published
     }
 
-    fn frame(&mut self, frame: Acquired) {
+    /// Once `max_pieces` are published, asks for the stop (once).
+    fn check_max(&mut self) {
+        if self.reached_max() && !self.max_logged {
+            self.max_logged = true;
+            tracing::info!(pieces = self.published, "--max-pieces reached: stopping");
+            self.stopper.request(StopReason::MaxPieces);
+        }
+    }
+
+    fn reached_max(&self) -> bool {
+        self.settings
+            .max_pieces
+            .is_some_and(|max| self.published >= max)
+    }
+
+    fn frame(&mut self, frame: Acquired, queue: &FrameQueue<Acquired>) {
+        self.injected_fault();
         if !self.links.shared.with(|m| m.measure_enabled()) {
             return;
         }
+        let started = Instant::now();
         let measurement = self.inspector.measure(&frame.depth);
-        self.links.measured.fetch_add(1, Ordering::SeqCst);
+        if started.elapsed() > self.settings.frame_budget {
+            self.refuse(&frame, started.elapsed(), queue);
+            return;
+        }
+        self.links.health.measured.fetch_add(1, Ordering::SeqCst);
         // Stamped here so that the latency is acquisition to measurement, as documented.
         self.stamp(&frame);
         if let Some(reading) = self.inspector.watch_drift(&frame.depth) {
@@ -119,6 +165,42 @@ impl Worker {
             self.links.shared.with(|map| {
                 map.piece_boundary(false);
             });
+        }
+    }
+
+    /// A frame measured past the budget: not given to the tracker (a piece seen only in it is
+    /// missed, as with a dropped frame) and counted in `frames_dropped`.
+    fn refuse(&mut self, frame: &Acquired, took: Duration, queue: &FrameQueue<Acquired>) {
+        queue.count_refused();
+        self.links
+            .shared
+            .with(|m| m.set_frames_dropped(queue.dropped()));
+        if self.refused.is_multiple_of(REFUSALS_LOGGED_EVERY) {
+            tracing::warn!(
+                frame = frame.depth.index(),
+                took_ms = took.as_millis() as u64,
+                budget_ms = self.settings.frame_budget.as_millis() as u64,
+                refused = self.refused + 1,
+                "measuring overran the frame budget: frame refused (counted as dropped)"
+            );
+        }
+        self.refused += 1;
+    }
+
+    /// The fault a test asked for, after the given number of frames taken.
+    fn injected_fault(&self) {
+        let taken = self.links.health.taken.load(Ordering::SeqCst);
+        match self.settings.inject_fault {
+            Some(InjectedFault::WorkerPanicAfter(n)) if taken > n => {
+                panic!("injected fault: the worker panics after {n} frames")
+            }
+            Some(InjectedFault::WorkerStallAfter(n)) if taken > n => {
+                tracing::warn!("injected fault: the worker stalls for good after {n} frames");
+                loop {
+                    std::thread::sleep(Duration::from_secs(3600));
+                }
+            }
+            _ => {}
         }
     }
 
