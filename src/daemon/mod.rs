@@ -345,10 +345,17 @@ impl Daemon {
     }
 
     /// Serves on while results wait for acknowledgement, `service.drain_s` at most; returns how
-    /// many still wait.
+    /// many still wait. After a failure it serves the whole drain time, so that the PLC reads
+    /// the error code before the connection drops.
     async fn drain(&self) -> usize {
         let deadline = Instant::now() + Duration::from_secs_f64(self.service.drain_s);
         let waiting = || self.shared.with(|m| m.buffered_count());
+        if matches!(
+            self.supervision.stopper.reason(),
+            Some(StopReason::Failed { .. })
+        ) {
+            tokio::time::sleep_until(deadline.into()).await;
+        }
         if waiting() > 0 {
             tracing::info!(
                 waiting = waiting(),
