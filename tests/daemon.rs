@@ -338,10 +338,7 @@ fn the_production_example_fits_the_schema_and_its_defaults() {
     assert_eq!(config.tracker, treadgauge::track::TrackerConfig::default());
     assert_eq!(config.drift, treadgauge::belt::DriftConfig::default());
     assert_eq!(config.plc.fifo_depth, 32);
-    assert_eq!(
-        config.service,
-        treadgauge::config::ServiceConfig::default()
-    );
+    assert_eq!(config.service, treadgauge::config::ServiceConfig::default());
     // The commented [camera] section documents the camera's defaults.
     let text = std::fs::read_to_string(&path).expect("read");
     let camera: String = text
