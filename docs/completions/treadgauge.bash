@@ -713,7 +713,7 @@ _treadgauge() {
             return 0
             ;;
         treadgauge__subcmd__run)
-            opts="-h --config --max-pieces --no-loop --help"
+            opts="-h --config --max-pieces --no-loop --inject-fault --help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0
@@ -724,6 +724,10 @@ _treadgauge() {
                     return 0
                     ;;
                 --max-pieces)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --inject-fault)
                     COMPREPLY=($(compgen -f "${cur}"))
                     return 0
                     ;;

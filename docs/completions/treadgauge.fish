@@ -108,6 +108,7 @@ complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -l no-sna
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -s h -l help -d 'Print help (see more with \'--help\')'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand run" -l config -d 'The configuration file (see config/treadgauge.toml)' -r -F
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand run" -l max-pieces -d 'Stop after publishing this many pieces' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand run" -l inject-fault -d 'For tests only: inject a fault into the worker (worker-panic-after=N, worker-stall-after=N)' -r
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand run" -l no-loop -d 'Do not start the replay again at its end; stop when it is measured'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand run" -s h -l help -d 'Print help'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand check-scale" -l block-mm -d 'The block\'s true thickness, mm' -r
