@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use crate::camera::Mode;
 use crate::recording::PngCompression;
-use crate::synth::{ProjectorSide, SynthOptions, defaults};
+use crate::synth::{ProjectorSide, SensorKind, SynthOptions, defaults};
 
 /// The options of `treadgauge synth`; they convert into [`SynthOptions`].
 #[derive(Debug, Clone, clap::Args)]
@@ -135,6 +135,29 @@ pub struct SynthArgs {
     /// Scale error of the reported depth (1.01: every depth 1 % long), as a miscalibrated sensor.
     #[arg(long, default_value_t = defaults::DEPTH_SCALE)]
     pub depth_scale: f64,
+    /// The depth sensor: `rules` (artefacts by rule, the default) or `speckle` (depth by
+    /// block matching a projected dot pattern; --disparity-noise-px, --dropout, --edge-hole
+    /// and --edge-mix do not apply, its artefacts emerge).
+    #[arg(long = "sensor", value_enum, default_value_t = defaults::SENSOR)]
+    pub sensor_kind: SensorKind,
+    /// Speckle: matching window side, pixels (odd, 3–31).
+    #[arg(long, default_value_t = defaults::WINDOW)]
+    pub window: u32,
+    /// Speckle: share of the projector's light the belt returns.
+    #[arg(long, default_value_t = defaults::ALBEDO_BELT)]
+    pub albedo_belt: f64,
+    /// Speckle: share of the projector's light the rubber returns (black rubber: less than the belt).
+    #[arg(long, default_value_t = defaults::ALBEDO_RUBBER)]
+    pub albedo_rubber: f64,
+    /// Speckle: distance of the plane the reference image was recorded on, mm.
+    #[arg(long, default_value_t = defaults::REFERENCE_MM)]
+    pub reference_mm: f64,
+    /// Speckle: lowest ZNCC score a match may have (lower: fewer holes, more wrong depths).
+    #[arg(long, default_value_t = defaults::MIN_SCORE)]
+    pub min_score: f64,
+    /// Speckle: a match is refused when another shift scores above this share of the best.
+    #[arg(long, default_value_t = defaults::UNIQUENESS)]
+    pub uniqueness: f64,
 
     /// Do not write colour images.
     #[arg(long)]
@@ -199,6 +222,13 @@ impl From<SynthArgs> for SynthOptions {
             tilt_change_deg,
             distortion,
             depth_scale,
+            sensor_kind,
+            window,
+            albedo_belt,
+            albedo_rubber,
+            reference_mm,
+            min_score,
+            uniqueness,
             no_color,
             true_depth,
             preview,
@@ -246,6 +276,13 @@ impl From<SynthArgs> for SynthOptions {
             tilt_change_deg,
             distortion,
             depth_scale,
+            sensor_kind,
+            window,
+            albedo_belt,
+            albedo_rubber,
+            reference_mm,
+            min_score,
+            uniqueness,
             no_color,
             true_depth,
             preview,

@@ -8,7 +8,7 @@ use clap::builder::PossibleValue;
 use crate::camera::Mode;
 use crate::measure::SorMethod;
 use crate::recording::PngCompression;
-use crate::synth::ProjectorSide;
+use crate::synth::{ProjectorSide, SensorKind};
 
 /// `--mode 640x480|1280x1024` of `synth` and `fov`.
 impl ValueEnum for Mode {
@@ -40,6 +40,27 @@ impl ValueEnum for ProjectorSide {
             ProjectorSide::Left => (
                 "left",
                 "Projector at −x (image left): shadows fall right of blocks",
+            ),
+        };
+        Some(PossibleValue::new(name).help(help))
+    }
+}
+
+/// `synth --sensor rules|speckle`.
+impl ValueEnum for SensorKind {
+    fn value_variants<'a>() -> &'a [Self] {
+        &[SensorKind::Rules, SensorKind::Speckle]
+    }
+
+    fn to_possible_value(&self) -> Option<PossibleValue> {
+        let (name, help) = match self {
+            SensorKind::Rules => (
+                "rules",
+                "Depth from disparity with noise, quantisation and edge artefacts by rule",
+            ),
+            SensorKind::Speckle => (
+                "speckle",
+                "Depth by ZNCC block matching of a projected dot pattern: artefacts emerge",
             ),
         };
         Some(PossibleValue::new(name).help(help))

@@ -7,7 +7,7 @@ use crate::camera::Mode;
 use crate::recording::{ColorModel, DepthModel, DeviceInfo, Manifest, RecordingError};
 
 use super::conveyor::{DebrisSpec, Layout, PieceSpec};
-use super::{SynthError, SynthOptions};
+use super::{SensorKind, SynthError, SynthOptions};
 
 impl SynthOptions {
     /// The manifest of the recording these options describe.
@@ -35,7 +35,6 @@ impl SynthOptions {
                 translation_mm: None,
             });
         }
-        let sensor = self.sensor();
         let extra = SceneRecord {
             generator: "treadgauge synth",
             generator_version: env!("CARGO_PKG_VERSION"),
@@ -54,21 +53,7 @@ impl SynthOptions {
             } else {
                 0.0
             },
-            sensor: SensorRecord {
-                baseline_mm: sensor.baseline_mm,
-                projector_side: if sensor.projector_side > 0.0 {
-                    "right"
-                } else {
-                    "left"
-                },
-                disparity_noise_px: sensor.disparity_noise_px,
-                subpixel_steps: sensor.subpixel_steps,
-                dropout: sensor.dropout,
-                edge_hole: sensor.edge_hole,
-                edge_mix: sensor.edge_mix,
-                shadow: sensor.shadow,
-                depth_scale: sensor.depth_scale,
-            },
+            sensor: self.sensor_record(),
             conveyor: match layout {
                 Layout::Conveyor {
                     speed_mm_s,
@@ -112,6 +97,50 @@ impl SynthOptions {
     }
 }
 
+impl SynthOptions {
+    /// The sensor's facts under `[extra.sensor]`: the rules model's as always (no `kind`, so
+    /// recordings made before the speckle sensor read the same), the speckle sensor's with
+    /// `kind = "speckle"`; both give `baseline_mm`, `projector_side` and `subpixel_steps`, the
+    /// facts `measure` takes its sensor model from.
+    fn sensor_record(&self) -> SensorRecords {
+        let side = |s: f64| if s > 0.0 { "right" } else { "left" };
+        if self.sensor_kind == SensorKind::Speckle && !self.ideal {
+            let m = self.speckle();
+            return SensorRecords::Speckle(SpeckleRecord {
+                kind: "speckle",
+                baseline_mm: m.baseline_mm,
+                projector_side: side(m.projector_side),
+                subpixel_steps: m.subpixel_steps,
+                shadow: m.shadow,
+                depth_scale: m.depth_scale,
+                window: m.window as u32,
+                albedo_belt: m.albedo_belt,
+                albedo_rubber: m.albedo_rubber,
+                reference_mm: m.reference_mm,
+                min_score: m.min_score,
+                uniqueness: m.uniqueness,
+                dot_density: m.dot_density,
+                dot_sigma_px: m.dot_sigma_px,
+                blur_sigma_px: m.blur_sigma_px,
+                read_noise_dn: m.read_noise_dn,
+                ambient_dn: m.ambient_dn,
+            });
+        }
+        let sensor = self.sensor();
+        SensorRecords::Rules(SensorRecord {
+            baseline_mm: sensor.baseline_mm,
+            projector_side: side(sensor.projector_side),
+            disparity_noise_px: sensor.disparity_noise_px,
+            subpixel_steps: sensor.subpixel_steps,
+            dropout: sensor.dropout,
+            edge_hole: sensor.edge_hole,
+            edge_mix: sensor.edge_mix,
+            shadow: sensor.shadow,
+            depth_scale: sensor.depth_scale,
+        })
+    }
+}
+
 /// The scene parameters as written under `[extra]` of the manifest.
 #[derive(Serialize)]
 struct SceneRecord {
@@ -129,7 +158,7 @@ struct SceneRecord {
     #[serde(skip_serializing_if = "Option::is_none")]
     tilt_change_frame: Option<u32>,
     tilt_change_deg: f64,
-    sensor: SensorRecord,
+    sensor: SensorRecords,
     #[serde(skip_serializing_if = "Option::is_none")]
     conveyor: Option<ConveyorRecord>,
     pieces: Vec<PieceRecord>,
@@ -147,6 +176,34 @@ struct SensorRecord {
     edge_mix: f64,
     shadow: bool,
     depth_scale: f64,
+}
+
+#[derive(Serialize)]
+#[serde(untagged)]
+enum SensorRecords {
+    Rules(SensorRecord),
+    Speckle(SpeckleRecord),
+}
+
+#[derive(Serialize)]
+struct SpeckleRecord {
+    kind: &'static str,
+    baseline_mm: f64,
+    projector_side: &'static str,
+    subpixel_steps: u32,
+    shadow: bool,
+    depth_scale: f64,
+    window: u32,
+    albedo_belt: f64,
+    albedo_rubber: f64,
+    reference_mm: f64,
+    min_score: f64,
+    uniqueness: f64,
+    dot_density: f64,
+    dot_sigma_px: f64,
+    blur_sigma_px: f64,
+    read_noise_dn: f64,
+    ambient_dn: f64,
 }
 
 #[derive(Serialize)]

@@ -1,7 +1,8 @@
 //! The synthetic structured-light camera: an Astra Pro–like sensor looking down at a conveyor.
 //! It writes recordings with exact ground truth so that measurement can be tested and
 //! benchmarked without hardware. [`scene`] casts rays against the belt and the blocks on it,
-//! [`sensor`] forms depth the way the sensor does, [`conveyor`] moves pieces through the view,
+//! [`sensor`] forms depth by rule the way the sensor does, [`speckle`] by block matching a
+//! projected dot pattern, [`conveyor`] moves pieces through the view,
 //! [`options`] holds the plain options and their defaults, `manifest` records the scene under
 //! `[extra]`, and this module renders frames and writes the recording.
 
@@ -10,6 +11,7 @@ mod manifest;
 pub mod options;
 pub mod scene;
 pub mod sensor;
+pub mod speckle;
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -22,7 +24,7 @@ use crate::recording::{RecordingError, RecordingWriter, TRUTH_COLUMNS, WriterOpt
 use conveyor::{DebrisSpec, Layout, frame_truth};
 use scene::BeltPose;
 
-pub use options::{ProjectorSide, SynthOptions, defaults};
+pub use options::{ProjectorSide, SensorKind, SynthOptions, defaults};
 
 /// What can stop `synth`.
 #[derive(Debug, thiserror::Error)]
@@ -88,38 +90,81 @@ pub fn frame_rng(seed: u64, index: u64) -> ChaCha8Rng {
 }
 
 /// Renders frame `index` of the session the options describe, with its truth; fails only if
-/// the sensor model rendered an image of another size than the camera's.
+/// the sensor model rendered an image of another size than the camera's. Makes the sensor
+/// anew; to render many frames, make a [`FrameRenderer`] once.
 pub fn render_frame(
     options: &SynthOptions,
     layout: &Layout,
     debris: &[DebrisSpec],
     index: u32,
 ) -> Result<(sensor::Rendered, conveyor::FrameTruth, DepthFrame), SynthError> {
-    let intrinsics = options.intrinsics();
-    let belt = match options.tilt_change_frame {
-        // A bumped camera: from this frame on it is tilted further about its x axis.
-        Some(k) if index >= k => BeltPose::new(
-            options.distance_mm,
-            options.tilt_x_deg + options.tilt_change_deg,
-            options.tilt_y_deg,
-            options.camera_yaw_deg,
-        ),
-        _ => options.belt(),
-    };
-    let timestamp_us = (f64::from(index) * 1e6 / options.fps).round() as u64;
-    let scene = layout.scene_at(&belt, debris, timestamp_us as f64 / 1e6);
-    let mut rng = frame_rng(options.seed, u64::from(index));
-    let rendered = sensor::render(&scene, &intrinsics, &options.sensor(), &mut rng);
-    let truth = frame_truth(&scene, &rendered.block_visible, &intrinsics);
-    let depth = DepthFrame::new(
-        intrinsics.width,
-        intrinsics.height,
-        options.unit_mm,
-        rendered.depth.clone(),
-        u64::from(index),
-        timestamp_us,
-    )?;
-    Ok((rendered, truth, depth))
+    FrameRenderer::new(options).render(layout, debris, index)
+}
+
+/// Renders the frames of one session: the options and the sensor, made once (the speckle
+/// sensor's dot pattern and reference image are a property of the camera, not of a frame).
+#[derive(Debug, Clone)]
+pub struct FrameRenderer<'a> {
+    options: &'a SynthOptions,
+    speckle: Option<speckle::SpeckleDevice>,
+}
+
+impl<'a> FrameRenderer<'a> {
+    /// The renderer of the session `options` describe; the speckle pattern is drawn from the
+    /// session's seed.
+    pub fn new(options: &'a SynthOptions) -> Self {
+        let speckle = (options.sensor_kind == SensorKind::Speckle && !options.ideal).then(|| {
+            speckle::SpeckleDevice::new(options.speckle(), &options.intrinsics(), options.seed)
+        });
+        Self { options, speckle }
+    }
+
+    /// The scene of frame `index`, as the camera stands then.
+    pub fn scene(&self, layout: &Layout, debris: &[DebrisSpec], index: u32) -> scene::Scene {
+        let options = self.options;
+        let belt = match options.tilt_change_frame {
+            // A bumped camera: from this frame on it is tilted further about its x axis.
+            Some(k) if index >= k => BeltPose::new(
+                options.distance_mm,
+                options.tilt_x_deg + options.tilt_change_deg,
+                options.tilt_y_deg,
+                options.camera_yaw_deg,
+            ),
+            _ => options.belt(),
+        };
+        layout.scene_at(&belt, debris, self.timestamp_us(index) as f64 / 1e6)
+    }
+
+    fn timestamp_us(&self, index: u32) -> u64 {
+        (f64::from(index) * 1e6 / self.options.fps).round() as u64
+    }
+
+    /// Renders frame `index` with its truth and its depth frame.
+    pub fn render(
+        &self,
+        layout: &Layout,
+        debris: &[DebrisSpec],
+        index: u32,
+    ) -> Result<(sensor::Rendered, conveyor::FrameTruth, DepthFrame), SynthError> {
+        let options = self.options;
+        let intrinsics = options.intrinsics();
+        let scene = self.scene(layout, debris, index);
+        let mut rng = frame_rng(options.seed, u64::from(index));
+        let rendered = match &self.speckle {
+            Some(device) => speckle::render(&scene, device, &mut rng).rendered,
+            None => sensor::render(&scene, &intrinsics, &options.sensor(), &mut rng),
+        };
+        let truth = frame_truth(&scene, &rendered.block_visible, &intrinsics);
+        let depth = DepthFrame::new(
+            intrinsics.width,
+            intrinsics.height,
+            options.unit_mm,
+            rendered.depth.clone(),
+            u64::from(index),
+            self.timestamp_us(index),
+        )?;
+        Ok((rendered, truth, depth))
+    }
 }
 
 /// Writes the recording the options describe.
@@ -153,12 +198,13 @@ pub fn generate_with_progress(
     }
     let mut writer = RecordingWriter::create(&options.out, &manifest, &columns, writer_options)?;
     let frames = options.frame_count(&layout);
+    let renderer = FrameRenderer::new(options);
     let mut render_s = 0.0;
     let mut frames_with_truth = 0;
     let mut preview = None;
     for index in 0..frames {
         let render_started = Instant::now();
-        let (rendered, truth, depth) = render_frame(options, &layout, &debris, index)?;
+        let (rendered, truth, depth) = renderer.render(&layout, &debris, index)?;
         render_s += render_started.elapsed().as_secs_f64();
         let whole = match truth.whole.as_slice() {
             [id] => pieces.iter().find(|p| p.id == *id),

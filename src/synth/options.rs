@@ -15,6 +15,16 @@ use super::SynthError;
 use super::conveyor::{DebrisSpec, Layout, PieceSpec, PieceVariation, draw_debris, draw_pieces};
 use super::scene::BeltPose;
 use super::sensor::SensorModel;
+use super::speckle::SpeckleModel;
+
+/// Which depth sensor renders the frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SensorKind {
+    /// Depth from disparity with artefacts by rule ([`super::sensor`]): today's model.
+    Rules,
+    /// Depth by block matching a projected dot pattern ([`super::speckle`]): artefacts emerge.
+    Speckle,
+}
 
 /// Which side of the IR camera the projector sits on; decides where the shadow falls.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -31,7 +41,7 @@ pub mod defaults {
     use crate::camera::Mode;
     use crate::recording::PngCompression;
 
-    use super::ProjectorSide;
+    use super::{ProjectorSide, SensorKind};
 
     /// Depth mode.
     pub const MODE: Mode = Mode::Vga;
@@ -97,6 +107,20 @@ pub mod defaults {
     pub const TILT_CHANGE_DEG: f64 = 0.5;
     /// Scale error of the reported depth.
     pub const DEPTH_SCALE: f64 = 1.0;
+    /// Depth sensor.
+    pub const SENSOR: SensorKind = SensorKind::Rules;
+    /// Speckle: matching window side, pixels.
+    pub const WINDOW: u32 = 9;
+    /// Speckle: belt albedo.
+    pub const ALBEDO_BELT: f64 = 0.5;
+    /// Speckle: rubber albedo.
+    pub const ALBEDO_RUBBER: f64 = 0.2;
+    /// Speckle: reference plane distance, mm.
+    pub const REFERENCE_MM: f64 = 1000.0;
+    /// Speckle: lowest ZNCC score of a match.
+    pub const MIN_SCORE: f64 = 0.7;
+    /// Speckle: runner-up share of the best score above which a match is refused.
+    pub const UNIQUENESS: f64 = 0.9;
     /// PNG compression.
     pub const COMPRESSION: PngCompression = PngCompression::Balanced;
 }
@@ -190,6 +214,20 @@ pub struct SynthOptions {
     pub distortion: Option<[f64; 5]>,
     /// Scale error of the reported depth (1.01: every depth 1 % long).
     pub depth_scale: f64,
+    /// The depth sensor: artefacts by rule or by block matching a dot pattern.
+    pub sensor_kind: SensorKind,
+    /// Speckle: matching window side, pixels (odd).
+    pub window: u32,
+    /// Speckle: share of the projector's light the belt returns.
+    pub albedo_belt: f64,
+    /// Speckle: share of the projector's light the rubber returns.
+    pub albedo_rubber: f64,
+    /// Speckle: distance of the reference plane the pattern was recorded on, mm.
+    pub reference_mm: f64,
+    /// Speckle: lowest ZNCC score a match may have.
+    pub min_score: f64,
+    /// Speckle: a match is refused when the best other shift scores above this share of it.
+    pub uniqueness: f64,
 
     /// Do not write colour images.
     pub no_color: bool,
@@ -247,6 +285,13 @@ impl Default for SynthOptions {
             tilt_change_deg: defaults::TILT_CHANGE_DEG,
             distortion: None,
             depth_scale: defaults::DEPTH_SCALE,
+            sensor_kind: defaults::SENSOR,
+            window: defaults::WINDOW,
+            albedo_belt: defaults::ALBEDO_BELT,
+            albedo_rubber: defaults::ALBEDO_RUBBER,
+            reference_mm: defaults::REFERENCE_MM,
+            min_score: defaults::MIN_SCORE,
+            uniqueness: defaults::UNIQUENESS,
             no_color: false,
             true_depth: false,
             preview: None,
@@ -290,6 +335,28 @@ impl SynthOptions {
             shadow: !self.no_shadow,
             depth_scale: self.depth_scale,
             ..SensorModel::default()
+        }
+    }
+
+    /// The speckle sensor these options describe (used when `sensor_kind` is speckle).
+    pub fn speckle(&self) -> SpeckleModel {
+        SpeckleModel {
+            baseline_mm: self.baseline_mm,
+            projector_side: match self.projector {
+                ProjectorSide::Right => 1.0,
+                ProjectorSide::Left => -1.0,
+            },
+            shadow: !self.no_shadow,
+            albedo_belt: self.albedo_belt,
+            albedo_rubber: self.albedo_rubber,
+            reference_mm: self.reference_mm,
+            window: self.window as usize,
+            min_score: self.min_score,
+            uniqueness: self.uniqueness,
+            subpixel_steps: self.subpixel,
+            unit_mm: self.unit_mm,
+            depth_scale: self.depth_scale,
+            ..SpeckleModel::default()
         }
     }
 
@@ -368,11 +435,63 @@ impl SynthOptions {
                 "must be 1 (whole millimetres) or 0.1 (100 µm mode)",
             );
         }
+        self.validate_speckle()?;
         if self.conveyor && self.pieces == 0 {
             return invalid("pieces", "a conveyor sequence needs at least one piece");
         }
         if self.frames == Some(0) {
             return invalid("frames", "must be at least 1");
+        }
+        Ok(())
+    }
+
+    fn validate_speckle(&self) -> Result<(), SynthError> {
+        let invalid = |option: &'static str, reason: String| {
+            Err(SynthError::InvalidOption { option, reason })
+        };
+        if self.sensor_kind == SensorKind::Rules {
+            return Ok(());
+        }
+        if self.ideal {
+            return invalid(
+                "ideal",
+                "is a sensor of its own; it cannot be combined with --sensor speckle".to_owned(),
+            );
+        }
+        if !(3..=31).contains(&self.window) || self.window.is_multiple_of(2) {
+            return invalid(
+                "window",
+                format!("must be odd, 3–31 pixels, got {}", self.window),
+            );
+        }
+        for (option, value) in [
+            ("albedo-belt", self.albedo_belt),
+            ("albedo-rubber", self.albedo_rubber),
+        ] {
+            if !(value > 0.0 && value <= 1.0) {
+                return invalid(
+                    option,
+                    format!("is a share of light, in (0, 1], got {value}"),
+                );
+            }
+        }
+        if !(self.reference_mm.is_finite() && self.reference_mm > 0.0) {
+            return invalid(
+                "reference-mm",
+                format!("must be a positive distance, got {}", self.reference_mm),
+            );
+        }
+        if !(self.min_score > 0.0 && self.min_score < 1.0) {
+            return invalid(
+                "min-score",
+                format!("is a ZNCC score in (0, 1), got {}", self.min_score),
+            );
+        }
+        if !(self.uniqueness > 0.0 && self.uniqueness <= 1.0) {
+            return invalid(
+                "uniqueness",
+                format!("is a share in (0, 1], got {}", self.uniqueness),
+            );
         }
         Ok(())
     }

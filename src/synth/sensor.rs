@@ -106,6 +106,9 @@ pub enum PixelKind {
     Dropout,
     /// No depth: nearer or farther than the sensor's range, or nothing hit.
     OutOfRange,
+    /// No depth: block matching found no match it trusts (the speckle sensor's holes on
+    /// lit surfaces: edges, grazing faces, low contrast).
+    Unmatched,
 }
 
 /// What a rendered frame holds besides the depth image.
@@ -271,7 +274,7 @@ pub fn render(
 
 /// Colour of a surface point as the registered RGB camera sees it under the LED bar: a dark
 /// belt with a little texture, black rubber, lighter debris.
-fn shade(scene: &Scene, hit: &Hit, dir: &Vector3<f64>, rng: &mut impl Rng) -> [u8; 3] {
+pub(super) fn shade(scene: &Scene, hit: &Hit, dir: &Vector3<f64>, rng: &mut impl Rng) -> [u8; 3] {
     let base: [f64; 3] = match (hit.block.map(|b| scene.blocks[b].kind), hit.face) {
         (None, _) => [46.0, 47.0, 52.0],
         (Some(BlockKind::Piece), Face::Top) => [22.0, 22.0, 24.0],
