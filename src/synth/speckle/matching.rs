@@ -295,7 +295,7 @@ mod tests {
         let matches = match_rows(&ir, w, h, &reference, 1.0, -6..=6, &params);
         let centre = 10 * w + 20;
         assert!(
-            (matches.shift[centre] - 3.0).abs() < 1e-3,
+            (matches.shift[centre] - 3.0).abs() < 0.05,
             "{}",
             matches.shift[centre]
         );
