@@ -21,6 +21,7 @@
 //! - [`plc`]: the register map and the Modbus TCP server.
 //! - [`daemon`]: the tasks of `treadgauge run` and their wiring.
 //! - [`eval`]: PSNR and the denoising experiment.
+//! - [`store`]: the embedded result store (SQLite): results, acknowledgements, control state.
 //! - [`render`], [`formats`]: pictures and point-cloud files.
 
 pub mod belt;
@@ -37,6 +38,7 @@ pub mod measure;
 pub mod plc;
 pub mod recording;
 pub mod render;
+pub mod store;
 pub mod synth;
 pub mod toml_file;
 pub mod track;

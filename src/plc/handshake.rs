@@ -30,38 +30,37 @@ impl ResultQueue {
         }
     }
 
-    /// Numbers `report` as the next result, tagged `piece_tag`, and makes it the newest; in
-    /// buffered mode it also joins the FIFO, dropping the oldest when `depth` is reached.
-    /// Returns it and whether one was dropped.
-    pub(super) fn publish(
-        &mut self,
-        report: PieceReport,
-        piece_tag: u32,
-        buffered: bool,
-        depth: usize,
-    ) -> (Published, bool) {
-        let published = Published {
+    /// Numbers `report` as the next result, tagged `piece_tag`, without changing anything:
+    /// the same call gives the same numbers until [`Self::show`] takes them.
+    pub(super) fn prepare(&self, report: PieceReport, piece_tag: u32) -> Published {
+        Published {
             seq: self.next_seq,
             piece_no: self.piece_no.wrapping_add(1),
             piece_tag,
             report,
-        };
-        self.next_seq = if self.next_seq == u16::MAX {
-            1
-        } else {
-            self.next_seq + 1
-        };
+        }
+    }
+
+    /// Makes `published` the newest result and continues the numbering after it; in buffered
+    /// mode it also joins the FIFO, dropping the oldest when `depth` is reached. Returns the
+    /// dropped one.
+    pub(super) fn show(
+        &mut self,
+        published: Published,
+        buffered: bool,
+        depth: usize,
+    ) -> Option<Published> {
+        self.next_seq = seq_after(published.seq);
         self.piece_no = published.piece_no;
-        let mut dropped = false;
+        let mut dropped = None;
         if buffered {
             if self.fifo.len() >= depth.max(1) {
-                self.fifo.pop_front();
-                dropped = true;
+                dropped = self.fifo.pop_front();
             }
             self.fifo.push_back(published);
         }
         self.last = Some(published);
-        (published, dropped)
+        dropped
     }
 
     /// The result the block shows now.
@@ -79,10 +78,13 @@ impl ResultQueue {
     }
 
     /// The PLC consumed `seq`: the shown result leaves the FIFO if it is that one, so a
-    /// repeated or stale acknowledge changes nothing.
-    pub(super) fn acknowledge(&mut self, seq: u16, buffered: bool) {
+    /// repeated or stale acknowledge changes nothing. Returns whether one left.
+    pub(super) fn acknowledge(&mut self, seq: u16, buffered: bool) -> bool {
         if buffered && self.fifo.front().is_some_and(|p| p.seq == seq) {
             self.fifo.pop_front();
+            true
+        } else {
+            false
         }
     }
 
@@ -91,4 +93,10 @@ impl ResultQueue {
     pub(super) fn mode_changed(&mut self) {
         self.fifo.clear();
     }
+}
+
+/// The `result_seq` after `seq`: 1…65535, wrapping to 1 (0 is never used, so a PLC's "last
+/// consumed" of 0 means none).
+pub(super) fn seq_after(seq: u16) -> u16 {
+    if seq == u16::MAX { 1 } else { seq + 1 }
 }

@@ -3,9 +3,14 @@
 //! clock: every call that depends on time is given the time in milliseconds. One lock around it
 //! makes every Modbus request one consistent snapshot; reads encode straight from this state
 //! (through [`super::encode`]) without copying the FIFO or the recipes.
+//!
+//! Persistence stays outside: a result is numbered by [`PlcMap::prepare`], made durable by the
+//! caller, and only then shown by [`PlcMap::show`]; what the PLC changes (acknowledges, control
+//! writes, applied recipes, cleared counters) is journalled as [`MapEvent`]s for the caller to
+//! record ([`PlcMap::take_events`]); [`PlcMap::restore`] puts a recorded state back.
 
 use super::encode::{InputWords, StatusInputs, encode_active_recipe, encode_shown, status_word};
-use super::handshake::ResultQueue;
+use super::handshake::{ResultQueue, seq_after};
 use super::registers::{
     command, command_result, control, device_state, hr, ir, quantity, recipe_status,
 };
@@ -24,6 +29,56 @@ pub enum Exception {
     IllegalAddress,
     /// 03: quantity out of range or a value out of range for that register.
     IllegalValue,
+}
+
+/// What the PLC set that must outlive a restart: HR 2 and the recipe it applied.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControlState {
+    /// HR 2 b1.
+    pub measure_enabled: bool,
+    /// HR 2 b0.
+    pub buffered: bool,
+    /// The recipe in force when the PLC wrote it over Modbus (HR 10–20); `None` when the
+    /// configuration's recipe is in force.
+    pub plc_recipe: Option<Recipe>,
+}
+
+/// A change the caller records (in order) so that a restart resumes where the PLC left off.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MapEvent {
+    /// The PLC acknowledged this result; it left the FIFO.
+    Acknowledged {
+        /// Its `result_seq`.
+        seq: u16,
+    },
+    /// The FIFO was full: this unacknowledged result was dropped to make room.
+    Dropped {
+        /// Its `result_seq`.
+        seq: u16,
+    },
+    /// The handshake mode changed: every unacknowledged result left the FIFO unread.
+    FifoCleared,
+    /// The PLC cleared the counters (command 1): `piece_no` counts from 1 again.
+    CountersCleared,
+    /// The control state changed (HR 2 written, or a recipe written over Modbus applied).
+    Control(ControlState),
+}
+
+/// A recorded state to resume from (what a store gives back on start).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MapRestore {
+    /// Results not yet acknowledged, dropped or cleared, oldest first.
+    pub waiting: Vec<Published>,
+    /// The last result made durable (shown when the FIFO is empty, and in latest mode).
+    pub newest: Option<Published>,
+    /// The last `result_seq` used; `None` when none ever was.
+    pub last_seq: Option<u16>,
+    /// The last `piece_no` used (0 after a clear of the counters).
+    pub last_piece_no: u32,
+    /// The last `result_seq` the PLC acknowledged (IR 7 echoes it until the PLC writes HR 0).
+    pub last_ack_seq: u16,
+    /// The PLC's control state; `None` when it never wrote one (the configuration's holds).
+    pub control: Option<ControlState>,
 }
 
 /// Static settings of the map.
@@ -78,6 +133,8 @@ pub struct PlcMap {
     busy: bool,
     /// The recipe verdicts are judged against now.
     active: Option<Recipe>,
+    /// The active recipe was written over Modbus (not the configuration's).
+    active_from_plc: bool,
     /// A recipe written over Modbus, to apply at the next piece boundary.
     pending: Option<Recipe>,
     /// `recipe_status`.
@@ -96,18 +153,16 @@ pub struct PlcMap {
     started_at: u64,
     /// Last time seen, ms.
     now: u64,
+    /// Changes not yet taken by the caller; `None` until a store is attached by
+    /// [`PlcMap::restore`] or [`PlcMap::start_journal`], so a map without one does not grow.
+    journal: Option<Vec<MapEvent>>,
 }
 
 impl PlcMap {
     /// A fresh map at time `now_ms` with the configured recipe (None: no valid recipe).
     pub fn new(settings: MapSettings, recipe: Option<Recipe>, now_ms: u64) -> Self {
         let mut holding = [0u16; hr::COUNT];
-        holding[hr::CONTROL] = control::MEASURE_ENABLE
-            | if settings.buffered {
-                control::BUFFERED_MODE
-            } else {
-                0
-            };
+        holding[hr::CONTROL] = control_word(true, settings.buffered);
         Self {
             settings,
             holding,
@@ -128,6 +183,7 @@ impl PlcMap {
             camera_fps_x10: 0,
             busy: false,
             active: recipe,
+            active_from_plc: false,
             pending: None,
             recipe_status: recipe_status::APPLIED,
             recipe_ack: 0,
@@ -137,6 +193,7 @@ impl PlcMap {
             drift_frame: None,
             started_at: now_ms,
             now: now_ms,
+            journal: None,
         }
     }
 
@@ -215,10 +272,12 @@ impl PlcMap {
     pub fn piece_boundary(&mut self, piece_starts: bool) -> Option<Recipe> {
         if let Some(recipe) = self.pending.take() {
             self.active = Some(recipe);
+            self.active_from_plc = true;
             self.recipe_status = recipe_status::APPLIED;
             if self.error == error_code::RECIPE_INVALID {
                 self.error = error_code::NONE;
             }
+            self.journal_control();
         }
         self.busy = piece_starts;
         self.active.clone()
@@ -230,23 +289,133 @@ impl PlcMap {
     }
 
     /// Publishes a piece's result: a new `result_seq` and `piece_no`, into the FIFO (buffered)
-    /// or as the newest (latest). Returns what was published.
+    /// or as the newest (latest). Returns what was published. Without a store this is the
+    /// whole job; with one, use [`Self::prepare`], commit, then [`Self::show`].
     pub fn publish(&mut self, report: PieceReport) -> Published {
-        let (published, dropped) = self.results.publish(
-            report,
-            self.next_piece_tag(),
-            self.buffered(),
-            self.settings.fifo_depth,
-        );
+        let published = self.prepare(report);
+        self.show(published);
+        published
+    }
+
+    /// Numbers `report` as the next result (`result_seq`, `piece_no`, the PLC's tag latched
+    /// now) without making it visible or changing anything, so that the caller can make it
+    /// durable first; a failed commit leaves the map as it was and the numbers unused. There
+    /// is one publisher (the worker): two prepares before a show would get the same numbers.
+    pub fn prepare(&self, report: PieceReport) -> Published {
+        self.results.prepare(report, self.next_piece_tag())
+    }
+
+    /// Makes a prepared result visible to the PLC, in the mode in force now, and continues the
+    /// numbering after it. A clear of the counters that landed between prepare and show takes
+    /// effect from the next piece (this one keeps the `piece_no` it was committed with).
+    pub fn show(&mut self, published: Published) {
+        let dropped = self
+            .results
+            .show(published, self.buffered(), self.settings.fifo_depth);
         self.pieces_total = self.pieces_total.wrapping_add(1);
-        if !report.pass {
+        if !published.report.pass {
             self.pieces_failed = self.pieces_failed.wrapping_add(1);
         }
-        if dropped {
+        if let Some(dropped) = dropped {
             self.overflow = true;
             self.results_dropped = self.results_dropped.wrapping_add(1);
+            self.journal(MapEvent::Dropped { seq: dropped.seq });
         }
-        published
+    }
+
+    /// [`Self::prepare`], `commit`, [`Self::show`] under one borrow (so under the caller's one
+    /// lock): nothing becomes visible, and no number is used, unless `commit` succeeds.
+    pub fn publish_with<E>(
+        &mut self,
+        report: PieceReport,
+        commit: impl FnOnce(&Published) -> Result<(), E>,
+    ) -> Result<Published, E> {
+        let published = self.prepare(report);
+        commit(&published)?;
+        self.show(published);
+        Ok(published)
+    }
+
+    /// Starts journalling [`MapEvent`]s for [`Self::take_events`] ([`Self::restore`] does it
+    /// too). Without it no event is kept, so a map with no store attached never grows.
+    pub fn start_journal(&mut self) {
+        self.journal.get_or_insert_with(Vec::new);
+    }
+
+    /// The events since the last call, in the order they happened. Call it after every write
+    /// of holding registers (to record an acknowledge before answering the PLC) and after
+    /// [`Self::show`] and [`Self::piece_boundary`].
+    pub fn take_events(&mut self) -> Vec<MapEvent> {
+        self.journal
+            .as_mut()
+            .map(std::mem::take)
+            .unwrap_or_default()
+    }
+
+    fn journal(&mut self, event: MapEvent) {
+        if let Some(journal) = &mut self.journal {
+            journal.push(event);
+        }
+    }
+
+    fn journal_control(&mut self) {
+        if self.journal.is_some() {
+            let state = self.control_state();
+            self.journal(MapEvent::Control(state));
+        }
+    }
+
+    /// The control state to record: HR 2 and a recipe the PLC applied.
+    pub fn control_state(&self) -> ControlState {
+        ControlState {
+            measure_enabled: self.measure_enabled(),
+            buffered: self.buffered(),
+            plc_recipe: self.active.clone().filter(|_| self.active_from_plc),
+        }
+    }
+
+    /// Resumes from a recorded state, on a map fresh from [`Self::new`] with the configuration's
+    /// recipe, and starts the journal. The control state replaces the power-on mode; a recipe
+    /// the PLC had applied comes back as it was written, unless the configuration has a recipe
+    /// with its id (then the configuration's, which may have been edited) or holding registers
+    /// are read-only now. Numbering continues after `last_seq` and `last_piece_no`; in buffered
+    /// mode the newest `fifo_depth` waiting results are back in the FIFO in order, so the
+    /// block shows what it showed before the restart.
+    pub fn restore(&mut self, state: MapRestore) {
+        self.start_journal();
+        if let Some(control) = &state.control {
+            self.holding[hr::CONTROL] = control_word(control.measure_enabled, control.buffered);
+            self.restore_recipe(control.plc_recipe.as_ref());
+        }
+        if let Some(seq) = state.last_seq {
+            self.results.next_seq = seq_after(seq);
+        }
+        self.results.piece_no = state.last_piece_no;
+        self.results.last = state.newest;
+        self.holding[hr::RESULT_ACK_SEQ] = state.last_ack_seq;
+        self.results.fifo.clear();
+        if self.buffered() {
+            let skip = state
+                .waiting
+                .len()
+                .saturating_sub(self.settings.fifo_depth.max(1));
+            self.results
+                .fifo
+                .extend(state.waiting.into_iter().skip(skip));
+        }
+    }
+
+    fn restore_recipe(&mut self, plc_recipe: Option<&Recipe>) {
+        let Some(recipe) = plc_recipe else { return };
+        let in_config = self.active.as_ref().is_some_and(|r| r.id == recipe.id);
+        if in_config || self.settings.holding_read_only || recipe.validate().is_err() {
+            return;
+        }
+        self.active = Some(recipe.clone());
+        self.active_from_plc = true;
+        if self.error == error_code::RECIPE_INVALID {
+            self.error = error_code::NONE;
+        }
     }
 
     /// The result the block shows now.
@@ -394,24 +563,30 @@ impl PlcMap {
         let before = self.holding;
         self.holding[written.clone()].copy_from_slice(values);
         let changed = |a: usize| written.contains(&a) && self.holding[a] != before[a];
-        let (ack, heartbeat, command_due, recipe_due) = (
+        let (ack, heartbeat, command_due, recipe_due, control_changed) = (
             written.contains(&hr::RESULT_ACK_SEQ),
             changed(hr::PLC_HEARTBEAT),
             changed(hr::COMMAND_SEQ),
             changed(hr::RECIPE_APPLY_SEQ),
+            changed(hr::CONTROL),
         );
         let mode_changed = written.contains(&hr::CONTROL)
             && (self.holding[hr::CONTROL] ^ before[hr::CONTROL]) & control::BUFFERED_MODE != 0;
         if ack {
-            let buffered = self.buffered();
-            self.results
-                .acknowledge(self.holding[hr::RESULT_ACK_SEQ], buffered);
+            let (seq, buffered) = (self.holding[hr::RESULT_ACK_SEQ], self.buffered());
+            if self.results.acknowledge(seq, buffered) {
+                self.journal(MapEvent::Acknowledged { seq });
+            }
         }
         if heartbeat {
             self.plc_heartbeat_at = self.now;
         }
         if mode_changed {
             self.results.mode_changed();
+            self.journal(MapEvent::FifoCleared);
+        }
+        if control_changed {
+            self.journal_control();
         }
         if command_due {
             self.run_command(self.holding[hr::COMMAND]);
@@ -453,6 +628,7 @@ impl PlcMap {
             command::NONE => command_result::OK,
             command::CLEAR_COUNTERS => {
                 self.results.piece_no = 0;
+                self.journal(MapEvent::CountersCleared);
                 self.pieces_total = 0;
                 self.pieces_failed = 0;
                 self.results_dropped = 0;
@@ -498,6 +674,12 @@ impl PlcMap {
             self.recipe_status = recipe_status::REJECTED;
         }
     }
+}
+
+/// HR 2 with these bits.
+fn control_word(measure_enabled: bool, buffered: bool) -> u16 {
+    let bit = |on: bool, bit: u16| if on { bit } else { 0 };
+    bit(measure_enabled, control::MEASURE_ENABLE) | bit(buffered, control::BUFFERED_MODE)
 }
 
 fn check_quantity(count: u16, max: u16) -> Result<(), Exception> {

@@ -1,0 +1,190 @@
+//! A result as a row of the `results` table and back: every field of what the PLC sees, the
+//! recipe in full, and the history's extras. Column names and values are listed side by side so
+//! that an insert can never misorder them. Wide unsigned values (`timestamp_us`) are stored as
+//! their bit pattern in SQLite's signed 64-bit integer, so every value round-trips exactly.
+
+use rusqlite::Row;
+use rusqlite::types::Value;
+
+use crate::plc::encode::{PieceReport, Published, verdict_word};
+use crate::verdict::{DimensionSpec, DimensionVerdict, Recipe};
+
+/// One result to make durable.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StoredResult {
+    /// What the PLC is shown: sequence, piece number, tag and the report.
+    pub published: Published,
+    /// The recipe it was judged against, in full.
+    pub recipe: Recipe,
+    /// The map was in buffered mode when it was numbered: the result waits for an
+    /// acknowledge (in latest mode it never does).
+    pub buffered: bool,
+    /// Frames the verdict was fused from.
+    pub frames_used: u32,
+    /// Spread (max − min, mm) of each dimension across those frames: length, width, thickness.
+    pub spread_mm: [Option<f64>; 3],
+}
+
+/// The dimensions' column prefixes, in the order of [`StoredResult::spread_mm`].
+const DIMENSIONS: [&str; 3] = ["length", "width", "thickness"];
+
+fn int(v: impl Into<i64>) -> Value {
+    Value::Integer(v.into())
+}
+
+fn opt_int(v: Option<impl Into<i64>>) -> Value {
+    v.map_or(Value::Null, int)
+}
+
+fn opt_real(v: Option<f64>) -> Value {
+    v.map_or(Value::Null, Value::Real)
+}
+
+/// The columns and values of `result`'s row, committed at `committed_us` by boot `boot_id`.
+pub(super) fn columns(
+    result: &StoredResult,
+    boot_id: &str,
+    committed_us: i64,
+) -> Vec<(String, Value)> {
+    let p = &result.published;
+    let r = &p.report;
+    let mut out: Vec<(String, Value)> = vec![
+        ("boot_id".into(), Value::Text(boot_id.into())),
+        ("committed_us".into(), int(committed_us)),
+        ("seq".into(), int(p.seq)),
+        ("piece_no".into(), int(p.piece_no)),
+        ("piece_tag".into(), int(p.piece_tag)),
+        ("time_us".into(), int(r.timestamp_us as i64)),
+        ("frame_id".into(), int(r.frame_id)),
+        ("latency_ms".into(), int(r.latency_ms)),
+        ("pass".into(), int(r.pass)),
+        ("valid".into(), int(r.valid)),
+        ("verdict_bits".into(), int(verdict_word(r))),
+        ("overall_grade".into(), int(r.overall_grade)),
+        ("quality".into(), int(r.quality)),
+        ("quality_flags".into(), int(r.quality_flags)),
+        ("recipe_id".into(), int(r.recipe_id)),
+        (
+            "recipe_name".into(),
+            Value::Text(result.recipe.name.clone()),
+        ),
+        ("frames_used".into(), int(result.frames_used)),
+        (
+            "disposition".into(),
+            if result.buffered {
+                Value::Null
+            } else {
+                Value::Text(super::disposition::UNBUFFERED.into())
+            },
+        ),
+    ];
+    let verdicts = [&r.length, &r.width, &r.thickness];
+    let specs = [
+        &result.recipe.length,
+        &result.recipe.width,
+        &result.recipe.thickness,
+    ];
+    for (((name, d), spec), spread) in DIMENSIONS
+        .iter()
+        .zip(verdicts)
+        .zip(specs)
+        .zip(result.spread_mm)
+    {
+        let col = |suffix: &str| format!("{name}_{suffix}");
+        out.extend([
+            (col("um"), opt_int(d.value_um)),
+            (col("dev_um"), opt_int(d.deviation_um)),
+            (col("dev_cpct"), opt_int(d.deviation_cpct)),
+            (col("grade"), int(d.grade)),
+            (col("pass"), int(d.pass)),
+            (col("too_small"), int(d.too_small)),
+            (col("too_large"), int(d.too_large)),
+            (col("nominal_mm"), Value::Real(spec.nominal_mm)),
+            (col("required_grade"), int(spec.grade)),
+            (col("lower_mm"), opt_real(spec.lower_mm)),
+            (col("upper_mm"), opt_real(spec.upper_mm)),
+            (col("spread_mm"), opt_real(spread)),
+        ]);
+    }
+    out
+}
+
+/// The `INSERT` for `columns` (placeholders in the same order).
+pub(super) fn insert_sql(columns: &[(String, Value)]) -> String {
+    let names: Vec<&str> = columns.iter().map(|(n, _)| n.as_str()).collect();
+    let marks = vec!["?"; names.len()].join(", ");
+    format!(
+        "INSERT INTO results ({}) VALUES ({marks})",
+        names.join(", ")
+    )
+}
+
+fn dimension(row: &Row, name: &str) -> rusqlite::Result<DimensionVerdict> {
+    let col = |suffix: &str| format!("{name}_{suffix}");
+    Ok(DimensionVerdict {
+        value_um: row.get(col("um").as_str())?,
+        deviation_um: row.get(col("dev_um").as_str())?,
+        deviation_cpct: row.get(col("dev_cpct").as_str())?,
+        grade: row.get(col("grade").as_str())?,
+        pass: row.get(col("pass").as_str())?,
+        too_small: row.get(col("too_small").as_str())?,
+        too_large: row.get(col("too_large").as_str())?,
+    })
+}
+
+/// The result a row holds, as the PLC saw it (selected with `SELECT *`).
+pub(super) fn published(row: &Row) -> rusqlite::Result<Published> {
+    let timestamp: i64 = row.get("time_us")?;
+    Ok(Published {
+        seq: row.get("seq")?,
+        piece_no: row.get("piece_no")?,
+        piece_tag: row.get("piece_tag")?,
+        report: PieceReport {
+            pass: row.get("pass")?,
+            valid: row.get("valid")?,
+            length: dimension(row, "length")?,
+            width: dimension(row, "width")?,
+            thickness: dimension(row, "thickness")?,
+            overall_grade: row.get("overall_grade")?,
+            quality: row.get("quality")?,
+            quality_flags: row.get("quality_flags")?,
+            recipe_id: row.get("recipe_id")?,
+            timestamp_us: timestamp as u64,
+            frame_id: row.get("frame_id")?,
+            latency_ms: row.get("latency_ms")?,
+        },
+    })
+}
+
+fn spec(row: &Row, name: &str) -> rusqlite::Result<DimensionSpec> {
+    let col = |suffix: &str| format!("{name}_{suffix}");
+    Ok(DimensionSpec {
+        nominal_mm: row.get(col("nominal_mm").as_str())?,
+        grade: row.get(col("required_grade").as_str())?,
+        lower_mm: row.get(col("lower_mm").as_str())?,
+        upper_mm: row.get(col("upper_mm").as_str())?,
+    })
+}
+
+/// The whole stored result a row holds (selected with `SELECT *`).
+pub(super) fn stored(row: &Row) -> rusqlite::Result<StoredResult> {
+    let disposition: Option<String> = row.get("disposition")?;
+    let frames_used: Option<u32> = row.get("frames_used")?;
+    Ok(StoredResult {
+        published: published(row)?,
+        recipe: Recipe {
+            id: row.get("recipe_id")?,
+            name: row.get("recipe_name")?,
+            length: spec(row, "length")?,
+            width: spec(row, "width")?,
+            thickness: spec(row, "thickness")?,
+        },
+        buffered: disposition.as_deref() != Some(super::disposition::UNBUFFERED),
+        frames_used: frames_used.unwrap_or(0),
+        spread_mm: [
+            row.get("length_spread_mm")?,
+            row.get("width_spread_mm")?,
+            row.get("thickness_spread_mm")?,
+        ],
+    })
+}

@@ -1,0 +1,104 @@
+//! The store's schema and its forward migrations. The version lives in `PRAGMA user_version`;
+//! each step of [`MIGRATIONS`] takes the file from version `n` to `n + 1` inside one
+//! transaction, so a start interrupted mid-way leaves the previous version intact.
+
+use rusqlite::Connection;
+
+/// Version 1: results with the PLC's fields and the recipe, boots, the resume state.
+const V1: &str = "
+CREATE TABLE boots (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    boot_id TEXT NOT NULL UNIQUE,
+    started_us INTEGER NOT NULL,
+    started_at TEXT NOT NULL,
+    software_version TEXT NOT NULL
+);
+CREATE TABLE results (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    boot_id TEXT NOT NULL,
+    committed_us INTEGER NOT NULL,
+    seq INTEGER NOT NULL,
+    piece_no INTEGER NOT NULL,
+    piece_tag INTEGER NOT NULL,
+    time_us INTEGER NOT NULL,
+    frame_id INTEGER NOT NULL,
+    latency_ms INTEGER NOT NULL,
+    pass INTEGER NOT NULL,
+    valid INTEGER NOT NULL,
+    verdict_bits INTEGER NOT NULL,
+    overall_grade INTEGER NOT NULL,
+    quality INTEGER NOT NULL,
+    quality_flags INTEGER NOT NULL,
+    recipe_id INTEGER NOT NULL,
+    length_um INTEGER, length_dev_um INTEGER, length_dev_cpct INTEGER,
+    length_grade INTEGER NOT NULL, length_pass INTEGER NOT NULL,
+    length_too_small INTEGER NOT NULL, length_too_large INTEGER NOT NULL,
+    width_um INTEGER, width_dev_um INTEGER, width_dev_cpct INTEGER,
+    width_grade INTEGER NOT NULL, width_pass INTEGER NOT NULL,
+    width_too_small INTEGER NOT NULL, width_too_large INTEGER NOT NULL,
+    thickness_um INTEGER, thickness_dev_um INTEGER, thickness_dev_cpct INTEGER,
+    thickness_grade INTEGER NOT NULL, thickness_pass INTEGER NOT NULL,
+    thickness_too_small INTEGER NOT NULL, thickness_too_large INTEGER NOT NULL,
+    recipe_name TEXT NOT NULL,
+    length_nominal_mm REAL NOT NULL, length_required_grade INTEGER NOT NULL,
+    length_lower_mm REAL, length_upper_mm REAL,
+    width_nominal_mm REAL NOT NULL, width_required_grade INTEGER NOT NULL,
+    width_lower_mm REAL, width_upper_mm REAL,
+    thickness_nominal_mm REAL NOT NULL, thickness_required_grade INTEGER NOT NULL,
+    thickness_lower_mm REAL, thickness_upper_mm REAL,
+    acknowledged_us INTEGER,
+    disposition TEXT
+);
+CREATE INDEX results_waiting ON results (id) WHERE disposition IS NULL;
+CREATE TABLE resume (
+    id INTEGER PRIMARY KEY CHECK (id = 1),
+    last_seq INTEGER,
+    last_piece_no INTEGER NOT NULL,
+    last_ack_seq INTEGER NOT NULL,
+    measure_enabled INTEGER,
+    buffered INTEGER,
+    plc_recipe TEXT
+);
+INSERT INTO resume (id, last_seq, last_piece_no, last_ack_seq) VALUES (1, NULL, 0, 0);
+";
+
+/// Version 2: what the history needs (issue 14): frames used and the per-dimension spread,
+/// and indexes for queries by time, by recipe, for failed pieces and by boot.
+const V2: &str = "
+ALTER TABLE results ADD COLUMN frames_used INTEGER;
+ALTER TABLE results ADD COLUMN length_spread_mm REAL;
+ALTER TABLE results ADD COLUMN width_spread_mm REAL;
+ALTER TABLE results ADD COLUMN thickness_spread_mm REAL;
+CREATE INDEX results_time ON results (time_us);
+CREATE INDEX results_recipe_time ON results (recipe_id, time_us);
+CREATE INDEX results_failed_time ON results (time_us) WHERE pass = 0;
+CREATE INDEX results_boot ON results (boot_id);
+";
+
+/// Step `n` takes the schema from version `n` to `n + 1`.
+const MIGRATIONS: &[&str] = &[V1, V2];
+
+/// The schema version this build writes and reads.
+pub const CURRENT: u32 = MIGRATIONS.len() as u32;
+
+/// The schema version the file has (0: empty).
+pub fn version(conn: &Connection) -> rusqlite::Result<u32> {
+    conn.query_row("PRAGMA user_version", [], |row| row.get(0))
+}
+
+/// Migrates forward from the file's version to `target`, one transaction per step.
+pub fn migrate(conn: &mut Connection, target: u32) -> rusqlite::Result<()> {
+    let from = version(conn)?;
+    for (step, sql) in MIGRATIONS
+        .iter()
+        .enumerate()
+        .take(target as usize)
+        .skip(from as usize)
+    {
+        let tx = conn.transaction()?;
+        tx.execute_batch(sql)?;
+        tx.pragma_update(None, "user_version", step as u32 + 1)?;
+        tx.commit()?;
+    }
+    Ok(())
+}
