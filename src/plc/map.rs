@@ -938,6 +938,208 @@ mod tests {
         );
     }
 
+    /// What a store keeps from a map's journal: enough to build a [`MapRestore`].
+    #[derive(Default)]
+    struct Recorder {
+        rows: Vec<(Published, bool)>,
+        state: MapRestore,
+    }
+
+    impl Recorder {
+        fn publish(&mut self, m: &mut PlcMap, report: PieceReport) -> Published {
+            let p = m.prepare(report);
+            self.rows.push((p, true));
+            self.state.last_seq = Some(p.seq);
+            self.state.last_piece_no = p.piece_no;
+            self.state.newest = Some(p);
+            m.show(p);
+            self.take(m);
+            p
+        }
+
+        fn take(&mut self, m: &mut PlcMap) {
+            for event in m.take_events() {
+                let retire = |rows: &mut Vec<(Published, bool)>, seq: u16| {
+                    if let Some(row) = rows.iter_mut().rev().find(|(p, w)| *w && p.seq == seq) {
+                        row.1 = false;
+                    }
+                };
+                match event {
+                    MapEvent::Acknowledged { seq } => {
+                        retire(&mut self.rows, seq);
+                        self.state.last_ack_seq = seq;
+                    }
+                    MapEvent::Dropped { seq } => retire(&mut self.rows, seq),
+                    MapEvent::FifoCleared => self.rows.iter_mut().for_each(|r| r.1 = false),
+                    MapEvent::CountersCleared => self.state.last_piece_no = 0,
+                    MapEvent::Control(control) => self.state.control = Some(control),
+                }
+            }
+        }
+
+        fn restored(&self) -> MapRestore {
+            MapRestore {
+                waiting: self.rows.iter().filter(|r| r.1).map(|r| r.0).collect(),
+                ..self.state.clone()
+            }
+        }
+    }
+
+    /// IR 4–7 and 103–139: what a restart must not change.
+    fn plc_view(m: &PlcMap) -> Vec<u16> {
+        let ir = m.input_registers(0);
+        ir[4..8].iter().chain(&ir[103..140]).copied().collect()
+    }
+
+    fn journalled() -> PlcMap {
+        let mut m = map();
+        m.start_journal();
+        m
+    }
+
+    #[test]
+    fn prepare_changes_nothing_until_show() {
+        let mut m = journalled();
+        let before = m.input_registers(0);
+        let p = m.prepare(report(true, 150_100));
+        assert_eq!(m.prepare(report(true, 150_100)), p, "same numbers again");
+        assert_eq!(m.input_registers(0), before, "nothing visible yet");
+        let failed: Result<Published, &str> = m.publish_with(report(true, 1), |_| Err("disk"));
+        assert_eq!(failed, Err("disk"));
+        assert_eq!(
+            m.input_registers(0),
+            before,
+            "a failed commit shows nothing"
+        );
+        let shown = m.publish_with(report(true, 150_100), |_| Ok::<_, ()>(()));
+        assert_eq!(shown, Ok(p), "the failed commit used no number");
+        assert_eq!(m.input_registers(0)[104], p.seq);
+    }
+
+    #[test]
+    fn a_restored_map_shows_the_same_words_and_numbers_on() {
+        let mut m = journalled();
+        let mut store = Recorder::default();
+        for k in 0..5 {
+            store.publish(&mut m, report(k != 2, 150_000 + k));
+        }
+        // Depth 3: 1 and 2 were dropped; 3, the oldest kept, is acknowledged.
+        m.write_holding_registers(0, &[3], 0).expect("ack 3");
+        store.take(&mut m);
+        let before = plc_view(&m);
+        let mut again = map();
+        again.restore(store.restored());
+        assert_eq!(plc_view(&again), before);
+        assert_eq!(again.input_registers(0)[7], 3, "the ack echo");
+        assert_eq!(again.input_registers(0)[103], 2, "4 and 5 wait");
+        let next = again.prepare(report(true, 150_000));
+        assert_eq!((next.seq, next.piece_no), (6, 6));
+        // Beyond the FIFO depth only the newest come back, as the full FIFO had kept them.
+        let mut small = PlcMap::new(
+            MapSettings {
+                fifo_depth: 1,
+                ..settings()
+            },
+            None,
+            0,
+        );
+        small.restore(store.restored());
+        assert_eq!(small.input_registers(0)[104], 5);
+    }
+
+    #[test]
+    fn acknowledges_and_plc_writes_are_journalled() {
+        let mut m = journalled();
+        let mut store = Recorder::default();
+        store.publish(&mut m, report(true, 150_000));
+        store.publish(&mut m, report(true, 150_000));
+        m.write_holding_registers(0, &[2], 0).expect("stale ack");
+        assert_eq!(m.take_events(), vec![], "a stale ack changes nothing");
+        m.write_holding_registers(0, &[1], 0).expect("ack");
+        m.write_holding_registers(0, &[1], 0).expect("repeated ack");
+        assert_eq!(m.take_events(), vec![MapEvent::Acknowledged { seq: 1 }]);
+        m.write_holding_registers(1, &[5], 0).expect("heartbeat");
+        assert_eq!(m.take_events(), vec![], "heartbeats are not recorded");
+        m.write_holding_registers(2, &[0b10], 0)
+            .expect("latest mode");
+        m.write_holding_registers(3, &[1, 1], 0)
+            .expect("clear counters");
+        let control = ControlState {
+            measure_enabled: true,
+            buffered: false,
+            plc_recipe: None,
+        };
+        assert_eq!(
+            m.take_events(),
+            vec![
+                MapEvent::FifoCleared,
+                MapEvent::Control(control),
+                MapEvent::CountersCleared
+            ]
+        );
+        let mut block = [7u16, 0, 40_000, 0, 10_000, 0, 5_000, 1, 1, 3, 1];
+        block[1] = (160_000u32 >> 16) as u16;
+        block[2] = 160_000u32 as u16;
+        m.write_holding_registers(10, &block, 0).expect("recipe");
+        let events = m.take_events();
+        let [MapEvent::Control(control)] = events.as_slice() else {
+            panic!("one control event: {events:?}");
+        };
+        assert_eq!(control.plc_recipe.as_ref().map(|r| r.id), Some(7));
+        for k in 0..4 {
+            m.write_holding_registers(2, &[0b11], 0).expect("buffered");
+            store.publish(&mut m, report(true, 150_000 + k));
+        }
+        assert_eq!(m.take_events(), vec![]);
+        store.publish(&mut m, report(true, 150_000));
+        assert!(m.results.fifo.len() == 3, "depth 3: the oldest went");
+    }
+
+    #[test]
+    fn a_map_without_a_journal_keeps_no_events() {
+        let mut m = map();
+        m.publish(report(true, 150_000));
+        m.write_holding_registers(0, &[1], 0).expect("ack");
+        assert_eq!(m.take_events(), vec![]);
+        assert!(m.journal.is_none());
+    }
+
+    #[test]
+    fn a_restored_plc_recipe_yields_to_the_configuration_s_own_id() {
+        let mut plc_recipe = Recipe::nominal(160.0, 40.0, 10.0);
+        plc_recipe.id = 7;
+        let state = |recipe: &Recipe| MapRestore {
+            control: Some(ControlState {
+                measure_enabled: false,
+                buffered: false,
+                plc_recipe: Some(recipe.clone()),
+            }),
+            ..MapRestore::default()
+        };
+        let mut m = map();
+        m.restore(state(&plc_recipe));
+        assert_eq!(m.active_recipe().map(|r| r.id), Some(7));
+        assert!(!m.measure_enabled() && !m.buffered());
+        assert_eq!(m.control_state().plc_recipe, Some(plc_recipe.clone()));
+        // The configuration has recipe 1; a saved recipe 1 gives way to it.
+        plc_recipe.id = 1;
+        let mut m = map();
+        m.restore(state(&plc_recipe));
+        assert_eq!(m.active_recipe().map(|r| r.length.nominal_mm), Some(150.0));
+        // Read-only holding registers: the configuration's recipe.
+        plc_recipe.id = 7;
+        let mut ro = PlcMap::new(
+            MapSettings {
+                holding_read_only: true,
+                ..settings()
+            },
+            Some(Recipe::nominal(150.0, 37.0, 26.0)),
+            0,
+        );
+        ro.restore(state(&plc_recipe));
+        assert_eq!(ro.active_recipe().map(|r| r.id), Some(1));
+    }
+
     #[test]
     fn cdab_word_order() {
         let mut m = PlcMap::new(

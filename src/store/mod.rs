@@ -352,12 +352,11 @@ impl ResultStore {
             let mut stmt = self
                 .conn
                 .prepare("SELECT * FROM results WHERE id > ?1 ORDER BY id LIMIT ?2")?;
-            let found = stmt
-                .query_map(params![after, limit.min(i64::MAX as usize) as i64], |row| {
-                    rows::stored(row)
-                })?
-                .collect();
-            found
+            stmt.query_map(
+                params![after, limit.min(i64::MAX as usize) as i64],
+                rows::stored,
+            )?
+            .collect()
         };
         read().map_err(|e| self.sqlite(e))
     }
@@ -374,14 +373,14 @@ impl ResultStore {
                                 ORDER BY id DESC LIMIT ?1) ORDER BY id",
             )?;
             let waiting = stmt
-                .query_map([fifo_depth.max(1) as i64], |row| rows::published(row))?
+                .query_map([fifo_depth.max(1) as i64], rows::published)?
                 .collect::<rusqlite::Result<Vec<Published>>>()?;
             let newest = self
                 .conn
                 .query_row(
                     "SELECT * FROM results ORDER BY id DESC LIMIT 1",
                     [],
-                    |row| rows::published(row),
+                    rows::published,
                 )
                 .optional()?;
             let resume = self.conn.query_row(

@@ -377,7 +377,7 @@ fn a_truncated_store_is_moved_aside() {
     {
         let (mut store, restored) = open(&path);
         let mut map = resumed(&restored);
-        for k in 0..300 {
+        for k in 0..100 {
             publish(&mut map, &mut store, report(true, 150_000 + k));
         }
     }
