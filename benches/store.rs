@@ -24,7 +24,7 @@ fn result(seq: u16) -> StoredResult {
                 ..PieceReport::default()
             },
         },
-        recipe: Recipe::nominal(150.0, 37.0, 26.0),
+        recipe: Some(Recipe::nominal(150.0, 37.0, 26.0)),
         buffered: true,
         frames_used: 8,
         spread_mm: [Some(0.1); 3],

@@ -14,8 +14,9 @@ use crate::verdict::{DimensionSpec, DimensionVerdict, Recipe};
 pub struct StoredResult {
     /// What the PLC is shown: sequence, piece number, tag and the report.
     pub published: Published,
-    /// The recipe it was judged against, in full.
-    pub recipe: Recipe,
+    /// The recipe it was judged against, in full (`None`: there was none, the verdict is
+    /// invalid). Its id is the report's `recipe_id`.
+    pub recipe: Option<Recipe>,
     /// The map was in buffered mode when it was numbered: the result waits for an
     /// acknowledge (in latest mode it never does).
     pub buffered: bool,
@@ -66,7 +67,10 @@ pub(super) fn columns(
         ("recipe_id".into(), int(r.recipe_id)),
         (
             "recipe_name".into(),
-            Value::Text(result.recipe.name.clone()),
+            result
+                .recipe
+                .as_ref()
+                .map_or(Value::Null, |r| Value::Text(r.name.clone())),
         ),
         ("frames_used".into(), int(result.frames_used)),
         (
@@ -79,11 +83,10 @@ pub(super) fn columns(
         ),
     ];
     let verdicts = [&r.length, &r.width, &r.thickness];
-    let specs = [
-        &result.recipe.length,
-        &result.recipe.width,
-        &result.recipe.thickness,
-    ];
+    let specs = match &result.recipe {
+        Some(r) => [Some(&r.length), Some(&r.width), Some(&r.thickness)],
+        None => [None; 3],
+    };
     for (((name, d), spec), spread) in DIMENSIONS
         .iter()
         .zip(verdicts)
@@ -99,10 +102,10 @@ pub(super) fn columns(
             (col("pass"), int(d.pass)),
             (col("too_small"), int(d.too_small)),
             (col("too_large"), int(d.too_large)),
-            (col("nominal_mm"), Value::Real(spec.nominal_mm)),
-            (col("required_grade"), int(spec.grade)),
-            (col("lower_mm"), opt_real(spec.lower_mm)),
-            (col("upper_mm"), opt_real(spec.upper_mm)),
+            (col("nominal_mm"), opt_real(spec.map(|s| s.nominal_mm))),
+            (col("required_grade"), opt_int(spec.map(|s| s.grade))),
+            (col("lower_mm"), opt_real(spec.and_then(|s| s.lower_mm))),
+            (col("upper_mm"), opt_real(spec.and_then(|s| s.upper_mm))),
             (col("spread_mm"), opt_real(spread)),
         ]);
     }
@@ -156,14 +159,40 @@ pub(super) fn published(row: &Row) -> rusqlite::Result<Published> {
     })
 }
 
-fn spec(row: &Row, name: &str) -> rusqlite::Result<DimensionSpec> {
+/// One dimension's requirement; `None` when the row has no recipe.
+fn spec(row: &Row, name: &str) -> rusqlite::Result<Option<DimensionSpec>> {
     let col = |suffix: &str| format!("{name}_{suffix}");
-    Ok(DimensionSpec {
-        nominal_mm: row.get(col("nominal_mm").as_str())?,
-        grade: row.get(col("required_grade").as_str())?,
+    let nominal: Option<f64> = row.get(col("nominal_mm").as_str())?;
+    let grade: Option<u8> = row.get(col("required_grade").as_str())?;
+    let Some((nominal_mm, grade)) = nominal.zip(grade) else {
+        return Ok(None);
+    };
+    Ok(Some(DimensionSpec {
+        nominal_mm,
+        grade,
         lower_mm: row.get(col("lower_mm").as_str())?,
         upper_mm: row.get(col("upper_mm").as_str())?,
-    })
+    }))
+}
+
+/// The recipe a row holds, if it has one.
+fn recipe(row: &Row) -> rusqlite::Result<Option<Recipe>> {
+    let name: Option<String> = row.get("recipe_name")?;
+    let specs = (
+        spec(row, "length")?,
+        spec(row, "width")?,
+        spec(row, "thickness")?,
+    );
+    let (Some(name), (Some(length), Some(width), Some(thickness))) = (name, specs) else {
+        return Ok(None);
+    };
+    Ok(Some(Recipe {
+        id: row.get("recipe_id")?,
+        name,
+        length,
+        width,
+        thickness,
+    }))
 }
 
 /// The whole stored result a row holds (selected with `SELECT *`).
@@ -172,13 +201,7 @@ pub(super) fn stored(row: &Row) -> rusqlite::Result<StoredResult> {
     let frames_used: Option<u32> = row.get("frames_used")?;
     Ok(StoredResult {
         published: published(row)?,
-        recipe: Recipe {
-            id: row.get("recipe_id")?,
-            name: row.get("recipe_name")?,
-            length: spec(row, "length")?,
-            width: spec(row, "width")?,
-            thickness: spec(row, "thickness")?,
-        },
+        recipe: recipe(row)?,
         buffered: disposition.as_deref() != Some(super::disposition::UNBUFFERED),
         frames_used: frames_used.unwrap_or(0),
         spread_mm: [

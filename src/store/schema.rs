@@ -4,7 +4,8 @@
 
 use rusqlite::Connection;
 
-/// Version 1: results with the PLC's fields and the recipe, boots, the resume state.
+/// Version 1: results with the PLC's fields and the recipe (NULL when the piece was judged
+/// against none), boots, the resume state.
 const V1: &str = "
 CREATE TABLE boots (
     id INTEGER PRIMARY KEY AUTOINCREMENT,
@@ -39,12 +40,12 @@ CREATE TABLE results (
     thickness_um INTEGER, thickness_dev_um INTEGER, thickness_dev_cpct INTEGER,
     thickness_grade INTEGER NOT NULL, thickness_pass INTEGER NOT NULL,
     thickness_too_small INTEGER NOT NULL, thickness_too_large INTEGER NOT NULL,
-    recipe_name TEXT NOT NULL,
-    length_nominal_mm REAL NOT NULL, length_required_grade INTEGER NOT NULL,
+    recipe_name TEXT,
+    length_nominal_mm REAL, length_required_grade INTEGER,
     length_lower_mm REAL, length_upper_mm REAL,
-    width_nominal_mm REAL NOT NULL, width_required_grade INTEGER NOT NULL,
+    width_nominal_mm REAL, width_required_grade INTEGER,
     width_lower_mm REAL, width_upper_mm REAL,
-    thickness_nominal_mm REAL NOT NULL, thickness_required_grade INTEGER NOT NULL,
+    thickness_nominal_mm REAL, thickness_required_grade INTEGER,
     thickness_lower_mm REAL, thickness_upper_mm REAL,
     acknowledged_us INTEGER,
     disposition TEXT

@@ -59,7 +59,7 @@ fn recipe() -> Recipe {
 fn stored(published: Published, buffered: bool) -> StoredResult {
     StoredResult {
         published,
-        recipe: recipe(),
+        recipe: Some(recipe()),
         buffered,
         frames_used: 9,
         spread_mm: [Some(0.125), None, Some(0.03)],
@@ -133,8 +133,19 @@ fn a_result_round_trips_with_every_field() {
         true,
     );
     let id = store.commit_result(&result).expect("commit");
-    assert_eq!(store.results_after(0, 10).expect("read"), vec![result]);
-    assert_eq!(store.results_after(id, 10).expect("read"), vec![]);
+    let without_recipe = StoredResult {
+        recipe: None,
+        buffered: false,
+        spread_mm: [None; 3],
+        ..result.clone()
+    };
+    let last = store.commit_result(&without_recipe).expect("commit");
+    assert_eq!(
+        store.results_after(0, 10).expect("read"),
+        vec![result, without_recipe]
+    );
+    assert_eq!(store.results_after(id, 10).expect("read").len(), 1);
+    assert_eq!(store.results_after(last, 10).expect("read"), vec![]);
     let boot: String = store
         .conn
         .query_row("SELECT boot_id FROM results", [], |r| r.get(0))
