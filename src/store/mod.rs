@@ -21,7 +21,7 @@ use rusqlite::{Connection, ErrorCode, OptionalExtension, params};
 
 use crate::plc::map::{ControlState, MapEvent, MapRestore, Published};
 
-pub use rows::StoredResult;
+pub use rows::{StoredResult, spread_mm};
 pub use schema::CURRENT as SCHEMA_VERSION;
 
 /// Values of the `disposition` column: why a result no longer waits (NULL: it still does).

@@ -6,7 +6,9 @@
 use rusqlite::Row;
 use rusqlite::types::Value;
 
+use crate::inspect::PieceResult;
 use crate::plc::encode::{PieceReport, Published, verdict_word};
+use crate::track::Sample;
 use crate::verdict::{DimensionSpec, DimensionVerdict, Recipe};
 
 /// One result to make durable.
@@ -24,6 +26,37 @@ pub struct StoredResult {
     pub frames_used: u32,
     /// Spread (max − min, mm) of each dimension across those frames: length, width, thickness.
     pub spread_mm: [Option<f64>; 3],
+}
+
+impl StoredResult {
+    /// The row for a piece the worker published: the recipe it was judged against, the frames
+    /// its verdict was fused from and their spread; `buffered` is the map's mode when
+    /// `published` was prepared.
+    pub fn of(published: Published, result: &PieceResult, buffered: bool) -> Self {
+        Self {
+            published,
+            recipe: result.piece.context.clone(),
+            buffered,
+            frames_used: result.piece.samples.len().min(u32::MAX as usize) as u32,
+            spread_mm: spread_mm(&result.piece.samples),
+        }
+    }
+}
+
+/// Max − min of length, width and thickness across `samples` (`None` without any).
+pub fn spread_mm(samples: &[Sample]) -> [Option<f64>; 3] {
+    let of = |value: fn(&Sample) -> f64| {
+        let values = samples.iter().map(value);
+        let (low, high) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+            (lo.min(v), hi.max(v))
+        });
+        (!samples.is_empty()).then_some(high - low)
+    };
+    [
+        of(|s| s.length_mm),
+        of(|s| s.width_mm),
+        of(|s| s.thickness_mm),
+    ]
 }
 
 /// The dimensions' column prefixes, in the order of [`StoredResult::spread_mm`].

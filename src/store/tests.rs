@@ -493,3 +493,23 @@ fn pruning_by_age_takes_rows_older_than_the_limit() {
         .collect();
     assert_eq!(left, [3]);
 }
+
+#[test]
+fn the_spread_is_max_minus_min_per_dimension() {
+    let sample = |length_mm, width_mm, thickness_mm| crate::track::Sample {
+        frame_id: 0,
+        timestamp_us: 0,
+        length_mm,
+        width_mm,
+        thickness_mm,
+        quality: 0,
+        flags: 0,
+    };
+    let samples = [
+        sample(150.25, 37.0, 26.0),
+        sample(150.0, 37.5, 26.0),
+        sample(150.5, 37.25, 26.0),
+    ];
+    assert_eq!(spread_mm(&samples), [Some(0.5), Some(0.5), Some(0.0)]);
+    assert_eq!(spread_mm(&[]), [None; 3]);
+}
