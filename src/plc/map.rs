@@ -3,9 +3,14 @@
 //! clock: every call that depends on time is given the time in milliseconds. One lock around it
 //! makes every Modbus request one consistent snapshot; reads encode straight from this state
 //! (through [`super::encode`]) without copying the FIFO or the recipes.
+//!
+//! Persistence stays outside: a result is numbered by [`PlcMap::prepare`], made durable by the
+//! caller, and only then shown by [`PlcMap::show`]; what the PLC changes (acknowledges, control
+//! writes, applied recipes, cleared counters) is journalled as [`MapEvent`]s for the caller to
+//! record ([`PlcMap::take_events`]); [`PlcMap::restore`] puts a recorded state back.
 
 use super::encode::{InputWords, StatusInputs, encode_active_recipe, encode_shown, status_word};
-use super::handshake::ResultQueue;
+use super::handshake::{ResultQueue, seq_after};
 use super::registers::{
     command, command_result, control, device_state, hr, ir, quantity, recipe_status,
 };
@@ -24,6 +29,56 @@ pub enum Exception {
     IllegalAddress,
     /// 03: quantity out of range or a value out of range for that register.
     IllegalValue,
+}
+
+/// What the PLC set that must outlive a restart: HR 2 and the recipe it applied.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControlState {
+    /// HR 2 b1.
+    pub measure_enabled: bool,
+    /// HR 2 b0.
+    pub buffered: bool,
+    /// The recipe in force when the PLC wrote it over Modbus (HR 10–20); `None` when the
+    /// configuration's recipe is in force.
+    pub plc_recipe: Option<Recipe>,
+}
+
+/// A change the caller records (in order) so that a restart resumes where the PLC left off.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MapEvent {
+    /// The PLC acknowledged this result; it left the FIFO.
+    Acknowledged {
+        /// Its `result_seq`.
+        seq: u16,
+    },
+    /// The FIFO was full: this unacknowledged result was dropped to make room.
+    Dropped {
+        /// Its `result_seq`.
+        seq: u16,
+    },
+    /// The handshake mode changed: every unacknowledged result left the FIFO unread.
+    FifoCleared,
+    /// The PLC cleared the counters (command 1): `piece_no` counts from 1 again.
+    CountersCleared,
+    /// The control state changed (HR 2 written, or a recipe written over Modbus applied).
+    Control(ControlState),
+}
+
+/// A recorded state to resume from (what a store gives back on start).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MapRestore {
+    /// Results not yet acknowledged, dropped or cleared, oldest first.
+    pub waiting: Vec<Published>,
+    /// The last result made durable (shown when the FIFO is empty, and in latest mode).
+    pub newest: Option<Published>,
+    /// The last `result_seq` used; `None` when none ever was.
+    pub last_seq: Option<u16>,
+    /// The last `piece_no` used (0 after a clear of the counters).
+    pub last_piece_no: u32,
+    /// The last `result_seq` the PLC acknowledged (IR 7 echoes it until the PLC writes HR 0).
+    pub last_ack_seq: u16,
+    /// The PLC's control state; `None` when it never wrote one (the configuration's holds).
+    pub control: Option<ControlState>,
 }
 
 /// Static settings of the map.
@@ -78,6 +133,8 @@ pub struct PlcMap {
     busy: bool,
     /// The recipe verdicts are judged against now.
     active: Option<Recipe>,
+    /// The active recipe was written over Modbus (not the configuration's).
+    active_from_plc: bool,
     /// A recipe written over Modbus, to apply at the next piece boundary.
     pending: Option<Recipe>,
     /// `recipe_status`.
@@ -96,18 +153,16 @@ pub struct PlcMap {
     started_at: u64,
     /// Last time seen, ms.
     now: u64,
+    /// Changes not yet taken by the caller; `None` until a store is attached by
+    /// [`PlcMap::restore`] or [`PlcMap::start_journal`], so a map without one does not grow.
+    journal: Option<Vec<MapEvent>>,
 }
 
 impl PlcMap {
     /// A fresh map at time `now_ms` with the configured recipe (None: no valid recipe).
     pub fn new(settings: MapSettings, recipe: Option<Recipe>, now_ms: u64) -> Self {
         let mut holding = [0u16; hr::COUNT];
-        holding[hr::CONTROL] = control::MEASURE_ENABLE
-            | if settings.buffered {
-                control::BUFFERED_MODE
-            } else {
-                0
-            };
+        holding[hr::CONTROL] = control_word(true, settings.buffered);
         Self {
             settings,
             holding,
@@ -128,6 +183,7 @@ impl PlcMap {
             camera_fps_x10: 0,
             busy: false,
             active: recipe,
+            active_from_plc: false,
             pending: None,
             recipe_status: recipe_status::APPLIED,
             recipe_ack: 0,
@@ -137,6 +193,7 @@ impl PlcMap {
             drift_frame: None,
             started_at: now_ms,
             now: now_ms,
+            journal: None,
         }
     }
 
@@ -215,10 +272,12 @@ impl PlcMap {
     pub fn piece_boundary(&mut self, piece_starts: bool) -> Option<Recipe> {
         if let Some(recipe) = self.pending.take() {
             self.active = Some(recipe);
+            self.active_from_plc = true;
             self.recipe_status = recipe_status::APPLIED;
             if self.error == error_code::RECIPE_INVALID {
                 self.error = error_code::NONE;
             }
+            self.journal_control();
         }
         self.busy = piece_starts;
         self.active.clone()
@@ -230,23 +289,133 @@ impl PlcMap {
     }
 
     /// Publishes a piece's result: a new `result_seq` and `piece_no`, into the FIFO (buffered)
-    /// or as the newest (latest). Returns what was published.
+    /// or as the newest (latest). Returns what was published. Without a store this is the
+    /// whole job; with one, use [`Self::prepare`], commit, then [`Self::show`].
     pub fn publish(&mut self, report: PieceReport) -> Published {
-        let (published, dropped) = self.results.publish(
-            report,
-            self.next_piece_tag(),
-            self.buffered(),
-            self.settings.fifo_depth,
-        );
+        let published = self.prepare(report);
+        self.show(published);
+        published
+    }
+
+    /// Numbers `report` as the next result (`result_seq`, `piece_no`, the PLC's tag latched
+    /// now) without making it visible or changing anything, so that the caller can make it
+    /// durable first; a failed commit leaves the map as it was and the numbers unused. There
+    /// is one publisher (the worker): two prepares before a show would get the same numbers.
+    pub fn prepare(&self, report: PieceReport) -> Published {
+        self.results.prepare(report, self.next_piece_tag())
+    }
+
+    /// Makes a prepared result visible to the PLC, in the mode in force now, and continues the
+    /// numbering after it. A clear of the counters that landed between prepare and show takes
+    /// effect from the next piece (this one keeps the `piece_no` it was committed with).
+    pub fn show(&mut self, published: Published) {
+        let dropped = self
+            .results
+            .show(published, self.buffered(), self.settings.fifo_depth);
         self.pieces_total = self.pieces_total.wrapping_add(1);
-        if !report.pass {
+        if !published.report.pass {
             self.pieces_failed = self.pieces_failed.wrapping_add(1);
         }
-        if dropped {
+        if let Some(dropped) = dropped {
             self.overflow = true;
             self.results_dropped = self.results_dropped.wrapping_add(1);
+            self.journal(MapEvent::Dropped { seq: dropped.seq });
         }
-        published
+    }
+
+    /// [`Self::prepare`], `commit`, [`Self::show`] under one borrow (so under the caller's one
+    /// lock): nothing becomes visible, and no number is used, unless `commit` succeeds.
+    pub fn publish_with<E>(
+        &mut self,
+        report: PieceReport,
+        commit: impl FnOnce(&Published) -> Result<(), E>,
+    ) -> Result<Published, E> {
+        let published = self.prepare(report);
+        commit(&published)?;
+        self.show(published);
+        Ok(published)
+    }
+
+    /// Starts journalling [`MapEvent`]s for [`Self::take_events`] ([`Self::restore`] does it
+    /// too). Without it no event is kept, so a map with no store attached never grows.
+    pub fn start_journal(&mut self) {
+        self.journal.get_or_insert_with(Vec::new);
+    }
+
+    /// The events since the last call, in the order they happened. Call it after every write
+    /// of holding registers (to record an acknowledge before answering the PLC) and after
+    /// [`Self::show`] and [`Self::piece_boundary`].
+    pub fn take_events(&mut self) -> Vec<MapEvent> {
+        self.journal
+            .as_mut()
+            .map(std::mem::take)
+            .unwrap_or_default()
+    }
+
+    fn journal(&mut self, event: MapEvent) {
+        if let Some(journal) = &mut self.journal {
+            journal.push(event);
+        }
+    }
+
+    fn journal_control(&mut self) {
+        if self.journal.is_some() {
+            let state = self.control_state();
+            self.journal(MapEvent::Control(state));
+        }
+    }
+
+    /// The control state to record: HR 2 and a recipe the PLC applied.
+    pub fn control_state(&self) -> ControlState {
+        ControlState {
+            measure_enabled: self.measure_enabled(),
+            buffered: self.buffered(),
+            plc_recipe: self.active.clone().filter(|_| self.active_from_plc),
+        }
+    }
+
+    /// Resumes from a recorded state, on a map fresh from [`Self::new`] with the configuration's
+    /// recipe, and starts the journal. The control state replaces the power-on mode; a recipe
+    /// the PLC had applied comes back as it was written, unless the configuration has a recipe
+    /// with its id (then the configuration's, which may have been edited) or holding registers
+    /// are read-only now. Numbering continues after `last_seq` and `last_piece_no`; in buffered
+    /// mode the newest `fifo_depth` waiting results are back in the FIFO in order, so the
+    /// block shows what it showed before the restart.
+    pub fn restore(&mut self, state: MapRestore) {
+        self.start_journal();
+        if let Some(control) = &state.control {
+            self.holding[hr::CONTROL] = control_word(control.measure_enabled, control.buffered);
+            self.restore_recipe(control.plc_recipe.as_ref());
+        }
+        if let Some(seq) = state.last_seq {
+            self.results.next_seq = seq_after(seq);
+        }
+        self.results.piece_no = state.last_piece_no;
+        self.results.last = state.newest;
+        self.holding[hr::RESULT_ACK_SEQ] = state.last_ack_seq;
+        self.results.fifo.clear();
+        if self.buffered() {
+            let skip = state
+                .waiting
+                .len()
+                .saturating_sub(self.settings.fifo_depth.max(1));
+            self.results
+                .fifo
+                .extend(state.waiting.into_iter().skip(skip));
+        }
+    }
+
+    fn restore_recipe(&mut self, plc_recipe: Option<&Recipe>) {
+        let Some(recipe) = plc_recipe else { return };
+        let in_config = self.active.as_ref().is_some_and(|r| r.id == recipe.id);
+        if in_config || self.settings.holding_read_only || recipe.validate().is_err() {
+            return;
+        }
+        self.active = Some(recipe.clone());
+        self.active_from_plc = true;
+        if self.error == error_code::RECIPE_INVALID {
+            self.error = error_code::NONE;
+        }
     }
 
     /// The result the block shows now.
@@ -394,24 +563,30 @@ impl PlcMap {
         let before = self.holding;
         self.holding[written.clone()].copy_from_slice(values);
         let changed = |a: usize| written.contains(&a) && self.holding[a] != before[a];
-        let (ack, heartbeat, command_due, recipe_due) = (
+        let (ack, heartbeat, command_due, recipe_due, control_changed) = (
             written.contains(&hr::RESULT_ACK_SEQ),
             changed(hr::PLC_HEARTBEAT),
             changed(hr::COMMAND_SEQ),
             changed(hr::RECIPE_APPLY_SEQ),
+            changed(hr::CONTROL),
         );
         let mode_changed = written.contains(&hr::CONTROL)
             && (self.holding[hr::CONTROL] ^ before[hr::CONTROL]) & control::BUFFERED_MODE != 0;
         if ack {
-            let buffered = self.buffered();
-            self.results
-                .acknowledge(self.holding[hr::RESULT_ACK_SEQ], buffered);
+            let (seq, buffered) = (self.holding[hr::RESULT_ACK_SEQ], self.buffered());
+            if self.results.acknowledge(seq, buffered) {
+                self.journal(MapEvent::Acknowledged { seq });
+            }
         }
         if heartbeat {
             self.plc_heartbeat_at = self.now;
         }
         if mode_changed {
             self.results.mode_changed();
+            self.journal(MapEvent::FifoCleared);
+        }
+        if control_changed {
+            self.journal_control();
         }
         if command_due {
             self.run_command(self.holding[hr::COMMAND]);
@@ -453,6 +628,7 @@ impl PlcMap {
             command::NONE => command_result::OK,
             command::CLEAR_COUNTERS => {
                 self.results.piece_no = 0;
+                self.journal(MapEvent::CountersCleared);
                 self.pieces_total = 0;
                 self.pieces_failed = 0;
                 self.results_dropped = 0;
@@ -498,6 +674,12 @@ impl PlcMap {
             self.recipe_status = recipe_status::REJECTED;
         }
     }
+}
+
+/// HR 2 with these bits.
+fn control_word(measure_enabled: bool, buffered: bool) -> u16 {
+    let bit = |on: bool, bit: u16| if on { bit } else { 0 };
+    bit(measure_enabled, control::MEASURE_ENABLE) | bit(buffered, control::BUFFERED_MODE)
 }
 
 fn check_quantity(count: u16, max: u16) -> Result<(), Exception> {
@@ -754,6 +936,208 @@ mod tests {
             0,
             "no recipe: fault"
         );
+    }
+
+    /// What a store keeps from a map's journal: enough to build a [`MapRestore`].
+    #[derive(Default)]
+    struct Recorder {
+        rows: Vec<(Published, bool)>,
+        state: MapRestore,
+    }
+
+    impl Recorder {
+        fn publish(&mut self, m: &mut PlcMap, report: PieceReport) -> Published {
+            let p = m.prepare(report);
+            self.rows.push((p, true));
+            self.state.last_seq = Some(p.seq);
+            self.state.last_piece_no = p.piece_no;
+            self.state.newest = Some(p);
+            m.show(p);
+            self.take(m);
+            p
+        }
+
+        fn take(&mut self, m: &mut PlcMap) {
+            for event in m.take_events() {
+                let retire = |rows: &mut Vec<(Published, bool)>, seq: u16| {
+                    if let Some(row) = rows.iter_mut().rev().find(|(p, w)| *w && p.seq == seq) {
+                        row.1 = false;
+                    }
+                };
+                match event {
+                    MapEvent::Acknowledged { seq } => {
+                        retire(&mut self.rows, seq);
+                        self.state.last_ack_seq = seq;
+                    }
+                    MapEvent::Dropped { seq } => retire(&mut self.rows, seq),
+                    MapEvent::FifoCleared => self.rows.iter_mut().for_each(|r| r.1 = false),
+                    MapEvent::CountersCleared => self.state.last_piece_no = 0,
+                    MapEvent::Control(control) => self.state.control = Some(control),
+                }
+            }
+        }
+
+        fn restored(&self) -> MapRestore {
+            MapRestore {
+                waiting: self.rows.iter().filter(|r| r.1).map(|r| r.0).collect(),
+                ..self.state.clone()
+            }
+        }
+    }
+
+    /// IR 4–7 and 103–139: what a restart must not change.
+    fn plc_view(m: &PlcMap) -> Vec<u16> {
+        let ir = m.input_registers(0);
+        ir[4..8].iter().chain(&ir[103..140]).copied().collect()
+    }
+
+    fn journalled() -> PlcMap {
+        let mut m = map();
+        m.start_journal();
+        m
+    }
+
+    #[test]
+    fn prepare_changes_nothing_until_show() {
+        let mut m = journalled();
+        let before = m.input_registers(0);
+        let p = m.prepare(report(true, 150_100));
+        assert_eq!(m.prepare(report(true, 150_100)), p, "same numbers again");
+        assert_eq!(m.input_registers(0), before, "nothing visible yet");
+        let failed: Result<Published, &str> = m.publish_with(report(true, 1), |_| Err("disk"));
+        assert_eq!(failed, Err("disk"));
+        assert_eq!(
+            m.input_registers(0),
+            before,
+            "a failed commit shows nothing"
+        );
+        let shown = m.publish_with(report(true, 150_100), |_| Ok::<_, ()>(()));
+        assert_eq!(shown, Ok(p), "the failed commit used no number");
+        assert_eq!(m.input_registers(0)[104], p.seq);
+    }
+
+    #[test]
+    fn a_restored_map_shows_the_same_words_and_numbers_on() {
+        let mut m = journalled();
+        let mut store = Recorder::default();
+        for k in 0..5 {
+            store.publish(&mut m, report(k != 2, 150_000 + k));
+        }
+        // Depth 3: 1 and 2 were dropped; 3, the oldest kept, is acknowledged.
+        m.write_holding_registers(0, &[3], 0).expect("ack 3");
+        store.take(&mut m);
+        let before = plc_view(&m);
+        let mut again = map();
+        again.restore(store.restored());
+        assert_eq!(plc_view(&again), before);
+        assert_eq!(again.input_registers(0)[7], 3, "the ack echo");
+        assert_eq!(again.input_registers(0)[103], 2, "4 and 5 wait");
+        let next = again.prepare(report(true, 150_000));
+        assert_eq!((next.seq, next.piece_no), (6, 6));
+        // Beyond the FIFO depth only the newest come back, as the full FIFO had kept them.
+        let mut small = PlcMap::new(
+            MapSettings {
+                fifo_depth: 1,
+                ..settings()
+            },
+            None,
+            0,
+        );
+        small.restore(store.restored());
+        assert_eq!(small.input_registers(0)[104], 5);
+    }
+
+    #[test]
+    fn acknowledges_and_plc_writes_are_journalled() {
+        let mut m = journalled();
+        let mut store = Recorder::default();
+        store.publish(&mut m, report(true, 150_000));
+        store.publish(&mut m, report(true, 150_000));
+        m.write_holding_registers(0, &[2], 0).expect("stale ack");
+        assert_eq!(m.take_events(), vec![], "a stale ack changes nothing");
+        m.write_holding_registers(0, &[1], 0).expect("ack");
+        m.write_holding_registers(0, &[1], 0).expect("repeated ack");
+        assert_eq!(m.take_events(), vec![MapEvent::Acknowledged { seq: 1 }]);
+        m.write_holding_registers(1, &[5], 0).expect("heartbeat");
+        assert_eq!(m.take_events(), vec![], "heartbeats are not recorded");
+        m.write_holding_registers(2, &[0b10], 0)
+            .expect("latest mode");
+        m.write_holding_registers(3, &[1, 1], 0)
+            .expect("clear counters");
+        let control = ControlState {
+            measure_enabled: true,
+            buffered: false,
+            plc_recipe: None,
+        };
+        assert_eq!(
+            m.take_events(),
+            vec![
+                MapEvent::FifoCleared,
+                MapEvent::Control(control),
+                MapEvent::CountersCleared
+            ]
+        );
+        let mut block = [7u16, 0, 40_000, 0, 10_000, 0, 5_000, 1, 1, 3, 1];
+        block[1] = (160_000u32 >> 16) as u16;
+        block[2] = 160_000u32 as u16;
+        m.write_holding_registers(10, &block, 0).expect("recipe");
+        let events = m.take_events();
+        let [MapEvent::Control(control)] = events.as_slice() else {
+            panic!("one control event: {events:?}");
+        };
+        assert_eq!(control.plc_recipe.as_ref().map(|r| r.id), Some(7));
+        for k in 0..4 {
+            m.write_holding_registers(2, &[0b11], 0).expect("buffered");
+            store.publish(&mut m, report(true, 150_000 + k));
+        }
+        assert_eq!(m.take_events(), vec![]);
+        store.publish(&mut m, report(true, 150_000));
+        assert!(m.results.fifo.len() == 3, "depth 3: the oldest went");
+    }
+
+    #[test]
+    fn a_map_without_a_journal_keeps_no_events() {
+        let mut m = map();
+        m.publish(report(true, 150_000));
+        m.write_holding_registers(0, &[1], 0).expect("ack");
+        assert_eq!(m.take_events(), vec![]);
+        assert!(m.journal.is_none());
+    }
+
+    #[test]
+    fn a_restored_plc_recipe_yields_to_the_configuration_s_own_id() {
+        let mut plc_recipe = Recipe::nominal(160.0, 40.0, 10.0);
+        plc_recipe.id = 7;
+        let state = |recipe: &Recipe| MapRestore {
+            control: Some(ControlState {
+                measure_enabled: false,
+                buffered: false,
+                plc_recipe: Some(recipe.clone()),
+            }),
+            ..MapRestore::default()
+        };
+        let mut m = map();
+        m.restore(state(&plc_recipe));
+        assert_eq!(m.active_recipe().map(|r| r.id), Some(7));
+        assert!(!m.measure_enabled() && !m.buffered());
+        assert_eq!(m.control_state().plc_recipe, Some(plc_recipe.clone()));
+        // The configuration has recipe 1; a saved recipe 1 gives way to it.
+        plc_recipe.id = 1;
+        let mut m = map();
+        m.restore(state(&plc_recipe));
+        assert_eq!(m.active_recipe().map(|r| r.length.nominal_mm), Some(150.0));
+        // Read-only holding registers: the configuration's recipe.
+        plc_recipe.id = 7;
+        let mut ro = PlcMap::new(
+            MapSettings {
+                holding_read_only: true,
+                ..settings()
+            },
+            Some(Recipe::nominal(150.0, 37.0, 26.0)),
+            0,
+        );
+        ro.restore(state(&plc_recipe));
+        assert_eq!(ro.active_recipe().map(|r| r.id), Some(1));
     }
 
     #[test]
