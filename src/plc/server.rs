@@ -1,24 +1,23 @@
 //! The Modbus TCP server (tokio-modbus) around the register map. tokio-modbus 0.17 has hazards
-//! this module contains: each connection runs in its own task, so a decoder panic on a malformed
-//! frame costs that connection only (the daemon is never built with `panic = "abort"`);
-//! `serve()` returns on any accept error and drops every client, so it is restarted at once
-//! (results wait in the map, so none is lost); there is no idle timeout, so every connection is
-//! wrapped in one; and connections beyond a cap are refused.
+//! this module contains: its request decoder trusts some quantities and byte counts, so every
+//! frame is checked first ([`super::request_guard`], through [`super::connection`]) and only
+//! well-formed ones reach it; each connection runs in its own task, so a panic in one would still
+//! cost that connection only (the daemon is never built with `panic = "abort"`); `serve()`
+//! returns on any accept error and drops every client, so it is restarted at once (results wait
+//! in the map, so none is lost); and it has neither an idle timeout nor a connection cap, which
+//! [`super::connection`] adds.
 
-use std::future::{Future as _, Ready, ready};
+use std::future::{Ready, ready};
 use std::io;
 use std::net::SocketAddr;
-use std::pin::Pin;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
-use std::task::{Context, Poll};
 use std::time::{Duration, Instant};
 
-use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
 use tokio::net::{TcpListener, TcpStream};
 use tokio_modbus::server::tcp::Server;
 use tokio_modbus::{ExceptionCode, Request, Response, SlaveRequest};
 
+use super::connection::Connections;
 use super::map::{Exception, PlcMap};
 
 /// Settings of the server.
@@ -28,7 +27,7 @@ pub struct ServerSettings {
     pub unit_ids: Vec<u8>,
     /// Most simultaneous connections.
     pub max_connections: usize,
-    /// A connection silent for this long is closed.
+    /// A connection that sends no complete request for this long is closed.
     pub idle_timeout: Duration,
 }
 
@@ -110,62 +109,6 @@ impl tokio_modbus::server::Service for PlcService {
     }
 }
 
-/// A TCP stream that fails reads after a silence, and counts itself among open connections.
-struct GuardedStream {
-    /// The connection.
-    inner: TcpStream,
-    /// Allowed silence.
-    idle: Duration,
-    /// When the silence runs out.
-    deadline: Pin<Box<tokio::time::Sleep>>,
-    /// Open connections, decremented on drop.
-    open: Arc<AtomicUsize>,
-}
-
-impl Drop for GuardedStream {
-    fn drop(&mut self) {
-        self.open.fetch_sub(1, Ordering::SeqCst);
-    }
-}
-
-impl AsyncRead for GuardedStream {
-    fn poll_read(
-        mut self: Pin<&mut Self>,
-        cx: &mut Context<'_>,
-        buf: &mut ReadBuf<'_>,
-    ) -> Poll<io::Result<()>> {
-        match Pin::new(&mut self.inner).poll_read(cx, buf) {
-            Poll::Ready(result) => {
-                let next = tokio::time::Instant::now() + self.idle;
-                self.deadline.as_mut().reset(next);
-                Poll::Ready(result)
-            }
-            Poll::Pending => match self.deadline.as_mut().poll(cx) {
-                Poll::Ready(()) => {
-                    Poll::Ready(Err(io::Error::new(io::ErrorKind::TimedOut, "idle timeout")))
-                }
-                Poll::Pending => Poll::Pending,
-            },
-        }
-    }
-}
-
-impl AsyncWrite for GuardedStream {
-    fn poll_write(
-        mut self: Pin<&mut Self>,
-        cx: &mut Context<'_>,
-        buf: &[u8],
-    ) -> Poll<io::Result<usize>> {
-        Pin::new(&mut self.inner).poll_write(cx, buf)
-    }
-    fn poll_flush(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<io::Result<()>> {
-        Pin::new(&mut self.inner).poll_flush(cx)
-    }
-    fn poll_shutdown(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<io::Result<()>> {
-        Pin::new(&mut self.inner).poll_shutdown(cx)
-    }
-}
-
 /// Serves the map on `listener` until `shutdown` resolves, restarting tokio-modbus's accept
 /// loop whenever it gives up.
 pub async fn serve(
@@ -175,31 +118,24 @@ pub async fn serve(
     shutdown: impl std::future::Future<Output = ()>,
 ) {
     let server = Server::new(listener);
-    let open = Arc::new(AtomicUsize::new(0));
-    let unit_ids = Arc::new(settings.unit_ids.clone());
+    let connections = Connections::new(
+        settings.max_connections,
+        settings.idle_timeout,
+        settings.unit_ids.clone(),
+    );
+    let unit_ids = Arc::new(settings.unit_ids);
     let on_connected = |stream: TcpStream, peer: SocketAddr| {
-        let open = open.clone();
-        let shared = shared.clone();
-        let unit_ids = unit_ids.clone();
-        let (max, idle) = (settings.max_connections, settings.idle_timeout);
-        async move {
-            if open.fetch_add(1, Ordering::SeqCst) >= max {
-                open.fetch_sub(1, Ordering::SeqCst);
-                tracing::warn!(%peer, max, "Modbus connection refused: too many connections");
-                return Ok(None);
-            }
-            let _ = stream.set_nodelay(true);
-            tracing::debug!(%peer, "Modbus client connected");
-            let stream = GuardedStream {
-                inner: stream,
-                idle,
-                deadline: Box::pin(tokio::time::sleep(idle)),
-                open,
+        let admitted = connections.admit(stream, peer).map(|stream| {
+            let service = PlcService {
+                shared: shared.clone(),
+                unit_ids: unit_ids.clone(),
             };
-            Ok(Some((PlcService { shared, unit_ids }, stream)))
-        }
+            (service, stream)
+        });
+        ready(Ok(admitted))
     };
-    let on_error = |err: io::Error| tracing::info!(error = %err, "Modbus connection closed");
+    // The stream logs why it ended, per peer and rate-limited; this error has no peer to name.
+    let on_error = |err: io::Error| tracing::debug!(error = %err, "Modbus connection ended");
     tokio::pin!(shutdown);
     loop {
         tokio::select! {
