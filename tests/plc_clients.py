@@ -83,6 +83,7 @@ def main():
             log.seek(0)
             text = log.read()
             check("daemon log has one line per piece", "piece 1:" in text and "PASS" in text, text[-2000:])
+            check("daemon log has no panic message", "panicked" not in text, text[-2000:])
     print(f"{results['passed']} passed, {results['failed']} failed")
     return 1 if results["failed"] else 0
 
@@ -147,11 +148,16 @@ def run_checks(daemon):
                          capture_output=True, text=True, timeout=20)
     check("mbpoll: FC03 reads the 40-register result mirror", out.returncode == 0 and "[1139]:" in out.stdout, out.stdout + out.stderr)
 
-    # Raw malformed frames: each costs at most its own connection.
-    raw_exchange(mbap(bytes([0x0F, 0, 0, 0x01, 0x00, 0x01, 0xFF])))  # FC15: quantity 256 > 8 × 1 byte
+    # Raw malformed frames: each is answered (or costs at most its own connection), never decoded.
+    reply = raw_exchange(mbap(bytes([0x0F, 0, 0, 0x01, 0x00, 0x01, 0xFF])))  # FC15: quantity 256 > 8 × 1 byte
+    check("a malformed FC15 frame is answered with exception 01", reply[7:9] == bytes([0x8F, 0x01]), reply.hex())
     check("after a malformed FC15 frame the daemon serves another connection", still_serving())
-    raw_exchange(mbap(bytes([0x10, 0, 0, 0x80, 0x00, 0x00])))  # FC16 with quantity 0x8000
+    reply = raw_exchange(mbap(bytes([0x10, 0, 0, 0x80, 0x00, 0x00])))  # FC16 with quantity 0x8000
+    check("an FC16 with quantity 0x8000 is answered with exception 03", reply[7:9] == bytes([0x90, 0x03]), reply.hex())
     check("after an FC16 with quantity 0x8000 the daemon serves another connection", still_serving())
+    reply = raw_exchange(mbap(bytes([0x10, 0, 0, 0, 2, 4, 0, 1])))  # FC16: two words announced, one sent
+    check("an FC16 whose byte count disagrees with its data is answered with exception 03",
+          reply[7:9] == bytes([0x90, 0x03]), reply.hex())
     raw_exchange(b"\x00\x01\x00\x00\x00\x02", expect_reply=False)  # truncated MBAP header
     raw_exchange(os.urandom(64), expect_reply=False)
     check("after truncated and random bytes the daemon serves another connection", still_serving())
