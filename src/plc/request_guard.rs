@@ -14,24 +14,35 @@ pub const MAX_FRAME_LEN: usize = MBAP_LEN + MAX_PDU_LEN;
 
 /// The function codes the map serves; every other one is answered with exception 01 here.
 mod function {
+    /// FC03.
     pub const READ_HOLDING: u8 = 0x03;
+    /// FC04.
     pub const READ_INPUT: u8 = 0x04;
+    /// FC06.
     pub const WRITE_SINGLE: u8 = 0x06;
+    /// FC16.
     pub const WRITE_MULTIPLE: u8 = 0x10;
+    /// FC23.
     pub const READ_WRITE_MULTIPLE: u8 = 0x17;
 }
 
 /// Quantity limits of the Modbus application protocol (v1.1b3), per function.
 mod limit {
+    /// Registers one FC03/FC04 (and FC23's read) may ask for.
     pub const READ: u16 = 125;
+    /// Registers one FC16 may write.
     pub const WRITE: u16 = 123;
+    /// Registers one FC23 may write.
     pub const READ_WRITE_WRITE: u16 = 121;
 }
 
 /// Exception codes this module answers with.
 mod code {
+    /// 01: function not served.
     pub const ILLEGAL_FUNCTION: u8 = 0x01;
+    /// 03: quantity, byte count or length wrong.
     pub const ILLEGAL_VALUE: u8 = 0x03;
+    /// 0B: unit id not answered.
     pub const GATEWAY_TARGET: u8 = 0x0B;
 }
 
