@@ -526,3 +526,47 @@ fn measure_reports_bad_input_clearly() {
     assert!(err.contains("depth/000007.png"), "{err}");
     assert_eq!(out.lines().count(), 40, "every other frame is measured");
 }
+
+/// Measures `depth` on another thread; `None` when it has not finished within `deadline` (a
+/// hang then fails the test instead of stalling the suite; the thread is left behind).
+fn measure_within(
+    intrinsics: treadgauge::frame::Intrinsics,
+    config: MeasureConfig,
+    depth: DepthFrame,
+    deadline: std::time::Duration,
+) -> Option<Measurement> {
+    let (done, result) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let measured = Measurer::new(&intrinsics, config)
+            .expect("config")
+            .measure(&depth);
+        let _ = done.send(measured);
+    });
+    result.recv_timeout(deadline).ok()
+}
+
+#[test]
+fn extreme_lens_distortion_is_refused_in_bounded_time() {
+    // A finite but absurd distortion projects the piece's sides billions of pixels away; the
+    // edge search used to walk every scanline in between and never ended.
+    let (opts, depth) = scene(support::aliquot());
+    for distortion in [
+        [1e12, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1e30],
+        [-1e12, 1e12, 1e6, -1e6, 1e300],
+    ] {
+        let mut intrinsics = opts.mode.intrinsics(opts.hfov_deg);
+        intrinsics.distortion = Some(distortion);
+        let m = measure_within(
+            intrinsics,
+            config_for(&opts),
+            depth.clone(),
+            std::time::Duration::from_secs(60),
+        )
+        .unwrap_or_else(|| panic!("distortion {distortion:?}: measuring did not end"));
+        assert!(
+            !m.valid && m.length_mm.is_none() && !m.flags.is_empty(),
+            "distortion {distortion:?}: {m:?}"
+        );
+    }
+}

@@ -161,6 +161,10 @@ impl DisparityModel {
     }
 }
 
+/// Most disparity levels one depth count is snapped over; counts spanning more keep their
+/// plain depth (at 1 mm units only depths under about 18 mm do, none a belt camera sees).
+const MAX_LEVELS_PER_COUNT: i64 = 1024;
+
 /// Depth count → millimetres, with the disparity snap applied when a model is given.
 #[derive(Debug, Clone)]
 pub struct DepthLut {
@@ -188,13 +192,22 @@ impl DepthLut {
                 let (near, far) = (z - unit_mm / 2.0, z + unit_mm / 2.0);
                 let first = (steps * fb / far).ceil() as i64;
                 let last = (steps * fb / near).floor() as i64;
-                let levels: Vec<f64> = (first..=last)
-                    .filter(|&k| k > 0)
-                    .map(|k| fb * steps / k as f64)
-                    .filter(|d| (*d - z).abs() <= unit_mm / 2.0)
-                    .collect();
-                if !levels.is_empty() {
-                    *value = levels.iter().sum::<f64>() / levels.len() as f64;
+                // Where a count spans this many levels the snap moves it by nothing that
+                // matters (the mean of dense levels is the count's own depth), and an extreme
+                // unit or focal length would make the loop endless: the plain value stays.
+                if last.saturating_sub(first) > MAX_LEVELS_PER_COUNT {
+                    continue;
+                }
+                let (mut sum, mut levels) = (0.0, 0u32);
+                for k in first.max(1)..=last {
+                    let d = fb * steps / k as f64;
+                    if (d - z).abs() <= unit_mm / 2.0 {
+                        sum += d;
+                        levels += 1;
+                    }
+                }
+                if levels > 0 {
+                    *value = sum / f64::from(levels);
                 }
             }
         }
@@ -229,6 +242,26 @@ mod tests {
                 "({u},{v}) → ({pu},{pv})"
             );
         }
+    }
+
+    #[test]
+    fn snap_table_is_built_in_bounded_time_for_any_unit() {
+        // A nanometre unit puts billions of disparity levels in one count; the table used to
+        // collect every one of them.
+        let model = DisparityModel {
+            baseline_mm: 75.0,
+            subpixel_steps: 8,
+            projector: ProjectorSide::Right,
+        };
+        let (done, result) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let lut = DepthLut::new(1e-9, Some((model, 572.6)), 1.0, 0.0);
+            let _ = done.send(lut.mm(1));
+        });
+        let mm = result
+            .recv_timeout(std::time::Duration::from_secs(60))
+            .expect("the table is built");
+        assert_eq!(mm, 1e-9, "a count spanning many levels keeps its plain depth");
     }
 
     #[test]

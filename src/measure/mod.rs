@@ -159,6 +159,10 @@ pub enum SorMethod {
 /// k-d tree; 7 × 7 already agrees on 99.98 % of points).
 pub const SOR_GRID_RADIUS: u32 = 4;
 
+/// Most RANSAC draws a configuration may ask for (200 × the paper's 500): enough to find a
+/// plane holding 5 % of the points with 99.99 % confidence; more only spends the frame's time.
+pub const MAX_RANSAC_ITERATIONS: u32 = 100_000;
+
 /// Noise-following RANSAC threshold at depth `z_mm`.
 pub fn default_threshold_mm(z_mm: f64) -> f64 {
     (2.8 * (z_mm / 700.0).powi(2)).max(1.5)
@@ -331,8 +335,11 @@ impl MeasureConfig {
                 "must lie within 0.5–2.0, with a finite depth_offset_mm".into(),
             );
         }
-        if self.ransac_iterations == 0 {
-            return err("ransac_iterations", "must be at least 1".into());
+        if !(1..=MAX_RANSAC_ITERATIONS).contains(&self.ransac_iterations) {
+            return err(
+                "ransac_iterations",
+                format!("must be 1…{MAX_RANSAC_ITERATIONS}"),
+            );
         }
         let [dx, dy] = self.running_direction;
         if !(dx.is_finite() && dy.is_finite() && dx.hypot(dy) > 0.0) {

@@ -4,6 +4,8 @@
 
 use std::path::PathBuf;
 
+use crate::toml_file::quote_prefix;
+
 /// Everything that can be wrong with a recorded session, on reading or writing.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordingError {
@@ -75,7 +77,7 @@ pub enum RecordingError {
         message: String,
     },
     /// A frame file named by the index does not exist.
-    #[error("{}: line {line}: frame file {} does not exist", index.display(), frame.display())]
+    #[error("{}: line {line}: frame file {} does not exist", index.display(), shown(frame))]
     FrameMissing {
         /// The index file.
         index: PathBuf,
@@ -83,6 +85,24 @@ pub enum RecordingError {
         line: u64,
         /// The missing file.
         frame: PathBuf,
+    },
+    /// What the index names as a frame file exists but is no file, or cannot be looked at.
+    #[error("{}: line {line}: frame file {} {problem}", index.display(), shown(frame))]
+    FrameUnusable {
+        /// The index file.
+        index: PathBuf,
+        /// 1-based line in the index that names the frame.
+        line: u64,
+        /// The path named.
+        frame: PathBuf,
+        /// What it is instead, e.g. "is a directory, not a file".
+        problem: String,
+    },
+    /// The index has its header but no frame row.
+    #[error("{}: the index lists no frame (a recording holds at least one)", path.display())]
+    NoFrames {
+        /// The index file.
+        path: PathBuf,
     },
     /// An image could not be decoded (truncated, corrupt, not a PNG/JPEG).
     #[error("{}: cannot decode image: {message}", path.display())]
@@ -124,6 +144,15 @@ pub enum RecordingError {
         /// Why it cannot be.
         message: String,
     },
+}
+
+/// Most characters of a path from the index an error shows; the rest is the index's content,
+/// which may be anything.
+const PATH_CHARS: usize = 256;
+
+/// A frame path as an error shows it: cut to [`PATH_CHARS`].
+fn shown(path: &std::path::Path) -> String {
+    quote_prefix(&path.display().to_string(), PATH_CHARS).into_owned()
 }
 
 impl RecordingError {

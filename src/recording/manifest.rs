@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use super::RecordingError;
 use crate::frame::Intrinsics;
+use crate::toml_file::{QUOTE_CHARS, parser_message, quote_prefix};
 
 /// The exact value of the `format` key.
 pub const FORMAT_NAME: &str = "treadgauge-recording";
@@ -250,62 +251,154 @@ impl DepthModel {
     }
 }
 
+/// Largest image side the format accepts, pixels.
+pub const MAX_IMAGE_SIDE: u32 = 16384;
+
+/// Most pixels a frame may have: measuring keeps about 32 bytes per pixel (rays, heights,
+/// masks, the decoded frame), so 16 Mpx (4096 × 4096) is a 512 MB budget. Larger manifests are
+/// refused before anything is allocated for them.
+pub const MAX_FRAME_PIXELS: u64 = 4096 * 4096;
+
+/// Depth units the format accepts, millimetres per count: 1 µm to 10 mm.
+pub const UNIT_MM_RANGE: std::ops::RangeInclusive<f64> = 0.001..=10.0;
+
+/// Fields of view a focal length may give across its image side, degrees.
+const FIELD_OF_VIEW_DEG: (f64, f64) = (1.0, 170.0);
+
+/// Largest magnitude of a radial (k1, k2, k3) and of a tangential (p1, p2) distortion
+/// coefficient; real lenses stay well inside both (strong wide-angle lenses reach k1 ≈ −0.5).
+const MAX_RADIAL: f64 = 100.0;
+const MAX_TANGENTIAL: f64 = 1.0;
+
 /// Builds the error for one manifest field: its dotted key, what it must be, what was found.
 type FieldError<'a> = dyn Fn(&str, &str, String) -> RecordingError + 'a;
 
-/// Image sides the format accepts, pixels.
-fn check_image_side(
-    field: &str,
-    value: u32,
+/// The size of a `section`'s images, within the side limit and the memory budget.
+fn check_image_size(
+    section: &str,
+    width: u32,
+    height: u32,
     field_error: &FieldError,
 ) -> Result<(), RecordingError> {
-    if value == 0 || value > 16384 {
+    for (key, value) in [("width", width), ("height", height)] {
+        if value == 0 || value > MAX_IMAGE_SIDE {
+            return Err(field_error(
+                &format!("{section}.{key}"),
+                &format!("must be 1…{MAX_IMAGE_SIDE} pixels"),
+                value.to_string(),
+            ));
+        }
+    }
+    let pixels = u64::from(width) * u64::from(height);
+    if pixels > MAX_FRAME_PIXELS {
         return Err(field_error(
-            field,
-            "must be 1…16384 pixels",
-            value.to_string(),
+            &format!("{section}.width × {section}.height"),
+            &format!(
+                "must be at most {MAX_FRAME_PIXELS} pixels (the memory budget of measuring a frame)"
+            ),
+            format!("{width} × {height} = {pixels} pixels"),
         ));
     }
     Ok(())
 }
 
+/// A pinhole model's values, each within what a real camera of this image size can have.
+struct Pinhole {
+    width: u32,
+    height: u32,
+    fx: f64,
+    fy: f64,
+    cx: f64,
+    cy: f64,
+    distortion: Option<[f64; 5]>,
+}
+
+impl Pinhole {
+    fn of(k: &Intrinsics) -> Self {
+        Self {
+            width: k.width,
+            height: k.height,
+            fx: k.fx,
+            fy: k.fy,
+            cx: k.cx,
+            cy: k.cy,
+            distortion: k.distortion,
+        }
+    }
+
+    /// Focal lengths within the field-of-view range, the principal point inside the image,
+    /// distortion within the coefficient limits; fields named `section.key`.
+    fn check(&self, section: &str, field_error: &FieldError) -> Result<(), RecordingError> {
+        let (widest, narrowest) = FIELD_OF_VIEW_DEG;
+        for (key, focal, side) in [("fx", self.fx, self.width), ("fy", self.fy, self.height)] {
+            let half_side = f64::from(side) / 2.0;
+            let shortest = half_side / (narrowest / 2.0).to_radians().tan();
+            let longest = half_side / (widest / 2.0).to_radians().tan();
+            if !(focal.is_finite() && (shortest..=longest).contains(&focal)) {
+                return Err(field_error(
+                    &format!("{section}.{key}"),
+                    &format!(
+                        "must be a focal length of {shortest:.1}…{longest:.1} pixels (a field \
+                         of view of {widest}°…{narrowest}° across {side} pixels)"
+                    ),
+                    quote_number(focal),
+                ));
+            }
+        }
+        for (key, centre, side) in [("cx", self.cx, self.width), ("cy", self.cy, self.height)] {
+            if !(centre.is_finite() && (0.0..=f64::from(side)).contains(&centre)) {
+                return Err(field_error(
+                    &format!("{section}.{key}"),
+                    &format!("must lie inside the image, 0…{side} pixels"),
+                    quote_number(centre),
+                ));
+            }
+        }
+        if let Some(k) = self.distortion {
+            let radial = [k[0], k[1], k[4]];
+            let tangential = [k[2], k[3]];
+            if radial.iter().any(|c| !(c.is_finite() && c.abs() <= MAX_RADIAL))
+                || tangential
+                    .iter()
+                    .any(|c| !(c.is_finite() && c.abs() <= MAX_TANGENTIAL))
+            {
+                return Err(field_error(
+                    &format!("{section}.distortion"),
+                    &format!(
+                        "must be [k1, k2, p1, p2, k3] with |k| ≤ {MAX_RADIAL} and |p| ≤ \
+                         {MAX_TANGENTIAL}"
+                    ),
+                    quote_prefix(&format!("{k:?}"), QUOTE_CHARS).into_owned(),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A number as an error quotes it (`1e300`, not three hundred digits).
+fn quote_number(value: f64) -> String {
+    if value != 0.0 && !(1e-4..1e9).contains(&value.abs()) {
+        format!("{value:e}")
+    } else {
+        value.to_string()
+    }
+}
+
 impl DepthModel {
     fn check(&self, field_error: &FieldError) -> Result<(), RecordingError> {
         let k = &self.intrinsics;
-        check_image_side("depth.width", k.width, field_error)?;
-        check_image_side("depth.height", k.height, field_error)?;
-        for (field, value) in [("depth.fx", k.fx), ("depth.fy", k.fy)] {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(field_error(
-                    field,
-                    "must be a positive focal length in pixels",
-                    value.to_string(),
-                ));
-            }
-        }
-        for (field, value) in [("depth.cx", k.cx), ("depth.cy", k.cy)] {
-            if !value.is_finite() {
-                return Err(field_error(
-                    field,
-                    "must be a finite number of pixels",
-                    value.to_string(),
-                ));
-            }
-        }
-        if !(self.unit_mm.is_finite() && self.unit_mm > 0.0) {
+        check_image_size("depth", k.width, k.height, field_error)?;
+        Pinhole::of(k).check("depth", field_error)?;
+        if !(self.unit_mm.is_finite() && UNIT_MM_RANGE.contains(&self.unit_mm)) {
             return Err(field_error(
                 "depth.unit_mm",
-                "must be a positive number of millimetres per count (1.0 or 0.1)",
-                self.unit_mm.to_string(),
-            ));
-        }
-        if let Some(k) = k.distortion
-            && k.iter().any(|c| !c.is_finite())
-        {
-            return Err(field_error(
-                "depth.distortion",
-                "must be five finite numbers",
-                format!("{k:?}"),
+                &format!(
+                    "must be {}…{} millimetres per count (1.0 or 0.1 for most cameras)",
+                    UNIT_MM_RANGE.start(),
+                    UNIT_MM_RANGE.end()
+                ),
+                quote_number(self.unit_mm),
             ));
         }
         Ok(())
@@ -314,8 +407,7 @@ impl DepthModel {
 
 impl ColorSection {
     fn check(&self, depth: &Intrinsics, field_error: &FieldError) -> Result<(), RecordingError> {
-        check_image_side("color.width", self.width, field_error)?;
-        check_image_side("color.height", self.height, field_error)?;
+        check_image_size("color", self.width, self.height, field_error)?;
         if self.registered_to_depth {
             if (self.width, self.height) != (depth.width, depth.height) {
                 return Err(field_error(
@@ -344,6 +436,32 @@ impl ColorSection {
                 "nothing".to_owned(),
             ));
         }
+        if let (Some(fx), Some(fy), Some(cx), Some(cy)) = (self.fx, self.fy, self.cx, self.cy) {
+            let pinhole = Pinhole {
+                width: self.width,
+                height: self.height,
+                fx,
+                fy,
+                cx,
+                cy,
+                distortion: self.distortion,
+            };
+            pinhole.check("color", field_error)?;
+        }
+        let rotation = self.rotation.unwrap_or_default();
+        let translation = self.translation_mm.unwrap_or_default();
+        for (field, values) in [
+            ("color.rotation", &rotation[..]),
+            ("color.translation_mm", &translation[..]),
+        ] {
+            if values.iter().any(|v| !(v.is_finite() && v.abs() <= 1e6)) {
+                return Err(field_error(
+                    field,
+                    "must be finite numbers (rotation entries within ±1, translation in mm)",
+                    quote_prefix(&format!("{values:?}"), QUOTE_CHARS).into_owned(),
+                ));
+            }
+        }
         Ok(())
     }
 }
@@ -366,7 +484,7 @@ impl Manifest {
         let file: ManifestFile =
             toml::from_str(text).map_err(|err| RecordingError::ManifestSyntax {
                 path: path.to_owned(),
-                message: err.to_string().trim_end().to_owned(),
+                message: parser_message(&err.to_string()),
             })?;
         let color_section = file.color;
         let manifest = Self {
@@ -413,7 +531,7 @@ impl Manifest {
             return Err(field_error(
                 "format",
                 &format!("must be exactly \"{FORMAT_NAME}\""),
-                format!("\"{}\"", self.format),
+                format!("\"{}\"", quote_prefix(&self.format, QUOTE_CHARS)),
             ));
         }
         if self.version != FORMAT_VERSION {

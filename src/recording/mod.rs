@@ -13,8 +13,11 @@ pub use images::{
     PngCompression, decode_depth_bytes, read_color_image, read_depth_png, write_depth_png,
     write_rgb_png,
 };
-pub use manifest::{ColorModel, DepthModel, DeviceInfo, FORMAT_NAME, FORMAT_VERSION, Manifest};
-pub use reader::{Frames, IndexEntries, IndexEntry, RecordedFrame, Recording};
+pub use manifest::{
+    ColorModel, DepthModel, DeviceInfo, FORMAT_NAME, FORMAT_VERSION, MAX_FRAME_PIXELS,
+    MAX_IMAGE_SIDE, Manifest, UNIT_MM_RANGE,
+};
+pub use reader::{Frames, IndexEntries, IndexEntry, LONG_GAP_US, RecordedFrame, Recording};
 pub use writer::{RecordingWriter, WriterOptions};
 
 /// The manifest's file name inside a recording.

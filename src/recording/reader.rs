@@ -2,12 +2,18 @@
 //! row by row, so a session of any length is replayed in constant memory.
 
 use std::fs::File;
-use std::io::BufReader;
+use std::io::{BufReader, Read};
 use std::path::{Component, Path, PathBuf};
 
 use super::images::{read_color_image, read_depth_png};
 use super::{INDEX_FILE, MANIFEST_FILE, Manifest, REQUIRED_COLUMNS, RecordingError};
 use crate::frame::{ColorFrame, DepthFrame, Intrinsics};
+use crate::toml_file::{QUOTE_CHARS, quote_prefix};
+
+/// Gaps between consecutive frames longer than this are reported on the later row
+/// ([`IndexEntry::long_gap_us`]): one minute, far beyond any frame rate, short of a pause
+/// no one would call one recording.
+pub const LONG_GAP_US: u64 = 60_000_000;
 
 /// An opened recording: its manifest is parsed and checked, its index header read.
 #[derive(Debug, Clone)]
@@ -29,6 +35,10 @@ pub struct IndexEntry {
     pub index: u64,
     /// Capture time, µs since the start of the recording.
     pub timestamp_us: u64,
+    /// The gap to the previous good row when it is longer than [`LONG_GAP_US`]: a warning
+    /// (the format allows any gap, so the row is kept), for a replay not to sleep through it
+    /// and for a report to name it.
+    pub long_gap_us: Option<u64>,
     /// Depth image path, relative to the recording.
     pub depth: PathBuf,
     /// Colour image path, relative to the recording, when this frame has one.
@@ -53,18 +63,17 @@ impl Recording {
     pub fn open(dir: impl AsRef<Path>) -> Result<Self, RecordingError> {
         let dir = dir.as_ref().to_owned();
         let manifest_path = dir.join(MANIFEST_FILE);
-        let text = match std::fs::read_to_string(&manifest_path) {
-            Ok(text) => text,
-            Err(err) if err.kind() == std::io::ErrorKind::NotFound => {
-                return Err(RecordingError::ManifestMissing {
-                    path: manifest_path,
-                });
-            }
-            Err(err) => return Err(RecordingError::io(manifest_path, err)),
-        };
+        let text = read_manifest_text(&manifest_path)?;
         let manifest = Manifest::parse(&text, &manifest_path)?;
         let mut reader = open_index(&dir)?;
-        let extra_columns = read_header(&mut reader, &dir.join(INDEX_FILE))?;
+        let index_path = dir.join(INDEX_FILE);
+        let extra_columns = read_header(&mut reader, &index_path)?;
+        // A row that fails to parse is still a frame (reported when it is reached); only an
+        // index with nothing after its header is refused here.
+        match reader.read_record(&mut csv::StringRecord::new()) {
+            Ok(false) => return Err(RecordingError::NoFrames { path: index_path }),
+            Ok(true) | Err(_) => {}
+        }
         Ok(Self {
             dir,
             manifest,
@@ -160,6 +169,34 @@ impl Recording {
     }
 }
 
+/// A manifest is a few kilobytes; one larger than this is not read into memory.
+const MAX_MANIFEST_BYTES: u64 = 1 << 20;
+
+fn read_manifest_text(path: &Path) -> Result<String, RecordingError> {
+    let file = match File::open(path) {
+        Ok(file) => file,
+        Err(err) if err.kind() == std::io::ErrorKind::NotFound => {
+            return Err(RecordingError::ManifestMissing {
+                path: path.to_owned(),
+            });
+        }
+        Err(err) => return Err(RecordingError::io(path, err)),
+    };
+    let mut text = String::new();
+    file.take(MAX_MANIFEST_BYTES + 1)
+        .read_to_string(&mut text)
+        .map_err(|err| RecordingError::io(path, err))?;
+    if text.len() as u64 > MAX_MANIFEST_BYTES {
+        return Err(RecordingError::ManifestSyntax {
+            path: path.to_owned(),
+            message: format!(
+                "larger than {MAX_MANIFEST_BYTES} bytes; a manifest is a few kilobytes"
+            ),
+        });
+    }
+    Ok(text)
+}
+
 fn open_index(dir: &Path) -> Result<csv::Reader<BufReader<File>>, RecordingError> {
     let path = dir.join(INDEX_FILE);
     let file = match File::open(&path) {
@@ -194,7 +231,7 @@ fn read_header(
         return Err(RecordingError::IndexHeader {
             path: path.to_owned(),
             found: if found {
-                fields.join(",")
+                quote_prefix(&fields.join(","), QUOTE_CHARS).into_owned()
             } else {
                 "an empty file".to_owned()
             },
@@ -253,7 +290,7 @@ impl IndexEntries {
             line,
             column: column.to_owned(),
             expected: expected.to_owned(),
-            found: found.to_owned(),
+            found: quote_prefix(found, QUOTE_CHARS).into_owned(),
         };
         if record.len() != self.expected_columns {
             return Err(row_error(
@@ -288,6 +325,10 @@ impl IndexEntries {
                 field(1),
             ));
         }
+        let long_gap_us = self
+            .last_timestamp
+            .map(|previous| timestamp_us - previous)
+            .filter(|&gap| gap > LONG_GAP_US);
         self.last_timestamp = Some(timestamp_us);
         let depth = relative_path(field(2)).ok_or_else(|| {
             row_error(
@@ -314,19 +355,13 @@ impl IndexEntries {
             })?),
         };
         for path in std::iter::once(&depth).chain(color.as_ref()) {
-            let full = self.dir.join(path);
-            if !full.is_file() {
-                return Err(RecordingError::FrameMissing {
-                    index: self.index_path.clone(),
-                    line,
-                    frame: full,
-                });
-            }
+            self.check_frame_file(self.dir.join(path), line)?;
         }
         Ok(IndexEntry {
             line,
             index,
             timestamp_us,
+            long_gap_us,
             depth,
             color,
             metadata: record
@@ -335,6 +370,33 @@ impl IndexEntries {
                 .map(|f| f.trim().to_owned())
                 .collect(),
         })
+    }
+}
+
+impl IndexEntries {
+    /// That `frame` is a file; otherwise what it is, named.
+    fn check_frame_file(&self, frame: PathBuf, line: u64) -> Result<(), RecordingError> {
+        let unusable = |problem: String| RecordingError::FrameUnusable {
+            index: self.index_path.clone(),
+            line,
+            frame: frame.clone(),
+            problem,
+        };
+        match std::fs::metadata(&frame) {
+            Ok(meta) if meta.is_file() => Ok(()),
+            Ok(meta) if meta.is_dir() => Err(unusable("is a directory, not a file".to_owned())),
+            Ok(_) => Err(unusable(
+                "is not a regular file (a device, pipe or socket)".to_owned(),
+            )),
+            Err(err) if err.kind() == std::io::ErrorKind::NotFound => {
+                Err(RecordingError::FrameMissing {
+                    index: self.index_path.clone(),
+                    line,
+                    frame,
+                })
+            }
+            Err(err) => Err(unusable(format!("cannot be read: {err}"))),
+        }
     }
 }
 

@@ -114,10 +114,11 @@ impl SideScan {
         } else {
             a.1 + t * (b.1 - a.1)
         };
+        // Saturating: a side projected far outside the image samples nothing, not an overflow.
         let base = at_edge.round() as i64;
         (-params.inward_px..=params.outward_px)
             .map(|k| {
-                let s = base + k * self.outward as i64;
+                let s = base.saturating_add(k.saturating_mul(self.outward as i64));
                 let h = if self.scan_rows {
                     map.at(s, line)
                 } else {
@@ -179,10 +180,11 @@ impl EdgeSearch<'_> {
             m.dot(&(projector - middle)) < 0.0
         });
         let project = |q: Vector2<f64>| self.rays.project(&self.frame.to_3d(&q, self.thickness));
-        let a = project(middle - along * half_len)?;
-        let b = project(middle + along * half_len)?;
-        let out = project(middle + m * 5.0)?;
-        let centre = project(middle)?;
+        let finite = |p: (f64, f64)| (p.0.is_finite() && p.1.is_finite()).then_some(p);
+        let a = project(middle - along * half_len).and_then(finite)?;
+        let b = project(middle + along * half_len).and_then(finite)?;
+        let out = project(middle + m * 5.0).and_then(finite)?;
+        let centre = project(middle).and_then(finite)?;
         let scan_rows = (b.0 - a.0).abs() < (b.1 - a.1).abs();
         let image_normal = {
             let (ex, ey) = (b.0 - a.0, b.1 - a.1);
@@ -200,7 +202,15 @@ impl EdgeSearch<'_> {
             ((out.1 - centre.1).signum(), a.0.min(b.0), a.0.max(b.0))
         };
         let margin = (hi - lo) * self.params.corner_margin;
-        let (start, end) = ((lo + margin).ceil() as i64, (hi - margin).floor() as i64);
+        // Scanlines outside the image cross nothing: clamping bounds the search by the image
+        // size even where an extreme lens model puts the side billions of pixels away.
+        let last_line = if scan_rows {
+            i64::from(self.map.height) - 1
+        } else {
+            i64::from(self.map.width) - 1
+        };
+        let start = ((lo + margin).ceil() as i64).max(0);
+        let end = ((hi - margin).floor() as i64).min(last_line);
         Some(SideScan {
             a,
             b,
