@@ -486,3 +486,153 @@ fn info_command_reports_and_rejects() {
         "{stderr}"
     );
 }
+
+/// The sample with one `key = value` line of `[depth]` replaced; the error opening it.
+fn with_depth_value(dir: &Path, key: &str, value: &str) -> String {
+    write_sample(dir);
+    let path = dir.join("session.toml");
+    let text = fs::read_to_string(&path).expect("read");
+    let edited: String = text
+        .lines()
+        .map(|l| {
+            if l.starts_with(&format!("{key} =")) {
+                format!("{key} = {value}\n")
+            } else {
+                format!("{l}\n")
+            }
+        })
+        .collect();
+    assert_ne!(edited, text, "{key} not in the manifest");
+    fs::write(&path, edited).expect("write");
+    match Recording::open(dir) {
+        Ok(_) => panic!("{key} = {value} was accepted"),
+        Err(err) => err.to_string(),
+    }
+}
+
+#[test]
+fn implausible_manifest_values_are_refused_by_name_with_their_range() {
+    for (key, value, field, range) in [
+        ("unit_mm", "1e300", "`depth.unit_mm`", "0.001…10"),
+        ("unit_mm", "1e-9", "`depth.unit_mm`", "0.001…10"),
+        ("fx", "1e-300", "`depth.fx`", "field of view"),
+        ("fy", "1e12", "`depth.fy`", "field of view"),
+        ("cx", "1e12", "`depth.cx`", "0…8 pixels"),
+        ("cy", "-3", "`depth.cy`", "0…6 pixels"),
+    ] {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let msg = with_depth_value(dir.path(), key, value);
+        assert!(
+            msg.contains("session.toml") && msg.contains(field) && msg.contains(range),
+            "{key} = {value}: {msg}"
+        );
+        assert!(msg.len() < 300, "{msg}");
+    }
+    // Extreme but finite distortion: the coefficients' limits.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let msg = with_depth_value(dir.path(), "unit_mm", "1.0\ndistortion = [1e12, 0, 0, 0, 0]");
+    assert!(msg.contains("`depth.distortion`") && msg.contains("|k| ≤ 100"), "{msg}");
+}
+
+#[test]
+fn a_frame_size_beyond_the_memory_budget_is_refused_before_any_frame_is_read() {
+    // 16384 × 16384 was accepted and made `measure` allocate 6.5 GB for its tables.
+    let dir = tempfile::tempdir().expect("tempdir");
+    write_sample(dir.path());
+    let path = dir.path().join("session.toml");
+    let text = fs::read_to_string(&path).expect("read");
+    let big = text
+        .replacen(&format!("width = {W}\n"), "width = 16384\n", 1)
+        .replacen(&format!("height = {H}\n"), "height = 16384\n", 1)
+        .replace("cx = 3.5", "cx = 8191.5")
+        .replace("cy = 2.5", "cy = 8191.5");
+    fs::write(&path, big).expect("write");
+    let msg = Recording::open(dir.path())
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        msg.contains("depth.width × depth.height") && msg.contains("16777216"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn a_recording_without_frames_is_refused_clearly() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    write_sample(dir.path());
+    let index = dir.path().join("frames.csv");
+    let header = fs::read_to_string(&index)
+        .expect("read")
+        .lines()
+        .next()
+        .expect("header")
+        .to_owned();
+    fs::write(&index, format!("{header}\n")).expect("write");
+    let err = Recording::open(dir.path()).err().expect("refused");
+    assert!(matches!(err, RecordingError::NoFrames { .. }), "{err:?}");
+    assert!(err.to_string().contains("lists no frame"), "{err}");
+}
+
+#[test]
+fn a_long_timestamp_gap_is_reported_on_its_row() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    write_sample(dir.path());
+    let eleven_days_us = 11 * 86_400 * 1_000_000u64;
+    edit(
+        &dir.path().join("frames.csv"),
+        "2,33333,",
+        &format!("2,{},", 33_333 + eleven_days_us),
+    );
+    let recording = Recording::open(dir.path()).expect("open");
+    let gaps: Vec<Option<u64>> = recording
+        .entries()
+        .expect("entries")
+        .map(|e| e.expect("row").long_gap_us)
+        .collect();
+    assert_eq!(gaps, [None, None, Some(eleven_days_us)]);
+}
+
+#[test]
+fn errors_quote_only_a_prefix_of_a_huge_value() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    write_sample(dir.path());
+    let huge = "9".repeat(10_000_000);
+    edit(
+        &dir.path().join("frames.csv"),
+        "1,33333,",
+        &format!("1,x{huge},"),
+    );
+    let msg = first_error(dir.path()).to_string();
+    assert!(msg.contains("timestamp_us") && msg.contains("x999"), "{msg:.300}");
+    assert!(msg.len() < 400, "a {} byte message", msg.len());
+
+    // A huge path in the depth column, and a huge value in the manifest.
+    let dir = tempfile::tempdir().expect("tempdir");
+    write_sample(dir.path());
+    edit(
+        &dir.path().join("frames.csv"),
+        "depth/000001.png",
+        &format!("depth/{huge}.png"),
+    );
+    let msg = first_error(dir.path()).to_string();
+    assert!(msg.contains("line 3"), "{msg:.300}");
+    assert!(msg.len() < 600, "a {} byte message", msg.len());
+    let dir = tempfile::tempdir().expect("tempdir");
+    let msg = with_depth_value(dir.path(), "unit_mm", &format!("\"{huge}\""));
+    assert!(msg.len() < 1000, "a {} byte message", msg.len());
+}
+
+#[test]
+fn a_directory_where_a_frame_should_be_is_named_as_one() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    write_sample(dir.path());
+    let frame = dir.path().join("depth/000001.png");
+    fs::remove_file(&frame).expect("remove");
+    fs::create_dir(&frame).expect("mkdir");
+    let msg = first_error(dir.path()).to_string();
+    assert!(
+        msg.contains("line 3") && msg.contains("is a directory, not a file"),
+        "{msg}"
+    );
+}

@@ -8,7 +8,8 @@ use serde::{Deserialize, Serialize};
 
 use super::camera::{CameraModel, Pose};
 use crate::frame::Intrinsics;
-use crate::toml_file::{ConfigError, load_toml};
+use crate::recording::intrinsics_problem;
+use crate::toml_file::{ConfigError, QUOTE_CHARS, load_toml, quote_prefix};
 
 /// The file's format tag.
 pub const FORMAT: &str = "treadgauge-calibration";
@@ -160,7 +161,8 @@ impl CalibrationFile {
                 path: path.to_owned(),
                 message: format!(
                     "`format` / `version` are \"{}\" / {}; a treadgauge calibration is \"{FORMAT}\" / 1",
-                    file.format, file.version
+                    quote_prefix(&file.format, QUOTE_CHARS),
+                    file.version
                 ),
             });
         }
@@ -177,6 +179,14 @@ impl CalibrationFile {
                     message: format!(
                         "[{name}]: fx, fy, width and height must be positive and dist finite"
                     ),
+                });
+            }
+            // The ranges a recording's manifest has, so a calibration cannot bring in what a
+            // manifest may not (a focal length of 1e-300, a principal point at 1e12).
+            if let Some(problem) = intrinsics_problem(name, k) {
+                return Err(ConfigError::Invalid {
+                    path: path.to_owned(),
+                    message: problem,
                 });
             }
         }

@@ -5,6 +5,15 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::Vector3;
 
+use crate::toml_file::{QUOTE_CHARS, quote_prefix};
+
+/// Most points a cloud may declare: 16 M (a 4096 × 4096 organised cloud), 400 MB as read.
+pub const MAX_POINTS: usize = 1 << 24;
+
+/// Most bytes the point data may take uncompressed: a header cannot make the reader allocate
+/// more than this, whatever its WIDTH, HEIGHT, SIZE and COUNT say.
+pub const MAX_DATA_BYTES: usize = 1 << 29;
+
 /// A cloud read from a PCD file; organised clouds keep their grid.
 #[derive(Debug, Clone)]
 pub struct PointCloud {
@@ -77,7 +86,8 @@ pub fn parse_pcd(bytes: &[u8], path: &Path) -> Result<PointCloud, PcdError> {
         "binary_compressed" => read_binary_compressed(&header, xyz, body, &fail)?,
         other => {
             return Err(fail(format!(
-                "DATA `{other}` is not ascii, binary or binary_compressed"
+                "DATA `{}` is not ascii, binary or binary_compressed",
+                quote_prefix(other, QUOTE_CHARS)
             )));
         }
     };
@@ -151,7 +161,9 @@ impl RawHeader {
         let number = |v: &str| {
             v.parse::<usize>().map_err(|_| {
                 fail(format!(
-                    "line {line_no}: `{key}` wants whole numbers, found `{v}`"
+                    "line {line_no}: `{}` wants whole numbers, found `{}`",
+                    quote_prefix(key, QUOTE_CHARS),
+                    quote_prefix(v, QUOTE_CHARS)
                 ))
             })
         };
@@ -176,7 +188,8 @@ impl RawHeader {
             }
             other => {
                 return Err(fail(format!(
-                    "line {line_no}: unknown header key `{other}`"
+                    "line {line_no}: unknown header key `{}`",
+                    quote_prefix(other, QUOTE_CHARS)
                 )));
             }
         }
@@ -196,7 +209,7 @@ impl RawHeader {
                 self.types.len()
             )));
         }
-        let fields = (self.names.into_iter().enumerate())
+        let fields: Vec<Field> = (self.names.into_iter().enumerate())
             .map(|(i, name)| Field {
                 name,
                 size: self.sizes[i],
@@ -204,13 +217,33 @@ impl RawHeader {
                 count: self.counts.get(i).copied().unwrap_or(1),
             })
             .collect();
+        for field in &fields {
+            check_field(field, fail)?;
+        }
         let width = self.width.ok_or_else(|| fail("no WIDTH".into()))?;
         let height = self.height.unwrap_or(1);
-        let points = self.points.unwrap_or(width * height);
-        if points != width * height {
+        let grid = width
+            .checked_mul(height)
+            .filter(|&n| n <= MAX_POINTS && u32::try_from(width).is_ok())
+            .ok_or_else(|| {
+                fail(format!(
+                    "WIDTH {width} × HEIGHT {height} is more than {MAX_POINTS} points"
+                ))
+            })?;
+        let points = self.points.unwrap_or(grid);
+        if points != grid {
             return Err(fail(format!(
-                "POINTS {points} is not WIDTH × HEIGHT = {}",
-                width * height
+                "POINTS {points} is not WIDTH × HEIGHT = {grid}"
+            )));
+        }
+        let data_bytes = fields
+            .iter()
+            .try_fold(0usize, |sum, f| sum.checked_add(f.size * f.count))
+            .and_then(|point| point.checked_mul(points))
+            .filter(|&bytes| bytes <= MAX_DATA_BYTES);
+        if data_bytes.is_none() {
+            return Err(fail(format!(
+                "{points} points of these FIELDS take more than {MAX_DATA_BYTES} bytes"
             )));
         }
         Ok(Header {
@@ -222,6 +255,26 @@ impl RawHeader {
             body_offset: self.body_offset,
         })
     }
+}
+
+/// Most bytes LZF produces per compressed byte (a 3-byte back-reference copies 264).
+const LZF_MAX_RATIO: usize = 88;
+
+/// Field sizes PCD allows, bytes.
+const FIELD_SIZES: [usize; 4] = [1, 2, 4, 8];
+/// Most values one field may hold per point (PCL's largest descriptors hold a few hundred).
+const MAX_FIELD_COUNT: usize = 4096;
+
+fn check_field(field: &Field, fail: &Fail) -> Result<(), PcdError> {
+    if !FIELD_SIZES.contains(&field.size) || !(1..=MAX_FIELD_COUNT).contains(&field.count) {
+        return Err(fail(format!(
+            "field `{}`: SIZE must be 1, 2, 4 or 8 and COUNT 1…{MAX_FIELD_COUNT}, found {} and {}",
+            quote_prefix(&field.name, QUOTE_CHARS),
+            field.size,
+            field.count
+        )));
+    }
+    Ok(())
 }
 
 impl Header {
@@ -239,7 +292,7 @@ impl Header {
             if f.kind != 'F' || !(f.size == 4 || f.size == 8) || f.count != 1 {
                 return Err(fail(format!(
                     "field `{}` must be a single F4 or F8",
-                    f.name
+                    quote_prefix(&f.name, QUOTE_CHARS)
                 )));
             }
         }
@@ -274,6 +327,13 @@ fn read_ascii(
     fail: &Fail,
 ) -> Result<Vec<Vector3<f64>>, PcdError> {
     let (fields, n) = (&header.fields, header.points);
+    // Every point takes at least a digit and a separator: checked before allocating for them.
+    if n > body.len() / 2 + 1 {
+        return Err(fail(format!(
+            "ascii data of {} bytes cannot hold {n} points",
+            body.len()
+        )));
+    }
     let mut out = header.missing_points();
     let text = String::from_utf8_lossy(body);
     let columns: Vec<usize> = xyz
@@ -293,8 +353,12 @@ fn read_ascii(
             point[axis] = if v.eq_ignore_ascii_case("nan") {
                 f64::NAN
             } else {
-                v.parse()
-                    .map_err(|_| fail(format!("point {i}: `{v}` is not a number")))?
+                v.parse().map_err(|_| {
+                    fail(format!(
+                        "point {i}: `{}` is not a number",
+                        quote_prefix(v, QUOTE_CHARS)
+                    ))
+                })?
             };
         }
     }
@@ -354,7 +418,21 @@ fn read_binary_compressed(
             "uncompressed size {raw_size} is not {n} points × {point_size} bytes"
         )));
     }
+    // An LZF back-reference of three bytes yields at most 264: a size beyond that ratio is a
+    // lie, refused before the output is allocated.
+    if raw_size > compressed.saturating_mul(LZF_MAX_RATIO) {
+        return Err(fail(format!(
+            "{compressed} compressed bytes cannot hold the {raw_size} the header promises"
+        )));
+    }
     let raw = lzf::decompress(payload, raw_size).map_err(|e| fail(format!("LZF: {e:?}")))?;
+    // The decompressor may stop short of the size the header promised.
+    if raw.len() != raw_size {
+        return Err(fail(format!(
+            "compressed data decompresses to {} bytes, the header promised {raw_size}",
+            raw.len()
+        )));
+    }
     // Compressed data is laid out field by field: all x, then all y, …
     let mut field_start = 0;
     let mut starts = Vec::new();

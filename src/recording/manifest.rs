@@ -376,6 +376,29 @@ impl Pinhole {
     }
 }
 
+/// What is implausible about a camera model outside a manifest (a calibration file's), as
+/// "`section.key`: what it must be, found what"; `None` when every value is plausible. The
+/// same ranges as a manifest's `[depth]`.
+pub fn intrinsics_problem(section: &str, intrinsics: &Intrinsics) -> Option<String> {
+    let describe = |field: &str, expected: &str, found: String| RecordingError::ManifestField {
+        path: std::path::PathBuf::new(),
+        field: field.to_owned(),
+        expected: expected.to_owned(),
+        found,
+    };
+    let checked = check_image_size(section, intrinsics.width, intrinsics.height, &describe)
+        .and_then(|()| Pinhole::of(intrinsics).check(section, &describe));
+    match checked {
+        Err(RecordingError::ManifestField {
+            field,
+            expected,
+            found,
+            ..
+        }) => Some(format!("`{field}`: {expected}, found {found}")),
+        _ => None,
+    }
+}
+
 /// A number as an error quotes it (`1e300`, not three hundred digits).
 fn quote_number(value: f64) -> String {
     if value != 0.0 && !(1e-4..1e9).contains(&value.abs()) {

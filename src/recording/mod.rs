@@ -15,7 +15,7 @@ pub use images::{
 };
 pub use manifest::{
     ColorModel, DepthModel, DeviceInfo, FORMAT_NAME, FORMAT_VERSION, MAX_FRAME_PIXELS,
-    MAX_IMAGE_SIDE, Manifest, UNIT_MM_RANGE,
+    MAX_IMAGE_SIDE, Manifest, UNIT_MM_RANGE, intrinsics_problem,
 };
 pub use reader::{Frames, IndexEntries, IndexEntry, LONG_GAP_US, RecordedFrame, Recording};
 pub use writer::{RecordingWriter, WriterOptions};
