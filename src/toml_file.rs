@@ -88,6 +88,9 @@ mod tests {
         assert!(quote_prefix(&long, QUOTE_CHARS).len() < 100);
         let message = format!("line 1\n{long}\nexpected a number\n");
         let cut = parser_message(&message);
-        assert!(cut.len() < 300 && cut.ends_with("expected a number"), "{cut}");
+        assert!(
+            cut.len() < 300 && cut.ends_with("expected a number"),
+            "{cut}"
+        );
     }
 }

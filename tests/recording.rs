@@ -530,8 +530,15 @@ fn implausible_manifest_values_are_refused_by_name_with_their_range() {
     }
     // Extreme but finite distortion: the coefficients' limits.
     let dir = tempfile::tempdir().expect("tempdir");
-    let msg = with_depth_value(dir.path(), "unit_mm", "1.0\ndistortion = [1e12, 0, 0, 0, 0]");
-    assert!(msg.contains("`depth.distortion`") && msg.contains("|k| ≤ 100"), "{msg}");
+    let msg = with_depth_value(
+        dir.path(),
+        "unit_mm",
+        "1.0\ndistortion = [1e12, 0, 0, 0, 0]",
+    );
+    assert!(
+        msg.contains("`depth.distortion`") && msg.contains("|k| ≤ 100"),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -548,8 +555,7 @@ fn a_frame_size_beyond_the_memory_budget_is_refused_before_any_frame_is_read() {
         .replace("cy = 2.5", "cy = 8191.5");
     fs::write(&path, big).expect("write");
     let msg = Recording::open(dir.path())
-        .err()
-        .expect("refused")
+        .expect_err("refused")
         .to_string();
     assert!(
         msg.contains("depth.width × depth.height") && msg.contains("16777216"),
@@ -569,7 +575,7 @@ fn a_recording_without_frames_is_refused_clearly() {
         .expect("header")
         .to_owned();
     fs::write(&index, format!("{header}\n")).expect("write");
-    let err = Recording::open(dir.path()).err().expect("refused");
+    let err = Recording::open(dir.path()).expect_err("refused");
     assert!(matches!(err, RecordingError::NoFrames { .. }), "{err:?}");
     assert!(err.to_string().contains("lists no frame"), "{err}");
 }
@@ -604,7 +610,10 @@ fn errors_quote_only_a_prefix_of_a_huge_value() {
         &format!("1,x{huge},"),
     );
     let msg = first_error(dir.path()).to_string();
-    assert!(msg.contains("timestamp_us") && msg.contains("x999"), "{msg:.300}");
+    assert!(
+        msg.contains("timestamp_us") && msg.contains("x999"),
+        "{msg:.300}"
+    );
     assert!(msg.len() < 400, "a {} byte message", msg.len());
 
     // A huge path in the depth column, and a huge value in the manifest.

@@ -261,7 +261,10 @@ mod tests {
         let mm = result
             .recv_timeout(std::time::Duration::from_secs(60))
             .expect("the table is built");
-        assert_eq!(mm, 1e-9, "a count spanning many levels keeps its plain depth");
+        assert_eq!(
+            mm, 1e-9,
+            "a count spanning many levels keeps its plain depth"
+        );
     }
 
     #[test]

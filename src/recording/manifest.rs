@@ -357,7 +357,9 @@ impl Pinhole {
         if let Some(k) = self.distortion {
             let radial = [k[0], k[1], k[4]];
             let tangential = [k[2], k[3]];
-            if radial.iter().any(|c| !(c.is_finite() && c.abs() <= MAX_RADIAL))
+            if radial
+                .iter()
+                .any(|c| !(c.is_finite() && c.abs() <= MAX_RADIAL))
                 || tangential
                     .iter()
                     .any(|c| !(c.is_finite() && c.abs() <= MAX_TANGENTIAL))

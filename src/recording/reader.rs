@@ -70,9 +70,8 @@ impl Recording {
         let extra_columns = read_header(&mut reader, &index_path)?;
         // A row that fails to parse is still a frame (reported when it is reached); only an
         // index with nothing after its header is refused here.
-        match reader.read_record(&mut csv::StringRecord::new()) {
-            Ok(false) => return Err(RecordingError::NoFrames { path: index_path }),
-            Ok(true) | Err(_) => {}
+        if let Ok(false) = reader.read_record(&mut csv::StringRecord::new()) {
+            return Err(RecordingError::NoFrames { path: index_path });
         }
         Ok(Self {
             dir,
