@@ -329,17 +329,17 @@ impl Pinhole {
     /// Focal lengths within the field-of-view range, the principal point inside the image,
     /// distortion within the coefficient limits; fields named `section.key`.
     fn check(&self, section: &str, field_error: &FieldError) -> Result<(), RecordingError> {
-        let (widest, narrowest) = FIELD_OF_VIEW_DEG;
+        let (narrowest, widest) = FIELD_OF_VIEW_DEG;
         for (key, focal, side) in [("fx", self.fx, self.width), ("fy", self.fy, self.height)] {
             let half_side = f64::from(side) / 2.0;
-            let shortest = half_side / (narrowest / 2.0).to_radians().tan();
-            let longest = half_side / (widest / 2.0).to_radians().tan();
+            let shortest = half_side / (widest / 2.0).to_radians().tan();
+            let longest = half_side / (narrowest / 2.0).to_radians().tan();
             if !(focal.is_finite() && (shortest..=longest).contains(&focal)) {
                 return Err(field_error(
                     &format!("{section}.{key}"),
                     &format!(
                         "must be a focal length of {shortest:.1}…{longest:.1} pixels (a field \
-                         of view of {widest}°…{narrowest}° across {side} pixels)"
+                         of view of {narrowest}°…{widest}° across {side} pixels)"
                     ),
                     quote_number(focal),
                 ));
