@@ -277,6 +277,7 @@ async fn in_process_server(panics: Arc<AtomicUsize>) -> SocketAddr {
     let shared = SharedMap {
         map: Arc::new(Mutex::new(map)),
         epoch: Instant::now(),
+        journal: None,
     };
     let listener = TcpListener::bind("127.0.0.1:0")
         .await

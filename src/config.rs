@@ -59,6 +59,25 @@ pub struct DaemonConfig {
     /// The service's own limits: watchdog, drain at the end, per-frame budget.
     #[serde(default)]
     pub service: ServiceConfig,
+    /// The result store; without this section results live in memory only and a restart
+    /// loses the unacknowledged ones (the daemon warns at start).
+    #[serde(default)]
+    pub store: Option<StoreConfig>,
+}
+
+/// `[store]`: the SQLite file that keeps results, acknowledgements and the PLC's control
+/// state across restarts.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StoreConfig {
+    /// The database file, relative to this file; its directory must exist.
+    #[serde(default = "default_store_path")]
+    pub path: PathBuf,
+}
+
+/// Default of `store.path`: in the service's `StateDirectory`.
+pub fn default_store_path() -> PathBuf {
+    PathBuf::from("/var/lib/treadgauge/treadgauge.db")
 }
 
 /// `[service]`: how the daemon judges its own health and how it ends.
@@ -377,6 +396,8 @@ pub struct LoadedConfig {
     /// The depth camera model to deproject with: the calibration file's when configured (its
     /// image size checked against the frames), else the recording's.
     pub intrinsics: crate::frame::Intrinsics,
+    /// The result store's file, resolved; `None` without a `[store]` section.
+    pub store: Option<PathBuf>,
 }
 
 impl LoadedConfig {
@@ -445,7 +466,7 @@ pub fn load_daemon_config(path: &Path) -> Result<LoadedConfig, ConfigError> {
     if config.plc.bind.parse::<std::net::SocketAddr>().is_err() {
         return Err(invalid(format!(
             "plc.bind: `{}` is not an address:port",
-            config.plc.bind
+            crate::toml_file::quote_prefix(&config.plc.bind, crate::toml_file::QUOTE_CHARS)
         )));
     }
     if config.plc.max_connections == 0 {
@@ -460,6 +481,12 @@ pub fn load_daemon_config(path: &Path) -> Result<LoadedConfig, ConfigError> {
         ));
     }
     check_service(&config.service).map_err(invalid)?;
+    let store = config
+        .store
+        .as_ref()
+        .map(|store| check_store_path(&base.join(&store.path)))
+        .transpose()
+        .map_err(invalid)?;
     let recipe = load_recipe(&base.join(&config.recipe))?;
     let belt = config
         .belt_reference
@@ -495,5 +522,25 @@ pub fn load_daemon_config(path: &Path) -> Result<LoadedConfig, ConfigError> {
         source,
         belt,
         intrinsics,
+        store,
     })
+}
+
+/// `store.path`: a file (or none yet) in a directory that exists.
+fn check_store_path(path: &Path) -> Result<PathBuf, String> {
+    if path.is_dir() {
+        return Err(format!("store.path: {} is a directory", path.display()));
+    }
+    let directory = match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => dir,
+        _ => Path::new("."),
+    };
+    if !directory.is_dir() {
+        return Err(format!(
+            "store.path: the directory {} does not exist (create it, or let systemd's \
+             StateDirectory do it)",
+            directory.display()
+        ));
+    }
+    Ok(path.to_owned())
 }

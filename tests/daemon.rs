@@ -292,6 +292,10 @@ fn sigterm_finishes_the_piece_in_flight_and_exits_cleanly() {
             .display()
             .to_string(),
     );
+    let text = text.replace(
+        "../target/treadgauge-demo.db",
+        &dir.path().join("demo.db").display().to_string(),
+    );
     let config = dir.path().join("demo.toml");
     std::fs::write(&config, text).expect("write");
     let child = std::process::Command::new(env!("CARGO_BIN_EXE_treadgauge"))
@@ -339,23 +343,56 @@ fn the_production_example_fits_the_schema_and_its_defaults() {
     assert_eq!(config.drift, treadgauge::belt::DriftConfig::default());
     assert_eq!(config.plc.fifo_depth, 32);
     assert_eq!(config.service, treadgauge::config::ServiceConfig::default());
-    // The commented [camera] section documents the camera's defaults.
+    // The [camera] section documents the camera's defaults.
+    assert_eq!(
+        config.camera,
+        Some(treadgauge::config::CameraConfig::default())
+    );
+    assert_eq!(
+        config.store,
+        Some(treadgauge::config::StoreConfig {
+            path: treadgauge::config::default_store_path()
+        })
+    );
+    // The commented [replay] section is a valid one.
     let text = std::fs::read_to_string(&path).expect("read");
-    let camera: String = text
+    let replay: String = text
         .lines()
-        .skip_while(|l| *l != "# [camera]")
+        .skip_while(|l| *l != "# [replay]")
         .skip(1)
         .take_while(|l| l.starts_with("# "))
         .map(|l| format!("{}\n", &l[2..]))
         .collect();
-    assert!(camera.contains("library"), "the [camera] block is there");
-    let camera: treadgauge::config::CameraConfig = toml::from_str(&camera).expect("camera schema");
-    assert_eq!(camera, treadgauge::config::CameraConfig::default());
-    // The recording it names does not exist on a development machine: a clear error.
-    let err = load_daemon_config(&path)
-        .expect_err("no recording here")
-        .to_string();
-    assert!(err.contains("replay.recording"), "{err}");
+    let replay: treadgauge::config::ReplayConfig = toml::from_str(&replay).expect("replay schema");
+    assert!(replay.repeat);
+}
+
+/// The production configuration as the package installs it (`/etc/treadgauge/` with the recipe
+/// beside it, state under `/var/lib/treadgauge`) loads: a fresh install starts.
+#[test]
+fn the_production_example_passes_check_config_as_installed() {
+    let root = tempfile::tempdir().expect("tempdir");
+    let etc = root.path().join("etc/treadgauge");
+    let state = root.path().join("var/lib/treadgauge");
+    std::fs::create_dir_all(&etc).expect("etc");
+    std::fs::create_dir_all(&state).expect("state");
+    let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(manifest.join("config/treadgauge.toml"))
+        .expect("read")
+        .replace("/var/lib/treadgauge", &state.display().to_string());
+    std::fs::write(etc.join("treadgauge.toml"), text).expect("write");
+    // As [package.metadata.deb] installs it.
+    std::fs::copy(
+        manifest.join("config/recipe-aliquot.toml"),
+        etc.join("recipe.toml"),
+    )
+    .expect("recipe");
+    let loaded = load_daemon_config(&etc.join("treadgauge.toml")).expect("loads as installed");
+    assert!(matches!(
+        loaded.source,
+        treadgauge::config::Source::Camera(_)
+    ));
+    assert_eq!(loaded.store, Some(state.join("treadgauge.db")));
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

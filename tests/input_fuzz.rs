@@ -213,6 +213,10 @@ fn sample_toml_files(dir: &Path) -> Vec<(PathBuf, Load)> {
     // The demo configuration with its relative paths made absolute, so it loads from here.
     let text = fs::read_to_string(root.join("config/demo.toml")).expect("config");
     let text = text.replace("\"../tests/data/demo\"", &format!("{:?}", demo()));
+    let text = text.replace(
+        "\"../target/treadgauge-demo.db\"",
+        &format!("{:?}", dir.join("demo.db")),
+    );
     fs::write(&config, text).expect("config");
     let recipe = dir.join("recipe-aliquot.toml");
     fs::copy(root.join("config/recipe-aliquot.toml"), &recipe).expect("recipe");

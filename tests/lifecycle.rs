@@ -423,7 +423,7 @@ fn loop_false_ends_with_exit_0_after_a_drain_that_keeps_pinging_and_max_pieces_c
 
 /// Runs the demo on a loop with an acknowledging PLC, sends `signal` once piece 2 is in
 /// flight, and checks that every published piece was taken by the PLC before the exit.
-fn a_signal_drains_to_an_acknowledging_plc(signal: &str, logged: &str) {
+fn a_signal_drains_to_an_acknowledging_plc(signal: &str, logged: &str, exit_code: i32) {
     let dir = tempfile::tempdir().expect("tempdir");
     let recording = demo_copy(dir.path());
     let config = config(
@@ -444,7 +444,7 @@ fn a_signal_drains_to_an_acknowledging_plc(signal: &str, logged: &str) {
     let (status, log) = service.wait(Duration::from_secs(20));
     stop.cancel();
     let taken = rt.block_on(plc).expect("plc");
-    assert!(status.success(), "{status:?}: {log}");
+    assert_eq!(status.code(), Some(exit_code), "{log}");
     assert!(log.contains(logged), "{log}");
     let published = pieces_logged(&log);
     assert!(published >= 2, "the piece in flight is published: {log}");
@@ -458,12 +458,12 @@ fn a_signal_drains_to_an_acknowledging_plc(signal: &str, logged: &str) {
 
 #[test]
 fn sigterm_loses_no_published_piece() {
-    a_signal_drains_to_an_acknowledging_plc("TERM", "SIGTERM: finishing the piece in flight");
+    a_signal_drains_to_an_acknowledging_plc("TERM", "SIGTERM: finishing the piece in flight", 0);
 }
 
 #[test]
-fn sighup_is_a_clean_stop_with_the_same_drain() {
-    a_signal_drains_to_an_acknowledging_plc("HUP", "SIGHUP: stopping cleanly");
+fn sighup_is_a_clean_stop_with_the_same_drain_then_asks_for_a_restart() {
+    a_signal_drains_to_an_acknowledging_plc("HUP", "SIGHUP: stopping cleanly", 75);
 }
 
 #[test]
@@ -521,4 +521,75 @@ fn a_looping_replay_with_no_readable_frame_backs_off_and_says_so() {
     assert_eq!(source.status().state, SourceState::Unreadable);
     // Two passes at most (41 frames each, then 1 s and 2 s of backoff), not a busy loop.
     assert!(calls <= 2 * 42 + 2, "{calls} calls in 2.5 s");
+}
+
+/// Waits until the shown result's seq (IR 104) is `seq`; the block IR 100–139 then.
+async fn wait_shown(plc: &mut Context, seq: u16, timeout: Duration) -> Vec<u16> {
+    let deadline = Instant::now() + timeout;
+    loop {
+        if let Some(block) = read_ir(plc, 100, 40).await
+            && block[4] == seq
+            && block[39] == seq
+        {
+            return block;
+        }
+        assert!(Instant::now() < deadline, "seq {seq} never shown");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+}
+
+#[test]
+fn kill_9_with_unacknowledged_results_loses_none_and_reuses_no_seq() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let recording = demo_copy(dir.path());
+    std::fs::create_dir(dir.path().join("state")).expect("mkdir");
+    // A long drain keeps the first run serving at the end of the recording, with its three
+    // results waiting, until it is killed.
+    let config = config(
+        dir.path(),
+        &recording,
+        "pace = \"fast\"\nloop = false",
+        "[service]\ndrain_s = 60.0\n[store]\npath = \"state/treadgauge.db\"\n",
+    );
+    let rt = runtime();
+    let first = Service::start(&config, &[], None);
+    let addr = first.modbus_addr();
+    let shown_before = rt.block_on(async {
+        let mut plc = tokio_modbus::client::tcp::connect(addr)
+            .await
+            .expect("connect");
+        let deadline = Instant::now() + Duration::from_secs(30);
+        while read_ir(&mut plc, 103, 1).await != Some(vec![3]) {
+            assert!(Instant::now() < deadline, "three results never waited");
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+        wait_shown(&mut plc, 1, Duration::from_secs(5)).await;
+        plc.write_single_register(0, 1)
+            .await
+            .expect("ack")
+            .expect("ack accepted");
+        wait_shown(&mut plc, 2, Duration::from_secs(5)).await
+    });
+    let mut first = first;
+    first.child.kill().expect("kill -9");
+    let _ = first.child.wait();
+
+    let second = Service::start(&config, &[], None);
+    let addr = second.modbus_addr();
+    let stop = CancellationToken::new();
+    let (shown_after, taken) = rt.block_on(async {
+        let mut plc = tokio_modbus::client::tcp::connect(addr)
+            .await
+            .expect("connect");
+        let shown = wait_shown(&mut plc, 2, Duration::from_secs(5)).await;
+        drop(plc);
+        (shown, acknowledging_plc(addr, stop.clone()).await)
+    });
+    let (status, log) = second.wait(Duration::from_secs(30));
+    assert!(status.success(), "{status:?}: {log}");
+    // IR 104–139, the result itself, is word for word what the PLC saw before the kill.
+    assert_eq!(shown_after[4..], shown_before[4..], "{log}");
+    // The two left unacknowledged come back first, then the second run's three, numbered on.
+    assert_eq!(taken, vec![2, 3, 4, 5, 6], "{log}");
+    assert!(log.contains("unacknowledged results restored"), "{log}");
 }

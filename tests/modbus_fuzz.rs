@@ -51,6 +51,7 @@ fn shared_map() -> SharedMap {
     SharedMap {
         map: Arc::new(Mutex::new(map)),
         epoch: std::time::Instant::now(),
+        journal: None,
     }
 }
 

@@ -739,7 +739,7 @@ _treadgauge() {
             return 0
             ;;
         treadgauge__subcmd__synth)
-            opts="-h --mode --frames --fps --seed --distance-mm --tilt-x-deg --tilt-y-deg --camera-yaw-deg --hfov-deg --length-mm --width-mm --thickness-mm --yaw-deg --along-mm --across-mm --pieces --debris --conveyor --speed-mm-s --gap-mm --size-sigma --yaw-jitter-deg --across-jitter-mm --reject-every --baseline-mm --projector --disparity-noise-px --subpixel --unit-mm --dropout --edge-hole --edge-mix --no-shadow --ideal --tilt-change-frame --tilt-change-deg --distortion --depth-scale --no-color --true-depth --preview --preview-frame --compression --force --help"
+            opts="-h --mode --frames --fps --seed --distance-mm --tilt-x-deg --tilt-y-deg --camera-yaw-deg --hfov-deg --length-mm --width-mm --thickness-mm --yaw-deg --along-mm --across-mm --pieces --debris --conveyor --speed-mm-s --gap-mm --size-sigma --yaw-jitter-deg --across-jitter-mm --reject-every --baseline-mm --projector --disparity-noise-px --subpixel --unit-mm --dropout --edge-hole --edge-mix --no-shadow --ideal --tilt-change-frame --tilt-change-deg --distortion --depth-scale --sensor --window --albedo-belt --albedo-rubber --reference-mm --min-score --uniqueness --no-color --true-depth --preview --preview-frame --compression --force --help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0
@@ -882,6 +882,34 @@ _treadgauge() {
                     return 0
                     ;;
                 --depth-scale)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --sensor)
+                    COMPREPLY=($(compgen -W "rules speckle" -- "${cur}"))
+                    return 0
+                    ;;
+                --window)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --albedo-belt)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --albedo-rubber)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --reference-mm)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --min-score)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --uniqueness)
                     COMPREPLY=($(compgen -f "${cur}"))
                     return 0
                     ;;

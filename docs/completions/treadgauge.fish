@@ -78,6 +78,14 @@ complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l tilt-cha
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l tilt-change-deg -d 'The extra tilt from --tilt-change-frame on, degrees' -r
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l distortion -d 'Lens distortion of the depth camera, `k1,k2,p1,p2,k3` (OpenCV\'s model): pixels are cast through the distorted lens and the manifest records the coefficients' -r
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l depth-scale -d 'Scale error of the reported depth (1.01: every depth 1 % long), as a miscalibrated sensor' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l sensor -d 'The depth sensor: `rules` (artefacts by rule, the default) or `speckle` (depth by block matching a projected dot pattern; --disparity-noise-px, --dropout, --edge-hole and --edge-mix do not apply, its artefacts emerge)' -r -f -a "rules\t'Depth from disparity with noise, quantisation and edge artefacts by rule'
+speckle\t'Depth by ZNCC block matching of a projected dot pattern: artefacts emerge'"
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l window -d 'Speckle: matching window side, pixels (odd, 3–31)' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l albedo-belt -d 'Speckle: share of the projector\'s light the belt returns' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l albedo-rubber -d 'Speckle: share of the projector\'s light the rubber returns (black rubber: less than the belt)' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l reference-mm -d 'Speckle: distance of the plane the reference image was recorded on, mm' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l min-score -d 'Speckle: lowest ZNCC score a match may have (lower: fewer holes, more wrong depths)' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l uniqueness -d 'Speckle: a match is refused when another shift scores above this share of the best' -r
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l preview -d 'Also write a false-colour PNG preview of one depth frame here' -r -F
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l preview-frame -d 'Frame to preview [default: the first with a whole piece in view]' -r
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l compression -d 'PNG compression of the recording\'s images' -r -f -a "fast\t'Fast, larger files'

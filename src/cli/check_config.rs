@@ -45,8 +45,12 @@ pub fn run(args: &CheckConfigArgs) -> anyhow::Result<()> {
             )
         }
     };
+    let store = loaded.store.as_ref().map_or_else(
+        || "no store: results in memory only".to_owned(),
+        |store| format!("store {}", store.display()),
+    );
     println!(
-        "{}: ok ({source}, recipe {} \"{}\", Modbus on {})",
+        "{}: ok ({source}, recipe {} \"{}\", Modbus on {}, {store})",
         path.display(),
         loaded.recipe.id,
         loaded.recipe.name,

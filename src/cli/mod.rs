@@ -77,7 +77,7 @@ enum Command {
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     match dispatch(cli.command) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => code,
         Err(err) => {
             eprintln!("treadgauge: {err:#}");
             ExitCode::FAILURE
@@ -85,14 +85,15 @@ pub fn main() -> ExitCode {
     }
 }
 
-fn dispatch(command: Command) -> anyhow::Result<()> {
-    match command {
+/// Runs the command; `run` chooses its own exit status (a reload asks systemd for a restart).
+fn dispatch(command: Command) -> anyhow::Result<ExitCode> {
+    let done = match command {
         Command::Synth(args) => synth::run(*args),
         Command::Measure(options) => {
             measure::run(&options, &mut std::io::stdout().lock())?;
             Ok(())
         }
-        Command::Run(args) => run::run(&args),
+        Command::Run(args) => return run::run(&args),
         Command::CheckScale(options) => {
             check_scale::run(&options)?;
             Ok(())
@@ -112,5 +113,6 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
         Command::GenerateDocs(args) => {
             generate_docs::run(&args, <Cli as clap::CommandFactory>::command())
         }
-    }
+    };
+    done.map(|()| ExitCode::SUCCESS)
 }

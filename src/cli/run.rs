@@ -2,11 +2,27 @@
 //! on a tokio runtime and stops it, with the drain, on SIGTERM, SIGINT, SIGHUP, at the end of a
 //! recording that does not loop, after `--max-pieces`, or when a task fails (then non-zero).
 //!
-//! SIGHUP is a clean stop, like SIGTERM: the daemon holds no state that a reload could change
-//! safely while a piece is in flight, so the configuration is re-read by starting again
-//! (`systemctl restart treadgauge`).
+//! SIGHUP reloads by restarting: the same clean stop as SIGTERM (drain included), then the exit
+//! status [`RELOAD_EXIT_STATUS`], which the unit turns into an immediate restart
+//! (`RestartForceExitStatus=`) that reads the configuration again; the result store carries the
+//! unacknowledged results and the sequence across it. Swapping the configuration inside a
+//! running daemon, with a piece in flight, would be the riskier way to the same end.
 
 use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// The exit status after SIGHUP: "stopped to be started again" (EX_TEMPFAIL). The unit lists it
+/// in `RestartForceExitStatus=` and `SuccessExitStatus=`, so systemd restarts the service and
+/// does not count a failure.
+pub const RELOAD_EXIT_STATUS: u8 = 75;
+
+/// Why `serve` ended without a failure.
+enum Ended {
+    /// Asked to stop, or done.
+    Stopped,
+    /// SIGHUP: stopped in order to be started again.
+    Reload,
+}
 
 use crate::config::LoadedConfig;
 use crate::daemon::{Daemon, InjectedFault, RunOptions, StopReason};
@@ -29,8 +45,9 @@ pub struct RunArgs {
     pub inject_fault: Option<InjectedFault>,
 }
 
-/// Runs the service until it is told to stop or stops by itself; a failed task is an error.
-pub fn run(args: &RunArgs) -> anyhow::Result<()> {
+/// Runs the service until it is told to stop or stops by itself; a failed task is an error,
+/// and SIGHUP ends with [`RELOAD_EXIT_STATUS`].
+pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let loaded = crate::config::load_daemon_config(&args.config)?;
     crate::cli::logging::init(&loaded.config.log);
     let options = RunOptions {
@@ -44,26 +61,30 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let outcome = runtime.block_on(serve(loaded, options));
     // A worker stuck for good must not keep the process alive.
     runtime.shutdown_background();
-    outcome
+    Ok(match outcome? {
+        Ended::Stopped => ExitCode::SUCCESS,
+        Ended::Reload => ExitCode::from(RELOAD_EXIT_STATUS),
+    })
 }
 
 /// Starts the daemon, tells systemd it is ready once every task runs, waits for a reason to
 /// stop, and stops with the drain.
-async fn serve(loaded: LoadedConfig, options: RunOptions) -> anyhow::Result<()> {
+async fn serve(loaded: LoadedConfig, options: RunOptions) -> anyhow::Result<Ended> {
     let daemon = Daemon::start(&loaded, options).await?;
     let _ = sd_notify::notify(false, &[sd_notify::NotifyState::Ready]);
-    let why = wait_for_stop(&daemon).await?;
+    let (why, ended) = wait_for_stop(&daemon).await?;
     tracing::info!("{why}");
+    // STOPPING in both cases: a reload is a stop that systemd follows with a start.
     let _ = sd_notify::notify(false, &[sd_notify::NotifyState::Stopping]);
     let outcome = daemon.stop().await;
     match outcome.failure() {
         Some(failure) => Err(anyhow::anyhow!(failure)),
-        None => Ok(()),
+        None => Ok(ended),
     }
 }
 
 /// The first of: a signal, or the daemon's own reason to stop; said in words for the log.
-async fn wait_for_stop(daemon: &Daemon) -> anyhow::Result<String> {
+async fn wait_for_stop(daemon: &Daemon) -> anyhow::Result<(String, Ended)> {
     use tokio::signal::unix::{SignalKind, signal};
     let mut term = signal(SignalKind::terminate())?;
     let mut hup = signal(SignalKind::hangup())?;
@@ -71,7 +92,10 @@ async fn wait_for_stop(daemon: &Daemon) -> anyhow::Result<String> {
     let why = tokio::select! {
         _ = term.recv() => "SIGTERM: finishing the piece in flight".to_owned(),
         _ = tokio::signal::ctrl_c() => "interrupted: finishing the piece in flight".to_owned(),
-        _ = hup.recv() => "SIGHUP: stopping cleanly (restart the service to reload the configuration)".to_owned(),
+        _ = hup.recv() => return Ok((
+            "SIGHUP: stopping cleanly to be started again with the configuration re-read".to_owned(),
+            Ended::Reload,
+        )),
         reason = reason.wait_for(|r| r.is_some()) => match reason.ok().and_then(|r| r.clone()) {
             Some(StopReason::MaxPieces) => "--max-pieces reached: stopping".to_owned(),
             Some(StopReason::SourceEnded) => "the frame source ended: stopping".to_owned(),
@@ -79,5 +103,5 @@ async fn wait_for_stop(daemon: &Daemon) -> anyhow::Result<String> {
             None => "stopping".to_owned(),
         },
     };
-    Ok(why)
+    Ok((why, Ended::Stopped))
 }

@@ -13,6 +13,7 @@
 
 mod acquisition;
 mod health;
+mod journal;
 pub mod queue;
 mod supervise;
 mod worker;
@@ -86,6 +87,9 @@ pub enum DaemonError {
         what: &'static str,
         cause: std::io::Error,
     },
+    /// The result store cannot be opened (a newer schema, a directory that is missing).
+    #[error(transparent)]
+    Store(#[from] crate::store::StoreError),
 }
 
 /// Options of one run beyond the configuration file.
@@ -185,7 +189,7 @@ impl Daemon {
         let config = &loaded.config;
         let (factory, intrinsics) = acquisition::source_factory(loaded, options)?;
         let measurer = Measurer::new(&intrinsics, config.measure.clone())?;
-        let shared = plc_map(loaded);
+        let (shared, journal) = plc_map(loaded)?;
         let (listener, modbus_addr) = bind_modbus(&config.plc).await?;
         let shutdown = CancellationToken::new();
         let supervision = Supervision {
@@ -214,7 +218,7 @@ impl Daemon {
             tasks,
             service: config.service,
         };
-        if let Err(err) = daemon.start_threads(loaded, measurer, factory, options) {
+        if let Err(err) = daemon.start_threads(loaded, measurer, factory, options, journal) {
             daemon.acquisition_stop.cancel();
             daemon.queue.close();
             daemon.shutdown.cancel();
@@ -231,6 +235,7 @@ impl Daemon {
         measurer: Measurer,
         factory: acquisition::SourceFactory,
         options: RunOptions,
+        journal: Option<journal::StoreJournal>,
     ) -> Result<(), DaemonError> {
         let config = &loaded.config;
         self.acquisition = Some(acquisition::spawn(
@@ -249,6 +254,7 @@ impl Daemon {
             results: self.results.clone(),
             health: self.supervision.health.clone(),
             frame_latency_us: self.frame_latency_us.clone(),
+            journal,
         };
         let settings = worker::WorkerSettings {
             max_pieces: options.max_pieces,
@@ -429,8 +435,12 @@ fn version() -> [u16; 3] {
     ]
 }
 
-/// The register map, with the recipe of the configuration in force.
-fn plc_map(loaded: &LoadedConfig) -> SharedMap {
+/// The register map, with the recipe of the configuration in force, resumed from the result
+/// store where one is configured: the unacknowledged results shown again with their seqs, the
+/// numbering continued, the PLC's control state back.
+fn plc_map(
+    loaded: &LoadedConfig,
+) -> Result<(SharedMap, Option<journal::StoreJournal>), DaemonError> {
     let config = &loaded.config;
     let is_replay = matches!(loaded.source, Source::Replay(_));
     let epoch = Instant::now();
@@ -443,14 +453,43 @@ fn plc_map(loaded: &LoadedConfig) -> SharedMap {
         replay: is_replay,
         version: version(),
     };
-    SharedMap {
-        map: Arc::new(Mutex::new(PlcMap::new(
-            settings,
-            Some(loaded.recipe.clone()),
-            0,
-        ))),
+    let mut map = PlcMap::new(settings, Some(loaded.recipe.clone()), 0);
+    let journal = match &loaded.store {
+        Some(path) => {
+            let (store, restored) = crate::store::ResultStore::open(
+                path,
+                env!("CARGO_PKG_VERSION"),
+                config.plc.fifo_depth,
+            )?;
+            for warning in &restored.warnings {
+                tracing::error!("{warning}");
+            }
+            let waiting = restored.map.waiting.len();
+            map.restore(restored.map);
+            tracing::info!(
+                store = %path.display(),
+                waiting,
+                next_seq = map.prepare(Default::default()).seq,
+                "result store opened: unacknowledged results restored"
+            );
+            Some(journal::StoreJournal::new(store))
+        }
+        None => {
+            tracing::warn!(
+                "no [store] in the configuration: results live in memory only, a restart \
+                 loses the unacknowledged ones"
+            );
+            None
+        }
+    };
+    let shared = SharedMap {
+        map: Arc::new(Mutex::new(map)),
         epoch,
-    }
+        journal: journal
+            .clone()
+            .map(|j| Arc::new(j) as Arc<dyn crate::plc::server::MapJournal>),
+    };
+    Ok((shared, journal))
 }
 
 /// Binds `plc.bind`; returns the listener and the address it got (port 0 picks one).

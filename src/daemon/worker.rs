@@ -38,6 +38,8 @@ pub(super) struct Links {
     pub health: Arc<Health>,
     /// Acquisition to measurement done, µs, of recent frames.
     pub frame_latency_us: Arc<Mutex<VecDeque<u32>>>,
+    /// The result store, where one is configured.
+    pub journal: Option<super::journal::StoreJournal>,
 }
 
 /// What the worker is told beyond its links.
@@ -261,13 +263,22 @@ impl Worker {
         let latency_ms = at.elapsed().as_millis().min(u128::from(u16::MAX)) as u16;
         let report = piece_report(&result, utc, latency_ms);
         let busy = self.inspector.busy();
+        // Numbered under the lock, made durable outside it (an fsync must not stall the PLC's
+        // reads), then shown: the PLC never sees a result a restart could lose.
+        let (prepared, buffered) = self
+            .links
+            .shared
+            .with(|map| (map.prepare(report), map.buffered()));
+        if let Some(journal) = &self.links.journal {
+            journal.commit(prepared, &result, buffered);
+        }
         let (published, overflowed) = self.links.shared.with(|map| {
             let dropped_before = map.results_dropped();
-            let p = map.publish(report);
+            map.show(prepared);
             if !busy {
                 map.piece_done();
             }
-            (p, map.results_dropped() != dropped_before)
+            (prepared, map.results_dropped() != dropped_before)
         });
         if overflowed {
             tracing::warn!(

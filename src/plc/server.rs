@@ -18,7 +18,7 @@ use tokio_modbus::server::tcp::Server;
 use tokio_modbus::{ExceptionCode, Request, Response, SlaveRequest};
 
 use super::connection::Connections;
-use super::map::{Exception, PlcMap};
+use super::map::{Exception, MapEvent, PlcMap};
 
 /// Settings of the server.
 #[derive(Debug, Clone)]
@@ -31,6 +31,14 @@ pub struct ServerSettings {
     pub idle_timeout: Duration,
 }
 
+/// Where the map's journal goes (the result store): given every batch of [`MapEvent`]s while
+/// the map's lock is still held, so it sees them in the map's order and before the PLC gets the
+/// answer to the write that caused them. It blocks for as long as a durable write takes.
+pub trait MapJournal: Send + Sync + std::fmt::Debug {
+    /// Records the changes, oldest first; failures are the journal's to report.
+    fn record(&self, events: &[MapEvent]);
+}
+
 /// The map shared between the server and the daemon's tasks, with the clock its times count from.
 #[derive(Debug, Clone)]
 pub struct SharedMap {
@@ -38,6 +46,8 @@ pub struct SharedMap {
     pub map: Arc<Mutex<PlcMap>>,
     /// Time zero of the map's milliseconds.
     pub epoch: Instant,
+    /// Receives the map's changes after every call that made some (`None`: nothing is kept).
+    pub journal: Option<Arc<dyn MapJournal>>,
 }
 
 impl SharedMap {
@@ -53,7 +63,14 @@ impl SharedMap {
             .map
             .lock()
             .unwrap_or_else(|poisoned| poisoned.into_inner());
-        f(&mut guard)
+        let result = f(&mut guard);
+        if let Some(journal) = &self.journal {
+            let events = guard.take_events();
+            if !events.is_empty() {
+                journal.record(&events);
+            }
+        }
+        result
     }
 }
 

@@ -1,0 +1,47 @@
+//! The result store behind the register map: results are committed here before the PLC can
+//! see them, and every change the map journals (acknowledgements, drops, control writes) is
+//! recorded while the map's lock is still held, so the store's order is the map's order. The
+//! store is blocking (an fsync per call), so it is only called from the worker thread and from
+//! the map's lock holders, never held across an `.await`.
+
+use std::sync::{Arc, Mutex, PoisonError};
+
+use crate::inspect::PieceResult;
+use crate::plc::map::{MapEvent, Published};
+use crate::plc::server::MapJournal;
+use crate::store::{ResultStore, StoredResult};
+
+/// The store, shared by the worker (commits) and the map (events).
+#[derive(Debug, Clone)]
+pub struct StoreJournal {
+    store: Arc<Mutex<ResultStore>>,
+}
+
+impl StoreJournal {
+    /// Wraps an opened store.
+    pub fn new(store: ResultStore) -> Self {
+        Self {
+            store: Arc::new(Mutex::new(store)),
+        }
+    }
+
+    /// Makes a prepared result durable. A failure (disk full, I/O error) is logged and the
+    /// result still goes to the PLC: a verdict the line waits for matters more than its
+    /// survival of a restart.
+    pub fn commit(&self, published: Published, result: &PieceResult, buffered: bool) {
+        let row = StoredResult::of(published, result, buffered);
+        let mut store = self.store.lock().unwrap_or_else(PoisonError::into_inner);
+        if let Err(err) = store.commit_result(&row) {
+            tracing::error!(seq = published.seq, "result not stored: {err}");
+        }
+    }
+}
+
+impl MapJournal for StoreJournal {
+    fn record(&self, events: &[MapEvent]) {
+        let mut store = self.store.lock().unwrap_or_else(PoisonError::into_inner);
+        if let Err(err) = store.record(events) {
+            tracing::error!(events = events.len(), "map changes not stored: {err}");
+        }
+    }
+}
