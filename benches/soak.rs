@@ -51,7 +51,7 @@ fn setup(dir: &Path) -> (LoadedConfig, f64) {
         format!(
             "recipe = \"recipe.toml\"\n[replay]\nrecording = \"{}\"\npace = \"recorded\"\nloop = true\n\
              [measure.disparity]\nbaseline_mm = 75.0\nsubpixel_steps = 8\n[plc]\nbind = \"127.0.0.1:0\"\nfifo_depth = 64\n\
-             max_connections = 32\n[service]\ndrain_s = 5.0\n",
+             max_connections = 32\n[service]\ndrain_s = 5.0\n[store]\npath = \"soak.db\"\n",
             out.display()
         ),
     )
