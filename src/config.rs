@@ -497,3 +497,101 @@ pub fn load_daemon_config(path: &Path) -> Result<LoadedConfig, ConfigError> {
         intrinsics,
     })
 }
+
+/// What `measure`, `gauge-study` and `record` read from a configuration file
+/// (`--config FILE`): the `[measure]` section and the top-level `recipe`, `belt_reference`
+/// and `calibration` keys. A daemon configuration is such a file (its other sections are
+/// checked against their schema and otherwise ignored), and so is a file holding only these.
+#[derive(Debug, Clone, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeasureFile {
+    /// The measuring pipeline, as the daemon runs it.
+    #[serde(default)]
+    pub measure: crate::measure::MeasureConfig,
+    /// The recipe file, relative to this file.
+    #[serde(default)]
+    pub recipe: Option<PathBuf>,
+    /// A taught belt, relative to this file: its plane replaces the belt search.
+    #[serde(default)]
+    pub belt_reference: Option<PathBuf>,
+    /// A calibration file, relative to this file.
+    #[serde(default)]
+    pub calibration: Option<PathBuf>,
+    /// Piece tracking (the conveyor case of `gauge-study` follows pieces as the daemon does).
+    #[serde(default)]
+    pub tracker: crate::track::TrackerConfig,
+    /// The daemon's other sections: checked against their schema, so that a wrong key in them
+    /// is refused as `run` refuses it, and not used for measuring.
+    #[serde(default)]
+    pub replay: Option<ReplayConfig>,
+    /// See `replay`.
+    #[serde(default)]
+    pub camera: Option<CameraConfig>,
+    /// See `replay`.
+    #[serde(default)]
+    pub pipeline: Option<PipelineConfig>,
+    /// See `replay`.
+    #[serde(default)]
+    pub drift: Option<crate::belt::DriftConfig>,
+    /// See `replay`.
+    #[serde(default)]
+    pub plc: Option<PlcConfig>,
+    /// See `replay`.
+    #[serde(default)]
+    pub log: Option<LogConfig>,
+    /// See `replay`.
+    #[serde(default)]
+    pub service: Option<ServiceConfig>,
+}
+
+/// A [`MeasureFile`] read, with its files loaded and its paths resolved against its directory.
+#[derive(Debug, Clone)]
+pub struct LoadedMeasureFile {
+    /// The file it came from.
+    pub path: PathBuf,
+    /// `[measure]`, with the taught belt's plane in `belt_plane` when one is configured.
+    pub measure: crate::measure::MeasureConfig,
+    /// The recipe, read and checked, when the file names one.
+    pub recipe: Option<crate::verdict::Recipe>,
+    /// The calibration file, resolved (loaded against the recording's image size by the
+    /// caller, which alone knows it).
+    pub calibration: Option<PathBuf>,
+    /// `[tracker]`.
+    pub tracker: crate::track::TrackerConfig,
+}
+
+impl LoadedMeasureFile {
+    /// `[measure]`'s own checks against a camera model, naming this file.
+    pub fn check(&self, intrinsics: &crate::frame::Intrinsics) -> Result<(), ConfigError> {
+        self.measure
+            .check(intrinsics)
+            .map_err(|err| ConfigError::Invalid {
+                path: self.path.clone(),
+                message: err.to_string(),
+            })
+    }
+}
+
+/// Reads the measuring part of a configuration file (a daemon configuration, or one holding
+/// only `[measure]` and the keys measuring uses), loading the recipe and taught belt it names;
+/// the belt's plane goes into `[measure]` as the daemon puts it there.
+pub fn load_measure_config(path: &Path) -> Result<LoadedMeasureFile, ConfigError> {
+    let file: MeasureFile = load_toml(path)?;
+    let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let recipe = file
+        .recipe
+        .as_ref()
+        .map(|p| load_recipe(&base.join(p)))
+        .transpose()?;
+    let mut measure = file.measure;
+    if let Some(reference) = &file.belt_reference {
+        measure.belt_plane = Some(crate::belt::BeltReference::load(&base.join(reference))?.plane);
+    }
+    Ok(LoadedMeasureFile {
+        path: path.to_owned(),
+        measure,
+        recipe,
+        calibration: file.calibration.as_ref().map(|p| base.join(p)),
+        tracker: file.tracker,
+    })
+}

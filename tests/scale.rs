@@ -84,8 +84,8 @@ fn recovers_a_one_percent_scale_error_and_corrects_the_measurement() {
     );
     let measure = |scale: f64| {
         let mut options = treadgauge::cli::measure::MeasureOptions::for_recording(&piece, None);
-        options.depth_scale = scale;
-        options.depth_offset_mm = 0.0;
+        options.depth_scale = Some(scale);
+        options.depth_offset_mm = Some(0.0);
         treadgauge::cli::measure::run(&options, &mut std::io::sink()).expect("measure")
     };
     let raw = measure(1.0);

@@ -1,13 +1,16 @@
 //! Recording from a camera: drives a [`Connector`] into a [`RecordingWriter`] until a frame
 //! count or a duration is reached, with timestamps counted from the first frame and the
-//! manifest's pinhole model taken from the first frame's size.
+//! manifest's pinhole model taken from the first frame's size and the depth sensor's facts
+//! written into its `[extra.sensor]`, so that the recording measures like the live camera.
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use super::live::Connector;
+use crate::calib::fov::{ASTRA_BASELINE_MM, ASTRA_SUBPIXEL};
 use crate::camera::live::CameraError;
 use crate::frame::Intrinsics;
+use crate::measure::deproject::{DisparityModel, ProjectorSide};
 use crate::recording::{
     DepthModel, DeviceInfo, Manifest, PngCompression, RecordingError, RecordingWriter,
     WriterOptions,
@@ -33,6 +36,54 @@ pub struct RecordPlan {
     pub seconds: Option<f64>,
     /// Replace an existing recording in `out`.
     pub overwrite: bool,
+    /// The depth sensor's facts for the manifest's `[extra.sensor]`.
+    pub sensor: SensorFacts,
+}
+
+/// What the recording says about the depth sensor that made it: the disparity model
+/// `measure` snaps depth with, and where the facts came from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SensorFacts {
+    /// Baseline, sub-pixel steps and projector side.
+    pub model: DisparityModel,
+    /// Where they came from: `config FILE` (its `[measure.disparity]`) or `astra default`.
+    pub source: String,
+}
+
+impl SensorFacts {
+    /// The Orbbec Astra's documented facts: 75 mm baseline, 1/8-pixel disparity steps,
+    /// projector to the right of the IR camera.
+    pub fn astra_default() -> Self {
+        Self {
+            model: DisparityModel {
+                baseline_mm: ASTRA_BASELINE_MM,
+                subpixel_steps: ASTRA_SUBPIXEL,
+                projector: ProjectorSide::Right,
+            },
+            source: "astra default".to_owned(),
+        }
+    }
+
+    /// The manifest's `[extra]` table holding them as `[extra.sensor]`, with the keys `synth`
+    /// writes and `measure` reads (`baseline_mm`, `subpixel_steps`, `projector_side`) and
+    /// `source`.
+    pub fn extra(&self) -> toml::Table {
+        let mut sensor = toml::Table::new();
+        sensor.insert("baseline_mm".into(), self.model.baseline_mm.into());
+        sensor.insert(
+            "subpixel_steps".into(),
+            i64::from(self.model.subpixel_steps).into(),
+        );
+        let side = match self.model.projector {
+            ProjectorSide::Right => "right",
+            ProjectorSide::Left => "left",
+        };
+        sensor.insert("projector_side".into(), side.into());
+        sensor.insert("source".into(), self.source.clone().into());
+        let mut extra = toml::Table::new();
+        extra.insert("sensor".into(), sensor.into());
+        extra
+    }
 }
 
 /// What stops a recording.
@@ -77,7 +128,7 @@ fn create_writer(
     unit_mm: f64,
 ) -> Result<RecordingWriter, RecordingError> {
     let intrinsics = Intrinsics::from_horizontal_fov(width, height, plan.hfov_deg);
-    let manifest = Manifest::new(
+    let mut manifest = Manifest::new(
         DeviceInfo {
             model: plan.model.clone(),
             serial: String::new(),
@@ -89,6 +140,7 @@ fn create_writer(
         },
         DepthModel::from_intrinsics(&intrinsics, unit_mm),
     );
+    manifest.extra = plan.sensor.extra();
     RecordingWriter::create(
         &plan.out,
         &manifest,

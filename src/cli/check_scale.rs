@@ -46,7 +46,7 @@ pub fn read_block(
     let options = crate::cli::measure::MeasureOptions {
         // Snapping onto disparity levels needs the scale: a wrong one snaps to wrong levels.
         no_snap: scale.is_none(),
-        depth_scale: scale.unwrap_or(1.0),
+        depth_scale: Some(scale.unwrap_or(1.0)),
         ..crate::cli::measure::MeasureOptions::for_recording(recording, None)
     };
     let config: MeasureConfig = crate::cli::measure::measure_config(&rec, &options);

@@ -1,13 +1,15 @@
 //! `treadgauge record`: frames from an OpenNI2 device, `Dummy` or an `.oni` file into the
-//! recording format; the recording itself is [`crate::camera::recorder`].
+//! recording format, with the depth sensor's facts (from the daemon configuration or the
+//! Astra's defaults) in its `[extra.sensor]`; the recording itself is
+//! [`crate::camera::recorder`].
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 
 use crate::camera::live::{Connector, OpenNiConnector};
 use crate::camera::openni::{OpenNi, VideoMode};
-use crate::camera::recorder::{RecordPlan, record};
+use crate::camera::recorder::{RecordPlan, SensorFacts, record};
 use crate::cli::devices::LibraryArgs;
 
 /// Options of `treadgauge record`.
@@ -40,6 +42,12 @@ pub struct RecordOptions {
     /// calibration file replaces it at measuring time.
     #[arg(long, value_parser = crate::cli::values::field_of_view_deg, default_value_t = crate::camera::ASTRA_HFOV_DEG)]
     pub hfov_deg: f64,
+    /// The daemon configuration of this camera: its `[measure.disparity]` (baseline,
+    /// sub-pixel steps, projector side) is written into the recording's `[extra.sensor]`, so
+    /// that `measure` snaps depth as the daemon does [default: the Orbbec Astra's facts, 75 mm,
+    /// 1/8 px, projector right; `[extra.sensor] source` says which was used].
+    #[arg(long)]
+    pub config: Option<PathBuf>,
     /// Replace an existing recording in OUT.
     #[arg(long)]
     pub force: bool,
@@ -60,6 +68,27 @@ fn parse_mode(text: &str, fps: u32, unit_mm: f64) -> anyhow::Result<VideoMode> {
     })
 }
 
+/// The sensor facts `record` writes: the `[measure.disparity]` of `config` when it has one,
+/// else the Astra's defaults (with a note on standard error when `config` lacks them).
+pub fn sensor_facts(config: Option<&Path>) -> Result<SensorFacts, crate::config::ConfigError> {
+    let Some(path) = config else {
+        return Ok(SensorFacts::astra_default());
+    };
+    match crate::config::load_measure_config(path)?.measure.disparity {
+        Some(model) => Ok(SensorFacts {
+            model,
+            source: format!("config {}", path.display()),
+        }),
+        None => {
+            eprintln!(
+                "treadgauge: {} has no [measure.disparity]; recording the Astra's defaults",
+                path.display()
+            );
+            Ok(SensorFacts::astra_default())
+        }
+    }
+}
+
 /// Records frames from a device into a recording and prints what was written.
 pub fn run(options: &RecordOptions) -> anyhow::Result<()> {
     if options.unit_mm != 1.0 && options.unit_mm != 0.1 {
@@ -70,6 +99,7 @@ pub fn run(options: &RecordOptions) -> anyhow::Result<()> {
         .as_deref()
         .map(|m| parse_mode(m, options.fps, options.unit_mm))
         .transpose()?;
+    let sensor = sensor_facts(options.config.as_deref())?;
     let openni = OpenNi::load(&options.library.library, options.library.abi.into())?;
     let mut connector = OpenNiConnector {
         openni,
@@ -91,6 +121,7 @@ pub fn run(options: &RecordOptions) -> anyhow::Result<()> {
         frames: options.frames,
         seconds: options.seconds,
         overwrite: options.force,
+        sensor,
     };
     let recorded = record(&mut connector, &plan)?;
     println!(

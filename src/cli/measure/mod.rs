@@ -7,7 +7,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use crate::calib::file::CalibrationFile;
-use crate::config::{ConfigError, load_recipe};
+use crate::config::{ConfigError, LoadedMeasureFile, load_measure_config, load_recipe};
 use crate::frame::DepthFrame;
 use crate::inspect::{Inspector, frame_verdict};
 use crate::measure::deproject::{DisparityModel, ProjectorSide};
@@ -28,6 +28,14 @@ pub use summary::{ErrorStats, MeasureSummary};
 pub struct MeasureOptions {
     /// The recording directory.
     pub recording: PathBuf,
+    /// A daemon configuration (or a file holding only `[measure]` and the top-level `recipe`,
+    /// `belt_reference` and `calibration`): measure as the daemon would, with its sensor model
+    /// (`[measure.disparity]`, used instead of the recording's `[extra.sensor]`), ROI, running
+    /// direction, thresholds, taught belt, calibration and recipe. Given on the command line,
+    /// --recipe, --calibration, --roi, --sor, --baseline-mm (with --subpixel), --no-snap,
+    /// --depth-scale and --depth-offset-mm override the file.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
     /// Recipe TOML (nominal dimensions and grades); without one, no pass/fail is given.
     #[arg(long)]
     pub recipe: Option<PathBuf>,
@@ -54,11 +62,13 @@ pub struct MeasureOptions {
     /// Frame for the report [default: the first valid measurement].
     #[arg(long)]
     pub report_frame: Option<u64>,
-    /// Neighbour search of the statistical outlier removal.
-    #[arg(long, value_enum, default_value = "grid")]
-    pub sor: SorMethod,
-    /// Depth sensor baseline, mm, for snapping depth onto disparity levels [default: the
-    /// recording's `[extra.sensor]` when it has one, else no snapping].
+    /// Neighbour search of the statistical outlier removal [default: the configuration's, else
+    /// grid].
+    #[arg(long, value_enum)]
+    pub sor: Option<SorMethod>,
+    /// Depth sensor baseline, mm, for snapping depth onto disparity levels [default: with
+    /// --config its `[measure.disparity]`, else the recording's `[extra.sensor]` when it has
+    /// one; without either, no snapping, and a warning].
     #[arg(long, value_parser = crate::cli::values::positive_mm)]
     pub baseline_mm: Option<f64>,
     /// Disparity steps per pixel with --baseline-mm.
@@ -67,12 +77,13 @@ pub struct MeasureOptions {
     /// Do not snap depth onto disparity levels even when the recording describes its sensor.
     #[arg(long)]
     pub no_snap: bool,
-    /// Depth correction from `check-scale`: reported / true depth.
-    #[arg(long, default_value_t = 1.0)]
-    pub depth_scale: f64,
-    /// Depth correction from `check-scale`: offset, mm.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
-    pub depth_offset_mm: f64,
+    /// Depth correction from `check-scale`: reported / true depth [default: the
+    /// configuration's, else 1].
+    #[arg(long)]
+    pub depth_scale: Option<f64>,
+    /// Depth correction from `check-scale`: offset, mm [default: the configuration's, else 0].
+    #[arg(long, allow_negative_numbers = true)]
+    pub depth_offset_mm: Option<f64>,
 }
 
 impl MeasureOptions {
@@ -80,6 +91,7 @@ impl MeasureOptions {
     pub fn for_recording(recording: &Path, baseline_mm: Option<f64>) -> Self {
         Self {
             recording: recording.to_owned(),
+            config: None,
             recipe: None,
             calibration: None,
             roi: None,
@@ -88,12 +100,12 @@ impl MeasureOptions {
             dump: None,
             report: None,
             report_frame: None,
-            sor: SorMethod::Grid,
+            sor: None,
             baseline_mm,
             subpixel: 8,
             no_snap: false,
-            depth_scale: 1.0,
-            depth_offset_mm: 0.0,
+            depth_scale: None,
+            depth_offset_mm: None,
         }
     }
 }
@@ -164,28 +176,87 @@ pub enum MeasureError {
     },
 }
 
-/// The measuring configuration for a recording: the options plus, unless told otherwise, the
-/// sensor's disparity model from the recording's `[extra.sensor]`.
+/// Where the sensor model (the disparity model depth is snapped with) came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SensorOrigin {
+    /// `--baseline-mm`.
+    CommandLine,
+    /// `[measure.disparity]` of `--config`.
+    ConfigFile,
+    /// The recording's `[extra.sensor]`.
+    Recording,
+    /// `--no-snap`: none, as asked.
+    Disabled,
+    /// None known: edges are measured without a sensor model.
+    Missing,
+}
+
+/// The measuring configuration for a recording without a configuration file: the options
+/// plus, unless told otherwise, the sensor's disparity model from the recording's
+/// `[extra.sensor]`.
 pub fn measure_config(recording: &Recording, options: &MeasureOptions) -> MeasureConfig {
-    let mut config = MeasureConfig {
-        roi: options.roi.clone(),
-        sor_method: options.sor,
-        depth_scale: options.depth_scale,
-        depth_offset_mm: options.depth_offset_mm,
-        ..MeasureConfig::default()
-    };
-    if options.no_snap {
-        return config;
+    resolve_config(recording, options, None).0
+}
+
+/// The measuring configuration: the file's `[measure]` (or the defaults), with the options
+/// given on the command line over it, and where its sensor model came from.
+pub fn resolve_config(
+    recording: &Recording,
+    options: &MeasureOptions,
+    file: Option<&LoadedMeasureFile>,
+) -> (MeasureConfig, SensorOrigin) {
+    let mut config = file.map(|f| f.measure.clone()).unwrap_or_default();
+    if let Some(roi) = &options.roi {
+        config.roi = Some(roi.clone());
     }
-    config.disparity = match options.baseline_mm {
-        Some(baseline_mm) => Some(DisparityModel {
+    if let Some(sor) = options.sor {
+        config.sor_method = sor;
+    }
+    if let Some(scale) = options.depth_scale {
+        config.depth_scale = scale;
+    }
+    if let Some(offset) = options.depth_offset_mm {
+        config.depth_offset_mm = offset;
+    }
+    // Command line, then the configuration file (as the daemon reads it, nothing else), then
+    // the recording's own description of its sensor.
+    let (disparity, origin) = if options.no_snap {
+        (None, SensorOrigin::Disabled)
+    } else if let Some(baseline_mm) = options.baseline_mm {
+        let model = DisparityModel {
             baseline_mm,
             subpixel_steps: options.subpixel,
             projector: ProjectorSide::Right,
-        }),
-        None => sensor_from_manifest(recording),
+        };
+        (Some(model), SensorOrigin::CommandLine)
+    } else if file.is_some() {
+        let origin = match config.disparity {
+            Some(_) => SensorOrigin::ConfigFile,
+            None => SensorOrigin::Missing,
+        };
+        (config.disparity, origin)
+    } else {
+        match sensor_from_manifest(recording) {
+            Some(model) => (Some(model), SensorOrigin::Recording),
+            None => (None, SensorOrigin::Missing),
+        }
     };
-    config
+    config.disparity = disparity;
+    (config, origin)
+}
+
+/// The one-line warning for a pass without a sensor model, naming what lacks one.
+pub fn missing_sensor_warning(recording: &Path, file: Option<&Path>) -> String {
+    match file {
+        Some(file) => format!(
+            "treadgauge: warning: {} has no [measure.disparity]: edges are measured without a sensor model",
+            file.display()
+        ),
+        None => format!(
+            "treadgauge: warning: {} has no [extra.sensor] and no --config or --baseline-mm was given: edges are measured without a sensor model",
+            recording.display()
+        ),
+    }
 }
 
 fn sensor_from_manifest(recording: &Recording) -> Option<DisparityModel> {
@@ -326,17 +397,69 @@ struct Session<'a> {
     truth_columns: Vec<Option<usize>>,
 }
 
+/// What measuring a recording needs, loaded: the daemon's inspection core configured as the
+/// options and the configuration file say, and the recipe.
+pub struct Opened {
+    /// The inspection core (the daemon's, with `[tracker]` from the file when given).
+    pub inspector: Inspector,
+    /// The recipe (the command line's, else the file's), when there is one.
+    pub recipe: Option<Recipe>,
+    /// Where the sensor model came from.
+    pub sensor: SensorOrigin,
+}
+
+/// Loads what `options` name (configuration file, recipe, calibration) and builds the
+/// inspection core for `recording`; warns once on standard error when no sensor model is
+/// known.
+pub fn open_inspector(
+    options: &MeasureOptions,
+    recording: &Recording,
+) -> Result<Opened, MeasureError> {
+    let file = options
+        .config
+        .as_deref()
+        .map(load_measure_config)
+        .transpose()?;
+    let recipe = match &options.recipe {
+        Some(path) => Some(load_recipe(path)?),
+        None => file.as_ref().and_then(|f| f.recipe.clone()),
+    };
+    let calibration = options
+        .calibration
+        .clone()
+        .or_else(|| file.as_ref().and_then(|f| f.calibration.clone()));
+    let intrinsics = match &calibration {
+        Some(path) => {
+            CalibrationFile::load(path)?.depth_intrinsics(path, &recording.intrinsics())?
+        }
+        None => recording.intrinsics(),
+    };
+    if let Some(file) = &file {
+        file.check(&intrinsics)?;
+    }
+    let (config, sensor) = resolve_config(recording, options, file.as_ref());
+    if sensor == SensorOrigin::Missing {
+        eprintln!(
+            "{}",
+            missing_sensor_warning(&options.recording, options.config.as_deref())
+        );
+    }
+    let tracker = file
+        .as_ref()
+        .map_or_else(TrackerConfig::default, |f| f.tracker);
+    let measurer = Measurer::new(&intrinsics, config)?;
+    Ok(Opened {
+        inspector: Inspector::new(measurer, tracker, None),
+        recipe,
+        sensor,
+    })
+}
+
 impl<'a> Session<'a> {
     fn open(options: &'a MeasureOptions, recording: &Recording) -> Result<Self, MeasureError> {
-        let recipe: Option<Recipe> = options.recipe.as_deref().map(load_recipe).transpose()?;
-        let intrinsics = match &options.calibration {
-            Some(path) => {
-                CalibrationFile::load(path)?.depth_intrinsics(path, &recording.intrinsics())?
-            }
-            None => recording.intrinsics(),
-        };
-        let measurer = Measurer::new(&intrinsics, measure_config(recording, options))?;
-        let inspector = Inspector::new(measurer, TrackerConfig::default(), None);
+        let Opened {
+            inspector, recipe, ..
+        } = open_inspector(options, recording)?;
         let truth_columns = TRUTH_COLUMNS.iter().map(|c| recording.column(c)).collect();
         Ok(Self {
             options,
