@@ -8,6 +8,7 @@ pub mod check_scale;
 pub mod devices;
 pub mod eval_denoise;
 pub mod fov;
+pub mod gauge_study;
 pub mod generate_docs;
 pub mod info;
 pub mod logging;
@@ -40,6 +41,10 @@ enum Command {
     /// Measure every frame of a recording: a table (or JSON lines), a summary with the errors
     /// against ground truth where the recording has it, optional PLY dumps and a PNG report.
     Measure(Box<measure::MeasureOptions>),
+    /// A type-1 gauge study from a recording of a master of known size: per dimension n, mean,
+    /// s, bias, Cg and Cgk against the recipe's grade-1 tolerance; piece-level too on a conveyor
+    /// recording; optional JSON and PNG (run chart and histogram).
+    GaugeStudy(Box<gauge_study::GaugeStudyArgs>),
     /// Run the service: acquisition, measurement, piece tracking, Modbus TCP for the PLC.
     Run(run::RunArgs),
     /// Measure gauge blocks of known thickness and derive the depth scale correction.
@@ -92,6 +97,7 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
             measure::run(&options, &mut std::io::stdout().lock())?;
             Ok(())
         }
+        Command::GaugeStudy(args) => gauge_study::run(&args),
         Command::Run(args) => run::run(&args),
         Command::CheckScale(options) => {
             check_scale::run(&options)?;

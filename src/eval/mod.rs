@@ -2,5 +2,6 @@
 //! paper's denoising experiment, and the depth scale correction from gauge blocks.
 
 pub mod denoise;
+pub mod gauge;
 pub mod psnr;
 pub mod scale;

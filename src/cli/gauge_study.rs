@@ -1,0 +1,327 @@
+//! `treadgauge gauge-study`: a type-1 study of the gauge from a recording of a master piece of
+//! known size. Every frame goes through the inspection core as in `measure` (and the daemon);
+//! the valid frames' dimensions are the measurements, and on a conveyor recording of the piece
+//! passing repeatedly the tracked pieces' fused dimensions give the piece-level
+//! repeatability. The statistics are [`crate::eval::gauge`]; the picture
+//! [`crate::render::gauge_plot`].
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use serde::Serialize;
+
+use crate::cli::measure::{MeasureOptions, open_inspector};
+use crate::eval::gauge::{StudyError, Type1, grade1_tolerance_mm, type1_study};
+use crate::inspect::PieceResult;
+use crate::recording::Recording;
+use crate::render::gauge_plot::{PlotSeries, write_gauge_plot};
+use crate::verdict::{Dimension, Recipe};
+
+/// Options of `treadgauge gauge-study`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct GaugeStudyArgs {
+    /// The recording of the master (at least 25 frames with a valid measurement).
+    pub recording: PathBuf,
+    /// The master's true size, `LENGTHxWIDTHxTHICKNESS` in mm (e.g. `200x150x25`).
+    #[arg(long, value_parser = parse_master)]
+    pub master_mm: MasterSize,
+    /// The recipe: its nominal sizes give the tolerance widths T (2 × SW1 = 4 % of nominal for
+    /// length and width, 2 × ST1 = 7 % for thickness).
+    #[arg(long)]
+    pub recipe: PathBuf,
+    /// A daemon configuration (or a `[measure]`-only file), read as `measure --config` reads
+    /// it: the study measures as the line does.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    // `--master MASTER.toml` (issue 12, point 3: mastering) belongs here once `teach-master`
+    // exists: it is passed on to `open_inspector` with the configuration, so the study then
+    // judges the mastered gauge.
+    /// Print the study as one JSON object instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Write a PNG with each dimension's run chart and histogram and the tolerance lines.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+}
+
+/// A master's size, mm: length, width, thickness.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MasterSize(pub [f64; 3]);
+
+fn parse_master(text: &str) -> Result<MasterSize, String> {
+    let parts: Vec<&str> = text.split(['x', 'X']).collect();
+    let values: Vec<f64> = parts
+        .iter()
+        .map(|p| p.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("`{text}` is not LENGTHxWIDTHxTHICKNESS in mm"))?;
+    match values.as_slice() {
+        [l, w, t] if [l, w, t].iter().all(|v| v.is_finite() && **v > 0.0) => {
+            Ok(MasterSize([*l, *w, *t]))
+        }
+        _ => Err(format!(
+            "`{text}` is not LENGTHxWIDTHxTHICKNESS with three positive sizes in mm"
+        )),
+    }
+}
+
+const DIMENSIONS: [(Dimension, &str); 3] = [
+    (Dimension::Length, "length"),
+    (Dimension::Width, "width"),
+    (Dimension::Thickness, "thickness"),
+];
+
+/// One dimension's study with what it was judged against.
+#[derive(Debug, Clone, Serialize)]
+pub struct DimensionStudy {
+    /// The statistics.
+    #[serde(flatten)]
+    pub study: Type1,
+    /// The master's size, mm.
+    pub reference_mm: f64,
+    /// The tolerance width T, mm.
+    pub tolerance_mm: f64,
+}
+
+/// The piece-level study of a conveyor recording.
+#[derive(Debug, Clone, Serialize)]
+pub struct PiecesStudy {
+    /// Pieces the tracker reported with fused dimensions.
+    pub count: usize,
+    /// Why no study was made (too few pieces), when none was.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub refused: Option<String>,
+    /// Per dimension, when there are enough pieces.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub length: Option<DimensionStudy>,
+    /// See `length`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub width: Option<DimensionStudy>,
+    /// See `length`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub thickness: Option<DimensionStudy>,
+}
+
+/// The whole study, as `--json` prints it.
+#[derive(Debug, Clone, Serialize)]
+pub struct GaugeStudy {
+    /// Frame-level length study.
+    pub length: DimensionStudy,
+    /// Frame-level width study.
+    pub width: DimensionStudy,
+    /// Frame-level thickness study.
+    pub thickness: DimensionStudy,
+    /// Piece-level study, when the tracker followed more than one piece.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pieces: Option<PiecesStudy>,
+}
+
+/// The three dimensions' studies of `values` (`[length, width, thickness]` per measurement).
+fn study(
+    values: &[[f64; 3]],
+    master: MasterSize,
+    recipe: &Recipe,
+) -> Result<[DimensionStudy; 3], StudyError> {
+    let one = |k: usize| -> Result<DimensionStudy, StudyError> {
+        let (dimension, _) = DIMENSIONS[k];
+        let tolerance_mm = grade1_tolerance_mm(dimension, recipe.spec(dimension).nominal_mm);
+        let column: Vec<f64> = values.iter().map(|v| v[k]).collect();
+        Ok(DimensionStudy {
+            study: type1_study(&column, master.0[k], tolerance_mm)?,
+            reference_mm: master.0[k],
+            tolerance_mm,
+        })
+    };
+    Ok([one(0)?, one(1)?, one(2)?])
+}
+
+fn pieces_study(pieces: &[PieceResult], master: MasterSize, recipe: &Recipe) -> PiecesStudy {
+    let fused: Vec<[f64; 3]> = pieces.iter().filter_map(|p| p.piece.fused).collect();
+    match study(&fused, master, recipe) {
+        Ok([length, width, thickness]) => PiecesStudy {
+            count: fused.len(),
+            refused: None,
+            length: Some(length),
+            width: Some(width),
+            thickness: Some(thickness),
+        },
+        Err(err) => PiecesStudy {
+            count: fused.len(),
+            refused: Some(err.to_string().replace("measurements", "pieces")),
+            length: None,
+            width: None,
+            thickness: None,
+        },
+    }
+}
+
+/// What one pass over the recording gives: the valid frames' dimensions and the pieces.
+struct Measured {
+    frames: Vec<[f64; 3]>,
+    pieces: Vec<PieceResult>,
+}
+
+fn measure_master(args: &GaugeStudyArgs) -> anyhow::Result<(Measured, Recipe)> {
+    let recording = Recording::open(&args.recording)?;
+    let options = MeasureOptions {
+        config: args.config.clone(),
+        recipe: Some(args.recipe.clone()),
+        ..MeasureOptions::for_recording(&args.recording, None)
+    };
+    let opened = open_inspector(&options, &recording)?;
+    let (mut inspector, recipe) = (opened.inspector, opened.recipe);
+    let recipe = recipe.context("no recipe")?;
+    let mut measured = Measured {
+        frames: Vec::new(),
+        pieces: Vec::new(),
+    };
+    let bar = crate::cli::progress::frames_bar(&recording, "gauge-study");
+    for item in recording.frames()? {
+        bar.inc(1);
+        let frame = match item {
+            Ok(frame) => frame,
+            Err(err) => {
+                bar.suspend(|| eprintln!("treadgauge: skipping a frame: {err}"));
+                continue;
+            }
+        };
+        let m = inspector.measure(&frame.depth);
+        if let (true, Some(l), Some(w), Some(t)) =
+            (m.valid, m.length_mm, m.width_mm, m.thickness_mm)
+        {
+            measured.frames.push([l, w, t]);
+        }
+        let left = inspector.follow(&frame.depth, &m, || Some(recipe.clone()));
+        measured.pieces.extend(left);
+    }
+    measured.pieces.extend(inspector.flush());
+    Ok((measured, recipe))
+}
+
+/// Measures the master's recording and makes the study (frame-level; piece-level too when
+/// the tracker followed more than one piece). Fewer than 25 valid frames is an error naming
+/// the count.
+pub fn gauge_study(args: &GaugeStudyArgs) -> anyhow::Result<(GaugeStudy, Vec<[f64; 3]>)> {
+    let (measured, recipe) = measure_master(args)?;
+    let [length, width, thickness] = study(&measured.frames, args.master_mm, &recipe)
+        .with_context(|| {
+            format!(
+                "{}: {} of its frames hold a valid measurement of the master",
+                args.recording.display(),
+                measured.frames.len()
+            )
+        })?;
+    let pieces = (measured.pieces.len() > 1)
+        .then(|| pieces_study(&measured.pieces, args.master_mm, &recipe));
+    let result = GaugeStudy {
+        length,
+        width,
+        thickness,
+        pieces,
+    };
+    Ok((result, measured.frames))
+}
+
+fn table_row(name: &str, d: &DimensionStudy) -> String {
+    let s = &d.study;
+    format!(
+        "{name:<10} {:>4} {:>10.4} {:>8.4} {:>+9.4} {:>7.3} {:>7.2} {:>7.2}  {}",
+        s.n,
+        s.mean,
+        s.s,
+        s.bias,
+        d.tolerance_mm,
+        s.cg,
+        s.cgk,
+        if s.capable { "yes" } else { "no" }
+    )
+}
+
+fn print_table(args: &GaugeStudyArgs, result: &GaugeStudy) {
+    let [l, w, t] = args.master_mm.0;
+    println!(
+        "type-1 gauge study of {}: master {l} x {w} x {t} mm, T = the recipe's grade-1 width (capable: Cg and Cgk >= 1.33)",
+        args.recording.display()
+    );
+    let header = format!(
+        "{:<10} {:>4} {:>10} {:>8} {:>9} {:>7} {:>7} {:>7}  capable",
+        "frames", "n", "mean mm", "s mm", "bias mm", "T mm", "Cg", "Cgk"
+    );
+    println!("{header}");
+    for (name, d) in [
+        ("length", &result.length),
+        ("width", &result.width),
+        ("thickness", &result.thickness),
+    ] {
+        println!("{}", table_row(name, d));
+    }
+    let Some(pieces) = &result.pieces else {
+        return;
+    };
+    match &pieces.refused {
+        Some(reason) => println!(
+            "pieces: {} tracked; no piece-level study: {reason}",
+            pieces.count
+        ),
+        None => {
+            println!("{}", header.replacen("frames", "pieces", 1));
+            for (name, d) in [
+                ("length", &pieces.length),
+                ("width", &pieces.width),
+                ("thickness", &pieces.thickness),
+            ] {
+                if let Some(d) = d {
+                    println!("{}", table_row(name, d));
+                }
+            }
+        }
+    }
+}
+
+fn plot(path: &std::path::Path, result: &GaugeStudy, frames: &[[f64; 3]]) -> anyhow::Result<()> {
+    let columns: Vec<Vec<f64>> = (0..3)
+        .map(|k| frames.iter().map(|v| v[k]).collect())
+        .collect();
+    let studies = [&result.length, &result.width, &result.thickness];
+    let series: Vec<PlotSeries> = DIMENSIONS
+        .iter()
+        .zip(studies)
+        .zip(&columns)
+        .map(|(((_, name), d), values)| PlotSeries {
+            name,
+            values,
+            reference_mm: d.reference_mm,
+            tolerance_mm: d.tolerance_mm,
+            mean_mm: d.study.mean,
+            title: format!(
+                "{name}: n {}, mean {:.3}, s {:.4}, bias {:+.3} mm; Cg {:.2}, Cgk {:.2} {}",
+                d.study.n,
+                d.study.mean,
+                d.study.s,
+                d.study.bias,
+                d.study.cg,
+                d.study.cgk,
+                if d.study.capable {
+                    "capable"
+                } else {
+                    "not capable"
+                },
+            ),
+        })
+        .collect();
+    Ok(write_gauge_plot(path, &series)?)
+}
+
+/// Runs the study and prints it (table or JSON), writing the plot where asked.
+pub fn run(args: &GaugeStudyArgs) -> anyhow::Result<()> {
+    let (result, frames) = gauge_study(args)?;
+    if args.json {
+        println!("{}", serde_json::to_string(&result)?);
+    } else {
+        print_table(args, &result);
+    }
+    if let Some(path) = &args.plot {
+        plot(path, &result, &frames)?;
+    }
+    Ok(())
+}
