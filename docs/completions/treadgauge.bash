@@ -34,6 +34,9 @@ _treadgauge() {
             treadgauge,fov)
                 cmd="treadgauge__subcmd__fov"
                 ;;
+            treadgauge,gauge-study)
+                cmd="treadgauge__subcmd__gauge__subcmd__study"
+                ;;
             treadgauge,generate-docs)
                 cmd="treadgauge__subcmd__generate__subcmd__docs"
                 ;;
@@ -79,6 +82,9 @@ _treadgauge() {
             treadgauge__subcmd__help,fov)
                 cmd="treadgauge__subcmd__help__subcmd__fov"
                 ;;
+            treadgauge__subcmd__help,gauge-study)
+                cmd="treadgauge__subcmd__help__subcmd__gauge__subcmd__study"
+                ;;
             treadgauge__subcmd__help,generate-docs)
                 cmd="treadgauge__subcmd__help__subcmd__generate__subcmd__docs"
                 ;;
@@ -113,7 +119,7 @@ _treadgauge() {
 
     case "${cmd}" in
         treadgauge)
-            opts="-h -V --help --version synth measure run check-scale teach-belt eval-denoise calibrate devices record fov check-config plc-status generate-docs info help"
+            opts="-h -V --help --version synth measure gauge-study run check-scale teach-belt eval-denoise calibrate devices record fov check-config plc-status generate-docs info help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 1 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0
@@ -326,6 +332,36 @@ _treadgauge() {
             COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
             return 0
             ;;
+        treadgauge__subcmd__gauge__subcmd__study)
+            opts="-h --master-mm --recipe --config --json --plot --help"
+            if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
+                COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
+                return 0
+            fi
+            case "${prev}" in
+                --master-mm)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --recipe)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --config)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --plot)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                *)
+                    COMPREPLY=()
+                    ;;
+            esac
+            COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
+            return 0
+            ;;
         treadgauge__subcmd__generate__subcmd__docs)
             opts="-h --help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
@@ -341,7 +377,7 @@ _treadgauge() {
             return 0
             ;;
         treadgauge__subcmd__help)
-            opts="synth measure run check-scale teach-belt eval-denoise calibrate devices record fov check-config plc-status generate-docs info help"
+            opts="synth measure gauge-study run check-scale teach-belt eval-denoise calibrate devices record fov check-config plc-status generate-docs info help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0
@@ -425,6 +461,20 @@ _treadgauge() {
             return 0
             ;;
         treadgauge__subcmd__help__subcmd__fov)
+            opts=""
+            if [[ ${cur} == -* || ${COMP_CWORD} -eq 3 ]] ; then
+                COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
+                return 0
+            fi
+            case "${prev}" in
+                *)
+                    COMPREPLY=()
+                    ;;
+            esac
+            COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
+            return 0
+            ;;
+        treadgauge__subcmd__help__subcmd__gauge__subcmd__study)
             opts=""
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 3 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
@@ -579,12 +629,16 @@ _treadgauge() {
             return 0
             ;;
         treadgauge__subcmd__measure)
-            opts="-h --recipe --calibration --roi --json --no-timings --dump --report --report-frame --sor --baseline-mm --subpixel --no-snap --depth-scale --depth-offset-mm --help"
+            opts="-h --config --recipe --calibration --roi --json --no-timings --dump --report --report-frame --sor --baseline-mm --subpixel --no-snap --depth-scale --depth-offset-mm --help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0
             fi
             case "${prev}" in
+                --config)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
                 --recipe)
                     COMPREPLY=($(compgen -f "${cur}"))
                     return 0
@@ -663,7 +717,7 @@ _treadgauge() {
             return 0
             ;;
         treadgauge__subcmd__record)
-            opts="-h --library --abi --device --frames --seconds --mode --fps --unit-mm --hfov-deg --force --help"
+            opts="-h --library --abi --device --frames --seconds --mode --fps --unit-mm --hfov-deg --config --force --help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0
@@ -705,6 +759,10 @@ _treadgauge() {
                     COMPREPLY=($(compgen -f "${cur}"))
                     return 0
                     ;;
+                --config)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
                 *)
                     COMPREPLY=()
                     ;;
@@ -713,7 +771,7 @@ _treadgauge() {
             return 0
             ;;
         treadgauge__subcmd__run)
-            opts="-h --config --max-pieces --no-loop --help"
+            opts="-h --config --max-pieces --no-loop --inject-fault --help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0
@@ -724,6 +782,10 @@ _treadgauge() {
                     return 0
                     ;;
                 --max-pieces)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --inject-fault)
                     COMPREPLY=($(compgen -f "${cur}"))
                     return 0
                     ;;
