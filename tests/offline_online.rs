@@ -342,7 +342,7 @@ fn record_writes_the_sensor_facts_from_the_configuration_or_the_astra_defaults()
     );
 
     let defaults = treadgauge::cli::record::sensor_facts(None).expect("defaults");
-    assert_eq!(defaults, SensorFacts::astra_default());
+    assert_eq!(defaults, treadgauge::cli::record::astra_default_facts());
     let rec = record_flat(&dir.path().join("astra"), defaults);
     let sensor = rec.manifest().extra["sensor"]
         .as_table()

@@ -7,7 +7,6 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use super::live::Connector;
-use crate::calib::fov::{ASTRA_BASELINE_MM, ASTRA_SUBPIXEL};
 use crate::camera::live::CameraError;
 use crate::frame::Intrinsics;
 use crate::measure::deproject::{DisparityModel, ProjectorSide};
@@ -46,24 +45,11 @@ pub struct RecordPlan {
 pub struct SensorFacts {
     /// Baseline, sub-pixel steps and projector side.
     pub model: DisparityModel,
-    /// Where they came from: `config FILE` (its `[measure.disparity]`) or `astra default`.
+    /// Where they came from (`record` writes `config FILE` or `astra default`).
     pub source: String,
 }
 
 impl SensorFacts {
-    /// The Orbbec Astra's documented facts: 75 mm baseline, 1/8-pixel disparity steps,
-    /// projector to the right of the IR camera.
-    pub fn astra_default() -> Self {
-        Self {
-            model: DisparityModel {
-                baseline_mm: ASTRA_BASELINE_MM,
-                subpixel_steps: ASTRA_SUBPIXEL,
-                projector: ProjectorSide::Right,
-            },
-            source: "astra default".to_owned(),
-        }
-    }
-
     /// The manifest's `[extra]` table holding them as `[extra.sensor]`, with the keys `synth`
     /// writes and `measure` reads (`baseline_mm`, `subpixel_steps`, `projector_side`) and
     /// `source`.

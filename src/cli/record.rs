@@ -7,10 +7,12 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 
+use crate::calib::fov::{ASTRA_BASELINE_MM, ASTRA_SUBPIXEL};
 use crate::camera::live::{Connector, OpenNiConnector};
 use crate::camera::openni::{OpenNi, VideoMode};
 use crate::camera::recorder::{RecordPlan, SensorFacts, record};
 use crate::cli::devices::LibraryArgs;
+use crate::measure::deproject::{DisparityModel, ProjectorSide};
 
 /// Options of `treadgauge record`.
 #[derive(Debug, Clone, clap::Args)]
@@ -68,11 +70,24 @@ fn parse_mode(text: &str, fps: u32, unit_mm: f64) -> anyhow::Result<VideoMode> {
     })
 }
 
+/// The Orbbec Astra's documented facts, `record`'s default: 75 mm baseline, 1/8-pixel
+/// disparity steps, projector to the right of the IR camera.
+pub fn astra_default_facts() -> SensorFacts {
+    SensorFacts {
+        model: DisparityModel {
+            baseline_mm: ASTRA_BASELINE_MM,
+            subpixel_steps: ASTRA_SUBPIXEL,
+            projector: ProjectorSide::Right,
+        },
+        source: "astra default".to_owned(),
+    }
+}
+
 /// The sensor facts `record` writes: the `[measure.disparity]` of `config` when it has one,
 /// else the Astra's defaults (with a note on standard error when `config` lacks them).
 pub fn sensor_facts(config: Option<&Path>) -> Result<SensorFacts, crate::config::ConfigError> {
     let Some(path) = config else {
-        return Ok(SensorFacts::astra_default());
+        return Ok(astra_default_facts());
     };
     match crate::config::load_measure_config(path)?.measure.disparity {
         Some(model) => Ok(SensorFacts {
@@ -84,7 +99,7 @@ pub fn sensor_facts(config: Option<&Path>) -> Result<SensorFacts, crate::config:
                 "treadgauge: {} has no [measure.disparity]; recording the Astra's defaults",
                 path.display()
             );
-            Ok(SensorFacts::astra_default())
+            Ok(astra_default_facts())
         }
     }
 }
