@@ -36,6 +36,9 @@ pub struct MeasureOptions {
     /// --depth-scale and --depth-offset-mm override the file.
     #[arg(long)]
     pub config: Option<PathBuf>,
+    // `--master MASTER.toml` (issue 12, point 3: mastering) belongs here once `teach-master`
+    // exists, overriding the file's `[measure] master` like the options below; `open_inspector`
+    // applies it to the measurer, so `gauge-study` gets it too.
     /// Recipe TOML (nominal dimensions and grades); without one, no pass/fail is given.
     #[arg(long)]
     pub recipe: Option<PathBuf>,
