@@ -1,14 +1,18 @@
 //! `treadgauge record`: frames from an OpenNI2 device, `Dummy` or an `.oni` file into the
-//! recording format; the recording itself is [`crate::camera::recorder`].
+//! recording format, with the depth sensor's facts (from the daemon configuration or the
+//! Astra's defaults) in its `[extra.sensor]`; the recording itself is
+//! [`crate::camera::recorder`].
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 
+use crate::calib::fov::{ASTRA_BASELINE_MM, ASTRA_SUBPIXEL};
 use crate::camera::live::{Connector, OpenNiConnector};
 use crate::camera::openni::{OpenNi, VideoMode};
-use crate::camera::recorder::{RecordPlan, record};
+use crate::camera::recorder::{RecordPlan, SensorFacts, record};
 use crate::cli::devices::LibraryArgs;
+use crate::measure::deproject::{DisparityModel, ProjectorSide};
 
 /// Options of `treadgauge record`.
 #[derive(Debug, Clone, clap::Args)]
@@ -40,6 +44,12 @@ pub struct RecordOptions {
     /// calibration file replaces it at measuring time.
     #[arg(long, value_parser = crate::cli::values::field_of_view_deg, default_value_t = crate::camera::ASTRA_HFOV_DEG)]
     pub hfov_deg: f64,
+    /// The daemon configuration of this camera: its `[measure.disparity]` (baseline,
+    /// sub-pixel steps, projector side) is written into the recording's `[extra.sensor]`, so
+    /// that `measure` snaps depth as the daemon does [default: the Orbbec Astra's facts, 75 mm,
+    /// 1/8 px, projector right; `[extra.sensor] source` says which was used].
+    #[arg(long)]
+    pub config: Option<PathBuf>,
     /// Replace an existing recording in OUT.
     #[arg(long)]
     pub force: bool,
@@ -60,6 +70,40 @@ fn parse_mode(text: &str, fps: u32, unit_mm: f64) -> anyhow::Result<VideoMode> {
     })
 }
 
+/// The Orbbec Astra's documented facts, `record`'s default: 75 mm baseline, 1/8-pixel
+/// disparity steps, projector to the right of the IR camera.
+pub fn astra_default_facts() -> SensorFacts {
+    SensorFacts {
+        model: DisparityModel {
+            baseline_mm: ASTRA_BASELINE_MM,
+            subpixel_steps: ASTRA_SUBPIXEL,
+            projector: ProjectorSide::Right,
+        },
+        source: "astra default".to_owned(),
+    }
+}
+
+/// The sensor facts `record` writes: the `[measure.disparity]` of `config` when it has one,
+/// else the Astra's defaults (with a note on standard error when `config` lacks them).
+pub fn sensor_facts(config: Option<&Path>) -> Result<SensorFacts, crate::config::ConfigError> {
+    let Some(path) = config else {
+        return Ok(astra_default_facts());
+    };
+    match crate::config::load_measure_config(path)?.measure.disparity {
+        Some(model) => Ok(SensorFacts {
+            model,
+            source: format!("config {}", path.display()),
+        }),
+        None => {
+            eprintln!(
+                "treadgauge: {} has no [measure.disparity]; recording the Astra's defaults",
+                path.display()
+            );
+            Ok(astra_default_facts())
+        }
+    }
+}
+
 /// Records frames from a device into a recording and prints what was written.
 pub fn run(options: &RecordOptions) -> anyhow::Result<()> {
     if options.unit_mm != 1.0 && options.unit_mm != 0.1 {
@@ -70,6 +114,7 @@ pub fn run(options: &RecordOptions) -> anyhow::Result<()> {
         .as_deref()
         .map(|m| parse_mode(m, options.fps, options.unit_mm))
         .transpose()?;
+    let sensor = sensor_facts(options.config.as_deref())?;
     let openni = OpenNi::load(&options.library.library, options.library.abi.into())?;
     let mut connector = OpenNiConnector {
         openni,
@@ -91,6 +136,7 @@ pub fn run(options: &RecordOptions) -> anyhow::Result<()> {
         frames: options.frames,
         seconds: options.seconds,
         overwrite: options.force,
+        sensor,
     };
     let recorded = record(&mut connector, &plan)?;
     println!(
