@@ -386,6 +386,8 @@ mod tests {
                 .collect(),
             counts: Default::default(),
             belt_plane: None,
+            image_pose: None,
+            uncorrected_mm: None,
             times: Default::default(),
         };
         if !m.valid && regions.len() > 1 {

@@ -7,6 +7,7 @@
 //! - [`camera`], [`zhang`], [`lm`], [`mono`], [`stereo`]: the models and their estimation.
 //! - [`retention`], [`nsga2`]: corner retention and the optimiser.
 //! - [`file`]: the calibration file `treadgauge calibrate` writes.
+//! - [`master_file`]: `MASTER.toml`, the taught master `teach-master` writes.
 //! - [`align`]: colour registered to depth with a pair's calibration.
 //! - [`fov`]: `treadgauge fov`.
 
@@ -16,6 +17,7 @@ pub mod camera;
 pub mod file;
 pub mod fov;
 pub mod lm;
+pub mod master_file;
 pub mod mono;
 pub mod nsga2;
 pub mod retention;

@@ -25,7 +25,10 @@ pub fn run(args: &GenerateDocsArgs, mut command: clap::Command) -> anyhow::Resul
     }
     command.build();
     write_page(&man, "treadgauge", command.clone())?;
-    for sub in command.get_subcommands().filter(|sub| !sub.is_hide_set() && sub.get_name() != "help") {
+    for sub in command
+        .get_subcommands()
+        .filter(|sub| !sub.is_hide_set() && sub.get_name() != "help")
+    {
         let name = format!("treadgauge-{}", sub.get_name());
         write_page(&man, &name, sub.clone().name(name.clone()))?;
     }

@@ -18,6 +18,7 @@ pub mod record;
 pub mod run;
 pub mod synth;
 pub mod teach_belt;
+pub mod teach_master;
 mod values;
 
 use std::process::ExitCode;
@@ -47,6 +48,9 @@ enum Command {
     /// Teach the empty belt from the configured recording: its plane and a downsampled cloud,
     /// for measurement and the drift watch (`belt_reference` in the configuration).
     TeachBelt(teach_belt::TeachBeltArgs),
+    /// Teach the gauge's residual systematic error from a recording of a master piece of known
+    /// size at 5–10 poses; prints the terms and leave-one-pose-out residuals, writes MASTER.toml.
+    TeachMaster(Box<teach_master::TeachMasterArgs>),
     /// Add the paper's noise types to a depth frame, run the statistical filter, and print PSNR
     /// before and after (against the noise-free depth when synth wrote it).
     EvalDenoise(Box<eval_denoise::EvalDenoiseArgs>),
@@ -98,6 +102,7 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
             Ok(())
         }
         Command::TeachBelt(args) => teach_belt::run(&args),
+        Command::TeachMaster(args) => teach_master::run(&args),
         Command::EvalDenoise(args) => eval_denoise::run(*args),
         Command::Calibrate(options) => calibrate::run(&options, &mut std::io::stdout().lock()),
         Command::Devices(options) => devices::run(&options),

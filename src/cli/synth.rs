@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use crate::camera::Mode;
 use crate::recording::PngCompression;
-use crate::synth::{ProjectorSide, SensorKind, SynthOptions, defaults};
+use crate::synth::{ImageSide, ProjectorSide, SensorKind, SynthOptions, defaults};
 
 /// The options of `treadgauge synth`; they convert into [`SynthOptions`].
 #[derive(Debug, Clone, clap::Args)]
@@ -158,6 +158,14 @@ pub struct SynthArgs {
     /// Speckle: a match is refused when another shift scores above this share of the best.
     #[arg(long, default_value_t = defaults::UNIQUENESS)]
     pub uniqueness: f64,
+    /// Inject a known systematic edge error: render every piece this many pixels (at its top
+    /// face's distance) larger on the side --extra-edge-side faces, the truth unchanged (for
+    /// testing `teach-master`).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub extra_edge_px: f64,
+    /// The image side whose piece edge --extra-edge-px grows: right, left, up or down.
+    #[arg(long, value_parser = parse_image_side, default_value = "right")]
+    pub extra_edge_side: ImageSide,
 
     /// Do not write colour images.
     #[arg(long)]
@@ -229,6 +237,8 @@ impl From<SynthArgs> for SynthOptions {
             reference_mm,
             min_score,
             uniqueness,
+            extra_edge_px,
+            extra_edge_side,
             no_color,
             true_depth,
             preview,
@@ -283,6 +293,8 @@ impl From<SynthArgs> for SynthOptions {
             reference_mm,
             min_score,
             uniqueness,
+            extra_edge_px,
+            extra_edge_side,
             no_color,
             true_depth,
             preview,
@@ -290,6 +302,16 @@ impl From<SynthArgs> for SynthOptions {
             compression,
             force,
         }
+    }
+}
+
+fn parse_image_side(text: &str) -> Result<ImageSide, String> {
+    match text {
+        "right" => Ok(ImageSide::Right),
+        "left" => Ok(ImageSide::Left),
+        "up" => Ok(ImageSide::Up),
+        "down" => Ok(ImageSide::Down),
+        other => Err(format!("`{other}`: one of right, left, up, down")),
     }
 }
 

@@ -11,6 +11,7 @@
 //! 6. thickness: mean height of the cleaned top points above the belt plane.
 //! 7. [`rect`] for a coarse rectangle, then [`edges`] for sub-pixel sides: length and width.
 //! 8. quality: a confidence score and the density and hole flags.
+//! 9. [`master`]: when the configuration carries a taught master, its correction of L, W, T.
 //!
 //! The only clock here is the stage stopwatch, which is reported and never changes a result.
 
@@ -18,6 +19,7 @@ pub mod deproject;
 pub mod edges;
 mod flags;
 pub mod icp;
+pub mod master;
 mod pipeline;
 pub mod plane;
 pub mod ransac;
@@ -90,6 +92,11 @@ pub struct MeasureConfig {
     /// instead of searching for the belt.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub belt_plane: Option<[f64; 4]>,
+    /// A taught master's correction, applied to every measurement at the end. Not part of the
+    /// `[measure]` section's own keys: whoever loads the configuration loads the master file
+    /// it names (`calib::master_file::load_for`) and sets it here.
+    #[serde(skip)]
+    pub master: Option<master::MasterModel>,
 }
 
 fn default_height_threshold_mm() -> f64 {
@@ -139,6 +146,7 @@ impl Default for MeasureConfig {
             depth_scale: default_depth_scale(),
             depth_offset_mm: 0.0,
             belt_plane: None,
+            master: None,
         }
     }
 }
@@ -235,8 +243,29 @@ pub struct Measurement {
     pub counts: PointCounts,
     /// The belt plane `[a, b, c, d]`, normal towards the camera.
     pub belt_plane: Option<[f64; 4]>,
+    /// Where the fitted top face lies in the image, for corrections made in pixels.
+    pub image_pose: Option<ImagePose>,
+    /// Length, width, thickness before a master's correction, mm; `None` when no master
+    /// corrected this measurement.
+    pub uncorrected_mm: Option<[Option<f64>; 3]>,
     /// Time per stage.
     pub times: StageTimes,
+}
+
+/// The fitted top face in the image: what a correction in pixels needs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ImagePose {
+    /// Local scale at the face's centre, mm per image pixel (≈ z / f; mean of both axes).
+    pub mm_per_px: f64,
+    /// Angle of the length axis in the image from +x, degrees (image y down).
+    pub length_axis_deg: f64,
+}
+
+impl Measurement {
+    /// A measurement of nothing: invalid, every value absent.
+    pub fn empty() -> Self {
+        pipeline::empty_measurement()
+    }
 }
 
 /// A region standing above the belt, in belt coordinates.

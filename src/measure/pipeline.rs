@@ -3,14 +3,17 @@
 
 use std::time::Instant;
 
+use super::edges::BeltFrame;
+use super::rect::Rect;
 use super::stages::belt::Belt;
 use super::stages::mean_height;
 use super::stages::quality::{Quality, judge_quality};
 use super::stages::regions::Regions;
 use super::stages::sides::{Boxes, Sides};
 use super::stages::top::Top;
-use super::{Detail, Flags, Measurement, Measurer, PointCounts, StageTimes};
+use super::{Detail, Flags, ImagePose, Measurement, Measurer, PointCounts, StageTimes};
 use crate::frame::DepthFrame;
+use nalgebra::Vector2;
 
 /// A frame the pipeline stops measuring, and why. What the stages found before (and the
 /// stopping stage's own findings: its gate is checked after its work is recorded) is still
@@ -38,6 +41,7 @@ struct Findings {
     thickness_mm: Option<f64>,
     boxes: Option<Boxes>,
     sides: Option<Sides>,
+    image_pose: Option<ImagePose>,
     quality: Option<Quality>,
 }
 
@@ -86,7 +90,11 @@ impl Measurer {
             Ok(flags) => flags,
             Err(reject) => reject.flags,
         };
-        found.into_measurement(flags, clock.finish())
+        let mut measurement = found.into_measurement(flags, clock.finish());
+        if let Some(model) = &self.config.master {
+            super::master::apply(model, &mut measurement);
+        }
+        measurement
     }
 
     /// Runs the stages in order, recording each output in `found`; the flags of a complete run.
@@ -134,6 +142,7 @@ impl Measurer {
         let coarse = boxes.coarse.ok_or(Reject::new(Flags::LOW_POINT_DENSITY))?;
         let sides = self.fit_sides(&frame2d, &coarse, thickness, belt.depth);
         let sides = &*found.sides.insert(sides);
+        found.image_pose = self.image_pose(&frame2d, &sides.fit.rect, thickness);
         clock.times.edges_us = clock.lap();
         if let Some(d) = detail {
             self.record_sides(d, sides, &frame2d, thickness);
@@ -148,6 +157,35 @@ impl Measurer {
         );
         Ok(sides.flags | found.quality.insert(quality).flags)
     }
+}
+
+/// Step along each axis of the face for the local image scale, mm: short enough to be local,
+/// long enough that rounding does not matter.
+const SCALE_STEP_MM: f64 = 10.0;
+
+impl Measurer {
+    /// The fitted face `rect`, at `thickness` above the belt, as the image sees it.
+    fn image_pose(&self, frame2d: &BeltFrame, rect: &Rect, thickness: f64) -> Option<ImagePose> {
+        let to_image = |q: Vector2<f64>| {
+            self.rays
+                .project(&frame2d.to_3d(&q, thickness))
+                .map(|(u, v)| Vector2::new(u, v))
+        };
+        let centre = to_image(rect.center)?;
+        let across = Vector2::new(-rect.axis.y, rect.axis.x);
+        let along_px = to_image(rect.center + rect.axis * SCALE_STEP_MM)? - centre;
+        let across_px = to_image(rect.center + across * SCALE_STEP_MM)? - centre;
+        let px_per_step = 0.5 * (along_px.norm() + across_px.norm());
+        (px_per_step > 0.0).then(|| ImagePose {
+            mm_per_px: SCALE_STEP_MM / px_per_step,
+            length_axis_deg: along_px.y.atan2(along_px.x).to_degrees(),
+        })
+    }
+}
+
+/// The measurement of nothing, for [`Measurement::empty`].
+pub(super) fn empty_measurement() -> Measurement {
+    Findings::default().into_measurement(Flags::empty(), StageTimes::default())
 }
 
 impl Findings {
@@ -180,6 +218,8 @@ impl Findings {
             regions: self.regions.map(|r| r.summaries).unwrap_or_default(),
             counts,
             belt_plane: self.belt.map(|b| b.plane.to_coefficients()),
+            image_pose: self.image_pose,
+            uncorrected_mm: None,
             times,
         }
     }

@@ -24,7 +24,7 @@ use crate::recording::{RecordingError, RecordingWriter, TRUTH_COLUMNS, WriterOpt
 use conveyor::{DebrisSpec, Layout, frame_truth};
 use scene::BeltPose;
 
-pub use options::{ProjectorSide, SensorKind, SynthOptions, defaults};
+pub use options::{ImageSide, ProjectorSide, SensorKind, SynthOptions, defaults};
 
 /// What can stop `synth`.
 #[derive(Debug, thiserror::Error)]
@@ -132,7 +132,20 @@ impl<'a> FrameRenderer<'a> {
             ),
             _ => options.belt(),
         };
-        layout.scene_at(&belt, debris, self.timestamp_us(index) as f64 / 1e6)
+        let mut scene = layout.scene_at(&belt, debris, self.timestamp_us(index) as f64 / 1e6);
+        if options.extra_edge_px != 0.0 {
+            let fx = options.intrinsics().fx;
+            let toward = options.extra_edge_side.direction();
+            for block in &mut scene.blocks {
+                if block.kind == scene::BlockKind::Piece {
+                    // Pixels at the top face's distance, so the error is one of the image.
+                    let top = block.base_center + block.axis_up * block.thickness;
+                    let mm = options.extra_edge_px * top.z / fx;
+                    *block = block.grown_towards(&toward, mm);
+                }
+            }
+        }
+        scene
     }
 
     fn timestamp_us(&self, index: u32) -> u64 {

@@ -35,6 +35,32 @@ pub enum ProjectorSide {
     Left,
 }
 
+/// An image direction: which side of the piece an injected edge offset grows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ImageSide {
+    /// Towards image +x.
+    #[default]
+    Right,
+    /// Towards image −x.
+    Left,
+    /// Towards image −y.
+    Up,
+    /// Towards image +y.
+    Down,
+}
+
+impl ImageSide {
+    /// The direction in the camera frame (x right, y down).
+    pub fn direction(self) -> nalgebra::Vector3<f64> {
+        match self {
+            ImageSide::Right => nalgebra::Vector3::new(1.0, 0.0, 0.0),
+            ImageSide::Left => nalgebra::Vector3::new(-1.0, 0.0, 0.0),
+            ImageSide::Up => nalgebra::Vector3::new(0.0, -1.0, 0.0),
+            ImageSide::Down => nalgebra::Vector3::new(0.0, 1.0, 0.0),
+        }
+    }
+}
+
 /// The default of every [`SynthOptions`] field that has one: the values `treadgauge synth`
 /// documents, written once for the library's `Default` and the command line.
 pub mod defaults {
@@ -228,6 +254,12 @@ pub struct SynthOptions {
     pub min_score: f64,
     /// Speckle: a match is refused when the best other shift scores above this share of it.
     pub uniqueness: f64,
+    /// A known systematic edge error to inject: every piece is rendered this many pixels (at
+    /// its top face's distance) larger on the side facing `extra_edge_side`, while the truth
+    /// keeps its true size. 0: none. For testing mastering.
+    pub extra_edge_px: f64,
+    /// The image side whose piece edge `extra_edge_px` grows.
+    pub extra_edge_side: ImageSide,
 
     /// Do not write colour images.
     pub no_color: bool,
@@ -292,6 +324,8 @@ impl Default for SynthOptions {
             reference_mm: defaults::REFERENCE_MM,
             min_score: defaults::MIN_SCORE,
             uniqueness: defaults::UNIQUENESS,
+            extra_edge_px: 0.0,
+            extra_edge_side: ImageSide::default(),
             no_color: false,
             true_depth: false,
             preview: None,
@@ -434,6 +468,9 @@ impl SynthOptions {
                 "unit-mm",
                 "must be 1 (whole millimetres) or 0.1 (100 µm mode)",
             );
+        }
+        if !(self.extra_edge_px.is_finite() && self.extra_edge_px.abs() <= 10.0) {
+            return invalid("extra-edge-px", "must lie within ±10 pixels");
         }
         self.validate_speckle()?;
         if self.conveyor && self.pieces == 0 {

@@ -114,6 +114,29 @@ impl Block {
         }
     }
 
+    /// The block with the vertical face whose outward normal points most along `toward`
+    /// moved outward by `mm` (the opposite face stays): a block grown on one side.
+    pub fn grown_towards(&self, toward: &Vector3<f64>, mm: f64) -> Self {
+        let faces = [
+            (self.axis_length, true),
+            (-self.axis_length, true),
+            (self.axis_width, false),
+            (-self.axis_width, false),
+        ];
+        let (normal, along_length) = faces
+            .into_iter()
+            .max_by(|a, b| a.0.dot(toward).total_cmp(&b.0.dot(toward)))
+            .unwrap_or((self.axis_length, true));
+        let mut grown = *self;
+        if along_length {
+            grown.length += mm;
+        } else {
+            grown.width += mm;
+        }
+        grown.base_center += normal * (mm / 2.0);
+        grown
+    }
+
     /// The eight corners, bottom four then top four.
     pub fn corners(&self) -> [Vector3<f64>; 8] {
         let mut corners = [Vector3::zeros(); 8];
