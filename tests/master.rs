@@ -185,7 +185,7 @@ fn too_few_and_one_axis_poses_are_refused_by_name() {
         .iter()
         .map(|m| MasterPose::from_measurement(m, ProjectorSide::Right))
         .collect();
-    let err = master::fit(&poses[..3], MASTER_MM, ProjectorSide::Right).unwrap_err();
+    let err = master::fit(&poses[..3], MASTER_MM, ProjectorSide::Right).expect_err("refused");
     assert!(
         matches!(err, MasterError::TooFewPoses { valid: 3, .. }),
         "{err}"
@@ -207,7 +207,7 @@ fn too_few_and_one_axis_poses_are_refused_by_name() {
     })
     .collect();
     assert!(one_yaw.iter().all(Option::is_some), "every pose measured");
-    let err = master::fit(&one_yaw, MASTER_MM, ProjectorSide::Right).unwrap_err();
+    let err = master::fit(&one_yaw, MASTER_MM, ProjectorSide::Right).expect_err("refused");
     assert!(matches!(err, MasterError::OneAxisOnly { .. }), "{err}");
     assert!(err.to_string().contains("do not cover both axes"), "{err}");
 }
@@ -238,7 +238,7 @@ fn master_file_round_trips_and_refuses_other_image_sizes_and_baselines() {
         fit.model
     );
 
-    let err = master_file::load_for(&path, Some(&facts), 1280, 1024).unwrap_err();
+    let err = master_file::load_for(&path, Some(&facts), 1280, 1024).expect_err("refused");
     assert!(matches!(err, MasterFileError::Incompatible { .. }));
     let text = err.to_string();
     assert!(
@@ -252,13 +252,13 @@ fn master_file_round_trips_and_refuses_other_image_sizes_and_baselines() {
         baseline_mm: 55.0,
         ..facts
     };
-    let err = master_file::check_compatible(&file, Some(&other), 640, 480).unwrap_err();
+    let err = master_file::check_compatible(&file, Some(&other), 640, 480).expect_err("refused");
     assert_eq!(err.what, "sensor baseline_mm", "{err}");
     assert!(
         err.to_string().contains("75") && err.to_string().contains("55"),
         "{err}"
     );
-    let err = master_file::check_compatible(&file, None, 640, 480).unwrap_err();
+    let err = master_file::check_compatible(&file, None, 640, 480).expect_err("refused");
     assert_eq!(err.what, "sensor model", "{err}");
 
     std::fs::write(
@@ -266,7 +266,7 @@ fn master_file_round_trips_and_refuses_other_image_sizes_and_baselines() {
         text_with_version(&std::fs::read_to_string(&path).expect("read"), 2),
     )
     .expect("write");
-    let err = MasterFile::load(&path).unwrap_err().to_string();
+    let err = MasterFile::load(&path).expect_err("refused").to_string();
     assert!(
         err.contains("MASTER.toml") && err.contains("version"),
         "{err}"

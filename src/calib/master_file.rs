@@ -118,9 +118,7 @@ pub struct LooSection {
 
 /// A master that does not belong to this gauge: what differs, as taught and as now.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error(
-    "the master was taught with {what} {taught}, but this gauge has {now}; teach the master again"
-)]
+#[error("the master was taught with {what} {taught}, this gauge has {now}; teach it again")]
 pub struct Mismatch {
     /// What differs: `image size`, `sensor baseline_mm`, ….
     pub what: &'static str,

@@ -213,7 +213,11 @@ mod tests {
     #[test]
     fn sizes_parse_and_bad_ones_are_named() {
         assert_eq!(parse_size("200x150x25"), Ok([200.0, 150.0, 25.0]));
-        assert!(parse_size("200x150").unwrap_err().contains("LxWxT"));
+        assert!(
+            parse_size("200x150")
+                .expect_err("refused")
+                .contains("LxWxT")
+        );
         assert!(parse_size("200x-1x25").is_err());
     }
 }

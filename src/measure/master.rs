@@ -236,7 +236,7 @@ pub fn fit(
         });
     }
     let condition = condition_number(&valid);
-    if !(condition <= MAX_CONDITION) {
+    if condition.is_nan() || condition > MAX_CONDITION {
         return Err(MasterError::IllConditioned { condition });
     }
     let model =
@@ -443,7 +443,7 @@ mod tests {
             .iter()
             .map(|&y| pose(&TRUE_MODEL, y, 0.0))
             .collect();
-        let err = fit(&few, MASTER, ProjectorSide::Right).unwrap_err();
+        let err = fit(&few, MASTER, ProjectorSide::Right).expect_err("refused");
         assert!(
             matches!(err, MasterError::TooFewPoses { valid: 3, .. }),
             "{err}"
@@ -462,7 +462,7 @@ mod tests {
         let one_yaw: Vec<_> = (0..8)
             .map(|i| pose(&TRUE_MODEL, f64::from(i), 0.0))
             .collect();
-        let err = fit(&one_yaw, MASTER, ProjectorSide::Right).unwrap_err();
+        let err = fit(&one_yaw, MASTER, ProjectorSide::Right).expect_err("refused");
         assert!(matches!(err, MasterError::OneAxisOnly { .. }), "{err}");
         assert!(err.to_string().contains("do not cover both axes"));
     }
@@ -483,9 +483,9 @@ mod tests {
         };
         apply(&model, &mut m);
         let [dl, dw, dt] = TRUE_MODEL.offsets_mm(1.2, 10.0 - 180.0);
-        assert!((m.length_mm.unwrap() - (200.9 - dl)).abs() < 1e-12);
-        assert!((m.width_mm.unwrap() - (148.4 - dw)).abs() < 1e-12);
-        assert!((m.thickness_mm.unwrap() - (25.1 - dt)).abs() < 1e-12);
+        assert!((m.length_mm.expect("corrected") - (200.9 - dl)).abs() < 1e-12);
+        assert!((m.width_mm.expect("corrected") - (148.4 - dw)).abs() < 1e-12);
+        assert!((m.thickness_mm.expect("corrected") - (25.1 - dt)).abs() < 1e-12);
         assert_eq!(
             m.uncorrected_mm,
             Some([Some(200.9), Some(148.4), Some(25.1)])
