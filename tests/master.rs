@@ -306,3 +306,13 @@ fn teach_master_refuses_a_one_pose_recording_by_name() {
     assert!(stderr.contains("too few valid poses: 1 of 1"), "{stderr}");
     assert!(!out.exists());
 }
+
+/// `[measure] master = "MASTER.toml"` names the file; the model is never read from the section.
+#[test]
+fn the_measure_section_names_its_master_file_and_never_holds_the_model() {
+    let config: MeasureConfig = toml::from_str("master = \"MASTER.toml\"\n").expect("parses");
+    assert_eq!(config.master_file.as_deref(), Some("MASTER.toml"));
+    assert_eq!(config.master, None);
+    let text = toml::to_string(&config).expect("serialises");
+    assert!(text.contains("master = \"MASTER.toml\""), "{text}");
+}

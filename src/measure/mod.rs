@@ -92,9 +92,13 @@ pub struct MeasureConfig {
     /// instead of searching for the belt.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub belt_plane: Option<[f64; 4]>,
-    /// A taught master's correction, applied to every measurement at the end. Not part of the
-    /// `[measure]` section's own keys: whoever loads the configuration loads the master file
-    /// it names (`calib::master_file::load_for`) and sets it here.
+    /// `master = "MASTER.toml"`: the master file to apply, as written in the configuration
+    /// (relative to it). This module does no I/O: whoever loads the configuration resolves it,
+    /// loads it (`calib::master_file::load_for`) and sets [`MeasureConfig::master`].
+    #[serde(default, rename = "master", skip_serializing_if = "Option::is_none")]
+    pub master_file: Option<String>,
+    /// A taught master's correction, applied to every measurement at the end; set by whoever
+    /// loads the configuration (never read from it).
     #[serde(skip)]
     pub master: Option<master::MasterModel>,
 }
@@ -146,6 +150,7 @@ impl Default for MeasureConfig {
             depth_scale: default_depth_scale(),
             depth_offset_mm: 0.0,
             belt_plane: None,
+            master_file: None,
             master: None,
         }
     }
