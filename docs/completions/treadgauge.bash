@@ -64,6 +64,9 @@ _treadgauge() {
             treadgauge,teach-belt)
                 cmd="treadgauge__subcmd__teach__subcmd__belt"
                 ;;
+            treadgauge,teach-master)
+                cmd="treadgauge__subcmd__teach__subcmd__master"
+                ;;
             treadgauge__subcmd__help,calibrate)
                 cmd="treadgauge__subcmd__help__subcmd__calibrate"
                 ;;
@@ -112,6 +115,9 @@ _treadgauge() {
             treadgauge__subcmd__help,teach-belt)
                 cmd="treadgauge__subcmd__help__subcmd__teach__subcmd__belt"
                 ;;
+            treadgauge__subcmd__help,teach-master)
+                cmd="treadgauge__subcmd__help__subcmd__teach__subcmd__master"
+                ;;
             *)
                 ;;
         esac
@@ -119,7 +125,7 @@ _treadgauge() {
 
     case "${cmd}" in
         treadgauge)
-            opts="-h -V --help --version synth measure gauge-study run check-scale teach-belt eval-denoise calibrate devices record fov check-config plc-status generate-docs info help"
+            opts="-h -V --help --version synth measure gauge-study run check-scale teach-belt teach-master eval-denoise calibrate devices record fov check-config plc-status generate-docs info help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 1 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0
@@ -377,7 +383,7 @@ _treadgauge() {
             return 0
             ;;
         treadgauge__subcmd__help)
-            opts="synth measure gauge-study run check-scale teach-belt eval-denoise calibrate devices record fov check-config plc-status generate-docs info help"
+            opts="synth measure gauge-study run check-scale teach-belt teach-master eval-denoise calibrate devices record fov check-config plc-status generate-docs info help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0
@@ -614,6 +620,20 @@ _treadgauge() {
             COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
             return 0
             ;;
+        treadgauge__subcmd__help__subcmd__teach__subcmd__master)
+            opts=""
+            if [[ ${cur} == -* || ${COMP_CWORD} -eq 3 ]] ; then
+                COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
+                return 0
+            fi
+            case "${prev}" in
+                *)
+                    COMPREPLY=()
+                    ;;
+            esac
+            COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
+            return 0
+            ;;
         treadgauge__subcmd__info)
             opts="-h --help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
@@ -797,7 +817,7 @@ _treadgauge() {
             return 0
             ;;
         treadgauge__subcmd__synth)
-            opts="-h --mode --frames --fps --seed --distance-mm --tilt-x-deg --tilt-y-deg --camera-yaw-deg --hfov-deg --length-mm --width-mm --thickness-mm --yaw-deg --along-mm --across-mm --pieces --debris --conveyor --speed-mm-s --gap-mm --size-sigma --yaw-jitter-deg --across-jitter-mm --reject-every --baseline-mm --projector --disparity-noise-px --subpixel --unit-mm --dropout --edge-hole --edge-mix --no-shadow --ideal --tilt-change-frame --tilt-change-deg --distortion --depth-scale --sensor --window --albedo-belt --albedo-rubber --reference-mm --min-score --uniqueness --no-color --true-depth --preview --preview-frame --compression --force --help"
+            opts="-h --mode --frames --fps --seed --distance-mm --tilt-x-deg --tilt-y-deg --camera-yaw-deg --hfov-deg --length-mm --width-mm --thickness-mm --yaw-deg --along-mm --across-mm --pieces --debris --conveyor --speed-mm-s --gap-mm --size-sigma --yaw-jitter-deg --across-jitter-mm --reject-every --baseline-mm --projector --disparity-noise-px --subpixel --unit-mm --dropout --edge-hole --edge-mix --no-shadow --ideal --tilt-change-frame --tilt-change-deg --distortion --depth-scale --sensor --window --albedo-belt --albedo-rubber --reference-mm --min-score --uniqueness --extra-edge-px --extra-edge-side --no-color --true-depth --preview --preview-frame --compression --force --help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0
@@ -971,6 +991,14 @@ _treadgauge() {
                     COMPREPLY=($(compgen -f "${cur}"))
                     return 0
                     ;;
+                --extra-edge-px)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --extra-edge-side)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
                 --preview)
                     COMPREPLY=($(compgen -f "${cur}"))
                     return 0
@@ -1002,6 +1030,32 @@ _treadgauge() {
                     return 0
                     ;;
                 --frames)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --out)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                *)
+                    COMPREPLY=()
+                    ;;
+            esac
+            COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
+            return 0
+            ;;
+        treadgauge__subcmd__teach__subcmd__master)
+            opts="-h --master-mm --config --out --help"
+            if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
+                COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
+                return 0
+            fi
+            case "${prev}" in
+                --master-mm)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --config)
                     COMPREPLY=($(compgen -f "${cur}"))
                     return 0
                     ;;
