@@ -510,6 +510,17 @@ pub fn load_daemon_config(path: &Path) -> Result<LoadedConfig, ConfigError> {
     if let Some(reference) = &belt {
         config.measure.belt_plane = Some(reference.plane);
     }
+    if let Some(master) = config.measure.master_file.clone() {
+        let path = base.join(&master);
+        let model = crate::calib::master_file::load_for(
+            &path,
+            config.measure.disparity.as_ref(),
+            intrinsics.width,
+            intrinsics.height,
+        )
+        .map_err(|err| invalid(format!("measure.master: {err}")))?;
+        config.measure.master = Some(model);
+    }
     // The measurer's own checks, here so that their message names this file like the others.
     config
         .measure

@@ -9,6 +9,7 @@ use treadgauge::measure::master::{self, MasterError, MasterFit, MasterPose};
 use treadgauge::measure::{MeasureConfig, Measurement, Measurer};
 use treadgauge::synth::{ImageSide, SensorKind, SynthOptions};
 
+use std::path::Path;
 use std::sync::OnceLock;
 
 mod support;
@@ -315,4 +316,84 @@ fn the_measure_section_names_its_master_file_and_never_holds_the_model() {
     assert_eq!(config.master, None);
     let text = toml::to_string(&config).expect("serialises");
     assert!(text.contains("master = \"MASTER.toml\""), "{text}");
+}
+
+/// `measure --master` and the daemon's `[measure] master` apply the taught correction; a master
+/// taught at another image size is refused by the daemon's configuration, naming the key.
+#[test]
+fn measure_and_the_daemon_configuration_apply_the_master_file() {
+    let (fit, _) = taught();
+    let opts = master_scene(31, 12.0, 20.0, -10.0);
+    let facts = sensor_facts(&opts);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (recording, _) = support::write_recording(dir.path(), "pose", opts);
+    let save = |name: &str, size: (u32, u32)| {
+        let path = dir.path().join(name);
+        MasterFile::new(
+            fit,
+            MASTER_MM,
+            Some(&facts),
+            size,
+            "2026-12-15T06:00:00Z".into(),
+        )
+        .save(&path)
+        .expect("save");
+        path
+    };
+    let good = save("MASTER.toml", (640, 480));
+    let length = |extra: &[&std::ffi::OsStr]| -> f64 {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_treadgauge"))
+            .arg("measure")
+            .arg(&recording)
+            .args(["--json", "--no-timings"])
+            .args(extra)
+            .output()
+            .expect("measure");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let line = String::from_utf8_lossy(&out.stdout)
+            .lines()
+            .next()
+            .expect("a frame")
+            .to_owned();
+        let json: serde_json::Value = serde_json::from_str(&line).expect("json");
+        json["length_mm"].as_f64().expect("length")
+    };
+    let plain = length(&[]);
+    let mastered = length(&["--master".as_ref(), good.as_os_str()]);
+    assert!(
+        (plain - mastered).abs() > 0.1,
+        "the master moves the length: {plain} → {mastered}"
+    );
+
+    let config = |master: &Path| {
+        support::write_file(
+            dir.path(),
+            "treadgauge.toml",
+            &format!(
+                "recipe = \"{}\"\n[replay]\nrecording = \"{}\"\n[measure]\nmaster = \"{}\"\n\
+                 [measure.disparity]\nbaseline_mm = {}\nsubpixel_steps = {}\nprojector = \"right\"\n",
+                Path::new(env!("CARGO_MANIFEST_DIR"))
+                    .join("config/recipe-aliquot.toml")
+                    .display(),
+                recording.display(),
+                master.display(),
+                facts.baseline_mm,
+                facts.subpixel_steps,
+            ),
+        )
+    };
+    let loaded = treadgauge::config::load_daemon_config(&config(&good)).expect("loads");
+    assert_eq!(loaded.config.measure.master, Some(fit.model));
+    let other = save("MASTER-1280.toml", (1280, 1024));
+    let err = treadgauge::config::load_daemon_config(&config(&other))
+        .expect_err("refused")
+        .to_string();
+    assert!(
+        err.contains("measure.master") && err.contains("1280x1024"),
+        "{err}"
+    );
 }

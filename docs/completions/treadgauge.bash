@@ -339,7 +339,7 @@ _treadgauge() {
             return 0
             ;;
         treadgauge__subcmd__gauge__subcmd__study)
-            opts="-h --master-mm --recipe --config --json --plot --help"
+            opts="-h --master-mm --recipe --config --master --json --plot --help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0
@@ -354,6 +354,10 @@ _treadgauge() {
                     return 0
                     ;;
                 --config)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --master)
                     COMPREPLY=($(compgen -f "${cur}"))
                     return 0
                     ;;
@@ -649,13 +653,17 @@ _treadgauge() {
             return 0
             ;;
         treadgauge__subcmd__measure)
-            opts="-h --config --recipe --calibration --roi --json --no-timings --dump --report --report-frame --sor --baseline-mm --subpixel --no-snap --depth-scale --depth-offset-mm --help"
+            opts="-h --config --master --recipe --calibration --roi --json --no-timings --dump --report --report-frame --sor --baseline-mm --subpixel --no-snap --depth-scale --depth-offset-mm --help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0
             fi
             case "${prev}" in
                 --config)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --master)
                     COMPREPLY=($(compgen -f "${cur}"))
                     return 0
                     ;;

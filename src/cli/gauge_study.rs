@@ -33,9 +33,10 @@ pub struct GaugeStudyArgs {
     /// it: the study measures as the line does.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    // `--master MASTER.toml` (issue 12, point 3: mastering) belongs here once `teach-master`
-    // exists: it is passed on to `open_inspector` with the configuration, so the study then
-    // judges the mastered gauge.
+    /// A master file from `treadgauge teach-master`: the study then judges the mastered gauge
+    /// (overrides the configuration's `[measure] master`).
+    #[arg(long)]
+    pub master: Option<PathBuf>,
     /// Print the study as one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -165,6 +166,7 @@ fn measure_master(args: &GaugeStudyArgs) -> anyhow::Result<(Measured, Recipe)> {
     let recording = Recording::open(&args.recording)?;
     let options = MeasureOptions {
         config: args.config.clone(),
+        master: args.master.clone(),
         recipe: Some(args.recipe.clone()),
         ..MeasureOptions::for_recording(&args.recording, None)
     };

@@ -224,6 +224,9 @@ impl Daemon {
             daemon.shutdown.cancel();
             return Err(err);
         }
+        if let Some(master) = &config.measure.master_file {
+            tracing::info!(master = %master, "applying the master's correction (teach-master)");
+        }
         tracing::info!(modbus = %modbus_addr, source = %describe(&loaded.source), recipe = loaded.recipe.id, "treadgauge running");
         Ok(daemon)
     }

@@ -36,9 +36,12 @@ pub struct MeasureOptions {
     /// --depth-scale and --depth-offset-mm override the file.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    // `--master MASTER.toml` (issue 12, point 3: mastering) belongs here once `teach-master`
-    // exists, overriding the file's `[measure] master` like the options below; `open_inspector`
-    // applies it to the measurer, so `gauge-study` gets it too.
+    /// A master file from `treadgauge teach-master`: its correction of the gauge's systematic
+    /// edge and thickness offsets is applied to every measurement (overrides the file's
+    /// `[measure] master`). A master taught under other sensor facts or another image size is
+    /// refused.
+    #[arg(long)]
+    pub master: Option<PathBuf>,
     /// Recipe TOML (nominal dimensions and grades); without one, no pass/fail is given.
     #[arg(long)]
     pub recipe: Option<PathBuf>,
@@ -95,6 +98,7 @@ impl MeasureOptions {
         Self {
             recording: recording.to_owned(),
             config: None,
+            master: None,
             recipe: None,
             calibration: None,
             roi: None,
@@ -160,6 +164,9 @@ pub enum MeasureError {
     /// The measuring configuration cannot be used.
     #[error(transparent)]
     Config(#[from] MeasureConfigError),
+    /// The master file cannot be used.
+    #[error(transparent)]
+    Master(#[from] crate::calib::master_file::MasterFileError),
     /// Writing output failed.
     #[error("{}: {cause}", path.display())]
     Output {
@@ -440,7 +447,20 @@ pub fn open_inspector(
     if let Some(file) = &file {
         file.check(&intrinsics)?;
     }
-    let (config, sensor) = resolve_config(recording, options, file.as_ref());
+    let (mut config, sensor) = resolve_config(recording, options, file.as_ref());
+    let master = options.master.clone().or_else(|| {
+        let file = file.as_ref()?;
+        let base = file.path.parent().unwrap_or(Path::new(""));
+        file.measure.master_file.as_ref().map(|m| base.join(m))
+    });
+    if let Some(path) = &master {
+        config.master = Some(crate::calib::master_file::load_for(
+            path,
+            config.disparity.as_ref(),
+            intrinsics.width,
+            intrinsics.height,
+        )?);
+    }
     if sensor == SensorOrigin::Missing {
         eprintln!(
             "{}",
