@@ -62,24 +62,40 @@ struct Pose {
 /// Teaches the master, prints the fit and writes the file.
 pub fn run(args: &TeachMasterArgs) -> anyhow::Result<()> {
     let recording = Recording::open(&args.recording)?;
-    let mut config = match &args.config {
-        Some(path) => crate::config::load_daemon_config(path)?.config.measure,
-        None => measure_config(
-            &recording,
-            &MeasureOptions::for_recording(&args.recording, None),
+    // Measured as `measure --config` and the daemon measure: the file's [measure], taught belt
+    // and calibration (a daemon configuration or a [measure]-only file).
+    let (mut config, intrinsics) = match &args.config {
+        Some(path) => {
+            let file = crate::config::load_measure_config(path)?;
+            let intrinsics = match &file.calibration {
+                Some(calibration) => crate::calib::file::CalibrationFile::load(calibration)?
+                    .depth_intrinsics(calibration, &recording.intrinsics())?,
+                None => recording.intrinsics(),
+            };
+            file.check(&intrinsics)?;
+            (file.measure, intrinsics)
+        }
+        None => (
+            measure_config(
+                &recording,
+                &MeasureOptions::for_recording(&args.recording, None),
+            ),
+            recording.intrinsics(),
         ),
     };
     // The master is taught on what the pipeline measures, never on a corrected measurement.
     config.master = None;
     let sensor = config.disparity;
     let projector = sensor.map(|d| d.projector).unwrap_or_default();
-    let intrinsics = recording.intrinsics();
     let mut measurer = Measurer::new(&intrinsics, config)?;
     let mut measured: Vec<(u64, Measurement)> = Vec::new();
+    let bar = crate::cli::progress::frames_bar(&recording, "teach-master");
     for item in recording.frames()? {
+        bar.inc(1);
         let frame = item?;
         measured.push((frame.entry.index, measurer.measure(&frame.depth)));
     }
+    drop(bar);
     let poses = group_poses(&measured, projector);
     let fit = master::fit(
         &poses.iter().map(|p| p.pose).collect::<Vec<_>>(),
