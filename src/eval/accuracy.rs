@@ -1,0 +1,388 @@
+//! The accuracy harness every accuracy figure is reported with: seeded scenes of one piece
+//! rendered in memory by each synthetic sensor (`--ideal`, `--sensor rules`, `--sensor speckle`)
+//! at each resolution, measured with the one release configuration ([`release_config`]: the
+//! documented sensor facts of an Astra Pro, the same for every sensor), and summarised as bias,
+//! spread and worst error of length, width and thickness, refused frames, and the offset of
+//! each side of the fitted rectangle from the true one.
+//!
+//! Sides are named by what the sensor does to them, from the projector's position and the side's
+//! outward normal `n` (camera frame) — the projector sits `baseline` along the camera's ±x:
+//! - of the two pairs of opposite sides, in the pair whose normals lie nearer the baseline axis
+//!   (the larger |n·x|), the **shadow
+//!   side** faces away from the projector (its wall is unlit and the projector's shadow falls on
+//!   the belt beyond it) and the **lit side** faces the projector;
+//! - of the other two, the **seen wall** is the one whose wall faces the camera more squarely
+//!   (the larger cosine between its outward normal and the direction to the camera; the camera
+//!   sees it when the piece lies off-centre), the **unseen wall** the other.
+//!
+//! An edge offset is the distance, along the true side's outward normal on the measured belt
+//! plane, from the true top edge's midpoint to the measured rectangle's side: positive when the
+//! measurement puts the side outside the true one. In pixels it is scaled by fx / z of that
+//! midpoint.
+
+use nalgebra::{Vector2, Vector3};
+use rand::rngs::ChaCha8Rng;
+use rand::{RngExt, SeedableRng};
+use serde::Serialize;
+
+use crate::camera::Mode;
+use crate::measure::deproject::{DisparityModel, ProjectorSide};
+use crate::measure::edges::BeltFrame;
+use crate::measure::plane::Plane;
+use crate::measure::{MeasureConfig, Measurement, Measurer};
+use crate::synth::scene::{Block, BlockKind};
+use crate::synth::{FrameRenderer, SensorKind, SynthError, SynthOptions};
+
+/// The piece every scene holds: the paper's slab, length × width × thickness, mm.
+pub const PIECE_MM: [f64; 3] = [200.0, 150.0, 26.0];
+/// Camera to belt, mm.
+pub const DISTANCE_MM: f64 = 700.0;
+/// The Astra Pro's documented facts: projector to IR camera, mm.
+pub const BASELINE_MM: f64 = 75.0;
+/// Disparity steps per pixel (1/8-pixel sub-pixel matching).
+pub const DISPARITY_STEPS: u32 = 8;
+
+/// The three synthetic sensors.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Sensor {
+    /// Exact depth (`synth --ideal`).
+    Ideal,
+    /// Depth by rule (`synth --sensor rules`).
+    Rules,
+    /// Depth by block matching a dot pattern (`synth --sensor speckle`).
+    Speckle,
+}
+
+impl Sensor {
+    /// All three, in report order.
+    pub const ALL: [Sensor; 3] = [Sensor::Ideal, Sensor::Rules, Sensor::Speckle];
+
+    /// The name `synth` gives it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Sensor::Ideal => "ideal",
+            Sensor::Rules => "rules",
+            Sensor::Speckle => "speckle",
+        }
+    }
+}
+
+/// The four kinds of side, see the module doc.
+pub const SIDE_NAMES: [&str; 4] = ["shadow side", "lit side", "seen wall", "unseen wall"];
+
+/// One scene's pose of the piece.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ScenePose {
+    /// The synth seed (noise and speckle pattern).
+    pub seed: u64,
+    /// Turn from the running direction, degrees (−30…30).
+    pub yaw_deg: f64,
+    /// Centre along the belt (image x), mm.
+    pub along_mm: f64,
+    /// Centre across the belt (image −y), mm.
+    pub across_mm: f64,
+    /// Camera tilts about x and y, degrees (≤ 5).
+    pub tilt_deg: [f64; 2],
+}
+
+/// `count` poses drawn from `seed`: yaw −30…30°, the piece anywhere it stays whole in a
+/// 640×480 view at 700 mm, tilts up to 5°. The same poses for every sensor and resolution.
+pub fn draw_poses(count: usize, seed: u64) -> Vec<ScenePose> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..count)
+        .map(|k| ScenePose {
+            seed: seed.wrapping_add(k as u64),
+            yaw_deg: rng.random_range(-30.0..=30.0),
+            along_mm: rng.random_range(-140.0..=140.0),
+            across_mm: rng.random_range(-90.0..=90.0),
+            tilt_deg: [rng.random_range(-5.0..=5.0), rng.random_range(-5.0..=5.0)],
+        })
+        .collect()
+}
+
+/// The one release configuration: the defaults with the sensor facts (75 mm baseline,
+/// projector right, 8 disparity steps). No per-sensor switch.
+pub fn release_config() -> MeasureConfig {
+    MeasureConfig {
+        disparity: Some(DisparityModel {
+            baseline_mm: BASELINE_MM,
+            subpixel_steps: DISPARITY_STEPS,
+            projector: ProjectorSide::Right,
+        }),
+        ..MeasureConfig::default()
+    }
+}
+
+/// The synth options of one scene.
+pub fn scene_options(sensor: Sensor, mode: Mode, pose: &ScenePose) -> SynthOptions {
+    SynthOptions {
+        mode,
+        seed: pose.seed,
+        distance_mm: DISTANCE_MM,
+        length_mm: PIECE_MM[0],
+        width_mm: PIECE_MM[1],
+        thickness_mm: PIECE_MM[2],
+        yaw_deg: pose.yaw_deg,
+        along_mm: pose.along_mm,
+        across_mm: pose.across_mm,
+        tilt_x_deg: pose.tilt_deg[0],
+        tilt_y_deg: pose.tilt_deg[1],
+        baseline_mm: BASELINE_MM,
+        subpixel: DISPARITY_STEPS,
+        ideal: sensor == Sensor::Ideal,
+        sensor_kind: if sensor == Sensor::Speckle {
+            SensorKind::Speckle
+        } else {
+            SensorKind::Rules
+        },
+        ..SynthOptions::default()
+    }
+}
+
+/// What one scene gave.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SceneResult {
+    /// The pose.
+    pub pose: ScenePose,
+    /// Measured − true [length, width, thickness], mm; `None` when the frame was refused.
+    pub errors_mm: Option<[f64; 3]>,
+    /// Per side kind ([`SIDE_NAMES`]): edge offset, [mm, px]; `None` when refused.
+    pub sides: Option<[[f64; 2]; 4]>,
+    /// The measurement's flags (bits), for refused frames.
+    pub flags: u16,
+}
+
+/// Renders and measures one scene.
+pub fn evaluate_scene(
+    sensor: Sensor,
+    mode: Mode,
+    pose: &ScenePose,
+    config: &MeasureConfig,
+) -> Result<SceneResult, SynthError> {
+    let options = scene_options(sensor, mode, pose);
+    let (layout, debris) = options.layout()?;
+    let renderer = FrameRenderer::new(&options);
+    let (_, _, depth) = renderer.render(&layout, &debris, 0)?;
+    let scene = renderer.scene(&layout, &debris, 0);
+    let intrinsics = options.intrinsics();
+    let mut measurer =
+        Measurer::new(&intrinsics, config.clone()).map_err(|e| SynthError::InvalidOption {
+            option: "measure",
+            reason: e.to_string(),
+        })?;
+    let m = measurer.measure(&depth);
+    let piece = scene.blocks.iter().find(|b| b.kind == BlockKind::Piece);
+    let errors_mm = match (m.valid, m.length_mm, m.width_mm, m.thickness_mm) {
+        (true, Some(l), Some(w), Some(t)) => {
+            Some([l - PIECE_MM[0], w - PIECE_MM[1], t - PIECE_MM[2]])
+        }
+        _ => None,
+    };
+    let sides = errors_mm
+        .and(piece)
+        .and_then(|p| side_offsets(&m, p, intrinsics.fx));
+    Ok(SceneResult {
+        pose: *pose,
+        errors_mm,
+        sides: if errors_mm.is_some() { sides } else { None },
+        flags: m.flags.bits(),
+    })
+}
+
+/// Per side kind, the measured rectangle's offset from the piece's true top edge, [mm, px].
+fn side_offsets(m: &Measurement, piece: &Block, fx: f64) -> Option<[[f64; 2]; 4]> {
+    let plane = Plane::from_coefficients(m.belt_plane?)?;
+    let frame = BeltFrame::new(plane, &Vector3::new(1.0, 0.0, 0.0))?;
+    let (center, yaw) = (m.center_mm?, m.yaw_deg?.to_radians());
+    let extent = [m.length_mm?, m.width_mm?];
+    let axis = Vector2::new(yaw.cos(), yaw.sin());
+    let normal = Vector2::new(-yaw.sin(), yaw.cos());
+    let center = Vector2::new(center[0], center[1]);
+    let measured: [(Vector2<f64>, f64); 4] = std::array::from_fn(|k| {
+        let n = [axis, normal, -axis, -normal][k];
+        (n, n.dot(&center) + extent[k % 2] / 2.0)
+    });
+    let top = piece.base_center + piece.axis_up * piece.thickness;
+    let outward = [
+        piece.axis_length,
+        piece.axis_width,
+        -piece.axis_length,
+        -piece.axis_width,
+    ];
+    let half = [piece.length / 2.0, piece.width / 2.0];
+    let mids: [Vector3<f64>; 4] = std::array::from_fn(|k| top + outward[k] * half[k % 2]);
+    let kinds = side_kinds(&outward, &mids);
+    let mut by_kind = [[f64::NAN; 2]; 4];
+    for (k, n3) in outward.iter().enumerate() {
+        let mid3 = mids[k];
+        let mid = frame.to_2d(&mid3);
+        // The measured side facing the same way.
+        let n2 = (frame.to_2d(&(mid3 + n3)) - mid).normalize();
+        let (nm, om) = measured
+            .iter()
+            .max_by(|a, b| a.0.dot(&n2).total_cmp(&b.0.dot(&n2)))?;
+        let offset_mm = om - nm.dot(&mid);
+        by_kind[kinds[k]] = [offset_mm, offset_mm * fx / mid3.z];
+    }
+    by_kind.iter().all(|s| s[0].is_finite()).then_some(by_kind)
+}
+
+/// The kind ([`SIDE_NAMES`]) of each side (front, left, back, right) with outward normals
+/// `normals` and top-edge midpoints `mids`, for a projector at +x.
+fn side_kinds(normals: &[Vector3<f64>; 4], mids: &[Vector3<f64>; 4]) -> [usize; 4] {
+    // Sides 0 and 2 are one pair, 1 and 3 the other; the pair whose normals lie nearer the
+    // baseline axis (x) holds the shadow and lit sides.
+    let x_pair = if normals[0].x.abs() >= normals[1].x.abs() {
+        0
+    } else {
+        1
+    };
+    let y_pair = 1 - x_pair;
+    let mut kinds = [0; 4];
+    let (a, b) = (x_pair, x_pair + 2);
+    // Projector at +x: the side facing −x is the shadowed one.
+    let (shadow, lit) = if normals[a].x < 0.0 { (a, b) } else { (b, a) };
+    kinds[shadow] = 0;
+    kinds[lit] = 1;
+    // How squarely the wall faces the camera (at the origin): the seen wall faces it more.
+    let facing = |k: usize| normals[k].dot(&(-mids[k])) / mids[k].norm();
+    let (a, b) = (y_pair, y_pair + 2);
+    let (seen, unseen) = if facing(a) >= facing(b) {
+        (a, b)
+    } else {
+        (b, a)
+    };
+    kinds[seen] = 2;
+    kinds[unseen] = 3;
+    kinds
+}
+
+/// Mean, standard deviation and largest magnitude of a set of values.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Stats {
+    /// Mean (the bias, for errors).
+    pub mean: f64,
+    /// Sample standard deviation (0 for fewer than two values).
+    pub sd: f64,
+    /// Largest |value|.
+    pub max_abs: f64,
+    /// How many values.
+    pub n: usize,
+}
+
+impl Stats {
+    /// The statistics of `values` (NaN mean when empty).
+    pub fn of(values: &[f64]) -> Self {
+        let n = values.len();
+        let mean = values.iter().sum::<f64>() / n as f64;
+        let sd = if n > 1 {
+            (values.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
+        } else {
+            0.0
+        };
+        Self {
+            mean,
+            sd,
+            max_abs: values.iter().fold(0.0, |a, x| a.max(x.abs())),
+            n,
+        }
+    }
+}
+
+/// One sensor at one resolution over all scenes.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    /// The sensor.
+    pub sensor: Sensor,
+    /// The resolution, "640x480" or "1280x1024".
+    pub mode: String,
+    /// Scenes rendered.
+    pub scenes: usize,
+    /// Scenes whose frame was refused (no valid length, width and thickness).
+    pub refused: usize,
+    /// Errors of [length, width, thickness], mm.
+    pub dimensions: [Stats; 3],
+    /// Per side kind ([`SIDE_NAMES`]): edge offsets in mm and in px.
+    pub sides_mm: [Stats; 4],
+    /// The same in pixels.
+    pub sides_px: [Stats; 4],
+    /// Every scene.
+    pub results: Vec<SceneResult>,
+}
+
+/// The label of a mode.
+pub fn mode_name(mode: Mode) -> String {
+    let (w, h) = mode.size();
+    format!("{w}x{h}")
+}
+
+/// Evaluates `poses` for one sensor and resolution; `on_scene` hears of each scene done.
+pub fn evaluate(
+    sensor: Sensor,
+    mode: Mode,
+    poses: &[ScenePose],
+    config: &MeasureConfig,
+    on_scene: &mut dyn FnMut(&SceneResult),
+) -> Result<Summary, SynthError> {
+    let mut results = Vec::with_capacity(poses.len());
+    for pose in poses {
+        let r = evaluate_scene(sensor, mode, pose, config)?;
+        on_scene(&r);
+        results.push(r);
+    }
+    let valid: Vec<[f64; 3]> = results.iter().filter_map(|r| r.errors_mm).collect();
+    let sides: Vec<[[f64; 2]; 4]> = results.iter().filter_map(|r| r.sides).collect();
+    let column = |k: usize| Stats::of(&valid.iter().map(|e| e[k]).collect::<Vec<_>>());
+    let side =
+        |k: usize, unit: usize| Stats::of(&sides.iter().map(|s| s[k][unit]).collect::<Vec<_>>());
+    Ok(Summary {
+        sensor,
+        mode: mode_name(mode),
+        scenes: results.len(),
+        refused: results.len() - valid.len(),
+        dimensions: std::array::from_fn(column),
+        sides_mm: std::array::from_fn(|k| side(k, 0)),
+        sides_px: std::array::from_fn(|k| side(k, 1)),
+        results,
+    })
+}
+
+/// The markdown tables of `summaries`: dimensions, then edge offsets per side.
+pub fn markdown(summaries: &[Summary]) -> String {
+    let mut out = String::from(
+        "| sensor | resolution | scenes | refused | L bias / sd / max | W bias / sd / max | T bias / sd / max |\n|---|---|---|---|---|---|---|\n",
+    );
+    let cell = |s: &Stats| format!("{:+.3} / {:.3} / {:.3}", s.mean, s.sd, s.max_abs);
+    for s in summaries {
+        let d = &s.dimensions;
+        out.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} |\n",
+            s.sensor.name(),
+            s.mode,
+            s.scenes,
+            s.refused,
+            cell(&d[0]),
+            cell(&d[1]),
+            cell(&d[2])
+        ));
+    }
+    out.push_str("\nEdge offsets, measured side outside the true one positive, mean ± sd (mm; px):\n\n| sensor | resolution |");
+    for name in SIDE_NAMES {
+        out.push_str(&format!(" {name} |"));
+    }
+    out.push_str("\n|---|---|---|---|---|---|\n");
+    for s in summaries {
+        out.push_str(&format!("| {} | {} |", s.sensor.name(), s.mode));
+        for k in 0..4 {
+            let (mm, px) = (&s.sides_mm[k], &s.sides_px[k]);
+            out.push_str(&format!(
+                " {:+.3} ± {:.3} mm; {:+.2} ± {:.2} px |",
+                mm.mean, mm.sd, px.mean, px.sd
+            ));
+        }
+        out.push('\n');
+    }
+    out.push_str("\nL, W, T: measured − true, mm: mean (bias) / sample sd / max |error| over the measured scenes.\n");
+    out
+}
