@@ -7,13 +7,10 @@
 //! straddle it. That image position is turned into a belt-plane position with the geometry of
 //! the side: where the side wall faces away from the camera the crossing marks the top corner
 //! (intersect with the top plane); where the camera sees the wall the crossing lies on the wall
-//! at half height (intersect there). Where samples are missing next to the top (the projector's
-//! shadow), interpolating across the gap would push the edge out, so the top corner is put half
-//! a pixel beyond the outermost top sample instead; the shadow's far end, moved back by the
-//! shadow's computed width, only bounds it. Such a crossing can lie inside the edge (a hole on
-//! the outermost top pixel) but never more than half a pixel beyond it, so on that side
-//! crossings more than half a pixel inside the fitted line are dropped. A rectangle with one
-//! common orientation is then fitted to the four sides' points, with outliers rejected.
+//! at half height (intersect there). Where two or more samples are missing next to the top (the
+//! projector's shadow), interpolating across the gap would push the edge out, so the top corner
+//! is put half a pixel beyond the outermost top sample instead. A rectangle with one common
+//! orientation is then fitted to the four sides' points, with outliers rejected.
 
 use nalgebra::{Vector2, Vector3};
 
@@ -159,7 +156,6 @@ pub fn fit_edges(
         params,
         shadow,
     };
-    let sides: [_; 4] = std::array::from_fn(|side| search.side_points(coarse, side));
-    let one_sided = sides.each_ref().map(|s| s.1);
-    fit_rectangle(sides.map(|s| s.0), one_sided, coarse, params.min_samples)
+    let points = std::array::from_fn(|side| search.side_points(coarse, side));
+    fit_rectangle(points, coarse, params.min_samples)
 }

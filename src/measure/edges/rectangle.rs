@@ -40,12 +40,8 @@ fn cost(points: &[Vec<Vector2<f64>>; 4], theta: f64) -> f64 {
 /// Least-squares rectangle with one orientation for all four sides (golden-section search on
 /// the angle; offsets are the sides' means), then two rounds of rejecting crossings more than
 /// three robust deviations from their side.
-/// `one_sided[k]`, when given, is half a pixel across side `k`, mm: its crossings can lie
-/// inside the edge but not beyond it by more than that, so those more than that inside the
-/// fitted side are dropped as well.
 pub(super) fn fit_rectangle(
     mut points: [Vec<Vector2<f64>>; 4],
-    one_sided: [Option<f64>; 4],
     coarse: &Rect,
     min_samples: usize,
 ) -> EdgeFit {
@@ -56,7 +52,6 @@ pub(super) fn fit_rectangle(
             break;
         }
         reject_stray(&mut points, theta);
-        reject_inside(&mut points, &one_sided, theta);
     }
     rectangle_at(points, theta, coarse, min_samples)
 }
@@ -91,32 +86,6 @@ fn reject_stray(points: &mut [Vec<Vector2<f64>>; 4], theta: f64) {
         let scale = 1.4826 * residuals[residuals.len() / 2];
         let limit = (3.0 * scale).max(0.15);
         points[k].retain(|p| (n.dot(p) - ck).abs() <= limit);
-    }
-}
-
-/// On one-sided sides, drops crossings more than half a pixel inside the side's mean, then
-/// takes the mean anew: the holes pull the first mean inwards, so a few rounds converge on the
-/// line of the well-sampled crossings (at most 4, each drops points or stops).
-fn reject_inside(points: &mut [Vec<Vector2<f64>>; 4], one_sided: &[Option<f64>; 4], theta: f64) {
-    for k in 0..4 {
-        let Some(half_px) = one_sided[k] else {
-            continue;
-        };
-        let n = side_normal(theta, k);
-        for _ in 0..4 {
-            let before = points[k].len();
-            let mean = points[k].iter().map(|p| n.dot(p)).sum::<f64>() / before.max(1) as f64;
-            let kept: Vec<Vector2<f64>> = points[k]
-                .iter()
-                .copied()
-                .filter(|p| n.dot(p) - mean >= -half_px)
-                .collect();
-            // Never thin a side below half its crossings: then they are not holes but the edge.
-            if kept.len() == before || kept.len() * 2 < before {
-                break;
-            }
-            points[k] = kept;
-        }
     }
 }
 
@@ -199,7 +168,7 @@ mod tests {
             axis: Vector2::new(0.12f64.cos(), 0.12f64.sin()),
             extent: [148.0, 36.0],
         };
-        let fit = fit_rectangle(points, [None; 4], &coarse, 6);
+        let fit = fit_rectangle(points, &coarse, 6);
         assert!((fit.rect.extent[0] - 150.0).abs() < 1e-6, "{:?}", fit.rect);
         assert!((fit.rect.extent[1] - 37.0).abs() < 1e-6);
         assert!((fit.rect.center - centre).norm() < 1e-6);

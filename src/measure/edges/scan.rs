@@ -64,13 +64,6 @@ fn crossing(
     None
 }
 
-/// One scanline's edge point, in belt coordinates.
-struct EdgePoint {
-    at: Vector2<f64>,
-    /// Beside the shadow: half a pixel's step along the scanline, outwards, mm.
-    half_px: Option<Vector2<f64>>,
-}
-
 /// What every side's search shares.
 pub(super) struct EdgeSearch<'a> {
     pub map: &'a HeightMap<'a>,
@@ -147,38 +140,19 @@ impl SideScan {
 }
 
 impl EdgeSearch<'_> {
-    /// The crossings of one side (front, left, back, right), in belt coordinates, and, where
-    /// most of them are the outermost top sample beside the projector's shadow (so each is a
-    /// pixel-quantised position that can only lie inside the edge, never beyond it by more
-    /// than half a pixel), half a pixel's footprint across the side there, mm.
-    pub(super) fn side_points(
-        &self,
-        coarse: &Rect,
-        side: usize,
-    ) -> (Vec<Vector2<f64>>, Option<f64>) {
+    /// The crossings of one side (front, left, back, right), in belt coordinates.
+    pub(super) fn side_points(&self, coarse: &Rect, side: usize) -> Vec<Vector2<f64>> {
         let Some(scan) = self.scan(coarse, side) else {
-            return (Vec::new(), None);
+            return Vec::new();
         };
-        let normal = [coarse.axis, coarse.normal(), -coarse.axis, -coarse.normal()][side];
-        let mut points = Vec::new();
-        let (mut beside_shadow, mut half_px_sum) = (0usize, 0.0);
-        for line in scan.lines.clone() {
-            let samples = scan.samples(self.map, line, self.params);
-            let Some(c) = crossing(&samples, self.thickness, scan.wall_visible) else {
-                continue;
-            };
-            let Some(edge) = self.edge_point(&scan, line, &c) else {
-                continue;
-            };
-            if let Some(half_px) = edge.half_px {
-                beside_shadow += 1;
-                half_px_sum += (half_px.dot(&normal)).abs();
-            }
-            points.push(edge.at);
-        }
-        let one_sided =
-            (beside_shadow * 2 > points.len()).then(|| half_px_sum / beside_shadow as f64);
-        (points, one_sided)
+        scan.lines
+            .clone()
+            .filter_map(|line| {
+                let samples = scan.samples(self.map, line, self.params);
+                let c = crossing(&samples, self.thickness, scan.wall_visible)?;
+                self.edge_point(&scan, line, &c)
+            })
+            .collect()
     }
 
     /// How `side` of `coarse` lies in the image; `None` when it does not project.
@@ -250,70 +224,38 @@ impl EdgeSearch<'_> {
     }
 
     /// The belt-coordinate point of the edge that crossing `c` on `line` marks.
-    fn edge_point(&self, scan: &SideScan, line: i64, c: &Crossing) -> Option<EdgePoint> {
+    fn edge_point(&self, scan: &SideScan, line: i64, c: &Crossing) -> Option<Vector2<f64>> {
         let thickness = self.thickness;
         // Half a pixel beyond the outermost top sample.
         let from_top = c.last_top + 0.5 * c.step;
         let shadow_shift = self
             .shadow
             .and_then(|model| self.shadow_shift(scan, line, c, from_top, model));
-        let on_plane = |at: f64, height: f64| {
-            let (u, v) = scan.to_image(line, at);
-            let p = self
-                .frame
-                .plane
-                .shifted(height)
-                .intersect_ray(&self.rays.ray_at(u, v))?;
-            Some(self.frame.to_2d(&p))
-        };
-        match shadow_shift {
-            // A shadow at least a sample wide: the top face's own boundary places the edge,
-            // the outermost top sample half a pixel out. The shadow's far end moved back by the
-            // shadow's width only bounds it (a pixel's slack for the quantisation of both
-            // ends); a top boundary further inside is a hole, left to the one-sided rejection.
-            Some(shift) if shift >= 1.0 => {
-                let far = c.first_low - c.step * (0.5 + shift);
-                // Within a pixel of each other both are as good, and their quantisation phases
-                // differ (a side along the pixel grid has one phase on every line): average.
-                // Where the camera sees the wall, the first sample below half height may lie on
-                // the wall, not on the belt beyond the shadow: then the top's boundary alone.
-                let apart = (from_top - far) * c.step;
-                let at = if scan.wall_visible {
-                    from_top
-                } else if apart > 1.0 {
-                    far + c.step
-                } else if apart > -1.0 {
-                    (from_top + far) / 2.0
-                } else {
-                    from_top
-                };
-                let point = on_plane(at, thickness)?;
-                let inner = on_plane(at - 0.5 * c.step, thickness)?;
-                Some(EdgePoint {
-                    at: point,
-                    half_px: Some(point - inner),
-                })
-            }
-            // A shadow narrower than a sample (a side nearly along the baseline): the missing
-            // sample may be shadow or a hole, and the top's boundary and the shadow's far end
-            // are equally good estimates.
+        let (at, plane_height) = match shadow_shift {
             Some(shift) => {
+                // The shadow's far end, moved back by the shadow's width.
                 let far = c.first_low - c.step * (0.5 + shift);
-                Some(EdgePoint {
-                    at: on_plane((far + from_top) / 2.0, thickness)?,
-                    half_px: None,
-                })
+                // Beside a wide shadow, an edge hole on the outermost top pixel shows as a
+                // top estimate well inside the shadow estimate: trust the shadow then.
+                // Otherwise both estimates are as good: average them.
+                let at = if shift >= 1.5 && (far - from_top) * c.step > 0.75 {
+                    far
+                } else {
+                    (far + from_top) / 2.0
+                };
+                (at, thickness)
             }
             // Samples missing beside the top without a known projector: assume shadow.
-            None if c.gap >= 2 && self.shadow.is_none() => Some(EdgePoint {
-                at: on_plane(from_top, thickness)?,
-                half_px: None,
-            }),
-            None => Some(EdgePoint {
-                at: on_plane(c.at, c.height)?,
-                half_px: None,
-            }),
-        }
+            None if c.gap >= 2 && self.shadow.is_none() => (from_top, thickness),
+            None => (c.at, c.height),
+        };
+        let (u, v) = scan.to_image(line, at);
+        let p = self
+            .frame
+            .plane
+            .shifted(plane_height)
+            .intersect_ray(&self.rays.ray_at(u, v))?;
+        Some(self.frame.to_2d(&p))
     }
 
     /// On a side facing away from the projector, belt beside the edge lies in shadow: the edge
