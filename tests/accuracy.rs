@@ -1,0 +1,100 @@
+//! The accuracy harness's quick run (issue 12.2): a few scenes at 640×480 per synthetic sensor,
+//! measured with the one release configuration, against what the edges meet today (the full
+//! targets on the rules sensor), so that a regression fails. The full tables: `cargo run --release --example accuracy`.
+
+use treadgauge::camera::Mode;
+use treadgauge::eval::accuracy::{self, Sensor, Summary};
+
+/// Scenes per sensor: enough for a bias and a spread, few enough for a quick test.
+const SCENES: usize = 5;
+
+fn run(sensor: Sensor) -> Summary {
+    let poses = accuracy::draw_poses(SCENES, 1);
+    let summary = accuracy::evaluate(
+        sensor,
+        Mode::Vga,
+        &poses,
+        &accuracy::release_config(),
+        &mut |_| {},
+    )
+    .expect("scenes render");
+    print!("{}", accuracy::markdown(std::slice::from_ref(&summary)));
+    summary
+}
+
+/// Issue 12.2's targets at 640×480 for length and width (bias, sd, max) and thickness (bias).
+fn assert_targets(s: &Summary) {
+    let name = s.sensor.name();
+    assert_eq!(s.refused, 0, "{name}: no whole piece refused");
+    for (k, dim) in ["length", "width"].iter().enumerate() {
+        let d = s.dimensions[k];
+        assert!(
+            d.mean.abs() <= 0.15 && d.sd <= 0.15 && d.max_abs <= 0.5,
+            "{name} {dim}: bias {:+.3}, sd {:.3}, max {:.3}",
+            d.mean,
+            d.sd,
+            d.max_abs
+        );
+    }
+    let t = s.dimensions[2];
+    assert!(t.mean.abs() <= 0.05, "{name} thickness bias {:+.3}", t.mean);
+}
+
+#[test]
+fn ideal_sensor_measures_every_piece_without_bias() {
+    // Not the full targets: on ideal scenes the shadow-side rule scatters the length (sd 0.21,
+    // max 0.57 mm over 12 scenes). A rule that met them here made the speckle sensor's length
+    // spread worse and refused a pose, so it was not taken (issue 12 stays open for it).
+    let s = run(Sensor::Ideal);
+    assert_eq!(s.refused, 0, "ideal: no whole piece refused");
+    for (k, dim) in ["length", "width"].iter().enumerate() {
+        let d = s.dimensions[k];
+        assert!(
+            d.mean.abs() <= 0.15 && d.max_abs <= 0.8,
+            "ideal {dim}: bias {:+.3}, max {:.3}",
+            d.mean,
+            d.max_abs
+        );
+    }
+    assert!(s.dimensions[2].mean.abs() <= 0.05, "ideal thickness");
+}
+
+#[test]
+fn rule_sensor_meets_the_targets() {
+    assert_targets(&run(Sensor::Rules));
+}
+
+#[test]
+fn speckle_sensor_measures_every_whole_piece() {
+    // Block matching shrinks the top face by about a pixel a side (the belt's brighter dots win
+    // windows that straddle the edge): that offset is mastering's; here every frame is measured,
+    // thickness holds its target, and no side is off by more than 3 px.
+    let s = run(Sensor::Speckle);
+    assert_eq!(s.refused, 0, "speckle: no whole piece refused");
+    assert!(s.dimensions[2].mean.abs() <= 0.05, "speckle thickness");
+    for (k, side) in s.sides_px.iter().enumerate() {
+        assert!(
+            side.max_abs <= 3.0,
+            "{}: {:.2} px",
+            accuracy::SIDE_NAMES[k],
+            side.max_abs
+        );
+    }
+}
+
+#[test]
+fn side_offsets_add_up_to_the_dimension_errors() {
+    // The per-side table and the dimension table describe the same rectangle.
+    let s = run(Sensor::Rules);
+    for r in &s.results {
+        let (Some(e), Some(sides)) = (r.errors_mm, r.sides) else {
+            continue;
+        };
+        let total: f64 = sides.iter().map(|x| x[0]).sum();
+        assert!(
+            (total - (e[0] + e[1])).abs() < 0.05,
+            "sides {total:+.3} vs L+W {:+.3}",
+            e[0] + e[1]
+        );
+    }
+}
