@@ -76,8 +76,25 @@ CREATE INDEX results_failed_time ON results (time_us) WHERE pass = 0;
 CREATE INDEX results_boot ON results (boot_id);
 ";
 
+/// Version 3: the rest of issue 14's history and the plant link. Per result, the master and
+/// the calibration in force (a short description each: file and when it was made) and the
+/// evidence kept for it (report picture, top-face cloud; NULL when none was kept). Per outward
+/// sink (`mqtt`, …), the id of the newest result it has delivered: results go out in id order,
+/// so one cursor per sink is the whole store-and-forward state.
+const V3: &str = "
+ALTER TABLE results ADD COLUMN master TEXT;
+ALTER TABLE results ADD COLUMN calibration TEXT;
+ALTER TABLE results ADD COLUMN evidence_report TEXT;
+ALTER TABLE results ADD COLUMN evidence_cloud TEXT;
+CREATE TABLE sink_cursors (
+    sink TEXT PRIMARY KEY,
+    delivered_id INTEGER NOT NULL,
+    updated_us INTEGER NOT NULL
+);
+";
+
 /// Step `n` takes the schema from version `n` to `n + 1`.
-const MIGRATIONS: &[&str] = &[V1, V2];
+const MIGRATIONS: &[&str] = &[V1, V2, V3];
 
 /// The schema version this build writes and reads.
 pub const CURRENT: u32 = MIGRATIONS.len() as u32;
