@@ -22,6 +22,7 @@
 //! - [`daemon`]: the tasks of `treadgauge run` and their wiring.
 //! - [`eval`]: PSNR and the denoising experiment.
 //! - [`store`]: the embedded result store (SQLite): results, acknowledgements, control state.
+//! - [`plant`]: results to the plant's MQTT broker and the status page.
 //! - [`render`], [`formats`]: pictures and point-cloud files.
 
 pub mod belt;
@@ -35,6 +36,7 @@ pub mod formats;
 pub mod frame;
 pub mod inspect;
 pub mod measure;
+pub mod plant;
 pub mod plc;
 pub mod recording;
 pub mod render;

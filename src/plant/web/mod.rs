@@ -1,0 +1,1 @@
+//! The read-only status page, `/metrics` and `/api/results` (issue 14, point 5).
