@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use treadgauge::plc::map::{MapEvent, PieceReport, Published};
-use treadgauge::store::{ResultStore, StoredResult};
+use treadgauge::store::{Evidence, Provenance, ResultStore, StoredResult};
 use treadgauge::verdict::Recipe;
 
 fn result(seq: u16) -> StoredResult {
@@ -28,6 +28,8 @@ fn result(seq: u16) -> StoredResult {
         buffered: true,
         frames_used: 8,
         spread_mm: [Some(0.1); 3],
+        provenance: Provenance::default(),
+        evidence: Evidence::default(),
     }
 }
 

@@ -6,8 +6,7 @@
 
 use std::sync::{Arc, Mutex, PoisonError};
 
-use crate::inspect::PieceResult;
-use crate::plc::map::{MapEvent, Published};
+use crate::plc::map::MapEvent;
 use crate::plc::server::MapJournal;
 use crate::store::{ResultStore, StoredResult};
 
@@ -25,15 +24,23 @@ impl StoreJournal {
         }
     }
 
-    /// Makes a prepared result durable. A failure (disk full, I/O error) is logged and the
-    /// result still goes to the PLC: a verdict the line waits for matters more than its
-    /// survival of a restart.
-    pub fn commit(&self, published: Published, result: &PieceResult, buffered: bool) {
-        let row = StoredResult::of(published, result, buffered);
+    /// Makes a prepared result durable and returns its row id. A failure (disk full, I/O
+    /// error) is logged and the result still goes to the PLC: a verdict the line waits for
+    /// matters more than its survival of a restart.
+    pub fn commit(&self, row: &StoredResult) -> Option<i64> {
         let mut store = self.store.lock().unwrap_or_else(PoisonError::into_inner);
-        if let Err(err) = store.commit_result(&row) {
-            tracing::error!(seq = published.seq, "result not stored: {err}");
-        }
+        store
+            .commit_result(row)
+            .inspect_err(|err| {
+                tracing::error!(seq = row.published.seq, "result not stored: {err}");
+            })
+            .ok()
+    }
+
+    /// This start's boot id, as the store recorded it.
+    pub fn boot_id(&self) -> String {
+        let store = self.store.lock().unwrap_or_else(PoisonError::into_inner);
+        store.boot().id.clone()
     }
 }
 

@@ -56,6 +56,8 @@ pub struct PublishedPiece {
     /// From the acquisition of the last frame the piece was seen in to publication, ms: how
     /// long after a piece leaves the view its verdict is in the registers.
     pub after_last_frame_ms: f64,
+    /// The history's record of it (its `id` is 0 when no store is configured).
+    pub record: Arc<crate::store::ResultRecord>,
 }
 
 /// What can stop the daemon from starting.
@@ -252,12 +254,17 @@ impl Daemon {
             .as_ref()
             .and_then(|reference| DriftWatch::new(reference, config.drift));
         let inspector = Inspector::new(measurer, config.tracker, drift);
+        let boot_id: Arc<str> = match &journal {
+            Some(journal) => journal.boot_id().into(),
+            None => crate::store::Boot::new(env!("CARGO_PKG_VERSION")).id.into(),
+        };
         let links = worker::Links {
             shared: self.shared.clone(),
             results: self.results.clone(),
             health: self.supervision.health.clone(),
             frame_latency_us: self.frame_latency_us.clone(),
             journal,
+            boot_id,
         };
         let settings = worker::WorkerSettings {
             max_pieces: options.max_pieces,

@@ -14,6 +14,7 @@ use crate::belt::DriftReading;
 use crate::inspect::{Inspector, PieceResult};
 use crate::plc::map::{PieceReport, Published};
 use crate::plc::server::SharedMap;
+use crate::store::{ResultRecord, StoredResult};
 use crate::verdict::DimensionVerdict;
 
 use super::acquisition::{Acquired, utc_us};
@@ -40,6 +41,8 @@ pub(super) struct Links {
     pub frame_latency_us: Arc<Mutex<VecDeque<u32>>>,
     /// The result store, where one is configured.
     pub journal: Option<super::journal::StoreJournal>,
+    /// This start's boot id (the store's, or a fresh one without a store).
+    pub boot_id: Arc<str>,
 }
 
 /// What the worker is told beyond its links.
@@ -269,9 +272,17 @@ impl Worker {
             .links
             .shared
             .with(|map| (map.prepare(report), map.buffered()));
-        if let Some(journal) = &self.links.journal {
-            journal.commit(prepared, &result, buffered);
-        }
+        let stored = StoredResult::of(prepared, &result, buffered);
+        let id = self
+            .links
+            .journal
+            .as_ref()
+            .and_then(|journal| journal.commit(&stored));
+        let record = Arc::new(ResultRecord::of(
+            id.unwrap_or(0),
+            &self.links.boot_id,
+            &stored,
+        ));
         let (published, overflowed) = self.links.shared.with(|map| {
             let dropped_before = map.results_dropped();
             map.show(prepared);
@@ -298,6 +309,7 @@ impl Worker {
             dimensions: result.piece.fused,
             samples: result.piece.samples.len(),
             after_last_frame_ms,
+            record,
         });
     }
 }

@@ -10,6 +10,8 @@
 //! A schema newer than this build knows is refused by name. The store is blocking: call it
 //! from the worker thread or `spawn_blocking`, not from an async task that must stay quick.
 
+mod reader;
+mod record;
 mod rows;
 mod schema;
 
@@ -21,7 +23,9 @@ use rusqlite::{Connection, ErrorCode, OptionalExtension, params};
 
 use crate::plc::map::{ControlState, MapEvent, MapRestore, Published};
 
-pub use rows::{StoredResult, spread_mm};
+pub use reader::StoreReader;
+pub use record::{Grades, PerDimension, ResultRecord};
+pub use rows::{Evidence, Provenance, StoredResult, spread_mm};
 pub use schema::CURRENT as SCHEMA_VERSION;
 
 /// Values of the `disposition` column: why a result no longer waits (NULL: it still does).
@@ -55,6 +59,18 @@ pub enum StoreError {
     )]
     NoDirectory {
         /// The store file.
+        path: PathBuf,
+    },
+    /// The file to read does not exist (readers never create one).
+    #[error("store {path}: no such file")]
+    Missing {
+        /// The store file.
+        path: PathBuf,
+    },
+    /// The file is a database but not a treadgauge store (it has no schema version).
+    #[error("store {path} is not a treadgauge result store (no schema version)")]
+    NotAStore {
+        /// The file.
         path: PathBuf,
     },
     /// The file was written by a newer treadgauge.
@@ -572,6 +588,13 @@ fn move_aside(path: &Path, problem: &str) -> Result<PathBuf, StoreError> {
 /// UTC now, µs since the Unix epoch.
 fn now_us() -> i64 {
     jiff::Timestamp::now().as_microsecond()
+}
+
+impl Boot {
+    /// A new boot id for a start without a store (the store makes its own at open).
+    pub fn new(software_version: &str) -> Self {
+        new_boot(software_version)
+    }
 }
 
 /// A new boot: time-ordered high half (µs since the epoch), random low half (std's per-process

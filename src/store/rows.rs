@@ -26,6 +26,29 @@ pub struct StoredResult {
     pub frames_used: u32,
     /// Spread (max − min, mm) of each dimension across those frames: length, width, thickness.
     pub spread_mm: [Option<f64>; 3],
+    /// The master and the calibration in force when it was measured.
+    pub provenance: Provenance,
+    /// The pictures and clouds kept for it.
+    pub evidence: Evidence,
+}
+
+/// What a result was measured with, each as a short description for people (file and when it
+/// was made); `None`: none was in force.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Provenance {
+    /// The master (`[measure] master`).
+    pub master: Option<String>,
+    /// The camera calibration (`calibration`).
+    pub calibration: Option<String>,
+}
+
+/// Files kept as evidence of a result (paths as written; `None`: not kept).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Evidence {
+    /// The measurement report picture (PNG) of the frame the verdict rests on.
+    pub report: Option<String>,
+    /// That frame's top-face point cloud (PLY).
+    pub cloud: Option<String>,
 }
 
 impl StoredResult {
@@ -39,6 +62,8 @@ impl StoredResult {
             buffered,
             frames_used: result.piece.samples.len().min(u32::MAX as usize) as u32,
             spread_mm: spread_mm(&result.piece.samples),
+            provenance: Provenance::default(),
+            evidence: Evidence::default(),
         }
     }
 }
@@ -74,6 +99,10 @@ fn opt_real(v: Option<f64>) -> Value {
     v.map_or(Value::Null, Value::Real)
 }
 
+fn opt_text(v: &Option<String>) -> Value {
+    v.clone().map_or(Value::Null, Value::Text)
+}
+
 /// The columns and values of `result`'s row, committed at `committed_us` by boot `boot_id`.
 pub(super) fn columns(
     result: &StoredResult,
@@ -106,6 +135,13 @@ pub(super) fn columns(
                 .map_or(Value::Null, |r| Value::Text(r.name.clone())),
         ),
         ("frames_used".into(), int(result.frames_used)),
+        ("master".into(), opt_text(&result.provenance.master)),
+        (
+            "calibration".into(),
+            opt_text(&result.provenance.calibration),
+        ),
+        ("evidence_report".into(), opt_text(&result.evidence.report)),
+        ("evidence_cloud".into(), opt_text(&result.evidence.cloud)),
         (
             "disposition".into(),
             if result.buffered {
@@ -242,5 +278,20 @@ pub(super) fn stored(row: &Row) -> rusqlite::Result<StoredResult> {
             row.get("width_spread_mm")?,
             row.get("thickness_spread_mm")?,
         ],
+        provenance: Provenance {
+            master: row.get("master")?,
+            calibration: row.get("calibration")?,
+        },
+        evidence: Evidence {
+            report: row.get("evidence_report")?,
+            cloud: row.get("evidence_cloud")?,
+        },
     })
+}
+
+/// The history's record of a row (selected with `SELECT *`).
+pub(super) fn record(row: &Row) -> rusqlite::Result<super::ResultRecord> {
+    let id: i64 = row.get("id")?;
+    let boot_id: String = row.get("boot_id")?;
+    Ok(super::ResultRecord::of(id, &boot_id, &stored(row)?))
 }

@@ -63,6 +63,14 @@ fn stored(published: Published, buffered: bool) -> StoredResult {
         buffered,
         frames_used: 9,
         spread_mm: [Some(0.125), None, Some(0.03)],
+        provenance: Provenance {
+            master: Some("master.toml (taught 2026-12-01T08:00:00Z)".into()),
+            calibration: None,
+        },
+        evidence: Evidence {
+            report: None,
+            cloud: Some("evidence/000001.ply".into()),
+        },
     }
 }
 
@@ -302,7 +310,7 @@ fn a_version_1_store_is_migrated_and_keeps_its_results() {
     let path = db(&dir);
     let mut conn = Connection::open(&path).expect("sqlite");
     schema::migrate(&mut conn, 1).expect("v1");
-    // A row as version 1 wrote it: no frames_used, no spreads.
+    // A row as version 1 wrote it: no frames_used, no spreads, no provenance, no evidence.
     let mut columns = rows::columns(
         &stored(
             Published {
@@ -316,7 +324,14 @@ fn a_version_1_store_is_migrated_and_keeps_its_results() {
         "old-boot",
         1,
     );
-    columns.retain(|(name, _)| name != "frames_used" && !name.ends_with("_spread_mm"));
+    let later = [
+        "frames_used",
+        "master",
+        "calibration",
+        "evidence_report",
+        "evidence_cloud",
+    ];
+    columns.retain(|(name, _)| !later.contains(&name.as_str()) && !name.ends_with("_spread_mm"));
     conn.execute(
         &rows::insert_sql(&columns),
         rusqlite::params_from_iter(columns.iter().map(|(_, v)| v)),
@@ -334,6 +349,10 @@ fn a_version_1_store_is_migrated_and_keeps_its_results() {
     assert_eq!(restored.map.last_seq, Some(9));
     let old = &store.results_after(0, 1).expect("read")[0];
     assert_eq!((old.frames_used, old.spread_mm), (0, [None; 3]));
+    assert_eq!(
+        (&old.provenance, &old.evidence),
+        (&Provenance::default(), &Evidence::default())
+    );
     let indexes: i64 = store
         .conn
         .query_row(
@@ -512,4 +531,44 @@ fn the_spread_is_max_minus_min_per_dimension() {
     ];
     assert_eq!(spread_mm(&samples), [Some(0.5), Some(0.5), Some(0.0)]);
     assert_eq!(spread_mm(&[]), [None; 3]);
+}
+
+#[test]
+fn a_reader_reads_records_beside_the_writer_and_refuses_what_is_not_a_store() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("results.db");
+    let missing = StoreReader::open(&path).expect_err("missing");
+    assert!(missing.to_string().contains("no such file"), "{missing}");
+    let (mut store, _) = ResultStore::open(&path, "test", DEPTH).expect("open");
+    let published = Published {
+        seq: 1,
+        piece_no: 1,
+        piece_tag: 0,
+        report: report(true, 150_000),
+    };
+    let id = store
+        .commit_result(&stored(published, true))
+        .expect("commit");
+    let reader = StoreReader::open(&path).expect("reader");
+    let records = reader.records_after(0, 10).expect("read");
+    assert_eq!(records.len(), 1);
+    assert_eq!((records[0].id, records[0].seq), (id, 1));
+    assert_eq!(records[0].boot_id, store.boot().id);
+    assert_eq!(
+        records[0].evidence_cloud.as_deref(),
+        Some("evidence/000001.ply")
+    );
+    assert_eq!(store.records_after(0, 10).expect("read"), records);
+
+    let other = dir.path().join("other.db");
+    rusqlite::Connection::open(&other)
+        .and_then(|c| c.execute_batch("CREATE TABLE t (x INTEGER)"))
+        .expect("other db");
+    let refused = StoreReader::open(&other).expect_err("not a store");
+    assert!(
+        refused
+            .to_string()
+            .contains("not a treadgauge result store"),
+        "{refused}"
+    );
 }
