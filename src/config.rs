@@ -63,6 +63,134 @@ pub struct DaemonConfig {
     /// loses the unacknowledged ones (the daemon warns at start).
     #[serde(default)]
     pub store: Option<StoreConfig>,
+    /// Results to the plant's MQTT broker (needs `[store]`: results wait there while the
+    /// broker is away); off without this section.
+    #[serde(default)]
+    pub mqtt: Option<MqttConfig>,
+}
+
+/// `[mqtt]`: the plant's MQTT broker, results on `treadgauge/<line>/<station>/result`.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MqttConfig {
+    /// `mqtt://HOST:PORT`, or `mqtts://HOST:PORT` for TLS (ports 1883 and 8883 if left out).
+    pub broker: String,
+    /// The production line: the topics' second level.
+    pub line: String,
+    /// This gauge on the line: the topics' third level.
+    pub station: String,
+    /// The client id (unique per broker); `treadgauge-<line>-<station>` by default.
+    #[serde(default)]
+    pub client_id: Option<String>,
+    /// MQTT keep-alive, s: a broker silent for 1.5 times this counts as lost.
+    #[serde(default = "default_mqtt_keep_alive_s")]
+    pub keep_alive_s: u64,
+    /// At a stop, how long to go on delivering results that wait, s.
+    #[serde(default = "default_mqtt_drain_s")]
+    pub drain_s: f64,
+    /// User name for the broker (with `password_file`).
+    #[serde(default)]
+    pub username: Option<String>,
+    /// A file whose first line is the password, relative to this file (never logged).
+    #[serde(default)]
+    pub password_file: Option<PathBuf>,
+    /// `mqtts://`: the CA certificate(s), PEM, the broker's certificate must chain to.
+    #[serde(default)]
+    pub ca_file: Option<PathBuf>,
+    /// `mqtts://`: a client certificate chain, PEM, for brokers that ask for one.
+    #[serde(default)]
+    pub client_cert_file: Option<PathBuf>,
+    /// `mqtts://`: the client certificate's private key, PEM.
+    #[serde(default)]
+    pub client_key_file: Option<PathBuf>,
+}
+
+/// Default of `mqtt.keep_alive_s`.
+pub fn default_mqtt_keep_alive_s() -> u64 {
+    30
+}
+
+/// Default of `mqtt.drain_s`: a few round trips to a plant broker for what the last pieces
+/// left.
+pub fn default_mqtt_drain_s() -> f64 {
+    2.0
+}
+
+/// `[mqtt]` resolved against the configuration's directory `base`: the broker parsed, the
+/// password read, the TLS files loaded; every error names the key or the file.
+fn mqtt_settings(
+    mqtt: &MqttConfig,
+    base: &Path,
+    has_store: bool,
+) -> Result<crate::plant::mqtt::MqttSettings, String> {
+    use crate::plant::mqtt::{Broker, Credentials, TlsFiles, check_topic_level, tls_config};
+    let error = |e: crate::plant::mqtt::MqttSettingsError| e.0;
+    if !has_store {
+        return Err(
+            "[mqtt] needs a [store] section: results wait in the store while the \
+                    broker is away and go out from there (store-and-forward)"
+                .into(),
+        );
+    }
+    let broker = Broker::parse(&mqtt.broker).map_err(error)?;
+    check_topic_level("line", &mqtt.line).map_err(error)?;
+    check_topic_level("station", &mqtt.station).map_err(error)?;
+    if !(1..=3600).contains(&mqtt.keep_alive_s) {
+        return Err("mqtt.keep_alive_s: must be 1…3600".into());
+    }
+    if !(0.0..=600.0).contains(&mqtt.drain_s) {
+        return Err("mqtt.drain_s: must be 0…600".into());
+    }
+    let credentials = match (&mqtt.username, &mqtt.password_file) {
+        (Some(user), Some(file)) => {
+            Some(Credentials::from_file(user, &base.join(file)).map_err(error)?)
+        }
+        (None, None) => None,
+        _ => return Err("mqtt.username and mqtt.password_file: give both or neither".into()),
+    };
+    let client = match (&mqtt.client_cert_file, &mqtt.client_key_file) {
+        (Some(cert), Some(key)) => Some((base.join(cert), base.join(key))),
+        (None, None) => None,
+        _ => {
+            return Err(
+                "mqtt.client_cert_file and mqtt.client_key_file: give both or neither".into(),
+            );
+        }
+    };
+    let tls = match (&mqtt.ca_file, broker.tls) {
+        (Some(ca), true) => Some(
+            tls_config(&TlsFiles {
+                ca: base.join(ca),
+                client,
+            })
+            .map_err(error)?,
+        ),
+        (None, true) => {
+            return Err(format!(
+                "mqtt.ca_file: {broker} is TLS and needs the CA certificate (PEM) its \
+                 certificate chains to"
+            ));
+        }
+        (None, false) if client.is_none() => None,
+        _ => {
+            return Err(format!(
+                "mqtt.ca_file / client_cert_file: {broker} is plain MQTT; use mqtts:// for TLS"
+            ));
+        }
+    };
+    Ok(crate::plant::mqtt::MqttSettings {
+        client_id: mqtt
+            .client_id
+            .clone()
+            .unwrap_or_else(|| format!("treadgauge-{}-{}", mqtt.line, mqtt.station)),
+        broker,
+        line: mqtt.line.clone(),
+        station: mqtt.station.clone(),
+        keep_alive: std::time::Duration::from_secs(mqtt.keep_alive_s),
+        tls,
+        credentials,
+        drain: std::time::Duration::from_secs_f64(mqtt.drain_s),
+    })
 }
 
 /// `[store]`: the SQLite file that keeps results, acknowledgements and the PLC's control
@@ -398,6 +526,8 @@ pub struct LoadedConfig {
     pub intrinsics: crate::frame::Intrinsics,
     /// The result store's file, resolved; `None` without a `[store]` section.
     pub store: Option<PathBuf>,
+    /// The MQTT link's settings, resolved; `None` without an `[mqtt]` section.
+    pub mqtt: Option<crate::plant::mqtt::MqttSettings>,
 }
 
 impl LoadedConfig {
@@ -487,6 +617,12 @@ pub fn load_daemon_config(path: &Path) -> Result<LoadedConfig, ConfigError> {
         .map(|store| check_store_path(&base.join(&store.path)))
         .transpose()
         .map_err(invalid)?;
+    let mqtt = config
+        .mqtt
+        .as_ref()
+        .map(|mqtt| mqtt_settings(mqtt, &base, store.is_some()))
+        .transpose()
+        .map_err(invalid)?;
     let recipe = load_recipe(&base.join(&config.recipe))?;
     let belt = config
         .belt_reference
@@ -534,6 +670,7 @@ pub fn load_daemon_config(path: &Path) -> Result<LoadedConfig, ConfigError> {
         belt,
         intrinsics,
         store,
+        mqtt,
     })
 }
 
@@ -603,6 +740,9 @@ pub struct MeasureFile {
     /// See `replay`.
     #[serde(default)]
     pub store: Option<StoreConfig>,
+    /// See `replay`.
+    #[serde(default)]
+    pub mqtt: Option<MqttConfig>,
 }
 
 /// A [`MeasureFile`] read, with its files loaded and its paths resolved against its directory.

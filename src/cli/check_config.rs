@@ -49,6 +49,10 @@ pub fn run(args: &CheckConfigArgs) -> anyhow::Result<()> {
         || "no store: results in memory only".to_owned(),
         |store| format!("store {}", store.display()),
     );
+    let store = match &loaded.mqtt {
+        Some(mqtt) => format!("{store}, MQTT {} as {}", mqtt.broker, mqtt.result_topic()),
+        None => store,
+    };
     println!(
         "{}: ok ({source}, recipe {} \"{}\", Modbus on {}, {store})",
         path.display(),

@@ -37,6 +37,11 @@ impl StoreJournal {
             .ok()
     }
 
+    /// The store itself, for the outward links that write their delivery cursor through it.
+    pub fn store(&self) -> Arc<Mutex<ResultStore>> {
+        self.store.clone()
+    }
+
     /// This start's boot id, as the store recorded it.
     pub fn boot_id(&self) -> String {
         let store = self.store.lock().unwrap_or_else(PoisonError::into_inner);

@@ -183,6 +183,8 @@ pub struct Daemon {
     tasks: Vec<tokio::task::JoinHandle<()>>,
     /// Drain and grace times.
     service: ServiceConfig,
+    /// Results to the plant's MQTT broker, where `[mqtt]` is configured.
+    mqtt: Option<crate::plant::mqtt::MqttForwarder>,
 }
 
 impl Daemon {
@@ -219,7 +221,16 @@ impl Daemon {
             worker: None,
             tasks,
             service: config.service,
+            mqtt: None,
         };
+        if let (Some(settings), Some(journal)) = (&loaded.mqtt, &journal) {
+            let wake = daemon.results.subscribe();
+            daemon.mqtt = Some(crate::plant::mqtt::spawn(
+                settings.clone(),
+                journal.store(),
+                wake,
+            )?);
+        }
         if let Err(err) = daemon.start_threads(loaded, measurer, factory, options, journal) {
             daemon.acquisition_stop.cancel();
             daemon.queue.close();
@@ -291,6 +302,11 @@ impl Daemon {
         &self.shared
     }
 
+    /// The MQTT link's state (connected, backlog), where `[mqtt]` is configured.
+    pub fn mqtt(&self) -> Option<crate::plant::mqtt::MqttLink> {
+        self.mqtt.as_ref().map(|m| m.link())
+    }
+
     /// Results as they are published.
     pub fn subscribe(&self) -> broadcast::Receiver<PublishedPiece> {
         self.results.subscribe()
@@ -343,7 +359,13 @@ impl Daemon {
         })
         .await
         .unwrap_or(0);
-        let unacknowledged = self.drain().await;
+        // The MQTT link delivers what waits (bounded) while Modbus drains.
+        let mqtt = self.mqtt.take();
+        let (unacknowledged, ()) = tokio::join!(self.drain(), async {
+            if let Some(mqtt) = mqtt {
+                mqtt.stop().await;
+            }
+        });
         self.shutdown.cancel();
         for task in self.tasks.drain(..) {
             let abort = task.abort_handle();

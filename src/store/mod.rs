@@ -14,6 +14,7 @@ mod reader;
 mod record;
 mod rows;
 mod schema;
+mod sink;
 
 use std::hash::{BuildHasher, Hasher};
 use std::path::{Path, PathBuf};

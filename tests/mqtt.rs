@@ -1,0 +1,535 @@
+//! Results to the plant over MQTT, against a real broker: Debian's `mosquitto`, started by each
+//! test on a free port with a generated configuration. A replay through the daemon with
+//! `[store]` and `[mqtt]` delivers every result once, in id order, with `line`, `station` and
+//! `boot_id`, and leaves the retained status `online` during the run and `offline` after; a
+//! broker outage in the middle and a broker that is down at the start lose nothing and send
+//! nothing twice; a bad password file is named by `check-config`. The tests skip, saying why,
+//! where `mosquitto` is not installed (CI installs it).
+//!
+//! The subscriber cannot lose messages while the broker is away: it keeps a persistent session
+//! (clean session off, QoS 1) on a broker with persistence on, stopped with SIGTERM (which
+//! saves the sessions) and restarted on the same port; what it receives is compared with the
+//! store's rows and the delivery cursor.
+
+use std::collections::HashMap;
+use std::net::TcpStream;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use rumqttc::{AsyncClient, Event, MqttOptions, Packet, QoS};
+use treadgauge::daemon::{Daemon, RunOptions};
+use treadgauge::store::StoreReader;
+
+mod support;
+
+const RESULT_TOPIC: &str = "treadgauge/L1/gauge-7/result";
+const STATUS_TOPIC: &str = "treadgauge/L1/gauge-7/status";
+
+/// `mosquitto`'s path, or `None` (and the reason printed) when it is not installed.
+fn mosquitto() -> Option<PathBuf> {
+    let found = ["/usr/sbin/mosquitto", "/usr/bin/mosquitto"]
+        .into_iter()
+        .map(PathBuf::from)
+        .find(|p| p.is_file());
+    if found.is_none() {
+        eprintln!("skipped: mosquitto is not installed (apt-get install mosquitto)");
+    }
+    found
+}
+
+fn free_port() -> u16 {
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
+    listener.local_addr().expect("addr").port()
+}
+
+/// A mosquitto process on `port`; persistence on (in `dir`) when asked.
+struct Broker {
+    exe: PathBuf,
+    dir: PathBuf,
+    port: u16,
+    persistent: bool,
+    child: Option<Child>,
+}
+
+impl Broker {
+    fn start(exe: &Path, dir: &Path, port: u16, persistent: bool) -> Self {
+        let mut broker = Self {
+            exe: exe.to_owned(),
+            dir: dir.to_owned(),
+            port,
+            persistent,
+            child: None,
+        };
+        broker.restart();
+        broker
+    }
+
+    fn restart(&mut self) {
+        let persistence = if self.persistent {
+            format!(
+                "persistence true\npersistence_location {}/\n",
+                self.dir.display()
+            )
+        } else {
+            "persistence false\n".to_owned()
+        };
+        let conf = support::write_file(
+            &self.dir,
+            "mosquitto.conf",
+            &format!(
+                "listener {} 127.0.0.1\nallow_anonymous true\n{persistence}log_dest stderr\n",
+                self.port
+            ),
+        );
+        let child = Command::new(&self.exe)
+            .arg("-c")
+            .arg(&conf)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("start mosquitto");
+        self.child = Some(child);
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while TcpStream::connect(("127.0.0.1", self.port)).is_err() {
+            assert!(Instant::now() < deadline, "mosquitto did not listen");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// SIGTERM (mosquitto saves its sessions), and waits for the process to end.
+    fn stop(&mut self) {
+        if let Some(mut child) = self.child.take() {
+            let _ = Command::new("kill")
+                .args(["-TERM", &child.id().to_string()])
+                .status();
+            let _ = child.wait();
+        }
+    }
+}
+
+impl Drop for Broker {
+    fn drop(&mut self) {
+        if let Some(mut child) = self.child.take() {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
+
+/// A message the subscriber got.
+#[derive(Debug, Clone)]
+struct Got {
+    topic: String,
+    json: serde_json::Value,
+    retain: bool,
+    at: Instant,
+}
+
+/// A subscriber to `treadgauge/#` at QoS 1 with a persistent session, reconnecting by itself.
+struct Subscriber {
+    got: Arc<Mutex<Vec<Got>>>,
+    task: tokio::task::JoinHandle<()>,
+}
+
+impl Subscriber {
+    /// Connects and returns once the subscription is acknowledged.
+    async fn start(port: u16, id: &str) -> Self {
+        let mut options = MqttOptions::new(id, "127.0.0.1", port);
+        options
+            .set_clean_session(false)
+            .set_keep_alive(Duration::from_secs(5));
+        let (client, mut events) = AsyncClient::new(options, 16);
+        let got: Arc<Mutex<Vec<Got>>> = Default::default();
+        let sink = got.clone();
+        let (subscribed_tx, subscribed) = tokio::sync::oneshot::channel();
+        let task = tokio::spawn(async move {
+            let mut subscribed_tx = Some(subscribed_tx);
+            loop {
+                match events.poll().await {
+                    Ok(Event::Incoming(Packet::ConnAck(_))) => {
+                        let _ = client.subscribe("treadgauge/#", QoS::AtLeastOnce).await;
+                    }
+                    Ok(Event::Incoming(Packet::SubAck(_))) => {
+                        if let Some(tx) = subscribed_tx.take() {
+                            let _ = tx.send(());
+                        }
+                    }
+                    Ok(Event::Incoming(Packet::Publish(p))) => {
+                        let json = serde_json::from_slice(&p.payload).expect("JSON payload");
+                        sink.lock().expect("lock").push(Got {
+                            topic: p.topic.clone(),
+                            json,
+                            retain: p.retain,
+                            at: Instant::now(),
+                        });
+                    }
+                    Ok(_) => {}
+                    Err(_) => tokio::time::sleep(Duration::from_millis(100)).await,
+                }
+            }
+        });
+        tokio::time::timeout(Duration::from_secs(5), subscribed)
+            .await
+            .expect("subscribed in time")
+            .expect("subscribed");
+        Self { got, task }
+    }
+
+    fn results(&self) -> Vec<Got> {
+        let got = self.got.lock().expect("lock");
+        got.iter()
+            .filter(|g| g.topic == RESULT_TOPIC)
+            .cloned()
+            .collect()
+    }
+
+    fn statuses(&self) -> Vec<Got> {
+        let got = self.got.lock().expect("lock");
+        got.iter()
+            .filter(|g| g.topic == STATUS_TOPIC)
+            .cloned()
+            .collect()
+    }
+
+    /// Waits until `n` results arrived (or the time is over) and returns them.
+    async fn wait_results(&self, n: usize, timeout: Duration) -> Vec<Got> {
+        let deadline = Instant::now() + timeout;
+        while self.results().len() < n && Instant::now() < deadline {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+        self.results()
+    }
+}
+
+impl Drop for Subscriber {
+    fn drop(&mut self) {
+        self.task.abort();
+    }
+}
+
+/// The retained status, as a new subscriber sees it.
+async fn retained_status(port: u16) -> Option<serde_json::Value> {
+    let options = MqttOptions::new(format!("probe-{}", free_port()), "127.0.0.1", port);
+    let (client, mut events) = AsyncClient::new(options, 4);
+    let read = async {
+        loop {
+            match events.poll().await {
+                Ok(Event::Incoming(Packet::ConnAck(_))) => {
+                    let _ = client.subscribe(STATUS_TOPIC, QoS::AtLeastOnce).await;
+                }
+                Ok(Event::Incoming(Packet::Publish(p))) if p.retain => {
+                    return serde_json::from_slice(&p.payload).ok();
+                }
+                Ok(_) => {}
+                Err(_) => return None,
+            }
+        }
+    };
+    tokio::time::timeout(Duration::from_secs(2), read)
+        .await
+        .ok()
+        .flatten()
+}
+
+/// A daemon configuration over the demo recording with `[store]` and `[mqtt]` on `port`.
+fn config(dir: &Path, port: u16, replay: &str) -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    support::write_file(
+        dir,
+        "treadgauge.toml",
+        &format!(
+            "recipe = \"{}\"\n[replay]\nrecording = \"{}\"\n{replay}\n\
+             [measure.disparity]\nbaseline_mm = 75.0\nsubpixel_steps = 8\n\
+             [plc]\nbind = \"127.0.0.1:0\"\n[service]\ndrain_s = 0.0\n\
+             [store]\npath = \"treadgauge.db\"\n\
+             [mqtt]\nbroker = \"mqtt://127.0.0.1:{port}\"\nline = \"L1\"\nstation = \"gauge-7\"\n\
+             keep_alive_s = 5\ndrain_s = 3.0\n",
+            root.join("config/recipe-aliquot.toml").display(),
+            root.join("tests/data/demo").display()
+        ),
+    )
+}
+
+fn runtime() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .expect("runtime")
+}
+
+/// Waits until `done` holds, `timeout` at most; returns whether it did.
+async fn wait_until(timeout: Duration, mut done: impl FnMut() -> bool) -> bool {
+    let deadline = Instant::now() + timeout;
+    while !done() {
+        if Instant::now() >= deadline {
+            return false;
+        }
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    true
+}
+
+/// The store's rows (id, seq, boot id) and the `mqtt` cursor.
+fn stored(dir: &Path) -> (Vec<(i64, u64, String)>, Option<i64>) {
+    let reader = StoreReader::open(&dir.join("treadgauge.db")).expect("reader");
+    let rows = reader
+        .records_after(0, 10_000)
+        .expect("rows")
+        .into_iter()
+        .map(|r| (r.id, u64::from(r.seq), r.boot_id))
+        .collect();
+    (rows, reader.sink_cursor("mqtt").expect("cursor"))
+}
+
+/// Every stored row arrived exactly once, in order, with line, station and boot id, and the
+/// cursor stands at the newest row.
+fn assert_delivered_once_in_order(dir: &Path, results: &[Got]) {
+    let (rows, cursor) = stored(dir);
+    assert!(!rows.is_empty(), "no result was stored");
+    let got: Vec<(i64, u64, String)> = results
+        .iter()
+        .map(|g| {
+            assert_eq!(g.json["line"], "L1");
+            assert_eq!(g.json["station"], "gauge-7");
+            assert!(!g.retain, "a result must not be retained");
+            (
+                g.json["id"].as_i64().expect("id"),
+                g.json["seq"].as_u64().expect("seq"),
+                g.json["boot_id"].as_str().expect("boot_id").to_owned(),
+            )
+        })
+        .collect();
+    assert_eq!(
+        got, rows,
+        "the subscriber's results are the store's rows, once each, in order"
+    );
+    assert_eq!(
+        cursor,
+        rows.last().map(|r| r.0),
+        "the cursor is at the newest row"
+    );
+}
+
+/// Publication (the daemon's broadcast) to arrival at the subscriber, ms, printed.
+fn print_latency(label: &str, published: &HashMap<i64, Instant>, results: &[Got]) {
+    let mut ms: Vec<f64> = results
+        .iter()
+        .filter_map(|g| {
+            let id = g.json["id"].as_i64()?;
+            Some(
+                g.at.saturating_duration_since(*published.get(&id)?)
+                    .as_secs_f64()
+                    * 1e3,
+            )
+        })
+        .collect();
+    ms.sort_by(f64::total_cmp);
+    if let (Some(first), Some(last)) = (ms.first(), ms.last()) {
+        println!(
+            "{label}: publish → subscriber latency over {} results: min {first:.2} ms, median {:.2} ms, max {last:.2} ms",
+            ms.len(),
+            ms[ms.len() / 2]
+        );
+    }
+}
+
+/// Records when each result id was published by the daemon.
+fn watch_publications(daemon: &Daemon) -> Arc<Mutex<HashMap<i64, Instant>>> {
+    let mut pieces = daemon.subscribe();
+    let published: Arc<Mutex<HashMap<i64, Instant>>> = Default::default();
+    let sink = published.clone();
+    tokio::spawn(async move {
+        while let Ok(piece) = pieces.recv().await {
+            sink.lock()
+                .expect("lock")
+                .insert(piece.record.id, Instant::now());
+        }
+    });
+    published
+}
+
+#[test]
+fn a_replay_delivers_every_result_once_in_order_with_an_online_then_offline_status() {
+    let Some(exe) = mosquitto() else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let port = free_port();
+    let _broker = Broker::start(&exe, dir.path(), port, false);
+    let config = config(dir.path(), port, "pace = \"fast\"\nloop = false");
+    runtime().block_on(async {
+        let subscriber = Subscriber::start(port, "test-a").await;
+        let daemon = support::start_daemon(&config, RunOptions::default()).await;
+        let published = watch_publications(&daemon);
+        let link = daemon.mqtt().expect("the MQTT link runs");
+        assert!(wait_until(Duration::from_secs(5), || link.connected()).await);
+        let online = retained_status(port).await.expect("a retained status");
+        assert_eq!(online["online"], true, "{online}");
+        let mut ended = daemon.stop_reason();
+        tokio::time::timeout(Duration::from_secs(30), ended.wait_for(|r| r.is_some()))
+            .await
+            .expect("the replay ends")
+            .expect("reason");
+        assert!(wait_until(Duration::from_secs(5), || link.backlog() == 0).await);
+        let pieces = daemon.stop().await.pieces;
+        let results = subscriber
+            .wait_results(pieces as usize, Duration::from_secs(5))
+            .await;
+        assert_eq!(results.len() as u64, pieces, "one message per piece");
+        assert_delivered_once_in_order(dir.path(), &results);
+        let boot_id = &results[0].json["boot_id"];
+        let offline = retained_status(port).await.expect("a retained status");
+        assert_eq!(offline["online"], false, "{offline}");
+        assert_eq!(&offline["boot_id"], boot_id);
+        let statuses = subscriber.statuses();
+        assert_eq!(
+            statuses.first().map(|s| s.json["online"].clone()),
+            Some(true.into())
+        );
+        print_latency("replay", &published.lock().expect("lock"), &results);
+    });
+}
+
+#[test]
+fn a_broker_outage_in_the_middle_loses_nothing_and_sends_nothing_twice() {
+    let Some(exe) = mosquitto() else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let port = free_port();
+    let mut broker = Broker::start(&exe, dir.path(), port, true);
+    // Pieces about 1.4 s apart: the broker is stopped between two of them.
+    let config = config(dir.path(), port, "pace = \"recorded\"\nloop = true");
+    runtime().block_on(async {
+        let subscriber = Subscriber::start(port, "test-b").await;
+        let daemon = support::start_daemon(&config, RunOptions::default()).await;
+        let published = watch_publications(&daemon);
+        let link = daemon.mqtt().expect("the MQTT link runs");
+        assert!(
+            wait_until(Duration::from_secs(20), || link.delivered_id() >= 2
+                && link.backlog() == 0)
+            .await,
+            "two results delivered before the outage"
+        );
+        broker.stop();
+        let before = link.delivered_id();
+        assert!(wait_until(Duration::from_secs(5), || !link.connected()).await);
+        assert!(
+            wait_until(Duration::from_secs(20), || link.backlog() >= 2).await,
+            "results made while the broker is away wait"
+        );
+        assert_eq!(
+            link.delivered_id(),
+            before,
+            "nothing counts as delivered while away"
+        );
+        broker.restart();
+        assert!(
+            wait_until(Duration::from_secs(15), || link.connected()
+                && link.backlog() == 0)
+            .await,
+            "the backlog goes out when the broker is back"
+        );
+        let pieces = daemon.stop().await.pieces;
+        let results = subscriber
+            .wait_results(pieces as usize, Duration::from_secs(5))
+            .await;
+        assert_delivered_once_in_order(dir.path(), &results);
+        assert!(
+            results.len() as i64 > before + 1,
+            "results from both sides of the outage"
+        );
+        print_latency(
+            "outage (includes the wait)",
+            &published.lock().expect("lock"),
+            &results,
+        );
+    });
+}
+
+#[test]
+fn a_broker_down_at_the_start_gets_the_results_when_it_comes() {
+    let Some(exe) = mosquitto() else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let port = free_port();
+    // The subscriber's session exists before the daemon can connect, so nothing the daemon
+    // sends after the broker comes can pass it by.
+    let mut broker = Broker::start(&exe, dir.path(), port, true);
+    let config = config(dir.path(), port, "pace = \"fast\"\nloop = false");
+    runtime().block_on(async {
+        let subscriber = Subscriber::start(port, "test-c").await;
+        broker.stop();
+        let daemon = support::start_daemon(&config, RunOptions::default()).await;
+        let link = daemon.mqtt().expect("the MQTT link runs");
+        let mut ended = daemon.stop_reason();
+        tokio::time::timeout(Duration::from_secs(30), ended.wait_for(|r| r.is_some()))
+            .await
+            .expect("the daemon measures with the broker away")
+            .expect("reason");
+        let (rows, _) = stored(dir.path());
+        assert!(!rows.is_empty());
+        assert!(!link.connected());
+        assert!(
+            wait_until(Duration::from_secs(2), || link.backlog()
+                == rows.len() as u64)
+            .await
+        );
+        broker.restart();
+        assert!(
+            wait_until(Duration::from_secs(15), || link.connected()
+                && link.backlog() == 0)
+            .await,
+            "delivered once the broker comes"
+        );
+        let pieces = daemon.stop().await.pieces;
+        let results = subscriber
+            .wait_results(pieces as usize, Duration::from_secs(5))
+            .await;
+        assert_delivered_once_in_order(dir.path(), &results);
+    });
+}
+
+#[test]
+fn check_config_names_a_bad_password_file_and_mqtt_without_a_store() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let base = config(dir.path(), 1883, "");
+    let text = std::fs::read_to_string(&base).expect("read");
+    let with = |extra: &str| support::write_file(dir.path(), "bad.toml", &format!("{text}{extra}"));
+    let check = |file: &Path| {
+        let out = Command::new(env!("CARGO_BIN_EXE_treadgauge"))
+            .arg("check-config")
+            .arg(file)
+            .output()
+            .expect("run");
+        (
+            out.status.success(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let (ok, stderr) = check(&with(
+        "username = \"gauge\"\npassword_file = \"no-such-pw\"\n",
+    ));
+    assert!(!ok);
+    assert!(
+        stderr.contains("mqtt.password_file") && stderr.contains("no-such-pw"),
+        "{stderr}"
+    );
+    std::fs::create_dir(dir.path().join("pw-dir")).expect("mkdir");
+    let (ok, stderr) = check(&with("username = \"gauge\"\npassword_file = \"pw-dir\"\n"));
+    assert!(!ok && stderr.contains("pw-dir"), "{stderr}");
+    support::write_file(dir.path(), "pw", "hunter2\n");
+    let (ok, stderr) = check(&with("username = \"gauge\"\npassword_file = \"pw\"\n"));
+    assert!(ok, "{stderr}");
+    let (ok, stderr) = check(&with("passwrd_file = \"pw\"\n"));
+    assert!(!ok && stderr.contains("passwrd_file"), "{stderr}");
+    let no_store = text.replace("[store]\npath = \"treadgauge.db\"\n", "");
+    let file = support::write_file(dir.path(), "nostore.toml", &no_store);
+    let (ok, stderr) = check(&file);
+    assert!(!ok && stderr.contains("[mqtt] needs a [store]"), "{stderr}");
+    let (_, stderr) = check(&with(
+        "username = \"gauge\"\npassword_file = \"pw\"\nca_file = \"pw\"\n",
+    ));
+    assert!(
+        !stderr.contains("hunter2"),
+        "the password is never shown: {stderr}"
+    );
+}
