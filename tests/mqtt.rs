@@ -79,7 +79,11 @@ impl Broker {
             &self.dir,
             "mosquitto.conf",
             &format!(
-                "listener {} 127.0.0.1\nallow_anonymous true\n{persistence}log_dest stderr\n",
+                // `user root`: run as root, mosquitto would otherwise switch to its own user,
+                // which cannot write the persistence file into this test's directory (as
+                // another user mosquitto ignores the key).
+                "user root\nlistener {} 127.0.0.1\nallow_anonymous true\n{persistence}\
+                 log_dest stderr\n",
                 self.port
             ),
         );
@@ -130,6 +134,9 @@ struct Got {
 /// A subscriber to `treadgauge/#` at QoS 1 with a persistent session, reconnecting by itself.
 struct Subscriber {
     got: Arc<Mutex<Vec<Got>>>,
+    /// `session_present` of each CONNACK: true after a broker restart shows that the
+    /// persistent session (and what was queued for it) survived.
+    sessions: Arc<Mutex<Vec<bool>>>,
     task: tokio::task::JoinHandle<()>,
 }
 
@@ -143,12 +150,15 @@ impl Subscriber {
         let (client, mut events) = AsyncClient::new(options, 16);
         let got: Arc<Mutex<Vec<Got>>> = Default::default();
         let sink = got.clone();
+        let sessions: Arc<Mutex<Vec<bool>>> = Default::default();
+        let session_sink = sessions.clone();
         let (subscribed_tx, subscribed) = tokio::sync::oneshot::channel();
         let task = tokio::spawn(async move {
             let mut subscribed_tx = Some(subscribed_tx);
             loop {
                 match events.poll().await {
-                    Ok(Event::Incoming(Packet::ConnAck(_))) => {
+                    Ok(Event::Incoming(Packet::ConnAck(ack))) => {
+                        session_sink.lock().expect("lock").push(ack.session_present);
                         let _ = client.subscribe("treadgauge/#", QoS::AtLeastOnce).await;
                     }
                     Ok(Event::Incoming(Packet::SubAck(_))) => {
@@ -174,7 +184,20 @@ impl Subscriber {
             .await
             .expect("subscribed in time")
             .expect("subscribed");
-        Self { got, task }
+        Self {
+            got,
+            sessions,
+            task,
+        }
+    }
+
+    /// The broker kept this subscriber's session across its restart.
+    fn assert_session_survived(&self) {
+        let sessions = self.sessions.lock().expect("lock");
+        assert!(
+            sessions.len() >= 2 && sessions[1..].iter().all(|present| *present),
+            "the subscriber's session must survive the broker's restart: {sessions:?}"
+        );
     }
 
     fn results(&self) -> Vec<Got> {

@@ -225,8 +225,13 @@ impl<T: Clone + Send + 'static> Forwarder<T> {
                     self.deadline = Some(Instant::now() + self.settings.drain);
                     s.drained = false;
                 }
-                _ = sleep_until(deadline.unwrap_or_else(Instant::now)),
-                    if deadline.is_some() && !s.connected => return Ended::Finished,
+                // The stop's time is over: without a connection that is the end; with one,
+                // the loop's top says goodbye.
+                _ = sleep_until(deadline.unwrap_or_else(Instant::now)), if deadline.is_some() => {
+                    if !s.connected {
+                        return Ended::Finished;
+                    }
+                }
             }
         }
     }
