@@ -457,6 +457,7 @@ fn a_broker_outage_in_the_middle_loses_nothing_and_sends_nothing_twice() {
             .wait_results(pieces as usize, Duration::from_secs(5))
             .await;
         assert_delivered_once_in_order(dir.path(), &results);
+        subscriber.assert_session_survived();
         assert!(
             results.len() as i64 > before + 1,
             "results from both sides of the outage"
@@ -508,6 +509,7 @@ fn a_broker_down_at_the_start_gets_the_results_when_it_comes() {
             .wait_results(pieces as usize, Duration::from_secs(5))
             .await;
         assert_delivered_once_in_order(dir.path(), &results);
+        subscriber.assert_session_survived();
     });
 }
 
