@@ -63,6 +63,9 @@ pub struct DaemonConfig {
     /// loses the unacknowledged ones (the daemon warns at start).
     #[serde(default)]
     pub store: Option<StoreConfig>,
+    /// Evidence of failed pieces (report picture and top-face cloud); off without the section.
+    #[serde(default)]
+    pub evidence: Option<EvidenceConfig>,
 }
 
 /// `[store]`: the SQLite file that keeps results, acknowledgements and the PLC's control
@@ -73,6 +76,47 @@ pub struct StoreConfig {
     /// The database file, relative to this file; its directory must exist.
     #[serde(default = "default_store_path")]
     pub path: PathBuf,
+    /// Results older than this many days are pruned (in small batches, off the worker); the
+    /// unacknowledged ones the PLC still waits for never are.
+    #[serde(default = "default_keep_days")]
+    pub keep_days: Option<f64>,
+    /// Only the newest this many results are kept (no cap when absent).
+    #[serde(default)]
+    pub keep_rows: Option<u64>,
+}
+
+/// Default of `store.keep_days`: a year of history, enough for a yearly audit.
+pub fn default_keep_days() -> Option<f64> {
+    Some(365.0)
+}
+
+/// `[evidence]`: for every failed piece and every n-th passed one, the measurement report PNG
+/// and the top-face PLY of the frame its verdict rests on, linked from its history row.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvidenceConfig {
+    /// The directory, relative to this file; created if missing (its parent must exist).
+    #[serde(default = "default_evidence_dir")]
+    pub dir: PathBuf,
+    /// The directory's size cap, MB (10⁶ bytes): the oldest files go first.
+    #[serde(default = "default_evidence_max_mb")]
+    pub max_mb: u64,
+    /// Keep every n-th passed piece too, as a reference (0: failed pieces only).
+    #[serde(default = "default_every_nth_pass")]
+    pub every_nth_pass: u64,
+}
+
+/// Default of `evidence.dir`: beside the store, in the service's `StateDirectory`.
+pub fn default_evidence_dir() -> PathBuf {
+    PathBuf::from("/var/lib/treadgauge/evidence")
+}
+/// Default of `evidence.max_mb`: 1 GB, some 2000 pieces at 640×480.
+pub fn default_evidence_max_mb() -> u64 {
+    1000
+}
+/// Default of `evidence.every_nth_pass`: one passed piece in a hundred.
+pub fn default_every_nth_pass() -> u64 {
+    100
 }
 
 /// Default of `store.path`: in the service's `StateDirectory`.
@@ -398,6 +442,8 @@ pub struct LoadedConfig {
     pub intrinsics: crate::frame::Intrinsics,
     /// The result store's file, resolved; `None` without a `[store]` section.
     pub store: Option<PathBuf>,
+    /// The evidence directory, resolved; `None` without an `[evidence]` section.
+    pub evidence_dir: Option<PathBuf>,
 }
 
 impl LoadedConfig {
@@ -481,6 +527,15 @@ pub fn load_daemon_config(path: &Path) -> Result<LoadedConfig, ConfigError> {
         ));
     }
     check_service(&config.service).map_err(invalid)?;
+    let evidence_dir = config
+        .evidence
+        .as_ref()
+        .map(|evidence| check_evidence(evidence, &base))
+        .transpose()
+        .map_err(invalid)?;
+    if let Some(store) = &config.store {
+        check_retention(store).map_err(invalid)?;
+    }
     let store = config
         .store
         .as_ref()
@@ -534,7 +589,46 @@ pub fn load_daemon_config(path: &Path) -> Result<LoadedConfig, ConfigError> {
         belt,
         intrinsics,
         store,
+        evidence_dir,
     })
+}
+
+/// `[store]`'s retention: a positive age, a positive row count.
+fn check_retention(store: &StoreConfig) -> Result<(), String> {
+    if store
+        .keep_days
+        .is_some_and(|d| !(d.is_finite() && d > 0.0 && d <= 36_500.0))
+    {
+        return Err("store.keep_days: must be more than 0 and at most 36500 days".into());
+    }
+    if store.keep_rows == Some(0) {
+        return Err("store.keep_rows: must be at least 1".into());
+    }
+    Ok(())
+}
+
+/// `[evidence]`: a directory whose parent exists, a cap of at least 1 MB; the directory
+/// resolved.
+fn check_evidence(evidence: &EvidenceConfig, base: &Path) -> Result<PathBuf, String> {
+    let dir = base.join(&evidence.dir);
+    if dir.exists() && !dir.is_dir() {
+        return Err(format!(
+            "evidence.dir: {} is not a directory",
+            dir.display()
+        ));
+    }
+    if let Some(parent) = dir.parent().filter(|p| !p.as_os_str().is_empty())
+        && !parent.is_dir()
+    {
+        return Err(format!(
+            "evidence.dir: the directory {} does not exist",
+            parent.display()
+        ));
+    }
+    if evidence.max_mb == 0 {
+        return Err("evidence.max_mb: must be at least 1".into());
+    }
+    Ok(dir)
 }
 
 /// `store.path`: a file (or none yet) in a directory that exists.
@@ -603,6 +697,9 @@ pub struct MeasureFile {
     /// See `replay`.
     #[serde(default)]
     pub store: Option<StoreConfig>,
+    /// See `replay`.
+    #[serde(default)]
+    pub evidence: Option<EvidenceConfig>,
 }
 
 /// A [`MeasureFile`] read, with its files loaded and its paths resolved against its directory.

@@ -351,7 +351,9 @@ fn the_production_example_fits_the_schema_and_its_defaults() {
     assert_eq!(
         config.store,
         Some(treadgauge::config::StoreConfig {
-            path: treadgauge::config::default_store_path()
+            path: treadgauge::config::default_store_path(),
+            keep_days: treadgauge::config::default_keep_days(),
+            keep_rows: None,
         })
     );
     // The commented [replay] section is a valid one.

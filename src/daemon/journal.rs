@@ -8,7 +8,7 @@ use std::sync::{Arc, Mutex, PoisonError};
 
 use crate::plc::map::MapEvent;
 use crate::plc::server::MapJournal;
-use crate::store::{ResultStore, StoredResult};
+use crate::store::{Evidence, Pruned, ResultStore, Retention, StoredResult};
 
 /// The store, shared by the worker (commits) and the map (events).
 #[derive(Debug, Clone)]
@@ -35,6 +35,22 @@ impl StoreJournal {
                 tracing::error!(seq = row.published.seq, "result not stored: {err}");
             })
             .ok()
+    }
+
+    /// Links row `id` to its evidence files (the evidence writer, after writing them); a
+    /// failure is logged, the files stay.
+    pub fn set_evidence(&self, id: i64, evidence: &Evidence) {
+        let mut store = self.store.lock().unwrap_or_else(PoisonError::into_inner);
+        if let Err(err) = store.set_evidence(id, evidence) {
+            tracing::warn!(row = id, "evidence not linked: {err}");
+        }
+    }
+
+    /// One batch of pruning, the lock held for it only (the pruner, between the worker's
+    /// commits).
+    pub fn prune_batch(&self, retention: &Retention) -> Result<Pruned, crate::store::StoreError> {
+        let mut store = self.store.lock().unwrap_or_else(PoisonError::into_inner);
+        store.prune_batch(retention)
     }
 
     /// This start's boot id, as the store recorded it.

@@ -12,8 +12,11 @@
 //! acknowledged, then cancels the server, heartbeat and watchdog.
 
 mod acquisition;
+mod evidence;
 mod health;
 mod journal;
+mod kept;
+mod prune;
 pub mod queue;
 mod supervise;
 mod worker;
@@ -32,6 +35,7 @@ use crate::inspect::{DriftWatch, Inspector};
 use crate::measure::Measurer;
 use crate::plc::map::{MapSettings, PlcMap, Published};
 use crate::plc::server::{ServerSettings, SharedMap};
+use crate::render::view::{DetailMeasurer, PieceView};
 use acquisition::Acquired;
 use health::{Health, Judge};
 use queue::FrameQueue;
@@ -92,6 +96,13 @@ pub enum DaemonError {
     /// The result store cannot be opened (a newer schema, a directory that is missing).
     #[error(transparent)]
     Store(#[from] crate::store::StoreError),
+    /// The evidence directory cannot be made or read, or its writer cannot start.
+    #[error("evidence.dir {dir}: {cause}")]
+    Evidence {
+        /// The directory.
+        dir: std::path::PathBuf,
+        cause: std::io::Error,
+    },
 }
 
 /// Options of one run beyond the configuration file.
@@ -183,6 +194,10 @@ pub struct Daemon {
     tasks: Vec<tokio::task::JoinHandle<()>>,
     /// Drain and grace times.
     service: ServiceConfig,
+    /// The last published piece's view.
+    last_view: evidence::LastView,
+    /// The evidence writer, with `[evidence]`; ends after the worker.
+    evidence_writer: Option<std::thread::JoinHandle<()>>,
 }
 
 impl Daemon {
@@ -191,6 +206,7 @@ impl Daemon {
         let config = &loaded.config;
         let (factory, intrinsics) = acquisition::source_factory(loaded, options)?;
         let measurer = Measurer::new(&intrinsics, config.measure.clone())?;
+        let detail = DetailMeasurer::new(&intrinsics, config.measure.clone())?;
         let (shared, journal) = plc_map(loaded)?;
         let (listener, modbus_addr) = bind_modbus(&config.plc).await?;
         let shutdown = CancellationToken::new();
@@ -219,8 +235,12 @@ impl Daemon {
             worker: None,
             tasks,
             service: config.service,
+            last_view: Default::default(),
+            evidence_writer: None,
         };
-        if let Err(err) = daemon.start_threads(loaded, measurer, factory, options, journal) {
+        if let Err(err) =
+            daemon.start_threads(loaded, (measurer, detail), factory, options, journal)
+        {
             daemon.acquisition_stop.cancel();
             daemon.queue.close();
             daemon.shutdown.cancel();
@@ -229,6 +249,8 @@ impl Daemon {
         if let Some(master) = &config.measure.master_file {
             tracing::info!(master = %master, "applying the master's correction (teach-master)");
         }
+        let provenance = worker::provenance(loaded);
+        tracing::info!(master = ?provenance.master, calibration = ?provenance.calibration, "measuring with");
         tracing::info!(modbus = %modbus_addr, source = %describe(&loaded.source), recipe = loaded.recipe.id, "treadgauge running");
         Ok(daemon)
     }
@@ -237,7 +259,7 @@ impl Daemon {
     fn start_threads(
         &mut self,
         loaded: &LoadedConfig,
-        measurer: Measurer,
+        (measurer, detail): (Measurer, DetailMeasurer),
         factory: acquisition::SourceFactory,
         options: RunOptions,
         journal: Option<journal::StoreJournal>,
@@ -258,6 +280,17 @@ impl Daemon {
             Some(journal) => journal.boot_id().into(),
             None => crate::store::Boot::new(env!("CARGO_PKG_VERSION")).id.into(),
         };
+        let views = self.start_evidence(loaded, detail, journal.as_ref())?;
+        if let (Some(journal), Some(retention)) = (
+            &journal,
+            config
+                .store
+                .as_ref()
+                .and_then(|store| prune::retention(store, config.plc.fifo_depth)),
+        ) {
+            let pruner = prune::prune(journal.clone(), retention, self.shutdown.clone());
+            self.tasks.push(tokio::spawn(pruner));
+        }
         let links = worker::Links {
             shared: self.shared.clone(),
             results: self.results.clone(),
@@ -265,11 +298,14 @@ impl Daemon {
             frame_latency_us: self.frame_latency_us.clone(),
             journal,
             boot_id,
+            provenance: worker::provenance(loaded),
+            views,
         };
         let settings = worker::WorkerSettings {
             max_pieces: options.max_pieces,
             frame_budget: Duration::from_millis(config.service.frame_budget_ms),
             inject_fault: options.inject_fault,
+            lost_frames: config.tracker.lost_frames,
         };
         self.worker = Some(worker::spawn(
             inspector,
@@ -279,6 +315,45 @@ impl Daemon {
             self.supervision.clone(),
         )?);
         Ok(())
+    }
+
+    /// The last piece's view, and with `[evidence]` the writer that keeps failed ones.
+    fn start_evidence(
+        &mut self,
+        loaded: &LoadedConfig,
+        measurer: DetailMeasurer,
+        journal: Option<&journal::StoreJournal>,
+    ) -> Result<evidence::Views, DaemonError> {
+        let writer = match (&loaded.config.evidence, &loaded.evidence_dir) {
+            (Some(config), Some(dir)) => Some(
+                evidence::start(config, dir.clone(), journal.cloned()).map_err(|cause| {
+                    DaemonError::Evidence {
+                        dir: dir.clone(),
+                        cause,
+                    }
+                })?,
+            ),
+            _ => None,
+        };
+        let queue = writer.map(|writer| {
+            self.evidence_writer = Some(writer.thread);
+            writer.queue
+        });
+        Ok(evidence::Views {
+            last: self.last_view.clone(),
+            measurer,
+            evidence: queue,
+        })
+    }
+
+    /// The last published piece with the frame, measurement and verdict it rests on (`None`
+    /// before the first, or when that frame was no longer kept). Its
+    /// [`PieceView::report_png`] renders the report picture in memory.
+    pub fn last_piece_view(&self) -> Option<Arc<PieceView>> {
+        self.last_view
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .clone()
     }
 
     /// Where Modbus TCP is served.
@@ -343,6 +418,15 @@ impl Daemon {
         })
         .await
         .unwrap_or(0);
+        if let Some(writer) = self.evidence_writer.take() {
+            // The worker has ended, so the writer's queue is closed: it ends once written.
+            let _ = tokio::task::spawn_blocking(move || {
+                if join_within(&writer, ACQUISITION_GRACE) {
+                    let _ = writer.join();
+                }
+            })
+            .await;
+        }
         let unacknowledged = self.drain().await;
         self.shutdown.cancel();
         for task in self.tasks.drain(..) {

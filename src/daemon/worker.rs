@@ -14,11 +14,13 @@ use crate::belt::DriftReading;
 use crate::inspect::{Inspector, PieceResult};
 use crate::plc::map::{PieceReport, Published};
 use crate::plc::server::SharedMap;
-use crate::store::{ResultRecord, StoredResult};
+use crate::render::view::PieceView;
+use crate::store::{Provenance, ResultRecord, StoredResult};
 use crate::verdict::DimensionVerdict;
 
 use super::acquisition::{Acquired, utc_us};
 use super::health::Health;
+use super::kept::FrameRing;
 use super::queue::{FrameQueue, Pop};
 use super::supervise::{StopReason, Stopper, Supervision};
 use super::{InjectedFault, PublishedPiece};
@@ -43,6 +45,10 @@ pub(super) struct Links {
     pub journal: Option<super::journal::StoreJournal>,
     /// This start's boot id (the store's, or a fresh one without a store).
     pub boot_id: Arc<str>,
+    /// The master and calibration in force, stored with every result.
+    pub provenance: Provenance,
+    /// Where each published piece's view goes: the daemon's last one, the evidence writer.
+    pub views: super::evidence::Views,
 }
 
 /// What the worker is told beyond its links.
@@ -54,6 +60,8 @@ pub(super) struct WorkerSettings {
     pub frame_budget: Duration,
     /// A fault for the tests of supervision and watchdog.
     pub inject_fault: Option<InjectedFault>,
+    /// The tracker's `lost_frames`: how long a piece seen last in part waits for its verdict.
+    pub lost_frames: u32,
 }
 
 /// Starts the supervised measurement thread. It ends when the queue closes, after publishing
@@ -77,6 +85,7 @@ pub(super) fn spawn(
             settings,
             stopper,
             max_logged: false,
+            kept: FrameRing::new(settings.lost_frames),
         };
         worker.run(&queue);
         worker.published
@@ -100,6 +109,8 @@ struct Worker {
     stopper: Stopper,
     /// Whether reaching `max_pieces` was reported.
     max_logged: bool,
+    /// The recent frames a verdict may rest on.
+    kept: FrameRing,
 }
 
 impl Worker {
@@ -163,6 +174,7 @@ impl Worker {
         let finished = self.inspector.follow(&frame.depth, &measurement, || {
             shared.with(|map| map.piece_boundary(true))
         });
+        self.kept.keep(frame.depth, measurement);
         for piece in finished {
             self.publish(piece);
         }
@@ -272,7 +284,8 @@ impl Worker {
             .links
             .shared
             .with(|map| (map.prepare(report), map.buffered()));
-        let stored = StoredResult::of(prepared, &result, buffered);
+        let mut stored = StoredResult::of(prepared, &result, buffered);
+        stored.provenance = self.links.provenance.clone();
         let id = self
             .links
             .journal
@@ -309,8 +322,69 @@ impl Worker {
             dimensions: result.piece.fused,
             samples: result.piece.samples.len(),
             after_last_frame_ms,
-            record,
+            record: record.clone(),
         });
+        self.hand_out_view(&result, record);
+    }
+
+    /// After the verdict is out: the piece's view, with the frame it rests on, becomes the
+    /// daemon's last one and goes to the evidence writer (which never blocks this thread). A
+    /// piece whose frame is no longer kept has no view.
+    fn hand_out_view(&mut self, result: &PieceResult, record: Arc<ResultRecord>) {
+        let Some(kept) = self.kept.find(result.piece.frame_id) else {
+            tracing::debug!(
+                frame = result.piece.frame_id,
+                "the frame of the piece's verdict is no longer kept: no view"
+            );
+            return;
+        };
+        let view = Arc::new(PieceView::new(
+            record,
+            kept.frame.clone(),
+            kept.measurement.clone(),
+            result.verdict,
+            self.links.views.measurer.clone(),
+        ));
+        self.links.views.publish(view);
+    }
+}
+
+/// What results are measured with: the master (`[measure] master`, with the time it records
+/// it was taught) and the calibration (with its file's modification time, the calibration file
+/// records none), each as `FILE (taught TIME)`, for the history and the start's log.
+pub(super) fn provenance(loaded: &crate::config::LoadedConfig) -> Provenance {
+    let base = loaded.path.parent().unwrap_or(std::path::Path::new(""));
+    let name = |path: &std::path::Path| {
+        path.file_name().map_or_else(
+            || path.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        )
+    };
+    let master = loaded.config.measure.master_file.as_ref().map(|file| {
+        let path = base.join(file);
+        match crate::calib::master_file::MasterFile::load(&path) {
+            Ok(master) => format!("{} (taught {})", name(&path), master.taught_utc),
+            Err(_) => name(&path),
+        }
+    });
+    let calibration = loaded.config.calibration.as_ref().map(|file| {
+        let path = base.join(file);
+        let modified = std::fs::metadata(&path)
+            .and_then(|m| m.modified())
+            .ok()
+            .and_then(|t| jiff::Timestamp::try_from(t).ok());
+        match modified {
+            Some(t) => format!(
+                "{} (made {})",
+                name(&path),
+                t.round(jiff::Unit::Second).unwrap_or(t)
+            ),
+            None => name(&path),
+        }
+    });
+    Provenance {
+        master,
+        calibration,
     }
 }
 
@@ -336,24 +410,49 @@ fn piece_report(result: &PieceResult, utc_us: u64, latency_ms: u16) -> PieceRepo
     }
 }
 
+/// One event per piece, its values as fields (journald and the JSON log keep them as such) and
+/// in the message for people.
 fn log_piece(published: &Published, result: &PieceResult) {
     let report = &published.report;
+    let mm = |d: &DimensionVerdict| d.value_um.map(|um| f64::from(um) / 1000.0);
+    let flags = crate::measure::Flags::from_bits_truncate(report.quality_flags)
+        .names()
+        .join(",");
+    let grades = format!(
+        "{}/{}/{}",
+        report.length.grade, report.width.grade, report.thickness.grade
+    );
+    let frames = result.piece.samples.len();
+    macro_rules! piece_event {
+        ($level:ident, $($message:tt)+) => {
+            tracing::$level!(
+                piece = published.piece_no,
+                seq = published.seq,
+                piece_no = published.piece_no,
+                length_mm = mm(&report.length),
+                width_mm = mm(&report.width),
+                thickness_mm = mm(&report.thickness),
+                pass = report.pass,
+                valid = report.valid,
+                grades = %grades,
+                quality = report.quality,
+                flags = %flags,
+                frames,
+                recipe_id = report.recipe_id,
+                $($message)+
+            )
+        };
+    }
     match result.piece.fused {
-        Some([l, w, t]) => tracing::info!(
-            piece = published.piece_no,
-            seq = published.seq,
-            "piece {}: {l:.2} × {w:.2} × {t:.2} mm {} (grades {}/{}/{}, quality {}, {} frames)",
+        Some([l, w, t]) => piece_event!(
+            info,
+            "piece {}: {l:.2} × {w:.2} × {t:.2} mm {} (grades {grades}, quality {}, {frames} frames)",
             published.piece_no,
             if report.pass { "PASS" } else { "FAIL" },
-            report.length.grade,
-            report.width.grade,
-            report.thickness.grade,
             report.quality,
-            result.piece.samples.len()
         ),
-        None => tracing::warn!(
-            piece = published.piece_no,
-            seq = published.seq,
+        None => piece_event!(
+            warn,
             "piece {}: not measured whole (partly out of view) FAIL",
             published.piece_no
         ),

@@ -6,3 +6,4 @@ pub mod gauge_plot;
 pub mod preview;
 pub mod report;
 pub mod retention_plot;
+pub mod view;

@@ -10,6 +10,7 @@
 //! A schema newer than this build knows is refused by name. The store is blocking: call it
 //! from the worker thread or `spawn_blocking`, not from an async task that must stay quick.
 
+mod history;
 mod reader;
 mod record;
 mod rows;
@@ -23,6 +24,7 @@ use rusqlite::{Connection, ErrorCode, OptionalExtension, params};
 
 use crate::plc::map::{ControlState, MapEvent, MapRestore, Published};
 
+pub use history::{HistoryError, HistoryFilter, Pruned};
 pub use reader::StoreReader;
 pub use record::{Grades, PerDimension, ResultRecord};
 pub use rows::{Evidence, Provenance, StoredResult, spread_mm};
@@ -333,32 +335,39 @@ impl ResultStore {
     /// cap, sparing the newest `keep_waiting` waiting ones. Returns how many went; call it
     /// again (off the worker, between pieces) until it returns less than the batch.
     pub fn prune(&mut self, retention: &Retention) -> Result<usize, StoreError> {
+        self.prune_batch(retention).map(|pruned| pruned.rows)
+    }
+
+    /// The ids of the rows one [`Self::prune`] batch deletes, oldest first.
+    fn prunable(&self, retention: &Retention) -> Result<Vec<i64>, StoreError> {
         let cutoff_us = retention.max_age.map_or(i64::MIN, |age| {
-            now_us().saturating_sub(age.as_micros() as i64)
+            now_us().saturating_sub(age.as_micros().min(i64::MAX as u128) as i64)
         });
         let max_rows = retention
             .max_rows
             .map_or(i64::MAX, |n| n.min(i64::MAX as u64) as i64);
         let sql = "
-            DELETE FROM results WHERE id IN (
-                SELECT id FROM results
-                WHERE (time_us < ?1
-                       OR id <= coalesce((SELECT id FROM results ORDER BY id DESC
-                                          LIMIT 1 OFFSET ?2), -1))
-                  AND id NOT IN (SELECT id FROM results WHERE disposition IS NULL
-                                 ORDER BY id DESC LIMIT ?3)
-                ORDER BY id LIMIT ?4)";
-        self.conn
-            .execute(
-                sql,
+            SELECT id FROM results
+            WHERE (time_us < ?1
+                   OR id <= coalesce((SELECT id FROM results ORDER BY id DESC
+                                      LIMIT 1 OFFSET ?2), -1))
+              AND id NOT IN (SELECT id FROM results WHERE disposition IS NULL
+                             ORDER BY id DESC LIMIT ?3)
+            ORDER BY id LIMIT ?4";
+        let read = || -> rusqlite::Result<Vec<i64>> {
+            let mut stmt = self.conn.prepare(sql)?;
+            stmt.query_map(
                 params![
                     cutoff_us,
                     max_rows,
                     retention.keep_waiting.min(i64::MAX as usize) as i64,
                     retention.batch.min(i64::MAX as usize) as i64
                 ],
-            )
-            .map_err(|e| self.sqlite(e))
+                |row| row.get(0),
+            )?
+            .collect()
+        };
+        read().map_err(|e| self.sqlite(e))
     }
 
     /// The stored results in commit order, from row id `after` on (exclusive), at most

@@ -1,0 +1,242 @@
+//! The results history as people and tools ask for it: records filtered by time, recipe and
+//! verdict (the indexes of schema v2 serve each: `results_time`, `results_recipe_time`,
+//! `results_failed_time`), newest N or all in time order; and the two writes the history needs
+//! besides commits: linking a row to its evidence files, and pruning that also says which
+//! evidence files the pruned rows had.
+
+use rusqlite::{Connection, params_from_iter, types::Value};
+
+use super::{ResultRecord, ResultStore, Retention, StoreError, StoreReader, rows};
+use crate::store::Evidence;
+
+/// Which results to read. Times are µs since the Unix epoch (the frame's UTC time).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct HistoryFilter {
+    /// From this time on (inclusive).
+    pub since_us: Option<i64>,
+    /// Before this time (exclusive).
+    pub until_us: Option<i64>,
+    /// Judged against this recipe id only.
+    pub recipe_id: Option<u16>,
+    /// Failed pieces only (`pass` false).
+    pub failed_only: bool,
+    /// The newest this many of those only.
+    pub limit: Option<usize>,
+}
+
+impl HistoryFilter {
+    /// The `WHERE` clause and its values.
+    fn clause(&self) -> (String, Vec<Value>) {
+        let mut terms = Vec::new();
+        let mut values = Vec::new();
+        if let Some(since) = self.since_us {
+            terms.push("time_us >= ?");
+            values.push(Value::Integer(since));
+        }
+        if let Some(until) = self.until_us {
+            terms.push("time_us < ?");
+            values.push(Value::Integer(until));
+        }
+        if let Some(recipe) = self.recipe_id {
+            terms.push("recipe_id = ?");
+            values.push(Value::Integer(recipe.into()));
+        }
+        if self.failed_only {
+            // Written as the partial index's own condition, so SQLite can use it.
+            terms.push("pass = 0");
+        }
+        let clause = if terms.is_empty() {
+            String::new()
+        } else {
+            format!("WHERE {}", terms.join(" AND "))
+        };
+        (clause, values)
+    }
+
+    /// The query: matching rows in time order (the newest `limit` of them with a limit).
+    fn sql(&self) -> (String, Vec<Value>) {
+        let (clause, mut values) = self.clause();
+        let sql = match self.limit {
+            Some(limit) => {
+                values.push(Value::Integer(limit.min(i64::MAX as usize) as i64));
+                format!(
+                    "SELECT * FROM (SELECT * FROM results {clause}
+                                    ORDER BY time_us DESC, id DESC LIMIT ?)
+                     ORDER BY time_us, id"
+                )
+            }
+            None => format!("SELECT * FROM results {clause} ORDER BY time_us, id"),
+        };
+        (sql, values)
+    }
+}
+
+/// Calls `each` with every record `filter` selects, in time order, without holding them all.
+fn for_each<E>(
+    conn: &Connection,
+    filter: &HistoryFilter,
+    mut each: impl FnMut(ResultRecord) -> Result<(), E>,
+) -> rusqlite::Result<Result<(), E>> {
+    let (sql, values) = filter.sql();
+    let mut stmt = conn.prepare(&sql)?;
+    let mut rows = stmt.query(params_from_iter(values))?;
+    while let Some(row) = rows.next()? {
+        if let Err(err) = each(rows::record(row)?) {
+            return Ok(Err(err));
+        }
+    }
+    Ok(Ok(()))
+}
+
+/// What [`StoreReader::for_each_record`] can end with.
+#[derive(Debug, thiserror::Error)]
+pub enum HistoryError<E> {
+    /// Reading the store failed.
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    /// The caller's function failed (writing the output, say).
+    #[error(transparent)]
+    Each(E),
+}
+
+impl StoreReader {
+    /// The records `filter` selects, in time order (oldest first).
+    pub fn history(&self, filter: &HistoryFilter) -> Result<Vec<ResultRecord>, StoreError> {
+        let mut out = Vec::new();
+        self.for_each_record(filter, |record| {
+            out.push(record);
+            Ok::<(), std::convert::Infallible>(())
+        })
+        .map_err(|err| match err {
+            HistoryError::Store(err) => err,
+            HistoryError::Each(never) => match never {},
+        })?;
+        Ok(out)
+    }
+
+    /// Calls `each` with the records `filter` selects, in time order, one at a time (for
+    /// outputs of any length); stops at the first error of `each`.
+    pub fn for_each_record<E>(
+        &self,
+        filter: &HistoryFilter,
+        each: impl FnMut(ResultRecord) -> Result<(), E>,
+    ) -> Result<(), HistoryError<E>> {
+        for_each(self.conn(), filter, each)
+            .map_err(|cause| StoreError::Sqlite {
+                path: self.path().to_owned(),
+                cause,
+            })?
+            .map_err(HistoryError::Each)
+    }
+
+    /// How many results the store holds.
+    pub fn count(&self) -> Result<u64, StoreError> {
+        self.conn()
+            .query_row("SELECT count(*) FROM results", [], |row| {
+                row.get::<_, i64>(0)
+            })
+            .map(|n| n.max(0) as u64)
+            .map_err(|cause| StoreError::Sqlite {
+                path: self.path().to_owned(),
+                cause,
+            })
+    }
+}
+
+/// What one batch of pruning removed.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Pruned {
+    /// Rows deleted.
+    pub rows: usize,
+    /// The evidence files those rows linked to (for the caller to delete).
+    pub evidence: Vec<String>,
+}
+
+impl ResultStore {
+    /// Links row `id` to its evidence files (or unlinks it, with [`Evidence::default`]).
+    pub fn set_evidence(&mut self, id: i64, evidence: &Evidence) -> Result<(), StoreError> {
+        self.conn
+            .execute(
+                "UPDATE results SET evidence_report = ?1, evidence_cloud = ?2 WHERE id = ?3",
+                rusqlite::params![evidence.report, evidence.cloud, id],
+            )
+            .map(drop)
+            .map_err(|e| self.sqlite(e))
+    }
+
+    /// [`ResultStore::prune`], with the evidence files of the rows it deleted.
+    pub fn prune_batch(&mut self, retention: &Retention) -> Result<Pruned, StoreError> {
+        let ids = self.prunable(retention)?;
+        if ids.is_empty() {
+            return Ok(Pruned::default());
+        }
+        let list = ids.iter().map(i64::to_string).collect::<Vec<_>>().join(",");
+        let conn = &mut self.conn;
+        let done = (|| {
+            let tx = conn.transaction()?;
+            let evidence = {
+                let mut stmt = tx.prepare(&format!(
+                    "SELECT evidence_report, evidence_cloud FROM results WHERE id IN ({list})"
+                ))?;
+                let pairs = stmt.query_map([], |row| {
+                    Ok([
+                        row.get::<_, Option<String>>(0)?,
+                        row.get::<_, Option<String>>(1)?,
+                    ])
+                })?;
+                let mut files = Vec::new();
+                for pair in pairs {
+                    files.extend(pair?.into_iter().flatten());
+                }
+                files
+            };
+            let rows = tx.execute(&format!("DELETE FROM results WHERE id IN ({list})"), [])?;
+            tx.commit()?;
+            Ok(Pruned { rows, evidence })
+        })();
+        done.map_err(|e| self.sqlite(e))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_filter_uses_its_index() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("h.db");
+        drop(ResultStore::open(&path, "test", 4).expect("open"));
+        let reader = StoreReader::open(&path).expect("reader");
+        let plan = |filter: HistoryFilter| {
+            let (sql, values) = filter.sql();
+            let mut stmt = reader
+                .conn()
+                .prepare(&format!("EXPLAIN QUERY PLAN {sql}"))
+                .expect("plan");
+            let rows = stmt
+                .query_map(params_from_iter(values), |row| row.get::<_, String>(3))
+                .expect("query");
+            rows.collect::<rusqlite::Result<Vec<_>>>()
+                .expect("rows")
+                .join("; ")
+        };
+        let since = plan(HistoryFilter {
+            since_us: Some(1),
+            ..Default::default()
+        });
+        assert!(since.contains("results_time"), "{since}");
+        let recipe = plan(HistoryFilter {
+            recipe_id: Some(2),
+            since_us: Some(1),
+            ..Default::default()
+        });
+        assert!(recipe.contains("results_recipe_time"), "{recipe}");
+        let failed = plan(HistoryFilter {
+            failed_only: true,
+            limit: Some(10),
+            ..Default::default()
+        });
+        assert!(failed.contains("results_failed_time"), "{failed}");
+    }
+}
