@@ -10,6 +10,7 @@ pub mod eval_denoise;
 pub mod fov;
 pub mod gauge_study;
 pub mod generate_docs;
+pub mod history;
 pub mod info;
 pub mod logging;
 pub mod measure;
@@ -77,6 +78,9 @@ enum Command {
     /// Write the man pages and shell completions (for packaging; see docs/).
     #[command(hide = true)]
     GenerateDocs(generate_docs::GenerateDocsArgs),
+    /// The results history of a store: filtered by time, recipe and verdict; a table, JSON
+    /// lines or CSV.
+    History(history::HistoryArgs),
     /// Summarise a recording (device, camera model, frames, depth statistics, truth) and check
     /// every frame of it.
     Info(info::InfoArgs),
@@ -120,6 +124,7 @@ fn dispatch(command: Command) -> anyhow::Result<ExitCode> {
         }
         Command::CheckConfig(args) => check_config::run(&args),
         Command::Info(args) => info::run(&args),
+        Command::History(args) => history::run(&args),
         Command::PlcStatus(args) => plc_status::run(&args),
         Command::GenerateDocs(args) => {
             generate_docs::run(&args, <Cli as clap::CommandFactory>::command())
