@@ -296,6 +296,10 @@ fn sigterm_finishes_the_piece_in_flight_and_exits_cleanly() {
         "../target/treadgauge-demo.db",
         &dir.path().join("demo.db").display().to_string(),
     );
+    let text = text.replace(
+        "../target/demo-evidence",
+        &dir.path().join("evidence").display().to_string(),
+    );
     let config = dir.path().join("demo.toml");
     std::fs::write(&config, text).expect("write");
     let child = std::process::Command::new(env!("CARGO_BIN_EXE_treadgauge"))
