@@ -95,7 +95,7 @@ pub fn default_keep_days() -> Option<f64> {
 #[derive(Debug, Clone, PartialEq, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EvidenceConfig {
-    /// The directory, relative to this file; created if missing (its parent must exist).
+    /// The directory, relative to this file; created (with its parents) if missing.
     #[serde(default = "default_evidence_dir")]
     pub dir: PathBuf,
     /// The directory's size cap, MB (10⁶ bytes): the oldest files go first.
@@ -607,22 +607,14 @@ fn check_retention(store: &StoreConfig) -> Result<(), String> {
     Ok(())
 }
 
-/// `[evidence]`: a directory whose parent exists, a cap of at least 1 MB; the directory
-/// resolved.
+/// `[evidence]`: not a file, a cap of at least 1 MB; the directory resolved (the daemon
+/// creates it).
 fn check_evidence(evidence: &EvidenceConfig, base: &Path) -> Result<PathBuf, String> {
     let dir = base.join(&evidence.dir);
     if dir.exists() && !dir.is_dir() {
         return Err(format!(
             "evidence.dir: {} is not a directory",
             dir.display()
-        ));
-    }
-    if let Some(parent) = dir.parent().filter(|p| !p.as_os_str().is_empty())
-        && !parent.is_dir()
-    {
-        return Err(format!(
-            "evidence.dir: the directory {} does not exist",
-            parent.display()
         ));
     }
     if evidence.max_mb == 0 {

@@ -79,9 +79,10 @@ fn for_each<E>(
 ) -> rusqlite::Result<Result<(), E>> {
     let (sql, values) = filter.sql();
     let mut stmt = conn.prepare(&sql)?;
+    let index = rows::ColumnIndex::of(&stmt);
     let mut rows = stmt.query(params_from_iter(values))?;
     while let Some(row) = rows.next()? {
-        if let Err(err) = each(rows::record(row)?) {
+        if let Err(err) = each(rows::record_indexed(row, &index)?) {
             return Ok(Err(err));
         }
     }

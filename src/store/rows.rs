@@ -3,8 +3,10 @@
 //! that an insert can never misorder them. Wide unsigned values (`timestamp_us`) are stored as
 //! their bit pattern in SQLite's signed 64-bit integer, so every value round-trips exactly.
 
-use rusqlite::Row;
-use rusqlite::types::Value;
+use std::collections::HashMap;
+
+use rusqlite::types::{FromSql, Value};
+use rusqlite::{Row, Statement};
 
 use crate::inspect::PieceResult;
 use crate::plc::encode::{PieceReport, Published, verdict_word};
@@ -191,7 +193,7 @@ pub(super) fn insert_sql(columns: &[(String, Value)]) -> String {
     )
 }
 
-fn dimension(row: &Row, name: &str) -> rusqlite::Result<DimensionVerdict> {
+fn dimension(row: &Named, name: &str) -> rusqlite::Result<DimensionVerdict> {
     let col = |suffix: &str| format!("{name}_{suffix}");
     Ok(DimensionVerdict {
         value_um: row.get(col("um").as_str())?,
@@ -206,6 +208,10 @@ fn dimension(row: &Row, name: &str) -> rusqlite::Result<DimensionVerdict> {
 
 /// The result a row holds, as the PLC saw it (selected with `SELECT *`).
 pub(super) fn published(row: &Row) -> rusqlite::Result<Published> {
+    published_named(&Named { row, index: None })
+}
+
+fn published_named(row: &Named) -> rusqlite::Result<Published> {
     let timestamp: i64 = row.get("time_us")?;
     Ok(Published {
         seq: row.get("seq")?,
@@ -229,7 +235,7 @@ pub(super) fn published(row: &Row) -> rusqlite::Result<Published> {
 }
 
 /// One dimension's requirement; `None` when the row has no recipe.
-fn spec(row: &Row, name: &str) -> rusqlite::Result<Option<DimensionSpec>> {
+fn spec(row: &Named, name: &str) -> rusqlite::Result<Option<DimensionSpec>> {
     let col = |suffix: &str| format!("{name}_{suffix}");
     let nominal: Option<f64> = row.get(col("nominal_mm").as_str())?;
     let grade: Option<u8> = row.get(col("required_grade").as_str())?;
@@ -245,7 +251,7 @@ fn spec(row: &Row, name: &str) -> rusqlite::Result<Option<DimensionSpec>> {
 }
 
 /// The recipe a row holds, if it has one.
-fn recipe(row: &Row) -> rusqlite::Result<Option<Recipe>> {
+fn recipe(row: &Named) -> rusqlite::Result<Option<Recipe>> {
     let name: Option<String> = row.get("recipe_name")?;
     let specs = (
         spec(row, "length")?,
@@ -266,10 +272,14 @@ fn recipe(row: &Row) -> rusqlite::Result<Option<Recipe>> {
 
 /// The whole stored result a row holds (selected with `SELECT *`).
 pub(super) fn stored(row: &Row) -> rusqlite::Result<StoredResult> {
+    stored_named(&Named { row, index: None })
+}
+
+fn stored_named(row: &Named) -> rusqlite::Result<StoredResult> {
     let disposition: Option<String> = row.get("disposition")?;
     let frames_used: Option<u32> = row.get("frames_used")?;
     Ok(StoredResult {
-        published: published(row)?,
+        published: published_named(row)?,
         recipe: recipe(row)?,
         buffered: disposition.as_deref() != Some(super::disposition::UNBUFFERED),
         frames_used: frames_used.unwrap_or(0),
@@ -291,7 +301,54 @@ pub(super) fn stored(row: &Row) -> rusqlite::Result<StoredResult> {
 
 /// The history's record of a row (selected with `SELECT *`).
 pub(super) fn record(row: &Row) -> rusqlite::Result<super::ResultRecord> {
+    record_named(&Named { row, index: None })
+}
+
+/// [`record`], its columns found through `index` (built once per statement: a lookup by name
+/// scans every column, which is most of the time of a long read otherwise).
+pub(super) fn record_indexed(
+    row: &Row,
+    index: &ColumnIndex,
+) -> rusqlite::Result<super::ResultRecord> {
+    record_named(&Named {
+        row,
+        index: Some(index),
+    })
+}
+
+fn record_named(row: &Named) -> rusqlite::Result<super::ResultRecord> {
     let id: i64 = row.get("id")?;
     let boot_id: String = row.get("boot_id")?;
-    Ok(super::ResultRecord::of(id, &boot_id, &stored(row)?))
+    Ok(super::ResultRecord::of(id, &boot_id, &stored_named(row)?))
+}
+
+/// A statement's column positions by name.
+pub(super) struct ColumnIndex(HashMap<String, usize>);
+
+impl ColumnIndex {
+    /// The columns of `stmt`.
+    pub(super) fn of(stmt: &Statement) -> Self {
+        Self(
+            stmt.column_names()
+                .into_iter()
+                .enumerate()
+                .map(|(k, name)| (name.to_owned(), k))
+                .collect(),
+        )
+    }
+}
+
+/// A row whose columns are read by name, through an index where one was built.
+struct Named<'a, 'r> {
+    row: &'a Row<'r>,
+    index: Option<&'a ColumnIndex>,
+}
+
+impl Named<'_, '_> {
+    fn get<T: FromSql>(&self, name: &str) -> rusqlite::Result<T> {
+        match self.index.and_then(|index| index.0.get(name)) {
+            Some(&at) => self.row.get(at),
+            None => self.row.get(name),
+        }
+    }
 }
