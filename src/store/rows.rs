@@ -330,7 +330,6 @@ impl ColumnIndex {
     pub(super) fn of(stmt: &Statement) -> Self {
         Self(
             stmt.column_names()
-                .into_iter()
                 .enumerate()
                 .map(|(k, name)| (name.to_owned(), k))
                 .collect(),
