@@ -296,6 +296,10 @@ fn sigterm_finishes_the_piece_in_flight_and_exits_cleanly() {
         "../target/treadgauge-demo.db",
         &dir.path().join("demo.db").display().to_string(),
     );
+    let text = text.replace(
+        "../target/demo-evidence",
+        &dir.path().join("evidence").display().to_string(),
+    );
     let config = dir.path().join("demo.toml");
     std::fs::write(&config, text).expect("write");
     let child = std::process::Command::new(env!("CARGO_BIN_EXE_treadgauge"))
@@ -351,7 +355,9 @@ fn the_production_example_fits_the_schema_and_its_defaults() {
     assert_eq!(
         config.store,
         Some(treadgauge::config::StoreConfig {
-            path: treadgauge::config::default_store_path()
+            path: treadgauge::config::default_store_path(),
+            keep_days: treadgauge::config::default_keep_days(),
+            keep_rows: None,
         })
     );
     // The commented [replay] section is a valid one.
