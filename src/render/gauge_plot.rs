@@ -5,13 +5,9 @@
 
 use std::path::{Path, PathBuf};
 
-use font8x8::UnicodeFonts;
-use plotters::backend::BitMapBackend;
 use plotters::prelude::*;
-use plotters_backend::text_anchor::{HPos, VPos};
-use plotters_backend::{
-    BackendColor, BackendCoord, BackendStyle, BackendTextStyle, DrawingErrorKind,
-};
+
+use crate::render::font_backend::{Area, DrawResult, area};
 
 /// One dimension of the study as drawn.
 #[derive(Debug, Clone)]
@@ -51,103 +47,6 @@ pub enum PlotError {
 const WIDTH: u32 = 1200;
 const ROW_HEIGHT: u32 = 340;
 
-/// plotters' bitmap backend with its text drawn in the 8 × 8 font.
-struct Font8x8Backend<'a>(BitMapBackend<'a>);
-
-type BitmapError = <BitMapBackend<'static> as DrawingBackend>::ErrorType;
-
-/// Font pixels per glyph pixel for a plotters font size.
-fn glyph_scale(size: f64) -> i32 {
-    ((size / 9.0).round() as i32).max(1)
-}
-
-impl DrawingBackend for Font8x8Backend<'_> {
-    type ErrorType = BitmapError;
-
-    fn get_size(&self) -> (u32, u32) {
-        self.0.get_size()
-    }
-    fn ensure_prepared(&mut self) -> Result<(), DrawingErrorKind<BitmapError>> {
-        self.0.ensure_prepared()
-    }
-    fn present(&mut self) -> Result<(), DrawingErrorKind<BitmapError>> {
-        self.0.present()
-    }
-    fn draw_pixel(
-        &mut self,
-        point: BackendCoord,
-        color: BackendColor,
-    ) -> Result<(), DrawingErrorKind<BitmapError>> {
-        self.0.draw_pixel(point, color)
-    }
-    fn draw_line<S: BackendStyle>(
-        &mut self,
-        from: BackendCoord,
-        to: BackendCoord,
-        style: &S,
-    ) -> Result<(), DrawingErrorKind<BitmapError>> {
-        self.0.draw_line(from, to, style)
-    }
-    fn draw_rect<S: BackendStyle>(
-        &mut self,
-        upper_left: BackendCoord,
-        bottom_right: BackendCoord,
-        style: &S,
-        fill: bool,
-    ) -> Result<(), DrawingErrorKind<BitmapError>> {
-        self.0.draw_rect(upper_left, bottom_right, style, fill)
-    }
-
-    fn estimate_text_size<T: BackendTextStyle>(
-        &self,
-        text: &str,
-        style: &T,
-    ) -> Result<(u32, u32), DrawingErrorKind<BitmapError>> {
-        let scale = glyph_scale(style.size()) as u32;
-        Ok((8 * scale * text.chars().count() as u32, 8 * scale))
-    }
-
-    fn draw_text<T: BackendTextStyle>(
-        &mut self,
-        text: &str,
-        style: &T,
-        pos: BackendCoord,
-    ) -> Result<(), DrawingErrorKind<BitmapError>> {
-        let scale = glyph_scale(style.size());
-        let (width, height) = (8 * scale * text.chars().count() as i32, 8 * scale);
-        let anchor = style.anchor();
-        let dx = match anchor.h_pos {
-            HPos::Left => 0,
-            HPos::Center => -width / 2,
-            HPos::Right => -width,
-        };
-        let dy = match anchor.v_pos {
-            VPos::Top => 0,
-            VPos::Center => -height / 2,
-            VPos::Bottom => -height,
-        };
-        let (transform, color) = (style.transform(), style.color());
-        let (w, h) = self.get_size();
-        for (n, ch) in text.chars().enumerate() {
-            let glyph = font8x8::BASIC_FONTS.get(ch).unwrap_or([0; 8]);
-            for (row, bits) in glyph.iter().enumerate() {
-                for col in (0..8).filter(|col| bits & (1 << col) != 0) {
-                    for (sx, sy) in (0..scale).flat_map(|sx| (0..scale).map(move |sy| (sx, sy))) {
-                        let x = (n as i32 * 8 + col) * scale + sx + dx;
-                        let y = row as i32 * scale + sy + dy;
-                        let (x, y) = transform.transform(x, y);
-                        let (x, y) = (pos.0 + x, pos.1 + y);
-                        if x >= 0 && y >= 0 && (x as u32) < w && (y as u32) < h {
-                            self.0.draw_pixel((x, y), color)?;
-                        }
-                    }
-                }
-            }
-        }
-        Ok(())
-    }
-}
-
 /// The vertical range that shows the data and the ±0.1·T band around the reference.
 fn value_range(series: &PlotSeries) -> (f64, f64) {
     let band = 0.1 * series.tolerance_mm;
@@ -169,9 +68,6 @@ fn marks(series: &PlotSeries) -> [(f64, RGBColor); 4] {
         (series.mean_mm, BLUE),
     ]
 }
-
-type Area<'a> = DrawingArea<Font8x8Backend<'a>, plotters::coord::Shift>;
-type DrawResult = Result<(), DrawingAreaErrorKind<BitmapError>>;
 
 fn run_chart(area: &Area, series: &PlotSeries) -> DrawResult {
     let (lo, hi) = value_range(series);
@@ -259,8 +155,7 @@ fn histogram(area: &Area, series: &PlotSeries) -> DrawResult {
 }
 
 fn draw(buffer: &mut [u8], height: u32, series: &[PlotSeries]) -> DrawResult {
-    let root =
-        Font8x8Backend(BitMapBackend::with_buffer(buffer, (WIDTH, height))).into_drawing_area();
+    let root = area(buffer, (WIDTH, height));
     root.fill(&WHITE)?;
     for (row, s) in root
         .split_evenly((series.len().max(1), 1))

@@ -1,8 +1,10 @@
-//! Pictures for people: the false-colour depth preview, the measurement report and the
-//! calibration retention plot, drawn on a small RGB canvas, and the gauge study's charts.
+//! Pictures for people: the false-colour depth preview, and, drawn with plotters (text in the
+//! 8 × 8 font, no system font needed), the measurement report, the calibration retention plot,
+//! the gauge study's charts and the SPC control charts and histograms.
 
-mod canvas;
+mod font_backend;
 pub mod gauge_plot;
 pub mod preview;
 pub mod report;
 pub mod retention_plot;
+pub mod spc_plot;
