@@ -17,6 +17,7 @@ pub mod plc_status;
 mod progress;
 pub mod record;
 pub mod run;
+pub mod stats;
 pub mod synth;
 pub mod teach_belt;
 pub mod teach_master;
@@ -77,6 +78,10 @@ enum Command {
     /// Write the man pages and shell completions (for packaging; see docs/).
     #[command(hide = true)]
     GenerateDocs(generate_docs::GenerateDocsArgs),
+    /// Process capability from the results history: per dimension n, mean, s within and
+    /// overall, Cp, Cpk, Pp, Ppk against the recipe's grade-1 limits, grade shares and the I-MR
+    /// control chart; optional JSON and PNG charts.
+    Stats(Box<stats::StatsArgs>),
     /// Summarise a recording (device, camera model, frames, depth statistics, truth) and check
     /// every frame of it.
     Info(info::InfoArgs),
@@ -121,6 +126,7 @@ fn dispatch(command: Command) -> anyhow::Result<ExitCode> {
         Command::CheckConfig(args) => check_config::run(&args),
         Command::Info(args) => info::run(&args),
         Command::PlcStatus(args) => plc_status::run(&args),
+        Command::Stats(args) => stats::run(&args),
         Command::GenerateDocs(args) => {
             generate_docs::run(&args, <Cli as clap::CommandFactory>::command())
         }

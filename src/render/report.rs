@@ -97,11 +97,7 @@ fn overlay(
     let font = |color: RGBColor| ("sans-serif", 9 * scale).into_font().color(&color);
     let top = (size.1 - BAND) as i32 + 6;
     root.draw(&Text::new(first, (8, top), font(WHITE)))?;
-    root.draw(&Text::new(
-        second,
-        (8, top + 8 * scale + 6),
-        font(color),
-    ))?;
+    root.draw(&Text::new(second, (8, top + 8 * scale + 6), font(color)))?;
     root.present()
 }
 

@@ -328,7 +328,7 @@ fn titles(root: &Area, title: &str, lines: &[&str]) -> DrawResult {
     Ok(())
 }
 
-fn checked<'a>(series: &SpcSeries<'a>) -> Result<(IndividualsChart, Capability), SpcPlotError> {
+fn checked(series: &SpcSeries) -> Result<(IndividualsChart, Capability), SpcPlotError> {
     let too_few = || SpcPlotError::TooFew {
         dimension: series.dimension.to_owned(),
         n: series.values.len(),
@@ -378,6 +378,29 @@ pub fn control_chart_rgb(series: &SpcSeries, size: (u32, u32)) -> Result<Vec<u8>
 pub fn control_chart_png(series: &SpcSeries, size: (u32, u32)) -> Result<Vec<u8>, SpcPlotError> {
     let rgb = control_chart_rgb(series, size)?;
     encode_png(size.0, size.1, &rgb).map_err(|e| draw_error(series, "control chart")(e.to_string()))
+}
+
+/// The quantile `q` (0–1) of sorted values, interpolated linearly.
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    let at = q * (sorted.len() - 1) as f64;
+    let (below, above) = (at.floor() as usize, at.ceil() as usize);
+    sorted[below] + (sorted[above] - sorted[below]) * (at - below as f64)
+}
+
+/// Bins for the histogram by the Freedman–Diaconis rule (width 2·IQR / ∛n), which a few
+/// rejected pieces far out do not coarsen as they would a rule on the range or on s; 5 to 50.
+fn bin_count(values: &[f64]) -> usize {
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let iqr = quantile(&sorted, 0.75) - quantile(&sorted, 0.25);
+    let range = sorted[sorted.len() - 1] - sorted[0];
+    let width = 2.0 * iqr / (values.len() as f64).cbrt();
+    let bins = if width > 0.0 {
+        (range / width).ceil()
+    } else {
+        (values.len() as f64).sqrt().ceil()
+    };
+    (bins as usize).clamp(5, 50)
 }
 
 /// Pieces per bin of `values` over `bins` equal bins from their minimum to their maximum;
@@ -435,7 +458,7 @@ fn draw_histogram(
     )?;
     let body = root.margin(78, 0, 0, 0);
     let values = series.values;
-    let bins = ((values.len() as f64).sqrt().ceil() as usize).clamp(5, 30);
+    let bins = bin_count(values);
     let (first, width, counts) = bin(values, bins);
     let (lo, hi) = span(values.iter().copied().chain([series.lower, series.upper]));
     let x_range = padded(lo, hi, 0.05);

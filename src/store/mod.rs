@@ -10,6 +10,7 @@
 //! A schema newer than this build knows is refused by name. The store is blocking: call it
 //! from the worker thread or `spawn_blocking`, not from an async task that must stay quick.
 
+mod query;
 mod reader;
 mod record;
 mod rows;

@@ -1,0 +1,480 @@
+//! `treadgauge stats`: process capability and control charts from the results history. Reads
+//! the store read-only (beside a running daemon), selects by recipe, by time or the newest N,
+//! and per dimension prints n, mean, s within and overall, Cp, Cpk, Pp, Ppk against the
+//! recipe's grade-1 limits, the share of pieces per grade and the I-MR chart's limits with the
+//! points beyond them; `--plot` writes the charts as PNGs. The statistics are
+//! [`crate::eval::spc`], the pictures [`crate::render::spc_plot`].
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use serde::Serialize;
+
+use crate::eval::spc::{GradeShares, capability, grade1_limits_mm, individuals_chart};
+use crate::render::spc_plot::{SpcSeries, write_spc_plots};
+use crate::store::{ResultRecord, StoreReader};
+use crate::verdict::{Dimension, Recipe};
+
+/// Options of `treadgauge stats`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct StatsArgs {
+    /// The store file (`[store] path` of the daemon's configuration); opened read-only.
+    #[arg(long)]
+    pub db: PathBuf,
+    /// Only the results of this recipe id (required when the selection holds several).
+    #[arg(long, value_name = "ID")]
+    pub recipe: Option<u16>,
+    /// Only the newest N results (of the recipe, if given).
+    #[arg(long, value_name = "N", conflicts_with = "since")]
+    pub last: Option<usize>,
+    /// Only the results whose frame is at or after TIME, RFC 3339 (e.g.
+    /// `2026-12-15T06:00:00Z` or `2026-12-15T07:00:00+01:00`).
+    #[arg(long, value_name = "TIME", value_parser = parse_time)]
+    pub since: Option<jiff::Timestamp>,
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Write each dimension's control chart and histogram as DIR/<dimension>_imr.png and
+    /// DIR/<dimension>_hist.png (DIR is created if needed).
+    #[arg(long, value_name = "DIR")]
+    pub plot: Option<PathBuf>,
+}
+
+fn parse_time(text: &str) -> Result<jiff::Timestamp, String> {
+    text.parse::<jiff::Timestamp>()
+        .map_err(|e| format!("`{text}` is not an RFC 3339 time such as 2026-12-15T06:00:00Z: {e}"))
+}
+
+const DIMENSIONS: [(Dimension, &str); 3] = [
+    (Dimension::Length, "length"),
+    (Dimension::Width, "width"),
+    (Dimension::Thickness, "thickness"),
+];
+
+/// A point beyond a control limit, with what finds the piece in the history.
+#[derive(Debug, Clone, Serialize)]
+pub struct BeyondPoint {
+    /// Its position among the dimension's values (0-based, production order).
+    pub index: usize,
+    /// The store's row id (`history` shows it).
+    pub id: i64,
+    pub piece_no: u32,
+    pub seq: u16,
+    /// The frame's time, RFC 3339.
+    pub time: String,
+    /// The individual value (I chart) or the moving range ending at it (MR chart), mm.
+    pub value_mm: f64,
+}
+
+/// The I-MR chart's limits and the points beyond them.
+#[derive(Debug, Clone, Serialize)]
+pub struct ImrReport {
+    /// Centre line, mm.
+    pub center: f64,
+    pub ucl: f64,
+    pub lcl: f64,
+    /// Average moving range, mm.
+    pub mr_center: f64,
+    pub mr_ucl: f64,
+    /// Individuals outside LCL..UCL.
+    pub beyond: Vec<BeyondPoint>,
+    /// Moving ranges above the MR UCL (each at the later of its two pieces).
+    pub mr_beyond: Vec<BeyondPoint>,
+}
+
+/// Grades 1–4 and invalid, as counts or shares.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct PerGrade<T> {
+    #[serde(rename = "1")]
+    pub grade1: T,
+    #[serde(rename = "2")]
+    pub grade2: T,
+    #[serde(rename = "3")]
+    pub grade3: T,
+    #[serde(rename = "4")]
+    pub grade4: T,
+    pub invalid: T,
+}
+
+/// One dimension's statistics, as `--json` prints them (`null` where a figure cannot be made:
+/// fewer than 2 values, or σ = 0 for an index).
+#[derive(Debug, Clone, Serialize)]
+pub struct DimensionStats {
+    /// Valid values.
+    pub n: usize,
+    /// Mean, mm.
+    pub mean: Option<f64>,
+    /// Overall (sample) standard deviation, mm.
+    pub sd: Option<f64>,
+    /// Within standard deviation MR̄ / 1.128, mm.
+    pub sd_within: Option<f64>,
+    pub cp: Option<f64>,
+    pub cpk: Option<f64>,
+    pub pp: Option<f64>,
+    pub ppk: Option<f64>,
+    pub nominal_mm: f64,
+    /// Grade-1 lower limit, mm.
+    pub lsl_mm: f64,
+    /// Grade-1 upper limit, mm.
+    pub usl_mm: f64,
+    /// Pieces per grade (all pieces of the selection; invalid pieces count as invalid).
+    pub grade_count: PerGrade<usize>,
+    /// The same as shares 0–1.
+    pub grade_share: PerGrade<f64>,
+    pub imr: Option<ImrReport>,
+}
+
+/// The whole report, as `--json` prints it.
+#[derive(Debug, Clone, Serialize)]
+pub struct StatsReport {
+    /// The store file.
+    pub db: String,
+    pub recipe_id: u16,
+    pub recipe_name: String,
+    /// Results in the selection.
+    pub pieces: usize,
+    /// Of these, invalid (or judged against no recipe): counted, not in the statistics.
+    pub invalid: usize,
+    /// The first and last frame times of the selection, RFC 3339.
+    pub first_time: String,
+    pub last_time: String,
+    pub length: DimensionStats,
+    pub width: DimensionStats,
+    pub thickness: DimensionStats,
+}
+
+/// The one recipe (by its nominals) the selection was judged against; several is an error
+/// listing their ids, as is one id whose nominals changed within the selection.
+fn single_recipe(records: &[ResultRecord], db: &Path) -> anyhow::Result<Recipe> {
+    let mut found: BTreeMap<u16, Vec<&Recipe>> = BTreeMap::new();
+    for recipe in records.iter().filter_map(|r| r.recipe.as_ref()) {
+        let versions = found.entry(recipe.id).or_default();
+        let nominals = |r: &Recipe| DIMENSIONS.map(|(d, _)| r.spec(d).nominal_mm);
+        if !versions.iter().any(|v| nominals(v) == nominals(recipe)) {
+            versions.push(recipe);
+        }
+    }
+    let ids: Vec<String> = found.keys().map(u16::to_string).collect();
+    let mut recipes = found.into_values();
+    match (recipes.next(), recipes.next()) {
+        (None, _) => bail!(
+            "{}: no result in the selection was judged against a recipe, so there are no limits",
+            db.display()
+        ),
+        (Some(_), Some(_)) => bail!(
+            "{}: the selection holds results of recipes {}; capability against mixed limits is \
+             meaningless: choose one with --recipe ID",
+            db.display(),
+            ids.join(", ")
+        ),
+        (Some(versions), None) => match versions.as_slice() {
+            [one] => Ok((*one).clone()),
+            [first, ..] => bail!(
+                "{}: recipe {} changed its nominal sizes within the selection; narrow it with \
+                 --since or --last to one version",
+                db.display(),
+                first.id
+            ),
+            [] => bail!("{}: no recipe", db.display()),
+        },
+    }
+}
+
+/// A record that enters the statistics.
+fn usable(record: &ResultRecord) -> bool {
+    record.valid && record.recipe.is_some()
+}
+
+fn value_of(record: &ResultRecord, dimension: Dimension) -> Option<f64> {
+    match dimension {
+        Dimension::Length => record.length_mm,
+        Dimension::Width => record.width_mm,
+        Dimension::Thickness => record.thickness_mm,
+    }
+}
+
+fn grade_of(record: &ResultRecord, dimension: Dimension) -> u8 {
+    if !usable(record) {
+        return 0;
+    }
+    match dimension {
+        Dimension::Length => record.grades.length,
+        Dimension::Width => record.grades.width,
+        Dimension::Thickness => record.grades.thickness,
+    }
+}
+
+/// A dimension's valid values in production order, each with the record it came from.
+fn values(records: &[ResultRecord], dimension: Dimension) -> Vec<(f64, &ResultRecord)> {
+    records
+        .iter()
+        .filter(|r| usable(r))
+        .filter_map(|r| value_of(r, dimension).map(|v| (v, r)))
+        .collect()
+}
+
+fn per_grade<T: Copy>(of: impl Fn(u8) -> T) -> PerGrade<T> {
+    PerGrade {
+        grade1: of(1),
+        grade2: of(2),
+        grade3: of(3),
+        grade4: of(4),
+        invalid: of(0),
+    }
+}
+
+fn imr_report(points: &[(f64, &ResultRecord)]) -> Option<ImrReport> {
+    let values: Vec<f64> = points.iter().map(|p| p.0).collect();
+    let chart = individuals_chart(&values)?;
+    let point = |index: usize, value_mm: f64| {
+        let record = points[index].1;
+        BeyondPoint {
+            index,
+            id: record.id,
+            piece_no: record.piece_no,
+            seq: record.seq,
+            time: record.time.clone(),
+            value_mm,
+        }
+    };
+    Some(ImrReport {
+        center: chart.center,
+        ucl: chart.ucl,
+        lcl: chart.lcl,
+        mr_center: chart.mr_center,
+        mr_ucl: chart.mr_ucl,
+        beyond: chart.beyond.iter().map(|&i| point(i, values[i])).collect(),
+        mr_beyond: (chart.mr_beyond.iter())
+            .map(|&i| point(i, (values[i] - values[i - 1]).abs()))
+            .collect(),
+    })
+}
+
+fn dimension_stats(
+    records: &[ResultRecord],
+    recipe: &Recipe,
+    dimension: Dimension,
+) -> DimensionStats {
+    let points = values(records, dimension);
+    let (lsl_mm, usl_mm) = grade1_limits_mm(recipe, dimension);
+    let just_values: Vec<f64> = points.iter().map(|p| p.0).collect();
+    let c = capability(&just_values, lsl_mm, usl_mm);
+    let grades = GradeShares::of(records.iter().map(|r| grade_of(r, dimension)));
+    DimensionStats {
+        n: points.len(),
+        mean: c.map(|c| c.mean),
+        sd: c.map(|c| c.sd_overall),
+        sd_within: c.map(|c| c.sd_within),
+        cp: c.and_then(|c| c.cp),
+        cpk: c.and_then(|c| c.cpk),
+        pp: c.and_then(|c| c.pp),
+        ppk: c.and_then(|c| c.ppk),
+        nominal_mm: recipe.spec(dimension).nominal_mm,
+        lsl_mm,
+        usl_mm,
+        grade_count: per_grade(|g| grades.counts[usize::from(g)]),
+        grade_share: per_grade(|g| grades.share(g).unwrap_or(0.0)),
+        imr: imr_report(&points),
+    }
+}
+
+/// The statistics of `records` (the selection, in production order) read from `db`.
+pub fn report(records: &[ResultRecord], db: &Path) -> anyhow::Result<StatsReport> {
+    let recipe = single_recipe(records, db)?;
+    let [length, width, thickness] =
+        DIMENSIONS.map(|(dimension, _)| dimension_stats(records, &recipe, dimension));
+    let time = |r: Option<&ResultRecord>| r.map(|r| r.time.clone()).unwrap_or_default();
+    Ok(StatsReport {
+        db: db.display().to_string(),
+        recipe_id: recipe.id,
+        recipe_name: recipe.name.clone(),
+        pieces: records.len(),
+        invalid: records.iter().filter(|r| !usable(r)).count(),
+        first_time: time(records.first()),
+        last_time: time(records.last()),
+        length,
+        width,
+        thickness,
+    })
+}
+
+/// Reads the selection from the store, read-only.
+fn select(args: &StatsArgs) -> anyhow::Result<Vec<ResultRecord>> {
+    let reader = StoreReader::open(&args.db)?;
+    let since_us = args
+        .since
+        .map(|t| u64::try_from(t.as_microsecond()).unwrap_or(0));
+    let records = reader.select_records(args.recipe, since_us, args.last)?;
+    if records.is_empty() {
+        let recipe = args
+            .recipe
+            .map_or(String::new(), |id| format!(" of recipe {id}"));
+        let since = args.since.map_or(String::new(), |t| format!(" since {t}"));
+        bail!("{}: no results{recipe}{since}", args.db.display());
+    }
+    Ok(records)
+}
+
+/// Runs `treadgauge stats`.
+pub fn run(args: &StatsArgs) -> anyhow::Result<()> {
+    let records = select(args)?;
+    let report = report(&records, &args.db)?;
+    let mut out = std::io::stdout().lock();
+    if args.json {
+        serde_json::to_writer(&mut out, &report)?;
+        writeln!(out)?;
+    } else {
+        write_table(&mut out, &report)?;
+    }
+    if let Some(dir) = &args.plot {
+        for path in plot(dir, &records, &report)? {
+            eprintln!("wrote {}", path.display());
+        }
+    }
+    Ok(())
+}
+
+/// Writes the charts of each dimension with 2 values or more; says which it could not draw.
+fn plot(
+    dir: &Path,
+    records: &[ResultRecord],
+    report: &StatsReport,
+) -> anyhow::Result<Vec<PathBuf>> {
+    let subtitle = format!(
+        "recipe {} '{}', {} valid of {} pieces, {} .. {}",
+        report.recipe_id,
+        report.recipe_name,
+        report.pieces - report.invalid,
+        report.pieces,
+        report.first_time,
+        report.last_time
+    );
+    let stats = [&report.length, &report.width, &report.thickness];
+    let columns: Vec<(&str, Vec<f64>, &DimensionStats)> = DIMENSIONS
+        .iter()
+        .zip(stats)
+        .map(|((dimension, name), s)| {
+            let values = values(records, *dimension).into_iter().map(|p| p.0);
+            (*name, values.collect(), s)
+        })
+        .collect();
+    let mut series = Vec::new();
+    for (name, values, s) in &columns {
+        if values.len() < 2 {
+            eprintln!(
+                "treadgauge: {name}: {} valid values, no chart drawn",
+                values.len()
+            );
+            continue;
+        }
+        series.push(SpcSeries {
+            dimension: name,
+            values,
+            lower: s.lsl_mm,
+            upper: s.usl_mm,
+            subtitle: &subtitle,
+        });
+    }
+    write_spc_plots(dir, &series).with_context(|| format!("--plot {}", dir.display()))
+}
+
+fn fixed(value: Option<f64>, decimals: usize) -> String {
+    value.map_or("-".to_owned(), |v| format!("{v:.decimals$}"))
+}
+
+/// The table's rows: a label and one cell per dimension.
+fn rows(report: &StatsReport) -> Vec<(&'static str, [String; 3])> {
+    let d = [&report.length, &report.width, &report.thickness];
+    let cells = |f: &dyn Fn(&DimensionStats) -> String| [f(d[0]), f(d[1]), f(d[2])];
+    let share = |of: fn(&PerGrade<f64>) -> f64| {
+        move |s: &DimensionStats| format!("{:.1} %", 100.0 * of(&s.grade_share))
+    };
+    let imr =
+        |of: fn(&ImrReport) -> f64| move |s: &DimensionStats| fixed(s.imr.as_ref().map(of), 3);
+    vec![
+        ("nominal / mm", cells(&|s| format!("{:.3}", s.nominal_mm))),
+        ("LSL grade 1 / mm", cells(&|s| format!("{:.3}", s.lsl_mm))),
+        ("USL grade 1 / mm", cells(&|s| format!("{:.3}", s.usl_mm))),
+        ("n", cells(&|s| s.n.to_string())),
+        ("mean / mm", cells(&|s| fixed(s.mean, 3))),
+        ("s within / mm", cells(&|s| fixed(s.sd_within, 4))),
+        ("s overall / mm", cells(&|s| fixed(s.sd, 4))),
+        ("Cp", cells(&|s| fixed(s.cp, 2))),
+        ("Cpk", cells(&|s| fixed(s.cpk, 2))),
+        ("Pp", cells(&|s| fixed(s.pp, 2))),
+        ("Ppk", cells(&|s| fixed(s.ppk, 2))),
+        ("grade 1", cells(&share(|g| g.grade1))),
+        ("grade 2", cells(&share(|g| g.grade2))),
+        ("grade 3", cells(&share(|g| g.grade3))),
+        ("grade 4", cells(&share(|g| g.grade4))),
+        ("invalid", cells(&share(|g| g.invalid))),
+        ("I chart LCL / mm", cells(&imr(|c| c.lcl))),
+        ("I chart CL / mm", cells(&imr(|c| c.center))),
+        ("I chart UCL / mm", cells(&imr(|c| c.ucl))),
+        ("MR-bar / mm", cells(&imr(|c| c.mr_center))),
+        ("MR UCL / mm", cells(&imr(|c| c.mr_ucl))),
+        (
+            "beyond I limits",
+            cells(&|s| fixed_count(s.imr.as_ref().map(|c| c.beyond.len()))),
+        ),
+        (
+            "beyond MR UCL",
+            cells(&|s| fixed_count(s.imr.as_ref().map(|c| c.mr_beyond.len()))),
+        ),
+    ]
+}
+
+fn fixed_count(count: Option<usize>) -> String {
+    count.map_or("-".to_owned(), |c| c.to_string())
+}
+
+/// The table for people: a heading, one row per figure, one column per dimension, then the
+/// pieces beyond the I chart's limits.
+pub fn write_table(out: &mut impl Write, report: &StatsReport) -> std::io::Result<()> {
+    writeln!(
+        out,
+        "{}: recipe {} '{}', {} pieces ({} invalid, not in the statistics), {} .. {}",
+        report.db,
+        report.recipe_id,
+        report.recipe_name,
+        report.pieces,
+        report.invalid,
+        report.first_time,
+        report.last_time
+    )?;
+    writeln!(
+        out,
+        "{:<18}{:>12}{:>12}{:>12}",
+        "", "length", "width", "thickness"
+    )?;
+    for (label, [l, w, t]) in rows(report) {
+        writeln!(out, "{label:<18}{l:>12}{w:>12}{t:>12}")?;
+    }
+    writeln!(
+        out,
+        "capability against the grade-1 limits; s within = MR-bar / 1.128; I chart CL +- 2.66 MR-bar"
+    )?;
+    let dims = [
+        ("length", &report.length),
+        ("width", &report.width),
+        ("thickness", &report.thickness),
+    ];
+    for (name, s) in dims {
+        let Some(imr) = &s.imr else { continue };
+        for p in &imr.beyond {
+            let side = if p.value_mm > imr.ucl {
+                "above UCL"
+            } else {
+                "below LCL"
+            };
+            writeln!(
+                out,
+                "{name} beyond: piece {} (row {}, seq {}, {}) {:.3} mm {side}",
+                p.piece_no, p.id, p.seq, p.time, p.value_mm
+            )?;
+        }
+    }
+    Ok(())
+}
