@@ -1,0 +1,385 @@
+//! `treadgauge stats` on stores with known results: the JSON figures against a hand
+//! computation, the selection (`--recipe`, `--last`, `--since`), the refusal of mixed recipes,
+//! the PNG charts and the errors that name the file.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::Value;
+use treadgauge::plc::encode::{PieceReport, Published};
+use treadgauge::store::{Evidence, Provenance, ResultStore, StoredResult};
+use treadgauge::verdict::{Recipe, judge_piece};
+
+/// 2026-12-15T06:00:00Z in µs since the epoch.
+const T0_US: u64 = 1_797_314_400_000_000;
+
+fn recipe(id: u16) -> Recipe {
+    Recipe {
+        id,
+        name: format!("test {id}"),
+        ..Recipe::nominal(100.0, 40.0, 20.0)
+    }
+}
+
+/// A result of `recipe` with the given dimensions (mm), `valid` or not, `seconds` after T0.
+fn piece(
+    recipe: &Recipe,
+    seq: u16,
+    [l, w, t]: [f64; 3],
+    valid: bool,
+    seconds: u64,
+) -> StoredResult {
+    let verdict = judge_piece(recipe, Some(l), Some(w), Some(t));
+    StoredResult {
+        published: Published {
+            seq,
+            piece_no: u32::from(seq),
+            piece_tag: 0,
+            report: PieceReport {
+                pass: verdict.pass && valid,
+                valid,
+                length: verdict.length,
+                width: verdict.width,
+                thickness: verdict.thickness,
+                overall_grade: u16::from(verdict.overall_grade),
+                quality: if valid { 900 } else { 0 },
+                quality_flags: if valid { 0 } else { 1 },
+                recipe_id: recipe.id,
+                timestamp_us: T0_US + seconds * 1_000_000,
+                frame_id: u32::from(seq),
+                latency_ms: 5,
+            },
+        },
+        recipe: Some(recipe.clone()),
+        buffered: false,
+        frames_used: 5,
+        spread_mm: [None; 3],
+        provenance: Provenance::default(),
+        evidence: Evidence::default(),
+    }
+}
+
+fn store_with(path: &Path, results: &[StoredResult]) {
+    let (mut store, _) = ResultStore::open(path, "test", 8).expect("the store opens");
+    for result in results {
+        store.commit_result(result).expect("commit");
+    }
+}
+
+/// Five valid pieces of recipe 3 and an invalid one (4th, with a length far off that would
+/// spoil every figure if it were counted), one second apart.
+fn known_results() -> Vec<StoredResult> {
+    let r = recipe(3);
+    let rows = [
+        [100.0, 40.0, 20.0],
+        [100.4, 40.2, 20.0],
+        [99.8, 39.9, 20.8],
+        [120.0, 30.0, 10.0],
+        [100.2, 40.1, 21.2],
+        [100.6, 40.3, 22.0],
+    ];
+    rows.iter()
+        .enumerate()
+        .map(|(k, dims)| piece(&r, k as u16 + 1, *dims, k != 3, k as u64))
+        .collect()
+}
+
+fn stats(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_treadgauge"))
+        .arg("stats")
+        .args(args)
+        .output()
+        .expect("treadgauge runs")
+}
+
+fn text(path: &Path) -> &str {
+    path.to_str().expect("a UTF-8 path")
+}
+
+fn json(args: &[&str]) -> Value {
+    let output = stats(args);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    serde_json::from_slice(&output.stdout).expect("one JSON object")
+}
+
+fn db_with(dir: &tempfile::TempDir, results: &[StoredResult]) -> PathBuf {
+    let db = dir.path().join("results.db");
+    store_with(&db, results);
+    db
+}
+
+fn assert_close(value: &Value, expected: f64, what: &str) {
+    let got = value
+        .as_f64()
+        .unwrap_or_else(|| panic!("{what}: {value} is no number"));
+    assert!((got - expected).abs() < 1e-9, "{what}: {got} != {expected}");
+}
+
+#[test]
+fn the_json_figures_match_a_hand_computation() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let db = db_with(&dir, &known_results());
+    let report = json(&["--db", text(&db), "--json"]);
+    assert_eq!(report["recipe_id"], 3);
+    assert_eq!(report["pieces"], 6);
+    assert_eq!(report["invalid"], 1);
+    assert_eq!(report["first_time"], "2026-12-15T06:00:00.000000Z");
+
+    // Length 100.0, 100.4, 99.8, 100.2, 100.6 against grade 1 = 100 ± 2 % = 98..102:
+    // mean 501 / 5 = 100.2; squares of the deviations 0.04 + 0.04 + 0.16 + 0 + 0.16 = 0.40,
+    // s = √(0.40 / 4) = √0.1; moving ranges 0.4, 0.6, 0.4, 0.4: MR̄ = 0.45, s within =
+    // 0.45 / 1.128. Cp = 4 / (6 × 0.45 / 1.128) = 1.671111…; Cpk = 1.8 / (3 × 0.45 / 1.128)
+    // = 1.504; Pp = 4 / (6√0.1); Ppk = 1.8 / (3√0.1). I chart 100.2 ± 2.66 × 0.45 = 99.003 ..
+    // 101.397, MR UCL 3.267 × 0.45 = 1.47015. Grades: five grade 1, the invalid piece invalid.
+    let length = &report["length"];
+    assert_eq!(length["n"], 5);
+    let s = 0.1f64.sqrt();
+    for (field, expected) in [
+        ("mean", 100.2),
+        ("sd", s),
+        ("sd_within", 0.45 / 1.128),
+        ("cp", 4.0 * 1.128 / 2.7),
+        ("cpk", 1.504),
+        ("pp", 4.0 / (6.0 * s)),
+        ("ppk", 1.8 / (3.0 * s)),
+        ("lsl_mm", 98.0),
+        ("usl_mm", 102.0),
+    ] {
+        assert_close(&length[field], expected, &format!("length.{field}"));
+    }
+    for (field, expected) in [
+        ("center", 100.2),
+        ("ucl", 101.397),
+        ("lcl", 99.003),
+        ("mr_center", 0.45),
+        ("mr_ucl", 1.47015),
+    ] {
+        assert_close(
+            &length["imr"][field],
+            expected,
+            &format!("length.imr.{field}"),
+        );
+    }
+    assert_eq!(length["imr"]["beyond"], serde_json::json!([]));
+    assert_close(&length["grade_share"]["1"], 5.0 / 6.0, "length grade 1");
+    assert_close(
+        &length["grade_share"]["invalid"],
+        1.0 / 6.0,
+        "length invalid",
+    );
+
+    // Width 40.0, 40.2, 39.9, 40.1, 40.3 against 40 ± 0.8: mean 40.1; squares 0.01 + 0.01 +
+    // 0.04 + 0 + 0.04 = 0.10, s = √0.025; MR 0.2, 0.3, 0.2, 0.2: MR̄ 0.225.
+    // Cp = 1.6 × 1.128 / 1.35; Cpk = 0.7 × 1.128 / 0.675; Pp = 1.6 / (6√0.025);
+    // Ppk = 0.7 / (3√0.025).
+    let width = &report["width"];
+    let s = 0.025f64.sqrt();
+    for (field, expected) in [
+        ("mean", 40.1),
+        ("sd", s),
+        ("cp", 1.6 * 1.128 / 1.35),
+        ("cpk", 0.7 * 1.128 / 0.675),
+        ("pp", 1.6 / (6.0 * s)),
+        ("ppk", 0.7 / (3.0 * s)),
+    ] {
+        assert_close(&width[field], expected, &format!("width.{field}"));
+    }
+
+    // Thickness 20.0, 20.0, 20.8, 21.2, 22.0 against 20 ± 3.5 % = 19.3..20.7: mean 20.8;
+    // squares 0.64 + 0.64 + 0 + 0.16 + 1.44 = 2.88, s = √0.72; MR 0, 0.8, 0.4, 0.8: MR̄ 0.5.
+    // Cp = 1.4 × 1.128 / 3; Cpk = (20.7 − 20.8) × 1.128 / 1.5 (the mean is above USL:
+    // negative); Pp = 1.4 / (6√0.72); Ppk = −0.1 / (3√0.72). Grades (ST 3.5/5/7 %): 20.0 ×2
+    // grade 1, 20.8 (+4 %) grade 2, 21.2 (+6 %) grade 3, 22.0 (+10 %) grade 4, one invalid.
+    let thickness = &report["thickness"];
+    let s = 0.72f64.sqrt();
+    for (field, expected) in [
+        ("mean", 20.8),
+        ("sd", s),
+        ("sd_within", 0.5 / 1.128),
+        ("cp", 1.4 * 1.128 / 3.0),
+        ("cpk", -0.1 * 1.128 / 1.5),
+        ("pp", 1.4 / (6.0 * s)),
+        ("ppk", -0.1 / (3.0 * s)),
+    ] {
+        assert_close(&thickness[field], expected, &format!("thickness.{field}"));
+    }
+    assert_eq!(
+        thickness["grade_count"],
+        serde_json::json!({"1": 2, "2": 1, "3": 1, "4": 1, "invalid": 1})
+    );
+    assert_close(
+        &thickness["grade_share"]["4"],
+        1.0 / 6.0,
+        "thickness grade 4",
+    );
+
+    let table = stats(&["--db", text(&db)]);
+    let table = String::from_utf8_lossy(&table.stdout);
+    assert!(
+        table.contains("recipe 3 'test 3', 6 pieces (1 invalid"),
+        "{table}"
+    );
+    let cpk = table
+        .lines()
+        .find(|l| l.starts_with("Cpk"))
+        .unwrap_or_default();
+    assert_eq!(
+        cpk.split_whitespace().collect::<Vec<_>>(),
+        ["Cpk", "1.50", "1.17", "-0.08"],
+        "{table}"
+    );
+}
+
+#[test]
+fn a_point_beyond_the_limits_is_named_by_its_piece() {
+    // Nine pieces at 100.0 then one at 101.5: mean 100.15, MR̄ = 1.5 / 9, UCL = 100.15 +
+    // 2.66 × 1.5 / 9 = 100.593…: piece 10 (row 10) is beyond, and so is its moving range
+    // (1.5 > 3.267 × 1.5 / 9 = 0.5445).
+    let r = recipe(3);
+    let mut results: Vec<StoredResult> = (1..=9)
+        .map(|k| piece(&r, k, [100.0, 40.0, 20.0], true, u64::from(k)))
+        .collect();
+    results.push(piece(&r, 10, [101.5, 40.0, 20.0], true, 10));
+    let dir = tempfile::tempdir().expect("tempdir");
+    let db = db_with(&dir, &results);
+    let report = json(&["--db", text(&db), "--json"]);
+    let imr = &report["length"]["imr"];
+    assert_close(&imr["ucl"], 100.15 + 2.66 * 1.5 / 9.0, "ucl");
+    assert_eq!(imr["beyond"].as_array().map(Vec::len), Some(1), "{imr}");
+    assert_eq!(imr["beyond"][0]["piece_no"], 10);
+    assert_eq!(imr["beyond"][0]["id"], 10);
+    assert_close(&imr["beyond"][0]["value_mm"], 101.5, "beyond value");
+    assert_eq!(imr["mr_beyond"][0]["piece_no"], 10);
+    // Constant width and thickness: no sigma, so no index.
+    assert_eq!(report["width"]["cp"], Value::Null);
+    assert_eq!(report["thickness"]["ppk"], Value::Null);
+    let table = stats(&["--db", text(&db)]);
+    let table = String::from_utf8_lossy(&table.stdout);
+    assert!(
+        table.contains("length beyond: piece 10 (row 10, seq 10"),
+        "{table}"
+    );
+}
+
+#[test]
+fn last_and_since_select_the_newest_results() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let db = db_with(&dir, &known_results());
+    let last = json(&["--db", text(&db), "--json", "--last", "3"]);
+    // The newest three: the invalid 4th, then 100.2 and 100.6.
+    assert_eq!(
+        (last["pieces"].as_u64(), last["invalid"].as_u64()),
+        (Some(3), Some(1))
+    );
+    assert_close(&last["length"]["mean"], 100.4, "mean of the last 3");
+    // At or after T0 + 4 s: the 5th and 6th.
+    let since = json(&[
+        "--db",
+        text(&db),
+        "--json",
+        "--since",
+        "2026-12-15T07:00:04+01:00",
+    ]);
+    assert_eq!(since["pieces"], 2);
+    assert_eq!(since["first_time"], "2026-12-15T06:00:04.000000Z");
+    let bad = stats(&["--db", text(&db), "--since", "yesterday"]);
+    let stderr = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        !bad.status.success() && stderr.contains("RFC 3339"),
+        "{stderr}"
+    );
+    let none = stats(&["--db", text(&db), "--since", "2027-01-01T00:00:00Z"]);
+    let stderr = String::from_utf8_lossy(&none.stderr);
+    assert!(
+        !none.status.success() && stderr.contains("results.db: no results since"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn mixed_recipes_are_refused_listing_their_ids() {
+    let mut results = known_results();
+    let other = recipe(7);
+    results.push(piece(&other, 7, [100.1, 40.0, 20.0], true, 7));
+    results.push(piece(&other, 8, [100.3, 40.0, 20.0], true, 8));
+    let dir = tempfile::tempdir().expect("tempdir");
+    let db = db_with(&dir, &results);
+    let refused = stats(&["--db", text(&db)]);
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("results.db")
+            && stderr.contains("recipes 3, 7")
+            && stderr.contains("--recipe"),
+        "{stderr}"
+    );
+    let seven = json(&["--db", text(&db), "--json", "--recipe", "7"]);
+    assert_eq!(
+        (seven["recipe_id"].as_u64(), seven["pieces"].as_u64()),
+        (Some(7), Some(2))
+    );
+    assert_close(&seven["length"]["mean"], 100.2, "recipe 7 mean");
+    let three = json(&["--db", text(&db), "--json", "--recipe", "3"]);
+    assert_eq!(three["length"]["n"], 5);
+    let missing = stats(&["--db", text(&db), "--recipe", "9"]);
+    let stderr = String::from_utf8_lossy(&missing.stderr);
+    assert!(stderr.contains("no results of recipe 9"), "{stderr}");
+}
+
+#[test]
+fn plot_writes_the_charts_as_pngs_of_their_sizes() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let db = db_with(&dir, &known_results());
+    let plots = dir.path().join("charts");
+    let output = stats(&["--db", text(&db), "--json", "--plot", text(&plots)]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    serde_json::from_slice::<Value>(&output.stdout).expect("stdout stays one JSON object");
+    for dimension in ["length", "width", "thickness"] {
+        for (kind, size) in [("imr", (1200, 800)), ("hist", (1000, 600))] {
+            let path = plots.join(format!("{dimension}_{kind}.png"));
+            let image = image::open(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            assert_eq!((image.width(), image.height()), size, "{}", path.display());
+            let rgb = image.to_rgb8();
+            let first = rgb.get_pixel(0, 0);
+            assert!(
+                rgb.pixels().any(|p| p != first),
+                "{} is not blank",
+                path.display()
+            );
+        }
+    }
+}
+
+#[test]
+fn a_missing_or_foreign_file_is_named() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let missing = dir.path().join("nothing-here.db");
+    let output = stats(&["--db", text(&missing)]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        !output.status.success() && stderr.contains("nothing-here.db"),
+        "{stderr}"
+    );
+    assert!(!missing.exists(), "a read-only open creates nothing");
+    let foreign = dir.path().join("notes.db");
+    std::fs::write(&foreign, "these are notes, not a store\n".repeat(100)).expect("write");
+    let output = stats(&["--db", text(&foreign)]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        !output.status.success() && stderr.contains("notes.db"),
+        "{stderr}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(&foreign).expect("read"),
+        "these are notes, not a store\n".repeat(100),
+        "left alone"
+    );
+}
