@@ -12,8 +12,10 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use serde::Serialize;
 
-use crate::eval::spc::{GradeShares, capability, grade1_limits_mm, individuals_chart};
-use crate::render::spc_plot::{SpcSeries, write_spc_plots};
+use crate::eval::spc::{
+    Capability, GradeShares, IndividualsChart, capability, grade1_limits_mm, individuals_chart,
+};
+use crate::render::spc_plot::{ControlLines, SpcSeries, write_spc_plots};
 use crate::store::{ResultRecord, StoreReader};
 use crate::verdict::{Dimension, Recipe};
 
@@ -280,13 +282,13 @@ fn dimension_stats(
     }
 }
 
-/// The statistics of `records` (the selection, in production order) read from `db`.
-pub fn report(records: &[ResultRecord], db: &Path) -> anyhow::Result<StatsReport> {
-    let recipe = single_recipe(records, db)?;
+/// The statistics of `records` (the selection, in production order, read from `db`) against
+/// `recipe`'s grade-1 limits.
+pub fn report(records: &[ResultRecord], recipe: &Recipe, db: &Path) -> StatsReport {
     let [length, width, thickness] =
-        DIMENSIONS.map(|(dimension, _)| dimension_stats(records, &recipe, dimension));
+        DIMENSIONS.map(|(dimension, _)| dimension_stats(records, recipe, dimension));
     let time = |r: Option<&ResultRecord>| r.map(|r| r.time.clone()).unwrap_or_default();
-    Ok(StatsReport {
+    StatsReport {
         db: db.display().to_string(),
         recipe_id: recipe.id,
         recipe_name: recipe.name.clone(),
@@ -297,7 +299,7 @@ pub fn report(records: &[ResultRecord], db: &Path) -> anyhow::Result<StatsReport
         length,
         width,
         thickness,
-    })
+    }
 }
 
 /// Reads the selection from the store, read-only.
@@ -320,7 +322,8 @@ fn select(args: &StatsArgs) -> anyhow::Result<Vec<ResultRecord>> {
 /// Runs `treadgauge stats`.
 pub fn run(args: &StatsArgs) -> anyhow::Result<()> {
     let records = select(args)?;
-    let report = report(&records, &args.db)?;
+    let recipe = single_recipe(&records, &args.db)?;
+    let report = report(&records, &recipe, &args.db);
     let mut out = std::io::stdout().lock();
     if args.json {
         serde_json::to_writer(&mut out, &report)?;
@@ -329,17 +332,52 @@ pub fn run(args: &StatsArgs) -> anyhow::Result<()> {
         write_table(&mut out, &report)?;
     }
     if let Some(dir) = &args.plot {
-        for path in plot(dir, &records, &report)? {
+        for path in plot(dir, &records, &recipe, &report)? {
             eprintln!("wrote {}", path.display());
         }
     }
     Ok(())
 }
 
+/// One dimension's values (2 or more) and what the charts show of them.
+struct Charted {
+    name: &'static str,
+    values: Vec<f64>,
+    chart: IndividualsChart,
+    capability: Capability,
+    figures: String,
+}
+
+fn charted(records: &[ResultRecord], recipe: &Recipe) -> Vec<Charted> {
+    let mut out = Vec::new();
+    for (dimension, name) in DIMENSIONS {
+        let values: Vec<f64> = values(records, dimension).iter().map(|p| p.0).collect();
+        let (lower, upper) = grade1_limits_mm(recipe, dimension);
+        match (
+            individuals_chart(&values),
+            capability(&values, lower, upper),
+        ) {
+            (Some(chart), Some(capability)) => out.push(Charted {
+                name,
+                figures: capability.summary(),
+                values,
+                chart,
+                capability,
+            }),
+            _ => eprintln!(
+                "treadgauge: {name}: {} valid values, no chart drawn",
+                values.len()
+            ),
+        }
+    }
+    out
+}
+
 /// Writes the charts of each dimension with 2 values or more; says which it could not draw.
 fn plot(
     dir: &Path,
     records: &[ResultRecord],
+    recipe: &Recipe,
     report: &StatsReport,
 ) -> anyhow::Result<Vec<PathBuf>> {
     let subtitle = format!(
@@ -351,32 +389,28 @@ fn plot(
         report.first_time,
         report.last_time
     );
-    let stats = [&report.length, &report.width, &report.thickness];
-    let columns: Vec<(&str, Vec<f64>, &DimensionStats)> = DIMENSIONS
+    let charted = charted(records, recipe);
+    let series: Vec<SpcSeries> = charted
         .iter()
-        .zip(stats)
-        .map(|((dimension, name), s)| {
-            let values = values(records, *dimension).into_iter().map(|p| p.0);
-            (*name, values.collect(), s)
+        .map(|c| SpcSeries {
+            dimension: c.name,
+            values: &c.values,
+            lower: c.capability.lower,
+            upper: c.capability.upper,
+            subtitle: &subtitle,
+            lines: ControlLines {
+                center: c.chart.center,
+                ucl: c.chart.ucl,
+                lcl: c.chart.lcl,
+                mr_center: c.chart.mr_center,
+                mr_ucl: c.chart.mr_ucl,
+                beyond: &c.chart.beyond,
+                mr_beyond: &c.chart.mr_beyond,
+            },
+            sd_overall: c.capability.sd_overall,
+            figures: &c.figures,
         })
         .collect();
-    let mut series = Vec::new();
-    for (name, values, s) in &columns {
-        if values.len() < 2 {
-            eprintln!(
-                "treadgauge: {name}: {} valid values, no chart drawn",
-                values.len()
-            );
-            continue;
-        }
-        series.push(SpcSeries {
-            dimension: name,
-            values,
-            lower: s.lsl_mm,
-            upper: s.usl_mm,
-            subtitle: &subtitle,
-        });
-    }
     write_spc_plots(dir, &series).with_context(|| format!("--plot {}", dir.display()))
 }
 

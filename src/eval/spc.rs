@@ -46,6 +46,24 @@ pub struct Capability {
     pub upper: f64,
 }
 
+impl Capability {
+    /// The figures in one line for people, as the charts carry it (`n/a` where σ is 0).
+    pub fn summary(&self) -> String {
+        let index = |v: Option<f64>| v.map_or("n/a".to_owned(), |v| format!("{v:.2}"));
+        format!(
+            "n {}  mean {:.3}  s within {:.4}  s overall {:.4}  Cp {}  Cpk {}  Pp {}  Ppk {}",
+            self.n,
+            self.mean,
+            self.sd_within,
+            self.sd_overall,
+            index(self.cp),
+            index(self.cpk),
+            index(self.pp),
+            index(self.ppk)
+        )
+    }
+}
+
 /// The absolute differences of neighbouring values (one fewer than the values).
 pub fn moving_ranges(values: &[f64]) -> Vec<f64> {
     values.windows(2).map(|w| (w[1] - w[0]).abs()).collect()
@@ -226,6 +244,11 @@ mod tests {
         assert!(close_some(c.pp, 4.0 / (6.0 * 0.1f64.sqrt())), "{c:?}");
         assert!(close_some(c.ppk, 1.8 / (3.0 * 0.1f64.sqrt())), "{c:?}");
         assert!(close(4.0 / (6.0 * 0.1f64.sqrt()), 2.108_185_106_778_92));
+        assert_eq!(
+            c.summary(),
+            "n 5  mean 100.200  s within 0.3989  s overall 0.3162  Cp 1.67  Cpk 1.50  Pp 2.11  \
+             Ppk 1.90"
+        );
         // I-MR: centre 100.2, limits 100.2 ± 2.66 × 0.45 = 100.2 ± 1.197: 99.003..101.397;
         // MR UCL = 3.267 × 0.45 = 1.47015. Nothing beyond.
         let chart = individuals_chart(&values).expect("5 values");

@@ -2,8 +2,9 @@
 //! moving-range (I-MR) control chart and the histogram against the grade-1 limits. Axes carry
 //! ticks and units (mm); the control lines (UCL, CL, LCL) and the tolerance lines (LSL, USL of
 //! grade 1) are drawn and labelled with their values; points beyond the control limits are red.
-//! The figures come from [`crate::eval::spc`]; drawing is plotters' bitmap backend with the
-//! 8 × 8 font. Each picture is available as PNG bytes (for the status page) and as files
+//! The figures are [`crate::eval::spc`]'s, passed in by the caller (render sits below eval in
+//! the module graph, so it names none of eval's types); drawing is plotters' bitmap backend
+//! with the 8 × 8 font. Each picture is available as PNG bytes (for the status page) and as files
 //! (`treadgauge stats --plot DIR`).
 
 use std::path::{Path, PathBuf};
@@ -12,10 +13,29 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use crate::eval::spc::{Capability, IndividualsChart, capability, individuals_chart};
 use crate::render::font_backend::{Area, DrawResult, area, encode_png};
 
-/// One dimension's values and limits, as drawn.
+/// The I-MR chart's lines and the points beyond them (`eval::spc::IndividualsChart`'s
+/// fields, mm).
+#[derive(Debug, Clone, Copy)]
+pub struct ControlLines<'a> {
+    /// Centre line: the mean of the values.
+    pub center: f64,
+    /// Upper control limit of the individuals.
+    pub ucl: f64,
+    /// Lower control limit of the individuals.
+    pub lcl: f64,
+    /// The average moving range.
+    pub mr_center: f64,
+    /// The moving ranges' upper control limit.
+    pub mr_ucl: f64,
+    /// Indices of the values beyond UCL/LCL.
+    pub beyond: &'a [usize],
+    /// Indices `i` whose moving range |x[i] − x[i−1]| is above the MR UCL.
+    pub mr_beyond: &'a [usize],
+}
+
+/// One dimension's values, limits and figures, as drawn.
 #[derive(Debug, Clone, Copy)]
 pub struct SpcSeries<'a> {
     /// The dimension's name (`length`, …): the pictures' titles and file names.
@@ -28,6 +48,12 @@ pub struct SpcSeries<'a> {
     pub upper: f64,
     /// A second title line: what was selected (recipe, pieces, time span).
     pub subtitle: &'a str,
+    /// The control chart's lines, from the same values.
+    pub lines: ControlLines<'a>,
+    /// The overall (sample) standard deviation of the values, mm: the histogram's normal curve.
+    pub sd_overall: f64,
+    /// The capability figures in one line (`eval::spc::Capability::summary`).
+    pub figures: &'a str,
 }
 
 /// The control chart's size in pixels: the I chart above, the MR chart below.
@@ -88,7 +114,7 @@ struct Mark {
     label: String,
 }
 
-fn marks_for(chart: &IndividualsChart, series: &SpcSeries) -> Vec<Mark> {
+fn marks_for(chart: &ControlLines, series: &SpcSeries) -> Vec<Mark> {
     let mark = |at, color, dashed, name: &str| Mark {
         at,
         color,
@@ -206,7 +232,7 @@ fn individuals_panel(
     root: &Area,
     panel: &Area,
     series: &SpcSeries,
-    chart: &IndividualsChart,
+    chart: &ControlLines,
 ) -> DrawResult {
     let marks = marks_for(chart, series);
     let (lo, hi) = span(
@@ -234,7 +260,7 @@ fn individuals_panel(
         .map(f64::from)
         .zip(series.values.iter().copied())
         .collect();
-    points(&mut plot, &values, &chart.beyond)?;
+    points(&mut plot, &values, chart.beyond)?;
     let label_x = plot.backend_coord(&(n + 1.0, lo)).0 + 8;
     let labels = marks
         .iter()
@@ -247,7 +273,7 @@ fn moving_range_panel(
     root: &Area,
     panel: &Area,
     series: &SpcSeries,
-    chart: &IndividualsChart,
+    chart: &ControlLines,
 ) -> DrawResult {
     let ranges: Vec<(f64, f64)> = series
         .values
@@ -296,22 +322,6 @@ fn moving_range_panel(
     right_labels(root, label_x, labels)
 }
 
-/// The capability figures in one line (`n/a` where σ is 0).
-fn capability_line(c: &Capability) -> String {
-    let index = |v: Option<f64>| v.map_or("n/a".to_owned(), |v| format!("{v:.2}"));
-    format!(
-        "n {}  mean {:.3}  s within {:.4}  s overall {:.4}  Cp {}  Cpk {}  Pp {}  Ppk {}",
-        c.n,
-        c.mean,
-        c.sd_within,
-        c.sd_overall,
-        index(c.cp),
-        index(c.cpk),
-        index(c.pp),
-        index(c.ppk)
-    )
-}
-
 fn titles(root: &Area, title: &str, lines: &[&str]) -> DrawResult {
     root.draw(&Text::new(
         title.to_owned(),
@@ -328,22 +338,23 @@ fn titles(root: &Area, title: &str, lines: &[&str]) -> DrawResult {
     Ok(())
 }
 
-fn checked(series: &SpcSeries) -> Result<(IndividualsChart, Capability), SpcPlotError> {
-    let too_few = || SpcPlotError::TooFew {
-        dimension: series.dimension.to_owned(),
-        n: series.values.len(),
-    };
-    let chart = individuals_chart(series.values).ok_or_else(too_few)?;
-    let capability = capability(series.values, series.lower, series.upper).ok_or_else(too_few)?;
-    Ok((chart, capability))
+/// Refuses a series that cannot be drawn: fewer than 2 values, or one not finite.
+fn checked(series: &SpcSeries) -> Result<(), SpcPlotError> {
+    let finite = series.values.iter().all(|v| v.is_finite());
+    if series.values.len() < 2 || !finite {
+        return Err(SpcPlotError::TooFew {
+            dimension: series.dimension.to_owned(),
+            n: series.values.iter().filter(|v| v.is_finite()).count(),
+        });
+    }
+    Ok(())
 }
 
 fn draw_control_chart(
     rgb: &mut [u8],
     size: (u32, u32),
     series: &SpcSeries,
-    chart: &IndividualsChart,
-    capability: &Capability,
+    chart: &ControlLines,
 ) -> DrawResult {
     let root = area(rgb, size);
     root.fill(&BACKGROUND)?;
@@ -356,7 +367,7 @@ fn draw_control_chart(
     titles(
         &root,
         &format!("{}: individuals and moving range (I-MR)", series.dimension),
-        &[series.subtitle, &capability_line(capability), &beyond],
+        &[series.subtitle, series.figures, &beyond],
     )?;
     let body = root.margin(78, 0, 0, 0);
     let (upper, lower) = body.split_vertically(body.dim_in_pixel().1 * 62 / 100);
@@ -367,9 +378,9 @@ fn draw_control_chart(
 
 /// The I-MR control chart of `series` as RGB pixels of `size` (row-major).
 pub fn control_chart_rgb(series: &SpcSeries, size: (u32, u32)) -> Result<Vec<u8>, SpcPlotError> {
-    let (chart, capability) = checked(series)?;
+    checked(series)?;
     let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
-    draw_control_chart(&mut rgb, size, series, &chart, &capability)
+    draw_control_chart(&mut rgb, size, series, &series.lines)
         .map_err(|e| draw_error(series, "control chart")(e.to_string()))?;
     Ok(rgb)
 }
@@ -426,25 +437,20 @@ fn bin(values: &[f64], bins: usize) -> (f64, f64, Vec<usize>) {
 }
 
 /// The normal density with the overall mean and sigma, scaled to pieces per bin.
-fn normal_curve(c: &Capability, width: f64, range: &std::ops::Range<f64>) -> Vec<(f64, f64)> {
-    let scale = c.n as f64 * width / (c.sd_overall * (2.0 * std::f64::consts::PI).sqrt());
+fn normal_curve(series: &SpcSeries, width: f64, range: &std::ops::Range<f64>) -> Vec<(f64, f64)> {
+    let (n, mean, sd) = (
+        series.values.len() as f64,
+        series.lines.center,
+        series.sd_overall,
+    );
+    let scale = n * width / (sd * (2.0 * std::f64::consts::PI).sqrt());
     (0..=200)
         .map(|k| range.start + (range.end - range.start) * f64::from(k) / 200.0)
-        .map(|x| {
-            (
-                x,
-                scale * (-0.5 * ((x - c.mean) / c.sd_overall).powi(2)).exp(),
-            )
-        })
+        .map(|x| (x, scale * (-0.5 * ((x - mean) / sd).powi(2)).exp()))
         .collect()
 }
 
-fn draw_histogram(
-    rgb: &mut [u8],
-    size: (u32, u32),
-    series: &SpcSeries,
-    capability: &Capability,
-) -> DrawResult {
+fn draw_histogram(rgb: &mut [u8], size: (u32, u32), series: &SpcSeries) -> DrawResult {
     let root = area(rgb, size);
     root.fill(&BACKGROUND)?;
     titles(
@@ -452,7 +458,7 @@ fn draw_histogram(
         &format!("{}: histogram against the grade-1 limits", series.dimension),
         &[
             series.subtitle,
-            &capability_line(capability),
+            series.figures,
             "bars: pieces per bin; curve: normal with the overall mean and s",
         ],
     )?;
@@ -462,8 +468,8 @@ fn draw_histogram(
     let (first, width, counts) = bin(values, bins);
     let (lo, hi) = span(values.iter().copied().chain([series.lower, series.upper]));
     let x_range = padded(lo, hi, 0.05);
-    let curve = if capability.sd_overall > 0.0 {
-        normal_curve(capability, width, &x_range)
+    let curve = if series.sd_overall > 0.0 && series.sd_overall.is_finite() {
+        normal_curve(series, width, &x_range)
     } else {
         Vec::new()
     };
@@ -514,9 +520,9 @@ fn draw_histogram(
             0,
         ),
         (
-            capability.mean,
+            series.lines.center,
             CENTER,
-            format!("mean {:.3}", capability.mean),
+            format!("mean {:.3}", series.lines.center),
             HPos::Center,
             1,
         ),
@@ -543,10 +549,10 @@ fn draw_histogram(
 
 /// The histogram of `series` as a PNG of `size` ([`HISTOGRAM_SIZE`] for a report).
 pub fn histogram_png(series: &SpcSeries, size: (u32, u32)) -> Result<Vec<u8>, SpcPlotError> {
-    let (_, capability) = checked(series)?;
+    checked(series)?;
     let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
     let failed = draw_error(series, "histogram");
-    draw_histogram(&mut rgb, size, series, &capability).map_err(|e| failed(e.to_string()))?;
+    draw_histogram(&mut rgb, size, series).map_err(|e| failed(e.to_string()))?;
     encode_png(size.0, size.1, &rgb).map_err(|e| failed(e.to_string()))
 }
 
@@ -582,15 +588,34 @@ pub fn write_spc_plots(dir: &Path, series: &[SpcSeries]) -> Result<Vec<PathBuf>,
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::eval::spc::{capability, individuals_chart};
 
-    fn series(values: &[f64]) -> SpcSeries<'_> {
-        SpcSeries {
+    /// Draws `values` against 98..102 with the figures `eval::spc` makes of them, as a caller
+    /// does.
+    fn drawn<R>(values: &[f64], draw: impl FnOnce(&SpcSeries) -> R) -> R {
+        let chart = individuals_chart(values);
+        let c = capability(values, 98.0, 102.0);
+        let figures = c.map(|c| c.summary()).unwrap_or_default();
+        let empty: &[usize] = &[];
+        let lines = ControlLines {
+            center: chart.as_ref().map_or(0.0, |c| c.center),
+            ucl: chart.as_ref().map_or(0.0, |c| c.ucl),
+            lcl: chart.as_ref().map_or(0.0, |c| c.lcl),
+            mr_center: chart.as_ref().map_or(0.0, |c| c.mr_center),
+            mr_ucl: chart.as_ref().map_or(0.0, |c| c.mr_ucl),
+            beyond: chart.as_ref().map_or(empty, |c| &c.beyond),
+            mr_beyond: chart.as_ref().map_or(empty, |c| &c.mr_beyond),
+        };
+        draw(&SpcSeries {
             dimension: "length",
             values,
             lower: 98.0,
             upper: 102.0,
             subtitle: "test",
-        }
+            lines,
+            sd_overall: c.map_or(0.0, |c| c.sd_overall),
+            figures: &figures,
+        })
     }
 
     fn decoded(png: &[u8]) -> image::RgbImage {
@@ -600,33 +625,34 @@ mod tests {
     #[test]
     fn the_pictures_are_pngs_of_the_asked_size_with_red_for_points_beyond() {
         let mut values: Vec<f64> = (0..40).map(|i| 100.0 + 0.1 * f64::from(i % 5)).collect();
-        let calm = decoded(&control_chart_png(&series(&values), (900, 600)).expect("drawn"));
-        assert_eq!(calm.dimensions(), (900, 600));
         let red = |img: &image::RgbImage| img.pixels().filter(|p| p.0 == [230, 0, 0]).count();
+        let calm = drawn(&values, |s| control_chart_png(s, (900, 600))).expect("drawn");
+        let calm = decoded(&calm);
+        assert_eq!(calm.dimensions(), (900, 600));
         assert_eq!(red(&calm), 0, "nothing beyond: no red point");
         values[20] = 101.5;
-        let spike = decoded(&control_chart_png(&series(&values), (900, 600)).expect("drawn"));
-        assert!(red(&spike) > 20, "the spike is marked");
-        let hist = decoded(&histogram_png(&series(&values), HISTOGRAM_SIZE).expect("drawn"));
-        assert_eq!(hist.dimensions(), HISTOGRAM_SIZE);
+        let spike = drawn(&values, |s| control_chart_png(s, (900, 600))).expect("drawn");
+        assert!(red(&decoded(&spike)) > 20, "the spike is marked");
+        let hist = drawn(&values, |s| histogram_png(s, HISTOGRAM_SIZE)).expect("drawn");
+        assert_eq!(decoded(&hist).dimensions(), HISTOGRAM_SIZE);
     }
 
     #[test]
     fn too_few_values_are_refused_naming_the_dimension() {
-        let err = control_chart_png(&series(&[100.0]), CONTROL_CHART_SIZE).expect_err("1 value");
+        let err = drawn(&[100.0], |s| control_chart_png(s, CONTROL_CHART_SIZE)).expect_err("1");
         assert!(
             err.to_string().starts_with("length: 1 valid values"),
             "{err}"
         );
         let dir = tempfile::tempdir().expect("temp dir");
-        assert!(write_spc_plots(dir.path(), &[series(&[])]).is_err());
+        assert!(drawn(&[], |s| write_spc_plots(dir.path(), &[*s])).is_err());
         assert_eq!(std::fs::read_dir(dir.path()).expect("dir").count(), 0);
     }
 
     #[test]
     fn constant_values_still_draw() {
         let values = [100.0; 6];
-        assert!(control_chart_png(&series(&values), CONTROL_CHART_SIZE).is_ok());
-        assert!(histogram_png(&series(&values), HISTOGRAM_SIZE).is_ok());
+        assert!(drawn(&values, |s| control_chart_png(s, CONTROL_CHART_SIZE)).is_ok());
+        assert!(drawn(&values, |s| histogram_png(s, HISTOGRAM_SIZE)).is_ok());
     }
 }
