@@ -2,7 +2,11 @@
 //! release configuration (see `treadgauge::eval::accuracy`).
 //!
 //! `cargo run --release --example accuracy -- [--scenes N] [--sensor ideal|rules|speckle]
-//! [--mode 640x480|1280x1024] [--seed S] [--json]`
+//! [--mode 640x480|1280x1024] [--seed S] [--json] [--mastered [--teach N] [--teach-seed S]]`
+//!
+//! `--mastered` teaches a master per sensor and resolution as `teach-master` does, on `--teach`
+//! poses of the 200 × 150 × 25 mm master block drawn from `--teach-seed`, and prints the
+//! held-out scenes' tables before and after mastering.
 
 use std::process::ExitCode;
 
@@ -28,6 +32,15 @@ struct Args {
     /// Print the summaries as JSON instead of markdown tables.
     #[arg(long)]
     json: bool,
+    /// Teach a master on other poses first and report the scenes before and after it.
+    #[arg(long)]
+    mastered: bool,
+    /// With --mastered: poses of the master block to teach on.
+    #[arg(long, default_value_t = 8)]
+    teach: usize,
+    /// With --mastered: seed of the teaching poses (their scenes' seeds follow from it).
+    #[arg(long, default_value_t = 1001)]
+    teach_seed: u64,
 }
 
 fn main() -> ExitCode {
@@ -57,6 +70,10 @@ fn main() -> ExitCode {
     }
     let poses = accuracy::draw_poses(args.scenes, args.seed);
     let config = accuracy::release_config();
+    if args.mastered {
+        let teach = accuracy::draw_poses(args.teach, args.teach_seed);
+        return mastered(&args, &sensors, &modes, &teach, &poses);
+    }
     let mut summaries = Vec::new();
     for &mode in &modes {
         for &sensor in &sensors {
@@ -90,6 +107,51 @@ fn main() -> ExitCode {
         }
     } else {
         print!("{}", accuracy::markdown(&summaries));
+    }
+    ExitCode::SUCCESS
+}
+
+/// The before/after-mastering tables.
+fn mastered(
+    args: &Args,
+    sensors: &[Sensor],
+    modes: &[Mode],
+    teach: &[accuracy::ScenePose],
+    held_out: &[accuracy::ScenePose],
+) -> ExitCode {
+    let config = accuracy::release_config();
+    let mut summaries = Vec::new();
+    for &mode in modes {
+        for &sensor in sensors {
+            let label = format!("{} {}", sensor.name(), accuracy::mode_name(mode));
+            let result = accuracy::evaluate_mastered(
+                sensor,
+                mode,
+                teach,
+                held_out,
+                &config,
+                &mut |stage, done| eprint!("\r{label}: {stage} {done}   "),
+            );
+            eprintln!();
+            match result {
+                Ok(s) => summaries.push(s),
+                Err(e) => {
+                    eprintln!("{label}: {e}");
+                    return ExitCode::FAILURE;
+                }
+            }
+        }
+    }
+    if args.json {
+        match serde_json::to_string_pretty(&summaries) {
+            Ok(text) => println!("{text}"),
+            Err(e) => {
+                eprintln!("json: {e}");
+                return ExitCode::FAILURE;
+            }
+        }
+    } else {
+        print!("{}", accuracy::markdown_mastered(&summaries));
     }
     ExitCode::SUCCESS
 }

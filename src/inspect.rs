@@ -13,8 +13,8 @@ use nalgebra::Vector3;
 use crate::belt::{BeltReference, DriftConfig, DriftReading, check_drift};
 use crate::frame::DepthFrame;
 use crate::measure::plane::Plane;
-use crate::measure::{Detail, Measurement, Measurer};
-use crate::track::{Piece, Tracker, TrackerConfig};
+use crate::measure::{Detail, Measurement, Measurer, image_direction};
+use crate::track::{DirectionNews, Heading, Piece, Tracker, TrackerConfig};
 use crate::verdict::{Recipe, Verdict, judge_piece};
 
 /// Belt points the drift watch aligns, at most: enough for ICP to see a tilt, few enough to
@@ -101,6 +101,34 @@ impl PieceResult {
     }
 }
 
+/// How far a configured running direction may be off the pieces' observed motion before it is
+/// reported, degrees.
+pub const MAX_DIRECTION_ERROR_DEG: f64 = 15.0;
+
+/// What the first pieces' motion said about the running direction, in image terms, for the
+/// log and the PLC's diagnostics.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DirectionReport {
+    /// The belt's observed running direction as an image direction `[dx, dy]` (unit): what
+    /// `running_direction` would be configured to.
+    pub observed: [f64; 2],
+    /// The configured direction it was checked against; `None` when it was learnt (`"auto"`),
+    /// and is measured along from now on.
+    pub configured: Option<[f64; 2]>,
+    /// The angle between the observed motion and the configured direction on the belt,
+    /// degrees (0–180); 0 when learnt.
+    pub off_by_deg: f64,
+    /// Pieces it rests on.
+    pub pieces: usize,
+}
+
+impl DirectionReport {
+    /// A configured direction more than [`MAX_DIRECTION_ERROR_DEG`] off the observed motion.
+    pub fn disagrees(&self) -> bool {
+        self.configured.is_some() && self.off_by_deg > MAX_DIRECTION_ERROR_DEG
+    }
+}
+
 /// A frame judged on its own (as `measure` reports frames): `None` when it holds no valid
 /// measurement.
 pub fn frame_verdict(measurement: &Measurement, recipe: &Recipe) -> Option<Verdict> {
@@ -119,17 +147,111 @@ pub struct Inspector {
     drift: Option<DriftWatch>,
     /// Frames measured so far; the drift watch runs on every n-th.
     measured: u64,
+    /// How pieces are followed, for the survey's own tracker.
+    tracker_config: TrackerConfig,
+    /// The newest belt plane seen, to turn a direction on the belt into an image direction.
+    belt_plane: Option<[f64; 4]>,
+    /// What the pieces' motion said, until the caller takes it.
+    direction_report: Option<DirectionReport>,
+    /// The tracker of [`Inspector::survey`], while one runs.
+    survey: Option<Tracker<()>>,
 }
 
 impl Inspector {
     /// An inspector with no piece in view.
+    /// With `running_direction = "auto"` the tracker learns the belt's direction from the first
+    /// pieces and the measurer measures along it from then on; a configured one is checked.
     pub fn new(measurer: Measurer, tracker: TrackerConfig, drift: Option<DriftWatch>) -> Self {
         Self {
+            tracker: Tracker::with_heading(tracker, heading_of(&measurer)),
             measurer,
-            tracker: Tracker::new(tracker),
             drift,
             measured: 0,
+            tracker_config: tracker,
+            belt_plane: None,
+            direction_report: None,
+            survey: None,
         }
+    }
+
+    /// The measurer, for what it was configured with and has learnt.
+    pub fn measurer(&self) -> &Measurer {
+        &self.measurer
+    }
+
+    /// What the first pieces' motion said about the running direction, once: learnt (with
+    /// `"auto"`) or the configured one checked. Ask after [`Inspector::follow`].
+    pub fn take_direction_report(&mut self) -> Option<DirectionReport> {
+        self.direction_report.take()
+    }
+
+    /// Follows the pieces of a frame only to learn (or check) the running direction before
+    /// measuring: for a recording read twice, so that `measure` measures every frame along the
+    /// belt's direction as the line does once it has learnt it. Only the first stages run
+    /// ([`Measurer::locate`]). Returns true once the direction is settled; then, or at the
+    /// recording's end, call [`Inspector::end_survey`].
+    pub fn survey(&mut self, depth: &DepthFrame) -> bool {
+        let located = self.measurer.locate(depth);
+        self.belt_plane = located.belt_plane.or(self.belt_plane);
+        let heading = heading_of(&self.measurer);
+        let tracker = self
+            .survey
+            .get_or_insert_with(|| Tracker::with_heading(self.tracker_config, heading));
+        tracker.push(depth.index(), depth.timestamp_us(), &located, || ());
+        self.survey_news()
+    }
+
+    /// Ends the survey: the pieces still in view count (a recording that ends with one), and
+    /// fewer than [`crate::track::DIRECTION_PIECES`] moving pieces settle the direction too
+    /// (the line would judge each of them along its own motion); the main tracker then knows
+    /// the direction as the survey left it.
+    pub fn end_survey(&mut self) {
+        let Some(mut tracker) = self.survey.take() else {
+            return;
+        };
+        tracker.flush();
+        tracker.settle_direction();
+        let settled = tracker.heading() == Heading::Settled;
+        if let Some(news) = tracker.take_direction_news() {
+            self.hear(news);
+        }
+        if settled {
+            self.tracker = Tracker::with_heading(self.tracker_config, Heading::Settled);
+        }
+    }
+
+    /// Takes the survey tracker's news; true when the direction is settled.
+    fn survey_news(&mut self) -> bool {
+        let Some(tracker) = &mut self.survey else {
+            return false;
+        };
+        let news = tracker.take_direction_news();
+        let settled = tracker.heading() == Heading::Settled;
+        if let Some(news) = news {
+            self.hear(news);
+        }
+        settled
+    }
+
+    /// Turns the tracker's news into image terms; a learnt direction is measured along from
+    /// the next frame on.
+    fn hear(&mut self, news: DirectionNews) {
+        let measuring = self.measurer.measuring_direction();
+        let observed = self
+            .belt_plane
+            .and_then(|plane| image_direction(plane, measuring, news.observed))
+            .unwrap_or(news.observed);
+        let off_by_deg = news.observed[1].atan2(news.observed[0]).to_degrees().abs();
+        let configured = (!news.learnt).then_some(measuring);
+        if news.learnt {
+            self.measurer.learn_running_direction(observed);
+        }
+        self.direction_report = Some(DirectionReport {
+            observed,
+            configured,
+            off_by_deg: if news.learnt { 0.0 } else { off_by_deg },
+            pieces: news.pieces,
+        });
     }
 
     /// Measures one frame. The caller then asks for the drift reading and follows the pieces
@@ -164,29 +286,38 @@ impl Inspector {
         measurement: &Measurement,
         recipe_for_new_piece: impl FnMut() -> Option<Recipe>,
     ) -> Vec<PieceResult> {
-        self.tracker
-            .push(
-                depth.index(),
-                depth.timestamp_us(),
-                measurement,
-                recipe_for_new_piece,
-            )
-            .into_iter()
-            .map(PieceResult::judge)
-            .collect()
+        self.belt_plane = measurement.belt_plane.or(self.belt_plane);
+        let pieces = self.tracker.push(
+            depth.index(),
+            depth.timestamp_us(),
+            measurement,
+            recipe_for_new_piece,
+        );
+        if let Some(news) = self.tracker.take_direction_news() {
+            self.hear(news);
+        }
+        pieces.into_iter().map(PieceResult::judge).collect()
     }
 
     /// Ends every piece in flight (shutdown, or the end of a recording) and judges them.
     pub fn flush(&mut self) -> Vec<PieceResult> {
-        self.tracker
-            .flush()
-            .into_iter()
-            .map(PieceResult::judge)
-            .collect()
+        let pieces = self.tracker.flush();
+        if let Some(news) = self.tracker.take_direction_news() {
+            self.hear(news);
+        }
+        pieces.into_iter().map(PieceResult::judge).collect()
     }
 
     /// Whether a piece is being followed.
     pub fn busy(&self) -> bool {
         self.tracker.busy()
+    }
+}
+
+/// What the tracker knows of the running direction for a measurer: configured, or to learn.
+fn heading_of(measurer: &Measurer) -> Heading {
+    match measurer.running_direction() {
+        Some(_) => Heading::Configured,
+        None => Heading::Learn,
     }
 }

@@ -46,6 +46,39 @@ impl Default for TrackerConfig {
     }
 }
 
+/// Pieces whose motion the running direction is learnt (or checked) from: the median of
+/// their directions, so that one piece pushed askew cannot turn it.
+pub const DIRECTION_PIECES: usize = 3;
+/// Least travel, mm, from a piece's first to its last whole sighting for its motion to count.
+pub const MIN_TRAVEL_MM: f64 = 30.0;
+
+/// What the tracker knows of the belt's running direction in the belt coordinates it is given.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Heading {
+    /// The coordinates' first axis is the configured running direction; the first pieces'
+    /// motion checks it ([`DirectionNews`] with `learnt = false`).
+    Configured,
+    /// Unknown (`running_direction = "auto"`): learnt from the first pieces' motion; then the
+    /// tracker turns its coordinates to it and the caller measures along it from then on.
+    Learn,
+    /// Known and nothing left to learn or check.
+    Settled,
+}
+
+/// What the first pieces' motion said about the running direction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DirectionNews {
+    /// The median direction of the pieces' motion, a unit vector in the belt coordinates the
+    /// tracker was given until now (`[1, 0]`: their first axis).
+    pub observed: [f64; 2],
+    /// Pieces it rests on.
+    pub pieces: usize,
+    /// Learnt ([`Heading::Learn`]): the tracker's coordinates have turned to `observed`, and
+    /// the regions it is given from the next frame on must be along it. Otherwise it only
+    /// checked the configured direction.
+    pub learnt: bool,
+}
+
 /// One whole-in-view measurement of a piece.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sample {
@@ -63,6 +96,9 @@ pub struct Sample {
     pub quality: u16,
     /// PLC quality flags.
     pub flags: u16,
+    /// Turn of the length axis from the belt coordinates' first axis, degrees (so that the
+    /// length can be taken along the running direction once it is known).
+    pub yaw_deg: f64,
 }
 
 /// A piece that has left the view.
@@ -72,9 +108,11 @@ pub struct Piece<R> {
     pub track: u64,
     /// Whatever the caller attached when the piece appeared (its recipe).
     pub context: R,
-    /// Fused (median) length, width, thickness, when enough whole frames were seen.
+    /// Fused (median) length, width, thickness, when enough whole frames were seen; the length
+    /// is the side along the running direction (before it is known: along the piece's own
+    /// motion, else the side the measurements gave).
     pub fused: Option<[f64; 3]>,
-    /// The whole-in-view measurements.
+    /// The whole-in-view measurements (length and width as fused).
     pub samples: Vec<Sample>,
     /// Median quality (0 when not valid).
     pub quality: u16,
@@ -88,20 +126,43 @@ pub struct Piece<R> {
     pub frames_seen: u32,
     /// The last frame the piece was seen in.
     pub last_frame: u64,
+    /// Travel from the first to the last whole sighting in belt coordinates, mm (`None`: seen
+    /// whole fewer than twice).
+    pub travel_mm: Option<[f64; 2]>,
 }
 
 #[derive(Debug, Clone)]
 struct Track<R> {
     id: u64,
     context: R,
-    along: f64,
-    speed_mm_per_us: Option<f64>,
+    /// Position in belt coordinates (along, across), mm.
+    at: [f64; 2],
+    speed_mm_per_us: Option<[f64; 2]>,
     last_us: u64,
     last_frame: u64,
     missed: u32,
     frames_seen: u32,
+    /// First and last whole sightings.
+    first_whole: Option<[f64; 2]>,
+    last_whole: Option<[f64; 2]>,
     samples: Vec<Sample>,
     done: bool,
+}
+
+/// The first pieces' motion, until the direction is learnt or checked.
+#[derive(Debug, Clone)]
+struct DirectionLearner {
+    heading: Heading,
+    /// Unit motion directions of the pieces that travelled far enough.
+    motions: Vec<[f64; 2]>,
+    news: Option<DirectionNews>,
+}
+
+impl DirectionLearner {
+    /// The median direction of the motions so far, unit; `None` without any.
+    fn estimate(&self) -> Option<[f64; 2]> {
+        median_direction(&self.motions)
+    }
 }
 
 /// The tracker's state.
@@ -112,21 +173,44 @@ pub struct Tracker<R> {
     tracks: Vec<Track<R>>,
     /// The next track's number.
     next_id: u64,
+    /// The running direction: configured, learnt, or being learnt.
+    direction: DirectionLearner,
 }
 
 impl<R: Clone> Tracker<R> {
-    /// A tracker with no piece in view.
+    /// A tracker with no piece in view, given regions along the configured running direction
+    /// (which the first pieces' motion checks).
     pub fn new(config: TrackerConfig) -> Self {
+        Self::with_heading(config, Heading::Configured)
+    }
+
+    /// A tracker with no piece in view that knows the running direction as `heading` says.
+    pub fn with_heading(config: TrackerConfig, heading: Heading) -> Self {
         Self {
             config,
             tracks: Vec::new(),
             next_id: 0,
+            direction: DirectionLearner {
+                heading,
+                motions: Vec::new(),
+                news: None,
+            },
         }
     }
 
     /// Whether a piece is being followed.
     pub fn busy(&self) -> bool {
         self.tracks.iter().any(|t| !t.done)
+    }
+
+    /// What the tracker knows of the running direction now.
+    pub fn heading(&self) -> Heading {
+        self.direction.heading
+    }
+
+    /// What the first pieces' motion said, once (taken by the caller).
+    pub fn take_direction_news(&mut self) -> Option<DirectionNews> {
+        self.direction.news.take()
     }
 
     /// Takes one frame's measurement. `start` is called once for each piece that appears, and
@@ -140,18 +224,22 @@ impl<R: Clone> Tracker<R> {
     ) -> Vec<Piece<R>> {
         // Leading regions first, so the piece furthest along claims its track before the one
         // behind it can.
-        let mut regions: Vec<(f64, bool)> =
-            m.regions.iter().map(|r| (r.along_mm, r.whole)).collect();
-        regions.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let heading = self.heading_estimate();
+        let mut regions: Vec<([f64; 2], bool)> = m
+            .regions
+            .iter()
+            .map(|r| ([r.along_mm, r.across_mm], r.whole))
+            .collect();
+        regions.sort_by(|a, b| dot(b.0, heading).total_cmp(&dot(a.0, heading)));
         // Predicted before any region moves a track, and only for tracks that existed before
         // this frame: a region never matches a track another region of the same frame started.
         let predicted = self.predicted_positions(timestamp_us);
         let mut matched = vec![false; self.tracks.len()];
-        for &(along, whole) in &regions {
-            let k = match nearest_unmatched(&predicted, &matched, along, self.config.gate_mm) {
+        for &(at, whole) in &regions {
+            let k = match nearest_unmatched(&predicted, &matched, at, self.config.gate_mm) {
                 Some(k) => k,
                 None => {
-                    self.start_track(along, frame_id, timestamp_us, start());
+                    self.start_track(at, frame_id, timestamp_us, start());
                     matched.push(false);
                     self.tracks.len() - 1
                 }
@@ -159,10 +247,10 @@ impl<R: Clone> Tracker<R> {
             matched[k] = true;
             let gate_mm = self.config.gate_mm;
             let t = &mut self.tracks[k];
-            t.observe(along, frame_id, timestamp_us);
+            t.observe(at, whole, frame_id, timestamp_us);
             if whole
                 && m.valid
-                && let Some(sample) = whole_sample(m, along, gate_mm, frame_id, timestamp_us)
+                && let Some(sample) = whole_sample(m, at, gate_mm, frame_id, timestamp_us)
             {
                 t.samples.push(sample);
             }
@@ -171,32 +259,55 @@ impl<R: Clone> Tracker<R> {
         self.drain()
     }
 
+    /// Which way "ahead" is: the running direction when known, else the pieces' motion so far.
+    fn heading_estimate(&self) -> [f64; 2] {
+        if self.direction.heading != Heading::Learn {
+            return [1.0, 0.0];
+        }
+        let moving: Vec<[f64; 2]> = self
+            .tracks
+            .iter()
+            .filter(|t| !t.done)
+            .filter_map(|t| t.speed_mm_per_us)
+            .collect();
+        self.direction
+            .estimate()
+            .or_else(|| median_direction(&moving))
+            .unwrap_or([1.0, 0.0])
+    }
+
     /// Where each track in view should be at `timestamp_us`, by its own speed or, before it has
-    /// one, the configured belt speed; `None` for finished tracks.
-    fn predicted_positions(&self, timestamp_us: u64) -> Vec<Option<f64>> {
+    /// one, the configured belt speed along the running direction (none while it is being
+    /// learnt); `None` for finished tracks.
+    fn predicted_positions(&self, timestamp_us: u64) -> Vec<Option<[f64; 2]>> {
+        let belt_speed = match self.direction.heading {
+            Heading::Learn => 0.0,
+            _ => self.config.belt_speed_mm_s / 1e6,
+        };
         self.tracks
             .iter()
             .map(|t| {
                 (!t.done).then(|| {
-                    let speed = t
-                        .speed_mm_per_us
-                        .unwrap_or(self.config.belt_speed_mm_s / 1e6);
-                    t.along + speed * timestamp_us.saturating_sub(t.last_us) as f64
+                    let speed = t.speed_mm_per_us.unwrap_or([belt_speed, 0.0]);
+                    let dt = timestamp_us.saturating_sub(t.last_us) as f64;
+                    [t.at[0] + speed[0] * dt, t.at[1] + speed[1] * dt]
                 })
             })
             .collect()
     }
 
-    fn start_track(&mut self, along: f64, frame_id: u64, timestamp_us: u64, context: R) {
+    fn start_track(&mut self, at: [f64; 2], frame_id: u64, timestamp_us: u64, context: R) {
         self.tracks.push(Track {
             id: self.next_id,
             context,
-            along,
+            at,
             speed_mm_per_us: None,
             last_us: timestamp_us,
             last_frame: frame_id,
             missed: 0,
             frames_seen: 0,
+            first_whole: None,
+            last_whole: None,
             samples: Vec::new(),
             done: false,
         });
@@ -223,68 +334,190 @@ impl<R: Clone> Tracker<R> {
         self.drain()
     }
 
-    /// Finished tracks, oldest first, up to the first one still in view.
+    /// Finished tracks, oldest first, up to the first one still in view. Each one's motion
+    /// goes to the direction learner before its samples are fused, so that a piece finishing
+    /// before the direction is known is judged along its own motion.
     fn drain(&mut self) -> Vec<Piece<R>> {
         let ready = self.tracks.iter().take_while(|t| t.done).count();
         let min_whole = self.config.min_whole_frames.max(1);
-        self.tracks
-            .drain(..ready)
-            .map(|t| finish(t, min_whole))
-            .collect()
+        let mut finished: std::collections::VecDeque<Track<R>> =
+            self.tracks.drain(..ready).collect();
+        let mut pieces = Vec::with_capacity(finished.len());
+        while let Some(mut track) = finished.pop_front() {
+            let travel = track.travel();
+            let motion = travel.filter(|d| d[0].hypot(d[1]) >= MIN_TRAVEL_MM);
+            if let Some(turn) = self.learn_from(motion.map(unit)) {
+                // The coordinates turn to the learnt direction: every track still held, the
+                // finishing one included, is re-expressed in them.
+                track.turn(turn);
+                finished.iter_mut().for_each(|t| t.turn(turn));
+                self.tracks.iter_mut().for_each(|t| t.turn(turn));
+            }
+            // While learning, the motions so far include this piece's own.
+            let along = match self.direction.heading {
+                Heading::Learn => self.direction.estimate(),
+                _ => Some([1.0, 0.0]),
+            };
+            let travel = track.travel();
+            pieces.push(finish(track, min_whole, along, travel));
+        }
+        pieces
+    }
+
+    /// Settles the direction on the motions seen so far, however few (a recording that ends
+    /// before [`DIRECTION_PIECES`] pieces have crossed the view); nothing without any. Call
+    /// with no piece in flight (after [`Tracker::flush`]).
+    pub fn settle_direction(&mut self) {
+        if let Some(turn) = self.settle(usize::from(!self.direction.motions.is_empty())) {
+            self.tracks.iter_mut().for_each(|t| t.turn(turn));
+        }
+    }
+
+    /// Counts a finished piece's motion; returns the learnt direction when it completes the
+    /// learning (the coordinates must turn to it).
+    fn learn_from(&mut self, motion: Option<[f64; 2]>) -> Option<[f64; 2]> {
+        if self.direction.heading == Heading::Settled {
+            return None;
+        }
+        self.direction.motions.extend(motion);
+        self.settle(DIRECTION_PIECES)
+    }
+
+    /// Settles the direction once `needed` (≥ 1) motions are in; the learnt one when learnt.
+    fn settle(&mut self, needed: usize) -> Option<[f64; 2]> {
+        let learner = &mut self.direction;
+        if learner.heading == Heading::Settled || needed == 0 || learner.motions.len() < needed {
+            return None;
+        }
+        let observed = median_direction(&learner.motions)?;
+        let learnt = learner.heading == Heading::Learn;
+        learner.news = Some(DirectionNews {
+            observed,
+            pieces: learner.motions.len(),
+            learnt,
+        });
+        learner.heading = Heading::Settled;
+        learner.motions.clear();
+        learnt.then_some(observed)
     }
 }
 
 impl<R> Track<R> {
-    /// The track seen at `along`: its speed is learnt (smoothed) from the move since it was
-    /// last seen.
-    fn observe(&mut self, along: f64, frame_id: u64, timestamp_us: u64) {
+    /// The track seen at `at` (whole or cut by the border): its speed is learnt (smoothed) from
+    /// the move since it was last seen.
+    fn observe(&mut self, at: [f64; 2], whole: bool, frame_id: u64, timestamp_us: u64) {
         let dt = timestamp_us.saturating_sub(self.last_us);
         if self.frames_seen > 0 && dt > 0 {
-            let observed = (along - self.along) / dt as f64;
-            self.speed_mm_per_us = Some(
-                self.speed_mm_per_us
-                    .map_or(observed, |s| 0.5 * s + 0.5 * observed),
-            );
+            let observed = [
+                (at[0] - self.at[0]) / dt as f64,
+                (at[1] - self.at[1]) / dt as f64,
+            ];
+            self.speed_mm_per_us = Some(self.speed_mm_per_us.map_or(observed, |s| {
+                [
+                    0.5 * s[0] + 0.5 * observed[0],
+                    0.5 * s[1] + 0.5 * observed[1],
+                ]
+            }));
         }
-        self.along = along;
+        if whole {
+            self.first_whole.get_or_insert(at);
+            self.last_whole = Some(at);
+        }
+        self.at = at;
         self.last_us = timestamp_us;
         self.last_frame = frame_id;
         self.missed = 0;
         self.frames_seen += 1;
     }
+
+    /// From the first to the last whole sighting, mm.
+    fn travel(&self) -> Option<[f64; 2]> {
+        match (self.first_whole, self.last_whole) {
+            (Some(a), Some(b)) if a != b => Some([b[0] - a[0], b[1] - a[1]]),
+            _ => None,
+        }
+    }
+
+    /// Re-expresses the track in belt coordinates whose first axis is `axis` (a unit vector in
+    /// the current ones).
+    fn turn(&mut self, axis: [f64; 2]) {
+        self.at = turned(self.at, axis);
+        self.speed_mm_per_us = self.speed_mm_per_us.map(|v| turned(v, axis));
+        self.first_whole = self.first_whole.map(|p| turned(p, axis));
+        self.last_whole = self.last_whole.map(|p| turned(p, axis));
+        let by = axis[1].atan2(axis[0]).to_degrees();
+        for s in &mut self.samples {
+            s.yaw_deg = wrapped_deg(s.yaw_deg - by);
+        }
+    }
 }
 
-/// The unmatched track whose prediction is nearest `along`, within the gate.
+fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
+    a[0] * b[0] + a[1] * b[1]
+}
+
+fn unit(v: [f64; 2]) -> [f64; 2] {
+    let n = v[0].hypot(v[1]);
+    [v[0] / n, v[1] / n]
+}
+
+/// `p` in coordinates turned so that their first axis is `axis` (unit), the second axis its
+/// left normal, as the belt coordinates' second axis is the belt normal × the first.
+fn turned(p: [f64; 2], axis: [f64; 2]) -> [f64; 2] {
+    [
+        p[0] * axis[0] + p[1] * axis[1],
+        -p[0] * axis[1] + p[1] * axis[0],
+    ]
+}
+
+/// An angle in (−180°, 180°].
+fn wrapped_deg(a: f64) -> f64 {
+    let r = a.rem_euclid(360.0);
+    if r > 180.0 { r - 360.0 } else { r }
+}
+
+/// The component-wise median of unit directions, normalised: robust to one stray direction
+/// out of three; `None` without any (or when they cancel).
+fn median_direction(directions: &[[f64; 2]]) -> Option<[f64; 2]> {
+    if directions.is_empty() {
+        return None;
+    }
+    let m = [
+        median(directions.iter().map(|d| d[0]).collect()),
+        median(directions.iter().map(|d| d[1]).collect()),
+    ];
+    (m[0].hypot(m[1]) > 1e-9).then(|| unit(m))
+}
+
+/// The unmatched track whose prediction is nearest `at`, within the gate.
 fn nearest_unmatched(
-    predicted: &[Option<f64>],
+    predicted: &[Option<[f64; 2]>],
     matched: &[bool],
-    along: f64,
+    at: [f64; 2],
     gate_mm: f64,
 ) -> Option<usize> {
+    let distance = |p: [f64; 2]| (p[0] - at[0]).hypot(p[1] - at[1]);
     predicted
         .iter()
         .enumerate()
-        .filter(|(k, p)| !matched[*k] && p.is_some_and(|p| (p - along).abs() <= gate_mm))
-        .min_by(|a, b| {
-            (a.1.unwrap_or(0.0) - along)
-                .abs()
-                .total_cmp(&(b.1.unwrap_or(0.0) - along).abs())
-        })
+        .filter_map(|(k, p)| p.filter(|_| !matched[k]).map(|p| (k, distance(p))))
+        .filter(|(_, d)| *d <= gate_mm)
+        .min_by(|a, b| a.1.total_cmp(&b.1))
         .map(|(k, _)| k)
 }
 
-/// The frame's measurement as a sample of the whole region at `along`, when the measured piece
+/// The frame's measurement as a sample of the whole region at `at`, when the measured piece
 /// is that region (its centre within the gate).
 fn whole_sample(
     m: &Measurement,
-    along: f64,
+    at: [f64; 2],
     gate_mm: f64,
     frame_id: u64,
     timestamp_us: u64,
 ) -> Option<Sample> {
-    let centre = m.center_mm.map_or(f64::NAN, |c| c[0]);
+    let centre = m.center_mm.unwrap_or([f64::NAN; 2]);
     if let (Some(l), Some(w), Some(th)) = (m.length_mm, m.width_mm, m.thickness_mm)
-        && (centre - along).abs() <= gate_mm
+        && (centre[0] - at[0]).hypot(centre[1] - at[1]) <= gate_mm
     {
         return Some(Sample {
             frame_id,
@@ -294,9 +527,28 @@ fn whole_sample(
             thickness_mm: th,
             quality: m.quality,
             flags: m.flags.plc_bits(),
+            yaw_deg: m.yaw_deg.unwrap_or(0.0),
         });
     }
     None
+}
+
+/// The sample with its length taken along `along` (a unit direction in belt coordinates):
+/// length and width swap when its length axis lies nearer the perpendicular, as the
+/// measurer's own choice of the side nearer the running direction would have made them.
+fn along_direction(mut s: Sample, along: [f64; 2]) -> Sample {
+    let turn = (s.yaw_deg - along[1].atan2(along[0]).to_degrees()).to_radians();
+    if turn.cos().abs() < turn.sin().abs() {
+        std::mem::swap(&mut s.length_mm, &mut s.width_mm);
+        let yaw = wrapped_deg(s.yaw_deg + 90.0);
+        let turn = (yaw - along[1].atan2(along[0]).to_degrees()).to_radians();
+        s.yaw_deg = if turn.cos() < 0.0 {
+            wrapped_deg(yaw - 180.0)
+        } else {
+            yaw
+        };
+    }
+    s
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -309,7 +561,18 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
-fn finish<R>(t: Track<R>, min_whole: usize) -> Piece<R> {
+/// The piece of a finished track; its samples' length is taken along `along` when given.
+fn finish<R>(
+    mut t: Track<R>,
+    min_whole: usize,
+    along: Option<[f64; 2]>,
+    travel_mm: Option<[f64; 2]>,
+) -> Piece<R> {
+    if let Some(along) = along {
+        for s in &mut t.samples {
+            *s = along_direction(*s, along);
+        }
+    }
     if t.samples.len() < min_whole {
         return Piece {
             track: t.id,
@@ -322,6 +585,7 @@ fn finish<R>(t: Track<R>, min_whole: usize) -> Piece<R> {
             samples: t.samples,
             frames_seen: t.frames_seen,
             last_frame: t.last_frame,
+            travel_mm,
         };
     }
     let fused = [
@@ -351,6 +615,7 @@ fn finish<R>(t: Track<R>, min_whole: usize) -> Piece<R> {
         frames_seen: t.frames_seen,
         last_frame: t.last_frame,
         samples: t.samples,
+        travel_mm,
     }
 }
 
@@ -469,5 +734,119 @@ mod tests {
         let out = tracker.flush();
         assert_eq!(out.len(), 1);
         assert_eq!(out[0].fused.map(|f| f[0]), Some(150.0));
+    }
+
+    /// A frame with one whole region at `at` (along, across), measured with length `l`,
+    /// width `w` and the length axis at `yaw_deg` from the first axis.
+    fn seen_at(at: [f64; 2], l: f64, w: f64, yaw_deg: f64) -> Measurement {
+        let mut m = frame(&[(at[0], true)], Some((at[0], l)));
+        m.regions[0].across_mm = at[1];
+        m.center_mm = Some(at);
+        m.width_mm = Some(w);
+        m.yaw_deg = Some(yaw_deg);
+        m
+    }
+
+    /// Pieces carried along the coordinates' second axis, 120 mm along the belt and 160 mm
+    /// across it, measured (as a measurer that does not know the direction does) with the
+    /// longer side as the length; `count` of them, each seen whole in 8 frames 20 mm apart.
+    fn across_belt(tracker: &mut Tracker<u32>, count: u32) -> Vec<Piece<u32>> {
+        let mut out = Vec::new();
+        let mut frame_id = 0u64;
+        for piece in 0..count {
+            for k in 0..8 {
+                let m = seen_at([5.0, -200.0 + 20.0 * f64::from(k)], 160.0, 120.0, 0.0);
+                out.extend(tracker.push(frame_id, frame_id * 33_000, &m, || piece));
+                frame_id += 1;
+            }
+            for _ in 0..3 {
+                out.extend(tracker.push(frame_id, frame_id * 33_000, &frame(&[], None), || piece));
+                frame_id += 1;
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn auto_learns_the_direction_and_judges_the_first_pieces_along_their_own_motion() {
+        let mut tracker: Tracker<u32> =
+            Tracker::with_heading(TrackerConfig::default(), Heading::Learn);
+        let out = across_belt(&mut tracker, 2);
+        assert_eq!(out.len(), 2);
+        for piece in &out {
+            let fused = piece.fused.expect("valid");
+            assert_eq!(
+                (fused[0], fused[1]),
+                (120.0, 160.0),
+                "before the direction is learnt, the length is the side along the motion"
+            );
+            assert!(piece.travel_mm.is_some_and(|t| (t[1] - 140.0).abs() < 1e-9));
+        }
+        assert_eq!(tracker.heading(), Heading::Learn);
+        assert!(tracker.take_direction_news().is_none());
+        let third = across_belt(&mut tracker, 1);
+        let news = tracker
+            .take_direction_news()
+            .expect("learnt after three pieces");
+        assert!(news.learnt && news.pieces == DIRECTION_PIECES);
+        assert!(news.observed[0].abs() < 1e-9 && (news.observed[1] - 1.0).abs() < 1e-9);
+        assert_eq!(tracker.heading(), Heading::Settled);
+        assert_eq!(third[0].fused.map(|f| [f[0], f[1]]), Some([120.0, 160.0]));
+    }
+
+    #[test]
+    fn a_configured_direction_is_checked_against_the_motion_and_kept() {
+        let mut tracker: Tracker<u32> = Tracker::new(TrackerConfig::default());
+        let out = across_belt(&mut tracker, 3);
+        let news = tracker
+            .take_direction_news()
+            .expect("checked after three pieces");
+        assert!(!news.learnt);
+        assert!((news.observed[1] - 1.0).abs() < 1e-9, "{news:?}");
+        // The configuration rules: the side nearer its direction stays the length.
+        assert_eq!(out[0].fused.map(|f| f[0]), Some(160.0));
+    }
+
+    #[test]
+    fn pieces_are_followed_whichever_way_the_belt_runs() {
+        // Two pieces side by side in "along" but apart across: two tracks, not one.
+        let mut tracker: Tracker<u32> =
+            Tracker::with_heading(TrackerConfig::default(), Heading::Learn);
+        let mut started = 0;
+        let mut out = Vec::new();
+        for k in 0..6 {
+            let y = f64::from(k) * 20.0;
+            let mut m = frame(&[(0.0, true), (0.0, true)], None);
+            m.regions[0].across_mm = y;
+            m.regions[1].across_mm = y - 450.0;
+            out.extend(tracker.push(k as u64, k as u64 * 33_000, &m, || {
+                started += 1;
+                started
+            }));
+        }
+        out.extend(tracker.flush());
+        assert_eq!(out.len(), 2, "{out:#?}");
+        assert!(out.iter().all(|p| p.frames_seen == 6));
+    }
+
+    #[test]
+    fn samples_turn_to_the_side_nearer_a_direction() {
+        let s = Sample {
+            frame_id: 0,
+            timestamp_us: 0,
+            length_mm: 160.0,
+            width_mm: 120.0,
+            thickness_mm: 26.0,
+            quality: 900,
+            flags: 0,
+            yaw_deg: 10.0,
+        };
+        let kept = along_direction(s, [1.0, 0.0]);
+        assert_eq!((kept.length_mm, kept.yaw_deg), (160.0, 10.0));
+        let turned = along_direction(s, [0.0, 1.0]);
+        assert_eq!((turned.length_mm, turned.width_mm), (120.0, 160.0));
+        assert!((turned.yaw_deg - 100.0).abs() < 1e-9, "{}", turned.yaw_deg);
+        let back = along_direction(s, [0.0, -1.0]);
+        assert!((back.yaw_deg + 80.0).abs() < 1e-9, "{}", back.yaw_deg);
     }
 }

@@ -190,7 +190,7 @@ async fn buffered_handshake_one_result_per_piece_and_a_recipe_change() {
         .await
         .expect("io")
         .expect("read");
-    assert_eq!(diag[0], 0x0100);
+    assert_eq!(diag[0], 0x0101);
     assert_eq!(diag[4], 9, "recipe 9 active");
     assert_eq!(i32_at(&diag, 11), PIECES as i32, "pieces_total");
     assert_eq!(i32_at(&diag, 15), 0, "no result dropped");

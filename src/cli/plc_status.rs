@@ -179,6 +179,9 @@ fn describe(r: &Readout, peer: SocketAddr, unit: u8) -> String {
         b.heartbeat,
         d.plc_heartbeat_echo,
     );
+    if !d.diagnostic_flags.is_empty() {
+        text.push_str(&format!("diagnostics: {}\n", names(&d.diagnostic_flags)));
+    }
     if b.result_seq == 0 {
         text.push_str("no result published yet\n");
         return text;

@@ -117,7 +117,11 @@ impl Worker {
             self.check_max();
         }
         if !self.reached_max() {
-            for piece in self.inspector.flush() {
+            let finished = self.inspector.flush();
+            if let Some(report) = self.inspector.take_direction_report() {
+                direction_reported(&report, &self.links.shared);
+            }
+            for piece in finished {
                 self.publish(piece);
             }
             self.check_max();
@@ -160,6 +164,9 @@ impl Worker {
         let finished = self.inspector.follow(&frame.depth, &measurement, || {
             shared.with(|map| map.piece_boundary(true))
         });
+        if let Some(report) = self.inspector.take_direction_report() {
+            direction_reported(&report, &self.links.shared);
+        }
         for piece in finished {
             self.publish(piece);
         }
@@ -299,6 +306,34 @@ impl Worker {
             samples: result.piece.samples.len(),
             after_last_frame_ms,
         });
+    }
+}
+
+/// Logs what the first pieces' motion said of the running direction; a configured direction
+/// off the motion also sets the PLC's diagnostic bit (IR 32 b0).
+fn direction_reported(report: &crate::inspect::DirectionReport, shared: &SharedMap) {
+    let [dx, dy] = report.observed;
+    let observed = format!("[{dx:.3}, {dy:.3}]");
+    match report.configured {
+        None => tracing::info!(
+            pieces = report.pieces,
+            running_direction = %observed,
+            "running direction learnt from the belt: {observed} (image x right, y down); lengths are taken along it"
+        ),
+        Some([cx, cy]) if report.disagrees() => {
+            shared.with(|m| m.set_running_direction_mismatch(true));
+            tracing::warn!(
+                pieces = report.pieces,
+                off_by_deg = report.off_by_deg,
+                "the configured running_direction [{cx}, {cy}] is {:.0}° off the belt's motion {observed}: lengths and widths may be swapped (diagnostics IR 32 b0); set running_direction = \"auto\" or {observed}",
+                report.off_by_deg
+            );
+        }
+        Some(_) => tracing::info!(
+            pieces = report.pieces,
+            off_by_deg = report.off_by_deg,
+            "the configured running direction agrees with the belt's motion {observed}"
+        ),
     }
 }
 

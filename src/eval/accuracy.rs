@@ -28,6 +28,7 @@ use serde::Serialize;
 use crate::camera::Mode;
 use crate::measure::deproject::{DisparityModel, ProjectorSide};
 use crate::measure::edges::BeltFrame;
+use crate::measure::master::{self, MasterFit, MasterPose};
 use crate::measure::plane::Plane;
 use crate::measure::{MeasureConfig, Measurement, Measurer};
 use crate::synth::scene::{Block, BlockKind};
@@ -153,6 +154,46 @@ pub struct SceneResult {
     pub flags: u16,
 }
 
+/// A scene rendered: its first frame's depth, the scene's blocks and the camera model.
+struct Rendered {
+    depth: crate::frame::DepthFrame,
+    scene: crate::synth::scene::Scene,
+    intrinsics: crate::frame::Intrinsics,
+}
+
+/// Renders one scene of a piece of size `piece_mm` at `pose`.
+fn render_scene(
+    sensor: Sensor,
+    mode: Mode,
+    pose: &ScenePose,
+    piece_mm: [f64; 3],
+) -> Result<Rendered, SynthError> {
+    let options = SynthOptions {
+        length_mm: piece_mm[0],
+        width_mm: piece_mm[1],
+        thickness_mm: piece_mm[2],
+        ..scene_options(sensor, mode, pose)
+    };
+    let (layout, debris) = options.layout()?;
+    let renderer = FrameRenderer::new(&options);
+    let (_, _, depth) = renderer.render(&layout, &debris, 0)?;
+    Ok(Rendered {
+        depth,
+        scene: renderer.scene(&layout, &debris, 0),
+        intrinsics: options.intrinsics(),
+    })
+}
+
+fn measurer_for(
+    intrinsics: &crate::frame::Intrinsics,
+    config: &MeasureConfig,
+) -> Result<Measurer, SynthError> {
+    Measurer::new(intrinsics, config.clone()).map_err(|e| SynthError::InvalidOption {
+        option: "measure",
+        reason: e.to_string(),
+    })
+}
+
 /// Renders and measures one scene.
 pub fn evaluate_scene(
     sensor: Sensor,
@@ -160,19 +201,18 @@ pub fn evaluate_scene(
     pose: &ScenePose,
     config: &MeasureConfig,
 ) -> Result<SceneResult, SynthError> {
-    let options = scene_options(sensor, mode, pose);
-    let (layout, debris) = options.layout()?;
-    let renderer = FrameRenderer::new(&options);
-    let (_, _, depth) = renderer.render(&layout, &debris, 0)?;
-    let scene = renderer.scene(&layout, &debris, 0);
-    let intrinsics = options.intrinsics();
-    let mut measurer =
-        Measurer::new(&intrinsics, config.clone()).map_err(|e| SynthError::InvalidOption {
-            option: "measure",
-            reason: e.to_string(),
-        })?;
-    let m = measurer.measure(&depth);
-    let piece = scene.blocks.iter().find(|b| b.kind == BlockKind::Piece);
+    let rendered = render_scene(sensor, mode, pose, PIECE_MM)?;
+    let m = measurer_for(&rendered.intrinsics, config)?.measure(&rendered.depth);
+    Ok(scene_result(pose, &m, &rendered))
+}
+
+/// What a measurement of a rendered scene of [`PIECE_MM`] gave.
+fn scene_result(pose: &ScenePose, m: &Measurement, rendered: &Rendered) -> SceneResult {
+    let piece = rendered
+        .scene
+        .blocks
+        .iter()
+        .find(|b| b.kind == BlockKind::Piece);
     let errors_mm = match (m.valid, m.length_mm, m.width_mm, m.thickness_mm) {
         (true, Some(l), Some(w), Some(t)) => {
             Some([l - PIECE_MM[0], w - PIECE_MM[1], t - PIECE_MM[2]])
@@ -181,13 +221,13 @@ pub fn evaluate_scene(
     };
     let sides = errors_mm
         .and(piece)
-        .and_then(|p| side_offsets(&m, p, intrinsics.fx));
-    Ok(SceneResult {
+        .and_then(|p| side_offsets(m, p, rendered.intrinsics.fx));
+    SceneResult {
         pose: *pose,
         errors_mm,
         sides: if errors_mm.is_some() { sides } else { None },
         flags: m.flags.bits(),
-    })
+    }
 }
 
 /// Per side kind, the measured rectangle's offset from the piece's true top edge, [mm, px].
@@ -331,12 +371,17 @@ pub fn evaluate(
         on_scene(&r);
         results.push(r);
     }
+    Ok(summarise(sensor, mode, results))
+}
+
+/// The statistics over `results` of one sensor and resolution.
+fn summarise(sensor: Sensor, mode: Mode, results: Vec<SceneResult>) -> Summary {
     let valid: Vec<[f64; 3]> = results.iter().filter_map(|r| r.errors_mm).collect();
     let sides: Vec<[[f64; 2]; 4]> = results.iter().filter_map(|r| r.sides).collect();
     let column = |k: usize| Stats::of(&valid.iter().map(|e| e[k]).collect::<Vec<_>>());
     let side =
         |k: usize, unit: usize| Stats::of(&sides.iter().map(|s| s[k][unit]).collect::<Vec<_>>());
-    Ok(Summary {
+    Summary {
         sensor,
         mode: mode_name(mode),
         scenes: results.len(),
@@ -345,7 +390,125 @@ pub fn evaluate(
         sides_mm: std::array::from_fn(|k| side(k, 0)),
         sides_px: std::array::from_fn(|k| side(k, 1)),
         results,
+    }
+}
+
+/// The master block of the mastered tables, L × W × T, mm: a reference piece of the same
+/// compound as [`PIECE_MM`], 1 mm thinner, as a line would keep one.
+pub const MASTER_MM: [f64; 3] = [200.0, 150.0, 25.0];
+
+/// One sensor at one resolution before and after mastering.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MasteredSummary {
+    /// The held-out scenes measured without a master.
+    pub before: Summary,
+    /// The same frames measured with the taught master; `None` when the master could not be
+    /// taught.
+    pub after: Option<Summary>,
+    /// Teaching poses offered.
+    pub teach_poses: usize,
+    /// The fit, as `teach-master` prints it; `None` when refused.
+    pub fit: Option<MasterFit>,
+    /// Why the master could not be taught.
+    pub refused: Option<String>,
+}
+
+/// Teaches a master as `teach-master` does, on one frame of the [`MASTER_MM`] block at each of
+/// `teach` (poses, seeds and so dot patterns of their own), then measures the
+/// [`PIECE_MM`] scenes of `held_out` without and with it. The same frame of each held-out
+/// scene is measured both ways, so the difference is the master's alone.
+pub fn evaluate_mastered(
+    sensor: Sensor,
+    mode: Mode,
+    teach: &[ScenePose],
+    held_out: &[ScenePose],
+    config: &MeasureConfig,
+    on_scene: &mut dyn FnMut(&str, usize),
+) -> Result<MasteredSummary, SynthError> {
+    let mut uncorrected = config.clone();
+    uncorrected.master = None;
+    let projector = config.disparity.map(|d| d.projector).unwrap_or_default();
+    let mut poses = Vec::with_capacity(teach.len());
+    for (k, pose) in teach.iter().enumerate() {
+        let rendered = render_scene(sensor, mode, pose, MASTER_MM)?;
+        let m = measurer_for(&rendered.intrinsics, &uncorrected)?.measure(&rendered.depth);
+        poses.push(MasterPose::from_measurement(&m, projector));
+        on_scene("teach", k + 1);
+    }
+    let fitted = master::fit(&poses, MASTER_MM, projector);
+    let mut mastered = uncorrected.clone();
+    mastered.master = fitted.as_ref().ok().map(|f| f.model);
+    let (mut before, mut after) = (Vec::new(), Vec::new());
+    for (k, pose) in held_out.iter().enumerate() {
+        let rendered = render_scene(sensor, mode, pose, PIECE_MM)?;
+        let m = measurer_for(&rendered.intrinsics, &uncorrected)?.measure(&rendered.depth);
+        before.push(scene_result(pose, &m, &rendered));
+        if mastered.master.is_some() {
+            let m = measurer_for(&rendered.intrinsics, &mastered)?.measure(&rendered.depth);
+            after.push(scene_result(pose, &m, &rendered));
+        }
+        on_scene("held out", k + 1);
+    }
+    Ok(MasteredSummary {
+        before: summarise(sensor, mode, before),
+        after: mastered.master.map(|_| summarise(sensor, mode, after)),
+        teach_poses: teach.len(),
+        refused: fitted.as_ref().err().map(|e| e.to_string()),
+        fit: fitted.ok(),
     })
+}
+
+/// The before/after table of mastered summaries: one row per sensor, resolution and stage.
+pub fn markdown_mastered(summaries: &[MasteredSummary]) -> String {
+    let mut out = String::from(
+        "| sensor | resolution | master | scenes | refused | L bias / sd / max | W bias / sd / max | T bias / sd / max |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    let cell = |s: &Stats| format!("{:+.3} / {:.3} / {:.3}", s.mean, s.sd, s.max_abs);
+    let row = |out: &mut String, s: &Summary, stage: &str| {
+        let d = &s.dimensions;
+        out.push_str(&format!(
+            "| {} | {} | {stage} | {} | {} | {} | {} | {} |\n",
+            s.sensor.name(),
+            s.mode,
+            s.scenes,
+            s.refused,
+            cell(&d[0]),
+            cell(&d[1]),
+            cell(&d[2])
+        ));
+    };
+    for m in summaries {
+        row(&mut out, &m.before, "before");
+        match &m.after {
+            Some(after) => row(&mut out, after, "after"),
+            None => out.push_str(&format!(
+                "| {} | {} | after | — | — | not taught: {} | | |\n",
+                m.before.sensor.name(),
+                m.before.mode,
+                m.refused.as_deref().unwrap_or("refused")
+            )),
+        }
+    }
+    out.push_str("\nMaster terms per sensor and resolution (common, projector px; thickness mm) and leave-one-pose-out RMS of L, W, T (mm):\n\n| sensor | resolution | valid teaching poses | a px | s px | t mm | LOO RMS L / W / T |\n|---|---|---|---|---|---|---|\n");
+    for m in summaries {
+        if let Some(fit) = &m.fit {
+            out.push_str(&format!(
+                "| {} | {} | {} of {} | {:+.3} | {:+.3} | {:+.3} | {:.3} / {:.3} / {:.3} |\n",
+                m.before.sensor.name(),
+                m.before.mode,
+                fit.poses,
+                m.teach_poses,
+                fit.model.common_px,
+                fit.model.projector_px,
+                fit.model.thickness_mm,
+                fit.loo[0].rms_mm,
+                fit.loo[1].rms_mm,
+                fit.loo[2].rms_mm
+            ));
+        }
+    }
+    out.push_str("\nL, W, T: measured − true, mm: mean (bias) / sample sd / max |error| over the measured held-out scenes; the same frames before and after.\n");
+    out
 }
 
 /// The markdown tables of `summaries`: dimensions, then edge offsets per side.

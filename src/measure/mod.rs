@@ -75,9 +75,10 @@ pub struct MeasureConfig {
     /// Neighbour search for outlier removal.
     #[serde(default)]
     pub sor_method: SorMethod,
-    /// The belt's running direction in the image, `[dx, dy]`; the length is the side nearer it.
-    #[serde(default = "default_running_direction")]
-    pub running_direction: [f64; 2],
+    /// The belt's running direction in the image: `"auto"` (learnt from the pieces' motion) or
+    /// `[dx, dy]`; the length is the side nearer it.
+    #[serde(default)]
+    pub running_direction: RunningDirection,
     /// The sensor's disparity model; when given, depth is snapped onto disparity levels.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub disparity: Option<DisparityModel>,
@@ -127,9 +128,6 @@ fn default_sor_neighbours() -> usize {
 fn default_sor_ratio() -> f64 {
     1.5
 }
-fn default_running_direction() -> [f64; 2] {
-    [1.0, 0.0]
-}
 
 impl Default for MeasureConfig {
     fn default() -> Self {
@@ -145,7 +143,7 @@ impl Default for MeasureConfig {
             sor_neighbours: default_sor_neighbours(),
             sor_ratio: default_sor_ratio(),
             sor_method: SorMethod::default(),
-            running_direction: default_running_direction(),
+            running_direction: RunningDirection::Auto,
             disparity: None,
             depth_scale: default_depth_scale(),
             depth_offset_mm: 0.0,
@@ -165,6 +163,99 @@ pub enum SorMethod {
     Grid,
     /// Neighbours from a k-d tree over all top points (the reference).
     Kdtree,
+}
+
+/// The belt's running direction in the image, which decides which side of a piece is its
+/// length (the side nearer the running direction) and what "along" means for tracking.
+///
+/// In a configuration: `running_direction = "auto"` (the default) or `[dx, dy]` (an image
+/// direction, x right, y down: `[1, 0]` for a belt running towards the image's right).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum RunningDirection {
+    /// Learnt from the pieces' motion on the belt: the median direction of the first pieces
+    /// that crossed the view (`track`), from then on used as if configured. Until then a frame
+    /// is measured with its piece's longer side as the length and belt coordinates along image
+    /// +x; a piece followed on the belt is judged with its side along its own observed motion
+    /// (the tracker reorders its samples when it leaves), so the first pieces never get
+    /// swapped verdicts. A single still frame has no motion: the longer side is the length.
+    #[default]
+    Auto,
+    /// A configured image direction `[dx, dy]`; the pieces' motion only checks it.
+    Fixed([f64; 2]),
+}
+
+/// The image direction belt coordinates follow while `"auto"` has not learnt the belt's.
+pub const PROVISIONAL_DIRECTION: [f64; 2] = [1.0, 0.0];
+
+impl Serialize for RunningDirection {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        match self {
+            RunningDirection::Auto => serializer.serialize_str("auto"),
+            RunningDirection::Fixed(d) => d.serialize(serializer),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for RunningDirection {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        deserializer.deserialize_any(RunningDirectionVisitor)
+    }
+}
+
+/// Reads `"auto"` or `[dx, dy]`.
+struct RunningDirectionVisitor;
+
+impl<'de> serde::de::Visitor<'de> for RunningDirectionVisitor {
+    type Value = RunningDirection;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str("\"auto\" or an image direction [dx, dy]")
+    }
+
+    fn visit_str<E: serde::de::Error>(self, text: &str) -> Result<Self::Value, E> {
+        match text {
+            "auto" => Ok(RunningDirection::Auto),
+            other => Err(E::invalid_value(serde::de::Unexpected::Str(other), &self)),
+        }
+    }
+
+    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+        let mut next = |k: usize| -> Result<f64, A::Error> {
+            seq.next_element::<f64>()?
+                .ok_or_else(|| serde::de::Error::invalid_length(k, &self))
+        };
+        let direction = [next(0)?, next(1)?];
+        if seq.next_element::<serde::de::IgnoredAny>()?.is_some() {
+            return Err(serde::de::Error::invalid_length(3, &self));
+        }
+        Ok(RunningDirection::Fixed(direction))
+    }
+}
+
+/// The image direction `[dx, dy]` whose belt coordinates' first axis is `along`, a unit
+/// direction given in the belt coordinates built on image direction `measuring` of the belt
+/// plane `belt_plane`: what a direction seen on the belt is as a `running_direction`. `None`
+/// for a belt plane seen edge-on or a degenerate direction.
+pub fn image_direction(
+    belt_plane: [f64; 4],
+    measuring: [f64; 2],
+    along: [f64; 2],
+) -> Option<[f64; 2]> {
+    let plane = Plane::from_coefficients(belt_plane)?;
+    let frame = edges::BeltFrame::new(plane, &Vector3::new(measuring[0], measuring[1], 0.0))?;
+    let on_belt = frame.e1 * along[0] + frame.e2 * along[1];
+    let n = plane.normal;
+    if n.z.abs() < 1e-9 {
+        return None;
+    }
+    // The image direction (dx, dy, 0) projects onto the belt along `on_belt` when it differs
+    // from it by a multiple of the normal.
+    let d = [
+        on_belt.x - on_belt.z * n.x / n.z,
+        on_belt.y - on_belt.z * n.y / n.z,
+    ];
+    let norm = d[0].hypot(d[1]);
+    (norm > 1e-9).then(|| [d[0] / norm, d[1] / norm])
 }
 
 /// Half-size of the pixel window the grid outlier removal searches: 9 × 9 pixels hold the 15
@@ -337,6 +428,9 @@ pub struct Measurer {
     heights: Vec<f64>,
     /// Pixels standing above the belt, reused.
     above: Vec<bool>,
+    /// The belt's running direction in the image: the configured one, or the one learnt from
+    /// the pieces' motion; `None` while `"auto"` has not learnt it.
+    direction: Option<[f64; 2]>,
 }
 
 impl MeasureConfig {
@@ -375,11 +469,12 @@ impl MeasureConfig {
                 format!("must be 1…{MAX_RANSAC_ITERATIONS}"),
             );
         }
-        let [dx, dy] = self.running_direction;
-        if !(dx.is_finite() && dy.is_finite() && dx.hypot(dy) > 0.0) {
+        if let RunningDirection::Fixed([dx, dy]) = self.running_direction
+            && !(dx.is_finite() && dy.is_finite() && dx.hypot(dy) > 0.0)
+        {
             return err(
                 "running_direction",
-                "must be a non-zero [dx, dy] image direction".into(),
+                "must be \"auto\" or a non-zero [dx, dy] image direction".into(),
             );
         }
         for (field, value) in [
@@ -425,8 +520,36 @@ impl Measurer {
             lut_unit: 1.0,
             heights: vec![f64::NAN; pixels],
             above: vec![false; pixels],
+            direction: match config.running_direction {
+                RunningDirection::Fixed(d) => Some(d),
+                RunningDirection::Auto => None,
+            },
             config,
         })
+    }
+
+    /// The belt's running direction in the image the length is taken along: the configured
+    /// one, or the learnt one; `None` while `"auto"` has not learnt it (then the longer side of
+    /// each piece is its length, see [`RunningDirection::Auto`]).
+    pub fn running_direction(&self) -> Option<[f64; 2]> {
+        self.direction
+    }
+
+    /// The image direction the belt coordinates' first axis follows: the running direction,
+    /// or image +x while it is not known.
+    pub fn measuring_direction(&self) -> [f64; 2] {
+        self.direction.unwrap_or(PROVISIONAL_DIRECTION)
+    }
+
+    /// From now on, the belt runs along image direction `direction` (learnt from the pieces'
+    /// motion): belt coordinates follow it and the length is the side nearer it.
+    pub fn learn_running_direction(&mut self, direction: [f64; 2]) {
+        if direction[0].is_finite()
+            && direction[1].is_finite()
+            && direction[0].hypot(direction[1]) > 0.0
+        {
+            self.direction = Some(direction);
+        }
     }
 
     /// The configuration in use.

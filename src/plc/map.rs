@@ -18,7 +18,7 @@ use crate::verdict::{DimensionSpec, Recipe};
 
 pub use super::encode::{PieceReport, Published, WordOrder};
 use super::registers::MAP_VERSION;
-pub use super::registers::{CameraState, error_code, status, verdict_bits};
+pub use super::registers::{CameraState, diagnostic_flags, error_code, status, verdict_bits};
 
 /// A Modbus exception, for protocol errors only.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -149,6 +149,8 @@ pub struct PlcMap {
     plc_heartbeat_at: u64,
     /// The frame at which the drift watch raised its alarm, while it stands.
     drift_frame: Option<u64>,
+    /// IR 32, [`diagnostic_flags`].
+    diagnostic_flags: u16,
     /// Start time, ms, for uptime.
     started_at: u64,
     /// Last time seen, ms.
@@ -191,6 +193,7 @@ impl PlcMap {
             command_result: command_result::OK,
             plc_heartbeat_at: now_ms,
             drift_frame: None,
+            diagnostic_flags: 0,
             started_at: now_ms,
             now: now_ms,
             journal: None,
@@ -255,6 +258,23 @@ impl PlcMap {
     /// The frame the standing drift alarm was raised at.
     pub fn drift_frame(&self) -> Option<u64> {
         self.drift_frame
+    }
+
+    /// Sets or clears the running-direction mismatch (IR 32 b0): the configured direction is
+    /// more than 15° off the pieces' observed motion. Not a latched error: it says what the
+    /// motion showed, and command 2 leaves it.
+    pub fn set_running_direction_mismatch(&mut self, mismatch: bool) {
+        let bit = diagnostic_flags::RUNNING_DIRECTION_MISMATCH;
+        self.diagnostic_flags = if mismatch {
+            self.diagnostic_flags | bit
+        } else {
+            self.diagnostic_flags & !bit
+        };
+    }
+
+    /// IR 32, the diagnostic flags.
+    pub fn diagnostic_flags(&self) -> u16 {
+        self.diagnostic_flags
     }
 
     /// Sets or clears an error code.
@@ -482,7 +502,7 @@ impl PlcMap {
         out.words
     }
 
-    /// IR 0–31.
+    /// IR 0–32.
     fn encode_diagnostics(&self, out: &mut InputWords, now: u64) {
         let w = &mut out.words;
         w[ir::MAP_VERSION] = MAP_VERSION;
@@ -496,6 +516,7 @@ impl PlcMap {
         w[ir::PLC_HEARTBEAT_ECHO] = self.holding[hr::PLC_HEARTBEAT];
         w[ir::COMMAND_ACK_SEQ] = self.command_ack;
         w[ir::COMMAND_RESULT] = self.command_result;
+        w[ir::DIAGNOSTIC_FLAGS] = self.diagnostic_flags;
         let since_clear = self.frames_dropped - self.frames_dropped_base.min(self.frames_dropped);
         w[ir::FRAMES_DROPPED] = since_clear.min(u64::from(u16::MAX)) as u16;
         let version = ir::SOFTWARE_VERSION..ir::SOFTWARE_VERSION + self.settings.version.len();
@@ -745,7 +766,8 @@ mod tests {
     fn empty_block_reads_invalid_sentinels() {
         let m = map();
         let ir = m.input_registers(0);
-        assert_eq!(ir[0], 0x0100);
+        assert_eq!(ir[0], 0x0101, "map 1.1: the contract's 1.0 and IR 32");
+        assert_eq!(ir[32], 0, "no diagnostic flag on a fresh map");
         assert_eq!(ir[104], 0, "no result yet");
         assert_eq!(i32_at(&ir, 112), i32::MIN);
         assert_eq!(ir[124], 0x8000);

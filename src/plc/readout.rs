@@ -53,6 +53,12 @@ pub const QUALITY_BITS: [(u16, &str); 6] = [
     (quality_flags::SEVERAL_PIECES, "several_pieces"),
 ];
 
+/// Named bits of `diagnostic_flags` (IR 32, treadgauge's extension), in bit order.
+pub const DIAGNOSTIC_BITS: [(u16, &str); 1] = [(
+    super::registers::diagnostic_flags::RUNNING_DIRECTION_MISMATCH,
+    "running_direction_mismatch",
+)];
+
 /// The names of the bits set in `word`; bits without a name read as `bitN`.
 pub fn bit_names(word: u16, names: &[(u16, &'static str)]) -> Vec<String> {
     (0..16)
@@ -170,6 +176,8 @@ pub struct Diagnostics {
     pub required_grades: [u16; 3],
     /// IR 29–31 as "major.minor.patch".
     pub software_version: String,
+    /// IR 32, by name (treadgauge's extension).
+    pub diagnostic_flags: Vec<String>,
 }
 
 /// One dimension of the shown result.
@@ -338,6 +346,7 @@ pub fn diagnostics(words: &[u16], order: WordOrder) -> Result<Diagnostics, Block
             w.u16(ir::ACTIVE_REQUIRED_THICKNESS_GRADE),
         ],
         software_version: format!("{}.{}.{}", software[0], software[1], software[2]),
+        diagnostic_flags: bit_names(w.u16(ir::DIAGNOSTIC_FLAGS), &DIAGNOSTIC_BITS),
     })
 }
 

@@ -1,12 +1,14 @@
-//! The register map of `plc-interface.md` (map version 1.0) in code: every address, bit and code
+//! The register map of `plc-interface.md` (map version 1.1: the contract's 1.0 and treadgauge's
+//! extension in its reserved space, IR 32 diagnostic flags) in code: every address, bit and code
 //! the PLC programmer writes against, named once. The contract fixes them for good once shipped,
 //! so nothing else in `plc` spells a bare address or bit. Addresses are 0-based PDU addresses;
 //! 32- and 64-bit values start at the named address and span 2 or 4 registers.
 
 use std::ops::Range;
 
-/// `map_version`, IR 0: 1.0.
-pub const MAP_VERSION: u16 = 0x0100;
+/// `map_version`, IR 0: 1.1 (the contract's 1.0, plus IR 32 [`ir::DIAGNOSTIC_FLAGS`] in its
+/// reserved space: "additions go into reserved space and bump map_version").
+pub const MAP_VERSION: u16 = 0x0101;
 /// The invalid / not measured sentinel of int32 lengths.
 pub const INVALID_I32: i32 = i32::MIN;
 /// The invalid sentinel of int16 relative deviations.
@@ -16,7 +18,7 @@ pub const INVALID_I16: i16 = i16::MIN;
 pub mod ir {
     use super::Range;
 
-    /// The diagnostics block, IR 0–39 (32–39 reserved, read as 0).
+    /// The diagnostics block, IR 0–39 (33–39 reserved, read as 0).
     pub const DIAGNOSTICS: Range<usize> = 0..40;
     /// The result block, IR 100–139, read in one request.
     pub const RESULT_BLOCK: Range<usize> = 100..140;
@@ -70,6 +72,8 @@ pub mod ir {
     pub const ACTIVE_REQUIRED_THICKNESS_GRADE: usize = 28;
     /// 3 × u16: major, minor, patch (IR 29–31).
     pub const SOFTWARE_VERSION: usize = 29;
+    /// [`super::diagnostic_flags`] bits (treadgauge's extension, map 1.1).
+    pub const DIAGNOSTIC_FLAGS: usize = 32;
 
     // The result block.
     /// u16, +1 every 100 ms.
@@ -280,6 +284,13 @@ pub mod quality_flags {
     pub const DEPTH_HOLES: u16 = 1 << 4;
     /// More than one piece in view.
     pub const SEVERAL_PIECES: u16 = 1 << 5;
+}
+
+/// Diagnostic flag bits, IR 32 (treadgauge's extension in the contract's reserved space).
+pub mod diagnostic_flags {
+    /// The configured `running_direction` is more than 15° off the direction the pieces move
+    /// in: lengths and widths may be swapped. Stands until the service restarts.
+    pub const RUNNING_DIRECTION_MISMATCH: u16 = 1 << 0;
 }
 
 /// `device_state` codes, IR 1.

@@ -504,6 +504,7 @@ fn the_spread_is_max_minus_min_per_dimension() {
         thickness_mm,
         quality: 0,
         flags: 0,
+        yaw_deg: 0.0,
     };
     let samples = [
         sample(150.25, 37.0, 26.0),

@@ -291,6 +291,7 @@ fn sensor_from_manifest(recording: &Recording) -> Option<DisparityModel> {
 pub fn run(options: &MeasureOptions, out: &mut dyn Write) -> Result<MeasureSummary, MeasureError> {
     let recording = Recording::open(&options.recording)?;
     let mut session = Session::open(options, &recording)?;
+    survey_direction(&mut session.inspector, &recording)?;
     if let Some(dir) = &options.dump {
         std::fs::create_dir_all(dir).map_err(|source| MeasureError::Output {
             path: dir.clone(),
@@ -317,6 +318,38 @@ pub fn run(options: &MeasureOptions, out: &mut dyn Write) -> Result<MeasureSumma
         }
     }
     pass.finish(options, out)
+}
+
+/// Learns (with `running_direction = "auto"`) or checks the belt's running direction from the
+/// pieces' motion in the recording before measuring it, as the line does on its first pieces,
+/// so that every frame is measured along the belt; says on standard error what it found.
+/// Damaged frames are skipped here (the pass reports them).
+pub fn survey_direction(
+    inspector: &mut Inspector,
+    recording: &Recording,
+) -> Result<(), MeasureError> {
+    let auto = inspector.measurer().running_direction().is_none();
+    for frame in recording.frames()?.flatten() {
+        if inspector.survey(&frame.depth) {
+            break;
+        }
+    }
+    inspector.end_survey();
+    match inspector.take_direction_report() {
+        Some(report) if report.configured.is_none() => eprintln!(
+            "treadgauge: running direction learnt from the belt's motion ({} pieces): [{:.3}, {:.3}]; lengths are taken along it",
+            report.pieces, report.observed[0], report.observed[1]
+        ),
+        Some(report) if report.disagrees() => eprintln!(
+            "treadgauge: warning: the configured running_direction is {:.0}° off the belt's motion [{:.3}, {:.3}] ({} pieces): lengths and widths may be swapped",
+            report.off_by_deg, report.observed[0], report.observed[1], report.pieces
+        ),
+        _ if auto => eprintln!(
+            "treadgauge: note: running_direction = \"auto\" and no piece crossed the view: each piece's longer side is taken as its length"
+        ),
+        _ => {}
+    }
+    Ok(())
 }
 
 fn stdout_error(source: std::io::Error) -> MeasureError {

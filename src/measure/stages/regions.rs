@@ -1,15 +1,16 @@
 //! Stage 3, segmentation: every pixel's height above the belt, and the 8-connected regions
 //! standing on it; one whole region is the piece to measure.
 
-use nalgebra::Vector3;
+use nalgebra::{Vector2, Vector3};
 
 use super::belt::Belt;
 use crate::frame::DepthFrame;
 use crate::measure::edges::BeltFrame;
 use crate::measure::pipeline::Reject;
 use crate::measure::plane::Plane;
+use crate::measure::rect::Rect;
 use crate::measure::segment::{self, Component};
-use crate::measure::{Detail, Flags, Measurer, RegionSummary};
+use crate::measure::{Detail, Flags, Measurement, Measurer, RegionSummary};
 
 /// Smallest region, pixels, whatever the configured area says.
 const MIN_REGION_PIXELS: f64 = 4.0;
@@ -42,6 +43,48 @@ impl Regions {
 }
 
 impl Measurer {
+    /// Where the regions standing on the belt are, and the belt, without measuring a piece:
+    /// the first three stages only, for following pieces ahead of measuring them (the
+    /// running direction learnt from a recording before it is measured). Invalid, with only
+    /// the belt plane, the regions and the count of pieces in view filled in.
+    pub fn locate(&mut self, frame: &DepthFrame) -> Measurement {
+        let mut located = Measurement::empty();
+        if (frame.width(), frame.height()) != (self.rays.width(), self.rays.height()) {
+            located.flags = Flags::NO_BELT;
+            return located;
+        }
+        let sample = self.deproject(frame);
+        let Ok(belt) = self.belt(&sample) else {
+            located.flags = Flags::NO_BELT;
+            return located;
+        };
+        let regions = self.segment(frame, &belt, None);
+        located.belt_plane = Some(belt.plane.to_coefficients());
+        located.pieces_in_view = regions.components.len();
+        located.regions = regions.summaries;
+        located
+    }
+
+    /// `rect` described with its length first: the side nearer the running direction (belt
+    /// coordinates' first axis), or, while `"auto"` has not learnt the direction, the longer
+    /// side (pointing towards +x of the belt coordinates, else +y, so that it does not flip).
+    pub(in crate::measure) fn along_length(&self, rect: Rect) -> Rect {
+        if self.running_direction().is_some() {
+            return rect.aligned_to(&Vector2::x());
+        }
+        let longer = if rect.extent[0] >= rect.extent[1] {
+            rect.axis
+        } else {
+            rect.normal()
+        };
+        let towards_x = if longer.x.abs() > 1e-9 {
+            longer.x
+        } else {
+            longer.y
+        };
+        rect.aligned_to(&(longer * towards_x.signum()))
+    }
+
     /// Heights above `belt` for every pixel (kept in `self.heights` for the edge search) and
     /// the regions above the height threshold.
     pub(in crate::measure) fn segment(
@@ -62,7 +105,7 @@ impl Measurer {
             .ceil()
             .max(MIN_REGION_PIXELS) as usize;
         let components = segment::components(&self.above, &self.roi, min_pixels);
-        let [dx, dy] = self.config.running_direction;
+        let [dx, dy] = self.measuring_direction();
         let frame2d = BeltFrame::new(belt.plane, &Vector3::new(dx, dy, 0.0));
         let summaries = frame2d
             .as_ref()

@@ -62,7 +62,7 @@ impl Measurer {
                 .map(|p| frame2d.to_2d(p))
                 .collect()
         };
-        let along_length = |r: Rect| r.aligned_to(&Vector2::x());
+        let along_length = |r: Rect| self.along_length(r);
         let kept_outline = outline(&kept_pixels, &cleaned.kept);
         // The edge search starts from the rectangle of all top points: outlier removal strips
         // the outline ring, which would start it a pixel inside every side.
