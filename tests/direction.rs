@@ -90,8 +90,9 @@ async fn run_daemon(config: &Path, frames: u64) -> (Vec<PublishedPiece>, u16) {
     (pieces, diagnostics[32])
 }
 
-/// Every piece measured within 1 mm of its truth and judged as its truth says.
-fn every_verdict_right(pieces: &[PublishedPiece], truth: &[toml::Table]) {
+/// Every piece measured within `tolerance_mm` of its truth in length and width (0.3 mm in
+/// thickness) and judged as its truth says.
+fn every_verdict_right(pieces: &[PublishedPiece], truth: &[toml::Table], tolerance_mm: f64) {
     assert_eq!(
         pieces.len(),
         truth.len(),
@@ -108,7 +109,9 @@ fn every_verdict_right(pieces: &[PublishedPiece], truth: &[toml::Table]) {
             th - f("thickness_mm"),
         ];
         assert!(
-            errors[0].abs() <= 1.0 && errors[1].abs() <= 1.0 && errors[2].abs() <= 0.3,
+            errors[0].abs() <= tolerance_mm
+                && errors[1].abs() <= tolerance_mm
+                && errors[2].abs() <= 0.3,
             "piece {k}: {l:.2} × {w:.2} × {th:.2}, errors {errors:?}"
         );
         let expect_pass = !t["out_of_tolerance"].as_bool().expect("bool");
@@ -134,7 +137,7 @@ async fn auto_gives_every_verdict_right_whichever_image_axis_the_belt_runs_along
         std::fs::create_dir_all(&sub).expect("mkdir");
         let (rec, frames, truth) = recording(&sub, "conveyor", conveyor(yaw, SensorKind::Rules));
         let (pieces, flags) = run_daemon(&config(&sub, &rec, None), frames).await;
-        every_verdict_right(&pieces, &truth);
+        every_verdict_right(&pieces, &truth, 1.0);
         assert_eq!(flags, 0, "{name}: no diagnostic flag with \"auto\"");
     }
 }
@@ -161,7 +164,7 @@ async fn a_configured_direction_off_the_motion_sets_the_diagnostics_bit() {
     // Configured right, the bit stays clear.
     let (pieces, flags) = run_daemon(&config(dir.path(), &rec, Some("[0.0, 1.0]")), frames).await;
     assert_eq!(flags, 0);
-    every_verdict_right(&pieces, &truth);
+    every_verdict_right(&pieces, &truth, 1.0);
 }
 
 /// `measure --json` over `recording` with `--config`: per frame `[length, width]` of the valid
@@ -240,7 +243,9 @@ async fn auto_on_the_speckle_sensor_whichever_image_axis_the_belt_runs_along() {
                 p.dimensions, p.published.report.pass
             );
         }
-        every_verdict_right(&pieces, &truth);
+        // Unmastered, the speckle sensor reads the width 2–3 mm short (the accuracy tables);
+        // a swapped length and width would be 40 mm off.
+        every_verdict_right(&pieces, &truth, 3.5);
         assert_eq!(flags, 0);
     }
 }

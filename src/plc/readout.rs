@@ -451,8 +451,9 @@ mod tests {
             let d = &read.diagnostics;
             assert_eq!(
                 (d.map_version.as_str(), d.software_version.as_str()),
-                ("1.0", "1.2.3")
+                ("1.1", "1.2.3")
             );
+            assert!(d.diagnostic_flags.is_empty());
             assert_eq!(d.nominal_mm, [Some(200.0), Some(150.0), Some(26.0)]);
             assert_eq!(d.pieces_total, 1);
             let r = &read.result;
