@@ -415,7 +415,7 @@ async fn connection_cap_idle_timeout_and_unit_allow_list() {
     let n = a.read(&mut reply).await.expect("read");
     assert_eq!(
         &reply[7..n],
-        &[0x04, 2, 0x01, 0x00],
+        &[0x04, 2, 0x01, 0x01],
         "allowed unit answered"
     );
     b.write_all(&read_ir0(2)).await.expect("write");
@@ -439,6 +439,6 @@ async fn connection_cap_idle_timeout_and_unit_allow_list() {
     let mut d = tokio::net::TcpStream::connect(addr).await.expect("d");
     d.write_all(&read_ir0(1)).await.expect("write");
     let n = d.read(&mut reply).await.expect("read");
-    assert_eq!(&reply[7..n], &[0x04, 2, 0x01, 0x00]);
+    assert_eq!(&reply[7..n], &[0x04, 2, 0x01, 0x01]);
     daemon.shutdown().await;
 }

@@ -207,7 +207,8 @@ fn measure_learns_the_direction_offline_and_takes_the_longer_side_on_a_still() {
             "every frame measured along the belt: {l:.2} × {w:.2}"
         );
     }
-    // A still frame has no motion: the longer side is the length, and `measure` says so.
+    // A still frame has no motion: the longer side is the length (and a clean pass writes
+    // nothing to standard error).
     let still = support::depth_only(SynthOptions {
         frames: Some(2),
         length_mm: PIECE_MM[0],
@@ -216,7 +217,7 @@ fn measure_learns_the_direction_offline_and_takes_the_longer_side_on_a_still() {
     });
     let (rec, _, _) = recording(dir.path(), "still", still);
     let (frames, stderr) = measure_offline(&config(dir.path(), &rec, None), &rec);
-    assert!(stderr.contains("longer side"), "{stderr}");
+    assert!(stderr.is_empty(), "{stderr}");
     assert_eq!(frames.len(), 2);
     assert!(frames.iter().all(|[l, w]| l > w), "{frames:?}");
 }

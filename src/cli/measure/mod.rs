@@ -328,7 +328,6 @@ pub fn survey_direction(
     inspector: &mut Inspector,
     recording: &Recording,
 ) -> Result<(), MeasureError> {
-    let auto = inspector.measurer().running_direction().is_none();
     for frame in recording.frames()?.flatten() {
         if inspector.survey(&frame.depth) {
             break;
@@ -344,9 +343,8 @@ pub fn survey_direction(
             "treadgauge: warning: the configured running_direction is {:.0}° off the belt's motion [{:.3}, {:.3}] ({} pieces): lengths and widths may be swapped",
             report.off_by_deg, report.observed[0], report.observed[1], report.pieces
         ),
-        _ if auto => eprintln!(
-            "treadgauge: note: running_direction = \"auto\" and no piece crossed the view: each piece's longer side is taken as its length"
-        ),
+        // Nothing on a still recording: "auto" then takes each piece's longer side as its length
+        // (documented), and a clean pass writes nothing to standard error.
         _ => {}
     }
     Ok(())
