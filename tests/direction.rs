@@ -222,8 +222,12 @@ fn measure_learns_the_direction_offline_and_takes_the_longer_side_on_a_still() {
     assert!(frames.iter().all(|[l, w]| l > w), "{frames:?}");
 }
 
-/// The same on the physics-based speckle sensor (about 0.5 s a frame to render, so a shorter
-/// conveyor, and not in the default run): `cargo test --release --test direction -- --ignored`.
+/// The same on the physics-based speckle sensor (about 0.5 s a frame to render, so not in the
+/// default run): `cargo test --release --test direction -- --ignored`. Last run (w5-direction):
+/// lengths and widths were taken the right way on both axes, and along image x every verdict
+/// was right; along image y the too-long piece (124.78 mm) read 122.95 mm, the unmastered
+/// speckle sensor's short reading of the image-y dimension, and passed at grade 3: an accuracy
+/// limit a master addresses, not the direction.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 #[ignore = "renders ~200 speckle frames (about two minutes); run with --ignored"]
 async fn auto_on_the_speckle_sensor_whichever_image_axis_the_belt_runs_along() {
