@@ -190,7 +190,7 @@ async fn buffered_handshake_one_result_per_piece_and_a_recipe_change() {
         .await
         .expect("io")
         .expect("read");
-    assert_eq!(diag[0], 0x0100);
+    assert_eq!(diag[0], 0x0101);
     assert_eq!(diag[4], 9, "recipe 9 active");
     assert_eq!(i32_at(&diag, 11), PIECES as i32, "pieces_total");
     assert_eq!(i32_at(&diag, 15), 0, "no result dropped");
@@ -421,7 +421,7 @@ async fn connection_cap_idle_timeout_and_unit_allow_list() {
     let n = a.read(&mut reply).await.expect("read");
     assert_eq!(
         &reply[7..n],
-        &[0x04, 2, 0x01, 0x00],
+        &[0x04, 2, 0x01, 0x01],
         "allowed unit answered"
     );
     b.write_all(&read_ir0(2)).await.expect("write");
@@ -445,6 +445,6 @@ async fn connection_cap_idle_timeout_and_unit_allow_list() {
     let mut d = tokio::net::TcpStream::connect(addr).await.expect("d");
     d.write_all(&read_ir0(1)).await.expect("write");
     let n = d.read(&mut reply).await.expect("read");
-    assert_eq!(&reply[7..n], &[0x04, 2, 0x01, 0x00]);
+    assert_eq!(&reply[7..n], &[0x04, 2, 0x01, 0x01]);
     daemon.shutdown().await;
 }
