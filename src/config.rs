@@ -63,6 +63,9 @@ pub struct DaemonConfig {
     /// loses the unacknowledged ones (the daemon warns at start).
     #[serde(default)]
     pub store: Option<StoreConfig>,
+    /// The read-only status page, `/metrics` and `/api/results`; off without this section.
+    #[serde(default)]
+    pub http: Option<HttpConfig>,
 }
 
 /// `[store]`: the SQLite file that keeps results, acknowledgements and the PLC's control
@@ -481,6 +484,12 @@ pub fn load_daemon_config(path: &Path) -> Result<LoadedConfig, ConfigError> {
         ));
     }
     check_service(&config.service).map_err(invalid)?;
+    config
+        .http
+        .as_ref()
+        .map(check_http)
+        .transpose()
+        .map_err(invalid)?;
     let store = config
         .store
         .as_ref()
@@ -554,6 +563,74 @@ fn check_store_path(path: &Path) -> Result<PathBuf, String> {
         ));
     }
     Ok(path.to_owned())
+}
+
+/// `[http]`: the read-only status page (`/`), `/api/status`, `/api/results` and `/metrics`.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HttpConfig {
+    /// Address and port to listen on; port 0 picks a free one (the log names it).
+    #[serde(default = "default_http_bind")]
+    pub bind: String,
+    /// The shift the page's pass rate and Cpk cover: the pieces of the last this many hours.
+    #[serde(default = "default_shift_hours")]
+    pub shift_hours: f64,
+    /// The page reloads itself this often, s (0: never).
+    #[serde(default = "default_refresh_s")]
+    pub refresh_s: u32,
+}
+
+/// Default of `http.bind`: this machine only; bind `0.0.0.0:8080` to serve the plant network.
+pub fn default_http_bind() -> String {
+    "127.0.0.1:8080".to_owned()
+}
+/// Default of `http.shift_hours`: one eight-hour shift.
+pub fn default_shift_hours() -> f64 {
+    8.0
+}
+/// Default of `http.refresh_s`.
+pub fn default_refresh_s() -> u32 {
+    5
+}
+
+/// `[http]`'s ranges.
+fn check_http(http: &HttpConfig) -> Result<(), String> {
+    if http.bind.parse::<std::net::SocketAddr>().is_err() {
+        return Err(format!(
+            "http.bind: `{}` is not an address:port",
+            crate::toml_file::quote_prefix(&http.bind, crate::toml_file::QUOTE_CHARS)
+        ));
+    }
+    if !(http.shift_hours > 0.0 && http.shift_hours <= 24.0 * 31.0) {
+        return Err("http.shift_hours: must be more than 0 and at most 744 (31 days)".into());
+    }
+    if http.refresh_s > 3600 {
+        return Err("http.refresh_s: must be 0…3600".into());
+    }
+    Ok(())
+}
+
+impl LoadedConfig {
+    /// The status page's settings; `None` without `[http]`.
+    pub fn web_settings(&self) -> Option<crate::plant::web::WebSettings> {
+        let http = self.config.http.as_ref()?;
+        let master = self.config.measure.master_file.as_ref().map(|file| {
+            let base = self.path.parent().unwrap_or(Path::new(""));
+            let taught = crate::calib::master_file::MasterFile::load(&base.join(file));
+            crate::plant::web::MasterInfo {
+                file: file.clone(),
+                taught_utc: taught.ok().map(|m| m.taught_utc),
+            }
+        });
+        Some(crate::plant::web::WebSettings {
+            bind: http.bind.clone(),
+            shift: std::time::Duration::from_secs_f64(http.shift_hours * 3600.0),
+            refresh_s: http.refresh_s,
+            store: self.store.clone(),
+            master,
+            word_order: self.config.plc.word_order,
+        })
+    }
 }
 
 /// What `measure`, `gauge-study` and `record` read from a configuration file

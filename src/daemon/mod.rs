@@ -92,6 +92,9 @@ pub enum DaemonError {
     /// The result store cannot be opened (a newer schema, a directory that is missing).
     #[error(transparent)]
     Store(#[from] crate::store::StoreError),
+    /// The status page's address (`http.bind`) could not be bound.
+    #[error(transparent)]
+    Http(#[from] crate::plant::web::BindError),
 }
 
 /// Options of one run beyond the configuration file.
@@ -162,6 +165,8 @@ impl StopOutcome {
 pub struct Daemon {
     /// Where Modbus is served.
     modbus_addr: SocketAddr,
+    /// Where the status page is served (`None`: no `[http]`).
+    http_addr: Option<SocketAddr>,
     shared: SharedMap,
     /// Published results, for subscribers.
     results: broadcast::Sender<PublishedPiece>,
@@ -193,6 +198,10 @@ impl Daemon {
         let measurer = Measurer::new(&intrinsics, config.measure.clone())?;
         let (shared, journal) = plc_map(loaded)?;
         let (listener, modbus_addr) = bind_modbus(&config.plc).await?;
+        let web = match loaded.web_settings() {
+            Some(settings) => Some(crate::plant::web::WebServer::bind(settings).await?),
+            None => None,
+        };
         let shutdown = CancellationToken::new();
         let supervision = Supervision {
             stopper: Stopper(Arc::new(watch::channel(None).0)),
@@ -208,6 +217,7 @@ impl Daemon {
         let tasks = spawn_tasks(&config.plc, listener, &shared, judge, &shutdown);
         let mut daemon = Self {
             modbus_addr,
+            http_addr: web.as_ref().map(|web| web.addr()),
             shared,
             results: broadcast::channel(4096).0,
             acquisition_stop: shutdown.child_token(),
@@ -220,6 +230,9 @@ impl Daemon {
             tasks,
             service: config.service,
         };
+        if let Some(web) = web {
+            daemon.spawn_web(web);
+        }
         if let Err(err) = daemon.start_threads(loaded, measurer, factory, options, journal) {
             daemon.acquisition_stop.cancel();
             daemon.queue.close();
@@ -229,7 +242,8 @@ impl Daemon {
         if let Some(master) = &config.measure.master_file {
             tracing::info!(master = %master, "applying the master's correction (teach-master)");
         }
-        tracing::info!(modbus = %modbus_addr, source = %describe(&loaded.source), recipe = loaded.recipe.id, "treadgauge running");
+        let http = daemon.http_addr.map(|addr| addr.to_string());
+        tracing::info!(modbus = %modbus_addr, http, source = %describe(&loaded.source), recipe = loaded.recipe.id, "treadgauge running");
         Ok(daemon)
     }
 
@@ -284,6 +298,30 @@ impl Daemon {
     /// Where Modbus TCP is served.
     pub fn modbus_addr(&self) -> SocketAddr {
         self.modbus_addr
+    }
+
+    /// Where the status page is served (`None` without `[http]`).
+    pub fn http_addr(&self) -> Option<SocketAddr> {
+        self.http_addr
+    }
+
+    /// Serves the status page until the final cancel; it subscribes before the worker starts.
+    fn spawn_web(&mut self, web: crate::plant::web::WebServer) {
+        let health = self.supervision.health.clone();
+        let state = crate::plant::web::WebState {
+            map: self.shared.clone(),
+            pieces: self.results.subscribe(),
+            piece_view: |piece: &PublishedPiece| crate::plant::web::PieceSeen {
+                record: piece.record.clone(),
+                verdict_latency_ms: piece.after_last_frame_ms,
+            },
+            frame_latencies_us: self.frame_latency_us.clone(),
+            frames_measured: Arc::new(move || health.measured.load(Ordering::SeqCst)),
+            picture: None,
+            metrics: Default::default(),
+        };
+        let serving = web.serve(state, self.shutdown.clone());
+        self.tasks.push(tokio::spawn(serving));
     }
 
     /// The register map.

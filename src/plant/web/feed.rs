@@ -1,0 +1,79 @@
+//! Follows the daemon while the server runs: every published piece into the results and the
+//! verdict-latency histogram, and every frame's latency into the frame-latency histogram
+//! (taken from the daemon's ring of recent latencies twice a second).
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use tokio::sync::broadcast::{self, error::RecvError};
+use tokio_util::sync::CancellationToken;
+
+use super::PieceSeen;
+use super::routes::Shared;
+
+/// How often the frame latencies are collected; the daemon's ring holds 10 000, minutes of
+/// frames.
+const FRAME_LATENCY_EVERY: Duration = Duration::from_millis(500);
+
+/// Runs until `shutdown`.
+pub(super) async fn follow<P: Clone + Send + 'static>(
+    shared: Arc<Shared>,
+    mut pieces: broadcast::Receiver<P>,
+    view: fn(&P) -> PieceSeen,
+    shutdown: CancellationToken,
+) {
+    let seeding = shared.clone();
+    let seeded_up_to = tokio::task::spawn_blocking(move || seeding.results.seed_shift())
+        .await
+        .unwrap_or(0);
+    let mut frames = FrameLatencies::default();
+    let mut tick = tokio::time::interval(FRAME_LATENCY_EVERY);
+    let mut open = true;
+    loop {
+        tokio::select! {
+            () = shutdown.cancelled() => break,
+            _ = tick.tick() => frames.collect(&shared),
+            received = pieces.recv(), if open => match received {
+                Ok(piece) => {
+                    let seen = view(&piece);
+                    // Rows read from the store at the start are counted already.
+                    if seen.record.id == 0 || seen.record.id > seeded_up_to {
+                        shared.metrics.observe_verdict_latency_ms(seen.verdict_latency_ms);
+                        shared.results.add(seen.record);
+                    }
+                }
+                Err(RecvError::Lagged(missed)) => tracing::warn!(
+                    missed,
+                    "status page: fell behind the results broadcast; the shift misses these pieces"
+                ),
+                Err(RecvError::Closed) => open = false,
+            },
+        }
+    }
+    frames.collect(&shared);
+}
+
+/// Where the last collection stopped.
+#[derive(Default)]
+struct FrameLatencies {
+    /// Frames measured at the last collection.
+    counted: u64,
+}
+
+impl FrameLatencies {
+    /// Observes the latencies pushed since the last call. The worker counts a frame measured
+    /// just before it pushes its latency, so a collection between the two takes the previous
+    /// frame's value in its place: the count is exact, one value may be a neighbour's.
+    fn collect(&mut self, shared: &Shared) {
+        let ring = shared
+            .frame_latencies_us
+            .lock()
+            .unwrap_or_else(|p| p.into_inner());
+        let measured = (shared.frames_measured)();
+        let new = usize::try_from(measured.saturating_sub(self.counted)).unwrap_or(usize::MAX);
+        self.counted = measured;
+        for &us in ring.iter().skip(ring.len().saturating_sub(new)) {
+            shared.metrics.observe_frame_latency_us(us);
+        }
+    }
+}

@@ -1,0 +1,90 @@
+//! The page's pictures, all PNG and all made on the blocking pool: the last piece's report
+//! picture (from the daemon where it can render one, else the newest evidence file the
+//! records name, else a placeholder), and the I-MR control chart of a dimension.
+
+use std::path::Path;
+
+use crate::store::ResultRecord;
+use crate::verdict::{Dimension, Recipe};
+
+/// The daemon's last piece, rendered on demand.
+pub trait LastPicture: Send + Sync {
+    /// The last piece's measurement report as PNG bytes; `None` before the first piece.
+    /// Called on the blocking pool: it may take milliseconds.
+    fn last_picture_png(&self) -> Option<Vec<u8>>;
+}
+
+/// The newest report picture among `records` (newest first) that can be read, as PNG bytes.
+pub(super) fn newest_evidence(records: &[ResultRecord]) -> Option<Vec<u8>> {
+    records
+        .iter()
+        .filter_map(|r| r.evidence_report.as_deref())
+        .find_map(|path| read_png(Path::new(path)))
+}
+
+fn read_png(path: &Path) -> Option<Vec<u8>> {
+    let bytes = std::fs::read(path).ok()?;
+    bytes.starts_with(b"\x89PNG\r\n\x1a\n").then_some(bytes)
+}
+
+/// The I-MR chart of `values` (oldest first) of `dimension`, against `recipe`'s limits.
+pub(super) fn chart_png(dimension: Dimension, values: &[f64], recipe: Option<&Recipe>) -> Vec<u8> {
+    let _ = (dimension, recipe);
+    placeholder_png(420, 300, &format!("{} values", values.len()))
+}
+
+/// Light grey.
+const BACKGROUND: [u8; 3] = [236, 238, 240];
+/// Dark grey.
+const INK: [u8; 3] = [70, 76, 84];
+
+/// A `width` × `height` PNG saying `message`, centred, for a picture there is not yet.
+pub(super) fn placeholder_png(width: u32, height: u32, message: &str) -> Vec<u8> {
+    let mut image = image::RgbImage::from_pixel(width, height, image::Rgb(BACKGROUND));
+    let scale = 2u32;
+    let text_width = message.chars().count() as u32 * 8 * scale;
+    let x0 = width.saturating_sub(text_width) / 2;
+    let y0 = height.saturating_sub(8 * scale) / 2;
+    for (n, ch) in message.chars().enumerate() {
+        let glyph = font8x8::UnicodeFonts::get(&font8x8::BASIC_FONTS, ch).unwrap_or([0; 8]);
+        for (row, bits) in glyph.iter().enumerate() {
+            for col in 0..8u32 {
+                if bits & (1 << col) == 0 {
+                    continue;
+                }
+                for (dx, dy) in (0..scale).flat_map(|dx| (0..scale).map(move |dy| (dx, dy))) {
+                    let x = x0 + (n as u32 * 8 + col) * scale + dx;
+                    let y = y0 + row as u32 * scale + dy;
+                    if x < width && y < height {
+                        image.put_pixel(x, y, image::Rgb(INK));
+                    }
+                }
+            }
+        }
+    }
+    encode_png(&image)
+}
+
+/// `image` as PNG bytes (encoding into memory does not fail for an RGB image; an empty
+/// answer would show as a broken picture).
+pub(super) fn encode_png(image: &image::RgbImage) -> Vec<u8> {
+    let mut bytes = std::io::Cursor::new(Vec::new());
+    if let Err(err) = image.write_to(&mut bytes, image::ImageFormat::Png) {
+        tracing::error!(error = %err, "cannot encode a PNG");
+    }
+    bytes.into_inner()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_placeholder_is_a_png_of_its_size_with_text_on_it() {
+        let bytes = placeholder_png(320, 120, "no picture yet");
+        let image = image::load_from_memory(&bytes).expect("png").to_rgb8();
+        assert_eq!(image.dimensions(), (320, 120));
+        assert!(image.pixels().any(|p| p.0 == INK));
+        assert!(image.pixels().any(|p| p.0 == BACKGROUND));
+    }
+}

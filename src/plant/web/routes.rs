@@ -1,0 +1,239 @@
+//! The routes and their handlers. Every route is GET (axum answers HEAD with GET's headers and
+//! any other method with 405 and an `Allow` header); nothing here writes.
+
+use std::collections::VecDeque;
+use std::sync::{Arc, Mutex};
+
+use axum::Router;
+use axum::extract::{Path, RawQuery, State};
+use axum::http::{StatusCode, header};
+use axum::response::{Html, IntoResponse, Response};
+use axum::routing::get;
+use prometheus_client::registry::Registry;
+
+use super::live::{LiveState, MapSnapshot};
+use super::metrics::{self, Metrics};
+use super::picture::{self, LastPicture};
+use super::results::Results;
+use super::{DEFAULT_LIMIT, MAX_LIMIT, WebSettings, WebState, page};
+use crate::plc::encode::WordOrder;
+use crate::plc::server::SharedMap;
+use crate::store::ResultRecord;
+use crate::verdict::Dimension;
+
+/// Size of the placeholder picture.
+const PLACEHOLDER_SIZE: (u32, u32) = (640, 360);
+
+/// What every handler reads.
+pub(super) struct Shared {
+    pub settings: WebSettings,
+    pub map: SharedMap,
+    pub order: WordOrder,
+    pub results: Results,
+    pub metrics: Metrics,
+    registry: Registry,
+    pub frame_latencies_us: Arc<Mutex<VecDeque<u32>>>,
+    pub frames_measured: Arc<dyn Fn() -> u64 + Send + Sync>,
+    pub picture: Option<Arc<dyn LastPicture>>,
+}
+
+impl Shared {
+    pub fn new<P>(settings: &WebSettings, state: &WebState<P>) -> Self {
+        Self {
+            settings: settings.clone(),
+            map: state.map.clone(),
+            order: settings.word_order,
+            results: Results::new(settings.store.clone(), settings.shift),
+            metrics: state.metrics.clone(),
+            registry: state
+                .metrics
+                .registry(state.map.clone(), settings.word_order),
+            frame_latencies_us: state.frame_latencies_us.clone(),
+            frames_measured: state.frames_measured.clone(),
+            picture: state.picture.clone(),
+        }
+    }
+
+    /// The live state now.
+    pub fn live(&self) -> LiveState {
+        let snapshot = MapSnapshot::take(&self.map, self.order);
+        let shift = self
+            .results
+            .shift_summary(snapshot.diagnostics.active_recipe_id);
+        LiveState::of(
+            snapshot,
+            self.settings.master.as_ref(),
+            self.metrics.mqtt_backlog(),
+            shift,
+        )
+    }
+}
+
+type AppState = State<Arc<Shared>>;
+
+/// The router over `shared`.
+pub(super) fn router(shared: Arc<Shared>) -> Router {
+    Router::new()
+        .route("/", get(status_page))
+        .route("/api/status", get(api_status))
+        .route("/api/results", get(api_results))
+        .route("/metrics", get(prometheus))
+        .route("/last.png", get(last_png))
+        .route("/chart/{file}", get(chart_png))
+        .with_state(shared)
+}
+
+/// A failure inside the server: logged, answered 500 with the message.
+fn internal(what: &str, err: impl std::fmt::Display) -> Response {
+    tracing::warn!(error = %err, "status page: {what}");
+    let message = format!("{what}: {err}\n");
+    (StatusCode::INTERNAL_SERVER_ERROR, message).into_response()
+}
+
+/// Runs `work` on the blocking pool.
+async fn blocking<T: Send + 'static>(
+    work: impl FnOnce() -> T + Send + 'static,
+) -> Result<T, Response> {
+    tokio::task::spawn_blocking(work)
+        .await
+        .map_err(|err| internal("a background task failed", err))
+}
+
+async fn newest(shared: &Arc<Shared>, limit: usize) -> Result<Vec<ResultRecord>, Response> {
+    let reading = shared.clone();
+    blocking(move || reading.results.newest(limit))
+        .await?
+        .map_err(|err| internal("cannot read the results", err))
+}
+
+async fn status_page(State(shared): AppState) -> Response {
+    let records = match newest(&shared, DEFAULT_LIMIT).await {
+        Ok(records) => records,
+        Err(response) => return response,
+    };
+    let live = shared.live();
+    let html = page::render(&live, &records, shared.settings.refresh_s);
+    Html(html).into_response()
+}
+
+async fn api_status(State(shared): AppState) -> Response {
+    axum::Json(shared.live()).into_response()
+}
+
+/// `limit` from the query: absent → the default; else 1…[`MAX_LIMIT`].
+fn parse_limit(query: Option<&str>) -> Result<usize, String> {
+    let mut limit = DEFAULT_LIMIT;
+    for pair in query.unwrap_or("").split('&').filter(|p| !p.is_empty()) {
+        let (key, value) = pair.split_once('=').unwrap_or((pair, ""));
+        match key {
+            "limit" => {
+                limit = value
+                    .parse::<usize>()
+                    .ok()
+                    .filter(|n| (1..=MAX_LIMIT).contains(n))
+                    .ok_or_else(|| {
+                        format!("limit: `{value}` is not a whole number from 1 to {MAX_LIMIT}")
+                    })?;
+            }
+            _ => return Err(format!("unknown parameter `{key}` (only `limit`)")),
+        }
+    }
+    Ok(limit)
+}
+
+async fn api_results(State(shared): AppState, RawQuery(query): RawQuery) -> Response {
+    let limit = match parse_limit(query.as_deref()) {
+        Ok(limit) => limit,
+        Err(message) => return (StatusCode::BAD_REQUEST, message + "\n").into_response(),
+    };
+    match newest(&shared, limit).await {
+        Ok(records) => axum::Json(records).into_response(),
+        Err(response) => response,
+    }
+}
+
+async fn prometheus(State(shared): AppState) -> Response {
+    let text = metrics::encode(&shared.registry);
+    ([(header::CONTENT_TYPE, metrics::CONTENT_TYPE)], text).into_response()
+}
+
+fn png(bytes: Vec<u8>) -> Response {
+    (
+        [
+            (header::CONTENT_TYPE, "image/png"),
+            (header::CACHE_CONTROL, "no-store"),
+        ],
+        bytes,
+    )
+        .into_response()
+}
+
+async fn last_png(State(shared): AppState) -> Response {
+    let reading = shared.clone();
+    let bytes = blocking(move || {
+        let rendered = reading.picture.as_ref().and_then(|p| p.last_picture_png());
+        rendered
+            .or_else(|| {
+                let records = reading.results.newest(DEFAULT_LIMIT).ok()?;
+                picture::newest_evidence(&records)
+            })
+            .unwrap_or_else(|| {
+                let (width, height) = PLACEHOLDER_SIZE;
+                picture::placeholder_png(width, height, "no picture yet")
+            })
+    })
+    .await;
+    match bytes {
+        Ok(bytes) => png(bytes),
+        Err(response) => response,
+    }
+}
+
+/// `length.png` → the dimension.
+fn chart_dimension(file: &str) -> Option<Dimension> {
+    match file.strip_suffix(".png")? {
+        "length" => Some(Dimension::Length),
+        "width" => Some(Dimension::Width),
+        "thickness" => Some(Dimension::Thickness),
+        _ => None,
+    }
+}
+
+async fn chart_png(State(shared): AppState, Path(file): Path<String>) -> Response {
+    let Some(dimension) = chart_dimension(&file) else {
+        let message = "no such chart: use /chart/length.png, width.png or thickness.png\n";
+        return (StatusCode::NOT_FOUND, message).into_response();
+    };
+    let recipe_id = MapSnapshot::take(&shared.map, shared.order)
+        .diagnostics
+        .active_recipe_id;
+    let (values, recipe) = shared.results.chart_values(recipe_id, dimension);
+    match blocking(move || picture::chart_png(dimension, &values, recipe.as_ref())).await {
+        Ok(bytes) => png(bytes),
+        Err(response) => response,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn limits_are_checked_and_named() {
+        assert_eq!(parse_limit(None), Ok(DEFAULT_LIMIT));
+        assert_eq!(parse_limit(Some("limit=3")), Ok(3));
+        assert_eq!(parse_limit(Some("limit=1000")), Ok(1000));
+        for bad in ["limit=abc", "limit=0", "limit=1001", "limit=", "limit=-1"] {
+            let err = parse_limit(Some(bad)).expect_err(bad);
+            assert!(err.starts_with("limit:"), "{err}");
+        }
+        assert!(parse_limit(Some("since=x")).is_err());
+    }
+
+    #[test]
+    fn chart_files_name_a_dimension() {
+        assert_eq!(chart_dimension("width.png"), Some(Dimension::Width));
+        assert_eq!(chart_dimension("width"), None);
+        assert_eq!(chart_dimension("depth.png"), None);
+    }
+}
