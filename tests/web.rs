@@ -10,11 +10,13 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Duration;
 
-use treadgauge::daemon::Daemon;
+use treadgauge::daemon::{Daemon, RunOptions};
 use treadgauge::store::ResultRecord;
 use treadgauge::synth::SynthOptions;
 
 const PIECES: usize = 5;
+/// The daemon stops after this many.
+const PUBLISHED: usize = 4;
 
 /// A conveyor of `PIECES` aliquots, every third out of tolerance.
 fn conveyor(dir: &Path) -> PathBuf {
@@ -57,11 +59,17 @@ fn write_config(dir: &Path, recording: &Path, with_store: bool) -> PathBuf {
     )
 }
 
-/// The daemon after it replayed the whole recording (it serves on until stopped), with the
+/// The daemon after it published `PUBLISHED` pieces (it serves on until stopped), with the
 /// records it broadcast, oldest first (the first may be missing: the worker can publish before
 /// the test subscribes).
 async fn replayed(config: &Path) -> (Daemon, Vec<Arc<ResultRecord>>) {
-    let daemon = support::start_daemon(config, support::replay_once()).await;
+    // Stopping at a piece count (not at the recording's end, after which the worker still
+    // drains the channel) leaves nothing published while the test reads.
+    let options = RunOptions {
+        max_pieces: Some(PUBLISHED as u64),
+        ..support::replay_once()
+    };
+    let daemon = support::start_daemon(config, options).await;
     let mut pieces = daemon.subscribe();
     let mut stop = daemon.stop_reason();
     tokio::time::timeout(Duration::from_secs(120), stop.wait_for(|r| r.is_some()))
@@ -204,7 +212,7 @@ async fn check_the_page(base: &str, records: &[Arc<ResultRecord>], published: us
         "not configured",
         "Cpk",
         "/last.png",
-        "/chart/length.png",
+        "/chart/",
     ] {
         assert!(html.contains(needle), "`{needle}` on the page:\n{html}");
     }
@@ -241,8 +249,9 @@ async fn check_the_api(base: &str, records: &[Arc<ResultRecord>], published: usi
     assert_eq!(status["recipe"]["name"], "aliquot 150");
     assert_eq!(status["pieces_total"], published);
     assert_eq!(status["shift"]["pieces"], published);
-    // The replay has ended: its source reports no frames, as a stalled camera would.
-    assert_eq!(status["camera"]["state"], "no_frames");
+    // `no_frames` once the replay has reached its end, as a stalled camera would.
+    let camera = status["camera"]["state"].as_str().unwrap_or("");
+    assert!(["ok", "no_frames"].contains(&camera), "{camera}");
     assert_eq!(status["measuring"], true);
     assert!(status["mqtt_backlog"].is_null());
     assert_eq!(status["shift"]["passed"], passed);
@@ -391,6 +400,14 @@ async fn the_page_in_a_headless_browser() {
     let screenshot = Path::new(env!("CARGO_TARGET_TMPDIR")).join("web-status-page.png");
     let _ = std::fs::remove_file(&screenshot);
     let url = base_url(&daemon) + "/";
+    // The pictures beside the screenshot, for the person who looks at it.
+    for (path, file) in [
+        ("/chart/length.png", "web-chart-length.png"),
+        ("/last.png", "web-last.png"),
+    ] {
+        let body = get(&base_url(&daemon), path).await.body;
+        std::fs::write(Path::new(env!("CARGO_TARGET_TMPDIR")).join(file), body).expect("write");
+    }
     let profile = dir.path().join("chromium-profile");
     let mut command = std::process::Command::new(browser);
     command.args([

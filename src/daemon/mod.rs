@@ -12,8 +12,11 @@
 //! acknowledged, then cancels the server, heartbeat and watchdog.
 
 mod acquisition;
+mod evidence;
 mod health;
 mod journal;
+mod kept;
+mod prune;
 pub mod queue;
 mod supervise;
 mod worker;
@@ -32,6 +35,7 @@ use crate::inspect::{DriftWatch, Inspector};
 use crate::measure::Measurer;
 use crate::plc::map::{MapSettings, PlcMap, Published};
 use crate::plc::server::{ServerSettings, SharedMap};
+use crate::render::view::{DetailMeasurer, PieceView};
 use acquisition::Acquired;
 use health::{Health, Judge};
 use queue::FrameQueue;
@@ -95,6 +99,13 @@ pub enum DaemonError {
     /// The status page's address (`http.bind`) could not be bound.
     #[error(transparent)]
     Http(#[from] crate::plant::web::BindError),
+    /// The evidence directory cannot be made or read, or its writer cannot start.
+    #[error("evidence.dir {dir}: {cause}")]
+    Evidence {
+        /// The directory.
+        dir: std::path::PathBuf,
+        cause: std::io::Error,
+    },
 }
 
 /// Options of one run beyond the configuration file.
@@ -188,6 +199,10 @@ pub struct Daemon {
     tasks: Vec<tokio::task::JoinHandle<()>>,
     /// Drain and grace times.
     service: ServiceConfig,
+    /// The last published piece's view.
+    last_view: evidence::LastView,
+    /// The evidence writer, with `[evidence]`; ends after the worker.
+    evidence_writer: Option<std::thread::JoinHandle<()>>,
 }
 
 impl Daemon {
@@ -196,6 +211,7 @@ impl Daemon {
         let config = &loaded.config;
         let (factory, intrinsics) = acquisition::source_factory(loaded, options)?;
         let measurer = Measurer::new(&intrinsics, config.measure.clone())?;
+        let detail = DetailMeasurer::new(&intrinsics, config.measure.clone())?;
         let (shared, journal) = plc_map(loaded)?;
         let (listener, modbus_addr) = bind_modbus(&config.plc).await?;
         let web = match loaded.web_settings() {
@@ -229,11 +245,15 @@ impl Daemon {
             worker: None,
             tasks,
             service: config.service,
+            last_view: Default::default(),
+            evidence_writer: None,
         };
         if let Some(web) = web {
             daemon.spawn_web(web);
         }
-        if let Err(err) = daemon.start_threads(loaded, measurer, factory, options, journal) {
+        if let Err(err) =
+            daemon.start_threads(loaded, (measurer, detail), factory, options, journal)
+        {
             daemon.acquisition_stop.cancel();
             daemon.queue.close();
             daemon.shutdown.cancel();
@@ -242,6 +262,8 @@ impl Daemon {
         if let Some(master) = &config.measure.master_file {
             tracing::info!(master = %master, "applying the master's correction (teach-master)");
         }
+        let provenance = worker::provenance(loaded);
+        tracing::info!(master = ?provenance.master, calibration = ?provenance.calibration, "measuring with");
         let http = daemon.http_addr.map(|addr| addr.to_string());
         tracing::info!(modbus = %modbus_addr, http, source = %describe(&loaded.source), recipe = loaded.recipe.id, "treadgauge running");
         Ok(daemon)
@@ -251,7 +273,7 @@ impl Daemon {
     fn start_threads(
         &mut self,
         loaded: &LoadedConfig,
-        measurer: Measurer,
+        (measurer, detail): (Measurer, DetailMeasurer),
         factory: acquisition::SourceFactory,
         options: RunOptions,
         journal: Option<journal::StoreJournal>,
@@ -272,6 +294,17 @@ impl Daemon {
             Some(journal) => journal.boot_id().into(),
             None => crate::store::Boot::new(env!("CARGO_PKG_VERSION")).id.into(),
         };
+        let views = self.start_evidence(loaded, detail, journal.as_ref())?;
+        if let (Some(journal), Some(retention)) = (
+            &journal,
+            config
+                .store
+                .as_ref()
+                .and_then(|store| prune::retention(store, config.plc.fifo_depth)),
+        ) {
+            let pruner = prune::prune(journal.clone(), retention, self.shutdown.clone());
+            self.tasks.push(tokio::spawn(pruner));
+        }
         let links = worker::Links {
             shared: self.shared.clone(),
             results: self.results.clone(),
@@ -279,11 +312,14 @@ impl Daemon {
             frame_latency_us: self.frame_latency_us.clone(),
             journal,
             boot_id,
+            provenance: worker::provenance(loaded),
+            views,
         };
         let settings = worker::WorkerSettings {
             max_pieces: options.max_pieces,
             frame_budget: Duration::from_millis(config.service.frame_budget_ms),
             inject_fault: options.inject_fault,
+            lost_frames: config.tracker.lost_frames,
         };
         self.worker = Some(worker::spawn(
             inspector,
@@ -293,6 +329,45 @@ impl Daemon {
             self.supervision.clone(),
         )?);
         Ok(())
+    }
+
+    /// The last piece's view, and with `[evidence]` the writer that keeps failed ones.
+    fn start_evidence(
+        &mut self,
+        loaded: &LoadedConfig,
+        measurer: DetailMeasurer,
+        journal: Option<&journal::StoreJournal>,
+    ) -> Result<evidence::Views, DaemonError> {
+        let writer = match (&loaded.config.evidence, &loaded.evidence_dir) {
+            (Some(config), Some(dir)) => Some(
+                evidence::start(config, dir.clone(), journal.cloned()).map_err(|cause| {
+                    DaemonError::Evidence {
+                        dir: dir.clone(),
+                        cause,
+                    }
+                })?,
+            ),
+            _ => None,
+        };
+        let queue = writer.map(|writer| {
+            self.evidence_writer = Some(writer.thread);
+            writer.queue
+        });
+        Ok(evidence::Views {
+            last: self.last_view.clone(),
+            measurer,
+            evidence: queue,
+        })
+    }
+
+    /// The last published piece with the frame, measurement and verdict it rests on (`None`
+    /// before the first, or when that frame was no longer kept). Its
+    /// [`PieceView::report_png`] renders the report picture in memory.
+    pub fn last_piece_view(&self) -> Option<Arc<PieceView>> {
+        self.last_view
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .clone()
     }
 
     /// Where Modbus TCP is served.
@@ -308,6 +383,11 @@ impl Daemon {
     /// Serves the status page until the final cancel; it subscribes before the worker starts.
     fn spawn_web(&mut self, web: crate::plant::web::WebServer) {
         let health = self.supervision.health.clone();
+        let last = self.last_view.clone();
+        let picture = move || {
+            let view = last.lock().unwrap_or_else(|p| p.into_inner()).clone()?;
+            view.report_png().ok()
+        };
         let state = crate::plant::web::WebState {
             map: self.shared.clone(),
             pieces: self.results.subscribe(),
@@ -317,7 +397,7 @@ impl Daemon {
             },
             frame_latencies_us: self.frame_latency_us.clone(),
             frames_measured: Arc::new(move || health.measured.load(Ordering::SeqCst)),
-            picture: None,
+            picture: Some(Arc::new(picture)),
             metrics: Default::default(),
         };
         let serving = web.serve(state, self.shutdown.clone());
@@ -381,6 +461,15 @@ impl Daemon {
         })
         .await
         .unwrap_or(0);
+        if let Some(writer) = self.evidence_writer.take() {
+            // The worker has ended, so the writer's queue is closed: it ends once written.
+            let _ = tokio::task::spawn_blocking(move || {
+                if join_within(&writer, ACQUISITION_GRACE) {
+                    let _ = writer.join();
+                }
+            })
+            .await;
+        }
         let unacknowledged = self.drain().await;
         self.shutdown.cancel();
         for task in self.tasks.drain(..) {

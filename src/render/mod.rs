@@ -8,3 +8,4 @@ pub mod preview;
 pub mod report;
 pub mod retention_plot;
 pub mod spc_plot;
+pub mod view;

@@ -22,7 +22,6 @@ main{padding:14px 20px;max-width:1400px}
 section{background:#fff;border-radius:6px;padding:10px 14px;margin-top:14px;box-shadow:0 1px 2px #0002}
 section h2{font-size:16px;margin:0 0 8px}
 .row{display:flex;gap:18px;flex-wrap:wrap;align-items:flex-start}
-.chart{flex:1 1 0;min-width:300px}.chart img{width:100%}
 img{max-width:100%;border:1px solid #d9dee3;background:#eceef0}
 table{border-collapse:collapse;font-size:13px;font-variant-numeric:tabular-nums}
 th,td{padding:3px 8px;border-bottom:1px solid #e4e7eb;text-align:right;white-space:nowrap}
@@ -32,7 +31,12 @@ tr.fail td{background:#fdecec}
 ";
 
 /// The whole page.
-pub(super) fn render(live: &LiveState, records: &[ResultRecord], refresh_s: u32) -> String {
+pub(super) fn render(
+    live: &LiveState,
+    records: &[ResultRecord],
+    refresh_s: u32,
+    chart_dimension: &str,
+) -> String {
     html! {
         (DOCTYPE)
         html lang="en" {
@@ -55,7 +59,7 @@ pub(super) fn render(live: &LiveState, records: &[ResultRecord], refresh_s: u32)
                         (last_piece(records.first()))
                         (shift(&live.shift))
                     }
-                    (charts(live))
+                    (chart(live, chart_dimension))
                     (table(records))
                 }
             }
@@ -80,7 +84,7 @@ fn card(title: &str, value: Markup, detail: Markup) -> Markup {
 
 fn cards(live: &LiveState) -> Markup {
     let recipe = &live.recipe;
-    let fmt_nominal = |v: Option<f64>| v.map_or("–".to_owned(), |v| format!("{v:.1}"));
+    let fmt_nominal = |v: Option<f64>| v.map_or("–".to_owned(), |v| format!("{v:.2}"));
     let nominal = recipe.nominal_mm.map(fmt_nominal).join(" × ");
     html! {
         div.cards {
@@ -137,7 +141,7 @@ fn mm(value: Option<f64>) -> String {
 
 fn last_piece(record: Option<&ResultRecord>) -> Markup {
     html! {
-        section style="flex:1 1 560px" {
+        section style="flex:0 1 520px" {
             h2 { "Last piece" }
             @match record {
                 Some(r) => {
@@ -156,7 +160,7 @@ fn last_piece(record: Option<&ResultRecord>) -> Markup {
                 }
                 None => p.muted { "no piece yet" },
             }
-            img src={ "/last.png?seq=" (record.map_or(0, |r| r.seq)) } alt="the last piece's measurement report" width="640";
+            img src={ "/last.png?seq=" (record.map_or(0, |r| r.seq)) } alt="the last piece's measurement report" width="490";
         }
     }
 }
@@ -188,7 +192,7 @@ fn shift(shift: &ShiftSummary) -> Markup {
         .pass_rate
         .map_or("–".to_owned(), |r| format!("{:.1} %", r * 100.0));
     html! {
-        section style="flex:1 1 520px" {
+        section style="flex:1 1 560px" {
             h2 { "Shift (last " (shift.hours) " h, since " (shift.since) ")" }
             p {
                 "Pass rate " b class=(class(shift.pass_rate.is_none_or(|r| r >= 0.95))) { (rate) }
@@ -207,18 +211,38 @@ fn shift(shift: &ShiftSummary) -> Markup {
     }
 }
 
-fn charts(live: &LiveState) -> Markup {
+/// The dimensions with a chart, as the routes name them.
+pub(super) const DIMENSIONS: [&str; 3] = ["length", "width", "thickness"];
+
+/// The dimension whose chart the page shows: `chosen` if it names one, else the one with the
+/// lowest Cpk this shift (the one to look at), else length.
+pub(super) fn chart_dimension(chosen: Option<&str>, shift: &ShiftSummary) -> &'static str {
+    if let Some(named) = DIMENSIONS.iter().find(|d| Some(**d) == chosen) {
+        return named;
+    }
+    let c = &shift.capability;
+    [(0, &c.length), (1, &c.width), (2, &c.thickness)]
+        .into_iter()
+        .filter_map(|(i, cap)| Some((i, cap.as_ref()?.cpk?)))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map_or(DIMENSIONS[0], |(i, _)| DIMENSIONS[i])
+}
+
+fn chart(live: &LiveState, dimension: &str) -> Markup {
     let stamp = live.pieces_total;
     html! {
         section {
-            h2 { "Control charts (individuals and moving range, recipe " (live.recipe.id) ", this shift)" }
-            div.row {
-                @for dimension in ["length", "width", "thickness"] {
-                    div.chart {
-                        img src={ "/chart/" (dimension) ".png?n=" (stamp) } alt={ "I-MR chart of " (dimension) };
+            h2 {
+                "Control chart of " (dimension) " (individuals and moving range, recipe "
+                (live.recipe.id) ", this shift) "
+                span.s {
+                    @for other in DIMENSIONS {
+                        " · "
+                        @if other == dimension { b { (other) } } @else { a href={ "/?chart=" (other) } { (other) } }
                     }
                 }
             }
+            img src={ "/chart/" (dimension) ".png?n=" (stamp) } alt={ "I-MR chart of " (dimension) };
         }
     }
 }

@@ -4,6 +4,8 @@
 
 use std::path::Path;
 
+use crate::eval::spc::grade1_limits_mm;
+use crate::render::spc_plot::{SpcPlotError, SpcSeries, control_chart_png};
 use crate::store::ResultRecord;
 use crate::verdict::{Dimension, Recipe};
 
@@ -12,6 +14,12 @@ pub trait LastPicture: Send + Sync {
     /// The last piece's measurement report as PNG bytes; `None` before the first piece.
     /// Called on the blocking pool: it may take milliseconds.
     fn last_picture_png(&self) -> Option<Vec<u8>>;
+}
+
+impl<F: Fn() -> Option<Vec<u8>> + Send + Sync> LastPicture for F {
+    fn last_picture_png(&self) -> Option<Vec<u8>> {
+        self()
+    }
 }
 
 /// The newest report picture among `records` (newest first) that can be read, as PNG bytes.
@@ -27,10 +35,47 @@ fn read_png(path: &Path) -> Option<Vec<u8>> {
     bytes.starts_with(b"\x89PNG\r\n\x1a\n").then_some(bytes)
 }
 
-/// The I-MR chart of `values` (oldest first) of `dimension`, against `recipe`'s limits.
+/// The chart's size, px: the page shows it at this size, so its 8-pixel text is not scaled.
+pub(super) const CHART_SIZE: (u32, u32) = (1000, 700);
+
+/// The I-MR chart of `values` (oldest first) of `dimension`, against `recipe`'s grade-1
+/// limits; a placeholder while there are fewer than two values or no recipe.
 pub(super) fn chart_png(dimension: Dimension, values: &[f64], recipe: Option<&Recipe>) -> Vec<u8> {
-    let _ = (dimension, recipe);
-    placeholder_png(420, 300, &format!("{} values", values.len()))
+    let name = match dimension {
+        Dimension::Length => "length",
+        Dimension::Width => "width",
+        Dimension::Thickness => "thickness",
+    };
+    let (width, height) = CHART_SIZE;
+    let Some(recipe) = recipe else {
+        return placeholder_png(width, height, &format!("{name}: no piece this shift"));
+    };
+    let (lower, upper) = grade1_limits_mm(recipe, dimension);
+    let subtitle = format!(
+        "recipe {} {}, the shift's last {} pieces",
+        recipe.id,
+        recipe.name,
+        values.len()
+    );
+    let series = SpcSeries {
+        dimension: name,
+        values,
+        lower,
+        upper,
+        subtitle: &subtitle,
+    };
+    match control_chart_png(&series, CHART_SIZE) {
+        Ok(png) => png,
+        Err(SpcPlotError::TooFew { n, .. }) => placeholder_png(
+            width,
+            height,
+            &format!("{name}: {n} value(s), a chart needs 2"),
+        ),
+        Err(err) => {
+            tracing::warn!(error = %err, "status page: cannot draw the control chart");
+            placeholder_png(width, height, &format!("{name}: cannot draw the chart"))
+        }
+    }
 }
 
 /// Light grey.

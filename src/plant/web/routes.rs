@@ -106,13 +106,21 @@ async fn newest(shared: &Arc<Shared>, limit: usize) -> Result<Vec<ResultRecord>,
         .map_err(|err| internal("cannot read the results", err))
 }
 
-async fn status_page(State(shared): AppState) -> Response {
+/// `/?chart=width`: the dimension whose chart the page shows (anything else: the default).
+fn chosen_chart(query: Option<&str>) -> Option<&str> {
+    query?
+        .split('&')
+        .find_map(|pair| pair.strip_prefix("chart="))
+}
+
+async fn status_page(State(shared): AppState, RawQuery(query): RawQuery) -> Response {
     let records = match newest(&shared, DEFAULT_LIMIT).await {
         Ok(records) => records,
         Err(response) => return response,
     };
     let live = shared.live();
-    let html = page::render(&live, &records, shared.settings.refresh_s);
+    let dimension = page::chart_dimension(chosen_chart(query.as_deref()), &live.shift);
+    let html = page::render(&live, &records, shared.settings.refresh_s, dimension);
     Html(html).into_response()
 }
 
