@@ -1,9 +1,13 @@
 //! A measured run of the daemon: frame-to-verdict latency in the registers at 30 fps replay
 //! (IR 138, p50/p99 over the pieces), and Modbus requests per second served on loopback to 16
-//! concurrent clients. `cargo bench --bench daemon`.
+//! concurrent clients; then the latency again with the status page on (`[http]`) and polled
+//! (`/metrics` and `/` every 100 ms), to show what serving it costs the worker.
+//! `cargo bench --bench daemon`.
 
 use std::net::SocketAddr;
 use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use tokio_modbus::client::Reader;
@@ -16,9 +20,12 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
 }
 
 /// A 30 fps conveyor recording of 10 pieces, its recipe and a daemon configuration replaying
-/// it at the recorded pace.
-fn setup(dir: &Path) -> LoadedConfig {
+/// it at the recorded pace (`http`: with the status page on a free port).
+fn setup(dir: &Path, http: bool) -> LoadedConfig {
     let out = dir.join("belt30");
+    if out.join("session.toml").is_file() {
+        return write_config(dir, &out, http);
+    }
     let made = synth::generate(&SynthOptions {
         out: out.clone(),
         conveyor: true,
@@ -36,14 +43,27 @@ fn setup(dir: &Path) -> LoadedConfig {
     })
     .expect("generate");
     println!("recording: {} frames at 30 fps, 10 pieces", made.frames);
+    write_config(dir, &out, http)
+}
+
+fn write_config(dir: &Path, out: &Path, http: bool) -> LoadedConfig {
     let recipe = dir.join("recipe.toml");
     std::fs::write(&recipe, "[length]\nnominal_mm = 150.17\n[width]\nnominal_mm = 37\n[thickness]\nnominal_mm = 25.98\n").expect("recipe");
-    let config = dir.join("bench.toml");
+    let config = dir.join(if http {
+        "bench-http.toml"
+    } else {
+        "bench.toml"
+    });
+    let http = if http {
+        "[http]\nbind = \"127.0.0.1:0\"\n"
+    } else {
+        ""
+    };
     std::fs::write(
         &config,
         format!(
             "recipe = \"recipe.toml\"\n[replay]\nrecording = \"{}\"\npace = \"recorded\"\nloop = false\n\
-             [measure.disparity]\nbaseline_mm = 75.0\nsubpixel_steps = 8\n[plc]\nbind = \"127.0.0.1:0\"\nfifo_depth = 64\n",
+             [measure.disparity]\nbaseline_mm = 75.0\nsubpixel_steps = 8\n[plc]\nbind = \"127.0.0.1:0\"\nfifo_depth = 64\n{http}",
             out.display()
         ),
     )
@@ -84,53 +104,104 @@ async fn modbus_throughput(addr: SocketAddr) {
     );
 }
 
+/// Polls `/metrics` and `/` every 100 ms until `stop` is set; returns the requests made.
+fn poll_status_page(addr: SocketAddr, stop: Arc<AtomicBool>) -> std::thread::JoinHandle<u64> {
+    std::thread::spawn(move || {
+        let agent = ureq::Agent::new_with_defaults();
+        let mut served = 0;
+        while !stop.load(Ordering::Relaxed) {
+            for path in ["/metrics", "/"] {
+                let mut answer = agent
+                    .get(format!("http://{addr}{path}"))
+                    .call()
+                    .expect("GET");
+                answer.body_mut().read_to_vec().expect("body");
+                served += 1;
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        served
+    })
+}
+
+/// One replay: the latencies of its pieces and frames; with `[http]`, the page polled meanwhile.
+async fn measured_run(loaded: &LoadedConfig, label: &str) -> Daemon {
+    let daemon = Daemon::start(
+        loaded,
+        RunOptions {
+            no_loop: true,
+            ..Default::default()
+        },
+    )
+    .await
+    .expect("start");
+    let stop = Arc::new(AtomicBool::new(false));
+    let poller = daemon
+        .http_addr()
+        .map(|addr| poll_status_page(addr, stop.clone()));
+    let mut results = daemon.subscribe();
+    let mut latencies = Vec::new();
+    let mut behind_last_frame = Vec::new();
+    while latencies.len() < 10 {
+        match tokio::time::timeout(Duration::from_secs(30), results.recv()).await {
+            Ok(Ok(p)) => {
+                latencies.push(f64::from(p.published.report.latency_ms));
+                behind_last_frame.push(p.after_last_frame_ms);
+            }
+            _ => break,
+        }
+    }
+    stop.store(true, Ordering::Relaxed);
+    if let Some(poller) = poller {
+        let served = tokio::task::spawn_blocking(move || poller.join().expect("poller"))
+            .await
+            .expect("join");
+        println!("[{label}] status page: {served} requests served while measuring");
+    }
+    latencies.sort_by(f64::total_cmp);
+    let dropped = daemon.map().with(|m| m.input_registers(0)[17]);
+    println!(
+        "[{label}] frame to verdict in the registers (IR 138, from the frame the verdict rests on), {} pieces: p50 {:.0} ms, p99 {:.0} ms; frames dropped {dropped}",
+        latencies.len(),
+        percentile(&latencies, 0.5),
+        percentile(&latencies, 0.99)
+    );
+    behind_last_frame.sort_by(f64::total_cmp);
+    println!(
+        "[{label}] piece leaves the view to verdict in the registers: p50 {:.0} ms, p99 {:.0} ms (tracker waits {} frames)",
+        percentile(&behind_last_frame, 0.5),
+        percentile(&behind_last_frame, 0.99),
+        loaded.config.tracker.lost_frames
+    );
+    let mut frames: Vec<f64> = daemon
+        .frame_latencies_us()
+        .into_iter()
+        .map(|us| f64::from(us) / 1e3)
+        .collect();
+    frames.sort_by(f64::total_cmp);
+    println!(
+        "[{label}] frame acquired to measured, {} frames: p50 {:.1} ms, p99 {:.1} ms",
+        frames.len(),
+        percentile(&frames, 0.5),
+        percentile(&frames, 0.99)
+    );
+    daemon
+}
+
 fn main() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let loaded = setup(dir.path());
+    let plain = setup(dir.path(), false);
+    let with_http = setup(dir.path(), true);
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
         .build()
         .expect("runtime");
     runtime.block_on(async {
-        let daemon = Daemon::start(&loaded, RunOptions { no_loop: true, ..Default::default() }).await.expect("start");
-        let mut results = daemon.subscribe();
-        let mut latencies = Vec::new();
-        let mut behind_last_frame = Vec::new();
-        while latencies.len() < 10 {
-            match tokio::time::timeout(Duration::from_secs(30), results.recv()).await {
-                Ok(Ok(p)) => {
-                    latencies.push(f64::from(p.published.report.latency_ms));
-                    behind_last_frame.push(p.after_last_frame_ms);
-                }
-                _ => break,
-            }
-        }
-        latencies.sort_by(f64::total_cmp);
-        let dropped = daemon.map().with(|m| m.input_registers(0)[17]);
-        println!(
-            "frame to verdict in the registers (IR 138, from the frame the verdict rests on), {} pieces: p50 {:.0} ms, p99 {:.0} ms; frames dropped {dropped}",
-            latencies.len(),
-            percentile(&latencies, 0.5),
-            percentile(&latencies, 0.99)
-        );
-        behind_last_frame.sort_by(f64::total_cmp);
-        println!(
-            "piece leaves the view to verdict in the registers: p50 {:.0} ms, p99 {:.0} ms (tracker waits {} frames)",
-            percentile(&behind_last_frame, 0.5),
-            percentile(&behind_last_frame, 0.99),
-            loaded.config.tracker.lost_frames
-        );
-        let mut frames: Vec<f64> = daemon.frame_latencies_us().into_iter().map(|us| f64::from(us) / 1e3).collect();
-        frames.sort_by(f64::total_cmp);
-        println!(
-            "frame acquired to measured, {} frames: p50 {:.1} ms, p99 {:.1} ms",
-            frames.len(),
-            percentile(&frames, 0.5),
-            percentile(&frames, 0.99)
-        );
-
+        let daemon = measured_run(&plain, "no http").await;
         modbus_throughput(daemon.modbus_addr()).await;
+        daemon.shutdown().await;
+        let daemon = measured_run(&with_http, "http polled").await;
         daemon.shutdown().await;
     });
 }
