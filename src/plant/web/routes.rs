@@ -38,6 +38,7 @@ pub(super) struct Shared {
 }
 
 impl Shared {
+    /// What the handlers read, from the settings and the daemon's state.
     pub fn new<P>(settings: &WebSettings, state: &WebState<P>) -> Self {
         Self {
             settings: settings.clone(),
