@@ -26,13 +26,12 @@ pub(super) async fn follow<P: Clone + Send + 'static>(
     let seeded_up_to = tokio::task::spawn_blocking(move || seeding.results.seed_shift())
         .await
         .unwrap_or(0);
-    let mut frames = FrameLatencies::default();
     let mut tick = tokio::time::interval(FRAME_LATENCY_EVERY);
     let mut open = true;
     loop {
         tokio::select! {
             () = shutdown.cancelled() => break,
-            _ = tick.tick() => frames.collect(&shared),
+            _ = tick.tick() => shared.collect_frame_latencies(),
             received = pieces.recv(), if open => match received {
                 Ok(piece) => {
                     let seen = view(&piece);
@@ -50,12 +49,12 @@ pub(super) async fn follow<P: Clone + Send + 'static>(
             },
         }
     }
-    frames.collect(&shared);
+    shared.collect_frame_latencies();
 }
 
 /// Where the last collection stopped.
 #[derive(Default)]
-struct FrameLatencies {
+pub(super) struct FrameLatencies {
     /// Frames measured at the last collection.
     counted: u64,
 }
@@ -64,7 +63,7 @@ impl FrameLatencies {
     /// Observes the latencies pushed since the last call. The worker counts a frame measured
     /// just before it pushes its latency, so a collection between the two takes the previous
     /// frame's value in its place: the count is exact, one value may be a neighbour's.
-    fn collect(&mut self, shared: &Shared) {
+    pub(super) fn collect(&mut self, shared: &Shared) {
         let ring = shared
             .frame_latencies_us
             .lock()

@@ -35,6 +35,7 @@ pub(super) struct Shared {
     pub frame_latencies_us: Arc<Mutex<VecDeque<u32>>>,
     pub frames_measured: Arc<dyn Fn() -> u64 + Send + Sync>,
     pub picture: Option<Arc<dyn LastPicture>>,
+    frames: Mutex<super::feed::FrameLatencies>,
 }
 
 impl Shared {
@@ -52,7 +53,15 @@ impl Shared {
             frame_latencies_us: state.frame_latencies_us.clone(),
             frames_measured: state.frames_measured.clone(),
             picture: state.picture.clone(),
+            frames: Default::default(),
         }
+    }
+
+    /// Observes the frame latencies pushed since the last call (the feed's timer and each
+    /// scrape call it, so a scrape is never behind).
+    pub fn collect_frame_latencies(&self) {
+        let mut frames = self.frames.lock().unwrap_or_else(|p| p.into_inner());
+        frames.collect(self);
     }
 
     /// The live state now.
@@ -162,6 +171,7 @@ async fn api_results(State(shared): AppState, RawQuery(query): RawQuery) -> Resp
 }
 
 async fn prometheus(State(shared): AppState) -> Response {
+    shared.collect_frame_latencies();
     let text = metrics::encode(&shared.registry);
     ([(header::CONTENT_TYPE, metrics::CONTENT_TYPE)], text).into_response()
 }
