@@ -15,7 +15,7 @@ use serde::Serialize;
 use crate::eval::spc::{
     Capability, GradeShares, IndividualsChart, capability, grade1_limits_mm, individuals_chart,
 };
-use crate::render::spc_plot::{ControlLines, SpcSeries, write_spc_plots};
+use crate::render::spc_plot::{SpcSeries, write_spc_plots};
 use crate::store::{HistoryFilter, ResultRecord, StoreReader};
 use crate::verdict::{Dimension, Recipe};
 
@@ -400,15 +400,7 @@ fn plot(
             lower: c.capability.lower,
             upper: c.capability.upper,
             subtitle: &subtitle,
-            lines: ControlLines {
-                center: c.chart.center,
-                ucl: c.chart.ucl,
-                lcl: c.chart.lcl,
-                mr_center: c.chart.mr_center,
-                mr_ucl: c.chart.mr_ucl,
-                beyond: &c.chart.beyond,
-                mr_beyond: &c.chart.mr_beyond,
-            },
+            lines: c.chart.lines(),
             sd_overall: c.capability.sd_overall,
             figures: &c.figures,
         })

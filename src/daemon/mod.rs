@@ -96,6 +96,9 @@ pub enum DaemonError {
     /// The result store cannot be opened (a newer schema, a directory that is missing).
     #[error(transparent)]
     Store(#[from] crate::store::StoreError),
+    /// The status page's address (`http.bind`) could not be bound.
+    #[error(transparent)]
+    Http(#[from] crate::plant::web::BindError),
     /// The evidence directory cannot be made or read, or its writer cannot start.
     #[error("evidence.dir {dir}: {cause}")]
     Evidence {
@@ -173,6 +176,8 @@ impl StopOutcome {
 pub struct Daemon {
     /// Where Modbus is served.
     modbus_addr: SocketAddr,
+    /// Where the status page is served (`None`: no `[http]`).
+    http_addr: Option<SocketAddr>,
     shared: SharedMap,
     /// Published results, for subscribers.
     results: broadcast::Sender<PublishedPiece>,
@@ -211,6 +216,10 @@ impl Daemon {
         let detail = DetailMeasurer::new(&intrinsics, config.measure.clone())?;
         let (shared, journal) = plc_map(loaded)?;
         let (listener, modbus_addr) = bind_modbus(&config.plc).await?;
+        let web = match loaded.web_settings() {
+            Some(settings) => Some(crate::plant::web::WebServer::bind(settings).await?),
+            None => None,
+        };
         let shutdown = CancellationToken::new();
         let supervision = Supervision {
             stopper: Stopper(Arc::new(watch::channel(None).0)),
@@ -226,6 +235,7 @@ impl Daemon {
         let tasks = spawn_tasks(&config.plc, listener, &shared, judge, &shutdown);
         let mut daemon = Self {
             modbus_addr,
+            http_addr: web.as_ref().map(|web| web.addr()),
             shared,
             results: broadcast::channel(4096).0,
             acquisition_stop: shutdown.child_token(),
@@ -249,6 +259,9 @@ impl Daemon {
                 wake,
             )?);
         }
+        if let Some(web) = web {
+            daemon.spawn_web(web);
+        }
         if let Err(err) =
             daemon.start_threads(loaded, (measurer, detail), factory, options, journal)
         {
@@ -262,7 +275,8 @@ impl Daemon {
         }
         let provenance = worker::provenance(loaded);
         tracing::info!(master = ?provenance.master, calibration = ?provenance.calibration, "measuring with");
-        tracing::info!(modbus = %modbus_addr, source = %describe(&loaded.source), recipe = loaded.recipe.id, "treadgauge running");
+        let http = daemon.http_addr.map(|addr| addr.to_string());
+        tracing::info!(modbus = %modbus_addr, http, source = %describe(&loaded.source), recipe = loaded.recipe.id, "treadgauge running");
         Ok(daemon)
     }
 
@@ -370,6 +384,38 @@ impl Daemon {
     /// Where Modbus TCP is served.
     pub fn modbus_addr(&self) -> SocketAddr {
         self.modbus_addr
+    }
+
+    /// Where the status page is served (`None` without `[http]`).
+    pub fn http_addr(&self) -> Option<SocketAddr> {
+        self.http_addr
+    }
+
+    /// Serves the status page until the final cancel; it subscribes before the worker starts.
+    fn spawn_web(&mut self, web: crate::plant::web::WebServer) {
+        let health = self.supervision.health.clone();
+        let last = self.last_view.clone();
+        let picture = move || {
+            let view = last.lock().unwrap_or_else(|p| p.into_inner()).clone()?;
+            view.report_png().ok()
+        };
+        let state = crate::plant::web::WebState {
+            map: self.shared.clone(),
+            pieces: self.results.subscribe(),
+            piece_view: |piece: &PublishedPiece| crate::plant::web::PieceSeen {
+                record: piece.record.clone(),
+                verdict_latency_ms: piece.after_last_frame_ms,
+            },
+            frame_latencies_us: self.frame_latency_us.clone(),
+            frames_measured: Arc::new(move || health.measured.load(Ordering::SeqCst)),
+            picture: Some(Arc::new(picture)),
+            metrics: Default::default(),
+        };
+        if let Some(mqtt) = &self.mqtt {
+            state.metrics.watch_mqtt(mqtt.link());
+        }
+        let serving = web.serve(state, self.shutdown.clone());
+        self.tasks.push(tokio::spawn(serving));
     }
 
     /// The register map.

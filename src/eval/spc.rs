@@ -128,6 +128,21 @@ pub struct IndividualsChart {
 
 /// The I-MR chart of `values` (mm, in production order). `None` for fewer than 2 values or a
 /// value that is not finite.
+impl IndividualsChart {
+    /// The chart's lines as `render::spc_plot` draws them.
+    pub fn lines(&self) -> crate::render::spc_plot::ControlLines<'_> {
+        crate::render::spc_plot::ControlLines {
+            center: self.center,
+            ucl: self.ucl,
+            lcl: self.lcl,
+            mr_center: self.mr_center,
+            mr_ucl: self.mr_ucl,
+            beyond: &self.beyond,
+            mr_beyond: &self.mr_beyond,
+        }
+    }
+}
+
 pub fn individuals_chart(values: &[f64]) -> Option<IndividualsChart> {
     if values.len() < 2 || !values.iter().all(|v| v.is_finite()) {
         return None;

@@ -7,5 +7,5 @@ pub mod gauge_plot;
 pub mod preview;
 pub mod report;
 pub mod retention_plot;
-pub mod view;
 pub mod spc_plot;
+pub mod view;
