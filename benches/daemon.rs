@@ -1,8 +1,10 @@
 //! A measured run of the daemon: frame-to-verdict latency in the registers at 30 fps replay
 //! (IR 138, p50/p99 over the pieces), and Modbus requests per second served on loopback to 16
 //! concurrent clients; then the latency again with the status page on (`[http]`) and polled
-//! (`/metrics` and `/` every 100 ms), to show what serving it costs the worker.
-//! `cargo bench --bench daemon`.
+//! (`/metrics` and `/` every 100 ms), to show what serving it costs the worker; and once more
+//! with everything on: the store, evidence, the status page polled and the MQTT link to a
+//! Mosquitto the bench starts on a free port (left out, with a note, where `mosquitto` is not
+//! installed). `cargo bench --bench daemon`.
 
 use std::net::SocketAddr;
 use std::path::Path;
@@ -19,12 +21,24 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * q).round() as usize]
 }
 
+/// What a run has on beside the measuring.
+#[derive(Clone, Copy)]
+enum Extras {
+    Nothing,
+    /// The status page.
+    Http,
+    /// The store, evidence, the status page and, with a broker port, MQTT.
+    Everything {
+        mqtt_port: Option<u16>,
+    },
+}
+
 /// A 30 fps conveyor recording of 10 pieces, its recipe and a daemon configuration replaying
-/// it at the recorded pace (`http`: with the status page on a free port).
-fn setup(dir: &Path, http: bool) -> LoadedConfig {
+/// it at the recorded pace with `extras`.
+fn setup(dir: &Path, extras: Extras) -> LoadedConfig {
     let out = dir.join("belt30");
     if out.join("session.toml").is_file() {
-        return write_config(dir, &out, http);
+        return write_config(dir, &out, extras);
     }
     let made = synth::generate(&SynthOptions {
         out: out.clone(),
@@ -43,22 +57,29 @@ fn setup(dir: &Path, http: bool) -> LoadedConfig {
     })
     .expect("generate");
     println!("recording: {} frames at 30 fps, 10 pieces", made.frames);
-    write_config(dir, &out, http)
+    write_config(dir, &out, extras)
 }
 
-fn write_config(dir: &Path, out: &Path, http: bool) -> LoadedConfig {
+fn write_config(dir: &Path, out: &Path, extras: Extras) -> LoadedConfig {
     let recipe = dir.join("recipe.toml");
     std::fs::write(&recipe, "[length]\nnominal_mm = 150.17\n[width]\nnominal_mm = 37\n[thickness]\nnominal_mm = 25.98\n").expect("recipe");
-    let config = dir.join(if http {
-        "bench-http.toml"
-    } else {
-        "bench.toml"
-    });
-    let http = if http {
-        "[http]\nbind = \"127.0.0.1:0\"\n"
-    } else {
-        ""
+    let http = "[http]\nbind = \"127.0.0.1:0\"\n";
+    let (name, http) = match extras {
+        Extras::Nothing => ("bench.toml", String::new()),
+        Extras::Http => ("bench-http.toml", http.to_owned()),
+        Extras::Everything { mqtt_port } => {
+            let mqtt = mqtt_port.map_or(String::new(), |port| {
+                format!("[mqtt]\nbroker = \"mqtt://127.0.0.1:{port}\"\nline = \"bench\"\nstation = \"one\"\n")
+            });
+            (
+                "bench-all.toml",
+                format!(
+                    "{http}[store]\npath = \"bench.db\"\n[evidence]\ndir = \"evidence\"\nevery_nth_pass = 1\n{mqtt}"
+                ),
+            )
+        }
     };
+    let config = dir.join(name);
     std::fs::write(
         &config,
         format!(
@@ -188,10 +209,57 @@ async fn measured_run(loaded: &LoadedConfig, label: &str) -> Daemon {
     daemon
 }
 
+/// A Mosquitto on a free loopback port, if one is installed; killed on drop.
+struct Broker(std::process::Child, u16);
+
+impl Broker {
+    fn start(dir: &Path) -> Option<Self> {
+        let exe = ["/usr/sbin/mosquitto", "/usr/bin/mosquitto"]
+            .into_iter()
+            .map(Path::new)
+            .find(|p| p.is_file())?;
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .ok()?
+            .port();
+        let conf = dir.join("mosquitto.conf");
+        std::fs::write(
+            &conf,
+            format!("listener {port} 127.0.0.1\nallow_anonymous true\n"),
+        )
+        .ok()?;
+        let child = std::process::Command::new(exe)
+            .arg("-c")
+            .arg(&conf)
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .ok()?;
+        std::thread::sleep(Duration::from_millis(300));
+        Some(Self(child, port))
+    }
+}
+
+impl Drop for Broker {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
 fn main() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let plain = setup(dir.path(), false);
-    let with_http = setup(dir.path(), true);
+    let plain = setup(dir.path(), Extras::Nothing);
+    let with_http = setup(dir.path(), Extras::Http);
+    let broker = Broker::start(dir.path());
+    if broker.is_none() {
+        println!("mosquitto not installed: the run with everything on has no MQTT link");
+    }
+    let everything = setup(
+        dir.path(),
+        Extras::Everything {
+            mqtt_port: broker.as_ref().map(|b| b.1),
+        },
+    );
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -203,5 +271,15 @@ fn main() {
         daemon.shutdown().await;
         let daemon = measured_run(&with_http, "http polled").await;
         daemon.shutdown().await;
+        let daemon = measured_run(&everything, "store+evidence+mqtt+http").await;
+        if let Some(link) = daemon.mqtt() {
+            println!(
+                "[store+evidence+mqtt+http] mqtt: connected {}, backlog {}",
+                link.connected(),
+                link.backlog()
+            );
+        }
+        daemon.shutdown().await;
     });
+    drop(broker);
 }

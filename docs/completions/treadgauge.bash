@@ -61,6 +61,9 @@ _treadgauge() {
             treadgauge,run)
                 cmd="treadgauge__subcmd__run"
                 ;;
+            treadgauge,stats)
+                cmd="treadgauge__subcmd__stats"
+                ;;
             treadgauge,synth)
                 cmd="treadgauge__subcmd__synth"
                 ;;
@@ -115,6 +118,9 @@ _treadgauge() {
             treadgauge__subcmd__help,run)
                 cmd="treadgauge__subcmd__help__subcmd__run"
                 ;;
+            treadgauge__subcmd__help,stats)
+                cmd="treadgauge__subcmd__help__subcmd__stats"
+                ;;
             treadgauge__subcmd__help,synth)
                 cmd="treadgauge__subcmd__help__subcmd__synth"
                 ;;
@@ -131,7 +137,7 @@ _treadgauge() {
 
     case "${cmd}" in
         treadgauge)
-            opts="-h -V --help --version synth measure gauge-study run check-scale teach-belt teach-master eval-denoise calibrate devices record fov check-config plc-status generate-docs history info help"
+            opts="-h -V --help --version synth measure gauge-study run check-scale teach-belt teach-master eval-denoise calibrate devices record fov check-config plc-status generate-docs stats history info help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 1 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0
@@ -393,7 +399,7 @@ _treadgauge() {
             return 0
             ;;
         treadgauge__subcmd__help)
-            opts="synth measure gauge-study run check-scale teach-belt teach-master eval-denoise calibrate devices record fov check-config plc-status generate-docs history info help"
+            opts="synth measure gauge-study run check-scale teach-belt teach-master eval-denoise calibrate devices record fov check-config plc-status generate-docs stats history info help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0
@@ -603,6 +609,20 @@ _treadgauge() {
             return 0
             ;;
         treadgauge__subcmd__help__subcmd__run)
+            opts=""
+            if [[ ${cur} == -* || ${COMP_CWORD} -eq 3 ]] ; then
+                COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
+                return 0
+            fi
+            case "${prev}" in
+                *)
+                    COMPREPLY=()
+                    ;;
+            esac
+            COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
+            return 0
+            ;;
+        treadgauge__subcmd__help__subcmd__stats)
             opts=""
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 3 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
@@ -868,6 +888,40 @@ _treadgauge() {
                     return 0
                     ;;
                 --inject-fault)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                *)
+                    COMPREPLY=()
+                    ;;
+            esac
+            COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
+            return 0
+            ;;
+        treadgauge__subcmd__stats)
+            opts="-h --db --recipe --last --since --json --plot --help"
+            if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
+                COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
+                return 0
+            fi
+            case "${prev}" in
+                --db)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --recipe)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --last)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --since)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --plot)
                     COMPREPLY=($(compgen -f "${cur}"))
                     return 0
                     ;;

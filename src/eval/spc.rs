@@ -126,8 +126,6 @@ pub struct IndividualsChart {
     pub mr_beyond: Vec<usize>,
 }
 
-/// The I-MR chart of `values` (mm, in production order). `None` for fewer than 2 values or a
-/// value that is not finite.
 impl IndividualsChart {
     /// The chart's lines as `render::spc_plot` draws them.
     pub fn lines(&self) -> crate::render::spc_plot::ControlLines<'_> {
@@ -143,6 +141,8 @@ impl IndividualsChart {
     }
 }
 
+/// The I-MR chart of `values` (mm, in production order). `None` for fewer than 2 values or a
+/// value that is not finite.
 pub fn individuals_chart(values: &[f64]) -> Option<IndividualsChart> {
     if values.len() < 2 || !values.iter().all(|v| v.is_finite()) {
         return None;

@@ -76,6 +76,19 @@ pub enum StoreError {
         /// The file.
         path: PathBuf,
     },
+    /// The file has an older schema than this build reads (readers do not migrate).
+    #[error(
+        "store {path} has schema version {found}, this treadgauge reads version {known}: \
+         start the daemon on it once (it migrates the file), then read it again"
+    )]
+    TooOld {
+        /// The store file.
+        path: PathBuf,
+        /// Its schema version.
+        found: u32,
+        /// The version this build reads.
+        known: u32,
+    },
     /// The file was written by a newer treadgauge.
     #[error(
         "store {path} has schema version {found}, this treadgauge knows up to {known}: \

@@ -18,8 +18,8 @@ pub struct StoreReader {
 
 impl StoreReader {
     /// Opens the store at `path` read-only. A missing file, a file that is not a treadgauge
-    /// store (no schema version) and a schema newer than this build knows are errors naming
-    /// the file; nothing is created, migrated or moved.
+    /// store (no schema version), an older schema (the daemon migrates it at its next start)
+    /// and a newer one are errors naming the file; nothing is created, migrated or moved.
     pub fn open(path: &Path) -> Result<Self, StoreError> {
         let sqlite = |cause| StoreError::Sqlite {
             path: path.to_owned(),
@@ -41,6 +41,13 @@ impl StoreReader {
         if found == 0 {
             return Err(StoreError::NotAStore {
                 path: path.to_owned(),
+            });
+        }
+        if found < schema::CURRENT {
+            return Err(StoreError::TooOld {
+                path: path.to_owned(),
+                found,
+                known: schema::CURRENT,
             });
         }
         if found > schema::CURRENT {

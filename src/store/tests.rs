@@ -573,3 +573,17 @@ fn a_reader_reads_records_beside_the_writer_and_refuses_what_is_not_a_store() {
         "{refused}"
     );
 }
+
+#[test]
+fn a_reader_asks_for_a_migration_of_an_older_store() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = db(&dir);
+    let mut conn = Connection::open(&path).expect("sqlite");
+    schema::migrate(&mut conn, 2).expect("v2");
+    drop(conn);
+    let err = StoreReader::open(&path).expect_err("older schema");
+    assert!(
+        err.to_string().contains("start the daemon on it once"),
+        "{err}"
+    );
+}
