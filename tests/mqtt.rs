@@ -18,7 +18,7 @@ use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use rumqttc::{AsyncClient, Event, MqttOptions, Packet, QoS};
+use rumqttc::{AsyncClient, Event, MqttOptions, Packet, QoS, TlsConfiguration, Transport};
 use treadgauge::daemon::{Daemon, RunOptions};
 use treadgauge::store::StoreReader;
 
@@ -50,16 +50,23 @@ struct Broker {
     dir: PathBuf,
     port: u16,
     persistent: bool,
+    /// The listener's settings (security, TLS).
+    listener: String,
     child: Option<Child>,
 }
 
 impl Broker {
     fn start(exe: &Path, dir: &Path, port: u16, persistent: bool) -> Self {
+        Self::start_with(exe, dir, port, persistent, "allow_anonymous true\n")
+    }
+
+    fn start_with(exe: &Path, dir: &Path, port: u16, persistent: bool, listener: &str) -> Self {
         let mut broker = Self {
             exe: exe.to_owned(),
             dir: dir.to_owned(),
             port,
             persistent,
+            listener: listener.to_owned(),
             child: None,
         };
         broker.restart();
@@ -82,9 +89,8 @@ impl Broker {
                 // `user root`: run as root, mosquitto would otherwise switch to its own user,
                 // which cannot write the persistence file into this test's directory (as
                 // another user mosquitto ignores the key).
-                "user root\nlistener {} 127.0.0.1\nallow_anonymous true\n{persistence}\
-                 log_dest stderr\n",
-                self.port
+                "user root\nlistener {} 127.0.0.1\n{}{persistence}log_dest stderr\n",
+                self.port, self.listener
             ),
         );
         let child = Command::new(&self.exe)
@@ -143,7 +149,11 @@ struct Subscriber {
 impl Subscriber {
     /// Connects and returns once the subscription is acknowledged.
     async fn start(port: u16, id: &str) -> Self {
-        let mut options = MqttOptions::new(id, "127.0.0.1", port);
+        Self::start_with(MqttOptions::new(id, "127.0.0.1", port)).await
+    }
+
+    /// [`Subscriber::start`] with `options` (TLS, credentials).
+    async fn start_with(mut options: MqttOptions) -> Self {
         options
             .set_clean_session(false)
             .set_keep_alive(Duration::from_secs(5));
@@ -557,4 +567,222 @@ fn check_config_names_a_bad_password_file_and_mqtt_without_a_store() {
         !stderr.contains("hunter2"),
         "the password is never shown: {stderr}"
     );
+}
+
+/// `openssl`'s path, or `None` (and the reason printed) when it is not installed.
+fn openssl() -> Option<PathBuf> {
+    let found = Some(PathBuf::from("/usr/bin/openssl")).filter(|p| p.is_file());
+    if found.is_none() {
+        eprintln!("skipped: openssl is not installed (apt-get install openssl)");
+    }
+    found
+}
+
+fn run_ok(command: &mut Command) {
+    let out = command.output().expect("run");
+    assert!(
+        out.status.success(),
+        "{command:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+const TLS_USER: &str = "gauge";
+const TLS_PASSWORD: &str = "pw-7f2c-tls-secret";
+
+/// A broker on `port` that speaks TLS only (a CA and a server certificate for 127.0.0.1 and
+/// localhost made now, in `dir`) and lets in only [`TLS_USER`] with [`TLS_PASSWORD`]; the CA
+/// is `dir/ca.pem`.
+fn tls_broker(mosquitto: &Path, openssl: &Path, dir: &Path, port: u16) -> Broker {
+    let ec = ["-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:prime256v1"];
+    let ca_extensions = [
+        "-addext",
+        "basicConstraints=critical,CA:TRUE",
+        "-addext",
+        "keyUsage=critical,keyCertSign,cRLSign",
+    ];
+    run_ok(
+        Command::new(openssl)
+            .current_dir(dir)
+            .args(["req", "-x509", "-nodes", "-days", "2"])
+            .args(ec)
+            .args(["-keyout", "ca.key", "-out", "ca.pem"])
+            .args(["-subj", "/CN=treadgauge test CA"])
+            .args(ca_extensions),
+    );
+    run_ok(
+        Command::new(openssl)
+            .current_dir(dir)
+            .args(["req", "-nodes"])
+            .args(ec)
+            .args(["-keyout", "server.key", "-out", "server.csr"])
+            .args(["-subj", "/CN=localhost"]),
+    );
+    // rustls checks the address against subjectAltName only, never the CN.
+    support::write_file(
+        dir,
+        "san.cnf",
+        "subjectAltName=IP:127.0.0.1,DNS:localhost\n",
+    );
+    run_ok(
+        Command::new(openssl)
+            .current_dir(dir)
+            .args(["x509", "-req", "-in", "server.csr", "-days", "2"])
+            .args(["-CA", "ca.pem", "-CAkey", "ca.key", "-CAcreateserial"])
+            .args(["-out", "server.pem", "-extfile", "san.cnf"]),
+    );
+    let passwd = mosquitto.with_file_name("mosquitto_passwd");
+    let passwd = if passwd.is_file() {
+        passwd
+    } else {
+        PathBuf::from("/usr/bin/mosquitto_passwd")
+    };
+    run_ok(Command::new(passwd).current_dir(dir).args([
+        "-b",
+        "-c",
+        "passwd",
+        TLS_USER,
+        TLS_PASSWORD,
+    ]));
+    let d = dir.display();
+    Broker::start_with(
+        mosquitto,
+        dir,
+        port,
+        false,
+        &format!(
+            "cafile {d}/ca.pem\ncertfile {d}/server.pem\nkeyfile {d}/server.key\n\
+             allow_anonymous false\npassword_file {d}/passwd\n"
+        ),
+    )
+}
+
+/// The daemon's configuration for the TLS broker on `port`, with `password` in its password
+/// file.
+fn tls_config(dir: &Path, port: u16, password: &str) -> PathBuf {
+    support::write_file(dir, "mqtt-password", &format!("{password}\n"));
+    let text = std::fs::read_to_string(config(dir, port, "pace = \"fast\"\nloop = false"))
+        .expect("read")
+        .replace("mqtt://", "mqtts://")
+        .replace("drain_s = 3.0", "drain_s = 1.0");
+    support::write_file(
+        dir,
+        "treadgauge.toml",
+        &format!(
+            "{text}ca_file = \"ca.pem\"\nusername = \"{TLS_USER}\"\n\
+             password_file = \"mqtt-password\"\n"
+        ),
+    )
+}
+
+/// Runs `treadgauge run --no-loop` on `config` to its end (a minute at most); returns whether
+/// it succeeded and its log (stdout and stderr), MQTT and TLS at debug level.
+fn run_daemon(config: &Path) -> (bool, String) {
+    let log = config.with_file_name("daemon.log");
+    let file = std::fs::File::create(&log).expect("log file");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_treadgauge"))
+        .args(["run", "--no-loop", "--config"])
+        .arg(config)
+        .env(
+            "RUST_LOG",
+            "info,treadgauge=debug,rumqttc=trace,rustls=debug",
+        )
+        .stdout(file.try_clone().expect("log file"))
+        .stderr(file)
+        .spawn()
+        .expect("spawn the daemon");
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let status = loop {
+        if let Some(status) = child.try_wait().expect("wait") {
+            break status;
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("the daemon did not end: {}", config.display());
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    (
+        status.success(),
+        std::fs::read_to_string(&log).expect("read the log"),
+    )
+}
+
+#[test]
+fn tls_with_credentials_delivers_every_result_and_never_logs_the_password() {
+    let (Some(mosquitto), Some(openssl)) = (mosquitto(), openssl()) else {
+        return;
+    };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let port = free_port();
+    let _broker = tls_broker(&mosquitto, &openssl, dir.path(), port);
+    let config = tls_config(dir.path(), port, TLS_PASSWORD);
+    let tls = treadgauge::plant::mqtt::tls_config(&treadgauge::plant::mqtt::TlsFiles {
+        ca: dir.path().join("ca.pem"),
+        client: None,
+    })
+    .expect("the test CA");
+    let mut options = MqttOptions::new("test-tls", "127.0.0.1", port);
+    options
+        .set_credentials(TLS_USER, TLS_PASSWORD)
+        .set_transport(Transport::tls_with_config(TlsConfiguration::Rustls(tls)));
+    runtime().block_on(async {
+        let subscriber = Subscriber::start_with(options).await;
+        let (ok, log) = tokio::task::spawn_blocking(move || run_daemon(&config))
+            .await
+            .expect("join");
+        assert!(ok, "{log}");
+        assert!(log.contains("MQTT: connected to the broker"), "{log}");
+        assert!(
+            !log.contains(TLS_PASSWORD),
+            "the password is never logged: {log}"
+        );
+        let (rows, _) = stored(dir.path());
+        let results = subscriber
+            .wait_results(rows.len(), Duration::from_secs(5))
+            .await;
+        assert_delivered_once_in_order(dir.path(), &results);
+        println!("TLS with credentials: {} results delivered", results.len());
+    });
+}
+
+#[test]
+fn a_wrong_password_is_refused_and_the_daemon_measures_on() {
+    let (Some(mosquitto), Some(openssl)) = (mosquitto(), openssl()) else {
+        return;
+    };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let port = free_port();
+    let _broker = tls_broker(&mosquitto, &openssl, dir.path(), port);
+    let wrong = "not-the-password-4d1e";
+    let (ok, log) = run_daemon(&tls_config(dir.path(), port, wrong));
+    assert!(ok, "{log}");
+    assert!(!log.contains(wrong), "the password is never logged: {log}");
+    assert!(!log.contains("MQTT: connected"), "{log}");
+    let refused: Vec<&str> = log
+        .lines()
+        .filter(|l| l.contains("cannot connect to the broker"))
+        .collect();
+    assert_eq!(refused.len(), 1, "the refusal is logged once: {log}");
+    assert!(
+        refused[0].contains(&format!("mqtts://127.0.0.1:{port}"))
+            && refused[0].contains("mqtt.password_file"),
+        "names the broker and the settings to check: {}",
+        refused[0]
+    );
+    assert!(
+        log.contains("still cannot connect"),
+        "it tried again (and said so at debug level only): {log}"
+    );
+    let (rows, cursor) = stored(dir.path());
+    assert!(!rows.is_empty(), "the daemon measured: {log}");
+    let reader = StoreReader::open(&dir.path().join("treadgauge.db")).expect("reader");
+    let backlog = reader.count_after(cursor.unwrap_or(0)).expect("backlog");
+    assert_eq!(
+        backlog,
+        rows.len() as u64,
+        "every result waits in the store"
+    );
+    println!("refused: {}", refused[0]);
 }

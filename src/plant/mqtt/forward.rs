@@ -18,8 +18,8 @@ use std::sync::{Arc, Mutex, PoisonError};
 use std::time::Duration;
 
 use rumqttc::{
-    AsyncClient, ConnectionError, Event, EventLoop, LastWill, MqttOptions, Outgoing, Packet, QoS,
-    TlsConfiguration, Transport,
+    AsyncClient, ConnectReturnCode, ConnectionError, Event, EventLoop, LastWill, MqttOptions,
+    Outgoing, Packet, QoS, TlsConfiguration, Transport,
 };
 use tokio::sync::{broadcast, mpsc};
 use tokio::time::{Instant, sleep_until};
@@ -205,7 +205,7 @@ impl<T: Clone + Send + 'static> Forwarder<T> {
                 event = s.events.recv() => match event {
                     Some(Ok(event)) => self.on_event(&mut s, event),
                     Some(Err(err)) => return Ended::Lost {
-                        why: err.to_string(),
+                        why: describe(&err),
                         was_connected: s.connected,
                     },
                     None => return Ended::Lost {
@@ -474,6 +474,17 @@ impl<T: Clone + Send + 'static> Forwarder<T> {
         } else {
             tracing::debug!(%broker, "MQTT: still cannot connect ({why})");
         }
+    }
+}
+
+/// A connection error in words; a refusal of the credentials says which settings to check
+/// (mosquitto answers a wrong password with "not authorized", not "bad user name or password").
+fn describe(err: &ConnectionError) -> String {
+    match err {
+        ConnectionError::ConnectionRefused(
+            ConnectReturnCode::BadUserNamePassword | ConnectReturnCode::NotAuthorized,
+        ) => format!("{err}: check mqtt.username and mqtt.password_file"),
+        _ => err.to_string(),
     }
 }
 
