@@ -3,8 +3,12 @@
 //! `[store]` and `[mqtt]` delivers every result once, in id order, with `line`, `station` and
 //! `boot_id`, and leaves the retained status `online` during the run and `offline` after; a
 //! broker outage in the middle and a broker that is down at the start lose nothing and send
-//! nothing twice; a bad password file is named by `check-config`. The tests skip, saying why,
-//! where `mosquitto` is not installed (CI installs it).
+//! nothing twice; a bad password file is named by `check-config`. Over TLS (a CA and server
+//! certificate made by `openssl` at test time, a TLS-only listener that wants a user name and
+//! password) the `treadgauge run` binary delivers every result the same way and its log never
+//! holds the password; a wrong password is refused, logged once naming the broker, and the
+//! results wait in the store. The tests skip, saying why, where `mosquitto` (or `openssl`) is
+//! not installed (CI installs it).
 //!
 //! The subscriber cannot lose messages while the broker is away: it keeps a persistent session
 //! (clean session off, QoS 1) on a broker with persistence on, stopped with SIGTERM (which
