@@ -274,10 +274,11 @@ fn a_bad_config_is_rejected_with_its_line() {
 fn sigterm_finishes_the_piece_in_flight_and_exits_cleanly() {
     let demo = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/demo.toml");
     let dir = tempfile::tempdir().expect("tempdir");
-    // The demo configuration on a free port.
+    // The demo configuration on free ports (Modbus and the status page).
     let text = std::fs::read_to_string(&demo)
         .expect("demo")
-        .replace("127.0.0.1:5020", "127.0.0.1:0");
+        .replace("127.0.0.1:5020", "127.0.0.1:0")
+        .replace("127.0.0.1:8080", "127.0.0.1:0");
     let text = text.replace(
         "recipe-aliquot.toml",
         &Path::new(env!("CARGO_MANIFEST_DIR"))
