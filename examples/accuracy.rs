@@ -97,18 +97,7 @@ fn main() -> ExitCode {
             }
         }
     }
-    if args.json {
-        match serde_json::to_string_pretty(&summaries) {
-            Ok(text) => println!("{text}"),
-            Err(e) => {
-                eprintln!("json: {e}");
-                return ExitCode::FAILURE;
-            }
-        }
-    } else {
-        print!("{}", accuracy::markdown(&summaries));
-    }
-    ExitCode::SUCCESS
+    print_tables(args.json, &summaries, accuracy::markdown)
 }
 
 /// The before/after-mastering tables.
@@ -142,8 +131,17 @@ fn mastered(
             }
         }
     }
-    if args.json {
-        match serde_json::to_string_pretty(&summaries) {
+    print_tables(args.json, &summaries, accuracy::markdown_mastered)
+}
+
+/// Prints `summaries` as JSON or as the markdown `tables` make of them.
+fn print_tables<T: serde::Serialize>(
+    json: bool,
+    summaries: &[T],
+    tables: fn(&[T]) -> String,
+) -> ExitCode {
+    if json {
+        match serde_json::to_string_pretty(summaries) {
             Ok(text) => println!("{text}"),
             Err(e) => {
                 eprintln!("json: {e}");
@@ -151,7 +149,7 @@ fn mastered(
             }
         }
     } else {
-        print!("{}", accuracy::markdown_mastered(&summaries));
+        print!("{}", tables(summaries));
     }
     ExitCode::SUCCESS
 }

@@ -458,29 +458,33 @@ pub fn evaluate_mastered(
     })
 }
 
+/// One table row of `s`: sensor, resolution, the `stage` column where there is one, scenes,
+/// refused, and bias / sd / max of L, W, T.
+fn dimension_row(s: &Summary, stage: Option<&str>) -> String {
+    let cell = |s: &Stats| format!("{:+.3} / {:.3} / {:.3}", s.mean, s.sd, s.max_abs);
+    let stage = stage.map_or(String::new(), |stage| format!(" {stage} |"));
+    let d = &s.dimensions;
+    format!(
+        "| {} | {} |{stage} {} | {} | {} | {} | {} |\n",
+        s.sensor.name(),
+        s.mode,
+        s.scenes,
+        s.refused,
+        cell(&d[0]),
+        cell(&d[1]),
+        cell(&d[2])
+    )
+}
+
 /// The before/after table of mastered summaries: one row per sensor, resolution and stage.
 pub fn markdown_mastered(summaries: &[MasteredSummary]) -> String {
     let mut out = String::from(
         "| sensor | resolution | master | scenes | refused | L bias / sd / max | W bias / sd / max | T bias / sd / max |\n|---|---|---|---|---|---|---|---|\n",
     );
-    let cell = |s: &Stats| format!("{:+.3} / {:.3} / {:.3}", s.mean, s.sd, s.max_abs);
-    let row = |out: &mut String, s: &Summary, stage: &str| {
-        let d = &s.dimensions;
-        out.push_str(&format!(
-            "| {} | {} | {stage} | {} | {} | {} | {} | {} |\n",
-            s.sensor.name(),
-            s.mode,
-            s.scenes,
-            s.refused,
-            cell(&d[0]),
-            cell(&d[1]),
-            cell(&d[2])
-        ));
-    };
     for m in summaries {
-        row(&mut out, &m.before, "before");
+        out.push_str(&dimension_row(&m.before, Some("before")));
         match &m.after {
-            Some(after) => row(&mut out, after, "after"),
+            Some(after) => out.push_str(&dimension_row(after, Some("after"))),
             None => out.push_str(&format!(
                 "| {} | {} | after | — | — | not taught: {} | | |\n",
                 m.before.sensor.name(),
@@ -516,19 +520,8 @@ pub fn markdown(summaries: &[Summary]) -> String {
     let mut out = String::from(
         "| sensor | resolution | scenes | refused | L bias / sd / max | W bias / sd / max | T bias / sd / max |\n|---|---|---|---|---|---|---|\n",
     );
-    let cell = |s: &Stats| format!("{:+.3} / {:.3} / {:.3}", s.mean, s.sd, s.max_abs);
     for s in summaries {
-        let d = &s.dimensions;
-        out.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} |\n",
-            s.sensor.name(),
-            s.mode,
-            s.scenes,
-            s.refused,
-            cell(&d[0]),
-            cell(&d[1]),
-            cell(&d[2])
-        ));
+        out.push_str(&dimension_row(s, None));
     }
     out.push_str("\nEdge offsets, measured side outside the true one positive, mean ± sd (mm; px):\n\n| sensor | resolution |");
     for name in SIDE_NAMES {

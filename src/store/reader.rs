@@ -77,7 +77,6 @@ impl StoreReader {
     }
 
     /// The connection, for the store's query modules.
-    #[allow(dead_code)]
     pub(super) fn conn(&self) -> &Connection {
         &self.conn
     }
