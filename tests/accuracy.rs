@@ -1,6 +1,6 @@
 //! The accuracy harness's quick run (issue 12.2): a few scenes at 640×480 per synthetic sensor,
 //! measured with the one release configuration, against what the edges meet today (the full
-//! targets on the rules sensor), so that a regression fails. The full tables: `cargo run --release --example accuracy`.
+//! targets on the ideal and rules sensors), so that a regression fails. The full tables: `cargo run --release --example accuracy`.
 
 use treadgauge::camera::Mode;
 use treadgauge::eval::accuracy::{self, Sensor, Summary};
@@ -41,22 +41,11 @@ fn assert_targets(s: &Summary) {
 }
 
 #[test]
-fn ideal_sensor_measures_every_piece_without_bias() {
-    // Not the full targets: on ideal scenes the shadow-side rule scatters the length (sd 0.21,
-    // max 0.57 mm over 12 scenes). A rule that met them here made the speckle sensor's length
-    // spread worse and refused a pose, so it was not taken (issue 12 stays open for it).
-    let s = run(Sensor::Ideal);
-    assert_eq!(s.refused, 0, "ideal: no whole piece refused");
-    for (k, dim) in ["length", "width"].iter().enumerate() {
-        let d = s.dimensions[k];
-        assert!(
-            d.mean.abs() <= 0.15 && d.max_abs <= 0.8,
-            "ideal {dim}: bias {:+.3}, max {:.3}",
-            d.mean,
-            d.max_abs
-        );
-    }
-    assert!(s.dimensions[2].mean.abs() <= 0.05, "ideal thickness");
+fn ideal_sensor_meets_the_targets() {
+    // Before wave 6 the shadow-side rule took a one-pixel hole at a wall the camera sees for a
+    // projector shadow and scattered the length (sd 0.21, max 0.57 mm over 12 scenes); a side
+    // whose holes are narrower than the predicted shadow is now bridged like any other.
+    assert_targets(&run(Sensor::Ideal));
 }
 
 #[test]
@@ -68,13 +57,14 @@ fn rule_sensor_meets_the_targets() {
 fn speckle_sensor_measures_every_whole_piece() {
     // Block matching shrinks the top face by about a pixel a side (the belt's brighter dots win
     // windows that straddle the edge): that offset is mastering's; here every frame is measured,
-    // thickness holds its target, and no side is off by more than 3 px.
+    // thickness holds its target, and no side is off by more than 2 px (the shadow side read
+    // up to +2.1 px when the edge was put one shadow width short of the first belt sample).
     let s = run(Sensor::Speckle);
     assert_eq!(s.refused, 0, "speckle: no whole piece refused");
     assert!(s.dimensions[2].mean.abs() <= 0.05, "speckle thickness");
     for (k, side) in s.sides_px.iter().enumerate() {
         assert!(
-            side.max_abs <= 3.0,
+            side.max_abs <= 2.0,
             "{}: {:.2} px",
             accuracy::SIDE_NAMES[k],
             side.max_abs

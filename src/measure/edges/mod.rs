@@ -7,10 +7,20 @@
 //! straddle it. That image position is turned into a belt-plane position with the geometry of
 //! the side: where the side wall faces away from the camera the crossing marks the top corner
 //! (intersect with the top plane); where the camera sees the wall the crossing lies on the wall
-//! at half height (intersect there). Where two or more samples are missing next to the top (the
-//! projector's shadow), interpolating across the gap would push the edge out, so the top corner
-//! is put half a pixel beyond the outermost top sample instead. A rectangle with one common
-//! orientation is then fitted to the four sides' points, with outliers rejected.
+//! at half height (intersect there).
+//!
+//! Beyond a side facing away from the projector, the projector's shadow leaves a hole whose
+//! width along the scanline the sensor facts predict (the disparity step between top and belt).
+//! Interpolating across it would push the edge out. Whatever else the sensor loses next to the
+//! shadow (a mixed pixel, a matching window's reach on block-matched depth, 1–2 px on each
+//! side) widens the hole on both sides, so the edge is put at the hole's middle less half the
+//! shadow: exact when the sensor loses alike on both sides, and a fixed offset (mastering's to
+//! carry) when it does not. Where the data show no such hole (the outermost top sample and the
+//! first belt sample closer than the shadow's width, in the median over the side: a sensor
+//! without a projector shadow), the gap is bridged by interpolation as on any other side.
+//! Without a sensor model, two or more missing samples next to the top are taken for a shadow
+//! and the top corner is put half a pixel beyond the outermost top sample. A rectangle with one
+//! common orientation is then fitted to the four sides' points, with outliers rejected.
 
 use nalgebra::{Vector2, Vector3};
 

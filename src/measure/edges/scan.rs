@@ -145,12 +145,23 @@ impl EdgeSearch<'_> {
         let Some(scan) = self.scan(coarse, side) else {
             return Vec::new();
         };
-        scan.lines
+        let crossings: Vec<(i64, Crossing, Option<f64>)> = scan
+            .lines
             .clone()
             .filter_map(|line| {
                 let samples = scan.samples(self.map, line, self.params);
                 let c = crossing(&samples, self.thickness, scan.wall_visible)?;
-                self.edge_point(&scan, line, &c)
+                let shift = self
+                    .shadow
+                    .and_then(|model| self.shadow_shift(&scan, line, &c, model));
+                Some((line, c, shift))
+            })
+            .collect();
+        let shadow_seen = shadow_observed(&crossings);
+        crossings
+            .iter()
+            .filter_map(|(line, c, shift)| {
+                self.edge_point(&scan, *line, c, shift.filter(|_| shadow_seen))
             })
             .collect()
     }
@@ -223,27 +234,26 @@ impl EdgeSearch<'_> {
         })
     }
 
-    /// The belt-coordinate point of the edge that crossing `c` on `line` marks.
-    fn edge_point(&self, scan: &SideScan, line: i64, c: &Crossing) -> Option<Vector2<f64>> {
+    /// The belt-coordinate point of the edge that crossing `c` on `line` marks; `shadow_shift`
+    /// is the projector's shadow's width along the scanline where the side casts one.
+    fn edge_point(
+        &self,
+        scan: &SideScan,
+        line: i64,
+        c: &Crossing,
+        shadow_shift: Option<f64>,
+    ) -> Option<Vector2<f64>> {
         let thickness = self.thickness;
         // Half a pixel beyond the outermost top sample.
         let from_top = c.last_top + 0.5 * c.step;
-        let shadow_shift = self
-            .shadow
-            .and_then(|model| self.shadow_shift(scan, line, c, from_top, model));
         let (at, plane_height) = match shadow_shift {
             Some(shift) => {
                 // The shadow's far end, moved back by the shadow's width.
                 let far = c.first_low - c.step * (0.5 + shift);
-                // Beside a wide shadow, an edge hole on the outermost top pixel shows as a
-                // top estimate well inside the shadow estimate: trust the shadow then.
-                // Otherwise both estimates are as good: average them.
-                let at = if shift >= 1.5 && (far - from_top) * c.step > 0.75 {
-                    far
-                } else {
-                    (far + from_top) / 2.0
-                };
-                (at, thickness)
+                // The hole is the shadow widened on both sides by whatever the sensor loses
+                // next to it (nothing, a mixed pixel, a matching window's reach): its middle,
+                // less half the shadow, is the edge when it loses alike on both sides.
+                ((far + from_top) / 2.0, thickness)
             }
             // Samples missing beside the top without a known projector: assume shadow.
             None if c.gap >= 2 && self.shadow.is_none() => (from_top, thickness),
@@ -266,10 +276,9 @@ impl EdgeSearch<'_> {
         scan: &SideScan,
         line: i64,
         c: &Crossing,
-        from_top: f64,
         model: ShadowModel,
     ) -> Option<f64> {
-        let (u, v) = scan.to_image(line, from_top);
+        let (u, v) = scan.to_image(line, c.last_top + 0.5 * c.step);
         let top_z = self
             .frame
             .plane
@@ -289,6 +298,24 @@ impl EdgeSearch<'_> {
         (scan.wall_shadowed && c.gap >= 1 && along_normal > 0.0 && scan_dot > 0.05 && shift > 0.05)
             .then_some(shift)
     }
+}
+
+/// Whether the data show the shadow the model predicts beside a side: a shadow of width `w`
+/// along the scanline leaves the outermost top sample and the first lit belt sample at least
+/// `w` apart (about `w + 1` on average over the side's scanlines), so a side whose median
+/// distance is shorter than `w` has no shadow (a sensor without a projector, or one whose
+/// holes are something else), and its gaps are bridged as on any other side.
+fn shadow_observed(crossings: &[(i64, Crossing, Option<f64>)]) -> bool {
+    let mut excess: Vec<f64> = crossings
+        .iter()
+        .filter_map(|(_, c, shift)| shift.map(|w| (c.first_low - c.last_top) * c.step - w))
+        .collect();
+    if excess.is_empty() {
+        return false;
+    }
+    let middle = excess.len() / 2;
+    let (_, median, _) = excess.select_nth_unstable_by(middle, f64::total_cmp);
+    *median >= 0.0
 }
 
 #[cfg(test)]
@@ -332,5 +359,34 @@ mod tests {
         // Not starting on the top, or a dip that rises again: no edge.
         assert!(crossing(&s(&[Some(2.0), Some(0.0)]), 26.0, false).is_none());
         assert!(crossing(&s(&[Some(26.0), Some(5.0), Some(26.0)]), 26.0, false).is_none());
+    }
+
+    fn crossing_at(last_top: f64, first_low: f64, step: f64) -> Crossing {
+        Crossing {
+            at: (last_top + first_low) / 2.0,
+            height: 26.0,
+            last_top,
+            first_low,
+            gap: ((first_low - last_top) * step) as usize - 1,
+            step,
+        }
+    }
+
+    #[test]
+    fn a_shadow_counts_only_where_the_hole_is_as_wide_as_it() {
+        // A 2.4 px shadow: holes of 3–4 px (top to first belt sample) are the shadow…
+        let wide: Vec<_> = [(10.0, 13.0), (10.0, 14.0), (11.0, 14.0)]
+            .iter()
+            .map(|&(a, b)| (0, crossing_at(a, b, 1.0), Some(2.4)))
+            .collect();
+        assert!(shadow_observed(&wide));
+        // …a one-pixel hole on most scanlines is not, whichever way the scan runs.
+        let narrow: Vec<_> = [(10.0, 8.0), (10.0, 8.0), (11.0, 7.0)]
+            .iter()
+            .map(|&(a, b)| (0, crossing_at(a, b, -1.0), Some(2.4)))
+            .collect();
+        assert!(!shadow_observed(&narrow));
+        // No scanline with a predicted shadow: nothing observed.
+        assert!(!shadow_observed(&[(0, crossing_at(10.0, 12.0, 1.0), None)]));
     }
 }
