@@ -15,7 +15,11 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use tokio_modbus::client::Reader;
+use treadgauge::calib::master_file::MasterFile;
 use treadgauge::daemon::PublishedPiece;
+use treadgauge::measure::deproject::{DisparityModel, ProjectorSide};
+use treadgauge::measure::master::{self, MasterPose};
+use treadgauge::measure::{MeasureConfig, Measurer};
 use treadgauge::plc::map::diagnostic_flags;
 use treadgauge::synth::{SensorKind, SynthOptions};
 
@@ -46,6 +50,16 @@ fn conveyor(camera_yaw_deg: f64, sensor_kind: SensorKind) -> SynthOptions {
 /// The daemon's configuration for `recording`, with `running` as `[measure]
 /// running_direction` (None: the default).
 fn config(dir: &Path, recording: &Path, running: Option<&str>) -> PathBuf {
+    config_with_master(dir, recording, running, None)
+}
+
+/// The same with `[measure] master = MASTER` when `master` is given.
+fn config_with_master(
+    dir: &Path,
+    recording: &Path,
+    running: Option<&str>,
+    master: Option<&Path>,
+) -> PathBuf {
     support::write_file(
         dir,
         "recipe.toml",
@@ -55,6 +69,10 @@ fn config(dir: &Path, recording: &Path, running: Option<&str>) -> PathBuf {
         ),
     );
     let running = running.map_or(String::new(), |r| format!("running_direction = {r}\n"));
+    let running = match master {
+        Some(path) => format!("{running}master = \"{}\"\n", path.display()),
+        None => running,
+    };
     support::write_file(
         dir,
         "treadgauge.toml",
@@ -251,6 +269,135 @@ async fn auto_on_the_speckle_sensor_whichever_image_axis_the_belt_runs_along() {
         // Unmastered, the speckle sensor reads the width 2–3 mm short (the accuracy tables);
         // a swapped length and width would be 40 mm off.
         every_verdict_right(&pieces, &truth, 3.5);
+        assert_eq!(flags, 0);
+    }
+}
+
+/// The master block a line keeps for mastering: the pieces' compound, L × W × T, mm.
+const MASTER_MM: [f64; 3] = [200.0, 150.0, 25.0];
+
+/// The sensor facts of the daemon's configuration.
+const SENSOR_FACTS: DisparityModel = DisparityModel {
+    baseline_mm: 75.0,
+    subpixel_steps: 8,
+    projector: ProjectorSide::Right,
+};
+
+/// Commissioning: the master block at eight poses (yaw from the belt's direction, along and
+/// across the belt, mm) under the camera as mounted (`camera_yaw_deg`), taught as
+/// `teach-master` does; the master file written to `dir/MASTER.toml`.
+fn teach_speckle_master(dir: &Path, camera_yaw_deg: f64) -> PathBuf {
+    const TEACH: [(f64, f64, f64); 8] = [
+        (-30.0, -60.0, -30.0),
+        (-20.0, 40.0, 25.0),
+        (-10.0, -20.0, 35.0),
+        (0.0, 0.0, 0.0),
+        (5.0, 60.0, -25.0),
+        (15.0, -50.0, 10.0),
+        (22.0, 20.0, -35.0),
+        (30.0, 50.0, 30.0),
+    ];
+    let config = MeasureConfig {
+        disparity: Some(SENSOR_FACTS),
+        ..MeasureConfig::default()
+    };
+    let mut image_size = (0, 0);
+    let poses: Vec<Option<MasterPose>> = TEACH
+        .iter()
+        .map(|&(yaw_deg, along_mm, across_mm)| {
+            // The conveyor's seed: the same camera, so the same dot pattern.
+            let options = SynthOptions {
+                sensor_kind: SensorKind::Speckle,
+                seed: 12,
+                camera_yaw_deg,
+                length_mm: MASTER_MM[0],
+                width_mm: MASTER_MM[1],
+                thickness_mm: MASTER_MM[2],
+                yaw_deg,
+                along_mm,
+                across_mm,
+                ..SynthOptions::default()
+            };
+            let intrinsics = options.intrinsics();
+            image_size = (intrinsics.width, intrinsics.height);
+            let depth = support::render_first_frame(&options);
+            let m = Measurer::new(&intrinsics, config.clone())
+                .expect("config")
+                .measure(&depth);
+            MasterPose::from_measurement(&m, ProjectorSide::Right)
+        })
+        .collect();
+    let fit = master::fit(&poses, MASTER_MM, ProjectorSide::Right).expect("the master fits");
+    eprintln!(
+        "master (camera yaw {camera_yaw_deg}°): a {:+.3} px, s {:+.3} px, t {:+.3} mm; LOO RMS L {:.3} W {:.3} T {:.3} mm",
+        fit.model.common_px,
+        fit.model.projector_px,
+        fit.model.thickness_mm,
+        fit.loo[0].rms_mm,
+        fit.loo[1].rms_mm,
+        fit.loo[2].rms_mm
+    );
+    let path = dir.join("MASTER.toml");
+    MasterFile::new(
+        &fit,
+        MASTER_MM,
+        Some(&SENSOR_FACTS),
+        image_size,
+        "2026-12-15T12:00:00Z".into(),
+    )
+    .save(&path)
+    .expect("save");
+    path
+}
+
+/// Per piece: truth, measurement and verdict, as the report prints them.
+fn verdict_table(name: &str, pieces: &[PublishedPiece], truth: &[toml::Table]) {
+    eprintln!("| belt | piece | true L × W × T | measured L × W × T | expected | verdict |");
+    for (k, (p, t)) in pieces.iter().zip(truth).enumerate() {
+        let f = |key: &str| t[key].as_float().unwrap_or(f64::NAN);
+        let measured = p.dimensions.map_or("—".to_owned(), |[l, w, th]| {
+            format!("{l:.2} × {w:.2} × {th:.2}")
+        });
+        let expected = !t["out_of_tolerance"].as_bool().unwrap_or(false);
+        eprintln!(
+            "| {name} | {k} | {:.2} × {:.2} × {:.2} | {measured} | {} | {} |",
+            f("length_mm"),
+            f("width_mm"),
+            f("thickness_mm"),
+            if expected { "pass" } else { "fail" },
+            if p.published.report.pass {
+                "pass"
+            } else {
+                "fail"
+            }
+        );
+    }
+}
+
+/// Issue 12's conveyor on the speckle sensor, mastered as a line is commissioned: a master
+/// taught on eight poses of the master block under the camera as mounted, applied by the
+/// daemon's `[measure] master`, with `running_direction = "auto"`; every verdict right along
+/// image x and along image y, the 3 %-too-long piece included. About three minutes (renders
+/// ~220 speckle frames): `cargo test --release --test direction -- --ignored`.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "renders ~220 speckle frames (about three minutes); run with --ignored"]
+async fn a_mastered_speckle_conveyor_gives_every_verdict_right_on_either_axis() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    for (name, yaw) in [("along_x", 0.0), ("along_y", 90.0)] {
+        let sub = dir.path().join(name);
+        std::fs::create_dir_all(&sub).expect("mkdir");
+        let master = teach_speckle_master(&sub, yaw);
+        let options = SynthOptions {
+            pieces: 4,
+            reject_every: 4,
+            ..conveyor(yaw, SensorKind::Speckle)
+        };
+        let (rec, frames, truth) = recording(&sub, "conveyor", options);
+        let config = config_with_master(&sub, &rec, Some("\"auto\""), Some(&master));
+        let (pieces, flags) = run_daemon(&config, frames).await;
+        verdict_table(name, &pieces, &truth);
+        // Mastered, length and width are within a millimetre of the truth.
+        every_verdict_right(&pieces, &truth, 1.0);
         assert_eq!(flags, 0);
     }
 }
