@@ -49,6 +49,9 @@ impl Default for TrackerConfig {
 /// Pieces whose motion the running direction is learnt (or checked) from: the median of
 /// their directions, so that one piece pushed askew cannot turn it.
 pub const DIRECTION_PIECES: usize = 3;
+/// Whole sightings a track has room for from its start: a piece seen whole in up to this many
+/// frames (2 s at 30 fps) is followed without allocating.
+const SAMPLES_RESERVED: usize = 64;
 /// Least travel, mm, from a piece's first to its last whole sighting for its motion to count.
 pub const MIN_TRAVEL_MM: f64 = 30.0;
 
@@ -175,6 +178,18 @@ pub struct Tracker<R> {
     next_id: u64,
     /// The running direction: configured, learnt, or being learnt.
     direction: DirectionLearner,
+    /// Per-frame buffers of [`Tracker::push`], kept for their capacity.
+    scratch: Scratch,
+}
+
+/// What [`Tracker::push`] works in for one frame: the regions in order, the tracks' predicted
+/// positions and which of them a region claimed. Kept between frames so that following
+/// pieces allocates nothing in the steady state.
+#[derive(Debug, Clone, Default)]
+struct Scratch {
+    regions: Vec<([f64; 2], bool)>,
+    predicted: Vec<Option<[f64; 2]>>,
+    matched: Vec<bool>,
 }
 
 impl<R: Clone> Tracker<R> {
@@ -195,6 +210,7 @@ impl<R: Clone> Tracker<R> {
                 motions: Vec::new(),
                 news: None,
             },
+            scratch: Scratch::default(),
         }
     }
 
@@ -222,21 +238,28 @@ impl<R: Clone> Tracker<R> {
         m: &Measurement,
         mut start: impl FnMut() -> R,
     ) -> Vec<Piece<R>> {
+        // The buffers are taken for the frame and put back, so following allocates nothing
+        // once they have grown to the scene's number of pieces.
+        let mut scratch = std::mem::take(&mut self.scratch);
         // Leading regions first, so the piece furthest along claims its track before the one
         // behind it can.
         let heading = self.heading_estimate();
-        let mut regions: Vec<([f64; 2], bool)> = m
-            .regions
-            .iter()
-            .map(|r| ([r.along_mm, r.across_mm], r.whole))
-            .collect();
+        let regions = &mut scratch.regions;
+        regions.clear();
+        regions.extend(
+            m.regions
+                .iter()
+                .map(|r| ([r.along_mm, r.across_mm], r.whole)),
+        );
         regions.sort_by(|a, b| dot(b.0, heading).total_cmp(&dot(a.0, heading)));
         // Predicted before any region moves a track, and only for tracks that existed before
         // this frame: a region never matches a track another region of the same frame started.
-        let predicted = self.predicted_positions(timestamp_us);
-        let mut matched = vec![false; self.tracks.len()];
-        for &(at, whole) in &regions {
-            let k = match nearest_unmatched(&predicted, &matched, at, self.config.gate_mm) {
+        self.predict_positions(timestamp_us, &mut scratch.predicted);
+        let matched = &mut scratch.matched;
+        matched.clear();
+        matched.resize(self.tracks.len(), false);
+        for &(at, whole) in regions.iter() {
+            let k = match nearest_unmatched(&scratch.predicted, matched, at, self.config.gate_mm) {
                 Some(k) => k,
                 None => {
                     self.start_track(at, frame_id, timestamp_us, start());
@@ -255,7 +278,8 @@ impl<R: Clone> Tracker<R> {
                 t.samples.push(sample);
             }
         }
-        self.age_unmatched(&matched);
+        self.age_unmatched(matched);
+        self.scratch = scratch;
         self.drain()
     }
 
@@ -276,24 +300,22 @@ impl<R: Clone> Tracker<R> {
             .unwrap_or([1.0, 0.0])
     }
 
-    /// Where each track in view should be at `timestamp_us`, by its own speed or, before it has
+    /// Fills `predicted` with where each track in view should be at `timestamp_us`, by its own speed or, before it has
     /// one, the configured belt speed along the running direction (none while it is being
     /// learnt); `None` for finished tracks.
-    fn predicted_positions(&self, timestamp_us: u64) -> Vec<Option<[f64; 2]>> {
+    fn predict_positions(&self, timestamp_us: u64, predicted: &mut Vec<Option<[f64; 2]>>) {
         let belt_speed = match self.direction.heading {
             Heading::Learn => 0.0,
             _ => self.config.belt_speed_mm_s / 1e6,
         };
-        self.tracks
-            .iter()
-            .map(|t| {
-                (!t.done).then(|| {
-                    let speed = t.speed_mm_per_us.unwrap_or([belt_speed, 0.0]);
-                    let dt = timestamp_us.saturating_sub(t.last_us) as f64;
-                    [t.at[0] + speed[0] * dt, t.at[1] + speed[1] * dt]
-                })
+        predicted.clear();
+        predicted.extend(self.tracks.iter().map(|t| {
+            (!t.done).then(|| {
+                let speed = t.speed_mm_per_us.unwrap_or([belt_speed, 0.0]);
+                let dt = timestamp_us.saturating_sub(t.last_us) as f64;
+                [t.at[0] + speed[0] * dt, t.at[1] + speed[1] * dt]
             })
-            .collect()
+        }));
     }
 
     fn start_track(&mut self, at: [f64; 2], frame_id: u64, timestamp_us: u64, context: R) {
@@ -308,7 +330,7 @@ impl<R: Clone> Tracker<R> {
             frames_seen: 0,
             first_whole: None,
             last_whole: None,
-            samples: Vec::new(),
+            samples: Vec::with_capacity(SAMPLES_RESERVED),
             done: false,
         });
         self.next_id += 1;

@@ -6,7 +6,9 @@
 //! piece only in part (enough to outlast the tracker's `lost_frames`).
 //!
 //! Frames are moved in, not copied: keeping one costs its depth image (2 bytes a pixel), which
-//! the frame owned already.
+//! the frame owned already. The shared handle a frame is kept in is reused from a frame that
+//! left the rings when no view still holds that one, so keeping allocates nothing in the
+//! steady state.
 
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -40,6 +42,9 @@ pub struct FrameRing {
     partial: VecDeque<KeptFrame>,
     /// How many of those to keep.
     partial_frames: usize,
+    /// The handle of the last frame to leave the rings, held by nothing else, for the next
+    /// frame kept.
+    spare: Option<Arc<DepthFrame>>,
 }
 
 impl FrameRing {
@@ -51,14 +56,18 @@ impl FrameRing {
             whole_bytes: 0,
             partial: VecDeque::new(),
             partial_frames: lost_frames as usize + 3,
+            spare: None,
         }
     }
 
     /// Keeps `frame` if a verdict may rest on it (a piece in view); frames without one are
     /// dropped here.
     pub fn keep(&mut self, frame: DepthFrame, measurement: Measurement) {
+        if !measurement.valid && measurement.pieces_in_view == 0 {
+            return;
+        }
         let kept = KeptFrame {
-            frame: Arc::new(frame),
+            frame: self.handle_for(frame),
             measurement,
         };
         if kept.measurement.valid {
@@ -69,13 +78,37 @@ impl FrameRing {
             {
                 if let Some(old) = self.whole.pop_front() {
                     self.whole_bytes -= bytes(&old.frame);
+                    self.recycle(old);
                 }
             }
-        } else if kept.measurement.pieces_in_view > 0 {
+        } else {
             self.partial.push_back(kept);
             while self.partial.len() > self.partial_frames {
-                self.partial.pop_front();
+                if let Some(old) = self.partial.pop_front() {
+                    self.recycle(old);
+                }
             }
+        }
+    }
+
+    /// `frame` behind a shared handle: the spare one when there is one, else a new one.
+    fn handle_for(&mut self, frame: DepthFrame) -> Arc<DepthFrame> {
+        match self.spare.take() {
+            Some(mut handle) => match Arc::get_mut(&mut handle) {
+                Some(slot) => {
+                    *slot = frame;
+                    handle
+                }
+                None => Arc::new(frame),
+            },
+            None => Arc::new(frame),
+        }
+    }
+
+    /// Keeps the handle of a frame leaving the rings for the next frame, unless a view holds it.
+    fn recycle(&mut self, mut old: KeptFrame) {
+        if Arc::get_mut(&mut old.frame).is_some() {
+            self.spare = Some(old.frame);
         }
     }
 
