@@ -60,6 +60,10 @@ pub struct PublishedPiece {
     /// From the acquisition of the last frame the piece was seen in to publication, ms: how
     /// long after a piece leaves the view its verdict is in the registers.
     pub after_last_frame_ms: f64,
+    /// From the acquisition of the frame after which the tracker let the piece go (the frame
+    /// that completed it) to its verdict shown in the registers, ms: the daemon's own delay;
+    /// `None` for a piece published at the source's end.
+    pub after_completing_frame_ms: Option<f64>,
     /// The history's record of it (its `id` is 0 when no store is configured).
     pub record: Arc<crate::store::ResultRecord>,
 }
@@ -242,7 +246,7 @@ impl Daemon {
             shutdown,
             supervision,
             queue,
-            frame_latency_us: Default::default(),
+            frame_latency_us: worker::latency_window(),
             acquisition: None,
             worker: None,
             tasks,

@@ -12,6 +12,7 @@ use tokio::sync::broadcast;
 
 use crate::belt::DriftReading;
 use crate::inspect::{Inspector, PieceResult};
+use crate::measure::Measurement;
 use crate::plc::map::{PieceReport, Published};
 use crate::plc::server::SharedMap;
 use crate::render::view::PieceView;
@@ -79,7 +80,7 @@ pub(super) fn spawn(
         let mut worker = Worker {
             inspector,
             links,
-            captured: Default::default(),
+            captured: captured_window(),
             published: 0,
             refused: 0,
             settings,
@@ -90,6 +91,17 @@ pub(super) fn spawn(
         worker.run(&queue);
         worker.published
     })
+}
+
+/// The frame latencies the worker keeps, with room for all of them from the start (no growth
+/// while measuring).
+pub(super) fn latency_window() -> Arc<Mutex<VecDeque<u32>>> {
+    Arc::new(Mutex::new(VecDeque::with_capacity(LATENCIES_KEPT + 1)))
+}
+
+/// The acquisition stamps the worker keeps, with room for all of them from the start.
+fn captured_window() -> VecDeque<(u64, Instant, u64)> {
+    VecDeque::with_capacity(CAPTURED_KEPT + 1)
 }
 
 /// The measurement thread's state.
@@ -136,7 +148,7 @@ impl Worker {
                 direction_reported(&report, &self.links.shared);
             }
             for piece in finished {
-                self.publish(piece);
+                self.publish(piece, None);
             }
             self.check_max();
         }
@@ -168,6 +180,12 @@ impl Worker {
             self.refuse(&frame, started.elapsed(), queue);
             return;
         }
+        self.measured(frame, measurement);
+    }
+
+    /// A frame measured within the budget: stamped, followed, kept, and the pieces it
+    /// completes published. Allocates nothing in the steady state unless it publishes.
+    fn measured(&mut self, frame: Acquired, measurement: Measurement) {
         self.links.health.measured.fetch_add(1, Ordering::SeqCst);
         // Stamped here so that the latency is acquisition to measurement, as documented.
         self.stamp(&frame);
@@ -181,9 +199,10 @@ impl Worker {
         if let Some(report) = self.inspector.take_direction_report() {
             direction_reported(&report, &self.links.shared);
         }
+        let completing_frame_at = frame.at;
         self.kept.keep(frame.depth, measurement);
         for piece in finished {
-            self.publish(piece);
+            self.publish(piece, Some(completing_frame_at));
         }
         if !self.inspector.busy() {
             self.links.shared.with(|map| {
@@ -276,7 +295,9 @@ impl Worker {
         }
     }
 
-    fn publish(&mut self, result: PieceResult) {
+    /// Publishes a piece's verdict; `completed_by` is the acquisition instant of the frame after
+    /// which the tracker let it go (`None` at the source's end, when no frame did).
+    fn publish(&mut self, result: PieceResult, completed_by: Option<Instant>) {
         let (at, utc) = self
             .captured
             .iter()
@@ -311,6 +332,7 @@ impl Worker {
             }
             (prepared, map.results_dropped() != dropped_before)
         });
+        let shown = Instant::now();
         if overflowed {
             tracing::warn!(
                 piece = published.piece_no,
@@ -319,16 +341,18 @@ impl Worker {
         }
         self.published += 1;
         log_piece(&published, &result);
+        let since_ms = |at: Instant| shown.duration_since(at).as_secs_f64() * 1e3;
         let after_last_frame_ms = self
             .captured
             .iter()
             .find(|(id, _, _)| *id == result.piece.last_frame)
-            .map_or(0.0, |(_, at, _)| at.elapsed().as_secs_f64() * 1e3);
+            .map_or(0.0, |(_, at, _)| since_ms(*at));
         let _ = self.links.results.send(PublishedPiece {
             published,
             dimensions: result.piece.fused,
             samples: result.piece.samples.len(),
             after_last_frame_ms,
+            after_completing_frame_ms: completed_by.map(since_ms),
             record: record.clone(),
         });
         self.hand_out_view(&result, record);
@@ -491,5 +515,130 @@ fn log_piece(published: &Published, result: &PieceResult) {
             "piece {}: not measured whole (partly out of view) FAIL",
             published.piece_no
         ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frame::DepthFrame;
+    use crate::measure::RegionSummary;
+    use crate::plc::map::{MapSettings, PlcMap, WordOrder};
+
+    /// Frames between two pieces' arrivals; the belt moves 10 mm a frame, so pieces 150 mm
+    /// long arrive 400 mm apart and cross the 600 mm view in 60 frames, two in view at times.
+    const ARRIVAL_EVERY: u64 = 40;
+
+    fn worker(measurer: crate::measure::Measurer) -> Worker {
+        let intrinsics = crate::camera::Mode::Vga.intrinsics(58.4);
+        let map = PlcMap::new(
+            MapSettings {
+                fifo_depth: 64,
+                holding_read_only: false,
+                plc_heartbeat_timeout_ms: 2000,
+                word_order: WordOrder::Abcd,
+                buffered: false,
+                replay: true,
+                version: [0, 1, 0],
+            },
+            Some(crate::verdict::Recipe::nominal(150.0, 37.0, 26.0)),
+            0,
+        );
+        let shared = SharedMap {
+            map: Arc::new(Mutex::new(map)),
+            epoch: Instant::now(),
+            journal: None,
+        };
+        let detail = crate::render::view::DetailMeasurer::new(&intrinsics, Default::default())
+            .expect("detail measurer");
+        let settings = WorkerSettings {
+            max_pieces: None,
+            frame_budget: Duration::from_secs(2),
+            inject_fault: None,
+            lost_frames: 2,
+        };
+        Worker {
+            inspector: Inspector::new(measurer, Default::default(), None),
+            links: Links {
+                shared,
+                results: broadcast::channel(4).0,
+                health: Arc::default(),
+                frame_latency_us: latency_window(),
+                journal: None,
+                boot_id: "test".into(),
+                provenance: Provenance::default(),
+                views: super::super::evidence::Views {
+                    last: Default::default(),
+                    measurer: detail,
+                    evidence: None,
+                },
+            },
+            captured: captured_window(),
+            published: 0,
+            refused: 0,
+            settings,
+            stopper: Stopper(Arc::new(tokio::sync::watch::channel(None).0)),
+            max_logged: false,
+            kept: FrameRing::new(settings.lost_frames),
+        }
+    }
+
+    /// Frame `k` of pieces crossing the view: what the measurer would have said of it.
+    fn scene(k: u64, empty: &Measurement) -> (Acquired, Measurement) {
+        let regions: Vec<RegionSummary> = (0..=k / ARRIVAL_EVERY)
+            .map(|piece| -300.0 + 10.0 * (k - piece * ARRIVAL_EVERY) as f64)
+            .filter(|along| *along <= 300.0)
+            .map(|along_mm| RegionSummary {
+                along_mm,
+                across_mm: 0.0,
+                whole: along_mm.abs() < 225.0,
+                pixels: 5000,
+            })
+            .collect();
+        let alone = (regions.len() == 1 && regions[0].whole).then(|| regions[0].along_mm);
+        let measurement = Measurement {
+            valid: alone.is_some(),
+            length_mm: alone.map(|_| 150.0),
+            width_mm: alone.map(|_| 37.0),
+            thickness_mm: alone.map(|_| 26.0),
+            center_mm: alone.map(|along| [along, 0.0]),
+            quality: 900,
+            pieces_in_view: regions.len(),
+            regions,
+            ..empty.clone()
+        };
+        let depth = DepthFrame::new(64, 48, 1.0, vec![700; 64 * 48], k, k * 33_333).expect("frame");
+        let acquired = Acquired {
+            depth,
+            at: Instant::now(),
+            utc_us: 0,
+        };
+        (acquired, measurement)
+    }
+
+    #[test]
+    fn following_a_frame_allocates_nothing_in_the_steady_state_unless_a_piece_comes_or_goes() {
+        let intrinsics = crate::camera::Mode::Vga.intrinsics(58.4);
+        let mut measurer =
+            crate::measure::Measurer::new(&intrinsics, Default::default()).expect("measurer");
+        let empty = measurer
+            .measure(&DepthFrame::new(640, 480, 1.0, vec![0; 640 * 480], 0, 0).expect("frame"));
+        let mut worker = worker(measurer);
+        let (mut steady_frames, mut allocations) = (0, 0);
+        for k in 0..800 {
+            let (frame, measurement) = scene(k, &empty);
+            let published = worker.published;
+            let info = allocation_counter::measure(|| worker.measured(frame, measurement));
+            let piece_came_or_went = k % ARRIVAL_EVERY == 0 || worker.published != published;
+            if k >= 400 && !piece_came_or_went {
+                steady_frames += 1;
+                allocations += info.count_total;
+            }
+        }
+        assert!(worker.published >= 15, "{} pieces", worker.published);
+        assert_eq!(
+            allocations, 0,
+            "{allocations} allocations in {steady_frames} steady frames"
+        );
     }
 }
