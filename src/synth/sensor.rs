@@ -89,6 +89,57 @@ impl SensorModel {
     }
 }
 
+/// A sensor's last step, shared by both sensor models: from a disparity to the depth count it
+/// reports.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct DepthConversion {
+    /// Disparity steps per pixel it is quantised to; 0: not quantised.
+    pub subpixel_steps: u32,
+    /// Scale error of the depth (1: none).
+    pub depth_scale: f64,
+    /// Focal length (pixels) × baseline (mm).
+    pub focal_baseline: f64,
+    pub min_range_mm: f64,
+    pub max_range_mm: f64,
+    /// Depth of one count, mm.
+    pub unit_mm: f64,
+}
+
+/// Why a disparity gives no depth count.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum NoDepth {
+    /// Zero or negative once quantised.
+    NotPositive,
+    /// Its depth is outside the sensor's range.
+    OutOfRange,
+    /// Its depth rounds to no count a `u16` holds (0 or past the largest).
+    Unrepresentable,
+}
+
+impl DepthConversion {
+    /// The count for `disparity` (pixels): quantised, turned into depth
+    /// (`depth_scale × focal_baseline / disparity`), counted in `unit_mm`.
+    pub fn count(&self, mut disparity: f64) -> Result<u16, NoDepth> {
+        if self.subpixel_steps > 0 {
+            let steps = f64::from(self.subpixel_steps);
+            disparity = (disparity * steps).round() / steps;
+        }
+        if disparity <= 0.0 {
+            return Err(NoDepth::NotPositive);
+        }
+        let depth_mm = self.depth_scale * self.focal_baseline / disparity;
+        if !(self.min_range_mm..=self.max_range_mm).contains(&depth_mm) {
+            return Err(NoDepth::OutOfRange);
+        }
+        let count = (depth_mm / self.unit_mm).round();
+        if (1.0..=f64::from(u16::MAX)).contains(&count) {
+            Ok(count as u16)
+        } else {
+            Err(NoDepth::Unrepresentable)
+        }
+    }
+}
+
 /// Why a pixel has the value it has; the generator's own truth about its artefacts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PixelKind {
@@ -143,6 +194,14 @@ pub fn render(
     let origin = Vector3::zeros();
     let projector = Vector3::new(sensor.projector_side * sensor.baseline_mm, 0.0, 0.0);
     let focal_baseline = intrinsics.fx * sensor.baseline_mm;
+    let conversion = DepthConversion {
+        subpixel_steps: sensor.subpixel_steps,
+        depth_scale: sensor.depth_scale,
+        focal_baseline,
+        min_range_mm: sensor.min_range_mm,
+        max_range_mm: sensor.max_range_mm,
+        unit_mm: sensor.unit_mm,
+    };
     let noise = Normal::new(0.0, sensor.disparity_noise_px.max(0.0)).ok();
 
     // Rays through pixel corners, shared by neighbouring pixels, tell which pixels straddle an edge.
@@ -251,20 +310,8 @@ pub fn render(
             if let Some(noise) = &noise {
                 disparity += noise.sample(rng);
             }
-            if sensor.subpixel_steps > 0 {
-                let steps = f64::from(sensor.subpixel_steps);
-                disparity = (disparity * steps).round() / steps;
-            }
-            if disparity <= 0.0 {
-                continue;
-            }
-            let depth_mm = sensor.depth_scale * focal_baseline / disparity;
-            if !(sensor.min_range_mm..=sensor.max_range_mm).contains(&depth_mm) {
-                continue;
-            }
-            let count = (depth_mm / sensor.unit_mm).round();
-            if (1.0..=f64::from(u16::MAX)).contains(&count) {
-                out.depth[i] = count as u16;
+            if let Ok(count) = conversion.count(disparity) {
+                out.depth[i] = count;
                 out.kinds[i] = kind;
             }
         }

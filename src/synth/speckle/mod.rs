@@ -13,7 +13,7 @@ use nalgebra::Vector3;
 use rand::Rng;
 
 use super::scene::Scene;
-use super::sensor::{PixelKind, Rendered, shade};
+use super::sensor::{DepthConversion, NoDepth, PixelKind, Rendered, shade};
 use crate::frame::Intrinsics;
 use matching::{MatchParams, Reference};
 use pattern::DotPattern;
@@ -233,6 +233,14 @@ pub fn render(scene: &Scene, device: &SpeckleDevice, rng: &mut impl Rng) -> Spec
     );
     let focal_baseline = model.focal_baseline(intrinsics);
     let reference_disparity = focal_baseline / model.reference_mm;
+    let conversion = DepthConversion {
+        subpixel_steps: model.subpixel_steps,
+        depth_scale: model.depth_scale,
+        focal_baseline,
+        min_range_mm: model.min_range_mm,
+        max_range_mm: model.max_range_mm,
+        unit_mm: model.unit_mm,
+    };
     for (i, &shift) in matches.shift.iter().enumerate() {
         if out.true_depth_mm[i] <= 0.0 {
             continue;
@@ -245,23 +253,13 @@ pub fn render(scene: &Scene, device: &SpeckleDevice, rng: &mut impl Rng) -> Spec
         if shift.is_nan() {
             continue;
         }
-        let mut disparity = reference_disparity + f64::from(shift);
-        if model.subpixel_steps > 0 {
-            let steps = f64::from(model.subpixel_steps);
-            disparity = (disparity * steps).round() / steps;
-        }
-        if disparity <= 0.0 {
-            continue;
-        }
-        let depth_mm = model.depth_scale * focal_baseline / disparity;
-        if !(model.min_range_mm..=model.max_range_mm).contains(&depth_mm) {
-            out.kinds[i] = PixelKind::OutOfRange;
-            continue;
-        }
-        let count = (depth_mm / model.unit_mm).round();
-        if (1.0..=f64::from(u16::MAX)).contains(&count) {
-            out.depth[i] = count as u16;
-            out.kinds[i] = PixelKind::Clean;
+        match conversion.count(reference_disparity + f64::from(shift)) {
+            Ok(count) => {
+                out.depth[i] = count;
+                out.kinds[i] = PixelKind::Clean;
+            }
+            Err(NoDepth::OutOfRange) => out.kinds[i] = PixelKind::OutOfRange,
+            Err(NoDepth::NotPositive | NoDepth::Unrepresentable) => {}
         }
     }
     SpeckleFrame {
