@@ -11,7 +11,7 @@ use treadgauge::camera::Mode;
 use treadgauge::frame::DepthFrame;
 use treadgauge::measure::deproject::DisparityModel;
 use treadgauge::measure::{MeasureConfig, Measurer, StageTimes, ransac, rect, sor};
-use treadgauge::synth::{self, SynthOptions};
+use treadgauge::synth::{self, SensorKind, SynthOptions};
 
 struct Case {
     name: &'static str,
@@ -39,11 +39,19 @@ fn cases() -> Vec<Case> {
         mode: Mode::Sxga,
         ..opts.clone()
     };
+    // The physics-based sensor (block matching a dot pattern), nearer an independent
+    // simulator's frames than the rule-based one.
+    let speckle = SynthOptions {
+        sensor_kind: SensorKind::Speckle,
+        ..big.clone()
+    };
     vec![
         case("640x480 aliquot", aliquot.clone()),
         case("640x480 big", big.clone()),
+        case("640x480 speckle", speckle.clone()),
         case("1280x1024 aliquot", sxga(&aliquot)),
         case("1280x1024 big", sxga(&big)),
+        case("1280x1024 speckle", sxga(&speckle)),
     ]
 }
 
@@ -59,37 +67,35 @@ fn measurer(c: &Case) -> Measurer {
     Measurer::new(&c.opts.mode.intrinsics(c.opts.hfov_deg), config).expect("config")
 }
 
-/// Mean stage times over many runs, printed as a table.
+/// Runs behind each stage-table row: the median of this many frames.
+const STAGE_RUNS: usize = 51;
+
+/// Median stage times over many runs, printed as a table: the median, unlike the mean, stays
+/// put while other work shares the cores.
 fn stage_breakdown(cases: &[Case]) {
-    println!("\nper-stage time per frame (µs, mean of 50 runs, single thread)");
+    println!("\nper-stage time per frame (µs, median of {STAGE_RUNS} runs, single thread)");
     println!(
         "{:<18} {:>9} {:>6} {:>8} {:>6} {:>6} {:>6} {:>7}",
         "case", "deproject", "belt", "segment", "top", "sor", "edges", "total"
     );
     for c in cases {
         let mut m = measurer(c);
-        let runs = 50u64;
-        let mut sum = StageTimes::default();
-        for _ in 0..runs {
-            let t = m.measure(&c.depth).times;
-            sum.deproject_us += t.deproject_us;
-            sum.belt_us += t.belt_us;
-            sum.segment_us += t.segment_us;
-            sum.top_us += t.top_us;
-            sum.sor_us += t.sor_us;
-            sum.edges_us += t.edges_us;
-            sum.total_us += t.total_us;
-        }
+        let runs: Vec<StageTimes> = (0..STAGE_RUNS).map(|_| m.measure(&c.depth).times).collect();
+        let median = |stage: fn(&StageTimes) -> u64| {
+            let mut us: Vec<u64> = runs.iter().map(stage).collect();
+            us.sort_unstable();
+            us[us.len() / 2]
+        };
         println!(
             "{:<18} {:>9} {:>6} {:>8} {:>6} {:>6} {:>6} {:>7}",
             c.name,
-            sum.deproject_us / runs,
-            sum.belt_us / runs,
-            sum.segment_us / runs,
-            sum.top_us / runs,
-            sum.sor_us / runs,
-            sum.edges_us / runs,
-            sum.total_us / runs
+            median(|t| t.deproject_us),
+            median(|t| t.belt_us),
+            median(|t| t.segment_us),
+            median(|t| t.top_us),
+            median(|t| t.sor_us),
+            median(|t| t.edges_us),
+            median(|t| t.total_us)
         );
     }
     println!();
