@@ -15,6 +15,10 @@ pub struct RayTable {
     height: u32,
     /// Normalised undistorted image coordinates (x/z, y/z) per pixel, row-major.
     rays: Vec<[f64; 2]>,
+    /// Without distortion a ray's x/z depends on the column alone and y/z on the row alone:
+    /// the same values as `rays`, per column and per row, so whole-image passes read a few
+    /// kilobytes instead of 16 bytes a pixel.
+    separable: Option<(Vec<f64>, Vec<f64>)>,
     /// The model the table was built from, to undistort sub-pixel positions too.
     intrinsics: Intrinsics,
 }
@@ -28,12 +32,30 @@ impl RayTable {
                 rays.push(undistort(intrinsics, f64::from(x), f64::from(y)));
             }
         }
+        let separable = intrinsics.distortion.is_none().then(|| {
+            let columns = (0..intrinsics.width)
+                .map(|x| undistort(intrinsics, f64::from(x), 0.0)[0])
+                .collect();
+            let rows = (0..intrinsics.height)
+                .map(|y| undistort(intrinsics, 0.0, f64::from(y))[1])
+                .collect();
+            (columns, rows)
+        });
         Self {
             width: intrinsics.width,
             height: intrinsics.height,
             rays,
+            separable,
             intrinsics: *intrinsics,
         }
+    }
+
+    /// For a model without distortion, x/z per column and y/z per row (each pixel's ray is
+    /// `(columns[x], rows[y], 1)`, the very values [`RayTable::normalised`] holds).
+    pub fn separable(&self) -> Option<(&[f64], &[f64])> {
+        self.separable
+            .as_ref()
+            .map(|(columns, rows)| (columns.as_slice(), rows.as_slice()))
     }
 
     /// Image width in pixels.
@@ -242,6 +264,19 @@ mod tests {
                 "({u},{v}) → ({pu},{pv})"
             );
         }
+    }
+
+    #[test]
+    fn separable_rays_are_the_table_s_rays() {
+        let mut k = Intrinsics::from_horizontal_fov(64, 48, 58.4);
+        k.cx = 31.7;
+        let table = RayTable::new(&k);
+        let (columns, rows) = table.separable().expect("no distortion");
+        for (i, ray) in table.normalised().iter().enumerate() {
+            assert_eq!(*ray, [columns[i % 64], rows[i / 64]]);
+        }
+        k.distortion = Some([-0.12, 0.05, 0.001, -0.0008, 0.01]);
+        assert!(RayTable::new(&k).separable().is_none());
     }
 
     #[test]

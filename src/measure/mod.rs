@@ -428,6 +428,8 @@ pub struct Measurer {
     heights: Vec<f64>,
     /// Pixels standing above the belt, reused.
     above: Vec<bool>,
+    /// The stages' other buffers, reused.
+    work: stages::Workspace,
     /// The belt's running direction in the image: the configured one, or the one learnt from
     /// the pieces' motion; `None` while `"auto"` has not learnt it.
     direction: Option<[f64; 2]>,
@@ -520,6 +522,7 @@ impl Measurer {
             lut_unit: 1.0,
             heights: vec![f64::NAN; pixels],
             above: vec![false; pixels],
+            work: stages::Workspace::default(),
             direction: match config.running_direction {
                 RunningDirection::Fixed(d) => Some(d),
                 RunningDirection::Auto => None,
@@ -582,8 +585,9 @@ impl Measurer {
         {
             return None;
         }
-        let sample = self.sparse_sample(frame);
-        let plane = self.search_belt(&sample)?;
+        let mut sample = Vec::new();
+        self.sparse_sample(frame, &mut sample);
+        let plane = self.search_belt(&sample, &mut Default::default())?;
         let threshold = self
             .config
             .belt_threshold_mm

@@ -5,6 +5,7 @@ use std::time::Instant;
 
 use super::edges::BeltFrame;
 use super::rect::Rect;
+use super::stages::Workspace;
 use super::stages::belt::Belt;
 use super::stages::mean_height;
 use super::stages::quality::{Quality, judge_quality};
@@ -86,11 +87,14 @@ impl Measurer {
         }
         let mut clock = Stopwatch::start();
         let mut found = Findings::default();
-        let flags = match self.stages(frame, detail, &mut clock, &mut found) {
+        let mut work = std::mem::take(&mut self.work);
+        let flags = match self.stages(frame, detail, &mut clock, &mut found, &mut work) {
             Ok(flags) => flags,
             Err(reject) => reject.flags,
         };
-        let mut measurement = found.into_measurement(flags, clock.finish());
+        let mut measurement = found.measurement(flags, clock.finish());
+        found.recycle(&mut work);
+        self.work = work;
         if let Some(model) = &self.config.master {
             super::master::apply(model, &mut measurement);
         }
@@ -98,32 +102,42 @@ impl Measurer {
     }
 
     /// Runs the stages in order, recording each output in `found`; the flags of a complete run.
+    /// The stages' buffers come from `work`.
     fn stages(
         &mut self,
         frame: &DepthFrame,
         mut detail: Option<&mut Detail>,
         clock: &mut Stopwatch,
         found: &mut Findings,
+        work: &mut Workspace,
     ) -> Result<Flags, Reject> {
-        let sample = self.deproject(frame);
+        self.deproject(frame, &mut work.sample);
         clock.times.deproject_us = clock.lap();
 
-        let belt = self.belt(&sample);
+        let belt = self.belt(&work.sample, &mut work.belt);
         clock.times.belt_us = clock.lap();
         let belt = &*found.belt.insert(belt?);
 
-        let regions = self.segment(frame, belt, detail.as_deref_mut());
+        let regions = self.segment(frame, belt, detail.as_deref_mut(), work);
         let regions = &*found.regions.insert(regions);
         clock.times.segment_us = clock.lap();
         let piece = regions.single_piece()?;
-        found.piece_pixels = piece.pixels.len();
+        let piece_pixels = regions.components.pixels_of(piece);
+        found.piece_pixels = piece_pixels.len();
 
-        let cloud = self.piece_cloud(frame, piece, detail.as_deref_mut());
-        let top = self.top(&cloud, &belt.plane);
+        let depth = self.piece_cloud(frame, piece_pixels, detail.as_deref_mut(), &mut work.cloud);
+        let cloud = &work.cloud;
+        let top = self.top(
+            cloud,
+            depth,
+            &belt.plane,
+            &mut work.ransac,
+            &mut work.top_inliers,
+        );
         clock.times.top_us = clock.lap();
         let top = &*found.top.insert(top?);
 
-        let cleaned = self.remove_outliers(&cloud, top, &piece.pixels);
+        let cleaned = self.remove_outliers(cloud, top, piece_pixels);
         found.top_kept = cleaned.kept.len();
         clock.times.sor_us = clock.lap();
         if let Some(d) = detail.as_deref_mut() {
@@ -135,10 +149,12 @@ impl Measurer {
             .thickness_mm
             .insert(mean_height(&belt.plane, &cleaned.kept));
         let frame2d = regions.frame2d.ok_or(Reject::new(Flags::NO_BELT))?;
-        let top_pixels: Vec<usize> = top.inliers.iter().map(|&k| piece.pixels[k]).collect();
+        let top_pixels = &mut work.top_pixels;
+        top_pixels.clear();
+        top_pixels.extend(top.inliers.iter().map(|&k| piece_pixels[k]));
         let boxes = &*found
             .boxes
-            .insert(self.boxes(&frame2d, &cleaned, &top_pixels));
+            .insert(self.boxes(&frame2d, &cleaned, top_pixels));
         let coarse = boxes.coarse.ok_or(Reject::new(Flags::LOW_POINT_DENSITY))?;
         let sides = self.fit_sides(&frame2d, &coarse, thickness, belt.depth);
         let sides = &*found.sides.insert(sides);
@@ -190,12 +206,18 @@ pub(super) fn empty_measurement() -> Measurement {
 
 impl Findings {
     /// The one place a measurement is filled in.
-    fn into_measurement(self, flags: Flags, times: StageTimes) -> Measurement {
+    fn into_measurement(mut self, flags: Flags, times: StageTimes) -> Measurement {
+        self.measurement(flags, times)
+    }
+
+    /// The measurement of these findings; the regions' summaries move into it.
+    fn measurement(&mut self, flags: Flags, times: StageTimes) -> Measurement {
         let (sides, top, boxes) = (self.sides.as_ref(), self.top.as_ref(), self.boxes.as_ref());
         let quality = self.quality.as_ref();
+        let regions = self.regions.as_mut();
         let counts = PointCounts {
-            roi: self.regions.as_ref().map_or(0, |r| r.roi_pixels),
-            belt: self.regions.as_ref().map_or(0, |r| r.belt_pixels),
+            roi: regions.as_ref().map_or(0, |r| r.roi_pixels),
+            belt: regions.as_ref().map_or(0, |r| r.belt_pixels),
             piece: self.piece_pixels,
             top: top.map_or(0, |t| t.inliers.len()),
             top_kept: self.top_kept,
@@ -214,13 +236,25 @@ impl Findings {
             center_mm: sides.map(|s| s.center_mm),
             quality: quality.map_or(0, |q| q.score),
             flags,
-            pieces_in_view: self.regions.as_ref().map_or(0, |r| r.components.len()),
-            regions: self.regions.map(|r| r.summaries).unwrap_or_default(),
+            pieces_in_view: regions.as_ref().map_or(0, |r| r.components.len()),
+            regions: regions
+                .map(|r| std::mem::take(&mut r.summaries))
+                .unwrap_or_default(),
             counts,
             belt_plane: self.belt.map(|b| b.plane.to_coefficients()),
             image_pose: self.image_pose,
             uncorrected_mm: None,
             times,
+        }
+    }
+
+    /// Hands the buffers the findings hold back to `work` for the next frame.
+    fn recycle(self, work: &mut Workspace) {
+        if let Some(regions) = self.regions {
+            work.components = regions.components;
+        }
+        if let Some(top) = self.top {
+            work.top_inliers = top.inliers;
         }
     }
 }

@@ -112,6 +112,24 @@ impl Plane {
             sum += p;
             count += 1;
         }
+        Self::fit_about(points, sum, count)
+    }
+
+    /// [`Plane::fit`] of `points[i]` for the `indices` (in their order), when the points' sum
+    /// `sum` was already taken along the way that chose them: the same plane, one pass fewer.
+    pub fn fit_indexed(
+        points: &[Vector3<f64>],
+        indices: &[usize],
+        sum: Vector3<f64>,
+    ) -> Option<PlaneFit> {
+        Self::fit_about(indices.iter().map(|&i| points[i]), sum, indices.len())
+    }
+
+    /// The fit of `count` points whose sum is `sum`, from their scatter about the centroid.
+    fn fit_about<I>(points: I, sum: Vector3<f64>, count: usize) -> Option<PlaneFit>
+    where
+        I: IntoIterator<Item = Vector3<f64>>,
+    {
         if count < 3 {
             return None;
         }
@@ -170,6 +188,22 @@ mod tests {
         assert!((plane.offset.abs() - 700.0).abs() < 1e-9);
         assert!((fit.rms - 0.5).abs() < 1e-9);
         assert!(plane.signed_distance(&Vector3::zeros()) > 0.0);
+    }
+
+    #[test]
+    fn indexed_fit_is_the_plain_fit() {
+        let points: Vec<Vector3<f64>> = (0..50)
+            .map(|i| {
+                let t = f64::from(i);
+                Vector3::new(t * 3.1, (t * 7.3) % 40.0, 700.0 + (t * 0.37).sin())
+            })
+            .collect();
+        let chosen: Vec<usize> = (0..50).filter(|i| i % 3 != 1).collect();
+        let sum = chosen.iter().fold(Vector3::zeros(), |s, &i| s + points[i]);
+        assert_eq!(
+            Plane::fit_indexed(&points, &chosen, sum),
+            Plane::fit(chosen.iter().map(|&i| points[i]))
+        );
     }
 
     #[test]

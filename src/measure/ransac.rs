@@ -47,6 +47,24 @@ pub struct RansacPlane {
     pub iterations: u32,
 }
 
+/// A RANSAC plane whose inliers were written to the caller's buffer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FoundPlane {
+    /// The plane refitted by least squares on the inliers.
+    pub plane: Plane,
+    /// Hypotheses drawn.
+    pub iterations: u32,
+}
+
+/// Scratch space a RANSAC search reuses from one call to the next.
+#[derive(Debug, Clone, Default)]
+pub struct RansacBuffers {
+    /// The subsample hypotheses are scored on.
+    scored: Vec<Vector3<f64>>,
+    /// The best hypothesis' inliers, refitted.
+    first: Vec<usize>,
+}
+
 /// Number of iterations the bound (1 − P) = (1 − wⁿ)ᵏ asks for with inlier share `w`, n = 3.
 pub fn required_iterations(inlier_share: f64, confidence: f64) -> f64 {
     let all_inliers = inlier_share.clamp(0.0, 1.0).powi(3);
@@ -72,11 +90,39 @@ pub fn fit_plane_where(
     params: &RansacParams,
     accept: impl Fn(&Plane) -> bool,
 ) -> Option<RansacPlane> {
+    let mut inliers = Vec::new();
+    let found = fit_plane_into(
+        points,
+        params,
+        accept,
+        &mut RansacBuffers::default(),
+        &mut inliers,
+    )?;
+    Some(RansacPlane {
+        plane: found.plane,
+        inliers,
+        iterations: found.iterations,
+    })
+}
+
+/// As [`fit_plane_where`], with the inliers' indices written to `inliers` (whatever it held
+/// is dropped, also when `None`) and scratch space from `buffers`: no allocation once the
+/// buffers have grown to the points' size.
+pub fn fit_plane_into(
+    points: &[Vector3<f64>],
+    params: &RansacParams,
+    accept: impl Fn(&Plane) -> bool,
+    buffers: &mut RansacBuffers,
+    inliers: &mut Vec<usize>,
+) -> Option<FoundPlane> {
+    inliers.clear();
     if points.len() < 3 {
         return None;
     }
     let stride = points.len().div_ceil(params.max_scored.max(3));
-    let scored: Vec<&Vector3<f64>> = points.iter().step_by(stride).collect();
+    buffers.scored.clear();
+    buffers.scored.extend(points.iter().step_by(stride));
+    let scored = &buffers.scored;
     let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
     let mut best: Option<(Plane, usize)> = None;
     let mut needed = f64::from(params.max_iterations);
@@ -105,22 +151,26 @@ pub fn fit_plane_where(
         }
     }
     let (hypothesis, _) = best?;
-    let inliers_of = |plane: &Plane| -> Vec<usize> {
-        (0..points.len())
-            .filter(|&i| plane.signed_distance(&points[i]).abs() <= params.threshold)
-            .collect()
-    };
-    let first = inliers_of(&hypothesis);
-    let refit = Plane::fit(first.iter().map(|&i| points[i]))
+    buffers.first.clear();
+    let mut sum = Vector3::zeros();
+    for (i, p) in points.iter().enumerate() {
+        if hypothesis.signed_distance(p).abs() <= params.threshold {
+            sum += p;
+            buffers.first.push(i);
+        }
+    }
+    let refit = Plane::fit_indexed(points, &buffers.first, sum)
         .map(|f| f.plane)
         .unwrap_or(hypothesis);
-    let inliers = inliers_of(&refit);
+    inliers.extend(
+        (0..points.len()).filter(|&i| refit.signed_distance(&points[i]).abs() <= params.threshold),
+    );
     if inliers.len() < 3 {
+        inliers.clear();
         return None;
     }
-    Some(RansacPlane {
+    Some(FoundPlane {
         plane: refit,
-        inliers,
         iterations,
     })
 }

@@ -5,7 +5,7 @@ use nalgebra::Vector3;
 
 use crate::measure::pipeline::Reject;
 use crate::measure::plane::Plane;
-use crate::measure::ransac::{self, RansacParams};
+use crate::measure::ransac::{self, RansacBuffers, RansacParams};
 use crate::measure::{Flags, Measurer, default_threshold_mm};
 
 /// Fewest candidate points a belt search goes on with.
@@ -24,10 +24,32 @@ pub(in crate::measure) struct Belt {
     pub threshold: f64,
 }
 
+/// Scratch space of the belt search, reused frame after frame.
+#[derive(Debug, Clone, Default)]
+pub(in crate::measure) struct BeltBuffers {
+    /// Depths of a thin subsample, for their median.
+    depths: Vec<f64>,
+    /// Points not yet explained by a rejected plane.
+    candidates: Vec<Vector3<f64>>,
+    /// A RANSAC plane's inliers among the candidates.
+    inliers: Vec<usize>,
+    /// Which candidates survive a rejected plane.
+    keep: Vec<bool>,
+    /// The candidates left after a rejected plane, before they take the candidates' place.
+    kept: Vec<Vector3<f64>>,
+    ransac: RansacBuffers,
+}
+
 impl Measurer {
     /// The belt of this frame, from its sparse `sample`.
-    pub(in crate::measure) fn belt(&self, sample: &[Vector3<f64>]) -> Result<Belt, Reject> {
-        let plane = self.find_belt(sample).ok_or(Reject::new(Flags::NO_BELT))?;
+    pub(in crate::measure) fn belt(
+        &self,
+        sample: &[Vector3<f64>],
+        buffers: &mut BeltBuffers,
+    ) -> Result<Belt, Reject> {
+        let plane = self
+            .find_belt(sample, buffers)
+            .ok_or(Reject::new(Flags::NO_BELT))?;
         let depth = -plane.offset / plane.normal.z.abs().max(1e-6);
         let threshold = self
             .config
@@ -40,20 +62,26 @@ impl Measurer {
         })
     }
 
-    fn find_belt(&self, points: &[Vector3<f64>]) -> Option<Plane> {
+    fn find_belt(&self, points: &[Vector3<f64>], buffers: &mut BeltBuffers) -> Option<Plane> {
         match self.config.belt_plane {
             Some(taught) => Plane::from_coefficients(taught).map(|p| p.facing(&Vector3::zeros())),
-            None => self.search_belt(points),
+            None => self.search_belt(points, buffers),
         }
     }
 
     /// The farthest large plane facing the camera, by RANSAC on `points`, refitted.
-    pub(in crate::measure) fn search_belt(&self, points: &[Vector3<f64>]) -> Option<Plane> {
+    pub(in crate::measure) fn search_belt(
+        &self,
+        points: &[Vector3<f64>],
+        buffers: &mut BeltBuffers,
+    ) -> Option<Plane> {
         if points.len() < MIN_BELT_POINTS {
             return None;
         }
         let median_depth = {
-            let mut z: Vec<f64> = points.iter().step_by(97).map(|p| p.z).collect();
+            let z = &mut buffers.depths;
+            z.clear();
+            z.extend(points.iter().step_by(97).map(|p| p.z));
             let mid = z.len() / 2;
             *z.select_nth_unstable_by(mid, f64::total_cmp).1
         };
@@ -62,7 +90,8 @@ impl Measurer {
             .belt_threshold_mm
             .unwrap_or_else(|| default_threshold_mm(median_depth));
         let max_tilt = self.config.max_belt_tilt_deg.to_radians().cos();
-        let mut candidates: Vec<Vector3<f64>> = points.to_vec();
+        // The first attempt searches all points; only a rejected plane makes a copy to cut.
+        let mut candidates: &[Vector3<f64>] = points;
         for attempt in 0..BELT_ATTEMPTS {
             let params = RansacParams {
                 max_iterations: self.config.ransac_iterations,
@@ -70,8 +99,13 @@ impl Measurer {
                 seed: self.config.ransac_seed.wrapping_add(attempt),
                 ..RansacParams::default()
             };
-            let found =
-                ransac::fit_plane_where(&candidates, &params, |p| p.normal.z.abs() >= max_tilt)?;
+            let found = ransac::fit_plane_into(
+                candidates,
+                &params,
+                |p| p.normal.z.abs() >= max_tilt,
+                &mut buffers.ransac,
+                &mut buffers.inliers,
+            )?;
             let plane = found.plane.facing(&Vector3::zeros());
             // Something large lies beyond this plane: it is not the belt.
             let beyond = candidates
@@ -79,9 +113,21 @@ impl Measurer {
                 .filter(|p| plane.signed_distance(p) < -3.0 * threshold)
                 .count();
             if beyond * 20 < candidates.len() || attempt == BELT_ATTEMPTS - 1 {
-                return Some(refit(points, plane, threshold));
+                // On the first attempt the candidates are all the points, and the plane's
+                // inliers among them (its side does not change a distance's size) are known.
+                if attempt > 0 {
+                    inliers_of(points, &plane, threshold, &mut buffers.inliers);
+                }
+                return Some(refit(points, plane, &buffers.inliers));
             }
-            remove_indices(&mut candidates, &found.inliers);
+            remove_indices(
+                candidates,
+                &buffers.inliers,
+                &mut buffers.keep,
+                &mut buffers.kept,
+            );
+            std::mem::swap(&mut buffers.candidates, &mut buffers.kept);
+            candidates = &buffers.candidates;
             if candidates.len() < MIN_BELT_POINTS {
                 return None;
             }
@@ -90,26 +136,42 @@ impl Measurer {
     }
 }
 
-/// `plane` refitted on all of `points` within `threshold` of it (itself if the fit fails).
-fn refit(points: &[Vector3<f64>], plane: Plane, threshold: f64) -> Plane {
-    let inliers = points
+/// The indices of `points` within `threshold` of `plane`, into `inliers`.
+fn inliers_of(points: &[Vector3<f64>], plane: &Plane, threshold: f64, inliers: &mut Vec<usize>) {
+    inliers.clear();
+    inliers.extend(
+        (0..points.len()).filter(|&i| plane.signed_distance(&points[i]).abs() <= threshold),
+    );
+}
+
+/// `plane` refitted on its `inliers` among `points` (itself if the fit fails).
+fn refit(points: &[Vector3<f64>], plane: Plane, inliers: &[usize]) -> Plane {
+    let sum = inliers
         .iter()
-        .filter(|p| plane.signed_distance(p).abs() <= threshold)
-        .copied();
-    Plane::fit(inliers)
+        .fold(Vector3::zeros(), |sum, &i| sum + points[i]);
+    Plane::fit_indexed(points, inliers, sum)
         .map(|f| f.plane.facing(&Vector3::zeros()))
         .unwrap_or(plane)
 }
 
-/// Drops the points at `indices`, keeping the others' order.
-fn remove_indices(points: &mut Vec<Vector3<f64>>, indices: &[usize]) {
-    let mut keep = vec![true; points.len()];
+/// `points` without those at `indices`, in their order, into `kept`; `keep` is scratch.
+fn remove_indices(
+    points: &[Vector3<f64>],
+    indices: &[usize],
+    keep: &mut Vec<bool>,
+    kept: &mut Vec<Vector3<f64>>,
+) {
+    keep.clear();
+    keep.resize(points.len(), true);
     for &i in indices {
         keep[i] = false;
     }
-    let mut k = 0;
-    points.retain(|_| {
-        k += 1;
-        keep[k - 1]
-    });
+    kept.clear();
+    kept.extend(
+        points
+            .iter()
+            .zip(keep.iter())
+            .filter(|(_, k)| **k)
+            .map(|(p, _)| *p),
+    );
 }

@@ -13,6 +13,33 @@ pub(super) mod top;
 use nalgebra::Vector3;
 
 use super::plane::Plane;
+use super::ransac::RansacBuffers;
+use super::segment::{Components, Labeller};
+
+/// Everything a frame's stages write that does not outlive the frame, kept by the measurer so
+/// that measuring allocates nothing once the buffers have grown to the frame's needs. Taken
+/// out of the measurer for the frame's run and put back after it.
+#[derive(Debug, Default)]
+pub(super) struct Workspace {
+    /// The belt sample's points.
+    pub sample: Vec<Vector3<f64>>,
+    /// The belt search's scratch.
+    pub belt: belt::BeltBuffers,
+    /// The heights pass's scratch.
+    pub heights: regions::HeightScratch,
+    /// The connected-region search's scratch.
+    pub labeller: Labeller,
+    /// The regions found, handed to the frame's `Regions` and back.
+    pub components: Components,
+    /// The piece's points.
+    pub cloud: Vec<Vector3<f64>>,
+    /// The top search's scratch.
+    pub ransac: RansacBuffers,
+    /// The top's inliers, handed to the frame's `Top` and back.
+    pub top_inliers: Vec<usize>,
+    /// The pixels of the top's inliers.
+    pub top_pixels: Vec<usize>,
+}
 
 /// Thickness: the mean height of the cleaned top points above the belt.
 pub(super) fn mean_height(belt: &Plane, kept: &[Vector3<f64>]) -> f64 {

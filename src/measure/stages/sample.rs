@@ -11,8 +11,13 @@ use crate::measure::deproject::DepthLut;
 const BELT_SAMPLE_PIXELS: f64 = 20_000.0;
 
 impl Measurer {
-    /// The belt sample of `frame`, with the depth table brought to the frame's unit first.
-    pub(in crate::measure) fn deproject(&mut self, frame: &DepthFrame) -> Vec<Vector3<f64>> {
+    /// The belt sample of `frame` into `sample`, with the depth table brought to the frame's
+    /// unit first.
+    pub(in crate::measure) fn deproject(
+        &mut self,
+        frame: &DepthFrame,
+        sample: &mut Vec<Vector3<f64>>,
+    ) {
         if frame.unit_mm() != self.lut_unit {
             self.lut = DepthLut::new(
                 frame.unit_mm(),
@@ -22,25 +27,35 @@ impl Measurer {
             );
             self.lut_unit = frame.unit_mm();
         }
-        self.sparse_sample(frame)
+        self.sparse_sample(frame, sample);
     }
 
     /// The 3D points of a sparse grid of valid ROI pixels (about 20 000 whatever the
-    /// resolution): enough for the belt plane.
-    pub(in crate::measure) fn sparse_sample(&self, frame: &DepthFrame) -> Vec<Vector3<f64>> {
+    /// resolution), enough for the belt plane, into `sample` (cleared first).
+    pub(in crate::measure) fn sparse_sample(
+        &self,
+        frame: &DepthFrame,
+        sample: &mut Vec<Vector3<f64>>,
+    ) {
         let step = self.belt_sample_step();
         let (w, h) = (self.rays.width() as usize, self.rays.height() as usize);
-        let mut sample = Vec::with_capacity((w / step + 1) * (h / step + 1));
+        sample.clear();
+        sample.reserve((w / step + 1) * (h / step + 1));
+        let separable = self.rays.separable();
         for y in (step / 2..h).step_by(step) {
             for x in (step / 2..w).step_by(step) {
                 let i = y * w + x;
                 let count = frame.data()[i];
                 if count != 0 && self.roi.inside[i] {
-                    sample.push(self.rays.point(i, self.lut.mm(count)));
+                    let z = self.lut.mm(count);
+                    sample.push(match separable {
+                        // The same products as `RayTable::point`, from the smaller tables.
+                        Some((columns, rows)) => Vector3::new(columns[x] * z, rows[y] * z, z),
+                        None => self.rays.point(i, z),
+                    });
                 }
             }
         }
-        sample
     }
 
     /// Grid step of the belt sample.

@@ -6,8 +6,7 @@ use nalgebra::Vector3;
 use crate::frame::DepthFrame;
 use crate::measure::pipeline::Reject;
 use crate::measure::plane::Plane;
-use crate::measure::ransac::{self, RansacParams};
-use crate::measure::segment::Component;
+use crate::measure::ransac::{self, RansacBuffers, RansacParams};
 use crate::measure::{Detail, Flags, Measurer, default_threshold_mm};
 
 /// A top plane turned further than this from the belt is a side wall or a fold, degrees.
@@ -26,32 +25,44 @@ pub(in crate::measure) struct Top {
 }
 
 impl Measurer {
-    /// The 3D points of the piece's pixels, in pixel order.
+    /// The 3D points of the piece's `pixels`, in pixel order, into `cloud`; their mean depth.
     pub(in crate::measure) fn piece_cloud(
         &self,
         frame: &DepthFrame,
-        piece: &Component,
+        pixels: &[usize],
         detail: Option<&mut Detail>,
-    ) -> Vec<Vector3<f64>> {
-        let cloud: Vec<Vector3<f64>> = piece
-            .pixels
-            .iter()
-            .map(|&i| self.rays.point(i, self.lut.mm(frame.data()[i])))
-            .collect();
+        cloud: &mut Vec<Vector3<f64>>,
+    ) -> f64 {
+        cloud.clear();
+        let mut depth_sum = 0.0;
+        let w = self.rays.width() as usize;
+        let separable = self.rays.separable();
+        cloud.extend(pixels.iter().map(|&i| {
+            let z = self.lut.mm(frame.data()[i]);
+            depth_sum += z;
+            match separable {
+                // The same products as `RayTable::point`, from the smaller tables.
+                Some((columns, rows)) => Vector3::new(columns[i % w] * z, rows[i / w] * z, z),
+                None => self.rays.point(i, z),
+            }
+        }));
         if let Some(d) = detail {
             d.piece = cloud.clone();
-            d.piece_pixels = piece.pixels.clone();
+            d.piece_pixels = pixels.to_vec();
         }
-        cloud
+        depth_sum / cloud.len().max(1) as f64
     }
 
-    /// The top face of the piece `cloud` standing on `belt`.
+    /// The top face of the piece `cloud` (of mean depth `top_depth`) standing on `belt`; its
+    /// inliers are written to `inliers`, whose buffer the returned top then holds.
     pub(in crate::measure) fn top(
         &self,
         cloud: &[Vector3<f64>],
+        top_depth: f64,
         belt: &Plane,
+        buffers: &mut RansacBuffers,
+        inliers: &mut Vec<usize>,
     ) -> Result<Top, Reject> {
-        let top_depth = cloud.iter().map(|p| p.z).sum::<f64>() / cloud.len().max(1) as f64;
         let threshold = self
             .config
             .top_threshold_mm
@@ -62,14 +73,19 @@ impl Measurer {
             seed: self.config.ransac_seed ^ TOP_SEED_SALT,
             ..RansacParams::default()
         };
-        let found =
-            ransac::fit_plane_where(cloud, &params, |p| p.angle_deg(belt) < MAX_TOP_TILT_DEG)
-                .ok_or(Reject::new(Flags::NO_TOP))?;
+        let found = ransac::fit_plane_into(
+            cloud,
+            &params,
+            |p| p.angle_deg(belt) < MAX_TOP_TILT_DEG,
+            buffers,
+            inliers,
+        )
+        .ok_or(Reject::new(Flags::NO_TOP))?;
         let plane = found.plane.facing(&Vector3::zeros());
         Ok(Top {
             tilt_deg: plane.angle_deg(belt),
             plane_offset_thickness_mm: belt.offset - plane.offset,
-            inliers: found.inliers,
+            inliers: std::mem::take(inliers),
         })
     }
 }
