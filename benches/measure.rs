@@ -130,29 +130,6 @@ fn algorithms(crit: &mut Criterion) {
     group.bench_function("sor k-d tree, top of 640x480 big piece", |b| {
         b.iter(|| black_box(sor::remove_outliers_kdtree(black_box(&top), 15, 1.5)))
     });
-    let rays =
-        treadgauge::measure::deproject::RayTable::new(&c.opts.mode.intrinsics(c.opts.hfov_deg));
-    let (pixels, slopes): (Vec<(u32, u32)>, Vec<f64>) = top
-        .iter()
-        .map(|p| {
-            let (u, v) = rays.project(p).expect("in front");
-            let (x, y) = (u.round() as u32, v.round() as u32);
-            ((x, y), (p.x / p.z).hypot(p.y / p.z))
-        })
-        .unzip();
-    group.bench_function("sor grid, top of 640x480 big piece", |b| {
-        b.iter(|| {
-            black_box(sor::remove_outliers_grid(
-                black_box(&top),
-                &pixels,
-                &slopes,
-                c.opts.mode.intrinsics(c.opts.hfov_deg).fx,
-                4,
-                15,
-                1.5,
-            ))
-        })
-    });
     let belt: Vec<Vector3<f64>> = detail.belt.iter().step_by(14).copied().collect();
     group.throughput(Throughput::Elements(belt.len() as u64));
     group.bench_function("ransac belt, 20k points", |b| {
@@ -174,5 +151,48 @@ fn algorithms(crit: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, pipeline, algorithms);
+/// The grid outlier search alone on each case's top points, its buffers reused as in the
+/// pipeline (steady state: no allocation).
+fn sor_grid(crit: &mut Criterion) {
+    let mut group = crit.benchmark_group("sor grid");
+    group
+        .measurement_time(Duration::from_secs(3))
+        .sample_size(20);
+    for c in &cases() {
+        let intrinsics = c.opts.mode.intrinsics(c.opts.hfov_deg);
+        let (_, detail) = measurer(c).measure_detailed(&c.depth);
+        let rays = treadgauge::measure::deproject::RayTable::new(&intrinsics);
+        let (pixels, slopes): (Vec<(u32, u32)>, Vec<f64>) = detail
+            .top
+            .iter()
+            .map(|p| {
+                let (u, v) = rays.project(p).expect("in front");
+                (
+                    (u.round() as u32, v.round() as u32),
+                    (p.x / p.z).hypot(p.y / p.z),
+                )
+            })
+            .unzip();
+        let params = sor::GridParams {
+            focal_px: intrinsics.fx.min(intrinsics.fy),
+            radius: treadgauge::measure::SOR_GRID_RADIUS,
+            neighbours: 15,
+            ratio: 1.5,
+        };
+        let mut search = sor::GridSearch::default();
+        group.throughput(Throughput::Elements(detail.top.len() as u64));
+        group.bench_function(BenchmarkId::from_parameter(c.name), |b| {
+            b.iter(|| {
+                black_box(
+                    search
+                        .run(black_box(&detail.top), &pixels, &slopes, &params)
+                        .threshold,
+                )
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, pipeline, algorithms, sor_grid);
 criterion_main!(benches);

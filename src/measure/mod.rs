@@ -431,6 +431,8 @@ pub struct Measurer {
     /// The belt's running direction in the image: the configured one, or the one learnt from
     /// the pieces' motion; `None` while `"auto"` has not learnt it.
     direction: Option<[f64; 2]>,
+    /// The outlier search's buffers, reused.
+    outliers: stages::outliers::OutlierBuffers,
 }
 
 impl MeasureConfig {
@@ -524,6 +526,7 @@ impl Measurer {
                 RunningDirection::Fixed(d) => Some(d),
                 RunningDirection::Auto => None,
             },
+            outliers: Default::default(),
             config,
         })
     }

@@ -33,13 +33,22 @@ impl SorResult {
 /// Open3D's decision from the per-point mean distances, with its exact arithmetic: the mean
 /// sums only positive means but divides by every point that had neighbours, and σ uses n − 1.
 pub fn decide(mean_distances: Vec<f64>, ratio: f64) -> SorResult {
+    let mut keep = Vec::new();
+    let threshold = decide_into(&mean_distances, ratio, &mut keep);
+    SorResult {
+        keep,
+        mean_distances,
+        threshold,
+    }
+}
+
+/// [`decide`] into a reused `keep`; returns the threshold.
+fn decide_into(mean_distances: &[f64], ratio: f64, keep: &mut Vec<bool>) -> f64 {
+    keep.clear();
     let valid = mean_distances.iter().filter(|&&m| m >= 0.0).count();
     if valid < 2 {
-        return SorResult {
-            keep: vec![false; mean_distances.len()],
-            mean_distances,
-            threshold: 0.0,
-        };
+        keep.resize(mean_distances.len(), false);
+        return 0.0;
     }
     let cloud_mean = mean_distances.iter().filter(|&&m| m > 0.0).sum::<f64>() / valid as f64;
     let sq_sum: f64 = mean_distances
@@ -49,14 +58,8 @@ pub fn decide(mean_distances: Vec<f64>, ratio: f64) -> SorResult {
         .sum();
     let sd = (sq_sum / (valid - 1) as f64).sqrt();
     let threshold = cloud_mean + ratio * sd;
-    SorResult {
-        keep: mean_distances
-            .iter()
-            .map(|&m| m > 0.0 && m < threshold)
-            .collect(),
-        mean_distances,
-        threshold,
-    }
+    keep.extend(mean_distances.iter().map(|&m| m > 0.0 && m < threshold));
+    threshold
 }
 
 /// The reference: neighbours from a k-d tree over all points.
@@ -90,13 +93,8 @@ pub const MAX_GRID_NEIGHBOURS: usize = 64;
 
 /// The fast variant for organised clouds: each point's k nearest are sought among the points
 /// whose pixels lie within `radius` pixels of its own. `pixel_of[i]` is point i's (x, y) and
-/// `ray_slope[i]` the length of its ray's (x/z, y/z); `focal_px` the focal length.
-///
-/// Window offsets are visited nearest first. Two rays `g` pixels apart carry points at least
-/// z · g / (f · √(1 + s²)) apart (s: the ray's slope, z: the nearer depth), so once the k-th
-/// best distance among the offsets up to 3 pixels is below that bound for the rest of the
-/// window, the rest cannot change the answer and is skipped. The result is exactly that of
-/// searching the whole window.
+/// `ray_slope[i]` the length of its ray's (x/z, y/z); `focal_px` the focal length. Builds its
+/// buffers for this one call; [`GridSearch`] keeps them from call to call.
 #[allow(clippy::too_many_arguments)]
 pub fn remove_outliers_grid(
     points: &[Vector3<f64>],
@@ -107,77 +105,242 @@ pub fn remove_outliers_grid(
     k: usize,
     ratio: f64,
 ) -> SorResult {
-    if points.is_empty() || k == 0 {
-        return decide(vec![-1.0; points.len()], ratio);
+    let params = GridParams {
+        focal_px,
+        radius,
+        neighbours: k,
+        ratio,
+    };
+    GridSearch::default()
+        .run(points, pixel_of, ray_slope, &params)
+        .to_result()
+}
+
+/// The grid search's settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GridParams {
+    /// Focal length, pixels (the smaller of the two if they differ).
+    pub focal_px: f64,
+    /// Half the side of the pixel window searched.
+    pub radius: u32,
+    /// k: neighbours per point, the point itself included.
+    pub neighbours: usize,
+    /// Standard deviations above the mean a point's mean distance may reach.
+    pub ratio: f64,
+}
+
+/// The decision of a [`GridSearch`], borrowed from its buffers until the next run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SorView<'a> {
+    /// Per input point: kept?
+    pub keep: &'a [bool],
+    /// Per input point: mean distance to its k nearest neighbours (−1 when it had none).
+    pub mean_distances: &'a [f64],
+    /// The cut-off: mean + ratio · σ of the means.
+    pub threshold: f64,
+}
+
+impl SorView<'_> {
+    /// An owned copy.
+    pub fn to_result(&self) -> SorResult {
+        SorResult {
+            keep: self.keep.to_vec(),
+            mean_distances: self.mean_distances.to_vec(),
+            threshold: self.threshold,
+        }
     }
-    let r = radius as i64;
-    let min_x = i64::from(pixel_of.iter().map(|p| p.0).min().unwrap_or(0));
-    let min_y = i64::from(pixel_of.iter().map(|p| p.1).min().unwrap_or(0));
-    let max_x = i64::from(pixel_of.iter().map(|p| p.0).max().unwrap_or(0));
-    let max_y = i64::from(pixel_of.iter().map(|p| p.1).max().unwrap_or(0));
-    let gw = max_x - min_x + 1 + 2 * r;
-    let gh = max_y - min_y + 1 + 2 * r;
-    let mut grid = vec![[f64::NAN; 3]; (gw * gh) as usize];
-    let cell = |&(x, y): &(u32, u32)| (i64::from(y) - min_y + r) * gw + (i64::from(x) - min_x + r);
-    for (p, pixel) in points.iter().zip(pixel_of) {
-        grid[cell(pixel) as usize] = [p.x, p.y, p.z];
+}
+
+/// The grid search with its buffers, reused from run to run: sized by the first cloud, grown
+/// only by a bigger one, so runs on clouds of a steady size allocate nothing.
+///
+/// The points are written into a grid over their pixels' bounding box, padded by the radius so
+/// that every window offset is one addition to the centre's cell. Window offsets are visited
+/// ring by ring (equal pixel distance g), nearest first. Two rays g pixels apart carry points at
+/// least z · g / (f · √(1 + s²)) apart (s: the ray's slope, z: the nearer depth), so once the
+/// k-th best distance is below that bound for the next ring, no farther offset can change the
+/// answer and the rest of the window is skipped. The result is exactly that of searching the
+/// whole window.
+#[derive(Debug, Clone, Default)]
+pub struct GridSearch {
+    /// Points by padded pixel cell; NaN where there is none. All NaN between runs.
+    cells: Vec<[f64; 3]>,
+    /// Per point: its cell.
+    cell_of: Vec<usize>,
+    /// The window's offsets as cell steps, ring by ring.
+    window: Window,
+    /// Per point: mean distance to its k nearest.
+    means: Vec<f64>,
+    /// Per point: kept.
+    keep: Vec<bool>,
+}
+
+/// A window's offsets in a grid of one width, sorted by pixel distance.
+#[derive(Debug, Clone, Default)]
+struct Window {
+    radius: u32,
+    grid_width: usize,
+    /// Cell steps, nearest first.
+    steps: Vec<isize>,
+    /// The rings of equal distance, in order.
+    rings: Vec<Ring>,
+}
+
+/// The offsets `steps[..end]` are visited once this ring is; the next ring lies `next_g2`
+/// squared pixels away (infinite after the last).
+#[derive(Debug, Clone, Copy)]
+struct Ring {
+    end: usize,
+    next_g2: f64,
+}
+
+impl Window {
+    /// Rebuilds the offsets when the radius or the grid's width changed.
+    fn fit(&mut self, radius: u32, grid_width: usize) {
+        if self.radius == radius && self.grid_width == grid_width && !self.steps.is_empty() {
+            return;
+        }
+        let r = i64::from(radius);
+        let mut pixel_offsets: Vec<(i64, i64)> = (-r..=r)
+            .flat_map(|dy| (-r..=r).map(move |dx| (dx, dy)))
+            .collect();
+        pixel_offsets.sort_unstable_by_key(|&(dx, dy)| (dx * dx + dy * dy, dy, dx));
+        let g2 = |&(dx, dy): &(i64, i64)| dx * dx + dy * dy;
+        self.steps.clear();
+        self.rings.clear();
+        for (at, offset) in pixel_offsets.iter().enumerate() {
+            self.steps
+                .push((offset.1 * grid_width as i64 + offset.0) as isize);
+            let next = pixel_offsets.get(at + 1).map(g2);
+            if next != Some(g2(offset)) {
+                self.rings.push(Ring {
+                    end: at + 1,
+                    next_g2: next.map_or(f64::INFINITY, |n| n as f64),
+                });
+            }
+        }
+        self.radius = radius;
+        self.grid_width = grid_width;
     }
-    // Offsets by distance; the first stage is every offset within 3 pixels.
-    let mut offsets: Vec<(i64, i64)> = (-r..=r)
-        .flat_map(|dy| (-r..=r).map(move |dx| (dx, dy)))
-        .collect();
-    offsets.sort_by_key(|&(dx, dy)| (dx * dx + dy * dy, dy, dx));
-    let first_stage = offsets
-        .iter()
-        .take_while(|&&(dx, dy)| dx * dx + dy * dy <= 9)
-        .count();
-    let next_g = offsets.get(first_stage).map_or(f64::INFINITY, |&(dx, dy)| {
-        ((dx * dx + dy * dy) as f64).sqrt()
-    });
-    let z_min = points.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
-    // The k smallest squared distances so far, ascending; candidates come nearest first, so
-    // most are rejected by one comparison with the worst kept.
-    let k = k.min(MAX_GRID_NEIGHBOURS);
-    let mut best = [0.0f64; MAX_GRID_NEIGHBOURS];
-    let means = points
-        .iter()
-        .zip(pixel_of)
-        .zip(ray_slope)
-        .map(|((p, pixel), slope)| {
-            let mut len = 0usize;
-            let centre = cell(pixel);
-            let gather = |range: &[(i64, i64)],
-                          best: &mut [f64; MAX_GRID_NEIGHBOURS],
-                          len: &mut usize| {
-                for &(dx, dy) in range {
-                    let [x, y, z] = grid[(centre + dy * gw + dx) as usize];
-                    let d2 = (x - p.x) * (x - p.x) + (y - p.y) * (y - p.y) + (z - p.z) * (z - p.z);
-                    // NaN (an empty cell) fails every comparison and is skipped here.
-                    if d2.is_nan() || (*len == k && d2 >= best[k - 1]) {
-                        continue;
-                    }
-                    let mut at = if *len == k { k - 1 } else { *len };
-                    while at > 0 && best[at - 1] > d2 {
-                        best[at] = best[at - 1];
-                        at -= 1;
-                    }
-                    best[at] = d2;
-                    *len = (*len + 1).min(k);
+}
+
+impl GridSearch {
+    /// Outlier removal of `points`, whose pixels are `pixel_of` and rays' slopes `ray_slope`
+    /// (see [`remove_outliers_grid`]).
+    pub fn run(
+        &mut self,
+        points: &[Vector3<f64>],
+        pixel_of: &[(u32, u32)],
+        ray_slope: &[f64],
+        params: &GridParams,
+    ) -> SorView<'_> {
+        self.means.clear();
+        let k = params.neighbours.min(MAX_GRID_NEIGHBOURS);
+        if points.is_empty() || k == 0 {
+            self.means.resize(points.len(), -1.0);
+        } else {
+            self.fill_grid(points, pixel_of, params.radius);
+            self.search(points, ray_slope, params, k);
+            for &cell in &self.cell_of {
+                self.cells[cell] = [f64::NAN; 3];
+            }
+        }
+        let threshold = decide_into(&self.means, params.ratio, &mut self.keep);
+        SorView {
+            keep: &self.keep,
+            mean_distances: &self.means,
+            threshold,
+        }
+    }
+
+    /// Writes the points into the padded grid over their pixels' bounding box.
+    fn fill_grid(&mut self, points: &[Vector3<f64>], pixel_of: &[(u32, u32)], radius: u32) {
+        let (mut min_x, mut min_y, mut max_x, mut max_y) = (u32::MAX, u32::MAX, 0, 0);
+        for &(x, y) in pixel_of {
+            (min_x, max_x) = (min_x.min(x), max_x.max(x));
+            (min_y, max_y) = (min_y.min(y), max_y.max(y));
+        }
+        let r = radius as usize;
+        // The width only grows, so the window's offsets stay valid from run to run.
+        let width = ((max_x - min_x) as usize + 1 + 2 * r).max(self.window.grid_width);
+        let height = (max_y - min_y) as usize + 1 + 2 * r;
+        if self.cells.len() < width * height {
+            self.cells.resize(width * height, [f64::NAN; 3]);
+        }
+        self.window.fit(radius, width);
+        self.cell_of.clear();
+        for (p, &(x, y)) in points.iter().zip(pixel_of) {
+            let cell = ((y - min_y) as usize + r) * width + (x - min_x) as usize + r;
+            self.cells[cell] = [p.x, p.y, p.z];
+            self.cell_of.push(cell);
+        }
+    }
+
+    /// Each point's mean distance to its k nearest in the window.
+    fn search(
+        &mut self,
+        points: &[Vector3<f64>],
+        ray_slope: &[f64],
+        params: &GridParams,
+        k: usize,
+    ) {
+        let z_min = points.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
+        let f = params.focal_px;
+        let window_slope = f64::from(params.radius) / f;
+        for ((p, &cell), &slope) in points.iter().zip(&self.cell_of).zip(ray_slope) {
+            let slope_max = slope + window_slope;
+            // The squared distance bound per squared pixel.
+            let bound2_per_g2 = z_min * z_min / (f * f * (1.0 + slope_max * slope_max));
+            self.means.push(nearest_mean(
+                &self.cells,
+                cell,
+                [p.x, p.y, p.z],
+                &self.window,
+                k,
+                bound2_per_g2,
+            ));
+        }
+    }
+}
+
+/// The mean distance from `p` (in `centre`) to its k nearest among the window's cells, the
+/// sum of their square roots taken in ascending order; −1 when there are none.
+fn nearest_mean(
+    cells: &[[f64; 3]],
+    centre: usize,
+    p: [f64; 3],
+    window: &Window,
+    k: usize,
+    bound2_per_g2: f64,
+) -> f64 {
+    // The k smallest squared distances so far, ascending, infinite where none yet: a candidate
+    // enters when it beats the k-th, which an empty cell's NaN never does.
+    let mut best = [f64::INFINITY; MAX_GRID_NEIGHBOURS];
+    let mut len = 0usize;
+    let mut start = 0;
+    for ring in &window.rings {
+        for &step in &window.steps[start..ring.end] {
+            let [x, y, z] = cells[centre.wrapping_add_signed(step)];
+            let d2 = (x - p[0]) * (x - p[0]) + (y - p[1]) * (y - p[1]) + (z - p[2]) * (z - p[2]);
+            if d2 < best[k - 1] {
+                let mut at = len.min(k - 1);
+                while at > 0 && best[at - 1] > d2 {
+                    best[at] = best[at - 1];
+                    at -= 1;
                 }
-            };
-            gather(&offsets[..first_stage], &mut best, &mut len);
-            let slope_max = slope + f64::from(radius) / focal_px;
-            let bound = z_min * next_g / (focal_px * (1.0 + slope_max * slope_max).sqrt());
-            if !(len == k && best[k - 1] <= bound * bound) {
-                gather(&offsets[first_stage..], &mut best, &mut len);
+                best[at] = d2;
+                len = (len + 1).min(k);
             }
-            if len == 0 {
-                return -1.0;
-            }
-            best[..len].iter().map(|d| d.sqrt()).sum::<f64>() / len as f64
-        })
-        .collect();
-    decide(means, ratio)
+        }
+        start = ring.end;
+        if best[k - 1] <= bound2_per_g2 * ring.next_g2 {
+            break;
+        }
+    }
+    if len == 0 {
+        return -1.0;
+    }
+    best[..len].iter().map(|d| d.sqrt()).sum::<f64>() / len as f64
 }
 
 #[cfg(test)]
@@ -208,5 +371,203 @@ mod tests {
         let result = remove_outliers_kdtree(&points, 2, 2.0);
         assert!(!result.keep[0] && !result.keep[1] && !result.keep[2]);
         assert!(result.keep[3..].iter().all(|&k| k));
+    }
+}
+
+#[cfg(test)]
+mod grid_tests {
+    //! The grid search against a plain search of the whole window: the same means, bit for
+    //! bit, on clouds where an early exit taken too soon would show.
+
+    use super::*;
+    use proptest::prelude::*;
+
+    /// An organised cloud: per pixel of a w × h image an optional depth.
+    struct Scene {
+        width: u32,
+        height: u32,
+        focal_px: f64,
+        depth: Vec<Option<f64>>,
+    }
+
+    impl Scene {
+        fn ray(&self, x: u32, y: u32) -> (f64, f64) {
+            let cx = f64::from(self.width) / 2.0 - 0.5;
+            let cy = f64::from(self.height) / 2.0 - 0.5;
+            (
+                (f64::from(x) - cx) / self.focal_px,
+                (f64::from(y) - cy) / self.focal_px,
+            )
+        }
+
+        /// Points, their pixels and their rays' slopes.
+        fn cloud(&self) -> (Vec<Vector3<f64>>, Vec<(u32, u32)>, Vec<f64>) {
+            let mut out = (Vec::new(), Vec::new(), Vec::new());
+            for y in 0..self.height {
+                for x in 0..self.width {
+                    if let Some(z) = self.depth[(y * self.width + x) as usize] {
+                        let (rx, ry) = self.ray(x, y);
+                        out.0.push(Vector3::new(rx * z, ry * z, z));
+                        out.1.push((x, y));
+                        out.2.push(rx.hypot(ry));
+                    }
+                }
+            }
+            out
+        }
+    }
+
+    /// Every point's mean over the whole window, found by sorting all candidates.
+    fn whole_window_means(
+        points: &[Vector3<f64>],
+        pixels: &[(u32, u32)],
+        radius: u32,
+        k: usize,
+    ) -> Vec<f64> {
+        let at: std::collections::HashMap<(i64, i64), usize> = pixels
+            .iter()
+            .enumerate()
+            .map(|(i, &(x, y))| ((i64::from(x), i64::from(y)), i))
+            .collect();
+        let r = i64::from(radius);
+        points
+            .iter()
+            .zip(pixels)
+            .map(|(p, &(x, y))| {
+                let mut d2: Vec<f64> = (-r..=r)
+                    .flat_map(|dy| (-r..=r).map(move |dx| (dx, dy)))
+                    .filter_map(|(dx, dy)| at.get(&(i64::from(x) + dx, i64::from(y) + dy)))
+                    .map(|&j| {
+                        let q = points[j];
+                        (q.x - p.x) * (q.x - p.x)
+                            + (q.y - p.y) * (q.y - p.y)
+                            + (q.z - p.z) * (q.z - p.z)
+                    })
+                    .collect();
+                d2.sort_by(f64::total_cmp);
+                d2.truncate(k);
+                d2.iter().map(|d| d.sqrt()).sum::<f64>() / d2.len() as f64
+            })
+            .collect()
+    }
+
+    /// A plane tilted about the image's vertical (steep, but in front of the camera: the ray
+    /// slope stays below 0.25 and the tilt below 68°) with depth quantised to steps (ties), speckle, holes and a raised block
+    /// (edges), noise from a seeded xorshift.
+    fn rough_scene(width: u32, height: u32, tilt_deg: f64, speckle: f64, seed: u64) -> Scene {
+        let mut state = seed | 1;
+        let mut uniform = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let focal_px = 2.0 * f64::from(width);
+        let slope = tilt_deg.to_radians().tan();
+        let scene = Scene {
+            width,
+            height,
+            focal_px,
+            depth: Vec::new(),
+        };
+        let depth = (0..width * height)
+            .map(|i| {
+                let (x, y) = (f64::from(i % width), f64::from(i / width));
+                if uniform() < 0.05 {
+                    return None;
+                }
+                let block = (x - 0.5 * f64::from(width)).abs() < 0.2 * f64::from(width)
+                    && (y - 0.5 * f64::from(height)).abs() < 0.2 * f64::from(height);
+                // The plane z = 700 + tan(tilt) · X along the ray through the pixel.
+                let (ray_x, _) = scene.ray(x as u32, y as u32);
+                let mut z = 700.0 / (1.0 - slope * ray_x) - if block { 26.0 } else { 0.0 };
+                if uniform() < speckle {
+                    z += 40.0 * (uniform() - 0.5);
+                }
+                z += 0.5 * (uniform() - 0.5);
+                Some((z / 1.3).round() * 1.3)
+            })
+            .collect();
+        Scene { depth, ..scene }
+    }
+
+    fn assert_same_means(search: &mut GridSearch, scene: &Scene, radius: u32, k: usize) {
+        let (points, pixels, slopes) = scene.cloud();
+        let params = GridParams {
+            focal_px: scene.focal_px,
+            radius,
+            neighbours: k,
+            ratio: 1.5,
+        };
+        let expected = whole_window_means(&points, &pixels, radius, k);
+        let got = search.run(&points, &pixels, &slopes, &params);
+        for (i, (a, b)) in got.mean_distances.iter().zip(&expected).enumerate() {
+            assert_eq!(a.to_bits(), b.to_bits(), "point {i}: {a} vs {b}");
+        }
+        assert_eq!(got.mean_distances.len(), expected.len());
+    }
+
+    #[test]
+    fn same_means_as_the_whole_window_on_rough_steep_scenes() {
+        // One search reused over scenes of growing and shrinking size, as frame to frame.
+        let mut search = GridSearch::default();
+        for (width, height, tilt, speckle, k) in [
+            (64, 48, 0.0, 0.0, 15),
+            (96, 80, 35.0, 0.02, 15),
+            (40, 30, 68.0, 0.1, 15),
+            (120, 90, 55.0, 0.3, 9),
+            (64, 48, 66.0, 0.05, 30),
+        ] {
+            let scene = rough_scene(width, height, tilt, speckle, u64::from(width) * 7 + 3);
+            assert_same_means(&mut search, &scene, SOR_RADIUS_FOR_TESTS, k);
+        }
+    }
+
+    #[test]
+    fn the_grid_agrees_with_the_kdtree_on_a_rough_scene() {
+        let scene = rough_scene(96, 80, 35.0, 0.02, 11);
+        let (points, pixels, slopes) = scene.cloud();
+        let params = GridParams {
+            focal_px: scene.focal_px,
+            radius: SOR_RADIUS_FOR_TESTS,
+            neighbours: 15,
+            ratio: 1.5,
+        };
+        let grid = GridSearch::default()
+            .run(&points, &pixels, &slopes, &params)
+            .to_result();
+        let tree = remove_outliers_kdtree(&points, 15, 1.5);
+        let differ = grid
+            .keep
+            .iter()
+            .zip(&tree.keep)
+            .filter(|(a, b)| a != b)
+            .count();
+        assert!(grid.kept() + 50 < points.len(), "the speckle is removed");
+        assert!(
+            differ * 100 < points.len(),
+            "{differ} of {} differ",
+            points.len()
+        );
+    }
+
+    /// The pipeline's window radius.
+    const SOR_RADIUS_FOR_TESTS: u32 = 4;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+        #[test]
+        fn same_means_as_the_whole_window(
+            width in 4u32..28,
+            height in 4u32..24,
+            tilt in 0.0f64..68.0,
+            speckle in 0.0f64..0.4,
+            seed in any::<u64>(),
+            radius in 1u32..=4,
+            k in 2usize..=20,
+        ) {
+            let scene = rough_scene(width, height, tilt, speckle, seed);
+            assert_same_means(&mut GridSearch::default(), &scene, radius, k);
+        }
     }
 }

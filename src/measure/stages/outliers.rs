@@ -4,7 +4,7 @@ use nalgebra::Vector3;
 
 use super::top::Top;
 use crate::measure::pipeline::Reject;
-use crate::measure::sor::{self, SorResult};
+use crate::measure::sor::{self, GridParams, GridSearch};
 use crate::measure::{Detail, Flags, Measurer, SOR_GRID_RADIUS, SorMethod};
 
 /// Fewer cleaned top points cannot be measured.
@@ -36,66 +36,82 @@ impl Cleaned {
     }
 }
 
+/// The grid search's inputs and buffers, kept from frame to frame so that steady frames
+/// allocate nothing for the search.
+#[derive(Debug, Clone, Default)]
+pub(in crate::measure) struct OutlierBuffers {
+    /// Per top point: its pixel (x, y).
+    pixels: Vec<(u32, u32)>,
+    /// Per top point: its ray's slope.
+    slopes: Vec<f64>,
+    /// The search itself.
+    search: GridSearch,
+}
+
 impl Measurer {
     /// Outlier removal on `top`'s inliers among the piece `cloud`, whose pixels are `pixels`.
     pub(in crate::measure) fn remove_outliers(
-        &self,
+        &mut self,
         cloud: &[Vector3<f64>],
         top: &Top,
         pixels: &[usize],
     ) -> Cleaned {
         let top_points: Vec<Vector3<f64>> = top.inliers.iter().map(|&k| cloud[k]).collect();
-        let sor = match self.config.sor_method {
-            SorMethod::Kdtree => sor::remove_outliers_kdtree(
-                &top_points,
-                self.config.sor_neighbours,
-                self.config.sor_ratio,
-            ),
-            SorMethod::Grid => self.grid_outliers(&top_points, &top.inliers, pixels),
+        let keep = match self.config.sor_method {
+            SorMethod::Kdtree => {
+                sor::remove_outliers_kdtree(
+                    &top_points,
+                    self.config.sor_neighbours,
+                    self.config.sor_ratio,
+                )
+                .keep
+            }
+            SorMethod::Grid => self
+                .grid_outliers(&top_points, &top.inliers, pixels)
+                .to_vec(),
         };
         let kept: Vec<Vector3<f64>> = top_points
             .iter()
-            .zip(&sor.keep)
+            .zip(&keep)
             .filter(|(_, k)| **k)
             .map(|(p, _)| *p)
             .collect();
         Cleaned {
             top_points,
-            keep: sor.keep,
+            keep,
             kept,
         }
     }
 
-    /// The grid search: neighbours within a pixel window, bounded by each ray's slope.
+    /// The grid search: neighbours within a pixel window, bounded by each ray's slope; which
+    /// top points it keeps.
     fn grid_outliers(
-        &self,
+        &mut self,
         top_points: &[Vector3<f64>],
         inliers: &[usize],
         pixels: &[usize],
-    ) -> SorResult {
+    ) -> &[bool] {
         let w = self.rays.width() as usize;
-        let grid: Vec<(u32, u32)> = inliers
-            .iter()
-            .map(|&k| {
-                let i = pixels[k];
-                ((i % w) as u32, (i / w) as u32)
-            })
-            .collect();
-        let slopes: Vec<f64> = inliers
-            .iter()
-            .map(|&k| {
-                let ray = self.rays.ray(pixels[k]);
-                ray.x.hypot(ray.y)
-            })
-            .collect();
-        sor::remove_outliers_grid(
-            top_points,
-            &grid,
-            &slopes,
-            self.focal_px.min(self.fy_px),
-            SOR_GRID_RADIUS,
-            self.config.sor_neighbours,
-            self.config.sor_ratio,
-        )
+        let buffers = &mut self.outliers;
+        buffers.pixels.clear();
+        buffers.pixels.extend(inliers.iter().map(|&k| {
+            let i = pixels[k];
+            ((i % w) as u32, (i / w) as u32)
+        }));
+        buffers.slopes.clear();
+        buffers.slopes.extend(inliers.iter().map(|&k| {
+            let ray = self.rays.ray(pixels[k]);
+            ray.x.hypot(ray.y)
+        }));
+        let params = GridParams {
+            focal_px: self.focal_px.min(self.fy_px),
+            radius: SOR_GRID_RADIUS,
+            neighbours: self.config.sor_neighbours,
+            ratio: self.config.sor_ratio,
+        };
+        buffers
+            .search
+            .run(top_points, &buffers.pixels, &buffers.slopes, &params)
+            .keep
     }
 }
