@@ -313,34 +313,62 @@ fn nearest_mean(
     k: usize,
     bound2_per_g2: f64,
 ) -> f64 {
-    // The k smallest squared distances so far, ascending, infinite where none yet: a candidate
-    // enters when it beats the k-th, which an empty cell's NaN never does.
-    let mut best = [f64::INFINITY; MAX_GRID_NEIGHBOURS];
-    let mut len = 0usize;
+    // The fewest lanes that hold k: each insertion costs all of them.
+    match k {
+        0..=16 => nearest_mean_in::<17>(cells, centre, p, window, k, bound2_per_g2),
+        17..=32 => nearest_mean_in::<33>(cells, centre, p, window, k, bound2_per_g2),
+        _ => nearest_mean_in::<65>(cells, centre, p, window, k, bound2_per_g2),
+    }
+}
+
+/// [`nearest_mean`] with `LANES` − 1 ≥ k places for the best distances.
+fn nearest_mean_in<const LANES: usize>(
+    cells: &[[f64; 3]],
+    centre: usize,
+    p: [f64; 3],
+    window: &Window,
+    k: usize,
+    bound2_per_g2: f64,
+) -> f64 {
+    // best[1..=k]: the k smallest squared distances so far, ascending, infinite where none
+    // yet; best[0] = −∞ so that every place has a predecessor. A candidate enters when it
+    // beats the k-th (an empty cell's NaN never does), and enters without a branch: each
+    // place takes the larger of its predecessor and the smaller of itself and the candidate,
+    // which shifts up everything above the candidate. Data-dependent shifting loops mispredict
+    // on almost every point.
+    let mut best = [f64::INFINITY; LANES];
+    best[0] = f64::NEG_INFINITY;
     let mut start = 0;
     for ring in &window.rings {
         for &step in &window.steps[start..ring.end] {
             let [x, y, z] = cells[centre.wrapping_add_signed(step)];
             let d2 = (x - p[0]) * (x - p[0]) + (y - p[1]) * (y - p[1]) + (z - p[2]) * (z - p[2]);
-            if d2 < best[k - 1] {
-                let mut at = len.min(k - 1);
-                while at > 0 && best[at - 1] > d2 {
-                    best[at] = best[at - 1];
-                    at -= 1;
+            if d2 < best[k] {
+                let before = best;
+                for place in 1..LANES {
+                    let low = if before[place] < d2 {
+                        before[place]
+                    } else {
+                        d2
+                    };
+                    best[place] = if before[place - 1] > low {
+                        before[place - 1]
+                    } else {
+                        low
+                    };
                 }
-                best[at] = d2;
-                len = (len + 1).min(k);
             }
         }
         start = ring.end;
-        if best[k - 1] <= bound2_per_g2 * ring.next_g2 {
+        if best[k] <= bound2_per_g2 * ring.next_g2 {
             break;
         }
     }
-    if len == 0 {
+    let found = best[1..=k].iter().take_while(|d| d.is_finite()).count();
+    if found == 0 {
         return -1.0;
     }
-    best[..len].iter().map(|d| d.sqrt()).sum::<f64>() / len as f64
+    best[1..=found].iter().map(|d| d.sqrt()).sum::<f64>() / found as f64
 }
 
 #[cfg(test)]
