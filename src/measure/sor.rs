@@ -410,6 +410,9 @@ mod grid_tests {
     use super::*;
     use proptest::prelude::*;
 
+    /// Points, their pixels (x, y) and their rays' slopes.
+    type Cloud = (Vec<Vector3<f64>>, Vec<(u32, u32)>, Vec<f64>);
+
     /// An organised cloud: per pixel of a w × h image an optional depth.
     struct Scene {
         width: u32,
@@ -429,7 +432,7 @@ mod grid_tests {
         }
 
         /// Points, their pixels and their rays' slopes.
-        fn cloud(&self) -> (Vec<Vector3<f64>>, Vec<(u32, u32)>, Vec<f64>) {
+        fn cloud(&self) -> Cloud {
             let mut out = (Vec::new(), Vec::new(), Vec::new());
             for y in 0..self.height {
                 for x in 0..self.width {
