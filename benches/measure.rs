@@ -174,7 +174,7 @@ fn sor_grid(crit: &mut Criterion) {
             })
             .unzip();
         let params = sor::GridParams {
-            focal_px: intrinsics.fx.min(intrinsics.fy),
+            focal_px: intrinsics.fx.max(intrinsics.fy),
             radius: treadgauge::measure::SOR_GRID_RADIUS,
             neighbours: 15,
             ratio: 1.5,

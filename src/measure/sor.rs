@@ -119,7 +119,8 @@ pub fn remove_outliers_grid(
 /// The grid search's settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GridParams {
-    /// Focal length, pixels (the smaller of the two if they differ).
+    /// Focal length, pixels; the larger of the two if they differ (a pixel step is then the
+    /// smallest turn of the ray, which keeps the distance bound a lower bound).
     pub focal_px: f64,
     /// Half the side of the pixel window searched.
     pub radius: u32,
@@ -236,7 +237,7 @@ impl GridSearch {
     ) -> SorView<'_> {
         self.means.clear();
         let k = params.neighbours.min(MAX_GRID_NEIGHBOURS);
-        if points.is_empty() || k == 0 {
+        if points.is_empty() || pixel_of.is_empty() || k == 0 {
             self.means.resize(points.len(), -1.0);
         } else {
             self.fill_grid(points, pixel_of, params.radius);

@@ -104,7 +104,7 @@ impl Measurer {
             ray.x.hypot(ray.y)
         }));
         let params = GridParams {
-            focal_px: self.focal_px.min(self.fy_px),
+            focal_px: self.focal_px.max(self.fy_px),
             radius: SOR_GRID_RADIUS,
             neighbours: self.config.sor_neighbours,
             ratio: self.config.sor_ratio,
