@@ -12,10 +12,17 @@ use treadgauge::synth::SynthOptions;
 /// Frames measured before counting: the buffers grow to the frame's needs on the first.
 const WARM_UP_FRAMES: usize = 3;
 
-/// Allocations that outlier removal (its clouds, grid and flags) and the sides (the outlines,
-/// their row map's nodes, the edge crossings) still make per frame, counted on the big piece
-/// at 640×480: the stages before them allocate nothing. Their own buffers take this to 0.
-const LEFT_IN_OUTLIERS_AND_SIDES: u64 = 601;
+/// Allocations that outlier removal (its clouds, grid and flags) still makes per frame, counted
+/// on the big piece at 640×480: the stages before it allocate nothing. Its own buffers take
+/// this to 0.
+const LEFT_IN_OUTLIERS: u64 = 25;
+
+/// Allocations the boxes and the side search make per frame: none, they reuse the
+/// workspace's outlines, hull and crossings.
+const LEFT_IN_SIDES: u64 = 0;
+
+/// What the stages not yet reusing buffers may allocate together.
+const LEFT_IN_OUTLIERS_AND_SIDES: u64 = LEFT_IN_OUTLIERS + LEFT_IN_SIDES;
 
 fn measurer_and_frame() -> (Measurer, DepthFrame) {
     let options = SynthOptions {

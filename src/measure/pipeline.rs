@@ -152,11 +152,12 @@ impl Measurer {
         let top_pixels = &mut work.top_pixels;
         top_pixels.clear();
         top_pixels.extend(top.inliers.iter().map(|&k| piece_pixels[k]));
-        let boxes = &*found
-            .boxes
-            .insert(self.boxes(&frame2d, &cleaned, top_pixels));
+        let boxes =
+            &*found
+                .boxes
+                .insert(self.boxes(&frame2d, &cleaned, top_pixels, &mut work.sides));
         let coarse = boxes.coarse.ok_or(Reject::new(Flags::LOW_POINT_DENSITY))?;
-        let sides = self.fit_sides(&frame2d, &coarse, thickness, belt.depth);
+        let sides = self.fit_sides(&frame2d, &coarse, thickness, belt.depth, &mut work.sides);
         let sides = &*found.sides.insert(sides);
         found.image_pose = self.image_pose(&frame2d, &sides.fit.rect, thickness);
         clock.times.edges_us = clock.lap();
@@ -255,6 +256,9 @@ impl Findings {
         }
         if let Some(top) = self.top {
             work.top_inliers = top.inliers;
+        }
+        if let Some(sides) = self.sides {
+            work.sides.points = sides.fit.points;
         }
     }
 }

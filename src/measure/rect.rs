@@ -64,44 +64,71 @@ fn cross(o: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
     (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x)
 }
 
+/// The buffers of a hull and its minimum-area rectangle, kept between calls so that neither
+/// allocates once they have grown to the point sets' size.
+#[derive(Debug, Default)]
+pub struct HullScratch {
+    /// The finite points, sorted and deduplicated.
+    sorted: Vec<Vector2<f64>>,
+    /// The hull being built.
+    hull: Vec<Vector2<f64>>,
+}
+
 /// Convex hull, counter-clockwise, without collinear points (Andrew's monotone chain).
 pub fn convex_hull(points: &[Vector2<f64>]) -> Vec<Vector2<f64>> {
-    let mut sorted: Vec<Vector2<f64>> = points
-        .iter()
-        .copied()
-        .filter(|p| p.x.is_finite() && p.y.is_finite())
-        .collect();
-    sorted.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+    let mut scratch = HullScratch::default();
+    convex_hull_in(points, &mut scratch);
+    scratch.hull
+}
+
+/// [`convex_hull`] into `scratch.hull`.
+fn convex_hull_in(points: &[Vector2<f64>], scratch: &mut HullScratch) {
+    let HullScratch { sorted, hull } = scratch;
+    sorted.clear();
+    sorted.extend(
+        points
+            .iter()
+            .copied()
+            .filter(|p| p.x.is_finite() && p.y.is_finite()),
+    );
+    // Unstable is exact: points equal under `total_cmp` are the same bits.
+    sorted.sort_unstable_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
     sorted.dedup();
+    hull.clear();
     if sorted.len() < 3 {
-        return sorted;
+        hull.extend_from_slice(sorted);
+        return;
     }
-    let mut hull: Vec<Vector2<f64>> = Vec::with_capacity(2 * sorted.len());
-    for pass in 0..2 {
-        let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &Vector2<f64>>> = if pass == 0 {
-            Box::new(sorted.iter())
-        } else {
-            Box::new(sorted.iter().rev())
-        };
-        for p in iter {
-            while hull.len() >= start + 2
-                && cross(&hull[hull.len() - 2], &hull[hull.len() - 1], p) <= 0.0
-            {
-                hull.pop();
-            }
-            hull.push(*p);
+    hull.reserve(2 * sorted.len());
+    half_hull(hull, sorted.iter());
+    half_hull(hull, sorted.iter().rev());
+}
+
+/// Appends one monotone chain of the sorted points to `hull`, without its last point.
+fn half_hull<'a>(hull: &mut Vec<Vector2<f64>>, sorted: impl Iterator<Item = &'a Vector2<f64>>) {
+    let start = hull.len();
+    for p in sorted {
+        while hull.len() >= start + 2
+            && cross(&hull[hull.len() - 2], &hull[hull.len() - 1], p) <= 0.0
+        {
+            hull.pop();
         }
-        hull.pop();
+        hull.push(*p);
     }
-    hull
+    hull.pop();
 }
 
 /// The minimum-area rectangle enclosing the points: one of its sides lies on a hull edge, so
 /// every edge is tried, with three calipers (farthest along the edge's normal, extreme forward
 /// and backward along the edge) that only ever advance around the hull.
 pub fn min_area_rect(points: &[Vector2<f64>]) -> Option<Rect> {
-    let hull = convex_hull(points);
+    min_area_rect_in(points, &mut HullScratch::default())
+}
+
+/// [`min_area_rect`] with its hull built in `scratch`.
+pub fn min_area_rect_in(points: &[Vector2<f64>], scratch: &mut HullScratch) -> Option<Rect> {
+    convex_hull_in(points, scratch);
+    let hull = &scratch.hull;
     let n = hull.len();
     if n < 3 {
         return None;

@@ -31,6 +31,7 @@ use super::deproject::RayTable;
 use super::plane::Plane;
 use super::rect::Rect;
 use rectangle::fit_rectangle;
+pub use scan::EdgeScratch;
 use scan::EdgeSearch;
 
 /// The belt plane's 2D frame, in which rectangles live.
@@ -158,6 +159,35 @@ pub fn fit_edges(
     params: &EdgeParams,
     shadow: Option<ShadowModel>,
 ) -> EdgeFit {
+    let mut scratch = EdgeScratch::default();
+    let points = Default::default();
+    fit_edges_in(
+        map,
+        rays,
+        frame,
+        coarse,
+        thickness,
+        params,
+        shadow,
+        &mut scratch,
+        points,
+    )
+}
+
+/// [`fit_edges`] with its working vectors in `scratch` and the crossings collected in
+/// `points` (emptied first; a previous fit's, to reuse their storage).
+#[allow(clippy::too_many_arguments)]
+pub fn fit_edges_in(
+    map: &HeightMap<'_>,
+    rays: &RayTable,
+    frame: &BeltFrame,
+    coarse: &Rect,
+    thickness: f64,
+    params: &EdgeParams,
+    shadow: Option<ShadowModel>,
+    scratch: &mut EdgeScratch,
+    mut points: [Vec<Vector2<f64>>; 4],
+) -> EdgeFit {
     let search = EdgeSearch {
         map,
         rays,
@@ -166,6 +196,9 @@ pub fn fit_edges(
         params,
         shadow,
     };
-    let points = std::array::from_fn(|side| search.side_points(coarse, side));
-    fit_rectangle(points, coarse, params.min_samples)
+    for (side, side_points) in points.iter_mut().enumerate() {
+        side_points.clear();
+        search.side_points(coarse, side, scratch, side_points);
+    }
+    fit_rectangle(points, coarse, params.min_samples, &mut scratch.residuals)
 }

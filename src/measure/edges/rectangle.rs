@@ -39,11 +39,12 @@ fn cost(points: &[Vec<Vector2<f64>>; 4], theta: f64) -> f64 {
 
 /// Least-squares rectangle with one orientation for all four sides (golden-section search on
 /// the angle; offsets are the sides' means), then two rounds of rejecting crossings more than
-/// three robust deviations from their side.
+/// three robust deviations from their side. `residuals` is scratch.
 pub(super) fn fit_rectangle(
     mut points: [Vec<Vector2<f64>>; 4],
     coarse: &Rect,
     min_samples: usize,
+    residuals: &mut Vec<f64>,
 ) -> EdgeFit {
     let mut theta = coarse.axis.y.atan2(coarse.axis.x);
     for round in 0..3 {
@@ -51,7 +52,7 @@ pub(super) fn fit_rectangle(
         if round == 2 {
             break;
         }
-        reject_stray(&mut points, theta);
+        reject_stray(&mut points, theta, residuals);
     }
     rectangle_at(points, theta, coarse, min_samples)
 }
@@ -73,16 +74,18 @@ fn best_angle(points: &[Vec<Vector2<f64>>; 4], theta: f64) -> f64 {
 }
 
 /// Drops crossings more than three robust deviations (at least 0.15 mm) from their side.
-fn reject_stray(points: &mut [Vec<Vector2<f64>>; 4], theta: f64) {
+fn reject_stray(points: &mut [Vec<Vector2<f64>>; 4], theta: f64, residuals: &mut Vec<f64>) {
     let c = offsets(points, theta);
     for k in 0..4 {
         let Some(ck) = c[k] else { continue };
         let n = side_normal(theta, k);
-        let mut residuals: Vec<f64> = points[k].iter().map(|p| (n.dot(p) - ck).abs()).collect();
+        residuals.clear();
+        residuals.extend(points[k].iter().map(|p| (n.dot(p) - ck).abs()));
         if residuals.len() < 4 {
             continue;
         }
-        residuals.sort_by(f64::total_cmp);
+        // Unstable is exact: residuals equal under `total_cmp` are the same bits.
+        residuals.sort_unstable_by(f64::total_cmp);
         let scale = 1.4826 * residuals[residuals.len() / 2];
         let limit = (3.0 * scale).max(0.15);
         points[k].retain(|p| (n.dot(p) - ck).abs() <= limit);
@@ -168,7 +171,7 @@ mod tests {
             axis: Vector2::new(0.12f64.cos(), 0.12f64.sin()),
             extent: [148.0, 36.0],
         };
-        let fit = fit_rectangle(points, &coarse, 6);
+        let fit = fit_rectangle(points, &coarse, 6, &mut Vec::new());
         assert!((fit.rect.extent[0] - 150.0).abs() < 1e-6, "{:?}", fit.rect);
         assert!((fit.rect.extent[1] - 37.0).abs() < 1e-6);
         assert!((fit.rect.center - centre).norm() < 1e-6);

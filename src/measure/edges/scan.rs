@@ -75,6 +75,20 @@ pub(super) struct EdgeSearch<'a> {
     pub shadow: Option<ShadowModel>,
 }
 
+/// The edge search's working vectors, kept between fits so that a fit allocates nothing once
+/// they have grown to a side's size.
+#[derive(Debug, Default)]
+pub struct EdgeScratch {
+    /// Heights along one scanline.
+    samples: Vec<(f64, Option<f64>)>,
+    /// One side's crossings: scanline, crossing, predicted shadow width.
+    crossings: Vec<(i64, Crossing, Option<f64>)>,
+    /// The crossings' hole widths beyond their shadow's.
+    excess: Vec<f64>,
+    /// Residuals of one side's crossings (the rectangle fit's).
+    pub(super) residuals: Vec<f64>,
+}
+
 /// One side of the coarse rectangle as the image shows it, and how scanlines cross it.
 struct SideScan {
     /// The side's ends in the image.
@@ -95,13 +109,14 @@ struct SideScan {
 }
 
 impl SideScan {
-    /// Heights along `line` across the side, from inside the top outwards.
+    /// Heights along `line` across the side, from inside the top outwards, into `samples`.
     fn samples(
         &self,
         map: &HeightMap<'_>,
         line: i64,
         params: &EdgeParams,
-    ) -> Vec<(f64, Option<f64>)> {
+        samples: &mut Vec<(f64, Option<f64>)>,
+    ) {
         let (a, b) = (self.a, self.b);
         // Where the coarse edge meets this scanline.
         let t = if self.scan_rows {
@@ -116,17 +131,16 @@ impl SideScan {
         };
         // Saturating: a side projected far outside the image samples nothing, not an overflow.
         let base = at_edge.round() as i64;
-        (-params.inward_px..=params.outward_px)
-            .map(|k| {
-                let s = base.saturating_add(k.saturating_mul(self.outward as i64));
-                let h = if self.scan_rows {
-                    map.at(s, line)
-                } else {
-                    map.at(line, s)
-                };
-                (s as f64, h)
-            })
-            .collect()
+        samples.clear();
+        samples.extend((-params.inward_px..=params.outward_px).map(|k| {
+            let s = base.saturating_add(k.saturating_mul(self.outward as i64));
+            let h = if self.scan_rows {
+                map.at(s, line)
+            } else {
+                map.at(line, s)
+            };
+            (s as f64, h)
+        }));
     }
 
     /// The image pixel at position `at` along scanline `line`.
@@ -140,30 +154,39 @@ impl SideScan {
 }
 
 impl EdgeSearch<'_> {
-    /// The crossings of one side (front, left, back, right), in belt coordinates.
-    pub(super) fn side_points(&self, coarse: &Rect, side: usize) -> Vec<Vector2<f64>> {
+    /// The crossings of one side (front, left, back, right), in belt coordinates, appended
+    /// to `points`.
+    pub(super) fn side_points(
+        &self,
+        coarse: &Rect,
+        side: usize,
+        scratch: &mut EdgeScratch,
+        points: &mut Vec<Vector2<f64>>,
+    ) {
         let Some(scan) = self.scan(coarse, side) else {
-            return Vec::new();
+            return;
         };
-        let crossings: Vec<(i64, Crossing, Option<f64>)> = scan
-            .lines
-            .clone()
-            .filter_map(|line| {
-                let samples = scan.samples(self.map, line, self.params);
-                let c = crossing(&samples, self.thickness, scan.wall_visible)?;
-                let shift = self
-                    .shadow
-                    .and_then(|model| self.shadow_shift(&scan, line, &c, model));
-                Some((line, c, shift))
-            })
-            .collect();
-        let shadow_seen = shadow_observed(&crossings);
-        crossings
-            .iter()
-            .filter_map(|(line, c, shift)| {
-                self.edge_point(&scan, *line, c, shift.filter(|_| shadow_seen))
-            })
-            .collect()
+        let EdgeScratch {
+            samples,
+            crossings,
+            excess,
+            ..
+        } = scratch;
+        crossings.clear();
+        for line in scan.lines.clone() {
+            scan.samples(self.map, line, self.params, samples);
+            let Some(c) = crossing(samples, self.thickness, scan.wall_visible) else {
+                continue;
+            };
+            let shift = self
+                .shadow
+                .and_then(|model| self.shadow_shift(&scan, line, &c, model));
+            crossings.push((line, c, shift));
+        }
+        let shadow_seen = shadow_observed(crossings, excess);
+        points.extend(crossings.iter().filter_map(|(line, c, shift)| {
+            self.edge_point(&scan, *line, c, shift.filter(|_| shadow_seen))
+        }));
     }
 
     /// How `side` of `coarse` lies in the image; `None` when it does not project.
@@ -305,11 +328,14 @@ impl EdgeSearch<'_> {
 /// `w` apart (about `w + 1` on average over the side's scanlines), so a side whose median
 /// distance is shorter than `w` has no shadow (a sensor without a projector, or one whose
 /// holes are something else), and its gaps are bridged as on any other side.
-fn shadow_observed(crossings: &[(i64, Crossing, Option<f64>)]) -> bool {
-    let mut excess: Vec<f64> = crossings
-        .iter()
-        .filter_map(|(_, c, shift)| shift.map(|w| (c.first_low - c.last_top) * c.step - w))
-        .collect();
+/// `excess` is scratch.
+fn shadow_observed(crossings: &[(i64, Crossing, Option<f64>)], excess: &mut Vec<f64>) -> bool {
+    excess.clear();
+    excess.extend(
+        crossings
+            .iter()
+            .filter_map(|(_, c, shift)| shift.map(|w| (c.first_low - c.last_top) * c.step - w)),
+    );
     if excess.is_empty() {
         return false;
     }
@@ -379,14 +405,17 @@ mod tests {
             .iter()
             .map(|&(a, b)| (0, crossing_at(a, b, 1.0), Some(2.4)))
             .collect();
-        assert!(shadow_observed(&wide));
+        assert!(shadow_observed(&wide, &mut Vec::new()));
         // …a one-pixel hole on most scanlines is not, whichever way the scan runs.
         let narrow: Vec<_> = [(10.0, 8.0), (10.0, 8.0), (11.0, 7.0)]
             .iter()
             .map(|&(a, b)| (0, crossing_at(a, b, -1.0), Some(2.4)))
             .collect();
-        assert!(!shadow_observed(&narrow));
+        assert!(!shadow_observed(&narrow, &mut Vec::new()));
         // No scanline with a predicted shadow: nothing observed.
-        assert!(!shadow_observed(&[(0, crossing_at(10.0, 12.0, 1.0), None)]));
+        assert!(!shadow_observed(
+            &[(0, crossing_at(10.0, 12.0, 1.0), None)],
+            &mut Vec::new()
+        ));
     }
 }

@@ -39,6 +39,8 @@ pub(super) struct Workspace {
     pub top_inliers: Vec<usize>,
     /// The pixels of the top's inliers.
     pub top_pixels: Vec<usize>,
+    /// The boxes' and the side search's scratch.
+    pub sides: sides::SideBuffers,
 }
 
 /// Thickness: the mean height of the cleaned top points above the belt.

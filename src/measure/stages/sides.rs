@@ -4,8 +4,8 @@
 use nalgebra::{Vector2, Vector3};
 
 use super::outliers::Cleaned;
-use crate::measure::edges::{self, BeltFrame, EdgeFit, EdgeParams, HeightMap};
-use crate::measure::rect::{self, Rect};
+use crate::measure::edges::{self, BeltFrame, EdgeFit, EdgeParams, EdgeScratch, HeightMap};
+use crate::measure::rect::{self, HullScratch, Rect};
 use crate::measure::{Detail, Flags, Measurer};
 
 /// Coarse-to-edge disagreement allowed, as a share of the coarse side.
@@ -40,6 +40,25 @@ pub(in crate::measure) struct Sides {
     pub flags: Flags,
 }
 
+/// The buffers of the boxes and the side search, kept between frames.
+#[derive(Debug, Default)]
+pub(in crate::measure) struct SideBuffers {
+    /// The kept top points in belt coordinates.
+    flat: Vec<Vector2<f64>>,
+    /// The pixels of the kept top points.
+    kept_pixels: Vec<usize>,
+    /// Per image row, the indices of its leftmost and rightmost point.
+    rows: RowExtremes,
+    /// An outline in belt coordinates.
+    outline: Vec<Vector2<f64>>,
+    /// The hull of an outline.
+    hull: HullScratch,
+    /// The edge search's scratch.
+    edges: EdgeScratch,
+    /// The crossings of the last fit, handed to its `EdgeFit` and back.
+    pub points: [Vec<Vector2<f64>>; 4],
+}
+
 impl Measurer {
     /// The rectangles of the top points; `top_pixels` are the pixels of `cleaned.top_points`.
     pub(in crate::measure) fn boxes(
@@ -47,30 +66,42 @@ impl Measurer {
         frame2d: &BeltFrame,
         cleaned: &Cleaned,
         top_pixels: &[usize],
+        buffers: &mut SideBuffers,
     ) -> Boxes {
-        let w = self.rays.width() as usize;
-        let flat: Vec<Vector2<f64>> = cleaned.kept.iter().map(|p| frame2d.to_2d(p)).collect();
-        let kept_pixels: Vec<usize> = top_pixels
-            .iter()
-            .zip(&cleaned.keep)
-            .filter(|(_, k)| **k)
-            .map(|(i, _)| *i)
-            .collect();
-        let outline = |pixels: &[usize], points: &[Vector3<f64>]| -> Vec<Vector2<f64>> {
-            row_extremes(pixels, points, w)
+        let (w, h) = (self.rays.width() as usize, self.rays.height() as usize);
+        let SideBuffers {
+            flat,
+            kept_pixels,
+            rows,
+            outline,
+            hull,
+            ..
+        } = buffers;
+        flat.clear();
+        flat.extend(cleaned.kept.iter().map(|p| frame2d.to_2d(p)));
+        kept_pixels.clear();
+        kept_pixels.extend(
+            top_pixels
                 .iter()
-                .map(|p| frame2d.to_2d(p))
-                .collect()
+                .zip(&cleaned.keep)
+                .filter(|(_, k)| **k)
+                .map(|(i, _)| *i),
+        );
+        let mut outline_rect = |pixels: &[usize], points: &[Vector3<f64>]| {
+            rows.find(pixels, w, h);
+            outline.clear();
+            outline.extend(rows.points(points).map(|p| frame2d.to_2d(p)));
+            rect::min_area_rect_in(outline, hull)
         };
         let along_length = |r: Rect| self.along_length(r);
-        let kept_outline = outline(&kept_pixels, &cleaned.kept);
+        let kept_rect = outline_rect(kept_pixels.as_slice(), &cleaned.kept);
         // The edge search starts from the rectangle of all top points: outlier removal strips
         // the outline ring, which would start it a pixel inside every side.
-        let all_top = outline(top_pixels, &cleaned.top_points);
+        let all_top_rect = outline_rect(top_pixels, &cleaned.top_points);
         Boxes {
-            min_area_rect_mm: rect::min_area_rect(&kept_outline).map(|r| along_length(r).extent),
-            pca_box_mm: rect::pca_box(&flat).map(|r| along_length(r).extent),
-            coarse: rect::min_area_rect(&all_top).map(along_length),
+            min_area_rect_mm: kept_rect.map(|r| along_length(r).extent),
+            pca_box_mm: rect::pca_box(flat).map(|r| along_length(r).extent),
+            coarse: all_top_rect.map(along_length),
         }
     }
 
@@ -82,6 +113,7 @@ impl Measurer {
         coarse: &Rect,
         thickness: f64,
         belt_depth: f64,
+        buffers: &mut SideBuffers,
     ) -> Sides {
         let map = HeightMap {
             heights: &self.heights,
@@ -93,7 +125,7 @@ impl Measurer {
             baseline_mm: d.baseline_mm,
             projector_side: d.projector_side(),
         });
-        let fit = edges::fit_edges(
+        let fit = edges::fit_edges_in(
             &map,
             &self.rays,
             frame2d,
@@ -101,6 +133,8 @@ impl Measurer {
             thickness,
             &EdgeParams::default(),
             shadow,
+            &mut buffers.edges,
+            std::mem::take(&mut buffers.points),
         );
         let slack_mm = EDGE_SLACK_PX * (belt_depth - thickness) / self.focal_px;
         judge_edges(fit, coarse, slack_mm)
@@ -156,18 +190,47 @@ fn judge_edges(fit: EdgeFit, coarse: &Rect, slack_mm: f64) -> Sides {
 /// The points that are leftmost or rightmost in their image row. A planar set's pixels in one
 /// row lie on one line in space, so only these can be vertices of its convex hull (up to
 /// depth noise): the minimum-area rectangle needs no more, and is found much faster.
-fn row_extremes(pixels: &[usize], points: &[Vector3<f64>], width: usize) -> Vec<Vector3<f64>> {
-    let mut rows: std::collections::BTreeMap<usize, (usize, usize)> = Default::default();
-    for (k, &i) in pixels.iter().enumerate() {
-        let entry = rows.entry(i / width).or_insert((k, k));
-        if i % width < pixels[entry.0] % width {
-            entry.0 = k;
+#[derive(Debug, Default)]
+struct RowExtremes {
+    /// Per image row, the index of its leftmost pixel in the set (`NONE` for an empty row).
+    leftmost: Vec<usize>,
+    /// Per image row, the index of its rightmost pixel.
+    rightmost: Vec<usize>,
+}
+
+impl RowExtremes {
+    /// Marks a row without pixels of the set.
+    const NONE: usize = usize::MAX;
+
+    /// Finds the extremes of `pixels` (row-major, image `width` × `height`); the first of
+    /// equal columns counts.
+    fn find(&mut self, pixels: &[usize], width: usize, height: usize) {
+        for column in [&mut self.leftmost, &mut self.rightmost] {
+            column.clear();
+            column.resize(height, Self::NONE);
         }
-        if i % width > pixels[entry.1] % width {
-            entry.1 = k;
+        for (k, &i) in pixels.iter().enumerate() {
+            let (row, column) = (i / width, i % width);
+            let (left, right) = (&mut self.leftmost[row], &mut self.rightmost[row]);
+            if *left == Self::NONE {
+                (*left, *right) = (k, k);
+                continue;
+            }
+            if column < pixels[*left] % width {
+                *left = k;
+            }
+            if column > pixels[*right] % width {
+                *right = k;
+            }
         }
     }
-    rows.values()
-        .flat_map(|&(a, b)| [points[a], points[b]])
-        .collect()
+
+    /// The extreme points row by row, top row first, leftmost before rightmost.
+    fn points<'a>(&'a self, points: &'a [Vector3<f64>]) -> impl Iterator<Item = &'a Vector3<f64>> {
+        self.leftmost
+            .iter()
+            .zip(&self.rightmost)
+            .filter(|(left, _)| **left != Self::NONE)
+            .flat_map(move |(&left, &right)| [&points[left], &points[right]])
+    }
 }
