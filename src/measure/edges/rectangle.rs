@@ -6,30 +6,37 @@ use nalgebra::Vector2;
 use super::EdgeFit;
 use crate::measure::rect::Rect;
 
-/// Residual of a point against side `k` of a rectangle turned by `theta`, given the side's offset.
-fn side_normal(theta: f64, side: usize) -> Vector2<f64> {
+/// The outward normals of sides 0–3 of a rectangle turned by `theta` (one `sin_cos` for all).
+fn side_normals(theta: f64) -> [Vector2<f64>; 4] {
     let (s, c) = theta.sin_cos();
-    match side {
-        0 => Vector2::new(c, s),
-        1 => Vector2::new(-s, c),
-        2 => Vector2::new(-c, -s),
-        _ => Vector2::new(s, -c),
-    }
+    [
+        Vector2::new(c, s),
+        Vector2::new(-s, c),
+        Vector2::new(-c, -s),
+        Vector2::new(s, -c),
+    ]
 }
 
-fn offsets(points: &[Vec<Vector2<f64>>; 4], theta: f64) -> [Option<f64>; 4] {
+/// The outward normal of side `side` of a rectangle turned by `theta`.
+fn side_normal(theta: f64, side: usize) -> Vector2<f64> {
+    side_normals(theta)[side]
+}
+
+/// Each side's mean offset along its normal, `None` for a side without points.
+fn offsets(points: &[Vec<Vector2<f64>>; 4], normals: &[Vector2<f64>; 4]) -> [Option<f64>; 4] {
     std::array::from_fn(|k| {
-        let n = side_normal(theta, k);
+        let n = normals[k];
         (!points[k].is_empty())
             .then(|| points[k].iter().map(|p| n.dot(p)).sum::<f64>() / points[k].len() as f64)
     })
 }
 
 fn cost(points: &[Vec<Vector2<f64>>; 4], theta: f64) -> f64 {
-    let c = offsets(points, theta);
+    let normals = side_normals(theta);
+    let c = offsets(points, &normals);
     (0..4)
         .map(|k| {
-            let n = side_normal(theta, k);
+            let n = normals[k];
             c[k].map_or(0.0, |ck| {
                 points[k].iter().map(|p| (n.dot(p) - ck).powi(2)).sum()
             })
@@ -75,7 +82,7 @@ fn best_angle(points: &[Vec<Vector2<f64>>; 4], theta: f64) -> f64 {
 
 /// Drops crossings more than three robust deviations (at least 0.15 mm) from their side.
 fn reject_stray(points: &mut [Vec<Vector2<f64>>; 4], theta: f64, residuals: &mut Vec<f64>) {
-    let c = offsets(points, theta);
+    let c = offsets(points, &side_normals(theta));
     for k in 0..4 {
         let Some(ck) = c[k] else { continue };
         let n = side_normal(theta, k);
@@ -100,7 +107,7 @@ fn rectangle_at(
     min_samples: usize,
 ) -> EdgeFit {
     let found: [bool; 4] = std::array::from_fn(|k| points[k].len() >= min_samples);
-    let c = offsets(&points, theta);
+    let c = offsets(&points, &side_normals(theta));
     // A side without crossings keeps the coarse rectangle's side.
     let coarse_offset = |k: usize| {
         let n = side_normal(theta, k);

@@ -192,35 +192,44 @@ fn judge_edges(fit: EdgeFit, coarse: &Rect, slack_mm: f64) -> Sides {
 /// depth noise): the minimum-area rectangle needs no more, and is found much faster.
 #[derive(Debug, Default)]
 struct RowExtremes {
-    /// Per image row, the index of its leftmost pixel in the set (`NONE` for an empty row).
-    leftmost: Vec<usize>,
-    /// Per image row, the index of its rightmost pixel.
-    rightmost: Vec<usize>,
+    /// Per image row, the index in the set of its leftmost pixel and that pixel's column
+    /// (`NONE` for a row without pixels of the set).
+    leftmost: Vec<(usize, usize)>,
+    /// Per image row, the index and column of its rightmost pixel.
+    rightmost: Vec<(usize, usize)>,
 }
 
 impl RowExtremes {
     /// Marks a row without pixels of the set.
-    const NONE: usize = usize::MAX;
+    const NONE: (usize, usize) = (usize::MAX, usize::MAX);
 
     /// Finds the extremes of `pixels` (row-major, image `width` × `height`); the first of
     /// equal columns counts.
     fn find(&mut self, pixels: &[usize], width: usize, height: usize) {
-        for column in [&mut self.leftmost, &mut self.rightmost] {
-            column.clear();
-            column.resize(height, Self::NONE);
+        for extremes in [&mut self.leftmost, &mut self.rightmost] {
+            extremes.clear();
+            extremes.resize(height, Self::NONE);
         }
+        // The pixels come row by row: one division per row, not per pixel (any order works).
+        let (mut row, mut row_start) = (0, 0);
         for (k, &i) in pixels.iter().enumerate() {
-            let (row, column) = (i / width, i % width);
-            let (left, right) = (&mut self.leftmost[row], &mut self.rightmost[row]);
+            if i < row_start || i - row_start >= width {
+                row = i / width;
+                row_start = row * width;
+            }
+            let column = i - row_start;
+            let left = &mut self.leftmost[row];
             if *left == Self::NONE {
-                (*left, *right) = (k, k);
+                *left = (k, column);
+                self.rightmost[row] = (k, column);
                 continue;
             }
-            if column < pixels[*left] % width {
-                *left = k;
+            if column < left.1 {
+                *left = (k, column);
             }
-            if column > pixels[*right] % width {
-                *right = k;
+            let right = &mut self.rightmost[row];
+            if column > right.1 {
+                *right = (k, column);
             }
         }
     }
@@ -231,6 +240,6 @@ impl RowExtremes {
             .iter()
             .zip(&self.rightmost)
             .filter(|(left, _)| **left != Self::NONE)
-            .flat_map(move |(&left, &right)| [&points[left], &points[right]])
+            .flat_map(move |(left, right)| [&points[left.0], &points[right.0]])
     }
 }
