@@ -6,30 +6,37 @@ use nalgebra::Vector2;
 use super::EdgeFit;
 use crate::measure::rect::Rect;
 
-/// Residual of a point against side `k` of a rectangle turned by `theta`, given the side's offset.
-fn side_normal(theta: f64, side: usize) -> Vector2<f64> {
+/// The outward normals of sides 0–3 of a rectangle turned by `theta` (one `sin_cos` for all).
+fn side_normals(theta: f64) -> [Vector2<f64>; 4] {
     let (s, c) = theta.sin_cos();
-    match side {
-        0 => Vector2::new(c, s),
-        1 => Vector2::new(-s, c),
-        2 => Vector2::new(-c, -s),
-        _ => Vector2::new(s, -c),
-    }
+    [
+        Vector2::new(c, s),
+        Vector2::new(-s, c),
+        Vector2::new(-c, -s),
+        Vector2::new(s, -c),
+    ]
 }
 
-fn offsets(points: &[Vec<Vector2<f64>>; 4], theta: f64) -> [Option<f64>; 4] {
+/// The outward normal of side `side` of a rectangle turned by `theta`.
+fn side_normal(theta: f64, side: usize) -> Vector2<f64> {
+    side_normals(theta)[side]
+}
+
+/// Each side's mean offset along its normal, `None` for a side without points.
+fn offsets(points: &[Vec<Vector2<f64>>; 4], normals: &[Vector2<f64>; 4]) -> [Option<f64>; 4] {
     std::array::from_fn(|k| {
-        let n = side_normal(theta, k);
+        let n = normals[k];
         (!points[k].is_empty())
             .then(|| points[k].iter().map(|p| n.dot(p)).sum::<f64>() / points[k].len() as f64)
     })
 }
 
 fn cost(points: &[Vec<Vector2<f64>>; 4], theta: f64) -> f64 {
-    let c = offsets(points, theta);
+    let normals = side_normals(theta);
+    let c = offsets(points, &normals);
     (0..4)
         .map(|k| {
-            let n = side_normal(theta, k);
+            let n = normals[k];
             c[k].map_or(0.0, |ck| {
                 points[k].iter().map(|p| (n.dot(p) - ck).powi(2)).sum()
             })
@@ -39,11 +46,12 @@ fn cost(points: &[Vec<Vector2<f64>>; 4], theta: f64) -> f64 {
 
 /// Least-squares rectangle with one orientation for all four sides (golden-section search on
 /// the angle; offsets are the sides' means), then two rounds of rejecting crossings more than
-/// three robust deviations from their side.
+/// three robust deviations from their side. `residuals` is scratch.
 pub(super) fn fit_rectangle(
     mut points: [Vec<Vector2<f64>>; 4],
     coarse: &Rect,
     min_samples: usize,
+    residuals: &mut Vec<f64>,
 ) -> EdgeFit {
     let mut theta = coarse.axis.y.atan2(coarse.axis.x);
     for round in 0..3 {
@@ -51,7 +59,7 @@ pub(super) fn fit_rectangle(
         if round == 2 {
             break;
         }
-        reject_stray(&mut points, theta);
+        reject_stray(&mut points, theta, residuals);
     }
     rectangle_at(points, theta, coarse, min_samples)
 }
@@ -73,16 +81,18 @@ fn best_angle(points: &[Vec<Vector2<f64>>; 4], theta: f64) -> f64 {
 }
 
 /// Drops crossings more than three robust deviations (at least 0.15 mm) from their side.
-fn reject_stray(points: &mut [Vec<Vector2<f64>>; 4], theta: f64) {
-    let c = offsets(points, theta);
+fn reject_stray(points: &mut [Vec<Vector2<f64>>; 4], theta: f64, residuals: &mut Vec<f64>) {
+    let c = offsets(points, &side_normals(theta));
     for k in 0..4 {
         let Some(ck) = c[k] else { continue };
         let n = side_normal(theta, k);
-        let mut residuals: Vec<f64> = points[k].iter().map(|p| (n.dot(p) - ck).abs()).collect();
+        residuals.clear();
+        residuals.extend(points[k].iter().map(|p| (n.dot(p) - ck).abs()));
         if residuals.len() < 4 {
             continue;
         }
-        residuals.sort_by(f64::total_cmp);
+        // Unstable is exact: residuals equal under `total_cmp` are the same bits.
+        residuals.sort_unstable_by(f64::total_cmp);
         let scale = 1.4826 * residuals[residuals.len() / 2];
         let limit = (3.0 * scale).max(0.15);
         points[k].retain(|p| (n.dot(p) - ck).abs() <= limit);
@@ -97,7 +107,7 @@ fn rectangle_at(
     min_samples: usize,
 ) -> EdgeFit {
     let found: [bool; 4] = std::array::from_fn(|k| points[k].len() >= min_samples);
-    let c = offsets(&points, theta);
+    let c = offsets(&points, &side_normals(theta));
     // A side without crossings keeps the coarse rectangle's side.
     let coarse_offset = |k: usize| {
         let n = side_normal(theta, k);
@@ -168,7 +178,7 @@ mod tests {
             axis: Vector2::new(0.12f64.cos(), 0.12f64.sin()),
             extent: [148.0, 36.0],
         };
-        let fit = fit_rectangle(points, &coarse, 6);
+        let fit = fit_rectangle(points, &coarse, 6, &mut Vec::new());
         assert!((fit.rect.extent[0] - 150.0).abs() < 1e-6, "{:?}", fit.rect);
         assert!((fit.rect.extent[1] - 37.0).abs() < 1e-6);
         assert!((fit.rect.center - centre).norm() < 1e-6);
