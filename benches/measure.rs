@@ -180,7 +180,7 @@ fn sor_grid(crit: &mut Criterion) {
             })
             .unzip();
         let params = sor::GridParams {
-            focal_px: intrinsics.fx.max(intrinsics.fy),
+            ray_spacing: sor::min_ray_spacing(&rays, treadgauge::measure::SOR_GRID_RADIUS),
             radius: treadgauge::measure::SOR_GRID_RADIUS,
             neighbours: 15,
             ratio: 1.5,

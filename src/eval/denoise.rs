@@ -112,7 +112,7 @@ pub fn statistical_filter(image: &[u16], intrinsics: &Intrinsics, unit_mm: f64) 
         &points,
         &pixels,
         &slopes,
-        intrinsics.fx.min(intrinsics.fy),
+        sor::min_ray_spacing(&rays, 4),
         4,
         15,
         1.5,

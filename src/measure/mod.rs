@@ -415,8 +415,8 @@ pub struct Measurer {
     config: MeasureConfig,
     /// Focal length, for footprints.
     focal_px: f64,
-    /// Vertical focal length, for the outlier search's distance bound.
-    fy_px: f64,
+    /// The rays' smallest spacing in the outlier search's window, for its distance bound.
+    sor_ray_spacing: f64,
     /// Pixel rays.
     rays: RayTable,
     roi: RoiMask,
@@ -510,10 +510,11 @@ impl Measurer {
     pub fn new(intrinsics: &Intrinsics, config: MeasureConfig) -> Result<Self, MeasureConfigError> {
         let roi = config.checked_roi(intrinsics)?;
         let pixels = intrinsics.pixel_count();
+        let rays = RayTable::new(intrinsics);
         Ok(Self {
             focal_px: intrinsics.fx,
-            fy_px: intrinsics.fy,
-            rays: RayTable::new(intrinsics),
+            sor_ray_spacing: sor::min_ray_spacing(&rays, SOR_GRID_RADIUS),
+            rays,
             roi,
             lut: DepthLut::new(
                 1.0,

@@ -12,6 +12,8 @@ use std::num::NonZeroUsize;
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use nalgebra::Vector3;
 
+use crate::measure::deproject::RayTable;
+
 /// Which points survive, and why.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SorResult {
@@ -93,20 +95,21 @@ pub const MAX_GRID_NEIGHBOURS: usize = 64;
 
 /// The fast variant for organised clouds: each point's k nearest are sought among the points
 /// whose pixels lie within `radius` pixels of its own. `pixel_of[i]` is point i's (x, y) and
-/// `ray_slope[i]` the length of its ray's (x/z, y/z); `focal_px` the focal length. Builds its
-/// buffers for this one call; [`GridSearch`] keeps them from call to call.
+/// `ray_slope[i]` the length of its ray's (x/z, y/z); `ray_spacing` the rays' smallest spacing
+/// ([`min_ray_spacing`]). Builds its buffers for this one call; [`GridSearch`] keeps them from
+/// call to call.
 #[allow(clippy::too_many_arguments)]
 pub fn remove_outliers_grid(
     points: &[Vector3<f64>],
     pixel_of: &[(u32, u32)],
     ray_slope: &[f64],
-    focal_px: f64,
+    ray_spacing: f64,
     radius: u32,
     k: usize,
     ratio: f64,
 ) -> SorResult {
     let params = GridParams {
-        focal_px,
+        ray_spacing,
         radius,
         neighbours: k,
         ratio,
@@ -116,12 +119,78 @@ pub fn remove_outliers_grid(
         .to_result()
 }
 
+/// Shrinks the measured spacing so that rounding in the points' coordinates and distances can
+/// never lift the bound above a true distance.
+const SPACING_MARGIN: f64 = 1.0 - 1e-9;
+
+/// The smallest distance in (x/z, y/z) between the rays of two pixels of `rays` within a
+/// `radius` window of each other, per pixel of their separation, slightly shrunk for rounding:
+/// any two such rays g pixels apart are at least g times this apart. For an ideal pinhole it is
+/// 1 / max(fx, fy); lens distortion makes it smaller where the undistortion compresses the
+/// rays. Measured from the table itself (once per table: a pass over every pixel and half the
+/// window when the table has distortion), so the grid search's early exit stays exact for any
+/// calibration.
+pub fn min_ray_spacing(rays: &RayTable, radius: u32) -> f64 {
+    let r = radius as usize;
+    let spacing2 = match rays.separable() {
+        // |Δ|² = Δx² + Δy² ≥ σx² dx² + σy² dy² ≥ min(σx, σy)² g².
+        Some((columns, rows)) => axis_spacing2(columns, r).min(axis_spacing2(rows, r)),
+        None => table_spacing2(
+            rays.normalised(),
+            rays.width() as usize,
+            rays.height() as usize,
+            r,
+        ),
+    };
+    spacing2.sqrt() * SPACING_MARGIN
+}
+
+/// The smallest (Δvalue / Δindex)² over index steps 1..=r of one axis; infinite if none.
+fn axis_spacing2(values: &[f64], r: usize) -> f64 {
+    let mut least = f64::INFINITY;
+    for step in 1..=r {
+        let scale = 1.0 / (step * step) as f64;
+        for pair in values.windows(step + 1) {
+            let d = pair[step] - pair[0];
+            least = least.min(d * d * scale);
+        }
+    }
+    least
+}
+
+/// The smallest |Δray|² / g² over every pixel and every offset of the window (half of them:
+/// the pair is the same either way round); infinite if none.
+fn table_spacing2(rays: &[[f64; 2]], width: usize, height: usize, r: usize) -> f64 {
+    let mut least = f64::INFINITY;
+    let r = r as isize;
+    for dy in 0..=r {
+        for dx in -r..=r {
+            if dy == 0 && dx <= 0 {
+                continue;
+            }
+            let scale = 1.0 / (dx * dx + dy * dy) as f64;
+            let x_range = (0.max(-dx) as usize)..(width as isize - dx.max(0)).max(0) as usize;
+            for y in 0..height.saturating_sub(dy as usize) {
+                let row = &rays[y * width..(y + 1) * width];
+                let other = &rays[(y + dy as usize) * width..(y + dy as usize + 1) * width];
+                for x in x_range.clone() {
+                    let [ax, ay] = row[x];
+                    let [bx, by] = other[x.wrapping_add_signed(dx)];
+                    let d2 = (bx - ax) * (bx - ax) + (by - ay) * (by - ay);
+                    least = least.min(d2 * scale);
+                }
+            }
+        }
+    }
+    least
+}
+
 /// The grid search's settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GridParams {
-    /// Focal length, pixels; the larger of the two if they differ (a pixel step is then the
-    /// smallest turn of the ray, which keeps the distance bound a lower bound).
-    pub focal_px: f64,
+    /// The rays' smallest distance in (x/z, y/z) per pixel of separation within the window
+    /// ([`min_ray_spacing`]); a lower bound keeps the early exit exact.
+    pub ray_spacing: f64,
     /// Half the side of the pixel window searched.
     pub radius: u32,
     /// k: neighbours per point, the point itself included.
@@ -157,11 +226,12 @@ impl SorView<'_> {
 ///
 /// The points are written into a grid over their pixels' bounding box, padded by the radius so
 /// that every window offset is one addition to the centre's cell. Window offsets are visited
-/// ring by ring (equal pixel distance g), nearest first. Two rays g pixels apart carry points at
-/// least z · g / (f · √(1 + s²)) apart (s: the ray's slope, z: the nearer depth), so once the
-/// k-th best distance is below that bound for the next ring, no farther offset can change the
-/// answer and the rest of the window is skipped. The result is exactly that of searching the
-/// whole window.
+/// ring by ring (equal pixel distance g), nearest first. A point q at depth z' lies at least
+/// z' · |Δ| / √(1 + s²) from the ray of a point p (Δ: the difference of their rays' (x/z, y/z),
+/// s: the slope of p's ray), hence from p itself; with |Δ| ≥ g · σ (σ: the table's smallest ray
+/// spacing) and z' ≥ the cloud's least depth, once the k-th best distance is below that bound
+/// for the next ring, no farther offset can change the answer and the rest of the window is
+/// skipped. The result is exactly that of searching the whole window.
 #[derive(Debug, Clone, Default)]
 pub struct GridSearch {
     /// Points by padded pixel cell; NaN where there is none. All NaN between runs.
@@ -286,12 +356,10 @@ impl GridSearch {
         k: usize,
     ) {
         let z_min = points.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
-        let f = params.focal_px;
-        let window_slope = f64::from(params.radius) / f;
+        let spacing2 = params.ray_spacing * params.ray_spacing;
         for ((p, &cell), &slope) in points.iter().zip(&self.cell_of).zip(ray_slope) {
-            let slope_max = slope + window_slope;
             // The squared distance bound per squared pixel.
-            let bound2_per_g2 = z_min * z_min / (f * f * (1.0 + slope_max * slope_max));
+            let bound2_per_g2 = z_min * z_min * spacing2 / (1.0 + slope * slope);
             self.means.push(nearest_mean(
                 &self.cells,
                 cell,
@@ -526,7 +594,7 @@ mod grid_tests {
     fn assert_same_means(search: &mut GridSearch, scene: &Scene, radius: u32, k: usize) {
         let (points, pixels, slopes) = scene.cloud();
         let params = GridParams {
-            focal_px: scene.focal_px,
+            ray_spacing: SPACING_MARGIN / scene.focal_px,
             radius,
             neighbours: k,
             ratio: 1.5,
@@ -560,7 +628,7 @@ mod grid_tests {
         let scene = rough_scene(96, 80, 35.0, 0.02, 11);
         let (points, pixels, slopes) = scene.cloud();
         let params = GridParams {
-            focal_px: scene.focal_px,
+            ray_spacing: SPACING_MARGIN / scene.focal_px,
             radius: SOR_RADIUS_FOR_TESTS,
             neighbours: 15,
             ratio: 1.5,
@@ -581,6 +649,109 @@ mod grid_tests {
             "{differ} of {} differ",
             points.len()
         );
+    }
+
+    /// A tilted, noisy plane seen through a wide lens with strong radial distortion (k1 > 0
+    /// pincushion: undistortion crowds the edge rays together, k1 < 0 barrel: spreads them),
+    /// on the rays of a real [`RayTable`]; the table comes along.
+    fn distorted_cloud(k1: f64, tilt_deg: f64, seed: u64) -> (Cloud, RayTable) {
+        let intrinsics = crate::frame::Intrinsics {
+            width: 64,
+            height: 48,
+            fx: 40.0,
+            fy: 36.0,
+            cx: 31.5,
+            cy: 23.5,
+            distortion: Some([k1, 0.0, 0.0, 0.0, 0.0]),
+        };
+        let rays = RayTable::new(&intrinsics);
+        let mut state = seed | 1;
+        let mut uniform = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let slope = tilt_deg.to_radians().tan();
+        let mut cloud = (Vec::new(), Vec::new(), Vec::new());
+        for (i, &[rx, ry]) in rays.normalised().iter().enumerate() {
+            if uniform() < 0.05 {
+                continue;
+            }
+            let z = 700.0 / (1.0 - slope * rx) + 0.5 * (uniform() - 0.5);
+            let z = (z / 1.3).round() * 1.3;
+            cloud.0.push(Vector3::new(rx * z, ry * z, z));
+            cloud.1.push(((i % 64) as u32, (i / 64) as u32));
+            cloud.2.push(rx.hypot(ry));
+        }
+        (cloud, rays)
+    }
+
+    /// How many points' means differ from the whole window's with this ray spacing.
+    fn means_differing(cloud: &Cloud, ray_spacing: f64, k: usize) -> usize {
+        let (points, pixels, slopes) = cloud;
+        let params = GridParams {
+            ray_spacing,
+            radius: SOR_RADIUS_FOR_TESTS,
+            neighbours: k,
+            ratio: 1.5,
+        };
+        let expected = whole_window_means(points, pixels, SOR_RADIUS_FOR_TESTS, k);
+        let mut search = GridSearch::default();
+        let got = search.run(points, pixels, slopes, &params);
+        assert_eq!(got.mean_distances.len(), expected.len());
+        got.mean_distances
+            .iter()
+            .zip(&expected)
+            .filter(|(a, b)| a.to_bits() != b.to_bits())
+            .count()
+    }
+
+    #[test]
+    fn the_measured_ray_spacing_keeps_the_bound_under_strong_distortion() {
+        let mut old_bound_failed = false;
+        for (k1, tilt, k) in [
+            (0.6, 0.0, 15),
+            (0.6, 50.0, 9),
+            (-0.1, 30.0, 15),
+            (0.9, 35.0, 20),
+        ] {
+            let (cloud, rays) = distorted_cloud(k1, tilt, 17);
+            let spacing = min_ray_spacing(&rays, SOR_RADIUS_FOR_TESTS);
+            assert!(spacing > 0.0 && spacing.is_finite());
+            if k1 > 0.0 {
+                assert!(
+                    spacing < 0.9 / 40.0,
+                    "pincushion crowds the rays: {spacing}"
+                );
+            }
+            assert_eq!(
+                means_differing(&cloud, spacing, k),
+                0,
+                "k1 {k1}, tilt {tilt}"
+            );
+            old_bound_failed |= means_differing(&cloud, SPACING_MARGIN / 40.0, k) > 0;
+        }
+        assert!(old_bound_failed, "the 1/f bound skips true neighbours here");
+    }
+
+    #[test]
+    fn an_ideal_pinhole_spacing_is_one_over_the_larger_focal_length() {
+        let intrinsics = crate::frame::Intrinsics {
+            distortion: None,
+            ..crate::frame::Intrinsics::from_horizontal_fov(64, 48, 70.0)
+        };
+        let intrinsics = crate::frame::Intrinsics {
+            fy: intrinsics.fx * 1.1,
+            ..intrinsics
+        };
+        let spacing = min_ray_spacing(&RayTable::new(&intrinsics), 4);
+        let expected = 1.0 / intrinsics.fy;
+        assert!(
+            (spacing - expected).abs() < 1e-8 * expected,
+            "{spacing} vs {expected}"
+        );
+        assert!(spacing <= expected);
     }
 
     /// The pipeline's window radius.

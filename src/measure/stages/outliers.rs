@@ -104,7 +104,7 @@ impl Measurer {
             ray.x.hypot(ray.y)
         }));
         let params = GridParams {
-            focal_px: self.focal_px.max(self.fy_px),
+            ray_spacing: self.sor_ray_spacing,
             radius: SOR_GRID_RADIUS,
             neighbours: self.config.sor_neighbours,
             ratio: self.config.sor_ratio,
