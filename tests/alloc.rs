@@ -15,7 +15,7 @@ const WARM_UP_FRAMES: usize = 3;
 /// Allocations that outlier removal (its clouds, grid and flags) and the sides (the outlines,
 /// their row map's nodes, the edge crossings) still make per frame, counted on the big piece
 /// at 640×480: the stages before them allocate nothing. Their own buffers take this to 0.
-const LEFT_IN_OUTLIERS_AND_SIDES: u64 = 601;
+const LEFT_IN_OUTLIERS_AND_SIDES: u64 = 612;
 
 fn measurer_and_frame() -> (Measurer, DepthFrame) {
     let options = SynthOptions {

@@ -8,6 +8,7 @@ use super::rect::Rect;
 use super::stages::Workspace;
 use super::stages::belt::Belt;
 use super::stages::mean_height;
+use super::stages::outliers::Cleaned;
 use super::stages::quality::{Quality, judge_quality};
 use super::stages::regions::Regions;
 use super::stages::sides::{Boxes, Sides};
@@ -39,6 +40,7 @@ struct Findings {
     piece_pixels: usize,
     top: Option<Top>,
     top_kept: usize,
+    cleaned: Option<Cleaned>,
     thickness_mm: Option<f64>,
     boxes: Option<Boxes>,
     sides: Option<Sides>,
@@ -93,6 +95,7 @@ impl Measurer {
             Err(reject) => reject.flags,
         };
         let mut measurement = found.measurement(flags, clock.finish());
+        self.outliers.reuse(found.cleaned.take());
         found.recycle(&mut work);
         self.work = work;
         if let Some(model) = &self.config.master {
@@ -137,7 +140,9 @@ impl Measurer {
         clock.times.top_us = clock.lap();
         let top = &*found.top.insert(top?);
 
-        let cleaned = self.remove_outliers(cloud, top, piece_pixels);
+        let cleaned = &*found
+            .cleaned
+            .insert(self.remove_outliers(cloud, top, piece_pixels));
         found.top_kept = cleaned.kept.len();
         clock.times.sor_us = clock.lap();
         if let Some(d) = detail.as_deref_mut() {
@@ -154,7 +159,7 @@ impl Measurer {
         top_pixels.extend(top.inliers.iter().map(|&k| piece_pixels[k]));
         let boxes = &*found
             .boxes
-            .insert(self.boxes(&frame2d, &cleaned, top_pixels));
+            .insert(self.boxes(&frame2d, cleaned, top_pixels));
         let coarse = boxes.coarse.ok_or(Reject::new(Flags::LOW_POINT_DENSITY))?;
         let sides = self.fit_sides(&frame2d, &coarse, thickness, belt.depth);
         let sides = &*found.sides.insert(sides);

@@ -10,7 +10,9 @@ use crate::measure::{Detail, Flags, Measurer, SOR_GRID_RADIUS, SorMethod};
 /// Fewer cleaned top points cannot be measured.
 const MIN_KEPT_POINTS: usize = 10;
 
-/// The top points and the ones outlier removal kept.
+/// The top points and the ones outlier removal kept, in buffers lent by the measurer's
+/// [`OutlierBuffers`] for one frame ([`OutlierBuffers::reuse`] takes them back).
+#[derive(Debug, Clone, Default)]
 pub(in crate::measure) struct Cleaned {
     /// The top plane's inlier points.
     pub top_points: Vec<Vector3<f64>>,
@@ -46,6 +48,17 @@ pub(in crate::measure) struct OutlierBuffers {
     slopes: Vec<f64>,
     /// The search itself.
     search: GridSearch,
+    /// The last frame's clouds and flags, cleared and lent to the next frame.
+    spare: Cleaned,
+}
+
+impl OutlierBuffers {
+    /// Takes back the buffers a frame's [`Cleaned`] held, for the next frame.
+    pub(in crate::measure) fn reuse(&mut self, cleaned: Option<Cleaned>) {
+        if let Some(cleaned) = cleaned {
+            self.spare = cleaned;
+        }
+    }
 }
 
 impl Measurer {
@@ -56,26 +69,35 @@ impl Measurer {
         top: &Top,
         pixels: &[usize],
     ) -> Cleaned {
-        let top_points: Vec<Vector3<f64>> = top.inliers.iter().map(|&k| cloud[k]).collect();
-        let keep = match self.config.sor_method {
-            SorMethod::Kdtree => {
-                sor::remove_outliers_kdtree(
+        let Cleaned {
+            mut top_points,
+            mut keep,
+            mut kept,
+        } = std::mem::take(&mut self.outliers.spare);
+        top_points.clear();
+        top_points.extend(top.inliers.iter().map(|&k| cloud[k]));
+        keep.clear();
+        match self.config.sor_method {
+            SorMethod::Kdtree => keep.extend_from_slice(
+                &sor::remove_outliers_kdtree(
                     &top_points,
                     self.config.sor_neighbours,
                     self.config.sor_ratio,
                 )
-                .keep
+                .keep,
+            ),
+            SorMethod::Grid => {
+                keep.extend_from_slice(self.grid_outliers(&top_points, &top.inliers, pixels))
             }
-            SorMethod::Grid => self
-                .grid_outliers(&top_points, &top.inliers, pixels)
-                .to_vec(),
-        };
-        let kept: Vec<Vector3<f64>> = top_points
-            .iter()
-            .zip(&keep)
-            .filter(|(_, k)| **k)
-            .map(|(p, _)| *p)
-            .collect();
+        }
+        kept.clear();
+        kept.extend(
+            top_points
+                .iter()
+                .zip(&keep)
+                .filter(|(_, k)| **k)
+                .map(|(p, _)| *p),
+        );
         Cleaned {
             top_points,
             keep,
