@@ -12,18 +12,6 @@ use treadgauge::synth::SynthOptions;
 /// Frames measured before counting: the buffers grow to the frame's needs on the first.
 const WARM_UP_FRAMES: usize = 3;
 
-/// Allocations that outlier removal (its clouds, grid and flags) still makes per frame, counted
-/// on the big piece at 640×480: the stages before it allocate nothing. Its own buffers take
-/// this to 0.
-const LEFT_IN_OUTLIERS: u64 = 25;
-
-/// Allocations the boxes and the side search make per frame: none, they reuse the
-/// workspace's outlines, hull and crossings.
-const LEFT_IN_SIDES: u64 = 0;
-
-/// What the stages not yet reusing buffers may allocate together.
-const LEFT_IN_OUTLIERS_AND_SIDES: u64 = LEFT_IN_OUTLIERS + LEFT_IN_SIDES;
-
 fn measurer_and_frame() -> (Measurer, DepthFrame) {
     let options = SynthOptions {
         yaw_deg: 7.0,
@@ -70,14 +58,13 @@ fn locating_allocates_only_the_returned_regions() {
 }
 
 #[test]
-fn measuring_allocates_only_in_the_stages_not_yet_reusing_buffers() {
+fn measuring_allocates_only_the_returned_regions() {
     let (mut measurer, depth) = measurer_and_frame();
+    // Every stage: the three above, top plane, outlier removal, boxes and the side search.
     let (allocations, measured) = allocations_once_warm(&mut measurer, &depth, Measurer::measure);
     assert!(measured.valid);
-    println!("allocations of a warm measure(): {allocations}");
-    assert!(
-        allocations <= 1 + LEFT_IN_OUTLIERS_AND_SIDES,
-        "{allocations} allocations: the regions' list and at most \
-         {LEFT_IN_OUTLIERS_AND_SIDES} in outlier removal and the sides"
+    assert_eq!(
+        allocations, 1,
+        "only the regions' list of the returned measurement may be allocated"
     );
 }
