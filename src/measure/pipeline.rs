@@ -157,9 +157,10 @@ impl Measurer {
         let top_pixels = &mut work.top_pixels;
         top_pixels.clear();
         top_pixels.extend(top.inliers.iter().map(|&k| piece_pixels[k]));
-        let boxes = &*found
-            .boxes
-            .insert(self.boxes(&frame2d, cleaned, top_pixels, &mut work.sides));
+        let boxes =
+            &*found
+                .boxes
+                .insert(self.boxes(&frame2d, cleaned, top_pixels, &mut work.sides));
         let coarse = boxes.coarse.ok_or(Reject::new(Flags::LOW_POINT_DENSITY))?;
         let sides = self.fit_sides(&frame2d, &coarse, thickness, belt.depth, &mut work.sides);
         let sides = &*found.sides.insert(sides);
