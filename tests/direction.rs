@@ -287,22 +287,12 @@ const SENSOR_FACTS: DisparityModel = DisparityModel {
 /// across the belt, mm) under the camera as mounted (`camera_yaw_deg`), taught as
 /// `teach-master` does; the master file written to `dir/MASTER.toml`.
 fn teach_speckle_master(dir: &Path, camera_yaw_deg: f64) -> PathBuf {
-    const TEACH: [(f64, f64, f64); 8] = [
-        (-30.0, -60.0, -30.0),
-        (-20.0, 40.0, 25.0),
-        (-10.0, -20.0, 35.0),
-        (0.0, 0.0, 0.0),
-        (5.0, 60.0, -25.0),
-        (15.0, -50.0, 10.0),
-        (22.0, 20.0, -35.0),
-        (30.0, 50.0, 30.0),
-    ];
     let config = MeasureConfig {
         disparity: Some(SENSOR_FACTS),
         ..MeasureConfig::default()
     };
     let mut image_size = (0, 0);
-    let poses: Vec<Option<MasterPose>> = TEACH
+    let poses: Vec<Option<MasterPose>> = support::MASTER_TEACHING_POSES
         .iter()
         .map(|&(yaw_deg, along_mm, across_mm)| {
             // The conveyor's seed: the same camera, so the same dot pattern.

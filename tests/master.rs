@@ -57,18 +57,6 @@ fn measure(opts: &SynthOptions, master: Option<master::MasterModel>) -> Measurem
         .measure(&depth)
 }
 
-/// Teaching poses: yaws across ±30°, positions across the view.
-const TEACH: [(f64, f64, f64); 8] = [
-    (-30.0, -60.0, -30.0),
-    (-20.0, 40.0, 25.0),
-    (-10.0, -20.0, 35.0),
-    (0.0, 0.0, 0.0),
-    (5.0, 60.0, -25.0),
-    (15.0, -50.0, 10.0),
-    (22.0, 20.0, -35.0),
-    (30.0, 50.0, 30.0),
-];
-
 /// Held-out poses, rendered with other seeds.
 const HELD_OUT: [(f64, f64, f64); 6] = [
     (-25.0, 30.0, -20.0),
@@ -86,7 +74,7 @@ fn taught() -> &'static (MasterFit, Vec<Measurement>) {
 }
 
 fn teach() -> (MasterFit, Vec<Measurement>) {
-    let measurements: Vec<Measurement> = TEACH
+    let measurements: Vec<Measurement> = support::MASTER_TEACHING_POSES
         .iter()
         .map(|&(yaw, along, across)| measure(&master_scene(11, yaw, along, across), None))
         .collect();

@@ -14,6 +14,20 @@ use treadgauge::frame::DepthFrame;
 use treadgauge::recording::{PngCompression, Recording};
 use treadgauge::synth::{self, SynthOptions, SynthSummary};
 
+/// Where a master block is put to teach a master, as a line engineer would: (yaw from the
+/// belt's direction in degrees, along and across the belt in mm), yaws across ±30° and
+/// positions across the view.
+pub const MASTER_TEACHING_POSES: [(f64, f64, f64); 8] = [
+    (-30.0, -60.0, -30.0),
+    (-20.0, 40.0, 25.0),
+    (-10.0, -20.0, 35.0),
+    (0.0, 0.0, 0.0),
+    (5.0, 60.0, -25.0),
+    (15.0, -50.0, 10.0),
+    (22.0, 20.0, -35.0),
+    (30.0, 50.0, 30.0),
+];
+
 /// The aliquot most tests measure: 150.17 × 37 mm (25.98 mm thick, synth's default).
 pub fn aliquot() -> SynthOptions {
     SynthOptions {

@@ -150,34 +150,10 @@ pub struct ShadowModel {
 
 /// Finds the four sides of `coarse` (axis along the length) in the height map and fits a
 /// rectangle to them. `thickness` is the top's height above the belt.
-pub fn fit_edges(
-    map: &HeightMap<'_>,
-    rays: &RayTable,
-    frame: &BeltFrame,
-    coarse: &Rect,
-    thickness: f64,
-    params: &EdgeParams,
-    shadow: Option<ShadowModel>,
-) -> EdgeFit {
-    let mut scratch = EdgeScratch::default();
-    let points = Default::default();
-    fit_edges_in(
-        map,
-        rays,
-        frame,
-        coarse,
-        thickness,
-        params,
-        shadow,
-        &mut scratch,
-        points,
-    )
-}
-
-/// [`fit_edges`] with its working vectors in `scratch` and the crossings collected in
-/// `points` (emptied first; a previous fit's, to reuse their storage).
+/// Its working vectors live in `scratch`, and the crossings are collected in `points` (emptied
+/// first; a previous fit's, to reuse their storage).
 #[allow(clippy::too_many_arguments)]
-pub fn fit_edges_in(
+pub fn fit_edges(
     map: &HeightMap<'_>,
     rays: &RayTable,
     frame: &BeltFrame,

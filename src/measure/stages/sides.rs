@@ -125,7 +125,7 @@ impl Measurer {
             baseline_mm: d.baseline_mm,
             projector_side: d.projector_side(),
         });
-        let fit = edges::fit_edges_in(
+        let fit = edges::fit_edges(
             &map,
             &self.rays,
             frame2d,
