@@ -234,7 +234,8 @@ impl SorView<'_> {
 /// skipped. The result is exactly that of searching the whole window.
 #[derive(Debug, Clone, Default)]
 pub struct GridSearch {
-    /// Points by padded pixel cell; NaN where there is none. All NaN between runs.
+    /// Points by padded pixel cell; infinite where there is none (so that its distance from
+    /// any point is infinite, never NaN). All infinite between runs.
     cells: Vec<[f64; 3]>,
     /// Per point: its cell.
     cell_of: Vec<usize>,
@@ -313,7 +314,7 @@ impl GridSearch {
             self.fill_grid(points, pixel_of, params.radius);
             self.search(points, ray_slope, params, k);
             for &cell in &self.cell_of {
-                self.cells[cell] = [f64::NAN; 3];
+                self.cells[cell] = [f64::INFINITY; 3];
             }
         }
         let threshold = decide_into(&self.means, params.ratio, &mut self.keep);
@@ -336,7 +337,7 @@ impl GridSearch {
         let width = ((max_x - min_x) as usize + 1 + 2 * r).max(self.window.grid_width);
         let height = (max_y - min_y) as usize + 1 + 2 * r;
         if self.cells.len() < width * height {
-            self.cells.resize(width * height, [f64::NAN; 3]);
+            self.cells.resize(width * height, [f64::INFINITY; 3]);
         }
         self.window.fit(radius, width);
         self.cell_of.clear();
@@ -400,11 +401,13 @@ fn nearest_mean_in<const LANES: usize>(
     bound2_per_g2: f64,
 ) -> f64 {
     // best[1..=k]: the k smallest squared distances so far, ascending, infinite where none
-    // yet; best[0] = −∞ so that every place has a predecessor. A candidate enters when it
-    // beats the k-th (an empty cell's NaN never does), and enters without a branch: each
-    // place takes the larger of its predecessor and the smaller of itself and the candidate,
-    // which shifts up everything above the candidate. Data-dependent shifting loops mispredict
-    // on almost every point.
+    // yet; best[0] = −∞ so that every place has a predecessor. Every candidate enters, without
+    // a branch: each place takes the larger of its predecessor and the smaller of itself and
+    // the candidate, which shifts up everything above the candidate. A candidate no smaller
+    // than the k-th (an empty cell's is infinite) leaves the places up to k as they were, and
+    // the places above k are never read. A data-dependent shifting loop, or a test whether to
+    // insert at all, mispredicts on almost every point; without the test the k best stay in
+    // registers.
     let mut best = [f64::INFINITY; LANES];
     best[0] = f64::NEG_INFINITY;
     let mut start = 0;
@@ -412,20 +415,18 @@ fn nearest_mean_in<const LANES: usize>(
         for &step in &window.steps[start..ring.end] {
             let [x, y, z] = cells[centre.wrapping_add_signed(step)];
             let d2 = (x - p[0]) * (x - p[0]) + (y - p[1]) * (y - p[1]) + (z - p[2]) * (z - p[2]);
-            if d2 < best[k] {
-                let before = best;
-                for place in 1..LANES {
-                    let low = if before[place] < d2 {
-                        before[place]
-                    } else {
-                        d2
-                    };
-                    best[place] = if before[place - 1] > low {
-                        before[place - 1]
-                    } else {
-                        low
-                    };
-                }
+            let before = best;
+            for place in 1..LANES {
+                let low = if before[place] < d2 {
+                    before[place]
+                } else {
+                    d2
+                };
+                best[place] = if before[place - 1] > low {
+                    before[place - 1]
+                } else {
+                    low
+                };
             }
         }
         start = ring.end;
