@@ -1,8 +1,19 @@
 //! Time per frame of the measuring pipeline at 640×480 and 1280×1024, single-threaded: the
 //! whole pipeline with criterion (throughput in pixels), a per-stage breakdown from the
 //! pipeline's own stopwatch, and the heaviest algorithms alone.
+//!
+//! Two environment variables compare it with Open3D on the same frames (the README's Speed
+//! section): `TREADGAUGE_BENCH_FRAMES=DIR` writes each case's frame as a recording under `DIR`
+//! for `benches/open3d_paper_pipeline.py` to read, and `TREADGAUGE_OPEN3D_US` (what that script
+//! prints) adds Open3D's time and the ratio to the per-stage table. Without them the bench does
+//! exactly what it does otherwise.
+
+// Not `benches/open3d.rs`: cargo would take that for a bench of its own.
+#[path = "measure/open3d.rs"]
+mod open3d;
 
 use std::hint::black_box;
+use std::path::Path;
 use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
@@ -11,6 +22,7 @@ use treadgauge::camera::Mode;
 use treadgauge::frame::DepthFrame;
 use treadgauge::measure::deproject::DisparityModel;
 use treadgauge::measure::{MeasureConfig, Measurer, StageTimes, ransac, rect, sor};
+use treadgauge::recording::Recording;
 use treadgauge::synth::{self, SensorKind, SynthOptions};
 
 struct Case {
@@ -70,12 +82,87 @@ fn measurer(c: &Case) -> Measurer {
 /// Runs behind each stage-table row: the median of this many frames.
 const STAGE_RUNS: usize = 51;
 
-/// Median stage times over many runs, printed as a table: the median, unlike the mean, stays
-/// put while other work shares the cores.
-fn stage_breakdown(cases: &[Case]) {
-    println!("\nper-stage time per frame (µs, median of {STAGE_RUNS} runs, single thread)");
+/// The variable naming the directory the cases' frames are written to.
+const FRAMES_VAR: &str = "TREADGAUGE_BENCH_FRAMES";
+
+/// Writes each case's frame as a one-frame recording `DIR/<case, spaces as dashes>` with the
+/// synthesiser's truth, through the same renderer the case came from, and checks by reading
+/// it back that the recording holds exactly the bench's depth counts and camera model: what
+/// Open3D is timed on is what this bench measures.
+fn write_frames(cases: &[Case], dir: &Path) {
+    for c in cases {
+        let out = dir.join(c.name.replace(' ', "-"));
+        let opts = SynthOptions {
+            out: out.clone(),
+            frames: Some(1),
+            no_color: true,
+            force: true,
+            ..c.opts.clone()
+        };
+        let fail = |e: &dyn std::fmt::Display| -> ! {
+            panic!("{FRAMES_VAR}: recording {}: {e}", out.display())
+        };
+        synth::generate(&opts).unwrap_or_else(|e| fail(&e));
+        let recording = Recording::open(&out).unwrap_or_else(|e| fail(&e));
+        let frame = match recording.frames().unwrap_or_else(|e| fail(&e)).next() {
+            Some(Ok(frame)) => frame,
+            Some(Err(e)) => fail(&e),
+            None => fail(&"no frame written"),
+        };
+        assert_eq!(
+            (frame.depth.data(), frame.depth.unit_mm()),
+            (c.depth.data(), c.depth.unit_mm()),
+            "{FRAMES_VAR}: the recorded depth of {} differs from the bench's",
+            c.name
+        );
+        assert_eq!(
+            recording.intrinsics(),
+            c.opts.mode.intrinsics(c.opts.hfov_deg),
+            "{FRAMES_VAR}: the recorded camera of {} differs from the bench's",
+            c.name
+        );
+    }
     println!(
-        "{:<18} {:>9} {:>6} {:>8} {:>6} {:>6} {:>6} {:>7}",
+        "{FRAMES_VAR}: wrote {} recordings under {}",
+        cases.len(),
+        dir.display()
+    );
+}
+
+/// The Open3D figures from [`open3d::OPEN3D_VAR`], if set; unreadable entries and entries
+/// naming no case are reported on stderr and left out.
+fn open3d_figures(cases: &[Case]) -> Vec<open3d::Open3dFigure> {
+    let Ok(value) = std::env::var(open3d::OPEN3D_VAR) else {
+        return Vec::new();
+    };
+    let (figures, problems) = open3d::parse(&value);
+    for problem in problems {
+        eprintln!("{problem}");
+    }
+    let known: Vec<String> = cases.iter().map(|c| open3d::case_key(c.name)).collect();
+    for f in figures.iter().filter(|f| !known.contains(&f.case)) {
+        eprintln!(
+            "{}: ignoring {:?}: no such case (cases: {})",
+            open3d::OPEN3D_VAR,
+            f.case,
+            known.join(", ")
+        );
+    }
+    figures
+}
+
+/// Median stage times over many runs, printed as a table: the median, unlike the mean, stays
+/// put while other work shares the cores. With Open3D figures, two more columns: Open3D's time
+/// per frame and how many times treadgauge's total fits in it.
+fn stage_breakdown(cases: &[Case], open3d: &[open3d::Open3dFigure]) {
+    println!("\nper-stage time per frame (µs, median of {STAGE_RUNS} runs, single thread)");
+    let extra = if open3d.is_empty() {
+        String::new()
+    } else {
+        format!(" {:>8} {:>6}", "open3d", "ratio")
+    };
+    println!(
+        "{:<18} {:>9} {:>6} {:>8} {:>6} {:>6} {:>6} {:>7}{extra}",
         "case", "deproject", "belt", "segment", "top", "sor", "edges", "total"
     );
     for c in cases {
@@ -86,8 +173,14 @@ fn stage_breakdown(cases: &[Case]) {
             us.sort_unstable();
             us[us.len() / 2]
         };
+        let total = median(|t| t.total_us);
+        let extra = match open3d::figure_for(open3d, c.name) {
+            _ if open3d.is_empty() => String::new(),
+            Some(us) => format!(" {us:>8.0} {:>5.1}×", us / total.max(1) as f64),
+            None => format!(" {:>8} {:>6}", "-", "-"),
+        };
         println!(
-            "{:<18} {:>9} {:>6} {:>8} {:>6} {:>6} {:>6} {:>7}",
+            "{:<18} {:>9} {:>6} {:>8} {:>6} {:>6} {:>6} {:>7}{extra}",
             c.name,
             median(|t| t.deproject_us),
             median(|t| t.belt_us),
@@ -95,7 +188,14 @@ fn stage_breakdown(cases: &[Case]) {
             median(|t| t.top_us),
             median(|t| t.sor_us),
             median(|t| t.edges_us),
-            median(|t| t.total_us)
+            total
+        );
+    }
+    if !open3d.is_empty() {
+        println!(
+            "open3d: the paper's pipeline in Open3D on the same frames, as given in {} \
+             (benches/open3d_paper_pipeline.py); ratio = open3d / total",
+            open3d::OPEN3D_VAR
         );
     }
     println!();
@@ -103,7 +203,10 @@ fn stage_breakdown(cases: &[Case]) {
 
 fn pipeline(crit: &mut Criterion) {
     let cases = cases();
-    stage_breakdown(&cases);
+    if let Some(dir) = std::env::var_os(FRAMES_VAR) {
+        write_frames(&cases, Path::new(&dir));
+    }
+    stage_breakdown(&cases, &open3d_figures(&cases));
     let mut group = crit.benchmark_group("pipeline");
     group
         .measurement_time(Duration::from_secs(3))
