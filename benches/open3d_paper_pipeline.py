@@ -4,8 +4,8 @@ measures, for the comparison in the README's Speed section (issue 16).
 
 The bench writes its cases' frames as recordings (docs: recording-format.md) and checks, by
 reading them back, that they hold exactly the depth counts and camera model it measures; this
-script reads each recording's depth PNG and pinhole intrinsics and runs, per frame (paper §3.5–3.6,
-docs/method.md "Point-cloud pipeline"):
+script reads each recording's depth PNG and pinhole intrinsics and runs, per frame (paper
+§3.5–3.6, docs/method.md "Point-cloud pipeline"):
 
   deproject  depth image -> points with the manifest's pinhole model (create_from_depth_image)
   belt       RANSAC plane, 3 points per sample, 500 iterations (segment_plane)
@@ -19,8 +19,9 @@ RANSAC's inlier distance is treadgauge's default rule at the plane's depth, 2.8 
 at least 1.5 mm, fixed per frame before timing (the belt's at the cloud's median depth, the top's
 at the median depth of what the belt leaves). Open3D runs on --threads threads (its TBB pool,
 o3d.utility.set_max_threads) with its random generator seeded before every run (its parallel
-RANSAC still varies slightly from run to run; the summary says so). Times are wall clock, median over --runs runs after one warm-up run,
-the cases interleaved run by run so that other load on the machine spreads over all of them.
+RANSAC still varies slightly from run to run; the summary says so). Times are wall clock, median
+over --runs runs after one warm-up run, the cases interleaved run by run so that other load on
+the machine spreads over all of them.
 
 Run (pip install open3d; the first command writes the frames and prints treadgauge's figures,
 the second prints Open3D's beside them):
@@ -29,8 +30,10 @@ the second prints Open3D's beside them):
     TREADGAUGE_OPEN3D_US="$(python3 benches/open3d_paper_pipeline.py target/bench-frames)" \\
         cargo bench --bench measure -- nomatch
 
-The per-stage table, the box against the synthesiser's truth and the threads' CPU share go to
-stderr; stdout gets one line, the value TREADGAUGE_OPEN3D_US takes: "CASE=MICROSECONDS,...".
+The per-stage table with the threads' CPU share, and what Open3D found against the synthesiser's
+truth (with, untimed, Open3D's minimal box of the same points, to tell the PCA box's error from the
+points') go to stderr; stdout gets one line, the value TREADGAUGE_OPEN3D_US takes:
+"CASE=MICROSECONDS,...".
 """
 import argparse
 import csv
@@ -73,7 +76,8 @@ def arguments():
 
 
 def default_threshold_mm(z_mm):
-    """treadgauge's noise-following RANSAC inlier distance at depth z_mm (measure::default_threshold_mm)."""
+    """treadgauge's noise-following RANSAC inlier distance at depth z_mm
+    (measure::default_threshold_mm)."""
     return max(2.8 * (z_mm / 700.0) ** 2, 1.5)
 
 
@@ -84,7 +88,7 @@ class Case:
         manifest = tomllib.loads((directory / "session.toml").read_text())
         depth = manifest["depth"]
         if depth.get("distortion"):
-            raise SystemExit(f"{directory}: a distorted camera; the paper's pipeline is pinhole only")
+            raise SystemExit(f"{directory}: a distorted camera; the paper's pipeline is pinhole")
         with open(directory / "frames.csv", newline="") as index:
             row = next(csv.DictReader(index))
         self.name = directory.name.replace("-", " ")
@@ -106,10 +110,14 @@ class Case:
 
     def _thresholds(self, o3d):
         cloud = self.deproject(o3d)
-        belt_threshold = default_threshold_mm(float(numpy.median(numpy.asarray(cloud.points)[:, 2])))
-        _, inliers = cloud.segment_plane(belt_threshold, PAPER_RANSAC_POINTS, PAPER_RANSAC_ITERATIONS)
-        rest = cloud.select_by_index(inliers, invert=True)
-        top_threshold = default_threshold_mm(float(numpy.median(numpy.asarray(rest.points)[:, 2])))
+        def threshold(points):
+            return default_threshold_mm(float(numpy.median(numpy.asarray(points.points)[:, 2])))
+
+        belt_threshold = threshold(cloud)
+        _, inliers = cloud.segment_plane(
+            belt_threshold, PAPER_RANSAC_POINTS, PAPER_RANSAC_ITERATIONS
+        )
+        top_threshold = threshold(cloud.select_by_index(inliers, invert=True))
         return belt_threshold, top_threshold
 
     def deproject(self, o3d):
@@ -132,7 +140,9 @@ def run_pipeline(o3d, case, seed):
     t2 = clock()
     rest = cloud.select_by_index(belt_inliers, invert=True)
     t3 = clock()
-    top, top_inliers = rest.segment_plane(top_threshold, PAPER_RANSAC_POINTS, PAPER_RANSAC_ITERATIONS)
+    top, top_inliers = rest.segment_plane(
+        top_threshold, PAPER_RANSAC_POINTS, PAPER_RANSAC_ITERATIONS
+    )
     top_cloud = rest.select_by_index(top_inliers)
     t4 = clock()
     kept, _ = top_cloud.remove_statistical_outlier(PAPER_SOR_NEIGHBOURS, PAPER_SOR_RATIO)
@@ -147,6 +157,7 @@ def run_pipeline(o3d, case, seed):
         "extent": sorted(box.extent, reverse=True),
         "belt_plane": belt,
         "top_plane": top,
+        "kept_cloud": kept,
     }
     return [t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5], result
 
@@ -172,6 +183,8 @@ def time_cases(o3d, cases, runs, seed):
             cpu0 = time.process_time_ns()
             stage_ns, result = run_pipeline(o3d, c, seed)
             cpu_ns[c.name] += time.process_time_ns() - cpu0
+            if results[c.name]:
+                del result["kept_cloud"]  # only the first run's box is looked at again
             times[c.name].append(stage_ns)
             results[c.name].append(result)
     share = {name: cpu_ns[name] / max(sum(map(sum, times[name])), 1) for name in times}
@@ -192,11 +205,18 @@ def report_box(case, results, log):
     line = (f"{case.name:<18} points {first['points']} belt {first['belt']} top {first['top']} "
             f"kept {first['kept']}; box {length:.2f} x {width:.2f} x {height:.2f}, "
             f"planes {thickness:.2f} apart{spread}")
+    # Untimed, for the note: how much of the box's error is the PCA box's axes (method.md) and
+    # how much the kept points.
+    minimal_length, minimal_width, _ = sorted(
+        first["kept_cloud"].get_minimal_oriented_bounding_box().extent, reverse=True
+    )
+    line += f"; minimal box {minimal_length:.2f} x {minimal_width:.2f}"
     if None not in case.truth:
         true_length, true_width, true_thickness = case.truth
         line += (f"; true {true_length:.2f} x {true_width:.2f} x {true_thickness:.2f}, error "
                  f"{length - true_length:+.2f} / {width - true_width:+.2f} / "
-                 f"{thickness - true_thickness:+.2f}")
+                 f"{thickness - true_thickness:+.2f} (minimal box "
+                 f"{minimal_length - true_length:+.2f} / {minimal_width - true_width:+.2f})")
     log(line)
 
 
@@ -215,7 +235,7 @@ def main():
         else [n.strip().replace(" ", "-") for n in args.cases.split(",") if n.strip()]
     )
     if not names:
-        raise SystemExit(f"{args.frames}: no recordings (run the bench with TREADGAUGE_BENCH_FRAMES)")
+        raise SystemExit(f"{args.frames}: no recordings (TREADGAUGE_BENCH_FRAMES writes them)")
     cases = [Case(o3d, args.frames / n) for n in names]
     times, results, share = time_cases(o3d, cases, args.runs, args.seed)
 
