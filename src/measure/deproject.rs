@@ -192,6 +192,8 @@ const MAX_LEVELS_PER_COUNT: i64 = 1024;
 pub struct DepthLut {
     /// Millimetres for every possible count (index = count); 0 stays 0 ("no data").
     table: Vec<f64>,
+    /// The same with NaN for count 0, for passes that let "no data" fall out of comparisons.
+    gaps_nan: Vec<f64>,
 }
 
 impl DepthLut {
@@ -238,12 +240,20 @@ impl DepthLut {
                 *value = (*value - offset_mm) / scale;
             }
         }
-        Self { table }
+        let mut gaps_nan = table.clone();
+        gaps_nan[0] = f64::NAN;
+        Self { table, gaps_nan }
     }
 
     /// Millimetres of a depth count (0 for no data).
     pub fn mm(&self, count: u16) -> f64 {
         self.table[usize::from(count)]
+    }
+
+    /// Millimetres for every count (index = count, all 65 536 of them), NaN for 0 ("no data"):
+    /// a NaN depth gives a NaN height, which no comparison takes for belt or piece.
+    pub fn mm_table_gaps_nan(&self) -> &[f64] {
+        &self.gaps_nan
     }
 }
 

@@ -424,10 +424,6 @@ pub struct Measurer {
     lut: DepthLut,
     /// The unit the LUT was built for.
     lut_unit: f64,
-    /// Height above the belt per pixel, reused.
-    heights: Vec<f64>,
-    /// Pixels standing above the belt, reused.
-    above: Vec<bool>,
     /// The stages' other buffers, reused.
     work: stages::Workspace,
     /// The belt's running direction in the image: the configured one, or the one learnt from
@@ -509,7 +505,6 @@ impl Measurer {
     /// Builds the tables for a camera model; checks the configuration.
     pub fn new(intrinsics: &Intrinsics, config: MeasureConfig) -> Result<Self, MeasureConfigError> {
         let roi = config.checked_roi(intrinsics)?;
-        let pixels = intrinsics.pixel_count();
         let rays = RayTable::new(intrinsics);
         Ok(Self {
             focal_px: intrinsics.fx,
@@ -523,8 +518,6 @@ impl Measurer {
                 config.depth_offset_mm,
             ),
             lut_unit: 1.0,
-            heights: vec![f64::NAN; pixels],
-            above: vec![false; pixels],
             work: stages::Workspace::default(),
             direction: match config.running_direction {
                 RunningDirection::Fixed(d) => Some(d),

@@ -162,7 +162,14 @@ impl Measurer {
                 .boxes
                 .insert(self.boxes(&frame2d, cleaned, top_pixels, &mut work.sides));
         let coarse = boxes.coarse.ok_or(Reject::new(Flags::LOW_POINT_DENSITY))?;
-        let sides = self.fit_sides(&frame2d, &coarse, thickness, belt.depth, &mut work.sides);
+        let sides = self.fit_sides(
+            frame,
+            &frame2d,
+            &coarse,
+            thickness,
+            belt.depth,
+            &mut work.sides,
+        );
         let sides = &*found.sides.insert(sides);
         found.image_pose = self.image_pose(&frame2d, &sides.fit.rect, thickness);
         clock.times.edges_us = clock.lap();

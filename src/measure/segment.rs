@@ -169,7 +169,42 @@ impl Labeller {
         out: &mut Components,
     ) {
         let (w, h) = (roi.width as usize, roi.height as usize);
-        self.find_runs(above, w, h);
+        self.start();
+        for (y, row) in above.chunks_exact(w).take(h).enumerate() {
+            self.add_row(y, row);
+        }
+        self.label_rows(roi, min_pixels, out);
+    }
+
+    /// Forgets the previous frame's rows, for a frame given row by row with [`Self::add_row`]
+    /// and labelled with [`Self::label_rows`] (so that no full-frame mask need be written).
+    pub fn start(&mut self) {
+        self.runs.clear();
+    }
+
+    /// Adds image row `y` (rows in order, from 0): its pixels standing above the belt, false
+    /// outside the ROI.
+    pub fn add_row(&mut self, y: usize, row: &[bool]) {
+        let w = row.len();
+        let mut x = 0;
+        while let Some(start) = next_set(row, x) {
+            let end = row[start..]
+                .iter()
+                .position(|&a| !a)
+                .map_or(w, |e| e + start);
+            self.runs.push(Run {
+                row: y as u32,
+                start: start as u32,
+                end: end as u32,
+            });
+            x = end;
+        }
+    }
+
+    /// The 8-connected regions of the rows added since [`Self::start`], as [`Self::label`]
+    /// finds them in a whole mask.
+    pub fn label_rows(&mut self, roi: &RoiMask, min_pixels: usize, out: &mut Components) {
+        let (w, h) = (roi.width as usize, roi.height as usize);
         self.join_rows();
         self.tally(roi, w, h);
         out.list.clear();
@@ -216,26 +251,6 @@ impl Labeller {
                 .cmp(&a.len)
                 .then(pixels[a.first].cmp(&pixels[b.first]))
         });
-    }
-
-    /// The runs of `above`, row by row.
-    fn find_runs(&mut self, above: &[bool], w: usize, h: usize) {
-        self.runs.clear();
-        for (y, row) in above.chunks_exact(w).take(h).enumerate() {
-            let mut x = 0;
-            while let Some(start) = next_set(row, x) {
-                let end = row[start..]
-                    .iter()
-                    .position(|&a| !a)
-                    .map_or(w, |e| e + start);
-                self.runs.push(Run {
-                    row: y as u32,
-                    start: start as u32,
-                    end: end as u32,
-                });
-                x = end;
-            }
-        }
     }
 
     /// Joins the runs of neighbouring rows that touch, even at a corner.

@@ -27,7 +27,7 @@ use nalgebra::{Vector2, Vector3};
 mod rectangle;
 mod scan;
 
-use super::deproject::RayTable;
+use super::deproject::{DepthLut, RayTable};
 use super::plane::Plane;
 use super::rect::Rect;
 use rectangle::fit_rectangle;
@@ -117,22 +117,76 @@ pub struct EdgeFit {
     pub points: [Vec<Vector2<f64>>; 4],
 }
 
-/// Height above the belt per pixel (NaN where there is no data or outside the ROI).
+/// Height above the belt of any pixel, h = z·(n·ray) + d from its depth and its ray, computed
+/// where it is read: the edge search and the regions' sums read a small share of the pixels,
+/// so no full-frame map is written. NaN where there is no depth or outside the ROI.
 pub struct HeightMap<'a> {
-    /// Row-major heights, mm.
-    pub heights: &'a [f64],
-    /// Image width.
-    pub width: u32,
-    /// Image height.
-    pub height: u32,
+    depth_counts: &'a [u16],
+    inside: &'a [bool],
+    lut: &'a DepthLut,
+    /// Without distortion, the columns' and the rows' ray slopes.
+    separable: Option<(&'a [f64], &'a [f64])>,
+    rays: &'a [[f64; 2]],
+    belt: Plane,
+    width: u32,
+    height: u32,
 }
 
-impl HeightMap<'_> {
+impl<'a> HeightMap<'a> {
+    /// Heights above `belt` of a frame's row-major `depth_counts`, converted by `lut`, for the
+    /// pixels `inside` the ROI, with the pixels' `rays`.
+    pub fn new(
+        depth_counts: &'a [u16],
+        inside: &'a [bool],
+        lut: &'a DepthLut,
+        rays: &'a RayTable,
+        belt: Plane,
+    ) -> Self {
+        Self {
+            depth_counts,
+            inside,
+            lut,
+            separable: rays.separable(),
+            rays: rays.normalised(),
+            belt,
+            width: rays.width(),
+            height: rays.height(),
+        }
+    }
+
+    /// Image width.
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    /// Image height.
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// The height of the pixel at column `x`, row `y` (inside the image), mm; NaN where there
+    /// is no depth or outside the ROI. The segmentation's heights pass takes the same products
+    /// in the same order, so both give the same bits.
+    pub fn height_at(&self, x: usize, y: usize) -> f64 {
+        let i = y * self.width as usize + x;
+        let count = self.depth_counts[i];
+        if count == 0 || !self.inside[i] {
+            return f64::NAN;
+        }
+        let [rx, ry] = match self.separable {
+            Some((columns, rows)) => [columns[x], rows[y]],
+            None => self.rays[i],
+        };
+        let n = &self.belt.normal;
+        let along_ray = n.x * rx + n.y * ry + n.z;
+        self.lut.mm(count) * along_ray + self.belt.offset
+    }
+
     fn at(&self, x: i64, y: i64) -> Option<f64> {
         if x < 0 || y < 0 || x >= i64::from(self.width) || y >= i64::from(self.height) {
             return None;
         }
-        let h = self.heights[(y * i64::from(self.width) + x) as usize];
+        let h = self.height_at(x as usize, y as usize);
         h.is_finite().then_some(h)
     }
 }

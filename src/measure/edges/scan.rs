@@ -239,9 +239,9 @@ impl EdgeSearch<'_> {
         // Scanlines outside the image cross nothing: clamping bounds the search by the image
         // size even where an extreme lens model puts the side billions of pixels away.
         let last_line = if scan_rows {
-            i64::from(self.map.height) - 1
+            i64::from(self.map.height()) - 1
         } else {
-            i64::from(self.map.width) - 1
+            i64::from(self.map.width()) - 1
         };
         let start = ((lo + margin).ceil() as i64).max(0);
         let end = ((hi - margin).floor() as i64).min(last_line);

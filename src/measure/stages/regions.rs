@@ -1,16 +1,18 @@
-//! Stage 3, segmentation: every pixel's height above the belt, and the 8-connected regions
-//! standing on it; one whole region is the piece to measure.
+//! Stage 3, segmentation: which pixels stand above the belt and which lie on it, and the
+//! 8-connected regions standing on it; one whole region is the piece to measure. Heights are
+//! not kept per pixel: a [`HeightMap`] computes them where they are read.
 
 use nalgebra::{Vector2, Vector3};
 
 use super::Workspace;
 use super::belt::Belt;
 use crate::frame::DepthFrame;
-use crate::measure::edges::BeltFrame;
+use crate::measure::deproject::DepthLut;
+use crate::measure::edges::{BeltFrame, HeightMap};
 use crate::measure::pipeline::Reject;
 use crate::measure::plane::Plane;
 use crate::measure::rect::Rect;
-use crate::measure::segment::{Component, Components};
+use crate::measure::segment::{Component, Components, Labeller};
 use crate::measure::{Detail, Flags, Measurement, Measurer, RegionSummary};
 
 /// Smallest region, pixels, whatever the configured area says.
@@ -91,8 +93,7 @@ impl Measurer {
         rect.aligned_to(&(longer * towards_x.signum()))
     }
 
-    /// Heights above `belt` for every pixel (kept in `self.heights` for the edge search) and
-    /// the regions above the height threshold.
+    /// Which pixels stand above the height threshold over `belt`, and their regions.
     pub(in crate::measure) fn segment(
         &mut self,
         frame: &DepthFrame,
@@ -100,11 +101,18 @@ impl Measurer {
         detail: Option<&mut Detail>,
         work: &mut Workspace,
     ) -> Regions {
-        let (roi_pixels, belt_pixels) =
-            self.fill_heights(frame, &belt.plane, belt.threshold, &mut work.heights);
+        let (roi_pixels, belt_pixels) = self.classify(
+            frame,
+            &belt.plane,
+            belt.threshold,
+            &mut work.heights,
+            &mut work.labeller,
+        );
         if let Some(d) = detail {
+            let map = self.height_map(frame, &belt.plane);
+            let w = self.rays.width() as usize;
             d.belt = (0..frame.data().len())
-                .filter(|&i| self.heights[i].abs() <= belt.threshold)
+                .filter(|&i| map.height_at(i % w, i / w).abs() <= belt.threshold)
                 .map(|i| self.rays.point(i, self.lut.mm(frame.data()[i])))
                 .collect();
         }
@@ -114,12 +122,12 @@ impl Measurer {
             .max(MIN_REGION_PIXELS) as usize;
         let mut components = std::mem::take(&mut work.components);
         work.labeller
-            .label(&self.above, &self.roi, min_pixels, &mut components);
+            .label_rows(&self.roi, min_pixels, &mut components);
         let [dx, dy] = self.measuring_direction();
         let frame2d = BeltFrame::new(belt.plane, &Vector3::new(dx, dy, 0.0));
         let summaries = frame2d
             .as_ref()
-            .map(|f| self.summarise(&components, &belt.plane, f))
+            .map(|f| self.summarise(&components, &self.height_map(frame, &belt.plane), f))
             .unwrap_or_default();
         Regions {
             roi_pixels,
@@ -130,14 +138,27 @@ impl Measurer {
         }
     }
 
-    /// Fills `self.heights` and `self.above`; returns the valid ROI pixels and the belt pixels.
-    /// `scratch` holds a row's depths and, without distortion, the columns' share of n·ray.
-    fn fill_heights(
-        &mut self,
+    /// The heights above `belt` of `frame`'s pixels, computed where they are read.
+    pub(in crate::measure) fn height_map<'a>(
+        &'a self,
+        frame: &'a DepthFrame,
+        belt: &Plane,
+    ) -> HeightMap<'a> {
+        HeightMap::new(frame.data(), &self.roi.inside, &self.lut, &self.rays, *belt)
+    }
+
+    /// Hands `labeller` the pixels standing above the gate, row by row; returns the valid ROI
+    /// pixels and the belt pixels (within `threshold` of the belt). No height is stored: a
+    /// full-frame map costs more to write than its few readers cost to recompute
+    /// ([`HeightMap`]), and only a row's mask is written. `scratch` holds a row's heights and
+    /// mask and, without distortion, the columns' share of n·ray.
+    fn classify(
+        &self,
         frame: &DepthFrame,
         belt: &Plane,
         threshold: f64,
         scratch: &mut HeightScratch,
+        labeller: &mut Labeller,
     ) -> (usize, usize) {
         let gate = self.config.height_threshold_mm;
         let (nx, ny, nz) = (belt.normal.x, belt.normal.y, belt.normal.z);
@@ -149,25 +170,19 @@ impl Measurer {
                 .column_terms
                 .extend(columns.iter().map(|&rx| nx * rx));
         }
-        scratch.depths.resize(w, 0.0);
+        scratch.heights.resize(w, 0.0);
         scratch.along_ray.resize(w, 0.0);
+        scratch.above.resize(w, false);
+        labeller.start();
         let mut counts = (0, 0);
-        let rows = self
-            .heights
-            .chunks_exact_mut(w)
-            .zip(self.above.chunks_exact_mut(w))
-            .zip(
-                frame
-                    .data()
-                    .chunks_exact(w)
-                    .zip(self.roi.inside.chunks_exact(w)),
-            );
-        for (y, ((heights, above), (depth_counts, inside))) in rows.enumerate() {
-            // The table look-up is a gather, kept out of the arithmetic so that vectorises.
-            for (z, &count) in scratch.depths.iter_mut().zip(depth_counts) {
-                *z = self.lut.mm(count);
-            }
-            // n·ray = nx·x + ny·y + nz, in this order of operations either way; without
+        let rows = frame
+            .data()
+            .chunks_exact(w)
+            .zip(self.roi.inside.chunks_exact(w));
+        for (y, (depth_counts, inside)) in rows.enumerate() {
+            let roi = depths_of_row(&self.lut, depth_counts, inside, &mut scratch.heights);
+            // n·ray = nx·x + ny·y + nz, in this order of operations either way (and as
+            // `HeightMap` takes it, so heights read later are these to the bit); without
             // distortion the column's product is taken once per frame and the row's per row.
             match separable {
                 Some((_, rows)) => {
@@ -184,16 +199,14 @@ impl Measurer {
                     }
                 }
             }
-            let row = RowHeights {
-                depths: &scratch.depths,
-                along_ray: &scratch.along_ray,
-                depth_counts,
-                inside,
-                offset: belt.offset,
+            let on_belt = heights_of_row(
+                &mut scratch.heights,
+                &scratch.along_ray,
+                belt.offset,
                 threshold,
-                gate,
-            };
-            let (roi, on_belt) = row.fill(heights, above);
+            );
+            mark_above(&scratch.heights, gate, &mut scratch.above);
+            labeller.add_row(y, &scratch.above);
             counts.0 += roi;
             counts.1 += on_belt;
         }
@@ -205,19 +218,27 @@ impl Measurer {
     fn summarise(
         &self,
         components: &Components,
-        belt: &Plane,
+        heights: &HeightMap<'_>,
         frame2d: &BeltFrame,
     ) -> Vec<RegionSummary> {
+        let belt = &frame2d.plane;
         let w = self.rays.width() as usize;
         let mut summaries = Vec::with_capacity(components.len());
         for region in components.list() {
             let pixels = components.pixels_of(region);
             let n = pixels.len() as f64;
             let (mut u, mut v, mut h) = (0.0, 0.0, 0.0);
+            // The pixels come row by row: one division per row, not per pixel.
+            let (mut row, mut row_start) = (0, 0);
             for &i in pixels {
-                u += (i % w) as f64;
-                v += (i / w) as f64;
-                h += self.heights[i];
+                if i < row_start || i - row_start >= w {
+                    row = i / w;
+                    row_start = row * w;
+                }
+                let column = i - row_start;
+                u += column as f64;
+                v += row as f64;
+                h += heights.height_at(column, row);
             }
             let centre = belt
                 .shifted(h / n)
@@ -235,52 +256,68 @@ impl Measurer {
     }
 }
 
-/// Scratch space of the heights pass, reused frame after frame.
+/// Scratch space of the classifying pass, reused frame after frame.
 #[derive(Debug, Clone, Default)]
 pub(in crate::measure) struct HeightScratch {
     /// Per column: the belt normal's x times the column's x/z (without distortion).
     column_terms: Vec<f64>,
-    /// One row's depths, mm.
-    depths: Vec<f64>,
+    /// One row's depths, mm, then its heights.
+    heights: Vec<f64>,
     /// One row's n·ray.
     along_ray: Vec<f64>,
+    /// One row's pixels standing above the gate.
+    above: Vec<bool>,
 }
 
-/// One image row's inputs to the heights pass.
-struct RowHeights<'a> {
-    depths: &'a [f64],
-    along_ray: &'a [f64],
-    depth_counts: &'a [u16],
-    inside: &'a [bool],
-    offset: f64,
-    threshold: f64,
-    gate: f64,
-}
-
-impl RowHeights<'_> {
-    /// Writes the row's heights h = z·(n·ray) + d and which pixels stand above the gate; a
-    /// pixel without depth or outside the ROI gets NaN, which is neither above the gate nor
-    /// within the belt's threshold. Returns the row's valid pixels and belt pixels.
-    fn fill(&self, heights: &mut [f64], above: &mut [bool]) -> (usize, usize) {
-        let (mut roi, mut on_belt) = (0usize, 0usize);
-        for (((((h, above), &z), &along_ray), &count), &inside) in heights
-            .iter_mut()
-            .zip(above)
-            .zip(self.depths)
-            .zip(self.along_ray)
-            .zip(self.depth_counts)
-            .zip(self.inside)
-        {
-            let valid = (count != 0) & inside;
-            // Computed for every pixel and then chosen, so the loop has no branch and
-            // vectorises (a count of 0 has depth 0: a finite value that is thrown away).
-            let computed = z * along_ray + self.offset;
-            let height = if valid { computed } else { f64::NAN };
-            roi += usize::from(valid);
-            on_belt += usize::from(height.abs() <= self.threshold);
-            *above = height > self.gate;
-            *h = height;
+/// A row's depths, mm, into `row` (NaN for a pixel without depth or outside the ROI, which is
+/// neither above the gate nor within the belt's threshold); returns its valid pixels.
+fn depths_of_row(lut: &DepthLut, depth_counts: &[u16], inside: &[bool], row: &mut [f64]) -> usize {
+    // Sliced to the counts' range once, so the look-ups need no bounds check.
+    let table = &lut.mm_table_gaps_nan()[..=usize::from(u16::MAX)];
+    // The table look-up is a gather, kept out of the arithmetic so that vectorises; a row
+    // wholly inside the ROI (the usual) is nothing but the gather.
+    if inside.iter().fold(true, |all, &i| all & i) {
+        for (z, &count) in row.iter_mut().zip(depth_counts) {
+            *z = table[usize::from(count)];
         }
-        (roi, on_belt)
+    } else {
+        for ((z, &count), &inside) in row.iter_mut().zip(depth_counts).zip(inside) {
+            let depth = table[usize::from(count)];
+            *z = if inside { depth } else { f64::NAN };
+        }
+    }
+    // Its own pass, which vectorises.
+    depth_counts
+        .iter()
+        .zip(inside)
+        .map(|(&count, &inside)| usize::from((count != 0) & inside))
+        .sum()
+}
+
+/// Turns a row's depths z (NaN without data) into heights h = z·(n·ray) + d in place; returns
+/// how many lie within `threshold` of the belt.
+fn heights_of_row(row: &mut [f64], along_ray: &[f64], offset: f64, threshold: f64) -> usize {
+    let mut on_belt = 0;
+    for (h, &along_ray) in row.iter_mut().zip(along_ray) {
+        *h = *h * along_ray + offset;
+        on_belt += usize::from(h.abs() <= threshold);
+    }
+    on_belt
+}
+
+/// Pixels tested together for any above the gate: most of a row is belt, and a test of the
+/// whole chunk vectorises where writing each pixel's flag does not.
+const ABOVE_CHUNK: usize = 32;
+
+/// Marks the heights of `row` above `gate` in `above`.
+fn mark_above(row: &[f64], gate: f64, above: &mut [bool]) {
+    for (heights, flags) in row.chunks(ABOVE_CHUNK).zip(above.chunks_mut(ABOVE_CHUNK)) {
+        if heights.iter().fold(false, |any, &h| any | (h > gate)) {
+            for (flag, &h) in flags.iter_mut().zip(heights) {
+                *flag = h > gate;
+            }
+        } else {
+            flags.fill(false);
+        }
     }
 }

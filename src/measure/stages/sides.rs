@@ -4,7 +4,8 @@
 use nalgebra::{Vector2, Vector3};
 
 use super::outliers::Cleaned;
-use crate::measure::edges::{self, BeltFrame, EdgeFit, EdgeParams, EdgeScratch, HeightMap};
+use crate::frame::DepthFrame;
+use crate::measure::edges::{self, BeltFrame, EdgeFit, EdgeParams, EdgeScratch};
 use crate::measure::rect::{self, HullScratch, Rect};
 use crate::measure::{Detail, Flags, Measurer};
 
@@ -105,21 +106,19 @@ impl Measurer {
         }
     }
 
-    /// The sub-pixel sides of the top face at `thickness` above the belt, starting from
-    /// `coarse`; `belt_depth` sets the agreement slack.
+    /// The sub-pixel sides of the top face at `thickness` above the belt in `frame`, starting
+    /// from `coarse`; `belt_depth` sets the agreement slack.
+    #[allow(clippy::too_many_arguments)]
     pub(in crate::measure) fn fit_sides(
         &self,
+        frame: &DepthFrame,
         frame2d: &BeltFrame,
         coarse: &Rect,
         thickness: f64,
         belt_depth: f64,
         buffers: &mut SideBuffers,
     ) -> Sides {
-        let map = HeightMap {
-            heights: &self.heights,
-            width: self.rays.width(),
-            height: self.rays.height(),
-        };
+        let map = self.height_map(frame, &frame2d.plane);
         let shadow = self.config.disparity.map(|d| edges::ShadowModel {
             focal_baseline: self.focal_px * d.baseline_mm,
             baseline_mm: d.baseline_mm,
