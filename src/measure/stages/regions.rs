@@ -321,3 +321,80 @@ fn mark_above(row: &[f64], gate: f64, above: &mut [bool]) {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frame::Intrinsics;
+    use crate::measure::MeasureConfig;
+    use crate::measure::segment::{self, RoiShape};
+
+    /// The row-by-row classification and the heights computed where they are read agree on
+    /// every pixel: the same ROI pixels, belt pixels and regions, with and without distortion,
+    /// with holes and a polygon ROI that cuts rows.
+    #[test]
+    fn classifying_agrees_with_the_heights_read_later() {
+        let (w, h) = (64u32, 48u32);
+        for distortion in [None, Some([-0.12, 0.05, 0.001, -0.0008, 0.01])] {
+            let mut camera = Intrinsics::from_horizontal_fov(w, h, 58.4);
+            camera.distortion = distortion;
+            let config = MeasureConfig {
+                roi: Some(RoiShape::Polygon(vec![
+                    [2.0, 1.0],
+                    [60.0, 4.0],
+                    [55.0, 46.0],
+                    [4.0, 40.0],
+                ])),
+                ..MeasureConfig::default()
+            };
+            let measurer = Measurer::new(&camera, config).expect("config");
+            let mut state = 0x9E37_79B9_7F4A_7C15u64;
+            let counts: Vec<u16> = (0..w * h)
+                .map(|i| {
+                    state ^= state << 13;
+                    state ^= state >> 7;
+                    state ^= state << 17;
+                    let (x, y) = (i % w, i / w);
+                    match state % 16 {
+                        0 => 0,
+                        _ if (20..40).contains(&x) && (15..30).contains(&y) => 970,
+                        r => 996 + r as u16 % 8,
+                    }
+                })
+                .collect();
+            let frame = DepthFrame::new(w, h, 1.0, counts, 0, 0).expect("frame");
+            let belt = Plane {
+                normal: Vector3::new(0.01, -0.02, -1.0).normalize(),
+                offset: 1000.0,
+            };
+            let threshold = 2.5;
+            let mut labeller = Labeller::default();
+            let (roi, on_belt) = measurer.classify(
+                &frame,
+                &belt,
+                threshold,
+                &mut HeightScratch::default(),
+                &mut labeller,
+            );
+            let mut classified = Components::default();
+            labeller.label_rows(&measurer.roi, 1, &mut classified);
+
+            let map = measurer.height_map(&frame, &belt);
+            let heights: Vec<f64> = (0..(w * h) as usize)
+                .map(|i| map.height_at(i % w as usize, i / w as usize))
+                .collect();
+            let gate = measurer.config.height_threshold_mm;
+            let above: Vec<bool> = heights.iter().map(|&z| z > gate).collect();
+            assert_eq!(roi, heights.iter().filter(|z| !z.is_nan()).count());
+            assert_eq!(
+                on_belt,
+                heights.iter().filter(|z| z.abs() <= threshold).count()
+            );
+            assert!(
+                on_belt > 0 && above.iter().any(|&a| a),
+                "both kinds present"
+            );
+            assert_eq!(classified, segment::components(&above, &measurer.roi, 1));
+        }
+    }
+}
