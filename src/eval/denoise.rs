@@ -13,7 +13,7 @@ use rand_distr::{Binomial, Distribution, Normal};
 use crate::eval::psnr::psnr;
 use crate::frame::{DepthFrame, Intrinsics};
 use crate::measure::deproject::RayTable;
-use crate::measure::sor;
+use crate::measure::{SOR_GRID_RADIUS, sor};
 use crate::recording::{Recording, RecordingError};
 
 /// Which frame of which recording to score, and the seed of the added noise.
@@ -112,8 +112,8 @@ pub fn statistical_filter(image: &[u16], intrinsics: &Intrinsics, unit_mm: f64) 
         &points,
         &pixels,
         &slopes,
-        sor::min_ray_spacing(&rays, 4),
-        4,
+        sor::min_ray_spacing(&rays, SOR_GRID_RADIUS),
+        SOR_GRID_RADIUS,
         15,
         1.5,
     );

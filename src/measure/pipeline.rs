@@ -39,7 +39,6 @@ struct Findings {
     regions: Option<Regions>,
     piece_pixels: usize,
     top: Option<Top>,
-    top_kept: usize,
     cleaned: Option<Cleaned>,
     thickness_mm: Option<f64>,
     boxes: Option<Boxes>,
@@ -143,7 +142,6 @@ impl Measurer {
         let cleaned = &*found
             .cleaned
             .insert(self.remove_outliers(cloud, top, piece_pixels));
-        found.top_kept = cleaned.kept.len();
         clock.times.sor_us = clock.lap();
         if let Some(d) = detail.as_deref_mut() {
             cleaned.record(d);
@@ -233,7 +231,7 @@ impl Findings {
             belt: regions.as_ref().map_or(0, |r| r.belt_pixels),
             piece: self.piece_pixels,
             top: top.map_or(0, |t| t.inliers.len()),
-            top_kept: self.top_kept,
+            top_kept: self.cleaned.as_ref().map_or(0, |c| c.kept.len()),
             edge_samples: sides.map_or([0; 4], |s| s.fit.samples),
         };
         Measurement {

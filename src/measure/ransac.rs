@@ -162,9 +162,7 @@ pub fn fit_plane_into(
     let refit = Plane::fit_indexed(points, &buffers.first, sum)
         .map(|f| f.plane)
         .unwrap_or(hypothesis);
-    inliers.extend(
-        (0..points.len()).filter(|&i| refit.signed_distance(&points[i]).abs() <= params.threshold),
-    );
+    inliers_of(points, &refit, params.threshold, inliers);
     if inliers.len() < 3 {
         inliers.clear();
         return None;
@@ -173,6 +171,20 @@ pub fn fit_plane_into(
         plane: refit,
         iterations,
     })
+}
+
+/// The indices of `points` within `threshold` of `plane`, in order, into `inliers` (whatever it
+/// held is dropped).
+pub(crate) fn inliers_of(
+    points: &[Vector3<f64>],
+    plane: &Plane,
+    threshold: f64,
+    inliers: &mut Vec<usize>,
+) {
+    inliers.clear();
+    inliers.extend(
+        (0..points.len()).filter(|&i| plane.signed_distance(&points[i]).abs() <= threshold),
+    );
 }
 
 #[cfg(test)]

@@ -17,11 +17,6 @@ fn side_normals(theta: f64) -> [Vector2<f64>; 4] {
     ]
 }
 
-/// The outward normal of side `side` of a rectangle turned by `theta`.
-fn side_normal(theta: f64, side: usize) -> Vector2<f64> {
-    side_normals(theta)[side]
-}
-
 /// Each side's mean offset along its normal, `None` for a side without points.
 fn offsets(points: &[Vec<Vector2<f64>>; 4], normals: &[Vector2<f64>; 4]) -> [Option<f64>; 4] {
     std::array::from_fn(|k| {
@@ -82,18 +77,19 @@ fn best_angle(points: &[Vec<Vector2<f64>>; 4], theta: f64) -> f64 {
 
 /// Drops crossings more than three robust deviations (at least 0.15 mm) from their side.
 fn reject_stray(points: &mut [Vec<Vector2<f64>>; 4], theta: f64, residuals: &mut Vec<f64>) {
-    let c = offsets(points, &side_normals(theta));
+    let normals = side_normals(theta);
+    let c = offsets(points, &normals);
     for k in 0..4 {
         let Some(ck) = c[k] else { continue };
-        let n = side_normal(theta, k);
+        let n = normals[k];
         residuals.clear();
         residuals.extend(points[k].iter().map(|p| (n.dot(p) - ck).abs()));
         if residuals.len() < 4 {
             continue;
         }
-        // Unstable is exact: residuals equal under `total_cmp` are the same bits.
-        residuals.sort_unstable_by(f64::total_cmp);
-        let scale = 1.4826 * residuals[residuals.len() / 2];
+        let middle = residuals.len() / 2;
+        let (_, median, _) = residuals.select_nth_unstable_by(middle, f64::total_cmp);
+        let scale = 1.4826 * *median;
         let limit = (3.0 * scale).max(0.15);
         points[k].retain(|p| (n.dot(p) - ck).abs() <= limit);
     }
@@ -107,12 +103,10 @@ fn rectangle_at(
     min_samples: usize,
 ) -> EdgeFit {
     let found: [bool; 4] = std::array::from_fn(|k| points[k].len() >= min_samples);
-    let c = offsets(&points, &side_normals(theta));
+    let normals = side_normals(theta);
+    let c = offsets(&points, &normals);
     // A side without crossings keeps the coarse rectangle's side.
-    let coarse_offset = |k: usize| {
-        let n = side_normal(theta, k);
-        n.dot(&coarse.center) + coarse.extent[k % 2] / 2.0
-    };
+    let coarse_offset = |k: usize| normals[k].dot(&coarse.center) + coarse.extent[k % 2] / 2.0;
     let offset: [f64; 4] = std::array::from_fn(|k| {
         if found[k] {
             c[k].unwrap_or_else(|| coarse_offset(k))
@@ -120,8 +114,7 @@ fn rectangle_at(
             coarse_offset(k)
         }
     });
-    let axis = side_normal(theta, 0);
-    let normal = side_normal(theta, 1);
+    let [axis, normal, _, _] = normals;
     let length = offset[0] + offset[2];
     let width = offset[1] + offset[3];
     let center = axis * (offset[0] - offset[2]) / 2.0 + normal * (offset[1] - offset[3]) / 2.0;
@@ -129,7 +122,7 @@ fn rectangle_at(
     let sq: f64 = (0..4)
         .filter(|&k| found[k])
         .map(|k| {
-            let n = side_normal(theta, k);
+            let n = normals[k];
             points[k]
                 .iter()
                 .map(|p| (n.dot(p) - offset[k]).powi(2))

@@ -116,7 +116,7 @@ impl Measurer {
                 // On the first attempt the candidates are all the points, and the plane's
                 // inliers among them (its side does not change a distance's size) are known.
                 if attempt > 0 {
-                    inliers_of(points, &plane, threshold, &mut buffers.inliers);
+                    ransac::inliers_of(points, &plane, threshold, &mut buffers.inliers);
                 }
                 return Some(refit(points, plane, &buffers.inliers));
             }
@@ -136,20 +136,9 @@ impl Measurer {
     }
 }
 
-/// The indices of `points` within `threshold` of `plane`, into `inliers`.
-fn inliers_of(points: &[Vector3<f64>], plane: &Plane, threshold: f64, inliers: &mut Vec<usize>) {
-    inliers.clear();
-    inliers.extend(
-        (0..points.len()).filter(|&i| plane.signed_distance(&points[i]).abs() <= threshold),
-    );
-}
-
 /// `plane` refitted on its `inliers` among `points` (itself if the fit fails).
 fn refit(points: &[Vector3<f64>], plane: Plane, inliers: &[usize]) -> Plane {
-    let sum = inliers
-        .iter()
-        .fold(Vector3::zeros(), |sum, &i| sum + points[i]);
-    Plane::fit_indexed(points, inliers, sum)
+    Plane::fit(inliers.iter().map(|&i| points[i]))
         .map(|f| f.plane.facing(&Vector3::zeros()))
         .unwrap_or(plane)
 }

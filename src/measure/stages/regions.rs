@@ -57,9 +57,8 @@ impl Measurer {
             return located;
         }
         let mut work = std::mem::take(&mut self.work);
-        let mut sample = std::mem::take(&mut work.sample);
-        self.deproject(frame, &mut sample);
-        if let Ok(belt) = self.belt(&sample, &mut work.belt) {
+        self.deproject(frame, &mut work.sample);
+        if let Ok(belt) = self.belt(&work.sample, &mut work.belt) {
             let regions = self.segment(frame, &belt, None, &mut work);
             located.belt_plane = Some(belt.plane.to_coefficients());
             located.pieces_in_view = regions.components.len();
@@ -68,7 +67,6 @@ impl Measurer {
         } else {
             located.flags = Flags::NO_BELT;
         }
-        work.sample = sample;
         self.work = work;
         located
     }
