@@ -290,7 +290,16 @@ fn sor_grid(crit: &mut Criterion) {
         };
         let mut search = sor::GridSearch::default();
         group.throughput(Throughput::Elements(detail.top.len() as u64));
-        group.bench_function(BenchmarkId::from_parameter(c.name), |b| {
+        group.bench_function(BenchmarkId::new("decision", c.name), |b| {
+            b.iter(|| {
+                black_box(
+                    search
+                        .keep(black_box(&detail.top), &pixels, &slopes, &params)
+                        .len(),
+                )
+            })
+        });
+        group.bench_function(BenchmarkId::new("exact means", c.name), |b| {
             b.iter(|| {
                 black_box(
                     search

@@ -93,6 +93,8 @@ const PURE_MAY_NAME: &[&str] = &[
     "rand",
     // The k-d tree behind the outlier filter and ICP's nearest neighbours.
     "kiddo",
+    // Two-lane f64 vectors for the outlier filter's fast path (plain arithmetic, no I/O).
+    "wide",
     // Typed errors (`derive(Error)`).
     "thiserror",
 ];

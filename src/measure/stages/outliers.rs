@@ -133,7 +133,6 @@ impl Measurer {
         };
         buffers
             .search
-            .run(top_points, &buffers.pixels, &buffers.slopes, &params)
-            .keep
+            .keep(top_points, &buffers.pixels, &buffers.slopes, &params)
     }
 }

@@ -6,6 +6,10 @@
 //!
 //! Two neighbour searches give the means: a k-d tree (kiddo's `ImmutableKdTree`, the reference)
 //! and a search in a window of the organised pixel grid, which is much faster on depth images.
+//! The pipeline needs only the decision, which [`GridSearch::keep`] reaches faster still by
+//! bounding the means instead of computing them to the last bit ([`block`]).
+
+mod block;
 
 use std::num::NonZeroUsize;
 
@@ -47,21 +51,47 @@ pub fn decide(mean_distances: Vec<f64>, ratio: f64) -> SorResult {
 /// [`decide`] into a reused `keep`; returns the threshold.
 fn decide_into(mean_distances: &[f64], ratio: f64, keep: &mut Vec<bool>) -> f64 {
     keep.clear();
-    let valid = mean_distances.iter().filter(|&&m| m >= 0.0).count();
-    if valid < 2 {
+    let Some(cut) = Cut::of(mean_distances, ratio) else {
         keep.resize(mean_distances.len(), false);
         return 0.0;
+    };
+    keep.extend(mean_distances.iter().map(|&m| m > 0.0 && m < cut.threshold));
+    cut.threshold
+}
+
+/// Open3D's threshold and what it is made of.
+#[derive(Debug, Clone, Copy)]
+struct Cut {
+    /// Points that had neighbours.
+    valid: usize,
+    /// The mean of the means (of the positive ones, over `valid`).
+    mean: f64,
+    /// Their sample standard deviation.
+    sd: f64,
+    threshold: f64,
+}
+
+impl Cut {
+    /// `None` when fewer than two points had neighbours (Open3D then keeps none).
+    fn of(mean_distances: &[f64], ratio: f64) -> Option<Cut> {
+        let valid = mean_distances.iter().filter(|&&m| m >= 0.0).count();
+        if valid < 2 {
+            return None;
+        }
+        let mean = mean_distances.iter().filter(|&&m| m > 0.0).sum::<f64>() / valid as f64;
+        let sq_sum: f64 = mean_distances
+            .iter()
+            .filter(|&&m| m > 0.0)
+            .map(|m| (m - mean) * (m - mean))
+            .sum();
+        let sd = (sq_sum / (valid - 1) as f64).sqrt();
+        Some(Cut {
+            valid,
+            mean,
+            sd,
+            threshold: mean + ratio * sd,
+        })
     }
-    let cloud_mean = mean_distances.iter().filter(|&&m| m > 0.0).sum::<f64>() / valid as f64;
-    let sq_sum: f64 = mean_distances
-        .iter()
-        .filter(|&&m| m > 0.0)
-        .map(|m| (m - cloud_mean) * (m - cloud_mean))
-        .sum();
-    let sd = (sq_sum / (valid - 1) as f64).sqrt();
-    let threshold = cloud_mean + ratio * sd;
-    keep.extend(mean_distances.iter().map(|&m| m > 0.0 && m < threshold));
-    threshold
 }
 
 /// The reference: neighbours from a k-d tree over all points.
@@ -236,7 +266,7 @@ impl SorView<'_> {
 pub struct GridSearch {
     /// Points by padded pixel cell; infinite where there is none (so that its distance from
     /// any point is infinite, never NaN). All infinite between runs.
-    cells: Vec<[f64; 3]>,
+    cells: Cells,
     /// Per point: its cell.
     cell_of: Vec<usize>,
     /// The window's offsets as cell steps, ring by ring.
@@ -245,6 +275,40 @@ pub struct GridSearch {
     means: Vec<f64>,
     /// Per point: kept.
     keep: Vec<bool>,
+}
+
+/// The grid's points as three planes of coordinates, so that neighbouring cells' coordinates
+/// load side by side.
+#[derive(Debug, Clone, Default)]
+struct Cells {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    z: Vec<f64>,
+}
+
+impl Cells {
+    fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    fn grow(&mut self, len: usize) {
+        for plane in [&mut self.x, &mut self.y, &mut self.z] {
+            plane.resize(len, f64::INFINITY);
+        }
+    }
+
+    fn set(&mut self, cell: usize, [x, y, z]: [f64; 3]) {
+        self.x[cell] = x;
+        self.y[cell] = y;
+        self.z[cell] = z;
+    }
+
+    /// The squared distance from `p` to the point in `cell` (infinite for an empty cell).
+    #[inline(always)]
+    fn distance2(&self, cell: usize, p: [f64; 3]) -> f64 {
+        let (x, y, z) = (self.x[cell], self.y[cell], self.z[cell]);
+        (x - p[0]) * (x - p[0]) + (y - p[1]) * (y - p[1]) + (z - p[2]) * (z - p[2])
+    }
 }
 
 /// A window's offsets in a grid of one width, sorted by pixel distance.
@@ -267,6 +331,16 @@ struct Ring {
 }
 
 impl Window {
+    /// The squared pixel distance of the first ring beyond the block, when the window's first
+    /// [`block::CELLS`] offsets are the block (a radius of 2 or more).
+    fn after_block(&self) -> Option<f64> {
+        self.rings
+            .iter()
+            .find(|ring| ring.end == block::CELLS)
+            .map(|ring| ring.next_g2)
+            .filter(|&g2| g2 == 8.0)
+    }
+
     /// Rebuilds the offsets when the radius or the grid's width changed.
     fn fit(&mut self, radius: u32, grid_width: usize) {
         if self.radius == radius && self.grid_width == grid_width && !self.steps.is_empty() {
@@ -313,15 +387,106 @@ impl GridSearch {
         } else {
             self.fill_grid(points, pixel_of, params.radius);
             self.search(points, ray_slope, params, k);
-            for &cell in &self.cell_of {
-                self.cells[cell] = [f64::INFINITY; 3];
-            }
+            self.clear_grid();
         }
         let threshold = decide_into(&self.means, params.ratio, &mut self.keep);
         SorView {
             keep: &self.keep,
             mean_distances: &self.means,
             threshold,
+        }
+    }
+
+    /// Which points Open3D's rule keeps: the decision of [`GridSearch::run`], exactly, reached
+    /// faster. Where a point's k nearest lie in the 5 × 5 block around it, its mean comes from
+    /// [`block::mean`], within [`block::MEAN_RELATIVE_ERROR`] of the exact one; a mean that lies
+    /// so near the threshold that the bound cannot tell which side it is on sends the whole
+    /// cloud through [`GridSearch::run`], as do settings the block does not serve (k outside
+    /// 15..=21, a radius under 2). The means themselves are not exposed: only the decision is
+    /// exact.
+    pub fn keep(
+        &mut self,
+        points: &[Vector3<f64>],
+        pixel_of: &[(u32, u32)],
+        ray_slope: &[f64],
+        params: &GridParams,
+    ) -> &[bool] {
+        let k = params.neighbours.min(MAX_GRID_NEIGHBOURS);
+        if points.is_empty() || pixel_of.is_empty() || !block::covers(k) {
+            return self.run(points, pixel_of, ray_slope, params).keep;
+        }
+        self.fill_grid(points, pixel_of, params.radius);
+        let decided = match self.window.after_block() {
+            Some(next_g2) => {
+                self.search_block(points, ray_slope, params, k, next_g2);
+                self.decide_bounded(params.ratio)
+            }
+            None => false,
+        };
+        self.clear_grid();
+        if decided {
+            return &self.keep;
+        }
+        self.run(points, pixel_of, ray_slope, params).keep
+    }
+
+    /// Each point's mean, from the block where its k nearest lie there, else from the window.
+    fn search_block(
+        &mut self,
+        points: &[Vector3<f64>],
+        ray_slope: &[f64],
+        params: &GridParams,
+        k: usize,
+        next_g2: f64,
+    ) {
+        self.means.clear();
+        let z_min = points.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
+        let spacing2 = params.ray_spacing * params.ray_spacing;
+        let width = self.window.grid_width;
+        for ((p, &cell), &slope) in points.iter().zip(&self.cell_of).zip(ray_slope) {
+            let bound2_per_g2 = z_min * z_min * spacing2 / (1.0 + slope * slope);
+            let p = [p.x, p.y, p.z];
+            let mean = block::mean(&self.cells, cell, width, p, k, bound2_per_g2 * next_g2)
+                .unwrap_or_else(|| {
+                    nearest_mean(&self.cells, cell, p, &self.window, k, bound2_per_g2)
+                });
+            self.means.push(mean);
+        }
+    }
+
+    /// Open3D's decision from means known within [`block::MEAN_RELATIVE_ERROR`]; false (and
+    /// `keep` unfinished) when one of them lies too near the threshold to tell.
+    fn decide_bounded(&mut self, ratio: f64) -> bool {
+        self.keep.clear();
+        let Some(cut) = Cut::of(&self.means, ratio) else {
+            // Whether a point had neighbours does not depend on the rounding.
+            self.keep.resize(self.means.len(), false);
+            return true;
+        };
+        let largest = self.means.iter().copied().fold(0.0, f64::max);
+        let margin = block::threshold_margin(&cut, ratio, largest);
+        for &m in &self.means {
+            // A mean is 0 exactly when all its distances are, in any order of summing.
+            if m <= 0.0 {
+                self.keep.push(false);
+                continue;
+            }
+            let error = block::MEAN_RELATIVE_ERROR * m + margin;
+            if m + error < cut.threshold {
+                self.keep.push(true);
+            } else if m - error >= cut.threshold {
+                self.keep.push(false);
+            } else {
+                return false;
+            }
+        }
+        true
+    }
+
+    /// Empties the cells the last run filled.
+    fn clear_grid(&mut self) {
+        for &cell in &self.cell_of {
+            self.cells.set(cell, [f64::INFINITY; 3]);
         }
     }
 
@@ -337,13 +502,13 @@ impl GridSearch {
         let width = ((max_x - min_x) as usize + 1 + 2 * r).max(self.window.grid_width);
         let height = (max_y - min_y) as usize + 1 + 2 * r;
         if self.cells.len() < width * height {
-            self.cells.resize(width * height, [f64::INFINITY; 3]);
+            self.cells.grow(width * height);
         }
         self.window.fit(radius, width);
         self.cell_of.clear();
         for (p, &(x, y)) in points.iter().zip(pixel_of) {
             let cell = ((y - min_y) as usize + r) * width + (x - min_x) as usize + r;
-            self.cells[cell] = [p.x, p.y, p.z];
+            self.cells.set(cell, [p.x, p.y, p.z]);
             self.cell_of.push(cell);
         }
     }
@@ -376,7 +541,7 @@ impl GridSearch {
 /// The mean distance from `p` (in `centre`) to its k nearest among the window's cells, the
 /// sum of their square roots taken in ascending order; −1 when there are none.
 fn nearest_mean(
-    cells: &[[f64; 3]],
+    cells: &Cells,
     centre: usize,
     p: [f64; 3],
     window: &Window,
@@ -393,7 +558,7 @@ fn nearest_mean(
 
 /// [`nearest_mean`] with `LANES` − 1 ≥ k places for the best distances.
 fn nearest_mean_in<const LANES: usize>(
-    cells: &[[f64; 3]],
+    cells: &Cells,
     centre: usize,
     p: [f64; 3],
     window: &Window,
@@ -413,8 +578,7 @@ fn nearest_mean_in<const LANES: usize>(
     let mut start = 0;
     for ring in &window.rings {
         for &step in &window.steps[start..ring.end] {
-            let [x, y, z] = cells[centre.wrapping_add_signed(step)];
-            let d2 = (x - p[0]) * (x - p[0]) + (y - p[1]) * (y - p[1]) + (z - p[2]) * (z - p[2]);
+            let d2 = cells.distance2(centre.wrapping_add_signed(step), p);
             let before = best;
             for place in 1..LANES {
                 let low = if before[place] < d2 {
@@ -773,5 +937,109 @@ mod grid_tests {
             let scene = rough_scene(width, height, tilt, speckle, seed);
             assert_same_means(&mut GridSearch::default(), &scene, radius, k);
         }
+
+        #[test]
+        fn the_bounded_decision_is_the_exact_one(
+            width in 6u32..40,
+            height in 6u32..32,
+            tilt in 0.0f64..68.0,
+            speckle in 0.0f64..0.4,
+            seed in any::<u64>(),
+            radius in 1u32..=4,
+            k in 2usize..=24,
+            ratio in 0.5f64..3.0,
+        ) {
+            let scene = rough_scene(width, height, tilt, speckle, seed);
+            let (points, pixels, slopes) = scene.cloud();
+            let params = GridParams {
+                ray_spacing: SPACING_MARGIN / scene.focal_px,
+                radius,
+                neighbours: k,
+                ratio,
+            };
+            let exact = GridSearch::default().run(&points, &pixels, &slopes, &params).to_result();
+            // One search for both calls, as frame to frame: the two share its buffers.
+            let mut search = GridSearch::default();
+            let first = search.keep(&points, &pixels, &slopes, &params).to_vec();
+            prop_assert_eq!(&first, &exact.keep);
+            let again = search.keep(&points, &pixels, &slopes, &params).to_vec();
+            prop_assert_eq!(&again, &exact.keep);
+        }
+    }
+
+    /// Every point's mean from the block against the exact search's, and how many points the
+    /// block served.
+    fn block_errors(scene: &Scene, k: usize) -> (f64, usize, usize) {
+        let (points, pixels, slopes) = scene.cloud();
+        let params = GridParams {
+            ray_spacing: SPACING_MARGIN / scene.focal_px,
+            radius: SOR_RADIUS_FOR_TESTS,
+            neighbours: k,
+            ratio: 1.5,
+        };
+        let exact = whole_window_means(&points, &pixels, SOR_RADIUS_FOR_TESTS, k);
+        let mut search = GridSearch::default();
+        search.fill_grid(&points, &pixels, params.radius);
+        let next_g2 = search
+            .window
+            .after_block()
+            .expect("radius 4 holds the block");
+        let z_min = points.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
+        let (mut worst, mut served) = (0.0f64, 0);
+        for (((p, &cell), &slope), &expected) in
+            points.iter().zip(&search.cell_of).zip(&slopes).zip(&exact)
+        {
+            let bound2_per_g2 =
+                z_min * z_min * params.ray_spacing * params.ray_spacing / (1.0 + slope * slope);
+            let width = search.window.grid_width;
+            let p = [p.x, p.y, p.z];
+            if let Some(mean) =
+                block::mean(&search.cells, cell, width, p, k, bound2_per_g2 * next_g2)
+            {
+                served += 1;
+                worst = worst.max((mean - expected).abs() / expected);
+            }
+        }
+        (worst, served, points.len())
+    }
+
+    #[test]
+    fn block_means_lie_within_their_bound() {
+        // Steeper surfaces stretch the distances past the next ring's bound, and the window
+        // beyond the block is searched: so only gentle tilts, where the block serves most points.
+        for (k, tilt, speckle) in [
+            (15, 0.0, 0.0),
+            (15, 10.0, 0.05),
+            (18, 20.0, 0.02),
+            (20, 5.0, 0.0),
+        ] {
+            let scene = rough_scene(80, 60, tilt, speckle, 5 + k as u64);
+            let (worst, served, all) = block_errors(&scene, k);
+            assert!(
+                served * 2 > all,
+                "k {k}, tilt {tilt}: the block served {served} of {all}"
+            );
+            assert!(
+                worst <= block::MEAN_RELATIVE_ERROR,
+                "k {k}, tilt {tilt}: relative error {worst:e}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_mean_on_the_threshold_is_left_to_the_exact_search() {
+        // Three means of 1 and one of 2 with ratio 1.5: mean 1.25, sd 0.5, threshold exactly 2,
+        // all representable. The 2 is not below it, but no bound can tell.
+        let mut search = GridSearch {
+            means: vec![1.0, 1.0, 1.0, 2.0],
+            ..GridSearch::default()
+        };
+        assert!(!search.decide_bounded(1.5));
+        assert_eq!(decide(search.means.clone(), 1.5).threshold, 2.0);
+        // Any three equal means and a fourth put the fourth on the threshold with ratio 1.5;
+        // with a fifth, none is near it.
+        search.means.push(1.5);
+        assert!(search.decide_bounded(1.5));
+        assert_eq!(search.keep, decide(search.means.clone(), 1.5).keep);
     }
 }

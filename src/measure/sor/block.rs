@@ -1,0 +1,228 @@
+//! The outlier search's fast path, for k from 15 to 21 (the pipeline's 15 among them).
+//!
+//! The exact search ([`super::nearest_mean`]) keeps the k best distances sorted while it
+//! visits the window ring by ring, and its first chance to stop is after the ring at √5 pixels:
+//! the 5 × 5 block around the point without its corners, 21 cells. On a surface it nearly
+//! always stops there. This module handles exactly those points, with less work:
+//! - the 21 distances come in pairs from the coordinate planes, row by row of the block;
+//! - their k-th smallest comes from two selection networks of eight places (the largest of
+//!   each half, merged at one rank), instead of one sorted list of k places;
+//! - the mean sums the roots of the distances below the k-th, and of the k-th as often as it is
+//!   needed to make k, in whatever order the lanes give.
+//!
+//! The set summed is the exact search's k nearest (the same values, from the same arithmetic),
+//! but not in ascending order, so the sum can differ from the exact one in its last bits:
+//! by at most [`MEAN_RELATIVE_ERROR`] of the mean. [`super::GridSearch::keep`] decides with that
+//! bound ([`threshold_margin`]) and falls back to the exact search where it cannot.
+
+use wide::f64x2;
+
+use super::{Cells, Cut};
+
+/// The cells within √5 pixels of a point's own, its own included: the block.
+pub(super) const CELLS: usize = 21;
+
+/// Places in each selection network: four pairs of lanes.
+const PLACES: usize = 8;
+
+/// The block's 21 distances and one infinite pad fill 11 pairs.
+const PAIRS: usize = CELLS.div_ceil(2);
+
+/// The k-th smallest of the 22 values is the (23 − k)-th largest, which the two networks hold
+/// for ranks up to [`PLACES`].
+const FEWEST_NEIGHBOURS: usize = 2 * PAIRS + 1 - PLACES;
+
+/// How far a mean from [`mean`] may lie from the exact search's, relative to itself. Both sums
+/// add the same k ≤ 21 roots: the exact one in ascending order (within γ₂₀ of the true sum),
+/// this one in two lanes of at most eleven, then the lanes and the k-th's multiple (within γ₁₄);
+/// each divides by k once. So they differ by less than 36 units of 2⁻⁵³, under 4 · 10⁻¹⁵;
+/// this allows 25 times that.
+pub(super) const MEAN_RELATIVE_ERROR: f64 = 1e-13;
+
+/// Whether this path can serve k neighbours.
+pub(super) fn covers(k: usize) -> bool {
+    (FEWEST_NEIGHBOURS..=CELLS).contains(&k)
+}
+
+/// The mean distance from `p`, in cell `centre` of a grid `width` cells wide, to its k nearest,
+/// when they lie in the block: when the k-th smallest of the block's distances is at most
+/// `exit_bound2`, the least squared distance any cell beyond the block can have. `None` when it
+/// is not, and the window beyond must be searched.
+#[inline]
+pub(super) fn mean(
+    cells: &Cells,
+    centre: usize,
+    width: usize,
+    p: [f64; 3],
+    k: usize,
+    exit_bound2: f64,
+) -> Option<f64> {
+    let distances = distances(cells, centre, width, p);
+    // The roots need not wait for the selection, so they are taken while it runs.
+    let roots = distances.map(f64x2::sqrt);
+    let kth = kth_smallest(&distances, k);
+    // An infinite k-th (empty cells) is never within the bound; no NaN can occur.
+    if kth > exit_bound2 {
+        return None;
+    }
+    let limit = f64x2::splat(kth);
+    let mut sum = f64x2::ZERO;
+    let mut below = 0;
+    for (&pair, &root) in distances.iter().zip(&roots) {
+        let nearer = pair.simd_lt(limit);
+        below += nearer.to_bitmask().count_ones() as usize;
+        // A masked-out lane is +0, which adds nothing.
+        sum += root & nearer;
+    }
+    let ties = k - below;
+    Some((sum.reduce_add() + ties as f64 * kth.sqrt()) / k as f64)
+}
+
+/// The squared distances from `p` to the block's cells, in pairs; the last lane is +∞.
+#[inline(always)]
+fn distances(cells: &Cells, centre: usize, width: usize, p: [f64; 3]) -> [f64x2; PAIRS] {
+    let x = block_pairs(&cells.x, centre, width);
+    let y = block_pairs(&cells.y, centre, width);
+    let z = block_pairs(&cells.z, centre, width);
+    let (px, py, pz) = (f64x2::splat(p[0]), f64x2::splat(p[1]), f64x2::splat(p[2]));
+    // The exact search's expression, so every distance has the same bits.
+    std::array::from_fn(|i| {
+        let (dx, dy, dz) = (x[i] - px, y[i] - py, z[i] - pz);
+        dx * dx + dy * dy + dz * dz
+    })
+}
+
+/// One coordinate plane's values over the block, in pairs: the rows 2 above and below give
+/// columns −1..=1, the middle three −2..=2; the pairs of neighbouring columns come first,
+/// then the five columns left over, then the pad.
+#[inline(always)]
+fn block_pairs(plane: &[f64], centre: usize, width: usize) -> [f64x2; PAIRS] {
+    let row = |dy: isize| {
+        let start = centre.wrapping_add_signed(dy * width as isize - 2);
+        let r = &plane[start..start + 5];
+        [r[0], r[1], r[2], r[3], r[4]]
+    };
+    let (a, b, c, d, e) = (row(-2), row(-1), row(0), row(1), row(2));
+    let pair = |u: f64, v: f64| f64x2::new([u, v]);
+    [
+        pair(a[1], a[2]),
+        pair(b[0], b[1]),
+        pair(b[2], b[3]),
+        pair(c[0], c[1]),
+        pair(c[2], c[3]),
+        pair(d[0], d[1]),
+        pair(d[2], d[3]),
+        pair(e[1], e[2]),
+        pair(a[3], b[4]),
+        pair(c[4], d[4]),
+        pair(e[3], f64::INFINITY),
+    ]
+}
+
+/// The k-th smallest of the pairs' values (k ≥ [`FEWEST_NEIGHBOURS`]): their (2 · PAIRS + 1 − k)-th
+/// largest. Each lane feeds its own network (two chains that run side by side); the rank-th
+/// largest of both is the largest over i of min(i-th of one, (rank − i)-th of the other), the
+/// 0-th of either being +∞.
+#[inline(always)]
+fn kth_smallest(values: &[f64x2; PAIRS], k: usize) -> f64 {
+    let mut first = Largest::new();
+    let mut second = Largest::new();
+    for pair in values {
+        let [u, v] = pair.to_array();
+        first.insert(u);
+        second.insert(v);
+    }
+    let rank = 2 * PAIRS + 1 - k;
+    if rank == PLACES {
+        return largest_at_full_rank(&first, &second);
+    }
+    let (first, second) = (first.places(), second.places());
+    // No NaN can occur (an empty cell is +∞), so plain comparisons do, without the NaN
+    // handling of `f64::min`.
+    (0..=rank)
+        .map(|i| {
+            let (u, v) = (first[i], second[rank - i]);
+            if u < v { u } else { v }
+        })
+        .fold(f64::NEG_INFINITY, |a, b| if a > b { a } else { b })
+}
+
+/// The [`PLACES`]-th largest of both networks' values (k = 15), in lanes: the pairs of places
+/// i and 8 − i sit in row r of the first and, swapped, row 2 − r of the second for r < 3;
+/// the rest is places 4 and 4, and the eighth of each.
+#[inline(always)]
+fn largest_at_full_rank(first: &Largest, second: &Largest) -> f64 {
+    let (a, b) = (&first.rows, &second.rows);
+    let swapped = |v: f64x2| {
+        let [u, w] = v.to_array();
+        f64x2::new([w, u])
+    };
+    let m = swapped(b[2])
+        .fast_min(a[0])
+        .fast_max(swapped(b[1]).fast_min(a[1]))
+        .fast_max(swapped(b[0]).fast_min(a[2]));
+    let [a4, a8] = a[3].to_array();
+    let [b4, b8] = b[3].to_array();
+    let [m0, m1] = m.to_array();
+    let low4 = if a4 < b4 { a4 } else { b4 };
+    [m1, low4, a8, b8]
+        .into_iter()
+        .fold(m0, |x, y| if x > y { x } else { y })
+}
+
+/// A selection network: the [`PLACES`] largest values so far, descending, −∞ where none yet.
+/// Place q (1-based) is lane (q − 1) div 4 of row (q − 1) mod 4, so a place's predecessor is
+/// the same lane of the row above, and the first row's are +∞ and the last row's first lane.
+/// Each value enters without a branch: each place takes the smaller of its predecessor and the
+/// larger of itself and the value, one max and one min per row.
+struct Largest {
+    rows: [f64x2; PLACES / 2],
+}
+
+impl Largest {
+    fn new() -> Largest {
+        Largest {
+            rows: [f64x2::splat(f64::NEG_INFINITY); PLACES / 2],
+        }
+    }
+
+    #[inline(always)]
+    fn insert(&mut self, value: f64) {
+        const ROWS: usize = PLACES / 2;
+        let value = f64x2::splat(value);
+        let old = self.rows;
+        let head = f64x2::transpose([f64x2::splat(f64::INFINITY), old[ROWS - 1]])[0];
+        self.rows[0] = head.fast_min(old[0].fast_max(value));
+        for row in 1..ROWS {
+            self.rows[row] = old[row - 1].fast_min(old[row].fast_max(value));
+        }
+    }
+
+    /// Places 0 (+∞) to [`PLACES`].
+    fn places(&self) -> [f64; PLACES + 1] {
+        const ROWS: usize = PLACES / 2;
+        std::array::from_fn(|q| {
+            if q == 0 {
+                f64::INFINITY
+            } else {
+                self.rows[(q - 1) % ROWS].to_array()[(q - 1) / ROWS]
+            }
+        })
+    }
+}
+
+/// How far apart the threshold from bounded means and the exact one can lie, given the cut
+/// of the bounded means and the largest of them. Two parts, each taken twice for safety:
+/// - moving every mean by at most ē moves their mean by at most ē and their standard
+///   deviation by at most ē · √(n / (n − 1)) (centring is a projection);
+/// - each computation rounds its sums of n terms, within γₙ of the sums, which the second term
+///   over-covers.
+pub(super) fn threshold_margin(cut: &Cut, ratio: f64, largest_mean: f64) -> f64 {
+    let n = cut.valid as f64;
+    let moved = MEAN_RELATIVE_ERROR * largest_mean * (1.0 + ratio * (n / (n - 1.0)).sqrt());
+    let rounded = 4.0
+        * (n + 8.0)
+        * f64::EPSILON
+        * (cut.mean + ratio * (cut.mean + cut.sd) + cut.threshold.abs());
+    2.0 * (moved + 2.0 * rounded)
+}
