@@ -26,17 +26,46 @@ fn offsets(points: &[Vec<Vector2<f64>>; 4], normals: &[Vector2<f64>; 4]) -> [Opt
     })
 }
 
-fn cost(points: &[Vec<Vector2<f64>>; 4], theta: f64) -> f64 {
-    let normals = side_normals(theta);
-    let c = offsets(points, &normals);
-    (0..4)
-        .map(|k| {
-            let n = normals[k];
-            c[k].map_or(0.0, |ck| {
-                points[k].iter().map(|p| (n.dot(p) - ck).powi(2)).sum()
-            })
-        })
-        .sum()
+/// The squared residuals of the points from a rectangle turned by each of `thetas`, whose sides
+/// pass through their points' mean offsets. Each sum runs over its side's points in order, as
+/// `Iterator::sum` would; the eight running sums (four sides, two angles) are independent, so
+/// they are advanced together and overlap in the processor instead of waiting on each other.
+fn costs(points: &[Vec<Vector2<f64>>; 4], thetas: [f64; 2]) -> [f64; 2] {
+    let normals = thetas.map(side_normals);
+    let dots = side_sums(points, |k, p| [normals[0][k].dot(p), normals[1][k].dot(p)]);
+    let means: [[Option<f64>; 2]; 4] = std::array::from_fn(|k| {
+        let count = points[k].len() as f64;
+        dots[k].map(|sum| (!points[k].is_empty()).then_some(sum / count))
+    });
+    let squares = side_sums(points, |k, p| {
+        [0, 1].map(|j| (normals[j][k].dot(p) - means[k][j].unwrap_or(0.0)).powi(2))
+    });
+    [0, 1].map(|j| {
+        (0..4)
+            .map(|k| means[k][j].map_or(0.0, |_| squares[k][j]))
+            .sum()
+    })
+}
+
+/// Per side, the sums of `term`'s two values over the side's points, each in the points' order
+/// and from the start value `Iterator::sum` uses, so each is the same bits as that sum.
+fn side_sums(
+    points: &[Vec<Vector2<f64>>; 4],
+    term: impl Fn(usize, &Vector2<f64>) -> [f64; 2],
+) -> [[f64; 2]; 4] {
+    let start: f64 = std::iter::empty::<f64>().sum();
+    let mut sums = [[start; 2]; 4];
+    let longest = points.iter().map(Vec::len).max().unwrap_or(0);
+    for i in 0..longest {
+        for (side, side_points) in points.iter().enumerate() {
+            if let Some(p) = side_points.get(i) {
+                let [a, b] = term(side, p);
+                sums[side][0] += a;
+                sums[side][1] += b;
+            }
+        }
+    }
+    sums
 }
 
 /// Least-squares rectangle with one orientation for all four sides (golden-section search on
@@ -66,7 +95,8 @@ fn best_angle(points: &[Vec<Vector2<f64>>; 4], theta: f64) -> f64 {
     for _ in 0..40 {
         let a = hi - golden * (hi - lo);
         let b = lo + golden * (hi - lo);
-        if cost(points, a) < cost(points, b) {
+        let [cost_a, cost_b] = costs(points, [a, b]);
+        if cost_a < cost_b {
             hi = b;
         } else {
             lo = a;
@@ -149,6 +179,49 @@ fn rectangle_at(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::rngs::ChaCha8Rng;
+    use rand::{RngExt, SeedableRng};
+
+    /// The cost one angle and one side at a time, with the iterators' own sums: what `costs`
+    /// must give to the bit.
+    fn cost_side_by_side(points: &[Vec<Vector2<f64>>; 4], theta: f64) -> f64 {
+        let normals = side_normals(theta);
+        let c = offsets(points, &normals);
+        (0..4)
+            .map(|k| {
+                let n = normals[k];
+                c[k].map_or(0.0, |ck| {
+                    points[k].iter().map(|p| (n.dot(p) - ck).powi(2)).sum()
+                })
+            })
+            .sum()
+    }
+
+    #[test]
+    fn interleaved_costs_are_the_side_by_side_sums_to_the_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for trial in 0..50 {
+            let points: [Vec<Vector2<f64>>; 4] = std::array::from_fn(|k| {
+                let count = if k == trial % 4 {
+                    trial % 3
+                } else {
+                    5 + (trial * (k + 1)) % 90
+                };
+                (0..count)
+                    .map(|_| {
+                        Vector2::new(rng.random_range(-80.0..80.0), rng.random_range(-30.0..30.0))
+                    })
+                    .collect()
+            });
+            let thetas = [rng.random_range(-0.2..0.2), rng.random_range(-0.2..0.2)];
+            let expected = thetas.map(|t| cost_side_by_side(&points, t).to_bits());
+            assert_eq!(
+                costs(&points, thetas).map(f64::to_bits),
+                expected,
+                "trial {trial}"
+            );
+        }
+    }
 
     #[test]
     fn rectangle_fit_recovers_sides() {
