@@ -180,15 +180,23 @@ pub fn min_area_rect_in(points: &[Vector2<f64>], scratch: &mut HullScratch) -> O
 
 /// The PCA box: axes from the points' covariance, extents from their spread along the axes.
 pub fn pca_box(points: &[Vector2<f64>]) -> Option<Rect> {
-    if points.len() < 3 {
+    pca_box_in(points.iter().copied(), &mut Vec::new())
+}
+
+/// [`pca_box`] of `points`, which are gathered into `flat` (emptied first) as their sum is
+/// taken, to save a pass over them.
+pub fn pca_box_in(
+    points: impl IntoIterator<Item = Vector2<f64>>,
+    flat: &mut Vec<Vector2<f64>>,
+) -> Option<Rect> {
+    flat.clear();
+    let mut sum = Vector2::zeros();
+    flat.extend(points.into_iter().inspect(|p| sum += p));
+    if flat.len() < 3 {
         return None;
     }
-    let mean = points.iter().sum::<Vector2<f64>>() / points.len() as f64;
-    let mut cov = Matrix2::zeros();
-    for p in points {
-        let d = p - mean;
-        cov += d * d.transpose();
-    }
+    let mean = sum / flat.len() as f64;
+    let cov = covariance(flat, &mean);
     let eigen = cov.symmetric_eigen();
     let major = if eigen.eigenvalues[0] >= eigen.eigenvalues[1] {
         0
@@ -197,20 +205,58 @@ pub fn pca_box(points: &[Vector2<f64>]) -> Option<Rect> {
     };
     let axis: Vector2<f64> = eigen.eigenvectors.column(major).into_owned().normalize();
     let normal = Vector2::new(-axis.y, axis.x);
-    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-    for p in points {
-        let d = p - mean;
-        for (k, dir) in [axis, normal].iter().enumerate() {
-            let s = d.dot(dir);
-            lo[k] = lo[k].min(s);
-            hi[k] = hi[k].max(s);
-        }
-    }
+    let (lo, hi) = spread(flat, &mean, [axis, normal]);
     Some(Rect {
         center: mean + axis * (lo[0] + hi[0]) / 2.0 + normal * (lo[1] + hi[1]) / 2.0,
         axis,
         extent: [hi[0] - lo[0], hi[1] - lo[1]],
     })
+}
+
+/// The sums of the outer products of the points' offsets from `mean`, in the points' order: the
+/// same bits as adding up `d * d.transpose()`, whose two off-diagonal products are equal, so
+/// only three sums are kept.
+fn covariance(points: &[Vector2<f64>], mean: &Vector2<f64>) -> Matrix2<f64> {
+    let (mut xx, mut xy, mut yy) = (0.0, 0.0, 0.0);
+    for p in points {
+        let d = p - mean;
+        xx += d.x * d.x;
+        xy += d.x * d.y;
+        yy += d.y * d.y;
+    }
+    Matrix2::new(xx, xy, xy, yy)
+}
+
+/// The least and greatest offsets of the points from `mean` along each of `directions`. Minima
+/// and maxima do not depend on order, so the points are taken in two interleaved halves whose
+/// running extremes do not wait on each other.
+fn spread(
+    points: &[Vector2<f64>],
+    mean: &Vector2<f64>,
+    directions: [Vector2<f64>; 2],
+) -> ([f64; 2], [f64; 2]) {
+    let mut lo = [[f64::INFINITY; 2]; 2];
+    let mut hi = [[f64::NEG_INFINITY; 2]; 2];
+    let mut widen = |half: usize, p: &Vector2<f64>| {
+        let d = p - mean;
+        for (k, dir) in directions.iter().enumerate() {
+            let s = d.dot(dir);
+            lo[half][k] = lo[half][k].min(s);
+            hi[half][k] = hi[half][k].max(s);
+        }
+    };
+    let mut pairs = points.chunks_exact(2);
+    for pair in &mut pairs {
+        widen(0, &pair[0]);
+        widen(1, &pair[1]);
+    }
+    for p in pairs.remainder() {
+        widen(0, p);
+    }
+    (
+        std::array::from_fn(|k| lo[0][k].min(lo[1][k])),
+        std::array::from_fn(|k| hi[0][k].max(hi[1][k])),
+    )
 }
 
 #[cfg(test)]
@@ -256,6 +302,72 @@ mod tests {
                 assert!(d.dot(&rect.axis).abs() <= rect.extent[0] / 2.0 + 1e-9);
                 assert!(d.dot(&rect.normal()).abs() <= rect.extent[1] / 2.0 + 1e-9);
             }
+        }
+    }
+
+    /// The PCA box as first written: nalgebra's sums and outer products, one extreme at a time.
+    fn pca_box_reference(points: &[Vector2<f64>]) -> Option<Rect> {
+        if points.len() < 3 {
+            return None;
+        }
+        let mean = points.iter().sum::<Vector2<f64>>() / points.len() as f64;
+        let mut cov = Matrix2::zeros();
+        for p in points {
+            let d = p - mean;
+            cov += d * d.transpose();
+        }
+        let eigen = cov.symmetric_eigen();
+        let major = usize::from(eigen.eigenvalues[0] < eigen.eigenvalues[1]);
+        let axis: Vector2<f64> = eigen.eigenvectors.column(major).into_owned().normalize();
+        let normal = Vector2::new(-axis.y, axis.x);
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for p in points {
+            let d = p - mean;
+            for (k, dir) in [axis, normal].iter().enumerate() {
+                let s = d.dot(dir);
+                lo[k] = lo[k].min(s);
+                hi[k] = hi[k].max(s);
+            }
+        }
+        Some(Rect {
+            center: mean + axis * (lo[0] + hi[0]) / 2.0 + normal * (lo[1] + hi[1]) / 2.0,
+            axis,
+            extent: [hi[0] - lo[0], hi[1] - lo[1]],
+        })
+    }
+
+    #[test]
+    fn pca_box_is_the_reference_to_the_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(23);
+        for trial in 0..100 {
+            let (angle, n) = (rng.random_range(-1.5..1.5f64), trial * 7 % 301);
+            let points: Vec<Vector2<f64>> = (0..n)
+                .map(|_| {
+                    let (a, b) = (rng.random_range(-90.0..90.0), rng.random_range(-25.0..25.0));
+                    Vector2::new(
+                        a * angle.cos() - b * angle.sin(),
+                        a * angle.sin() + b * angle.cos(),
+                    )
+                })
+                .collect();
+            let bits = |r: Option<Rect>| {
+                r.map(|r| {
+                    [
+                        r.center.x,
+                        r.center.y,
+                        r.axis.x,
+                        r.axis.y,
+                        r.extent[0],
+                        r.extent[1],
+                    ]
+                    .map(f64::to_bits)
+                })
+            };
+            assert_eq!(
+                bits(pca_box(&points)),
+                bits(pca_box_reference(&points)),
+                "trial {trial}"
+            );
         }
     }
 

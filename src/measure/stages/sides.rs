@@ -78,8 +78,6 @@ impl Measurer {
             hull,
             ..
         } = buffers;
-        flat.clear();
-        flat.extend(cleaned.kept.iter().map(|p| frame2d.to_2d(p)));
         kept_pixels.clear();
         kept_pixels.extend(
             top_pixels
@@ -101,7 +99,8 @@ impl Measurer {
         let all_top_rect = outline_rect(top_pixels, &cleaned.top_points);
         Boxes {
             min_area_rect_mm: kept_rect.map(|r| along_length(r).extent),
-            pca_box_mm: rect::pca_box(flat).map(|r| along_length(r).extent),
+            pca_box_mm: rect::pca_box_in(cleaned.kept.iter().map(|p| frame2d.to_2d(p)), flat)
+                .map(|r| along_length(r).extent),
             coarse: all_top_rect.map(along_length),
         }
     }
