@@ -61,8 +61,9 @@ pub(super) fn mean(
     // The roots need not wait for the selection, so they are taken while it runs.
     let roots = distances.map(f64x2::sqrt);
     let kth = kth_smallest(&distances, k);
-    // An infinite k-th (empty cells) is never within the bound; no NaN can occur.
-    if kth > exit_bound2 {
+    // The exact search stops only where `kth <= exit_bound2` holds: an infinite k-th (empty
+    // cells) never does, and neither does anything against a NaN bound.
+    if kth > exit_bound2 || exit_bound2.is_nan() {
         return None;
     }
     let limit = f64x2::splat(kth);
@@ -214,9 +215,12 @@ impl Largest {
 /// How far apart the threshold from bounded means and the exact one can lie, given the cut
 /// of the bounded means and the largest of them. Two parts, each taken twice for safety:
 /// - moving every mean by at most ē moves their mean by at most ē and their standard
-///   deviation by at most ē · √(n / (n − 1)) (centring is a projection);
+///   deviation by at most ē · √(n / (n − 1)) (the centring map has norm at most 1, also with
+///   Open3D's quirk of counting zero means in n but not in the sums);
 /// - each computation rounds its sums of n terms, within γₙ of the sums, which the second term
 ///   over-covers.
+///
+/// `ratio` must be positive (the caller checks): the bound is not valid for a negative one.
 pub(super) fn threshold_margin(cut: &Cut, ratio: f64, largest_mean: f64) -> f64 {
     let n = cut.valid as f64;
     let moved = MEAN_RELATIVE_ERROR * largest_mean * (1.0 + ratio * (n / (n - 1.0)).sqrt());

@@ -455,9 +455,13 @@ impl GridSearch {
     }
 
     /// Open3D's decision from means known within [`block::MEAN_RELATIVE_ERROR`]; false (and
-    /// `keep` unfinished) when one of them lies too near the threshold to tell.
+    /// `keep` unfinished) when one of them lies too near the threshold to tell, or when the
+    /// ratio is not a positive number (the margin holds only for those; Open3D refuses others).
     fn decide_bounded(&mut self, ratio: f64) -> bool {
         self.keep.clear();
+        if !ratio.is_finite() || ratio <= 0.0 {
+            return false;
+        }
         let Some(cut) = Cut::of(&self.means, ratio) else {
             // Whether a point had neighbours does not depend on the rounding.
             self.keep.resize(self.means.len(), false);
@@ -1007,16 +1011,21 @@ mod grid_tests {
     fn block_means_lie_within_their_bound() {
         // Steeper surfaces stretch the distances past the next ring's bound, and the window
         // beyond the block is searched: so only gentle tilts, where the block serves most points.
-        for (k, tilt, speckle) in [
-            (15, 0.0, 0.0),
-            (15, 10.0, 0.05),
-            (18, 20.0, 0.02),
-            (20, 5.0, 0.0),
+        // k = 21 needs all 21 cells filled, which the scenes' holes make rarer.
+        for (k, tilt, speckle, least_share) in [
+            (15, 0.0, 0.0, 0.5),
+            (15, 10.0, 0.05, 0.5),
+            (16, 15.0, 0.0, 0.5),
+            (17, 5.0, 0.02, 0.5),
+            (18, 20.0, 0.02, 0.5),
+            (19, 0.0, 0.0, 0.5),
+            (20, 5.0, 0.0, 0.5),
+            (21, 5.0, 0.0, 0.2),
         ] {
             let scene = rough_scene(80, 60, tilt, speckle, 5 + k as u64);
             let (worst, served, all) = block_errors(&scene, k);
             assert!(
-                served * 2 > all,
+                served as f64 > least_share * all as f64,
                 "k {k}, tilt {tilt}: the block served {served} of {all}"
             );
             assert!(
@@ -1041,5 +1050,36 @@ mod grid_tests {
         search.means.push(1.5);
         assert!(search.decide_bounded(1.5));
         assert_eq!(search.keep, decide(search.means.clone(), 1.5).keep);
+        // A negative ratio: 0.5 lies exactly on the threshold of [1, 1, 1, 0.5] at −1.5.
+        search.means = vec![1.0, 1.0, 1.0, 0.5];
+        assert_eq!(decide(search.means.clone(), -1.5).threshold, 0.5);
+        assert!(!search.decide_bounded(-1.5));
+        assert!(!search.decide_bounded(f64::NAN));
+    }
+
+    #[test]
+    fn one_search_decides_clouds_of_changing_size_as_the_exact_search() {
+        let mut search = GridSearch::default();
+        for (width, height, tilt, speckle, k, radius) in [
+            (64, 48, 0.0, 0.0, 15, 4),
+            (96, 80, 15.0, 0.02, 16, 4),
+            (40, 30, 5.0, 0.1, 21, 2),
+            (120, 90, 25.0, 0.3, 17, 3),
+            (64, 48, 10.0, 0.05, 19, 4),
+        ] {
+            let scene = rough_scene(width, height, tilt, speckle, u64::from(width) * 5 + 1);
+            let (points, pixels, slopes) = scene.cloud();
+            let params = GridParams {
+                ray_spacing: SPACING_MARGIN / scene.focal_px,
+                radius,
+                neighbours: k,
+                ratio: 1.5,
+            };
+            let exact = GridSearch::default()
+                .run(&points, &pixels, &slopes, &params)
+                .to_result();
+            let got = search.keep(&points, &pixels, &slopes, &params);
+            assert_eq!(got, exact.keep.as_slice(), "{width}x{height}, k {k}");
+        }
     }
 }
