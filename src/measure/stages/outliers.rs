@@ -121,9 +121,11 @@ impl Measurer {
             ((i % w) as u32, (i / w) as u32)
         }));
         buffers.slopes.clear();
+        // The slope only scales the search's early-exit bound, whose spacing margin covers an
+        // ulp either way, so a plain root does instead of libm's slower `hypot`.
         buffers.slopes.extend(inliers.iter().map(|&k| {
             let ray = self.rays.ray(pixels[k]);
-            ray.x.hypot(ray.y)
+            (ray.x * ray.x + ray.y * ray.y).sqrt()
         }));
         let params = GridParams {
             ray_spacing: self.sor_ray_spacing,
