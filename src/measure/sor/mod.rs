@@ -338,7 +338,6 @@ impl Window {
             .iter()
             .find(|ring| ring.end == block::CELLS)
             .map(|ring| ring.next_g2)
-            .filter(|&g2| g2 == 8.0)
     }
 
     /// Rebuilds the offsets when the radius or the grid's width changed.
@@ -386,7 +385,7 @@ impl GridSearch {
             self.means.resize(points.len(), -1.0);
         } else {
             self.fill_grid(points, pixel_of, params.radius);
-            self.search(points, ray_slope, params, k);
+            self.search(points, ray_slope, params, k, None);
             self.clear_grid();
         }
         let threshold = decide_into(&self.means, params.ratio, &mut self.keep);
@@ -418,7 +417,7 @@ impl GridSearch {
         self.fill_grid(points, pixel_of, params.radius);
         let decided = match self.window.after_block() {
             Some(next_g2) => {
-                self.search_block(points, ray_slope, params, k, next_g2);
+                self.search(points, ray_slope, params, k, Some(next_g2));
                 self.decide_bounded(params.ratio)
             }
             None => false,
@@ -428,30 +427,6 @@ impl GridSearch {
             return &self.keep;
         }
         self.run(points, pixel_of, ray_slope, params).keep
-    }
-
-    /// Each point's mean, from the block where its k nearest lie there, else from the window.
-    fn search_block(
-        &mut self,
-        points: &[Vector3<f64>],
-        ray_slope: &[f64],
-        params: &GridParams,
-        k: usize,
-        next_g2: f64,
-    ) {
-        self.means.clear();
-        let z_min = points.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
-        let spacing2 = params.ray_spacing * params.ray_spacing;
-        let width = self.window.grid_width;
-        for ((p, &cell), &slope) in points.iter().zip(&self.cell_of).zip(ray_slope) {
-            let bound2_per_g2 = z_min * z_min * spacing2 / (1.0 + slope * slope);
-            let p = [p.x, p.y, p.z];
-            let mean = block::mean(&self.cells, cell, width, p, k, bound2_per_g2 * next_g2)
-                .unwrap_or_else(|| {
-                    nearest_mean(&self.cells, cell, p, &self.window, k, bound2_per_g2)
-                });
-            self.means.push(mean);
-        }
     }
 
     /// Open3D's decision from means known within [`block::MEAN_RELATIVE_ERROR`]; false (and
@@ -517,29 +492,39 @@ impl GridSearch {
         }
     }
 
-    /// Each point's mean distance to its k nearest in the window.
+    /// Each point's mean distance to its k nearest in the window. With `after_block` (the
+    /// squared pixel distance of the ring after the block), a point whose k nearest lie in the
+    /// block gets its mean from [`block::mean`] instead, within its bound.
     fn search(
         &mut self,
         points: &[Vector3<f64>],
         ray_slope: &[f64],
         params: &GridParams,
         k: usize,
+        after_block: Option<f64>,
     ) {
+        self.means.clear();
         let z_min = points.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
         let spacing2 = params.ray_spacing * params.ray_spacing;
+        let width = self.window.grid_width;
         for ((p, &cell), &slope) in points.iter().zip(&self.cell_of).zip(ray_slope) {
-            // The squared distance bound per squared pixel.
-            let bound2_per_g2 = z_min * z_min * spacing2 / (1.0 + slope * slope);
-            self.means.push(nearest_mean(
-                &self.cells,
-                cell,
-                [p.x, p.y, p.z],
-                &self.window,
-                k,
-                bound2_per_g2,
-            ));
+            let bound2_per_g2 = exit_bound2_per_g2(z_min, spacing2, slope);
+            let p = [p.x, p.y, p.z];
+            let from_block = after_block.and_then(|next_g2| {
+                block::mean(&self.cells, cell, width, p, k, bound2_per_g2 * next_g2)
+            });
+            let mean = from_block.unwrap_or_else(|| {
+                nearest_mean(&self.cells, cell, p, &self.window, k, bound2_per_g2)
+            });
+            self.means.push(mean);
         }
     }
+}
+
+/// The least squared distance, per squared pixel of separation, of any point from a point whose
+/// ray has `slope`, given the cloud's least depth and the rays' squared smallest spacing.
+fn exit_bound2_per_g2(z_min: f64, spacing2: f64, slope: f64) -> f64 {
+    z_min * z_min * spacing2 / (1.0 + slope * slope)
 }
 
 /// The mean distance from `p` (in `centre`) to its k nearest among the window's cells, the
@@ -660,6 +645,16 @@ mod grid_tests {
     }
 
     impl Scene {
+        /// The search's settings for this scene's pinhole rays.
+        fn params(&self, radius: u32, k: usize, ratio: f64) -> GridParams {
+            GridParams {
+                ray_spacing: SPACING_MARGIN / self.focal_px,
+                radius,
+                neighbours: k,
+                ratio,
+            }
+        }
+
         fn ray(&self, x: u32, y: u32) -> (f64, f64) {
             let cx = f64::from(self.width) / 2.0 - 0.5;
             let cy = f64::from(self.height) / 2.0 - 0.5;
@@ -762,12 +757,7 @@ mod grid_tests {
 
     fn assert_same_means(search: &mut GridSearch, scene: &Scene, radius: u32, k: usize) {
         let (points, pixels, slopes) = scene.cloud();
-        let params = GridParams {
-            ray_spacing: SPACING_MARGIN / scene.focal_px,
-            radius,
-            neighbours: k,
-            ratio: 1.5,
-        };
+        let params = scene.params(radius, k, 1.5);
         let expected = whole_window_means(&points, &pixels, radius, k);
         let got = search.run(&points, &pixels, &slopes, &params);
         for (i, (a, b)) in got.mean_distances.iter().zip(&expected).enumerate() {
@@ -796,12 +786,7 @@ mod grid_tests {
     fn the_grid_agrees_with_the_kdtree_on_a_rough_scene() {
         let scene = rough_scene(96, 80, 35.0, 0.02, 11);
         let (points, pixels, slopes) = scene.cloud();
-        let params = GridParams {
-            ray_spacing: SPACING_MARGIN / scene.focal_px,
-            radius: SOR_RADIUS_FOR_TESTS,
-            neighbours: 15,
-            ratio: 1.5,
-        };
+        let params = scene.params(SOR_RADIUS_FOR_TESTS, 15, 1.5);
         let grid = GridSearch::default()
             .run(&points, &pixels, &slopes, &params)
             .to_result();
@@ -955,12 +940,7 @@ mod grid_tests {
         ) {
             let scene = rough_scene(width, height, tilt, speckle, seed);
             let (points, pixels, slopes) = scene.cloud();
-            let params = GridParams {
-                ray_spacing: SPACING_MARGIN / scene.focal_px,
-                radius,
-                neighbours: k,
-                ratio,
-            };
+            let params = scene.params(radius, k, ratio);
             let exact = GridSearch::default().run(&points, &pixels, &slopes, &params).to_result();
             // One search for both calls, as frame to frame: the two share its buffers.
             let mut search = GridSearch::default();
@@ -975,12 +955,7 @@ mod grid_tests {
     /// block served.
     fn block_errors(scene: &Scene, k: usize) -> (f64, usize, usize) {
         let (points, pixels, slopes) = scene.cloud();
-        let params = GridParams {
-            ray_spacing: SPACING_MARGIN / scene.focal_px,
-            radius: SOR_RADIUS_FOR_TESTS,
-            neighbours: k,
-            ratio: 1.5,
-        };
+        let params = scene.params(SOR_RADIUS_FOR_TESTS, k, 1.5);
         let exact = whole_window_means(&points, &pixels, SOR_RADIUS_FOR_TESTS, k);
         let mut search = GridSearch::default();
         search.fill_grid(&points, &pixels, params.radius);
@@ -989,12 +964,12 @@ mod grid_tests {
             .after_block()
             .expect("radius 4 holds the block");
         let z_min = points.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
+        let spacing2 = params.ray_spacing * params.ray_spacing;
         let (mut worst, mut served) = (0.0f64, 0);
         for (((p, &cell), &slope), &expected) in
             points.iter().zip(&search.cell_of).zip(&slopes).zip(&exact)
         {
-            let bound2_per_g2 =
-                z_min * z_min * params.ray_spacing * params.ray_spacing / (1.0 + slope * slope);
+            let bound2_per_g2 = exit_bound2_per_g2(z_min, spacing2, slope);
             let width = search.window.grid_width;
             let p = [p.x, p.y, p.z];
             if let Some(mean) =
@@ -1069,12 +1044,7 @@ mod grid_tests {
         ] {
             let scene = rough_scene(width, height, tilt, speckle, u64::from(width) * 5 + 1);
             let (points, pixels, slopes) = scene.cloud();
-            let params = GridParams {
-                ray_spacing: SPACING_MARGIN / scene.focal_px,
-                radius,
-                neighbours: k,
-                ratio: 1.5,
-            };
+            let params = scene.params(radius, k, 1.5);
             let exact = GridSearch::default()
                 .run(&points, &pixels, &slopes, &params)
                 .to_result();
