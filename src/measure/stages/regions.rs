@@ -284,11 +284,20 @@ fn depths_of_row(lut: &DepthLut, depth_counts: &[u16], inside: &[bool], row: &mu
             *z = if inside { depth } else { f64::NAN };
         }
     }
-    // Its own pass, which vectorises.
+    // Its own pass, counted in u16 lanes: eight to a register, where usize lanes took two
+    // and their shuffles cost more than the gather above. A chunk of at most u16::MAX pixels
+    // cannot overflow them.
     depth_counts
-        .iter()
-        .zip(inside)
-        .map(|(&count, &inside)| usize::from((count != 0) & inside))
+        .chunks(usize::from(u16::MAX))
+        .zip(inside.chunks(usize::from(u16::MAX)))
+        .map(|(counts, inside)| {
+            let valid = counts
+                .iter()
+                .zip(inside)
+                .map(|(&count, &inside)| u16::from(count != 0) & u16::from(inside))
+                .fold(0u16, u16::wrapping_add);
+            usize::from(valid)
+        })
         .sum()
 }
 
@@ -326,6 +335,26 @@ mod tests {
     use crate::frame::Intrinsics;
     use crate::measure::MeasureConfig;
     use crate::measure::segment::{self, RoiShape};
+
+    /// A row longer than a u16 lane can count still has every valid pixel counted, inside
+    /// the ROI or not.
+    #[test]
+    fn valid_pixels_of_a_very_long_row_are_all_counted() {
+        use crate::measure::deproject::DepthLut;
+        let lut = DepthLut::new(1.0, None, 1.0, 0.0);
+        let len = 3 * usize::from(u16::MAX) + 7;
+        let counts: Vec<u16> = (0..len).map(|i| if i % 5 == 0 { 0 } else { 900 }).collect();
+        let mut row = vec![0.0; len];
+        let all_inside = vec![true; len];
+        let valid = counts.iter().filter(|&&c| c != 0).count();
+        assert_eq!(depths_of_row(&lut, &counts, &all_inside, &mut row), valid);
+        let half_inside: Vec<bool> = (0..len).map(|i| i % 2 == 0).collect();
+        let valid_inside = (0..len).filter(|&i| counts[i] != 0 && i % 2 == 0).count();
+        assert_eq!(
+            depths_of_row(&lut, &counts, &half_inside, &mut row),
+            valid_inside
+        );
+    }
 
     /// The row-by-row classification and the heights computed where they are read agree on
     /// every pixel: the same ROI pixels, belt pixels and regions, with and without distortion,
