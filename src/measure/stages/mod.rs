@@ -43,6 +43,37 @@ pub(super) struct Workspace {
     pub sides: sides::SideBuffers,
 }
 
+/// Column and row of row-major pixel indices, for pixels that come row by row (a region's or
+/// the top's, in scan order): one division per row instead of one per pixel, which showed in
+/// the profile. Any order gives the right answer; it is only slower.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct ScanPosition {
+    width: usize,
+    row: usize,
+    row_start: usize,
+}
+
+impl ScanPosition {
+    /// For an image `width` pixels wide (at least one).
+    pub fn new(width: usize) -> Self {
+        Self {
+            width: width.max(1),
+            row: 0,
+            row_start: 0,
+        }
+    }
+
+    /// Pixel `i`'s column and row.
+    #[inline]
+    pub fn locate(&mut self, i: usize) -> (usize, usize) {
+        if i < self.row_start || i - self.row_start >= self.width {
+            self.row = i / self.width;
+            self.row_start = self.row * self.width;
+        }
+        (i - self.row_start, self.row)
+    }
+}
+
 /// Thickness: the mean height of the cleaned top points above the belt.
 pub(super) fn mean_height(belt: &Plane, kept: &[Vector3<f64>]) -> f64 {
     kept.iter().map(|p| belt.signed_distance(p)).sum::<f64>() / kept.len() as f64

@@ -2,6 +2,7 @@
 
 use nalgebra::Vector3;
 
+use super::ScanPosition;
 use super::top::Top;
 use crate::measure::pipeline::Reject;
 use crate::measure::sor::{self, GridParams, GridSearch};
@@ -116,9 +117,10 @@ impl Measurer {
         let w = self.rays.width() as usize;
         let buffers = &mut self.outliers;
         buffers.pixels.clear();
+        let mut position = ScanPosition::new(w);
         buffers.pixels.extend(inliers.iter().map(|&k| {
-            let i = pixels[k];
-            ((i % w) as u32, (i / w) as u32)
+            let (column, row) = position.locate(pixels[k]);
+            (column as u32, row as u32)
         }));
         buffers.slopes.clear();
         // The slope only scales the search's early-exit bound, whose spacing margin covers an

@@ -4,8 +4,8 @@
 
 use nalgebra::{Vector2, Vector3};
 
-use super::Workspace;
 use super::belt::Belt;
+use super::{ScanPosition, Workspace};
 use crate::frame::DepthFrame;
 use crate::measure::deproject::DepthLut;
 use crate::measure::edges::{BeltFrame, HeightMap};
@@ -226,14 +226,9 @@ impl Measurer {
             let pixels = components.pixels_of(region);
             let n = pixels.len() as f64;
             let (mut u, mut v, mut h) = (0.0, 0.0, 0.0);
-            // The pixels come row by row: one division per row, not per pixel.
-            let (mut row, mut row_start) = (0, 0);
+            let mut position = ScanPosition::new(w);
             for &i in pixels {
-                if i < row_start || i - row_start >= w {
-                    row = i / w;
-                    row_start = row * w;
-                }
-                let column = i - row_start;
+                let (column, row) = position.locate(i);
                 u += column as f64;
                 v += row as f64;
                 h += heights.height_at(column, row);

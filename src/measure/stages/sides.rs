@@ -3,6 +3,7 @@
 
 use nalgebra::{Vector2, Vector3};
 
+use super::ScanPosition;
 use super::outliers::Cleaned;
 use crate::frame::DepthFrame;
 use crate::measure::edges::{self, BeltFrame, EdgeFit, EdgeParams, EdgeScratch};
@@ -208,14 +209,9 @@ impl RowExtremes {
             extremes.clear();
             extremes.resize(height, Self::NONE);
         }
-        // The pixels come row by row: one division per row, not per pixel (any order works).
-        let (mut row, mut row_start) = (0, 0);
+        let mut position = ScanPosition::new(width);
         for (k, &i) in pixels.iter().enumerate() {
-            if i < row_start || i - row_start >= width {
-                row = i / width;
-                row_start = row * width;
-            }
-            let column = i - row_start;
+            let (column, row) = position.locate(i);
             let left = &mut self.leftmost[row];
             if *left == Self::NONE {
                 *left = (k, column);

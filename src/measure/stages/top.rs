@@ -3,6 +3,7 @@
 
 use nalgebra::Vector3;
 
+use super::ScanPosition;
 use crate::frame::DepthFrame;
 use crate::measure::pipeline::Reject;
 use crate::measure::plane::Plane;
@@ -37,19 +38,15 @@ impl Measurer {
         let mut depth_sum = 0.0;
         let w = self.rays.width() as usize;
         let separable = self.rays.separable();
-        // The pixels come row by row: one division per row, not per pixel.
-        let (mut row, mut row_start) = (0, 0);
+        let mut position = ScanPosition::new(w);
         cloud.extend(pixels.iter().map(|&i| {
             let z = self.lut.mm(frame.data()[i]);
             depth_sum += z;
             match separable {
                 // The same products as `RayTable::point`, from the smaller tables.
                 Some((columns, rows)) => {
-                    if i < row_start || i - row_start >= w {
-                        row = i / w;
-                        row_start = row * w;
-                    }
-                    Vector3::new(columns[i - row_start] * z, rows[row] * z, z)
+                    let (column, row) = position.locate(i);
+                    Vector3::new(columns[column] * z, rows[row] * z, z)
                 }
                 None => self.rays.point(i, z),
             }
