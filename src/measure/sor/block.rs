@@ -5,8 +5,9 @@
 //! the 5 × 5 block around the point without its corners, 21 cells. On a surface it nearly
 //! always stops there. This module handles exactly those points, with less work:
 //! - the 21 distances come in pairs from the coordinate planes, row by row of the block;
-//! - their k-th smallest comes from two selection networks of eight places (the largest of
-//!   each half, merged at one rank), instead of one sorted list of k places;
+//! - their k-th smallest comes from sorting the two lanes' 11 values side by side with one
+//!   sorting network (35 comparators, each a min and a max on both lanes) and merging the two
+//!   sorted lanes at one rank, instead of one sorted list of k places;
 //! - the mean sums the roots of the distances below the k-th, and of the k-th as often as it is
 //!   needed to make k, in whatever order the lanes give.
 //!
@@ -22,14 +23,14 @@ use super::{Cells, Cut};
 /// The cells within √5 pixels of a point's own, its own included: the block.
 pub(super) const CELLS: usize = 21;
 
-/// Places in each selection network: four pairs of lanes.
+/// The highest rank, counted from the largest of the 22 values, that the block serves.
 const PLACES: usize = 8;
 
 /// The block's 21 distances and one infinite pad fill 11 pairs.
 const PAIRS: usize = CELLS.div_ceil(2);
 
-/// The k-th smallest of the 22 values is the (23 − k)-th largest, which the two networks hold
-/// for ranks up to [`PLACES`].
+/// The k-th smallest of the 22 values is the (23 − k)-th largest, served for ranks up to
+/// [`PLACES`] (the pipeline's k = 15 is rank 8).
 const FEWEST_NEIGHBOURS: usize = 2 * PAIRS + 1 - PLACES;
 
 /// How far a mean from [`mean`] may lie from the exact search's, relative to itself. Both sums
@@ -120,96 +121,96 @@ fn block_pairs(plane: &[f64], centre: usize, width: usize) -> [f64x2; PAIRS] {
     ]
 }
 
+/// Sorts each lane of 11 pairs ascending along the pairs: an optimal 11-input network (35
+/// comparators in 8 layers, checked by the 0-1 principle in the tests), each comparator one
+/// min and one max on both lanes at once, with no branch and no lane shuffle.
+#[inline(always)]
+fn sort_lanes(v: &mut [f64x2; PAIRS]) {
+    macro_rules! compare {
+        ($(($i:literal, $j:literal)),* $(,)?) => {
+            $(
+                let (low, high) = (v[$i].fast_min(v[$j]), v[$i].fast_max(v[$j]));
+                v[$i] = low;
+                v[$j] = high;
+            )*
+        };
+    }
+    compare!(
+        (0, 9),
+        (1, 6),
+        (2, 4),
+        (3, 7),
+        (5, 8),
+        (0, 1),
+        (3, 5),
+        (4, 10),
+        (6, 9),
+        (7, 8),
+        (1, 3),
+        (2, 5),
+        (4, 7),
+        (8, 10),
+        (0, 4),
+        (1, 2),
+        (3, 7),
+        (5, 9),
+        (6, 8),
+        (0, 1),
+        (2, 6),
+        (4, 5),
+        (7, 8),
+        (9, 10),
+        (2, 4),
+        (3, 6),
+        (5, 7),
+        (8, 9),
+        (1, 2),
+        (3, 4),
+        (5, 6),
+        (7, 8),
+        (2, 3),
+        (4, 5),
+        (6, 7),
+    );
+}
+
 /// The k-th smallest of the pairs' values (k ≥ [`FEWEST_NEIGHBOURS`]): their (2 · PAIRS + 1 − k)-th
-/// largest. Each lane feeds its own network (two chains that run side by side); the rank-th
-/// largest of both is the largest over i of min(i-th of one, (rank − i)-th of the other), the
+/// largest. Each lane is sorted on its own (two sets of 11 side by side); the rank-th largest
+/// of both is the largest over i of min(i-th largest of one, (rank − i)-th of the other), the
 /// 0-th of either being +∞.
 #[inline(always)]
 fn kth_smallest(values: &[f64x2; PAIRS], k: usize) -> f64 {
-    let mut first = Largest::new();
-    let mut second = Largest::new();
-    for pair in values {
-        let [u, v] = pair.to_array();
-        first.insert(u);
-        second.insert(v);
-    }
+    let mut sorted = *values;
+    sort_lanes(&mut sorted);
     let rank = 2 * PAIRS + 1 - k;
-    if rank == PLACES {
-        return largest_at_full_rank(&first, &second);
-    }
-    let (first, second) = (first.places(), second.places());
-    // No NaN can occur (an empty cell is +∞), so plain comparisons do, without the NaN
-    // handling of `f64::min`.
-    (0..=rank)
-        .map(|i| {
-            let (u, v) = (first[i], second[rank - i]);
-            if u < v { u } else { v }
-        })
-        .fold(f64::NEG_INFINITY, |a, b| if a > b { a } else { b })
-}
-
-/// The [`PLACES`]-th largest of both networks' values (k = 15), in lanes: the pairs of places
-/// i and 8 − i sit in row r of the first and, swapped, row 2 − r of the second for r < 3;
-/// the rest is places 4 and 4, and the eighth of each.
-#[inline(always)]
-fn largest_at_full_rank(first: &Largest, second: &Largest) -> f64 {
-    let (a, b) = (&first.rows, &second.rows);
+    // The q-th largest of a lane (q ≥ 1) is in pair PAIRS − q.
     let swapped = |v: f64x2| {
         let [u, w] = v.to_array();
         f64x2::new([w, u])
     };
-    let m = swapped(b[2])
-        .fast_min(a[0])
-        .fast_max(swapped(b[1]).fast_min(a[1]))
-        .fast_max(swapped(b[0]).fast_min(a[2]));
-    let [a4, a8] = a[3].to_array();
-    let [b4, b8] = b[3].to_array();
-    let [m0, m1] = m.to_array();
-    let low4 = if a4 < b4 { a4 } else { b4 };
-    [m1, low4, a8, b8]
-        .into_iter()
-        .fold(m0, |x, y| if x > y { x } else { y })
-}
-
-/// A selection network: the [`PLACES`] largest values so far, descending, −∞ where none yet.
-/// Place q (1-based) is lane (q − 1) div 4 of row (q − 1) mod 4, so a place's predecessor is
-/// the same lane of the row above, and the first row's are +∞ and the last row's first lane.
-/// Each value enters without a branch: each place takes the smaller of its predecessor and the
-/// larger of itself and the value, one max and one min per row.
-struct Largest {
-    rows: [f64x2; PLACES / 2],
-}
-
-impl Largest {
-    fn new() -> Largest {
-        Largest {
-            rows: [f64x2::splat(f64::NEG_INFINITY); PLACES / 2],
-        }
+    if rank == PLACES {
+        // Lane 0 of min(i-th, swapped (8 − i)-th) is the term of i, lane 1 that of 8 − i.
+        let terms = (1..=PLACES / 2).fold(sorted[PAIRS - PLACES], |m, i| {
+            m.fast_max(sorted[PAIRS - i].fast_min(swapped(sorted[PAIRS - (PLACES - i)])))
+        });
+        let [u, v] = terms.to_array();
+        return if u > v { u } else { v };
     }
-
-    #[inline(always)]
-    fn insert(&mut self, value: f64) {
-        const ROWS: usize = PLACES / 2;
-        let value = f64x2::splat(value);
-        let old = self.rows;
-        let head = f64x2::transpose([f64x2::splat(f64::INFINITY), old[ROWS - 1]])[0];
-        self.rows[0] = head.fast_min(old[0].fast_max(value));
-        for row in 1..ROWS {
-            self.rows[row] = old[row - 1].fast_min(old[row].fast_max(value));
+    let place = |lane: usize, q: usize| {
+        if q == 0 {
+            f64::INFINITY
+        } else {
+            sorted[PAIRS - q].to_array()[lane]
         }
-    }
-
-    /// Places 0 (+∞) to [`PLACES`].
-    fn places(&self) -> [f64; PLACES + 1] {
-        const ROWS: usize = PLACES / 2;
-        std::array::from_fn(|q| {
-            if q == 0 {
-                f64::INFINITY
-            } else {
-                self.rows[(q - 1) % ROWS].to_array()[(q - 1) / ROWS]
-            }
+    };
+    // No NaN can occur (an empty cell is +∞), so plain comparisons do, without the NaN
+    // handling of `f64::min`.
+    (0..=rank)
+        .map(|i| {
+            let (u, v) = (place(0, i), place(1, rank - i));
+            if u < v { u } else { v }
         })
-    }
+        .fold(f64::NEG_INFINITY, |a, b| if a > b { a } else { b })
 }
 
 /// How far apart the threshold from bounded means and the exact one can lie, given the cut
@@ -229,4 +230,56 @@ pub(super) fn threshold_margin(cut: &Cut, ratio: f64, largest_mean: f64) -> f64 
         * f64::EPSILON
         * (cut.mean + ratio * (cut.mean + cut.sd) + cut.threshold.abs());
     2.0 * (moved + 2.0 * rounded)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pairs_of(lanes: [[f64; PAIRS]; 2]) -> [f64x2; PAIRS] {
+        std::array::from_fn(|i| f64x2::new([lanes[0][i], lanes[1][i]]))
+    }
+
+    /// The 0-1 principle: a comparator network that sorts every sequence of zeros and ones
+    /// sorts every sequence. Both lanes get all 2¹¹ of them, in different orders.
+    #[test]
+    fn the_network_sorts_both_lanes() {
+        for bits in 0u32..1 << PAIRS {
+            let lane = |b: u32| std::array::from_fn(|i| f64::from((b >> i) & 1));
+            let mut v = pairs_of([lane(bits), lane(!bits ^ (bits >> 3))]);
+            sort_lanes(&mut v);
+            for l in 0..2 {
+                let sorted: Vec<f64> = v.iter().map(|p| p.to_array()[l]).collect();
+                assert!(sorted.is_sorted(), "{bits:011b}, lane {l}: {sorted:?}");
+            }
+        }
+    }
+
+    /// The k-th smallest against a sort of all 22 values, with ties and empty cells (+∞).
+    #[test]
+    fn kth_smallest_is_the_sorted_kth() {
+        let mut state = 0x2545_F491_4F6C_DD1Du64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        for case in 0..4000 {
+            let lanes: [[f64; PAIRS]; 2] = std::array::from_fn(|_| {
+                std::array::from_fn(|_| match next() % 10 {
+                    0 => f64::INFINITY,
+                    // Few distinct values, so ties are common.
+                    r if case % 2 == 0 => f64::from(r as u32 % 4),
+                    _ => (next() % 1_000_000) as f64 / 1e3,
+                })
+            });
+            let mut all: Vec<f64> = lanes.iter().flatten().copied().collect();
+            all.sort_by(f64::total_cmp);
+            let v = pairs_of(lanes);
+            for k in FEWEST_NEIGHBOURS..=CELLS {
+                assert_eq!(kth_smallest(&v, k), all[k - 1], "case {case}, k {k}");
+            }
+        }
+    }
 }
