@@ -196,6 +196,14 @@ fn kth_smallest(values: &[f64x2; PAIRS], k: usize) -> f64 {
         let [u, v] = terms.to_array();
         return if u > v { u } else { v };
     }
+    kth_at_rank(sorted, rank)
+}
+
+/// The rank-th largest of both sorted lanes, for ranks below [`PLACES`] (k above 15). Apart
+/// from [`kth_smallest`], and given the lanes by value: its indexing by a rank known only at
+/// run time would otherwise keep the sorted pairs in memory on the pipeline's path too.
+#[inline(never)]
+fn kth_at_rank(sorted: [f64x2; PAIRS], rank: usize) -> f64 {
     let place = |lane: usize, q: usize| {
         if q == 0 {
             f64::INFINITY
