@@ -44,9 +44,9 @@ pub(super) struct Workspace {
 }
 
 /// Column and row of row-major pixel indices, for pixels that come row by row (a region's or
-/// the top's, in scan order): one division per row instead of one per pixel, which showed in
-/// the profile. Any order gives the right answer; it is only slower.
-#[derive(Debug, Clone, Copy)]
+/// the top's, in scan order): one division per row instead of one per pixel. Any order gives
+/// the right answer; it is only slower.
+#[derive(Debug, Clone)]
 pub(super) struct ScanPosition {
     width: usize,
     row: usize,
@@ -77,4 +77,35 @@ impl ScanPosition {
 /// Thickness: the mean height of the cleaned top points above the belt.
 pub(super) fn mean_height(belt: &Plane, kept: &[Vector3<f64>]) -> f64 {
     kept.iter().map(|p| belt.signed_distance(p)).sum::<f64>() / kept.len() as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ScanPosition;
+
+    /// Scan order, jumps back and forward, row ends and a width of one all give what the
+    /// division gives.
+    #[test]
+    fn scan_position_is_the_division_in_any_order() {
+        for width in [1usize, 7, 640] {
+            let mut position = ScanPosition::new(width);
+            let scan = 0..5 * width;
+            let jumps = [
+                3 * width + 1,
+                0,
+                width - 1,
+                width,
+                10 * width + 2,
+                2,
+                9 * width,
+            ];
+            for i in scan.chain(jumps) {
+                assert_eq!(
+                    position.locate(i),
+                    (i % width, i / width),
+                    "width {width}, {i}"
+                );
+            }
+        }
+    }
 }
