@@ -33,6 +33,11 @@ fn conveyor(dir: &Path) -> (PathBuf, Vec<toml::Table>) {
 }
 
 fn write_config(dir: &Path, recording: &Path, extra_plc: &str) -> PathBuf {
+    write_config_at_pace(dir, recording, "fast", extra_plc)
+}
+
+/// As [`write_config`], with the replay's `pace`.
+fn write_config_at_pace(dir: &Path, recording: &Path, pace: &str, extra_plc: &str) -> PathBuf {
     support::write_file(
         dir,
         "recipe.toml",
@@ -42,7 +47,7 @@ fn write_config(dir: &Path, recording: &Path, extra_plc: &str) -> PathBuf {
         dir,
         "treadgauge.toml",
         &format!(
-            "recipe = \"recipe.toml\"\n[replay]\nrecording = \"{}\"\npace = \"fast\"\nloop = false\n\
+            "recipe = \"recipe.toml\"\n[replay]\nrecording = \"{}\"\npace = \"{pace}\"\nloop = false\n\
              [measure.disparity]\nbaseline_mm = 75.0\nsubpixel_steps = 8\n[plc]\nbind = \"127.0.0.1:0\"\nfifo_depth = 64\n{extra_plc}",
             recording.display()
         ),
@@ -212,7 +217,10 @@ async fn buffered_handshake_one_result_per_piece_and_a_recipe_change() {
 async fn latest_mode_shows_every_piece_to_a_fast_poller() {
     let dir = tempfile::tempdir().expect("tempdir");
     let (recording, pieces) = conveyor(dir.path());
-    let config = write_config(dir.path(), &recording, "buffered = false\n");
+    // At the recorded 10 fps, as on a line: latest mode promises every piece only to a PLC
+    // that polls faster than pieces come, and a fast replay on a loaded machine shows them
+    // sooner than the test's poller is scheduled (it missed some in 1 of 2 runs).
+    let config = write_config_at_pace(dir.path(), &recording, "recorded", "buffered = false\n");
     let daemon = support::start_daemon(&config, support::replay_once()).await;
     let mut plc = tokio_modbus::client::tcp::connect(daemon.modbus_addr())
         .await
