@@ -2,8 +2,8 @@
 //! whole pipeline with criterion (throughput in pixels), a per-stage breakdown from the
 //! pipeline's own stopwatch, and the heaviest algorithms alone.
 //!
-//! Two environment variables compare it with Open3D on the same frames (the README's Speed
-//! section): `TREADGAUGE_BENCH_FRAMES=DIR` writes each case's frame as a recording under `DIR`
+//! Two environment variables compare it with Open3D on the same frames (docs/performance.md,
+//! "Against Open3D"): `TREADGAUGE_BENCH_FRAMES=DIR` writes each case's frame as a recording under `DIR`
 //! for `benches/open3d_paper_pipeline.py` to read, and `TREADGAUGE_OPEN3D_US` (what that script
 //! prints) adds Open3D's time and the ratio to the per-stage table. Without them the bench does
 //! exactly what it does otherwise.

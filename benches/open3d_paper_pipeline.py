@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """The paper's point-cloud pipeline done with Open3D, timed on the frames the measure bench
-measures, for the comparison in the README's Speed section (issue 16).
+measures, for the comparison in docs/performance.md, "Against Open3D" (issue 16).
 
-The bench writes its cases' frames as recordings (docs: recording-format.md) and checks, by
+The bench writes its cases' frames as recordings (docs/recording-format.md) and checks, by
 reading them back, that they hold exactly the depth counts and camera model it measures; this
 script reads each recording's depth PNG and pinhole intrinsics and runs, per frame (paper
 §3.5–3.6, docs/method.md "Point-cloud pipeline"):
