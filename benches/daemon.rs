@@ -35,7 +35,7 @@ use std::time::{Duration, Instant};
 
 use tokio_modbus::client::Reader;
 use treadgauge::camera::Mode;
-use treadgauge::config::{LoadedConfig, load_daemon_config};
+use treadgauge::config::DaemonConfig;
 use treadgauge::daemon::{Daemon, RunOptions};
 use treadgauge::synth::{self, SynthOptions};
 
@@ -86,7 +86,7 @@ const SXGA_30: Belt = Belt {
 
 /// `belt`'s recording (made once), its recipe and a daemon configuration replaying it at the
 /// recorded pace with `extras`.
-fn setup(dir: &Path, belt: Belt, extras: Extras) -> LoadedConfig {
+fn setup(dir: &Path, belt: Belt, extras: Extras) -> DaemonConfig {
     let out = dir.join(belt.name.replace(' ', "-"));
     if out.join("session.toml").is_file() {
         return write_config(dir, &out, extras);
@@ -122,7 +122,7 @@ fn setup(dir: &Path, belt: Belt, extras: Extras) -> LoadedConfig {
     write_config(dir, &out, extras)
 }
 
-fn write_config(dir: &Path, out: &Path, extras: Extras) -> LoadedConfig {
+fn write_config(dir: &Path, out: &Path, extras: Extras) -> DaemonConfig {
     let recipe = dir.join("recipe.toml");
     std::fs::write(&recipe, "[length]\nnominal_mm = 150.17\n[width]\nnominal_mm = 37\n[thickness]\nnominal_mm = 25.98\n").expect("recipe");
     let http = "[http]\nbind = \"127.0.0.1:0\"\n";
@@ -155,7 +155,7 @@ fn write_config(dir: &Path, out: &Path, extras: Extras) -> LoadedConfig {
         ),
     )
     .expect("config");
-    load_daemon_config(&config).expect("config")
+    DaemonConfig::load(&config).expect("config")
 }
 
 /// Throughput: 16 clients reading the 40-register result block as fast as they can.
@@ -255,7 +255,7 @@ fn p50_p99(values: &mut [f64], decimals: usize) -> String {
 
 /// One replay of `pieces` pieces: the latencies of its pieces and frames and its threads' CPU
 /// shares; with `[http]`, the page polled meanwhile.
-async fn measured_run(loaded: &LoadedConfig, label: &str, pieces: usize) -> Daemon {
+async fn measured_run(loaded: &DaemonConfig, label: &str, pieces: usize) -> Daemon {
     let started = Instant::now();
     let cpu_before = ["measure", "acquisition"].map(thread_cpu_s);
     let daemon = Daemon::start(
@@ -318,7 +318,7 @@ async fn measured_run(loaded: &LoadedConfig, label: &str, pieces: usize) -> Daem
     println!(
         "[{label}] piece leaves the view to verdict in the registers: {} (tracker waits {} frames)",
         p50_p99(&mut behind_last_frame, 0),
-        loaded.config.tracker.lost_frames
+        loaded.tracker.lost_frames
     );
     println!(
         "[{label}] CPU over {wall_s:.1} s: worker {:.1} % of a core, acquisition {:.1} %",
@@ -360,7 +360,7 @@ fn daemon_rss(config: &Path) -> Option<(f64, f64)> {
 }
 
 /// Prints [`daemon_rss`] of `config`.
-fn print_rss(config: &LoadedConfig, label: &str) {
+fn print_rss(config: &DaemonConfig, label: &str) {
     match daemon_rss(&config.path) {
         Some((peak, steady)) => println!(
             "[{label}] RSS of `treadgauge run`: peak {peak:.0} MiB, steady {steady:.0} MiB"

@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 
 use tokio_modbus::client::{Reader, Writer};
 use tokio_util::sync::CancellationToken;
-use treadgauge::config::{LoadedConfig, load_daemon_config};
+use treadgauge::config::DaemonConfig;
 use treadgauge::daemon::{Daemon, RunOptions};
 use treadgauge::plc::map::status;
 use treadgauge::synth::{self, SynthOptions};
@@ -23,7 +23,7 @@ const PIECES_PER_PASS: u32 = 10;
 const POLLERS: usize = 16;
 
 /// A 30 fps conveyor recording, its recipe and a configuration replaying it on a loop.
-fn setup(dir: &Path) -> (LoadedConfig, f64) {
+fn setup(dir: &Path) -> (DaemonConfig, f64) {
     let out = dir.join("belt30");
     let made = synth::generate(&SynthOptions {
         out: out.clone(),
@@ -60,7 +60,7 @@ fn setup(dir: &Path) -> (LoadedConfig, f64) {
         "recording: {} frames at 30 fps, {PIECES_PER_PASS} pieces, {pass_s:.2} s a pass",
         made.frames
     );
-    (load_daemon_config(&config).expect("config"), pass_s)
+    (DaemonConfig::load(&config).expect("config"), pass_s)
 }
 
 /// This process's resident memory, kB, and open file descriptors.

@@ -630,13 +630,13 @@ fn the_daemon_configuration_takes_a_calibration_and_checks_its_size() {
         .expect("write");
         path
     };
-    let loaded = treadgauge::config::load_daemon_config(&config("calib")).expect("loads");
-    assert_eq!(loaded.intrinsics.distortion, Some(dist));
-    let err = treadgauge::config::load_daemon_config(&config("sxga")).expect_err("wrong size");
+    let loaded = treadgauge::config::DaemonConfig::load(&config("calib")).expect("loads");
+    assert_eq!(loaded.measure.intrinsics.distortion, Some(dist));
+    let err = treadgauge::config::DaemonConfig::load(&config("sxga")).expect_err("wrong size");
     assert!(
         err.to_string().contains("sxga.toml") && err.to_string().contains("1280x1024"),
         "{err}"
     );
-    let err = treadgauge::config::load_daemon_config(&config("missing")).expect_err("no file");
+    let err = treadgauge::config::DaemonConfig::load(&config("missing")).expect_err("no file");
     assert!(err.to_string().contains("missing.toml"), "{err}");
 }

@@ -259,7 +259,7 @@ fn the_daemon_measures_frames_from_the_dummy_camera() {
         ),
     )
     .expect("write");
-    let loaded = treadgauge::config::load_daemon_config(&config).expect("loads");
+    let loaded = treadgauge::config::DaemonConfig::load(&config).expect("loads");
     let runtime = tokio::runtime::Runtime::new().expect("a runtime");
     runtime.block_on(async {
         let daemon = treadgauge::daemon::Daemon::start(&loaded, Default::default())

@@ -256,3 +256,63 @@ fn synth_reports_every_frame_to_its_progress_hook() {
     .expect("synth");
     assert_eq!(seen, [(1, 3), (2, 3), (3, 3)]);
 }
+
+/// Relative paths in a configuration file follow the file, not the current directory: the
+/// demo checks from any directory, and a configuration moved together with the files it names
+/// keeps working wherever it is started from.
+#[test]
+fn relative_paths_in_a_configuration_follow_the_file_not_the_current_directory() {
+    let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let elsewhere = tempfile::tempdir().expect("tempdir");
+    let check = |config: &Path| {
+        let output = Command::new(env!("CARGO_BIN_EXE_treadgauge"))
+            .arg("check-config")
+            .arg(config)
+            .current_dir(elsewhere.path())
+            .output()
+            .expect("run treadgauge");
+        assert!(output.status.success(), "{}", stderr(&output));
+        String::from_utf8_lossy(&output.stdout).into_owned()
+    };
+    let demo = check(&manifest.join("config/demo.toml"));
+    let recording = manifest.join("config/../tests/data/demo");
+    assert!(
+        demo.contains(&format!("replay {}", recording.display())),
+        "{demo}"
+    );
+
+    let moved = tempfile::tempdir().expect("tempdir");
+    let root = moved.path();
+    std::fs::create_dir_all(root.join("etc/recipes")).expect("etc");
+    std::fs::create_dir_all(root.join("state")).expect("state");
+    std::fs::copy(
+        manifest.join("config/recipe-aliquot.toml"),
+        root.join("etc/recipes/aliquot.toml"),
+    )
+    .expect("recipe");
+    std::os::unix::fs::symlink(manifest.join("tests/data/demo"), root.join("recording"))
+        .expect("recording");
+    let config = root.join("etc/treadgauge.toml");
+    std::fs::write(
+        &config,
+        "recipe = \"recipes/aliquot.toml\"\n[replay]\nrecording = \"../recording\"\n\
+         [plc]\nbind = \"127.0.0.1:0\"\n[store]\npath = \"../state/treadgauge.db\"\n\
+         [evidence]\ndir = \"../state/evidence\"\n",
+    )
+    .expect("write");
+    let moved_out = check(&config);
+    assert!(
+        moved_out.contains(&format!(
+            "store {}",
+            root.join("etc/../state/treadgauge.db").display()
+        )),
+        "{moved_out}"
+    );
+    assert!(
+        moved_out.contains(&format!(
+            "replay {}",
+            root.join("etc/../recording").display()
+        )),
+        "{moved_out}"
+    );
+}

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use tokio_modbus::client::{Reader, Writer};
 mod support;
 
-use treadgauge::config::load_daemon_config;
+use treadgauge::config::DaemonConfig;
 use treadgauge::daemon::RunOptions;
 use treadgauge::plc::map::{status, verdict_bits};
 use treadgauge::synth::SynthOptions;
@@ -253,7 +253,7 @@ fn a_bad_config_is_rejected_with_its_line() {
         "recipe = \"r.toml\"\n[replay]\nrecording = \"x\"\n[plc]\nfifo = 3\n",
     )
     .expect("write");
-    let err = load_daemon_config(&path).expect_err("rejected").to_string();
+    let err = DaemonConfig::load(&path).expect_err("rejected").to_string();
     assert!(
         err.contains("bad.toml") && err.contains("line 5") && err.contains("fifo"),
         "{err}"
@@ -342,12 +342,12 @@ fn sigterm_finishes_the_piece_in_flight_and_exits_cleanly() {
 #[test]
 fn the_production_example_fits_the_schema_and_its_defaults() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/treadgauge.toml");
-    let config: treadgauge::config::DaemonConfig =
+    let config: treadgauge::config::ConfigFile =
         treadgauge::config::load_toml(&path).expect("schema");
     // The file documents the defaults: they must be the defaults.
     assert_eq!(
         config.measure,
-        treadgauge::measure::MeasureConfig {
+        treadgauge::config::MeasureSection {
             disparity: config.measure.disparity,
             ..Default::default()
         }
@@ -402,12 +402,15 @@ fn the_production_example_passes_check_config_as_installed() {
         etc.join("recipe.toml"),
     )
     .expect("recipe");
-    let loaded = load_daemon_config(&etc.join("treadgauge.toml")).expect("loads as installed");
+    let loaded = DaemonConfig::load(&etc.join("treadgauge.toml")).expect("loads as installed");
     assert!(matches!(
         loaded.source,
         treadgauge::config::Source::Camera(_)
     ));
-    assert_eq!(loaded.store, Some(state.join("treadgauge.db")));
+    assert_eq!(
+        loaded.store.map(|store| store.path),
+        Some(state.join("treadgauge.db"))
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

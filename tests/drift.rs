@@ -63,9 +63,9 @@ async fn run(
             recording.display()
         ),
     );
-    let loaded = treadgauge::config::load_daemon_config(&config).expect("config");
+    let loaded = treadgauge::config::DaemonConfig::load(&config).expect("config");
     assert!(
-        loaded.config.measure.belt_plane.is_some(),
+        loaded.measure.settings.belt_plane.is_some(),
         "the taught plane is the belt"
     );
     let daemon = support::start_daemon(&config, support::replay_once()).await;

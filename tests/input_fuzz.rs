@@ -230,7 +230,7 @@ fn sample_toml_files(dir: &Path) -> Vec<(PathBuf, Load)> {
                 .map_err(|e| e.to_string())
         }),
         (config, |p| {
-            treadgauge::config::load_daemon_config(p)
+            treadgauge::config::DaemonConfig::load(p)
                 .map(drop)
                 .map_err(|e| e.to_string())
         }),

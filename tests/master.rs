@@ -296,14 +296,22 @@ fn teach_master_refuses_a_one_pose_recording_by_name() {
     assert!(!out.exists());
 }
 
-/// `[measure] master = "MASTER.toml"` names the file; the model is never read from the section.
+/// `[measure] master = "MASTER.toml"` names the file; the section as written holds no model
+/// (only resolving loads it), and a model cannot be written into the section.
 #[test]
 fn the_measure_section_names_its_master_file_and_never_holds_the_model() {
-    let config: MeasureConfig = toml::from_str("master = \"MASTER.toml\"\n").expect("parses");
-    assert_eq!(config.master_file.as_deref(), Some("MASTER.toml"));
-    assert_eq!(config.master, None);
-    let text = toml::to_string(&config).expect("serialises");
-    assert!(text.contains("master = \"MASTER.toml\""), "{text}");
+    use treadgauge::config::MeasureSection;
+    let section: MeasureSection = toml::from_str("master = \"MASTER.toml\"\n").expect("parses");
+    assert_eq!(section.master.as_deref(), Some(Path::new("MASTER.toml")));
+    assert_eq!(
+        section,
+        MeasureSection {
+            master: section.master.clone(),
+            ..MeasureSection::default()
+        }
+    );
+    let err = toml::from_str::<MeasureSection>("[master]\ncommon_px = 0.5\n").expect_err("refused");
+    assert!(err.to_string().contains("master"), "{err}");
 }
 
 /// `measure --master` and the daemon's `[measure] master` apply the taught correction; a master
@@ -374,10 +382,10 @@ fn measure_and_the_daemon_configuration_apply_the_master_file() {
             ),
         )
     };
-    let loaded = treadgauge::config::load_daemon_config(&config(&good)).expect("loads");
-    assert_eq!(loaded.config.measure.master, Some(fit.model));
+    let loaded = treadgauge::config::DaemonConfig::load(&config(&good)).expect("loads");
+    assert_eq!(loaded.measure.settings.master, Some(fit.model));
     let other = save("MASTER-1280.toml", (1280, 1024));
-    let err = treadgauge::config::load_daemon_config(&config(&other))
+    let err = treadgauge::config::DaemonConfig::load(&config(&other))
         .expect_err("refused")
         .to_string();
     assert!(

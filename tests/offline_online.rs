@@ -10,7 +10,7 @@ use std::time::Duration;
 
 use treadgauge::camera::live::{CameraError, Captured, Connector, DepthReader};
 use treadgauge::camera::recorder::{RecordPlan, SensorFacts, record};
-use treadgauge::config::load_daemon_config;
+use treadgauge::config::DaemonConfig;
 use treadgauge::frame::DepthFrame;
 use treadgauge::inspect::Inspector;
 use treadgauge::measure::Measurer;
@@ -97,10 +97,10 @@ fn measured_json(args: &[&str]) -> (Vec<Option<[f64; 3]>>, String) {
 /// What the daemon measures on every frame of `recording`: its inspection core built from the
 /// loaded configuration, as `Daemon::start` builds it.
 fn daemon_frames(config: &Path, recording: &Path) -> Vec<Option<[f64; 3]>> {
-    let loaded = load_daemon_config(config).expect("the daemon's configuration");
-    let measurer =
-        Measurer::new(&loaded.intrinsics, loaded.config.measure.clone()).expect("measurer");
-    let mut inspector = Inspector::new(measurer, loaded.config.tracker, None);
+    let loaded = DaemonConfig::load(config).expect("the daemon's configuration");
+    let measurer = Measurer::new(&loaded.measure.intrinsics, loaded.measure.settings.clone())
+        .expect("measurer");
+    let mut inspector = Inspector::new(measurer, loaded.tracker, None);
     Recording::open(recording)
         .expect("recording")
         .frames()
@@ -146,6 +146,95 @@ fn measure_with_the_daemon_configuration_gives_the_daemons_dimensions_frame_for_
     // The file's recipe judges the frames.
     let (ok, out, _) = treadgauge(&["measure", text(&rec), "--config", text(&config), "--json"]);
     assert!(ok && out.lines().all(|l| l.contains("\"pass\":")), "{out}");
+}
+
+/// `run` and `measure --config` resolve one `[measure]` section, with the taught belt and the
+/// master it names beside the file, through the same resolver: the same settings (belt plane
+/// and master's correction in), the same camera model, the same master; and a daemon
+/// configuration's other sections (`[http]` among them) do not stop `measure`.
+#[test]
+fn run_and_measure_resolve_the_same_measure_section() {
+    use treadgauge::calib::master_file::MasterFile;
+    use treadgauge::cli::measure::{MeasureOptions, resolve_measuring};
+    use treadgauge::config::WrittenConfig;
+    use treadgauge::measure::master::{LooResidual, MasterFit, MasterModel};
+
+    let dir = tempfile::tempdir().expect("tempdir");
+    let rec = recording(dir.path());
+    let recorded = Recording::open(&rec).expect("recording");
+    let size = (recorded.intrinsics().width, recorded.intrinsics().height);
+    let plane = [0.0, 0.0, -1.0, 700.0];
+    let cloud: Vec<String> = (0..120).map(|i| format!("[{}.0, 0.0, 700.0]", i)).collect();
+    support::write_file(
+        dir.path(),
+        "belt.toml",
+        &format!(
+            "version = 1\ncreated = \"2026-12-15T06:00:00Z\"\ncalibration = \"none\"\n\
+             frames = 5\nplane = {plane:?}\ncloud = [{}]\n",
+            cloud.join(", ")
+        ),
+    );
+    let fit = MasterFit {
+        model: MasterModel {
+            common_px: 0.25,
+            projector_px: -0.1,
+            thickness_mm: 0.05,
+            projector: treadgauge::measure::deproject::ProjectorSide::Right,
+        },
+        poses: 6,
+        loo_per_pose_mm: Vec::new(),
+        loo: [LooResidual::default(); 3],
+        raw_error_mm: Vec::new(),
+        condition: 1.0,
+    };
+    let sensor = treadgauge::measure::deproject::DisparityModel {
+        baseline_mm: 75.0,
+        subpixel_steps: 8,
+        projector: treadgauge::measure::deproject::ProjectorSide::Right,
+    };
+    MasterFile::new(
+        &fit,
+        [200.0, 150.0, 25.0],
+        Some(&sensor),
+        size,
+        "2026-12-15T06:00:00Z".into(),
+    )
+    .save(&dir.path().join("MASTER.toml"))
+    .expect("save the master");
+    recipe(dir.path());
+    let measure = MEASURE.replacen("[measure]\n", "[measure]\nmaster = \"MASTER.toml\"\n", 1);
+    let config = support::write_file(
+        dir.path(),
+        "daemon.toml",
+        &format!(
+            "recipe = \"recipe.toml\"\nbelt_reference = \"belt.toml\"\n[replay]\nrecording = {:?}\n\
+             [plc]\nbind = \"127.0.0.1:0\"\n[http]\nbind = \"127.0.0.1:0\"\n\n{measure}",
+            text(&rec)
+        ),
+    );
+
+    let online = DaemonConfig::load(&config)
+        .expect("the daemon's configuration")
+        .measure;
+    let options = MeasureOptions {
+        config: Some(config.clone()),
+        ..MeasureOptions::for_recording(&rec, None)
+    };
+    let file = WrittenConfig::read(&config).expect("read");
+    let (offline, _) = resolve_measuring(&options, &recorded, Some(&file)).expect("measure's");
+    assert_eq!(online.settings.belt_plane, Some(plane));
+    assert_eq!(online.settings.master, Some(fit.model));
+    assert_eq!(online.settings.disparity, Some(sensor));
+    assert_eq!(offline.settings, online.settings);
+    assert_eq!(offline.intrinsics, online.intrinsics);
+    assert_eq!(offline.master, online.master);
+    assert_eq!(
+        online.master.map(|m| m.path),
+        Some(dir.path().join("MASTER.toml"))
+    );
+    // `measure` itself reads the daemon's file, [http] and all.
+    let (frames, err) = measured_json(&[text(&rec), "--config", text(&config)]);
+    assert_eq!(frames.len(), 4, "{err}");
 }
 
 #[test]

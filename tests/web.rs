@@ -372,7 +372,7 @@ fn a_taken_address_is_a_start_error_naming_it() {
         &format!("[http]\nbind = \"{addr}\""),
     );
     std::fs::write(&config, text).expect("write");
-    let loaded = treadgauge::config::load_daemon_config(&config).expect("config");
+    let loaded = treadgauge::config::DaemonConfig::load(&config).expect("config");
     let runtime = tokio::runtime::Runtime::new().expect("runtime");
     let started = runtime.block_on(Daemon::start(&loaded, support::replay_once()));
     let err = started.err().expect("the start fails").to_string();

@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::config::Source;
+use crate::config::{DaemonConfig, Source};
 
 /// Options of `treadgauge check-config`.
 #[derive(Debug, Clone, clap::Args)]
@@ -32,8 +32,8 @@ impl CheckConfigArgs {
 /// Checks the configuration and prints one line about it.
 pub fn run(args: &CheckConfigArgs) -> anyhow::Result<()> {
     let path = args.path()?;
-    let loaded = crate::config::load_daemon_config(path)?;
-    let source = match &loaded.source {
+    let config = DaemonConfig::load(path)?;
+    let source = match &config.source {
         Source::Replay(replay) => format!("replay {}", replay.recording.display()),
         Source::Camera(camera) => {
             let openni = crate::camera::openni::OpenNi::load(&camera.library, camera.abi)?;
@@ -45,20 +45,20 @@ pub fn run(args: &CheckConfigArgs) -> anyhow::Result<()> {
             )
         }
     };
-    let store = loaded.store.as_ref().map_or_else(
+    let store = config.store.as_ref().map_or_else(
         || "no store: results in memory only".to_owned(),
-        |store| format!("store {}", store.display()),
+        |store| format!("store {}", store.path.display()),
     );
-    let store = match &loaded.mqtt {
+    let store = match &config.mqtt {
         Some(mqtt) => format!("{store}, MQTT {} as {}", mqtt.broker, mqtt.result_topic()),
         None => store,
     };
     println!(
         "{}: ok ({source}, recipe {} \"{}\", Modbus on {}, {store})",
         path.display(),
-        loaded.recipe.id,
-        loaded.recipe.name,
-        loaded.config.plc.bind
+        config.recipe.id,
+        config.recipe.name,
+        config.plc.bind
     );
     Ok(())
 }

@@ -89,7 +89,11 @@ pub fn sensor_facts(config: Option<&Path>) -> Result<SensorFacts, crate::config:
     let Some(path) = config else {
         return Ok(astra_default_facts());
     };
-    match crate::config::load_measure_config(path)?.measure.disparity {
+    match crate::config::WrittenConfig::read(path)?
+        .keys
+        .measure
+        .disparity
+    {
         Some(model) => Ok(SensorFacts {
             model,
             source: format!("config {}", path.display()),

@@ -24,7 +24,7 @@ enum Ended {
     Reload,
 }
 
-use crate::config::LoadedConfig;
+use crate::config::DaemonConfig;
 use crate::daemon::{Daemon, InjectedFault, RunOptions, StopReason};
 
 /// Options of `treadgauge run`.
@@ -48,8 +48,8 @@ pub struct RunArgs {
 /// Runs the service until it is told to stop or stops by itself; a failed task is an error,
 /// and SIGHUP ends with [`RELOAD_EXIT_STATUS`].
 pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
-    let loaded = crate::config::load_daemon_config(&args.config)?;
-    crate::cli::logging::init(&loaded.config.log);
+    let config = DaemonConfig::load(&args.config)?;
+    crate::cli::logging::init(&config.log);
     let options = RunOptions {
         max_pieces: args.max_pieces,
         no_loop: args.no_loop,
@@ -58,7 +58,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?;
-    let outcome = runtime.block_on(serve(loaded, options));
+    let outcome = runtime.block_on(serve(config, options));
     // A worker stuck for good must not keep the process alive.
     runtime.shutdown_background();
     Ok(match outcome? {
@@ -69,8 +69,8 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
 
 /// Starts the daemon, tells systemd it is ready once every task runs, waits for a reason to
 /// stop, and stops with the drain.
-async fn serve(loaded: LoadedConfig, options: RunOptions) -> anyhow::Result<Ended> {
-    let daemon = Daemon::start(&loaded, options).await?;
+async fn serve(config: DaemonConfig, options: RunOptions) -> anyhow::Result<Ended> {
+    let daemon = Daemon::start(&config, options).await?;
     let _ = sd_notify::notify(false, &[sd_notify::NotifyState::Ready]);
     let (why, ended) = wait_for_stop(&daemon).await?;
     tracing::info!("{why}");

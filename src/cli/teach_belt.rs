@@ -19,14 +19,14 @@ pub struct TeachBeltArgs {
 
 /// Teaches the belt, writes the reference and prints its plane.
 pub fn run(args: &TeachBeltArgs) -> anyhow::Result<()> {
-    let loaded = crate::config::load_daemon_config(&args.config)?;
-    let Some(recording) = loaded.recording() else {
+    let config = crate::config::DaemonConfig::load(&args.config)?;
+    let Some(recording) = config.source.recording() else {
         anyhow::bail!(
             "teach-belt reads a [replay] recording; record the empty belt first \
              (treadgauge record --device URI --frames 30 DIR) and point [replay] at it"
         );
     };
-    let reference = crate::belt::teach(recording, &loaded.config.measure, args.frames)?;
+    let reference = crate::belt::teach(recording, &config.measure.settings, args.frames)?;
     crate::belt::write_reference(&args.out, &reference)?;
     let [a, b, c, d] = reference.plane;
     println!(

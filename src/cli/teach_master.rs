@@ -66,14 +66,14 @@ pub fn run(args: &TeachMasterArgs) -> anyhow::Result<()> {
     // and calibration (a daemon configuration or a [measure]-only file).
     let (mut config, intrinsics) = match &args.config {
         Some(path) => {
-            let file = crate::config::load_measure_config(path)?;
-            let intrinsics = match &file.calibration {
-                Some(calibration) => crate::calib::file::CalibrationFile::load(calibration)?
-                    .depth_intrinsics(calibration, &recording.intrinsics())?,
-                None => recording.intrinsics(),
+            // Never with the file's own master: it is taught on uncorrected measurements.
+            let without_master = crate::config::MeasureOverrides {
+                master: crate::config::MasterChoice::Without,
+                ..Default::default()
             };
-            file.check(&intrinsics)?;
-            (file.measure, intrinsics)
+            let measuring = crate::config::WrittenConfig::read(path)?
+                .measuring(recording.intrinsics(), &without_master)?;
+            (measuring.settings, measuring.intrinsics)
         }
         None => (
             measure_config(

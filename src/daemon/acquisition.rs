@@ -3,13 +3,13 @@
 //! state and frame rate in the PLC map.
 
 use std::sync::Arc;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use crate::camera::live::{ColorSettings, LiveSettings, LiveSource, OpenNiConnector};
 use crate::camera::openni::{OpenNi, VideoMode};
 use crate::camera::replay::ReplaySource;
 use crate::camera::{FrameSource, Next};
-use crate::config::{CameraConfig, LoadedConfig, Source};
+use crate::config::{Camera, DaemonConfig, Source};
 use crate::frame::DepthFrame;
 use crate::plc::camera_codes::CameraCodes;
 use crate::plc::map::{CameraState, error_code};
@@ -82,25 +82,25 @@ enum Ended {
 /// the library is loaded here, so a missing one stops the start with the error that says how
 /// to install it; with `device_mode` the device is opened once to learn its mode.
 pub(super) fn source_factory(
-    loaded: &LoadedConfig,
+    config: &DaemonConfig,
     options: RunOptions,
 ) -> Result<(SourceFactory, crate::frame::Intrinsics), DaemonError> {
-    match &loaded.source {
+    match &config.source {
         Source::Replay(replay) => {
             let (dir, pace) = (replay.recording.clone(), replay.pace);
             let repeat = replay.repeat && !options.no_loop;
             let factory: SourceFactory =
                 Box::new(move || Box::new(ReplaySource::new(&dir, pace, repeat)));
-            Ok((factory, loaded.intrinsics))
+            Ok((factory, config.measure.intrinsics))
         }
-        Source::Camera(camera) => camera_factory(camera, loaded, options),
+        Source::Camera(camera) => camera_factory(camera, config, options),
     }
 }
 
 /// [`source_factory`] for the live camera.
 fn camera_factory(
-    camera: &CameraConfig,
-    loaded: &LoadedConfig,
+    camera: &Camera,
+    config: &DaemonConfig,
     options: RunOptions,
 ) -> Result<(SourceFactory, crate::frame::Intrinsics), DaemonError> {
     let openni = OpenNi::load(&camera.library, camera.abi)?;
@@ -122,16 +122,16 @@ fn camera_factory(
             device: device.clone(),
             width: w,
             height: h,
-            window_us: camera.color_window_ms * 1000,
+            window_us: u64::try_from(camera.color_window.as_micros()).unwrap_or(u64::MAX),
         }),
     };
-    let mut intrinsics = loaded.intrinsics;
+    let mut intrinsics = config.measure.intrinsics;
     if camera.device_mode {
-        intrinsics = probed_intrinsics(&connector, camera, loaded, intrinsics)?;
+        intrinsics = probed_intrinsics(&connector, camera, config, intrinsics)?;
     }
     let settings = LiveSettings {
-        stall_after: Duration::from_millis(camera.stall_ms),
-        backoff_max: Duration::from_millis(camera.reconnect_max_ms),
+        stall_after: camera.stall_after,
+        backoff_max: camera.reconnect_max,
         ..LiveSettings::default()
     };
     let factory: SourceFactory =
@@ -143,8 +143,8 @@ fn camera_factory(
 /// calibration for another size is an error; without one, the model follows the device.
 fn probed_intrinsics(
     connector: &OpenNiConnector,
-    camera: &CameraConfig,
-    loaded: &LoadedConfig,
+    camera: &Camera,
+    config: &DaemonConfig,
     intrinsics: crate::frame::Intrinsics,
 ) -> Result<crate::frame::Intrinsics, DaemonError> {
     let probed = connector.probe_mode().map_err(|err| {
@@ -153,7 +153,7 @@ fn probed_intrinsics(
     if (probed.width, probed.height) == (intrinsics.width, intrinsics.height) {
         return Ok(intrinsics);
     }
-    if loaded.config.calibration.is_some() {
+    if config.measure.calibration.is_some() {
         return Err(DaemonError::Calibration(format!(
             "the calibration is for {}x{}, but `{}` delivers {}x{}",
             intrinsics.width, intrinsics.height, camera.uri, probed.width, probed.height

@@ -16,7 +16,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex, PoisonError};
 
-use crate::config::EvidenceConfig;
+use crate::config::EvidenceSettings;
 use crate::render::view::{DetailMeasurer, PieceView};
 use crate::store::Evidence;
 
@@ -109,10 +109,10 @@ struct Kept {
 
 /// Creates the directory, counts the evidence already in it and starts the writer.
 pub(super) fn start(
-    config: &EvidenceConfig,
-    dir: PathBuf,
+    config: &EvidenceSettings,
     journal: Option<StoreJournal>,
 ) -> std::io::Result<EvidenceWriter> {
+    let dir = config.dir.clone();
     std::fs::create_dir_all(&dir)?;
     let kept = scan(&dir)?;
     tracing::info!(

@@ -30,7 +30,7 @@ use std::time::{Duration, Instant};
 use tokio::sync::{broadcast, watch};
 use tokio_util::sync::CancellationToken;
 
-use crate::config::{LoadedConfig, PlcConfig, ServiceConfig, Source};
+use crate::config::{DaemonConfig, PlcConfig, ServiceConfig, Source};
 use crate::inspect::{DriftWatch, Inspector};
 use crate::measure::Measurer;
 use crate::plc::map::{MapSettings, PlcMap, Published};
@@ -213,15 +213,14 @@ pub struct Daemon {
 
 impl Daemon {
     /// Binds the Modbus port and starts every task. Call inside a tokio runtime.
-    pub async fn start(loaded: &LoadedConfig, options: RunOptions) -> Result<Self, DaemonError> {
-        let config = &loaded.config;
-        let (factory, intrinsics) = acquisition::source_factory(loaded, options)?;
-        let measurer = Measurer::new(&intrinsics, config.measure.clone())?;
-        let detail = DetailMeasurer::new(&intrinsics, config.measure.clone())?;
-        let (shared, journal) = plc_map(loaded)?;
+    pub async fn start(config: &DaemonConfig, options: RunOptions) -> Result<Self, DaemonError> {
+        let (factory, intrinsics) = acquisition::source_factory(config, options)?;
+        let measurer = Measurer::new(&intrinsics, config.measure.settings.clone())?;
+        let detail = DetailMeasurer::new(&intrinsics, config.measure.settings.clone())?;
+        let (shared, journal) = plc_map(config)?;
         let (listener, modbus_addr) = bind_modbus(&config.plc).await?;
-        let web = match loaded.web_settings() {
-            Some(settings) => Some(crate::plant::web::WebServer::bind(settings).await?),
+        let web = match &config.web {
+            Some(settings) => Some(crate::plant::web::WebServer::bind(settings.clone()).await?),
             None => None,
         };
         let shutdown = CancellationToken::new();
@@ -255,7 +254,7 @@ impl Daemon {
             last_view: Default::default(),
             evidence_writer: None,
         };
-        if let (Some(settings), Some(journal)) = (&loaded.mqtt, &journal) {
+        if let (Some(settings), Some(journal)) = (&config.mqtt, &journal) {
             let wake = daemon.results.subscribe();
             daemon.mqtt = Some(crate::plant::mqtt::spawn(
                 settings.clone(),
@@ -267,40 +266,40 @@ impl Daemon {
             daemon.spawn_web(web);
         }
         if let Err(err) =
-            daemon.start_threads(loaded, (measurer, detail), factory, options, journal)
+            daemon.start_threads(config, (measurer, detail), factory, options, journal)
         {
             daemon.acquisition_stop.cancel();
             daemon.queue.close();
             daemon.shutdown.cancel();
             return Err(err);
         }
-        if let Some(master) = &config.measure.master_file {
-            tracing::info!(master = %master, "applying the master's correction (teach-master)");
+        if let Some(master) = &config.measure.master {
+            tracing::info!(master = %master.written.display(), "applying the master's correction (teach-master)");
         }
-        let provenance = worker::provenance(loaded);
+        let provenance = worker::provenance(config);
         tracing::info!(master = ?provenance.master, calibration = ?provenance.calibration, "measuring with");
         let http = daemon.http_addr.map(|addr| addr.to_string());
-        tracing::info!(modbus = %modbus_addr, http, source = %describe(&loaded.source), recipe = loaded.recipe.id, "treadgauge running");
+        tracing::info!(modbus = %modbus_addr, http, source = %describe(&config.source), recipe = config.recipe.id, "treadgauge running");
         Ok(daemon)
     }
 
     /// Starts the acquisition and measurement threads.
     fn start_threads(
         &mut self,
-        loaded: &LoadedConfig,
+        config: &DaemonConfig,
         (measurer, detail): (Measurer, DetailMeasurer),
         factory: acquisition::SourceFactory,
         options: RunOptions,
         journal: Option<journal::StoreJournal>,
     ) -> Result<(), DaemonError> {
-        let config = &loaded.config;
         self.acquisition = Some(acquisition::spawn(
             factory,
             self.queue.clone(),
             self.acquisition_stop.clone(),
             self.supervision.clone(),
         )?);
-        let drift = loaded
+        let drift = config
+            .measure
             .belt
             .as_ref()
             .and_then(|reference| DriftWatch::new(reference, config.drift));
@@ -309,7 +308,7 @@ impl Daemon {
             Some(journal) => journal.boot_id().into(),
             None => crate::store::Boot::new(env!("CARGO_PKG_VERSION")).id.into(),
         };
-        let views = self.start_evidence(loaded, detail, journal.as_ref())?;
+        let views = self.start_evidence(config, detail, journal.as_ref())?;
         if let (Some(journal), Some(retention)) = (
             &journal,
             config
@@ -327,7 +326,7 @@ impl Daemon {
             frame_latency_us: self.frame_latency_us.clone(),
             journal,
             boot_id,
-            provenance: worker::provenance(loaded),
+            provenance: worker::provenance(config),
             views,
         };
         let settings = worker::WorkerSettings {
@@ -349,20 +348,18 @@ impl Daemon {
     /// The last piece's view, and with `[evidence]` the writer that keeps failed ones.
     fn start_evidence(
         &mut self,
-        loaded: &LoadedConfig,
+        config: &DaemonConfig,
         measurer: DetailMeasurer,
         journal: Option<&journal::StoreJournal>,
     ) -> Result<evidence::Views, DaemonError> {
-        let writer = match (&loaded.config.evidence, &loaded.evidence_dir) {
-            (Some(config), Some(dir)) => Some(
-                evidence::start(config, dir.clone(), journal.cloned()).map_err(|cause| {
-                    DaemonError::Evidence {
-                        dir: dir.clone(),
-                        cause,
-                    }
-                })?,
-            ),
-            _ => None,
+        let writer = match &config.evidence {
+            Some(evidence) => Some(evidence::start(evidence, journal.cloned()).map_err(
+                |cause| DaemonError::Evidence {
+                    dir: evidence.dir.clone(),
+                    cause,
+                },
+            )?),
+            None => None,
         };
         let queue = writer.map(|writer| {
             self.evidence_writer = Some(writer.thread);
@@ -605,10 +602,9 @@ fn version() -> [u16; 3] {
 /// store where one is configured: the unacknowledged results shown again with their seqs, the
 /// numbering continued, the PLC's control state back.
 fn plc_map(
-    loaded: &LoadedConfig,
+    config: &DaemonConfig,
 ) -> Result<(SharedMap, Option<journal::StoreJournal>), DaemonError> {
-    let config = &loaded.config;
-    let is_replay = matches!(loaded.source, Source::Replay(_));
+    let is_replay = matches!(config.source, Source::Replay(_));
     let epoch = Instant::now();
     let settings = MapSettings {
         fifo_depth: config.plc.fifo_depth,
@@ -619,9 +615,10 @@ fn plc_map(
         replay: is_replay,
         version: version(),
     };
-    let mut map = PlcMap::new(settings, Some(loaded.recipe.clone()), 0);
-    let journal = match &loaded.store {
-        Some(path) => {
+    let mut map = PlcMap::new(settings, Some(config.recipe.clone()), 0);
+    let journal = match &config.store {
+        Some(store) => {
+            let path = &store.path;
             let (store, restored) = crate::store::ResultStore::open(
                 path,
                 env!("CARGO_PKG_VERSION"),

@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use tokio_util::sync::CancellationToken;
 
-use crate::config::StoreConfig;
+use crate::config::StoreSettings;
 use crate::store::Retention;
 
 use super::journal::StoreJournal;
@@ -20,13 +20,10 @@ const BETWEEN_BATCHES: Duration = Duration::from_millis(50);
 const EVERY: Duration = Duration::from_secs(600);
 
 /// The retention `[store]` asks for, sparing `fifo_depth` waiting results; `None`: keep all.
-pub(super) fn retention(store: &StoreConfig, fifo_depth: usize) -> Option<Retention> {
-    let max_age = store
-        .keep_days
-        .map(|days| Duration::from_secs_f64(days * 86_400.0));
-    (max_age.is_some() || store.keep_rows.is_some()).then_some(Retention {
-        max_age,
-        max_rows: store.keep_rows,
+pub(super) fn retention(store: &StoreSettings, fifo_depth: usize) -> Option<Retention> {
+    (store.max_age.is_some() || store.max_rows.is_some()).then_some(Retention {
+        max_age: store.max_age,
+        max_rows: store.max_rows,
         batch: BATCH,
         keep_waiting: fifo_depth,
     })

@@ -383,34 +383,30 @@ impl Worker {
 /// What results are measured with: the master (`[measure] master`, with the time it records
 /// it was taught) and the calibration (with its file's modification time, the calibration file
 /// records none), each as `FILE (taught TIME)`, for the history and the start's log.
-pub(super) fn provenance(loaded: &crate::config::LoadedConfig) -> Provenance {
-    let base = loaded.path.parent().unwrap_or(std::path::Path::new(""));
+pub(super) fn provenance(config: &crate::config::DaemonConfig) -> Provenance {
     let name = |path: &std::path::Path| {
         path.file_name().map_or_else(
             || path.display().to_string(),
             |n| n.to_string_lossy().into_owned(),
         )
     };
-    let master = loaded.config.measure.master_file.as_ref().map(|file| {
-        let path = base.join(file);
-        match crate::calib::master_file::MasterFile::load(&path) {
-            Ok(master) => format!("{} (taught {})", name(&path), master.taught_utc),
-            Err(_) => name(&path),
-        }
-    });
-    let calibration = loaded.config.calibration.as_ref().map(|file| {
-        let path = base.join(file);
-        let modified = std::fs::metadata(&path)
+    let master = config
+        .measure
+        .master
+        .as_ref()
+        .map(|master| format!("{} (taught {})", name(&master.path), master.taught_utc));
+    let calibration = config.measure.calibration.as_ref().map(|path| {
+        let modified = std::fs::metadata(path)
             .and_then(|m| m.modified())
             .ok()
             .and_then(|t| jiff::Timestamp::try_from(t).ok());
         match modified {
             Some(t) => format!(
                 "{} (made {})",
-                name(&path),
+                name(path),
                 t.round(jiff::Unit::Second).unwrap_or(t)
             ),
-            None => name(&path),
+            None => name(path),
         }
     });
     Provenance {

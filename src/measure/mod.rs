@@ -37,70 +37,49 @@ pub use flags::Flags;
 use plane::Plane;
 use segment::{RoiMask, RoiShape};
 
-/// How the pipeline measures; every field has a default (see the named functions).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// How the pipeline measures; every field has a default (see the named functions). The
+/// configuration's `[measure]` section holds these keys (`config::measure` reads and resolves
+/// it); this type is what the pipeline is given, taught belt and master included.
+#[derive(Debug, Clone, PartialEq)]
 pub struct MeasureConfig {
     /// Region of the image that may hold the piece; the whole image when absent.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub roi: Option<RoiShape>,
     /// A pixel belongs to a piece when it stands this far above the belt, mm. Debris is lower.
-    #[serde(default = "default_height_threshold_mm")]
     pub height_threshold_mm: f64,
     /// Smaller regions above the belt are debris, mm².
-    #[serde(default = "default_min_piece_area_mm2")]
     pub min_piece_area_mm2: f64,
     /// Belt RANSAC inlier distance, mm; by default it follows the sensor's noise, which grows
     /// with the square of the distance: 2.8 mm × (z / 700 mm)², at least 1.5 mm.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub belt_threshold_mm: Option<f64>,
     /// Top-surface RANSAC inlier distance, mm; the same default rule at the top's distance.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub top_threshold_mm: Option<f64>,
     /// RANSAC iteration cap (the paper's 500).
-    #[serde(default = "default_ransac_iterations")]
     pub ransac_iterations: u32,
     /// Seed of RANSAC's sample draws: one frame, one answer.
-    #[serde(default = "default_ransac_seed")]
     pub ransac_seed: u64,
     /// Planes turned more than this from the camera's axis cannot be the belt, degrees.
-    #[serde(default = "default_max_belt_tilt_deg")]
     pub max_belt_tilt_deg: f64,
     /// Statistical outlier removal: neighbours per point (the paper's 15).
-    #[serde(default = "default_sor_neighbours")]
     pub sor_neighbours: usize,
     /// Statistical outlier removal: standard-deviation ratio (the paper's 1.5).
-    #[serde(default = "default_sor_ratio")]
     pub sor_ratio: f64,
     /// Neighbour search for outlier removal.
-    #[serde(default)]
     pub sor_method: SorMethod,
     /// The belt's running direction in the image: `"auto"` (learnt from the pieces' motion) or
     /// `[dx, dy]`; the length is the side nearer it.
-    #[serde(default)]
     pub running_direction: RunningDirection,
     /// The sensor's disparity model; when given, depth is snapped onto disparity levels.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub disparity: Option<DisparityModel>,
     /// Depth correction: true depth = (reported − `depth_offset_mm`) / `depth_scale`, as
     /// `treadgauge check-scale` derives it from gauge blocks.
-    #[serde(default = "default_depth_scale")]
     pub depth_scale: f64,
     /// Depth offset of the correction, mm.
-    #[serde(default)]
     pub depth_offset_mm: f64,
     /// A taught belt plane `[a, b, c, d]` (a·x + b·y + c·z + d = 0, camera frame, mm) used
     /// instead of searching for the belt.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub belt_plane: Option<[f64; 4]>,
-    /// `master = "MASTER.toml"`: the master file to apply, as written in the configuration
-    /// (relative to it). This module does no I/O: whoever loads the configuration resolves it,
-    /// loads it (`calib::master_file::load_for`) and sets [`MeasureConfig::master`].
-    #[serde(default, rename = "master", skip_serializing_if = "Option::is_none")]
-    pub master_file: Option<String>,
-    /// A taught master's correction, applied to every measurement at the end; set by whoever
-    /// loads the configuration (never read from it).
-    #[serde(skip)]
+    /// A taught master's correction, applied to every measurement at the end (the
+    /// configuration names the master's file; whoever resolves it loads the model).
     pub master: Option<master::MasterModel>,
 }
 
@@ -148,7 +127,6 @@ impl Default for MeasureConfig {
             depth_scale: default_depth_scale(),
             depth_offset_mm: 0.0,
             belt_plane: None,
-            master_file: None,
             master: None,
         }
     }

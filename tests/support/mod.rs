@@ -8,7 +8,7 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use treadgauge::config::load_daemon_config;
+use treadgauge::config::DaemonConfig;
 use treadgauge::daemon::{Daemon, RunOptions};
 use treadgauge::frame::DepthFrame;
 use treadgauge::recording::{PngCompression, Recording};
@@ -85,7 +85,7 @@ pub fn write_file(dir: &Path, name: &str, text: &str) -> PathBuf {
 
 /// Loads `config` and starts the daemon on it.
 pub async fn start_daemon(config: &Path, options: RunOptions) -> Daemon {
-    let loaded = load_daemon_config(config).expect("config");
+    let loaded = DaemonConfig::load(config).expect("config");
     Daemon::start(&loaded, options).await.expect("start")
 }
 

@@ -6,15 +6,17 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use crate::calib::file::CalibrationFile;
-use crate::config::{ConfigError, LoadedMeasureFile, load_measure_config, load_recipe};
+use crate::config::measure::resolve_measure;
+use crate::config::{
+    ConfigError, MasterChoice, MeasureOverrides, MeasureSection, Measuring, WrittenConfig,
+    load_recipe,
+};
 use crate::frame::DepthFrame;
 use crate::inspect::{Inspector, frame_verdict};
 use crate::measure::deproject::{DisparityModel, ProjectorSide};
 use crate::measure::segment::RoiShape;
 use crate::measure::{Detail, MeasureConfig, MeasureConfigError, Measurement, Measurer, SorMethod};
 use crate::recording::{IndexEntry, RecordedFrame, Recording, RecordingError, TRUTH_COLUMNS};
-use crate::track::TrackerConfig;
 use crate::verdict::{Recipe, Verdict};
 
 mod output;
@@ -158,15 +160,13 @@ pub enum MeasureError {
     /// The recording cannot be opened.
     #[error(transparent)]
     Recording(#[from] RecordingError),
-    /// The recipe cannot be used.
+    /// The configuration, the recipe or a file they name (calibration, taught belt, master)
+    /// cannot be used.
     #[error(transparent)]
     Recipe(#[from] ConfigError),
     /// The measuring configuration cannot be used.
     #[error(transparent)]
     Config(#[from] MeasureConfigError),
-    /// The master file cannot be used.
-    #[error(transparent)]
-    Master(#[from] crate::calib::master_file::MasterFileError),
     /// Writing output failed.
     #[error("{}: {cause}", path.display())]
     Output {
@@ -203,56 +203,58 @@ pub enum SensorOrigin {
 
 /// The measuring configuration for a recording without a configuration file: the options
 /// plus, unless told otherwise, the sensor's disparity model from the recording's
-/// `[extra.sensor]`.
+/// `[extra.sensor]` (no file is loaded: `--calibration` and `--master` are not read here).
 pub fn measure_config(recording: &Recording, options: &MeasureOptions) -> MeasureConfig {
-    resolve_config(recording, options, None).0
+    let mut config = MeasureConfig::default();
+    command_line(recording, options, None)
+        .0
+        .apply_to(&mut config);
+    config
 }
 
-/// The measuring configuration: the file's `[measure]` (or the defaults), with the options
-/// given on the command line over it, and where its sensor model came from.
-pub fn resolve_config(
+/// What the command line puts over the configuration file's `[measure]` (`file`, when one is
+/// given), and where the sensor model in force comes from.
+fn command_line(
     recording: &Recording,
     options: &MeasureOptions,
-    file: Option<&LoadedMeasureFile>,
-) -> (MeasureConfig, SensorOrigin) {
-    let mut config = file.map(|f| f.measure.clone()).unwrap_or_default();
-    if let Some(roi) = &options.roi {
-        config.roi = Some(roi.clone());
-    }
-    if let Some(sor) = options.sor {
-        config.sor_method = sor;
-    }
-    if let Some(scale) = options.depth_scale {
-        config.depth_scale = scale;
-    }
-    if let Some(offset) = options.depth_offset_mm {
-        config.depth_offset_mm = offset;
-    }
+    file: Option<&MeasureSection>,
+) -> (MeasureOverrides, SensorOrigin) {
     // Command line, then the configuration file (as the daemon reads it, nothing else), then
     // the recording's own description of its sensor.
     let (disparity, origin) = if options.no_snap {
-        (None, SensorOrigin::Disabled)
+        (Some(None), SensorOrigin::Disabled)
     } else if let Some(baseline_mm) = options.baseline_mm {
         let model = DisparityModel {
             baseline_mm,
             subpixel_steps: options.subpixel,
             projector: ProjectorSide::Right,
         };
-        (Some(model), SensorOrigin::CommandLine)
-    } else if file.is_some() {
-        let origin = match config.disparity {
+        (Some(Some(model)), SensorOrigin::CommandLine)
+    } else if let Some(section) = file {
+        let origin = match section.disparity {
             Some(_) => SensorOrigin::ConfigFile,
             None => SensorOrigin::Missing,
         };
-        (config.disparity, origin)
+        (None, origin)
     } else {
         match sensor_from_manifest(recording) {
-            Some(model) => (Some(model), SensorOrigin::Recording),
+            Some(model) => (Some(Some(model)), SensorOrigin::Recording),
             None => (None, SensorOrigin::Missing),
         }
     };
-    config.disparity = disparity;
-    (config, origin)
+    let overrides = MeasureOverrides {
+        calibration: options.calibration.clone(),
+        master: options
+            .master
+            .clone()
+            .map_or(MasterChoice::Configured, MasterChoice::Given),
+        roi: options.roi.clone(),
+        sor_method: options.sor,
+        depth_scale: options.depth_scale,
+        depth_offset_mm: options.depth_offset_mm,
+        disparity,
+    };
+    (overrides, origin)
 }
 
 /// The one-line warning for a pass without a sensor model, naming what lacks one.
@@ -449,6 +451,23 @@ pub struct Opened {
     pub sensor: SensorOrigin,
 }
 
+/// What `measure` measures `recording` with: the configuration file's `[measure]`,
+/// `belt_reference` and `calibration` (when `file` is given) resolved as the daemon resolves
+/// them, with the command line's options over them; and where the sensor model came from.
+pub fn resolve_measuring(
+    options: &MeasureOptions,
+    recording: &Recording,
+    file: Option<&WrittenConfig>,
+) -> Result<(Measuring, SensorOrigin), ConfigError> {
+    let (overrides, sensor) = command_line(recording, options, file.map(|f| &f.keys.measure));
+    let measuring = resolve_measure(
+        file.map(WrittenConfig::measure_keys),
+        recording.intrinsics(),
+        &overrides,
+    )?;
+    Ok((measuring, sensor))
+}
+
 /// Loads what `options` name (configuration file, recipe, calibration) and builds the
 /// inspection core for `recording`; warns once on standard error when no sensor model is
 /// known.
@@ -459,39 +478,14 @@ pub fn open_inspector(
     let file = options
         .config
         .as_deref()
-        .map(load_measure_config)
+        .map(WrittenConfig::read)
         .transpose()?;
+    let file_recipe = file.as_ref().map(WrittenConfig::recipe).transpose()?;
     let recipe = match &options.recipe {
         Some(path) => Some(load_recipe(path)?),
-        None => file.as_ref().and_then(|f| f.recipe.clone()),
+        None => file_recipe.flatten(),
     };
-    let calibration = options
-        .calibration
-        .clone()
-        .or_else(|| file.as_ref().and_then(|f| f.calibration.clone()));
-    let intrinsics = match &calibration {
-        Some(path) => {
-            CalibrationFile::load(path)?.depth_intrinsics(path, &recording.intrinsics())?
-        }
-        None => recording.intrinsics(),
-    };
-    if let Some(file) = &file {
-        file.check(&intrinsics)?;
-    }
-    let (mut config, sensor) = resolve_config(recording, options, file.as_ref());
-    let master = options.master.clone().or_else(|| {
-        let file = file.as_ref()?;
-        let base = file.path.parent().unwrap_or(Path::new(""));
-        file.measure.master_file.as_ref().map(|m| base.join(m))
-    });
-    if let Some(path) = &master {
-        config.master = Some(crate::calib::master_file::load_for(
-            path,
-            config.disparity.as_ref(),
-            intrinsics.width,
-            intrinsics.height,
-        )?);
-    }
+    let (measuring, sensor) = resolve_measuring(options, recording, file.as_ref())?;
     if sensor == SensorOrigin::Missing {
         eprintln!(
             "{}",
@@ -500,8 +494,10 @@ pub fn open_inspector(
     }
     let tracker = file
         .as_ref()
-        .map_or_else(TrackerConfig::default, |f| f.tracker);
-    let measurer = Measurer::new(&intrinsics, config)?;
+        .map(WrittenConfig::tracker)
+        .transpose()?
+        .unwrap_or_default();
+    let measurer = Measurer::new(&measuring.intrinsics, measuring.settings)?;
     Ok(Opened {
         inspector: Inspector::new(measurer, tracker, None),
         recipe,

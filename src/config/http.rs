@@ -1,0 +1,76 @@
+//! `[http]`: the read-only status page (`/`), `/api/status`, `/api/results` and `/metrics`; as
+//! written, and resolved into the page's [`WebSettings`].
+
+use std::path::PathBuf;
+
+use super::origin::Origin;
+use crate::plant::web::{MasterInfo, WebSettings};
+use crate::toml_file::{ConfigError, QUOTE_CHARS, quote_prefix};
+
+/// `[http]` as written.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HttpConfig {
+    /// Address and port to listen on; port 0 picks a free one (the log names it).
+    #[serde(default = "default_http_bind")]
+    pub bind: String,
+    /// The shift the page's pass rate and Cpk cover: the pieces of the last this many hours.
+    #[serde(default = "default_shift_hours")]
+    pub shift_hours: f64,
+    /// The page reloads itself this often, s (0: never).
+    #[serde(default = "default_refresh_s")]
+    pub refresh_s: u32,
+}
+
+/// Default of `http.bind`: this machine only; bind `0.0.0.0:8080` to serve the plant network.
+pub fn default_http_bind() -> String {
+    "127.0.0.1:8080".to_owned()
+}
+/// Default of `http.shift_hours`: one eight-hour shift.
+pub fn default_shift_hours() -> f64 {
+    8.0
+}
+/// Default of `http.refresh_s`.
+pub fn default_refresh_s() -> u32 {
+    5
+}
+
+/// What the page shows beside `[http]`, from the other sections, resolved.
+pub struct PageFacts {
+    /// The result store's file (`[store]`).
+    pub store: Option<PathBuf>,
+    /// The master in force (`[measure] master`).
+    pub master: Option<MasterInfo>,
+    /// `plc.word_order`.
+    pub word_order: crate::plc::encode::WordOrder,
+}
+
+/// `[http]` checked, with the facts of the other sections it shows.
+pub fn resolve_http(
+    http: &HttpConfig,
+    facts: PageFacts,
+    origin: &Origin,
+) -> Result<WebSettings, ConfigError> {
+    if http.bind.parse::<std::net::SocketAddr>().is_err() {
+        return Err(origin.invalid(format!(
+            "http.bind: `{}` is not an address:port",
+            quote_prefix(&http.bind, QUOTE_CHARS)
+        )));
+    }
+    if !(http.shift_hours > 0.0 && http.shift_hours <= 24.0 * 31.0) {
+        return Err(
+            origin.invalid("http.shift_hours: must be more than 0 and at most 744 (31 days)")
+        );
+    }
+    if http.refresh_s > 3600 {
+        return Err(origin.invalid("http.refresh_s: must be 0…3600"));
+    }
+    Ok(WebSettings {
+        bind: http.bind.clone(),
+        shift: std::time::Duration::from_secs_f64(http.shift_hours * 3600.0),
+        refresh_s: http.refresh_s,
+        store: facts.store,
+        master: facts.master,
+        word_order: facts.word_order,
+    })
+}

@@ -1,0 +1,85 @@
+//! `[store]`: the SQLite file that keeps results, acknowledgements and the PLC's control state
+//! across restarts, and how long it keeps them; as written and resolved.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use super::origin::Origin;
+use crate::toml_file::ConfigError;
+
+/// `[store]` as written.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StoreConfig {
+    /// The database file, relative to this file; its directory must exist.
+    #[serde(default = "default_store_path")]
+    pub path: PathBuf,
+    /// Results older than this many days are pruned (in small batches, off the worker); the
+    /// unacknowledged ones the PLC still waits for never are.
+    #[serde(default = "default_keep_days")]
+    pub keep_days: Option<f64>,
+    /// Only the newest this many results are kept (no cap when absent).
+    #[serde(default)]
+    pub keep_rows: Option<u64>,
+}
+
+/// Default of `store.keep_days`: a year of history, enough for a yearly audit.
+pub fn default_keep_days() -> Option<f64> {
+    Some(365.0)
+}
+
+/// Default of `store.path`: in the service's `StateDirectory`.
+pub fn default_store_path() -> PathBuf {
+    PathBuf::from("/var/lib/treadgauge/treadgauge.db")
+}
+
+/// `[store]` resolved.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StoreSettings {
+    /// The database file (its directory exists).
+    pub path: PathBuf,
+    /// Results older than this are pruned; `None`: no age limit.
+    pub max_age: Option<Duration>,
+    /// Only the newest this many results are kept; `None`: no cap.
+    pub max_rows: Option<u64>,
+}
+
+/// `[store]` checked, its file resolved against the configuration's folder.
+pub fn resolve_store(store: &StoreConfig, origin: &Origin) -> Result<StoreSettings, ConfigError> {
+    if store
+        .keep_days
+        .is_some_and(|d| !(d.is_finite() && d > 0.0 && d <= 36_500.0))
+    {
+        return Err(origin.invalid("store.keep_days: must be more than 0 and at most 36500 days"));
+    }
+    if store.keep_rows == Some(0) {
+        return Err(origin.invalid("store.keep_rows: must be at least 1"));
+    }
+    let path = check_store_path(&origin.resolve(&store.path)).map_err(|m| origin.invalid(m))?;
+    Ok(StoreSettings {
+        path,
+        max_age: store
+            .keep_days
+            .map(|days| Duration::from_secs_f64(days * 86_400.0)),
+        max_rows: store.keep_rows,
+    })
+}
+
+/// `store.path`: a file (or none yet) in a directory that exists.
+fn check_store_path(path: &Path) -> Result<PathBuf, String> {
+    if path.is_dir() {
+        return Err(format!("store.path: {} is a directory", path.display()));
+    }
+    let directory = match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => dir,
+        _ => Path::new("."),
+    };
+    if !directory.is_dir() {
+        return Err(format!(
+            "store.path: the directory {} does not exist (create it, or let systemd's \
+             StateDirectory do it)",
+            directory.display()
+        ));
+    }
+    Ok(path.to_owned())
+}
