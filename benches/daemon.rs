@@ -294,7 +294,7 @@ async fn measured_run(loaded: &DaemonConfig, label: &str, pieces: usize) -> Daem
             .expect("join");
         println!("[{label}] status page: {served} requests served while measuring");
     }
-    let dropped = daemon.map().with(|m| m.input_registers(0)[17]);
+    let dropped = daemon.line().with(|line| line.status(0).frames_dropped);
     println!(
         "[{label}] completing frame to verdict in the registers, {} pieces: {}",
         behind_completing_frame.len(),

@@ -6,7 +6,7 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use treadgauge::plc::map::{MapEvent, PieceReport, Published};
+use treadgauge::line::{LineEvent, PieceReport, Published};
 use treadgauge::store::{Evidence, Provenance, ResultStore, StoredResult};
 use treadgauge::verdict::Recipe;
 
@@ -51,7 +51,7 @@ fn bench(c: &mut Criterion) {
             seq = seq % u16::MAX + 1;
             store.commit_result(&result(seq)).expect("commit");
             store
-                .record(&[MapEvent::Acknowledged { seq }])
+                .record(&[LineEvent::Acknowledged { seq }])
                 .expect("ack")
         })
     });

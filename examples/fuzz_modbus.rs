@@ -27,8 +27,9 @@ use rand::{RngExt, SeedableRng};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::{TcpListener, TcpStream};
 
-use treadgauge::plc::map::{MapSettings, PlcMap, WordOrder};
-use treadgauge::plc::server::{ServerSettings, SharedMap, serve};
+use treadgauge::line::{Line, SharedLine};
+use treadgauge::plc::map::{MapSettings, WordOrder};
+use treadgauge::plc::server::{ServerSettings, serve};
 use treadgauge::verdict::Recipe;
 
 /// Modbus TCP frame fuzzer.
@@ -273,9 +274,9 @@ async fn in_process_server(panics: Arc<AtomicUsize>) -> SocketAddr {
         replay: true,
         version: [0, 1, 0],
     };
-    let map = PlcMap::new(settings, Some(Recipe::nominal(150.0, 37.0, 26.0)), 0);
-    let shared = SharedMap {
-        map: Arc::new(Mutex::new(map)),
+    let line = Line::new(settings.line(), Some(Recipe::nominal(150.0, 37.0, 26.0)), 0);
+    let shared = SharedLine {
+        line: Arc::new(Mutex::new(line)),
         epoch: Instant::now(),
         journal: None,
     };
@@ -289,6 +290,7 @@ async fn in_process_server(panics: Arc<AtomicUsize>) -> SocketAddr {
         unit_ids: Vec::new(),
         max_connections: 64,
         idle_timeout: Duration::from_secs(60),
+        word_order: settings.word_order,
     };
     tokio::spawn(serve(listener, shared, server, std::future::pending()));
     addr

@@ -18,7 +18,9 @@
 //! - [`inspect`]: the inspection core, measure + track + judge + drift watch, shared by the
 //!   daemon and `measure`.
 //! - [`verdict`]: recipes, tolerance grades, pass/fail.
-//! - [`plc`]: the register map and the Modbus TCP server.
+//! - [`line`]: the transport-neutral line state: device status, results queue, counters,
+//!   control, recipe selection and the event journal.
+//! - [`plc`]: the Modbus adapter over the line state: the register map and the TCP server.
 //! - [`daemon`]: the tasks of `treadgauge run` and their wiring.
 //! - [`eval`]: PSNR and the denoising experiment.
 //! - [`store`]: the embedded result store (SQLite): results, acknowledgements, control state.
@@ -35,6 +37,7 @@ pub mod eval;
 pub mod formats;
 pub mod frame;
 pub mod inspect;
+pub mod line;
 pub mod measure;
 pub mod plant;
 pub mod plc;

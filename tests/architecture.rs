@@ -53,9 +53,14 @@ const PURE: &[&str] = &[
     "verdict",
     "track",
     "inspect",
+    // The line state but `line::shared` (the lock and the clock its milliseconds count from).
+    "line::journal",
+    "line::queue",
+    "line::result",
+    "line::state",
+    "line::status",
     "plc::map",
     "plc::encode",
-    "plc::handshake",
     "plc::registers",
 ];
 
@@ -115,9 +120,33 @@ const FORBIDDEN: &[Rule] = &[
     },
     Rule {
         from: Scope::Only(&["camera"]),
+        names: Names::These(&["crate::plc", "crate::line"]),
+        unless: &[],
+        why: "camera reports its own state; the daemon maps it to the line's",
+    },
+    Rule {
+        from: Scope::Only(&["line"]),
+        // `line::shared` is not pure (a lock, a clock), but no more than that: no transport,
+        // no file, no socket, no runtime.
+        names: Names::These(&[
+            "crate::plc",
+            "crate::store",
+            "crate::plant",
+            "crate::daemon",
+            "crate::config",
+            "tokio",
+            "std::fs",
+            "std::io",
+            "std::net",
+        ]),
+        unless: &[],
+        why: "the line state is transport-neutral; its views import it, never the other way",
+    },
+    Rule {
+        from: Scope::Only(&["store", "plant"]),
         names: Names::These(&["crate::plc"]),
         unless: &[],
-        why: "camera reports its own state; the PLC maps it to codes",
+        why: "store and plant read the line state, never the PLC's registers",
     },
     Rule {
         from: Scope::AllBut(&["cli"]),
@@ -1149,7 +1178,7 @@ fn the_checker_reports_forbidden_edges_long_functions_and_root_files() {
         &crates(),
         &[
             "src/: 10 files at the root, at most 9",
-            "src/camera/live.rs:2: camera::live → crate::plc::map::CameraState (camera reports its own state; the PLC maps it to codes)",
+            "src/camera/live.rs:2: camera::live → crate::plc::map::CameraState (camera reports its own state; the daemon maps it to the line's)",
             "src/measure/mod.rs:2: measure → std::fs (pure modules name only PURE_MAY_NAME: no I/O, clock, async or CLI)",
             "src/measure/mod.rs:2: measure → std::io (pure modules name only PURE_MAY_NAME: no I/O, clock, async or CLI)",
             "src/measure/mod.rs:3: measure → crate::config::Config (measure imports only frame and its own files)",
@@ -1267,7 +1296,6 @@ fn the_checker_holds_every_plc_file_but_the_server_pure() {
     assert_violations(
         &made_up(&[
             ("plc/encode.rs", "use std::io::Write;\n"),
-            ("plc/handshake.rs", "fn f() { tokio::spawn(g()); }\n"),
             ("plc/registers.rs", "use std::fs;\n"),
             ("plc/map.rs", "use std::net::TcpStream;\n"),
             ("plc/server.rs", "use tokio::net::TcpListener;\n"),
@@ -1275,9 +1303,52 @@ fn the_checker_holds_every_plc_file_but_the_server_pure() {
         &crates(),
         &[
             &format!("src/plc/encode.rs:2: plc::encode → std::io::Write ({PURE_WHY})"),
-            &format!("src/plc/handshake.rs:2: plc::handshake → tokio::spawn ({PURE_WHY})"),
             &format!("src/plc/registers.rs:2: plc::registers → std::fs ({PURE_WHY})"),
             &format!("src/plc/map.rs:2: plc::map → std::net::TcpStream ({PURE_WHY})"),
+        ],
+    );
+}
+
+#[test]
+fn the_checker_keeps_the_line_state_pure_and_below_its_views() {
+    let line_why = "the line state is transport-neutral; its views import it, never the other way";
+    let views_why = "store and plant read the line state, never the PLC's registers";
+    assert_violations(
+        &made_up(&[
+            ("line/state.rs", "fn f() { tokio::spawn(g()); }\n"),
+            ("line/queue.rs", "use crate::plc::registers::ir;\n"),
+            ("line/status.rs", "use crate::store::ResultRecord;\n"),
+            // The lock and the clock: not pure, but still below its views.
+            (
+                "line/shared.rs",
+                "use std::sync::Mutex;\nuse std::time::Instant;\nuse crate::daemon::Daemon;\n\
+                 use tokio::net::TcpStream;\n",
+            ),
+            ("line/journal.rs", "use crate::config::StoreConfig;\n"),
+            ("store/record.rs", "use crate::plc::encode::verdict_word;\n"),
+            ("plant/web/live.rs", "use crate::plc::readout;\n"),
+        ]),
+        &crates(),
+        &[
+            &format!("src/line/state.rs:2: line::state → tokio::spawn ({PURE_WHY})"),
+            &format!("src/line/state.rs:2: line::state → tokio::spawn ({line_why})"),
+            &format!("src/line/queue.rs:2: line::queue → crate::plc::registers::ir ({line_why})"),
+            &format!(
+                "src/line/status.rs:2: line::status → crate::store::ResultRecord ({line_why})"
+            ),
+            "src/line/shared.rs:4: line::shared → crate::daemon::Daemon (only the command line starts the daemon)",
+            &format!("src/line/shared.rs:4: line::shared → crate::daemon::Daemon ({line_why})"),
+            &format!("src/line/shared.rs:5: line::shared → tokio::net::TcpStream ({line_why})"),
+            "src/line/journal.rs:2: line::journal → crate::config::StoreConfig (config is the composition root; nothing below it imports it)",
+            &format!(
+                "src/line/journal.rs:2: line::journal → crate::config::StoreConfig ({line_why})"
+            ),
+            &format!(
+                "src/store/record.rs:2: store::record → crate::plc::encode::verdict_word ({views_why})"
+            ),
+            &format!(
+                "src/plant/web/live.rs:2: plant::web::live → crate::plc::readout ({views_why})"
+            ),
         ],
     );
 }
@@ -1312,7 +1383,7 @@ fn the_checker_keeps_cli_and_daemon_outermost_and_reads_lib_rs() {
 
 #[test]
 fn the_checker_follows_aliases_and_reexports() {
-    let camera_why = "camera reports its own state; the PLC maps it to codes";
+    let camera_why = "camera reports its own state; the daemon maps it to the line's";
     assert_violations(
         &made_up(&[
             (

@@ -270,8 +270,10 @@ fn the_daemon_measures_frames_from_the_dummy_camera() {
             tokio::time::sleep(Duration::from_millis(50)).await;
         }
         let measured = daemon.frames_measured();
-        let now = daemon.map().now_ms();
-        let registers = daemon.map().with(|m| m.input_registers(now));
+        let now = daemon.line().now_ms();
+        let registers = daemon.line().with(|line| {
+            treadgauge::plc::map::input_registers(line, treadgauge::plc::map::WordOrder::Abcd, now)
+        });
         println!(
             "{measured} Dummy frames measured in {:.2} s; camera_state {}, fps×10 {}",
             started.elapsed().as_secs_f64(),

@@ -71,8 +71,11 @@ async fn run(
     let daemon = support::start_daemon(&config, support::replay_once()).await;
     let mut results = daemon.subscribe();
     support::wait_for_frames(&daemon, u64::from(frames), Duration::from_secs(60)).await;
-    let drift = daemon.map().with(|m| m.drift_frame());
-    let diag = daemon.map().with(|m| m.input_registers(0)[..140].to_vec());
+    let drift = daemon.line().with(|line| line.drift_frame());
+    let diag = daemon.line().with(|line| {
+        treadgauge::plc::map::input_registers(line, treadgauge::plc::map::WordOrder::Abcd, 0)
+            .to_vec()
+    });
     daemon.shutdown().await;
     let mut pieces = Vec::new();
     while let Ok(p) = results.try_recv() {

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
 
-use treadgauge::plc::map::{PieceReport, Published};
+use treadgauge::line::{PieceReport, Published};
 use treadgauge::store::{Evidence, Provenance, StoredResult};
 use treadgauge::store::{HistoryFilter, ResultRecord, ResultStore, Retention, StoreReader};
 use treadgauge::verdict::{DimensionVerdict, Recipe};

@@ -13,8 +13,9 @@ use proptest::prelude::*;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::{TcpListener, TcpStream};
 
-use treadgauge::plc::map::{Exception, MapSettings, PieceReport, PlcMap, WordOrder};
-use treadgauge::plc::server::{ServerSettings, SharedMap, serve};
+use treadgauge::line::{Line, PieceReport, SharedLine};
+use treadgauge::plc::map::{Exception, MapSettings, PlcMap, WordOrder};
+use treadgauge::plc::server::{ServerSettings, serve};
 use treadgauge::verdict::Recipe;
 
 /// Panics anywhere in this test binary since it started.
@@ -46,10 +47,14 @@ fn map_settings() -> MapSettings {
     }
 }
 
-fn shared_map() -> SharedMap {
-    let map = PlcMap::new(map_settings(), Some(Recipe::nominal(150.0, 37.0, 26.0)), 0);
-    SharedMap {
-        map: Arc::new(Mutex::new(map)),
+fn shared_line() -> SharedLine {
+    let line = Line::new(
+        map_settings().line(),
+        Some(Recipe::nominal(150.0, 37.0, 26.0)),
+        0,
+    );
+    SharedLine {
+        line: Arc::new(Mutex::new(line)),
         epoch: std::time::Instant::now(),
         journal: None,
     }
@@ -64,10 +69,11 @@ async fn start_server(max_connections: usize, idle_timeout: Duration) -> SocketA
         unit_ids: Vec::new(),
         max_connections,
         idle_timeout,
+        word_order: WordOrder::Abcd,
     };
     tokio::spawn(serve(
         listener,
-        shared_map(),
+        shared_line(),
         settings,
         std::future::pending(),
     ));

@@ -5,10 +5,10 @@
 //! code gave when this test was written. A refactor of the state behind the registers must leave
 //! every word as it was; a change of the contract shows here as the first step that differs.
 
-use treadgauge::plc::map::{
-    CameraState, ControlState, MapRestore, MapSettings, PieceReport, PlcMap, Published, WordOrder,
-    error_code,
+use treadgauge::line::{
+    CameraState, ControlState, ErrorCode, LineRestore as MapRestore, PieceReport, Published,
 };
+use treadgauge::plc::map::{MapSettings, PlcMap, WordOrder};
 use treadgauge::verdict::{DimensionVerdict, Recipe};
 
 /// FNV-1a over 16-bit words: compact, and any changed word changes it.
@@ -120,11 +120,11 @@ fn script(word_order: WordOrder) -> Vec<(&'static str, Vec<u16>)> {
         0
     });
     step!("camera stalled", 400, {
-        m.set_camera(CameraState::NoFrames, 0, error_code::NO_FRAMES);
+        m.set_camera(CameraState::NoFrames, 0, ErrorCode::NoFrames);
         0
     });
     step!("camera back", 500, {
-        m.set_camera(CameraState::Ok, 298, error_code::NONE);
+        m.set_camera(CameraState::Ok, 298, ErrorCode::None);
         0
     });
     step!("frames dropped", 600, {
@@ -284,16 +284,12 @@ fn script(word_order: WordOrder) -> Vec<(&'static str, Vec<u16>)> {
         answer(m.write_holding_registers(2, &[0b11], now))
     );
     step!("worker stopped, camera lost", 5800, {
-        m.set_error(error_code::WORKER_STOPPED);
-        m.set_camera(
-            CameraState::Disconnected,
-            0,
-            error_code::CAMERA_DISCONNECTED,
-        );
+        m.set_error(ErrorCode::WorkerStopped);
+        m.set_camera(CameraState::Disconnected, 0, ErrorCode::CameraDisconnected);
         0
     });
     step!("camera back again", 5900, {
-        m.set_camera(CameraState::Ok, 301, error_code::NONE);
+        m.set_camera(CameraState::Ok, 301, ErrorCode::None);
         m.set_running_direction_mismatch(false);
         m.set_frames_dropped(19);
         0

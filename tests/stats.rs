@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use serde_json::Value;
-use treadgauge::plc::encode::{PieceReport, Published};
+use treadgauge::line::{PieceReport, Published};
 use treadgauge::store::{Evidence, Provenance, ResultStore, StoredResult};
 use treadgauge::verdict::{Recipe, judge_piece};
 

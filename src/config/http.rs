@@ -41,8 +41,6 @@ pub struct PageFacts {
     pub store: Option<PathBuf>,
     /// The master in force (`[measure] master`).
     pub master: Option<MasterInfo>,
-    /// `plc.word_order`.
-    pub word_order: crate::plc::encode::WordOrder,
 }
 
 /// `[http]` checked, with the facts of the other sections it shows.
@@ -71,6 +69,5 @@ pub fn resolve_http(
         refresh_s: http.refresh_s,
         store: facts.store,
         master: facts.master,
-        word_order: facts.word_order,
     })
 }

@@ -251,7 +251,6 @@ impl DaemonConfig {
                                 taught_utc: Some(master.taught_utc.clone()),
                             }
                         }),
-                        word_order: plc.word_order,
                     };
                     http::resolve_http(http, facts, origin)
                 })

@@ -1,6 +1,6 @@
 //! The acquisition side: the frame source the configuration asks for, and the thread that
 //! drains it into the bounded [`FrameQueue`], stamping each frame and keeping the camera's
-//! state and frame rate in the PLC map.
+//! state and frame rate in the line state.
 
 use std::sync::Arc;
 use std::time::{Instant, SystemTime, UNIX_EPOCH};
@@ -11,11 +11,10 @@ use crate::camera::replay::ReplaySource;
 use crate::camera::{FrameSource, Next};
 use crate::config::{Camera, DaemonConfig, Source};
 use crate::frame::DepthFrame;
-use crate::plc::camera_codes::CameraCodes;
-use crate::plc::map::{CameraState, error_code};
-use crate::plc::server::SharedMap;
+use crate::line::{CameraState, ErrorCode, SharedLine};
 use tokio_util::sync::CancellationToken;
 
+use super::camera_status::CameraStatus;
 use super::queue::FrameQueue;
 use super::supervise::{StopReason, Supervision};
 use super::{DaemonError, RunOptions};
@@ -168,12 +167,12 @@ fn probed_intrinsics(
 
 /// The acquisition loop: frames from `source` into the bounded channel, dropping the oldest
 /// when the worker falls behind (unless the source is lossless), camera state and frame rate
-/// into the PLC map.
+/// into the line state.
 fn acquire(
     source: &mut dyn FrameSource,
     queue: &FrameQueue<Acquired>,
     stop: &CancellationToken,
-    shared: &SharedMap,
+    shared: &SharedLine,
 ) -> Ended {
     tracing::info!(source = %source.describe(), "acquisition started");
     let mut fps_window: std::collections::VecDeque<Instant> = Default::default();
@@ -195,7 +194,7 @@ fn acquire(
                     .round() as u16,
                     _ => 0,
                 };
-                shared.with(|m| m.set_camera(CameraState::Ok, fps_x10, error_code::NONE));
+                shared.with(|m| m.set_camera(CameraState::Ok, fps_x10, ErrorCode::None));
                 last_status = None;
                 let item = Acquired {
                     depth: *depth,
@@ -215,16 +214,16 @@ fn acquire(
                 shared.with(|m| m.set_frames_dropped(queue.dropped()));
             }
             Next::Idle => {
-                let status = CameraCodes::from(source.status().state);
+                let status = CameraStatus::from(source.status().state);
                 if last_status != Some(status) && status.state != CameraState::Ok {
                     fps_window.clear();
-                    shared.with(|m| m.set_camera(status.state, 0, status.error_code));
+                    shared.with(|m| m.set_camera(status.state, 0, status.error));
                     last_status = Some(status);
                 }
             }
             Next::End => {
-                let status = CameraCodes::from(source.status().state);
-                shared.with(|m| m.set_camera(status.state, 0, status.error_code));
+                let status = CameraStatus::from(source.status().state);
+                shared.with(|m| m.set_camera(status.state, 0, status.error));
                 return Ended::Source;
             }
         }

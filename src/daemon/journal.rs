@@ -1,16 +1,15 @@
-//! The result store behind the register map: results are committed here before the PLC can
-//! see them, and every change the map journals (acknowledgements, drops, control writes) is
-//! recorded while the map's lock is still held, so the store's order is the map's order. The
+//! The result store behind the line state: results are committed here before the PLC can
+//! see them, and every change the line journals (acknowledgements, drops, control) is
+//! recorded while the line's lock is still held, so the store's order is the line's order. The
 //! store is blocking (an fsync per call), so it is only called from the worker thread and from
-//! the map's lock holders, never held across an `.await`.
+//! the line's lock holders, never held across an `.await`.
 
 use std::sync::{Arc, Mutex, PoisonError};
 
-use crate::plc::map::MapEvent;
-use crate::plc::server::MapJournal;
+use crate::line::{LineEvent, LineJournal};
 use crate::store::{Evidence, Pruned, ResultStore, Retention, StoredResult};
 
-/// The store, shared by the worker (commits) and the map (events).
+/// The store, shared by the worker (commits) and the line (events).
 #[derive(Debug, Clone)]
 pub struct StoreJournal {
     store: Arc<Mutex<ResultStore>>,
@@ -65,11 +64,11 @@ impl StoreJournal {
     }
 }
 
-impl MapJournal for StoreJournal {
-    fn record(&self, events: &[MapEvent]) {
+impl LineJournal for StoreJournal {
+    fn record(&self, events: &[LineEvent]) {
         let mut store = self.store.lock().unwrap_or_else(PoisonError::into_inner);
         if let Err(err) = store.record(events) {
-            tracing::error!(events = events.len(), "map changes not stored: {err}");
+            tracing::error!(events = events.len(), "line changes not stored: {err}");
         }
     }
 }

@@ -2,8 +2,8 @@
 //! thread (`acquisition.rs`) drains a [`FrameSource`](crate::camera::FrameSource) (a replayed
 //! recording or the live camera) into the bounded [`queue`]; the measurement thread
 //! (`worker.rs`) runs each frame through the [`Inspector`] and publishes one result per piece
-//! into the PLC register map; tokio tasks serve Modbus TCP, advance the heartbeat and ping the
-//! systemd watchdog while every task is alive (`health.rs`). Both threads are supervised
+//! into the line state ([`crate::line`]); tokio tasks serve it as Modbus TCP (`crate::plc`),
+//! advance the heartbeat and ping the systemd watchdog while every task is alive (`health.rs`). Both threads are supervised
 //! (`supervise.rs`): a panic sets the error code and asks for a stop with a failure.
 //!
 //! One [`CancellationToken`] ends everything; its child stops acquisition first. A stop
@@ -12,6 +12,7 @@
 //! acknowledged, then cancels the server, heartbeat and watchdog.
 
 mod acquisition;
+mod camera_status;
 mod evidence;
 mod health;
 mod journal;
@@ -32,9 +33,9 @@ use tokio_util::sync::CancellationToken;
 
 use crate::config::{DaemonConfig, PlcConfig, ServiceConfig, Source};
 use crate::inspect::{DriftWatch, Inspector};
+use crate::line::{Line, LineJournal, LineSettings, Published, SharedLine};
 use crate::measure::Measurer;
-use crate::plc::map::{MapSettings, PlcMap, Published};
-use crate::plc::server::{ServerSettings, SharedMap};
+use crate::plc::server::ServerSettings;
 use crate::render::view::{DetailMeasurer, PieceView};
 use acquisition::Acquired;
 use health::{Health, Judge};
@@ -182,7 +183,7 @@ pub struct Daemon {
     modbus_addr: SocketAddr,
     /// Where the status page is served (`None`: no `[http]`).
     http_addr: Option<SocketAddr>,
-    shared: SharedMap,
+    shared: SharedLine,
     /// Published results, for subscribers.
     results: broadcast::Sender<PublishedPiece>,
     /// Ends every task; cancelled last.
@@ -217,7 +218,7 @@ impl Daemon {
         let (factory, intrinsics) = acquisition::source_factory(config, options)?;
         let measurer = Measurer::new(&intrinsics, config.measure.settings.clone())?;
         let detail = DetailMeasurer::new(&intrinsics, config.measure.settings.clone())?;
-        let (shared, journal) = plc_map(config)?;
+        let (shared, journal) = line_state(config)?;
         let (listener, modbus_addr) = bind_modbus(&config.plc).await?;
         let web = match &config.web {
             Some(settings) => Some(crate::plant::web::WebServer::bind(settings.clone()).await?),
@@ -401,7 +402,7 @@ impl Daemon {
             view.report_png().ok()
         };
         let state = crate::plant::web::WebState {
-            map: self.shared.clone(),
+            line: self.shared.clone(),
             pieces: self.results.subscribe(),
             piece_view: |piece: &PublishedPiece| crate::plant::web::PieceSeen {
                 record: piece.record.clone(),
@@ -419,8 +420,8 @@ impl Daemon {
         self.tasks.push(tokio::spawn(serving));
     }
 
-    /// The register map.
-    pub fn map(&self) -> &SharedMap {
+    /// The line state.
+    pub fn line(&self) -> &SharedLine {
         &self.shared
     }
 
@@ -598,24 +599,23 @@ fn version() -> [u16; 3] {
     ]
 }
 
-/// The register map, with the recipe of the configuration in force, resumed from the result
+/// The line state, with the recipe of the configuration in force, resumed from the result
 /// store where one is configured: the unacknowledged results shown again with their seqs, the
 /// numbering continued, the PLC's control state back.
-fn plc_map(
+fn line_state(
     config: &DaemonConfig,
-) -> Result<(SharedMap, Option<journal::StoreJournal>), DaemonError> {
+) -> Result<(SharedLine, Option<journal::StoreJournal>), DaemonError> {
     let is_replay = matches!(config.source, Source::Replay(_));
     let epoch = Instant::now();
-    let settings = MapSettings {
+    let settings = LineSettings {
         fifo_depth: config.plc.fifo_depth,
-        holding_read_only: config.plc.holding_read_only,
+        read_only: config.plc.holding_read_only,
         plc_heartbeat_timeout_ms: config.plc.plc_heartbeat_timeout_ms,
-        word_order: config.plc.word_order,
         buffered: config.plc.buffered,
         replay: is_replay,
         version: version(),
     };
-    let mut map = PlcMap::new(settings, Some(config.recipe.clone()), 0);
+    let mut line = Line::new(settings, Some(config.recipe.clone()), 0);
     let journal = match &config.store {
         Some(store) => {
             let path = &store.path;
@@ -627,12 +627,12 @@ fn plc_map(
             for warning in &restored.warnings {
                 tracing::error!("{warning}");
             }
-            let waiting = restored.map.waiting.len();
-            map.restore(restored.map);
+            let waiting = restored.line.waiting.len();
+            line.restore(restored.line);
             tracing::info!(
                 store = %path.display(),
                 waiting,
-                next_seq = map.prepare(Default::default()).seq,
+                next_seq = line.prepare(Default::default()).seq,
                 "result store opened: unacknowledged results restored"
             );
             Some(journal::StoreJournal::new(store))
@@ -645,12 +645,10 @@ fn plc_map(
             None
         }
     };
-    let shared = SharedMap {
-        map: Arc::new(Mutex::new(map)),
+    let shared = SharedLine {
+        line: Arc::new(Mutex::new(line)),
         epoch,
-        journal: journal
-            .clone()
-            .map(|j| Arc::new(j) as Arc<dyn crate::plc::server::MapJournal>),
+        journal: journal.clone().map(|j| Arc::new(j) as Arc<dyn LineJournal>),
     };
     Ok((shared, journal))
 }
@@ -677,7 +675,7 @@ async fn bind_modbus(
 fn spawn_tasks(
     plc: &PlcConfig,
     listener: tokio::net::TcpListener,
-    shared: &SharedMap,
+    shared: &SharedLine,
     judge: Judge,
     shutdown: &CancellationToken,
 ) -> Vec<tokio::task::JoinHandle<()>> {
@@ -685,6 +683,7 @@ fn spawn_tasks(
         unit_ids: plc.unit_ids.clone(),
         max_connections: plc.max_connections,
         idle_timeout: Duration::from_secs(plc.idle_timeout_s.max(1)),
+        word_order: plc.word_order,
     };
     vec![
         tokio::spawn(crate::plc::server::serve(
@@ -698,8 +697,8 @@ fn spawn_tasks(
     ]
 }
 
-/// Advances the map's heartbeat every 100 ms.
-async fn heartbeat(shared: SharedMap, shutdown: CancellationToken) {
+/// Advances the line's heartbeat every 100 ms.
+async fn heartbeat(shared: SharedLine, shutdown: CancellationToken) {
     let mut tick = tokio::time::interval(Duration::from_millis(100));
     loop {
         tokio::select! {

@@ -1,7 +1,7 @@
 //! Supervision of the daemon's threads: every task's end is observed. A panic in acquisition
-//! or the worker is caught at the thread's top, logged with its message, sets
-//! `error_code::WORKER_STOPPED` (device state failure follows from it), marks the task dead for
-//! the watchdog and asks the daemon to stop with [`StopReason::Failed`], so that `run` ends
+//! or the worker is caught at the thread's top, logged with its message, sets the error
+//! [`ErrorCode::WorkerStopped`] (device state failure follows from it), marks the task dead
+//! for the watchdog and asks the daemon to stop with [`StopReason::Failed`], so that `run` ends
 //! non-zero and systemd restarts it. The reasons to stop are collected here, first one kept
 //! (a failure overrides a clean reason).
 
@@ -9,8 +9,7 @@ use std::sync::Arc;
 
 use tokio::sync::watch;
 
-use crate::plc::map::error_code;
-use crate::plc::server::SharedMap;
+use crate::line::{ErrorCode, SharedLine};
 
 use super::DaemonError;
 use super::health::Health;
@@ -62,7 +61,7 @@ impl Stopper {
 pub(super) struct Supervision {
     pub stopper: Stopper,
     pub health: Arc<Health>,
-    pub shared: SharedMap,
+    pub shared: SharedLine,
 }
 
 /// Starts `body` on a thread named `task`; a panic there is turned into a failure (see the
@@ -92,11 +91,11 @@ pub(super) fn fail(supervision: &Supervision, task: &'static str, message: Strin
         task,
         error = %message,
         "the {task} task failed: error_code {} (worker stopped), the daemon stops",
-        error_code::WORKER_STOPPED
+        ErrorCode::WorkerStopped as u16
     );
     supervision
         .shared
-        .with(|m| m.set_error(error_code::WORKER_STOPPED));
+        .with(|m| m.set_error(ErrorCode::WorkerStopped));
     supervision.health.mark_dead(task, &message);
     supervision
         .stopper

@@ -1,6 +1,6 @@
 //! The measurement thread: takes frames from the queue, hands them to the [`Inspector`], and
 //! does what the line needs around it: stamps acquisition and publication times, turns each
-//! piece result into the PLC's [`PieceReport`], publishes it, raises the drift alarm, logs and
+//! piece result into the line's [`PieceReport`], publishes it, raises the drift alarm, logs and
 //! broadcasts.
 
 use std::collections::VecDeque;
@@ -12,9 +12,8 @@ use tokio::sync::broadcast;
 
 use crate::belt::DriftReading;
 use crate::inspect::{Inspector, PieceResult};
+use crate::line::{PieceReport, Published, SharedLine};
 use crate::measure::Measurement;
-use crate::plc::map::{PieceReport, Published};
-use crate::plc::server::SharedMap;
 use crate::render::view::PieceView;
 use crate::store::{Provenance, ResultRecord, StoredResult};
 use crate::verdict::DimensionVerdict;
@@ -35,8 +34,8 @@ const REFUSALS_LOGGED_EVERY: u64 = 100;
 
 /// What the worker shares with the daemon and its other tasks.
 pub(super) struct Links {
-    /// The register map.
-    pub shared: SharedMap,
+    /// The line state.
+    pub shared: SharedLine,
     pub results: broadcast::Sender<PublishedPiece>,
     /// Frames taken and measured, for the watchdog.
     pub health: Arc<Health>,
@@ -417,7 +416,7 @@ pub(super) fn provenance(config: &crate::config::DaemonConfig) -> Provenance {
 
 /// Logs what the first pieces' motion said of the running direction; a configured direction
 /// off the motion also sets the PLC's diagnostic bit (IR 32 b0).
-fn direction_reported(report: &crate::inspect::DirectionReport, shared: &SharedMap) {
+fn direction_reported(report: &crate::inspect::DirectionReport, shared: &SharedLine) {
     let [dx, dy] = report.observed;
     let observed = format!("[{dx:.3}, {dy:.3}]");
     match report.configured {
@@ -518,8 +517,8 @@ fn log_piece(published: &Published, result: &PieceResult) {
 mod tests {
     use super::*;
     use crate::frame::DepthFrame;
+    use crate::line::{Line, LineSettings};
     use crate::measure::RegionSummary;
-    use crate::plc::map::{MapSettings, PlcMap, WordOrder};
 
     /// Frames between two pieces' arrivals; the belt moves 10 mm a frame, so pieces 150 mm
     /// long arrive 400 mm apart and cross the 600 mm view in 60 frames, two in view at times.
@@ -527,12 +526,11 @@ mod tests {
 
     fn worker(measurer: crate::measure::Measurer) -> Worker {
         let intrinsics = crate::camera::Mode::Vga.intrinsics(58.4);
-        let map = PlcMap::new(
-            MapSettings {
+        let line = Line::new(
+            LineSettings {
                 fifo_depth: 64,
-                holding_read_only: false,
+                read_only: false,
                 plc_heartbeat_timeout_ms: 2000,
-                word_order: WordOrder::Abcd,
                 buffered: false,
                 replay: true,
                 version: [0, 1, 0],
@@ -540,8 +538,8 @@ mod tests {
             Some(crate::verdict::Recipe::nominal(150.0, 37.0, 26.0)),
             0,
         );
-        let shared = SharedMap {
-            map: Arc::new(Mutex::new(map)),
+        let shared = SharedLine {
+            line: Arc::new(Mutex::new(line)),
             epoch: Instant::now(),
             journal: None,
         };

@@ -1,9 +1,11 @@
-//! Encoding for the PLC: a piece's report into the result block, a recipe and status flags into
-//! their words, 32- and 64-bit values into 16-bit registers in the configured word order. Pure and
-//! stateless: the map's handshake state decides *what* is shown, this module only *how*.
+//! Encoding for the PLC: a piece's published result into the result block, a recipe and the
+//! line's status flags into their words, 32- and 64-bit values into 16-bit registers in the
+//! configured word order. Pure and stateless: the line state decides *what* is shown, this
+//! module only *how*.
 
-use super::registers::{INVALID_I16, INVALID_I32, ir, status, verdict_bits};
-use crate::verdict::{DimensionVerdict, Recipe};
+use super::registers::{INVALID_I16, INVALID_I32, ir};
+use crate::line::{PieceReport, Published, StatusFlags};
+use crate::verdict::Recipe;
 
 /// Order of the 16-bit words of 32- and 64-bit values.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -14,45 +16,6 @@ pub enum WordOrder {
     Abcd,
     /// Low word first.
     Cdab,
-}
-
-/// A piece's result as the PLC sees it (sequence numbers are added on publishing).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct PieceReport {
-    /// The piece passes.
-    pub pass: bool,
-    /// The measurement is valid.
-    pub valid: bool,
-    pub length: DimensionVerdict,
-    pub width: DimensionVerdict,
-    pub thickness: DimensionVerdict,
-    /// Worst grade, 0 if any invalid.
-    pub overall_grade: u16,
-    /// Confidence 0–1000.
-    pub quality: u16,
-    /// Quality flags (PLC bits 0–5).
-    pub quality_flags: u16,
-    /// Recipe judged against.
-    pub recipe_id: u16,
-    /// UTC µs of the frame the verdict rests on.
-    pub timestamp_us: u64,
-    /// Camera frame number.
-    pub frame_id: u32,
-    /// Frame capture to publication, ms.
-    pub latency_ms: u16,
-}
-
-/// A published result.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Published {
-    /// `result_seq`, 1…65535.
-    pub seq: u16,
-    /// `piece_no`.
-    pub piece_no: u32,
-    /// The PLC's tag latched for this piece.
-    pub piece_tag: u32,
-    /// The result.
-    pub report: PieceReport,
 }
 
 /// Input registers 0…139 being filled, with the word order of wide values.
@@ -102,77 +65,15 @@ impl InputWords {
     }
 }
 
-/// The word with the bit of every pair that is on.
-fn bits(pairs: &[(u16, bool)]) -> u16 {
-    pairs
-        .iter()
-        .filter(|(_, on)| *on)
-        .fold(0, |word, (bit, _)| word | bit)
+/// The status word, IR 101: the line's status flags at their bits ([`super::registers::status`]).
+pub fn status_word(flags: &StatusFlags) -> u16 {
+    flags.word()
 }
 
-/// What the status word (IR 101) is made of.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct StatusInputs {
-    /// The active recipe is valid.
-    pub recipe_valid: bool,
-    /// The camera delivers frames.
-    pub camera_ok: bool,
-    /// The PLC enables measuring (HR 2 b1).
-    pub measure_enabled: bool,
-    /// Buffered (acknowledge) mode.
-    pub buffered: bool,
-    /// The FIFO holds an unacknowledged result.
-    pub result_waiting: bool,
-    /// A piece is in flight.
-    pub busy: bool,
-    /// error_code ≠ 0.
-    pub fault: bool,
-    /// The overflow latch.
-    pub overflow: bool,
-    /// The PLC's heartbeat timed out.
-    pub plc_heartbeat_lost: bool,
-    /// Frames come from a recording.
-    pub replay: bool,
-}
-
-/// The status word, IR 101.
-pub fn status_word(s: &StatusInputs) -> u16 {
-    bits(&[
-        (
-            status::READY,
-            s.recipe_valid && s.camera_ok && s.measure_enabled,
-        ),
-        (status::RESULT_AVAILABLE, s.buffered && s.result_waiting),
-        (status::BUSY, s.busy),
-        (status::FAULT, s.fault),
-        (status::CAMERA_OK, s.camera_ok),
-        (status::RECIPE_VALID, s.recipe_valid),
-        (status::BUFFER_OVERFLOW, s.overflow),
-        (status::PLC_HEARTBEAT_LOST, s.plc_heartbeat_lost),
-        (status::BUFFERED_MODE, s.buffered),
-        (status::REPLAY, s.replay),
-    ])
-}
-
-/// The verdict word, IR 107.
+/// The verdict word, IR 107: the report's verdict flags at their bits
+/// ([`super::registers::verdict_bits`]).
 pub fn verdict_word(report: &PieceReport) -> u16 {
-    let [l, w, t] = [&report.length, &report.width, &report.thickness];
-    bits(&[
-        (verdict_bits::PASS, report.pass),
-        (verdict_bits::LENGTH_PASS, l.pass),
-        (verdict_bits::WIDTH_PASS, w.pass),
-        (verdict_bits::THICKNESS_PASS, t.pass),
-        (verdict_bits::VALID, report.valid),
-        (verdict_bits::TOO_SHORT, l.too_small),
-        (verdict_bits::TOO_LONG, l.too_large),
-        (verdict_bits::TOO_NARROW, w.too_small),
-        (verdict_bits::TOO_WIDE, w.too_large),
-        (verdict_bits::TOO_THIN, t.too_small),
-        (verdict_bits::TOO_THICK, t.too_large),
-        (verdict_bits::LENGTH_INVALID, l.value_um.is_none()),
-        (verdict_bits::WIDTH_INVALID, w.value_um.is_none()),
-        (verdict_bits::THICKNESS_INVALID, t.value_um.is_none()),
-    ])
+    report.verdict_word()
 }
 
 /// Where one dimension's values sit in the result block.

@@ -1,24 +1,21 @@
-//! The PLC register map (`plc-interface.md`, map version 1.0) as pure state: the results
-//! handshake, counters, status, heartbeats both ways, commands and recipe writes. It holds no
-//! clock: every call that depends on time is given the time in milliseconds. One lock around it
-//! makes every Modbus request one consistent snapshot; reads encode straight from this state
-//! (through [`super::encode`]) without copying the FIFO or the recipes.
+//! The register map (`plc-interface.md`, map version 1.1) as a view of the line state: reads
+//! encode the [`Line`] into input and holding registers (through [`super::encode`]), writes
+//! are checked against the contract and decoded into [`LineCommands`]. The meaning (control,
+//! acknowledgements, commands, recipes, counters) is the line's; the map keeps only the words
+//! the PLC reads back that mean nothing yet ([`HoldingScratch`]: the command code HR 3 and the
+//! recipe block HR 10–19 until HR 4 or HR 20 changes).
 //!
-//! Persistence stays outside: a result is numbered by [`PlcMap::prepare`], made durable by the
-//! caller, and only then shown by [`PlcMap::show`]; what the PLC changes (acknowledges, control
-//! writes, applied recipes, cleared counters) is journalled as [`MapEvent`]s for the caller to
-//! record ([`PlcMap::take_events`]); [`PlcMap::restore`] puts a recorded state back.
+//! [`Registers`] is the view over a borrowed line and scratch (what the server builds per
+//! request, under the line's one lock); [`PlcMap`] owns both, for tests and tools that play
+//! the PLC without a server.
 
-use super::encode::{InputWords, StatusInputs, encode_active_recipe, encode_shown, status_word};
-use super::handshake::{ResultQueue, seq_after};
-use super::registers::{
-    command, command_result, control, device_state, hr, ir, quantity, recipe_status,
-};
+use super::encode::{InputWords, encode_active_recipe, encode_shown, status_word};
+use super::registers::{MAP_VERSION, command, control, hr, ir, quantity};
+use crate::line::{Command, Control, Line, LineCommands, LineSettings};
 use crate::verdict::{DimensionSpec, Recipe};
 
-pub use super::encode::{PieceReport, Published, WordOrder};
-use super::registers::MAP_VERSION;
-pub use super::registers::{CameraState, diagnostic_flags, error_code, status, verdict_bits};
+pub use super::encode::WordOrder;
+pub use super::registers::{diagnostic_flags, error_code, status, verdict_bits};
 
 /// A Modbus exception, for protocol errors only.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -31,57 +28,7 @@ pub enum Exception {
     IllegalValue,
 }
 
-/// What the PLC set that must outlive a restart: HR 2 and the recipe it applied.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ControlState {
-    /// HR 2 b1.
-    pub measure_enabled: bool,
-    /// HR 2 b0.
-    pub buffered: bool,
-    /// The recipe in force when the PLC wrote it over Modbus (HR 10–20); `None` when the
-    /// configuration's recipe is in force.
-    pub plc_recipe: Option<Recipe>,
-}
-
-/// A change the caller records (in order) so that a restart resumes where the PLC left off.
-#[derive(Debug, Clone, PartialEq)]
-pub enum MapEvent {
-    /// The PLC acknowledged this result; it left the FIFO.
-    Acknowledged {
-        /// Its `result_seq`.
-        seq: u16,
-    },
-    /// The FIFO was full: this unacknowledged result was dropped to make room.
-    Dropped {
-        /// Its `result_seq`.
-        seq: u16,
-    },
-    /// The handshake mode changed: every unacknowledged result left the FIFO unread.
-    FifoCleared,
-    /// The PLC cleared the counters (command 1): `piece_no` counts from 1 again.
-    CountersCleared,
-    /// The control state changed (HR 2 written, or a recipe written over Modbus applied).
-    Control(ControlState),
-}
-
-/// A recorded state to resume from (what a store gives back on start).
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct MapRestore {
-    /// Results not yet acknowledged, dropped or cleared, oldest first.
-    pub waiting: Vec<Published>,
-    /// The last result made durable (shown when the FIFO is empty, and in latest mode).
-    pub newest: Option<Published>,
-    /// The last `result_seq` used; `None` when none ever was.
-    pub last_seq: Option<u16>,
-    /// The last `piece_no` used (0 after a clear of the counters).
-    pub last_piece_no: u32,
-    /// The last `result_seq` the PLC acknowledged (IR 7 echoes it until the PLC writes HR 0).
-    pub last_ack_seq: u16,
-    /// The PLC's control state; `None` when it never wrote one (the configuration's holds).
-    pub control: Option<ControlState>,
-}
-
-/// Static settings of the map.
+/// Static settings of a line served over Modbus: the line's and the map's word order.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MapSettings {
     /// FIFO depth (buffered mode).
@@ -100,446 +47,78 @@ pub struct MapSettings {
     pub version: [u16; 3],
 }
 
-/// The whole map's state.
+impl MapSettings {
+    /// The line's part.
+    pub fn line(&self) -> LineSettings {
+        LineSettings {
+            fifo_depth: self.fifo_depth,
+            read_only: self.holding_read_only,
+            plc_heartbeat_timeout_ms: self.plc_heartbeat_timeout_ms,
+            buffered: self.buffered,
+            replay: self.replay,
+            version: self.version,
+        }
+    }
+}
+
+/// Holding registers the PLC reads back as written that mean nothing until a sequence
+/// register changes: the command code (HR 3, runs when HR 4 changes) and the recipe block
+/// (HR 10–19, submitted when HR 20 changes).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct HoldingScratch {
+    /// HR 3.
+    command: u16,
+    /// HR 10–19.
+    recipe: [u16; RECIPE_WORDS],
+}
+
+/// HR 10–19.
+const RECIPE_WORDS: usize = hr::RECIPE_APPLY_SEQ - hr::RECIPE_ID;
+
+/// The register map over a line and its scratch.
+#[derive(Debug)]
+pub struct Registers<'a> {
+    /// The line served.
+    pub line: &'a mut Line,
+    /// The words only the map keeps.
+    pub scratch: &'a mut HoldingScratch,
+    /// Word order of 32/64-bit values.
+    pub word_order: WordOrder,
+}
+
+/// A line with its register map, owned.
 #[derive(Debug, Clone)]
 pub struct PlcMap {
-    /// Fixed settings.
-    settings: MapSettings,
-    /// HR 0–20 as last written.
-    holding: [u16; hr::COUNT],
-    /// The results handshake.
-    results: ResultQueue,
-    /// `pieces_total`.
-    pieces_total: u32,
-    /// `pieces_failed`.
-    pieces_failed: u32,
-    /// `results_dropped`.
-    results_dropped: u32,
-    /// Frames dropped by the acquisition since it started.
-    frames_dropped: u64,
-    /// Frames dropped before the last clear (the acquisition's counter only grows).
-    frames_dropped_base: u64,
-    /// IR 100, +1 every 100 ms.
-    heartbeat: u16,
-    /// The buffer-overflow latch (status b6).
-    overflow: bool,
-    /// `error_code`.
-    error: u16,
-    /// `camera_state`.
-    camera_state: CameraState,
-    /// `camera_fps_x10`.
-    camera_fps_x10: u16,
-    /// Whether a piece is in flight.
-    busy: bool,
-    /// The recipe verdicts are judged against now.
-    active: Option<Recipe>,
-    /// The active recipe was written over Modbus (not the configuration's).
-    active_from_plc: bool,
-    /// A recipe written over Modbus, to apply at the next piece boundary.
-    pending: Option<Recipe>,
-    /// `recipe_status`.
-    recipe_status: u16,
-    /// `recipe_ack_seq`.
-    recipe_ack: u16,
-    /// `command_ack_seq`.
-    command_ack: u16,
-    /// `command_result`.
-    command_result: u16,
-    /// When the PLC's heartbeat last changed, ms; start time until it does.
-    plc_heartbeat_at: u64,
-    /// The frame at which the drift watch raised its alarm, while it stands.
-    drift_frame: Option<u64>,
-    /// IR 32, [`diagnostic_flags`].
-    diagnostic_flags: u16,
-    /// Start time, ms, for uptime.
-    started_at: u64,
-    /// Last time seen, ms.
-    now: u64,
-    /// Changes not yet taken by the caller; `None` until a store is attached by
-    /// [`PlcMap::restore`] or [`PlcMap::start_journal`], so a map without one does not grow.
-    journal: Option<Vec<MapEvent>>,
+    /// The line served.
+    pub line: Line,
+    /// The words only the map keeps.
+    scratch: HoldingScratch,
+    /// Word order of 32/64-bit values.
+    word_order: WordOrder,
 }
 
 impl PlcMap {
-    /// A fresh map at time `now_ms` with the configured recipe (None: no valid recipe).
+    /// A fresh line at time `now_ms` with the configured recipe (None: no valid recipe).
     pub fn new(settings: MapSettings, recipe: Option<Recipe>, now_ms: u64) -> Self {
-        let mut holding = [0u16; hr::COUNT];
-        holding[hr::CONTROL] = control_word(true, settings.buffered);
         Self {
-            settings,
-            holding,
-            results: ResultQueue::new(),
-            pieces_total: 0,
-            pieces_failed: 0,
-            results_dropped: 0,
-            frames_dropped: 0,
-            frames_dropped_base: 0,
-            heartbeat: 0,
-            overflow: false,
-            error: if recipe.is_some() {
-                error_code::NONE
-            } else {
-                error_code::RECIPE_INVALID
-            },
-            camera_state: CameraState::Ok,
-            camera_fps_x10: 0,
-            busy: false,
-            active: recipe,
-            active_from_plc: false,
-            pending: None,
-            recipe_status: recipe_status::APPLIED,
-            recipe_ack: 0,
-            command_ack: 0,
-            command_result: command_result::OK,
-            plc_heartbeat_at: now_ms,
-            drift_frame: None,
-            diagnostic_flags: 0,
-            started_at: now_ms,
-            now: now_ms,
-            journal: None,
+            line: Line::new(settings.line(), recipe, now_ms),
+            scratch: HoldingScratch::default(),
+            word_order: settings.word_order,
         }
     }
 
-    /// Buffered (acknowledge) mode is on (HR 2 b0).
-    pub fn buffered(&self) -> bool {
-        self.holding[hr::CONTROL] & control::BUFFERED_MODE != 0
-    }
-
-    /// Measuring is enabled by the PLC (HR 2 b1).
-    pub fn measure_enabled(&self) -> bool {
-        self.holding[hr::CONTROL] & control::MEASURE_ENABLE != 0
-    }
-
-    /// The recipe in force.
-    pub fn active_recipe(&self) -> Option<&Recipe> {
-        self.active.as_ref()
-    }
-
-    /// The tag the PLC gave for the next piece.
-    pub fn next_piece_tag(&self) -> u32 {
-        self.holding_u32(hr::NEXT_PIECE_TAG)
-    }
-
-    /// A 32-bit value the PLC wrote at `at`, `at + 1`, high word first.
-    fn holding_u32(&self, at: usize) -> u32 {
-        u32::from(self.holding[at]) << 16 | u32::from(self.holding[at + 1])
-    }
-
-    /// Advances the heartbeat by one (called every 100 ms).
-    pub fn tick(&mut self, now_ms: u64) {
-        self.heartbeat = self.heartbeat.wrapping_add(1);
-        self.now = self.now.max(now_ms);
-    }
-
-    /// Reports the camera's state and frame rate. A camera error replaces any error; no error
-    /// clears only a camera error, so a recipe, worker or drift error stands.
-    pub fn set_camera(&mut self, state: CameraState, fps_x10: u16, error: u16) {
-        self.camera_state = state;
-        self.camera_fps_x10 = fps_x10;
-        if error != error_code::NONE
-            || matches!(
-                self.error,
-                error_code::CAMERA_DISCONNECTED | error_code::NO_FRAMES | error_code::REPLAY_FAILED
-            )
-        {
-            self.error = error;
+    /// The register view.
+    pub fn registers(&mut self) -> Registers<'_> {
+        Registers {
+            line: &mut self.line,
+            scratch: &mut self.scratch,
+            word_order: self.word_order,
         }
     }
 
-    /// Raises the drift alarm (device_state 2, error_code 6) at `frame`; it stands until
-    /// cleared by command 2 (and is raised again if the belt is still out).
-    pub fn raise_drift(&mut self, frame: u64) {
-        if self.drift_frame.is_none() {
-            self.drift_frame = Some(frame);
-        }
-        self.error = error_code::DRIFT;
-    }
-
-    /// The frame the standing drift alarm was raised at.
-    pub fn drift_frame(&self) -> Option<u64> {
-        self.drift_frame
-    }
-
-    /// Sets or clears the running-direction mismatch (IR 32 b0): the configured direction is
-    /// more than 15° off the pieces' observed motion. Not a latched error: it says what the
-    /// motion showed, and command 2 leaves it.
-    pub fn set_running_direction_mismatch(&mut self, mismatch: bool) {
-        let bit = diagnostic_flags::RUNNING_DIRECTION_MISMATCH;
-        self.diagnostic_flags = if mismatch {
-            self.diagnostic_flags | bit
-        } else {
-            self.diagnostic_flags & !bit
-        };
-    }
-
-    /// IR 32, the diagnostic flags.
-    pub fn diagnostic_flags(&self) -> u16 {
-        self.diagnostic_flags
-    }
-
-    /// Sets or clears an error code.
-    pub fn set_error(&mut self, code: u16) {
-        self.error = code;
-    }
-
-    /// The acquisition's running count of dropped frames.
-    pub fn set_frames_dropped(&mut self, total: u64) {
-        self.frames_dropped = total;
-    }
-
-    /// A piece boundary: a new piece starts (or none is in flight). A pending recipe takes
-    /// effect here. Returns the recipe the piece is to be judged against.
-    pub fn piece_boundary(&mut self, piece_starts: bool) -> Option<Recipe> {
-        if let Some(recipe) = self.pending.take() {
-            self.active = Some(recipe);
-            self.active_from_plc = true;
-            self.recipe_status = recipe_status::APPLIED;
-            if self.error == error_code::RECIPE_INVALID {
-                self.error = error_code::NONE;
-            }
-            self.journal_control();
-        }
-        self.busy = piece_starts;
-        self.active.clone()
-    }
-
-    /// Marks the piece in flight as finished.
-    pub fn piece_done(&mut self) {
-        self.busy = false;
-    }
-
-    /// Publishes a piece's result: a new `result_seq` and `piece_no`, into the FIFO (buffered)
-    /// or as the newest (latest). Returns what was published. Without a store this is the
-    /// whole job; with one, use [`Self::prepare`], commit, then [`Self::show`].
-    pub fn publish(&mut self, report: PieceReport) -> Published {
-        let published = self.prepare(report);
-        self.show(published);
-        published
-    }
-
-    /// Numbers `report` as the next result (`result_seq`, `piece_no`, the PLC's tag latched
-    /// now) without making it visible or changing anything, so that the caller can make it
-    /// durable first; a failed commit leaves the map as it was and the numbers unused. There
-    /// is one publisher (the worker): two prepares before a show would get the same numbers.
-    pub fn prepare(&self, report: PieceReport) -> Published {
-        self.results.prepare(report, self.next_piece_tag())
-    }
-
-    /// Makes a prepared result visible to the PLC, in the mode in force now, and continues the
-    /// numbering after it. A clear of the counters that landed between prepare and show takes
-    /// effect from the next piece (this one keeps the `piece_no` it was committed with).
-    pub fn show(&mut self, published: Published) {
-        let dropped = self
-            .results
-            .show(published, self.buffered(), self.settings.fifo_depth);
-        self.pieces_total = self.pieces_total.wrapping_add(1);
-        if !published.report.pass {
-            self.pieces_failed = self.pieces_failed.wrapping_add(1);
-        }
-        if let Some(dropped) = dropped {
-            self.overflow = true;
-            self.results_dropped = self.results_dropped.wrapping_add(1);
-            self.journal(MapEvent::Dropped { seq: dropped.seq });
-        }
-    }
-
-    /// [`Self::prepare`], `commit`, [`Self::show`] under one borrow (so under the caller's one
-    /// lock): nothing becomes visible, and no number is used, unless `commit` succeeds.
-    pub fn publish_with<E>(
-        &mut self,
-        report: PieceReport,
-        commit: impl FnOnce(&Published) -> Result<(), E>,
-    ) -> Result<Published, E> {
-        let published = self.prepare(report);
-        commit(&published)?;
-        self.show(published);
-        Ok(published)
-    }
-
-    /// Starts journalling [`MapEvent`]s for [`Self::take_events`] ([`Self::restore`] does it
-    /// too). Without it no event is kept, so a map with no store attached never grows.
-    pub fn start_journal(&mut self) {
-        self.journal.get_or_insert_with(Vec::new);
-    }
-
-    /// The events since the last call, in the order they happened. Call it after every write
-    /// of holding registers (to record an acknowledge before answering the PLC) and after
-    /// [`Self::show`] and [`Self::piece_boundary`].
-    pub fn take_events(&mut self) -> Vec<MapEvent> {
-        self.journal
-            .as_mut()
-            .map(std::mem::take)
-            .unwrap_or_default()
-    }
-
-    fn journal(&mut self, event: MapEvent) {
-        if let Some(journal) = &mut self.journal {
-            journal.push(event);
-        }
-    }
-
-    fn journal_control(&mut self) {
-        if self.journal.is_some() {
-            let state = self.control_state();
-            self.journal(MapEvent::Control(state));
-        }
-    }
-
-    /// The control state to record: HR 2 and a recipe the PLC applied.
-    pub fn control_state(&self) -> ControlState {
-        ControlState {
-            measure_enabled: self.measure_enabled(),
-            buffered: self.buffered(),
-            plc_recipe: self.active.clone().filter(|_| self.active_from_plc),
-        }
-    }
-
-    /// Resumes from a recorded state, on a map fresh from [`Self::new`] with the configuration's
-    /// recipe, and starts the journal. The control state replaces the power-on mode; a recipe
-    /// the PLC had applied comes back as it was written, unless the configuration has a recipe
-    /// with its id (then the configuration's, which may have been edited) or holding registers
-    /// are read-only now. Numbering continues after `last_seq` and `last_piece_no`; in buffered
-    /// mode the newest `fifo_depth` waiting results are back in the FIFO in order, so the
-    /// block shows what it showed before the restart.
-    pub fn restore(&mut self, state: MapRestore) {
-        self.start_journal();
-        if let Some(control) = &state.control {
-            self.holding[hr::CONTROL] = control_word(control.measure_enabled, control.buffered);
-            self.restore_recipe(control.plc_recipe.as_ref());
-        }
-        if let Some(seq) = state.last_seq {
-            self.results.next_seq = seq_after(seq);
-        }
-        self.results.piece_no = state.last_piece_no;
-        self.results.last = state.newest;
-        self.holding[hr::RESULT_ACK_SEQ] = state.last_ack_seq;
-        self.results.fifo.clear();
-        if self.buffered() {
-            let skip = state
-                .waiting
-                .len()
-                .saturating_sub(self.settings.fifo_depth.max(1));
-            self.results
-                .fifo
-                .extend(state.waiting.into_iter().skip(skip));
-        }
-    }
-
-    fn restore_recipe(&mut self, plc_recipe: Option<&Recipe>) {
-        let Some(recipe) = plc_recipe else { return };
-        let in_config = self.active.as_ref().is_some_and(|r| r.id == recipe.id);
-        if in_config || self.settings.holding_read_only || recipe.validate().is_err() {
-            return;
-        }
-        self.active = Some(recipe.clone());
-        self.active_from_plc = true;
-        if self.error == error_code::RECIPE_INVALID {
-            self.error = error_code::NONE;
-        }
-    }
-
-    /// The result the block shows now.
-    pub fn shown(&self) -> Option<&Published> {
-        self.results.shown(self.buffered())
-    }
-
-    /// Results dropped from the full FIFO since counters were cleared.
-    pub fn results_dropped(&self) -> u32 {
-        self.results_dropped
-    }
-
-    /// Unacknowledged results (buffered mode).
-    pub fn buffered_count(&self) -> usize {
-        self.results.waiting(self.buffered())
-    }
-
-    /// `device_state`: failure while the camera, the replay or the worker is down, out of
-    /// spec while the drift alarm stands.
-    fn device_state(&self) -> u16 {
-        let failure = matches!(
-            self.error,
-            error_code::CAMERA_DISCONNECTED
-                | error_code::NO_FRAMES
-                | error_code::REPLAY_FAILED
-                | error_code::WORKER_STOPPED
-        );
-        if failure {
-            device_state::FAILURE
-        } else if self.drift_frame.is_some() {
-            device_state::OUT_OF_SPEC
-        } else {
-            device_state::OK
-        }
-    }
-
-    fn status_inputs(&self, now: u64) -> StatusInputs {
-        StatusInputs {
-            recipe_valid: self.active.is_some(),
-            camera_ok: self.camera_state == CameraState::Ok,
-            measure_enabled: self.measure_enabled(),
-            buffered: self.buffered(),
-            result_waiting: !self.results.fifo.is_empty(),
-            busy: self.busy,
-            fault: self.error != error_code::NONE,
-            overflow: self.overflow,
-            plc_heartbeat_lost: now.saturating_sub(self.plc_heartbeat_at)
-                > self.settings.plc_heartbeat_timeout_ms,
-            replay: self.settings.replay,
-        }
-    }
-
-    /// Input registers 0–139 as one snapshot (40–99 are outside the map and read as 0 here;
-    /// the server refuses to serve them).
+    /// Input registers 0–139 as one snapshot ([`Registers::input_registers`]).
     pub fn input_registers(&self, now_ms: u64) -> [u16; ir::COUNT] {
-        let now = self.now.max(now_ms);
-        let mut out = InputWords::new(self.settings.word_order);
-        self.encode_diagnostics(&mut out, now);
-        out.words[ir::HEARTBEAT] = self.heartbeat;
-        out.words[ir::STATUS] = status_word(&self.status_inputs(now));
-        out.words[ir::ERROR_CODE] = self.error;
-        out.words[ir::RESULTS_BUFFERED] = self.buffered_count().min(usize::from(u16::MAX)) as u16;
-        encode_shown(&mut out, self.shown());
-        out.words
-    }
-
-    /// IR 0–32.
-    fn encode_diagnostics(&self, out: &mut InputWords, now: u64) {
-        let w = &mut out.words;
-        w[ir::MAP_VERSION] = MAP_VERSION;
-        w[ir::DEVICE_STATE] = self.device_state();
-        w[ir::CAMERA_STATE] = self.camera_state as u16;
-        w[ir::CAMERA_FPS_X10] = self.camera_fps_x10;
-        w[ir::ACTIVE_RECIPE_ID] = self.active.as_ref().map_or(0, |r| r.id);
-        w[ir::RECIPE_STATUS] = self.recipe_status;
-        w[ir::RECIPE_ACK_SEQ] = self.recipe_ack;
-        w[ir::RESULT_ACK_ECHO] = self.holding[hr::RESULT_ACK_SEQ];
-        w[ir::PLC_HEARTBEAT_ECHO] = self.holding[hr::PLC_HEARTBEAT];
-        w[ir::COMMAND_ACK_SEQ] = self.command_ack;
-        w[ir::COMMAND_RESULT] = self.command_result;
-        w[ir::DIAGNOSTIC_FLAGS] = self.diagnostic_flags;
-        let since_clear = self.frames_dropped - self.frames_dropped_base.min(self.frames_dropped);
-        w[ir::FRAMES_DROPPED] = since_clear.min(u64::from(u16::MAX)) as u16;
-        let version = ir::SOFTWARE_VERSION..ir::SOFTWARE_VERSION + self.settings.version.len();
-        w[version].copy_from_slice(&self.settings.version);
-        out.put_u32(ir::PIECES_TOTAL, self.pieces_total);
-        out.put_u32(ir::PIECES_FAILED, self.pieces_failed);
-        out.put_u32(ir::RESULTS_DROPPED, self.results_dropped);
-        out.put_u32(
-            ir::UPTIME_S,
-            (now.saturating_sub(self.started_at) / 1000) as u32,
-        );
-        encode_active_recipe(out, self.active.as_ref());
-    }
-
-    /// Input registers for FC04, or for FC03 on their mirrors: a request must lie inside one
-    /// block (diagnostics or result block).
-    fn read_input(&self, start: u16, count: u16, now_ms: u64) -> Result<Vec<u16>, Exception> {
-        let (start, end) = (usize::from(start), usize::from(start) + usize::from(count));
-        let in_block = |block: std::ops::Range<usize>| start >= block.start && end <= block.end;
-        if !(in_block(ir::DIAGNOSTICS) || in_block(ir::RESULT_BLOCK)) {
-            return Err(Exception::IllegalAddress);
-        }
-        Ok(self.input_registers(now_ms)[start..end].to_vec())
+        input_registers(&self.line, self.word_order, now_ms)
     }
 
     /// Serves a read of input registers (FC04).
@@ -550,7 +129,68 @@ impl PlcMap {
         now_ms: u64,
     ) -> Result<Vec<u16>, Exception> {
         check_quantity(count, quantity::MAX_READ)?;
-        self.read_input(start, count, now_ms)
+        read_input(&self.line, self.word_order, start, count, now_ms)
+    }
+
+    /// Serves a read of holding registers (FC03).
+    pub fn read_holding_registers(
+        &self,
+        start: u16,
+        count: u16,
+        now_ms: u64,
+    ) -> Result<Vec<u16>, Exception> {
+        read_holding(
+            &self.line,
+            &self.scratch,
+            self.word_order,
+            start,
+            count,
+            now_ms,
+        )
+    }
+
+    /// Serves a write of holding registers (FC06 / FC16).
+    pub fn write_holding_registers(
+        &mut self,
+        start: u16,
+        values: &[u16],
+        now_ms: u64,
+    ) -> Result<(), Exception> {
+        self.registers()
+            .write_holding_registers(start, values, now_ms)
+    }
+}
+
+impl std::ops::Deref for PlcMap {
+    type Target = Line;
+
+    fn deref(&self) -> &Line {
+        &self.line
+    }
+}
+
+impl std::ops::DerefMut for PlcMap {
+    fn deref_mut(&mut self) -> &mut Line {
+        &mut self.line
+    }
+}
+
+impl Registers<'_> {
+    /// Input registers 0–139 as one snapshot (40–99 are outside the map and read as 0 here;
+    /// the server refuses to serve them).
+    pub fn input_registers(&self, now_ms: u64) -> [u16; ir::COUNT] {
+        input_registers(self.line, self.word_order, now_ms)
+    }
+
+    /// Serves a read of input registers (FC04).
+    pub fn read_input_registers(
+        &self,
+        start: u16,
+        count: u16,
+        now_ms: u64,
+    ) -> Result<Vec<u16>, Exception> {
+        check_quantity(count, quantity::MAX_READ)?;
+        read_input(self.line, self.word_order, start, count, now_ms)
     }
 
     /// Serves a read of holding registers (FC03): HR 0–20 and the mirrors at 1000 + n.
@@ -560,141 +200,201 @@ impl PlcMap {
         count: u16,
         now_ms: u64,
     ) -> Result<Vec<u16>, Exception> {
-        check_quantity(count, quantity::MAX_READ)?;
-        let (start, end) = (usize::from(start), usize::from(start) + usize::from(count));
-        if end <= hr::COUNT {
-            return Ok(self.holding[start..end].to_vec());
-        }
-        if start >= hr::INPUT_MIRROR {
-            return self.read_input((start - hr::INPUT_MIRROR) as u16, count, now_ms);
-        }
-        Err(Exception::IllegalAddress)
+        read_holding(
+            self.line,
+            self.scratch,
+            self.word_order,
+            start,
+            count,
+            now_ms,
+        )
     }
 
     /// Serves a write of holding registers (FC06 with one value, FC16 with several): the
-    /// whole write is checked first and applied only if every value is acceptable.
+    /// whole write is checked first and applied only if every value is acceptable, then
+    /// decoded into the line's commands.
     pub fn write_holding_registers(
         &mut self,
         start: u16,
         values: &[u16],
         now_ms: u64,
     ) -> Result<(), Exception> {
-        let written = self.check_write(start, values)?;
-        self.now = self.now.max(now_ms);
-        let before = self.holding;
-        self.holding[written.clone()].copy_from_slice(values);
-        let changed = |a: usize| written.contains(&a) && self.holding[a] != before[a];
-        let (ack, heartbeat, command_due, recipe_due, control_changed) = (
-            written.contains(&hr::RESULT_ACK_SEQ),
-            changed(hr::PLC_HEARTBEAT),
-            changed(hr::COMMAND_SEQ),
-            changed(hr::RECIPE_APPLY_SEQ),
-            changed(hr::CONTROL),
-        );
-        let mode_changed = written.contains(&hr::CONTROL)
-            && (self.holding[hr::CONTROL] ^ before[hr::CONTROL]) & control::BUFFERED_MODE != 0;
-        if ack {
-            let (seq, buffered) = (self.holding[hr::RESULT_ACK_SEQ], self.buffered());
-            if self.results.acknowledge(seq, buffered) {
-                self.journal(MapEvent::Acknowledged { seq });
-            }
-        }
-        if heartbeat {
-            self.plc_heartbeat_at = self.now;
-        }
-        if mode_changed {
-            self.results.mode_changed();
-            self.journal(MapEvent::FifoCleared);
-        }
-        if control_changed {
-            self.journal_control();
-        }
-        if command_due {
-            self.run_command(self.holding[hr::COMMAND]);
-            self.command_ack = self.holding[hr::COMMAND_SEQ];
-        }
-        if recipe_due {
-            self.take_recipe();
-            self.recipe_ack = self.holding[hr::RECIPE_APPLY_SEQ];
-        }
+        let written = check_write(self.line.settings().read_only, start, values)?;
+        let mut words = holding_words(self.line, self.scratch);
+        words[written.clone()].copy_from_slice(values);
+        let has = |a: usize| written.contains(&a);
+        self.scratch.command = words[hr::COMMAND];
+        self.scratch
+            .recipe
+            .copy_from_slice(&words[hr::RECIPE_ID..hr::RECIPE_APPLY_SEQ]);
+        let u32_at = |at: usize| u32::from(words[at]) << 16 | u32::from(words[at + 1]);
+        let commands = LineCommands {
+            acknowledge: has(hr::RESULT_ACK_SEQ).then_some(words[hr::RESULT_ACK_SEQ]),
+            plc_heartbeat: has(hr::PLC_HEARTBEAT).then_some(words[hr::PLC_HEARTBEAT]),
+            control: has(hr::CONTROL).then(|| Control {
+                measure_enabled: words[hr::CONTROL] & control::MEASURE_ENABLE != 0,
+                buffered: words[hr::CONTROL] & control::BUFFERED_MODE != 0,
+            }),
+            next_piece_tag: (has(hr::NEXT_PIECE_TAG) || has(hr::NEXT_PIECE_TAG + 1))
+                .then(|| u32_at(hr::NEXT_PIECE_TAG)),
+            command: has(hr::COMMAND_SEQ)
+                .then(|| (words[hr::COMMAND_SEQ], decode_command(words[hr::COMMAND]))),
+            recipe: has(hr::RECIPE_APPLY_SEQ)
+                .then(|| (words[hr::RECIPE_APPLY_SEQ], decode_recipe(&words))),
+        };
+        self.line.apply(commands, now_ms);
         Ok(())
     }
+}
 
-    /// The addresses a write would cover, if it is allowed and every value is acceptable.
-    fn check_write(&self, start: u16, values: &[u16]) -> Result<std::ops::Range<usize>, Exception> {
-        check_quantity(
-            values.len().min(usize::from(u16::MAX)) as u16,
-            quantity::MAX_WRITE,
-        )?;
-        let written = usize::from(start)..usize::from(start) + values.len();
-        if written.end > hr::COUNT || written.clone().any(|a| hr::UNMAPPED.contains(&a)) {
-            return Err(Exception::IllegalAddress);
-        }
-        if self.settings.holding_read_only {
-            return Err(Exception::IllegalAddress);
-        }
-        let acceptable = |(address, value): (usize, &u16)| match address {
-            hr::CONTROL => value & !control::ALL == 0,
-            hr::COMMAND => *value <= command::LAST,
-            _ => true,
-        };
-        if !written.clone().zip(values).all(acceptable) {
-            return Err(Exception::IllegalValue);
-        }
-        Ok(written)
-    }
+/// HR 0–20 as the PLC reads them back: the line's values where they have a meaning, the
+/// scratch elsewhere, 0 in the unmapped HR 7–9.
+fn holding_words(line: &Line, scratch: &HoldingScratch) -> [u16; hr::COUNT] {
+    let mut words = [0u16; hr::COUNT];
+    let control = line.control();
+    words[hr::RESULT_ACK_SEQ] = line.last_ack_seq();
+    words[hr::PLC_HEARTBEAT] = line.plc_heartbeat();
+    words[hr::CONTROL] = control_word(control.measure_enabled, control.buffered);
+    words[hr::COMMAND] = scratch.command;
+    words[hr::COMMAND_SEQ] = line.command_ack_seq();
+    let tag = line.next_piece_tag();
+    words[hr::NEXT_PIECE_TAG] = (tag >> 16) as u16;
+    words[hr::NEXT_PIECE_TAG + 1] = tag as u16;
+    words[hr::RECIPE_ID..hr::RECIPE_APPLY_SEQ].copy_from_slice(&scratch.recipe);
+    words[hr::RECIPE_APPLY_SEQ] = line.recipe_ack_seq();
+    words
+}
 
-    fn run_command(&mut self, code: u16) {
-        self.command_result = match code {
-            command::NONE => command_result::OK,
-            command::CLEAR_COUNTERS => {
-                self.results.piece_no = 0;
-                self.journal(MapEvent::CountersCleared);
-                self.pieces_total = 0;
-                self.pieces_failed = 0;
-                self.results_dropped = 0;
-                self.frames_dropped_base = self.frames_dropped;
-                command_result::OK
-            }
-            command::CLEAR_LATCHED => {
-                self.overflow = false;
-                self.drift_frame = None;
-                if self.error != error_code::RECIPE_INVALID {
-                    self.error = error_code::NONE;
-                }
-                command_result::OK
-            }
-            _ => command_result::FAILED,
-        };
+/// The command HR 3 names (`None`: unknown).
+fn decode_command(code: u16) -> Option<Command> {
+    match code {
+        command::NONE => Some(Command::None),
+        command::CLEAR_COUNTERS => Some(Command::ClearCounters),
+        command::CLEAR_LATCHED => Some(Command::ClearLatched),
+        _ => None,
     }
+}
 
-    /// Validates the recipe block HR 10–19 as a whole: a valid one waits for the next piece
-    /// boundary (at once when no piece is in flight), an invalid one is rejected.
-    fn take_recipe(&mut self) {
-        let spec = |nominal_at: usize, grade_at: usize| DimensionSpec {
-            nominal_mm: f64::from(self.holding_u32(nominal_at) as i32) / 1000.0,
-            grade: self.holding[grade_at].min(255) as u8,
-            lower_mm: None,
-            upper_mm: None,
-        };
-        let recipe = Recipe {
-            id: self.holding[hr::RECIPE_ID],
-            name: String::new(),
-            length: spec(hr::NOMINAL_LENGTH_UM, hr::REQUIRED_LENGTH_GRADE),
-            width: spec(hr::NOMINAL_WIDTH_UM, hr::REQUIRED_WIDTH_GRADE),
-            thickness: spec(hr::NOMINAL_THICKNESS_UM, hr::REQUIRED_THICKNESS_GRADE),
-        };
-        if recipe.validate().is_ok() {
-            self.pending = Some(recipe);
-            self.recipe_status = recipe_status::PENDING;
-            if !self.busy {
-                self.piece_boundary(false);
-            }
-        } else {
-            self.pending = None;
-            self.recipe_status = recipe_status::REJECTED;
-        }
+/// The recipe the block HR 10–19 describes (validated by the line as a whole).
+fn decode_recipe(words: &[u16; hr::COUNT]) -> Recipe {
+    let u32_at = |at: usize| u32::from(words[at]) << 16 | u32::from(words[at + 1]);
+    let spec = |nominal_at: usize, grade_at: usize| DimensionSpec {
+        nominal_mm: f64::from(u32_at(nominal_at) as i32) / 1000.0,
+        grade: words[grade_at].min(255) as u8,
+        lower_mm: None,
+        upper_mm: None,
+    };
+    Recipe {
+        id: words[hr::RECIPE_ID],
+        name: String::new(),
+        length: spec(hr::NOMINAL_LENGTH_UM, hr::REQUIRED_LENGTH_GRADE),
+        width: spec(hr::NOMINAL_WIDTH_UM, hr::REQUIRED_WIDTH_GRADE),
+        thickness: spec(hr::NOMINAL_THICKNESS_UM, hr::REQUIRED_THICKNESS_GRADE),
     }
+}
+
+/// Input registers 0–139 of `line` at `now_ms` (they need no scratch: a PLC reads them only).
+pub fn input_registers(line: &Line, order: WordOrder, now_ms: u64) -> [u16; ir::COUNT] {
+    let s = line.status(now_ms);
+    let mut out = InputWords::new(order);
+    let w = &mut out.words;
+    w[ir::MAP_VERSION] = MAP_VERSION;
+    w[ir::DEVICE_STATE] = s.device_state as u16;
+    w[ir::CAMERA_STATE] = s.camera_state as u16;
+    w[ir::CAMERA_FPS_X10] = s.camera_fps_x10;
+    w[ir::ACTIVE_RECIPE_ID] = s.active_recipe_id;
+    w[ir::RECIPE_STATUS] = s.recipe_status as u16;
+    w[ir::RECIPE_ACK_SEQ] = s.recipe_ack_seq;
+    w[ir::RESULT_ACK_ECHO] = s.last_ack_seq;
+    w[ir::PLC_HEARTBEAT_ECHO] = s.plc_heartbeat;
+    w[ir::COMMAND_ACK_SEQ] = s.command_ack_seq;
+    w[ir::COMMAND_RESULT] = s.command_result as u16;
+    w[ir::DIAGNOSTIC_FLAGS] = s.diagnostic_flags;
+    w[ir::FRAMES_DROPPED] = s.frames_dropped.min(u64::from(u16::MAX)) as u16;
+    let version = ir::SOFTWARE_VERSION..ir::SOFTWARE_VERSION + s.version.len();
+    w[version].copy_from_slice(&s.version);
+    w[ir::HEARTBEAT] = s.heartbeat;
+    w[ir::STATUS] = status_word(&s.flags);
+    w[ir::ERROR_CODE] = s.error as u16;
+    w[ir::RESULTS_BUFFERED] = s.results_waiting.min(usize::from(u16::MAX)) as u16;
+    out.put_u32(ir::PIECES_TOTAL, s.pieces_total);
+    out.put_u32(ir::PIECES_FAILED, s.pieces_failed);
+    out.put_u32(ir::RESULTS_DROPPED, s.results_dropped);
+    out.put_u32(ir::UPTIME_S, s.uptime_s);
+    encode_active_recipe(&mut out, line.active_recipe());
+    encode_shown(&mut out, line.shown());
+    out.words
+}
+
+/// Input registers for FC04, or for FC03 on their mirrors: a request must lie inside one
+/// block (diagnostics or result block).
+fn read_input(
+    line: &Line,
+    order: WordOrder,
+    start: u16,
+    count: u16,
+    now_ms: u64,
+) -> Result<Vec<u16>, Exception> {
+    let (start, end) = (usize::from(start), usize::from(start) + usize::from(count));
+    let in_block = |block: std::ops::Range<usize>| start >= block.start && end <= block.end;
+    if !(in_block(ir::DIAGNOSTICS) || in_block(ir::RESULT_BLOCK)) {
+        return Err(Exception::IllegalAddress);
+    }
+    Ok(input_registers(line, order, now_ms)[start..end].to_vec())
+}
+
+/// FC03: HR 0–20 and the mirrors at 1000 + n.
+fn read_holding(
+    line: &Line,
+    scratch: &HoldingScratch,
+    order: WordOrder,
+    start: u16,
+    count: u16,
+    now_ms: u64,
+) -> Result<Vec<u16>, Exception> {
+    check_quantity(count, quantity::MAX_READ)?;
+    let (first, end) = (usize::from(start), usize::from(start) + usize::from(count));
+    if end <= hr::COUNT {
+        return Ok(holding_words(line, scratch)[first..end].to_vec());
+    }
+    if first >= hr::INPUT_MIRROR {
+        return read_input(
+            line,
+            order,
+            (first - hr::INPUT_MIRROR) as u16,
+            count,
+            now_ms,
+        );
+    }
+    Err(Exception::IllegalAddress)
+}
+
+/// The addresses a write would cover, if it is allowed and every value is acceptable.
+fn check_write(
+    read_only: bool,
+    start: u16,
+    values: &[u16],
+) -> Result<std::ops::Range<usize>, Exception> {
+    check_quantity(
+        values.len().min(usize::from(u16::MAX)) as u16,
+        quantity::MAX_WRITE,
+    )?;
+    let written = usize::from(start)..usize::from(start) + values.len();
+    if written.end > hr::COUNT || written.clone().any(|a| hr::UNMAPPED.contains(&a)) {
+        return Err(Exception::IllegalAddress);
+    }
+    if read_only {
+        return Err(Exception::IllegalAddress);
+    }
+    let acceptable = |(address, value): (usize, &u16)| match address {
+        hr::CONTROL => value & !control::ALL == 0,
+        hr::COMMAND => *value <= command::LAST,
+        _ => true,
+    };
+    if !written.clone().zip(values).all(acceptable) {
+        return Err(Exception::IllegalValue);
+    }
+    Ok(written)
 }
 
 /// HR 2 with these bits.
@@ -714,6 +414,7 @@ fn check_quantity(count: u16, max: u16) -> Result<(), Exception> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::line::{ControlState, LineEvent, LineRestore, PieceReport, Published};
     use crate::verdict::DimensionVerdict;
 
     fn settings() -> MapSettings {
@@ -858,7 +559,10 @@ mod tests {
     #[test]
     fn sequence_wraps_and_skips_zero() {
         let mut m = map();
-        m.results.next_seq = u16::MAX;
+        m.restore(LineRestore {
+            last_seq: Some(u16::MAX - 1),
+            ..LineRestore::default()
+        });
         assert_eq!(m.publish(report(true, 1)).seq, u16::MAX);
         assert_eq!(m.publish(report(true, 1)).seq, 1);
     }
@@ -960,11 +664,11 @@ mod tests {
         );
     }
 
-    /// What a store keeps from a map's journal: enough to build a [`MapRestore`].
+    /// What a store keeps from a line's journal: enough to build a [`LineRestore`].
     #[derive(Default)]
     struct Recorder {
         rows: Vec<(Published, bool)>,
-        state: MapRestore,
+        state: LineRestore,
     }
 
     impl Recorder {
@@ -987,20 +691,20 @@ mod tests {
                     }
                 };
                 match event {
-                    MapEvent::Acknowledged { seq } => {
+                    LineEvent::Acknowledged { seq } => {
                         retire(&mut self.rows, seq);
                         self.state.last_ack_seq = seq;
                     }
-                    MapEvent::Dropped { seq } => retire(&mut self.rows, seq),
-                    MapEvent::FifoCleared => self.rows.iter_mut().for_each(|r| r.1 = false),
-                    MapEvent::CountersCleared => self.state.last_piece_no = 0,
-                    MapEvent::Control(control) => self.state.control = Some(control),
+                    LineEvent::Dropped { seq } => retire(&mut self.rows, seq),
+                    LineEvent::FifoCleared => self.rows.iter_mut().for_each(|r| r.1 = false),
+                    LineEvent::CountersCleared => self.state.last_piece_no = 0,
+                    LineEvent::Control(control) => self.state.control = Some(control),
                 }
             }
         }
 
-        fn restored(&self) -> MapRestore {
-            MapRestore {
+        fn restored(&self) -> LineRestore {
+            LineRestore {
                 waiting: self.rows.iter().filter(|r| r.1).map(|r| r.0).collect(),
                 ..self.state.clone()
             }
@@ -1079,7 +783,7 @@ mod tests {
         assert_eq!(m.take_events(), vec![], "a stale ack changes nothing");
         m.write_holding_registers(0, &[1], 0).expect("ack");
         m.write_holding_registers(0, &[1], 0).expect("repeated ack");
-        assert_eq!(m.take_events(), vec![MapEvent::Acknowledged { seq: 1 }]);
+        assert_eq!(m.take_events(), vec![LineEvent::Acknowledged { seq: 1 }]);
         m.write_holding_registers(1, &[5], 0).expect("heartbeat");
         assert_eq!(m.take_events(), vec![], "heartbeats are not recorded");
         m.write_holding_registers(2, &[0b10], 0)
@@ -1094,9 +798,9 @@ mod tests {
         assert_eq!(
             m.take_events(),
             vec![
-                MapEvent::FifoCleared,
-                MapEvent::Control(control),
-                MapEvent::CountersCleared
+                LineEvent::FifoCleared,
+                LineEvent::Control(control),
+                LineEvent::CountersCleared
             ]
         );
         let mut block = [7u16, 0, 40_000, 0, 10_000, 0, 5_000, 1, 1, 3, 1];
@@ -1104,7 +808,7 @@ mod tests {
         block[2] = 160_000u32 as u16;
         m.write_holding_registers(10, &block, 0).expect("recipe");
         let events = m.take_events();
-        let [MapEvent::Control(control)] = events.as_slice() else {
+        let [LineEvent::Control(control)] = events.as_slice() else {
             panic!("one control event: {events:?}");
         };
         assert_eq!(control.plc_recipe.as_ref().map(|r| r.id), Some(7));
@@ -1114,7 +818,7 @@ mod tests {
         }
         assert_eq!(m.take_events(), vec![]);
         store.publish(&mut m, report(true, 150_000));
-        assert!(m.results.fifo.len() == 3, "depth 3: the oldest went");
+        assert_eq!(m.buffered_count(), 3, "depth 3: the oldest went");
     }
 
     #[test]
@@ -1123,20 +827,19 @@ mod tests {
         m.publish(report(true, 150_000));
         m.write_holding_registers(0, &[1], 0).expect("ack");
         assert_eq!(m.take_events(), vec![]);
-        assert!(m.journal.is_none());
     }
 
     #[test]
     fn a_restored_plc_recipe_yields_to_the_configuration_s_own_id() {
         let mut plc_recipe = Recipe::nominal(160.0, 40.0, 10.0);
         plc_recipe.id = 7;
-        let state = |recipe: &Recipe| MapRestore {
+        let state = |recipe: &Recipe| LineRestore {
             control: Some(ControlState {
                 measure_enabled: false,
                 buffered: false,
                 plc_recipe: Some(recipe.clone()),
             }),
-            ..MapRestore::default()
+            ..LineRestore::default()
         };
         let mut m = map();
         m.restore(state(&plc_recipe));

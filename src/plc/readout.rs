@@ -6,42 +6,20 @@
 use serde::Serialize;
 
 use super::encode::WordOrder;
-use super::registers::{
-    INVALID_I16, INVALID_I32, device_state, error_code, ir, quality_flags, recipe_status, status,
-    verdict_bits,
+use super::registers::{INVALID_I16, INVALID_I32, ir, quality_flags};
+use crate::line::{
+    CameraState, DeviceState, DiagnosticFlag, ErrorCode, RecipeStatus, StatusFlag, VerdictFlag,
 };
 
-/// Named bits of `status` (IR 101), in bit order.
-pub const STATUS_BITS: [(u16, &str); 10] = [
-    (status::READY, "ready"),
-    (status::RESULT_AVAILABLE, "result_available"),
-    (status::BUSY, "busy"),
-    (status::FAULT, "fault"),
-    (status::CAMERA_OK, "camera_ok"),
-    (status::RECIPE_VALID, "recipe_valid"),
-    (status::BUFFER_OVERFLOW, "buffer_overflow"),
-    (status::PLC_HEARTBEAT_LOST, "plc_heartbeat_lost"),
-    (status::BUFFERED_MODE, "buffered_mode"),
-    (status::REPLAY, "replay"),
-];
+/// Named bits of `status` (IR 101), in bit order: the line's status flags.
+pub fn status_bits() -> Vec<(u16, &'static str)> {
+    StatusFlag::ALL.map(|f| (f.bit(), f.name())).to_vec()
+}
 
-/// Named bits of `verdict` (IR 107), in bit order.
-pub const VERDICT_BITS: [(u16, &str); 14] = [
-    (verdict_bits::PASS, "pass"),
-    (verdict_bits::LENGTH_PASS, "length_pass"),
-    (verdict_bits::WIDTH_PASS, "width_pass"),
-    (verdict_bits::THICKNESS_PASS, "thickness_pass"),
-    (verdict_bits::VALID, "valid"),
-    (verdict_bits::TOO_SHORT, "too_short"),
-    (verdict_bits::TOO_LONG, "too_long"),
-    (verdict_bits::TOO_NARROW, "too_narrow"),
-    (verdict_bits::TOO_WIDE, "too_wide"),
-    (verdict_bits::TOO_THIN, "too_thin"),
-    (verdict_bits::TOO_THICK, "too_thick"),
-    (verdict_bits::LENGTH_INVALID, "length_invalid"),
-    (verdict_bits::WIDTH_INVALID, "width_invalid"),
-    (verdict_bits::THICKNESS_INVALID, "thickness_invalid"),
-];
+/// Named bits of `verdict` (IR 107), in bit order: the line's verdict flags.
+pub fn verdict_bits() -> Vec<(u16, &'static str)> {
+    VerdictFlag::ALL.map(|f| (f.bit(), f.name())).to_vec()
+}
 
 /// Named bits of `quality_flags` (IR 128), in bit order.
 pub const QUALITY_BITS: [(u16, &str); 6] = [
@@ -54,10 +32,9 @@ pub const QUALITY_BITS: [(u16, &str); 6] = [
 ];
 
 /// Named bits of `diagnostic_flags` (IR 32, treadgauge's extension), in bit order.
-pub const DIAGNOSTIC_BITS: [(u16, &str); 1] = [(
-    super::registers::diagnostic_flags::RUNNING_DIRECTION_MISMATCH,
-    "running_direction_mismatch",
-)];
+pub fn diagnostic_bits() -> Vec<(u16, &'static str)> {
+    DiagnosticFlag::ALL.map(|f| (f.bit(), f.name())).to_vec()
+}
 
 /// The names of the bits set in `word`; bits without a name read as `bitN`.
 pub fn bit_names(word: u16, names: &[(u16, &'static str)]) -> Vec<String> {
@@ -75,46 +52,19 @@ pub fn bit_names(word: u16, names: &[(u16, &'static str)]) -> Vec<String> {
 
 /// The name of an `error_code` (IR 102).
 pub fn error_name(code: u16) -> &'static str {
-    match code {
-        error_code::NONE => "none",
-        error_code::CAMERA_DISCONNECTED => "camera_disconnected",
-        error_code::NO_FRAMES => "no_frames",
-        error_code::REPLAY_FAILED => "replay_failed",
-        error_code::RECIPE_INVALID => "recipe_invalid",
-        error_code::WORKER_STOPPED => "worker_stopped",
-        error_code::DRIFT => "drift",
-        _ => "unknown",
-    }
+    ErrorCode::from_code(code).map_or("unknown", ErrorCode::name)
 }
 
 fn device_state_name(code: u16) -> &'static str {
-    match code {
-        device_state::OK => "ok",
-        device_state::MAINTENANCE => "maintenance",
-        device_state::OUT_OF_SPEC => "out_of_spec",
-        device_state::FUNCTION_CHECK => "function_check",
-        device_state::FAILURE => "failure",
-        _ => "unknown",
-    }
+    DeviceState::from_code(code).map_or("unknown", DeviceState::name)
 }
 
 fn camera_state_name(code: u16) -> &'static str {
-    match code {
-        0 => "ok",
-        1 => "disconnected",
-        2 => "no_frames",
-        3 => "depth_invalid",
-        _ => "unknown",
-    }
+    CameraState::from_code(code).map_or("unknown", CameraState::name)
 }
 
 fn recipe_status_name(code: u16) -> &'static str {
-    match code {
-        recipe_status::APPLIED => "applied",
-        recipe_status::PENDING => "pending",
-        recipe_status::REJECTED => "rejected",
-        _ => "unknown",
-    }
+    RecipeStatus::from_code(code).map_or("unknown", RecipeStatus::name)
 }
 
 /// A code with its name.
@@ -346,7 +296,7 @@ pub fn diagnostics(words: &[u16], order: WordOrder) -> Result<Diagnostics, Block
             w.u16(ir::ACTIVE_REQUIRED_THICKNESS_GRADE),
         ],
         software_version: format!("{}.{}.{}", software[0], software[1], software[2]),
-        diagnostic_flags: bit_names(w.u16(ir::DIAGNOSTIC_FLAGS), &DIAGNOSTIC_BITS),
+        diagnostic_flags: bit_names(w.u16(ir::DIAGNOSTIC_FLAGS), &diagnostic_bits()),
     })
 }
 
@@ -364,13 +314,13 @@ pub fn result_block(words: &[u16], order: WordOrder) -> Result<ResultBlock, Bloc
     };
     Ok(ResultBlock {
         heartbeat: w.u16(at(ir::HEARTBEAT)),
-        status: bit_names(w.u16(at(ir::STATUS)), &STATUS_BITS),
+        status: bit_names(w.u16(at(ir::STATUS)), &status_bits()),
         error: Code::new(w.u16(at(ir::ERROR_CODE)), error_name),
         results_buffered: w.u16(at(ir::RESULTS_BUFFERED)),
         result_seq: w.u16(at(ir::RESULT_SEQ)),
         result_seq_tail: w.u16(at(ir::RESULT_SEQ_TAIL)),
         piece_no: w.u32(at(ir::PIECE_NO)),
-        verdict: bit_names(w.u16(at(ir::VERDICT)), &VERDICT_BITS),
+        verdict: bit_names(w.u16(at(ir::VERDICT)), &verdict_bits()),
         overall_grade: w.u16(at(ir::OVERALL_GRADE)),
         length: dimension(
             ir::LENGTH_UM,
@@ -403,7 +353,8 @@ pub fn result_block(words: &[u16], order: WordOrder) -> Result<ResultBlock, Bloc
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plc::map::{MapSettings, PieceReport, PlcMap};
+    use crate::line::PieceReport;
+    use crate::plc::map::{MapSettings, PlcMap};
     use crate::verdict::{Recipe, judge_piece};
 
     fn map(order: WordOrder) -> PlcMap {
@@ -483,7 +434,7 @@ mod tests {
 
     #[test]
     fn unnamed_bits_and_wrong_lengths_are_reported() {
-        assert_eq!(bit_names(1 << 15 | 1, &VERDICT_BITS), ["pass", "bit15"]);
+        assert_eq!(bit_names(1 << 15 | 1, &verdict_bits()), ["pass", "bit15"]);
         assert_eq!(
             result_block(&[0; 39], WordOrder::Abcd),
             Err(BlockLengthError {

@@ -2,9 +2,17 @@
 //! extension in its reserved space, IR 32 diagnostic flags) in code: every address, bit and code
 //! the PLC programmer writes against, named once. The contract fixes them for good once shipped,
 //! so nothing else in `plc` spells a bare address or bit. Addresses are 0-based PDU addresses;
-//! 32- and 64-bit values start at the named address and span 2 or 4 registers.
+//! 32- and 64-bit values start at the named address and span 2 or 4 registers. The *names* of
+//! status, verdict and diagnostic bits and of the codes are the line state's (`crate::line`);
+//! here each is given its place in the contract.
 
 use std::ops::Range;
+
+use crate::line::{
+    CommandResult, DeviceState, DiagnosticFlag, ErrorCode, RecipeStatus, StatusFlag, VerdictFlag,
+};
+
+pub use crate::line::CameraState;
 
 /// `map_version`, IR 0: 1.1 (the contract's 1.0, plus IR 32 [`ir::DIAGNOSTIC_FLAGS`] in its
 /// reserved space: "additions go into reserved space and bump map_version").
@@ -207,66 +215,72 @@ pub mod command {
 
 /// `command_result` codes, IR 10.
 pub mod command_result {
+    use super::CommandResult;
+
     /// The command ran.
-    pub const OK: u16 = 0;
+    pub const OK: u16 = CommandResult::Ok as u16;
     /// The command is unknown.
-    pub const FAILED: u16 = 1;
+    pub const FAILED: u16 = CommandResult::Failed as u16;
 }
 
-/// Status bits, IR 101.
+/// Status bits, IR 101: the line's [`StatusFlag`]s.
 pub mod status {
+    use super::StatusFlag;
+
     /// Running, recipe valid, camera ok.
-    pub const READY: u16 = 1 << 0;
+    pub const READY: u16 = StatusFlag::Ready.bit();
     /// An unacknowledged result is shown (buffered mode).
-    pub const RESULT_AVAILABLE: u16 = 1 << 1;
+    pub const RESULT_AVAILABLE: u16 = StatusFlag::ResultAvailable.bit();
     /// A piece is being measured.
-    pub const BUSY: u16 = 1 << 2;
+    pub const BUSY: u16 = StatusFlag::Busy.bit();
     /// error_code ≠ 0.
-    pub const FAULT: u16 = 1 << 3;
+    pub const FAULT: u16 = StatusFlag::Fault.bit();
     /// The camera delivers frames.
-    pub const CAMERA_OK: u16 = 1 << 4;
+    pub const CAMERA_OK: u16 = StatusFlag::CameraOk.bit();
     /// The active recipe is valid.
-    pub const RECIPE_VALID: u16 = 1 << 5;
+    pub const RECIPE_VALID: u16 = StatusFlag::RecipeValid.bit();
     /// A result was dropped from the full FIFO (latched until cleared).
-    pub const BUFFER_OVERFLOW: u16 = 1 << 6;
+    pub const BUFFER_OVERFLOW: u16 = StatusFlag::BufferOverflow.bit();
     /// The PLC's heartbeat has not changed within the timeout.
-    pub const PLC_HEARTBEAT_LOST: u16 = 1 << 7;
+    pub const PLC_HEARTBEAT_LOST: u16 = StatusFlag::PlcHeartbeatLost.bit();
     /// Buffered (acknowledge) mode.
-    pub const BUFFERED_MODE: u16 = 1 << 8;
+    pub const BUFFERED_MODE: u16 = StatusFlag::BufferedMode.bit();
     /// Frames come from a recording.
-    pub const REPLAY: u16 = 1 << 9;
+    pub const REPLAY: u16 = StatusFlag::Replay.bit();
 }
 
-/// Verdict bits, IR 107.
+/// Verdict bits, IR 107: the line's [`VerdictFlag`]s.
 pub mod verdict_bits {
+    use super::VerdictFlag;
+
     /// Piece pass.
-    pub const PASS: u16 = 1 << 0;
+    pub const PASS: u16 = VerdictFlag::Pass.bit();
     /// Length pass.
-    pub const LENGTH_PASS: u16 = 1 << 1;
+    pub const LENGTH_PASS: u16 = VerdictFlag::LengthPass.bit();
     /// Width pass.
-    pub const WIDTH_PASS: u16 = 1 << 2;
+    pub const WIDTH_PASS: u16 = VerdictFlag::WidthPass.bit();
     /// Thickness pass.
-    pub const THICKNESS_PASS: u16 = 1 << 3;
+    pub const THICKNESS_PASS: u16 = VerdictFlag::ThicknessPass.bit();
     /// Measurement valid.
-    pub const VALID: u16 = 1 << 4;
+    pub const VALID: u16 = VerdictFlag::Valid.bit();
     /// Too short.
-    pub const TOO_SHORT: u16 = 1 << 5;
+    pub const TOO_SHORT: u16 = VerdictFlag::TooShort.bit();
     /// Too long.
-    pub const TOO_LONG: u16 = 1 << 6;
+    pub const TOO_LONG: u16 = VerdictFlag::TooLong.bit();
     /// Too narrow.
-    pub const TOO_NARROW: u16 = 1 << 7;
+    pub const TOO_NARROW: u16 = VerdictFlag::TooNarrow.bit();
     /// Too wide.
-    pub const TOO_WIDE: u16 = 1 << 8;
+    pub const TOO_WIDE: u16 = VerdictFlag::TooWide.bit();
     /// Too thin.
-    pub const TOO_THIN: u16 = 1 << 9;
+    pub const TOO_THIN: u16 = VerdictFlag::TooThin.bit();
     /// Too thick.
-    pub const TOO_THICK: u16 = 1 << 10;
+    pub const TOO_THICK: u16 = VerdictFlag::TooThick.bit();
     /// Length invalid.
-    pub const LENGTH_INVALID: u16 = 1 << 11;
+    pub const LENGTH_INVALID: u16 = VerdictFlag::LengthInvalid.bit();
     /// Width invalid.
-    pub const WIDTH_INVALID: u16 = 1 << 12;
+    pub const WIDTH_INVALID: u16 = VerdictFlag::WidthInvalid.bit();
     /// Thickness invalid.
-    pub const THICKNESS_INVALID: u16 = 1 << 13;
+    pub const THICKNESS_INVALID: u16 = VerdictFlag::ThicknessInvalid.bit();
 }
 
 /// Quality flag bits, IR 128. The measuring pipeline produces them (`QualityFlags::plc_bits`;
@@ -286,74 +300,134 @@ pub mod quality_flags {
     pub const SEVERAL_PIECES: u16 = 1 << 5;
 }
 
-/// Diagnostic flag bits, IR 32 (treadgauge's extension in the contract's reserved space).
+/// Diagnostic flag bits, IR 32 (treadgauge's extension in the contract's reserved space): the
+/// line's [`DiagnosticFlag`]s.
 pub mod diagnostic_flags {
+    use super::DiagnosticFlag;
+
     /// The configured `running_direction` is more than 15° off the direction the pieces move
     /// in: lengths and widths may be swapped. Stands until the service restarts.
-    pub const RUNNING_DIRECTION_MISMATCH: u16 = 1 << 0;
+    pub const RUNNING_DIRECTION_MISMATCH: u16 = DiagnosticFlag::RunningDirectionMismatch.bit();
 }
 
-/// `device_state` codes, IR 1.
+/// `device_state` codes, IR 1: the line's [`DeviceState`].
 pub mod device_state {
+    use super::DeviceState;
+
     /// Ok.
-    pub const OK: u16 = 0;
+    pub const OK: u16 = DeviceState::Ok as u16;
     /// Maintenance.
-    pub const MAINTENANCE: u16 = 1;
+    pub const MAINTENANCE: u16 = DeviceState::Maintenance as u16;
     /// Out of spec (the belt drifted).
-    pub const OUT_OF_SPEC: u16 = 2;
+    pub const OUT_OF_SPEC: u16 = DeviceState::OutOfSpec as u16;
     /// Function check.
-    pub const FUNCTION_CHECK: u16 = 3;
+    pub const FUNCTION_CHECK: u16 = DeviceState::FunctionCheck as u16;
     /// Failure (camera, replay or worker down).
-    pub const FAILURE: u16 = 4;
+    pub const FAILURE: u16 = DeviceState::Failure as u16;
 }
 
-/// Camera state, IR 2.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-#[repr(u16)]
-pub enum CameraState {
-    /// Frames arrive.
-    #[default]
-    Ok = 0,
-    /// The camera is gone.
-    Disconnected = 1,
-    /// No frames arrive.
-    NoFrames = 2,
-    /// Frames arrive but carry no usable depth.
-    DepthInvalid = 3,
-}
-
-/// `recipe_status` codes, IR 5.
+/// `recipe_status` codes, IR 5: the line's [`RecipeStatus`].
 pub mod recipe_status {
+    use super::RecipeStatus;
+
     /// The last recipe written is in force.
-    pub const APPLIED: u16 = 0;
+    pub const APPLIED: u16 = RecipeStatus::Applied as u16;
     /// Valid, applies at the next piece boundary.
-    pub const PENDING: u16 = 1;
+    pub const PENDING: u16 = RecipeStatus::Pending as u16;
     /// Refused: invalid values.
-    pub const REJECTED: u16 = 2;
+    pub const REJECTED: u16 = RecipeStatus::Rejected as u16;
 }
 
-/// `error_code`, IR 102 (documented in the README).
+/// `error_code`, IR 102 (documented in the README): the line's [`ErrorCode`].
 pub mod error_code {
+    use super::ErrorCode;
+
     /// No error.
-    pub const NONE: u16 = 0;
+    pub const NONE: u16 = ErrorCode::None as u16;
     /// The camera is disconnected.
-    pub const CAMERA_DISCONNECTED: u16 = 1;
+    pub const CAMERA_DISCONNECTED: u16 = ErrorCode::CameraDisconnected as u16;
     /// The camera delivers no frames (stalled).
-    pub const NO_FRAMES: u16 = 2;
+    pub const NO_FRAMES: u16 = ErrorCode::NoFrames as u16;
     /// The recording being replayed failed or ended.
-    pub const REPLAY_FAILED: u16 = 3;
+    pub const REPLAY_FAILED: u16 = ErrorCode::ReplayFailed as u16;
     /// The configured recipe is invalid.
-    pub const RECIPE_INVALID: u16 = 4;
+    pub const RECIPE_INVALID: u16 = ErrorCode::RecipeInvalid as u16;
     /// The measurement worker stopped.
-    pub const WORKER_STOPPED: u16 = 5;
+    pub const WORKER_STOPPED: u16 = ErrorCode::WorkerStopped as u16;
     /// The belt has moved against its taught reference (camera bumped or sagging).
-    pub const DRIFT: u16 = 6;
+    pub const DRIFT: u16 = ErrorCode::Drift as u16;
 }
 
 #[cfg(test)]
 mod tests {
-    use super::quality_flags;
+    use super::*;
     use crate::measure::Flags;
+
+    /// The contract's bit positions and codes, written out: the line's names may be reordered
+    /// in code, but never move on the wire.
+    #[test]
+    fn the_contract_s_bits_and_codes_stay_where_they_are() {
+        let status_bits = [
+            status::READY,
+            status::RESULT_AVAILABLE,
+            status::BUSY,
+            status::FAULT,
+            status::CAMERA_OK,
+            status::RECIPE_VALID,
+            status::BUFFER_OVERFLOW,
+            status::PLC_HEARTBEAT_LOST,
+            status::BUFFERED_MODE,
+            status::REPLAY,
+        ];
+        let verdict = [
+            verdict_bits::PASS,
+            verdict_bits::LENGTH_PASS,
+            verdict_bits::WIDTH_PASS,
+            verdict_bits::THICKNESS_PASS,
+            verdict_bits::VALID,
+            verdict_bits::TOO_SHORT,
+            verdict_bits::TOO_LONG,
+            verdict_bits::TOO_NARROW,
+            verdict_bits::TOO_WIDE,
+            verdict_bits::TOO_THIN,
+            verdict_bits::TOO_THICK,
+            verdict_bits::LENGTH_INVALID,
+            verdict_bits::WIDTH_INVALID,
+            verdict_bits::THICKNESS_INVALID,
+        ];
+        for (bits, count) in [(&status_bits[..], 10), (&verdict[..], 14)] {
+            let expected: Vec<u16> = (0..count).map(|bit| 1 << bit).collect();
+            assert_eq!(bits, &expected[..]);
+        }
+        assert_eq!(diagnostic_flags::RUNNING_DIRECTION_MISMATCH, 1);
+        let errors = [
+            error_code::NONE,
+            error_code::CAMERA_DISCONNECTED,
+            error_code::NO_FRAMES,
+            error_code::REPLAY_FAILED,
+            error_code::RECIPE_INVALID,
+            error_code::WORKER_STOPPED,
+            error_code::DRIFT,
+        ];
+        assert_eq!(errors, [0, 1, 2, 3, 4, 5, 6]);
+        let devices = [
+            device_state::OK,
+            device_state::MAINTENANCE,
+            device_state::OUT_OF_SPEC,
+            device_state::FUNCTION_CHECK,
+            device_state::FAILURE,
+        ];
+        assert_eq!(devices, [0, 1, 2, 3, 4]);
+        let recipes = [
+            recipe_status::APPLIED,
+            recipe_status::PENDING,
+            recipe_status::REJECTED,
+        ];
+        assert_eq!(recipes, [0, 1, 2]);
+        assert_eq!((command_result::OK, command_result::FAILED), (0, 1));
+        let cameras = CameraState::ALL.map(|c| c as u16);
+        assert_eq!(cameras, [0, 1, 2, 3]);
+    }
 
     /// The PLC's quality flag bits are the pipeline's bits 0–5, one for one, and no other flag
     /// of the pipeline reaches the register: the map and the pipeline cannot drift apart.

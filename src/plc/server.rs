@@ -1,24 +1,28 @@
-//! The Modbus TCP server (tokio-modbus) around the register map. tokio-modbus 0.17 has hazards
+//! The Modbus TCP server (tokio-modbus) around the register map over the shared line state:
+//! every request runs under the line's one lock, so it reads and writes one consistent
+//! snapshot; the map's own scratch words ([`HoldingScratch`]) sit behind a second lock that is
+//! only ever taken inside the line's, so it is never contended. tokio-modbus 0.17 has hazards
 //! this module contains: its request decoder trusts some quantities and byte counts, so every
 //! frame is checked first ([`super::request_guard`], through [`super::connection`]) and only
 //! well-formed ones reach it; each connection runs in its own task, so a panic in one would still
 //! cost that connection only (the daemon is never built with `panic = "abort"`); `serve()`
 //! returns on any accept error and drops every client, so it is restarted at once (results wait
-//! in the map, so none is lost); and it has neither an idle timeout nor a connection cap, which
-//! [`super::connection`] adds.
+//! in the line state, so none is lost); and it has neither an idle timeout nor a connection
+//! cap, which [`super::connection`] adds.
 
 use std::future::{Ready, ready};
 use std::io;
 use std::net::SocketAddr;
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use tokio::net::{TcpListener, TcpStream};
 use tokio_modbus::server::tcp::Server;
 use tokio_modbus::{ExceptionCode, Request, Response, SlaveRequest};
 
 use super::connection::Connections;
-use super::map::{Exception, MapEvent, PlcMap};
+use super::map::{Exception, HoldingScratch, Registers, WordOrder};
+use crate::line::SharedLine;
 
 /// Settings of the server.
 #[derive(Debug, Clone)]
@@ -29,54 +33,16 @@ pub struct ServerSettings {
     pub max_connections: usize,
     /// A connection that sends no complete request for this long is closed.
     pub idle_timeout: Duration,
-}
-
-/// Where the map's journal goes (the result store): given every batch of [`MapEvent`]s while
-/// the map's lock is still held, so it sees them in the map's order and before the PLC gets the
-/// answer to the write that caused them. It blocks for as long as a durable write takes.
-pub trait MapJournal: Send + Sync + std::fmt::Debug {
-    /// Records the changes, oldest first; failures are the journal's to report.
-    fn record(&self, events: &[MapEvent]);
-}
-
-/// The map shared between the server and the daemon's tasks, with the clock its times count from.
-#[derive(Debug, Clone)]
-pub struct SharedMap {
-    /// The register map.
-    pub map: Arc<Mutex<PlcMap>>,
-    /// Time zero of the map's milliseconds.
-    pub epoch: Instant,
-    /// Receives the map's changes after every call that made some (`None`: nothing is kept).
-    pub journal: Option<Arc<dyn MapJournal>>,
-}
-
-impl SharedMap {
-    /// Milliseconds since the epoch.
-    pub fn now_ms(&self) -> u64 {
-        self.epoch.elapsed().as_millis() as u64
-    }
-
-    /// Runs `f` on the locked map. A poisoned lock (a panic while holding it) is taken over:
-    /// the map's state is plain data, always consistent between calls.
-    pub fn with<T>(&self, f: impl FnOnce(&mut PlcMap) -> T) -> T {
-        let mut guard = self
-            .map
-            .lock()
-            .unwrap_or_else(|poisoned| poisoned.into_inner());
-        let result = f(&mut guard);
-        if let Some(journal) = &self.journal {
-            let events = guard.take_events();
-            if !events.is_empty() {
-                journal.record(&events);
-            }
-        }
-        result
-    }
+    /// Word order of 32/64-bit values.
+    pub word_order: WordOrder,
 }
 
 /// One connection's service.
 struct PlcService {
-    shared: SharedMap,
+    shared: SharedLine,
+    /// The map's scratch, shared by every connection; locked only inside the line's lock.
+    scratch: Arc<Mutex<HoldingScratch>>,
+    word_order: WordOrder,
     /// Allowed unit ids (empty: any).
     unit_ids: Arc<Vec<u8>>,
 }
@@ -100,37 +66,57 @@ impl tokio_modbus::server::Service for PlcService {
             return ready(Err(ExceptionCode::GatewayTargetDevice));
         }
         let now = self.shared.now_ms();
-        let result = self.shared.with(|map| match req.request {
-            Request::ReadInputRegisters(addr, qty) => map
-                .read_input_registers(addr, qty, now)
-                .map(Response::ReadInputRegisters),
-            Request::ReadHoldingRegisters(addr, qty) => map
-                .read_holding_registers(addr, qty, now)
-                .map(Response::ReadHoldingRegisters),
-            Request::WriteSingleRegister(addr, value) => map
-                .write_holding_registers(addr, &[value], now)
-                .map(|()| Response::WriteSingleRegister(addr, value)),
-            Request::WriteMultipleRegisters(addr, values) => map
-                .write_holding_registers(addr, &values, now)
-                .map(|()| Response::WriteMultipleRegisters(addr, values.len() as u16)),
-            Request::ReadWriteMultipleRegisters(read_addr, qty, write_addr, values) => {
-                // Checked before anything is written, so a bad read leaves the registers alone.
-                map.read_holding_registers(read_addr, qty, now)?;
-                map.write_holding_registers(write_addr, &values, now)?;
-                map.read_holding_registers(read_addr, qty, now)
-                    .map(Response::ReadWriteMultipleRegisters)
-            }
-            _ => Err(Exception::IllegalFunction),
+        let result = self.shared.with(|line| {
+            let mut scratch = self
+                .scratch
+                .lock()
+                .unwrap_or_else(|poisoned| poisoned.into_inner());
+            let mut map = Registers {
+                line,
+                scratch: &mut scratch,
+                word_order: self.word_order,
+            };
+            serve_request(&mut map, req.request, now)
         });
         ready(result.map_err(exception))
     }
 }
 
-/// Serves the map on `listener` until `shutdown` resolves, restarting tokio-modbus's accept
-/// loop whenever it gives up.
+/// One request on the map.
+fn serve_request(
+    map: &mut Registers<'_>,
+    request: Request<'static>,
+    now: u64,
+) -> Result<Response, Exception> {
+    match request {
+        Request::ReadInputRegisters(addr, qty) => map
+            .read_input_registers(addr, qty, now)
+            .map(Response::ReadInputRegisters),
+        Request::ReadHoldingRegisters(addr, qty) => map
+            .read_holding_registers(addr, qty, now)
+            .map(Response::ReadHoldingRegisters),
+        Request::WriteSingleRegister(addr, value) => map
+            .write_holding_registers(addr, &[value], now)
+            .map(|()| Response::WriteSingleRegister(addr, value)),
+        Request::WriteMultipleRegisters(addr, values) => map
+            .write_holding_registers(addr, &values, now)
+            .map(|()| Response::WriteMultipleRegisters(addr, values.len() as u16)),
+        Request::ReadWriteMultipleRegisters(read_addr, qty, write_addr, values) => {
+            // Checked before anything is written, so a bad read leaves the registers alone.
+            map.read_holding_registers(read_addr, qty, now)?;
+            map.write_holding_registers(write_addr, &values, now)?;
+            map.read_holding_registers(read_addr, qty, now)
+                .map(Response::ReadWriteMultipleRegisters)
+        }
+        _ => Err(Exception::IllegalFunction),
+    }
+}
+
+/// Serves the line's register map on `listener` until `shutdown` resolves, restarting
+/// tokio-modbus's accept loop whenever it gives up.
 pub async fn serve(
     listener: TcpListener,
-    shared: SharedMap,
+    shared: SharedLine,
     settings: ServerSettings,
     shutdown: impl std::future::Future<Output = ()>,
 ) {
@@ -141,10 +127,13 @@ pub async fn serve(
         settings.unit_ids.clone(),
     );
     let unit_ids = Arc::new(settings.unit_ids);
+    let scratch = Arc::new(Mutex::new(HoldingScratch::default()));
     let on_connected = |stream: TcpStream, peer: SocketAddr| {
         let admitted = connections.admit(stream, peer).map(|stream| {
             let service = PlcService {
                 shared: shared.clone(),
+                scratch: scratch.clone(),
+                word_order: settings.word_order,
                 unit_ids: unit_ids.clone(),
             };
             (service, stream)

@@ -23,7 +23,7 @@ use std::time::Duration;
 
 use rusqlite::{Connection, ErrorCode, OptionalExtension, params};
 
-use crate::plc::map::{ControlState, MapEvent, MapRestore, Published};
+use crate::line::{ControlState, LineEvent, LineRestore, Published};
 
 pub use history::{HistoryError, HistoryFilter, Pruned};
 pub use reader::StoreReader;
@@ -176,8 +176,8 @@ pub struct Boot {
 /// What [`ResultStore::open`] found: the state to resume and what to log.
 #[derive(Debug, Clone)]
 pub struct Restored {
-    /// For [`crate::plc::map::PlcMap::restore`].
-    pub map: MapRestore,
+    /// For [`crate::line::Line::restore`].
+    pub line: LineRestore,
     /// This start.
     pub boot: Boot,
     /// To log as warnings (a damaged file moved aside, …).
@@ -262,11 +262,11 @@ impl ResultStore {
             path: path.to_owned(),
             boot: boot.clone(),
         };
-        let map = store.resume_state(fifo_depth, &mut warnings)?;
+        let line = store.resume_state(fifo_depth, &mut warnings)?;
         Ok((
             store,
             Restored {
-                map,
+                line,
                 boot,
                 warnings,
             },
@@ -292,7 +292,7 @@ impl ResultStore {
 
     /// Makes `result` durable: one row, with the last seq and piece number used, in one
     /// transaction. When this returns `Ok` the result survives a crash; call it before
-    /// [`crate::plc::map::PlcMap::show`]. Returns the row id (the history's key: unlike seq,
+    /// [`crate::line::Line::show`]. Returns the row id (the history's key: unlike seq,
     /// it never wraps and is never reused).
     pub fn commit_result(&mut self, result: &StoredResult) -> Result<i64, StoreError> {
         let columns = rows::columns(result, &self.boot.id, now_us());
@@ -319,17 +319,17 @@ impl ResultStore {
     /// Records that the PLC acknowledged `seq` (the newest waiting result with that seq; seqs
     /// wrap, waiting ones are unique). A stale seq changes nothing.
     pub fn acknowledge(&mut self, seq: u16) -> Result<(), StoreError> {
-        self.record(&[MapEvent::Acknowledged { seq }])
+        self.record(&[LineEvent::Acknowledged { seq }])
     }
 
     /// Saves the PLC's control state.
     pub fn save_control(&mut self, control: &ControlState) -> Result<(), StoreError> {
-        self.record(&[MapEvent::Control(control.clone())])
+        self.record(&[LineEvent::Control(control.clone())])
     }
 
-    /// Records the map's events ([`crate::plc::map::PlcMap::take_events`]) in order, in one
+    /// Records the line's events ([`crate::line::Line::take_events`]) in order, in one
     /// transaction: durable when it returns.
-    pub fn record(&mut self, events: &[MapEvent]) -> Result<(), StoreError> {
+    pub fn record(&mut self, events: &[LineEvent]) -> Result<(), StoreError> {
         if events.is_empty() {
             return Ok(());
         }
@@ -405,7 +405,7 @@ impl ResultStore {
         &self,
         fifo_depth: usize,
         warnings: &mut Vec<StoreWarning>,
-    ) -> Result<MapRestore, StoreError> {
+    ) -> Result<LineRestore, StoreError> {
         let read = || -> rusqlite::Result<_> {
             let mut stmt = self.conn.prepare(
                 "SELECT * FROM (SELECT * FROM results WHERE disposition IS NULL
@@ -458,7 +458,7 @@ impl ResultStore {
                 buffered,
                 plc_recipe,
             });
-        Ok(MapRestore {
+        Ok(LineRestore {
             waiting,
             newest,
             last_seq,
@@ -470,11 +470,11 @@ impl ResultStore {
 }
 
 /// One event's change, inside the caller's transaction.
-fn apply_event(tx: &rusqlite::Transaction, event: &MapEvent, now: i64) -> rusqlite::Result<()> {
+fn apply_event(tx: &rusqlite::Transaction, event: &LineEvent, now: i64) -> rusqlite::Result<()> {
     let newest_waiting =
         "id = (SELECT max(id) FROM results WHERE seq = ?1 AND disposition IS NULL)";
     match event {
-        MapEvent::Acknowledged { seq } => {
+        LineEvent::Acknowledged { seq } => {
             tx.execute(
                 &format!(
                     "UPDATE results SET acknowledged_us = ?2, disposition = '{}'
@@ -485,7 +485,7 @@ fn apply_event(tx: &rusqlite::Transaction, event: &MapEvent, now: i64) -> rusqli
             )?;
             tx.execute("UPDATE resume SET last_ack_seq = ?1 WHERE id = 1", [seq])?;
         }
-        MapEvent::Dropped { seq } => {
+        LineEvent::Dropped { seq } => {
             tx.execute(
                 &format!(
                     "UPDATE results SET disposition = '{}' WHERE {newest_waiting}",
@@ -494,7 +494,7 @@ fn apply_event(tx: &rusqlite::Transaction, event: &MapEvent, now: i64) -> rusqli
                 [seq],
             )?;
         }
-        MapEvent::FifoCleared => {
+        LineEvent::FifoCleared => {
             tx.execute(
                 &format!(
                     "UPDATE results SET disposition = '{}' WHERE disposition IS NULL",
@@ -503,10 +503,10 @@ fn apply_event(tx: &rusqlite::Transaction, event: &MapEvent, now: i64) -> rusqli
                 [],
             )?;
         }
-        MapEvent::CountersCleared => {
+        LineEvent::CountersCleared => {
             tx.execute("UPDATE resume SET last_piece_no = 0 WHERE id = 1", [])?;
         }
-        MapEvent::Control(control) => {
+        LineEvent::Control(control) => {
             let recipe = control
                 .plc_recipe
                 .as_ref()

@@ -1,12 +1,12 @@
 //! A result as the history shows it to people and programs: the one JSON object `history
 //! --json` prints, the MQTT link publishes and the status page serves. Values are in mm and
-//! named; the PLC's packed words (verdict bits, quality flags) are given as numbers and as
-//! names, so a consumer needs neither the register map nor the recipe file to read a row.
+//! named; the packed words (verdict bits, quality flags) are given as numbers and as names,
+//! both taken from the result itself, so a consumer needs neither the register map nor the
+//! recipe file to read a row.
 
 use serde::{Deserialize, Serialize};
 
 use crate::measure::Flags;
-use crate::plc::encode::verdict_word;
 use crate::store::StoredResult;
 use crate::verdict::{DimensionVerdict, Recipe};
 
@@ -75,7 +75,7 @@ pub struct ResultRecord {
     pub grades: Grades,
     /// Each dimension valid and within its requirement.
     pub dimension_pass: PerDimension<bool>,
-    /// The PLC's verdict word (IR 107).
+    /// The packed verdict word (bit n: `crate::line::VerdictFlag` n; the PLC's IR 107).
     pub verdict_bits: u16,
     /// What failed, in words: `too_short`, `too_long`, `too_narrow`, `too_wide`, `too_thin`,
     /// `too_thick`, `length_invalid`, `width_invalid`, `thickness_invalid`.
@@ -104,19 +104,6 @@ pub struct ResultRecord {
     pub evidence_cloud: Option<String>,
 }
 
-/// The words the PLC's verdict bits 5–13 stand for, in bit order.
-const FAILURE_NAMES: [(u16, &str); 9] = [
-    (5, "too_short"),
-    (6, "too_long"),
-    (7, "too_narrow"),
-    (8, "too_wide"),
-    (9, "too_thin"),
-    (10, "too_thick"),
-    (11, "length_invalid"),
-    (12, "width_invalid"),
-    (13, "thickness_invalid"),
-];
-
 fn mm(um: Option<i32>) -> Option<f64> {
     um.map(|v| f64::from(v) / 1000.0)
 }
@@ -131,7 +118,6 @@ impl ResultRecord {
             width: r.width,
             thickness: r.thickness,
         };
-        let bits = verdict_word(r);
         let [length_spread, width_spread, thickness_spread] = stored.spread_mm;
         Self {
             id,
@@ -157,12 +143,8 @@ impl ResultRecord {
                 overall: r.overall_grade,
             },
             dimension_pass: dims.map(|d| d.pass),
-            verdict_bits: bits,
-            failures: FAILURE_NAMES
-                .iter()
-                .filter(|(bit, _)| bits & (1 << bit) != 0)
-                .map(|(_, name)| (*name).to_owned())
-                .collect(),
+            verdict_bits: r.verdict_word(),
+            failures: r.failures(),
             quality: r.quality,
             quality_flags: r.quality_flags,
             flags: Flags::from_bits_truncate(r.quality_flags)
@@ -198,7 +180,7 @@ fn rfc3339_us(us: u64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plc::encode::{PieceReport, Published};
+    use crate::line::{PieceReport, Published};
 
     fn stored() -> StoredResult {
         let dim = |value_um, deviation_um, grade, pass, too_large| DimensionVerdict {

@@ -9,7 +9,7 @@ use rusqlite::types::{FromSql, Value};
 use rusqlite::{Row, Statement};
 
 use crate::inspect::PieceResult;
-use crate::plc::encode::{PieceReport, Published, verdict_word};
+use crate::line::{PieceReport, Published};
 use crate::track::Sample;
 use crate::verdict::{DimensionSpec, DimensionVerdict, Recipe};
 
@@ -124,7 +124,7 @@ pub(super) fn columns(
         ("latency_ms".into(), int(r.latency_ms)),
         ("pass".into(), int(r.pass)),
         ("valid".into(), int(r.valid)),
-        ("verdict_bits".into(), int(verdict_word(r))),
+        ("verdict_bits".into(), int(r.verdict_word())),
         ("overall_grade".into(), int(r.overall_grade)),
         ("quality".into(), int(r.quality)),
         ("quality_flags".into(), int(r.quality_flags)),

@@ -94,7 +94,7 @@ impl StoreReader {
 mod tests {
     use super::*;
 
-    use crate::plc::encode::{PieceReport, Published};
+    use crate::line::{PieceReport, Published};
     use crate::store::StoredResult;
     use crate::verdict::DimensionVerdict;
 

@@ -1,13 +1,12 @@
 //! Tests of the result store: round trip, restart, acknowledgements, schema versions,
-//! damaged files, durability settings, pruning; with the register map where the restart has to
+//! damaged files, durability settings, pruning; with the line state where the restart has to
 //! look the same to the PLC.
 
 use std::path::{Path, PathBuf};
 
 use super::*;
-use crate::plc::encode::{PieceReport, WordOrder};
-use crate::plc::map::{MapSettings, PlcMap};
-use crate::verdict::{DimensionVerdict, Recipe};
+use crate::line::{Command, Control, Line, LineCommands, LineSettings, PieceReport};
+use crate::verdict::{DimensionSpec, DimensionVerdict, Recipe};
 
 const DEPTH: usize = 4;
 
@@ -74,12 +73,11 @@ fn stored(published: Published, buffered: bool) -> StoredResult {
     }
 }
 
-fn settings() -> MapSettings {
-    MapSettings {
+fn settings() -> LineSettings {
+    LineSettings {
         fifo_depth: DEPTH,
-        holding_read_only: false,
+        read_only: false,
         plc_heartbeat_timeout_ms: 2000,
-        word_order: WordOrder::Abcd,
         buffered: true,
         replay: false,
         version: [0, 4, 0],
@@ -94,15 +92,15 @@ fn open(path: &Path) -> (ResultStore, Restored) {
     ResultStore::open(path, "0.4.0", DEPTH).expect("store opens")
 }
 
-/// A map resumed from the store, as the daemon starts.
-fn resumed(restored: &Restored) -> PlcMap {
-    let mut map = PlcMap::new(settings(), Some(recipe()), 0);
-    map.restore(restored.map.clone());
-    map
+/// A line resumed from the store, as the daemon starts.
+fn resumed(restored: &Restored) -> Line {
+    let mut line = Line::new(settings(), Some(recipe()), 0);
+    line.restore(restored.line.clone());
+    line
 }
 
 /// The daemon's publishing: number, commit, show, record the events.
-fn publish(map: &mut PlcMap, store: &mut ResultStore, report: PieceReport) -> Published {
+fn publish(map: &mut Line, store: &mut ResultStore, report: PieceReport) -> Published {
     let published = map.prepare(report);
     store
         .commit_result(&stored(published, map.buffered()))
@@ -112,24 +110,53 @@ fn publish(map: &mut PlcMap, store: &mut ResultStore, report: PieceReport) -> Pu
     published
 }
 
-/// The server's write: apply, then record before answering.
-fn plc_writes(map: &mut PlcMap, store: &mut ResultStore, start: u16, values: &[u16]) {
-    map.write_holding_registers(start, values, 0)
-        .expect("write");
+/// The server's request: apply, then record before answering.
+fn plc_asks(map: &mut Line, store: &mut ResultStore, commands: LineCommands) {
+    map.apply(commands, 0);
     store.record(&map.take_events()).expect("events");
 }
 
-/// What the PLC reads that a restart must not change: IR 4–7 and 103–139.
-fn plc_view(map: &PlcMap) -> Vec<u16> {
-    let ir = map.input_registers(0);
-    ir[4..8].iter().chain(&ir[103..140]).copied().collect()
+/// The PLC acknowledges `seq`.
+fn ack(seq: u16) -> LineCommands {
+    LineCommands {
+        acknowledge: Some(seq),
+        ..LineCommands::default()
+    }
+}
+
+/// The PLC sets the control state.
+fn control(measure_enabled: bool, buffered: bool) -> LineCommands {
+    LineCommands {
+        control: Some(Control {
+            measure_enabled,
+            buffered,
+        }),
+        ..LineCommands::default()
+    }
+}
+
+/// What the PLC is shown that a restart must not change: the recipe and its outcome, the
+/// acknowledge echo, the waiting count and the result shown (the registers' IR 4–7 and
+/// 103–139).
+type PlcView = (u16, u16, u16, u16, usize, Option<Published>);
+
+fn plc_view(map: &Line) -> PlcView {
+    let s = map.status(0);
+    (
+        s.active_recipe_id,
+        s.recipe_status as u16,
+        s.recipe_ack_seq,
+        s.last_ack_seq,
+        s.results_waiting,
+        map.shown().copied(),
+    )
 }
 
 #[test]
 fn a_result_round_trips_with_every_field() {
     let dir = tempfile::tempdir().expect("tempdir");
     let (mut store, restored) = open(&db(&dir));
-    assert_eq!(restored.map, MapRestore::default(), "a fresh store");
+    assert_eq!(restored.line, LineRestore::default(), "a fresh store");
     assert!(restored.warnings.is_empty());
     let result = stored(
         Published {
@@ -170,13 +197,13 @@ fn a_restart_shows_the_plc_the_same_fifo_and_numbers_on() {
         for k in 0..4 {
             publish(&mut map, &mut store, report(k % 2 == 0, 150_000 + k));
         }
-        plc_writes(&mut map, &mut store, 0, &[1]);
+        plc_asks(&mut map, &mut store, ack(1));
         (plc_view(&map), store.boot().id.clone())
         // Dropped without any shutdown: what is on disk is what a kill -9 leaves.
     };
     let (mut store, restored) = open(&db(&dir));
     assert_ne!(restored.boot.id, first_boot, "a new boot id per start");
-    let seqs: Vec<u16> = restored.map.waiting.iter().map(|p| p.seq).collect();
+    let seqs: Vec<u16> = restored.line.waiting.iter().map(|p| p.seq).collect();
     assert_eq!(seqs, [2, 3, 4], "unacknowledged, in order");
     let mut map = resumed(&restored);
     assert_eq!(plc_view(&map), before, "the PLC reads what it read before");
@@ -184,13 +211,13 @@ fn a_restart_shows_the_plc_the_same_fifo_and_numbers_on() {
     assert_eq!((next.seq, next.piece_no), (5, 5), "numbering continues");
     // The PLC works through the FIFO: the restored ones first, then the new one.
     for seq in 2..=5 {
-        assert_eq!(map.input_registers(0)[104], seq);
-        plc_writes(&mut map, &mut store, 0, &[seq]);
+        assert_eq!(map.shown().map(|p| p.seq), Some(seq));
+        plc_asks(&mut map, &mut store, ack(seq));
     }
     assert_eq!(map.buffered_count(), 0);
     let (_, restored) = open(&db(&dir));
-    assert!(restored.map.waiting.is_empty());
-    assert_eq!(restored.map.last_ack_seq, 5);
+    assert!(restored.line.waiting.is_empty());
+    assert_eq!(restored.line.last_ack_seq, 5);
 }
 
 #[test]
@@ -222,8 +249,8 @@ fn an_acknowledge_is_recorded_with_its_time() {
     publish(&mut map, &mut store, report(true, 150_000));
     publish(&mut map, &mut store, report(true, 150_001));
     let before = now_us();
-    plc_writes(&mut map, &mut store, 0, &[1]);
-    plc_writes(&mut map, &mut store, 0, &[1]); // repeated: nothing more
+    plc_asks(&mut map, &mut store, ack(1));
+    plc_asks(&mut map, &mut store, ack(1)); // repeated: nothing more
     let rows: Vec<(u16, Option<i64>, Option<String>)> = store
         .conn
         .prepare("SELECT seq, acknowledged_us, disposition FROM results ORDER BY id")
@@ -245,22 +272,42 @@ fn the_control_state_and_a_plc_recipe_come_back() {
         let (mut store, restored) = open(&db(&dir));
         let mut map = resumed(&restored);
         publish(&mut map, &mut store, report(true, 150_000));
-        // Recipe 7 over Modbus (applied at once: no piece in flight), then measuring off.
-        let block = [7u16, 2, 0x7100, 0, 40_000, 0, 26_000, 1, 2, 3, 1];
-        plc_writes(&mut map, &mut store, 10, &block);
-        plc_writes(&mut map, &mut store, 2, &[0b01]);
-        plc_writes(&mut map, &mut store, 3, &[1, 1]); // clear counters
+        // Recipe 7 from the PLC (applied at once: no piece in flight), then measuring off.
+        let spec = |nominal_mm, grade| DimensionSpec {
+            nominal_mm,
+            grade,
+            lower_mm: None,
+            upper_mm: None,
+        };
+        let plc_recipe = Recipe {
+            id: 7,
+            name: String::new(),
+            length: spec(160.0, 1),
+            width: spec(40.0, 2),
+            thickness: spec(26.0, 3),
+        };
+        let submit = LineCommands {
+            recipe: Some((1, plc_recipe)),
+            ..LineCommands::default()
+        };
+        plc_asks(&mut map, &mut store, submit);
+        plc_asks(&mut map, &mut store, control(false, true));
+        let clear = LineCommands {
+            command: Some((1, Some(Command::ClearCounters))),
+            ..LineCommands::default()
+        };
+        plc_asks(&mut map, &mut store, clear);
     }
     let (_, restored) = open(&db(&dir));
-    let control = restored.map.control.clone().expect("saved");
+    let control = restored.line.control.clone().expect("saved");
     assert!(control.buffered && !control.measure_enabled);
     assert_eq!(control.plc_recipe.as_ref().map(|r| r.id), Some(7));
-    assert_eq!(restored.map.last_piece_no, 0, "counters were cleared");
+    assert_eq!(restored.line.last_piece_no, 0, "counters were cleared");
     let map = resumed(&restored);
     assert!(!map.measure_enabled());
     let active = map.active_recipe().expect("recipe");
     assert_eq!((active.id, active.length.nominal_mm), (7, 160.0));
-    assert_eq!(map.input_registers(0)[4], 7);
+    assert_eq!(map.status(0).active_recipe_id, 7);
     assert_eq!(map.prepare(report(true, 150_000)).piece_no, 1);
 }
 
@@ -271,16 +318,20 @@ fn latest_mode_results_are_not_restored_as_waiting() {
         let (mut store, restored) = open(&db(&dir));
         let mut map = resumed(&restored);
         publish(&mut map, &mut store, report(true, 150_000));
-        plc_writes(&mut map, &mut store, 2, &[0b10]); // latest mode: the FIFO is cleared
+        plc_asks(&mut map, &mut store, control(true, false)); // latest mode: the FIFO is cleared
         publish(&mut map, &mut store, report(true, 150_001));
-        plc_writes(&mut map, &mut store, 2, &[0b11]); // buffered again, empty FIFO
+        plc_asks(&mut map, &mut store, control(true, true)); // buffered again, empty FIFO
     }
     let (_, restored) = open(&db(&dir));
-    assert!(restored.map.waiting.is_empty());
-    assert_eq!(restored.map.newest.map(|p| p.seq), Some(2));
+    assert!(restored.line.waiting.is_empty());
+    assert_eq!(restored.line.newest.map(|p| p.seq), Some(2));
     let map = resumed(&restored);
-    let ir = map.input_registers(0);
-    assert_eq!((ir[103], ir[104]), (0, 2), "the last data stays visible");
+    let shown = map.shown().map(|p| p.seq);
+    assert_eq!(
+        (map.buffered_count(), shown),
+        (0, Some(2)),
+        "the last data stays visible"
+    );
 }
 
 #[test]
@@ -345,8 +396,8 @@ fn a_version_1_store_is_migrated_and_keeps_its_results() {
         schema::version(&store.conn).expect("version"),
         SCHEMA_VERSION
     );
-    assert_eq!(restored.map.waiting.len(), 1);
-    assert_eq!(restored.map.last_seq, Some(9));
+    assert_eq!(restored.line.waiting.len(), 1);
+    assert_eq!(restored.line.last_seq, Some(9));
     let old = &store.results_after(0, 1).expect("read")[0];
     assert_eq!((old.frames_used, old.spread_mm), (0, [None; 3]));
     assert_eq!(
@@ -382,8 +433,8 @@ fn assert_moved_aside(path: &Path) {
         "not overwritten"
     );
     assert!(restored.warnings[0].to_string().contains("moved to"));
-    assert_eq!(restored.map, MapRestore::default());
-    let published = PlcMap::new(settings(), None, 0).prepare(report(true, 1));
+    assert_eq!(restored.line, LineRestore::default());
+    let published = Line::new(settings(), None, 0).prepare(report(true, 1));
     store
         .commit_result(&stored(published, true))
         .expect("the fresh store works");
@@ -451,8 +502,8 @@ fn pruning_goes_oldest_first_in_batches_and_spares_waiting_results() {
         publish(&mut map, &mut store, report(true, 150_000 + k));
     }
     // The FIFO (depth 4) dropped 1–6 unread; the PLC acknowledges 7 and 8.
-    plc_writes(&mut map, &mut store, 0, &[7]);
-    plc_writes(&mut map, &mut store, 0, &[8]);
+    plc_asks(&mut map, &mut store, ack(7));
+    plc_asks(&mut map, &mut store, ack(8));
     let seqs = |store: &ResultStore| -> Vec<u16> {
         store
             .results_after(0, 100)
@@ -476,7 +527,7 @@ fn pruning_goes_oldest_first_in_batches_and_spares_waiting_results() {
     // Restoring after a prune still numbers on.
     drop(store);
     let (_, restored) = open(&db(&dir));
-    assert_eq!(restored.map.last_seq, Some(10));
+    assert_eq!(restored.line.last_seq, Some(10));
 }
 
 #[test]

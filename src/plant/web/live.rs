@@ -1,64 +1,36 @@
-//! The live state (`/api/status` and the page's head): one snapshot of the register map, read
-//! under its lock and decoded as a PLC would read it, with the master and the shift's figures.
+//! The live state (`/api/status` and the page's head): one snapshot of the line state, read
+//! under its lock by name (never through the PLC's registers), with the master and the
+//! shift's figures.
 
 use serde::Serialize;
 
 use super::MasterInfo;
 use crate::eval::spc::Capability;
-use crate::plc::encode::WordOrder;
-use crate::plc::readout::{self, Diagnostics, ResultBlock};
-use crate::plc::registers::ir;
-use crate::plc::server::SharedMap;
+use crate::line::{LineStatus, SharedLine};
 use crate::store::PerDimension;
 
-/// The map as read at one instant.
+/// The line as read at one instant.
 #[derive(Debug, Clone)]
-pub(super) struct MapSnapshot {
-    pub diagnostics: Diagnostics,
-    pub block: ResultBlock,
-    pub measuring: bool,
+pub(super) struct LineSnapshot {
+    pub status: LineStatus,
     pub recipe_name: Option<String>,
-    pub unacknowledged: usize,
+    /// The active recipe's nominals, length, width, thickness, mm.
+    pub nominal_mm: Option<[f64; 3]>,
 }
 
-impl MapSnapshot {
-    /// Reads the map (a few µs under its lock, as a Modbus read does).
-    pub fn take(shared: &SharedMap, order: WordOrder) -> Self {
+impl LineSnapshot {
+    /// Reads the line (a few µs under its lock, as a Modbus read does).
+    pub fn take(shared: &SharedLine) -> Self {
         let now = shared.now_ms();
-        let (words, measuring, recipe_name, unacknowledged) = shared.with(|m| {
-            (
-                m.input_registers(now),
-                m.measure_enabled(),
-                m.active_recipe().map(|r| r.name.clone()),
-                m.buffered_count(),
-            )
-        });
-        // The slices are the blocks' own ranges, so their lengths are right by construction.
-        let diagnostics = readout::diagnostics(&words[ir::DIAGNOSTICS], order)
-            .expect("IR 0-39 is the diagnostics block");
-        let block = readout::result_block(&words[ir::RESULT_BLOCK], order)
-            .expect("IR 100-139 is the result block");
-        Self {
-            diagnostics,
-            block,
-            measuring,
-            recipe_name,
-            unacknowledged,
-        }
-    }
-
-    /// The camera delivers frames (status b4).
-    pub fn camera_ok(&self) -> bool {
-        self.has_status("camera_ok")
-    }
-
-    /// The PLC's heartbeat is lost (status b7).
-    pub fn plc_heartbeat_lost(&self) -> bool {
-        self.has_status("plc_heartbeat_lost")
-    }
-
-    fn has_status(&self, name: &str) -> bool {
-        self.block.status.iter().any(|s| s == name)
+        shared.with(|line| {
+            let recipe = line.active_recipe();
+            Self {
+                status: line.status(now),
+                recipe_name: recipe.map(|r| r.name.clone()),
+                nominal_mm: recipe
+                    .map(|r| [&r.length, &r.width, &r.thickness].map(|spec| spec.nominal_mm)),
+            }
+        })
     }
 }
 
@@ -68,21 +40,21 @@ pub struct CameraLive {
     /// `ok`, `disconnected`, `no_frames`, `depth_invalid`.
     pub state: String,
     pub fps: f64,
-    /// Frames dropped since counters were cleared.
+    /// Frames dropped since counters were cleared, up to 65 535 (as IR 17 shows them).
     pub frames_dropped: u16,
 }
 
-/// The PLC link as the daemon sees it: the PLC's heartbeat (HR 0) must change within the
-/// configured timeout.
+/// The PLC link as the daemon sees it: the PLC's heartbeat must change within the configured
+/// timeout.
 #[derive(Debug, Clone, Serialize)]
 pub struct PlcLive {
     /// `ok` or `heartbeat_lost`.
     pub link: String,
-    /// The PLC's heartbeat as last written (IR 8).
+    /// The PLC's heartbeat as last written.
     pub plc_heartbeat: u16,
-    /// The daemon's own heartbeat (IR 100).
+    /// The daemon's own heartbeat (+1 every 100 ms).
     pub heartbeat: u16,
-    /// Results waiting for the PLC's acknowledgement (IR 103).
+    /// Results waiting for the PLC's acknowledgement.
     pub results_unacknowledged: usize,
 }
 
@@ -137,11 +109,11 @@ pub struct LiveState {
     pub device_state: String,
     /// The error code's name (`none` when all is well).
     pub error: String,
-    /// Status bits set (IR 101), by name.
+    /// Status flags set, by name (`crate::line::StatusFlag`).
     pub status: Vec<String>,
     pub camera: CameraLive,
     pub plc: PlcLive,
-    /// Measuring enabled by the PLC (HR 2 b0).
+    /// Measuring enabled by the PLC.
     pub measuring: bool,
     pub recipe: RecipeLive,
     pub master: Option<MasterLive>,
@@ -156,54 +128,63 @@ pub struct LiveState {
 }
 
 impl LiveState {
-    /// The state from a map snapshot, the master, the MQTT backlog and the shift.
+    /// The state from a line snapshot, the master, the MQTT backlog and the shift.
     pub(super) fn of(
-        snapshot: MapSnapshot,
+        snapshot: LineSnapshot,
         master: Option<&MasterInfo>,
         (mqtt_backlog, mqtt_connected): (Option<u64>, Option<bool>),
         shift: ShiftSummary,
     ) -> Self {
         let now = jiff::Timestamp::now();
-        let link = if snapshot.plc_heartbeat_lost() {
+        let s = &snapshot.status;
+        let link = if s.flags.plc_heartbeat_lost {
             "heartbeat_lost"
         } else {
             "ok"
         };
-        let d = snapshot.diagnostics;
-        let b = &snapshot.block;
+        let [major, minor, patch] = s.version;
+        // The nominals as the PLC is shown them (IR 20–25): whole µm in an i32, whose least
+        // value is the contract's "invalid"; 0 without a recipe.
+        let to_um = |mm: f64| {
+            let um = (mm * 1000.0).round() as i32;
+            (um != i32::MIN).then(|| f64::from(um) / 1000.0)
+        };
+        let nominal_mm = snapshot
+            .nominal_mm
+            .map_or([Some(0.0); 3], |nominals| nominals.map(to_um));
         Self {
             time: format!("{now:.0}"),
-            software_version: d.software_version,
-            uptime_s: d.uptime_s,
-            device_state: d.device_state.name.to_owned(),
-            error: b.error.name.to_owned(),
-            status: b.status.clone(),
+            software_version: format!("{major}.{minor}.{patch}"),
+            uptime_s: s.uptime_s,
+            device_state: s.device_state.name().to_owned(),
+            error: s.error.name().to_owned(),
+            status: s.flags.names(),
             camera: CameraLive {
-                state: d.camera_state.name.to_owned(),
-                fps: d.camera_fps,
-                frames_dropped: d.frames_dropped,
+                state: s.camera_state.name().to_owned(),
+                fps: f64::from(s.camera_fps_x10) / 10.0,
+                frames_dropped: saturated_u16(s.frames_dropped),
             },
             plc: PlcLive {
                 link: link.to_owned(),
-                plc_heartbeat: d.plc_heartbeat_echo,
-                heartbeat: b.heartbeat,
-                results_unacknowledged: snapshot.unacknowledged,
+                plc_heartbeat: s.plc_heartbeat,
+                heartbeat: s.heartbeat,
+                results_unacknowledged: s.results_waiting,
             },
-            measuring: snapshot.measuring,
+            measuring: s.measure_enabled,
             recipe: RecipeLive {
-                id: d.active_recipe_id,
+                id: s.active_recipe_id,
                 name: snapshot.recipe_name,
-                status: d.recipe_status.name.to_owned(),
-                nominal_mm: d.nominal_mm,
+                status: s.recipe_status.name().to_owned(),
+                nominal_mm,
             },
             master: master.map(|m| MasterLive {
                 file: m.file.clone(),
                 taught_utc: m.taught_utc.clone(),
                 age_days: m.taught_utc.as_deref().and_then(|t| age_days(t, now)),
             }),
-            pieces_total: d.pieces_total,
-            pieces_failed: d.pieces_failed,
-            results_dropped: d.results_dropped,
+            pieces_total: s.pieces_total,
+            pieces_failed: s.pieces_failed,
+            results_dropped: s.results_dropped,
             mqtt_backlog,
             mqtt_connected,
             shift,
@@ -216,6 +197,12 @@ fn age_days(taught: &str, now: jiff::Timestamp) -> Option<f64> {
     let taught: jiff::Timestamp = taught.parse().ok()?;
     let seconds = now.duration_since(taught).as_secs_f64();
     Some(seconds / 86_400.0)
+}
+
+/// A count as the PLC's 16-bit counters show it: it stops at 65 535. The page and `/metrics`
+/// have always given what the PLC reads; a full count would be a change of their contract.
+pub(super) fn saturated_u16(count: u64) -> u16 {
+    u16::try_from(count).unwrap_or(u16::MAX)
 }
 
 #[cfg(test)]

@@ -1,7 +1,7 @@
 //! `/metrics`: the daemon's counters and latencies in the Prometheus exposition format
 //! (OpenMetrics text), encoded by `prometheus-client`. The latency histograms are fed as
-//! pieces and frames come in; the counters and gauges are read from the register map at each
-//! scrape, so they are the very values the PLC reads.
+//! pieces and frames come in; the counters and gauges are read from the line state at each
+//! scrape, so they are the very values the PLC is shown.
 
 use std::sync::{Arc, OnceLock};
 
@@ -12,10 +12,9 @@ use prometheus_client::metrics::gauge::ConstGauge;
 use prometheus_client::metrics::histogram::{Histogram, exponential_buckets};
 use prometheus_client::registry::{Registry, Unit};
 
-use super::live::MapSnapshot;
+use super::live::{LineSnapshot, saturated_u16};
+use crate::line::SharedLine;
 use crate::plant::mqtt::MqttLink;
-use crate::plc::encode::WordOrder;
-use crate::plc::server::SharedMap;
 
 /// The Content-Type of the exposition.
 pub(super) const CONTENT_TYPE: &str = "application/openmetrics-text; version=1.0.0; charset=utf-8";
@@ -78,8 +77,9 @@ impl Metrics {
         self.inner.verdict_latency.observe(ms / 1e3);
     }
 
-    /// The registry to encode: the histograms, and a collector that reads `map` at each scrape.
-    pub(super) fn registry(&self, map: SharedMap, order: WordOrder) -> Registry {
+    /// The registry to encode: the histograms, and a collector that reads `line` at each
+    /// scrape.
+    pub(super) fn registry(&self, line: SharedLine) -> Registry {
         let mut registry = Registry::default();
         registry.register_with_unit(
             "treadgauge_frame_latency",
@@ -93,9 +93,8 @@ impl Metrics {
             Unit::Seconds,
             self.inner.verdict_latency.clone(),
         );
-        registry.register_collector(Box::new(MapCollector {
-            map,
-            order,
+        registry.register_collector(Box::new(LineCollector {
+            line,
             metrics: self.clone(),
         }));
         registry
@@ -112,11 +111,10 @@ pub(super) fn encode(registry: &Registry) -> String {
     text
 }
 
-/// The map's counters and gauges, read at scrape time.
+/// The line's counters and gauges, read at scrape time.
 #[derive(Debug)]
-struct MapCollector {
-    map: SharedMap,
-    order: WordOrder,
+struct LineCollector {
+    line: SharedLine,
     metrics: Metrics,
 }
 
@@ -132,10 +130,9 @@ fn gauge(encoder: &mut DescriptorEncoder, name: &str, help: &str, value: f64) ->
 
 type FmtResult = Result<(), std::fmt::Error>;
 
-impl Collector for MapCollector {
+impl Collector for LineCollector {
     fn encode(&self, mut encoder: DescriptorEncoder) -> FmtResult {
-        let s = MapSnapshot::take(&self.map, self.order);
-        let d = &s.diagnostics;
+        let d = LineSnapshot::take(&self.line).status;
         let e = &mut encoder;
         counter(
             e,
@@ -158,31 +155,32 @@ impl Collector for MapCollector {
             d.results_dropped.into(),
         )?;
         let help = "Frames dropped by acquisition or refused by the worker (IR 17)";
-        counter(
-            e,
-            "treadgauge_frames_dropped",
-            help,
-            d.frames_dropped.into(),
-        )?;
+        let dropped = saturated_u16(d.frames_dropped);
+        counter(e, "treadgauge_frames_dropped", help, dropped.into())?;
         gauge(
             e,
             "treadgauge_camera_fps",
             "Camera frames per second",
-            d.camera_fps,
+            f64::from(d.camera_fps_x10) / 10.0,
         )?;
         let help = "1 while the camera delivers frames";
-        gauge(e, "treadgauge_camera_ok", help, flag(s.camera_ok()))?;
+        gauge(e, "treadgauge_camera_ok", help, flag(d.flags.camera_ok))?;
         let help = "1 while measuring is enabled (HR 2 b0)";
-        gauge(e, "treadgauge_measuring", help, flag(s.measuring))?;
+        gauge(e, "treadgauge_measuring", help, flag(d.measure_enabled))?;
         let help = "1 while the PLC's heartbeat is lost (status b7)";
         gauge(
             e,
             "treadgauge_plc_heartbeat_lost",
             help,
-            flag(s.plc_heartbeat_lost()),
+            flag(d.flags.plc_heartbeat_lost),
         )?;
         let help = "Results stored and waiting for the PLC's acknowledgement (IR 103)";
-        gauge(e, "treadgauge_store_backlog", help, s.unacknowledged as f64)?;
+        gauge(
+            e,
+            "treadgauge_store_backlog",
+            help,
+            d.results_waiting as f64,
+        )?;
         if let Some(backlog) = self.metrics.mqtt_backlog() {
             let help = "Results waiting for the MQTT broker's acknowledgement";
             gauge(e, "treadgauge_mqtt_backlog", help, backlog as f64)?;

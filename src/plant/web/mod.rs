@@ -1,5 +1,5 @@
 //! The read-only status page, `/metrics` and `/api/results` (issue 14, point 5): an axum
-//! server on the daemon's tokio runtime. It reads the register map (live state), the result
+//! server on the daemon's tokio runtime. It reads the line state (live state), the result
 //! store (or, without one, the pieces it saw on the daemon's broadcast) and the daemon's frame
 //! latencies; it writes nothing anywhere (GET and HEAD only; any other method is 405).
 //!
@@ -28,7 +28,7 @@ use std::time::Duration;
 use tokio::sync::broadcast;
 use tokio_util::sync::CancellationToken;
 
-use crate::plc::server::SharedMap;
+use crate::line::SharedLine;
 use crate::store::ResultRecord;
 
 pub use live::{LiveState, ShiftSummary};
@@ -53,8 +53,6 @@ pub struct WebSettings {
     pub store: Option<PathBuf>,
     /// The master in force, for the page's "master and its age".
     pub master: Option<MasterInfo>,
-    /// The map's word order (`plc.word_order`), to read its registers back.
-    pub word_order: crate::plc::encode::WordOrder,
 }
 
 /// The taught master the daemon applies.
@@ -77,8 +75,8 @@ pub struct PieceSeen {
 
 /// What the daemon lends the server: all read-only views of state the daemon owns.
 pub struct WebState<P> {
-    /// The register map (camera, PLC link, measuring, recipe, counters).
-    pub map: SharedMap,
+    /// The line state (camera, PLC link, measuring, recipe, counters).
+    pub line: SharedLine,
     /// Every published piece, subscribed before the worker starts.
     pub pieces: broadcast::Receiver<P>,
     /// How to read a broadcast piece.

@@ -11,13 +11,12 @@ use axum::response::{Html, IntoResponse, Response};
 use axum::routing::get;
 use prometheus_client::registry::Registry;
 
-use super::live::{LiveState, MapSnapshot};
+use super::live::{LineSnapshot, LiveState};
 use super::metrics::{self, Metrics};
 use super::picture::{self, LastPicture};
 use super::results::Results;
 use super::{DEFAULT_LIMIT, MAX_LIMIT, WebSettings, WebState, page};
-use crate::plc::encode::WordOrder;
-use crate::plc::server::SharedMap;
+use crate::line::SharedLine;
 use crate::store::ResultRecord;
 use crate::verdict::Dimension;
 
@@ -27,8 +26,7 @@ const PLACEHOLDER_SIZE: (u32, u32) = (640, 360);
 /// What every handler reads.
 pub(super) struct Shared {
     pub settings: WebSettings,
-    pub map: SharedMap,
-    pub order: WordOrder,
+    pub line: SharedLine,
     pub results: Results,
     pub metrics: Metrics,
     registry: Registry,
@@ -43,13 +41,10 @@ impl Shared {
     pub fn new<P>(settings: &WebSettings, state: &WebState<P>) -> Self {
         Self {
             settings: settings.clone(),
-            map: state.map.clone(),
-            order: settings.word_order,
+            line: state.line.clone(),
             results: Results::new(settings.store.clone(), settings.shift),
             metrics: state.metrics.clone(),
-            registry: state
-                .metrics
-                .registry(state.map.clone(), settings.word_order),
+            registry: state.metrics.registry(state.line.clone()),
             frame_latencies_us: state.frame_latencies_us.clone(),
             frames_measured: state.frames_measured.clone(),
             picture: state.picture.clone(),
@@ -66,10 +61,8 @@ impl Shared {
 
     /// The live state now.
     pub fn live(&self) -> LiveState {
-        let snapshot = MapSnapshot::take(&self.map, self.order);
-        let shift = self
-            .results
-            .shift_summary(snapshot.diagnostics.active_recipe_id);
+        let snapshot = LineSnapshot::take(&self.line);
+        let shift = self.results.shift_summary(snapshot.status.active_recipe_id);
         LiveState::of(
             snapshot,
             self.settings.master.as_ref(),
@@ -223,9 +216,7 @@ async fn chart_png(State(shared): AppState, Path(file): Path<String>) -> Respons
         let message = "no such chart: use /chart/length.png, width.png or thickness.png\n";
         return (StatusCode::NOT_FOUND, message).into_response();
     };
-    let recipe_id = MapSnapshot::take(&shared.map, shared.order)
-        .diagnostics
-        .active_recipe_id;
+    let recipe_id = LineSnapshot::take(&shared.line).status.active_recipe_id;
     let (values, recipe) = shared.results.chart_values(recipe_id, dimension);
     match blocking(move || picture::chart_png(dimension, &values, recipe.as_ref())).await {
         Ok(bytes) => png(bytes),

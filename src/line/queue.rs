@@ -1,17 +1,17 @@
-//! The results handshake of `plc-interface.md`: sequence numbers that wrap and skip 0, piece
-//! numbers, the FIFO of unacknowledged results (buffered mode) and the idempotent acknowledge.
-//! Which mode is in force is the PLC's control bit, held by the map and passed in here.
+//! The results queue: sequence numbers that wrap and skip 0, piece numbers, the FIFO of
+//! unacknowledged results (buffered mode) and the idempotent acknowledge. Which mode is in
+//! force is the line's control state, held by [`super::state::Line`] and passed in here.
 
 use std::collections::VecDeque;
 
-use super::encode::{PieceReport, Published};
+use super::result::{PieceReport, Published};
 
 /// Results waiting for the PLC and the numbering of the next one.
 #[derive(Debug, Clone)]
 pub(super) struct ResultQueue {
     /// Unacknowledged results, oldest (shown) first.
     pub(super) fifo: VecDeque<Published>,
-    /// What the block shows when the FIFO is empty, or the newest in latest mode.
+    /// What is shown when the FIFO is empty, or the newest in latest mode.
     pub(super) last: Option<Published>,
     /// The next `result_seq`.
     pub(super) next_seq: u16,
@@ -63,7 +63,7 @@ impl ResultQueue {
         dropped
     }
 
-    /// The result the block shows now.
+    /// The result shown now.
     pub(super) fn shown(&self, buffered: bool) -> Option<&Published> {
         if buffered {
             self.fifo.front().or(self.last.as_ref())

@@ -1,38 +1,38 @@
-//! How a frame source's state reads to the PLC: `camera_state` (IR 2) and the `error_code`
-//! (IR 102) that goes with it. The camera module speaks its own [`SourceState`]; only here does
-//! it become register codes, so `camera` needs nothing from `plc`.
+//! How a frame source's state reads in the line state: its camera state and the error that
+//! goes with it. The camera module speaks its own [`SourceState`]; only here does it become
+//! the line's, so neither `camera` nor `line` needs the other.
 
-use super::registers::{CameraState, error_code};
 use crate::camera::{LossReason, SourceState};
+use crate::line::{CameraState, ErrorCode};
 
-/// The camera registers for one source state.
+/// The line's camera status for one source state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct CameraCodes {
-    /// `camera_state`, IR 2.
+pub struct CameraStatus {
+    /// The camera's state.
     pub state: CameraState,
-    /// `error_code` while in that state ([`error_code::NONE`] for none).
-    pub error_code: u16,
+    /// The error while in that state ([`ErrorCode::None`] for none).
+    pub error: ErrorCode,
 }
 
-impl From<SourceState> for CameraCodes {
+impl From<SourceState> for CameraStatus {
     fn from(source: SourceState) -> Self {
-        let (state, error_code) = match source {
-            SourceState::Streaming => (CameraState::Ok, error_code::NONE),
+        let (state, error) = match source {
+            SourceState::Streaming => (CameraState::Ok, ErrorCode::None),
             // Not opened yet reads as disconnected, as the PLC cannot tell the two apart.
             SourceState::Starting
             | SourceState::Lost {
                 reason: LossReason::Failed,
-            } => (CameraState::Disconnected, error_code::CAMERA_DISCONNECTED),
+            } => (CameraState::Disconnected, ErrorCode::CameraDisconnected),
             SourceState::Lost {
                 reason: LossReason::Stalled,
-            } => (CameraState::NoFrames, error_code::NO_FRAMES),
+            } => (CameraState::NoFrames, ErrorCode::NoFrames),
             // Open but silent, or at its end: no frames, yet nothing has failed.
             SourceState::WaitingForFrames | SourceState::Ended => {
-                (CameraState::NoFrames, error_code::NONE)
+                (CameraState::NoFrames, ErrorCode::None)
             }
-            SourceState::Unreadable => (CameraState::Disconnected, error_code::REPLAY_FAILED),
+            SourceState::Unreadable => (CameraState::Disconnected, ErrorCode::ReplayFailed),
         };
-        Self { state, error_code }
+        Self { state, error }
     }
 }
 
@@ -53,9 +53,10 @@ mod tests {
             (SourceState::Unreadable, CameraState::Disconnected, 3),
         ];
         for (source, state, error_code) in table {
+            let status = CameraStatus::from(source);
             assert_eq!(
-                CameraCodes::from(source),
-                CameraCodes { state, error_code },
+                (status.state, status.error as u16),
+                (state, error_code),
                 "{source:?}"
             );
         }

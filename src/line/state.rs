@@ -1,0 +1,612 @@
+//! The line state itself ([`Line`]): device status (camera, drift, errors, diagnostic flags,
+//! frames dropped, heartbeats both ways), the results queue with `result_seq`, `piece_no` and
+//! acknowledgement, the counters, the control state (measuring on/off, buffered/latest), the
+//! recipe selection (active, submitted by the PLC, applied at a piece boundary) and the event
+//! journal. It holds no clock: every call that depends on time is given the time in ms.
+//!
+//! Persistence stays outside: a result is numbered by [`Line::prepare`], made durable by the
+//! caller, and only then shown by [`Line::show`]; what the PLC changes (acknowledges, control,
+//! applied recipes, cleared counters) is journalled as [`LineEvent`]s for the caller to record
+//! ([`Line::take_events`]); [`Line::restore`] puts a recorded state back. What the PLC asks for
+//! arrives as [`LineCommands`], decoded by its transport.
+
+use super::journal::{ControlState, LineEvent, LineRestore};
+use super::queue::{ResultQueue, seq_after};
+use super::result::{PieceReport, Published};
+use super::status::{
+    CameraState, CommandResult, DeviceState, DiagnosticFlag, ErrorCode, LineStatus, RecipeStatus,
+    StatusFlags,
+};
+use crate::verdict::Recipe;
+
+/// Static settings of the line.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LineSettings {
+    /// FIFO depth (buffered mode).
+    pub fifo_depth: usize,
+    /// The PLC may only read: no acknowledge, control, command or recipe from it (recipes come
+    /// only from the config file).
+    pub read_only: bool,
+    /// PLC heartbeat timeout, ms.
+    pub plc_heartbeat_timeout_ms: u64,
+    /// Power-on handshake mode: buffered (true) or latest.
+    pub buffered: bool,
+    /// Frames come from a recording.
+    pub replay: bool,
+    /// Software version (major, minor, patch).
+    pub version: [u16; 3],
+}
+
+/// A command the PLC can run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Command {
+    /// No command.
+    None,
+    /// Clear counters (`piece_no`, pieces, results and frames dropped).
+    ClearCounters,
+    /// Clear latched errors, overflow and the drift alarm.
+    ClearLatched,
+}
+
+/// The control state the PLC sets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Control {
+    /// Measuring is enabled.
+    pub measure_enabled: bool,
+    /// Buffered (acknowledge) mode; latest result only when off.
+    pub buffered: bool,
+}
+
+/// What one request of the PLC asks of the line, applied as one step in the contract's order:
+/// the piece tag and control first, then the acknowledge (in the mode just set), the
+/// heartbeat, the effects of a mode change, the command and the recipe.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LineCommands {
+    /// The PLC consumed this `result_seq`.
+    pub acknowledge: Option<u16>,
+    /// The PLC's heartbeat as written now (its change is what counts).
+    pub plc_heartbeat: Option<u16>,
+    /// The control state.
+    pub control: Option<Control>,
+    /// The cutter's tag of the next piece.
+    pub next_piece_tag: Option<u32>,
+    /// Run this command (`None`: unknown) if this sequence number differs from the last run.
+    pub command: Option<(u16, Option<Command>)>,
+    /// Submit this recipe if this sequence number differs from the last processed.
+    pub recipe: Option<(u16, Recipe)>,
+}
+
+/// The line's state.
+#[derive(Debug, Clone)]
+pub struct Line {
+    /// Fixed settings.
+    settings: LineSettings,
+    /// Measuring on/off and buffered/latest.
+    control: Control,
+    /// The last `result_seq` the PLC acknowledged (written, whether it matched or not).
+    last_ack_seq: u16,
+    /// The PLC's heartbeat as last written.
+    plc_heartbeat: u16,
+    /// The tag the PLC gave for the next piece.
+    next_piece_tag: u32,
+    /// The results queue.
+    results: ResultQueue,
+    /// `pieces_total`.
+    pieces_total: u32,
+    /// `pieces_failed`.
+    pieces_failed: u32,
+    /// `results_dropped`.
+    results_dropped: u32,
+    /// Frames dropped by the acquisition since it started.
+    frames_dropped: u64,
+    /// Frames dropped before the last clear (the acquisition's counter only grows).
+    frames_dropped_base: u64,
+    /// +1 every 100 ms.
+    heartbeat: u16,
+    /// The buffer-overflow latch.
+    overflow: bool,
+    /// The error in force.
+    error: ErrorCode,
+    /// The camera's state.
+    camera_state: CameraState,
+    /// Camera frames per second × 10.
+    camera_fps_x10: u16,
+    /// Whether a piece is in flight.
+    busy: bool,
+    /// The recipe verdicts are judged against now.
+    active: Option<Recipe>,
+    /// The active recipe came from the PLC (not the configuration).
+    active_from_plc: bool,
+    /// A recipe the PLC submitted, to apply at the next piece boundary.
+    pending: Option<Recipe>,
+    /// What became of the last recipe submitted.
+    recipe_status: RecipeStatus,
+    /// The sequence number of the last recipe submission processed.
+    recipe_ack: u16,
+    /// The sequence number of the last command run.
+    command_ack: u16,
+    /// Its outcome.
+    command_result: CommandResult,
+    /// When the PLC's heartbeat last changed, ms; start time until it does.
+    plc_heartbeat_at: u64,
+    /// The frame at which the drift watch raised its alarm, while it stands.
+    drift_frame: Option<u64>,
+    /// The diagnostic flags, packed.
+    diagnostic_flags: u16,
+    /// Start time, ms, for uptime.
+    started_at: u64,
+    /// Last time seen, ms.
+    now: u64,
+    /// Changes not yet taken by the caller; `None` until a store is attached by
+    /// [`Line::restore`] or [`Line::start_journal`], so a line without one does not grow.
+    journal: Option<Vec<LineEvent>>,
+}
+
+impl Line {
+    /// A fresh line at time `now_ms` with the configured recipe (None: no valid recipe).
+    pub fn new(settings: LineSettings, recipe: Option<Recipe>, now_ms: u64) -> Self {
+        Self {
+            settings,
+            control: Control {
+                measure_enabled: true,
+                buffered: settings.buffered,
+            },
+            last_ack_seq: 0,
+            plc_heartbeat: 0,
+            next_piece_tag: 0,
+            results: ResultQueue::new(),
+            pieces_total: 0,
+            pieces_failed: 0,
+            results_dropped: 0,
+            frames_dropped: 0,
+            frames_dropped_base: 0,
+            heartbeat: 0,
+            overflow: false,
+            error: if recipe.is_some() {
+                ErrorCode::None
+            } else {
+                ErrorCode::RecipeInvalid
+            },
+            camera_state: CameraState::Ok,
+            camera_fps_x10: 0,
+            busy: false,
+            active: recipe,
+            active_from_plc: false,
+            pending: None,
+            recipe_status: RecipeStatus::Applied,
+            recipe_ack: 0,
+            command_ack: 0,
+            command_result: CommandResult::Ok,
+            plc_heartbeat_at: now_ms,
+            drift_frame: None,
+            diagnostic_flags: 0,
+            started_at: now_ms,
+            now: now_ms,
+            journal: None,
+        }
+    }
+
+    /// The fixed settings.
+    pub fn settings(&self) -> &LineSettings {
+        &self.settings
+    }
+
+    /// Buffered (acknowledge) mode is on.
+    pub fn buffered(&self) -> bool {
+        self.control.buffered
+    }
+
+    /// Measuring is enabled by the PLC.
+    pub fn measure_enabled(&self) -> bool {
+        self.control.measure_enabled
+    }
+
+    /// Measuring on/off and buffered/latest.
+    pub fn control(&self) -> Control {
+        self.control
+    }
+
+    /// The recipe in force.
+    pub fn active_recipe(&self) -> Option<&Recipe> {
+        self.active.as_ref()
+    }
+
+    /// The tag the PLC gave for the next piece.
+    pub fn next_piece_tag(&self) -> u32 {
+        self.next_piece_tag
+    }
+
+    /// The last `result_seq` the PLC acknowledged (written).
+    pub fn last_ack_seq(&self) -> u16 {
+        self.last_ack_seq
+    }
+
+    /// The PLC's heartbeat as last written.
+    pub fn plc_heartbeat(&self) -> u16 {
+        self.plc_heartbeat
+    }
+
+    /// The sequence number of the last command run.
+    pub fn command_ack_seq(&self) -> u16 {
+        self.command_ack
+    }
+
+    /// The sequence number of the last recipe submission processed.
+    pub fn recipe_ack_seq(&self) -> u16 {
+        self.recipe_ack
+    }
+
+    /// Advances the heartbeat by one (called every 100 ms).
+    pub fn tick(&mut self, now_ms: u64) {
+        self.heartbeat = self.heartbeat.wrapping_add(1);
+        self.now = self.now.max(now_ms);
+    }
+
+    /// Reports the camera's state and frame rate. A camera error replaces any error; no error
+    /// clears only a camera error, so a recipe, worker or drift error stands.
+    pub fn set_camera(&mut self, state: CameraState, fps_x10: u16, error: ErrorCode) {
+        self.camera_state = state;
+        self.camera_fps_x10 = fps_x10;
+        if error != ErrorCode::None || self.error.is_camera() {
+            self.error = error;
+        }
+    }
+
+    /// Raises the drift alarm (device state out of spec, error drift) at `frame`; it stands
+    /// until latched errors are cleared (and is raised again if the belt is still out).
+    pub fn raise_drift(&mut self, frame: u64) {
+        if self.drift_frame.is_none() {
+            self.drift_frame = Some(frame);
+        }
+        self.error = ErrorCode::Drift;
+    }
+
+    /// The frame the standing drift alarm was raised at.
+    pub fn drift_frame(&self) -> Option<u64> {
+        self.drift_frame
+    }
+
+    /// Sets or clears the running-direction mismatch: the configured direction is more than
+    /// 15° off the pieces' observed motion. Not a latched error: it says what the motion
+    /// showed, and clearing latched errors leaves it.
+    pub fn set_running_direction_mismatch(&mut self, mismatch: bool) {
+        let bit = DiagnosticFlag::RunningDirectionMismatch.bit();
+        self.diagnostic_flags = if mismatch {
+            self.diagnostic_flags | bit
+        } else {
+            self.diagnostic_flags & !bit
+        };
+    }
+
+    /// Whether a diagnostic flag is on.
+    pub fn has_diagnostic(&self, flag: DiagnosticFlag) -> bool {
+        self.diagnostic_flags & flag.bit() != 0
+    }
+
+    /// Sets or clears the error.
+    pub fn set_error(&mut self, code: ErrorCode) {
+        self.error = code;
+    }
+
+    /// The error in force.
+    pub fn error(&self) -> ErrorCode {
+        self.error
+    }
+
+    /// The acquisition's running count of dropped frames.
+    pub fn set_frames_dropped(&mut self, total: u64) {
+        self.frames_dropped = total;
+    }
+
+    /// A piece boundary: a new piece starts (or none is in flight). A pending recipe takes
+    /// effect here. Returns the recipe the piece is to be judged against.
+    pub fn piece_boundary(&mut self, piece_starts: bool) -> Option<Recipe> {
+        if let Some(recipe) = self.pending.take() {
+            self.active = Some(recipe);
+            self.active_from_plc = true;
+            self.recipe_status = RecipeStatus::Applied;
+            if self.error == ErrorCode::RecipeInvalid {
+                self.error = ErrorCode::None;
+            }
+            self.journal_control();
+        }
+        self.busy = piece_starts;
+        self.active.clone()
+    }
+
+    /// Marks the piece in flight as finished.
+    pub fn piece_done(&mut self) {
+        self.busy = false;
+    }
+
+    /// Publishes a piece's result: a new `result_seq` and `piece_no`, into the FIFO (buffered)
+    /// or as the newest (latest). Returns what was published. Without a store this is the
+    /// whole job; with one, use [`Self::prepare`], commit, then [`Self::show`].
+    pub fn publish(&mut self, report: PieceReport) -> Published {
+        let published = self.prepare(report);
+        self.show(published);
+        published
+    }
+
+    /// Numbers `report` as the next result (`result_seq`, `piece_no`, the PLC's tag latched
+    /// now) without making it visible or changing anything, so that the caller can make it
+    /// durable first; a failed commit leaves the line as it was and the numbers unused. There
+    /// is one publisher (the worker): two prepares before a show would get the same numbers.
+    pub fn prepare(&self, report: PieceReport) -> Published {
+        self.results.prepare(report, self.next_piece_tag)
+    }
+
+    /// Makes a prepared result visible, in the mode in force now, and continues the numbering
+    /// after it. A clear of the counters that landed between prepare and show takes effect
+    /// from the next piece (this one keeps the `piece_no` it was committed with).
+    pub fn show(&mut self, published: Published) {
+        let dropped = self
+            .results
+            .show(published, self.buffered(), self.settings.fifo_depth);
+        self.pieces_total = self.pieces_total.wrapping_add(1);
+        if !published.report.pass {
+            self.pieces_failed = self.pieces_failed.wrapping_add(1);
+        }
+        if let Some(dropped) = dropped {
+            self.overflow = true;
+            self.results_dropped = self.results_dropped.wrapping_add(1);
+            self.journal(LineEvent::Dropped { seq: dropped.seq });
+        }
+    }
+
+    /// [`Self::prepare`], `commit`, [`Self::show`] under one borrow (so under the caller's one
+    /// lock): nothing becomes visible, and no number is used, unless `commit` succeeds.
+    pub fn publish_with<E>(
+        &mut self,
+        report: PieceReport,
+        commit: impl FnOnce(&Published) -> Result<(), E>,
+    ) -> Result<Published, E> {
+        let published = self.prepare(report);
+        commit(&published)?;
+        self.show(published);
+        Ok(published)
+    }
+
+    /// Starts journalling [`LineEvent`]s for [`Self::take_events`] ([`Self::restore`] does it
+    /// too). Without it no event is kept, so a line with no store attached never grows.
+    pub fn start_journal(&mut self) {
+        self.journal.get_or_insert_with(Vec::new);
+    }
+
+    /// The events since the last call, in the order they happened. Call it after every
+    /// [`Self::apply`] (to record an acknowledge before answering the PLC) and after
+    /// [`Self::show`] and [`Self::piece_boundary`].
+    pub fn take_events(&mut self) -> Vec<LineEvent> {
+        self.journal
+            .as_mut()
+            .map(std::mem::take)
+            .unwrap_or_default()
+    }
+
+    fn journal(&mut self, event: LineEvent) {
+        if let Some(journal) = &mut self.journal {
+            journal.push(event);
+        }
+    }
+
+    fn journal_control(&mut self) {
+        if self.journal.is_some() {
+            let state = self.control_state();
+            self.journal(LineEvent::Control(state));
+        }
+    }
+
+    /// The control state to record: measuring, mode and a recipe the PLC applied.
+    pub fn control_state(&self) -> ControlState {
+        ControlState {
+            measure_enabled: self.measure_enabled(),
+            buffered: self.buffered(),
+            plc_recipe: self.active.clone().filter(|_| self.active_from_plc),
+        }
+    }
+
+    /// Resumes from a recorded state, on a line fresh from [`Self::new`] with the
+    /// configuration's recipe, and starts the journal. The control state replaces the power-on
+    /// mode; a recipe the PLC had applied comes back as it was submitted, unless the
+    /// configuration has a recipe with its id (then the configuration's, which may have been
+    /// edited) or the PLC may only read now. Numbering continues after `last_seq` and
+    /// `last_piece_no`; in buffered mode the newest `fifo_depth` waiting results are back in
+    /// the FIFO in order, so the PLC is shown what it was shown before the restart.
+    pub fn restore(&mut self, state: LineRestore) {
+        self.start_journal();
+        if let Some(control) = &state.control {
+            self.control = Control {
+                measure_enabled: control.measure_enabled,
+                buffered: control.buffered,
+            };
+            self.restore_recipe(control.plc_recipe.as_ref());
+        }
+        if let Some(seq) = state.last_seq {
+            self.results.next_seq = seq_after(seq);
+        }
+        self.results.piece_no = state.last_piece_no;
+        self.results.last = state.newest;
+        self.last_ack_seq = state.last_ack_seq;
+        self.results.fifo.clear();
+        if self.buffered() {
+            let skip = state
+                .waiting
+                .len()
+                .saturating_sub(self.settings.fifo_depth.max(1));
+            self.results
+                .fifo
+                .extend(state.waiting.into_iter().skip(skip));
+        }
+    }
+
+    fn restore_recipe(&mut self, plc_recipe: Option<&Recipe>) {
+        let Some(recipe) = plc_recipe else { return };
+        let in_config = self.active.as_ref().is_some_and(|r| r.id == recipe.id);
+        if in_config || self.settings.read_only || recipe.validate().is_err() {
+            return;
+        }
+        self.active = Some(recipe.clone());
+        self.active_from_plc = true;
+        if self.error == ErrorCode::RecipeInvalid {
+            self.error = ErrorCode::None;
+        }
+    }
+
+    /// The result shown now.
+    pub fn shown(&self) -> Option<&Published> {
+        self.results.shown(self.buffered())
+    }
+
+    /// Results dropped from the full FIFO since counters were cleared.
+    pub fn results_dropped(&self) -> u32 {
+        self.results_dropped
+    }
+
+    /// Unacknowledged results (buffered mode).
+    pub fn buffered_count(&self) -> usize {
+        self.results.waiting(self.buffered())
+    }
+
+    /// Failure while the camera, the replay or the worker is down, out of spec while the
+    /// drift alarm stands.
+    fn device_state(&self) -> DeviceState {
+        if self.error.is_camera() || self.error == ErrorCode::WorkerStopped {
+            DeviceState::Failure
+        } else if self.drift_frame.is_some() {
+            DeviceState::OutOfSpec
+        } else {
+            DeviceState::Ok
+        }
+    }
+
+    fn flags(&self, now: u64) -> StatusFlags {
+        let recipe_valid = self.active.is_some();
+        let camera_ok = self.camera_state == CameraState::Ok;
+        StatusFlags {
+            ready: recipe_valid && camera_ok && self.measure_enabled(),
+            result_available: self.buffered() && !self.results.fifo.is_empty(),
+            busy: self.busy,
+            fault: self.error != ErrorCode::None,
+            camera_ok,
+            recipe_valid,
+            buffer_overflow: self.overflow,
+            plc_heartbeat_lost: now.saturating_sub(self.plc_heartbeat_at)
+                > self.settings.plc_heartbeat_timeout_ms,
+            buffered_mode: self.buffered(),
+            replay: self.settings.replay,
+        }
+    }
+
+    /// The status at `now_ms` (never before the last time seen), as one snapshot.
+    pub fn status(&self, now_ms: u64) -> LineStatus {
+        let now = self.now.max(now_ms);
+        LineStatus {
+            device_state: self.device_state(),
+            camera_state: self.camera_state,
+            camera_fps_x10: self.camera_fps_x10,
+            error: self.error,
+            flags: self.flags(now),
+            diagnostic_flags: self.diagnostic_flags,
+            heartbeat: self.heartbeat,
+            plc_heartbeat: self.plc_heartbeat,
+            last_ack_seq: self.last_ack_seq,
+            command_ack_seq: self.command_ack,
+            command_result: self.command_result,
+            active_recipe_id: self.active.as_ref().map_or(0, |r| r.id),
+            recipe_status: self.recipe_status,
+            recipe_ack_seq: self.recipe_ack,
+            pieces_total: self.pieces_total,
+            pieces_failed: self.pieces_failed,
+            results_dropped: self.results_dropped,
+            frames_dropped: self.frames_dropped - self.frames_dropped_base.min(self.frames_dropped),
+            uptime_s: (now.saturating_sub(self.started_at) / 1000) as u32,
+            results_waiting: self.buffered_count(),
+            measure_enabled: self.measure_enabled(),
+            buffered: self.buffered(),
+            version: self.settings.version,
+        }
+    }
+
+    /// Applies what one request of the PLC asks, at `now_ms`, in the contract's order (see
+    /// [`LineCommands`]). The transport refuses requests when [`LineSettings::read_only`].
+    pub fn apply(&mut self, commands: LineCommands, now_ms: u64) {
+        self.now = self.now.max(now_ms);
+        if let Some(tag) = commands.next_piece_tag {
+            self.next_piece_tag = tag;
+        }
+        let before = self.control;
+        if let Some(control) = commands.control {
+            self.control = control;
+        }
+        if let Some(seq) = commands.acknowledge {
+            self.last_ack_seq = seq;
+            if self.results.acknowledge(seq, self.buffered()) {
+                self.journal(LineEvent::Acknowledged { seq });
+            }
+        }
+        if let Some(heartbeat) = commands.plc_heartbeat {
+            if heartbeat != self.plc_heartbeat {
+                self.plc_heartbeat_at = self.now;
+            }
+            self.plc_heartbeat = heartbeat;
+        }
+        if self.control.buffered != before.buffered {
+            self.results.mode_changed();
+            self.journal(LineEvent::FifoCleared);
+        }
+        if self.control != before {
+            self.journal_control();
+        }
+        if let Some((seq, command)) = commands.command
+            && seq != self.command_ack
+        {
+            self.run_command(command);
+            self.command_ack = seq;
+        }
+        if let Some((seq, recipe)) = commands.recipe
+            && seq != self.recipe_ack
+        {
+            self.submit_recipe(recipe);
+            self.recipe_ack = seq;
+        }
+    }
+
+    fn run_command(&mut self, command: Option<Command>) {
+        self.command_result = match command {
+            Some(Command::None) => CommandResult::Ok,
+            Some(Command::ClearCounters) => {
+                self.results.piece_no = 0;
+                self.journal(LineEvent::CountersCleared);
+                self.pieces_total = 0;
+                self.pieces_failed = 0;
+                self.results_dropped = 0;
+                self.frames_dropped_base = self.frames_dropped;
+                CommandResult::Ok
+            }
+            Some(Command::ClearLatched) => {
+                self.overflow = false;
+                self.drift_frame = None;
+                if self.error != ErrorCode::RecipeInvalid {
+                    self.error = ErrorCode::None;
+                }
+                CommandResult::Ok
+            }
+            None => CommandResult::Failed,
+        };
+    }
+
+    /// Validates a submitted recipe as a whole: a valid one waits for the next piece boundary
+    /// (at once when no piece is in flight), an invalid one is rejected.
+    fn submit_recipe(&mut self, recipe: Recipe) {
+        if recipe.validate().is_ok() {
+            self.pending = Some(recipe);
+            self.recipe_status = RecipeStatus::Pending;
+            if !self.busy {
+                self.piece_boundary(false);
+            }
+        } else {
+            self.pending = None;
+            self.recipe_status = RecipeStatus::Rejected;
+        }
+    }
+}
