@@ -20,7 +20,8 @@
 //! - [`verdict`]: recipes, tolerance grades, pass/fail.
 //! - [`plc`]: the register map and the Modbus TCP server.
 //! - [`daemon`]: the tasks of `treadgauge run` and their wiring.
-//! - [`eval`]: PSNR and the denoising experiment.
+//! - [`eval`]: experiments against references: PSNR, denoising, accuracy, the depth scale.
+//! - [`capability`]: the statistics of production: process capability (SPC), gauge study.
 //! - [`store`]: the embedded result store (SQLite): results, acknowledgements, control state.
 //! - [`plant`]: results to the plant's MQTT broker and the status page.
 //! - [`render`], [`formats`]: pictures and point-cloud files.
@@ -28,6 +29,7 @@
 pub mod belt;
 pub mod calib;
 pub mod camera;
+pub mod capability;
 pub mod cli;
 pub mod config;
 pub mod daemon;

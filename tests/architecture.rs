@@ -1,8 +1,18 @@
 //! The structure stays true: reads every file under `src/`, builds the graph of `crate::` imports
-//! between top-level modules (a file or folder directly under `src/`) and fails on a cycle among
-//! them, on a forbidden edge from the table below, on too many files at the `src/` root, on a
-//! `main.rs` that grew, on a module file without a `//!` doc and on a function over the length
-//! limit. Every violation is reported at once, with file and line.
+//! between the rooms of every folder (the files and subfolders directly under `src/`, under
+//! `src/daemon/`, under `src/measure/stages/`, …) and fails on a cycle among the rooms of any
+//! folder, on a forbidden edge from the table below, on an exception that allows nothing any
+//! more, on too many files at the `src/` root, on a `main.rs` that grew, on a module file
+//! without a `//!` doc and on a function over the length limit. Every violation is reported at
+//! once, with file and line.
+//!
+//! An import joins the two rooms below the deepest folder that holds both ends:
+//! `measure::stages::top` naming `crate::measure::pipeline::X` is `stages → pipeline` in
+//! `measure`. A folder's own file (`mod.rs`, `lib.rs`) is the folder's face, not a room: it may
+//! use its rooms and they what it declares (a re-export through it is followed to the room that
+//! defines the name). An inline `mod` belongs to its file's room. With `--nocapture` the test
+//! prints every folder's graph and the number of floors the top-level modules stand on (the
+//! longest import chain).
 //!
 //! The reading is lexical, not a compiler's: comments and string literals are dropped, `use`
 //! trees are expanded, `super::`/`self::` are resolved against the file's (and inline `mod`'s)
@@ -53,6 +63,7 @@ const PURE: &[&str] = &[
     "verdict",
     "track",
     "inspect",
+    "capability",
     "plc::map",
     "plc::encode",
     "plc::handshake",
@@ -143,6 +154,68 @@ const FORBIDDEN: &[Rule] = &[
         unless: &[],
         why: "config is the composition root; nothing below it imports it",
     },
+    Rule {
+        from: Scope::Only(&["store"]),
+        names: Names::These(&[
+            "crate::plc",
+            "crate::plant",
+            "crate::camera",
+            "crate::render",
+        ]),
+        unless: &[],
+        why: "the store keeps results and events; the PLC, the plant's links and the pictures \
+              read them, and it names none of them nor a device",
+    },
+    Rule {
+        from: Scope::Only(&["plant"]),
+        names: Names::These(&["crate"]),
+        unless: &[
+            "crate::plant",
+            "crate::store",
+            "crate::verdict",
+            "crate::capability",
+            "crate::render",
+            // The line state of issue 25, item 1 (its own branch): what the page and MQTT read.
+            "crate::line",
+        ],
+        why: "plant shows and forwards what the line published (store, line state, verdicts, \
+              capability, pictures); it measures nothing and drives no device",
+    },
+    Rule {
+        from: Scope::Only(&["render"]),
+        names: Names::These(&["crate"]),
+        unless: &[
+            "crate::render",
+            "crate::frame",
+            "crate::measure",
+            "crate::verdict",
+            "crate::capability",
+            "crate::calib",
+            "crate::recording",
+        ],
+        why: "render draws what it is handed (frames, measurements, verdicts, calibration and \
+              capability figures) into PNGs; it reads no store and serves or drives nothing",
+    },
+    Rule {
+        from: Scope::Only(&["eval"]),
+        names: Names::These(&["crate::plc", "crate::plant", "crate::store"]),
+        unless: &[],
+        why: "eval's experiments run on recordings and synthetic scenes, never on the line's \
+              results or links",
+    },
+    Rule {
+        from: Scope::Only(&["capability"]),
+        names: Names::These(&["crate"]),
+        unless: &["crate::capability", "crate::verdict"],
+        why: "capability is arithmetic on values the caller read, against the recipes' limits: \
+              no experiment (synth), no picture (render draws it), no store",
+    },
+    Rule {
+        from: Scope::Only(&["synth"]),
+        names: Names::These(&["crate::render"]),
+        unless: &[],
+        why: "synth makes recordings; looking at them (the preview) is the command line's",
+    },
 ];
 
 /// A named exception to the rules: `module` may name paths starting with `path`.
@@ -152,12 +225,29 @@ struct Exception {
     why: &'static str,
 }
 
-const EXCEPTIONS: &[Exception] = &[Exception {
-    module: "measure::pipeline",
-    path: "std::time::Instant",
-    why: "the per-stage stopwatch: the times are reported beside the measurement (and left out by \
-          `--no-timings`), never read by a stage, so the result does not depend on the clock",
-}];
+/// Every exception must still be needed: one that allows nothing is a violation, so that it
+/// goes once its cause has gone.
+const EXCEPTIONS: &[Exception] = &[
+    Exception {
+        module: "measure::pipeline",
+        path: "std::time::Instant",
+        why: "the per-stage stopwatch: the times are reported beside the measurement (and left \
+              out by `--no-timings`), never read by a stage, so the result does not depend on \
+              the clock",
+    },
+    Exception {
+        module: "store",
+        path: "crate::plc",
+        why: "until the line state (issue 25, item 1) replaces the register map: the store \
+              still journals map events and encodes verdict words",
+    },
+    Exception {
+        module: "plant",
+        path: "crate::plc",
+        why: "until the line state (issue 25, item 1) replaces the register map: the page and \
+              `/metrics` still decode the input registers",
+    },
+];
 
 /// At most this many files directly under `src/`.
 const MAX_ROOT_FILES: usize = 9;
@@ -828,8 +918,8 @@ fn path_starts_with(path: &[String], prefix: &str) -> bool {
     path.len() >= prefix.len() && path.iter().zip(&prefix).all(|(a, b)| a == b)
 }
 
-/// `rule` forbids what `reference` names, and no [`EXCEPTIONS`] entry allows it.
-fn breaks(rule: &Rule, reference: &Reference) -> bool {
+/// `rule` forbids what `reference` names (an [`EXCEPTIONS`] entry may still allow it).
+fn forbids(rule: &Rule, reference: &Reference) -> bool {
     let path = &reference.path;
     let named = match rule.names {
         Names::These(prefixes) => prefixes.iter().any(|to| path_starts_with(path, to)),
@@ -838,26 +928,56 @@ fn breaks(rule: &Rule, reference: &Reference) -> bool {
     named
         && scope_matches(rule.from, &reference.module)
         && !rule.unless.iter().any(|ok| path_starts_with(path, ok))
-        && excepted(reference).is_none()
 }
 
-fn excepted(reference: &Reference) -> Option<&'static Exception> {
-    EXCEPTIONS.iter().find(|exception| {
+/// The [`EXCEPTIONS`] entry allowing what `reference` names, by its index.
+fn excepted(reference: &Reference) -> Option<usize> {
+    EXCEPTIONS.iter().position(|exception| {
         path_starts_with(&reference.module, exception.module)
             && path_starts_with(&reference.path, exception.path)
     })
 }
 
-/// The top-level module a crate path points into, if any (`crate::x::…` → `x`).
-fn target_module(path: &[String]) -> Option<&str> {
-    (path.first().map(String::as_str) == Some("crate"))
-        .then(|| path.get(1).map(String::as_str))
-        .flatten()
+/// The module a crate path points into: the deepest module of `modules` it passes
+/// (`crate::plc::map::CameraState` → `plc::map`), at least its top-level name; none for a path
+/// outside the crate.
+fn target_module(path: &[String], modules: &BTreeSet<Vec<String>>) -> Option<Vec<String>> {
+    if path.first().map(String::as_str) != Some("crate") || path.len() < 2 {
+        return None;
+    }
+    let inside = &path[1..];
+    let known = (1..=inside.len())
+        .rev()
+        .find(|&k| modules.contains(&inside[..k]))
+        .unwrap_or(1);
+    Some(inside[..known].to_vec())
 }
-/// One cycle through `start` in `graph` (top-level module → modules it imports), if any.
-fn cycle_through(graph: &BTreeMap<String, BTreeSet<String>>, start: &str) -> Option<Vec<String>> {
+
+/// An import between two rooms of one folder: the folder (empty for `src/`), the room it is
+/// written in and the room it names.
+type RoomEdge = (Vec<String>, String, String);
+
+/// The rooms `reference`, written in a file of module `room`, joins: the children of the
+/// deepest folder holding both ends (`daemon::health` → `crate::daemon::queue::X` is `health →
+/// queue` in `daemon`; `measure::stages::top` → `crate::measure::pipeline::X` is `stages →
+/// pipeline` in `measure`). None for a path outside the crate, within one room, or between a
+/// folder's own file (`mod.rs`) and what it holds: that file is the folder's face, which its
+/// rooms may use and which may use them.
+fn room_edge(
+    room: &[String],
+    reference: &Reference,
+    modules: &BTreeSet<Vec<String>>,
+) -> Option<RoomEdge> {
+    let target = target_module(&reference.path, modules)?;
+    let shared = room.iter().zip(&target).take_while(|(a, b)| a == b).count();
+    let (from, to) = (room.get(shared)?, target.get(shared)?);
+    Some((room[..shared].to_vec(), from.clone(), to.clone()))
+}
+
+/// One cycle through `start` in `graph` (room → the rooms it imports), if any.
+fn cycle_through(graph: &Graph, start: &str) -> Option<Vec<String>> {
     fn walk(
-        graph: &BTreeMap<String, BTreeSet<String>>,
+        graph: &Graph,
         start: &str,
         path: &mut Vec<String>,
         seen: &mut BTreeSet<String>,
@@ -938,6 +1058,14 @@ fn layout_violations(sources: &[(PathBuf, String)]) -> Vec<String> {
 /// Every violation in the given sources (`src/`-relative path, text), one line each; `crates`
 /// are the names a path outside this crate may start with.
 fn check(sources: &[(PathBuf, String)], crates: &BTreeSet<String>) -> Vec<String> {
+    check_counting_exceptions(sources, crates).0
+}
+
+/// [`check`], and the indices of the [`EXCEPTIONS`] that allowed something.
+fn check_counting_exceptions(
+    sources: &[(PathBuf, String)],
+    crates: &BTreeSet<String>,
+) -> (Vec<String>, BTreeSet<usize>) {
     let mut violations = layout_violations(sources);
     let mut references = Vec::new();
     let mut bindings: BTreeMap<Vec<String>, Bindings> = BTreeMap::new();
@@ -955,19 +1083,31 @@ fn check(sources: &[(PathBuf, String)], crates: &BTreeSet<String>) -> Vec<String
         references.extend(read.references);
         bindings.entry(module).or_default().extend(read.bindings);
     }
-    let mut edges: BTreeMap<(String, String), Reference> = BTreeMap::new();
+    let rooms: BTreeMap<String, Vec<String>> = sources
+        .iter()
+        .map(|(relative, _)| (format!("src/{}", relative.display()), module_of(relative)))
+        .collect();
+    let modules: BTreeSet<Vec<String>> = rooms.values().cloned().collect();
+    let mut edges: BTreeMap<RoomEdge, Reference> = BTreeMap::new();
     let mut reported = BTreeSet::new();
+    let mut used = BTreeSet::new();
     for reference in through_reexports(references, &bindings) {
-        if let Some(exception) = excepted(&reference) {
+        let mut forbidden: Vec<&Rule> = FORBIDDEN
+            .iter()
+            .filter(|rule| forbids(rule, &reference))
+            .collect();
+        if let (Some(index), false) = (excepted(&reference), forbidden.is_empty()) {
             println!(
                 "excepted: {}:{}: {} ({})",
                 reference.file,
                 reference.line,
                 reference.path.join("::"),
-                exception.why
+                EXCEPTIONS[index].why
             );
+            used.insert(index);
+            forbidden.clear();
         }
-        for rule in FORBIDDEN.iter().filter(|rule| breaks(rule, &reference)) {
+        for rule in forbidden {
             let violation = format!(
                 "{}:{}: {} → {} ({})",
                 reference.file,
@@ -980,54 +1120,146 @@ fn check(sources: &[(PathBuf, String)], crates: &BTreeSet<String>) -> Vec<String
                 violations.push(violation);
             }
         }
-        if let (Some(from), Some(to)) = (reference.module.first(), target_module(&reference.path))
-            && from != to
-        {
-            edges
-                .entry((from.clone(), to.to_owned()))
-                .or_insert(reference);
+        // The file's module, not an inline `mod` in it: an inline module is part of its file's
+        // room.
+        let room = rooms.get(&reference.file).map_or(&[][..], Vec::as_slice);
+        if let Some(edge) = room_edge(room, &reference, &modules) {
+            edges.entry(edge).or_insert(reference);
         }
     }
     violations.extend(cycles(&edges));
+    (violations, used)
+}
+
+/// The [`EXCEPTIONS`] not among `used`: each one a violation.
+fn unused_exceptions(used: &BTreeSet<usize>) -> Vec<String> {
+    EXCEPTIONS
+        .iter()
+        .enumerate()
+        .filter(|(index, _)| !used.contains(index))
+        .map(|(_, e)| {
+            format!(
+                "exception {} → {}: allows nothing any more; remove it",
+                e.module, e.path
+            )
+        })
+        .collect()
+}
+
+/// The import graph of one folder: room → the rooms it imports.
+type Graph = BTreeMap<String, BTreeSet<String>>;
+
+/// The graph of every folder (keyed by its module path, empty for `src/`).
+fn folder_graphs(edges: &BTreeMap<RoomEdge, Reference>) -> BTreeMap<Vec<String>, Graph> {
+    let mut graphs: BTreeMap<Vec<String>, Graph> = BTreeMap::new();
+    for (folder, from, to) in edges.keys() {
+        graphs
+            .entry(folder.clone())
+            .or_default()
+            .entry(from.clone())
+            .or_default()
+            .insert(to.clone());
+    }
+    graphs
+}
+
+/// Every cycle among the rooms of a folder, at every level (the top-level modules, the files
+/// and subfolders of `daemon/`, of `plant/web/`, …), each once, with the line of every edge in
+/// it. Also prints the graphs and the top level's height, for `--nocapture` readers.
+fn cycles(edges: &BTreeMap<RoomEdge, Reference>) -> Vec<String> {
+    let graphs = folder_graphs(edges);
+    for (folder, graph) in &graphs {
+        let place = if folder.is_empty() {
+            String::new()
+        } else {
+            format!("{}: ", folder.join("::"))
+        };
+        for (from, to) in graph {
+            let to: Vec<&str> = to.iter().map(String::as_str).collect();
+            println!("{place}{from} → {}", to.join(", "));
+        }
+    }
+    if let Some(top) = graphs.get(&Vec::new()) {
+        let rooms: BTreeSet<&String> = top.keys().chain(top.values().flatten()).collect();
+        if let Some(chain) = longest_chain(top) {
+            println!(
+                "floors: {} top-level modules on {} floors, the tallest stack {}",
+                rooms.len(),
+                chain.len(),
+                chain.join(" → ")
+            );
+        }
+    }
+    let mut violations = Vec::new();
+    for (folder, graph) in &graphs {
+        let mut reported: BTreeSet<BTreeSet<String>> = BTreeSet::new();
+        for start in graph.keys() {
+            let Some(cycle) = cycle_through(graph, start) else {
+                continue;
+            };
+            if !reported.insert(cycle.iter().cloned().collect()) {
+                continue;
+            }
+            let place = if folder.is_empty() {
+                "cycle".to_owned()
+            } else {
+                format!("cycle in {}", folder.join("::"))
+            };
+            let mut message = format!("{place}: {} → {}", cycle.join(" → "), cycle[0]);
+            for (k, from) in cycle.iter().enumerate() {
+                let to = &cycle[(k + 1) % cycle.len()];
+                if let Some(r) = edges.get(&(folder.clone(), from.clone(), to.clone())) {
+                    let _ = write!(
+                        message,
+                        "\n    {}:{}: {from} → {}",
+                        r.file,
+                        r.line,
+                        r.path.join("::")
+                    );
+                }
+            }
+            violations.push(message);
+        }
+    }
     violations
 }
 
-/// Every cycle among the top-level modules, each once, with the line of every edge in it.
-fn cycles(edges: &BTreeMap<(String, String), Reference>) -> Vec<String> {
-    let mut graph: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
-    for (from, to) in edges.keys() {
-        graph.entry(from.clone()).or_default().insert(to.clone());
-    }
-    // The graph itself, for `--nocapture` readers.
-    for (from, to) in &graph {
-        let to: Vec<&str> = to.iter().map(String::as_str).collect();
-        println!("{from} → {}", to.join(", "));
-    }
-    let mut violations = Vec::new();
-    let mut reported: BTreeSet<BTreeSet<String>> = BTreeSet::new();
-    for start in graph.keys() {
-        let Some(cycle) = cycle_through(&graph, start) else {
-            continue;
-        };
-        if !reported.insert(cycle.iter().cloned().collect()) {
-            continue;
+/// The longest import chain of an acyclic `graph`, importer first: its length is the number
+/// of floors the rooms stand on. None if the graph has a cycle.
+fn longest_chain(graph: &Graph) -> Option<Vec<String>> {
+    fn below(
+        graph: &Graph,
+        room: &str,
+        known: &mut BTreeMap<String, Vec<String>>,
+        open: &mut BTreeSet<String>,
+    ) -> Option<Vec<String>> {
+        if let Some(chain) = known.get(room) {
+            return Some(chain.clone());
         }
-        let mut message = format!("cycle: {} → {}", cycle.join(" → "), cycle[0]);
-        for (k, from) in cycle.iter().enumerate() {
-            let to = &cycle[(k + 1) % cycle.len()];
-            if let Some(r) = edges.get(&(from.clone(), to.clone())) {
-                let _ = write!(
-                    message,
-                    "\n    {}:{}: {from} → {}",
-                    r.file,
-                    r.line,
-                    r.path.join("::")
-                );
+        if !open.insert(room.to_owned()) {
+            return None;
+        }
+        let mut tallest = Vec::new();
+        for next in graph.get(room).into_iter().flatten() {
+            let chain = below(graph, next, known, open)?;
+            if chain.len() > tallest.len() {
+                tallest = chain;
             }
         }
-        violations.push(message);
+        open.remove(room);
+        tallest.insert(0, room.to_owned());
+        known.insert(room.to_owned(), tallest.clone());
+        Some(tallest)
     }
-    violations
+    let (mut known, mut open) = (BTreeMap::new(), BTreeSet::new());
+    let mut tallest = Vec::new();
+    for room in graph.keys() {
+        let chain = below(graph, room, &mut known, &mut open)?;
+        if chain.len() > tallest.len() {
+            tallest = chain;
+        }
+    }
+    Some(tallest)
 }
 /// Every `.rs` file under `dir`, relative to `root`, sorted.
 fn rust_files(root: &Path, dir: &Path, out: &mut Vec<(PathBuf, String)>) {
@@ -1064,7 +1296,8 @@ fn the_source_tree_keeps_its_architecture() {
             "src/{entry} is read"
         );
     }
-    let violations = check(&sources, &crates());
+    let (mut violations, used) = check_counting_exceptions(&sources, &crates());
+    violations.extend(unused_exceptions(&used));
     assert!(
         violations.is_empty(),
         "{} architecture violations:\n{}",
@@ -1302,6 +1535,7 @@ fn the_checker_keeps_cli_and_daemon_outermost_and_reads_lib_rs() {
         &crates(),
         &[
             "src/render/mod.rs:2: render → crate::cli::values (the command line is the outermost layer; nothing calls into it)",
+            "src/render/mod.rs:2: render → crate::cli::values (render draws what it is handed (frames, measurements, verdicts, calibration and capability figures) into PNGs; it reads no store and serves or drives nothing)",
             "src/camera/live.rs:2: camera::live → crate::daemon::start (only the command line starts the daemon)",
             "src/config.rs:2: config → crate::daemon::Daemon (only the command line starts the daemon)",
             "src/lib.rs:4: (crate root) → anyhow::Result (clap and anyhow live in cli only)",
@@ -1467,4 +1701,164 @@ fn the_doc_check_names_an_undocumented_item_and_passes_a_documented_one() {
         undocumented_public_items(&sources),
         ["src/frame.rs:5: `pub fn bare() {}` has no doc"]
     );
+}
+
+#[test]
+fn the_checker_names_cycles_inside_folders_at_every_level() {
+    assert_violations(
+        &made_up(&[
+            ("lib.rs", "pub mod d;\npub mod m;\n"),
+            // The folder's own file may use its rooms, and they what it declares.
+            (
+                "d/mod.rs",
+                "mod a;\nmod b;\nmod c;\nuse a::X;\npub struct Shared;\n",
+            ),
+            ("d/a.rs", "use super::b::Y;\nuse super::Shared;\n"),
+            ("d/b.rs", "fn f() -> super::c::Z { todo!() }\n"),
+            ("d/c.rs", "use crate::d::a::X;\n"),
+            // A subfolder is one room of its folder, and a folder of its own.
+            ("m/mod.rs", "mod pipeline;\nmod stages;\n"),
+            (
+                "m/pipeline.rs",
+                "use super::stages::belt::Belt;\npub struct Reject;\n",
+            ),
+            ("m/stages/mod.rs", "pub mod belt;\npub mod top;\n"),
+            (
+                "m/stages/belt.rs",
+                "use crate::m::pipeline::Reject;\nuse super::top::Top;\n",
+            ),
+            ("m/stages/top.rs", "use super::belt::Belt;\n"),
+        ]),
+        &crates(),
+        &[
+            "cycle in d: a → b → c → a\n    src/d/a.rs:2: a → crate::d::b::Y\n    src/d/b.rs:2: b → crate::d::c::Z\n    src/d/c.rs:2: c → crate::d::a::X",
+            "cycle in m: pipeline → stages → pipeline\n    src/m/pipeline.rs:2: pipeline → crate::m::stages::belt::Belt\n    src/m/stages/belt.rs:2: stages → crate::m::pipeline::Reject",
+            "cycle in m::stages: belt → top → belt\n    src/m/stages/belt.rs:3: belt → crate::m::stages::top::Top\n    src/m/stages/top.rs:2: top → crate::m::stages::belt::Belt",
+        ],
+    );
+}
+
+#[test]
+fn the_checker_passes_a_folder_whose_rooms_stand_in_layers() {
+    assert_violations(
+        &made_up(&[
+            ("lib.rs", "pub mod d;\npub mod m;\n"),
+            // A re-export through the folder's face and an inline module are no rooms.
+            (
+                "d/mod.rs",
+                "mod a;\nmod queue;\npub use queue::Acquired;\nmod inner {\n    use super::a::f;\n}\n",
+            ),
+            (
+                "d/a.rs",
+                "use crate::d::Acquired;\nuse super::queue::Queue;\n",
+            ),
+            (
+                "d/queue.rs",
+                "pub struct Acquired;\nfn f() -> crate::d::Shared { todo!() }\n",
+            ),
+            ("m/pipeline.rs", "use super::stages::Reject;\n"),
+            ("m/stages/mod.rs", "pub struct Reject;\n"),
+            (
+                "m/stages/belt.rs",
+                "use super::Reject;\nuse crate::m::stages::top::Top;\n",
+            ),
+            ("m/stages/top.rs", "use crate::m::stages::Reject;\n"),
+        ]),
+        &crates(),
+        &[],
+    );
+}
+
+#[test]
+fn the_checker_keeps_store_plant_render_eval_capability_and_synth_in_their_place() {
+    assert_violations(
+        &made_up(&[
+            (
+                "store/record.rs",
+                "use crate::camera::live::LiveSource;\nuse crate::verdict::Verdict;\n",
+            ),
+            (
+                "plant/web/live.rs",
+                "use crate::camera::Mode;\nuse crate::store::ResultRecord;\nuse crate::line::State;\n",
+            ),
+            (
+                "render/view.rs",
+                "use crate::store::ResultRecord;\nuse crate::measure::Measurement;\n",
+            ),
+            (
+                "eval/spc.rs",
+                "use crate::store::StoreReader;\nuse crate::synth::Scene;\n",
+            ),
+            (
+                "capability/spc.rs",
+                "use crate::verdict::Recipe;\nfn f() -> crate::render::spc_plot::ControlLines { todo!() }\nuse std::fs;\n",
+            ),
+            (
+                "synth/mod.rs",
+                "fn f() { crate::render::preview::write(); }\n",
+            ),
+        ]),
+        &crates(),
+        &[
+            "src/store/record.rs:2: store::record → crate::camera::live::LiveSource (the store keeps results and events; the PLC, the plant's links and the pictures read them, and it names none of them nor a device)",
+            "src/plant/web/live.rs:2: plant::web::live → crate::camera::Mode (plant shows and forwards what the line published (store, line state, verdicts, capability, pictures); it measures nothing and drives no device)",
+            "src/render/view.rs:2: render::view → crate::store::ResultRecord (render draws what it is handed (frames, measurements, verdicts, calibration and capability figures) into PNGs; it reads no store and serves or drives nothing)",
+            "src/eval/spc.rs:2: eval::spc → crate::store::StoreReader (eval's experiments run on recordings and synthetic scenes, never on the line's results or links)",
+            "src/capability/spc.rs:3: capability::spc → crate::render::spc_plot::ControlLines (capability is arithmetic on values the caller read, against the recipes' limits: no experiment (synth), no picture (render draws it), no store)",
+            &format!("src/capability/spc.rs:4: capability::spc → std::fs ({PURE_WHY})"),
+            "src/synth/mod.rs:2: synth → crate::render::preview::write (synth makes recordings; looking at them (the preview) is the command line's)",
+        ],
+    );
+}
+
+#[test]
+fn the_checker_names_an_exception_that_allows_nothing_any_more() {
+    let pipeline = made_up(&[("measure/pipeline.rs", "use std::time::Instant;\n")]);
+    let (violations, used) = check_counting_exceptions(&pipeline, &crates());
+    assert_eq!(violations, Vec::<String>::new());
+    // Every exception but the pipeline's allows nothing here.
+    let unused = unused_exceptions(&used);
+    assert_eq!(unused.len(), EXCEPTIONS.len() - 1, "{unused:?}");
+    assert!(
+        !unused.iter().any(|u| u.contains("measure::pipeline")),
+        "{unused:?}"
+    );
+    // Naming `Instant` elsewhere in measure is no use of the pipeline's exception.
+    let elsewhere = made_up(&[("measure/mod.rs", "use std::time::Instant;\n")]);
+    let (_, used) = check_counting_exceptions(&elsewhere, &crates());
+    assert!(
+        unused_exceptions(&used)
+            .iter()
+            .any(|u| u.starts_with("exception measure::pipeline → std::time::Instant")),
+    );
+}
+
+#[test]
+fn the_checker_counts_the_floors_of_a_layered_graph() {
+    let graph: Graph = [
+        ("cli", &["daemon", "frame"][..]),
+        ("daemon", &["frame"][..]),
+    ]
+    .iter()
+    .map(|(from, to)| {
+        (
+            (*from).to_owned(),
+            to.iter().map(|t| (*t).to_owned()).collect(),
+        )
+    })
+    .collect();
+    assert_eq!(
+        longest_chain(&graph),
+        Some(vec![
+            "cli".to_owned(),
+            "daemon".to_owned(),
+            "frame".to_owned()
+        ])
+    );
+    let mut circle = graph.clone();
+    circle
+        .entry("frame".to_owned())
+        .or_default()
+        .insert("cli".to_owned());
+    assert_eq!(longest_chain(&circle), None);
 }

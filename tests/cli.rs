@@ -316,3 +316,74 @@ fn relative_paths_in_a_configuration_follow_the_file_not_the_current_directory()
         "{moved_out}"
     );
 }
+
+#[test]
+fn synth_writes_a_false_colour_preview_and_says_so() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (out, preview) = (dir.path().join("rec"), dir.path().join("preview.png"));
+    let path = |p: &Path| p.to_str().expect("a UTF-8 path").to_owned();
+    let synth = treadgauge(&[
+        "synth",
+        &path(&out),
+        "--frames",
+        "1",
+        "--no-color",
+        "--preview",
+        &path(&preview),
+    ]);
+    assert!(synth.status.success(), "{}", stderr(&synth));
+    let stdout = String::from_utf8_lossy(&synth.stdout);
+    assert!(
+        stdout.ends_with(&format!(
+            " ms/frame rendering)\npreview of frame 0 written to {}\n",
+            preview.display()
+        )),
+        "{stdout}"
+    );
+    let decoded = image::open(&preview).expect("decodes").into_rgb8();
+    assert_eq!(decoded.dimensions(), (640, 480));
+    let rec = treadgauge::recording::Recording::open(&out).expect("open");
+    let depth = rec
+        .frames()
+        .expect("frames")
+        .next()
+        .expect("one")
+        .expect("frame")
+        .depth;
+    for (pixel, &d) in decoded.pixels().zip(depth.data()) {
+        assert_eq!(
+            pixel.0 == [0, 0, 0],
+            d == 0,
+            "black exactly where there is no depth"
+        );
+    }
+    // The piece (nearer) and the belt get different colours.
+    let centre = decoded.get_pixel(320, 240).0;
+    let corner = decoded.get_pixel(20, 20).0;
+    assert_ne!(centre, corner);
+}
+
+#[test]
+fn synth_names_a_preview_frame_it_did_not_write() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (out, preview) = (dir.path().join("rec"), dir.path().join("preview.png"));
+    let output = treadgauge(&[
+        "synth",
+        out.to_str().expect("UTF-8"),
+        "--frames",
+        "2",
+        "--no-color",
+        "--preview",
+        preview.to_str().expect("UTF-8"),
+        "--preview-frame",
+        "5",
+    ]);
+    assert_said_once(
+        &output,
+        &format!(
+            "--preview-frame: frame 5 was not written (only 2 frames); no preview at {}",
+            preview.display()
+        ),
+    );
+    assert!(!preview.exists());
+}

@@ -1,7 +1,7 @@
 //! `treadgauge gauge-study` end to end on short synthetic recordings of a master: the JSON
 //! object and its keys, the PNG, the refusal below 25 measurements naming the count, and the
 //! piece-level study of a conveyor recording. The formulas are tested on hand-worked values in
-//! `src/eval/gauge.rs`.
+//! `src/capability/gauge.rs`.
 
 mod support;
 

@@ -378,40 +378,6 @@ fn several_pieces_and_debris_in_a_static_scene() {
 }
 
 #[test]
-fn preview_is_a_false_colour_png() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let preview = dir.path().join("preview.png");
-    let opts = SynthOptions {
-        frames: Some(1),
-        no_color: true,
-        preview: Some(preview.clone()),
-        ..SynthOptions::default()
-    };
-    support::write_recording(dir.path(), "rec", opts);
-    let decoded = image::open(&preview).expect("decodes").into_rgb8();
-    assert_eq!(decoded.dimensions(), (640, 480));
-    let rec = Recording::open(dir.path().join("rec")).expect("open");
-    let depth = rec
-        .frames()
-        .expect("frames")
-        .next()
-        .expect("one")
-        .expect("frame")
-        .depth;
-    for (pixel, &d) in decoded.pixels().zip(depth.data()) {
-        assert_eq!(
-            pixel.0 == [0, 0, 0],
-            d == 0,
-            "black exactly where there is no depth"
-        );
-    }
-    // The piece (nearer) and the belt get different colours.
-    let centre = decoded.get_pixel(320, 240).0;
-    let corner = decoded.get_pixel(20, 20).0;
-    assert_ne!(centre, corner);
-}
-
-#[test]
 fn bad_options_are_named() {
     let default = SynthOptions::default;
     for (args, option) in [

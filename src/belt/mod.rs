@@ -8,5 +8,5 @@ mod reference;
 mod teach;
 
 pub use drift::{DriftConfig, DriftReading, check_drift};
-pub use reference::{BeltReference, REFERENCE_VERSION, write_reference};
+pub use reference::{BeltReference, REFERENCE_VERSION, ReferenceWriteError, write_reference};
 pub use teach::{TeachError, teach};

@@ -1,12 +1,11 @@
 //! The reference file `teach-belt` writes and the daemon reads: versioned TOML with the belt
 //! plane and a downsampled belt cloud.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use super::TeachError;
 use crate::toml_file::ConfigError;
 
 /// Format version of the reference file.
@@ -63,9 +62,19 @@ impl BeltReference {
     }
 }
 
+/// Writing the reference failed.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {message}", path.display())]
+pub struct ReferenceWriteError {
+    /// The file.
+    pub path: PathBuf,
+    /// Why.
+    pub message: String,
+}
+
 /// Writes a reference file.
-pub fn write_reference(path: &Path, reference: &BeltReference) -> Result<(), TeachError> {
-    let text = toml::to_string(reference).map_err(|e| TeachError::Write {
+pub fn write_reference(path: &Path, reference: &BeltReference) -> Result<(), ReferenceWriteError> {
+    let text = toml::to_string(reference).map_err(|e| ReferenceWriteError {
         path: path.to_owned(),
         message: e.to_string(),
     })?;
@@ -76,7 +85,7 @@ pub fn write_reference(path: &Path, reference: &BeltReference) -> Result<(), Tea
             reference.frames
         ),
     )
-    .map_err(|e| TeachError::Write {
+    .map_err(|e| ReferenceWriteError {
         path: path.to_owned(),
         message: e.to_string(),
     })

@@ -30,13 +30,6 @@ pub enum TeachError {
         /// Frames asked for.
         wanted: u32,
     },
-    /// Writing the reference failed.
-    #[error("{}: {message}", path.display())]
-    Write {
-        path: PathBuf,
-        /// Why.
-        message: String,
-    },
 }
 
 /// Teaches the belt from the first `frames` empty-belt frames of a recording.

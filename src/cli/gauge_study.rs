@@ -2,7 +2,7 @@
 //! known size. Every frame goes through the inspection core as in `measure` (and the daemon);
 //! the valid frames' dimensions are the measurements, and on a conveyor recording of the piece
 //! passing repeatedly the tracked pieces' fused dimensions give the piece-level
-//! repeatability. The statistics are [`crate::eval::gauge`]; the picture
+//! repeatability. The statistics are [`crate::capability::gauge`]; the picture
 //! [`crate::render::gauge_plot`].
 
 use std::path::PathBuf;
@@ -10,8 +10,8 @@ use std::path::PathBuf;
 use anyhow::Context;
 use serde::Serialize;
 
+use crate::capability::gauge::{StudyError, Type1, grade1_tolerance_mm, type1_study};
 use crate::cli::measure::{MeasureOptions, open_inspector};
-use crate::eval::gauge::{StudyError, Type1, grade1_tolerance_mm, type1_study};
 use crate::inspect::PieceResult;
 use crate::recording::Recording;
 use crate::render::gauge_plot::{PlotSeries, write_gauge_plot};

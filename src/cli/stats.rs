@@ -3,7 +3,7 @@
 //! and per dimension prints n, mean, s within and overall, Cp, Cpk, Pp, Ppk against the
 //! recipe's grade-1 limits, the share of pieces per grade and the I-MR chart's limits with the
 //! points beyond them; `--plot` writes the charts as PNGs. The statistics are
-//! [`crate::eval::spc`], the pictures [`crate::render::spc_plot`].
+//! [`crate::capability::spc`], the pictures [`crate::render::spc_plot`].
 
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -12,10 +12,10 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use serde::Serialize;
 
-use crate::eval::spc::{
+use crate::capability::spc::{
     Capability, GradeShares, IndividualsChart, capability, grade1_limits_mm, individuals_chart,
 };
-use crate::render::spc_plot::{SpcSeries, write_spc_plots};
+use crate::render::spc_plot::{ControlLines, SpcSeries, write_spc_plots};
 use crate::store::{HistoryFilter, ResultRecord, StoreReader};
 use crate::verdict::{Dimension, Recipe};
 
@@ -400,7 +400,7 @@ fn plot(
             lower: c.capability.lower,
             upper: c.capability.upper,
             subtitle: &subtitle,
-            lines: c.chart.lines(),
+            lines: ControlLines::of(&c.chart),
             sd_overall: c.capability.sd_overall,
             figures: &c.figures,
         })

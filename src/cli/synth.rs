@@ -1,11 +1,14 @@
 //! `treadgauge synth`: the command line of the synthetic camera. The options convert into the
-//! library's plain [`SynthOptions`], whose defaults ([`defaults`]) the attributes here show.
+//! library's plain [`SynthOptions`], whose defaults ([`defaults`]) the attributes here show;
+//! the false-colour preview of one frame (`--preview`) is written here, as the frames go by.
 
 use std::path::PathBuf;
 
 use crate::camera::Mode;
 use crate::recording::PngCompression;
-use crate::synth::{ImageSide, ProjectorSide, SensorKind, SynthOptions, defaults};
+use crate::synth::{
+    FrameWritten, ImageSide, ProjectorSide, SensorKind, SynthError, SynthOptions, defaults,
+};
 
 /// The options of `treadgauge synth`; they convert into [`SynthOptions`].
 #[derive(Debug, Clone, clap::Args)]
@@ -241,8 +244,9 @@ impl From<SynthArgs> for SynthOptions {
             extra_edge_side,
             no_color,
             true_depth,
-            preview,
-            preview_frame,
+            // The command line's own: see `Preview`.
+            preview: _,
+            preview_frame: _,
             compression,
             force,
         } = args;
@@ -297,8 +301,6 @@ impl From<SynthArgs> for SynthOptions {
             extra_edge_side,
             no_color,
             true_depth,
-            preview,
-            preview_frame,
             compression,
             force,
         }
@@ -324,15 +326,79 @@ fn parse_distortion(text: &str) -> Result<[f64; 5], String> {
         .map_err(|v| format!("{} values; distortion is five: k1,k2,p1,p2,k3", v.len()))
 }
 
-/// Writes the recording and prints what was written.
+/// The `--preview` picture: which frame it shows, and where it went once written.
+struct Preview {
+    /// Where to write it.
+    path: PathBuf,
+    /// The frame asked for; `None`: the first with a whole piece in view, else the last.
+    frame: Option<u32>,
+    /// The frame written.
+    written: Option<u32>,
+}
+
+impl Preview {
+    /// Writes the preview of `frame` if it is the one.
+    fn offer(&mut self, frame: &FrameWritten<'_>) -> Result<(), SynthError> {
+        let wanted = match self.frame {
+            Some(k) => k == frame.index,
+            None => {
+                self.written.is_none() && (frame.whole_piece || frame.index + 1 == frame.frames)
+            }
+        };
+        if wanted {
+            crate::render::preview::write_depth_preview(&self.path, frame.depth)?;
+            self.written = Some(frame.index);
+        }
+        Ok(())
+    }
+
+    /// At the last frame with no preview written, the frame asked for was not among them: an
+    /// error, raised before the recording is finished (as when the library wrote the preview).
+    fn check_written(&self, frame: &FrameWritten<'_>) -> Result<(), SynthError> {
+        if frame.index + 1 < frame.frames || self.written.is_some() {
+            return Ok(());
+        }
+        Err(SynthError::InvalidOption {
+            option: "preview-frame",
+            reason: format!(
+                "frame {} was not written (only {} frames); no preview at {}",
+                self.frame.unwrap_or(0),
+                frame.frames,
+                self.path.display()
+            ),
+        })
+    }
+}
+
+/// Writes the recording (and the preview) and prints what was written.
 pub fn run(args: SynthArgs) -> anyhow::Result<()> {
+    let mut preview = args.preview.clone().map(|path| Preview {
+        path,
+        frame: args.preview_frame,
+        written: None,
+    });
     let bar = crate::cli::progress::bar(0, "synth");
-    let summary = crate::synth::generate_with_progress(&args.into(), &mut |done, total| {
-        bar.set_length(total);
-        bar.set_position(done);
+    let summary = crate::synth::generate_watching(&args.into(), &mut |frame| {
+        if let Some(preview) = &mut preview {
+            preview.offer(frame)?;
+        }
+        bar.set_length(u64::from(frame.frames));
+        bar.set_position(u64::from(frame.index) + 1);
+        match &preview {
+            Some(preview) => preview.check_written(frame),
+            None => Ok(()),
+        }
     })?;
     drop(bar);
     println!("{summary}");
+    if let Some(Preview {
+        path,
+        written: Some(frame),
+        ..
+    }) = &preview
+    {
+        println!("preview of frame {frame} written to {}", path.display());
+    }
     Ok(())
 }
 

@@ -3,38 +3,21 @@
 //! state and frame rate in the PLC map.
 
 use std::sync::Arc;
-use std::time::{Instant, SystemTime, UNIX_EPOCH};
+use std::time::Instant;
 
 use crate::camera::live::{ColorSettings, LiveSettings, LiveSource, OpenNiConnector};
 use crate::camera::openni::{OpenNi, VideoMode};
 use crate::camera::replay::ReplaySource;
 use crate::camera::{FrameSource, Next};
 use crate::config::{Camera, DaemonConfig, Source};
-use crate::frame::DepthFrame;
 use crate::plc::camera_codes::CameraCodes;
 use crate::plc::map::{CameraState, error_code};
 use crate::plc::server::SharedMap;
 use tokio_util::sync::CancellationToken;
 
-use super::queue::FrameQueue;
+use super::queue::{Acquired, FrameQueue, utc_us};
 use super::supervise::{StopReason, Supervision};
 use super::{DaemonError, RunOptions};
-
-/// A frame on its way to the worker.
-pub(super) struct Acquired {
-    /// The depth image, with a frame number and timestamp that keep increasing across loops.
-    pub depth: DepthFrame,
-    /// When it was acquired, for latency.
-    pub at: Instant,
-    /// UTC µs of acquisition.
-    pub utc_us: u64,
-}
-
-pub(super) fn utc_us() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_micros() as u64)
-}
 
 /// A source built inside the acquisition thread (camera handles stay on the thread that made
 /// them).

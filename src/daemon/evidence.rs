@@ -17,10 +17,10 @@ use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex, PoisonError};
 
 use crate::config::EvidenceSettings;
-use crate::render::view::{DetailMeasurer, PieceView};
 use crate::store::Evidence;
 
 use super::journal::StoreJournal;
+use super::view::{DetailMeasurer, PieceView};
 
 /// Views waiting for the writer at most; more are skipped (a burst of failures while the disk
 /// is slow must not hold the worker).

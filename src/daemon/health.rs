@@ -12,8 +12,7 @@ use std::time::{Duration, Instant};
 
 use tokio_util::sync::CancellationToken;
 
-use super::acquisition::Acquired;
-use super::queue::FrameQueue;
+use super::queue::{Acquired, FrameQueue};
 
 /// Counters and marks the tasks keep for the watchdog.
 #[derive(Debug, Default)]

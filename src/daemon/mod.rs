@@ -4,7 +4,9 @@
 //! (`worker.rs`) runs each frame through the [`Inspector`] and publishes one result per piece
 //! into the PLC register map; tokio tasks serve Modbus TCP, advance the heartbeat and ping the
 //! systemd watchdog while every task is alive (`health.rs`). Both threads are supervised
-//! (`supervise.rs`): a panic sets the error code and asks for a stop with a failure.
+//! (`supervise.rs`): a panic sets the error code and asks for a stop with a failure. Each
+//! published piece's evidence ([`view`]: its frame, measured again for the report picture and
+//! the cloud) goes to the status page and to the evidence writer (`evidence.rs`).
 //!
 //! One [`CancellationToken`] ends everything; its child stops acquisition first. A stop
 //! ([`Daemon::stop`]) stops acquisition, lets the worker finish the channel and publish the
@@ -19,6 +21,7 @@ mod kept;
 mod prune;
 pub mod queue;
 mod supervise;
+pub mod view;
 mod worker;
 
 use std::collections::VecDeque;
@@ -35,11 +38,10 @@ use crate::inspect::{DriftWatch, Inspector};
 use crate::measure::Measurer;
 use crate::plc::map::{MapSettings, PlcMap, Published};
 use crate::plc::server::{ServerSettings, SharedMap};
-use crate::render::view::{DetailMeasurer, PieceView};
-use acquisition::Acquired;
 use health::{Health, Judge};
-use queue::FrameQueue;
+use queue::{Acquired, FrameQueue};
 use supervise::{Stopper, Supervision};
+use view::{DetailMeasurer, PieceView};
 
 pub use supervise::StopReason;
 

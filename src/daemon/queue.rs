@@ -1,10 +1,29 @@
-//! The bounded frame channel between acquisition and measurement. A camera never waits: when
-//! the channel is full the oldest frame is dropped and counted. A fast replay waits instead, so
-//! no recorded frame is lost.
+//! The bounded frame channel between acquisition and measurement, and the frame it carries
+//! ([`Acquired`]). A camera never waits: when the channel is full the oldest frame is dropped
+//! and counted. A fast replay waits instead, so no recorded frame is lost.
 
 use std::collections::VecDeque;
 use std::sync::{Condvar, Mutex};
-use std::time::Duration;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use crate::frame::DepthFrame;
+
+/// A frame on its way to the worker.
+pub(super) struct Acquired {
+    /// The depth image, with a frame number and timestamp that keep increasing across loops.
+    pub depth: DepthFrame,
+    /// When it was acquired, for latency.
+    pub at: Instant,
+    /// UTC µs of acquisition.
+    pub utc_us: u64,
+}
+
+/// Now, in UTC µs: the stamp of an [`Acquired`] frame.
+pub(super) fn utc_us() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_micros() as u64)
+}
 
 /// What a pop found.
 #[derive(Debug, PartialEq)]

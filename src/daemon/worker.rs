@@ -15,15 +15,14 @@ use crate::inspect::{Inspector, PieceResult};
 use crate::measure::Measurement;
 use crate::plc::map::{PieceReport, Published};
 use crate::plc::server::SharedMap;
-use crate::render::view::PieceView;
 use crate::store::{Provenance, ResultRecord, StoredResult};
 use crate::verdict::DimensionVerdict;
 
-use super::acquisition::{Acquired, utc_us};
 use super::health::Health;
 use super::kept::FrameRing;
-use super::queue::{FrameQueue, Pop};
+use super::queue::{Acquired, FrameQueue, Pop, utc_us};
 use super::supervise::{StopReason, Stopper, Supervision};
+use super::view::PieceView;
 use super::{InjectedFault, PublishedPiece};
 
 /// Frames whose acquisition stamps are kept, to find the frame a piece's result rests on.
@@ -545,7 +544,7 @@ mod tests {
             epoch: Instant::now(),
             journal: None,
         };
-        let detail = crate::render::view::DetailMeasurer::new(&intrinsics, Default::default())
+        let detail = crate::daemon::view::DetailMeasurer::new(&intrinsics, Default::default())
             .expect("detail measurer");
         let settings = WorkerSettings {
             max_pieces: None,

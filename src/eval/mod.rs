@@ -1,10 +1,9 @@
 //! Evaluation of the sensor and its filters against references: PSNR and its bands, the
-//! paper's denoising experiment, the depth scale correction from gauge blocks, and the
-//! process capability and control charts of the measured pieces (SPC).
+//! paper's denoising experiment, the accuracy study on synthetic scenes and the depth scale
+//! correction from gauge blocks. The statistics of production (process capability, the gauge
+//! study) are [`crate::capability`]'s.
 
 pub mod accuracy;
 pub mod denoise;
-pub mod gauge;
 pub mod psnr;
 pub mod scale;
-pub mod spc;

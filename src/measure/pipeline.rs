@@ -5,7 +5,6 @@ use std::time::Instant;
 
 use super::edges::BeltFrame;
 use super::rect::Rect;
-use super::stages::Workspace;
 use super::stages::belt::Belt;
 use super::stages::mean_height;
 use super::stages::outliers::Cleaned;
@@ -13,24 +12,10 @@ use super::stages::quality::{Quality, judge_quality};
 use super::stages::regions::Regions;
 use super::stages::sides::{Boxes, Sides};
 use super::stages::top::Top;
+use super::stages::{Reject, Workspace};
 use super::{Detail, Flags, ImagePose, Measurement, Measurer, PointCounts, StageTimes};
 use crate::frame::DepthFrame;
 use nalgebra::Vector2;
-
-/// A frame the pipeline stops measuring, and why. What the stages found before (and the
-/// stopping stage's own findings: its gate is checked after its work is recorded) is still
-/// reported, from [`Findings`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(super) struct Reject {
-    /// The flags that say why.
-    pub flags: Flags,
-}
-
-impl Reject {
-    pub(super) fn new(flags: Flags) -> Self {
-        Self { flags }
-    }
-}
 
 /// The stages' outputs so far: the one source the measurement is filled from.
 #[derive(Default)]

@@ -8,4 +8,3 @@ pub mod preview;
 pub mod report;
 pub mod retention_plot;
 pub mod spc_plot;
-pub mod view;

@@ -2,10 +2,10 @@
 //! moving-range (I-MR) control chart and the histogram against the grade-1 limits. Axes carry
 //! ticks and units (mm); the control lines (UCL, CL, LCL) and the tolerance lines (LSL, USL of
 //! grade 1) are drawn and labelled with their values; points beyond the control limits are red.
-//! The figures are [`crate::eval::spc`]'s, passed in by the caller (render sits below eval in
-//! the module graph, so it names none of eval's types); drawing is plotters' bitmap backend
-//! with the 8 × 8 font. Each picture is available as PNG bytes (for the status page) and as files
-//! (`treadgauge stats --plot DIR`).
+//! The figures are [`crate::capability::spc`]'s, passed in by the caller (render draws them:
+//! it sits above capability in the module graph, and capability names nothing of render's);
+//! drawing is plotters' bitmap backend with the 8 × 8 font. Each picture is available as PNG
+//! bytes (for the status page) and as files (`treadgauge stats --plot DIR`).
 
 use std::path::{Path, PathBuf};
 
@@ -13,10 +13,10 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
+use crate::capability::spc::IndividualsChart;
 use crate::render::font_backend::{Area, DrawResult, area, encode_png};
 
-/// The I-MR chart's lines and the points beyond them (`eval::spc::IndividualsChart`'s
-/// fields, mm).
+/// The I-MR chart's lines and the points beyond them ([`IndividualsChart`]'s fields, mm).
 #[derive(Debug, Clone, Copy)]
 pub struct ControlLines<'a> {
     /// Centre line: the mean of the values.
@@ -33,6 +33,21 @@ pub struct ControlLines<'a> {
     pub beyond: &'a [usize],
     /// Indices `i` whose moving range |x[i] − x[i−1]| is above the MR UCL.
     pub mr_beyond: &'a [usize],
+}
+
+impl<'a> ControlLines<'a> {
+    /// The lines of `chart`, as drawn.
+    pub fn of(chart: &'a IndividualsChart) -> Self {
+        Self {
+            center: chart.center,
+            ucl: chart.ucl,
+            lcl: chart.lcl,
+            mr_center: chart.mr_center,
+            mr_ucl: chart.mr_ucl,
+            beyond: &chart.beyond,
+            mr_beyond: &chart.mr_beyond,
+        }
+    }
 }
 
 /// One dimension's values, limits and figures, as drawn.
@@ -52,7 +67,7 @@ pub struct SpcSeries<'a> {
     pub lines: ControlLines<'a>,
     /// The overall (sample) standard deviation of the values, mm: the histogram's normal curve.
     pub sd_overall: f64,
-    /// The capability figures in one line (`eval::spc::Capability::summary`).
+    /// The capability figures in one line (`capability::spc::Capability::summary`).
     pub figures: &'a str,
 }
 
@@ -588,10 +603,10 @@ pub fn write_spc_plots(dir: &Path, series: &[SpcSeries]) -> Result<Vec<PathBuf>,
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::eval::spc::{capability, individuals_chart};
+    use crate::capability::spc::{capability, individuals_chart};
 
-    /// Draws `values` against 98..102 with the figures `eval::spc` makes of them, as a caller
-    /// does.
+    /// Draws `values` against 98..102 with the figures `capability::spc` makes of them, as a
+    /// caller does.
     fn drawn<R>(values: &[f64], draw: impl FnOnce(&SpcSeries) -> R) -> R {
         let chart = individuals_chart(values);
         let c = capability(values, 98.0, 102.0);

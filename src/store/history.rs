@@ -82,7 +82,7 @@ fn for_each<E>(
     let index = rows::ColumnIndex::of(&stmt);
     let mut rows = stmt.query(params_from_iter(values))?;
     while let Some(row) = rows.next()? {
-        if let Err(err) = each(rows::record_indexed(row, &index)?) {
+        if let Err(err) = each(super::reader::record(row, Some(&index))?) {
             return Ok(Err(err));
         }
     }

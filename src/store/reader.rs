@@ -1,10 +1,11 @@
 //! Reading a store without writing to it, for tools beside the daemon (`history`, `stats`)
-//! and for the daemon's own outward links, so they never wait on the worker's connection.
+//! and for the daemon's own outward links, so they never wait on the worker's connection; and a
+//! row read back as the history's record.
 //! WAL lets such readers run while the daemon commits; a reader sees whole transactions only.
 
 use std::path::{Path, PathBuf};
 
-use rusqlite::{Connection, OpenFlags, params};
+use rusqlite::{Connection, OpenFlags, Row, params};
 
 use super::{ResultStore, StoreError, rows, schema};
 use crate::store::ResultRecord;
@@ -95,9 +96,18 @@ fn records_after(
     limit: usize,
 ) -> rusqlite::Result<Vec<ResultRecord>> {
     let mut stmt = conn.prepare("SELECT * FROM results WHERE id > ?1 ORDER BY id LIMIT ?2")?;
-    stmt.query_map(
-        params![after, limit.min(i64::MAX as usize) as i64],
-        rows::record,
-    )?
+    stmt.query_map(params![after, limit.min(i64::MAX as usize) as i64], |row| {
+        record(row, None)
+    })?
     .collect()
+}
+
+/// The history's record of a row (selected with `SELECT *`), its columns found through `index`
+/// where one was built ([`rows::record_parts`]).
+pub(super) fn record(
+    row: &Row,
+    index: Option<&rows::ColumnIndex>,
+) -> rusqlite::Result<ResultRecord> {
+    let (id, boot_id, stored) = rows::record_parts(row, index)?;
+    Ok(ResultRecord::of(id, &boot_id, &stored))
 }

@@ -299,27 +299,16 @@ fn stored_named(row: &Named) -> rusqlite::Result<StoredResult> {
     })
 }
 
-/// The history's record of a row (selected with `SELECT *`).
-pub(super) fn record(row: &Row) -> rusqlite::Result<super::ResultRecord> {
-    record_named(&Named { row, index: None })
-}
-
-/// [`record`], its columns found through `index` (built once per statement: a lookup by name
-/// scans every column, which is most of the time of a long read otherwise).
-pub(super) fn record_indexed(
+/// What the history's record of a row (selected with `SELECT *`) is made of: its id, its boot
+/// and the stored result. The columns are found through `index` where one was built (once per
+/// statement: a lookup by name scans every column, which is most of the time of a long read
+/// otherwise).
+pub(super) fn record_parts(
     row: &Row,
-    index: &ColumnIndex,
-) -> rusqlite::Result<super::ResultRecord> {
-    record_named(&Named {
-        row,
-        index: Some(index),
-    })
-}
-
-fn record_named(row: &Named) -> rusqlite::Result<super::ResultRecord> {
-    let id: i64 = row.get("id")?;
-    let boot_id: String = row.get("boot_id")?;
-    Ok(super::ResultRecord::of(id, &boot_id, &stored_named(row)?))
+    index: Option<&ColumnIndex>,
+) -> rusqlite::Result<(i64, String, StoredResult)> {
+    let row = Named { row, index };
+    Ok((row.get("id")?, row.get("boot_id")?, stored_named(&row)?))
 }
 
 /// A statement's column positions by name.

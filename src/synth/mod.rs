@@ -61,8 +61,19 @@ pub struct SynthSummary {
     pub render_s: f64,
     /// Total time, seconds.
     pub total_s: f64,
-    /// The preview written, if any, with the frame it shows.
-    pub preview: Option<(PathBuf, u32)>,
+}
+
+/// A frame just written, as [`generate_watching`] shows it to its watcher.
+#[derive(Debug, Clone, Copy)]
+pub struct FrameWritten<'a> {
+    /// The frame's index, from 0.
+    pub index: u32,
+    /// Frames the recording will have.
+    pub frames: u32,
+    /// Its depth image.
+    pub depth: &'a DepthFrame,
+    /// Exactly one whole piece is in view (the frame has ground truth).
+    pub whole_piece: bool,
 }
 
 /// The column naming a frame's noise-free depth image (`synth --true-depth`).
@@ -191,6 +202,18 @@ pub fn generate_with_progress(
     options: &SynthOptions,
     on_frame: &mut dyn FnMut(u64, u64),
 ) -> Result<SynthSummary, SynthError> {
+    generate_watching(options, &mut |written| {
+        on_frame(u64::from(written.index) + 1, u64::from(written.frames));
+        Ok(())
+    })
+}
+
+/// [`generate`], showing every frame to `watch` once it is written (the command line's
+/// preview and progress bar); an error from `watch` stops the writing.
+pub fn generate_watching(
+    options: &SynthOptions,
+    watch: &mut dyn FnMut(&FrameWritten<'_>) -> Result<(), SynthError>,
+) -> Result<SynthSummary, SynthError> {
     let started = Instant::now();
     options.validate()?;
     let (layout, debris) = options.layout()?;
@@ -214,7 +237,6 @@ pub fn generate_with_progress(
     let renderer = FrameRenderer::new(options);
     let mut render_s = 0.0;
     let mut frames_with_truth = 0;
-    let mut preview = None;
     for index in 0..frames {
         let render_started = Instant::now();
         let (rendered, truth, depth) = renderer.render(&layout, &debris, index)?;
@@ -268,27 +290,12 @@ pub fn generate_with_progress(
             )?)
         };
         writer.write_frame(&depth, color.as_ref(), &metadata)?;
-        if let Some(path) = &options.preview {
-            let wanted = match options.preview_frame {
-                Some(k) => k == index,
-                None => preview.is_none() && (whole.is_some() || index + 1 == frames),
-            };
-            if wanted {
-                crate::render::preview::write_depth_preview(path, &depth)?;
-                preview = Some((path.clone(), index));
-            }
-        }
-        on_frame(u64::from(index) + 1, u64::from(frames));
-    }
-    if let (Some(path), None) = (&options.preview, &preview) {
-        return Err(SynthError::InvalidOption {
-            option: "preview-frame",
-            reason: format!(
-                "frame {} was not written (only {frames} frames); no preview at {}",
-                options.preview_frame.unwrap_or(0),
-                path.display()
-            ),
-        });
+        watch(&FrameWritten {
+            index,
+            frames,
+            depth: &depth,
+            whole_piece: whole.is_some(),
+        })?;
     }
     let out = writer.finish()?;
     Ok(SynthSummary {
@@ -298,7 +305,6 @@ pub fn generate_with_progress(
         frames_with_truth,
         render_s,
         total_s: started.elapsed().as_secs_f64(),
-        preview,
     })
 }
 
@@ -313,14 +319,6 @@ impl std::fmt::Display for SynthSummary {
             self.out.display(),
             self.total_s,
             1e3 * self.render_s / f64::from(self.frames.max(1))
-        )?;
-        if let Some((path, frame)) = &self.preview {
-            write!(
-                f,
-                "\npreview of frame {frame} written to {}",
-                path.display()
-            )?;
-        }
-        Ok(())
+        )
     }
 }

@@ -265,10 +265,6 @@ pub struct SynthOptions {
     pub no_color: bool,
     /// Also write each frame's noise-free depth under `true_depth/`.
     pub true_depth: bool,
-    /// Also write a false-colour PNG preview of one depth frame here.
-    pub preview: Option<PathBuf>,
-    /// Frame to preview; `None`: the first with a whole piece in view.
-    pub preview_frame: Option<u32>,
     /// PNG compression of the recording's images.
     pub compression: PngCompression,
     /// Replace an existing recording in `out`.
@@ -328,8 +324,6 @@ impl Default for SynthOptions {
             extra_edge_side: ImageSide::default(),
             no_color: false,
             true_depth: false,
-            preview: None,
-            preview_frame: None,
             compression: defaults::COMPRESSION,
             force: false,
         }

@@ -3,7 +3,7 @@
 
 use nalgebra::Vector3;
 
-use crate::measure::pipeline::Reject;
+use super::Reject;
 use crate::measure::plane::Plane;
 use crate::measure::ransac::{self, RansacBuffers, RansacParams};
 use crate::measure::{Flags, Measurer, default_threshold_mm};

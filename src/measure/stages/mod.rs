@@ -1,6 +1,7 @@
 //! The pipeline's stages, one file each, in the order `pipeline` runs them: `sample` (depth to
 //! points), `belt`, `regions` (heights and segmentation), `top`, `outliers`, thickness (here),
-//! `sides` (rectangles and edges) and `quality`.
+//! `sides` (rectangles and edges) and `quality`; and what a stage answers when it stops the
+//! frame ([`Reject`]).
 
 pub(super) mod belt;
 pub(super) mod outliers;
@@ -12,9 +13,25 @@ pub(super) mod top;
 
 use nalgebra::Vector3;
 
+use super::Flags;
 use super::plane::Plane;
 use super::ransac::RansacBuffers;
 use super::segment::{Components, Labeller};
+
+/// A frame a stage stops measuring, and why. What the stages found before (and the stopping
+/// stage's own findings: its gate is checked after its work is recorded) is still reported,
+/// from the pipeline's findings.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) struct Reject {
+    /// The flags that say why.
+    pub flags: Flags,
+}
+
+impl Reject {
+    pub(super) fn new(flags: Flags) -> Self {
+        Self { flags }
+    }
+}
 
 /// Everything a frame's stages write that does not outlive the frame, kept by the measurer so
 /// that measuring allocates nothing once the buffers have grown to the frame's needs. Taken

@@ -2,9 +2,9 @@
 
 use nalgebra::Vector3;
 
+use super::Reject;
 use super::ScanPosition;
 use super::top::Top;
-use crate::measure::pipeline::Reject;
 use crate::measure::sor::{self, GridParams, GridSearch};
 use crate::measure::{Detail, Flags, Measurer, SOR_GRID_RADIUS, SorMethod};
 

@@ -4,12 +4,12 @@
 
 use nalgebra::{Vector2, Vector3};
 
+use super::Reject;
 use super::belt::Belt;
 use super::{ScanPosition, Workspace};
 use crate::frame::DepthFrame;
 use crate::measure::deproject::DepthLut;
 use crate::measure::edges::{BeltFrame, HeightMap};
-use crate::measure::pipeline::Reject;
 use crate::measure::plane::Plane;
 use crate::measure::rect::Rect;
 use crate::measure::segment::{Component, Components, Labeller};

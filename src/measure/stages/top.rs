@@ -3,9 +3,9 @@
 
 use nalgebra::Vector3;
 
+use super::Reject;
 use super::ScanPosition;
 use crate::frame::DepthFrame;
-use crate::measure::pipeline::Reject;
 use crate::measure::plane::Plane;
 use crate::measure::ransac::{self, RansacBuffers, RansacParams};
 use crate::measure::{Detail, Flags, Measurer, default_threshold_mm};

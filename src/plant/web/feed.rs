@@ -9,7 +9,7 @@ use tokio::sync::broadcast::{self, error::RecvError};
 use tokio_util::sync::CancellationToken;
 
 use super::PieceSeen;
-use super::routes::Shared;
+use super::shared::Shared;
 
 /// How often the frame latencies are collected; the daemon's ring holds 10 000, minutes of
 /// frames.
@@ -50,29 +50,4 @@ pub(super) async fn follow<P: Clone + Send + 'static>(
         }
     }
     shared.collect_frame_latencies();
-}
-
-/// Where the last collection stopped.
-#[derive(Default)]
-pub(super) struct FrameLatencies {
-    /// Frames measured at the last collection.
-    counted: u64,
-}
-
-impl FrameLatencies {
-    /// Observes the latencies pushed since the last call. The worker counts a frame measured
-    /// just before it pushes its latency, so a collection between the two takes the previous
-    /// frame's value in its place: the count is exact, one value may be a neighbour's.
-    pub(super) fn collect(&mut self, shared: &Shared) {
-        let ring = shared
-            .frame_latencies_us
-            .lock()
-            .unwrap_or_else(|p| p.into_inner());
-        let measured = (shared.frames_measured)();
-        let new = usize::try_from(measured.saturating_sub(self.counted)).unwrap_or(usize::MAX);
-        self.counted = measured;
-        for &us in ring.iter().skip(ring.len().saturating_sub(new)) {
-            shared.metrics.observe_frame_latency_us(us);
-        }
-    }
 }

@@ -4,7 +4,7 @@
 use serde::Serialize;
 
 use super::MasterInfo;
-use crate::eval::spc::Capability;
+use crate::capability::spc::Capability;
 use crate::plc::encode::WordOrder;
 use crate::plc::readout::{self, Diagnostics, ResultBlock};
 use crate::plc::registers::ir;

@@ -18,6 +18,7 @@ mod page;
 mod picture;
 mod results;
 mod routes;
+mod shared;
 
 use std::collections::VecDeque;
 use std::net::SocketAddr;
@@ -139,7 +140,7 @@ impl WebServer {
         state: WebState<P>,
         shutdown: CancellationToken,
     ) {
-        let shared = Arc::new(routes::Shared::new(&self.settings, &state));
+        let shared = Arc::new(shared::Shared::new(&self.settings, &state));
         let feed = tokio::spawn(feed::follow(
             shared.clone(),
             state.pieces,

@@ -5,7 +5,7 @@
 use maud::{DOCTYPE, Markup, PreEscaped, html};
 
 use super::live::{LiveState, ShiftSummary};
-use crate::eval::spc::Capability;
+use crate::capability::spc::Capability;
 use crate::store::ResultRecord;
 
 const STYLE: &str = "

@@ -4,8 +4,8 @@
 
 use std::path::Path;
 
-use crate::eval::spc::{capability, grade1_limits_mm, individuals_chart};
-use crate::render::spc_plot::{SpcPlotError, SpcSeries, control_chart_png};
+use crate::capability::spc::{capability, grade1_limits_mm, individuals_chart};
+use crate::render::spc_plot::{ControlLines, SpcPlotError, SpcSeries, control_chart_png};
 use crate::store::ResultRecord;
 use crate::verdict::{Dimension, Recipe};
 
@@ -73,7 +73,7 @@ pub(super) fn chart_png(dimension: Dimension, values: &[f64], recipe: Option<&Re
         lower,
         upper,
         subtitle: &subtitle,
-        lines: chart.lines(),
+        lines: ControlLines::of(&chart),
         sd_overall: capability.sd_overall,
         figures: &figures,
     };

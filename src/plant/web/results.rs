@@ -13,7 +13,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use super::{MAX_LIMIT, ShiftSummary};
-use crate::eval::spc;
+use crate::capability::spc;
 use crate::store::{PerDimension, ResultRecord, StoreError, StoreReader};
 use crate::verdict::{Dimension, Recipe};
 

@@ -1,83 +1,24 @@
 //! The routes and their handlers. Every route is GET (axum answers HEAD with GET's headers and
 //! any other method with 405 and an `Allow` header); nothing here writes.
 
-use std::collections::VecDeque;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 use axum::Router;
 use axum::extract::{Path, RawQuery, State};
 use axum::http::{StatusCode, header};
 use axum::response::{Html, IntoResponse, Response};
 use axum::routing::get;
-use prometheus_client::registry::Registry;
 
-use super::live::{LiveState, MapSnapshot};
-use super::metrics::{self, Metrics};
-use super::picture::{self, LastPicture};
-use super::results::Results;
-use super::{DEFAULT_LIMIT, MAX_LIMIT, WebSettings, WebState, page};
-use crate::plc::encode::WordOrder;
-use crate::plc::server::SharedMap;
+use super::live::MapSnapshot;
+use super::metrics;
+use super::picture;
+use super::shared::Shared;
+use super::{DEFAULT_LIMIT, MAX_LIMIT, page};
 use crate::store::ResultRecord;
 use crate::verdict::Dimension;
 
 /// Size of the placeholder picture.
 const PLACEHOLDER_SIZE: (u32, u32) = (640, 360);
-
-/// What every handler reads.
-pub(super) struct Shared {
-    pub settings: WebSettings,
-    pub map: SharedMap,
-    pub order: WordOrder,
-    pub results: Results,
-    pub metrics: Metrics,
-    registry: Registry,
-    pub frame_latencies_us: Arc<Mutex<VecDeque<u32>>>,
-    pub frames_measured: Arc<dyn Fn() -> u64 + Send + Sync>,
-    pub picture: Option<Arc<dyn LastPicture>>,
-    frames: Mutex<super::feed::FrameLatencies>,
-}
-
-impl Shared {
-    /// What the handlers read, from the settings and the daemon's state.
-    pub fn new<P>(settings: &WebSettings, state: &WebState<P>) -> Self {
-        Self {
-            settings: settings.clone(),
-            map: state.map.clone(),
-            order: settings.word_order,
-            results: Results::new(settings.store.clone(), settings.shift),
-            metrics: state.metrics.clone(),
-            registry: state
-                .metrics
-                .registry(state.map.clone(), settings.word_order),
-            frame_latencies_us: state.frame_latencies_us.clone(),
-            frames_measured: state.frames_measured.clone(),
-            picture: state.picture.clone(),
-            frames: Default::default(),
-        }
-    }
-
-    /// Observes the frame latencies pushed since the last call (the feed's timer and each
-    /// scrape call it, so a scrape is never behind).
-    pub fn collect_frame_latencies(&self) {
-        let mut frames = self.frames.lock().unwrap_or_else(|p| p.into_inner());
-        frames.collect(self);
-    }
-
-    /// The live state now.
-    pub fn live(&self) -> LiveState {
-        let snapshot = MapSnapshot::take(&self.map, self.order);
-        let shift = self
-            .results
-            .shift_summary(snapshot.diagnostics.active_recipe_id);
-        LiveState::of(
-            snapshot,
-            self.settings.master.as_ref(),
-            (self.metrics.mqtt_backlog(), self.metrics.mqtt_connected()),
-            shift,
-        )
-    }
-}
 
 type AppState = State<Arc<Shared>>;
 

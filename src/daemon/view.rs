@@ -1,7 +1,8 @@
 //! A published piece as a person looks at it: the frame its verdict rests on, that frame's
 //! measurement, the piece's verdict and its history record, with the report picture and the
-//! top-face cloud made from them on demand. The daemon hands out the last one for the status
-//! page and gives each kept one to the evidence writer.
+//! top-face cloud made from them on demand: the daemon's evidence of a verdict (the drawing
+//! itself is `render`'s). The daemon hands out the last one for the status page and gives each
+//! kept one to the evidence writer.
 //!
 //! The worker measures without the intermediate clouds (they cost time on every frame), so the
 //! picture and the cloud are made by measuring the kept frame again with a [`DetailMeasurer`],

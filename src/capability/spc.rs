@@ -9,7 +9,7 @@
 
 use serde::Serialize;
 
-use crate::eval::gauge::grade1_tolerance_mm;
+use crate::capability::gauge::grade1_tolerance_mm;
 use crate::verdict::{Dimension, Recipe};
 
 /// d2 for moving ranges of span 2: the expected range of two normal values, in sigmas.
@@ -124,21 +124,6 @@ pub struct IndividualsChart {
     pub beyond: Vec<usize>,
     /// Indices `i` (≥ 1) whose moving range |x[i] − x[i−1]| is strictly above the MR UCL.
     pub mr_beyond: Vec<usize>,
-}
-
-impl IndividualsChart {
-    /// The chart's lines as `render::spc_plot` draws them.
-    pub fn lines(&self) -> crate::render::spc_plot::ControlLines<'_> {
-        crate::render::spc_plot::ControlLines {
-            center: self.center,
-            ucl: self.ucl,
-            lcl: self.lcl,
-            mr_center: self.mr_center,
-            mr_ucl: self.mr_ucl,
-            beyond: &self.beyond,
-            mr_beyond: &self.mr_beyond,
-        }
-    }
 }
 
 /// The I-MR chart of `values` (mm, in production order). `None` for fewer than 2 values or a

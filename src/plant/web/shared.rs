@@ -1,0 +1,95 @@
+//! What every handler and the feed read: the settings, the daemon's state lent to the server,
+//! the results and the metrics ([`Shared`]), and where the frame latencies were last collected.
+
+use std::collections::VecDeque;
+use std::sync::{Arc, Mutex};
+
+use prometheus_client::registry::Registry;
+
+use super::live::{LiveState, MapSnapshot};
+use super::metrics::Metrics;
+use super::picture::LastPicture;
+use super::results::Results;
+use super::{WebSettings, WebState};
+use crate::plc::encode::WordOrder;
+use crate::plc::server::SharedMap;
+
+/// What every handler reads.
+pub(super) struct Shared {
+    pub settings: WebSettings,
+    pub map: SharedMap,
+    pub order: WordOrder,
+    pub results: Results,
+    pub metrics: Metrics,
+    pub registry: Registry,
+    pub frame_latencies_us: Arc<Mutex<VecDeque<u32>>>,
+    pub frames_measured: Arc<dyn Fn() -> u64 + Send + Sync>,
+    pub picture: Option<Arc<dyn LastPicture>>,
+    frames: Mutex<FrameLatencies>,
+}
+
+impl Shared {
+    /// What the handlers read, from the settings and the daemon's state.
+    pub fn new<P>(settings: &WebSettings, state: &WebState<P>) -> Self {
+        Self {
+            settings: settings.clone(),
+            map: state.map.clone(),
+            order: settings.word_order,
+            results: Results::new(settings.store.clone(), settings.shift),
+            metrics: state.metrics.clone(),
+            registry: state
+                .metrics
+                .registry(state.map.clone(), settings.word_order),
+            frame_latencies_us: state.frame_latencies_us.clone(),
+            frames_measured: state.frames_measured.clone(),
+            picture: state.picture.clone(),
+            frames: Default::default(),
+        }
+    }
+
+    /// Observes the frame latencies pushed since the last call (the feed's timer and each
+    /// scrape call it, so a scrape is never behind).
+    pub fn collect_frame_latencies(&self) {
+        let mut frames = self.frames.lock().unwrap_or_else(|p| p.into_inner());
+        frames.collect(self);
+    }
+
+    /// The live state now.
+    pub fn live(&self) -> LiveState {
+        let snapshot = MapSnapshot::take(&self.map, self.order);
+        let shift = self
+            .results
+            .shift_summary(snapshot.diagnostics.active_recipe_id);
+        LiveState::of(
+            snapshot,
+            self.settings.master.as_ref(),
+            (self.metrics.mqtt_backlog(), self.metrics.mqtt_connected()),
+            shift,
+        )
+    }
+}
+
+/// Where the last collection stopped.
+#[derive(Default)]
+struct FrameLatencies {
+    /// Frames measured at the last collection.
+    counted: u64,
+}
+
+impl FrameLatencies {
+    /// Observes the latencies pushed since the last call. The worker counts a frame measured
+    /// just before it pushes its latency, so a collection between the two takes the previous
+    /// frame's value in its place: the count is exact, one value may be a neighbour's.
+    fn collect(&mut self, shared: &Shared) {
+        let ring = shared
+            .frame_latencies_us
+            .lock()
+            .unwrap_or_else(|p| p.into_inner());
+        let measured = (shared.frames_measured)();
+        let new = usize::try_from(measured.saturating_sub(self.counted)).unwrap_or(usize::MAX);
+        self.counted = measured;
+        for &us in ring.iter().skip(ring.len().saturating_sub(new)) {
+            shared.metrics.observe_frame_latency_us(us);
+        }
+    }
+}
