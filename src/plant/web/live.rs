@@ -5,7 +5,7 @@
 use serde::Serialize;
 
 use super::MasterInfo;
-use crate::eval::spc::Capability;
+use crate::capability::spc::Capability;
 use crate::line::{LineStatus, SharedLine};
 use crate::store::PerDimension;
 
