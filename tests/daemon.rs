@@ -255,7 +255,7 @@ fn a_bad_config_is_rejected_with_its_line() {
     .expect("write");
     let err = DaemonConfig::load(&path).expect_err("rejected").to_string();
     assert!(
-        err.contains("bad.toml") && err.contains("line 5") && err.contains("fifo"),
+        err.contains("bad.toml:5:1: ") && err.contains("fifo"),
         "{err}"
     );
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_treadgauge"))
@@ -264,7 +264,7 @@ fn a_bad_config_is_rejected_with_its_line() {
         .output()
         .expect("run");
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("line 5"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("bad.toml:5:1: "));
     let demo = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/demo.toml");
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_treadgauge"))
         .arg("check-config")

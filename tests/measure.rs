@@ -497,7 +497,7 @@ fn measure_reports_bad_input_clearly() {
     std::fs::write(&recipe, "id = 1\n[length]\nnominal = 150\n").expect("write");
     let (ok, _, err) = run_measure(&[demo().as_str(), "--recipe", recipe.to_str().expect("utf-8")]);
     assert!(
-        !ok && err.contains("line 3") && err.contains("nominal"),
+        !ok && err.contains("bad.toml:3:1: ") && err.contains("nominal"),
         "{err}"
     );
     let (ok, _, err) = run_measure(&[demo().as_str(), "--roi", "10,10,5,5"]);

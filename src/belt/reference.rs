@@ -33,7 +33,8 @@ pub struct BeltReference {
 impl BeltReference {
     /// Reads and checks a reference file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let reference: BeltReference = crate::toml_file::load_toml(path)?;
+        let reference: BeltReference =
+            crate::toml_file::load_toml_as(path, crate::toml_file::InputKind::BeltReference)?;
         let invalid = |message: String| ConfigError::Invalid {
             path: path.to_owned(),
             message,

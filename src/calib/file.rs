@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use super::camera::{CameraModel, Pose};
 use crate::frame::Intrinsics;
 use crate::recording::intrinsics_problem;
-use crate::toml_file::{ConfigError, QUOTE_CHARS, load_toml, quote_prefix};
+use crate::toml_file::{ConfigError, InputKind, QUOTE_CHARS, load_toml_as, quote_prefix};
 
 /// The file's format tag.
 pub const FORMAT: &str = "treadgauge-calibration";
@@ -155,7 +155,7 @@ pub struct RetentionSection {
 impl CalibrationFile {
     /// Reads and checks a calibration file; errors name the file, line and field.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let file: Self = load_toml(path)?;
+        let file: Self = load_toml_as(path, InputKind::Calibration)?;
         if file.format != FORMAT || file.version != 1 {
             return Err(ConfigError::Invalid {
                 path: path.to_owned(),

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::measure::deproject::{DisparityModel, ProjectorSide};
 use crate::measure::master::{LooResidual, MasterFit, MasterModel};
-use crate::toml_file::{ConfigError, load_toml};
+use crate::toml_file::{ConfigError, InputKind, load_toml_as};
 
 /// The file's format tag.
 pub const FORMAT: &str = "treadgauge-master";
@@ -201,7 +201,7 @@ impl MasterFile {
 
     /// Reads and checks a master file; errors name the file, line and field.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let file: Self = load_toml(path)?;
+        let file: Self = load_toml_as(path, InputKind::Master)?;
         let invalid = |message: String| ConfigError::Invalid {
             path: path.to_owned(),
             message,

@@ -1,10 +1,10 @@
 //! `[evidence]`: for every failed piece and every n-th passed one, the measurement report PNG
 //! and the top-face PLY of the frame its verdict rests on; as written and resolved.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use super::origin::Origin;
-use crate::toml_file::ConfigError;
+use crate::toml_file::{ConfigError, shown};
 
 /// `[evidence]` as written.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize)]
@@ -50,13 +50,8 @@ pub fn resolve_evidence(
     evidence: &EvidenceConfig,
     origin: &Origin,
 ) -> Result<EvidenceSettings, ConfigError> {
-    let dir = origin.resolve(&evidence.dir);
-    if dir.exists() && !dir.is_dir() {
-        return Err(origin.invalid(format!(
-            "evidence.dir: {} is not a directory",
-            dir.display()
-        )));
-    }
+    let dir = origin.path("evidence.dir", &evidence.dir)?;
+    check_evidence_dir(&dir).map_err(|message| origin.invalid(message))?;
     if evidence.max_mb == 0 {
         return Err(origin.invalid("evidence.max_mb: must be at least 1"));
     }
@@ -64,5 +59,38 @@ pub fn resolve_evidence(
         dir,
         max_mb: evidence.max_mb,
         every_nth_pass: evidence.every_nth_pass,
+    })
+}
+
+/// `evidence.dir`: a directory that can be written, or one the daemon can make (with its
+/// parents): then the nearest folder that exists is a directory that can be written.
+fn check_evidence_dir(dir: &Path) -> Result<(), String> {
+    let existing = dir
+        .ancestors()
+        .find(|folder| folder.as_os_str().is_empty() || folder.exists())
+        .map(|folder| {
+            if folder.as_os_str().is_empty() {
+                Path::new(".")
+            } else {
+                folder
+            }
+        })
+        .unwrap_or(Path::new("."));
+    if !existing.is_dir() {
+        return Err(if existing == dir {
+            format!("evidence.dir: {} is not a directory", shown(dir))
+        } else {
+            format!(
+                "evidence.dir: {} cannot be made: {} is not a directory",
+                shown(dir),
+                shown(existing)
+            )
+        });
+    }
+    super::store::writable_directory(existing).map_err(|err| {
+        format!(
+            "evidence.dir: {} cannot be written ({err})",
+            shown(existing)
+        )
     })
 }

@@ -74,3 +74,52 @@ pub fn resolve_http(
         word_order: facts.word_order,
     })
 }
+
+/// `plc.bind` and `http.bind` cannot both be bound: the same port (not 0, which picks a free
+/// one) on the same address, or on an address and the wildcard that covers it (`0.0.0.0`
+/// covers every IPv4 address; `[::]` covers IPv6 and, dual-stack, IPv4 too). `run` would
+/// fail on the second bind; `check-config` says so first.
+pub fn check_distinct_binds(plc: &str, http: &str, origin: &Origin) -> Result<(), ConfigError> {
+    let (Ok(plc_addr), Ok(http_addr)) = (
+        plc.parse::<std::net::SocketAddr>(),
+        http.parse::<std::net::SocketAddr>(),
+    ) else {
+        return Ok(());
+    };
+    if binds_overlap(plc_addr, http_addr) {
+        return Err(origin.invalid(format!(
+            "http.bind: {http_addr} takes the port of plc.bind {plc_addr}; give the status \
+             page a port of its own"
+        )));
+    }
+    Ok(())
+}
+
+/// Whether binding both `a` and `b` (without `SO_REUSEPORT`) fails.
+fn binds_overlap(a: std::net::SocketAddr, b: std::net::SocketAddr) -> bool {
+    let covers = |wide: std::net::SocketAddr, other: std::net::SocketAddr| {
+        wide.ip().is_unspecified() && (wide.is_ipv6() || other.is_ipv4())
+    };
+    a.port() == b.port() && a.port() != 0 && (a.ip() == b.ip() || covers(a, b) || covers(b, a))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn binds_overlap_on_one_port_of_one_address_or_its_wildcard() {
+        let overlap = |a: &str, b: &str| {
+            binds_overlap(a.parse().expect("address"), b.parse().expect("address"))
+        };
+        assert!(overlap("127.0.0.1:5020", "127.0.0.1:5020"));
+        assert!(overlap("0.0.0.0:8080", "127.0.0.1:8080"));
+        assert!(overlap("127.0.0.1:8080", "0.0.0.0:8080"));
+        assert!(overlap("[::]:8080", "10.0.0.1:8080"));
+        assert!(overlap("[::1]:8080", "[::]:8080"));
+        assert!(!overlap("127.0.0.1:5020", "127.0.0.1:8080"));
+        assert!(!overlap("127.0.0.1:0", "127.0.0.1:0"));
+        assert!(!overlap("127.0.0.1:8080", "10.0.0.1:8080"));
+        assert!(!overlap("0.0.0.0:8080", "[::1]:8080"));
+    }
+}

@@ -1,5 +1,8 @@
-//! `[log]`: the log's format and level; nothing to resolve (a bad level falls back to `info`
-//! when logging starts, and `RUST_LOG` overrides it).
+//! `[log]`: the log's format and level; its own resolved type once [`check_log`] has checked
+//! that the level is a filter the log can use (`RUST_LOG`, when set, overrides it).
+
+use super::origin::Origin;
+use crate::toml_file::{ConfigError, QUOTE_CHARS, quote_prefix};
 
 /// `[log]`.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize)]
@@ -37,4 +40,19 @@ pub enum LogFormat {
     Json,
     /// Native journald entries (fields kept), for the systemd service.
     Journald,
+}
+
+/// `[log]` checked: `level` is a `tracing` filter (`info`, `treadgauge=debug,warn`), so a
+/// wrong one is refused by `check-config` and `run` alike instead of being replaced by `info`
+/// unseen.
+pub fn check_log(log: &LogConfig, origin: &Origin) -> Result<LogConfig, ConfigError> {
+    origin.text("log.level", &log.level, None)?;
+    if let Err(err) = tracing_subscriber::EnvFilter::builder().parse(&log.level) {
+        return Err(origin.invalid(format!(
+            "log.level: `{}` is not a log filter such as `info` or `treadgauge=debug` ({})",
+            quote_prefix(&log.level, QUOTE_CHARS),
+            quote_prefix(&err.to_string(), QUOTE_CHARS)
+        )));
+    }
+    Ok(log.clone())
 }

@@ -210,16 +210,31 @@ pub fn resolve_measure(
     camera_model: Intrinsics,
     overrides: &MeasureOverrides,
 ) -> Result<Measuring, ConfigError> {
-    let belt = keys
-        .and_then(|k| Some(k.origin.resolve(k.belt_reference?)))
-        .map(|path| BeltReference::load(&path))
-        .transpose()?;
+    let belt = match keys.and_then(|k| Some((k.origin, k.belt_reference?))) {
+        Some((origin, written)) => Some(
+            BeltReference::load(&origin.path("belt_reference", written)?)
+                .map_err(origin.named("belt_reference"))?,
+        ),
+        None => None,
+    };
+    // The command line's calibration is the user's own path; the file's is named by its key.
+    let configured = match (&overrides.calibration, keys) {
+        (None, Some(k)) => k
+            .calibration
+            .map(|written| Ok::<_, ConfigError>((k.origin, k.origin.path("calibration", written)?)))
+            .transpose()?,
+        _ => None,
+    };
     let calibration = overrides
         .calibration
         .clone()
-        .or_else(|| keys.and_then(|k| Some(k.origin.resolve(k.calibration?))));
+        .or_else(|| configured.as_ref().map(|(_, path)| path.clone()));
     let intrinsics = match &calibration {
-        Some(path) => crate::calib::file::CalibrationFile::load(path)?
+        Some(path) => crate::calib::file::CalibrationFile::load(path)
+            .map_err(|err| match &configured {
+                Some((origin, _)) => err.named_by(origin.file(), "calibration"),
+                None => err,
+            })?
             .depth_intrinsics(path, &camera_model)?,
         None => camera_model,
     };
@@ -243,7 +258,7 @@ pub fn resolve_measure(
             Some(written) => Some(
                 load_master(
                     written,
-                    &keys.origin.resolve(written),
+                    &keys.origin.path("measure.master", written)?,
                     &settings,
                     &intrinsics,
                 )

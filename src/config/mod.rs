@@ -40,7 +40,7 @@ pub mod tracker;
 
 use std::path::{Path, PathBuf};
 
-pub use crate::toml_file::{ConfigError, load_toml};
+pub use crate::toml_file::{ConfigError, InputKind, ReadError, load_toml};
 pub use evidence::{EvidenceConfig, EvidenceSettings};
 pub use http::HttpConfig;
 pub use log::{LogConfig, LogFormat};
@@ -134,7 +134,7 @@ impl WrittenConfig {
     pub fn read(path: &Path) -> Result<Self, ConfigError> {
         Ok(Self {
             origin: Origin::of(path),
-            keys: load_toml(path)?,
+            keys: crate::toml_file::load_toml_as(path, InputKind::Config)?,
         })
     }
 
@@ -163,7 +163,7 @@ impl WrittenConfig {
         self.keys
             .recipe
             .as_deref()
-            .map(|path| load_recipe(&self.origin.resolve(path)))
+            .map(|path| recipe::resolve_recipe(Some(path), &self.origin))
             .transpose()
     }
 
@@ -219,6 +219,7 @@ impl DaemonConfig {
         let source = source::resolve_source(keys.replay.as_ref(), keys.camera.as_ref(), origin)?;
         let pipeline = pipeline::check_pipeline(&keys.pipeline, origin)?;
         let plc = plc::check_plc(&keys.plc, origin)?;
+        let log = log::check_log(&keys.log, origin)?;
         let tracker = written.tracker()?;
         let service = service::check_service(&keys.service, origin)?;
         let evidence = keys
@@ -256,6 +257,9 @@ impl DaemonConfig {
                     http::resolve_http(http, facts, origin)
                 })
                 .transpose()?;
+        if let Some(web) = &web {
+            http::check_distinct_binds(&plc.bind, &web.bind, origin)?;
+        }
         Ok(Self {
             path: origin.file().to_owned(),
             source,
@@ -265,7 +269,7 @@ impl DaemonConfig {
             drift: keys.drift,
             tracker,
             plc,
-            log: keys.log.clone(),
+            log,
             service,
             store,
             web,

@@ -4,7 +4,7 @@
 
 use std::path::PathBuf;
 
-use super::origin::Origin;
+use super::origin::{MAX_TEXT_BYTES, Origin};
 use crate::plant::mqtt::{
     Broker, Credentials, MqttSettings, MqttSettingsError, TlsFiles, check_topic_level, tls_config,
 };
@@ -64,13 +64,56 @@ pub fn resolve_mqtt(
     has_store: bool,
     origin: &Origin,
 ) -> Result<MqttSettings, ConfigError> {
-    mqtt_settings(mqtt, has_store, origin).map_err(|message| origin.invalid(message))
+    for (field, value) in [
+        ("mqtt.broker", Some(&mqtt.broker)),
+        ("mqtt.line", Some(&mqtt.line)),
+        ("mqtt.station", Some(&mqtt.station)),
+        ("mqtt.client_id", mqtt.client_id.as_ref()),
+        ("mqtt.username", mqtt.username.as_ref()),
+    ] {
+        if let Some(value) = value {
+            // The address may hold credentials: its length is said, not its text.
+            if field == "mqtt.broker" && value.len() > MAX_TEXT_BYTES {
+                return Err(origin.invalid(format!(
+                    "mqtt.broker: {} bytes, longer than {MAX_TEXT_BYTES}",
+                    value.len()
+                )));
+            }
+            origin.text(field, value, None)?;
+        }
+    }
+    let files = MqttFiles {
+        password: optional_path(origin, "mqtt.password_file", &mqtt.password_file)?,
+        ca: optional_path(origin, "mqtt.ca_file", &mqtt.ca_file)?,
+        client_cert: optional_path(origin, "mqtt.client_cert_file", &mqtt.client_cert_file)?,
+        client_key: optional_path(origin, "mqtt.client_key_file", &mqtt.client_key_file)?,
+    };
+    mqtt_settings(mqtt, &files, has_store).map_err(|message| origin.invalid(message))
+}
+
+/// The `[mqtt]` files, resolved against the configuration's folder.
+struct MqttFiles {
+    password: Option<PathBuf>,
+    ca: Option<PathBuf>,
+    client_cert: Option<PathBuf>,
+    client_key: Option<PathBuf>,
+}
+
+fn optional_path(
+    origin: &Origin,
+    field: &str,
+    written: &Option<PathBuf>,
+) -> Result<Option<PathBuf>, ConfigError> {
+    written
+        .as_deref()
+        .map(|path| origin.path(field, path))
+        .transpose()
 }
 
 fn mqtt_settings(
     mqtt: &MqttConfig,
+    files: &MqttFiles,
     has_store: bool,
-    origin: &Origin,
 ) -> Result<MqttSettings, String> {
     let error = |e: MqttSettingsError| e.0;
     if !has_store {
@@ -89,15 +132,13 @@ fn mqtt_settings(
     if !(0.0..=600.0).contains(&mqtt.drain_s) {
         return Err("mqtt.drain_s: must be 0…600".into());
     }
-    let credentials = match (&mqtt.username, &mqtt.password_file) {
-        (Some(user), Some(file)) => {
-            Some(Credentials::from_file(user, &origin.resolve(file)).map_err(error)?)
-        }
+    let credentials = match (&mqtt.username, &files.password) {
+        (Some(user), Some(file)) => Some(Credentials::from_file(user, file).map_err(error)?),
         (None, None) => None,
         _ => return Err("mqtt.username and mqtt.password_file: give both or neither".into()),
     };
-    let client = match (&mqtt.client_cert_file, &mqtt.client_key_file) {
-        (Some(cert), Some(key)) => Some((origin.resolve(cert), origin.resolve(key))),
+    let client = match (&files.client_cert, &files.client_key) {
+        (Some(cert), Some(key)) => Some((cert.clone(), key.clone())),
         (None, None) => None,
         _ => {
             return Err(
@@ -105,10 +146,10 @@ fn mqtt_settings(
             );
         }
     };
-    let tls = match (&mqtt.ca_file, broker.tls) {
+    let tls = match (&files.ca, broker.tls) {
         (Some(ca), true) => Some(
             tls_config(&TlsFiles {
-                ca: origin.resolve(ca),
+                ca: ca.clone(),
                 client,
             })
             .map_err(error)?,

@@ -4,7 +4,15 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::toml_file::ConfigError;
+use crate::toml_file::{ConfigError, QUOTE_CHARS, quote_prefix};
+
+/// The longest path a configuration may give, bytes: Linux's `PATH_MAX`. A longer value is
+/// refused by its key, with a short prefix of it, never echoed whole.
+pub const MAX_PATH_BYTES: usize = 4096;
+
+/// The longest text value (an address, a URI, a topic level, a log filter) a configuration
+/// may give, bytes.
+pub const MAX_TEXT_BYTES: usize = 1024;
 
 /// A configuration file's place.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -33,6 +41,44 @@ impl Origin {
     /// stays as it is).
     pub fn resolve(&self, written: &Path) -> PathBuf {
         self.folder.join(written)
+    }
+
+    /// The path `field` gives, resolved ([`Origin::resolve`]); refused when longer than
+    /// [`MAX_PATH_BYTES`] or holding a NUL.
+    pub fn path(&self, field: &str, written: &Path) -> Result<PathBuf, ConfigError> {
+        let text = written.as_os_str().as_encoded_bytes();
+        if text.len() > MAX_PATH_BYTES || text.contains(&0) {
+            return Err(self.invalid(format!(
+                "{field}: `{}` is not a usable path (at most {MAX_PATH_BYTES} bytes, no NUL)",
+                quote_prefix(&written.to_string_lossy(), QUOTE_CHARS)
+            )));
+        }
+        Ok(self.resolve(written))
+    }
+
+    /// A text value of `field`, refused when longer than `max_bytes`; `None`: it may be as
+    /// long as [`MAX_TEXT_BYTES`].
+    pub fn text<'a>(
+        &self,
+        field: &str,
+        value: &'a str,
+        max_bytes: Option<usize>,
+    ) -> Result<&'a str, ConfigError> {
+        let max = max_bytes.unwrap_or(MAX_TEXT_BYTES);
+        if value.len() > max {
+            return Err(self.invalid(format!(
+                "{field}: `{}` is longer than {max} bytes",
+                quote_prefix(value, QUOTE_CHARS)
+            )));
+        }
+        Ok(value)
+    }
+
+    /// For `map_err`: a file that `field` names and that cannot be read, said with this
+    /// file and the key ([`ConfigError::named_by`]).
+    pub fn named(&self, field: &str) -> impl FnOnce(ConfigError) -> ConfigError + '_ {
+        let field = field.to_owned();
+        move |err| err.named_by(&self.file, &field)
     }
 
     /// The error for a value of this file that cannot be used; `message` names the field.

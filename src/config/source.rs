@@ -7,7 +7,7 @@ use std::time::Duration;
 use super::origin::Origin;
 use crate::camera::replay::Pace;
 use crate::frame::Intrinsics;
-use crate::toml_file::ConfigError;
+use crate::toml_file::{ConfigError, shown};
 
 /// `[replay]` as written.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize)]
@@ -213,11 +213,11 @@ pub fn resolve_source(
 }
 
 fn resolve_replay(replay: &ReplayConfig, origin: &Origin) -> Result<Replay, ConfigError> {
-    let recording = origin.resolve(&replay.recording);
+    let recording = origin.path("replay.recording", &replay.recording)?;
     if !recording.join(crate::recording::MANIFEST_FILE).is_file() {
         return Err(origin.invalid(format!(
             "replay.recording: {} is not a recording (no session.toml)",
-            recording.display()
+            shown(&recording)
         )));
     }
     Ok(Replay {
@@ -239,8 +239,19 @@ fn resolve_camera(camera: &CameraConfig, origin: &Origin) -> Result<Camera, Conf
     if !(1.0..179.0).contains(&camera.hfov_deg) {
         return Err(origin.invalid("camera.hfov_deg: must be between 1 and 179"));
     }
+    let library = library_path(&camera.library, origin)?;
+    origin.text(
+        "camera.uri",
+        &camera.uri,
+        Some(super::origin::MAX_PATH_BYTES),
+    )?;
+    let color_device = camera
+        .color_device
+        .as_deref()
+        .map(|device| origin.path("camera.color_device", device))
+        .transpose()?;
     Ok(Camera {
-        library: library_path(&camera.library, origin),
+        library,
         abi: camera.abi,
         uri: camera.uri.clone(),
         mode: camera.mode,
@@ -252,21 +263,29 @@ fn resolve_camera(camera: &CameraConfig, origin: &Origin) -> Result<Camera, Conf
         stall_after: Duration::from_millis(camera.stall_ms),
         reconnect_max: Duration::from_millis(camera.reconnect_max_ms),
         file_loop: camera.file_loop,
-        color_device: camera.color_device.as_deref().map(|d| origin.resolve(d)),
+        color_device,
         color_window: Duration::from_millis(camera.color_window_ms),
     })
 }
 
 /// `camera.library`: a bare file name stays a name for the dynamic loader to look up (as
-/// `libOpenNI2.so.0` is); a path with a folder is a file, relative to the configuration file.
-fn library_path(written: &Path, origin: &Origin) -> PathBuf {
+/// `libOpenNI2.so.0` is); a path with a folder is a file, relative to the configuration file,
+/// and when it exists it must be a regular file (the loader would block on a FIFO). A missing
+/// library is the loader's to say, with its hint on what to install.
+fn library_path(written: &Path, origin: &Origin) -> Result<PathBuf, ConfigError> {
+    let path = origin.path("camera.library", written)?;
     let bare_name = written
         .parent()
         .is_none_or(|folder| folder.as_os_str().is_empty());
     if bare_name {
-        written.to_owned()
-    } else {
-        origin.resolve(written)
+        return Ok(written.to_owned());
+    }
+    match std::fs::metadata(&path) {
+        Ok(metadata) if !metadata.is_file() => Err(origin.invalid(format!(
+            "camera.library: {} is not a regular file",
+            shown(&path)
+        ))),
+        _ => Ok(path),
     }
 }
 
@@ -277,7 +296,7 @@ mod tests {
     #[test]
     fn a_library_name_stays_for_the_loader_and_a_library_path_follows_the_file() {
         let origin = Origin::of(Path::new("/etc/treadgauge/treadgauge.toml"));
-        let resolved = |written: &str| library_path(Path::new(written), &origin);
+        let resolved = |written: &str| library_path(Path::new(written), &origin).expect("a path");
         assert_eq!(resolved("libOpenNI2.so.0"), Path::new("libOpenNI2.so.0"));
         assert_eq!(
             resolved("orbbec/libOpenNI2.so"),

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use super::origin::Origin;
-use crate::toml_file::ConfigError;
+use crate::toml_file::{ConfigError, shown};
 
 /// `[store]` as written.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize)]
@@ -55,7 +55,8 @@ pub fn resolve_store(store: &StoreConfig, origin: &Origin) -> Result<StoreSettin
     if store.keep_rows == Some(0) {
         return Err(origin.invalid("store.keep_rows: must be at least 1"));
     }
-    let path = check_store_path(&origin.resolve(&store.path)).map_err(|m| origin.invalid(m))?;
+    let path = check_store_path(&origin.path("store.path", &store.path)?)
+        .map_err(|m| origin.invalid(m))?;
     Ok(StoreSettings {
         path,
         max_age: store
@@ -65,10 +66,21 @@ pub fn resolve_store(store: &StoreConfig, origin: &Origin) -> Result<StoreSettin
     })
 }
 
-/// `store.path`: a file (or none yet) in a directory that exists.
+/// `store.path`: a regular file (or none yet) in a directory that exists and can be written
+/// (SQLite makes the file, its `-wal` and `-shm` there). A device such as `/dev/null`, a FIFO
+/// or a directory is refused by name, as `run` would fail on it.
 fn check_store_path(path: &Path) -> Result<PathBuf, String> {
-    if path.is_dir() {
-        return Err(format!("store.path: {} is a directory", path.display()));
+    let written = shown(path);
+    match std::fs::metadata(path) {
+        Ok(metadata) if metadata.is_dir() => {
+            return Err(format!("store.path: {written} is a directory"));
+        }
+        Ok(metadata) if !metadata.is_file() => {
+            return Err(format!(
+                "store.path: {written} is not a regular file (a device, FIFO or socket)"
+            ));
+        }
+        _ => {}
     }
     let directory = match path.parent() {
         Some(dir) if !dir.as_os_str().is_empty() => dir,
@@ -78,8 +90,27 @@ fn check_store_path(path: &Path) -> Result<PathBuf, String> {
         return Err(format!(
             "store.path: the directory {} does not exist (create it, or let systemd's \
              StateDirectory do it)",
-            directory.display()
+            shown(directory)
         ));
     }
+    writable_directory(directory).map_err(|err| {
+        format!(
+            "store.path: the directory {} cannot be written ({err}); the store's file and \
+             its journal are made there",
+            shown(directory)
+        )
+    })?;
     Ok(path.to_owned())
+}
+
+/// Whether files can be made in `dir`, tried as SQLite and the evidence writer will: by
+/// making a file in it (and removing it). Permission bits alone do not say it (a read-only
+/// mount, an ACL, another user), and `access(2)` would need `libc`.
+pub(super) fn writable_directory(dir: &Path) -> std::io::Result<()> {
+    let probe = dir.join(format!(".treadgauge-check-{}", std::process::id()));
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)?;
+    std::fs::remove_file(&probe)
 }

@@ -10,6 +10,11 @@ use std::time::Duration;
 use rustls::pki_types::pem::PemObject;
 use rustls::pki_types::{CertificateDer, PrivateKeyDer};
 
+use crate::toml_file::{
+    InputKind, PARSER_LINE_CHARS, QUOTE_CHARS, quote_prefix, read_bounded, read_bounded_text,
+    redact_secrets, shown,
+};
+
 /// Port of `mqtt://` when the address gives none.
 pub const DEFAULT_PORT: u16 = 1883;
 /// Port of `mqtts://` when the address gives none.
@@ -33,7 +38,14 @@ pub struct Broker {
 impl Broker {
     /// Parses `mqtt://HOST[:PORT]` or `mqtts://HOST[:PORT]` (IPv6 as `[ADDR]`).
     pub fn parse(text: &str) -> Result<Self, MqttSettingsError> {
-        let bad = |why: &str| MqttSettingsError(format!("mqtt.broker `{text}`: {why}"));
+        // The address as written may hold credentials (`mqtt://user:password@host`): they are
+        // redacted, and a long address is cut, before it is quoted.
+        let bad = |why: &str| {
+            MqttSettingsError(format!(
+                "mqtt.broker `{}`: {why}",
+                quote_prefix(&redact_secrets(text), QUOTE_CHARS)
+            ))
+        };
         let (tls, rest) = if let Some(rest) = text.strip_prefix("mqtts://") {
             (true, rest)
         } else if let Some(rest) = text.strip_prefix("mqtt://") {
@@ -42,6 +54,11 @@ impl Broker {
             return Err(bad("expected mqtt://HOST:PORT or mqtts://HOST:PORT"));
         };
         let rest = rest.strip_suffix('/').unwrap_or(rest);
+        if rest.contains('@') {
+            return Err(bad(
+                "no user or password in the address: give mqtt.username and mqtt.password_file",
+            ));
+        }
         let (host, port) = if let Some(v6) = rest.strip_prefix('[') {
             let (host, after) = v6.split_once(']').ok_or_else(|| bad("unclosed `[`"))?;
             (host, after.strip_prefix(':'))
@@ -116,17 +133,17 @@ impl Credentials {
     /// line end (so `echo secret > file` works). A missing or unreadable file, or an empty
     /// password, is an error naming the file, never showing its content.
     pub fn from_file(username: &str, password_file: &Path) -> Result<Self, MqttSettingsError> {
-        let text = std::fs::read_to_string(password_file).map_err(|err| {
+        let text = read_bounded_text(password_file, InputKind::Password).map_err(|err| {
             MqttSettingsError(format!(
                 "mqtt.password_file {}: {err}",
-                password_file.display()
+                shown(password_file)
             ))
         })?;
         let password = text.lines().next().unwrap_or("").to_owned();
         if password.is_empty() {
             return Err(MqttSettingsError(format!(
                 "mqtt.password_file {}: the file holds no password (its first line is empty)",
-                password_file.display()
+                shown(password_file)
             )));
         }
         Ok(Self {
@@ -149,11 +166,20 @@ pub struct TlsFiles {
 /// names the file.
 pub fn tls_config(files: &TlsFiles) -> Result<Arc<rustls::ClientConfig>, MqttSettingsError> {
     let failed = |key: &str, path: &Path, why: String| {
-        MqttSettingsError(format!("mqtt.{key} {}: {why}", path.display()))
+        MqttSettingsError(format!(
+            "mqtt.{key} {}: {}",
+            shown(path),
+            quote_prefix(&why, PARSER_LINE_CHARS)
+        ))
+    };
+    // Each file read boundedly (a regular file of at most a PEM file's cap), then parsed.
+    let read = |key: &str, path: &Path| {
+        read_bounded(path, InputKind::Pem).map_err(|err| failed(key, path, err.to_string()))
     };
     let certificates = |key: &str, path: &Path| -> Result<Vec<CertificateDer<'static>>, _> {
-        let certs = CertificateDer::pem_file_iter(path)
-            .and_then(|certs| certs.collect::<Result<Vec<_>, _>>())
+        let pem = read(key, path)?;
+        let certs = CertificateDer::pem_slice_iter(&pem)
+            .collect::<Result<Vec<_>, _>>()
             .map_err(|err| failed(key, path, err.to_string()))?;
         if certs.is_empty() {
             return Err(failed(key, path, "no PEM certificate in it".into()));
@@ -178,7 +204,7 @@ pub fn tls_config(files: &TlsFiles) -> Result<Arc<rustls::ClientConfig>, MqttSet
         None => builder.with_no_client_auth(),
         Some((cert, key)) => {
             let chain = certificates("client_cert_file", cert)?;
-            let key_der = PrivateKeyDer::from_pem_file(key)
+            let key_der = PrivateKeyDer::from_pem_slice(&read("client_key_file", key)?)
                 .map_err(|err| failed("client_key_file", key, err.to_string()))?;
             builder
                 .with_client_auth_cert(chain, key_der)
@@ -192,7 +218,8 @@ pub fn tls_config(files: &TlsFiles) -> Result<Arc<rustls::ClientConfig>, MqttSet
 pub fn check_topic_level(key: &str, value: &str) -> Result<(), MqttSettingsError> {
     if value.is_empty() || value.contains(['/', '+', '#', '\0']) {
         return Err(MqttSettingsError(format!(
-            "mqtt.{key} `{value}`: must be a non-empty topic level without `/`, `+`, `#`"
+            "mqtt.{key} `{}`: must be a non-empty topic level without `/`, `+`, `#`",
+            quote_prefix(value, QUOTE_CHARS)
         )));
     }
     Ok(())
@@ -258,6 +285,34 @@ mod tests {
     }
 
     #[test]
+    fn credentials_in_a_broker_address_are_refused_and_never_shown() {
+        for address in [
+            "mqtt://gauge:hunter2@plant:1883",
+            "mqtts://gauge:hunter2@[::1]:8883/",
+            "mqtt://hunter2@plant",
+            "tcp://gauge:hunter2@plant:1883",
+            "mqtt://gauge:hunter2@plant:x",
+        ] {
+            let err = Broker::parse(address).expect_err(address);
+            assert!(!err.0.contains("hunter2"), "{err}");
+            assert!(err.0.starts_with("mqtt.broker `"), "{err}");
+        }
+        let err = Broker::parse("mqtt://gauge:hunter2@plant:1883").expect_err("credentials");
+        assert!(
+            err.0.contains("mqtt://gauge:***@plant:1883") && err.0.contains("mqtt.password_file"),
+            "{err}"
+        );
+        let long = format!("mqtt://{}", "h".repeat(200_000));
+        assert!(
+            Broker::parse(&format!("{long}:x"))
+                .expect_err("long")
+                .0
+                .len()
+                < 300
+        );
+    }
+
+    #[test]
     fn a_password_file_is_read_and_never_shown() {
         let dir = tempfile::tempdir().expect("tempdir");
         let file = dir.path().join("pw");
@@ -270,6 +325,20 @@ mod tests {
         assert!(missing.0.contains("mqtt.password_file") && missing.0.contains("none"));
         std::fs::write(&file, "\n").expect("write");
         assert!(Credentials::from_file("gauge", &file).is_err());
+        let refused = |path: &Path| {
+            Credentials::from_file("gauge", path)
+                .expect_err("refused")
+                .0
+        };
+        assert!(refused(dir.path()).contains("a directory, not a regular file"));
+        assert!(refused(Path::new("/dev/zero")).contains("a character device"));
+        std::fs::write(&file, format!("{}\n", "s3cret".repeat(1000))).expect("write");
+        let too_long = refused(&file);
+        assert!(
+            too_long.contains("more than a password file may have"),
+            "{too_long}"
+        );
+        assert!(!too_long.contains("s3cret"), "{too_long}");
     }
 
     #[test]
