@@ -9,6 +9,7 @@
 //! - [`camera`]: acquisition backends (replay, OpenNI2 live camera, UVC colour).
 //! - [`calib`]: camera calibration and the coverage figures.
 //! - [`config`]: the daemon's configuration and its resolution (the composition root).
+//! - [`throttled_log`]: warnings an outsider could repeat, logged once per interval.
 //! - [`toml_file`]: strict TOML loading with file, line and column in errors.
 //! - [`frame`]: owned depth/colour frames and the pinhole model, the currency of the system.
 //! - [`recording`]: the on-disk session format, streaming reader and writer.
@@ -42,6 +43,7 @@ pub mod recording;
 pub mod render;
 pub mod store;
 pub mod synth;
+pub mod throttled_log;
 pub mod toml_file;
 pub mod track;
 pub mod verdict;

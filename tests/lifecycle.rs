@@ -7,10 +7,7 @@
 //! with no readable frame.
 
 use std::net::SocketAddr;
-use std::os::unix::net::UnixDatagram;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use tokio_modbus::client::{Context, Reader, Writer};
@@ -19,6 +16,8 @@ use treadgauge::camera::replay::{Pace, ReplaySource};
 use treadgauge::camera::{FrameSource, Next, SourceState};
 
 mod support;
+
+use support::service::{Notifications, Service};
 
 /// The demo recording (41 frames at 10 fps, 3 pieces), copied so a test may break it.
 fn demo_copy(dir: &Path) -> PathBuf {
@@ -59,146 +58,6 @@ fn config(dir: &Path, recording: &Path, replay: &str, extra: &str) -> PathBuf {
             recording.display()
         ),
     )
-}
-
-/// The datagrams systemd would get, with their arrival times.
-struct Notifications {
-    path: PathBuf,
-    got: Arc<Mutex<Vec<(Instant, String)>>>,
-}
-
-impl Notifications {
-    fn bind(dir: &Path) -> Self {
-        let path = dir.join("notify.sock");
-        let socket = UnixDatagram::bind(&path).expect("bind notify socket");
-        socket
-            .set_read_timeout(Some(Duration::from_millis(100)))
-            .expect("timeout");
-        let got: Arc<Mutex<Vec<(Instant, String)>>> = Default::default();
-        let sink = got.clone();
-        std::thread::spawn(move || {
-            let mut buf = [0u8; 4096];
-            // Ends when the test process does.
-            loop {
-                if let Ok(n) = socket.recv(&mut buf) {
-                    let text = String::from_utf8_lossy(&buf[..n]).into_owned();
-                    sink.lock().expect("lock").push((Instant::now(), text));
-                }
-            }
-        });
-        Self { path, got }
-    }
-
-    /// `WATCHDOG=1` pings received in `[from, to)`.
-    fn pings_between(&self, from: Instant, to: Instant) -> usize {
-        self.got
-            .lock()
-            .expect("lock")
-            .iter()
-            .filter(|(at, text)| *at >= from && *at < to && text.contains("WATCHDOG=1"))
-            .count()
-    }
-}
-
-/// The binary running `run`, its log collected as it comes.
-struct Service {
-    child: Child,
-    log: Arc<Mutex<String>>,
-}
-
-/// The watchdog interval the tests give: pings every 200 ms.
-const WATCHDOG_USEC: &str = "400000";
-
-impl Service {
-    /// Starts `treadgauge run --config CONFIG ARGS`, with a watchdog on `notify` if given
-    /// (`WATCHDOG_PID` must be the service's own pid: the shell sets it and execs).
-    fn start(config: &Path, args: &[&str], notify: Option<&Notifications>) -> Self {
-        let mut command = Command::new("sh");
-        command
-            .args(["-c", "WATCHDOG_PID=$$ exec \"$@\"", "sh"])
-            .arg(env!("CARGO_BIN_EXE_treadgauge"))
-            .args(["run", "--config"])
-            .arg(config)
-            .args(args)
-            .env("NO_COLOR", "1")
-            .env_remove("RUST_LOG")
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped());
-        if let Some(notify) = notify {
-            command
-                .env("NOTIFY_SOCKET", &notify.path)
-                .env("WATCHDOG_USEC", WATCHDOG_USEC);
-        }
-        let mut child = command.spawn().expect("spawn");
-        let stderr = child.stderr.take().expect("stderr");
-        let log: Arc<Mutex<String>> = Default::default();
-        let sink = log.clone();
-        std::thread::spawn(move || {
-            use std::io::BufRead;
-            for line in std::io::BufReader::new(stderr).lines() {
-                let Ok(line) = line else { break };
-                let mut all = sink.lock().expect("lock");
-                all.push_str(&line);
-                all.push('\n');
-            }
-        });
-        Self { child, log }
-    }
-
-    fn log(&self) -> String {
-        self.log.lock().expect("lock").clone()
-    }
-
-    /// Waits until the log contains `needle`; the instant it was seen.
-    fn wait_log(&self, needle: &str, timeout: Duration) -> Instant {
-        let deadline = Instant::now() + timeout;
-        while !self.log().contains(needle) {
-            assert!(
-                Instant::now() < deadline,
-                "no `{needle}` in the log: {}",
-                self.log()
-            );
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        Instant::now()
-    }
-
-    /// The Modbus address from the start-up line.
-    fn modbus_addr(&self) -> SocketAddr {
-        self.wait_log("treadgauge running", Duration::from_secs(20));
-        let log = self.log();
-        let at = log.find("modbus=").expect("modbus= in the log") + "modbus=".len();
-        let addr: String = log[at..]
-            .chars()
-            .take_while(|c| !c.is_whitespace())
-            .collect();
-        addr.parse().expect("address")
-    }
-
-    fn signal(&self, name: &str) {
-        let status = Command::new("kill")
-            .arg(format!("-{name}"))
-            .arg(self.child.id().to_string())
-            .status()
-            .expect("kill");
-        assert!(status.success());
-    }
-
-    /// Waits for the exit (killing it after `timeout`, which fails the test).
-    fn wait(mut self, timeout: Duration) -> (ExitStatus, String) {
-        let deadline = Instant::now() + timeout;
-        loop {
-            if let Some(status) = self.child.try_wait().expect("try_wait") {
-                std::thread::sleep(Duration::from_millis(50));
-                return (status, self.log());
-            }
-            if Instant::now() > deadline {
-                let _ = self.child.kill();
-                panic!("did not exit within {timeout:?}: {}", self.log());
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
 }
 
 /// A runtime whose spawned tasks run while the test thread waits on the process.

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use super::origin::Origin;
-use crate::plant::web::{MasterInfo, WebSettings};
+use crate::plant::web::{HttpLimits, MasterInfo, WebSettings};
 use crate::toml_file::{ConfigError, QUOTE_CHARS, quote_prefix};
 
 /// `[http]` as written.
@@ -20,6 +20,18 @@ pub struct HttpConfig {
     /// The page reloads itself this often, s (0: never).
     #[serde(default = "default_refresh_s")]
     pub refresh_s: u32,
+    /// Connections open at once, all peers together; over it a connection is closed at once.
+    #[serde(default = "default_max_connections")]
+    pub max_connections: usize,
+    /// Connections open at once from one IP address.
+    #[serde(default = "default_max_connections_per_peer")]
+    pub max_connections_per_peer: usize,
+    /// A connection that moves no byte this long is closed, s.
+    #[serde(default = "default_idle_timeout_s")]
+    pub idle_timeout_s: u64,
+    /// Requests per second the whole page serves (bursts of twice this); over it, 429.
+    #[serde(default = "default_requests_per_s")]
+    pub requests_per_s: u32,
 }
 
 /// Default of `http.bind`: this machine only; bind `0.0.0.0:8080` to serve the plant network.
@@ -33,6 +45,18 @@ pub fn default_shift_hours() -> f64 {
 /// Default of `http.refresh_s`.
 pub fn default_refresh_s() -> u32 {
     5
+}
+fn default_max_connections() -> usize {
+    HttpLimits::default().max_connections
+}
+fn default_max_connections_per_peer() -> usize {
+    HttpLimits::default().max_connections_per_peer
+}
+fn default_idle_timeout_s() -> u64 {
+    HttpLimits::default().idle_timeout.as_secs()
+}
+fn default_requests_per_s() -> u32 {
+    HttpLimits::default().requests_per_s
 }
 
 /// What the page shows beside `[http]`, from the other sections, resolved.
@@ -65,6 +89,18 @@ pub fn resolve_http(
     if http.refresh_s > 3600 {
         return Err(origin.invalid("http.refresh_s: must be 0…3600"));
     }
+    if !(1..=1024).contains(&http.max_connections) {
+        return Err(origin.invalid("http.max_connections: must be 1…1024"));
+    }
+    if !(1..=http.max_connections).contains(&http.max_connections_per_peer) {
+        return Err(origin.invalid("http.max_connections_per_peer: must be 1…http.max_connections"));
+    }
+    if !(1..=3600).contains(&http.idle_timeout_s) {
+        return Err(origin.invalid("http.idle_timeout_s: must be 1…3600"));
+    }
+    if !(1..=100_000).contains(&http.requests_per_s) {
+        return Err(origin.invalid("http.requests_per_s: must be 1…100000"));
+    }
     Ok(WebSettings {
         bind: http.bind.clone(),
         shift: std::time::Duration::from_secs_f64(http.shift_hours * 3600.0),
@@ -72,5 +108,12 @@ pub fn resolve_http(
         store: facts.store,
         master: facts.master,
         word_order: facts.word_order,
+        limits: HttpLimits {
+            max_connections: http.max_connections,
+            max_connections_per_peer: http.max_connections_per_peer,
+            idle_timeout: std::time::Duration::from_secs(http.idle_timeout_s),
+            requests_per_s: http.requests_per_s,
+            ..HttpLimits::default()
+        },
     })
 }

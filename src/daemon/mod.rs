@@ -12,6 +12,7 @@
 //! acknowledged, then cancels the server, heartbeat and watchdog.
 
 mod acquisition;
+mod descriptors;
 mod evidence;
 mod health;
 mod journal;
@@ -103,6 +104,9 @@ pub enum DaemonError {
     /// The status page's address (`http.bind`) could not be bound.
     #[error(transparent)]
     Http(#[from] crate::plant::web::BindError),
+    /// The connection caps do not fit under the process's open-file limit.
+    #[error(transparent)]
+    Descriptors(#[from] descriptors::BudgetError),
     /// The evidence directory cannot be made or read, or its writer cannot start.
     #[error("evidence.dir {dir}: {cause}")]
     Evidence {
@@ -217,6 +221,7 @@ impl Daemon {
         let (factory, intrinsics) = acquisition::source_factory(config, options)?;
         let measurer = Measurer::new(&intrinsics, config.measure.settings.clone())?;
         let detail = DetailMeasurer::new(&intrinsics, config.measure.settings.clone())?;
+        descriptor_budget(config)?;
         let (shared, journal) = plc_map(config)?;
         let (listener, modbus_addr) = bind_modbus(&config.plc).await?;
         let web = match &config.web {
@@ -415,7 +420,7 @@ impl Daemon {
         if let Some(mqtt) = &self.mqtt {
             state.metrics.watch_mqtt(mqtt.link());
         }
-        let serving = web.serve(state, self.shutdown.clone());
+        let serving = web.serve_apart(state, self.shutdown.clone());
         self.tasks.push(tokio::spawn(serving));
     }
 
@@ -653,6 +658,24 @@ fn plc_map(
             .map(|j| Arc::new(j) as Arc<dyn crate::plc::server::MapJournal>),
     };
     Ok((shared, journal))
+}
+
+/// The connection caps checked against the process's descriptor limit (raised if it can be).
+fn descriptor_budget(config: &DaemonConfig) -> Result<(), DaemonError> {
+    let http = config
+        .web
+        .as_ref()
+        .map_or(0, |web| web.limits.max_connections);
+    let budget = descriptors::ensure(config.plc.max_connections, http)?;
+    if let (Some(from), Some(to)) = (budget.raised_from, budget.limit) {
+        tracing::info!(
+            from,
+            to,
+            needed = budget.needed,
+            "raised the open-file limit"
+        );
+    }
+    Ok(())
 }
 
 /// Binds `plc.bind`; returns the listener and the address it got (port 0 picks one).

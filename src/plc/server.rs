@@ -19,6 +19,7 @@ use tokio_modbus::{ExceptionCode, Request, Response, SlaveRequest};
 
 use super::connection::Connections;
 use super::map::{Exception, MapEvent, PlcMap};
+use crate::throttled_log::ThrottledLog;
 
 /// Settings of the server.
 #[derive(Debug, Clone)]
@@ -154,15 +155,39 @@ pub async fn serve(
     // The stream logs why it ended, per peer and rate-limited; this error has no peer to name.
     let on_error = |err: io::Error| tracing::debug!(error = %err, "Modbus connection ended");
     tokio::pin!(shutdown);
+    let mut failed = ThrottledLog::new(
+        "Modbus accept failed; restarting the server",
+        ACCEPT_LOG_EVERY,
+    );
+    let mut backoff = Duration::ZERO;
     loop {
+        let started = Instant::now();
         tokio::select! {
             result = server.serve(&on_connected, on_error) => {
                 if let Err(err) = result {
-                    tracing::warn!(error = %err, "Modbus accept failed; restarting the server");
-                    tokio::time::sleep(Duration::from_millis(100)).await;
+                    failed.count(Some(&err as &dyn std::fmt::Display));
+                    // A server that served a while had a passing failure; one that fails at
+                    // once (descriptors exhausted) waits longer each time, up to a second, so
+                    // that it neither spins nor stays away for long once they come back.
+                    backoff = if started.elapsed() > MAX_ACCEPT_BACKOFF {
+                        MIN_ACCEPT_BACKOFF
+                    } else {
+                        (backoff * 2).clamp(MIN_ACCEPT_BACKOFF, MAX_ACCEPT_BACKOFF)
+                    };
+                    tokio::select! {
+                        () = tokio::time::sleep(backoff) => {}
+                        () = &mut shutdown => break,
+                    }
                 }
             }
             () = &mut shutdown => break,
         }
     }
 }
+
+/// First pause after tokio-modbus's accept loop gave up.
+const MIN_ACCEPT_BACKOFF: Duration = Duration::from_millis(10);
+/// Longest pause: the PLC's reconnect must not wait long once the trouble has passed.
+const MAX_ACCEPT_BACKOFF: Duration = Duration::from_secs(1);
+/// Failed accepts are logged at most this often, with the count since the last line.
+const ACCEPT_LOG_EVERY: Duration = Duration::from_secs(10);

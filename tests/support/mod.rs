@@ -5,6 +5,8 @@
 //! Each test file includes this with `mod support;` and uses a part of it.
 #![allow(dead_code)]
 
+pub mod service;
+
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 

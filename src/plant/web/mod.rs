@@ -6,12 +6,15 @@
 //! Routes: `/` (HTML, refreshes itself), `/api/status` (JSON), `/api/results?limit=N` (JSON
 //! array of [`ResultRecord`], newest first), `/metrics` (Prometheus / OpenMetrics text),
 //! `/last.png` (the last piece's report picture), `/chart/<dimension>.png` (I-MR chart).
-//! SQLite reads and PNG encoding run on tokio's blocking pool, never on the runtime's threads.
+//! SQLite reads and PNG encoding run on the page's one background thread, never on the
+//! runtime's threads.
 //!
 //! It knows nothing of the daemon or the configuration: the daemon hands it a
 //! [`WebSettings`] and a [`WebState`] and spawns [`WebServer::serve`].
 
+mod background;
 mod feed;
+mod listener;
 mod live;
 mod metrics;
 mod page;
@@ -31,6 +34,7 @@ use tokio_util::sync::CancellationToken;
 use crate::plc::server::SharedMap;
 use crate::store::ResultRecord;
 
+pub use listener::HttpLimits;
 pub use live::{LiveState, ShiftSummary};
 pub use metrics::Metrics;
 pub use picture::LastPicture;
@@ -55,6 +59,8 @@ pub struct WebSettings {
     pub master: Option<MasterInfo>,
     /// The map's word order (`plc.word_order`), to read its registers back.
     pub word_order: crate::plc::encode::WordOrder,
+    /// What a peer may hold and ask of the server.
+    pub limits: HttpLimits,
 }
 
 /// The taught master the daemon applies.
@@ -132,8 +138,55 @@ impl WebServer {
         self.addr
     }
 
-    /// Serves until `shutdown` is cancelled; follows the broadcast meanwhile. A failed accept
-    /// is logged and serving goes on (axum retries accepts itself).
+    /// Serves as [`Self::serve`] does, on a thread of its own with a single-threaded runtime,
+    /// so that whatever the page is asked its tasks never queue in front of the Modbus
+    /// server's on the daemon's runtime: the kernel shares the cores between the two. The
+    /// future resolves when the page has stopped. If the thread or its runtime cannot be had,
+    /// that is logged and the daemon goes on without its page.
+    pub fn serve_apart<P: Clone + Send + 'static>(
+        self,
+        state: WebState<P>,
+        shutdown: CancellationToken,
+    ) -> impl std::future::Future<Output = ()> + Send + 'static {
+        let (stopped, has_stopped) = tokio::sync::oneshot::channel::<()>();
+        let (addr, settings) = (self.addr, self.settings);
+        let listener = self.listener.into_std();
+        let spawned = std::thread::Builder::new()
+            .name("status-page".to_owned())
+            .spawn(move || {
+                let runtime = tokio::runtime::Builder::new_current_thread()
+                    .enable_all()
+                    .build();
+                let served = runtime.and_then(|runtime| {
+                    runtime.block_on(async move {
+                        let listener = tokio::net::TcpListener::from_std(listener?)?;
+                        let server = Self {
+                            listener,
+                            addr,
+                            settings,
+                        };
+                        server.serve(state, shutdown).await;
+                        Ok(())
+                    })
+                });
+                if let Err(err) = served {
+                    tracing::error!(%addr, error = %err, "the status page could not start");
+                }
+                drop(stopped);
+            });
+        if let Err(err) = &spawned {
+            tracing::error!(%addr, error = %err, "the status page could not start a thread");
+        }
+        async move {
+            if spawned.is_ok() {
+                let _ = has_stopped.await;
+            }
+        }
+    }
+
+    /// Serves until `shutdown` is cancelled, within the settings' [`HttpLimits`]; follows the
+    /// broadcast meanwhile. A failed accept is logged (once per interval) and serving goes on
+    /// after a back-off.
     pub async fn serve<P: Clone + Send + 'static>(
         self,
         state: WebState<P>,
@@ -147,13 +200,13 @@ impl WebServer {
             shutdown.clone(),
         ));
         let router = routes::router(shared);
-        let served = axum::serve(self.listener, router)
-            .with_graceful_shutdown(shutdown.clone().cancelled_owned())
-            .await;
-        if let Err(err) = served {
-            tracing::error!(error = %err, addr = %self.addr, "the status page stopped");
-        }
-        shutdown.cancelled().await;
+        listener::serve(
+            self.listener,
+            router,
+            self.settings.limits,
+            shutdown.clone(),
+        )
+        .await;
         let _ = feed.await;
     }
 }

@@ -1,6 +1,6 @@
-//! The page's pictures, all PNG and all made on the blocking pool: the last piece's report
-//! picture (from the daemon where it can render one, else the newest evidence file the
-//! records name, else a placeholder), and the I-MR control chart of a dimension.
+//! The page's pictures, all PNG and all made on the page's background thread: the last
+//! piece's report picture (from the daemon where it can render one, else the newest evidence
+//! file the records name, else a placeholder), and the I-MR control chart of a dimension.
 
 use std::path::Path;
 
@@ -12,7 +12,7 @@ use crate::verdict::{Dimension, Recipe};
 /// The daemon's last piece, rendered on demand.
 pub trait LastPicture: Send + Sync {
     /// The last piece's measurement report as PNG bytes; `None` before the first piece.
-    /// Called on the blocking pool: it may take milliseconds.
+    /// Called on the page's background thread: it may take milliseconds.
     fn last_picture_png(&self) -> Option<Vec<u8>>;
 }
 

@@ -11,6 +11,7 @@ use axum::response::{Html, IntoResponse, Response};
 use axum::routing::get;
 use prometheus_client::registry::Registry;
 
+use super::background::{Background, BackgroundError};
 use super::live::{LiveState, MapSnapshot};
 use super::metrics::{self, Metrics};
 use super::picture::{self, LastPicture};
@@ -36,6 +37,7 @@ pub(super) struct Shared {
     pub frames_measured: Arc<dyn Fn() -> u64 + Send + Sync>,
     pub picture: Option<Arc<dyn LastPicture>>,
     frames: Mutex<super::feed::FrameLatencies>,
+    background: Background,
 }
 
 impl Shared {
@@ -54,6 +56,7 @@ impl Shared {
             frames_measured: state.frames_measured.clone(),
             picture: state.picture.clone(),
             frames: Default::default(),
+            background: Background::start(),
         }
     }
 
@@ -100,18 +103,30 @@ fn internal(what: &str, err: impl std::fmt::Display) -> Response {
     (StatusCode::INTERNAL_SERVER_ERROR, message).into_response()
 }
 
-/// Runs `work` on the blocking pool.
+/// Runs `work` on the page's background thread; a full queue is answered 503.
 async fn blocking<T: Send + 'static>(
+    shared: &Shared,
     work: impl FnOnce() -> T + Send + 'static,
 ) -> Result<T, Response> {
-    tokio::task::spawn_blocking(work)
-        .await
-        .map_err(|err| internal("a background task failed", err))
+    shared.background.run(work).await.map_err(|err| match err {
+        BackgroundError::Busy => busy(),
+        BackgroundError::Failed => internal("a background task failed", err),
+    })
+}
+
+/// Answer to a request that found the page's background work full.
+fn busy() -> Response {
+    (
+        StatusCode::SERVICE_UNAVAILABLE,
+        [(header::RETRY_AFTER, "1")],
+        "busy: try again\n",
+    )
+        .into_response()
 }
 
 async fn newest(shared: &Arc<Shared>, limit: usize) -> Result<Vec<ResultRecord>, Response> {
     let reading = shared.clone();
-    blocking(move || reading.results.newest(limit))
+    blocking(shared, move || reading.results.newest(limit))
         .await?
         .map_err(|err| internal("cannot read the results", err))
 }
@@ -189,7 +204,7 @@ fn png(bytes: Vec<u8>) -> Response {
 
 async fn last_png(State(shared): AppState) -> Response {
     let reading = shared.clone();
-    let bytes = blocking(move || {
+    let bytes = blocking(&shared, move || {
         let rendered = reading.picture.as_ref().and_then(|p| p.last_picture_png());
         rendered
             .or_else(|| {
@@ -227,7 +242,11 @@ async fn chart_png(State(shared): AppState, Path(file): Path<String>) -> Respons
         .diagnostics
         .active_recipe_id;
     let (values, recipe) = shared.results.chart_values(recipe_id, dimension);
-    match blocking(move || picture::chart_png(dimension, &values, recipe.as_ref())).await {
+    match blocking(&shared, move || {
+        picture::chart_png(dimension, &values, recipe.as_ref())
+    })
+    .await
+    {
         Ok(bytes) => png(bytes),
         Err(response) => response,
     }
