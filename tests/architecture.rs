@@ -255,15 +255,13 @@ struct Exception {
 
 /// Every exception must still be needed: one that allows nothing is a violation, so that it
 /// goes once its cause has gone.
-const EXCEPTIONS: &[Exception] = &[
-    Exception {
-        module: "measure::pipeline",
-        path: "std::time::Instant",
-        why: "the per-stage stopwatch: the times are reported beside the measurement (and left \
+const EXCEPTIONS: &[Exception] = &[Exception {
+    module: "measure::pipeline",
+    path: "std::time::Instant",
+    why: "the per-stage stopwatch: the times are reported beside the measurement (and left \
               out by `--no-timings`), never read by a stage, so the result does not depend on \
               the clock",
-    },
-];
+}];
 
 /// At most this many files directly under `src/`.
 const MAX_ROOT_FILES: usize = 9;

@@ -10,7 +10,6 @@ use crate::camera::openni::{OpenNi, VideoMode};
 use crate::camera::replay::ReplaySource;
 use crate::camera::{FrameSource, Next};
 use crate::config::{Camera, DaemonConfig, Source};
-use crate::frame::DepthFrame;
 use crate::line::{CameraState, ErrorCode, SharedLine};
 use tokio_util::sync::CancellationToken;
 

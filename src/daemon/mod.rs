@@ -16,6 +16,7 @@
 
 mod acquisition;
 mod camera_status;
+mod descriptors;
 mod evidence;
 mod health;
 mod journal;
@@ -107,6 +108,9 @@ pub enum DaemonError {
     /// The status page's address (`http.bind`) could not be bound.
     #[error(transparent)]
     Http(#[from] crate::plant::web::BindError),
+    /// The connection caps do not fit under the process's open-file limit.
+    #[error(transparent)]
+    Descriptors(#[from] descriptors::BudgetError),
     /// The evidence directory cannot be made or read, or its writer cannot start.
     #[error("evidence.dir {dir}: {cause}")]
     Evidence {
@@ -221,6 +225,7 @@ impl Daemon {
         let (factory, intrinsics) = acquisition::source_factory(config, options)?;
         let measurer = Measurer::new(&intrinsics, config.measure.settings.clone())?;
         let detail = DetailMeasurer::new(&intrinsics, config.measure.settings.clone())?;
+        descriptor_budget(config)?;
         let (shared, journal) = line_state(config)?;
         let (listener, modbus_addr) = bind_modbus(&config.plc).await?;
         let web = match &config.web {
@@ -419,7 +424,7 @@ impl Daemon {
         if let Some(mqtt) = &self.mqtt {
             state.metrics.watch_mqtt(mqtt.link());
         }
-        let serving = web.serve(state, self.shutdown.clone());
+        let serving = web.serve_apart(state, self.shutdown.clone());
         self.tasks.push(tokio::spawn(serving));
     }
 
@@ -654,6 +659,24 @@ fn line_state(
         journal: journal.clone().map(|j| Arc::new(j) as Arc<dyn LineJournal>),
     };
     Ok((shared, journal))
+}
+
+/// The connection caps checked against the process's descriptor limit (raised if it can be).
+fn descriptor_budget(config: &DaemonConfig) -> Result<(), DaemonError> {
+    let http = config
+        .web
+        .as_ref()
+        .map_or(0, |web| web.limits.max_connections);
+    let budget = descriptors::ensure(config.plc.max_connections, http)?;
+    if let (Some(from), Some(to)) = (budget.raised_from, budget.limit) {
+        tracing::info!(
+            from,
+            to,
+            needed = budget.needed,
+            "raised the open-file limit"
+        );
+    }
+    Ok(())
 }
 
 /// Binds `plc.bind`; returns the listener and the address it got (port 0 picks one).

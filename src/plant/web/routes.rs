@@ -9,6 +9,7 @@ use axum::http::{StatusCode, header};
 use axum::response::{Html, IntoResponse, Response};
 use axum::routing::get;
 
+use super::background::BackgroundError;
 use super::live::LineSnapshot;
 use super::metrics;
 use super::picture;
@@ -41,18 +42,30 @@ fn internal(what: &str, err: impl std::fmt::Display) -> Response {
     (StatusCode::INTERNAL_SERVER_ERROR, message).into_response()
 }
 
-/// Runs `work` on the blocking pool.
+/// Runs `work` on the page's background thread; a full queue is answered 503.
 async fn blocking<T: Send + 'static>(
+    shared: &Shared,
     work: impl FnOnce() -> T + Send + 'static,
 ) -> Result<T, Response> {
-    tokio::task::spawn_blocking(work)
-        .await
-        .map_err(|err| internal("a background task failed", err))
+    shared.background.run(work).await.map_err(|err| match err {
+        BackgroundError::Busy => busy(),
+        BackgroundError::Failed => internal("a background task failed", err),
+    })
+}
+
+/// Answer to a request that found the page's background work full.
+fn busy() -> Response {
+    (
+        StatusCode::SERVICE_UNAVAILABLE,
+        [(header::RETRY_AFTER, "1")],
+        "busy: try again\n",
+    )
+        .into_response()
 }
 
 async fn newest(shared: &Arc<Shared>, limit: usize) -> Result<Vec<ResultRecord>, Response> {
     let reading = shared.clone();
-    blocking(move || reading.results.newest(limit))
+    blocking(shared, move || reading.results.newest(limit))
         .await?
         .map_err(|err| internal("cannot read the results", err))
 }
@@ -130,7 +143,7 @@ fn png(bytes: Vec<u8>) -> Response {
 
 async fn last_png(State(shared): AppState) -> Response {
     let reading = shared.clone();
-    let bytes = blocking(move || {
+    let bytes = blocking(&shared, move || {
         let rendered = reading.picture.as_ref().and_then(|p| p.last_picture_png());
         rendered
             .or_else(|| {
@@ -166,7 +179,11 @@ async fn chart_png(State(shared): AppState, Path(file): Path<String>) -> Respons
     };
     let recipe_id = LineSnapshot::take(&shared.line).status.active_recipe_id;
     let (values, recipe) = shared.results.chart_values(recipe_id, dimension);
-    match blocking(move || picture::chart_png(dimension, &values, recipe.as_ref())).await {
+    match blocking(&shared, move || {
+        picture::chart_png(dimension, &values, recipe.as_ref())
+    })
+    .await
+    {
         Ok(bytes) => png(bytes),
         Err(response) => response,
     }

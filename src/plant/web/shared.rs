@@ -6,6 +6,7 @@ use std::sync::{Arc, Mutex};
 
 use prometheus_client::registry::Registry;
 
+use super::background::Background;
 use super::live::{LineSnapshot, LiveState};
 use super::metrics::Metrics;
 use super::picture::LastPicture;
@@ -24,6 +25,7 @@ pub(super) struct Shared {
     pub frames_measured: Arc<dyn Fn() -> u64 + Send + Sync>,
     pub picture: Option<Arc<dyn LastPicture>>,
     frames: Mutex<FrameLatencies>,
+    pub background: Background,
 }
 
 impl Shared {
@@ -39,6 +41,7 @@ impl Shared {
             frames_measured: state.frames_measured.clone(),
             picture: state.picture.clone(),
             frames: Default::default(),
+            background: Background::start(),
         }
     }
 
