@@ -205,6 +205,9 @@ const FORBIDDEN: &[Rule] = &[
             "crate::capability",
             "crate::render",
             "crate::line",
+            // Leaf helpers: bounded reads of its TLS and password files, throttled warnings.
+            "crate::toml_file",
+            "crate::throttled_log",
         ],
         why: "plant shows and forwards what the line published (store, line state, verdicts, \
               capability, pictures); it measures nothing and drives no device",
@@ -1531,6 +1534,10 @@ fn the_checker_holds_every_plc_file_but_the_server_pure() {
 fn the_checker_keeps_the_line_state_pure_and_below_its_views() {
     let line_why = "the line state is transport-neutral; its views import it, never the other way";
     let views_why = "store and plant read the line state, never the PLC's registers";
+    let store_why = "the store keeps results and events; the PLC, the plant's links and the \
+                     pictures read them, and it names none of them nor a device";
+    let plant_why = "plant shows and forwards what the line published (store, line state, \
+                     verdicts, capability, pictures); it measures nothing and drives no device";
     assert_violations(
         &made_up(&[
             ("line/state.rs", "fn f() { tokio::spawn(g()); }\n"),
@@ -1566,6 +1573,13 @@ fn the_checker_keeps_the_line_state_pure_and_below_its_views() {
             ),
             &format!(
                 "src/plant/web/live.rs:2: plant::web::live → crate::plc::readout ({views_why})"
+            ),
+            // The rooms' own rules for store and plant see the same two lines.
+            &format!(
+                "src/store/record.rs:2: store::record → crate::plc::encode::verdict_word ({store_why})"
+            ),
+            &format!(
+                "src/plant/web/live.rs:2: plant::web::live → crate::plc::readout ({plant_why})"
             ),
         ],
     );
