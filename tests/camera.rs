@@ -166,7 +166,7 @@ fn openni2s_recorder_writes_the_dummy_stream_and_the_file_driver_opens_it() {
 /// player's `PlayerStream::OnNewDataCallback` drops frames whose source lacks them (read in
 /// OpenNI2's source; the driver ships without symbols). Run with `--ignored` to check again.
 #[test]
-#[ignore = "Debian's OniFile driver delivers no frames from a Dummy recording (see README)"]
+#[ignore = "Debian's OniFile driver delivers no frames from a Dummy recording (see docs/architecture.md)"]
 fn an_oni_file_made_by_openni2s_recorder_plays_back_frame_for_frame() {
     let _turn = OPENNI.lock().unwrap_or_else(|e| e.into_inner());
     let openni = openni();

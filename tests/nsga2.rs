@@ -1,5 +1,5 @@
 //! NSGA-II with the paper's settings (population 100, 200 generations, crossover 0.9, mutation
-//! 0.2) on the paper's fitted retention curves (method.md, Eq. 2), checked against a dense scan
+//! 0.2) on the paper's fitted retention curves (`docs/method.md`, Eq. 2), checked against a dense scan
 //! of the retention rate r, which is the exact front of a one-variable problem.
 
 use treadgauge::calib::nsga2::{Nsga2Params, dominates, nsga2};

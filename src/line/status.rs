@@ -45,7 +45,7 @@ impl CameraState {
 }
 
 /// The error in force (`none` when all is well). The discriminants are the codes the line
-/// reports (the PLC's IR 102, the README's error table).
+/// reports (the PLC's IR 102, the error table in `docs/plc-interface.md`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[repr(u16)]
 pub enum ErrorCode {

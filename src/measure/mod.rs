@@ -2,7 +2,7 @@
 //! This file holds the public types and the [`Measurer`] API; `pipeline` chains the stages,
 //! `stages/` holds one file per stage, and the algorithms they use sit beside them.
 //!
-//! Stages (paper §3.5–3.6, with the fixes `method.md` calls for):
+//! Stages (paper §3.5–3.6, with the fixes `docs/method.md` calls for):
 //! 1. [`deproject`]: depth pixels to 3D points, optionally snapped onto disparity levels.
 //! 2. belt plane by seeded [`ransac`], taken as the farthest large plane, refitted.
 //! 3. [`segment`]: pixels standing above the belt, 8-connected regions inside the ROI.

@@ -338,7 +338,7 @@ pub mod recipe_status {
     pub const REJECTED: u16 = RecipeStatus::Rejected as u16;
 }
 
-/// `error_code`, IR 102 (documented in the README): the line's [`ErrorCode`].
+/// `error_code`, IR 102 (the error table in `docs/plc-interface.md`): the line's [`ErrorCode`].
 pub mod error_code {
     use super::ErrorCode;
 

@@ -39,8 +39,8 @@ pub struct Grades {
     pub overall: u16,
 }
 
-/// A stored result for people and programs. Field names are the history's contract (README,
-/// "History"): add fields, never rename them.
+/// A stored result for people and programs. Field names are the history's contract
+/// (`docs/operations.md`, "History"): add fields, never rename them.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ResultRecord {
     /// The store's row id: increases with every result, never wraps or repeats within a

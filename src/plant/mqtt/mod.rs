@@ -8,7 +8,7 @@
 //! (with all before it), results made while the broker is away wait in the store and go out
 //! in order when it is back. A sink new to a store starts at its newest row (the history
 //! already there is not sent). What can arrive twice, and how a consumer drops it: see
-//! [`forward`]'s doc and the README ("Results to the plant").
+//! [`forward`]'s doc and `docs/operations.md` ("Results to the plant").
 //!
 //! [`spawn`] starts the forwarder task; [`MqttLink`] shows its state (connected, backlog) to
 //! the status page and `/metrics`; [`MqttForwarder::stop`] ends it cleanly.
