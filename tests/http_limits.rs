@@ -45,14 +45,6 @@ fn start(config: &Path) -> Service {
     Service::start_under(&["prlimit", &limit, "--"], config, &[], None)
 }
 
-fn runtime() -> tokio::runtime::Runtime {
-    tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .expect("runtime")
-}
-
 /// What a PLC saw while it polled: reads that answered and that failed, and the seqs it took.
 #[derive(Debug, Default)]
 struct Polled {
@@ -164,7 +156,7 @@ fn an_idle_flood_under_a_low_open_file_limit_leaves_the_plc_served() {
     service.wait_log("piece 1:", Duration::from_secs(30));
 
     // Twice the open-file limit in idle connections to the page, renewed for the whole test.
-    let rt = runtime();
+    let rt = support::runtime(2);
     let stop = CancellationToken::new();
     let flood = rt.spawn(keep_flooding(http, 2 * NOFILE as usize, stop.clone()));
     std::thread::sleep(Duration::from_secs(1));
@@ -244,7 +236,7 @@ fn slowloris_and_idle_connections_are_closed_and_a_flood_of_requests_gets_429() 
 
     // Four clients asking as fast as they can for 3 s at 20 requests/s for the whole page
     // (bursts of 40): most are told to come back, the PLC is served throughout.
-    let rt = runtime();
+    let rt = support::runtime(2);
     let stop = CancellationToken::new();
     let plc = rt.spawn(poll_as_a_plc(modbus, stop.clone()));
     let flooders: Vec<_> = (0..4)

@@ -60,15 +60,6 @@ fn config(dir: &Path, recording: &Path, replay: &str, extra: &str) -> PathBuf {
     )
 }
 
-/// A runtime whose spawned tasks run while the test thread waits on the process.
-fn runtime() -> tokio::runtime::Runtime {
-    tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(1)
-        .enable_all()
-        .build()
-        .expect("runtime")
-}
-
 /// Input registers `at..at+n`, or None once the daemon is gone.
 async fn read_ir(plc: &mut Context, at: u16, n: u16) -> Option<Vec<u16>> {
     match tokio::time::timeout(Duration::from_secs(2), plc.read_input_registers(at, n)).await {
@@ -120,7 +111,7 @@ fn pings_go_on_with_measuring_disabled_and_with_the_recording_gone() {
     let notify = Notifications::bind(dir.path());
     let service = Service::start(&config, &[], Some(&notify));
     let addr = service.modbus_addr();
-    let rt = runtime();
+    let rt = support::runtime(1);
     rt.block_on(async {
         let mut plc = tokio_modbus::client::tcp::connect(addr)
             .await
@@ -208,7 +199,7 @@ fn a_worker_panic_sets_the_error_code_then_ends_run_non_zero() {
         Some(&notify),
     );
     let addr = service.modbus_addr();
-    let rt = runtime();
+    let rt = support::runtime(1);
     let (error, device_state) = rt.block_on(async {
         let mut plc = tokio_modbus::client::tcp::connect(addr)
             .await
@@ -293,7 +284,7 @@ fn a_signal_drains_to_an_acknowledging_plc(signal: &str, logged: &str, exit_code
     );
     let service = Service::start(&config, &[], None);
     let addr = service.modbus_addr();
-    let rt = runtime();
+    let rt = support::runtime(1);
     let stop = CancellationToken::new();
     let plc = rt.spawn(acknowledging_plc(addr, stop.clone()));
     // Piece 1 is published about 2.1 s in; piece 2 is in view at 2.6 s.
@@ -410,7 +401,7 @@ fn kill_9_with_unacknowledged_results_loses_none_and_reuses_no_seq() {
         "pace = \"fast\"\nloop = false",
         "[service]\ndrain_s = 60.0\n[store]\npath = \"state/treadgauge.db\"\n",
     );
-    let rt = runtime();
+    let rt = support::runtime(1);
     let first = Service::start(&config, &[], None);
     let addr = first.modbus_addr();
     let shown_before = rt.block_on(async {

@@ -289,14 +289,6 @@ fn config(dir: &Path, port: u16, replay: &str) -> PathBuf {
     )
 }
 
-fn runtime() -> tokio::runtime::Runtime {
-    tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .expect("runtime")
-}
-
 /// Waits until `done` holds, `timeout` at most; returns whether it did.
 async fn wait_until(timeout: Duration, mut done: impl FnMut() -> bool) -> bool {
     let deadline = Instant::now() + timeout;
@@ -395,7 +387,7 @@ fn a_replay_delivers_every_result_once_in_order_with_an_online_then_offline_stat
     let port = free_port();
     let _broker = Broker::start(&exe, dir.path(), port, false);
     let config = config(dir.path(), port, "pace = \"fast\"\nloop = false");
-    runtime().block_on(async {
+    support::runtime(2).block_on(async {
         let subscriber = Subscriber::start(port, "test-a").await;
         let daemon = support::start_daemon(&config, RunOptions::default()).await;
         let published = watch_publications(&daemon);
@@ -436,7 +428,7 @@ fn a_broker_outage_in_the_middle_loses_nothing_and_sends_nothing_twice() {
     let mut broker = Broker::start(&exe, dir.path(), port, true);
     // Pieces about 1.4 s apart: the broker is stopped between two of them.
     let config = config(dir.path(), port, "pace = \"recorded\"\nloop = true");
-    runtime().block_on(async {
+    support::runtime(2).block_on(async {
         let subscriber = Subscriber::start(port, "test-b").await;
         let daemon = support::start_daemon(&config, RunOptions::default()).await;
         let published = watch_publications(&daemon);
@@ -493,7 +485,7 @@ fn a_broker_down_at_the_start_gets_the_results_when_it_comes() {
     // sends after the broker comes can pass it by.
     let mut broker = Broker::start(&exe, dir.path(), port, true);
     let config = config(dir.path(), port, "pace = \"fast\"\nloop = false");
-    runtime().block_on(async {
+    support::runtime(2).block_on(async {
         let subscriber = Subscriber::start(port, "test-c").await;
         broker.stop();
         let daemon = support::start_daemon(&config, RunOptions::default()).await;
@@ -731,7 +723,7 @@ fn tls_with_credentials_delivers_every_result_and_never_logs_the_password() {
     options
         .set_credentials(TLS_USER, TLS_PASSWORD)
         .set_transport(Transport::tls_with_config(TlsConfiguration::Rustls(tls)));
-    runtime().block_on(async {
+    support::runtime(2).block_on(async {
         let subscriber = Subscriber::start_with(options).await;
         let (ok, log) = tokio::task::spawn_blocking(move || run_daemon(&config))
             .await

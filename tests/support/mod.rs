@@ -106,3 +106,13 @@ pub fn replay_once() -> RunOptions {
         ..RunOptions::default()
     }
 }
+
+/// A multi-threaded runtime with `workers` threads, whose spawned tasks run while the test
+/// thread waits on a process.
+pub fn runtime(workers: usize) -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(workers)
+        .enable_all()
+        .build()
+        .expect("runtime")
+}
