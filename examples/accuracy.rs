@@ -2,11 +2,14 @@
 //! release configuration (see `treadgauge::eval::accuracy`).
 //!
 //! `cargo run --release --example accuracy -- [--scenes N] [--sensor ideal|rules|speckle]
-//! [--mode 640x480|1280x1024] [--seed S] [--json] [--mastered [--teach N] [--teach-seed S]]`
+//! [--mode 640x480|1280x1024] [--seed S] [--pieces slab,aliquot,thin] [--json]
+//! [--mastered [--teach N] [--teach-seed S]]`
 //!
 //! `--mastered` teaches a master per sensor and resolution as `teach-master` does, on `--teach`
 //! poses of the 200 × 150 × 25 mm master block drawn from `--teach-seed`, and prints the
-//! held-out scenes' tables before and after mastering.
+//! held-out scenes' tables before and after mastering. `--pieces` measures the same poses of
+//! each named piece (slab 200 × 150 × 26, aliquot 150.17 × 37.00 × 25.98, thin 200 × 150 × 10;
+//! the slab alone by default), with one master per sensor and resolution.
 
 use std::process::ExitCode;
 
@@ -29,6 +32,9 @@ struct Args {
     /// Seed of the scene poses.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Pieces to measure, comma-separated: slab, aliquot, thin.
+    #[arg(long, value_delimiter = ',', default_value = "slab")]
+    pieces: Vec<String>,
     /// Print the summaries as JSON instead of markdown tables.
     #[arg(long)]
     json: bool,
@@ -68,36 +74,62 @@ fn main() -> ExitCode {
         eprintln!("--scenes: at least 1");
         return ExitCode::FAILURE;
     }
+    let mut pieces = Vec::new();
+    for name in &args.pieces {
+        match accuracy::PIECES.iter().find(|(n, _)| n == name) {
+            Some((_, size)) => pieces.push(*size),
+            None => {
+                eprintln!("--pieces: expected slab, aliquot or thin, got {name:?}");
+                return ExitCode::FAILURE;
+            }
+        }
+    }
     let poses = accuracy::draw_poses(args.scenes, args.seed);
     let config = accuracy::release_config();
     if args.mastered {
         let teach = accuracy::draw_poses(args.teach, args.teach_seed);
-        return mastered(&args, &sensors, &modes, &teach, &poses);
+        return mastered(&args, &sensors, &modes, &pieces, &teach, &poses);
     }
     let mut summaries = Vec::new();
-    for &mode in &modes {
-        for &sensor in &sensors {
-            let mut done = 0;
-            let result = accuracy::evaluate(sensor, mode, &poses, &config, &mut |_| {
-                done += 1;
-                eprint!(
-                    "\r{} {}: {done}/{}",
+    for &piece_mm in &pieces {
+        for &mode in &modes {
+            for &sensor in &sensors {
+                let mut done = 0;
+                let label = format!(
+                    "{} {} {}",
+                    accuracy::piece_name(piece_mm),
                     sensor.name(),
-                    accuracy::mode_name(mode),
-                    poses.len()
+                    accuracy::mode_name(mode)
                 );
-            });
-            eprintln!();
-            match result {
-                Ok(s) => summaries.push(s),
-                Err(e) => {
-                    eprintln!("{} {}: {e}", sensor.name(), accuracy::mode_name(mode));
-                    return ExitCode::FAILURE;
+                let result =
+                    accuracy::evaluate_piece(sensor, mode, piece_mm, &poses, &config, &mut |_| {
+                        done += 1;
+                        eprint!("\r{label}: {done}/{}", poses.len());
+                    });
+                eprintln!();
+                match result {
+                    Ok(s) => summaries.push(s),
+                    Err(e) => {
+                        eprintln!("{label}: {e}");
+                        return ExitCode::FAILURE;
+                    }
                 }
             }
         }
     }
-    print_tables(args.json, &summaries, accuracy::markdown)
+    if args.json || pieces == [accuracy::PIECE_MM] {
+        return print_tables(args.json, &summaries, accuracy::markdown);
+    }
+    for piece_mm in &pieces {
+        let of_piece: Vec<_> = summaries
+            .iter()
+            .filter(|s| s.piece_mm == *piece_mm)
+            .cloned()
+            .collect();
+        println!("{}:\n", accuracy::piece_name(*piece_mm));
+        println!("{}", accuracy::markdown(&of_piece));
+    }
+    ExitCode::SUCCESS
 }
 
 /// The before/after-mastering tables.
@@ -105,6 +137,7 @@ fn mastered(
     args: &Args,
     sensors: &[Sensor],
     modes: &[Mode],
+    pieces: &[[f64; 3]],
     teach: &[accuracy::ScenePose],
     held_out: &[accuracy::ScenePose],
 ) -> ExitCode {
@@ -113,17 +146,18 @@ fn mastered(
     for &mode in modes {
         for &sensor in sensors {
             let label = format!("{} {}", sensor.name(), accuracy::mode_name(mode));
-            let result = accuracy::evaluate_mastered(
+            let result = accuracy::evaluate_mastered_pieces(
                 sensor,
                 mode,
                 teach,
                 held_out,
+                pieces,
                 &config,
                 &mut |stage, done| eprint!("\r{label}: {stage} {done}   "),
             );
             eprintln!();
             match result {
-                Ok(s) => summaries.push(s),
+                Ok(s) => summaries.extend(s),
                 Err(e) => {
                     eprintln!("{label}: {e}");
                     return ExitCode::FAILURE;
@@ -131,7 +165,10 @@ fn mastered(
             }
         }
     }
-    print_tables(args.json, &summaries, accuracy::markdown_mastered)
+    if pieces == [accuracy::PIECE_MM] {
+        return print_tables(args.json, &summaries, accuracy::markdown_mastered);
+    }
+    print_tables(args.json, &summaries, accuracy::markdown_pieces)
 }
 
 /// Prints `summaries` as JSON or as the markdown `tables` make of them.

@@ -88,3 +88,40 @@ fn side_offsets_add_up_to_the_dimension_errors() {
         );
     }
 }
+
+#[test]
+fn the_aliquot_is_measured_on_every_sensor_at_every_pose() {
+    // Issue 27.4: the aliquot (150.17 × 37.00) was refused with `edge_not_found` on
+    // block-matching sensors although each side had 20–100 crossings: its width was held to
+    // 5 % of the coarse rectangle's or 4 px, while the top points on such a sensor lie 2–4 px
+    // inside every edge. Still scenes at 12 poses, both resolutions (6 at 1280×1024 on the
+    // speckle sensor, 2.3 s a frame to render).
+    let mut refused = Vec::new();
+    for mode in [Mode::Vga, Mode::Sxga] {
+        for sensor in Sensor::ALL {
+            let scenes = if sensor == Sensor::Speckle && mode == Mode::Sxga {
+                6
+            } else {
+                12
+            };
+            let poses = accuracy::draw_poses(scenes, 27);
+            let s = accuracy::evaluate_piece(
+                sensor,
+                mode,
+                accuracy::ALIQUOT_MM,
+                &poses,
+                &accuracy::release_config(),
+                &mut |_| {},
+            )
+            .expect("scenes render");
+            print!("{}", accuracy::markdown(std::slice::from_ref(&s)));
+            refused.extend(
+                s.results
+                    .iter()
+                    .filter(|r| r.errors_mm.is_none())
+                    .map(|r| (sensor.name(), s.mode.clone(), r.pose, r.flags)),
+            );
+        }
+    }
+    assert!(refused.is_empty(), "refused: {refused:#?}");
+}

@@ -34,8 +34,20 @@ use crate::measure::{MeasureConfig, Measurement, Measurer};
 use crate::synth::scene::{Block, BlockKind};
 use crate::synth::{FrameRenderer, SensorKind, SynthError, SynthOptions};
 
-/// The piece every scene holds: the paper's slab, length × width × thickness, mm.
+/// The piece every scene holds unless another is named: the paper's slab, length × width ×
+/// thickness, mm.
 pub const PIECE_MM: [f64; 3] = [200.0, 150.0, 26.0];
+/// The paper's aliquot, mm: narrow, so each short side has only 20–25 scanlines at 640×480.
+pub const ALIQUOT_MM: [f64; 3] = [150.17, 37.00, 25.98];
+/// A thin piece, mm: the slab's footprint at 10 mm, so that the half-height crossing (5 mm)
+/// lies near the segmentation's 6 mm threshold and a wall is a few disparity steps high.
+pub const THIN_MM: [f64; 3] = [200.0, 150.0, 10.0];
+/// The pieces the tables are made for, by name.
+pub const PIECES: [(&str, [f64; 3]); 3] = [
+    ("slab", PIECE_MM),
+    ("aliquot", ALIQUOT_MM),
+    ("thin", THIN_MM),
+];
 /// Camera to belt, mm.
 pub const DISTANCE_MM: f64 = 700.0;
 /// The Astra Pro's documented facts: projector to IR camera, mm.
@@ -144,6 +156,8 @@ pub fn scene_options(sensor: Sensor, mode: Mode, pose: &ScenePose) -> SynthOptio
 /// What one scene gave.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SceneResult {
+    /// The piece's true length, width and thickness, mm.
+    pub piece_mm: [f64; 3],
     /// The pose.
     pub pose: ScenePose,
     /// Measured − true [length, width, thickness], mm; `None` when the frame was refused.
@@ -194,20 +208,36 @@ fn measurer_for(
     })
 }
 
-/// Renders and measures one scene.
+/// Renders and measures one scene of [`PIECE_MM`].
 pub fn evaluate_scene(
     sensor: Sensor,
     mode: Mode,
     pose: &ScenePose,
     config: &MeasureConfig,
 ) -> Result<SceneResult, SynthError> {
-    let rendered = render_scene(sensor, mode, pose, PIECE_MM)?;
-    let m = measurer_for(&rendered.intrinsics, config)?.measure(&rendered.depth);
-    Ok(scene_result(pose, &m, &rendered))
+    evaluate_piece_scene(sensor, mode, PIECE_MM, pose, config)
 }
 
-/// What a measurement of a rendered scene of [`PIECE_MM`] gave.
-fn scene_result(pose: &ScenePose, m: &Measurement, rendered: &Rendered) -> SceneResult {
+/// Renders and measures one scene of a piece of size `piece_mm`.
+pub fn evaluate_piece_scene(
+    sensor: Sensor,
+    mode: Mode,
+    piece_mm: [f64; 3],
+    pose: &ScenePose,
+    config: &MeasureConfig,
+) -> Result<SceneResult, SynthError> {
+    let rendered = render_scene(sensor, mode, pose, piece_mm)?;
+    let m = measurer_for(&rendered.intrinsics, config)?.measure(&rendered.depth);
+    Ok(scene_result(pose, piece_mm, &m, &rendered))
+}
+
+/// What a measurement of a rendered scene of a piece of size `piece_mm` gave.
+fn scene_result(
+    pose: &ScenePose,
+    piece_mm: [f64; 3],
+    m: &Measurement,
+    rendered: &Rendered,
+) -> SceneResult {
     let piece = rendered
         .scene
         .blocks
@@ -215,7 +245,7 @@ fn scene_result(pose: &ScenePose, m: &Measurement, rendered: &Rendered) -> Scene
         .find(|b| b.kind == BlockKind::Piece);
     let errors_mm = match (m.valid, m.length_mm, m.width_mm, m.thickness_mm) {
         (true, Some(l), Some(w), Some(t)) => {
-            Some([l - PIECE_MM[0], w - PIECE_MM[1], t - PIECE_MM[2]])
+            Some([l - piece_mm[0], w - piece_mm[1], t - piece_mm[2]])
         }
         _ => None,
     };
@@ -223,6 +253,7 @@ fn scene_result(pose: &ScenePose, m: &Measurement, rendered: &Rendered) -> Scene
         .and(piece)
         .and_then(|p| side_offsets(m, p, rendered.intrinsics.fx));
     SceneResult {
+        piece_mm,
         pose: *pose,
         errors_mm,
         sides: if errors_mm.is_some() { sides } else { None },
@@ -337,6 +368,8 @@ pub struct Summary {
     pub sensor: Sensor,
     /// The resolution, "640x480" or "1280x1024".
     pub mode: String,
+    /// The piece's true length, width and thickness, mm.
+    pub piece_mm: [f64; 3],
     /// Scenes rendered.
     pub scenes: usize,
     /// Scenes whose frame was refused (no valid length, width and thickness).
@@ -357,7 +390,8 @@ pub fn mode_name(mode: Mode) -> String {
     format!("{w}x{h}")
 }
 
-/// Evaluates `poses` for one sensor and resolution; `on_scene` hears of each scene done.
+/// Evaluates `poses` of [`PIECE_MM`] for one sensor and resolution; `on_scene` hears of each
+/// scene done.
 pub fn evaluate(
     sensor: Sensor,
     mode: Mode,
@@ -365,17 +399,29 @@ pub fn evaluate(
     config: &MeasureConfig,
     on_scene: &mut dyn FnMut(&SceneResult),
 ) -> Result<Summary, SynthError> {
+    evaluate_piece(sensor, mode, PIECE_MM, poses, config, on_scene)
+}
+
+/// [`evaluate`] for a piece of size `piece_mm`.
+pub fn evaluate_piece(
+    sensor: Sensor,
+    mode: Mode,
+    piece_mm: [f64; 3],
+    poses: &[ScenePose],
+    config: &MeasureConfig,
+    on_scene: &mut dyn FnMut(&SceneResult),
+) -> Result<Summary, SynthError> {
     let mut results = Vec::with_capacity(poses.len());
     for pose in poses {
-        let r = evaluate_scene(sensor, mode, pose, config)?;
+        let r = evaluate_piece_scene(sensor, mode, piece_mm, pose, config)?;
         on_scene(&r);
         results.push(r);
     }
-    Ok(summarise(sensor, mode, results))
+    Ok(summarise(sensor, mode, piece_mm, results))
 }
 
-/// The statistics over `results` of one sensor and resolution.
-fn summarise(sensor: Sensor, mode: Mode, results: Vec<SceneResult>) -> Summary {
+/// The statistics over `results` of one sensor, resolution and piece.
+fn summarise(sensor: Sensor, mode: Mode, piece_mm: [f64; 3], results: Vec<SceneResult>) -> Summary {
     let valid: Vec<[f64; 3]> = results.iter().filter_map(|r| r.errors_mm).collect();
     let sides: Vec<[[f64; 2]; 4]> = results.iter().filter_map(|r| r.sides).collect();
     let column = |k: usize| Stats::of(&valid.iter().map(|e| e[k]).collect::<Vec<_>>());
@@ -384,6 +430,7 @@ fn summarise(sensor: Sensor, mode: Mode, results: Vec<SceneResult>) -> Summary {
     Summary {
         sensor,
         mode: mode_name(mode),
+        piece_mm,
         scenes: results.len(),
         refused: results.len() - valid.len(),
         dimensions: std::array::from_fn(column),
@@ -425,6 +472,22 @@ pub fn evaluate_mastered(
     config: &MeasureConfig,
     on_scene: &mut dyn FnMut(&str, usize),
 ) -> Result<MasteredSummary, SynthError> {
+    let mut summaries =
+        evaluate_mastered_pieces(sensor, mode, teach, held_out, &[PIECE_MM], config, on_scene)?;
+    Ok(summaries.remove(0))
+}
+
+/// [`evaluate_mastered`] for each of `pieces` (at least one), with one master taught on
+/// [`MASTER_MM`]: a line keeps one master block per compound, not one per piece size.
+pub fn evaluate_mastered_pieces(
+    sensor: Sensor,
+    mode: Mode,
+    teach: &[ScenePose],
+    held_out: &[ScenePose],
+    pieces: &[[f64; 3]],
+    config: &MeasureConfig,
+    on_scene: &mut dyn FnMut(&str, usize),
+) -> Result<Vec<MasteredSummary>, SynthError> {
     let mut uncorrected = config.clone();
     uncorrected.master = None;
     let projector = config.disparity.map(|d| d.projector).unwrap_or_default();
@@ -438,24 +501,30 @@ pub fn evaluate_mastered(
     let fitted = master::fit(&poses, MASTER_MM, projector);
     let mut mastered = uncorrected.clone();
     mastered.master = fitted.as_ref().ok().map(|f| f.model);
-    let (mut before, mut after) = (Vec::new(), Vec::new());
-    for (k, pose) in held_out.iter().enumerate() {
-        let rendered = render_scene(sensor, mode, pose, PIECE_MM)?;
-        let m = measurer_for(&rendered.intrinsics, &uncorrected)?.measure(&rendered.depth);
-        before.push(scene_result(pose, &m, &rendered));
-        if mastered.master.is_some() {
-            let m = measurer_for(&rendered.intrinsics, &mastered)?.measure(&rendered.depth);
-            after.push(scene_result(pose, &m, &rendered));
+    let mut summaries = Vec::with_capacity(pieces.len());
+    for &piece_mm in pieces {
+        let (mut before, mut after) = (Vec::new(), Vec::new());
+        for (k, pose) in held_out.iter().enumerate() {
+            let rendered = render_scene(sensor, mode, pose, piece_mm)?;
+            let m = measurer_for(&rendered.intrinsics, &uncorrected)?.measure(&rendered.depth);
+            before.push(scene_result(pose, piece_mm, &m, &rendered));
+            if mastered.master.is_some() {
+                let m = measurer_for(&rendered.intrinsics, &mastered)?.measure(&rendered.depth);
+                after.push(scene_result(pose, piece_mm, &m, &rendered));
+            }
+            on_scene("held out", k + 1);
         }
-        on_scene("held out", k + 1);
+        summaries.push(MasteredSummary {
+            before: summarise(sensor, mode, piece_mm, before),
+            after: mastered
+                .master
+                .map(|_| summarise(sensor, mode, piece_mm, after)),
+            teach_poses: teach.len(),
+            refused: fitted.as_ref().err().map(|e| e.to_string()),
+            fit: fitted.as_ref().ok().cloned(),
+        });
     }
-    Ok(MasteredSummary {
-        before: summarise(sensor, mode, before),
-        after: mastered.master.map(|_| summarise(sensor, mode, after)),
-        teach_poses: teach.len(),
-        refused: fitted.as_ref().err().map(|e| e.to_string()),
-        fit: fitted.ok(),
-    })
+    Ok(summaries)
 }
 
 /// One table row of `s`: sensor, resolution, the `stage` column where there is one, scenes,
@@ -495,6 +564,66 @@ pub fn markdown_mastered(summaries: &[MasteredSummary]) -> String {
     }
     out.push_str("\nMaster terms per sensor and resolution (common, projector px; thickness mm) and leave-one-pose-out RMS of L, W, T (mm):\n\n| sensor | resolution | valid teaching poses | a px | s px | t mm | LOO RMS L / W / T |\n|---|---|---|---|---|---|---|\n");
     for m in summaries {
+        if let Some(fit) = &m.fit {
+            out.push_str(&format!(
+                "| {} | {} | {} of {} | {:+.3} | {:+.3} | {:+.3} | {:.3} / {:.3} / {:.3} |\n",
+                m.before.sensor.name(),
+                m.before.mode,
+                fit.poses,
+                m.teach_poses,
+                fit.model.common_px,
+                fit.model.projector_px,
+                fit.model.thickness_mm,
+                fit.loo[0].rms_mm,
+                fit.loo[1].rms_mm,
+                fit.loo[2].rms_mm
+            ));
+        }
+    }
+    out.push_str("\nL, W, T: measured − true, mm: mean (bias) / sample sd / max |error| over the measured held-out scenes; the same frames before and after.\n");
+    out
+}
+
+/// A piece's name in [`PIECES`], else its size.
+pub fn piece_name(piece_mm: [f64; 3]) -> String {
+    PIECES
+        .iter()
+        .find(|(_, size)| *size == piece_mm)
+        .map_or_else(
+            || format!("{} × {} × {}", piece_mm[0], piece_mm[1], piece_mm[2]),
+            |(name, size)| format!("{name} {} × {:.2} × {:.2}", size[0], size[1], size[2]),
+        )
+}
+
+/// The before/after table of mastered summaries of several pieces: one row per piece, sensor,
+/// resolution and stage, the piece first; then the master terms once per sensor and resolution.
+pub fn markdown_pieces(summaries: &[MasteredSummary]) -> String {
+    let mut out = String::from(
+        "| piece | sensor | resolution | master | scenes | refused | L bias / sd / max | W bias / sd / max | T bias / sd / max |\n|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for m in summaries {
+        let piece = piece_name(m.before.piece_mm);
+        out.push_str(&format!("| {piece} "));
+        out.push_str(&dimension_row(&m.before, Some("before")));
+        out.push_str(&format!("| {piece} "));
+        match &m.after {
+            Some(after) => out.push_str(&dimension_row(after, Some("after"))),
+            None => out.push_str(&format!(
+                "| {} | {} | after | — | — | not taught: {} | | |\n",
+                m.before.sensor.name(),
+                m.before.mode,
+                m.refused.as_deref().unwrap_or("refused")
+            )),
+        }
+    }
+    out.push_str("\nMaster terms (taught once per sensor and resolution on the 200 × 150 × 25 mm block) and leave-one-pose-out RMS of L, W, T (mm):\n\n| sensor | resolution | valid teaching poses | a px | s px | t mm | LOO RMS L / W / T |\n|---|---|---|---|---|---|---|\n");
+    let mut seen: Vec<(Sensor, &str)> = Vec::new();
+    for m in summaries {
+        let key = (m.before.sensor, m.before.mode.as_str());
+        if seen.contains(&key) {
+            continue;
+        }
+        seen.push(key);
         if let Some(fit) = &m.fit {
             out.push_str(&format!(
                 "| {} | {} | {} of {} | {:+.3} | {:+.3} | {:+.3} | {:.3} / {:.3} / {:.3} |\n",

@@ -10,11 +10,6 @@ use crate::measure::edges::{self, BeltFrame, EdgeFit, EdgeParams, EdgeScratch};
 use crate::measure::rect::{self, HullScratch, Rect};
 use crate::measure::{Detail, Flags, Measurer};
 
-/// Coarse-to-edge disagreement allowed, as a share of the coarse side.
-const EDGE_AGREEMENT: f64 = 0.05;
-/// Coarse-to-edge disagreement always allowed, in pixels at the top's depth.
-const EDGE_SLACK_PX: f64 = 4.0;
-
 /// Rectangles of the top points, in belt coordinates.
 pub(in crate::measure) struct Boxes {
     /// The minimum-area rectangle of the cleaned top points, [length, width], mm (comparison).
@@ -124,19 +119,22 @@ impl Measurer {
             baseline_mm: d.baseline_mm,
             projector_side: d.projector_side(),
         });
+        let params = EdgeParams::default();
         let fit = edges::fit_edges(
             &map,
             &self.rays,
             frame2d,
             coarse,
             thickness,
-            &EdgeParams::default(),
+            &params,
             shadow,
             &mut buffers.edges,
             std::mem::take(&mut buffers.points),
         );
-        let slack_mm = EDGE_SLACK_PX * (belt_depth - thickness) / self.focal_px;
-        judge_edges(fit, coarse, slack_mm)
+        // The belt's depth comes signed as its plane's offset (negative in front of the
+        // camera); the earlier 4 px slack took it as it came, and was never in force.
+        let mm_per_px = (belt_depth.abs() - thickness) / self.focal_px;
+        judge_edges(fit, coarse, &params, mm_per_px)
     }
 
     /// Keeps the fitted rectangle and the crossings in image pixels for reports.
@@ -165,11 +163,21 @@ impl Measurer {
     }
 }
 
-/// Takes length and width from the edge fit where its sides were found and agree with the
-/// coarse rectangle (within 5 % or `slack_mm`); otherwise the dimension is invalid and flagged.
-fn judge_edges(fit: EdgeFit, coarse: &Rect, slack_mm: f64) -> Sides {
-    let agrees =
-        |edge: f64, rough: f64| (edge - rough).abs() <= (EDGE_AGREEMENT * rough).max(slack_mm);
+/// Takes length and width from the edge fit where both their sides were found (at least
+/// `params.min_samples` crossings each after rejecting strays) and lie where the search looked:
+/// each side at most `inward_px` inside and `outward_px` outside the coarse one, so the
+/// dimension within −2·inward_px … +2·outward_px pixels (`mm_per_px` at the top's depth) of the
+/// coarse one. Otherwise the dimension is invalid and flagged.
+///
+/// The coarse rectangle is the outline of the top points, which on a block-matching sensor lie
+/// 2–4 px inside every true edge (the brighter belt wins the windows that straddle it): the edge
+/// search is there to recover that, so how far it recovers cannot be held against it. A check
+/// of 5 % of the coarse side or 4 px refused narrow pieces (37 mm: 1.9 mm or 4.7 mm) whose
+/// sides had 20–100 crossings each.
+fn judge_edges(fit: EdgeFit, coarse: &Rect, params: &EdgeParams, mm_per_px: f64) -> Sides {
+    let inward_mm = 2.0 * params.inward_px as f64 * mm_per_px;
+    let outward_mm = 2.0 * params.outward_px as f64 * mm_per_px;
+    let agrees = |edge: f64, rough: f64| (-inward_mm..=outward_mm).contains(&(edge - rough));
     let length_ok = fit.found[0] && fit.found[2] && agrees(fit.rect.extent[0], coarse.extent[0]);
     let width_ok = fit.found[1] && fit.found[3] && agrees(fit.rect.extent[1], coarse.extent[1]);
     Sides {
