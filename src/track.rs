@@ -23,6 +23,11 @@ pub struct TrackerConfig {
     /// Belt speed to predict with before a track has learnt its own, mm/s (0: unknown).
     #[serde(default)]
     pub belt_speed_mm_s: f64,
+    /// Fastest a piece can move, mm/s: a region further from a track's last position than
+    /// this speed carries it in the time between the frames is another piece (a still scene
+    /// replaced by the next one), however near the prediction.
+    #[serde(default = "default_max_speed_mm_s")]
+    pub max_speed_mm_s: f64,
 }
 
 fn default_gate_mm() -> f64 {
@@ -34,6 +39,10 @@ fn default_lost_frames() -> u32 {
 fn default_min_whole_frames() -> usize {
     1
 }
+/// 3 m/s: ten times synth's default belt, 100 mm per frame at 30 fps.
+fn default_max_speed_mm_s() -> f64 {
+    3000.0
+}
 
 impl Default for TrackerConfig {
     fn default() -> Self {
@@ -42,6 +51,7 @@ impl Default for TrackerConfig {
             lost_frames: default_lost_frames(),
             min_whole_frames: default_min_whole_frames(),
             belt_speed_mm_s: 0.0,
+            max_speed_mm_s: default_max_speed_mm_s(),
         }
     }
 }
@@ -54,6 +64,29 @@ pub const DIRECTION_PIECES: usize = 3;
 const SAMPLES_RESERVED: usize = 64;
 /// Least travel, mm, from a piece's first to its last whole sighting for its motion to count.
 pub const MIN_TRAVEL_MM: f64 = 30.0;
+/// Steps between whole sightings that must agree with the step before ([`STEADY_SHARE`]) for a
+/// piece's motion to count, and more than half of all its checked steps must: two, so at least
+/// four whole sightings. A belt carries a piece at a steady speed; unrelated still scenes
+/// 33 ms apart can chain into three sightings whose two steps agree by chance (a jump of tens
+/// of mm landing within a quarter-step of the prediction), and that chance is taken twice for
+/// four. A majority, not every step, so that one frame whose region lost a corner (a hole, a
+/// glint) does not cost a belt's piece its motion.
+pub const MIN_STEADY_STEPS: u32 = 2;
+/// How far a step between whole sightings may be off the step before it (that velocity times
+/// the time between the sightings), as a share of that predicted step: a quarter, about 14°
+/// of turn or a quarter of the speed. A belt moves a piece steadily; the jumps between
+/// unrelated still scenes (a repositioned piece, a gauge study) point and reach anywhere, so
+/// a track linked across them by chance teaches no direction.
+pub const STEADY_SHARE: f64 = 0.25;
+/// Disagreement between consecutive steps always allowed, mm: a whole piece's centre
+/// scatters by a few tenths of a millimetre, which on a slow belt (1 mm per frame) is a large
+/// share of a step.
+pub const STEADY_SLACK_MM: f64 = 3.0;
+/// How far a piece's motion may be off the median of the pieces' motions, degrees, for it to
+/// agree with them. A belt carries its pieces one way: the direction is learnt (or checked)
+/// only when more than half of the motions agree, so one piece pushed askew cannot turn it
+/// and motions that point every way (the jumps between unrelated still scenes) teach nothing.
+pub const MAX_MOTION_SPREAD_DEG: f64 = 15.0;
 
 /// What the tracker knows of the belt's running direction in the belt coordinates it is given.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -148,6 +181,14 @@ struct Track<R> {
     /// First and last whole sightings.
     first_whole: Option<[f64; 2]>,
     last_whole: Option<[f64; 2]>,
+    /// Capture time of the last whole sighting, µs.
+    last_whole_us: u64,
+    /// Velocity of the last step between whole sightings, mm/µs.
+    whole_velocity: Option<[f64; 2]>,
+    /// Steps between whole sightings that agreed with the one before ([`STEADY_SHARE`]), and
+    /// that did not.
+    steady_steps: u32,
+    unsteady_steps: u32,
     samples: Vec<Sample>,
     done: bool,
 }
@@ -188,8 +229,20 @@ pub struct Tracker<R> {
 #[derive(Debug, Clone, Default)]
 struct Scratch {
     regions: Vec<([f64; 2], bool)>,
-    predicted: Vec<Option<[f64; 2]>>,
+    predicted: Vec<Option<Candidate>>,
     matched: Vec<bool>,
+}
+
+/// Where a track in view may continue this frame.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    /// Its predicted position, mm: a region continues it within the gate of this.
+    predicted: [f64; 2],
+    /// Its last position, mm.
+    last: [f64; 2],
+    /// The furthest from `last` a piece can have moved since, mm (the speed limit times the
+    /// time between the frames; unbounded between frames with the same timestamp).
+    reach_mm: f64,
 }
 
 impl<R: Clone> Tracker<R> {
@@ -303,7 +356,7 @@ impl<R: Clone> Tracker<R> {
     /// Fills `predicted` with where each track in view should be at `timestamp_us`, by its own speed or, before it has
     /// one, the configured belt speed along the running direction (none while it is being
     /// learnt); `None` for finished tracks.
-    fn predict_positions(&self, timestamp_us: u64, predicted: &mut Vec<Option<[f64; 2]>>) {
+    fn predict_positions(&self, timestamp_us: u64, predicted: &mut Vec<Option<Candidate>>) {
         let belt_speed = match self.direction.heading {
             Heading::Learn => 0.0,
             _ => self.config.belt_speed_mm_s / 1e6,
@@ -313,7 +366,15 @@ impl<R: Clone> Tracker<R> {
             (!t.done).then(|| {
                 let speed = t.speed_mm_per_us.unwrap_or([belt_speed, 0.0]);
                 let dt = timestamp_us.saturating_sub(t.last_us) as f64;
-                [t.at[0] + speed[0] * dt, t.at[1] + speed[1] * dt]
+                Candidate {
+                    predicted: [t.at[0] + speed[0] * dt, t.at[1] + speed[1] * dt],
+                    last: t.at,
+                    reach_mm: if dt > 0.0 {
+                        self.config.max_speed_mm_s * dt / 1e6
+                    } else {
+                        f64::INFINITY
+                    },
+                }
             })
         }));
     }
@@ -330,6 +391,10 @@ impl<R: Clone> Tracker<R> {
             frames_seen: 0,
             first_whole: None,
             last_whole: None,
+            last_whole_us: timestamp_us,
+            whole_velocity: None,
+            steady_steps: 0,
+            unsteady_steps: 0,
             samples: Vec::with_capacity(SAMPLES_RESERVED),
             done: false,
         });
@@ -367,7 +432,7 @@ impl<R: Clone> Tracker<R> {
         let mut pieces = Vec::with_capacity(finished.len());
         while let Some(mut track) = finished.pop_front() {
             let travel = track.travel();
-            let motion = travel.filter(|d| d[0].hypot(d[1]) >= MIN_TRAVEL_MM);
+            let motion = travel.filter(|d| track.moved_steadily(*d));
             if let Some(turn) = self.learn_from(motion.map(unit)) {
                 // The coordinates turn to the learnt direction: every track still held, the
                 // finishing one included, is re-expressed in them.
@@ -405,13 +470,27 @@ impl<R: Clone> Tracker<R> {
         self.settle(DIRECTION_PIECES)
     }
 
-    /// Settles the direction once `needed` (≥ 1) motions are in; the learnt one when learnt.
+    /// Settles the direction once `needed` (≥ 1) motions are in and more than half of them
+    /// agree with their median ([`MAX_MOTION_SPREAD_DEG`]); the learnt one when learnt. Motions
+    /// that do not agree teach nothing: the oldest is dropped once [`DIRECTION_PIECES`] are in,
+    /// so that the direction rests on the latest pieces.
     fn settle(&mut self, needed: usize) -> Option<[f64; 2]> {
         let learner = &mut self.direction;
         if learner.heading == Heading::Settled || needed == 0 || learner.motions.len() < needed {
             return None;
         }
         let observed = median_direction(&learner.motions)?;
+        let agreeing = learner
+            .motions
+            .iter()
+            .filter(|m| dot(**m, observed) >= MAX_MOTION_SPREAD_DEG.to_radians().cos())
+            .count();
+        if 2 * agreeing <= learner.motions.len() {
+            if learner.motions.len() >= DIRECTION_PIECES {
+                learner.motions.remove(0);
+            }
+            return None;
+        }
         let learnt = learner.heading == Heading::Learn;
         learner.news = Some(DirectionNews {
             observed,
@@ -442,14 +521,49 @@ impl<R> Track<R> {
             }));
         }
         if whole {
-            self.first_whole.get_or_insert(at);
-            self.last_whole = Some(at);
+            self.follow_whole(at, timestamp_us);
         }
         self.at = at;
         self.last_us = timestamp_us;
         self.last_frame = frame_id;
         self.missed = 0;
         self.frames_seen += 1;
+    }
+
+    /// A whole sighting at `at`: the step from the last one is checked against the step before
+    /// it (the velocity then, over the time since).
+    fn follow_whole(&mut self, at: [f64; 2], timestamp_us: u64) {
+        let dt = timestamp_us.saturating_sub(self.last_whole_us) as f64;
+        if let Some(last) = self.last_whole
+            && dt > 0.0
+        {
+            let step = [at[0] - last[0], at[1] - last[1]];
+            if let Some(v) = self.whole_velocity {
+                let predicted = [v[0] * dt, v[1] * dt];
+                let off = (step[0] - predicted[0]).hypot(step[1] - predicted[1]);
+                let allowed =
+                    (STEADY_SHARE * predicted[0].hypot(predicted[1])).max(STEADY_SLACK_MM);
+                if off > allowed {
+                    self.unsteady_steps += 1;
+                } else {
+                    self.steady_steps += 1;
+                }
+            }
+            self.whole_velocity = Some([step[0] / dt, step[1] / dt]);
+        }
+        self.first_whole.get_or_insert(at);
+        self.last_whole = Some(at);
+        self.last_whole_us = timestamp_us;
+    }
+
+    /// Whether the piece's `travel` is a belt's motion, to learn (or check) the running
+    /// direction from: far enough ([`MIN_TRAVEL_MM`]), and steady: at least
+    /// [`MIN_STEADY_STEPS`] steps like the one before ([`STEADY_SHARE`]), and more such steps
+    /// than others.
+    fn moved_steadily(&self, travel: [f64; 2]) -> bool {
+        travel[0].hypot(travel[1]) >= MIN_TRAVEL_MM
+            && self.steady_steps >= MIN_STEADY_STEPS
+            && self.steady_steps > self.unsteady_steps
     }
 
     /// From the first to the last whole sighting, mm.
@@ -467,6 +581,7 @@ impl<R> Track<R> {
         self.speed_mm_per_us = self.speed_mm_per_us.map(|v| turned(v, axis));
         self.first_whole = self.first_whole.map(|p| turned(p, axis));
         self.last_whole = self.last_whole.map(|p| turned(p, axis));
+        self.whole_velocity = self.whole_velocity.map(|v| turned(v, axis));
         let by = axis[1].atan2(axis[0]).to_degrees();
         for s in &mut self.samples {
             s.yaw_deg = wrapped_deg(s.yaw_deg - by);
@@ -511,9 +626,10 @@ fn median_direction(directions: &[[f64; 2]]) -> Option<[f64; 2]> {
     (m[0].hypot(m[1]) > 1e-9).then(|| unit(m))
 }
 
-/// The unmatched track whose prediction is nearest `at`, within the gate.
+/// The unmatched track whose prediction is nearest `at`, within the gate and within the
+/// track's reach.
 fn nearest_unmatched(
-    predicted: &[Option<[f64; 2]>],
+    predicted: &[Option<Candidate>],
     matched: &[bool],
     at: [f64; 2],
     gate_mm: f64,
@@ -522,7 +638,9 @@ fn nearest_unmatched(
     predicted
         .iter()
         .enumerate()
-        .filter_map(|(k, p)| p.filter(|_| !matched[k]).map(|p| (k, distance(p))))
+        .filter_map(|(k, c)| c.filter(|_| !matched[k]).map(|c| (k, c)))
+        .filter(|(_, c)| distance(c.last) <= c.reach_mm)
+        .map(|(k, c)| (k, distance(c.predicted)))
         .filter(|(_, d)| *d <= gate_mm)
         .min_by(|a, b| a.1.total_cmp(&b.1))
         .map(|(k, _)| k)
@@ -849,6 +967,114 @@ mod tests {
         out.extend(tracker.flush());
         assert_eq!(out.len(), 2, "{out:#?}");
         assert!(out.iter().all(|p| p.frames_seen == 6));
+    }
+
+    #[test]
+    fn a_jump_no_belt_makes_starts_another_piece() {
+        // A wide gate, so that only the speed limit (3 m/s: 99 mm in 33 ms) tells them apart.
+        let config = TrackerConfig {
+            gate_mm: 200.0,
+            ..TrackerConfig::default()
+        };
+        let mut tracker: Tracker<u32> = Tracker::with_heading(config, Heading::Learn);
+        let mut started = 0;
+        let mut out = Vec::new();
+        for (k, at) in [0.0, 10.0, 20.0, 170.0, 180.0].iter().enumerate() {
+            let m = seen_at([*at, 0.0], 200.0, 150.0, 0.0);
+            out.extend(tracker.push(k as u64, k as u64 * 33_000, &m, || {
+                started += 1;
+                started
+            }));
+        }
+        out.extend(tracker.flush());
+        assert_eq!(out.len(), 2, "{out:#?}");
+        assert_eq!(
+            out.iter().map(|p| p.frames_seen).collect::<Vec<_>>(),
+            [3, 2]
+        );
+        // The same jump over a second is a belt's (150 mm/s): one piece.
+        let mut tracker: Tracker<u32> = Tracker::with_heading(config, Heading::Learn);
+        let mut out = Vec::new();
+        for (k, at) in [0.0, 10.0, 20.0, 170.0].iter().enumerate() {
+            let t = if k < 3 { k as u64 * 66_000 } else { 1_132_000 };
+            out.extend(tracker.push(k as u64, t, &seen_at([*at, 0.0], 200.0, 150.0, 0.0), || 0));
+        }
+        out.extend(tracker.flush());
+        assert_eq!(out.len(), 1, "{out:#?}");
+    }
+
+    /// Unrelated still scenes 33 ms apart, one pose each (a piece repositioned by hand, a
+    /// gauge study), seen by a tracker that is to learn the direction: `frames` of them, the
+    /// piece 200 × 150 measured with its longer side as the length, turned anywhere.
+    fn still_scenes(tracker: &mut Tracker<u32>, frames: u64, seed: u64) -> Vec<Piece<u32>> {
+        use rand::rngs::ChaCha8Rng;
+        use rand::{RngExt, SeedableRng};
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut out = Vec::new();
+        for k in 0..frames {
+            let at = [
+                rng.random_range(-140.0..140.0),
+                rng.random_range(-90.0..90.0),
+            ];
+            let yaw = rng.random_range(-90.0..90.0);
+            let m = seen_at(at, 200.0, 150.0, yaw);
+            out.extend(tracker.push(k, k * 33_000, &m, || k as u32));
+        }
+        out.extend(tracker.flush());
+        tracker.settle_direction();
+        out
+    }
+
+    #[test]
+    fn unrelated_still_scenes_teach_no_direction() {
+        for seed in 0..20 {
+            let mut tracker: Tracker<u32> =
+                Tracker::with_heading(TrackerConfig::default(), Heading::Learn);
+            let out = still_scenes(&mut tracker, 300, seed);
+            assert!(
+                tracker.take_direction_news().is_none(),
+                "seed {seed}: a direction learnt from still scenes"
+            );
+            assert_eq!(tracker.heading(), Heading::Learn);
+            for piece in &out {
+                let fused = piece.fused.expect("valid");
+                assert!(
+                    fused[0] >= fused[1],
+                    "seed {seed}: the longer side is the length: {fused:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_belt_still_teaches_its_direction_fast_and_slow() {
+        // 2.1 m/s at 30 fps (70 mm a frame, within the 80 mm gate that a first step, not yet
+        // predicted, must meet) and 30 mm/s (1 mm a frame, the centre scattering by a few
+        // tenths): both steady, both learnt along +y.
+        for (step, scatter) in [(70.0, 0.3), (1.0, 0.3)] {
+            let mut tracker: Tracker<u32> =
+                Tracker::with_heading(TrackerConfig::default(), Heading::Learn);
+            let mut frame_id = 0u64;
+            let frames = if step > 50.0 { 6 } else { 60 };
+            for piece in 0..3u32 {
+                for k in 0..frames {
+                    let wobble = if k % 2 == 0 { scatter } else { -scatter };
+                    let at = [wobble, -200.0 + step * f64::from(k) - wobble];
+                    let m = seen_at(at, 160.0, 120.0, 0.0);
+                    tracker.push(frame_id, frame_id * 33_333, &m, || piece);
+                    frame_id += 1;
+                }
+                for _ in 0..3 {
+                    tracker.push(frame_id, frame_id * 33_333, &frame(&[], None), || piece);
+                    frame_id += 1;
+                }
+            }
+            let news = tracker.take_direction_news().expect("learnt");
+            assert!(
+                news.learnt && (news.observed[1] - 1.0).abs() < 1e-3,
+                "{news:?}"
+            );
+        }
     }
 
     #[test]
