@@ -125,3 +125,38 @@ fn the_aliquot_is_measured_on_every_sensor_at_every_pose() {
     }
     assert!(refused.is_empty(), "refused: {refused:#?}");
 }
+
+/// The tables of docs/metrology.md for three pieces (issue 27.4): the slab, the aliquot and a
+/// 10 mm thin piece, 12 still scenes each (seed 1), every sensor at both resolutions, before and
+/// after a master taught on 8 poses of the 200 × 150 × 25 mm block (seed 1001). About 4.5
+/// minutes: `cargo test --release --test accuracy -- --ignored --nocapture three_pieces`.
+#[test]
+#[ignore = "renders 264 scenes, 88 on the speckle sensor (about 4.5 minutes)"]
+fn three_pieces_before_and_after_mastering() {
+    let held_out = accuracy::draw_poses(12, 1);
+    let teach = accuracy::draw_poses(8, 1001);
+    let pieces = accuracy::PIECES.map(|(_, size)| size);
+    let mut summaries = Vec::new();
+    for mode in [Mode::Vga, Mode::Sxga] {
+        for sensor in Sensor::ALL {
+            summaries.extend(
+                accuracy::evaluate_mastered_pieces(
+                    sensor,
+                    mode,
+                    &teach,
+                    &held_out,
+                    &pieces,
+                    &accuracy::release_config(),
+                    &mut |_, _| {},
+                )
+                .expect("scenes render"),
+            );
+        }
+    }
+    print!("{}", accuracy::markdown_pieces(&summaries));
+    let refused: usize = summaries
+        .iter()
+        .map(|m| m.before.refused + m.after.as_ref().map_or(0, |a| a.refused))
+        .sum();
+    assert_eq!(refused, 0, "no still scene refused");
+}
