@@ -7,6 +7,7 @@ use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use treadgauge::line::{LineEvent, PieceReport, Published};
+use treadgauge::measurand::PerMeasurand;
 use treadgauge::store::{Evidence, Provenance, ResultStore, StoredResult};
 use treadgauge::verdict::Recipe;
 
@@ -27,7 +28,7 @@ fn result(seq: u16) -> StoredResult {
         recipe: Some(Recipe::nominal(150.0, 37.0, 26.0)),
         buffered: true,
         frames_used: 8,
-        spread_mm: [Some(0.1); 3],
+        spread_mm: PerMeasurand::from_array([Some(0.1); 3]),
         provenance: Provenance::default(),
         evidence: Evidence::default(),
     }

@@ -12,6 +12,7 @@ use nalgebra::Vector3;
 
 use crate::belt::{BeltReference, DriftConfig, DriftReading, check_drift};
 use crate::frame::DepthFrame;
+use crate::measurand::PerMeasurand;
 use crate::measure::plane::Plane;
 use crate::measure::{Detail, Measurement, Measurer, image_direction};
 use crate::track::{DirectionNews, Heading, Piece, Tracker, TrackerConfig};
@@ -72,21 +73,15 @@ impl DriftWatch {
 pub struct PieceResult {
     /// The tracked piece; its context is that recipe (`None`: no recipe, no verdict).
     pub piece: Piece<Option<Recipe>>,
-    /// Its fused dimensions judged against the recipe.
+    /// Its fused values judged against the recipe.
     pub verdict: Option<Verdict>,
 }
 
 impl PieceResult {
     fn judge(piece: Piece<Option<Recipe>>) -> Self {
-        let dims = piece.fused;
-        let verdict = piece.context.as_ref().map(|r| {
-            judge_piece(
-                r,
-                dims.map(|d| d[0]),
-                dims.map(|d| d[1]),
-                dims.map(|d| d[2]),
-            )
-        });
+        let fused = piece.fused;
+        let values_mm = PerMeasurand::from_fn(|m| fused.map(|f| f[m]));
+        let verdict = piece.context.as_ref().map(|r| judge_piece(r, values_mm));
         Self { piece, verdict }
     }
 
@@ -133,8 +128,7 @@ impl DirectionReport {
 /// measurement.
 pub fn frame_verdict(measurement: &Measurement, recipe: &Recipe) -> Option<Verdict> {
     let m = measurement;
-    m.valid
-        .then(|| judge_piece(recipe, m.length_mm, m.width_mm, m.thickness_mm))
+    m.valid.then(|| judge_piece(recipe, m.values_mm()))
 }
 
 /// Frames in, measurements and piece results out.

@@ -41,6 +41,7 @@ pub mod formats;
 pub mod frame;
 pub mod inspect;
 pub mod line;
+pub mod measurand;
 pub mod measure;
 pub mod plant;
 pub mod plc;

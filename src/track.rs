@@ -5,6 +5,7 @@
 //! one — invalid, flagged partly out of view — rather than silence. Pure: observations in,
 //! events out.
 
+use crate::measurand::{Measurand, PerMeasurand};
 use crate::measure::{Flags, Measurement};
 
 /// How pieces are followed.
@@ -89,12 +90,8 @@ pub struct Sample {
     pub frame_id: u64,
     /// Capture time, µs.
     pub timestamp_us: u64,
-    /// Length, mm.
-    pub length_mm: f64,
-    /// Width, mm.
-    pub width_mm: f64,
-    /// Thickness, mm.
-    pub thickness_mm: f64,
+    /// Each measurand's value, mm.
+    pub values_mm: PerMeasurand<f64>,
     /// Quality 0–1000.
     pub quality: u16,
     /// PLC quality flags.
@@ -111,10 +108,10 @@ pub struct Piece<R> {
     pub track: u64,
     /// Whatever the caller attached when the piece appeared (its recipe).
     pub context: R,
-    /// Fused (median) length, width, thickness, when enough whole frames were seen; the length
-    /// is the side along the running direction (before it is known: along the piece's own
-    /// motion, else the side the measurements gave).
-    pub fused: Option<[f64; 3]>,
+    /// Each measurand's fused (median) value, mm, when enough whole frames were seen; the
+    /// length is the side along the running direction (before it is known: along the piece's
+    /// own motion, else the side the measurements gave).
+    pub fused: Option<PerMeasurand<f64>>,
     /// The whole-in-view measurements (length and width as fused).
     pub samples: Vec<Sample>,
     /// Median quality (0 when not valid).
@@ -538,15 +535,13 @@ fn whole_sample(
     timestamp_us: u64,
 ) -> Option<Sample> {
     let centre = m.center_mm.unwrap_or([f64::NAN; 2]);
-    if let (Some(l), Some(w), Some(th)) = (m.length_mm, m.width_mm, m.thickness_mm)
+    if let Some(values_mm) = m.values_mm().all()
         && (centre[0] - at[0]).hypot(centre[1] - at[1]) <= gate_mm
     {
         return Some(Sample {
             frame_id,
             timestamp_us,
-            length_mm: l,
-            width_mm: w,
-            thickness_mm: th,
+            values_mm,
             quality: m.quality,
             flags: m.flags.plc_bits(),
             yaw_deg: m.yaw_deg.unwrap_or(0.0),
@@ -561,7 +556,9 @@ fn whole_sample(
 fn along_direction(mut s: Sample, along: [f64; 2]) -> Sample {
     let turn = (s.yaw_deg - along[1].atan2(along[0]).to_degrees()).to_radians();
     if turn.cos().abs() < turn.sin().abs() {
-        std::mem::swap(&mut s.length_mm, &mut s.width_mm);
+        let length = s.values_mm[Measurand::Length];
+        s.values_mm[Measurand::Length] = s.values_mm[Measurand::Width];
+        s.values_mm[Measurand::Width] = length;
         let yaw = wrapped_deg(s.yaw_deg + 90.0);
         let turn = (yaw - along[1].atan2(along[0]).to_degrees()).to_radians();
         s.yaw_deg = if turn.cos() < 0.0 {
@@ -610,18 +607,16 @@ fn finish<R>(
             travel_mm,
         };
     }
-    let fused = [
-        median(t.samples.iter().map(|s| s.length_mm).collect()),
-        median(t.samples.iter().map(|s| s.width_mm).collect()),
-        median(t.samples.iter().map(|s| s.thickness_mm).collect()),
-    ];
+    let fused =
+        PerMeasurand::from_fn(|m| median(t.samples.iter().map(|s| s.values_mm[m]).collect()));
+    let length = |s: &Sample| s.values_mm[Measurand::Length];
     let representative = t
         .samples
         .iter()
         .min_by(|a, b| {
-            (a.length_mm - fused[0])
+            (length(a) - fused[Measurand::Length])
                 .abs()
-                .total_cmp(&(b.length_mm - fused[0]).abs())
+                .total_cmp(&(length(b) - fused[Measurand::Length]).abs())
         })
         .copied()
         .unwrap_or(t.samples[0]);
@@ -645,6 +640,7 @@ fn finish<R>(
 mod tests {
     use super::*;
     use crate::measure::{Flags, RegionSummary};
+    use Measurand::{Length, Width};
 
     /// A frame with regions at the given positions; the one marked measured is valid.
     fn frame(regions: &[(f64, bool)], measured: Option<(f64, f64)>) -> Measurement {
@@ -715,12 +711,12 @@ mod tests {
         );
         let a = out[0].fused.expect("valid");
         assert!(
-            (a[0] - 150.2).abs() < 1e-9,
+            (a[Length] - 150.2).abs() < 1e-9,
             "median of 150, 150.4, 149.9, 155: {}",
-            a[0]
+            a[Length]
         );
         assert_eq!(out[0].samples.len(), 4);
-        assert_eq!(out[1].fused.map(|f| f[0]), Some(160.1));
+        assert_eq!(out[1].fused.map(|f| f[Length]), Some(160.1));
         assert!(!tracker.busy());
     }
 
@@ -755,7 +751,7 @@ mod tests {
         assert!(tracker.busy());
         let out = tracker.flush();
         assert_eq!(out.len(), 1);
-        assert_eq!(out[0].fused.map(|f| f[0]), Some(150.0));
+        assert_eq!(out[0].fused.map(|f| f[Length]), Some(150.0));
     }
 
     /// A frame with one whole region at `at` (along, across), measured with length `l`,
@@ -798,7 +794,7 @@ mod tests {
         for piece in &out {
             let fused = piece.fused.expect("valid");
             assert_eq!(
-                (fused[0], fused[1]),
+                (fused[Length], fused[Width]),
                 (120.0, 160.0),
                 "before the direction is learnt, the length is the side along the motion"
             );
@@ -813,7 +809,10 @@ mod tests {
         assert!(news.learnt && news.pieces == DIRECTION_PIECES);
         assert!(news.observed[0].abs() < 1e-9 && (news.observed[1] - 1.0).abs() < 1e-9);
         assert_eq!(tracker.heading(), Heading::Settled);
-        assert_eq!(third[0].fused.map(|f| [f[0], f[1]]), Some([120.0, 160.0]));
+        assert_eq!(
+            third[0].fused.map(|f| [f[Length], f[Width]]),
+            Some([120.0, 160.0])
+        );
     }
 
     #[test]
@@ -826,7 +825,7 @@ mod tests {
         assert!(!news.learnt);
         assert!((news.observed[1] - 1.0).abs() < 1e-9, "{news:?}");
         // The configuration rules: the side nearer its direction stays the length.
-        assert_eq!(out[0].fused.map(|f| f[0]), Some(160.0));
+        assert_eq!(out[0].fused.map(|f| f[Length]), Some(160.0));
     }
 
     #[test]
@@ -856,17 +855,18 @@ mod tests {
         let s = Sample {
             frame_id: 0,
             timestamp_us: 0,
-            length_mm: 160.0,
-            width_mm: 120.0,
-            thickness_mm: 26.0,
+            values_mm: PerMeasurand::from_fn(|m| [160.0, 120.0, 26.0][m.index()]),
             quality: 900,
             flags: 0,
             yaw_deg: 10.0,
         };
         let kept = along_direction(s, [1.0, 0.0]);
-        assert_eq!((kept.length_mm, kept.yaw_deg), (160.0, 10.0));
+        assert_eq!((kept.values_mm[Length], kept.yaw_deg), (160.0, 10.0));
         let turned = along_direction(s, [0.0, 1.0]);
-        assert_eq!((turned.length_mm, turned.width_mm), (120.0, 160.0));
+        assert_eq!(
+            (turned.values_mm[Length], turned.values_mm[Width]),
+            (120.0, 160.0)
+        );
         assert!((turned.yaw_deg - 100.0).abs() < 1e-9, "{}", turned.yaw_deg);
         let back = along_direction(s, [0.0, -1.0]);
         assert!((back.yaw_deg + 80.0).abs() < 1e-9, "{}", back.yaw_deg);

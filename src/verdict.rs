@@ -1,39 +1,23 @@
-//! Recipes and verdicts: nominal dimensions, tolerance grades (paper Table 7, as fixed by the PLC
-//! interface), optional absolute and asymmetric limits, and pass/fail. Pure and exhaustively
-//! tested; integer micrometres make the inclusive grade boundaries exact.
+//! Recipes and verdicts: a nominal per measurand, tolerance grades (paper Table 7, as fixed by
+//! the PLC interface), optional absolute and asymmetric limits, and pass/fail. Pure and
+//! exhaustively tested; integer micrometres make the inclusive grade boundaries exact.
 
-use serde::{Deserialize, Serialize};
+use std::fmt;
 
-/// The three measured dimensions.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Dimension {
-    /// Along the belt's running direction.
-    Length,
-    /// Across the belt.
-    Width,
-    /// Height above the belt.
-    Thickness,
-}
+use serde::de::{self, MapAccess, Visitor};
+use serde::ser::SerializeMap;
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
-impl Dimension {
-    /// Grade tolerances in tenths of a percent: SW (length, width) 2.0/2.5/3.0 %, ST
-    /// (thickness) 3.5/5.0/7.0 %.
-    pub fn grade_tenths_pct(self) -> [i64; 3] {
-        match self {
-            Dimension::Length | Dimension::Width => [20, 25, 30],
-            Dimension::Thickness => [35, 50, 70],
-        }
-    }
-}
+pub use crate::measurand::{Measurand, Scale};
+use crate::measurand::{MeasurandEntries, NAMES, PerMeasurand};
 
-/// What one dimension must meet.
+/// What one measurand must meet.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct DimensionSpec {
+pub struct MeasurandSpec {
     /// Nominal value, mm.
     pub nominal_mm: f64,
-    /// Required grade, 1–3 (the piece passes this dimension at this grade or tighter).
+    /// Required grade, 1–3 (the piece passes this measurand at this grade or tighter).
     #[serde(default = "default_grade")]
     pub grade: u8,
     /// Optional absolute limit below nominal, mm (negative, e.g. −1.5). When either limit is
@@ -49,22 +33,16 @@ fn default_grade() -> u8 {
     2
 }
 
-/// A recipe: what the current product must measure.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// A recipe: what the current product must measure. In a file it is a table with `id`, `name`
+/// and one sub-table per measurand (`[recipe.length]`, …), every measurand required.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Recipe {
     /// Recipe number, reported to the PLC with every verdict.
-    #[serde(default = "default_recipe_id")]
     pub id: u16,
     /// A name for people.
-    #[serde(default)]
     pub name: String,
-    /// Length requirement.
-    pub length: DimensionSpec,
-    /// Width requirement.
-    pub width: DimensionSpec,
-    /// Thickness requirement.
-    pub thickness: DimensionSpec,
+    /// What each measurand must meet.
+    pub specs: PerMeasurand<MeasurandSpec>,
 }
 
 fn default_recipe_id() -> u16 {
@@ -84,37 +62,39 @@ pub struct RecipeError {
 impl Recipe {
     /// A recipe with the given nominals (mm) and grade 2 everywhere.
     pub fn nominal(length_mm: f64, width_mm: f64, thickness_mm: f64) -> Self {
-        let spec = |nominal_mm| DimensionSpec {
+        let spec = |nominal_mm| MeasurandSpec {
             nominal_mm,
             grade: 2,
             lower_mm: None,
             upper_mm: None,
         };
         Self {
-            id: 1,
+            id: default_recipe_id(),
             name: String::new(),
-            length: spec(length_mm),
-            width: spec(width_mm),
-            thickness: spec(thickness_mm),
+            specs: PerMeasurand::from_fn(|m| {
+                spec(match m {
+                    Measurand::Length => length_mm,
+                    Measurand::Width => width_mm,
+                    Measurand::Thickness => thickness_mm,
+                })
+            }),
         }
     }
 
-    /// The spec of one dimension.
-    pub fn spec(&self, dimension: Dimension) -> &DimensionSpec {
-        match dimension {
-            Dimension::Length => &self.length,
-            Dimension::Width => &self.width,
-            Dimension::Thickness => &self.thickness,
-        }
+    /// The spec of one measurand.
+    pub fn spec(&self, measurand: Measurand) -> &MeasurandSpec {
+        &self.specs[measurand]
+    }
+
+    /// The spec of one measurand, to change.
+    pub fn spec_mut(&mut self, measurand: Measurand) -> &mut MeasurandSpec {
+        &mut self.specs[measurand]
     }
 
     /// Checks every value.
     pub fn validate(&self) -> Result<(), RecipeError> {
-        for (name, spec) in [
-            ("length", &self.length),
-            ("width", &self.width),
-            ("thickness", &self.thickness),
-        ] {
+        for (measurand, spec) in self.specs.iter() {
+            let name = measurand.name();
             let err = |field: &str, reason: String| RecipeError {
                 field: format!("{name}.{field}"),
                 reason,
@@ -155,9 +135,9 @@ impl Recipe {
     }
 }
 
-/// The judgement of one dimension (also what the PLC map shows of it; the default is invalid).
+/// The judgement of one measurand (also what the PLC map shows of it; the default is invalid).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
-pub struct DimensionVerdict {
+pub struct MeasurandVerdict {
     /// Measured value, µm; `None` when not measured.
     pub value_um: Option<i32>,
     /// Measured − nominal, µm.
@@ -176,11 +156,11 @@ pub struct DimensionVerdict {
 
 /// Judges one measured value (mm; `None` when invalid) against its spec.
 pub fn judge(
-    dimension: Dimension,
+    measurand: Measurand,
     value_mm: Option<f64>,
-    spec: &DimensionSpec,
-) -> DimensionVerdict {
-    let invalid = DimensionVerdict {
+    spec: &MeasurandSpec,
+) -> MeasurandVerdict {
+    let invalid = MeasurandVerdict {
         value_um: None,
         deviation_um: None,
         deviation_cpct: None,
@@ -195,7 +175,8 @@ pub fn judge(
     let value_um = (value_mm * 1000.0).round() as i64;
     let nominal_um = (spec.nominal_mm * 1000.0).round() as i64;
     let dev = value_um - nominal_um;
-    let grade = dimension
+    let grade = measurand
+        .scale()
         .grade_tenths_pct()
         .iter()
         .position(|&tenths| dev.abs() * 1000 <= nominal_um * tenths)
@@ -213,7 +194,7 @@ pub fn judge(
         (outside && dev < 0, outside && dev > 0)
     };
     let cpct = (dev as f64 * 10_000.0 / nominal_um as f64).round();
-    DimensionVerdict {
+    MeasurandVerdict {
         value_um: i32::try_from(value_um).ok(),
         deviation_um: i32::try_from(dev).ok(),
         deviation_cpct: (cpct.abs() <= f64::from(i16::MAX)).then_some(cpct as i16),
@@ -229,37 +210,93 @@ pub fn judge(
 pub struct Verdict {
     /// Recipe judged against.
     pub recipe_id: u16,
-    pub length: DimensionVerdict,
-    pub width: DimensionVerdict,
-    pub thickness: DimensionVerdict,
-    /// All three pass.
+    pub measurands: PerMeasurand<MeasurandVerdict>,
+    /// Every measurand passes.
     pub pass: bool,
-    /// Worst of the three grades; 0 if any is invalid.
+    /// Worst of the grades; 0 if any is invalid.
     pub overall_grade: u8,
 }
 
 /// Judges a piece (values in mm, `None` when invalid).
-pub fn judge_piece(
-    recipe: &Recipe,
-    length: Option<f64>,
-    width: Option<f64>,
-    thickness: Option<f64>,
-) -> Verdict {
-    let length = judge(Dimension::Length, length, &recipe.length);
-    let width = judge(Dimension::Width, width, &recipe.width);
-    let thickness = judge(Dimension::Thickness, thickness, &recipe.thickness);
-    let grades = [length.grade, width.grade, thickness.grade];
+pub fn judge_piece(recipe: &Recipe, values_mm: PerMeasurand<Option<f64>>) -> Verdict {
+    let measurands = PerMeasurand::from_fn(|m| judge(m, values_mm[m], recipe.spec(m)));
+    let grades = || measurands.values().map(|v| v.grade);
     Verdict {
         recipe_id: recipe.id,
-        pass: length.pass && width.pass && thickness.pass,
-        overall_grade: if grades.contains(&0) {
+        pass: measurands.values().all(|v| v.pass),
+        overall_grade: if grades().any(|g| g == 0) {
             0
         } else {
-            grades.into_iter().max().unwrap_or(0)
+            grades().max().unwrap_or(0)
         },
-        length,
-        width,
-        thickness,
+        measurands,
+    }
+}
+
+/// The keys of a recipe table besides the measurands'.
+const RECIPE_KEYS: [&str; 2] = ["id", "name"];
+
+impl Serialize for Recipe {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        let mut map = serializer.serialize_map(Some(RECIPE_KEYS.len() + Measurand::COUNT))?;
+        map.serialize_entry("id", &self.id)?;
+        map.serialize_entry("name", &self.name)?;
+        for (m, spec) in self.specs.iter() {
+            map.serialize_entry(m.name(), spec)?;
+        }
+        map.end()
+    }
+}
+
+impl<'de> Deserialize<'de> for Recipe {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        deserializer.deserialize_map(RecipeVisitor)
+    }
+}
+
+struct RecipeVisitor;
+
+impl<'de> Visitor<'de> for RecipeVisitor {
+    type Value = Recipe;
+
+    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("a recipe table (id, name and one table per measurand)")
+    }
+
+    fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Recipe, A::Error> {
+        const EXPECTED: [&str; RECIPE_KEYS.len() + NAMES.len()] = {
+            let mut keys = [""; RECIPE_KEYS.len() + NAMES.len()];
+            let mut i = 0;
+            while i < keys.len() {
+                keys[i] = if i < RECIPE_KEYS.len() {
+                    RECIPE_KEYS[i]
+                } else {
+                    NAMES[i - RECIPE_KEYS.len()]
+                };
+                i += 1;
+            }
+            keys
+        };
+        let mut id = None;
+        let mut name = None;
+        let mut specs = MeasurandEntries::default();
+        while let Some(key) = map.next_key::<String>()? {
+            match key.as_str() {
+                "id" if id.is_some() => return Err(de::Error::duplicate_field("id")),
+                "id" => id = Some(map.next_value()?),
+                "name" if name.is_some() => return Err(de::Error::duplicate_field("name")),
+                "name" => name = Some(map.next_value()?),
+                other => match Measurand::from_name(other) {
+                    Some(m) => specs.put(m, map.next_value()?)?,
+                    None => return Err(de::Error::unknown_field(other, &EXPECTED)),
+                },
+            }
+        }
+        Ok(Recipe {
+            id: id.unwrap_or_else(default_recipe_id),
+            name: name.unwrap_or_default(),
+            specs: specs.finish()?,
+        })
     }
 }
 
@@ -267,8 +304,16 @@ pub fn judge_piece(
 mod tests {
     use super::*;
 
-    fn spec(nominal_mm: f64, grade: u8) -> DimensionSpec {
-        DimensionSpec {
+    fn values(l: Option<f64>, w: Option<f64>, t: Option<f64>) -> PerMeasurand<Option<f64>> {
+        PerMeasurand::from_fn(|m| match m {
+            Measurand::Length => l,
+            Measurand::Width => w,
+            Measurand::Thickness => t,
+        })
+    }
+
+    fn spec(nominal_mm: f64, grade: u8) -> MeasurandSpec {
+        MeasurandSpec {
             nominal_mm,
             grade,
             lower_mm: None,
@@ -280,27 +325,27 @@ mod tests {
     fn grade_boundaries_are_inclusive() {
         let s = spec(100.0, 1);
         // SW1 is ±2.0 %: 102.000 is grade 1, 102.001 grade 2.
-        assert_eq!(judge(Dimension::Length, Some(102.0), &s).grade, 1);
-        assert_eq!(judge(Dimension::Length, Some(102.001), &s).grade, 2);
-        assert_eq!(judge(Dimension::Length, Some(97.5), &s).grade, 2);
-        assert_eq!(judge(Dimension::Length, Some(97.0), &s).grade, 3);
-        assert_eq!(judge(Dimension::Length, Some(96.999), &s).grade, 4);
+        assert_eq!(judge(Measurand::Length, Some(102.0), &s).grade, 1);
+        assert_eq!(judge(Measurand::Length, Some(102.001), &s).grade, 2);
+        assert_eq!(judge(Measurand::Length, Some(97.5), &s).grade, 2);
+        assert_eq!(judge(Measurand::Length, Some(97.0), &s).grade, 3);
+        assert_eq!(judge(Measurand::Length, Some(96.999), &s).grade, 4);
         // ST is ±3.5/5/7 %.
         let t = spec(26.0, 2);
-        assert_eq!(judge(Dimension::Thickness, Some(26.91), &t).grade, 1);
-        assert_eq!(judge(Dimension::Thickness, Some(27.3), &t).grade, 2);
-        assert_eq!(judge(Dimension::Thickness, Some(27.82), &t).grade, 3);
-        assert_eq!(judge(Dimension::Thickness, Some(27.83), &t).grade, 4);
+        assert_eq!(judge(Measurand::Thickness, Some(26.91), &t).grade, 1);
+        assert_eq!(judge(Measurand::Thickness, Some(27.3), &t).grade, 2);
+        assert_eq!(judge(Measurand::Thickness, Some(27.82), &t).grade, 3);
+        assert_eq!(judge(Measurand::Thickness, Some(27.83), &t).grade, 4);
     }
 
     #[test]
     fn pass_follows_required_grade_and_direction() {
         let s = spec(150.0, 2);
-        let v = judge(Dimension::Length, Some(153.75), &s); // +2.5 %: grade 2
+        let v = judge(Measurand::Length, Some(153.75), &s); // +2.5 %: grade 2
         assert!(v.pass && v.grade == 2);
-        let v = judge(Dimension::Length, Some(153.76), &s);
+        let v = judge(Measurand::Length, Some(153.76), &s);
         assert!(!v.pass && v.too_large && !v.too_small && v.grade == 3);
-        let v = judge(Dimension::Length, Some(146.0), &s);
+        let v = judge(Measurand::Length, Some(146.0), &s);
         assert!(!v.pass && v.too_small);
         assert_eq!(v.deviation_um, Some(-4000));
         assert_eq!(v.deviation_cpct, Some(-267));
@@ -309,50 +354,108 @@ mod tests {
 
     #[test]
     fn absolute_asymmetric_limits() {
-        let s = DimensionSpec {
+        let s = MeasurandSpec {
             nominal_mm: 150.0,
             grade: 1,
             lower_mm: Some(-1.0),
             upper_mm: Some(4.0),
         };
         assert!(
-            judge(Dimension::Length, Some(154.0), &s).pass,
+            judge(Measurand::Length, Some(154.0), &s).pass,
             "limits override the grade"
         );
-        assert!(judge(Dimension::Length, Some(149.0), &s).pass, "inclusive");
-        assert!(judge(Dimension::Length, Some(148.999), &s).too_small);
-        assert!(judge(Dimension::Length, Some(154.001), &s).too_large);
+        assert!(judge(Measurand::Length, Some(149.0), &s).pass, "inclusive");
+        assert!(judge(Measurand::Length, Some(148.999), &s).too_small);
+        assert!(judge(Measurand::Length, Some(154.001), &s).too_large);
     }
 
     #[test]
     fn invalid_never_passes() {
         let recipe = Recipe::nominal(150.0, 37.0, 26.0);
-        let v = judge_piece(&recipe, Some(150.0), None, Some(26.0));
-        assert!(!v.pass && v.overall_grade == 0 && v.width.grade == 0);
-        assert!(!judge(Dimension::Length, Some(f64::NAN), &recipe.length).pass);
-        let v = judge_piece(&recipe, Some(150.5), Some(37.5), Some(27.0));
+        let v = judge_piece(&recipe, values(Some(150.0), None, Some(26.0)));
+        assert!(!v.pass && v.overall_grade == 0 && v.measurands[Measurand::Width].grade == 0);
+        assert!(
+            !judge(
+                Measurand::Length,
+                Some(f64::NAN),
+                recipe.spec(Measurand::Length)
+            )
+            .pass
+        );
+        let v = judge_piece(&recipe, values(Some(150.5), Some(37.5), Some(27.0)));
         assert!(v.pass && v.overall_grade == 2);
     }
 
     #[test]
     fn recipe_validation_names_the_field() {
         let mut recipe = Recipe::nominal(150.0, 37.0, 26.0);
-        recipe.width.grade = 4;
+        recipe.spec_mut(Measurand::Width).grade = 4;
         assert_eq!(
             recipe.validate().map_err(|e| e.field),
             Err("width.grade".to_owned())
         );
-        recipe.width.grade = 1;
-        recipe.thickness.nominal_mm = -3.0;
+        recipe.spec_mut(Measurand::Width).grade = 1;
+        recipe.spec_mut(Measurand::Thickness).nominal_mm = -3.0;
         assert_eq!(
             recipe.validate().map_err(|e| e.field),
             Err("thickness.nominal_mm".to_owned())
         );
-        recipe.thickness.nominal_mm = 26.0;
-        recipe.length.upper_mm = Some(-1.0);
+        recipe.spec_mut(Measurand::Thickness).nominal_mm = 26.0;
+        recipe.spec_mut(Measurand::Length).upper_mm = Some(-1.0);
         assert_eq!(
             recipe.validate().map_err(|e| e.field),
             Err("length.upper_mm".to_owned())
         );
+    }
+
+    #[test]
+    fn a_recipe_file_has_one_table_per_measurand_and_round_trips() {
+        let text = "id = 4\nname = \"tread\"\n[length]\nnominal_mm = 1900.0\ngrade = 1\n\
+                    [width]\nnominal_mm = 233.0\nlower_mm = -1.5\n[thickness]\nnominal_mm = 12.0\n";
+        let recipe: Recipe = toml::from_str(text).expect("parse");
+        assert_eq!((recipe.id, recipe.name.as_str()), (4, "tread"));
+        assert_eq!(recipe.spec(Measurand::Length).grade, 1);
+        assert_eq!(recipe.spec(Measurand::Width).lower_mm, Some(-1.5));
+        assert_eq!(
+            recipe.spec(Measurand::Thickness).grade,
+            2,
+            "the default grade"
+        );
+        let json = serde_json::to_string(&recipe).expect("serialise");
+        assert!(
+            json.starts_with(r#"{"id":4,"name":"tread","length":{"#),
+            "{json}"
+        );
+        assert_eq!(
+            serde_json::from_str::<Recipe>(&json).expect("parse"),
+            recipe
+        );
+        let defaults: Recipe = toml::from_str(
+            "[length]\nnominal_mm = 1\n[width]\nnominal_mm = 1\n[thickness]\nnominal_mm = 1\n",
+        )
+        .expect("parse");
+        assert_eq!((defaults.id, defaults.name.as_str()), (1, ""));
+    }
+
+    #[test]
+    fn a_recipe_without_a_measurand_or_with_an_unknown_key_names_it() {
+        let missing =
+            toml::from_str::<Recipe>("[length]\nnominal_mm = 1\n[width]\nnominal_mm = 1\n");
+        let err = missing.expect_err("no thickness").to_string();
+        assert!(err.contains("`thickness`"), "{err}");
+        let unknown = toml::from_str::<Recipe>(
+            "[length]\nnominal_mm = 1\n[width]\nnominal_mm = 1\n[thickness]\nnominal_mm = 1\n\
+             [girth]\nnominal_mm = 1\n",
+        );
+        let err = unknown.expect_err("girth").to_string();
+        assert!(
+            err.contains("`girth`") && err.contains("thickness"),
+            "{err}"
+        );
+        let inner = toml::from_str::<Recipe>(
+            "[length]\nnominal_mm = 1\nnominal = 2\n[width]\nnominal_mm = 1\n[thickness]\nnominal_mm = 1\n",
+        );
+        let err = inner.expect_err("unknown inner key").to_string();
+        assert!(err.contains("`nominal`"), "{err}");
     }
 }

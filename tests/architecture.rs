@@ -60,6 +60,7 @@ struct Rule {
 /// The pure modules: no configuration, no I/O, no clock, no async, no CLI.
 const PURE: &[&str] = &[
     "measure",
+    "measurand",
     "verdict",
     "track",
     "inspect",
@@ -120,8 +121,8 @@ const FORBIDDEN: &[Rule] = &[
     Rule {
         from: Scope::Only(&["measure"]),
         names: Names::These(&["crate"]),
-        unless: &["crate::frame", "crate::measure"],
-        why: "measure imports only frame and its own files",
+        unless: &["crate::frame", "crate::measurand", "crate::measure"],
+        why: "measure imports only frame, the measurands' declaration and its own files",
     },
     Rule {
         from: Scope::Only(PURE),
@@ -205,6 +206,7 @@ const FORBIDDEN: &[Rule] = &[
             "crate::capability",
             "crate::render",
             "crate::line",
+            "crate::measurand",
             // Leaf helpers: bounded reads of its TLS and password files, throttled warnings.
             "crate::toml_file",
             "crate::throttled_log",
@@ -237,7 +239,7 @@ const FORBIDDEN: &[Rule] = &[
     Rule {
         from: Scope::Only(&["capability"]),
         names: Names::These(&["crate"]),
-        unless: &["crate::capability", "crate::verdict"],
+        unless: &["crate::capability", "crate::measurand", "crate::verdict"],
         why: "capability is arithmetic on values the caller read, against the recipes' limits: \
               no experiment (synth), no picture (render draws it), no store",
     },
@@ -1402,7 +1404,7 @@ fn the_checker_reports_forbidden_edges_long_functions_and_root_files() {
             "src/camera/live.rs:2: camera::live → crate::plc::map::CameraState (camera reports its own state; the daemon maps it to the line's)",
             "src/measure/mod.rs:2: measure → std::fs (pure modules name only PURE_MAY_NAME: no I/O, clock, async or CLI)",
             "src/measure/mod.rs:2: measure → std::io (pure modules name only PURE_MAY_NAME: no I/O, clock, async or CLI)",
-            "src/measure/mod.rs:3: measure → crate::config::Config (measure imports only frame and its own files)",
+            "src/measure/mod.rs:3: measure → crate::config::Config (measure imports only frame, the measurands' declaration and its own files)",
             "src/measure/mod.rs:3: measure → crate::config::Config (config is the composition root; nothing below it imports it)",
             "src/plc/map.rs:2: plc::map → clap::ValueEnum (pure modules name only PURE_MAY_NAME: no I/O, clock, async or CLI)",
             "src/plc/map.rs:2: plc::map → clap::ValueEnum (clap and anyhow live in cli only)",

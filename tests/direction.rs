@@ -120,7 +120,8 @@ fn every_verdict_right(pieces: &[PublishedPiece], truth: &[toml::Table], toleran
         let f = |key: &str| t[key].as_float().expect("float");
         let [l, w, th] = p
             .dimensions
-            .unwrap_or_else(|| panic!("piece {k} measured whole: {pieces:#?}"));
+            .unwrap_or_else(|| panic!("piece {k} measured whole: {pieces:#?}"))
+            .into_array();
         let errors = [
             l - f("length_mm"),
             w - f("width_mm"),
@@ -176,7 +177,7 @@ async fn a_configured_direction_off_the_motion_sets_the_diagnostics_bit() {
     assert!(
         pieces.iter().all(|p| !p.published.report.pass
             && p.dimensions
-                .is_some_and(|d| (d[0] - PIECE_MM[1]).abs() < 2.0)),
+                .is_some_and(|d| (d.into_array()[0] - PIECE_MM[1]).abs() < 2.0)),
         "length and width swapped: {pieces:#?}"
     );
     // Configured right, the bit stays clear.
@@ -345,9 +346,12 @@ fn verdict_table(name: &str, pieces: &[PublishedPiece], truth: &[toml::Table]) {
     eprintln!("| belt | piece | true L × W × T | measured L × W × T | expected | verdict |");
     for (k, (p, t)) in pieces.iter().zip(truth).enumerate() {
         let f = |key: &str| t[key].as_float().unwrap_or(f64::NAN);
-        let measured = p.dimensions.map_or("—".to_owned(), |[l, w, th]| {
-            format!("{l:.2} × {w:.2} × {th:.2}")
-        });
+        let measured = p
+            .dimensions
+            .map(|d| d.into_array())
+            .map_or("—".to_owned(), |[l, w, th]| {
+                format!("{l:.2} × {w:.2} × {th:.2}")
+            });
         let expected = !t["out_of_tolerance"].as_bool().unwrap_or(false);
         eprintln!(
             "| {name} | {k} | {:.2} × {:.2} × {:.2} | {measured} | {} | {} |",

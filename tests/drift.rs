@@ -99,7 +99,7 @@ async fn a_tilted_camera_raises_the_alarm_within_a_few_frames_and_not_before() {
     assert_eq!((diag[1], diag[102]), (0, 0));
     assert_eq!(pieces.len(), 4);
     for p in &pieces {
-        let [l, w, t] = p.dimensions.expect("measured");
+        let [l, w, t] = p.dimensions.expect("measured").into_array();
         assert!(
             (l - 150.17).abs() < 1.0 && (w - 37.0).abs() < 1.0 && (t - 25.98).abs() < 0.3,
             "{l} {w} {t}"

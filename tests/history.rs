@@ -11,9 +11,10 @@ use std::process::Command;
 use std::time::Duration;
 
 use treadgauge::line::{PieceReport, Published};
+use treadgauge::measurand::PerMeasurand;
 use treadgauge::store::{Evidence, Provenance, StoredResult};
 use treadgauge::store::{HistoryFilter, ResultRecord, ResultStore, Retention, StoreReader};
-use treadgauge::verdict::{DimensionVerdict, Recipe};
+use treadgauge::verdict::{MeasurandVerdict, Recipe};
 
 mod support;
 
@@ -222,7 +223,7 @@ async fn the_daemon_hands_out_the_last_pieces_view_with_its_report_picture() {
 
 /// A result for the hand-built store: its time, recipe and verdict.
 fn row(seq: u16, time_us: u64, recipe_id: u16, pass: bool, buffered: bool) -> StoredResult {
-    let dim = |um: i32| DimensionVerdict {
+    let dim = |um: i32| MeasurandVerdict {
         value_um: Some(um),
         grade: 1,
         pass: true,
@@ -236,9 +237,7 @@ fn row(seq: u16, time_us: u64, recipe_id: u16, pass: bool, buffered: bool) -> St
             report: PieceReport {
                 pass,
                 valid: true,
-                length: dim(150_000),
-                width: dim(37_000),
-                thickness: dim(26_000),
+                measurands: PerMeasurand::from_array([dim(150_000), dim(37_000), dim(26_000)]),
                 overall_grade: 1,
                 quality: 900,
                 quality_flags: 0,
@@ -254,7 +253,7 @@ fn row(seq: u16, time_us: u64, recipe_id: u16, pass: bool, buffered: bool) -> St
         }),
         buffered,
         frames_used: 5,
-        spread_mm: [Some(0.1); 3],
+        spread_mm: PerMeasurand::from_array([Some(0.1); 3]),
         provenance: Provenance::default(),
         evidence: Evidence::default(),
     }

@@ -68,7 +68,7 @@ async fn plc_status_prints_what_the_daemon_published() {
     assert_eq!(result["result_seq_tail"], u64::from(first.published.seq));
     assert_eq!(result["piece_no"], u64::from(first.published.piece_no));
     assert_eq!(result["recipe_id"], 7);
-    let length_mm = first.dimensions.expect("valid piece")[0];
+    let length_mm = first.dimensions.expect("valid piece").into_array()[0];
     let shown = result["length"]["mm"].as_f64().expect("length mm");
     assert!((shown - length_mm).abs() < 0.001, "{shown} vs {length_mm}");
     assert_eq!(read["diagnostics"]["map_version"], "1.1");

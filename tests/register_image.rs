@@ -8,8 +8,9 @@
 use treadgauge::line::{
     CameraState, ControlState, ErrorCode, LineRestore as MapRestore, PieceReport, Published,
 };
+use treadgauge::measurand::PerMeasurand;
 use treadgauge::plc::map::{MapSettings, PlcMap, WordOrder};
-use treadgauge::verdict::{DimensionVerdict, Recipe};
+use treadgauge::verdict::{MeasurandVerdict, Recipe};
 
 /// FNV-1a over 16-bit words: compact, and any changed word changes it.
 fn fnv(words: impl IntoIterator<Item = u16>) -> u64 {
@@ -33,7 +34,7 @@ fn settings(word_order: WordOrder, holding_read_only: bool) -> MapSettings {
 }
 
 fn report(pass: bool, length_um: Option<i32>, frame_id: u32) -> PieceReport {
-    let dim = |v: Option<i32>, nominal: i32, pass: bool, too_large: bool| DimensionVerdict {
+    let dim = |v: Option<i32>, nominal: i32, pass: bool, too_large: bool| MeasurandVerdict {
         value_um: v,
         deviation_um: v.map(|v| v - nominal),
         deviation_cpct: v.map(|v| ((v - nominal) / (nominal / 10_000)) as i16),
@@ -49,9 +50,11 @@ fn report(pass: bool, length_um: Option<i32>, frame_id: u32) -> PieceReport {
     PieceReport {
         pass,
         valid: length_um.is_some(),
-        length: dim(length_um, 150_000, pass, !pass && length_um.is_some()),
-        width: dim(Some(37_010), 37_000, true, false),
-        thickness: dim(Some(25_990), 26_000, true, false),
+        measurands: PerMeasurand::from_array([
+            dim(length_um, 150_000, pass, !pass && length_um.is_some()),
+            dim(Some(37_010), 37_000, true, false),
+            dim(Some(25_990), 26_000, true, false),
+        ]),
         overall_grade: if pass { 1 } else { 4 },
         quality: 870 + frame_id as u16 % 100,
         quality_flags: if pass { 0 } else { 0b10 },

@@ -7,6 +7,7 @@ use std::process::{Command, Output};
 
 use serde_json::Value;
 use treadgauge::line::{PieceReport, Published};
+use treadgauge::measurand::PerMeasurand;
 use treadgauge::store::{Evidence, Provenance, ResultStore, StoredResult};
 use treadgauge::verdict::{Recipe, judge_piece};
 
@@ -29,7 +30,10 @@ fn piece(
     valid: bool,
     seconds: u64,
 ) -> StoredResult {
-    let verdict = judge_piece(recipe, Some(l), Some(w), Some(t));
+    let verdict = judge_piece(
+        recipe,
+        PerMeasurand::from_array([Some(l), Some(w), Some(t)]),
+    );
     StoredResult {
         published: Published {
             seq,
@@ -38,9 +42,7 @@ fn piece(
             report: PieceReport {
                 pass: verdict.pass && valid,
                 valid,
-                length: verdict.length,
-                width: verdict.width,
-                thickness: verdict.thickness,
+                measurands: verdict.measurands,
                 overall_grade: u16::from(verdict.overall_grade),
                 quality: if valid { 900 } else { 0 },
                 quality_flags: if valid { 0 } else { 1 },
@@ -53,7 +55,7 @@ fn piece(
         recipe: Some(recipe.clone()),
         buffered: false,
         frames_used: 5,
-        spread_mm: [None; 3],
+        spread_mm: PerMeasurand::from_array([None; 3]),
         provenance: Provenance::default(),
         evidence: Evidence::default(),
     }

@@ -181,7 +181,7 @@ fn assert_same(served: &ResultRecord, expected: &ResultRecord) {
     };
     let (s, e) = (&served.spread_mm, &expected.spread_mm);
     assert!(
-        close(s.length, e.length) && close(s.width, e.width) && close(s.thickness, e.thickness),
+        s.iter().zip(e.values()).all(|((_, s), e)| close(*s, *e)),
         "{s:?} vs {e:?}"
     );
     let mut served = served.clone();

@@ -3,7 +3,7 @@
 //! engineer asks for before trusting a gauge. Pure arithmetic; the command that measures the
 //! master and prints or plots the study is `treadgauge gauge-study`.
 
-use crate::verdict::Dimension;
+use crate::measurand::Measurand;
 
 /// A type-1 study needs at least this many measurements of the master.
 pub const MIN_MEASUREMENTS: usize = 25;
@@ -49,8 +49,8 @@ pub enum StudyError {
 
 /// The grade-1 tolerance width T of a dimension at its nominal value, mm: twice the grade-1
 /// band (SW1 ±2.0 % for length and width, ST1 ±3.5 % for thickness).
-pub fn grade1_tolerance_mm(dimension: Dimension, nominal_mm: f64) -> f64 {
-    let tenths_pct = dimension.grade_tenths_pct()[0] as f64;
+pub fn grade1_tolerance_mm(dimension: Measurand, nominal_mm: f64) -> f64 {
+    let tenths_pct = dimension.scale().grade_tenths_pct()[0] as f64;
     2.0 * tenths_pct / 1000.0 * nominal_mm.abs()
 }
 
@@ -146,8 +146,8 @@ mod tests {
     #[test]
     fn grade1_tolerance_is_twice_sw1_or_st1_of_nominal() {
         // 2 × 2.0 % × 200 mm = 8 mm; 2 × 3.5 % × 26 mm = 1.82 mm.
-        assert!(close(grade1_tolerance_mm(Dimension::Length, 200.0), 8.0));
-        assert!(close(grade1_tolerance_mm(Dimension::Width, 150.0), 6.0));
-        assert!(close(grade1_tolerance_mm(Dimension::Thickness, 26.0), 1.82));
+        assert!(close(grade1_tolerance_mm(Measurand::Length, 200.0), 8.0));
+        assert!(close(grade1_tolerance_mm(Measurand::Width, 150.0), 6.0));
+        assert!(close(grade1_tolerance_mm(Measurand::Thickness, 26.0), 1.82));
     }
 }

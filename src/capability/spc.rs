@@ -10,7 +10,8 @@
 use serde::Serialize;
 
 use crate::capability::gauge::grade1_tolerance_mm;
-use crate::verdict::{Dimension, Recipe};
+use crate::measurand::Measurand;
+use crate::verdict::Recipe;
 
 /// d2 for moving ranges of span 2: the expected range of two normal values, in sigmas.
 pub const D2: f64 = 1.128;
@@ -206,7 +207,7 @@ impl GradeShares {
 /// ([`grade1_tolerance_mm`]: SW1 ±2.0 % for length and width, ST1 ±3.5 % for thickness). The
 /// recipe's explicit `lower_mm`/`upper_mm` (its acceptance limits) do not change them:
 /// capability is stated against the tightest grade, as the gauge study states Cg.
-pub fn grade1_limits_mm(recipe: &Recipe, dimension: Dimension) -> (f64, f64) {
+pub fn grade1_limits_mm(recipe: &Recipe, dimension: Measurand) -> (f64, f64) {
     let nominal = recipe.spec(dimension).nominal_mm;
     let half = grade1_tolerance_mm(dimension, nominal) / 2.0;
     (nominal - half, nominal + half)
@@ -318,12 +319,12 @@ mod tests {
         // Length 150: ±2.0 % = ±3 → 147..153; width 37: ±0.74 → 36.26..37.74;
         // thickness 26: ±3.5 % = ±0.91 → 25.09..26.91. Explicit limits change nothing.
         let mut recipe = Recipe::nominal(150.0, 37.0, 26.0);
-        recipe.length.lower_mm = Some(-1.0);
-        let (l, u) = grade1_limits_mm(&recipe, Dimension::Length);
+        recipe.specs[Measurand::Length].lower_mm = Some(-1.0);
+        let (l, u) = grade1_limits_mm(&recipe, Measurand::Length);
         assert!(close(l, 147.0) && close(u, 153.0), "{l} {u}");
-        let (l, u) = grade1_limits_mm(&recipe, Dimension::Width);
+        let (l, u) = grade1_limits_mm(&recipe, Measurand::Width);
         assert!(close(l, 36.26) && close(u, 37.74), "{l} {u}");
-        let (l, u) = grade1_limits_mm(&recipe, Dimension::Thickness);
+        let (l, u) = grade1_limits_mm(&recipe, Measurand::Thickness);
         assert!(close(l, 25.09) && close(u, 26.91), "{l} {u}");
     }
 }

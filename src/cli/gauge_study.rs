@@ -13,9 +13,10 @@ use serde::Serialize;
 use crate::capability::gauge::{StudyError, Type1, grade1_tolerance_mm, type1_study};
 use crate::cli::measure::{MeasureOptions, open_inspector};
 use crate::inspect::PieceResult;
+use crate::measurand::{Measurand, PerMeasurand};
 use crate::recording::Recording;
 use crate::render::gauge_plot::{PlotSeries, write_gauge_plot};
-use crate::verdict::{Dimension, Recipe};
+use crate::verdict::Recipe;
 
 /// Options of `treadgauge gauge-study`.
 #[derive(Debug, Clone, clap::Args)]
@@ -45,9 +46,9 @@ pub struct GaugeStudyArgs {
     pub plot: Option<PathBuf>,
 }
 
-/// A master's size, mm: length, width, thickness.
+/// A master's size per measurand, mm.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MasterSize(pub [f64; 3]);
+pub struct MasterSize(pub PerMeasurand<f64>);
 
 fn parse_master(text: &str) -> Result<MasterSize, String> {
     let parts: Vec<&str> = text.split(['x', 'X']).collect();
@@ -58,19 +59,13 @@ fn parse_master(text: &str) -> Result<MasterSize, String> {
         .map_err(|_| format!("`{text}` is not LENGTHxWIDTHxTHICKNESS in mm"))?;
     match values.as_slice() {
         [l, w, t] if [l, w, t].iter().all(|v| v.is_finite() && **v > 0.0) => {
-            Ok(MasterSize([*l, *w, *t]))
+            Ok(MasterSize(PerMeasurand::from_array([*l, *w, *t])))
         }
         _ => Err(format!(
             "`{text}` is not LENGTHxWIDTHxTHICKNESS with three positive sizes in mm"
         )),
     }
 }
-
-const DIMENSIONS: [(Dimension, &str); 3] = [
-    (Dimension::Length, "length"),
-    (Dimension::Width, "width"),
-    (Dimension::Thickness, "thickness"),
-];
 
 /// One dimension's study with what it was judged against.
 #[derive(Debug, Clone, Serialize)]
@@ -92,73 +87,63 @@ pub struct PiecesStudy {
     /// Why no study was made (too few pieces), when none was.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub refused: Option<String>,
-    /// Per dimension, when there are enough pieces.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub length: Option<DimensionStudy>,
-    /// See `length`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub width: Option<DimensionStudy>,
-    /// See `length`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub thickness: Option<DimensionStudy>,
+    /// One per measurand, keyed by its name, when there are enough pieces.
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    pub measurands: Option<PerMeasurand<DimensionStudy>>,
 }
 
 /// The whole study, as `--json` prints it.
 #[derive(Debug, Clone, Serialize)]
 pub struct GaugeStudy {
-    /// Frame-level length study.
-    pub length: DimensionStudy,
-    /// Frame-level width study.
-    pub width: DimensionStudy,
-    /// Frame-level thickness study.
-    pub thickness: DimensionStudy,
+    /// The frame-level study of each measurand, keyed by its name.
+    #[serde(flatten)]
+    pub measurands: PerMeasurand<DimensionStudy>,
     /// Piece-level study, when the tracker followed more than one piece.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pieces: Option<PiecesStudy>,
 }
 
-/// The three dimensions' studies of `values` (`[length, width, thickness]` per measurement).
+/// Each measurand's study of `values` (one per measurement).
 fn study(
-    values: &[[f64; 3]],
+    values: &[PerMeasurand<f64>],
     master: MasterSize,
     recipe: &Recipe,
-) -> Result<[DimensionStudy; 3], StudyError> {
-    let one = |k: usize| -> Result<DimensionStudy, StudyError> {
-        let (dimension, _) = DIMENSIONS[k];
-        let tolerance_mm = grade1_tolerance_mm(dimension, recipe.spec(dimension).nominal_mm);
-        let column: Vec<f64> = values.iter().map(|v| v[k]).collect();
+) -> Result<PerMeasurand<DimensionStudy>, StudyError> {
+    let one = |m: Measurand| -> Result<DimensionStudy, StudyError> {
+        let tolerance_mm = grade1_tolerance_mm(m, recipe.spec(m).nominal_mm);
+        let column: Vec<f64> = values.iter().map(|v| v[m]).collect();
         Ok(DimensionStudy {
-            study: type1_study(&column, master.0[k], tolerance_mm)?,
-            reference_mm: master.0[k],
+            study: type1_study(&column, master.0[m], tolerance_mm)?,
+            reference_mm: master.0[m],
             tolerance_mm,
         })
     };
-    Ok([one(0)?, one(1)?, one(2)?])
+    let mut studies = PerMeasurand::from_fn(|_| None);
+    for m in Measurand::ALL {
+        studies[m] = Some(one(m)?);
+    }
+    Ok(studies.all().expect("every measurand studied"))
 }
 
 fn pieces_study(pieces: &[PieceResult], master: MasterSize, recipe: &Recipe) -> PiecesStudy {
-    let fused: Vec<[f64; 3]> = pieces.iter().filter_map(|p| p.piece.fused).collect();
+    let fused: Vec<PerMeasurand<f64>> = pieces.iter().filter_map(|p| p.piece.fused).collect();
     match study(&fused, master, recipe) {
-        Ok([length, width, thickness]) => PiecesStudy {
+        Ok(measurands) => PiecesStudy {
             count: fused.len(),
             refused: None,
-            length: Some(length),
-            width: Some(width),
-            thickness: Some(thickness),
+            measurands: Some(measurands),
         },
         Err(err) => PiecesStudy {
             count: fused.len(),
             refused: Some(err.to_string().replace("measurements", "pieces")),
-            length: None,
-            width: None,
-            thickness: None,
+            measurands: None,
         },
     }
 }
 
 /// What one pass over the recording gives: the valid frames' dimensions and the pieces.
 struct Measured {
-    frames: Vec<[f64; 3]>,
+    frames: Vec<PerMeasurand<f64>>,
     pieces: Vec<PieceResult>,
 }
 
@@ -188,10 +173,8 @@ fn measure_master(args: &GaugeStudyArgs) -> anyhow::Result<(Measured, Recipe)> {
             }
         };
         let m = inspector.measure(&frame.depth);
-        if let (true, Some(l), Some(w), Some(t)) =
-            (m.valid, m.length_mm, m.width_mm, m.thickness_mm)
-        {
-            measured.frames.push([l, w, t]);
+        if let (true, Some(values)) = (m.valid, m.values_mm().all()) {
+            measured.frames.push(values);
         }
         let left = inspector.follow(&frame.depth, &m, || Some(recipe.clone()));
         measured.pieces.extend(left);
@@ -203,24 +186,18 @@ fn measure_master(args: &GaugeStudyArgs) -> anyhow::Result<(Measured, Recipe)> {
 /// Measures the master's recording and makes the study (frame-level; piece-level too when
 /// the tracker followed more than one piece). Fewer than 25 valid frames is an error naming
 /// the count.
-pub fn gauge_study(args: &GaugeStudyArgs) -> anyhow::Result<(GaugeStudy, Vec<[f64; 3]>)> {
+pub fn gauge_study(args: &GaugeStudyArgs) -> anyhow::Result<(GaugeStudy, Vec<PerMeasurand<f64>>)> {
     let (measured, recipe) = measure_master(args)?;
-    let [length, width, thickness] = study(&measured.frames, args.master_mm, &recipe)
-        .with_context(|| {
-            format!(
-                "{}: {} of its frames hold a valid measurement of the master",
-                args.recording.display(),
-                measured.frames.len()
-            )
-        })?;
+    let measurands = study(&measured.frames, args.master_mm, &recipe).with_context(|| {
+        format!(
+            "{}: {} of its frames hold a valid measurement of the master",
+            args.recording.display(),
+            measured.frames.len()
+        )
+    })?;
     let pieces = (measured.pieces.len() > 1)
         .then(|| pieces_study(&measured.pieces, args.master_mm, &recipe));
-    let result = GaugeStudy {
-        length,
-        width,
-        thickness,
-        pieces,
-    };
+    let result = GaugeStudy { measurands, pieces };
     Ok((result, measured.frames))
 }
 
@@ -240,63 +217,57 @@ fn table_row(name: &str, d: &DimensionStudy) -> String {
 }
 
 fn print_table(args: &GaugeStudyArgs, result: &GaugeStudy) {
-    let [l, w, t] = args.master_mm.0;
+    let master: Vec<String> = args.master_mm.0.values().map(f64::to_string).collect();
     println!(
-        "type-1 gauge study of {}: master {l} x {w} x {t} mm, T = the recipe's grade-1 width (capable: Cg and Cgk >= 1.33)",
-        args.recording.display()
+        "type-1 gauge study of {}: master {} mm, T = the recipe's grade-1 width (capable: Cg and Cgk >= 1.33)",
+        args.recording.display(),
+        master.join(" x ")
     );
     let header = format!(
         "{:<10} {:>4} {:>10} {:>8} {:>9} {:>7} {:>7} {:>7}  capable",
         "frames", "n", "mean mm", "s mm", "bias mm", "T mm", "Cg", "Cgk"
     );
     println!("{header}");
-    for (name, d) in [
-        ("length", &result.length),
-        ("width", &result.width),
-        ("thickness", &result.thickness),
-    ] {
-        println!("{}", table_row(name, d));
+    for (m, d) in result.measurands.iter() {
+        println!("{}", table_row(m.name(), d));
     }
     let Some(pieces) = &result.pieces else {
         return;
     };
-    match &pieces.refused {
-        Some(reason) => println!(
+    match (&pieces.refused, &pieces.measurands) {
+        (Some(reason), _) => println!(
             "pieces: {} tracked; no piece-level study: {reason}",
             pieces.count
         ),
-        None => {
+        (None, Some(studies)) => {
             println!("{}", header.replacen("frames", "pieces", 1));
-            for (name, d) in [
-                ("length", &pieces.length),
-                ("width", &pieces.width),
-                ("thickness", &pieces.thickness),
-            ] {
-                if let Some(d) = d {
-                    println!("{}", table_row(name, d));
-                }
+            for (m, d) in studies.iter() {
+                println!("{}", table_row(m.name(), d));
             }
         }
+        (None, None) => {}
     }
 }
 
-fn plot(path: &std::path::Path, result: &GaugeStudy, frames: &[[f64; 3]]) -> anyhow::Result<()> {
-    let columns: Vec<Vec<f64>> = (0..3)
-        .map(|k| frames.iter().map(|v| v[k]).collect())
-        .collect();
-    let studies = [&result.length, &result.width, &result.thickness];
-    let series: Vec<PlotSeries> = DIMENSIONS
+fn plot(
+    path: &std::path::Path,
+    result: &GaugeStudy,
+    frames: &[PerMeasurand<f64>],
+) -> anyhow::Result<()> {
+    let columns = PerMeasurand::from_fn(|m| frames.iter().map(|v| v[m]).collect::<Vec<f64>>());
+    let series: Vec<PlotSeries> = result
+        .measurands
         .iter()
-        .zip(studies)
-        .zip(&columns)
-        .map(|(((_, name), d), values)| PlotSeries {
-            name,
+        .zip(columns.values())
+        .map(|((m, d), values)| PlotSeries {
+            name: m.name(),
             values,
             reference_mm: d.reference_mm,
             tolerance_mm: d.tolerance_mm,
             mean_mm: d.study.mean,
             title: format!(
-                "{name}: n {}, mean {:.3}, s {:.4}, bias {:+.3} mm; Cg {:.2}, Cgk {:.2} {}",
+                "{}: n {}, mean {:.3}, s {:.4}, bias {:+.3} mm; Cg {:.2}, Cgk {:.2} {}",
+                m.name(),
                 d.study.n,
                 d.study.mean,
                 d.study.s,

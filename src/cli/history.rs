@@ -8,6 +8,7 @@ use std::path::PathBuf;
 
 use anyhow::Context as _;
 
+use crate::measurand::Measurand;
 use crate::store::{HistoryError, HistoryFilter, ResultRecord, StoreReader};
 
 /// Options of `treadgauge history`.
@@ -92,7 +93,7 @@ pub fn run(args: &HistoryArgs) -> anyhow::Result<()> {
         })
     } else if args.csv {
         let mut csv = csv::Writer::from_writer(&mut out);
-        csv.write_record(CSV_HEADER)?;
+        csv.write_record(csv_header())?;
         let printed = print(&reader, &filter, |record| {
             csv.write_record(csv_row(&record))?;
             Ok(())
@@ -129,44 +130,55 @@ fn print(
     }
 }
 
-/// The CSV columns, in order.
-const CSV_HEADER: [&str; 35] = [
-    "id",
-    "boot_id",
-    "seq",
-    "piece_no",
-    "piece_tag",
-    "time",
-    "length_mm",
-    "width_mm",
-    "thickness_mm",
-    "pass",
-    "valid",
-    "grades",
-    "length_grade",
-    "width_grade",
-    "thickness_grade",
-    "overall_grade",
-    "length_dev_mm",
-    "width_dev_mm",
-    "thickness_dev_mm",
-    "failures",
-    "quality",
-    "flags",
-    "frames_used",
-    "length_spread_mm",
-    "width_spread_mm",
-    "thickness_spread_mm",
-    "recipe_id",
-    "recipe_name",
-    "length_nominal_mm",
-    "width_nominal_mm",
-    "thickness_nominal_mm",
-    "master",
-    "calibration",
-    "evidence_report",
-    "evidence_cloud",
-];
+/// The CSV columns in order, each with its value in `r` (empty without a record: the
+/// header), so that the header and the rows can never disagree. Each measurand has the same
+/// group of columns, named after it (`length_mm`, `width_grade`, …).
+fn csv_columns(r: Option<&ResultRecord>) -> Vec<(String, String)> {
+    let mut out: Vec<(String, String)> = Vec::new();
+    let mut put = |name: &str, value: &dyn Fn(&ResultRecord) -> String| {
+        out.push((name.to_owned(), r.map(value).unwrap_or_default()));
+    };
+    let per_measurand = |put: &mut dyn FnMut(&str, &dyn Fn(&ResultRecord) -> String),
+                         suffix: &str,
+                         value: fn(&ResultRecord, Measurand) -> String| {
+        for m in Measurand::ALL {
+            put(&format!("{}_{suffix}", m.name()), &|r| value(r, m));
+        }
+    };
+    put("id", &|r| r.id.to_string());
+    put("boot_id", &|r| r.boot_id.clone());
+    put("seq", &|r| r.seq.to_string());
+    put("piece_no", &|r| r.piece_no.to_string());
+    put("piece_tag", &|r| r.piece_tag.to_string());
+    put("time", &|r| r.time.clone());
+    per_measurand(&mut put, "mm", |r, m| opt(r.values_mm.0[m]));
+    put("pass", &|r| r.pass.to_string());
+    put("valid", &|r| r.valid.to_string());
+    put("grades", &|r| {
+        let grades: Vec<String> = r.grades.measurands.values().map(u8::to_string).collect();
+        grades.join("/")
+    });
+    per_measurand(&mut put, "grade", |r, m| r.grades.measurands[m].to_string());
+    put("overall_grade", &|r| r.grades.overall.to_string());
+    per_measurand(&mut put, "dev_mm", |r, m| opt(r.deviation_mm[m]));
+    put("failures", &|r| r.failures.join(" "));
+    put("quality", &|r| r.quality.to_string());
+    put("flags", &|r| r.flags.join(" "));
+    put("frames_used", &|r| r.frames_used.to_string());
+    per_measurand(&mut put, "spread_mm", |r, m| um(r.spread_mm[m]));
+    put("recipe_id", &|r| r.recipe_id.to_string());
+    put("recipe_name", &|r| {
+        opt(r.recipe.as_ref().map(|recipe| recipe.name.clone()))
+    });
+    per_measurand(&mut put, "nominal_mm", |r, m| {
+        opt(r.recipe.as_ref().map(|recipe| recipe.spec(m).nominal_mm))
+    });
+    put("master", &|r| opt(r.master.clone()));
+    put("calibration", &|r| opt(r.calibration.clone()));
+    put("evidence_report", &|r| opt(r.evidence_report.clone()));
+    put("evidence_cloud", &|r| opt(r.evidence_cloud.clone()));
+    out
+}
 
 fn opt<T: ToString>(value: Option<T>) -> String {
     value.map_or_else(String::new, |v| v.to_string())
@@ -177,53 +189,41 @@ fn um(value: Option<f64>) -> String {
     value.map_or_else(String::new, |v| format!("{v:.3}"))
 }
 
-/// A record's CSV row: numbers as numbers, lists space-separated, absent values empty.
-fn csv_row(r: &ResultRecord) -> [String; 35] {
-    let g = &r.grades;
-    let nominal = |f: fn(&crate::verdict::Recipe) -> f64| opt(r.recipe.as_ref().map(f));
-    [
-        r.id.to_string(),
-        r.boot_id.clone(),
-        r.seq.to_string(),
-        r.piece_no.to_string(),
-        r.piece_tag.to_string(),
-        r.time.clone(),
-        opt(r.length_mm),
-        opt(r.width_mm),
-        opt(r.thickness_mm),
-        r.pass.to_string(),
-        r.valid.to_string(),
-        format!("{}/{}/{}", g.length, g.width, g.thickness),
-        g.length.to_string(),
-        g.width.to_string(),
-        g.thickness.to_string(),
-        g.overall.to_string(),
-        opt(r.deviation_mm.length),
-        opt(r.deviation_mm.width),
-        opt(r.deviation_mm.thickness),
-        r.failures.join(" "),
-        r.quality.to_string(),
-        r.flags.join(" "),
-        r.frames_used.to_string(),
-        um(r.spread_mm.length),
-        um(r.spread_mm.width),
-        um(r.spread_mm.thickness),
-        r.recipe_id.to_string(),
-        opt(r.recipe.as_ref().map(|recipe| recipe.name.clone())),
-        nominal(|recipe| recipe.length.nominal_mm),
-        nominal(|recipe| recipe.width.nominal_mm),
-        nominal(|recipe| recipe.thickness.nominal_mm),
-        opt(r.master.clone()),
-        opt(r.calibration.clone()),
-        opt(r.evidence_report.clone()),
-        opt(r.evidence_cloud.clone()),
-    ]
+/// The CSV header.
+fn csv_header() -> Vec<String> {
+    csv_columns(None)
+        .into_iter()
+        .map(|(name, _)| name)
+        .collect()
 }
 
+/// A record's CSV row: numbers as numbers, lists space-separated, absent values empty.
+fn csv_row(r: &ResultRecord) -> Vec<String> {
+    csv_columns(Some(r))
+        .into_iter()
+        .map(|(_, value)| value)
+        .collect()
+}
+
+/// The table's column per measurand, in [`Measurand::ALL`]'s order: width and heading.
+const TABLE_COLUMNS: [(usize, &str); Measurand::COUNT] =
+    [(8, "length"), (7, "width"), (6, "thick")];
+
 fn table_header() -> String {
+    let names: Vec<String> = TABLE_COLUMNS
+        .iter()
+        .map(|(width, name)| format!("{name:>width$}"))
+        .collect();
     format!(
-        "{:<24} {:>5} {:>7} {:>8} {:>7} {:>6} {:<4} {:<5} {:>4} {:>6}  failures / flags",
-        "time (UTC)", "seq", "piece", "length", "width", "thick", "pass", "grade", "q", "recipe"
+        "{:<24} {:>5} {:>7} {} {:<4} {:<5} {:>4} {:>6}  failures / flags",
+        "time (UTC)",
+        "seq",
+        "piece",
+        names.join(" "),
+        "pass",
+        "grade",
+        "q",
+        "recipe"
     )
 }
 
@@ -239,17 +239,18 @@ fn table_row(r: &ResultRecord) -> String {
         .chain(&r.flags)
         .map(String::as_str)
         .collect();
+    let values: Vec<String> = Measurand::ALL
+        .into_iter()
+        .zip(TABLE_COLUMNS)
+        .map(|(m, (width, _))| mm(r.values_mm.0[m], width))
+        .collect();
+    let grades: String = r.grades.measurands.values().map(u8::to_string).collect();
     format!(
-        "{time:<24} {:>5} {:>7} {} {} {} {:<4} {}{}{}   {:>4} {:>6}  {}",
+        "{time:<24} {:>5} {:>7} {} {:<4} {grades:<5} {:>4} {:>6}  {}",
         r.seq,
         r.piece_no,
-        mm(r.length_mm, 8),
-        mm(r.width_mm, 7),
-        mm(r.thickness_mm, 6),
+        values.join(" "),
         if r.pass { "PASS" } else { "FAIL" },
-        r.grades.length,
-        r.grades.width,
-        r.grades.thickness,
         r.quality,
         r.recipe_id,
         notes.join(" ")

@@ -9,7 +9,7 @@ use tokio_modbus::client::{Context, Reader as _};
 use tokio_modbus::prelude::Slave;
 
 use crate::plc::map::WordOrder;
-use crate::plc::readout::{self, Dimension, Readout};
+use crate::plc::readout::{self, MeasurandReadout, Readout};
 use crate::plc::registers::ir;
 
 /// Options of `treadgauge plc-status`.
@@ -126,7 +126,7 @@ fn signed_mm(value: Option<f64>) -> String {
     value.map_or_else(|| "invalid".to_owned(), |v| format!("{v:+.3}"))
 }
 
-fn dimension_line(name: &str, d: &Dimension) -> String {
+fn dimension_line(name: &str, d: &MeasurandReadout) -> String {
     let percent = d
         .deviation_percent
         .map_or_else(|| "invalid".to_owned(), |p| format!("{p:+.2} %"));
@@ -150,13 +150,13 @@ fn names(list: &[String]) -> String {
 fn describe(r: &Readout, peer: SocketAddr, unit: u8) -> String {
     let d = &r.diagnostics;
     let b = &r.result;
-    let [length, width, thickness] = d.nominal_mm;
-    let [gl, gw, gt] = d.required_grades;
+    let nominals = d.nominal_mm.map(mm);
+    let grades = d.required_grades.map(|g| g.to_string());
     let mut text = format!(
         "treadgauge {} at {peer} (unit {unit}), map version {}, up {} s\n\
          device {}, camera {} at {:.1} fps, error {} ({})\n\
          status: {}\n\
-         recipe {} ({}): {} × {} × {} mm, required grades {gl}/{gw}/{gt}\n\
+         recipe {} ({}): {} mm, required grades {}\n\
          pieces {} (failed {}), results dropped {}, frames dropped {}, heartbeat {}, PLC heartbeat echo {}\n",
         d.software_version,
         d.map_version,
@@ -169,9 +169,8 @@ fn describe(r: &Readout, peer: SocketAddr, unit: u8) -> String {
         names(&b.status),
         d.active_recipe_id,
         d.recipe_status.name,
-        mm(length),
-        mm(width),
-        mm(thickness),
+        nominals.join(" × "),
+        grades.join("/"),
         d.pieces_total,
         d.pieces_failed,
         d.results_dropped,
@@ -202,9 +201,9 @@ fn describe(r: &Readout, peer: SocketAddr, unit: u8) -> String {
         names(&b.verdict),
         b.overall_grade,
     ));
-    text.push_str(&dimension_line("length", &b.length));
-    text.push_str(&dimension_line("width", &b.width));
-    text.push_str(&dimension_line("thickness", &b.thickness));
+    for (m, readout) in b.measurands.iter() {
+        text.push_str(&dimension_line(m.name(), readout));
+    }
     let time = jiff::Timestamp::from_microsecond(b.timestamp_us as i64)
         .map_or_else(|_| format!("{} µs", b.timestamp_us), |t| t.to_string());
     text.push_str(&format!(

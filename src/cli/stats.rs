@@ -15,9 +15,10 @@ use serde::Serialize;
 use crate::capability::spc::{
     Capability, GradeShares, IndividualsChart, capability, grade1_limits_mm, individuals_chart,
 };
+use crate::measurand::{Measurand, PerMeasurand};
 use crate::render::spc_plot::{ControlLines, SpcSeries, write_spc_plots};
 use crate::store::{HistoryFilter, ResultRecord, StoreReader};
-use crate::verdict::{Dimension, Recipe};
+use crate::verdict::Recipe;
 
 /// Options of `treadgauge stats`.
 #[derive(Debug, Clone, clap::Args)]
@@ -48,12 +49,6 @@ fn parse_time(text: &str) -> Result<jiff::Timestamp, String> {
     text.parse::<jiff::Timestamp>()
         .map_err(|e| format!("`{text}` is not an RFC 3339 time such as 2026-12-15T06:00:00Z: {e}"))
 }
-
-const DIMENSIONS: [(Dimension, &str); 3] = [
-    (Dimension::Length, "length"),
-    (Dimension::Width, "width"),
-    (Dimension::Thickness, "thickness"),
-];
 
 /// A point beyond a control limit, with what finds the piece in the history.
 #[derive(Debug, Clone, Serialize)]
@@ -142,9 +137,9 @@ pub struct StatsReport {
     /// The first and last frame times of the selection, RFC 3339.
     pub first_time: String,
     pub last_time: String,
-    pub length: DimensionStats,
-    pub width: DimensionStats,
-    pub thickness: DimensionStats,
+    /// One per measurand, keyed by its name.
+    #[serde(flatten)]
+    pub measurands: PerMeasurand<DimensionStats>,
 }
 
 /// The one recipe (by its nominals) the selection was judged against; several is an error
@@ -153,7 +148,7 @@ fn single_recipe(records: &[ResultRecord], db: &Path) -> anyhow::Result<Recipe> 
     let mut found: BTreeMap<u16, Vec<&Recipe>> = BTreeMap::new();
     for recipe in records.iter().filter_map(|r| r.recipe.as_ref()) {
         let versions = found.entry(recipe.id).or_default();
-        let nominals = |r: &Recipe| DIMENSIONS.map(|(d, _)| r.spec(d).nominal_mm);
+        let nominals = |r: &Recipe| r.specs.map(|spec| spec.nominal_mm);
         if !versions.iter().any(|v| nominals(v) == nominals(recipe)) {
             versions.push(recipe);
         }
@@ -189,27 +184,19 @@ fn usable(record: &ResultRecord) -> bool {
     record.valid && record.recipe.is_some()
 }
 
-fn value_of(record: &ResultRecord, dimension: Dimension) -> Option<f64> {
-    match dimension {
-        Dimension::Length => record.length_mm,
-        Dimension::Width => record.width_mm,
-        Dimension::Thickness => record.thickness_mm,
-    }
+fn value_of(record: &ResultRecord, dimension: Measurand) -> Option<f64> {
+    record.values_mm.0[dimension]
 }
 
-fn grade_of(record: &ResultRecord, dimension: Dimension) -> u8 {
+fn grade_of(record: &ResultRecord, dimension: Measurand) -> u8 {
     if !usable(record) {
         return 0;
     }
-    match dimension {
-        Dimension::Length => record.grades.length,
-        Dimension::Width => record.grades.width,
-        Dimension::Thickness => record.grades.thickness,
-    }
+    record.grades.measurands[dimension]
 }
 
 /// A dimension's valid values in production order, each with the record it came from.
-fn values(records: &[ResultRecord], dimension: Dimension) -> Vec<(f64, &ResultRecord)> {
+fn values(records: &[ResultRecord], dimension: Measurand) -> Vec<(f64, &ResultRecord)> {
     records
         .iter()
         .filter(|r| usable(r))
@@ -257,7 +244,7 @@ fn imr_report(points: &[(f64, &ResultRecord)]) -> Option<ImrReport> {
 fn dimension_stats(
     records: &[ResultRecord],
     recipe: &Recipe,
-    dimension: Dimension,
+    dimension: Measurand,
 ) -> DimensionStats {
     let points = values(records, dimension);
     let (lsl_mm, usl_mm) = grade1_limits_mm(recipe, dimension);
@@ -285,8 +272,7 @@ fn dimension_stats(
 /// The statistics of `records` (the selection, in production order, read from `db`) against
 /// `recipe`'s grade-1 limits.
 pub fn report(records: &[ResultRecord], recipe: &Recipe, db: &Path) -> StatsReport {
-    let [length, width, thickness] =
-        DIMENSIONS.map(|(dimension, _)| dimension_stats(records, recipe, dimension));
+    let measurands = PerMeasurand::from_fn(|m| dimension_stats(records, recipe, m));
     let time = |r: Option<&ResultRecord>| r.map(|r| r.time.clone()).unwrap_or_default();
     StatsReport {
         db: db.display().to_string(),
@@ -296,9 +282,7 @@ pub fn report(records: &[ResultRecord], recipe: &Recipe, db: &Path) -> StatsRepo
         invalid: records.iter().filter(|r| !usable(r)).count(),
         first_time: time(records.first()),
         last_time: time(records.last()),
-        length,
-        width,
-        thickness,
+        measurands,
     }
 }
 
@@ -352,7 +336,8 @@ struct Charted {
 
 fn charted(records: &[ResultRecord], recipe: &Recipe) -> Vec<Charted> {
     let mut out = Vec::new();
-    for (dimension, name) in DIMENSIONS {
+    for dimension in Measurand::ALL {
+        let name = dimension.name();
         let values: Vec<f64> = values(records, dimension).iter().map(|p| p.0).collect();
         let (lower, upper) = grade1_limits_mm(recipe, dimension);
         match (
@@ -412,10 +397,9 @@ fn fixed(value: Option<f64>, decimals: usize) -> String {
     value.map_or("-".to_owned(), |v| format!("{v:.decimals$}"))
 }
 
-/// The table's rows: a label and one cell per dimension.
-fn rows(report: &StatsReport) -> Vec<(&'static str, [String; 3])> {
-    let d = [&report.length, &report.width, &report.thickness];
-    let cells = |f: &dyn Fn(&DimensionStats) -> String| [f(d[0]), f(d[1]), f(d[2])];
+/// The table's rows: a label and one cell per measurand.
+fn rows(report: &StatsReport) -> Vec<(&'static str, PerMeasurand<String>)> {
+    let cells = |f: &dyn Fn(&DimensionStats) -> String| report.measurands.as_ref().map(f);
     let share = |of: fn(&PerGrade<f64>) -> f64| {
         move |s: &DimensionStats| format!("{:.1} %", 100.0 * of(&s.grade_share))
     };
@@ -472,24 +456,18 @@ pub fn write_table(out: &mut impl Write, report: &StatsReport) -> std::io::Resul
         report.first_time,
         report.last_time
     )?;
-    writeln!(
-        out,
-        "{:<18}{:>12}{:>12}{:>12}",
-        "", "length", "width", "thickness"
-    )?;
-    for (label, [l, w, t]) in rows(report) {
-        writeln!(out, "{label:<18}{l:>12}{w:>12}{t:>12}")?;
+    let heading: String = Measurand::ALL.map(|m| format!("{:>12}", m.name())).concat();
+    writeln!(out, "{:<18}{heading}", "")?;
+    for (label, cells) in rows(report) {
+        let cells: String = cells.values().map(|c| format!("{c:>12}")).collect();
+        writeln!(out, "{label:<18}{cells}")?;
     }
     writeln!(
         out,
         "capability against the grade-1 limits; s within = MR-bar / 1.128; I chart CL +- 2.66 MR-bar"
     )?;
-    let dims = [
-        ("length", &report.length),
-        ("width", &report.width),
-        ("thickness", &report.thickness),
-    ];
-    for (name, s) in dims {
+    for (m, s) in report.measurands.iter() {
+        let name = m.name();
         let Some(imr) = &s.imr else { continue };
         for p in &imr.beyond {
             let side = if p.value_mm > imr.ucl {

@@ -39,6 +39,7 @@ use tokio_util::sync::CancellationToken;
 use crate::config::{DaemonConfig, PlcConfig, ServiceConfig, Source};
 use crate::inspect::{DriftWatch, Inspector};
 use crate::line::{Line, LineJournal, LineSettings, Published, SharedLine};
+use crate::measurand::PerMeasurand;
 use crate::measure::Measurer;
 use crate::plc::server::ServerSettings;
 use health::{Health, Judge};
@@ -58,8 +59,8 @@ const TASKS_GRACE: Duration = Duration::from_secs(2);
 pub struct PublishedPiece {
     /// What the PLC sees.
     pub published: Published,
-    /// Fused length, width, thickness, mm (None: invalid).
-    pub dimensions: Option<[f64; 3]>,
+    /// Each measurand's fused value, mm (None: invalid).
+    pub dimensions: Option<PerMeasurand<f64>>,
     /// Whole-in-view frames fused.
     pub samples: usize,
     /// From the acquisition of the last frame the piece was seen in to publication, ms: how

@@ -13,9 +13,10 @@ use tokio::sync::broadcast;
 use crate::belt::DriftReading;
 use crate::inspect::{Inspector, PieceResult};
 use crate::line::{PieceReport, Published, SharedLine};
+use crate::measurand::{Measurand, PerMeasurand};
 use crate::measure::Measurement;
 use crate::store::{Provenance, ResultRecord, StoredResult};
-use crate::verdict::DimensionVerdict;
+use crate::verdict::MeasurandVerdict;
 
 use super::health::Health;
 use super::kept::FrameRing;
@@ -446,13 +447,11 @@ fn direction_reported(report: &crate::inspect::DirectionReport, shared: &SharedL
 fn piece_report(result: &PieceResult, utc_us: u64, latency_ms: u16) -> PieceReport {
     let piece = &result.piece;
     let verdict = result.verdict;
-    let dim = |v: Option<&DimensionVerdict>| v.copied().unwrap_or_default();
+    let dim = |v: Option<&MeasurandVerdict>| v.copied().unwrap_or_default();
     PieceReport {
         pass: result.passes(),
         valid: piece.fused.is_some(),
-        length: dim(verdict.as_ref().map(|v| &v.length)),
-        width: dim(verdict.as_ref().map(|v| &v.width)),
-        thickness: dim(verdict.as_ref().map(|v| &v.thickness)),
+        measurands: PerMeasurand::from_fn(|m| dim(verdict.as_ref().map(|v| &v.measurands[m]))),
         overall_grade: verdict.map_or(0, |v| u16::from(v.overall_grade)),
         quality: piece.quality,
         quality_flags: piece.flags,
@@ -467,14 +466,16 @@ fn piece_report(result: &PieceResult, utc_us: u64, latency_ms: u16) -> PieceRepo
 /// in the message for people.
 fn log_piece(published: &Published, result: &PieceResult) {
     let report = &published.report;
-    let mm = |d: &DimensionVerdict| d.value_um.map(|um| f64::from(um) / 1000.0);
+    let mm = |d: &MeasurandVerdict| d.value_um.map(|um| f64::from(um) / 1000.0);
     let flags = crate::measure::Flags::from_bits_truncate(report.quality_flags)
         .names()
         .join(",");
-    let grades = format!(
-        "{}/{}/{}",
-        report.length.grade, report.width.grade, report.thickness.grade
-    );
+    let grades: Vec<String> = report
+        .measurands
+        .values()
+        .map(|d| d.grade.to_string())
+        .collect();
+    let grades = grades.join("/");
     let frames = result.piece.samples.len();
     macro_rules! piece_event {
         ($level:ident, $($message:tt)+) => {
@@ -482,9 +483,12 @@ fn log_piece(published: &Published, result: &PieceResult) {
                 piece = published.piece_no,
                 seq = published.seq,
                 piece_no = published.piece_no,
-                length_mm = mm(&report.length),
-                width_mm = mm(&report.width),
-                thickness_mm = mm(&report.thickness),
+                // journald and JSON logs keep one field per measurand (`docs/operations.md`);
+                // tracing's field names are fixed at compile time, so a measurand added
+                // later gets its field here.
+                length_mm = mm(report.verdict(Measurand::Length)),
+                width_mm = mm(report.verdict(Measurand::Width)),
+                thickness_mm = mm(report.verdict(Measurand::Thickness)),
                 pass = report.pass,
                 valid = report.valid,
                 grades = %grades,
@@ -497,10 +501,15 @@ fn log_piece(published: &Published, result: &PieceResult) {
         };
     }
     match result.piece.fused {
-        Some([l, w, t]) => piece_event!(
+        Some(fused) => piece_event!(
             info,
-            "piece {}: {l:.2} × {w:.2} × {t:.2} mm {} (grades {grades}, quality {}, {frames} frames)",
+            "piece {}: {} mm {} (grades {grades}, quality {}, {frames} frames)",
             published.piece_no,
+            fused
+                .values()
+                .map(|v| format!("{v:.2}"))
+                .collect::<Vec<_>>()
+                .join(" × "),
             if report.pass { "PASS" } else { "FAIL" },
             report.quality,
         ),

@@ -1,9 +1,10 @@
-//! A piece's result as the line publishes it: the [`PieceReport`] (verdict, per-dimension
+//! A piece's result as the line publishes it: the [`PieceReport`] (verdict, per-measurand
 //! values, quality, provenance of the frame) and, once numbered, the [`Published`] result. The
 //! verdict's flags are named here ([`VerdictFlag`]) and read from the report itself, so every
 //! view (the PLC's verdict word, the store, the history) takes its names from one place.
 
-use crate::verdict::DimensionVerdict;
+use crate::measurand::{Measurand, PerMeasurand};
+use crate::verdict::MeasurandVerdict;
 
 /// A piece's result (sequence numbers are added on publishing).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -12,9 +13,7 @@ pub struct PieceReport {
     pub pass: bool,
     /// The measurement is valid.
     pub valid: bool,
-    pub length: DimensionVerdict,
-    pub width: DimensionVerdict,
-    pub thickness: DimensionVerdict,
+    pub measurands: PerMeasurand<MeasurandVerdict>,
     /// Worst grade, 0 if any invalid.
     pub overall_grade: u16,
     /// Confidence 0–1000.
@@ -44,116 +43,134 @@ pub struct Published {
     pub report: PieceReport,
 }
 
-/// A flag of a piece's verdict. The discriminant is its bit in the packed verdict word (the
-/// PLC's IR 107 and the history's `verdict_bits`).
+/// A flag of a piece's verdict: the piece's own and four per measurand. Those with a bit
+/// ([`VerdictFlag::bit`]) make up the packed verdict word (the PLC's IR 107 and the history's
+/// `verdict_bits`); every flag has a name in the history's `failures`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u16)]
 pub enum VerdictFlag {
     /// Piece pass.
-    Pass = 0,
-    /// Length pass.
-    LengthPass = 1,
-    /// Width pass.
-    WidthPass = 2,
-    /// Thickness pass.
-    ThicknessPass = 3,
+    Pass,
     /// Measurement valid.
-    Valid = 4,
-    /// Too short.
-    TooShort = 5,
-    /// Too long.
-    TooLong = 6,
-    /// Too narrow.
-    TooNarrow = 7,
-    /// Too wide.
-    TooWide = 8,
-    /// Too thin.
-    TooThin = 9,
-    /// Too thick.
-    TooThick = 10,
-    /// Length invalid.
-    LengthInvalid = 11,
-    /// Width invalid.
-    WidthInvalid = 12,
-    /// Thickness invalid.
-    ThicknessInvalid = 13,
+    Valid,
+    /// The measurand is valid and within its requirement.
+    MeasurandPass(Measurand),
+    /// Below its lower bound (too short, too narrow, too thin).
+    TooSmall(Measurand),
+    /// Above its upper bound (too long, too wide, too thick).
+    TooLarge(Measurand),
+    /// Not measured.
+    Invalid(Measurand),
+}
+
+/// Where a measurand's flags sit in the verdict word.
+struct MeasurandBits {
+    pass: u16,
+    too_small: u16,
+    too_large: u16,
+    invalid: u16,
+}
+
+/// The register map fixes these for the first three measurands; the word has two bits left
+/// (14, 15), so a measurand added later returns `None` here and is read from its own registers.
+const fn measurand_bits(m: Measurand) -> Option<MeasurandBits> {
+    let (pass, too_small, too_large, invalid) = match m {
+        Measurand::Length => (1, 5, 6, 11),
+        Measurand::Width => (2, 7, 8, 12),
+        Measurand::Thickness => (3, 9, 10, 13),
+    };
+    Some(MeasurandBits {
+        pass,
+        too_small,
+        too_large,
+        invalid,
+    })
 }
 
 impl VerdictFlag {
-    /// Every flag, in bit order.
-    pub const ALL: [Self; 14] = [
-        Self::Pass,
-        Self::LengthPass,
-        Self::WidthPass,
-        Self::ThicknessPass,
-        Self::Valid,
-        Self::TooShort,
-        Self::TooLong,
-        Self::TooNarrow,
-        Self::TooWide,
-        Self::TooThin,
-        Self::TooThick,
-        Self::LengthInvalid,
-        Self::WidthInvalid,
-        Self::ThicknessInvalid,
-    ];
+    /// Every flag: those with a bit in bit order, then any without one.
+    pub fn all() -> Vec<Self> {
+        let mut flags = vec![Self::Pass, Self::Valid];
+        for m in Measurand::ALL {
+            flags.extend([
+                Self::MeasurandPass(m),
+                Self::TooSmall(m),
+                Self::TooLarge(m),
+                Self::Invalid(m),
+            ]);
+        }
+        flags.sort_by_key(|f| f.bit_number().unwrap_or(u16::MAX));
+        flags
+    }
 
     /// Its name (`pass`, `length_pass`, …, `too_short`, …, `thickness_invalid`).
-    pub fn name(self) -> &'static str {
+    pub const fn name(self) -> &'static str {
         match self {
             Self::Pass => "pass",
-            Self::LengthPass => "length_pass",
-            Self::WidthPass => "width_pass",
-            Self::ThicknessPass => "thickness_pass",
             Self::Valid => "valid",
-            Self::TooShort => "too_short",
-            Self::TooLong => "too_long",
-            Self::TooNarrow => "too_narrow",
-            Self::TooWide => "too_wide",
-            Self::TooThin => "too_thin",
-            Self::TooThick => "too_thick",
-            Self::LengthInvalid => "length_invalid",
-            Self::WidthInvalid => "width_invalid",
-            Self::ThicknessInvalid => "thickness_invalid",
+            Self::MeasurandPass(m) => m.pass_word(),
+            Self::TooSmall(m) => m.too_small_word(),
+            Self::TooLarge(m) => m.too_large_word(),
+            Self::Invalid(m) => m.invalid_word(),
         }
     }
 
-    /// Its bit in the packed verdict word.
+    /// Its bit's number in the packed verdict word, if it has one.
+    pub const fn bit_number(self) -> Option<u16> {
+        match self {
+            Self::Pass => Some(0),
+            Self::Valid => Some(4),
+            Self::MeasurandPass(m) | Self::TooSmall(m) | Self::TooLarge(m) | Self::Invalid(m) => {
+                let Some(bits) = measurand_bits(m) else {
+                    return None;
+                };
+                Some(match self {
+                    Self::TooSmall(_) => bits.too_small,
+                    Self::TooLarge(_) => bits.too_large,
+                    Self::Invalid(_) => bits.invalid,
+                    _ => bits.pass,
+                })
+            }
+        }
+    }
+
+    /// Its bit in the packed verdict word (0 when it has none).
     pub const fn bit(self) -> u16 {
-        1 << self as u16
+        match self.bit_number() {
+            Some(n) => 1 << n,
+            None => 0,
+        }
     }
 
     /// A flag that says what failed (out of tolerance or not measured).
     pub fn is_failure(self) -> bool {
-        self as u16 >= Self::TooShort as u16
+        matches!(
+            self,
+            Self::TooSmall(_) | Self::TooLarge(_) | Self::Invalid(_)
+        )
     }
 }
 
 impl PieceReport {
+    /// The verdict of one measurand.
+    pub fn verdict(&self, m: Measurand) -> &MeasurandVerdict {
+        &self.measurands[m]
+    }
+
     /// Whether `flag` holds for this result.
     pub fn has(&self, flag: VerdictFlag) -> bool {
-        let [l, w, t] = [&self.length, &self.width, &self.thickness];
         match flag {
             VerdictFlag::Pass => self.pass,
-            VerdictFlag::LengthPass => l.pass,
-            VerdictFlag::WidthPass => w.pass,
-            VerdictFlag::ThicknessPass => t.pass,
             VerdictFlag::Valid => self.valid,
-            VerdictFlag::TooShort => l.too_small,
-            VerdictFlag::TooLong => l.too_large,
-            VerdictFlag::TooNarrow => w.too_small,
-            VerdictFlag::TooWide => w.too_large,
-            VerdictFlag::TooThin => t.too_small,
-            VerdictFlag::TooThick => t.too_large,
-            VerdictFlag::LengthInvalid => l.value_um.is_none(),
-            VerdictFlag::WidthInvalid => w.value_um.is_none(),
-            VerdictFlag::ThicknessInvalid => t.value_um.is_none(),
+            VerdictFlag::MeasurandPass(m) => self.measurands[m].pass,
+            VerdictFlag::TooSmall(m) => self.measurands[m].too_small,
+            VerdictFlag::TooLarge(m) => self.measurands[m].too_large,
+            VerdictFlag::Invalid(m) => self.measurands[m].value_um.is_none(),
         }
     }
 
     /// The flags that hold, in bit order.
     pub fn verdict_flags(&self) -> impl Iterator<Item = VerdictFlag> + '_ {
-        VerdictFlag::ALL.into_iter().filter(|f| self.has(*f))
+        VerdictFlag::all().into_iter().filter(|f| self.has(*f))
     }
 
     /// The names of what failed, in bit order (`too_long`, `width_invalid`, …).
@@ -164,7 +181,7 @@ impl PieceReport {
             .collect()
     }
 
-    /// The packed verdict word (bit n: [`VerdictFlag`] n).
+    /// The packed verdict word (bit n: the [`VerdictFlag`] whose bit number is n).
     pub fn verdict_word(&self) -> u16 {
         self.verdict_flags().fold(0, |word, f| word | f.bit())
     }

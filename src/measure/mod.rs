@@ -32,6 +32,7 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::frame::{DepthFrame, Intrinsics};
+use crate::measurand::{Measurand, PerMeasurand};
 use deproject::{DepthLut, DisparityModel, RayTable};
 pub use flags::Flags;
 use plane::Plane;
@@ -340,6 +341,20 @@ pub struct ImagePose {
 }
 
 impl Measurement {
+    /// The value the pipeline measured for `m`, mm.
+    pub fn value_mm(&self, m: Measurand) -> Option<f64> {
+        match m {
+            Measurand::Length => self.length_mm,
+            Measurand::Width => self.width_mm,
+            Measurand::Thickness => self.thickness_mm,
+        }
+    }
+
+    /// Every measurand's value, mm.
+    pub fn values_mm(&self) -> PerMeasurand<Option<f64>> {
+        PerMeasurand::from_fn(|m| self.value_mm(m))
+    }
+
     /// A measurement of nothing: invalid, every value absent.
     pub fn empty() -> Self {
         pipeline::empty_measurement()

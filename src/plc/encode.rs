@@ -3,8 +3,9 @@
 //! configured word order. Pure and stateless: the line state decides *what* is shown, this
 //! module only *how*.
 
-use super::registers::{INVALID_I16, INVALID_I32, ir};
+use super::registers::{INVALID_I16, INVALID_I32, ir, measurand_slots};
 use crate::line::{PieceReport, Published, StatusFlags};
+use crate::measurand::Measurand;
 use crate::verdict::Recipe;
 
 /// Order of the 16-bit words of 32- and 64-bit values.
@@ -76,41 +77,11 @@ pub fn verdict_word(report: &PieceReport) -> u16 {
     report.verdict_word()
 }
 
-/// Where one dimension's values sit in the result block.
-struct DimensionAddresses {
-    grade: usize,
-    value_um: usize,
-    deviation_um: usize,
-    deviation_cpct: usize,
-}
-
-/// Length, width, thickness, in that order.
-const DIMENSIONS: [DimensionAddresses; 3] = [
-    DimensionAddresses {
-        grade: ir::LENGTH_GRADE,
-        value_um: ir::LENGTH_UM,
-        deviation_um: ir::LENGTH_DEV_UM,
-        deviation_cpct: ir::LENGTH_DEV_CPCT,
-    },
-    DimensionAddresses {
-        grade: ir::WIDTH_GRADE,
-        value_um: ir::WIDTH_UM,
-        deviation_um: ir::WIDTH_DEV_UM,
-        deviation_cpct: ir::WIDTH_DEV_CPCT,
-    },
-    DimensionAddresses {
-        grade: ir::THICKNESS_GRADE,
-        value_um: ir::THICKNESS_UM,
-        deviation_um: ir::THICKNESS_DEV_UM,
-        deviation_cpct: ir::THICKNESS_DEV_CPCT,
-    },
-];
-
 /// The piece part of the result block (IR 104–139) for the result shown, or the invalid
 /// sentinels in the value registers when there is none yet (everything else stays 0).
 pub fn encode_shown(out: &mut InputWords, shown: Option<&Published>) {
     let Some(p) = shown else {
-        for at in &DIMENSIONS {
+        for at in Measurand::ALL.map(measurand_slots) {
             out.put_i32(at.value_um, INVALID_I32);
             out.put_i32(at.deviation_um, INVALID_I32);
             out.words[at.deviation_cpct] = INVALID_I16 as u16;
@@ -122,7 +93,8 @@ pub fn encode_shown(out: &mut InputWords, shown: Option<&Published>) {
     out.put_u32(ir::PIECE_NO, p.piece_no);
     out.words[ir::VERDICT] = verdict_word(r);
     out.words[ir::OVERALL_GRADE] = r.overall_grade;
-    for (at, d) in DIMENSIONS.iter().zip([&r.length, &r.width, &r.thickness]) {
+    for (m, d) in r.measurands.iter() {
+        let at = measurand_slots(m);
         out.words[at.grade] = u16::from(d.grade);
         out.put_i32(at.value_um, d.value_um.unwrap_or(INVALID_I32));
         out.put_i32(at.deviation_um, d.deviation_um.unwrap_or(INVALID_I32));
@@ -141,24 +113,10 @@ pub fn encode_shown(out: &mut InputWords, shown: Option<&Published>) {
 /// The active recipe's nominals and required grades (IR 20–28); left 0 without one.
 pub fn encode_active_recipe(out: &mut InputWords, recipe: Option<&Recipe>) {
     let Some(r) = recipe else { return };
-    let nominals = [
-        ir::ACTIVE_NOMINAL_LENGTH_UM,
-        ir::ACTIVE_NOMINAL_WIDTH_UM,
-        ir::ACTIVE_NOMINAL_THICKNESS_UM,
-    ];
-    let grades = [
-        ir::ACTIVE_REQUIRED_LENGTH_GRADE,
-        ir::ACTIVE_REQUIRED_WIDTH_GRADE,
-        ir::ACTIVE_REQUIRED_THICKNESS_GRADE,
-    ];
-    for ((nominal, grade), spec) in
-        nominals
-            .into_iter()
-            .zip(grades)
-            .zip([&r.length, &r.width, &r.thickness])
-    {
-        out.put_i32(nominal, um(spec.nominal_mm));
-        out.words[grade] = u16::from(spec.grade);
+    for (m, spec) in r.specs.iter() {
+        let at = measurand_slots(m);
+        out.put_i32(at.active_nominal_um, um(spec.nominal_mm));
+        out.words[at.active_required_grade] = u16::from(spec.grade);
     }
 }
 

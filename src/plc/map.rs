@@ -10,9 +10,10 @@
 //! the PLC without a server.
 
 use super::encode::{InputWords, encode_active_recipe, encode_shown, status_word};
-use super::registers::{MAP_VERSION, command, control, hr, ir, quantity};
+use super::registers::{MAP_VERSION, command, control, hr, ir, measurand_slots, quantity};
 use crate::line::{Command, Control, Line, LineCommands, LineSettings};
-use crate::verdict::{DimensionSpec, Recipe};
+use crate::measurand::PerMeasurand;
+use crate::verdict::{MeasurandSpec, Recipe};
 
 pub use super::encode::WordOrder;
 pub use super::registers::{diagnostic_flags, error_code, status, verdict_bits};
@@ -278,18 +279,18 @@ fn decode_command(code: u16) -> Option<Command> {
 /// The recipe the block HR 10–19 describes (validated by the line as a whole).
 fn decode_recipe(words: &[u16; hr::COUNT]) -> Recipe {
     let u32_at = |at: usize| u32::from(words[at]) << 16 | u32::from(words[at + 1]);
-    let spec = |nominal_at: usize, grade_at: usize| DimensionSpec {
-        nominal_mm: f64::from(u32_at(nominal_at) as i32) / 1000.0,
-        grade: words[grade_at].min(255) as u8,
-        lower_mm: None,
-        upper_mm: None,
-    };
     Recipe {
         id: words[hr::RECIPE_ID],
         name: String::new(),
-        length: spec(hr::NOMINAL_LENGTH_UM, hr::REQUIRED_LENGTH_GRADE),
-        width: spec(hr::NOMINAL_WIDTH_UM, hr::REQUIRED_WIDTH_GRADE),
-        thickness: spec(hr::NOMINAL_THICKNESS_UM, hr::REQUIRED_THICKNESS_GRADE),
+        specs: PerMeasurand::from_fn(|m| {
+            let at = measurand_slots(m);
+            MeasurandSpec {
+                nominal_mm: f64::from(u32_at(at.recipe_nominal_um) as i32) / 1000.0,
+                grade: words[at.recipe_required_grade].min(255) as u8,
+                lower_mm: None,
+                upper_mm: None,
+            }
+        }),
     }
 }
 
@@ -415,7 +416,8 @@ fn check_quantity(count: u16, max: u16) -> Result<(), Exception> {
 mod tests {
     use super::*;
     use crate::line::{ControlState, LineEvent, LineRestore, PieceReport, Published};
-    use crate::verdict::DimensionVerdict;
+    use crate::measurand::Measurand;
+    use crate::verdict::MeasurandVerdict;
 
     fn settings() -> MapSettings {
         MapSettings {
@@ -430,7 +432,7 @@ mod tests {
     }
 
     fn report(pass: bool, length_um: i32) -> PieceReport {
-        let dim = |v: i32| DimensionVerdict {
+        let dim = |v: i32| MeasurandVerdict {
             value_um: Some(v),
             deviation_um: Some(v - 150_000),
             deviation_cpct: Some(((v - 150_000) / 15) as i16),
@@ -442,9 +444,7 @@ mod tests {
         PieceReport {
             pass,
             valid: true,
-            length: dim(length_um),
-            width: dim(37_000),
-            thickness: dim(26_000),
+            measurands: PerMeasurand::from_fn(|m| dim([length_um, 37_000, 26_000][m.index()])),
             overall_grade: 1,
             quality: 900,
             quality_flags: 0,
@@ -595,8 +595,8 @@ mod tests {
         );
         let recipe = m.piece_boundary(true).expect("recipe");
         assert_eq!(recipe.id, 7);
-        assert_eq!(recipe.length.nominal_mm, 160.0);
-        assert_eq!(recipe.thickness.grade, 3);
+        assert_eq!(recipe.spec(Measurand::Length).nominal_mm, 160.0);
+        assert_eq!(recipe.spec(Measurand::Thickness).grade, 3);
         let ir = m.input_registers(0);
         assert_eq!((ir[4], ir[5]), (7, 0));
         // A grade of 5 rejects the whole block; the active recipe stays.
@@ -850,7 +850,11 @@ mod tests {
         plc_recipe.id = 1;
         let mut m = map();
         m.restore(state(&plc_recipe));
-        assert_eq!(m.active_recipe().map(|r| r.length.nominal_mm), Some(150.0));
+        assert_eq!(
+            m.active_recipe()
+                .map(|r| r.spec(Measurand::Length).nominal_mm),
+            Some(150.0)
+        );
         // Read-only holding registers: the configuration's recipe.
         plc_recipe.id = 7;
         let mut ro = PlcMap::new(

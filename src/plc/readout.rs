@@ -6,10 +6,13 @@
 use serde::Serialize;
 
 use super::encode::WordOrder;
-use super::registers::{INVALID_I16, INVALID_I32, ir, quality_flags};
+use super::registers::{
+    INVALID_I16, INVALID_I32, MeasurandSlots, ir, measurand_slots, quality_flags,
+};
 use crate::line::{
     CameraState, DeviceState, DiagnosticFlag, ErrorCode, RecipeStatus, StatusFlag, VerdictFlag,
 };
+use crate::measurand::{Measurand, PerMeasurand};
 
 /// Named bits of `status` (IR 101), in bit order: the line's status flags.
 pub fn status_bits() -> Vec<(u16, &'static str)> {
@@ -18,7 +21,11 @@ pub fn status_bits() -> Vec<(u16, &'static str)> {
 
 /// Named bits of `verdict` (IR 107), in bit order: the line's verdict flags.
 pub fn verdict_bits() -> Vec<(u16, &'static str)> {
-    VerdictFlag::ALL.map(|f| (f.bit(), f.name())).to_vec()
+    VerdictFlag::all()
+        .into_iter()
+        .filter(|f| f.bit() != 0)
+        .map(|f| (f.bit(), f.name()))
+        .collect()
 }
 
 /// Named bits of `quality_flags` (IR 128), in bit order.
@@ -120,19 +127,20 @@ pub struct Diagnostics {
     pub frames_dropped: u16,
     /// IR 18–19.
     pub uptime_s: u32,
-    /// IR 20–25: length, width, thickness, mm (None: the invalid sentinel).
-    pub nominal_mm: [Option<f64>; 3],
-    /// IR 26–28: length, width, thickness.
-    pub required_grades: [u16; 3],
+    /// IR 20–25: the active recipe's nominals, mm, in [`Measurand::ALL`]'s order (None: the
+    /// invalid sentinel).
+    pub nominal_mm: [Option<f64>; Measurand::COUNT],
+    /// IR 26–28: its required grades, in the same order.
+    pub required_grades: [u16; Measurand::COUNT],
     /// IR 29–31 as "major.minor.patch".
     pub software_version: String,
     /// IR 32, by name (treadgauge's extension).
     pub diagnostic_flags: Vec<String>,
 }
 
-/// One dimension of the shown result.
+/// One measurand of the shown result.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Dimension {
+pub struct MeasurandReadout {
     /// Measured, mm (None: invalid).
     pub mm: Option<f64>,
     /// Measured − nominal, mm.
@@ -164,12 +172,9 @@ pub struct ResultBlock {
     pub verdict: Vec<String>,
     /// IR 108.
     pub overall_grade: u16,
-    /// IR 109–126.
-    pub length: Dimension,
-    /// IR 110–126.
-    pub width: Dimension,
-    /// IR 111–126.
-    pub thickness: Dimension,
+    /// IR 109–126, keyed by measurand (`length`, …).
+    #[serde(flatten)]
+    pub measurands: PerMeasurand<MeasurandReadout>,
     /// IR 127.
     pub quality_permille: u16,
     /// IR 128, by name.
@@ -285,16 +290,8 @@ pub fn diagnostics(words: &[u16], order: WordOrder) -> Result<Diagnostics, Block
         results_dropped: w.u32(ir::RESULTS_DROPPED),
         frames_dropped: w.u16(ir::FRAMES_DROPPED),
         uptime_s: w.u32(ir::UPTIME_S),
-        nominal_mm: [
-            w.mm(ir::ACTIVE_NOMINAL_LENGTH_UM),
-            w.mm(ir::ACTIVE_NOMINAL_WIDTH_UM),
-            w.mm(ir::ACTIVE_NOMINAL_THICKNESS_UM),
-        ],
-        required_grades: [
-            w.u16(ir::ACTIVE_REQUIRED_LENGTH_GRADE),
-            w.u16(ir::ACTIVE_REQUIRED_WIDTH_GRADE),
-            w.u16(ir::ACTIVE_REQUIRED_THICKNESS_GRADE),
-        ],
+        nominal_mm: Measurand::ALL.map(|m| w.mm(measurand_slots(m).active_nominal_um)),
+        required_grades: Measurand::ALL.map(|m| w.u16(measurand_slots(m).active_required_grade)),
         software_version: format!("{}.{}.{}", software[0], software[1], software[2]),
         diagnostic_flags: bit_names(w.u16(ir::DIAGNOSTIC_FLAGS), &diagnostic_bits()),
     })
@@ -306,11 +303,11 @@ pub fn result_block(words: &[u16], order: WordOrder) -> Result<ResultBlock, Bloc
     let base = ir::RESULT_BLOCK.start;
     let w = Words { words, order };
     let at = |register: usize| register - base;
-    let dimension = |value: usize, deviation: usize, percent: usize, grade: usize| Dimension {
-        mm: w.mm(at(value)),
-        deviation_mm: w.mm(at(deviation)),
-        deviation_percent: w.percent(at(percent)),
-        grade: w.u16(at(grade)),
+    let measurand = |slots: MeasurandSlots| MeasurandReadout {
+        mm: w.mm(at(slots.value_um)),
+        deviation_mm: w.mm(at(slots.deviation_um)),
+        deviation_percent: w.percent(at(slots.deviation_cpct)),
+        grade: w.u16(at(slots.grade)),
     };
     Ok(ResultBlock {
         heartbeat: w.u16(at(ir::HEARTBEAT)),
@@ -322,24 +319,7 @@ pub fn result_block(words: &[u16], order: WordOrder) -> Result<ResultBlock, Bloc
         piece_no: w.u32(at(ir::PIECE_NO)),
         verdict: bit_names(w.u16(at(ir::VERDICT)), &verdict_bits()),
         overall_grade: w.u16(at(ir::OVERALL_GRADE)),
-        length: dimension(
-            ir::LENGTH_UM,
-            ir::LENGTH_DEV_UM,
-            ir::LENGTH_DEV_CPCT,
-            ir::LENGTH_GRADE,
-        ),
-        width: dimension(
-            ir::WIDTH_UM,
-            ir::WIDTH_DEV_UM,
-            ir::WIDTH_DEV_CPCT,
-            ir::WIDTH_GRADE,
-        ),
-        thickness: dimension(
-            ir::THICKNESS_UM,
-            ir::THICKNESS_DEV_UM,
-            ir::THICKNESS_DEV_CPCT,
-            ir::THICKNESS_GRADE,
-        ),
+        measurands: PerMeasurand::from_fn(|m| measurand(measurand_slots(m))),
         quality_permille: w.u16(at(ir::QUALITY_PERMILLE)),
         quality_flags: bit_names(w.u16(at(ir::QUALITY_FLAGS)), &QUALITY_BITS),
         recipe_id: w.u16(at(ir::RECIPE_ID)),
@@ -354,6 +334,7 @@ pub fn result_block(words: &[u16], order: WordOrder) -> Result<ResultBlock, Bloc
 mod tests {
     use super::*;
     use crate::line::PieceReport;
+    use crate::measurand::Measurand::Length;
     use crate::plc::map::{MapSettings, PlcMap};
     use crate::verdict::{Recipe, judge_piece};
 
@@ -383,13 +364,14 @@ mod tests {
         for order in [WordOrder::Abcd, WordOrder::Cdab] {
             let mut map = map(order);
             let recipe = Recipe::nominal(200.0, 150.0, 26.0);
-            let judged = judge_piece(&recipe, Some(203.5), Some(150.2), Some(26.0));
+            let judged = judge_piece(
+                &recipe,
+                PerMeasurand::from_fn(|m| Some([203.5, 150.2, 26.0][m.index()])),
+            );
             map.publish(PieceReport {
                 pass: judged.pass,
                 valid: true,
-                length: judged.length,
-                width: judged.width,
-                thickness: judged.thickness,
+                measurands: judged.measurands,
                 overall_grade: u16::from(judged.overall_grade),
                 quality: 900,
                 quality_flags: 0,
@@ -409,9 +391,9 @@ mod tests {
             assert_eq!(d.pieces_total, 1);
             let r = &read.result;
             assert_eq!((r.result_seq, r.result_seq_tail, r.piece_no), (1, 1, 1));
-            assert_eq!(r.length.mm, Some(203.5));
-            assert_eq!(r.length.deviation_mm, Some(3.5));
-            assert_eq!(r.length.deviation_percent, Some(1.75));
+            assert_eq!(r.measurands[Length].mm, Some(203.5));
+            assert_eq!(r.measurands[Length].deviation_mm, Some(3.5));
+            assert_eq!(r.measurands[Length].deviation_percent, Some(1.75));
             assert_eq!(r.timestamp_us, 0x0123_4567_89ab, "{order:?}");
             assert_eq!((r.frame_id, r.latency_ms), (77, 12));
             assert!(r.status.contains(&"result_available".to_owned()));
@@ -428,7 +410,7 @@ mod tests {
     fn an_empty_map_reads_invalid_dimensions_and_no_result() {
         let read = readout(&map(WordOrder::Abcd), WordOrder::Abcd);
         assert_eq!(read.result.result_seq, 0);
-        assert_eq!(read.result.length.mm, None);
+        assert_eq!(read.result.measurands[Length].mm, None);
         assert_eq!(read.result.error.name, "none");
     }
 

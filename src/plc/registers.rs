@@ -13,6 +13,7 @@ use crate::line::{
 };
 
 pub use crate::line::CameraState;
+use crate::measurand::Measurand;
 
 /// `map_version`, IR 0: 1.1 (the contract's 1.0, plus IR 32 [`ir::DIAGNOSTIC_FLAGS`] in its
 /// reserved space: "additions go into reserved space and bump map_version").
@@ -249,38 +250,99 @@ pub mod status {
     pub const REPLAY: u16 = StatusFlag::Replay.bit();
 }
 
+/// Where one measurand sits in the map: its values in the result block, the active recipe's
+/// nominal and grade in the diagnostics block, and the PLC's recipe block. The map's version
+/// fixes these for the first three; a measurand added later gets registers in a documented
+/// extension range here (the `match` makes the compiler ask for them).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MeasurandSlots {
+    /// IR, u16 grade.
+    pub grade: usize,
+    /// IR, i32 µm.
+    pub value_um: usize,
+    /// IR, i32 µm, measured − nominal.
+    pub deviation_um: usize,
+    /// IR, i16 0.01 %.
+    pub deviation_cpct: usize,
+    /// IR, i32 µm: the active recipe's nominal.
+    pub active_nominal_um: usize,
+    /// IR, u16: the active recipe's required grade.
+    pub active_required_grade: usize,
+    /// HR, i32 µm: the nominal of the recipe the PLC writes.
+    pub recipe_nominal_um: usize,
+    /// HR, u16: its required grade.
+    pub recipe_required_grade: usize,
+}
+
+/// The registers of `m`.
+pub const fn measurand_slots(m: Measurand) -> MeasurandSlots {
+    match m {
+        Measurand::Length => MeasurandSlots {
+            grade: ir::LENGTH_GRADE,
+            value_um: ir::LENGTH_UM,
+            deviation_um: ir::LENGTH_DEV_UM,
+            deviation_cpct: ir::LENGTH_DEV_CPCT,
+            active_nominal_um: ir::ACTIVE_NOMINAL_LENGTH_UM,
+            active_required_grade: ir::ACTIVE_REQUIRED_LENGTH_GRADE,
+            recipe_nominal_um: hr::NOMINAL_LENGTH_UM,
+            recipe_required_grade: hr::REQUIRED_LENGTH_GRADE,
+        },
+        Measurand::Width => MeasurandSlots {
+            grade: ir::WIDTH_GRADE,
+            value_um: ir::WIDTH_UM,
+            deviation_um: ir::WIDTH_DEV_UM,
+            deviation_cpct: ir::WIDTH_DEV_CPCT,
+            active_nominal_um: ir::ACTIVE_NOMINAL_WIDTH_UM,
+            active_required_grade: ir::ACTIVE_REQUIRED_WIDTH_GRADE,
+            recipe_nominal_um: hr::NOMINAL_WIDTH_UM,
+            recipe_required_grade: hr::REQUIRED_WIDTH_GRADE,
+        },
+        Measurand::Thickness => MeasurandSlots {
+            grade: ir::THICKNESS_GRADE,
+            value_um: ir::THICKNESS_UM,
+            deviation_um: ir::THICKNESS_DEV_UM,
+            deviation_cpct: ir::THICKNESS_DEV_CPCT,
+            active_nominal_um: ir::ACTIVE_NOMINAL_THICKNESS_UM,
+            active_required_grade: ir::ACTIVE_REQUIRED_THICKNESS_GRADE,
+            recipe_nominal_um: hr::NOMINAL_THICKNESS_UM,
+            recipe_required_grade: hr::REQUIRED_THICKNESS_GRADE,
+        },
+    }
+}
+
 /// Verdict bits, IR 107: the line's [`VerdictFlag`]s.
 pub mod verdict_bits {
     use super::VerdictFlag;
+    use crate::measurand::Measurand;
 
     /// Piece pass.
     pub const PASS: u16 = VerdictFlag::Pass.bit();
     /// Length pass.
-    pub const LENGTH_PASS: u16 = VerdictFlag::LengthPass.bit();
+    pub const LENGTH_PASS: u16 = VerdictFlag::MeasurandPass(Measurand::Length).bit();
     /// Width pass.
-    pub const WIDTH_PASS: u16 = VerdictFlag::WidthPass.bit();
+    pub const WIDTH_PASS: u16 = VerdictFlag::MeasurandPass(Measurand::Width).bit();
     /// Thickness pass.
-    pub const THICKNESS_PASS: u16 = VerdictFlag::ThicknessPass.bit();
+    pub const THICKNESS_PASS: u16 = VerdictFlag::MeasurandPass(Measurand::Thickness).bit();
     /// Measurement valid.
     pub const VALID: u16 = VerdictFlag::Valid.bit();
     /// Too short.
-    pub const TOO_SHORT: u16 = VerdictFlag::TooShort.bit();
+    pub const TOO_SHORT: u16 = VerdictFlag::TooSmall(Measurand::Length).bit();
     /// Too long.
-    pub const TOO_LONG: u16 = VerdictFlag::TooLong.bit();
+    pub const TOO_LONG: u16 = VerdictFlag::TooLarge(Measurand::Length).bit();
     /// Too narrow.
-    pub const TOO_NARROW: u16 = VerdictFlag::TooNarrow.bit();
+    pub const TOO_NARROW: u16 = VerdictFlag::TooSmall(Measurand::Width).bit();
     /// Too wide.
-    pub const TOO_WIDE: u16 = VerdictFlag::TooWide.bit();
+    pub const TOO_WIDE: u16 = VerdictFlag::TooLarge(Measurand::Width).bit();
     /// Too thin.
-    pub const TOO_THIN: u16 = VerdictFlag::TooThin.bit();
+    pub const TOO_THIN: u16 = VerdictFlag::TooSmall(Measurand::Thickness).bit();
     /// Too thick.
-    pub const TOO_THICK: u16 = VerdictFlag::TooThick.bit();
+    pub const TOO_THICK: u16 = VerdictFlag::TooLarge(Measurand::Thickness).bit();
     /// Length invalid.
-    pub const LENGTH_INVALID: u16 = VerdictFlag::LengthInvalid.bit();
+    pub const LENGTH_INVALID: u16 = VerdictFlag::Invalid(Measurand::Length).bit();
     /// Width invalid.
-    pub const WIDTH_INVALID: u16 = VerdictFlag::WidthInvalid.bit();
+    pub const WIDTH_INVALID: u16 = VerdictFlag::Invalid(Measurand::Width).bit();
     /// Thickness invalid.
-    pub const THICKNESS_INVALID: u16 = VerdictFlag::ThicknessInvalid.bit();
+    pub const THICKNESS_INVALID: u16 = VerdictFlag::Invalid(Measurand::Thickness).bit();
 }
 
 /// Quality flag bits, IR 128. The measuring pipeline produces them (`QualityFlags::plc_bits`;

@@ -52,11 +52,13 @@ fn lines(m: &Measurement, verdict: Option<&Verdict>) -> (String, String, RGBColo
         ),
         (Some(v), true) => (
             format!(
-                "{} grades L{} W{} T{} q{}",
+                "{} grades {} q{}",
                 if v.pass { "PASS" } else { "FAIL" },
-                v.length.grade,
-                v.width.grade,
-                v.thickness.grade,
+                v.measurands
+                    .iter()
+                    .map(|(m, d)| format!("{}{}", m.letter(), d.grade))
+                    .collect::<Vec<_>>()
+                    .join(" "),
                 m.quality
             ),
             if v.pass {

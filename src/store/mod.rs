@@ -27,7 +27,7 @@ use crate::line::{ControlState, LineEvent, LineRestore, Published};
 
 pub use history::{HistoryError, HistoryFilter, Pruned};
 pub use reader::StoreReader;
-pub use record::{Grades, PerDimension, ResultRecord};
+pub use record::{Grades, ResultRecord, ValuesMm};
 pub use rows::{Evidence, Provenance, StoredResult, spread_mm};
 pub use schema::CURRENT as SCHEMA_VERSION;
 

@@ -4,39 +4,72 @@
 //! both taken from the result itself, so a consumer needs neither the register map nor the
 //! recipe file to read a row.
 
-use serde::{Deserialize, Serialize};
+use std::fmt;
 
+use serde::de::{IgnoredAny, MapAccess, Visitor};
+use serde::ser::SerializeMap;
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+use crate::measurand::{Measurand, PerMeasurand};
 use crate::measure::Flags;
 use crate::store::StoredResult;
-use crate::verdict::{DimensionVerdict, Recipe};
-
-/// One value per dimension.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-pub struct PerDimension<T> {
-    pub length: T,
-    pub width: T,
-    pub thickness: T,
-}
-
-impl<T> PerDimension<T> {
-    /// Applies `f` to each dimension's value.
-    pub fn map<U>(self, mut f: impl FnMut(T) -> U) -> PerDimension<U> {
-        PerDimension {
-            length: f(self.length),
-            width: f(self.width),
-            thickness: f(self.thickness),
-        }
-    }
-}
+use crate::verdict::{MeasurandVerdict, Recipe};
 
 /// Grades on the SW/ST scales: 1–3 the tightest met, 4 outside grade 3, 0 invalid.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct Grades {
-    pub length: u8,
-    pub width: u8,
-    pub thickness: u8,
-    /// The worst of the three; 0 if any is invalid.
+    /// One per measurand, keyed by its name.
+    #[serde(flatten)]
+    pub measurands: PerMeasurand<u8>,
+    /// The worst of them; 0 if any is invalid.
     pub overall: u16,
+}
+
+/// Each measurand's value, mm, as the record's top-level `<name>_mm` fields (`length_mm`, …:
+/// the history's first fields, kept where they always were). A record without one reads
+/// `None` for it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ValuesMm(pub PerMeasurand<Option<f64>>);
+
+const MM_SUFFIX: &str = "_mm";
+
+impl Serialize for ValuesMm {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        let mut map = serializer.serialize_map(Some(Measurand::COUNT))?;
+        for (m, value) in self.0.iter() {
+            map.serialize_entry(&format!("{}{MM_SUFFIX}", m.name()), value)?;
+        }
+        map.end()
+    }
+}
+
+impl<'de> Deserialize<'de> for ValuesMm {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        deserializer.deserialize_map(ValuesMmVisitor)
+    }
+}
+
+struct ValuesMmVisitor;
+
+impl<'de> Visitor<'de> for ValuesMmVisitor {
+    type Value = ValuesMm;
+
+    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("`<measurand>_mm` fields")
+    }
+
+    fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<ValuesMm, A::Error> {
+        let mut values = PerMeasurand::default();
+        while let Some(key) = map.next_key::<String>()? {
+            match key.strip_suffix(MM_SUFFIX).and_then(Measurand::from_name) {
+                Some(m) => values[m] = map.next_value()?,
+                None => {
+                    map.next_value::<IgnoredAny>()?;
+                }
+            }
+        }
+        Ok(ValuesMm(values))
+    }
 }
 
 /// A stored result for people and programs. Field names are the history's contract
@@ -65,16 +98,16 @@ pub struct ResultRecord {
     pub pass: bool,
     /// The piece was measured whole (all three dimensions valid).
     pub valid: bool,
-    pub length_mm: Option<f64>,
-    pub width_mm: Option<f64>,
-    pub thickness_mm: Option<f64>,
+    /// Measured, mm: `length_mm`, `width_mm`, `thickness_mm`.
+    #[serde(flatten)]
+    pub values_mm: ValuesMm,
     /// Measured − nominal, mm.
-    pub deviation_mm: PerDimension<Option<f64>>,
+    pub deviation_mm: PerMeasurand<Option<f64>>,
     /// Measured − nominal, % of nominal.
-    pub deviation_pct: PerDimension<Option<f64>>,
+    pub deviation_pct: PerMeasurand<Option<f64>>,
     pub grades: Grades,
-    /// Each dimension valid and within its requirement.
-    pub dimension_pass: PerDimension<bool>,
+    /// Each measurand valid and within its requirement.
+    pub dimension_pass: PerMeasurand<bool>,
     /// The packed verdict word (bit n: `crate::line::VerdictFlag` n; the PLC's IR 107).
     pub verdict_bits: u16,
     /// What failed, in words: `too_short`, `too_long`, `too_narrow`, `too_wide`, `too_thin`,
@@ -88,8 +121,8 @@ pub struct ResultRecord {
     pub flags: Vec<String>,
     /// Whole-in-view frames the verdict was fused from.
     pub frames_used: u32,
-    /// Max − min of each dimension across those frames, mm.
-    pub spread_mm: PerDimension<Option<f64>>,
+    /// Max − min of each measurand across those frames, mm.
+    pub spread_mm: PerMeasurand<Option<f64>>,
     /// The recipe judged against (its id is also in the PLC's registers).
     pub recipe_id: u16,
     /// The recipe in full; `None`: there was none, the verdict is invalid.
@@ -113,12 +146,7 @@ impl ResultRecord {
     pub fn of(id: i64, boot_id: &str, stored: &StoredResult) -> Self {
         let p = &stored.published;
         let r = &p.report;
-        let dims = PerDimension {
-            length: r.length,
-            width: r.width,
-            thickness: r.thickness,
-        };
-        let [length_spread, width_spread, thickness_spread] = stored.spread_mm;
+        let verdicts = r.measurands;
         Self {
             id,
             boot_id: boot_id.to_owned(),
@@ -131,18 +159,14 @@ impl ResultRecord {
             latency_ms: r.latency_ms,
             pass: r.pass,
             valid: r.valid,
-            length_mm: mm(r.length.value_um),
-            width_mm: mm(r.width.value_um),
-            thickness_mm: mm(r.thickness.value_um),
-            deviation_mm: dims.map(|d: DimensionVerdict| mm(d.deviation_um)),
-            deviation_pct: dims.map(|d| d.deviation_cpct.map(|c| f64::from(c) / 100.0)),
+            values_mm: ValuesMm(verdicts.map(|d: MeasurandVerdict| mm(d.value_um))),
+            deviation_mm: verdicts.map(|d| mm(d.deviation_um)),
+            deviation_pct: verdicts.map(|d| d.deviation_cpct.map(|c| f64::from(c) / 100.0)),
             grades: Grades {
-                length: r.length.grade,
-                width: r.width.grade,
-                thickness: r.thickness.grade,
+                measurands: verdicts.map(|d| d.grade),
                 overall: r.overall_grade,
             },
-            dimension_pass: dims.map(|d| d.pass),
+            dimension_pass: verdicts.map(|d| d.pass),
             verdict_bits: r.verdict_word(),
             failures: r.failures(),
             quality: r.quality,
@@ -153,11 +177,7 @@ impl ResultRecord {
                 .map(str::to_owned)
                 .collect(),
             frames_used: stored.frames_used,
-            spread_mm: PerDimension {
-                length: length_spread,
-                width: width_spread,
-                thickness: thickness_spread,
-            },
+            spread_mm: stored.spread_mm,
             recipe_id: r.recipe_id,
             recipe: stored.recipe.clone(),
             master: stored.provenance.master.clone(),
@@ -181,9 +201,10 @@ fn rfc3339_us(us: u64) -> String {
 mod tests {
     use super::*;
     use crate::line::{PieceReport, Published};
+    use crate::measurand::Measurand::{Length, Thickness, Width};
 
     fn stored() -> StoredResult {
-        let dim = |value_um, deviation_um, grade, pass, too_large| DimensionVerdict {
+        let dim = |value_um, deviation_um, grade, pass, too_large| MeasurandVerdict {
             value_um: Some(value_um),
             deviation_um: Some(deviation_um),
             deviation_cpct: Some((deviation_um / 20) as i16),
@@ -200,9 +221,11 @@ mod tests {
                 report: PieceReport {
                     pass: false,
                     valid: true,
-                    length: dim(206_300, 6_300, 4, false, true),
-                    width: dim(150_120, 120, 1, true, false),
-                    thickness: dim(25_990, -10, 1, true, false),
+                    measurands: PerMeasurand::from_fn(|m| match m {
+                        Length => dim(206_300, 6_300, 4, false, true),
+                        Width => dim(150_120, 120, 1, true, false),
+                        Thickness => dim(25_990, -10, 1, true, false),
+                    }),
                     overall_grade: 4,
                     quality: 870,
                     quality_flags: 0b10,
@@ -215,7 +238,7 @@ mod tests {
             recipe: Some(Recipe::nominal(200.0, 150.0, 26.0)),
             buffered: true,
             frames_used: 9,
-            spread_mm: [Some(0.25), None, Some(0.03)],
+            spread_mm: PerMeasurand::from_fn(|m| [Some(0.25), None, Some(0.03)][m.index()]),
             provenance: Default::default(),
             evidence: Default::default(),
         }
@@ -224,14 +247,14 @@ mod tests {
     #[test]
     fn a_record_names_what_the_words_pack() {
         let record = ResultRecord::of(12, "boot", &stored());
-        assert_eq!(record.length_mm, Some(206.3));
-        assert_eq!(record.deviation_mm.length, Some(6.3));
-        assert_eq!(record.deviation_pct.length, Some(3.15));
+        assert_eq!(record.values_mm.0[Length], Some(206.3));
+        assert_eq!(record.deviation_mm[Length], Some(6.3));
+        assert_eq!(record.deviation_pct[Length], Some(3.15));
         assert_eq!(record.failures, vec!["too_long"]);
         assert_eq!(record.flags, vec!["edge_not_found"]);
         assert_eq!(record.time, "2025-12-15T08:00:00.000123Z");
-        assert!(!record.dimension_pass.length && record.dimension_pass.width);
-        assert_eq!(record.spread_mm.width, None);
+        assert!(!record.dimension_pass[Length] && record.dimension_pass[Width]);
+        assert_eq!(record.spread_mm[Width], None);
     }
 
     #[test]
@@ -239,6 +262,10 @@ mod tests {
         let record = ResultRecord::of(12, "boot", &stored());
         let json = serde_json::to_string(&record).expect("serialise");
         assert!(json.contains("\"length_mm\":206.3"), "{json}");
+        assert!(
+            json.contains("\"grades\":{\"length\":4,\"width\":1,\"thickness\":1,\"overall\":4}"),
+            "{json}"
+        );
         let back: ResultRecord = serde_json::from_str(&json).expect("parse");
         assert_eq!(back, record);
     }

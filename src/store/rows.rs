@@ -10,8 +10,9 @@ use rusqlite::{Row, Statement};
 
 use crate::inspect::PieceResult;
 use crate::line::{PieceReport, Published};
+use crate::measurand::{Measurand, PerMeasurand};
 use crate::track::Sample;
-use crate::verdict::{DimensionSpec, DimensionVerdict, Recipe};
+use crate::verdict::{MeasurandSpec, MeasurandVerdict, Recipe};
 
 /// One result to make durable.
 #[derive(Debug, Clone, PartialEq)]
@@ -26,8 +27,8 @@ pub struct StoredResult {
     pub buffered: bool,
     /// Frames the verdict was fused from.
     pub frames_used: u32,
-    /// Spread (max − min, mm) of each dimension across those frames: length, width, thickness.
-    pub spread_mm: [Option<f64>; 3],
+    /// Spread (max − min, mm) of each measurand across those frames.
+    pub spread_mm: PerMeasurand<Option<f64>>,
     /// The master and the calibration in force when it was measured.
     pub provenance: Provenance,
     /// The pictures and clouds kept for it.
@@ -70,24 +71,16 @@ impl StoredResult {
     }
 }
 
-/// Max − min of length, width and thickness across `samples` (`None` without any).
-pub fn spread_mm(samples: &[Sample]) -> [Option<f64>; 3] {
-    let of = |value: fn(&Sample) -> f64| {
-        let values = samples.iter().map(value);
+/// Max − min of each measurand across `samples` (`None` without any).
+pub fn spread_mm(samples: &[Sample]) -> PerMeasurand<Option<f64>> {
+    PerMeasurand::from_fn(|m| {
+        let values = samples.iter().map(|s| s.values_mm[m]);
         let (low, high) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
             (lo.min(v), hi.max(v))
         });
         (!samples.is_empty()).then_some(high - low)
-    };
-    [
-        of(|s| s.length_mm),
-        of(|s| s.width_mm),
-        of(|s| s.thickness_mm),
-    ]
+    })
 }
-
-/// The dimensions' column prefixes, in the order of [`StoredResult::spread_mm`].
-const DIMENSIONS: [&str; 3] = ["length", "width", "thickness"];
 
 fn int(v: impl Into<i64>) -> Value {
     Value::Integer(v.into())
@@ -153,18 +146,10 @@ pub(super) fn columns(
             },
         ),
     ];
-    let verdicts = [&r.length, &r.width, &r.thickness];
-    let specs = match &result.recipe {
-        Some(r) => [Some(&r.length), Some(&r.width), Some(&r.thickness)],
-        None => [None; 3],
-    };
-    for (((name, d), spec), spread) in DIMENSIONS
-        .iter()
-        .zip(verdicts)
-        .zip(specs)
-        .zip(result.spread_mm)
-    {
-        let col = |suffix: &str| format!("{name}_{suffix}");
+    for (m, d) in r.measurands.iter() {
+        let spec = result.recipe.as_ref().map(|recipe| recipe.spec(m));
+        let spread = result.spread_mm[m];
+        let col = |suffix: &str| measurand_column(m, suffix);
         out.extend([
             (col("um"), opt_int(d.value_um)),
             (col("dev_um"), opt_int(d.deviation_um)),
@@ -193,9 +178,15 @@ pub(super) fn insert_sql(columns: &[(String, Value)]) -> String {
     )
 }
 
-fn dimension(row: &Named, name: &str) -> rusqlite::Result<DimensionVerdict> {
-    let col = |suffix: &str| format!("{name}_{suffix}");
-    Ok(DimensionVerdict {
+/// The column of `m`'s `suffix` (`length_um`, `width_dev_cpct`, …): every measurand has the
+/// same set, named after it (see the schema's `measurand_columns`).
+pub(super) fn measurand_column(m: Measurand, suffix: &str) -> String {
+    format!("{}_{suffix}", m.name())
+}
+
+fn measurand_verdict(row: &Named, m: Measurand) -> rusqlite::Result<MeasurandVerdict> {
+    let col = |suffix: &str| measurand_column(m, suffix);
+    Ok(MeasurandVerdict {
         value_um: row.get(col("um").as_str())?,
         deviation_um: row.get(col("dev_um").as_str())?,
         deviation_cpct: row.get(col("dev_cpct").as_str())?,
@@ -220,9 +211,7 @@ fn published_named(row: &Named) -> rusqlite::Result<Published> {
         report: PieceReport {
             pass: row.get("pass")?,
             valid: row.get("valid")?,
-            length: dimension(row, "length")?,
-            width: dimension(row, "width")?,
-            thickness: dimension(row, "thickness")?,
+            measurands: per_measurand(|m| measurand_verdict(row, m))?,
             overall_grade: row.get("overall_grade")?,
             quality: row.get("quality")?,
             quality_flags: row.get("quality_flags")?,
@@ -234,15 +223,26 @@ fn published_named(row: &Named) -> rusqlite::Result<Published> {
     })
 }
 
-/// One dimension's requirement; `None` when the row has no recipe.
-fn spec(row: &Named, name: &str) -> rusqlite::Result<Option<DimensionSpec>> {
-    let col = |suffix: &str| format!("{name}_{suffix}");
+/// Each measurand's value from `read`, or its first error.
+fn per_measurand<T>(
+    mut read: impl FnMut(Measurand) -> rusqlite::Result<T>,
+) -> rusqlite::Result<PerMeasurand<T>> {
+    let mut values = PerMeasurand::from_fn(|_| None);
+    for m in Measurand::ALL {
+        values[m] = Some(read(m)?);
+    }
+    Ok(values.all().expect("every measurand was read"))
+}
+
+/// One measurand's requirement; `None` when the row has no recipe.
+fn spec(row: &Named, m: Measurand) -> rusqlite::Result<Option<MeasurandSpec>> {
+    let col = |suffix: &str| measurand_column(m, suffix);
     let nominal: Option<f64> = row.get(col("nominal_mm").as_str())?;
     let grade: Option<u8> = row.get(col("required_grade").as_str())?;
     let Some((nominal_mm, grade)) = nominal.zip(grade) else {
         return Ok(None);
     };
-    Ok(Some(DimensionSpec {
+    Ok(Some(MeasurandSpec {
         nominal_mm,
         grade,
         lower_mm: row.get(col("lower_mm").as_str())?,
@@ -253,20 +253,14 @@ fn spec(row: &Named, name: &str) -> rusqlite::Result<Option<DimensionSpec>> {
 /// The recipe a row holds, if it has one.
 fn recipe(row: &Named) -> rusqlite::Result<Option<Recipe>> {
     let name: Option<String> = row.get("recipe_name")?;
-    let specs = (
-        spec(row, "length")?,
-        spec(row, "width")?,
-        spec(row, "thickness")?,
-    );
-    let (Some(name), (Some(length), Some(width), Some(thickness))) = (name, specs) else {
+    let specs = per_measurand(|m| spec(row, m))?;
+    let (Some(name), Some(specs)) = (name, specs.all()) else {
         return Ok(None);
     };
     Ok(Some(Recipe {
         id: row.get("recipe_id")?,
         name,
-        length,
-        width,
-        thickness,
+        specs,
     }))
 }
 
@@ -283,11 +277,7 @@ fn stored_named(row: &Named) -> rusqlite::Result<StoredResult> {
         recipe: recipe(row)?,
         buffered: disposition.as_deref() != Some(super::disposition::UNBUFFERED),
         frames_used: frames_used.unwrap_or(0),
-        spread_mm: [
-            row.get("length_spread_mm")?,
-            row.get("width_spread_mm")?,
-            row.get("thickness_spread_mm")?,
-        ],
+        spread_mm: per_measurand(|m| row.get(measurand_column(m, "spread_mm").as_str()))?,
         provenance: Provenance {
             master: row.get("master")?,
             calibration: row.get("calibration")?,

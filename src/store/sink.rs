@@ -95,11 +95,12 @@ mod tests {
     use super::*;
 
     use crate::line::{PieceReport, Published};
+    use crate::measurand::PerMeasurand;
     use crate::store::StoredResult;
-    use crate::verdict::DimensionVerdict;
+    use crate::verdict::MeasurandVerdict;
 
     fn stored() -> StoredResult {
-        let dim = DimensionVerdict {
+        let dim = MeasurandVerdict {
             value_um: Some(150_000),
             deviation_um: Some(0),
             deviation_cpct: Some(0),
@@ -116,9 +117,7 @@ mod tests {
                 report: PieceReport {
                     pass: true,
                     valid: true,
-                    length: dim,
-                    width: dim,
-                    thickness: dim,
+                    measurands: PerMeasurand::from_array([dim, dim, dim]),
                     overall_grade: 1,
                     quality: 1000,
                     quality_flags: 0,
@@ -131,7 +130,7 @@ mod tests {
             recipe: None,
             buffered: true,
             frames_used: 3,
-            spread_mm: [None, None, None],
+            spread_mm: PerMeasurand::from_array([None, None, None]),
             provenance: Default::default(),
             evidence: Default::default(),
         }

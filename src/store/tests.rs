@@ -6,12 +6,13 @@ use std::path::{Path, PathBuf};
 
 use super::*;
 use crate::line::{Command, Control, Line, LineCommands, LineSettings, PieceReport};
-use crate::verdict::{DimensionSpec, DimensionVerdict, Recipe};
+use crate::measurand::{Measurand, PerMeasurand};
+use crate::verdict::{MeasurandSpec, MeasurandVerdict, Recipe};
 
 const DEPTH: usize = 4;
 
 fn report(pass: bool, length_um: i32) -> PieceReport {
-    let dim = |v: i32| DimensionVerdict {
+    let dim = |v: i32| MeasurandVerdict {
         value_um: Some(v),
         deviation_um: Some(v - 150_000),
         deviation_cpct: Some(((v - 150_000) / 15) as i16),
@@ -23,17 +24,19 @@ fn report(pass: bool, length_um: i32) -> PieceReport {
     PieceReport {
         pass,
         valid: true,
-        length: dim(length_um),
-        width: dim(37_000),
-        thickness: DimensionVerdict {
-            value_um: None,
-            deviation_um: None,
-            deviation_cpct: None,
-            grade: 0,
-            pass: false,
-            too_small: false,
-            too_large: false,
-        },
+        measurands: PerMeasurand::from_array([
+            dim(length_um),
+            dim(37_000),
+            MeasurandVerdict {
+                value_um: None,
+                deviation_um: None,
+                deviation_cpct: None,
+                grade: 0,
+                pass: false,
+                too_small: false,
+                too_large: false,
+            },
+        ]),
         overall_grade: 0,
         quality: 917,
         quality_flags: 0b10_0101,
@@ -49,9 +52,9 @@ fn recipe() -> Recipe {
     let mut recipe = Recipe::nominal(150.0, 37.0, 26.0);
     recipe.id = 3;
     recipe.name = "tread 150".into();
-    recipe.width.grade = 2;
-    recipe.thickness.lower_mm = Some(-1.25);
-    recipe.thickness.upper_mm = Some(0.75);
+    recipe.specs[Measurand::Width].grade = 2;
+    recipe.specs[Measurand::Thickness].lower_mm = Some(-1.25);
+    recipe.specs[Measurand::Thickness].upper_mm = Some(0.75);
     recipe
 }
 
@@ -61,7 +64,7 @@ fn stored(published: Published, buffered: bool) -> StoredResult {
         recipe: Some(recipe()),
         buffered,
         frames_used: 9,
-        spread_mm: [Some(0.125), None, Some(0.03)],
+        spread_mm: PerMeasurand::from_array([Some(0.125), None, Some(0.03)]),
         provenance: Provenance {
             master: Some("master.toml (taught 2026-12-01T08:00:00Z)".into()),
             calibration: None,
@@ -171,7 +174,7 @@ fn a_result_round_trips_with_every_field() {
     let without_recipe = StoredResult {
         recipe: None,
         buffered: false,
-        spread_mm: [None; 3],
+        spread_mm: PerMeasurand::from_array([None; 3]),
         ..result.clone()
     };
     let last = store.commit_result(&without_recipe).expect("commit");
@@ -273,7 +276,7 @@ fn the_control_state_and_a_plc_recipe_come_back() {
         let mut map = resumed(&restored);
         publish(&mut map, &mut store, report(true, 150_000));
         // Recipe 7 from the PLC (applied at once: no piece in flight), then measuring off.
-        let spec = |nominal_mm, grade| DimensionSpec {
+        let spec = |nominal_mm, grade| MeasurandSpec {
             nominal_mm,
             grade,
             lower_mm: None,
@@ -282,9 +285,7 @@ fn the_control_state_and_a_plc_recipe_come_back() {
         let plc_recipe = Recipe {
             id: 7,
             name: String::new(),
-            length: spec(160.0, 1),
-            width: spec(40.0, 2),
-            thickness: spec(26.0, 3),
+            specs: PerMeasurand::from_array([spec(160.0, 1), spec(40.0, 2), spec(26.0, 3)]),
         };
         let submit = LineCommands {
             recipe: Some((1, plc_recipe)),
@@ -306,7 +307,10 @@ fn the_control_state_and_a_plc_recipe_come_back() {
     let map = resumed(&restored);
     assert!(!map.measure_enabled());
     let active = map.active_recipe().expect("recipe");
-    assert_eq!((active.id, active.length.nominal_mm), (7, 160.0));
+    assert_eq!(
+        (active.id, active.specs[Measurand::Length].nominal_mm),
+        (7, 160.0)
+    );
     assert_eq!(map.status(0).active_recipe_id, 7);
     assert_eq!(map.prepare(report(true, 150_000)).piece_no, 1);
 }
@@ -399,7 +403,10 @@ fn a_version_1_store_is_migrated_and_keeps_its_results() {
     assert_eq!(restored.line.waiting.len(), 1);
     assert_eq!(restored.line.last_seq, Some(9));
     let old = &store.results_after(0, 1).expect("read")[0];
-    assert_eq!((old.frames_used, old.spread_mm), (0, [None; 3]));
+    assert_eq!(
+        (old.frames_used, old.spread_mm),
+        (0, PerMeasurand::from_array([None; 3]))
+    );
     assert_eq!(
         (&old.provenance, &old.evidence),
         (&Provenance::default(), &Evidence::default())
@@ -565,13 +572,53 @@ fn pruning_by_age_takes_rows_older_than_the_limit() {
 }
 
 #[test]
+fn every_measurand_has_its_columns() {
+    let dir = tempfile::tempdir().expect("dir");
+    let (store, _) = open(&dir.path().join("results.db"));
+    let mut stmt = store
+        .conn
+        .prepare("SELECT name FROM pragma_table_info('results')")
+        .expect("table info");
+    let names: Vec<String> = stmt
+        .query_map([], |row| row.get(0))
+        .expect("query")
+        .collect::<Result<_, _>>()
+        .expect("names");
+    // The row as written: each measurand's group of columns, named after it.
+    let published = Published {
+        seq: 1,
+        piece_no: 1,
+        piece_tag: 0,
+        report: report(true, 150_000),
+    };
+    let written = rows::columns(&stored(published, true), "boot", 0);
+    let group = |m: Measurand| -> Vec<String> {
+        let prefix = format!("{}_", m.name());
+        written
+            .iter()
+            .filter_map(|(name, _)| name.strip_prefix(&prefix).map(str::to_owned))
+            .collect()
+    };
+    let first = group(Measurand::ALL[0]);
+    assert!(first.len() >= 12, "{first:?}");
+    for m in Measurand::ALL {
+        assert_eq!(group(m), first, "{m} has the same group as the others");
+        for suffix in &first {
+            let column = rows::measurand_column(m, suffix);
+            assert!(
+                names.contains(&column),
+                "no column {column} in the schema: add a migration"
+            );
+        }
+    }
+}
+
+#[test]
 fn the_spread_is_max_minus_min_per_dimension() {
     let sample = |length_mm, width_mm, thickness_mm| crate::track::Sample {
         frame_id: 0,
         timestamp_us: 0,
-        length_mm,
-        width_mm,
-        thickness_mm,
+        values_mm: PerMeasurand::from_array([length_mm, width_mm, thickness_mm]),
         quality: 0,
         flags: 0,
         yaw_deg: 0.0,
@@ -581,8 +628,11 @@ fn the_spread_is_max_minus_min_per_dimension() {
         sample(150.0, 37.5, 26.0),
         sample(150.5, 37.25, 26.0),
     ];
-    assert_eq!(spread_mm(&samples), [Some(0.5), Some(0.5), Some(0.0)]);
-    assert_eq!(spread_mm(&[]), [None; 3]);
+    assert_eq!(
+        spread_mm(&samples),
+        PerMeasurand::from_array([Some(0.5), Some(0.5), Some(0.0)])
+    );
+    assert_eq!(spread_mm(&[]), PerMeasurand::from_array([None; 3]));
 }
 
 #[test]

@@ -5,6 +5,7 @@ use std::path::Path;
 use serde::Serialize;
 
 use super::MeasureError;
+use crate::measurand::{Measurand, PerMeasurand};
 use crate::measure::{Detail, Measurement, StageTimes};
 use crate::recording::IndexEntry;
 use crate::verdict::Verdict;
@@ -17,13 +18,6 @@ pub(super) struct Truth {
     pub(super) thickness_mm: f64,
 }
 
-#[derive(Serialize)]
-struct Grades {
-    length: u8,
-    width: u8,
-    thickness: u8,
-}
-
 /// One JSON line.
 #[derive(Serialize)]
 pub(super) struct FrameRecord<'a> {
@@ -34,9 +28,10 @@ pub(super) struct FrameRecord<'a> {
     width_mm: Option<f64>,
     thickness_mm: Option<f64>,
     pass: Option<bool>,
-    grades: Option<Grades>,
-    deviations_um: Option<[Option<i32>; 3]>,
-    deviations_cpct: Option<[Option<i16>; 3]>,
+    grades: Option<PerMeasurand<u8>>,
+    /// In [`Measurand::ALL`]'s order (an array: the golden outputs' shape).
+    deviations_um: Option<[Option<i32>; Measurand::COUNT]>,
+    deviations_cpct: Option<[Option<i16>; Measurand::COUNT]>,
     overall_grade: Option<u8>,
     quality: u16,
     flags: Vec<&'static str>,
@@ -72,25 +67,9 @@ pub(super) fn frame_record<'a>(
         width_mm: m.width_mm,
         thickness_mm: m.thickness_mm,
         pass: verdict.map(|v| v.pass),
-        grades: verdict.map(|v| Grades {
-            length: v.length.grade,
-            width: v.width.grade,
-            thickness: v.thickness.grade,
-        }),
-        deviations_um: verdict.map(|v| {
-            [
-                v.length.deviation_um,
-                v.width.deviation_um,
-                v.thickness.deviation_um,
-            ]
-        }),
-        deviations_cpct: verdict.map(|v| {
-            [
-                v.length.deviation_cpct,
-                v.width.deviation_cpct,
-                v.thickness.deviation_cpct,
-            ]
-        }),
+        grades: verdict.map(|v| v.measurands.map(|d| d.grade)),
+        deviations_um: verdict.map(|v| Measurand::ALL.map(|m| v.measurands[m].deviation_um)),
+        deviations_cpct: verdict.map(|v| Measurand::ALL.map(|m| v.measurands[m].deviation_cpct)),
         overall_grade: verdict.map(|v| v.overall_grade),
         quality: m.quality,
         flags: m.flags.names(),
@@ -155,7 +134,10 @@ pub(super) fn table_row(
         x.map_or(format!("{:>width$}", "-"), |x| format!("{x:>width$.2}"))
     };
     let grade = v.map_or("-".to_owned(), |v| {
-        format!("{}{}{}", v.length.grade, v.width.grade, v.thickness.grade)
+        v.measurands
+            .values()
+            .map(|d| d.grade.to_string())
+            .collect::<String>()
     });
     let pass = v.map_or("-", |v| if v.pass { "PASS" } else { "FAIL" });
     let mut s = format!(

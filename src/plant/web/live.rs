@@ -7,15 +7,15 @@ use serde::Serialize;
 use super::MasterInfo;
 use crate::capability::spc::Capability;
 use crate::line::{LineStatus, SharedLine};
-use crate::store::PerDimension;
+use crate::measurand::{Measurand, PerMeasurand};
 
 /// The line as read at one instant.
 #[derive(Debug, Clone)]
 pub(super) struct LineSnapshot {
     pub status: LineStatus,
     pub recipe_name: Option<String>,
-    /// The active recipe's nominals, length, width, thickness, mm.
-    pub nominal_mm: Option<[f64; 3]>,
+    /// The active recipe's nominals, mm, in [`Measurand::ALL`]'s order.
+    pub nominal_mm: Option<[f64; Measurand::COUNT]>,
 }
 
 impl LineSnapshot {
@@ -27,8 +27,7 @@ impl LineSnapshot {
             Self {
                 status: line.status(now),
                 recipe_name: recipe.map(|r| r.name.clone()),
-                nominal_mm: recipe
-                    .map(|r| [&r.length, &r.width, &r.thickness].map(|spec| spec.nominal_mm)),
+                nominal_mm: recipe.map(|r| Measurand::ALL.map(|m| r.spec(m).nominal_mm)),
             }
         })
     }
@@ -66,8 +65,8 @@ pub struct RecipeLive {
     pub name: Option<String>,
     /// `applied`, `pending`, `rejected`.
     pub status: String,
-    /// Length, width, thickness, mm.
-    pub nominal_mm: [Option<f64>; 3],
+    /// In [`Measurand::ALL`]'s order, mm.
+    pub nominal_mm: [Option<f64>; Measurand::COUNT],
 }
 
 /// The master in force.
@@ -95,7 +94,7 @@ pub struct ShiftSummary {
     /// Its valid pieces in the shift.
     pub recipe_pieces: usize,
     /// Cp, Cpk, Pp, Ppk against the recipe's grade-1 limits (`None`: fewer than 2 values).
-    pub capability: PerDimension<Option<Capability>>,
+    pub capability: PerMeasurand<Option<Capability>>,
 }
 
 /// `/api/status`.
@@ -151,7 +150,9 @@ impl LiveState {
         };
         let nominal_mm = snapshot
             .nominal_mm
-            .map_or([Some(0.0); 3], |nominals| nominals.map(to_um));
+            .map_or([Some(0.0); Measurand::COUNT], |nominals| {
+                nominals.map(to_um)
+            });
         Self {
             time: format!("{now:.0}"),
             software_version: format!("{major}.{minor}.{patch}"),

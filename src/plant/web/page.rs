@@ -6,6 +6,7 @@ use maud::{DOCTYPE, Markup, PreEscaped, html};
 
 use super::live::{LiveState, ShiftSummary};
 use crate::capability::spc::Capability;
+use crate::measurand::Measurand;
 use crate::store::ResultRecord;
 
 const STYLE: &str = "
@@ -35,7 +36,7 @@ pub(super) fn render(
     live: &LiveState,
     records: &[ResultRecord],
     refresh_s: u32,
-    chart_dimension: &str,
+    chart_dimension: Measurand,
 ) -> String {
     html! {
         (DOCTYPE)
@@ -153,9 +154,11 @@ fn last_piece(record: Option<&ResultRecord>) -> Markup {
                         " piece " (r.piece_no) " · seq " (r.seq) " · " (r.time)
                     }
                     p {
-                        "L " b { (mm(r.length_mm)) } " · W " b { (mm(r.width_mm)) }
-                        " · T " b { (mm(r.thickness_mm)) } " mm · grades "
-                        (r.grades.length) "/" (r.grades.width) "/" (r.grades.thickness)
+                        @for (i, (m, value)) in r.values_mm.0.iter().enumerate() {
+                            @if i > 0 { " · " }
+                            (m.letter()) " " b { (mm(*value)) }
+                        }
+                        " mm · grades " (grades(r))
                         " · quality " (r.quality)
                         @if !r.failures.is_empty() { " · " span.bad { (r.failures.join(", ")) } }
                         @if !r.flags.is_empty() { " · " span.warn { (r.flags.join(", ")) } }
@@ -206,46 +209,49 @@ fn shift(shift: &ShiftSummary) -> Markup {
             table {
                 tr { th.l { "" } th { "n" } th { "mean mm" } th { "σ within" } th { "Cp" } th { "Cpk" }
                      th { "Pp" } th { "Ppk" } th { "limits mm" } }
-                (capability_row("length", shift.capability.length.as_ref()))
-                (capability_row("width", shift.capability.width.as_ref()))
-                (capability_row("thickness", shift.capability.thickness.as_ref()))
+                @for (m, capability) in shift.capability.iter() {
+                    (capability_row(m.name(), capability.as_ref()))
+                }
             }
         }
     }
 }
 
-/// The dimensions with a chart, as the routes name them.
-pub(super) const DIMENSIONS: [&str; 3] = ["length", "width", "thickness"];
-
-/// The dimension whose chart the page shows: `chosen` if it names one, else the one with the
-/// lowest Cpk this shift (the one to look at), else length.
-pub(super) fn chart_dimension(chosen: Option<&str>, shift: &ShiftSummary) -> &'static str {
-    if let Some(named) = DIMENSIONS.iter().find(|d| Some(**d) == chosen) {
-        return named;
-    }
-    let c = &shift.capability;
-    [(0, &c.length), (1, &c.width), (2, &c.thickness)]
-        .into_iter()
-        .filter_map(|(i, cap)| Some((i, cap.as_ref()?.cpk?)))
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-        .map_or(DIMENSIONS[0], |(i, _)| DIMENSIONS[i])
+/// The grades of a result, `1/2/1`.
+fn grades(r: &ResultRecord) -> String {
+    let grades: Vec<String> = r.grades.measurands.values().map(u8::to_string).collect();
+    grades.join("/")
 }
 
-fn chart(live: &LiveState, dimension: &str) -> Markup {
+/// The measurand whose chart the page shows: `chosen` if it names one, else the one with the
+/// lowest Cpk this shift (the one to look at), else the first.
+pub(super) fn chart_dimension(chosen: Option<&str>, shift: &ShiftSummary) -> Measurand {
+    if let Some(named) = chosen.and_then(Measurand::from_name) {
+        return named;
+    }
+    shift
+        .capability
+        .iter()
+        .filter_map(|(m, cap)| Some((m, cap.as_ref()?.cpk?)))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map_or(Measurand::ALL[0], |(m, _)| m)
+}
+
+fn chart(live: &LiveState, dimension: Measurand) -> Markup {
     let stamp = live.pieces_total;
     html! {
         section {
             h2 {
-                "Control chart of " (dimension) " (individuals and moving range, recipe "
+                "Control chart of " (dimension.name()) " (individuals and moving range, recipe "
                 (live.recipe.id) ", this shift) "
                 span.s {
-                    @for other in DIMENSIONS {
+                    @for other in Measurand::ALL {
                         " · "
-                        @if other == dimension { b { (other) } } @else { a href={ "/?chart=" (other) } { (other) } }
+                        @if other == dimension { b { (other.name()) } } @else { a href={ "/?chart=" (other.name()) } { (other.name()) } }
                     }
                 }
             }
-            img src={ "/chart/" (dimension) ".png?n=" (stamp) } alt={ "I-MR chart of " (dimension) };
+            img src={ "/chart/" (dimension.name()) ".png?n=" (stamp) } alt={ "I-MR chart of " (dimension.name()) };
         }
     }
 }
@@ -256,15 +262,16 @@ fn table(records: &[ResultRecord]) -> Markup {
             h2 { "Last " (records.len()) " results" }
             table id="results" {
                 tr {
-                    th { "seq" } th { "piece" } th.l { "time (UTC)" } th { "length mm" } th { "width mm" }
-                    th { "thickness mm" } th { "grades" } th.l { "verdict" } th { "quality" } th { "frames" }
+                    th { "seq" } th { "piece" } th.l { "time (UTC)" }
+                    @for m in Measurand::ALL { th { (m.name()) " mm" } }
+                    th { "grades" } th.l { "verdict" } th { "quality" } th { "frames" }
                     th.l { "failures / flags" }
                 }
                 @for r in records {
                     tr class=(if r.pass { "pass" } else { "fail" }) {
                         td { (r.seq) } td { (r.piece_no) } td.l { (r.time.get(..19).unwrap_or(&r.time).replace('T', " ")) }
-                        td { (mm(r.length_mm)) } td { (mm(r.width_mm)) } td { (mm(r.thickness_mm)) }
-                        td { (r.grades.length) "/" (r.grades.width) "/" (r.grades.thickness) }
+                        @for value in r.values_mm.0.values() { td { (mm(*value)) } }
+                        td { (grades(r)) }
                         td class={ "l " (class(r.pass)) } { (if r.pass { "PASS" } else { "FAIL" }) }
                         td { (r.quality) } td { (r.frames_used) }
                         td.l { (r.failures.iter().chain(&r.flags).cloned().collect::<Vec<_>>().join(", ")) }

@@ -5,9 +5,10 @@
 use std::path::Path;
 
 use crate::capability::spc::{capability, grade1_limits_mm, individuals_chart};
+use crate::measurand::Measurand;
 use crate::render::spc_plot::{ControlLines, SpcPlotError, SpcSeries, control_chart_png};
 use crate::store::ResultRecord;
-use crate::verdict::{Dimension, Recipe};
+use crate::verdict::Recipe;
 
 /// The daemon's last piece, rendered on demand.
 pub trait LastPicture: Send + Sync {
@@ -40,12 +41,8 @@ pub(super) const CHART_SIZE: (u32, u32) = (1000, 700);
 
 /// The I-MR chart of `values` (oldest first) of `dimension`, against `recipe`'s grade-1
 /// limits; a placeholder while there are fewer than two values or no recipe.
-pub(super) fn chart_png(dimension: Dimension, values: &[f64], recipe: Option<&Recipe>) -> Vec<u8> {
-    let name = match dimension {
-        Dimension::Length => "length",
-        Dimension::Width => "width",
-        Dimension::Thickness => "thickness",
-    };
+pub(super) fn chart_png(dimension: Measurand, values: &[f64], recipe: Option<&Recipe>) -> Vec<u8> {
+    let name = dimension.name();
     let (width, height) = CHART_SIZE;
     let Some(recipe) = recipe else {
         return placeholder_png(width, height, &format!("{name}: no piece this shift"));

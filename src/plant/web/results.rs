@@ -14,8 +14,10 @@ use std::time::Duration;
 
 use super::{MAX_LIMIT, ShiftSummary};
 use crate::capability::spc;
-use crate::store::{PerDimension, ResultRecord, StoreError, StoreReader};
-use crate::verdict::{Dimension, Recipe};
+use crate::measurand::Measurand;
+use crate::measurand::PerMeasurand;
+use crate::store::{ResultRecord, StoreError, StoreReader};
+use crate::verdict::Recipe;
 
 /// Most pieces the shift keeps (the newest); more than a shift makes at one piece a second.
 const SHIFT_KEPT: usize = 100_000;
@@ -116,7 +118,7 @@ impl Results {
 
     /// The shift's last [`CHART_POINTS`] values of `dimension` of recipe `recipe_id`, oldest
     /// first, with that recipe.
-    pub fn chart_values(&self, recipe_id: u16, dimension: Dimension) -> (Vec<f64>, Option<Recipe>) {
+    pub fn chart_values(&self, recipe_id: u16, dimension: Measurand) -> (Vec<f64>, Option<Recipe>) {
         let shift = lock(&self.shift);
         let mut values = shift.values(recipe_id, dimension);
         let skip = values.len().saturating_sub(CHART_POINTS);
@@ -232,7 +234,7 @@ struct Sample {
     time_us: u64,
     recipe_id: u16,
     pass: bool,
-    values: PerDimension<Option<f64>>,
+    values: PerMeasurand<Option<f64>>,
 }
 
 /// The pieces of the last `window`.
@@ -242,14 +244,6 @@ struct Shift {
     samples: VecDeque<Sample>,
     /// The recipes met, by id, as last seen.
     recipes: HashMap<u16, Recipe>,
-}
-
-fn value(values: &PerDimension<Option<f64>>, dimension: Dimension) -> Option<f64> {
-    match dimension {
-        Dimension::Length => values.length,
-        Dimension::Width => values.width,
-        Dimension::Thickness => values.thickness,
-    }
 }
 
 impl Shift {
@@ -274,11 +268,7 @@ impl Shift {
             time_us: record.time_us,
             recipe_id: record.recipe_id,
             pass: record.pass,
-            values: PerDimension {
-                length: record.length_mm,
-                width: record.width_mm,
-                thickness: record.thickness_mm,
-            },
+            values: record.values_mm.0,
         });
         while self.samples.len() > SHIFT_KEPT {
             self.samples.pop_front();
@@ -291,10 +281,10 @@ impl Shift {
     }
 
     /// Values of `dimension` of the valid pieces of `recipe_id` in the shift, oldest first.
-    fn values(&self, recipe_id: u16, dimension: Dimension) -> Vec<f64> {
+    fn values(&self, recipe_id: u16, dimension: Measurand) -> Vec<f64> {
         self.in_window(now_us())
             .filter(|s| s.recipe_id == recipe_id)
-            .filter_map(|s| value(&s.values, dimension))
+            .filter_map(|s| s.values[dimension])
             .collect()
     }
 
@@ -318,12 +308,8 @@ impl Shift {
             passed,
             pass_rate: (pieces > 0).then(|| passed as f64 / pieces as f64),
             recipe_id,
-            recipe_pieces: self.values(recipe_id, Dimension::Length).len(),
-            capability: PerDimension {
-                length: capability(Dimension::Length),
-                width: capability(Dimension::Width),
-                thickness: capability(Dimension::Thickness),
-            },
+            recipe_pieces: self.values(recipe_id, Measurand::Length).len(),
+            capability: PerMeasurand::from_fn(capability),
         }
     }
 }

@@ -15,8 +15,8 @@ use super::metrics;
 use super::picture;
 use super::shared::Shared;
 use super::{DEFAULT_LIMIT, MAX_LIMIT, page};
+use crate::measurand::Measurand;
 use crate::store::ResultRecord;
-use crate::verdict::Dimension;
 
 /// Size of the placeholder picture.
 const PLACEHOLDER_SIZE: (u32, u32) = (640, 360);
@@ -163,13 +163,8 @@ async fn last_png(State(shared): AppState) -> Response {
 }
 
 /// `length.png` → the dimension.
-fn chart_dimension(file: &str) -> Option<Dimension> {
-    match file.strip_suffix(".png")? {
-        "length" => Some(Dimension::Length),
-        "width" => Some(Dimension::Width),
-        "thickness" => Some(Dimension::Thickness),
-        _ => None,
-    }
+fn chart_dimension(file: &str) -> Option<Measurand> {
+    file.strip_suffix(".png").and_then(Measurand::from_name)
 }
 
 async fn chart_png(State(shared): AppState, Path(file): Path<String>) -> Response {
@@ -207,7 +202,7 @@ mod tests {
 
     #[test]
     fn chart_files_name_a_dimension() {
-        assert_eq!(chart_dimension("width.png"), Some(Dimension::Width));
+        assert_eq!(chart_dimension("width.png"), Some(Measurand::Width));
         assert_eq!(chart_dimension("width"), None);
         assert_eq!(chart_dimension("depth.png"), None);
     }
