@@ -1038,7 +1038,7 @@ mod tests {
             for piece in &out {
                 let fused = piece.fused.expect("valid");
                 assert!(
-                    fused[0] >= fused[1],
+                    fused[Length] >= fused[Width],
                     "seed {seed}: the longer side is the length: {fused:?}"
                 );
             }
