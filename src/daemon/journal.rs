@@ -1,39 +1,191 @@
 //! The result store behind the line state: results are committed here before the PLC can
-//! see them, and every change the line journals (acknowledgements, drops, control) is
-//! recorded while the line's lock is still held, so the store's order is the line's order. The
-//! store is blocking (an fsync per call), so it is only called from the worker thread and from
-//! the line's lock holders, never held across an `.await`.
+//! see them, and every change the line journals (acknowledgements, drops, control) is queued
+//! here while the line's lock is held, so the store's order is the line's order, and written
+//! after the lock is released: one transaction for everything queued (a group commit), under
+//! the store's own lock, so a PLC's read never waits for an fsync. The store is blocking (an
+//! fsync per write), so it is only called from the worker thread, the line's callers after
+//! the lock and `spawn_blocking`, never held across an `.await`.
+//!
+//! Failures are logged here once per episode (not once per piece), and told to the PLC
+//! through the line's diagnostic flags ([`StoreJournal::show_health`]).
 
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 
-use crate::line::{LineEvent, LineJournal};
-use crate::store::{Evidence, Pruned, ResultStore, Retention, StoredResult};
+use crate::line::{Line, LineEvent, LineJournal};
+use crate::store::{Evidence, Pruned, ResultStore, Retention, StoredResult, WriteReport};
+
+/// The events queued under the line's lock, not yet written.
+#[derive(Debug, Default)]
+struct Queue {
+    events: Vec<LineEvent>,
+    /// The ticket of the newest batch queued.
+    last_ticket: u64,
+}
+
+/// What the log and the PLC have been told.
+#[derive(Debug, Default)]
+struct Told {
+    /// The store is failing to write (results wait in the spill).
+    failing: AtomicBool,
+    /// The spill is full and dropping.
+    overflowing: AtomicBool,
+    /// The high-water mark cannot be written.
+    mark_failing: AtomicBool,
+    /// Results were lost since the PLC was last told.
+    lost_untold: AtomicBool,
+    /// Results in the spill after the last write.
+    spilled: AtomicUsize,
+}
 
 /// The store, shared by the worker (commits) and the line (events).
 #[derive(Debug, Clone)]
 pub struct StoreJournal {
     store: Arc<Mutex<ResultStore>>,
+    queue: Arc<Mutex<Queue>>,
+    /// Every ticket up to this one is written (or failed and spilled).
+    written: Arc<AtomicU64>,
+    told: Arc<Told>,
+    /// The spill's capacity, for the log.
+    spill_rows: usize,
 }
 
 impl StoreJournal {
-    /// Wraps an opened store.
-    pub fn new(store: ResultStore) -> Self {
+    /// Wraps an opened store whose spill holds `spill_rows` results.
+    pub fn new(store: ResultStore, spill_rows: usize) -> Self {
         Self {
             store: Arc::new(Mutex::new(store)),
+            queue: Arc::default(),
+            written: Arc::default(),
+            told: Arc::default(),
+            spill_rows,
         }
     }
 
-    /// Makes a prepared result durable and returns its row id. A failure (disk full, I/O
-    /// error) is logged and the result still goes to the PLC: a verdict the line waits for
-    /// matters more than its survival of a restart.
-    pub fn commit(&self, row: &StoredResult) -> Option<i64> {
+    /// Makes a prepared result durable (with the events queued before it, in one
+    /// transaction) and returns its row id. A failure (disk full, I/O error) is logged, the
+    /// result waits in the spill (written, with this id, when the store can write again),
+    /// and it still goes to the PLC: a verdict the line waits for matters more than its
+    /// survival of a restart. The high-water mark is written before this returns either way.
+    pub fn commit(&self, row: &StoredResult) -> i64 {
         let mut store = self.store.lock().unwrap_or_else(PoisonError::into_inner);
-        store
-            .commit_result(row)
-            .inspect_err(|err| {
-                tracing::error!(seq = row.published.seq, "result not stored: {err}");
-            })
-            .ok()
+        let (events, ticket) = self.take_queued();
+        let report = store.write(events, Some(row));
+        self.written.fetch_max(ticket, Ordering::SeqCst);
+        self.told_of(&store, &report);
+        report.id
+    }
+
+    /// Tries again to write what waits in the spill (the daemon's timer); does nothing when
+    /// nothing waits.
+    pub fn retry(&self) {
+        if self.told.spilled.load(Ordering::SeqCst) == 0 {
+            return;
+        }
+        let mut store = self.store.lock().unwrap_or_else(PoisonError::into_inner);
+        let (events, ticket) = self.take_queued();
+        let report = store.write(events, None);
+        self.written.fetch_max(ticket, Ordering::SeqCst);
+        self.told_of(&store, &report);
+    }
+
+    /// Puts the store's state into the line's diagnostic flags: writing or not, and a loss
+    /// (latched there until the PLC clears latched errors).
+    pub fn show_health(&self, line: &mut Line) {
+        line.set_store_failing(self.told.spilled.load(Ordering::SeqCst) > 0);
+        if self.told.lost_untold.swap(false, Ordering::SeqCst) {
+            line.raise_store_loss();
+        }
+    }
+
+    /// The queued events and the ticket of the newest among them.
+    fn take_queued(&self) -> (Vec<LineEvent>, u64) {
+        let mut queue = self.queue.lock().unwrap_or_else(PoisonError::into_inner);
+        (std::mem::take(&mut queue.events), queue.last_ticket)
+    }
+
+    /// Logs what a write did that the log has not been told yet, and keeps the PLC's flags.
+    fn told_of(&self, store: &ResultStore, report: &WriteReport) {
+        let told = &self.told;
+        told.spilled.store(report.spilled, Ordering::SeqCst);
+        let path = store.path().display();
+        match &report.error {
+            Some(err) => {
+                if !told.failing.swap(true, Ordering::SeqCst) {
+                    tracing::error!(
+                        spilled = report.spilled,
+                        "result store cannot write ({err}): results wait in memory (at most \
+                         {}) and are written when it can; verdicts go on (PLC IR 32 b1)",
+                        self.spill_rows
+                    );
+                }
+            }
+            None => {
+                if told.failing.swap(false, Ordering::SeqCst) {
+                    tracing::warn!(
+                        store = %path,
+                        written = report.rows_written,
+                        "result store writes again: the results kept in memory are written"
+                    );
+                }
+                told.overflowing.store(false, Ordering::SeqCst);
+            }
+        }
+        if report.dropped > 0 && !told.overflowing.swap(true, Ordering::SeqCst) {
+            told.lost_untold.store(true, Ordering::SeqCst);
+            tracing::error!(
+                "result store still cannot write and {} results wait in memory: the oldest \
+                 are dropped from now on, counted, and recorded in table losses once it \
+                 writes again (PLC IR 32 b2)",
+                self.spill_rows
+            );
+        }
+        if report.dropped > 0 {
+            told.lost_untold.store(true, Ordering::SeqCst);
+        }
+        if let Some(lost) = &report.lost_recorded {
+            tracing::error!(
+                store = %path,
+                rows = lost.rows,
+                "{} result(s) (rows {}–{}, seq {}–{}) were dropped from memory while the store \
+                 could not write: recorded in table losses",
+                lost.rows,
+                lost.row_ids.0,
+                lost.row_ids.1,
+                lost.seqs.0,
+                lost.seqs.1
+            );
+        }
+        match &report.wal_recovered {
+            Some(Ok(())) => tracing::error!(
+                store = %path,
+                "the store's -wal file was deleted while running: its frames were checkpointed \
+                 into the file and the journal opened again; no result lost"
+            ),
+            Some(Err(problem)) => tracing::error!(
+                store = %path,
+                "the store's -wal file was deleted while running and could not be recovered \
+                 ({problem}): results since the last checkpoint may be lost at a crash; the \
+                 high-water mark keeps seqs from being reused"
+            ),
+            None => {}
+        }
+        match &report.mark_error {
+            Some(err) => {
+                if !told.mark_failing.swap(true, Ordering::SeqCst) {
+                    tracing::error!(
+                        store = %path,
+                        "the store's high-water mark (FILE.seq) cannot be written ({err}): a \
+                         store lost now could make seqs be reused after a restart"
+                    );
+                }
+            }
+            None => {
+                if report.id > 0 && told.mark_failing.swap(false, Ordering::SeqCst) {
+                    tracing::warn!(store = %path, "the store's high-water mark is written again");
+                }
+            }
+        }
     }
 
     /// The store itself, for the outward links that write their delivery cursor through it.
@@ -65,10 +217,25 @@ impl StoreJournal {
 }
 
 impl LineJournal for StoreJournal {
-    fn record(&self, events: &[LineEvent]) {
-        let mut store = self.store.lock().unwrap_or_else(PoisonError::into_inner);
-        if let Err(err) = store.record(events) {
-            tracing::error!(events = events.len(), "line changes not stored: {err}");
+    fn enqueue(&self, events: Vec<LineEvent>) -> u64 {
+        let mut queue = self.queue.lock().unwrap_or_else(PoisonError::into_inner);
+        queue.events.extend(events);
+        queue.last_ticket += 1;
+        queue.last_ticket
+    }
+
+    fn wait(&self, ticket: u64) {
+        if self.written.load(Ordering::SeqCst) >= ticket {
+            return;
         }
+        let mut store = self.store.lock().unwrap_or_else(PoisonError::into_inner);
+        // Whoever held the store before may have written this batch with its own.
+        if self.written.load(Ordering::SeqCst) >= ticket {
+            return;
+        }
+        let (events, last) = self.take_queued();
+        let report = store.write(events, None);
+        self.written.fetch_max(last, Ordering::SeqCst);
+        self.told_of(&store, &report);
     }
 }

@@ -328,6 +328,10 @@ impl Daemon {
             let pruner = prune::prune(journal.clone(), retention, self.shutdown.clone());
             self.tasks.push(tokio::spawn(pruner));
         }
+        if let Some(journal) = &journal {
+            let retrier = retry_spill(journal.clone(), self.shared.clone(), self.shutdown.clone());
+            self.tasks.push(tokio::spawn(retrier));
+        }
         let links = worker::Links {
             shared: self.shared.clone(),
             results: self.results.clone(),
@@ -634,6 +638,13 @@ fn line_state(
             )?;
             for warning in &restored.warnings {
                 tracing::error!("{warning}");
+                if matches!(
+                    warning,
+                    crate::store::StoreWarning::ResultsLost { .. }
+                        | crate::store::StoreWarning::MovedAside { .. }
+                ) {
+                    line.raise_store_loss();
+                }
             }
             let waiting = restored.line.waiting.len();
             line.restore(restored.line);
@@ -643,7 +654,7 @@ fn line_state(
                 next_seq = line.prepare(Default::default()).seq,
                 "result store opened: unacknowledged results restored"
             );
-            Some(journal::StoreJournal::new(store))
+            Some(journal::StoreJournal::new(store, crate::store::SPILL_ROWS))
         }
         None => {
             tracing::warn!(
@@ -721,6 +732,26 @@ fn spawn_tasks(
         tokio::spawn(heartbeat(shared.clone(), shutdown.clone())),
         tokio::spawn(health::watchdog(judge, shutdown.clone())),
     ]
+}
+
+/// Every second: writes what waits in the store's spill (a store that could not write may
+/// write again while no piece comes to try it), and puts the store's state into the PLC's
+/// diagnostic flags.
+async fn retry_spill(
+    journal: journal::StoreJournal,
+    shared: SharedLine,
+    shutdown: CancellationToken,
+) {
+    let mut tick = tokio::time::interval(Duration::from_secs(1));
+    loop {
+        tokio::select! {
+            _ = shutdown.cancelled() => return,
+            _ = tick.tick() => {}
+        }
+        let retried = journal.clone();
+        let _ = tokio::task::spawn_blocking(move || retried.retry()).await;
+        shared.with(|m| journal.show_health(m));
+    }
 }
 
 /// Advances the line's heartbeat every 100 ms.

@@ -312,18 +312,16 @@ impl Worker {
             .with(|map| (map.prepare(report), map.buffered()));
         let mut stored = StoredResult::of(prepared, &result, buffered);
         stored.provenance = self.links.provenance.clone();
-        let id = self
-            .links
-            .journal
-            .as_ref()
-            .and_then(|journal| journal.commit(&stored));
-        let record = Arc::new(ResultRecord::of(
-            id.unwrap_or(0),
-            &self.links.boot_id,
-            &stored,
-        ));
+        // The row id is given even when the store cannot write: the result waits in the
+        // store's spill under it.
+        let journal = self.links.journal.as_ref();
+        let id = journal.map_or(0, |journal| journal.commit(&stored));
+        let record = Arc::new(ResultRecord::of(id, &self.links.boot_id, &stored));
         let (published, overflowed) = self.links.shared.with(|map| {
             let dropped_before = map.results_dropped();
+            if let Some(journal) = journal {
+                journal.show_health(map);
+            }
             map.show(prepared);
             if !busy {
                 map.piece_done();

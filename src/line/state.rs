@@ -270,11 +270,25 @@ impl Line {
     /// 15° off the pieces' observed motion. Not a latched error: it says what the motion
     /// showed, and clearing latched errors leaves it.
     pub fn set_running_direction_mismatch(&mut self, mismatch: bool) {
-        let bit = DiagnosticFlag::RunningDirectionMismatch.bit();
-        self.diagnostic_flags = if mismatch {
-            self.diagnostic_flags | bit
+        self.set_diagnostic(DiagnosticFlag::RunningDirectionMismatch, mismatch);
+    }
+
+    /// Sets or clears the store-failing flag: the store cannot write (results wait in memory).
+    pub fn set_store_failing(&mut self, failing: bool) {
+        self.set_diagnostic(DiagnosticFlag::StoreFailing, failing);
+    }
+
+    /// Raises the store-loss flag: results were lost from the store. It stands until latched
+    /// errors are cleared.
+    pub fn raise_store_loss(&mut self) {
+        self.set_diagnostic(DiagnosticFlag::StoreLoss, true);
+    }
+
+    fn set_diagnostic(&mut self, flag: DiagnosticFlag, on: bool) {
+        self.diagnostic_flags = if on {
+            self.diagnostic_flags | flag.bit()
         } else {
-            self.diagnostic_flags & !bit
+            self.diagnostic_flags & !flag.bit()
         };
     }
 
@@ -468,12 +482,16 @@ impl Line {
     }
 
     /// Failure while the camera, the replay or the worker is down, out of spec while the
-    /// drift alarm stands.
+    /// drift alarm stands, maintenance while the store fails or its loss flag stands.
     fn device_state(&self) -> DeviceState {
         if self.error.is_camera() || self.error == ErrorCode::WorkerStopped {
             DeviceState::Failure
         } else if self.drift_frame.is_some() {
             DeviceState::OutOfSpec
+        } else if self.has_diagnostic(DiagnosticFlag::StoreFailing)
+            || self.has_diagnostic(DiagnosticFlag::StoreLoss)
+        {
+            DeviceState::Maintenance
         } else {
             DeviceState::Ok
         }
@@ -585,6 +603,7 @@ impl Line {
             }
             Some(Command::ClearLatched) => {
                 self.overflow = false;
+                self.set_diagnostic(DiagnosticFlag::StoreLoss, false);
                 self.drift_frame = None;
                 if self.error != ErrorCode::RecipeInvalid {
                     self.error = ErrorCode::None;

@@ -112,7 +112,7 @@ pub enum DeviceState {
     /// Ok.
     #[default]
     Ok = 0,
-    /// Maintenance.
+    /// Maintenance (the result store cannot write, or lost results).
     Maintenance = 1,
     /// Out of spec (the belt drifted).
     OutOfSpec = 2,
@@ -262,16 +262,30 @@ pub enum DiagnosticFlag {
     /// The configured `running_direction` is more than 15° off the direction the pieces move
     /// in: lengths and widths may be swapped. Stands until the service restarts.
     RunningDirectionMismatch = 0,
+    /// The result store cannot write: results wait in memory (bounded) and are written when it
+    /// can; verdicts go on. Clears by itself once they are written.
+    StoreFailing = 1,
+    /// Results were lost from the result store (found at start: a lost journal, a truncated,
+    /// emptied or damaged file; or more waited in memory than it holds): logged and recorded
+    /// in its `losses` table; `result_seq` was never reused. Latched until latched errors are
+    /// cleared (command 2).
+    StoreLoss = 2,
 }
 
 impl DiagnosticFlag {
     /// Every flag, in bit order.
-    pub const ALL: [Self; 1] = [Self::RunningDirectionMismatch];
+    pub const ALL: [Self; 3] = [
+        Self::RunningDirectionMismatch,
+        Self::StoreFailing,
+        Self::StoreLoss,
+    ];
 
-    /// Its name (`running_direction_mismatch`).
+    /// Its name (`running_direction_mismatch`, `store_failing`, `store_loss`).
     pub fn name(self) -> &'static str {
         match self {
             Self::RunningDirectionMismatch => "running_direction_mismatch",
+            Self::StoreFailing => "store_failing",
+            Self::StoreLoss => "store_loss",
         }
     }
 

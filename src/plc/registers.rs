@@ -308,6 +308,10 @@ pub mod diagnostic_flags {
     /// The configured `running_direction` is more than 15° off the direction the pieces move
     /// in: lengths and widths may be swapped. Stands until the service restarts.
     pub const RUNNING_DIRECTION_MISMATCH: u16 = DiagnosticFlag::RunningDirectionMismatch.bit();
+    /// The result store cannot write; results wait in memory. Clears once written.
+    pub const STORE_FAILING: u16 = DiagnosticFlag::StoreFailing.bit();
+    /// Results were lost from the result store. Latched until command 2.
+    pub const STORE_LOSS: u16 = DiagnosticFlag::StoreLoss.bit();
 }
 
 /// `device_state` codes, IR 1: the line's [`DeviceState`].

@@ -9,15 +9,27 @@
 //! and reported as a [`StoreWarning`], and a fresh store is started; it is never overwritten.
 //! A schema newer than this build knows is refused by name. The store is blocking: call it
 //! from the worker thread or `spawn_blocking`, not from an async task that must stay quick.
+//!
+//! Integrity beyond SQLite's (issue 26): the high-water mark of row ids and seqs is also kept
+//! in a side file (`FILE.seq`, [`mark`]) written after every result, so a store that comes
+//! back behind it (a `-wal` lost, the file truncated, emptied or damaged) is reported with
+//! what is missing ([`StoreWarning::ResultsLost`], a row in `losses`) and numbering goes on
+//! above the mark. A `-wal` deleted while the store runs is noticed after the next write (its
+//! path no longer names the file the connection writes) and its frames are checkpointed into
+//! the file before that write returns. Writes that fail are kept in a bounded [`spill`] and
+//! made by the next write that succeeds, in order, with their own row ids and seqs.
 
 mod history;
+mod mark;
 mod reader;
 mod record;
 mod rows;
 mod schema;
 mod sink;
+mod spill;
 
 use std::hash::{BuildHasher, Hasher};
+use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -30,6 +42,10 @@ pub use reader::StoreReader;
 pub use record::{Grades, PerDimension, ResultRecord};
 pub use rows::{Evidence, Provenance, StoredResult, spread_mm};
 pub use schema::CURRENT as SCHEMA_VERSION;
+pub use spill::{DEFAULT_ROWS as SPILL_ROWS, Lost};
+
+use mark::{Found, Mark, Watermark};
+use spill::{Pending, Spill};
 
 /// Values of the `disposition` column: why a result no longer waits (NULL: it still does).
 mod disposition {
@@ -115,6 +131,17 @@ pub enum StoreError {
         #[source]
         cause: std::io::Error,
     },
+    /// The side file with the high-water mark cannot be opened or made.
+    #[error("store {path}: its high-water mark {mark} cannot be opened or made: {cause}")]
+    Mark {
+        /// The store file.
+        path: PathBuf,
+        /// The side file.
+        mark: PathBuf,
+        /// Why.
+        #[source]
+        cause: std::io::Error,
+    },
 }
 
 /// Something the caller should log at start; the store works on.
@@ -127,6 +154,27 @@ pub enum StoreWarning {
         /// Where the damaged file is now.
         moved_to: PathBuf,
         /// What was wrong with it.
+        problem: String,
+    },
+    /// The store holds fewer results than its high-water mark says were numbered: they are
+    /// lost (or, when the file was moved aside, only in the moved file). Numbering goes on
+    /// above the mark, and the loss is a row of `losses`.
+    ResultsLost {
+        /// The store file.
+        path: PathBuf,
+        /// How many results.
+        rows: u64,
+        /// Their row ids, first and last.
+        row_ids: (i64, i64),
+        /// Their seqs, first and last.
+        seqs: (u16, u16),
+    },
+    /// The side file with the high-water mark was unreadable; it was written again from the
+    /// store (a loss before this start could not be told).
+    MarkDamaged {
+        /// The side file.
+        mark: PathBuf,
+        /// What was wrong.
         problem: String,
     },
     /// The saved PLC recipe could not be read back; the configuration's is in force.
@@ -151,6 +199,28 @@ impl std::fmt::Display for StoreWarning {
                  results not yet acknowledged before are not restored",
                 path.display(),
                 moved_to.display()
+            ),
+            Self::ResultsLost {
+                path,
+                rows,
+                row_ids,
+                seqs,
+            } => write!(
+                f,
+                "store {}: {rows} result(s) numbered before are not in it (rows {}–{}, seq \
+                 {}–{}): lost with its journal or its file; result_seq and row ids go on above \
+                 them, never reused (recorded in table losses)",
+                path.display(),
+                row_ids.0,
+                row_ids.1,
+                seqs.0,
+                seqs.1
+            ),
+            Self::MarkDamaged { mark, problem } => write!(
+                f,
+                "store high-water mark {} was unreadable ({problem}): written again from the \
+                 store",
+                mark.display()
             ),
             Self::UnreadableRecipe { path, problem } => write!(
                 f,
@@ -204,6 +274,40 @@ pub struct ResultStore {
     conn: Connection,
     path: PathBuf,
     boot: Boot,
+    /// The side file with the high-water mark.
+    mark: Mark,
+    /// The highest row id given to a result, written or still in the spill.
+    last_id: i64,
+    /// The writes not made yet.
+    spill: Spill,
+    /// The `-wal` file the connection writes (device, inode), as its path named it when the
+    /// connection was opened.
+    wal: Option<(u64, u64)>,
+    /// Tests: every write fails, as on a full disk.
+    #[cfg(test)]
+    fail_writes: bool,
+}
+
+/// What one write ([`ResultStore::write`]) did, for the caller to log and show.
+#[derive(Debug, Default)]
+pub struct WriteReport {
+    /// The row id given to the result (0 when none was given).
+    pub id: i64,
+    /// The write failed and what it was asked is kept in the spill: why.
+    pub error: Option<StoreError>,
+    /// Results in the spill after this write.
+    pub spilled: usize,
+    /// Results this write dropped from the full spill (the oldest).
+    pub dropped: u64,
+    /// Results this write made durable, the one asked included.
+    pub rows_written: usize,
+    /// What the spill had dropped, recorded in `losses` by this write.
+    pub lost_recorded: Option<Lost>,
+    /// The `-wal` had been deleted: its frames were checkpointed into the file and the
+    /// connection opened again (or what went wrong doing it).
+    pub wal_recovered: Option<Result<(), String>>,
+    /// The high-water mark could not be written.
+    pub mark_error: Option<std::io::Error>,
 }
 
 impl ResultStore {
@@ -211,11 +315,22 @@ impl ResultStore {
     /// returns what to resume: the newest `fifo_depth` waiting results in order, the last seq
     /// and piece number used, the last acknowledged seq and the saved control state. A missing
     /// parent directory is an error naming the path (the store does not create directories:
-    /// systemd's `StateDirectory` does).
+    /// systemd's `StateDirectory` does). Its spill holds [`SPILL_ROWS`] results.
     pub fn open(
         path: &Path,
         software_version: &str,
         fifo_depth: usize,
+    ) -> Result<(Self, Restored), StoreError> {
+        Self::open_with_spill(path, software_version, fifo_depth, SPILL_ROWS)
+    }
+
+    /// [`Self::open`] with a spill of `spill_rows` results: as many as are kept in memory
+    /// while the file cannot be written.
+    pub fn open_with_spill(
+        path: &Path,
+        software_version: &str,
+        fifo_depth: usize,
+        spill_rows: usize,
     ) -> Result<(Self, Restored), StoreError> {
         let mut warnings = Vec::new();
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty())
@@ -225,7 +340,34 @@ impl ResultStore {
                 path: path.to_owned(),
             });
         }
-        let mut conn = match check(path)? {
+        let (mark, found) = Mark::open(path).map_err(|cause| StoreError::Mark {
+            path: path.to_owned(),
+            mark: Mark::path_for(path),
+            cause,
+        })?;
+        let marked = match found {
+            Found::Mark(mark) => Some(mark),
+            Found::Nothing => None,
+            Found::Damaged(problem) => {
+                warnings.push(StoreWarning::MarkDamaged {
+                    mark: mark.path().to_owned(),
+                    problem,
+                });
+                None
+            }
+        };
+        let numbered = marked.map_or(0, |m| m.last_row_id);
+        // SQLite takes a file of 0 bytes for a new database: with results numbered, it is
+        // one emptied, and set aside as damaged rather than silently started afresh.
+        let emptied = numbered > 0 && std::fs::metadata(path).is_ok_and(|m| m.len() == 0);
+        let checked = if emptied {
+            Err(format!(
+                "the file is empty (0 bytes) while {numbered} result(s) were numbered with it"
+            ))
+        } else {
+            check(path)?
+        };
+        let mut conn = match checked {
             Ok(conn) => conn,
             Err(problem) => {
                 let moved_to = move_aside(path, &problem)?;
@@ -257,12 +399,25 @@ impl ResultStore {
             params![boot.id, now_us(), boot.started_at, boot.software_version],
         )
         .map_err(sqlite)?;
-        let store = Self {
+        let mut store = Self {
             conn,
             path: path.to_owned(),
             boot: boot.clone(),
+            mark,
+            last_id: 0,
+            spill: Spill::new(spill_rows),
+            wal: None,
+            #[cfg(test)]
+            fail_writes: false,
         };
-        let line = store.resume_state(fifo_depth, &mut warnings)?;
+        let lost = store.reconcile(marked, &mut warnings)?;
+        store.wal = wal_id(path);
+        let mut line = store.resume_state(fifo_depth, &mut warnings)?;
+        if lost {
+            // The newest row left is older than results the PLC may have taken since: shown
+            // again in latest mode, its seq would look new.
+            line.newest = None;
+        }
         Ok((
             store,
             Restored {
@@ -290,30 +445,98 @@ impl ResultStore {
         }
     }
 
+    /// Compares the store with its high-water mark: when the mark is ahead (results numbered
+    /// that the file no longer holds), records the loss, moves the numbering (resume row,
+    /// `sqlite_sequence`) up to the mark and warns. Then writes the mark up to the store (a
+    /// store older than its side file, or one never marked). True when results were lost.
+    fn reconcile(
+        &mut self,
+        marked: Option<Watermark>,
+        warnings: &mut Vec<StoreWarning>,
+    ) -> Result<bool, StoreError> {
+        let read = |conn: &Connection| -> rusqlite::Result<Watermark> {
+            let last_row_id = conn
+                .query_row(
+                    "SELECT seq FROM sqlite_sequence WHERE name = 'results'",
+                    [],
+                    |r| r.get(0),
+                )
+                .optional()?
+                .unwrap_or(0);
+            conn.query_row(
+                "SELECT last_seq, last_piece_no FROM resume WHERE id = 1",
+                [],
+                |r| {
+                    Ok(Watermark {
+                        last_row_id,
+                        last_seq: r.get(0)?,
+                        last_piece_no: r.get(1)?,
+                    })
+                },
+            )
+        };
+        let stored = read(&self.conn).map_err(|e| self.sqlite(e))?;
+        let mut now = stored;
+        let mut lost = false;
+        if let Some(mark) = marked
+            && mark.last_row_id > stored.last_row_id
+        {
+            let rows = (mark.last_row_id - stored.last_row_id) as u64;
+            let last_seq = mark.last_seq.unwrap_or(0);
+            let loss = Lost {
+                rows,
+                row_ids: (stored.last_row_id + 1, mark.last_row_id),
+                seqs: (seq_back(last_seq, rows - 1), last_seq),
+            };
+            let boot_id = self.boot.id.clone();
+            let written = (|| -> rusqlite::Result<()> {
+                let tx = self.conn.transaction()?;
+                tx.execute(
+                    "UPDATE resume SET last_seq = ?1, last_piece_no = ?2 WHERE id = 1",
+                    params![mark.last_seq, mark.last_piece_no],
+                )?;
+                let bumped = tx.execute(
+                    "UPDATE sqlite_sequence SET seq = ?1 WHERE name = 'results'",
+                    [mark.last_row_id],
+                )?;
+                if bumped == 0 {
+                    tx.execute(
+                        "INSERT INTO sqlite_sequence (name, seq) VALUES ('results', ?1)",
+                        [mark.last_row_id],
+                    )?;
+                }
+                record_loss(&tx, &boot_id, "behind_mark", &loss, 0)?;
+                tx.commit()
+            })();
+            written.map_err(|e| self.sqlite(e))?;
+            warnings.push(StoreWarning::ResultsLost {
+                path: self.path.clone(),
+                rows,
+                row_ids: loss.row_ids,
+                seqs: loss.seqs,
+            });
+            now = mark;
+            lost = true;
+        }
+        self.last_id = now.last_row_id;
+        if marked != Some(now) {
+            self.mark.write(now).map_err(|cause| StoreError::Mark {
+                path: self.path.clone(),
+                mark: self.mark.path().to_owned(),
+                cause,
+            })?;
+        }
+        Ok(lost)
+    }
+
     /// Makes `result` durable: one row, with the last seq and piece number used, in one
     /// transaction. When this returns `Ok` the result survives a crash; call it before
     /// [`crate::line::Line::show`]. Returns the row id (the history's key: unlike seq,
-    /// it never wraps and is never reused).
+    /// it never wraps and is never reused). On `Err` the result is kept in the spill and
+    /// written by the next write that succeeds.
     pub fn commit_result(&mut self, result: &StoredResult) -> Result<i64, StoreError> {
-        let columns = rows::columns(result, &self.boot.id, now_us());
-        let sql = rows::insert_sql(&columns);
-        let p = &result.published;
-        let conn = &mut self.conn;
-        let written = (|| {
-            let tx = conn.transaction()?;
-            tx.execute(
-                &sql,
-                rusqlite::params_from_iter(columns.iter().map(|(_, v)| v)),
-            )?;
-            let id = tx.last_insert_rowid();
-            tx.execute(
-                "UPDATE resume SET last_seq = ?1, last_piece_no = ?2 WHERE id = 1",
-                params![p.seq, p.piece_no],
-            )?;
-            tx.commit()?;
-            Ok(id)
-        })();
-        written.map_err(|e| self.sqlite(e))
+        let report = self.write(Vec::new(), Some(result));
+        report.error.map_or(Ok(report.id), Err)
     }
 
     /// Records that the PLC acknowledged `seq` (the newest waiting result with that seq; seqs
@@ -328,21 +551,161 @@ impl ResultStore {
     }
 
     /// Records the line's events ([`crate::line::Line::take_events`]) in order, in one
-    /// transaction: durable when it returns.
+    /// transaction: durable when it returns `Ok` (on `Err` they wait in the spill).
     pub fn record(&mut self, events: &[LineEvent]) -> Result<(), StoreError> {
         if events.is_empty() {
             return Ok(());
         }
+        self.write(events.to_vec(), None).error.map_or(Ok(()), Err)
+    }
+
+    /// One durable write: what waits in the spill, then `events` in order, then `result`
+    /// (given the next row id), in one transaction; then the high-water mark, when a result
+    /// was given. What cannot be written stays in the spill, in order, for the next write.
+    /// After a write that succeeded, a `-wal` deleted under the store is checkpointed before
+    /// this returns, so what the caller shows next is in the file.
+    pub fn write(&mut self, events: Vec<LineEvent>, result: Option<&StoredResult>) -> WriteReport {
         let now = now_us();
-        let conn = &mut self.conn;
-        let written = (|| {
-            let tx = conn.transaction()?;
-            for event in events {
-                apply_event(&tx, event, now)?;
+        let mut report = WriteReport::default();
+        if !events.is_empty() {
+            report.dropped += self.spill.push(Pending::Events { events, at_us: now });
+        }
+        let mut mark = None;
+        if let Some(result) = result {
+            self.last_id += 1;
+            report.id = self.last_id;
+            report.dropped += self.spill.push(Pending::Row {
+                id: self.last_id,
+                result: Box::new(result.clone()),
+                committed_us: now,
+            });
+            mark = Some(Watermark {
+                last_row_id: self.last_id,
+                last_seq: Some(result.published.seq),
+                last_piece_no: result.published.piece_no,
+            });
+        }
+        match self.flush() {
+            Ok((rows, lost)) => {
+                report.rows_written = rows;
+                report.lost_recorded = lost;
+                report.wal_recovered = self.check_wal();
             }
-            tx.commit()
+            Err(err) => report.error = Some(err),
+        }
+        report.spilled = self.spill.rows();
+        if let Some(mark) = mark
+            && let Err(err) = self.mark.write(mark)
+        {
+            report.mark_error = Some(err);
+        }
+        report
+    }
+
+    /// Tries again to write what waits in the spill (a timer's retry).
+    pub fn retry(&mut self) -> WriteReport {
+        self.write(Vec::new(), None)
+    }
+
+    /// Results waiting in the spill.
+    pub fn spilled(&self) -> usize {
+        self.spill.rows()
+    }
+
+    /// Writes the spill in one transaction, with a row of `losses` for what it dropped;
+    /// returns the results written and the loss recorded. On failure the spill stays.
+    fn flush(&mut self) -> Result<(usize, Option<Lost>), StoreError> {
+        if self.spill.is_clear() {
+            return Ok((0, None));
+        }
+        #[cfg(test)]
+        if self.fail_writes {
+            let full = rusqlite::ffi::Error::new(rusqlite::ffi::SQLITE_FULL);
+            return Err(self.sqlite(rusqlite::Error::SqliteFailure(
+                full,
+                Some("injected: database or disk is full".into()),
+            )));
+        }
+        let boot_id = self.boot.id.clone();
+        let spill = &self.spill;
+        let conn = &mut self.conn;
+        let written = (|| -> rusqlite::Result<usize> {
+            let tx = conn.transaction()?;
+            let mut rows = 0;
+            for pending in spill.iter() {
+                match pending {
+                    Pending::Row {
+                        id,
+                        result,
+                        committed_us,
+                    } => {
+                        insert_row(&tx, *id, result, &boot_id, *committed_us)?;
+                        rows += 1;
+                    }
+                    Pending::Events { events, at_us } => {
+                        for event in events {
+                            apply_event(&tx, event, *at_us)?;
+                        }
+                    }
+                }
+            }
+            if let Some(lost) = &spill.lost {
+                record_loss(&tx, &boot_id, "spill_overflow", lost, spill.events_lost)?;
+            }
+            tx.commit()?;
+            Ok(rows)
         })();
-        written.map_err(|e| self.sqlite(e))
+        match written {
+            Ok(rows) => {
+                let lost = self.spill.lost;
+                self.spill.clear();
+                Ok((rows, lost))
+            }
+            Err(err) => Err(self.sqlite(err)),
+        }
+    }
+
+    /// After a write: when the `-wal` path no longer names the file the connection writes
+    /// (deleted, or replaced), the connection still holds the unlinked one, so its frames are
+    /// checkpointed into the file, and the connection is opened again on a new `-wal`.
+    fn check_wal(&mut self) -> Option<Result<(), String>> {
+        let now = wal_id(&self.path);
+        if self.wal.is_none() {
+            self.wal = now;
+        }
+        if now == self.wal {
+            return None;
+        }
+        let checkpoint = self
+            .conn
+            .query_row("PRAGMA wal_checkpoint(TRUNCATE)", [], |r| {
+                Ok((
+                    r.get::<_, i64>(0)?,
+                    r.get::<_, i64>(1)?,
+                    r.get::<_, i64>(2)?,
+                ))
+            });
+        let checkpointed = match checkpoint {
+            Ok((0, _, _)) => Ok(()),
+            Ok((busy, log, done)) => Err(format!(
+                "checkpoint blocked (busy {busy}, {done} of {log} frames copied)"
+            )),
+            Err(err) => Err(format!("checkpoint failed: {err}")),
+        };
+        // The new connection first: while it is open, closing the old one cannot take the
+        // file's lock to delete the new `-wal` by its path.
+        match connect(&self.path) {
+            Ok(conn) => drop(std::mem::replace(&mut self.conn, conn)),
+            Err(err) => return Some(Err(format!("reopening failed: {err}"))),
+        }
+        self.wal = wal_id(&self.path);
+        Some(checkpointed)
+    }
+
+    /// Tests: makes every write fail (or work again).
+    #[cfg(test)]
+    pub(crate) fn fail_writes(&mut self, fail: bool) {
+        self.fail_writes = fail;
     }
 
     /// Deletes at most `retention.batch` of the oldest rows that are beyond the age or the row
@@ -467,6 +830,68 @@ impl ResultStore {
             control,
         })
     }
+}
+
+/// Inserts `result` as row `id` and moves the resume row's numbering to it.
+fn insert_row(
+    tx: &rusqlite::Transaction,
+    id: i64,
+    result: &StoredResult,
+    boot_id: &str,
+    committed_us: i64,
+) -> rusqlite::Result<()> {
+    let mut columns = rows::columns(result, boot_id, committed_us);
+    columns.insert(0, ("id".into(), rusqlite::types::Value::Integer(id)));
+    let sql = rows::insert_sql(&columns);
+    tx.execute(
+        &sql,
+        rusqlite::params_from_iter(columns.iter().map(|(_, v)| v)),
+    )?;
+    let p = &result.published;
+    tx.execute(
+        "UPDATE resume SET last_seq = ?1, last_piece_no = ?2 WHERE id = 1",
+        params![p.seq, p.piece_no],
+    )?;
+    Ok(())
+}
+
+/// A row of `losses`: results numbered (and shown) that the store does not hold.
+fn record_loss(
+    tx: &rusqlite::Transaction,
+    boot_id: &str,
+    cause: &str,
+    lost: &Lost,
+    events_lost: u64,
+) -> rusqlite::Result<()> {
+    tx.execute(
+        "INSERT INTO losses (boot_id, recorded_us, cause, rows, first_row_id, last_row_id,
+                             first_seq, last_seq, events)
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)",
+        params![
+            boot_id,
+            now_us(),
+            cause,
+            lost.rows.min(i64::MAX as u64) as i64,
+            lost.row_ids.0,
+            lost.row_ids.1,
+            lost.seqs.0,
+            lost.seqs.1,
+            events_lost.min(i64::MAX as u64) as i64
+        ],
+    )?;
+    Ok(())
+}
+
+/// The seq `n` before `seq` (seqs run 1…65535 and skip 0).
+fn seq_back(seq: u16, n: u64) -> u16 {
+    let back = (i64::from(seq.max(1)) - 1 - (n % 65_535) as i64).rem_euclid(65_535);
+    (back + 1) as u16
+}
+
+/// The `-wal` file's device and inode (`None`: there is none).
+fn wal_id(path: &Path) -> Option<(u64, u64)> {
+    let wal = PathBuf::from(format!("{}-wal", path.display()));
+    std::fs::metadata(wal).ok().map(|m| (m.dev(), m.ino()))
 }
 
 /// One event's change, inside the caller's transaction.

@@ -93,8 +93,28 @@ CREATE TABLE sink_cursors (
 );
 ";
 
+/// Version 4: what the store knows it lost (issue 26). One row per loss found: results
+/// numbered, and maybe shown to the PLC, that the file does not hold: `behind_mark` when at
+/// start the file was behind its high-water mark (a lost `-wal`, a truncated, emptied or
+/// damaged file), `spill_overflow` when more results waited for a store that could not write
+/// than the spill holds (the oldest went; `events` counts the line events that went too).
+const V4: &str = "
+CREATE TABLE losses (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    boot_id TEXT NOT NULL,
+    recorded_us INTEGER NOT NULL,
+    cause TEXT NOT NULL,
+    rows INTEGER NOT NULL,
+    first_row_id INTEGER NOT NULL,
+    last_row_id INTEGER NOT NULL,
+    first_seq INTEGER NOT NULL,
+    last_seq INTEGER NOT NULL,
+    events INTEGER NOT NULL
+);
+";
+
 /// Step `n` takes the schema from version `n` to `n + 1`.
-const MIGRATIONS: &[&str] = &[V1, V2, V3];
+const MIGRATIONS: &[&str] = &[V1, V2, V3, V4];
 
 /// The schema version this build writes and reads.
 pub const CURRENT: u32 = MIGRATIONS.len() as u32;

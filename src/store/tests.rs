@@ -417,14 +417,35 @@ fn a_version_1_store_is_migrated_and_keeps_its_results() {
 
 /// Opens a damaged file: it must be moved aside intact, reported, and a fresh store started.
 fn assert_moved_aside(path: &Path) {
+    let restored = assert_moved_aside_with(path, 0);
+    assert_eq!(restored.line, LineRestore::default());
+}
+
+/// As [`assert_moved_aside`] for a file the high-water mark says had `numbered` results: their
+/// loss is reported too, and numbering goes on above them.
+fn assert_moved_aside_with(path: &Path, numbered: u64) -> Restored {
     let damaged = std::fs::read(path).expect("damaged file");
     let (mut store, restored) = open(path);
-    let [StoreWarning::MovedAside { moved_to, .. }] = restored.warnings.as_slice() else {
+    let (StoreWarning::MovedAside { moved_to, .. }, rest) = restored
+        .warnings
+        .split_first()
+        .map(|(first, rest)| (first.clone(), rest))
+        .expect("a warning")
+    else {
         panic!(
-            "expected one moved-aside warning, got {:?}",
+            "expected a moved-aside warning, got {:?}",
             restored.warnings
         );
     };
+    if numbered == 0 {
+        assert!(rest.is_empty(), "{rest:?}");
+    } else {
+        let [StoreWarning::ResultsLost { rows, row_ids, .. }] = rest else {
+            panic!("expected the loss reported, got {rest:?}");
+        };
+        assert_eq!((*rows, *row_ids), (numbered, (1, numbered as i64)));
+        assert!(rest[0].to_string().contains("never reused"), "{}", rest[0]);
+    }
     let name = moved_to.file_name().and_then(|n| n.to_str()).expect("name");
     assert!(name.starts_with("treadgauge.db.corrupt-2"), "{name}");
     assert_eq!(
@@ -433,11 +454,15 @@ fn assert_moved_aside(path: &Path) {
         "not overwritten"
     );
     assert!(restored.warnings[0].to_string().contains("moved to"));
-    assert_eq!(restored.line, LineRestore::default());
-    let published = Line::new(settings(), None, 0).prepare(report(true, 1));
-    store
+    let mut line = Line::new(settings(), None, 0);
+    line.restore(restored.line.clone());
+    let published = line.prepare(report(true, 1));
+    let id = store
         .commit_result(&stored(published, true))
         .expect("the fresh store works");
+    assert_eq!(id, numbered as i64 + 1, "row ids go on above the mark");
+    assert_eq!(u64::from(published.seq), numbered + 1, "so does result_seq");
+    restored
 }
 
 #[test]
@@ -466,7 +491,7 @@ fn a_truncated_store_is_moved_aside() {
     let bytes = std::fs::read(&path).expect("db");
     assert!(bytes.len() > 8192, "several pages: {}", bytes.len());
     std::fs::write(&path, &bytes[..bytes.len() / 2]).expect("truncate");
-    assert_moved_aside(&path);
+    assert_moved_aside_with(&path, 100);
 }
 
 #[test]
@@ -637,4 +662,325 @@ fn a_reader_asks_for_a_migration_of_an_older_store() {
         err.to_string().contains("start the daemon on it once"),
         "{err}"
     );
+}
+
+/// The files a kill -9 would leave now: the store, its `-wal` and its mark, copied to `to`
+/// while the store is still open (every write so far is fsynced, so this is the disk's state).
+fn crash_copy(path: &Path, to: &Path) {
+    for suffix in ["", "-wal", ".seq"] {
+        let from = PathBuf::from(format!("{}{suffix}", path.display()));
+        if from.exists() {
+            std::fs::copy(&from, format!("{}{suffix}", to.display())).expect("copy");
+        }
+    }
+}
+
+/// `(id, seq, disposition)` of every row, with plain SQL.
+fn rows_in(path: &Path) -> Vec<(i64, u16, Option<String>)> {
+    let conn = Connection::open(path).expect("open");
+    conn.prepare("SELECT id, seq, disposition FROM results ORDER BY id")
+        .and_then(|mut stmt| {
+            stmt.query_map([], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)))?
+                .collect::<rusqlite::Result<Vec<_>>>()
+        })
+        .expect("rows")
+}
+
+/// `(cause, rows, first_row_id, last_row_id, first_seq, last_seq)` of every recorded loss.
+fn losses_in(path: &Path) -> Vec<(String, i64, i64, i64, u16, u16)> {
+    let conn = Connection::open(path).expect("open");
+    conn.prepare(
+        "SELECT cause, rows, first_row_id, last_row_id, first_seq, last_seq FROM losses
+         ORDER BY id",
+    )
+    .and_then(|mut stmt| {
+        stmt.query_map([], |r| {
+            Ok((
+                r.get(0)?,
+                r.get(1)?,
+                r.get(2)?,
+                r.get(3)?,
+                r.get(4)?,
+                r.get(5)?,
+            ))
+        })?
+        .collect::<rusqlite::Result<Vec<_>>>()
+    })
+    .expect("losses")
+}
+
+#[test]
+fn a_wal_deleted_while_running_is_checkpointed_before_the_next_result_is_shown() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = db(&dir);
+    let (mut store, restored) = open(&path);
+    let mut map = resumed(&restored);
+    for k in 0..3 {
+        publish(&mut map, &mut store, report(true, 150_000 + k));
+    }
+    let wal = PathBuf::from(format!("{}-wal", path.display()));
+    std::fs::remove_file(&wal).expect("the WAL is there to delete");
+    let mut reports = Vec::new();
+    for k in 0..3 {
+        let published = map.prepare(report(true, 150_100 + k));
+        reports.push(store.write(Vec::new(), Some(&stored(published, true))));
+        map.show(published);
+    }
+    assert!(
+        matches!(reports[0].wal_recovered, Some(Ok(()))),
+        "noticed at the first write after: {:?}",
+        reports[0].wal_recovered
+    );
+    assert!(reports[1..].iter().all(|r| r.wal_recovered.is_none()));
+    // The disk as a kill -9 now leaves it.
+    let crashed = dir.path().join("crashed.db");
+    crash_copy(&path, &crashed);
+    let seqs: Vec<u16> = rows_in(&crashed).iter().map(|r| r.1).collect();
+    assert_eq!(
+        seqs,
+        vec![1, 2, 3, 4, 5, 6],
+        "every result shown is in the file"
+    );
+    let (_, again) = open(&crashed);
+    assert!(again.warnings.is_empty(), "{:?}", again.warnings);
+    assert_eq!(again.line.last_seq, Some(6));
+}
+
+#[test]
+fn a_store_behind_its_mark_reports_the_loss_and_numbers_on_above_it() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = db(&dir);
+    let older = dir.path().join("older.db");
+    {
+        let (mut store, restored) = open(&path);
+        let mut map = resumed(&restored);
+        for k in 0..3 {
+            publish(&mut map, &mut store, report(true, 150_000 + k));
+        }
+        crash_copy(&path, &older);
+        for k in 0..4 {
+            publish(&mut map, &mut store, report(true, 150_010 + k));
+        }
+    }
+    // The file as it was before seq 4–7 (a lost -wal), with the newer mark beside it.
+    std::fs::copy(&older, &path).expect("older file back");
+    std::fs::copy(
+        format!("{}-wal", older.display()),
+        format!("{}-wal", path.display()),
+    )
+    .expect("its journal back");
+    let (mut store, restored) = open(&path);
+    let [
+        StoreWarning::ResultsLost {
+            rows,
+            row_ids,
+            seqs,
+            ..
+        },
+    ] = restored.warnings.as_slice()
+    else {
+        panic!("{:?}", restored.warnings);
+    };
+    assert_eq!((*rows, *row_ids, *seqs), (4, (4, 7), (4, 7)));
+    assert_eq!(restored.line.last_seq, Some(7));
+    assert_eq!(restored.line.last_piece_no, 7);
+    assert_eq!(
+        restored.line.newest, None,
+        "an old result is not shown as the newest"
+    );
+    let mut map = resumed(&restored);
+    let next = publish(&mut map, &mut store, report(true, 150_020));
+    assert_eq!((next.seq, next.piece_no), (8, 8));
+    drop(store);
+    let ids: Vec<(i64, u16)> = rows_in(&path).iter().map(|r| (r.0, r.1)).collect();
+    assert_eq!(
+        ids,
+        vec![(1, 1), (2, 2), (3, 3), (8, 8)],
+        "row ids never reused"
+    );
+    assert_eq!(
+        losses_in(&path),
+        vec![("behind_mark".to_owned(), 4, 4, 7, 4, 7)]
+    );
+    // Reported once: the next start finds the store level with its mark.
+    let (_, third) = open(&path);
+    assert!(third.warnings.is_empty(), "{:?}", third.warnings);
+}
+
+#[test]
+fn a_store_emptied_to_0_bytes_is_set_aside_and_numbering_goes_on() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = db(&dir);
+    {
+        let (mut store, restored) = open(&path);
+        let mut map = resumed(&restored);
+        for k in 0..7 {
+            publish(&mut map, &mut store, report(true, 150_000 + k));
+        }
+    }
+    std::fs::write(&path, b"").expect("truncate to 0");
+    let restored = assert_moved_aside_with(&path, 7);
+    assert!(
+        restored.warnings[0].to_string().contains("empty (0 bytes)"),
+        "{}",
+        restored.warnings[0]
+    );
+    assert_eq!(restored.line.last_seq, Some(7));
+}
+
+#[test]
+fn a_garbage_store_with_a_mark_is_set_aside_and_numbering_goes_on() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = db(&dir);
+    {
+        let (mut store, restored) = open(&path);
+        let mut map = resumed(&restored);
+        for k in 0..5 {
+            publish(&mut map, &mut store, report(true, 150_000 + k));
+        }
+    }
+    let noise: Vec<u8> = (0..10_000u32)
+        .map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8)
+        .collect();
+    std::fs::write(&path, noise).expect("noise");
+    assert_moved_aside_with(&path, 5);
+}
+
+#[test]
+fn a_damaged_mark_is_written_again_from_the_store() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = db(&dir);
+    {
+        let (mut store, restored) = open(&path);
+        let mut map = resumed(&restored);
+        publish(&mut map, &mut store, report(true, 150_000));
+    }
+    std::fs::write(format!("{}.seq", path.display()), [0xA5u8; 300]).expect("garbage");
+    let (_, restored) = open(&path);
+    assert!(
+        matches!(
+            restored.warnings.as_slice(),
+            [StoreWarning::MarkDamaged { .. }]
+        ),
+        "{:?}",
+        restored.warnings
+    );
+    assert_eq!(restored.line.last_seq, Some(1));
+    let (_, again) = open(&path);
+    assert!(again.warnings.is_empty(), "rebuilt: {:?}", again.warnings);
+}
+
+#[test]
+fn results_and_events_that_could_not_be_written_are_written_in_order_once_it_can() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = db(&dir);
+    let (mut store, restored) = open(&path);
+    let mut map = resumed(&restored);
+    publish(&mut map, &mut store, report(true, 150_000));
+    plc_asks(&mut map, &mut store, ack(1));
+    store.fail_writes(true);
+    let mut ids = Vec::new();
+    for k in 0..3 {
+        let published = map.prepare(report(true, 150_001 + k));
+        let report = store.write(Vec::new(), Some(&stored(published, true)));
+        assert!(report.error.is_some(), "the write fails");
+        assert_eq!(report.spilled, k as usize + 1);
+        ids.push(report.id);
+        map.show(published);
+    }
+    assert_eq!(
+        ids,
+        vec![2, 3, 4],
+        "row ids given while the store cannot write"
+    );
+    map.apply(ack(2), 0);
+    assert!(store.record(&map.take_events()).is_err());
+    assert_eq!(rows_in(&path).len(), 1, "nothing written meanwhile");
+    store.fail_writes(false);
+    let report = store.retry();
+    assert!(report.error.is_none(), "{:?}", report.error);
+    assert_eq!((report.rows_written, report.spilled), (3, 0));
+    let published = publish(&mut map, &mut store, report_of(150_009));
+    assert_eq!(published.seq, 5);
+    drop(store);
+    let rows = rows_in(&path);
+    let seqs: Vec<(i64, u16)> = rows.iter().map(|r| (r.0, r.1)).collect();
+    assert_eq!(
+        seqs,
+        vec![(1, 1), (2, 2), (3, 3), (4, 4), (5, 5)],
+        "in order, none lost"
+    );
+    assert_eq!(
+        rows[1].2.as_deref(),
+        Some("acknowledged"),
+        "the ack after its row"
+    );
+    assert_eq!(rows[2].2, None);
+    assert!(losses_in(&path).is_empty());
+}
+
+fn report_of(length_um: i32) -> PieceReport {
+    report(true, length_um)
+}
+
+#[test]
+fn a_full_spill_drops_the_oldest_and_records_them_as_lost() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = db(&dir);
+    let (mut store, restored) =
+        ResultStore::open_with_spill(&path, "0.4.0", DEPTH, 2).expect("opens");
+    let mut map = resumed(&restored);
+    store.fail_writes(true);
+    let mut dropped = 0;
+    for k in 0..5 {
+        let published = map.prepare(report(true, 150_000 + k));
+        dropped += store
+            .write(Vec::new(), Some(&stored(published, true)))
+            .dropped;
+        map.show(published);
+    }
+    assert_eq!((dropped, store.spilled()), (3, 2));
+    store.fail_writes(false);
+    let report = store.retry();
+    let lost = report.lost_recorded.expect("the loss recorded");
+    assert_eq!((lost.rows, lost.row_ids, lost.seqs), (3, (1, 3), (1, 3)));
+    drop(store);
+    let ids: Vec<i64> = rows_in(&path).iter().map(|r| r.0).collect();
+    assert_eq!(ids, vec![4, 5]);
+    assert_eq!(
+        losses_in(&path),
+        vec![("spill_overflow".to_owned(), 3, 1, 3, 1, 3)]
+    );
+}
+
+#[test]
+fn results_still_waiting_in_memory_at_a_crash_are_reported_lost_and_never_renumbered() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = db(&dir);
+    {
+        let (mut store, restored) = open(&path);
+        let mut map = resumed(&restored);
+        publish(&mut map, &mut store, report(true, 150_000));
+        store.fail_writes(true);
+        for k in 0..3 {
+            let published = map.prepare(report(true, 150_001 + k));
+            assert!(store.commit_result(&stored(published, true)).is_err());
+            map.show(published);
+        }
+        // The process dies with three results in memory.
+    }
+    let (_, restored) = open(&path);
+    let [StoreWarning::ResultsLost { rows, seqs, .. }] = restored.warnings.as_slice() else {
+        panic!("{:?}", restored.warnings);
+    };
+    assert_eq!((*rows, *seqs), (3, (2, 4)));
+    assert_eq!(restored.line.last_seq, Some(4));
+}
+
+#[test]
+fn seqs_count_back_across_the_wrap() {
+    assert_eq!(seq_back(5, 0), 5);
+    assert_eq!(seq_back(5, 4), 1);
+    assert_eq!(seq_back(2, 3), 65_534, "1, 65535, 65534: 0 is skipped");
+    assert_eq!(seq_back(1, 65_535), 1);
 }

@@ -1,0 +1,231 @@
+//! The store's high-water mark: a small side file (`FILE.seq`) beside the SQLite file that
+//! holds the last row id, `result_seq` and `piece_no` ever numbered, so that a lost `-wal`, a
+//! truncated or damaged file, or a store removed while the mark stays can never make the
+//! daemon number a result again with a seq or row id it has already shown.
+//!
+//! The file is [`FILE_LEN`] bytes, written out in full (real blocks, not a hole) when it is
+//! made, and afterwards only overwritten in place (`pwrite` + `fdatasync`), so on a full disk
+//! it still takes every write on file systems that overwrite in place (ext4, xfs). It holds
+//! two slots [`SLOT_STRIDE`] bytes apart, written alternately with a generation count and a
+//! checksum: a write torn by a power cut spoils at most the slot being written, and the other
+//! still holds the mark before it.
+
+use std::fs::{File, OpenOptions};
+use std::io::Read;
+use std::os::unix::fs::FileExt;
+use std::path::{Path, PathBuf};
+
+/// The file's length: two slots, each in a sector of its own.
+pub const FILE_LEN: u64 = 1024;
+/// Where slot 1 starts (slot 0 at 0).
+const SLOT_STRIDE: u64 = 512;
+/// A slot's bytes: magic, generation, row id, seq, seq-present, pad, piece_no, checksum.
+const SLOT_LEN: usize = 40;
+/// Identifies a slot (and the layout's version).
+const MAGIC: &[u8; 8] = b"TGMARK01";
+
+/// What the mark holds: the newest result ever numbered.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Watermark {
+    /// The highest row id given to a result (stored or not).
+    pub last_row_id: i64,
+    /// The last `result_seq` used; `None` before the first result.
+    pub last_seq: Option<u16>,
+    /// The `piece_no` of that result.
+    pub last_piece_no: u32,
+}
+
+/// What [`Mark::open`] found in the file.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Found {
+    /// No file, or one made but never written: nothing was numbered with it.
+    Nothing,
+    /// The newest intact slot.
+    Mark(Watermark),
+    /// The file holds bytes but no intact slot (what was wrong).
+    Damaged(String),
+}
+
+/// The open side file.
+#[derive(Debug)]
+pub struct Mark {
+    file: File,
+    path: PathBuf,
+    generation: u64,
+    last: Option<Watermark>,
+}
+
+impl Mark {
+    /// The side file of the store at `store`.
+    pub fn path_for(store: &Path) -> PathBuf {
+        PathBuf::from(format!("{}.seq", store.display()))
+    }
+
+    /// Opens (or makes, at its full length) the side file of the store at `store`.
+    pub fn open(store: &Path) -> std::io::Result<(Self, Found)> {
+        let path = Self::path_for(store);
+        let mut file = OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)?;
+        let mut bytes = Vec::with_capacity(FILE_LEN as usize);
+        (&mut file).take(FILE_LEN).read_to_end(&mut bytes)?;
+        let found_len = bytes.len();
+        let slots = [0, SLOT_STRIDE as usize].map(|at| parse(bytes.get(at..at + SLOT_LEN)));
+        let newest = slots
+            .iter()
+            .flatten()
+            .max_by_key(|(generation, _)| *generation);
+        let found = match newest {
+            Some(&(_, mark)) => Found::Mark(mark),
+            None if bytes.iter().all(|b| *b == 0) => Found::Nothing,
+            None => Found::Damaged(format!(
+                "{} bytes, no intact slot (checksums fail)",
+                found_len
+            )),
+        };
+        if (found_len as u64) < FILE_LEN {
+            // Real zeros, not `set_len`'s hole: the blocks are allocated now, while there is
+            // room, so that later overwrites need none.
+            let zeros = vec![0u8; FILE_LEN as usize - found_len];
+            file.write_all_at(&zeros, found_len as u64)?;
+            file.sync_all()?;
+            if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                // The new name durable too (a power cut right after must not lose the file).
+                File::open(dir)?.sync_all()?;
+            }
+        }
+        let generation = newest.map_or(0, |(generation, _)| *generation);
+        let last = match found {
+            Found::Mark(mark) => Some(mark),
+            _ => None,
+        };
+        Ok((
+            Self {
+                file,
+                path,
+                generation,
+                last,
+            },
+            found,
+        ))
+    }
+
+    /// The side file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Overwrites the older slot with `mark` and waits for it to reach the disk. Writing the
+    /// mark it already holds does nothing.
+    pub fn write(&mut self, mark: Watermark) -> std::io::Result<()> {
+        if self.last == Some(mark) {
+            return Ok(());
+        }
+        let generation = self.generation + 1;
+        let slot = encode(generation, &mark);
+        self.file
+            .write_all_at(&slot, (generation % 2) * SLOT_STRIDE)?;
+        self.file.sync_data()?;
+        self.generation = generation;
+        self.last = Some(mark);
+        Ok(())
+    }
+}
+
+fn encode(generation: u64, mark: &Watermark) -> [u8; SLOT_LEN] {
+    let mut slot = [0u8; SLOT_LEN];
+    slot[0..8].copy_from_slice(MAGIC);
+    slot[8..16].copy_from_slice(&generation.to_le_bytes());
+    slot[16..24].copy_from_slice(&mark.last_row_id.to_le_bytes());
+    slot[24..26].copy_from_slice(&mark.last_seq.unwrap_or(0).to_le_bytes());
+    slot[26] = u8::from(mark.last_seq.is_some());
+    slot[28..32].copy_from_slice(&mark.last_piece_no.to_le_bytes());
+    let sum = checksum(&slot[..32]);
+    slot[32..40].copy_from_slice(&sum.to_le_bytes());
+    slot
+}
+
+/// An intact slot's generation and mark.
+fn parse(slot: Option<&[u8]>) -> Option<(u64, Watermark)> {
+    let slot = slot?;
+    let word =
+        |range: std::ops::Range<usize>| -> Option<[u8; 8]> { slot.get(range)?.try_into().ok() };
+    if slot.get(0..8)? != MAGIC || u64::from_le_bytes(word(32..40)?) != checksum(slot.get(..32)?) {
+        return None;
+    }
+    let generation = u64::from_le_bytes(word(8..16)?);
+    let last_row_id = i64::from_le_bytes(word(16..24)?);
+    let seq = u16::from_le_bytes(slot.get(24..26)?.try_into().ok()?);
+    let piece_no = u32::from_le_bytes(slot.get(28..32)?.try_into().ok()?);
+    let mark = Watermark {
+        last_row_id,
+        last_seq: (*slot.get(26)? != 0).then_some(seq),
+        last_piece_no: piece_no,
+    };
+    Some((generation, mark))
+}
+
+/// FNV-1a, 64 bits: enough to tell a torn or foreign slot from a written one.
+fn checksum(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |hash, b| {
+        (hash ^ u64::from(*b)).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn mark(row: i64, seq: u16) -> Watermark {
+        Watermark {
+            last_row_id: row,
+            last_seq: Some(seq),
+            last_piece_no: row as u32,
+        }
+    }
+
+    #[test]
+    fn the_mark_is_made_full_length_and_reads_back_the_newest_slot() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let store = dir.path().join("t.db");
+        let (mut m, found) = Mark::open(&store).expect("open");
+        assert_eq!(found, Found::Nothing);
+        assert_eq!(
+            std::fs::metadata(m.path()).expect("meta").len(),
+            FILE_LEN,
+            "allocated at open"
+        );
+        for k in 1..=5 {
+            m.write(mark(k, k as u16)).expect("write");
+        }
+        drop(m);
+        let (_, found) = Mark::open(&store).expect("open");
+        assert_eq!(found, Found::Mark(mark(5, 5)));
+    }
+
+    #[test]
+    fn a_torn_slot_leaves_the_other_and_garbage_is_damage() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let store = dir.path().join("t.db");
+        let (mut m, _) = Mark::open(&store).expect("open");
+        m.write(mark(1, 1)).expect("write"); // slot 1
+        m.write(mark(2, 2)).expect("write"); // slot 0
+        let path = m.path().to_owned();
+        drop(m);
+        // Tear slot 0 (the newest): the older one stands.
+        let mut bytes = std::fs::read(&path).expect("read");
+        bytes[20] ^= 0xff;
+        std::fs::write(&path, &bytes).expect("write");
+        assert_eq!(Mark::open(&store).expect("open").1, Found::Mark(mark(1, 1)));
+        // Both spoilt: damage, not nothing.
+        bytes[SLOT_STRIDE as usize + 20] ^= 0xff;
+        std::fs::write(&path, &bytes).expect("write");
+        assert!(matches!(
+            Mark::open(&store).expect("open").1,
+            Found::Damaged(_)
+        ));
+    }
+}
