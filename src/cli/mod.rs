@@ -97,10 +97,27 @@ pub fn main() -> ExitCode {
     match dispatch(cli.command) {
         Ok(code) => code,
         Err(err) => {
-            eprintln!("treadgauge: {err:#}");
+            eprintln!("treadgauge: {}", one_line(&err));
             ExitCode::FAILURE
         }
     }
+}
+
+/// The error and its causes on one line, each cause only when it adds something: many errors
+/// name their cause in their own message (`store FILE: attempt to write a readonly
+/// database`), and SQLite's adds its code to the same words again, which `{:#}` would print
+/// three times.
+fn one_line(err: &anyhow::Error) -> String {
+    let mut line = err.to_string();
+    for cause in err.chain().skip(1) {
+        let text = cause.to_string();
+        let words = text.rsplit(": ").next().unwrap_or(&text);
+        if !line.contains(&text) && !line.contains(words) {
+            line.push_str(": ");
+            line.push_str(&text);
+        }
+    }
+    line
 }
 
 /// Runs the command; `run` chooses its own exit status (a reload asks systemd for a restart).
@@ -137,4 +154,33 @@ fn dispatch(command: Command) -> anyhow::Result<ExitCode> {
         }
     };
     done.map(|()| ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::one_line;
+
+    #[test]
+    fn a_read_only_store_is_named_once_with_its_cause_once() {
+        let readonly = rusqlite::Error::SqliteFailure(
+            rusqlite::ffi::Error::new(rusqlite::ffi::SQLITE_READONLY),
+            Some("attempt to write a readonly database".into()),
+        );
+        let err = anyhow::Error::from(crate::store::StoreError::Sqlite {
+            path: "/var/lib/treadgauge/treadgauge.db".into(),
+            cause: readonly,
+        });
+        let line = one_line(&err);
+        assert_eq!(line.matches("readonly database").count(), 1, "{line}");
+        assert!(
+            line.starts_with("store /var/lib/treadgauge/treadgauge.db"),
+            "{line}"
+        );
+        let added = anyhow::Error::from(std::io::Error::other("disk on fire")).context("opening");
+        assert_eq!(
+            one_line(&added),
+            "opening: disk on fire",
+            "a cause that adds is kept"
+        );
+    }
 }

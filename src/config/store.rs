@@ -80,7 +80,20 @@ fn check_store_path(path: &Path) -> Result<PathBuf, String> {
                 "store.path: {written} is not a regular file (a device, FIFO or socket)"
             ));
         }
-        _ => {}
+        Ok(_) => {
+            // The policy for a store that cannot be written: refused at start (here, for `run`
+            // and `check-config` alike), since without writing its boot and high-water mark
+            // the daemon cannot promise never to reuse a seq; one that fails while running
+            // keeps the verdicts flowing (docs/operations.md). Opening for writing changes
+            // nothing in the file.
+            if let Err(err) = std::fs::OpenOptions::new().write(true).open(path) {
+                return Err(format!(
+                    "store.path: {written} cannot be written ({err}); the daemon writes its \
+                     store from the start (check the file's owner, mode and mount)"
+                ));
+            }
+        }
+        Err(_) => {}
     }
     let directory = match path.parent() {
         Some(dir) if !dir.as_os_str().is_empty() => dir,

@@ -22,7 +22,7 @@ pub mod status;
 
 pub use journal::{ControlState, LineEvent, LineRestore};
 pub use result::{PieceReport, Published, VerdictFlag};
-pub use shared::{LineJournal, SharedLine};
+pub use shared::{Durable, LineJournal, SharedLine};
 pub use state::{Command, Control, Line, LineCommands, LineSettings};
 pub use status::{
     CameraState, CommandResult, DeviceState, DiagnosticFlag, ErrorCode, LineStatus, RecipeStatus,

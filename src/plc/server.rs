@@ -1,6 +1,7 @@
 //! The Modbus TCP server (tokio-modbus) around the register map over the shared line state:
 //! every request runs under the line's one lock, so it reads and writes one consistent
-//! snapshot; the map's own scratch words ([`HoldingScratch`]) sit behind a second lock that is
+//! snapshot, and a write's answer waits (without the lock, on the blocking pool) until the
+//! store has what it changed; the map's own scratch words ([`HoldingScratch`]) sit behind a second lock that is
 //! only ever taken inside the line's, so it is never contended. tokio-modbus 0.17 has hazards
 //! this module contains: its request decoder trusts some quantities and byte counts, so every
 //! frame is checked first ([`super::request_guard`], through [`super::connection`]) and only
@@ -10,9 +11,10 @@
 //! in the line state, so none is lost); and it has neither an idle timeout nor a connection
 //! cap, which [`super::connection`] adds.
 
-use std::future::{Ready, ready};
+use std::future::{Future, ready};
 use std::io;
 use std::net::SocketAddr;
+use std::pin::Pin;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -60,14 +62,14 @@ impl tokio_modbus::server::Service for PlcService {
     type Request = SlaveRequest<'static>;
     type Response = Response;
     type Exception = ExceptionCode;
-    type Future = Ready<Result<Response, ExceptionCode>>;
+    type Future = Pin<Box<dyn Future<Output = Result<Response, ExceptionCode>> + Send>>;
 
     fn call(&self, req: Self::Request) -> Self::Future {
         if !self.unit_ids.is_empty() && !self.unit_ids.contains(&req.slave) {
-            return ready(Err(ExceptionCode::GatewayTargetDevice));
+            return Box::pin(ready(Err(ExceptionCode::GatewayTargetDevice)));
         }
         let now = self.shared.now_ms();
-        let result = self.shared.with(|line| {
+        let (result, durable) = self.shared.with_deferred(|line| {
             let mut scratch = self
                 .scratch
                 .lock()
@@ -79,7 +81,16 @@ impl tokio_modbus::server::Service for PlcService {
             };
             serve_request(&mut map, req.request, now)
         });
-        ready(result.map_err(exception))
+        let result = result.map_err(exception);
+        match durable {
+            None => Box::pin(ready(result)),
+            // A write's answer goes out once what it changed is durable; the fsync is waited
+            // for on the blocking pool, so this runtime's workers go on serving reads.
+            Some(durable) => Box::pin(async move {
+                let _ = tokio::task::spawn_blocking(move || durable.wait()).await;
+                result
+            }),
+        }
     }
 }
 

@@ -1,0 +1,318 @@
+//! The result store's faults through the real binary (issue 26, findings 2–4): a `-wal`
+//! deleted while running and then kill -9, a store truncated to 0 bytes while stopped, a store
+//! overwritten with garbage, and writes failing while running (a file-size limit set on the
+//! running daemon with `prlimit`, SIGXFSZ ignored, as a full disk fails them). In each, no
+//! `result_seq` is used twice, every loss is logged, and results made while the store could not
+//! write reach it once it can.
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use tokio_modbus::client::{Context, Reader};
+
+mod support;
+
+use support::service::Service;
+
+/// The demo recording (41 frames at 10 fps, 3 pieces), copied beside the store.
+fn demo_copy(dir: &Path) -> PathBuf {
+    let from = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/demo");
+    let to = dir.join("demo");
+    copy_dir(&from, &to);
+    to
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).expect("mkdir");
+    for entry in std::fs::read_dir(from).expect("read_dir") {
+        let path = entry.expect("entry").path();
+        let target = to.join(path.file_name().expect("name"));
+        if path.is_dir() {
+            copy_dir(&path, &target);
+        } else {
+            std::fs::copy(&path, &target).expect("copy");
+        }
+    }
+}
+
+/// A configuration replaying the demo in a loop, latest mode (no acknowledge needed), with the
+/// store at `state/treadgauge.db`.
+fn config(dir: &Path) -> PathBuf {
+    let recording = demo_copy(dir);
+    std::fs::create_dir_all(dir.join("state")).expect("mkdir");
+    let recipe = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/recipe-aliquot.toml");
+    support::write_file(
+        dir,
+        "treadgauge.toml",
+        &format!(
+            "recipe = \"{}\"\n[replay]\nrecording = \"{}\"\npace = \"fast\"\nloop = true\n\
+             [measure.disparity]\nbaseline_mm = 75.0\nsubpixel_steps = 8\n\
+             [plc]\nbind = \"127.0.0.1:0\"\nbuffered = false\n\
+             [store]\npath = \"state/treadgauge.db\"\n",
+            recipe.display(),
+            recording.display()
+        ),
+    )
+}
+
+fn store(dir: &Path) -> PathBuf {
+    dir.join("state/treadgauge.db")
+}
+
+/// The seqs of the pieces a log published, in order (`seq=N` of each piece's line).
+fn seqs_logged(log: &str) -> Vec<u16> {
+    log.lines()
+        .filter(|l| l.contains(" piece ") || l.contains("piece="))
+        .filter_map(|l| {
+            let at = l.find(" seq=")? + 5;
+            l[at..]
+                .chars()
+                .take_while(char::is_ascii_digit)
+                .collect::<String>()
+                .parse()
+                .ok()
+        })
+        .collect()
+}
+
+/// Waits until the log has published at least `n` pieces.
+fn wait_pieces(service: &Service, n: usize, timeout: Duration) {
+    let deadline = Instant::now() + timeout;
+    while seqs_logged(&service.log()).len() < n {
+        assert!(
+            Instant::now() < deadline,
+            "fewer than {n} pieces: {}",
+            service.log()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// The seqs of the rows in the store, in row order, with plain SQL.
+fn seqs_stored(path: &Path) -> Vec<u16> {
+    let conn = rusqlite::Connection::open(path).expect("open the store");
+    conn.prepare("SELECT seq FROM results ORDER BY id")
+        .and_then(|mut stmt| {
+            stmt.query_map([], |r| r.get(0))?
+                .collect::<rusqlite::Result<Vec<u16>>>()
+        })
+        .expect("rows")
+}
+
+/// The losses the store recorded: `(cause, rows)`.
+fn losses(path: &Path) -> Vec<(String, i64)> {
+    let conn = rusqlite::Connection::open(path).expect("open the store");
+    conn.prepare("SELECT cause, rows FROM losses ORDER BY id")
+        .and_then(|mut stmt| {
+            stmt.query_map([], |r| Ok((r.get(0)?, r.get(1)?)))?
+                .collect::<rusqlite::Result<Vec<_>>>()
+        })
+        .expect("losses")
+}
+
+/// Input registers `at..at+n`.
+async fn read_ir(plc: &mut Context, at: u16, n: u16) -> Vec<u16> {
+    tokio::time::timeout(Duration::from_secs(2), plc.read_input_registers(at, n))
+        .await
+        .expect("in time")
+        .expect("io")
+        .expect("read")
+}
+
+/// Runs the daemon for `pieces` pieces and stops it cleanly; its log.
+fn run_for(config: &Path, pieces: u64) -> String {
+    let service = Service::start(config, &["--max-pieces", &pieces.to_string()], None);
+    let (status, log) = service.wait(Duration::from_secs(60));
+    assert!(status.success(), "{status:?}: {log}");
+    log
+}
+
+/// Every seq of `later` is new against `earlier` (the runs here never reach the wrap).
+fn assert_no_seq_reused(earlier: &[u16], later: &[u16], log: &str) {
+    let before: BTreeSet<u16> = earlier.iter().copied().collect();
+    let reused: Vec<u16> = later
+        .iter()
+        .filter(|s| before.contains(s))
+        .copied()
+        .collect();
+    assert!(reused.is_empty(), "seqs used again: {reused:?}\n{log}");
+    let top = earlier.iter().max().copied().unwrap_or(0);
+    assert!(
+        later.iter().all(|s| *s > top),
+        "numbering restarted below {top}: {later:?}\n{log}"
+    );
+}
+
+#[test]
+fn a_wal_deleted_while_running_then_kill_9_loses_no_row_and_reuses_no_seq() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let config = config(dir.path());
+    let first = Service::start(&config, &[], None);
+    wait_pieces(&first, 3, Duration::from_secs(30));
+    let wal = PathBuf::from(format!("{}-wal", store(dir.path()).display()));
+    std::fs::remove_file(&wal).expect("delete the -wal");
+    let deleted_after = seqs_logged(&first.log()).len();
+    wait_pieces(&first, deleted_after + 4, Duration::from_secs(30));
+    let mut first = first;
+    first.child.kill().expect("kill -9");
+    let _ = first.child.wait();
+    std::thread::sleep(Duration::from_millis(100));
+    let log1 = first.log();
+    let shown1 = seqs_logged(&log1);
+    assert!(
+        log1.contains("-wal file was deleted while running"),
+        "noticed: {log1}"
+    );
+
+    let log2 = run_for(&config, 3);
+    let shown2 = seqs_logged(&log2);
+    assert_no_seq_reused(&shown1, &shown2, &log2);
+    let stored = seqs_stored(&store(dir.path()));
+    let all: Vec<u16> = shown1.iter().chain(&shown2).copied().collect();
+    assert_eq!(
+        stored, all,
+        "every result shown is stored, in order\n{log2}"
+    );
+    assert!(!log2.contains("not in it"), "nothing lost: {log2}");
+}
+
+#[test]
+fn a_store_truncated_to_0_bytes_while_stopped_is_set_aside_and_seq_goes_on_above() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let config = config(dir.path());
+    let shown1 = seqs_logged(&run_for(&config, 7));
+    assert_eq!(shown1.len(), 7);
+    std::fs::write(store(dir.path()), b"").expect("truncate to 0");
+
+    let service = Service::start(&config, &["--max-pieces", "3"], None);
+    let addr = service.modbus_addr();
+    let diagnostics = support::runtime(1).block_on(async {
+        let mut plc = tokio_modbus::client::tcp::connect(addr)
+            .await
+            .expect("connect");
+        read_ir(&mut plc, 0, 33).await
+    });
+    let (status, log2) = service.wait(Duration::from_secs(60));
+    assert!(status.success(), "{status:?}: {log2}");
+    assert!(
+        log2.lines()
+            .any(|l| l.contains("ERROR") && l.contains("empty (0 bytes)")),
+        "{log2}"
+    );
+    assert!(
+        log2.lines().any(|l| l.contains("ERROR")
+            && l.contains("7 result(s) numbered before are not in it")),
+        "{log2}"
+    );
+    let store_loss = treadgauge::plc::registers::diagnostic_flags::STORE_LOSS;
+    assert_ne!(diagnostics[32] & store_loss, 0, "IR 32 b2: {diagnostics:?}");
+    assert_eq!(diagnostics[1], 1, "device state maintenance");
+    let shown2 = seqs_logged(&log2);
+    assert_no_seq_reused(&shown1, &shown2, &log2);
+    assert_eq!(seqs_stored(&store(dir.path())), shown2);
+    assert_eq!(losses(&store(dir.path())), vec![("behind_mark".into(), 7)]);
+    let aside = std::fs::read_dir(dir.path().join("state"))
+        .expect("list")
+        .filter_map(|e| e.ok())
+        .any(|e| e.file_name().to_string_lossy().contains(".corrupt-"));
+    assert!(aside, "the empty file is set aside");
+}
+
+#[test]
+fn a_garbage_store_is_set_aside_and_seq_goes_on_above() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let config = config(dir.path());
+    let shown1 = seqs_logged(&run_for(&config, 5));
+    let noise: Vec<u8> = (0..20_000u32)
+        .map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8)
+        .collect();
+    std::fs::write(store(dir.path()), noise).expect("garbage");
+
+    let log2 = run_for(&config, 3);
+    assert!(
+        log2.lines()
+            .any(|l| l.contains("ERROR") && l.contains("was damaged")),
+        "{log2}"
+    );
+    assert!(
+        log2.lines().any(|l| l.contains("ERROR")
+            && l.contains("5 result(s) numbered before are not in it")),
+        "{log2}"
+    );
+    assert_no_seq_reused(&shown1, &seqs_logged(&log2), &log2);
+}
+
+/// `prlimit --pid PID --fsize=LIMIT:unlimited`.
+fn limit_file_size(pid: u32, limit: &str) {
+    let status = Command::new("prlimit")
+        .arg("--pid")
+        .arg(pid.to_string())
+        .arg(format!("--fsize={limit}:unlimited"))
+        .status()
+        .expect("prlimit");
+    assert!(status.success(), "prlimit --fsize={limit}");
+}
+
+#[test]
+fn writes_failing_while_running_keep_verdicts_flowing_and_reach_the_store_once_it_writes() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let config = config(dir.path());
+    // SIGXFSZ ignored, so that a write past the limit fails with EFBIG, as on a full disk,
+    // instead of killing the process.
+    let service = Service::start_under(
+        &["sh", "-c", "trap '' XFSZ; exec \"$@\"", "sh"],
+        &config,
+        &[],
+        None,
+    );
+    let addr = service.modbus_addr();
+    wait_pieces(&service, 3, Duration::from_secs(30));
+    let pid = service.child.id();
+    // 1 KiB: every write to the store's file and journal fails; its 1 KiB mark still takes its
+    // overwrites in place.
+    limit_file_size(pid, "1024");
+    service.wait_log("result store cannot write", Duration::from_secs(30));
+    let failing_from = seqs_logged(&service.log()).len();
+    wait_pieces(&service, failing_from + 6, Duration::from_secs(30));
+    let rt = support::runtime(1);
+    let (seen_while_failing, diagnostics) = rt.block_on(async {
+        let mut plc = tokio_modbus::client::tcp::connect(addr)
+            .await
+            .expect("connect");
+        let mut seen = BTreeSet::new();
+        for _ in 0..200 {
+            seen.insert(read_ir(&mut plc, 104, 1).await[0]);
+            if seen.len() >= 3 {
+                break;
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+        (seen, read_ir(&mut plc, 0, 33).await)
+    });
+    assert!(
+        seen_while_failing.len() >= 3,
+        "verdicts flow to the PLC while the store fails: {seen_while_failing:?}"
+    );
+    let store_failing = treadgauge::plc::registers::diagnostic_flags::STORE_FAILING;
+    assert_ne!(
+        diagnostics[32] & store_failing,
+        0,
+        "IR 32 b1: {diagnostics:?}"
+    );
+    limit_file_size(pid, "unlimited");
+    service.wait_log("result store writes again", Duration::from_secs(30));
+    let after = seqs_logged(&service.log()).len();
+    wait_pieces(&service, after + 2, Duration::from_secs(30));
+    service.signal("TERM");
+    let (status, log) = service.wait(Duration::from_secs(30));
+    assert!(status.success(), "{status:?}: {log}");
+    let shown = seqs_logged(&log);
+    assert_eq!(
+        seqs_stored(&store(dir.path())),
+        shown,
+        "every result, those made while the store failed included, is stored in order\n{log}"
+    );
+    assert!(losses(&store(dir.path())).is_empty());
+}
