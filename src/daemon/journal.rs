@@ -239,3 +239,70 @@ impl LineJournal for StoreJournal {
         self.told_of(&store, &report);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use std::time::Instant;
+
+    use super::*;
+    use crate::line::{LineCommands, LineSettings, SharedLine};
+    use crate::store::{Evidence, Provenance};
+
+    fn row(published: crate::line::Published) -> StoredResult {
+        StoredResult {
+            published,
+            recipe: None,
+            buffered: true,
+            frames_used: 1,
+            spread_mm: [None; 3],
+            provenance: Provenance::default(),
+            evidence: Evidence::default(),
+        }
+    }
+
+    #[test]
+    fn events_queued_under_the_lock_go_out_with_the_next_commit_in_order() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("t.db");
+        let (store, restored) = ResultStore::open(&path, "test", 4).expect("store");
+        let journal = StoreJournal::new(store, 16);
+        let mut line = Line::new(
+            LineSettings {
+                fifo_depth: 4,
+                read_only: false,
+                plc_heartbeat_timeout_ms: 2000,
+                buffered: true,
+                replay: false,
+                version: [0, 1, 0],
+            },
+            None,
+            0,
+        );
+        line.restore(restored.line);
+        let shared = SharedLine {
+            line: Arc::new(Mutex::new(line)),
+            epoch: Instant::now(),
+            journal: Some(Arc::new(journal.clone())),
+        };
+        let first = shared.with(|m| m.prepare(Default::default()));
+        assert_eq!(journal.commit(&row(first)), 1);
+        shared.with(|m| m.show(first));
+        // The PLC's acknowledge is queued; its writer has not got the store yet.
+        let ack = LineCommands {
+            acknowledge: Some(first.seq),
+            ..LineCommands::default()
+        };
+        let ((), durable) = shared.with_deferred(|m| m.apply(ack, 0));
+        let durable = durable.expect("the acknowledge is an event");
+        let second = shared.with(|m| m.prepare(Default::default()));
+        assert_eq!(journal.commit(&row(second)), 2);
+        // The commit took the queued acknowledge along, before its row, in one transaction.
+        let conn = rusqlite::Connection::open(&path).expect("open");
+        let dispositions: Vec<Option<String>> = conn
+            .prepare("SELECT disposition FROM results ORDER BY id")
+            .and_then(|mut s| s.query_map([], |r| r.get(0))?.collect())
+            .expect("rows");
+        assert_eq!(dispositions, vec![Some("acknowledged".to_owned()), None]);
+        durable.wait();
+    }
+}
