@@ -367,6 +367,7 @@ fn the_production_example_fits_the_schema_and_its_defaults() {
             path: treadgauge::config::default_store_path(),
             keep_days: treadgauge::config::default_keep_days(),
             keep_rows: None,
+            spill_results: None,
         })
     );
     // The commented [replay] section is a valid one.

@@ -21,7 +21,14 @@ pub struct StoreConfig {
     /// Only the newest this many results are kept (no cap when absent).
     #[serde(default)]
     pub keep_rows: Option<u64>,
+    /// Results kept in memory, in order, while the file cannot be written (a full disk), to be
+    /// written once it can; past this the oldest are dropped and counted (default 4096).
+    #[serde(default)]
+    pub spill_results: Option<usize>,
 }
+
+/// The most `store.spill_results` may ask for (about 1 KiB each: 1 GiB).
+const MAX_SPILL_RESULTS: usize = 1_000_000;
 
 /// Default of `store.keep_days`: a year of history, enough for a yearly audit.
 pub fn default_keep_days() -> Option<f64> {
@@ -42,6 +49,8 @@ pub struct StoreSettings {
     pub max_age: Option<Duration>,
     /// Only the newest this many results are kept; `None`: no cap.
     pub max_rows: Option<u64>,
+    /// Results kept in memory while the file cannot be written.
+    pub spill_results: usize,
 }
 
 /// `[store]` checked, its file resolved against the configuration's folder.
@@ -55,6 +64,14 @@ pub fn resolve_store(store: &StoreConfig, origin: &Origin) -> Result<StoreSettin
     if store.keep_rows == Some(0) {
         return Err(origin.invalid("store.keep_rows: must be at least 1"));
     }
+    if store
+        .spill_results
+        .is_some_and(|n| !(1..=MAX_SPILL_RESULTS).contains(&n))
+    {
+        return Err(origin.invalid(format!(
+            "store.spill_results: must be 1 to {MAX_SPILL_RESULTS}"
+        )));
+    }
     let path = check_store_path(&origin.path("store.path", &store.path)?)
         .map_err(|m| origin.invalid(m))?;
     Ok(StoreSettings {
@@ -63,6 +80,7 @@ pub fn resolve_store(store: &StoreConfig, origin: &Origin) -> Result<StoreSettin
             .keep_days
             .map(|days| Duration::from_secs_f64(days * 86_400.0)),
         max_rows: store.keep_rows,
+        spill_results: store.spill_results.unwrap_or(crate::store::SPILL_ROWS),
     })
 }
 

@@ -629,12 +629,13 @@ fn line_state(
     };
     let mut line = Line::new(settings, Some(config.recipe.clone()), 0);
     let journal = match &config.store {
-        Some(store) => {
-            let path = &store.path;
-            let (store, restored) = crate::store::ResultStore::open(
+        Some(settings) => {
+            let path = &settings.path;
+            let (store, restored) = crate::store::ResultStore::open_with_spill(
                 path,
                 env!("CARGO_PKG_VERSION"),
                 config.plc.fifo_depth,
+                settings.spill_results,
             )?;
             for warning in &restored.warnings {
                 tracing::error!("{warning}");
@@ -654,7 +655,7 @@ fn line_state(
                 next_seq = line.prepare(Default::default()).seq,
                 "result store opened: unacknowledged results restored"
             );
-            Some(journal::StoreJournal::new(store, crate::store::SPILL_ROWS))
+            Some(journal::StoreJournal::new(store, settings.spill_results))
         }
         None => {
             tracing::warn!(
