@@ -329,6 +329,10 @@ impl Daemon {
             let pruner = prune::prune(journal.clone(), retention, self.shutdown.clone());
             self.tasks.push(tokio::spawn(pruner));
         }
+        if let Some(journal) = &journal {
+            let retrier = retry_spill(journal.clone(), self.shared.clone(), self.shutdown.clone());
+            self.tasks.push(tokio::spawn(retrier));
+        }
         let links = worker::Links {
             shared: self.shared.clone(),
             results: self.results.clone(),
@@ -626,15 +630,23 @@ fn line_state(
     };
     let mut line = Line::new(settings, Some(config.recipe.clone()), 0);
     let journal = match &config.store {
-        Some(store) => {
-            let path = &store.path;
-            let (store, restored) = crate::store::ResultStore::open(
+        Some(settings) => {
+            let path = &settings.path;
+            let (store, restored) = crate::store::ResultStore::open_with_spill(
                 path,
                 env!("CARGO_PKG_VERSION"),
                 config.plc.fifo_depth,
+                settings.spill_results,
             )?;
             for warning in &restored.warnings {
                 tracing::error!("{warning}");
+                if matches!(
+                    warning,
+                    crate::store::StoreWarning::ResultsLost { .. }
+                        | crate::store::StoreWarning::MovedAside { .. }
+                ) {
+                    line.raise_store_loss();
+                }
             }
             let waiting = restored.line.waiting.len();
             line.restore(restored.line);
@@ -644,7 +656,7 @@ fn line_state(
                 next_seq = line.prepare(Default::default()).seq,
                 "result store opened: unacknowledged results restored"
             );
-            Some(journal::StoreJournal::new(store))
+            Some(journal::StoreJournal::new(store, settings.spill_results))
         }
         None => {
             tracing::warn!(
@@ -722,6 +734,26 @@ fn spawn_tasks(
         tokio::spawn(heartbeat(shared.clone(), shutdown.clone())),
         tokio::spawn(health::watchdog(judge, shutdown.clone())),
     ]
+}
+
+/// Every second: writes what waits in the store's spill (a store that could not write may
+/// write again while no piece comes to try it), and puts the store's state into the PLC's
+/// diagnostic flags.
+async fn retry_spill(
+    journal: journal::StoreJournal,
+    shared: SharedLine,
+    shutdown: CancellationToken,
+) {
+    let mut tick = tokio::time::interval(Duration::from_secs(1));
+    loop {
+        tokio::select! {
+            _ = shutdown.cancelled() => return,
+            _ = tick.tick() => {}
+        }
+        let retried = journal.clone();
+        let _ = tokio::task::spawn_blocking(move || retried.retry()).await;
+        shared.with(|m| journal.show_health(m));
+    }
 }
 
 /// Advances the line's heartbeat every 100 ms.
