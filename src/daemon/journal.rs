@@ -254,7 +254,7 @@ mod tests {
             recipe: None,
             buffered: true,
             frames_used: 1,
-            spread_mm: [None; 3],
+            spread_mm: crate::measurand::PerMeasurand::from_array([None; 3]),
             provenance: Provenance::default(),
             evidence: Evidence::default(),
         }
