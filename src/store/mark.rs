@@ -168,11 +168,10 @@ fn parse(slot: Option<&[u8]>) -> Option<(u64, Watermark)> {
     Some((generation, mark))
 }
 
-/// FNV-1a, 64 bits: enough to tell a torn or foreign slot from a written one.
+/// CRC-32 of the slot's bytes (in a 64-bit field): enough to tell a torn or foreign slot from
+/// a written one.
 fn checksum(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |hash, b| {
-        (hash ^ u64::from(*b)).wrapping_mul(0x0100_0000_01b3)
-    })
+    u64::from(crc32fast::hash(bytes))
 }
 
 #[cfg(test)]
