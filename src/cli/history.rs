@@ -134,50 +134,63 @@ fn print(
 /// header), so that the header and the rows can never disagree. Each measurand has the same
 /// group of columns, named after it (`length_mm`, `width_grade`, …).
 fn csv_columns(r: Option<&ResultRecord>) -> Vec<(String, String)> {
-    let mut out: Vec<(String, String)> = Vec::new();
-    let mut put = |name: &str, value: &dyn Fn(&ResultRecord) -> String| {
-        out.push((name.to_owned(), r.map(value).unwrap_or_default()));
+    let mut columns = CsvColumns {
+        record: r,
+        out: Vec::new(),
     };
-    let per_measurand = |put: &mut dyn FnMut(&str, &dyn Fn(&ResultRecord) -> String),
-                         suffix: &str,
-                         value: fn(&ResultRecord, Measurand) -> String| {
-        for m in Measurand::ALL {
-            put(&format!("{}_{suffix}", m.name()), &|r| value(r, m));
-        }
-    };
-    put("id", &|r| r.id.to_string());
-    put("boot_id", &|r| r.boot_id.clone());
-    put("seq", &|r| r.seq.to_string());
-    put("piece_no", &|r| r.piece_no.to_string());
-    put("piece_tag", &|r| r.piece_tag.to_string());
-    put("time", &|r| r.time.clone());
-    per_measurand(&mut put, "mm", |r, m| opt(r.values_mm.0[m]));
-    put("pass", &|r| r.pass.to_string());
-    put("valid", &|r| r.valid.to_string());
-    put("grades", &|r| {
+    columns.put("id", &|r| r.id.to_string());
+    columns.put("boot_id", &|r| r.boot_id.clone());
+    columns.put("seq", &|r| r.seq.to_string());
+    columns.put("piece_no", &|r| r.piece_no.to_string());
+    columns.put("piece_tag", &|r| r.piece_tag.to_string());
+    columns.put("time", &|r| r.time.clone());
+    columns.per_measurand("mm", |r, m| opt(r.values_mm.0[m]));
+    columns.put("pass", &|r| r.pass.to_string());
+    columns.put("valid", &|r| r.valid.to_string());
+    columns.put("grades", &|r| {
         let grades: Vec<String> = r.grades.measurands.values().map(u8::to_string).collect();
         grades.join("/")
     });
-    per_measurand(&mut put, "grade", |r, m| r.grades.measurands[m].to_string());
-    put("overall_grade", &|r| r.grades.overall.to_string());
-    per_measurand(&mut put, "dev_mm", |r, m| opt(r.deviation_mm[m]));
-    put("failures", &|r| r.failures.join(" "));
-    put("quality", &|r| r.quality.to_string());
-    put("flags", &|r| r.flags.join(" "));
-    put("frames_used", &|r| r.frames_used.to_string());
-    per_measurand(&mut put, "spread_mm", |r, m| um(r.spread_mm[m]));
-    put("recipe_id", &|r| r.recipe_id.to_string());
-    put("recipe_name", &|r| {
+    columns.per_measurand("grade", |r, m| r.grades.measurands[m].to_string());
+    columns.put("overall_grade", &|r| r.grades.overall.to_string());
+    columns.per_measurand("dev_mm", |r, m| opt(r.deviation_mm[m]));
+    columns.put("failures", &|r| r.failures.join(" "));
+    columns.put("quality", &|r| r.quality.to_string());
+    columns.put("flags", &|r| r.flags.join(" "));
+    columns.put("frames_used", &|r| r.frames_used.to_string());
+    columns.per_measurand("spread_mm", |r, m| um(r.spread_mm[m]));
+    columns.put("recipe_id", &|r| r.recipe_id.to_string());
+    columns.put("recipe_name", &|r| {
         opt(r.recipe.as_ref().map(|recipe| recipe.name.clone()))
     });
-    per_measurand(&mut put, "nominal_mm", |r, m| {
+    columns.per_measurand("nominal_mm", |r, m| {
         opt(r.recipe.as_ref().map(|recipe| recipe.spec(m).nominal_mm))
     });
-    put("master", &|r| opt(r.master.clone()));
-    put("calibration", &|r| opt(r.calibration.clone()));
-    put("evidence_report", &|r| opt(r.evidence_report.clone()));
-    put("evidence_cloud", &|r| opt(r.evidence_cloud.clone()));
-    out
+    columns.put("master", &|r| opt(r.master.clone()));
+    columns.put("calibration", &|r| opt(r.calibration.clone()));
+    columns.put("evidence_report", &|r| opt(r.evidence_report.clone()));
+    columns.put("evidence_cloud", &|r| opt(r.evidence_cloud.clone()));
+    columns.out
+}
+
+/// The CSV columns as they are listed: their names, and their values when there is a record.
+struct CsvColumns<'a> {
+    record: Option<&'a ResultRecord>,
+    out: Vec<(String, String)>,
+}
+
+impl CsvColumns<'_> {
+    fn put(&mut self, name: &str, value: &dyn Fn(&ResultRecord) -> String) {
+        let value = self.record.map(value).unwrap_or_default();
+        self.out.push((name.to_owned(), value));
+    }
+
+    /// One column per measurand, `<name>_<suffix>`.
+    fn per_measurand(&mut self, suffix: &str, value: fn(&ResultRecord, Measurand) -> String) {
+        for m in Measurand::ALL {
+            self.put(&format!("{}_{suffix}", m.name()), &|r| value(r, m));
+        }
+    }
 }
 
 fn opt<T: ToString>(value: Option<T>) -> String {
