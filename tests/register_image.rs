@@ -65,11 +65,18 @@ fn report(pass: bool, length_um: Option<i32>, frame_id: u32) -> PieceReport {
     }
 }
 
-/// The recipe block HR 10–20 for recipe `id` (nominals in µm, grades), applied by `apply_seq`.
-fn recipe_block(id: u16, nominal_um: [u32; 3], grades: [u16; 3], apply_seq: u16) -> Vec<u16> {
+/// The recipe block HR 10–20 for recipe `id` (nominals in µm, grades), applied by `apply_seq`,
+/// as a PLC on a line with `order` writes it.
+fn recipe_block(
+    order: WordOrder,
+    id: u16,
+    nominal_um: [u32; 3],
+    grades: [u16; 3],
+    apply_seq: u16,
+) -> Vec<u16> {
     let mut block = vec![id];
     for um in nominal_um {
-        block.extend([(um >> 16) as u16, um as u16]);
+        block.extend(order.u32_words(um));
     }
     block.extend(grades);
     block.push(apply_seq);
@@ -153,7 +160,7 @@ fn script(word_order: WordOrder) -> Vec<(&'static str, Vec<u16>)> {
     step!(
         "piece tag",
         1100,
-        answer(m.write_holding_registers(5, &[0x0001, 0x0002], now))
+        answer(m.write_holding_registers(5, &word_order.u32_words(0x0001_0002), now))
     );
     step!("publish tagged", 1200, {
         m.publish(report(true, Some(149_950), 30));
@@ -232,7 +239,7 @@ fn script(word_order: WordOrder) -> Vec<(&'static str, Vec<u16>)> {
         4800,
         answer(m.write_holding_registers(
             10,
-            &recipe_block(7, [160_000, 40_000, 10_000], [1, 2, 3], 1),
+            &recipe_block(word_order, 7, [160_000, 40_000, 10_000], [1, 2, 3], 1),
             now
         ))
     );
@@ -251,7 +258,7 @@ fn script(word_order: WordOrder) -> Vec<(&'static str, Vec<u16>)> {
         5100,
         answer(m.write_holding_registers(
             10,
-            &recipe_block(8, [160_000, 40_000, 10_000], [5, 2, 3], 2),
+            &recipe_block(word_order, 8, [160_000, 40_000, 10_000], [5, 2, 3], 2),
             now
         ))
     );
@@ -443,6 +450,9 @@ fn the_register_image_is_unchanged_word_for_word_abcd() {
     );
 }
 
+/// Under cdab the PLC writes HR 5–6 and the recipe's nominals low word first, as it reads
+/// them; the script writes them so, and every input register stays what it was before the
+/// holding registers followed the word order.
 #[test]
 fn the_register_image_is_unchanged_word_for_word_cdab() {
     check(
@@ -458,39 +468,39 @@ fn the_register_image_is_unchanged_word_for_word_cdab() {
             0x128c1a779cb53df0,
             0x3f6d0e9196c9c284,
             0x3094e0399aba0aac,
-            0x23b76c01520ab65f,
-            0x9f19e6263315558b,
-            0x5d1a9abd56fe3a9d,
-            0x4c63ab1610492ed9,
-            0x6f18f434974c184f,
-            0x548b399f033a7c54,
-            0x548b399f033a7c54,
-            0x963476201748350c,
-            0x69ce941aebd2049a,
-            0x32345fd4eaa0fd2d,
-            0x3bfe86319b9270d9,
-            0x0aea301f218cb130,
-            0xeacbe60a6f5f921e,
-            0x99e425bc2e95c169,
-            0x54baad36bb76075a,
-            0xd650a9d33225f95d,
-            0xe1b61779e934153e,
-            0x2b0371c00f84f110,
-            0xa826df8f8183db23,
-            0x39c709824d778d50,
-            0x146f6398a5b12285,
-            0x13c534467523cf48,
-            0x5ef19f1705d48f3f,
-            0xe552b298c79fde56,
-            0xfb9146fe25c6c6a9,
-            0x8716c01c90a9e286,
-            0xf721c312cb364998,
-            0x05459999b4de4f8c,
-            0xb3b2818a8534def2,
-            0xafdaacf277fd112c,
-            0x24a9d2fc83602e44,
-            0xe5a08f7fc76b8f62,
-            0x53e298b46296c3c6,
+            0x322b32776ad3c147,
+            0xad8dac9c4bde6073,
+            0x31bf475b0ca319e5,
+            0x210857b3c5ee0e21,
+            0x7d8cbaaab0152337,
+            0x46177328ea71716c,
+            0x46177328ea71716c,
+            0x87c0afa9fe7f2a24,
+            0x9529e77d362d2552,
+            0x06d90c72a045dc75,
+            0x10a332cf51375021,
+            0xfc7669a908c3a648,
+            0x1627396cb9bab2d6,
+            0x6e88d259e43aa0b1,
+            0x8016009905d12812,
+            0xaaf55670e7cad8a5,
+            0x0d116adc338f35f6,
+            0x62a1834a92a69f04,
+            0xc221dffcc23dfc3f,
+            0x708c54169b957f44,
+            0x14a57efd4b16b549,
+            0xa31d37af2fc5e998,
+            0xe789e697807df0df,
+            0x3a98402b552696e6,
+            0x52d96f1a63121da9,
+            0x7e51459012c72056,
+            0x8e92955d86e3de68,
+            0xb8b363e3d19503fc,
+            0x335d3915aacf4982,
+            0x0a30e1c61381b49c,
+            0x758ee2e22b330c2c,
+            0x66656a17ea2a94ea,
+            0x4a82cbce4073d94e,
         ],
     );
 }

@@ -8,7 +8,10 @@ use crate::line::{PieceReport, Published, StatusFlags};
 use crate::measurand::Measurand;
 use crate::verdict::Recipe;
 
-/// Order of the 16-bit words of 32- and 64-bit values.
+/// Order of the 16-bit words of 32- and 64-bit values, in both directions: what treadgauge
+/// writes into the input registers and what it reads from the PLC's holding registers (HR 5–6,
+/// the recipe block HR 11–16). A 64-bit value's four words are reversed as a whole under
+/// [`WordOrder::Cdab`] (lowest word first), so each of its halves reads as a CDAB u32.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum WordOrder {
@@ -17,6 +20,40 @@ pub enum WordOrder {
     Abcd,
     /// Low word first.
     Cdab,
+}
+
+impl WordOrder {
+    /// The two registers of a u32, in register order.
+    pub fn u32_words(self, value: u32) -> [u16; 2] {
+        let (hi, lo) = ((value >> 16) as u16, value as u16);
+        match self {
+            WordOrder::Abcd => [hi, lo],
+            WordOrder::Cdab => [lo, hi],
+        }
+    }
+
+    /// The u32 two registers hold, in register order.
+    pub fn u32_from(self, words: [u16; 2]) -> u32 {
+        let [hi, lo] = match self {
+            WordOrder::Abcd => words,
+            WordOrder::Cdab => [words[1], words[0]],
+        };
+        u32::from(hi) << 16 | u32::from(lo)
+    }
+
+    /// The four registers of a u64, in register order.
+    pub fn u64_words(self, value: u64) -> [u16; 4] {
+        let words = [
+            (value >> 48) as u16,
+            (value >> 32) as u16,
+            (value >> 16) as u16,
+            value as u16,
+        ];
+        match self {
+            WordOrder::Abcd => words,
+            WordOrder::Cdab => [words[3], words[2], words[1], words[0]],
+        }
+    }
 }
 
 /// Input registers 0…139 being filled, with the word order of wide values.
@@ -38,11 +75,7 @@ impl InputWords {
 
     /// A u32 at `at`, `at + 1`.
     pub fn put_u32(&mut self, at: usize, value: u32) {
-        let (hi, lo) = ((value >> 16) as u16, value as u16);
-        (self.words[at], self.words[at + 1]) = match self.order {
-            WordOrder::Abcd => (hi, lo),
-            WordOrder::Cdab => (lo, hi),
-        };
+        self.words[at..at + 2].copy_from_slice(&self.order.u32_words(value));
     }
 
     /// An i32 (two's complement) at `at`, `at + 1`.
@@ -52,17 +85,7 @@ impl InputWords {
 
     /// A u64 at `at` … `at + 3`.
     pub fn put_u64(&mut self, at: usize, value: u64) {
-        let words = [
-            (value >> 48) as u16,
-            (value >> 32) as u16,
-            (value >> 16) as u16,
-            value as u16,
-        ];
-        let ordered = match self.order {
-            WordOrder::Abcd => words,
-            WordOrder::Cdab => [words[3], words[2], words[1], words[0]],
-        };
-        self.words[at..at + 4].copy_from_slice(&ordered);
+        self.words[at..at + 4].copy_from_slice(&self.order.u64_words(value));
     }
 }
 

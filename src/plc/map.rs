@@ -221,14 +221,14 @@ impl Registers<'_> {
         now_ms: u64,
     ) -> Result<(), Exception> {
         let written = check_write(self.line.settings().read_only, start, values)?;
-        let mut words = holding_words(self.line, self.scratch);
+        let mut words = holding_words(self.line, self.scratch, self.word_order);
         words[written.clone()].copy_from_slice(values);
         let has = |a: usize| written.contains(&a);
         self.scratch.command = words[hr::COMMAND];
         self.scratch
             .recipe
             .copy_from_slice(&words[hr::RECIPE_ID..hr::RECIPE_APPLY_SEQ]);
-        let u32_at = |at: usize| u32::from(words[at]) << 16 | u32::from(words[at + 1]);
+        let order = self.word_order;
         let commands = LineCommands {
             acknowledge: has(hr::RESULT_ACK_SEQ).then_some(words[hr::RESULT_ACK_SEQ]),
             plc_heartbeat: has(hr::PLC_HEARTBEAT).then_some(words[hr::PLC_HEARTBEAT]),
@@ -237,20 +237,20 @@ impl Registers<'_> {
                 buffered: words[hr::CONTROL] & control::BUFFERED_MODE != 0,
             }),
             next_piece_tag: (has(hr::NEXT_PIECE_TAG) || has(hr::NEXT_PIECE_TAG + 1))
-                .then(|| u32_at(hr::NEXT_PIECE_TAG)),
+                .then(|| u32_at(&words, hr::NEXT_PIECE_TAG, order)),
             command: has(hr::COMMAND_SEQ)
                 .then(|| (words[hr::COMMAND_SEQ], decode_command(words[hr::COMMAND]))),
             recipe: has(hr::RECIPE_APPLY_SEQ)
-                .then(|| (words[hr::RECIPE_APPLY_SEQ], decode_recipe(&words))),
+                .then(|| (words[hr::RECIPE_APPLY_SEQ], decode_recipe(&words, order))),
         };
         self.line.apply(commands, now_ms);
         Ok(())
     }
 }
 
-/// HR 0–20 as the PLC reads them back: the line's values where they have a meaning, the
-/// scratch elsewhere, 0 in the unmapped HR 7–9.
-fn holding_words(line: &Line, scratch: &HoldingScratch) -> [u16; hr::COUNT] {
+/// HR 0–20 as the PLC reads them back: the line's values where they have a meaning (HR 5–6 in
+/// the word order the PLC writes them in), the scratch elsewhere, 0 in the unmapped HR 7–9.
+fn holding_words(line: &Line, scratch: &HoldingScratch, order: WordOrder) -> [u16; hr::COUNT] {
     let mut words = [0u16; hr::COUNT];
     let control = line.control();
     words[hr::RESULT_ACK_SEQ] = line.last_ack_seq();
@@ -258,9 +258,8 @@ fn holding_words(line: &Line, scratch: &HoldingScratch) -> [u16; hr::COUNT] {
     words[hr::CONTROL] = control_word(control.measure_enabled, control.buffered);
     words[hr::COMMAND] = scratch.command;
     words[hr::COMMAND_SEQ] = line.command_ack_seq();
-    let tag = line.next_piece_tag();
-    words[hr::NEXT_PIECE_TAG] = (tag >> 16) as u16;
-    words[hr::NEXT_PIECE_TAG + 1] = tag as u16;
+    let tag = hr::NEXT_PIECE_TAG..hr::NEXT_PIECE_TAG + 2;
+    words[tag].copy_from_slice(&order.u32_words(line.next_piece_tag()));
     words[hr::RECIPE_ID..hr::RECIPE_APPLY_SEQ].copy_from_slice(&scratch.recipe);
     words[hr::RECIPE_APPLY_SEQ] = line.recipe_ack_seq();
     words
@@ -276,16 +275,21 @@ fn decode_command(code: u16) -> Option<Command> {
     }
 }
 
-/// The recipe the block HR 10–19 describes (validated by the line as a whole).
-fn decode_recipe(words: &[u16; hr::COUNT]) -> Recipe {
-    let u32_at = |at: usize| u32::from(words[at]) << 16 | u32::from(words[at + 1]);
+/// The u32 at HR `at`, `at + 1` in the configured word order: the PLC writes wide values in the
+/// same order as it reads them, so a CDAB line is CDAB both ways.
+fn u32_at(words: &[u16; hr::COUNT], at: usize, order: WordOrder) -> u32 {
+    order.u32_from([words[at], words[at + 1]])
+}
+
+/// The recipe the block HR 10–19 describes in `order` (validated by the line as a whole).
+fn decode_recipe(words: &[u16; hr::COUNT], order: WordOrder) -> Recipe {
     Recipe {
         id: words[hr::RECIPE_ID],
         name: String::new(),
         specs: PerMeasurand::from_fn(|m| {
             let at = measurand_slots(m);
             MeasurandSpec {
-                nominal_mm: f64::from(u32_at(at.recipe_nominal_um) as i32) / 1000.0,
+                nominal_mm: f64::from(u32_at(words, at.recipe_nominal_um, order) as i32) / 1000.0,
                 grade: words[at.recipe_required_grade].min(255) as u8,
                 lower_mm: None,
                 upper_mm: None,
@@ -356,7 +360,7 @@ fn read_holding(
     check_quantity(count, quantity::MAX_READ)?;
     let (first, end) = (usize::from(start), usize::from(start) + usize::from(count));
     if end <= hr::COUNT {
-        return Ok(holding_words(line, scratch)[first..end].to_vec());
+        return Ok(holding_words(line, scratch, order)[first..end].to_vec());
     }
     if first >= hr::INPUT_MIRROR {
         return read_input(
@@ -883,5 +887,40 @@ mod tests {
         let ir = m.input_registers(0);
         assert_eq!((ir[112], ir[113]), (2, 1));
         assert_eq!(&ir[132..136], &[0x0708, 0x0506, 0x0304, 0x0102]);
+        // The PLC writes in the same order: the tag and the recipe block low word first.
+        m.write_holding_registers(5, &[0x0002, 0x0001], 0)
+            .expect("tag");
+        assert_eq!(m.next_piece_tag(), 0x0001_0002);
+        assert_eq!(m.read_holding_registers(5, 2, 0), Ok(vec![2, 1]));
+        // 160 000 = 0x0002_7100, 40 000 = 0x0000_9c40, 10 000 = 0x0000_2710.
+        let block = [7u16, 0x7100, 2, 0x9c40, 0, 0x2710, 0, 1, 2, 3, 1];
+        m.write_holding_registers(10, &block, 0).expect("recipe");
+        let ir = m.input_registers(0);
+        assert_eq!((ir[4], ir[5], ir[6]), (7, 0, 1), "applied at once");
+        assert_eq!(&ir[20..29], &block[1..10], "IR 20-28 as written");
+        let recipe = m.active_recipe().expect("recipe");
+        assert_eq!(recipe.spec(Measurand::Length).nominal_mm, 160.0);
+        assert_eq!(recipe.spec(Measurand::Width).nominal_mm, 40.0);
+        // High word first under cdab is read as cdab: 40 000 becomes 0x9c40_0000, negative,
+        // and the block is rejected rather than taken as some other length.
+        let high_first = [8u16, 2, 0x7100, 0, 0x9c40, 0, 0x2710, 1, 2, 3, 2];
+        m.write_holding_registers(10, &high_first, 0)
+            .expect("write");
+        let ir = m.input_registers(0);
+        assert_eq!((ir[4], ir[5], ir[6]), (7, 2, 2), "rejected, 7 stays");
+    }
+
+    #[test]
+    fn abcd_holding_registers_are_high_word_first() {
+        let mut m = map();
+        m.write_holding_registers(5, &[0x0001, 0x0002], 0)
+            .expect("tag");
+        assert_eq!(m.next_piece_tag(), 0x0001_0002);
+        assert_eq!(m.read_holding_registers(5, 2, 0), Ok(vec![1, 2]));
+        let block = [7u16, 2, 0x7100, 0, 0x9c40, 0, 0x2710, 1, 2, 3, 1];
+        m.write_holding_registers(10, &block, 0).expect("recipe");
+        let ir = m.input_registers(0);
+        assert_eq!((ir[4], ir[5]), (7, 0));
+        assert_eq!(&ir[20..29], &block[1..10]);
     }
 }

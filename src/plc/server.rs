@@ -191,3 +191,203 @@ const MIN_ACCEPT_BACKOFF: Duration = Duration::from_millis(10);
 const MAX_ACCEPT_BACKOFF: Duration = Duration::from_secs(1);
 /// Failed accepts are logged at most this often, with the count since the last line.
 const ACCEPT_LOG_EVERY: Duration = Duration::from_secs(10);
+
+#[cfg(test)]
+mod tests {
+    use tokio_modbus::client::{Context, Reader, Writer};
+
+    use super::*;
+    use crate::line::{Line, PieceReport};
+    use crate::measurand::{Measurand, PerMeasurand};
+    use crate::plc::map::MapSettings;
+    use crate::verdict::{MeasurandVerdict, Recipe};
+
+    /// A server on a loopback port over a fresh line with recipe 1, in `order`.
+    async fn start(order: WordOrder) -> (SocketAddr, SharedLine, tokio::task::JoinHandle<()>) {
+        let settings = MapSettings {
+            fifo_depth: 8,
+            holding_read_only: false,
+            plc_heartbeat_timeout_ms: 2000,
+            word_order: order,
+            buffered: true,
+            replay: true,
+            version: [0, 1, 0],
+        };
+        let line = Line::new(settings.line(), Some(Recipe::nominal(150.0, 37.0, 26.0)), 0);
+        let shared = SharedLine {
+            line: Arc::new(Mutex::new(line)),
+            epoch: Instant::now(),
+            journal: None,
+        };
+        let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind");
+        let addr = listener.local_addr().expect("address");
+        let server = ServerSettings {
+            unit_ids: Vec::new(),
+            max_connections: 4,
+            idle_timeout: Duration::from_secs(30),
+            word_order: order,
+        };
+        let task = tokio::spawn(serve(
+            listener,
+            shared.clone(),
+            server,
+            std::future::pending(),
+        ));
+        (addr, shared, task)
+    }
+
+    fn report(length_um: i32) -> PieceReport {
+        let dim = |v: i32| MeasurandVerdict {
+            value_um: Some(v),
+            deviation_um: Some(0),
+            deviation_cpct: Some(0),
+            grade: 1,
+            pass: true,
+            too_small: false,
+            too_large: false,
+        };
+        PieceReport {
+            pass: true,
+            valid: true,
+            measurands: PerMeasurand::from_array([dim(length_um), dim(37_000), dim(26_000)]),
+            overall_grade: 1,
+            quality: 900,
+            quality_flags: 0,
+            recipe_id: 7,
+            timestamp_us: 0x0102_0304_0506_0708,
+            frame_id: 0x0009_000a,
+            latency_ms: 12,
+        }
+    }
+
+    /// HR 10–20: recipe `id`, nominals in µm written in `order`, grades 1, 2, 3, `apply`.
+    fn recipe_block(id: u16, nominal_um: [u32; 3], order: WordOrder, apply: u16) -> Vec<u16> {
+        let mut block = vec![id];
+        for um in nominal_um {
+            block.extend(order.u32_words(um));
+        }
+        block.extend([1, 2, 3, apply]);
+        block
+    }
+
+    async fn read_ir(plc: &mut Context, at: u16, count: u16) -> Vec<u16> {
+        plc.read_input_registers(at, count)
+            .await
+            .expect("io")
+            .expect("read")
+    }
+
+    /// IR 20–25 as the PLC decodes them in `order`.
+    async fn active_nominals(plc: &mut Context, order: WordOrder) -> [i32; 3] {
+        let w = read_ir(plc, 20, 6).await;
+        [0, 2, 4].map(|k| order.u32_from([w[k], w[k + 1]]) as i32)
+    }
+
+    /// Over Modbus TCP, in both word orders and both directions: the tag and a recipe written in
+    /// the line's order are taken as written and read back the same in IR 20–28, HR 5–6 and the
+    /// result block; every wide result value decodes in that order.
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn wide_values_follow_the_word_order_both_ways_over_modbus() {
+        for order in [WordOrder::Abcd, WordOrder::Cdab] {
+            let (addr, shared, task) = start(order).await;
+            let mut plc = tokio_modbus::client::tcp::connect(addr)
+                .await
+                .expect("connect");
+            plc.write_multiple_registers(5, &order.u32_words(0x0001_0002))
+                .await
+                .expect("io")
+                .expect("tag");
+            let block = recipe_block(7, [160_000, 40_000, 10_000], order, 1);
+            plc.write_multiple_registers(10, &block)
+                .await
+                .expect("io")
+                .expect("recipe");
+            assert_eq!(
+                read_ir(&mut plc, 4, 3).await,
+                [7, 0, 1],
+                "{order:?}: applied"
+            );
+            assert_eq!(
+                active_nominals(&mut plc, order).await,
+                [160_000, 40_000, 10_000],
+                "{order:?}"
+            );
+            assert_eq!(read_ir(&mut plc, 26, 3).await, [1, 2, 3]);
+            let hr = plc
+                .read_holding_registers(5, 2)
+                .await
+                .expect("io")
+                .expect("read");
+            assert_eq!(
+                hr,
+                order.u32_words(0x0001_0002),
+                "{order:?}: HR 5-6 as written"
+            );
+            let readback = plc
+                .read_holding_registers(10, 11)
+                .await
+                .expect("io")
+                .expect("read");
+            assert_eq!(readback, block, "{order:?}: HR 10-20 as written");
+            shared.line.lock().expect("line").publish(report(150_100));
+            let r = read_ir(&mut plc, 100, 40).await;
+            let u32_at = |k: usize| order.u32_from([r[k], r[k + 1]]);
+            assert_eq!(u32_at(5), 1, "{order:?}: piece_no");
+            assert_eq!(u32_at(12) as i32, 150_100, "{order:?}: length_um");
+            assert_eq!(u32_at(30), 0x0001_0002, "{order:?}: piece_tag");
+            assert_eq!(&r[32..36], &order.u64_words(0x0102_0304_0506_0708));
+            let timestamp = match order {
+                WordOrder::Abcd => [r[32], r[33], r[34], r[35]],
+                WordOrder::Cdab => [r[35], r[34], r[33], r[32]],
+            };
+            assert_eq!(
+                timestamp.iter().fold(0u64, |v, w| v << 16 | u64::from(*w)),
+                0x0102_0304_0506_0708,
+                "{order:?}: timestamp_us, IR 132 the lowest word under cdab"
+            );
+            assert_eq!(u32_at(36), 0x0009_000a, "{order:?}: frame_id");
+            let active = shared.line.lock().expect("line").active_recipe().cloned();
+            let nominal = active.map(|r| r.spec(Measurand::Length).nominal_mm);
+            assert_eq!(nominal, Some(160.0), "{order:?}");
+            task.abort();
+        }
+    }
+
+    /// A recipe written high word first to a cdab line is read as cdab, never quietly as some
+    /// other recipe: where the swapped words still make positive lengths it is applied with
+    /// exactly those lengths, which IR 20–25 show; where they do not, it is rejected.
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_high_word_first_recipe_on_a_cdab_line_is_taken_as_cdab() {
+        let (addr, shared, task) = start(WordOrder::Cdab).await;
+        let mut plc = tokio_modbus::client::tcp::connect(addr)
+            .await
+            .expect("connect");
+        // 160 000 = 0x0002_7100 → 0x7100_0002; 65 538 = 0x0001_0002 → 0x0002_0001;
+        // 10 000 = 0x0000_2710 → 0x2710_0000: all positive and below the 2 000 m bound.
+        let block = recipe_block(7, [160_000, 65_538, 10_000], WordOrder::Abcd, 1);
+        plc.write_multiple_registers(10, &block)
+            .await
+            .expect("io")
+            .expect("recipe");
+        assert_eq!(read_ir(&mut plc, 4, 3).await, [7, 0, 1]);
+        let taken = [0x7100_0002, 0x0002_0001, 0x2710_0000];
+        assert_eq!(active_nominals(&mut plc, WordOrder::Cdab).await, taken);
+        assert_eq!(
+            active_nominals(&mut plc, WordOrder::Abcd).await,
+            [160_000, 65_538, 10_000],
+            "the same words as written, so a PLC reading back sees its mistake"
+        );
+        let active = shared.line.lock().expect("line").active_recipe().cloned();
+        let nominal = active.map(|r| r.spec(Measurand::Width).nominal_mm);
+        assert_eq!(nominal, Some(131.073));
+        // 40 000 = 0x0000_9c40 → 0x9c40_0000, negative: the block is rejected, 7 stays.
+        let block = recipe_block(8, [160_000, 40_000, 10_000], WordOrder::Abcd, 2);
+        plc.write_multiple_registers(10, &block)
+            .await
+            .expect("io")
+            .expect("write");
+        assert_eq!(read_ir(&mut plc, 4, 3).await, [7, 2, 2]);
+        assert_eq!(active_nominals(&mut plc, WordOrder::Cdab).await, taken);
+        task.abort();
+    }
+}
