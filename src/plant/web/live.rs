@@ -112,7 +112,7 @@ pub struct LiveState {
     pub status: Vec<String>,
     pub camera: CameraLive,
     pub plc: PlcLive,
-    /// Measuring enabled by the PLC.
+    /// Measuring enabled by the PLC (HR 2 b1 `measure_enable`).
     pub measuring: bool,
     pub recipe: RecipeLive,
     pub master: Option<MasterLive>,

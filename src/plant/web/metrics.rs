@@ -165,7 +165,7 @@ impl Collector for LineCollector {
         )?;
         let help = "1 while the camera delivers frames";
         gauge(e, "treadgauge_camera_ok", help, flag(d.flags.camera_ok))?;
-        let help = "1 while measuring is enabled (HR 2 b0)";
+        let help = "1 while measuring is enabled (HR 2 b1)";
         gauge(e, "treadgauge_measuring", help, flag(d.measure_enabled))?;
         let help = "1 while the PLC's heartbeat is lost (status b7)";
         gauge(
