@@ -14,7 +14,7 @@ use crate::belt::{BeltReference, DriftConfig, DriftReading, check_drift};
 use crate::frame::DepthFrame;
 use crate::measurand::PerMeasurand;
 use crate::measure::plane::Plane;
-use crate::measure::{Detail, Measurement, Measurer, image_direction};
+use crate::measure::{Detail, Flags, Measurement, Measurer, image_direction};
 use crate::track::{DirectionNews, Heading, Piece, Tracker, TrackerConfig};
 use crate::verdict::{Recipe, Verdict, judge_piece};
 
@@ -298,6 +298,22 @@ impl Inspector {
         let pieces = self.tracker.flush();
         if let Some(news) = self.tracker.take_direction_news() {
             self.hear(news);
+        }
+        pieces.into_iter().map(PieceResult::judge).collect()
+    }
+
+    /// Ends every piece in flight because its frames stopped (the source was lost, or
+    /// measuring was switched off): each is judged invalid with [`Flags::INTERRUPTED`] alone,
+    /// whatever it had seen, so that its verdict can go out at once and never as a late PASS.
+    pub fn interrupt(&mut self) -> Vec<PieceResult> {
+        let mut pieces = self.tracker.flush();
+        if let Some(news) = self.tracker.take_direction_news() {
+            self.hear(news);
+        }
+        for piece in &mut pieces {
+            piece.fused = None;
+            piece.quality = 0;
+            piece.flags = Flags::INTERRUPTED.bits();
         }
         pieces.into_iter().map(PieceResult::judge).collect()
     }

@@ -9,7 +9,7 @@ use tokio_modbus::client::{Reader, Writer};
 mod support;
 
 use treadgauge::config::DaemonConfig;
-use treadgauge::daemon::RunOptions;
+use treadgauge::daemon::{InjectedFault, RunOptions};
 use treadgauge::plc::map::{status, verdict_bits};
 use treadgauge::synth::SynthOptions;
 
@@ -242,6 +242,131 @@ async fn latest_mode_shows_every_piece_to_a_fast_poller() {
     }
     check_against_truth(&results, &pieces, None);
     daemon.shutdown().await;
+}
+
+/// One result the PLC saw, with when.
+#[derive(Debug, Clone, Copy)]
+struct Timed {
+    seen_s: f64,
+    seq: u16,
+    verdict: u16,
+    quality_flags: u16,
+    timestamp_us: u64,
+}
+
+/// The source goes quiet for 3 s with a piece in view (`source-gap-after`): that piece is
+/// published invalid with quality flag b6 `interrupted` within a bounded time of the outage,
+/// nothing valid is published while the source is gone, and no piece from before the outage
+/// is published afterwards as valid (every valid verdict after it rests on a later frame).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_source_outage_publishes_the_piece_in_view_invalid_at_once_never_late() {
+    const INTERRUPTED: u16 = 1 << 6;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = support::depth_only(SynthOptions {
+        conveyor: true,
+        fps: 10.0,
+        speed_mm_s: 500.0,
+        gap_mm: 450.0,
+        pieces: 6,
+        seed: 5,
+        ..support::aliquot()
+    });
+    let (recording, _) = support::write_recording(dir.path(), "outage", scene);
+    let config = write_config_at_pace(dir.path(), &recording, "recorded", "buffered = false\n");
+    let options = RunOptions {
+        no_loop: true,
+        inject_fault: Some(InjectedFault::SourceGapAfter(20)),
+        ..RunOptions::default()
+    };
+    let daemon = support::start_daemon(&config, options).await;
+    let mut plc = tokio_modbus::client::tcp::connect(daemon.modbus_addr())
+        .await
+        .expect("connect");
+    let started = Instant::now();
+    let utc_us = || {
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_micros() as u64)
+    };
+    let (mut gap, mut back, mut busy_at_gap) = (None, None, false);
+    let mut results: Vec<Timed> = Vec::new();
+    while Instant::now() < started + Duration::from_secs(40)
+        && back.is_none_or(|b: f64| started.elapsed().as_secs_f64() < b + 4.0)
+    {
+        let diag = plc
+            .read_input_registers(0, 3)
+            .await
+            .expect("io")
+            .expect("read");
+        let block = plc
+            .read_input_registers(100, 40)
+            .await
+            .expect("io")
+            .expect("read");
+        let now_s = started.elapsed().as_secs_f64();
+        match (diag[2], gap, back) {
+            (2, None, _) => {
+                gap = Some((now_s, utc_us()));
+                busy_at_gap = block[1] & status::BUSY != 0;
+            }
+            (0, Some(_), None) => back = Some(now_s),
+            _ => {}
+        }
+        let (seq, tail) = (block[4], block[39]);
+        if seq != 0 && seq == tail && results.last().is_none_or(|r| r.seq != seq) {
+            let word = |k: usize| u64::from(block[k]);
+            results.push(Timed {
+                seen_s: now_s,
+                seq,
+                verdict: block[7],
+                quality_flags: block[28],
+                timestamp_us: word(32) << 48 | word(33) << 32 | word(34) << 16 | word(35),
+            });
+        }
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+    daemon.shutdown().await;
+    let (gap_s, gap_utc) = gap.expect("the outage showed as camera state 2 (no frames)");
+    let back_s = back.expect("frames came back");
+    assert!(
+        busy_at_gap,
+        "a piece was in view when the source went: {results:#?}"
+    );
+    let interrupted: Vec<&Timed> = results
+        .iter()
+        .filter(|r| r.quality_flags & INTERRUPTED != 0)
+        .collect();
+    let [first, ..] = interrupted.as_slice() else {
+        panic!("an interrupted result: {results:#?}");
+    };
+    assert_eq!(
+        first.verdict & (verdict_bits::VALID | verdict_bits::PASS),
+        0
+    );
+    assert!(
+        first.seen_s - gap_s < 2.0 && first.seen_s < back_s,
+        "published {:.2} s after the outage began, frames back after {:.2} s",
+        first.seen_s - gap_s,
+        back_s - gap_s
+    );
+    for r in results.iter().filter(|r| r.seen_s > gap_s) {
+        if r.verdict & verdict_bits::VALID != 0 {
+            assert!(
+                r.seen_s >= back_s,
+                "nothing valid while the source is gone: {r:?}"
+            );
+            assert!(
+                r.timestamp_us > gap_utc,
+                "a valid verdict after the outage rests on a frame from after it: {r:?}"
+            );
+        }
+    }
+    assert!(
+        results
+            .iter()
+            .any(|r| r.seen_s > back_s && r.verdict & verdict_bits::VALID != 0),
+        "pieces after the outage are measured again: {results:#?}"
+    );
 }
 
 #[test]

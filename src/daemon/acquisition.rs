@@ -30,13 +30,14 @@ pub(super) fn spawn(
     queue: Arc<FrameQueue<Acquired>>,
     stop: CancellationToken,
     supervision: Supervision,
+    gap_after: Option<u64>,
 ) -> Result<std::thread::JoinHandle<Option<()>>, DaemonError> {
     let shared = supervision.shared.clone();
     let stopper = supervision.stopper.clone();
     super::supervise::spawn("acquisition", supervision, move || {
         let _close = CloseOnDrop(queue.clone());
         let mut source = factory();
-        if acquire(source.as_mut(), &queue, &stop, &shared) == Ended::Source {
+        if acquire(source.as_mut(), &queue, &stop, &shared, gap_after) == Ended::Source {
             stopper.request(StopReason::SourceEnded);
         }
     })
@@ -150,12 +151,14 @@ fn probed_intrinsics(
 
 /// The acquisition loop: frames from `source` into the bounded channel, dropping the oldest
 /// when the worker falls behind (unless the source is lossless), camera state and frame rate
-/// into the line state.
+/// into the line state. `gap_after` (an injected fault, tests only): after that many frames the
+/// source goes quiet for [`super::SOURCE_GAP`], stalled as a lost camera would be.
 fn acquire(
     source: &mut dyn FrameSource,
     queue: &FrameQueue<Acquired>,
     stop: &CancellationToken,
     shared: &SharedLine,
+    mut gap_after: Option<u64>,
 ) -> Ended {
     tracing::info!(source = %source.describe(), "acquisition started");
     let mut fps_window: std::collections::VecDeque<Instant> = Default::default();
@@ -195,6 +198,11 @@ fn acquire(
                     );
                 }
                 shared.with(|m| m.set_frames_dropped(queue.dropped()));
+                gap_after = gap_after.map(|n| n.saturating_sub(1));
+                if gap_after == Some(0) {
+                    gap_after = None;
+                    injected_gap(stop, shared);
+                }
             }
             Next::Idle => {
                 let status = CameraStatus::from(source.status().state);
@@ -210,5 +218,19 @@ fn acquire(
                 return Ended::Source;
             }
         }
+    }
+}
+
+/// The injected outage: no frame for [`super::SOURCE_GAP`], the camera reported stalled as the
+/// live source reports it, unless the daemon is stopped meanwhile.
+fn injected_gap(stop: &CancellationToken, shared: &SharedLine) {
+    tracing::warn!(
+        gap_ms = super::SOURCE_GAP.as_millis() as u64,
+        "injected fault: the source delivers no frame for a while"
+    );
+    shared.with(|m| m.set_camera(CameraState::NoFrames, 0, ErrorCode::NoFrames));
+    let until = Instant::now() + super::SOURCE_GAP;
+    while Instant::now() < until && !stop.is_cancelled() {
+        std::thread::sleep(std::time::Duration::from_millis(20));
     }
 }

@@ -140,14 +140,20 @@ pub enum InjectedFault {
     WorkerPanicAfter(u64),
     /// The worker blocks for good at the frame after this many (`worker-stall-after=N`).
     WorkerStallAfter(u64),
+    /// The source delivers no frame for [`SOURCE_GAP`] after this many (`source-gap-after=N`),
+    /// as a camera or a recording that goes away and comes back.
+    SourceGapAfter(u64),
 }
+
+/// How long the injected source outage lasts.
+pub const SOURCE_GAP: Duration = Duration::from_secs(3);
 
 impl std::str::FromStr for InjectedFault {
     type Err = String;
 
     fn from_str(text: &str) -> Result<Self, Self::Err> {
         let (kind, count) = text.split_once('=').ok_or_else(|| {
-            format!("`{text}`: expected worker-panic-after=N or worker-stall-after=N")
+            format!("`{text}`: expected worker-panic-after=N, worker-stall-after=N or source-gap-after=N")
         })?;
         let count: u64 = count
             .parse()
@@ -155,8 +161,9 @@ impl std::str::FromStr for InjectedFault {
         match kind {
             "worker-panic-after" => Ok(Self::WorkerPanicAfter(count)),
             "worker-stall-after" => Ok(Self::WorkerStallAfter(count)),
+            "source-gap-after" => Ok(Self::SourceGapAfter(count)),
             _ => Err(format!(
-                "`{text}`: expected worker-panic-after=N or worker-stall-after=N"
+                "`{text}`: expected worker-panic-after=N, worker-stall-after=N or source-gap-after=N"
             )),
         }
     }
@@ -302,11 +309,16 @@ impl Daemon {
         options: RunOptions,
         journal: Option<journal::StoreJournal>,
     ) -> Result<(), DaemonError> {
+        let gap_after = match options.inject_fault {
+            Some(InjectedFault::SourceGapAfter(n)) => Some(n),
+            _ => None,
+        };
         self.acquisition = Some(acquisition::spawn(
             factory,
             self.queue.clone(),
             self.acquisition_stop.clone(),
             self.supervision.clone(),
+            gap_after,
         )?);
         let drift = config
             .measure

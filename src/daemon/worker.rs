@@ -86,6 +86,7 @@ pub(super) fn spawn(
             stopper,
             max_logged: false,
             kept: FrameRing::new(settings.lost_frames),
+            last_frame_at: None,
         };
         worker.run(&queue);
         worker.published
@@ -122,21 +123,33 @@ struct Worker {
     max_logged: bool,
     /// The recent frames a verdict may rest on.
     kept: FrameRing,
+    /// When the last frame taken was acquired.
+    last_frame_at: Option<Instant>,
 }
+
+/// With pieces in view, a source silent this long is taken as lost: they are published
+/// invalid (quality flag `interrupted`) at once rather than judged when frames come back, when
+/// a PLC pairing verdicts with pieces in order would give theirs to later pieces. Five frames
+/// at 5 fps; frames are polled every [`POLL`], so the verdicts go out within 1.2 s of the last
+/// frame.
+pub(super) const SOURCE_LOST_AFTER: Duration = Duration::from_millis(1000);
+/// How long the worker waits for a frame before it looks at the time again.
+const POLL: Duration = Duration::from_millis(200);
 
 impl Worker {
     /// Takes frames until the queue is closed and empty, then publishes the pieces in flight
     /// (not after `max_pieces`: those would go beyond it).
     fn run(&mut self, queue: &FrameQueue<Acquired>) {
         loop {
-            match queue.pop_timeout(Duration::from_millis(200)) {
+            match queue.pop_timeout(POLL) {
                 Pop::Item(frame) => {
                     self.links.health.taken.fetch_add(1, Ordering::SeqCst);
+                    self.last_frame_at = Some(frame.at);
                     if !self.reached_max() {
                         self.frame(frame, queue);
                     }
                 }
-                Pop::Timeout => continue,
+                Pop::Timeout => self.source_quiet(),
                 Pop::Closed => break,
             }
             self.check_max();
@@ -151,6 +164,41 @@ impl Worker {
             }
             self.check_max();
         }
+    }
+
+    /// No frame within [`POLL`]: pieces in view of a source quiet for [`SOURCE_LOST_AFTER`]
+    /// are interrupted.
+    fn source_quiet(&mut self) {
+        let lost = self
+            .last_frame_at
+            .is_some_and(|at| at.elapsed() >= SOURCE_LOST_AFTER);
+        if lost && self.inspector.busy() {
+            self.interrupt("no frame from the source with pieces in view");
+        }
+    }
+
+    /// Publishes every piece in view now, invalid with the quality flag `interrupted`
+    /// ([`Inspector::interrupt`]), and ends the piece boundary (a pending recipe applies).
+    fn interrupt(&mut self, why: &'static str) {
+        let pieces = self.inspector.interrupt();
+        if let Some(report) = self.inspector.take_direction_report() {
+            direction_reported(&report, &self.links.shared);
+        }
+        tracing::warn!(
+            pieces = pieces.len(),
+            why,
+            "pieces in view published invalid at once (quality flag interrupted)"
+        );
+        for piece in pieces {
+            if self.reached_max() {
+                break;
+            }
+            self.publish(piece, None);
+            self.check_max();
+        }
+        self.links.shared.with(|map| {
+            map.piece_boundary(false);
+        });
     }
 
     /// Once `max_pieces` are published, asks for the stop (once).
@@ -171,6 +219,9 @@ impl Worker {
     fn frame(&mut self, frame: Acquired, queue: &FrameQueue<Acquired>) {
         self.injected_fault();
         if !self.links.shared.with(|m| m.measure_enabled()) {
+            if self.inspector.busy() {
+                self.interrupt("measuring switched off (HR 2 b1) with pieces in view");
+            }
             return;
         }
         let started = Instant::now();
@@ -580,6 +631,7 @@ mod tests {
             stopper: Stopper(Arc::new(tokio::sync::watch::channel(None).0)),
             max_logged: false,
             kept: FrameRing::new(settings.lost_frames),
+            last_frame_at: None,
         }
     }
 
@@ -639,6 +691,80 @@ mod tests {
         assert_eq!(
             allocations, 0,
             "{allocations} allocations in {steady_frames} steady frames"
+        );
+    }
+
+    /// Frames of the scene until a piece is in view; the measurer of the first frame's scene.
+    fn worker_with_a_piece_in_view() -> Worker {
+        let intrinsics = crate::camera::Mode::Vga.intrinsics(58.4);
+        let mut measurer =
+            crate::measure::Measurer::new(&intrinsics, Default::default()).expect("measurer");
+        let empty = measurer
+            .measure(&DepthFrame::new(640, 480, 1.0, vec![0; 640 * 480], 0, 0).expect("frame"));
+        let mut worker = worker(measurer);
+        let mut k = 0;
+        while !(worker.inspector.busy() && worker.published == 0) || k < 5 {
+            let (frame, measurement) = scene(k, &empty);
+            worker.last_frame_at = Some(frame.at);
+            worker.measured(frame, measurement);
+            k += 1;
+            assert!(k < 200, "a piece comes into view");
+        }
+        assert_eq!(worker.published, 0, "none has left yet");
+        worker
+    }
+
+    /// The shown result's validity and quality flags.
+    fn shown(worker: &Worker) -> Option<(bool, u16)> {
+        worker
+            .links
+            .shared
+            .with(|m| m.shown().map(|p| (p.report.valid, p.report.quality_flags)))
+    }
+
+    #[test]
+    fn a_quiet_source_publishes_the_piece_in_view_invalid_at_once() {
+        let mut worker = worker_with_a_piece_in_view();
+        worker.source_quiet();
+        assert_eq!(worker.published, 0, "a frame came just now");
+        worker.last_frame_at = Instant::now().checked_sub(SOURCE_LOST_AFTER);
+        worker.source_quiet();
+        assert_eq!(worker.published, 1);
+        assert!(!worker.inspector.busy());
+        assert_eq!(
+            shown(&worker),
+            Some((false, crate::measure::Flags::INTERRUPTED.bits()))
+        );
+        assert!(!worker.links.shared.with(|m| m.status(0).flags.busy));
+    }
+
+    #[test]
+    fn switching_measuring_off_publishes_the_piece_in_view_as_interrupted() {
+        let mut worker = worker_with_a_piece_in_view();
+        worker.links.shared.with(|m| {
+            m.apply(
+                crate::line::LineCommands {
+                    control: Some(crate::line::Control {
+                        measure_enabled: false,
+                        buffered: true,
+                    }),
+                    ..Default::default()
+                },
+                0,
+            )
+        });
+        let queue = FrameQueue::new(4);
+        let intrinsics = crate::camera::Mode::Vga.intrinsics(58.4);
+        let mut measurer =
+            crate::measure::Measurer::new(&intrinsics, Default::default()).expect("measurer");
+        let empty = measurer
+            .measure(&DepthFrame::new(640, 480, 1.0, vec![0; 640 * 480], 0, 0).expect("frame"));
+        let (frame, _) = scene(1000, &empty);
+        worker.frame(frame, &queue);
+        assert_eq!(worker.published, 1);
+        assert_eq!(
+            shown(&worker),
+            Some((false, crate::measure::Flags::INTERRUPTED.bits()))
         );
     }
 }

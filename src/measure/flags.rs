@@ -21,6 +21,10 @@ bitflags::bitflags! {
         const TOO_MANY_HOLES = 1 << 4;
         /// More than one whole piece in view.
         const SEVERAL_PIECES = 1 << 5;
+        /// The piece's measurement was cut short while it was in view: the frame source was
+        /// lost or measuring was switched off (HR 2 b1). Its result is invalid and published
+        /// at once, never later with the frames that came back.
+        const INTERRUPTED = 1 << 6;
         /// No piece stands above the belt.
         const NO_PIECE = 1 << 8;
         /// No belt plane was found (empty or unusable frame).
@@ -30,17 +34,18 @@ bitflags::bitflags! {
     }
 }
 
-/// The bits the PLC map defines (0–5).
-const PLC_MASK: u16 = 0x3F;
+/// The bits the PLC map defines (0–5, and 6 in treadgauge's extension).
+const PLC_MASK: u16 = 0x7F;
 
 /// The flags' names in people's and JSON's spelling, in bit order.
-const NAMES: [(Flags, &str); 9] = [
+const NAMES: [(Flags, &str); 10] = [
     (Flags::LOW_POINT_DENSITY, "low_point_density"),
     (Flags::EDGE_NOT_FOUND, "edge_not_found"),
     (Flags::PARTLY_OUT_OF_VIEW, "partly_out_of_view"),
     (Flags::MOTION, "motion"),
     (Flags::TOO_MANY_HOLES, "too_many_holes"),
     (Flags::SEVERAL_PIECES, "several_pieces"),
+    (Flags::INTERRUPTED, "interrupted"),
     (Flags::NO_PIECE, "no_piece"),
     (Flags::NO_BELT, "no_belt"),
     (Flags::NO_TOP, "no_top"),

@@ -29,13 +29,14 @@ pub fn verdict_bits() -> Vec<(u16, &'static str)> {
 }
 
 /// Named bits of `quality_flags` (IR 128), in bit order.
-pub const QUALITY_BITS: [(u16, &str); 6] = [
+pub const QUALITY_BITS: [(u16, &str); 7] = [
     (quality_flags::LOW_POINT_DENSITY, "low_point_density"),
     (quality_flags::EDGE_NOT_FOUND, "edge_not_found"),
     (quality_flags::PARTLY_OUT_OF_VIEW, "partly_out_of_view"),
     (quality_flags::MOTION, "motion"),
     (quality_flags::DEPTH_HOLES, "depth_holes"),
     (quality_flags::SEVERAL_PIECES, "several_pieces"),
+    (quality_flags::INTERRUPTED, "interrupted"),
 ];
 
 /// Named bits of `diagnostic_flags` (IR 32, treadgauge's extension), in bit order.

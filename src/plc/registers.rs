@@ -360,6 +360,9 @@ pub mod quality_flags {
     pub const DEPTH_HOLES: u16 = 1 << 4;
     /// More than one piece in view.
     pub const SEVERAL_PIECES: u16 = 1 << 5;
+    /// Measurement interrupted: the source was lost or measuring switched off while the piece
+    /// was in view (treadgauge's extension in the register's unused bits).
+    pub const INTERRUPTED: u16 = 1 << 6;
 }
 
 /// Diagnostic flag bits, IR 32 (treadgauge's extension in the contract's reserved space): the
@@ -495,7 +498,7 @@ mod tests {
         assert_eq!(cameras, [0, 1, 2, 3]);
     }
 
-    /// The PLC's quality flag bits are the pipeline's bits 0–5, one for one, and no other flag
+    /// The PLC's quality flag bits are the pipeline's bits 0–6, one for one, and no other flag
     /// of the pipeline reaches the register: the map and the pipeline cannot drift apart.
     #[test]
     fn quality_flags_are_the_pipelines_plc_bits() {
@@ -506,6 +509,7 @@ mod tests {
             (quality_flags::MOTION, Flags::MOTION),
             (quality_flags::DEPTH_HOLES, Flags::TOO_MANY_HOLES),
             (quality_flags::SEVERAL_PIECES, Flags::SEVERAL_PIECES),
+            (quality_flags::INTERRUPTED, Flags::INTERRUPTED),
         ];
         for (bit, (register, flag)) in pairs.into_iter().enumerate() {
             assert_eq!(register, 1 << bit, "quality_flags bit {bit}");
