@@ -351,3 +351,21 @@ fn a_good_configuration_still_passes() {
     let said = treadgauge(&["check-config".as_ref(), config.as_os_str()]);
     assert!(said.ok, "{}", said.stderr);
 }
+
+#[test]
+fn the_mqtt_backlog_cap_is_checked() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mqtt = |cap: &str| {
+        config(
+            dir.path(),
+            &format!(
+                "[store]\npath = \"treadgauge.db\"\n[mqtt]\nbroker = \"mqtt://127.0.0.1:1\"\n\
+                 line = \"L1\"\nstation = \"g1\"\nmax_backlog_rows = {cap}"
+            ),
+        )
+    };
+    assert_refused(&mqtt("0"), &["mqtt.max_backlog_rows: must be at least 1"]);
+    assert_refused(&mqtt("-5"), &["max_backlog_rows"]);
+    let said = treadgauge(&["check-config".as_ref(), mqtt("100000").as_os_str()]);
+    assert!(said.ok, "{}", said.stderr);
+}

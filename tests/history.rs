@@ -387,3 +387,60 @@ fn the_daemon_prunes_the_old_history_at_start() {
         "the 800-day-old rows went, the demo's 3 stay"
     );
 }
+
+#[test]
+fn the_losses_show_with_losses_and_in_the_tables_last_line_only() {
+    use treadgauge::store::{ActiveSink, Sinks};
+    let dir = tempfile::tempdir().expect("tempdir");
+    let db = dir.path().join("l.db");
+    let (mut store, _) = ResultStore::open(&db, "test", 4).expect("open");
+    store.start_sink_cursor("mqtt").expect("cursor");
+    for seq in 1..=5u16 {
+        let time = DEC_15_US + u64::from(seq) * 1_000_000;
+        store
+            .commit_result(&row(seq, time, 1, true, false))
+            .expect("commit");
+    }
+    // The broker never came; a cap of 2 lets the row cap take 1–3 undelivered.
+    let sinks = Sinks::Active(vec![ActiveSink {
+        sink: "mqtt".into(),
+        max_backlog: Some(2),
+    }]);
+    let retention = Retention {
+        max_age: None,
+        max_rows: Some(1),
+        batch: 100,
+        keep_waiting: 0,
+    };
+    let pruned = store.prune_batch_for(&retention, &sinks).expect("prune");
+    assert_eq!((pruned.rows, pruned.dropped[0].lost.rows), (3, 3));
+    drop(store);
+    let table = history(&db, &[]);
+    let last = table.lines().last().expect("lines");
+    assert_eq!(
+        last,
+        "and 3 results lost, recorded in this period (3 mqtt_backlog): see `treadgauge history --losses`"
+    );
+    assert!(table.contains("\n2 results\n"), "{table}");
+    // JSON and CSV are results only.
+    let json = history(&db, &["--json"]);
+    assert_eq!(json.lines().count(), 2);
+    for line in json.lines() {
+        serde_json::from_str::<ResultRecord>(line).expect("a record");
+    }
+    assert_eq!(history(&db, &["--csv"]).lines().count(), 3);
+    let losses = history(&db, &["--losses"]);
+    assert!(losses.contains("mqtt_backlog"), "{losses}");
+    assert!(losses.contains("1–3"), "{losses}");
+    assert!(losses.ends_with("1 losses, 3 results\n"), "{losses}");
+    let csv = history(&db, &["--losses", "--csv"]);
+    assert_eq!(
+        csv.lines().next(),
+        Some("id,boot_id,recorded,cause,rows,first_row_id,last_row_id,first_seq,last_seq,events")
+    );
+    // Recorded now: a period before it holds none.
+    assert!(history(&db, &["--losses", "--json", "--until", "2026-12-16"]).is_empty());
+    let json: serde_json::Value =
+        serde_json::from_str(history(&db, &["--losses", "--json"]).trim()).expect("json");
+    assert_eq!(json["last_seq"], 3);
+}

@@ -782,3 +782,112 @@ fn a_wrong_password_is_refused_and_the_daemon_measures_on() {
     );
     println!("refused: {}", refused[0]);
 }
+
+/// The store's recorded losses: `(cause, rows, first_row_id, last_row_id)`.
+fn losses(dir: &Path) -> Vec<(String, u64, i64, i64)> {
+    StoreReader::open(&dir.join("treadgauge.db"))
+        .expect("reader")
+        .losses(None, None, None)
+        .expect("losses")
+        .into_iter()
+        .map(|l| (l.cause, l.rows, l.first_row_id, l.last_row_id))
+        .collect()
+}
+
+#[test]
+fn retention_spares_what_the_broker_has_not_taken_and_a_backlog_cap_drops_it_counted() {
+    let Some(exe) = mosquitto() else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    // Nobody listens on the port until the broker starts at the end.
+    let port = free_port();
+    let base = std::fs::read_to_string(config(dir.path(), port, "pace = \"fast\"\nloop = false"))
+        .expect("read")
+        .replace("drain_s = 3.0", "drain_s = 0.5")
+        // Latest mode: no result waits for the PLC (which would spare it as well).
+        .replace(
+            "[plc]\nbind = \"127.0.0.1:0\"\n",
+            "[plc]\nbind = \"127.0.0.1:0\"\nbuffered = false\n",
+        )
+        // Every result but the newest is beyond the row cap.
+        .replace(
+            "path = \"treadgauge.db\"\n",
+            "path = \"treadgauge.db\"\nkeep_rows = 1\n",
+        );
+    let with =
+        |mqtt: &str| support::write_file(dir.path(), "treadgauge.toml", &format!("{base}{mqtt}"));
+    let ids = || -> Vec<i64> { stored(dir.path()).0.iter().map(|r| r.0).collect() };
+    // Two runs with the broker away: the second one's pruning at start spares the first's.
+    for run in 1..=2 {
+        let (ok, log) = run_daemon(&with(""));
+        assert!(ok, "{log}");
+        assert_eq!(
+            ids(),
+            (1..=3 * run).collect::<Vec<i64>>(),
+            "run {run}: nothing undelivered pruned"
+        );
+    }
+    assert_eq!(stored(dir.path()).1, Some(0), "nothing delivered");
+    assert!(losses(dir.path()).is_empty());
+    // With a cap of 4, the oldest beyond it go (2 of 6, more if the run's first results were
+    // stored before the pruning at start): counted, logged, the cursor moved past them.
+    let (ok, log) = run_daemon(&with("max_backlog_rows = 4\n"));
+    assert!(ok, "{log}");
+    let found = losses(dir.path());
+    assert_eq!(found.len(), 1, "{found:?}");
+    let (cause, dropped, first, last) = found[0].clone();
+    assert_eq!((cause.as_str(), first), ("mqtt_backlog", 1));
+    assert!(
+        (2..=5).contains(&dropped) && last == dropped as i64,
+        "{found:?}"
+    );
+    assert!(
+        log.contains(&format!(
+            "mqtt: {dropped} result(s) pruned before they were delivered (rows 1–{last}"
+        )),
+        "{log}"
+    );
+    assert_eq!(ids(), (last + 1..=9).collect::<Vec<i64>>());
+    assert_eq!(
+        stored(dir.path()).1,
+        Some(last),
+        "the cursor is past the dropped rows"
+    );
+    let history = Command::new(env!("CARGO_BIN_EXE_treadgauge"))
+        .args(["history", "--losses", "--json", "--db"])
+        .arg(dir.path().join("treadgauge.db"))
+        .output()
+        .expect("history");
+    let text = String::from_utf8_lossy(&history.stdout);
+    let loss: serde_json::Value = serde_json::from_str(text.trim()).expect("one JSON line");
+    assert_eq!(
+        (loss["cause"].as_str(), loss["rows"].as_u64()),
+        (Some("mqtt_backlog"), Some(dropped))
+    );
+    // The broker comes: everything left goes out once, in order, and the count stays shown.
+    let _broker = Broker::start(&exe, dir.path(), port, false);
+    let config = with("");
+    support::runtime(2).block_on(async {
+        let subscriber = Subscriber::start(port, "test-cap").await;
+        let daemon = support::start_daemon(&config, RunOptions::default()).await;
+        let link = daemon.mqtt().expect("the MQTT link runs");
+        assert_eq!(link.dropped(), dropped, "the store's count, on /metrics");
+        let mut ended = daemon.stop_reason();
+        tokio::time::timeout(Duration::from_secs(30), ended.wait_for(|r| r.is_some()))
+            .await
+            .expect("the replay ends")
+            .expect("reason");
+        assert!(wait_until(Duration::from_secs(10), || link.backlog() == 0).await);
+        daemon.stop().await;
+        let left = 12 - last as usize;
+        let results = subscriber.wait_results(left, Duration::from_secs(5)).await;
+        let got: Vec<i64> = results
+            .iter()
+            .map(|g| g.json["id"].as_i64().expect("id"))
+            .collect();
+        assert_eq!(
+            got,
+            (last + 1..=12).collect::<Vec<i64>>(),
+            "what was left, once, in order"
+        );
+    });
+}

@@ -679,7 +679,7 @@ _treadgauge() {
             return 0
             ;;
         treadgauge__subcmd__history)
-            opts="-h --db --since --until --recipe --failed --limit --json --csv --help"
+            opts="-h --db --since --until --recipe --failed --limit --json --csv --losses --help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0

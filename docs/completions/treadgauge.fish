@@ -220,6 +220,7 @@ complete -c treadgauge -n "__fish_treadgauge_using_subcommand history" -l limit 
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand history" -l failed -d 'Failed pieces only'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand history" -l json -d 'One JSON object per line (the history\'s record: seq, piece_no, time, length_mm, …)'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand history" -l csv -d 'CSV with a header row, for a spreadsheet'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand history" -l losses -d 'The store\'s recorded losses instead of results: results numbered that a damaged store does not hold (`behind_mark`), dropped from a full spill (`spill_overflow`), or pruned before a sink delivered them (`mqtt_backlog`); `--since`/`--until` select when they were recorded, `--limit` the newest N'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand history" -s h -l help -d 'Print help'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand info" -s h -l help -d 'Print help'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand help; and not __fish_seen_subcommand_from synth measure gauge-study run check-scale teach-belt teach-master eval-denoise calibrate devices record fov check-config plc-status generate-docs stats history info help" -f -a "synth" -d 'Write a synthetic recording of an Astra Pro–like camera over a belt, with ground truth'

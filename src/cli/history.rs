@@ -1,7 +1,8 @@
 //! `treadgauge history`: the results a store holds, filtered by time, recipe and verdict, as a
 //! table for people, one JSON object per line (`ResultRecord`, the history's contract) or CSV
-//! with a header (flat columns a spreadsheet opens). Reads the store read-only, so it runs
-//! beside the daemon.
+//! with a header (flat columns a spreadsheet opens); with `--losses`, the results the store
+//! knows it lost (table `losses`, `LossRecord`), which the results table also counts in its
+//! last line. Reads the store read-only, so it runs beside the daemon.
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -9,7 +10,7 @@ use std::path::PathBuf;
 use anyhow::Context as _;
 
 use crate::measurand::Measurand;
-use crate::store::{HistoryError, HistoryFilter, ResultRecord, StoreReader};
+use crate::store::{HistoryError, HistoryFilter, LossRecord, ResultRecord, StoreReader};
 
 /// Options of `treadgauge history`.
 #[derive(Debug, Clone, clap::Args)]
@@ -40,6 +41,12 @@ pub struct HistoryArgs {
     /// CSV with a header row, for a spreadsheet.
     #[arg(long)]
     pub csv: bool,
+    /// The store's recorded losses instead of results: results numbered that a damaged store
+    /// does not hold (`behind_mark`), dropped from a full spill (`spill_overflow`), or pruned
+    /// before a sink delivered them (`mqtt_backlog`); `--since`/`--until` select when they
+    /// were recorded, `--limit` the newest N.
+    #[arg(long, conflicts_with_all = ["recipe", "failed"])]
+    pub losses: bool,
 }
 
 /// `--since`: the instant a time or a date starts.
@@ -73,9 +80,12 @@ fn parse_time(text: &str, end_of_day: bool) -> Result<i64, String> {
         .map_err(|_| wrong())
 }
 
-/// Prints the selected results.
+/// Prints the selected results (or losses).
 pub fn run(args: &HistoryArgs) -> anyhow::Result<()> {
     let reader = StoreReader::open(&args.db)?;
+    if args.losses {
+        return print_losses(&reader, args);
+    }
     let filter = HistoryFilter {
         since_us: args.since,
         until_us: args.until,
@@ -110,11 +120,115 @@ pub fn run(args: &HistoryArgs) -> anyhow::Result<()> {
         });
         if printed.is_ok() {
             writeln!(out, "{rows} results")?;
+            // People reading the table learn of results the history lacks; the JSON and CSV
+            // stay results only (their format is a contract).
+            let losses = reader.losses(args.since, args.until, None)?;
+            if let Some(line) = losses_note(&losses) {
+                writeln!(out, "{line}")?;
+            }
         }
         printed
     };
     printed?;
     out.flush().context("stdout")
+}
+
+/// `--losses`: the recorded losses, as a table, JSON lines or CSV.
+fn print_losses(reader: &StoreReader, args: &HistoryArgs) -> anyhow::Result<()> {
+    let losses = reader.losses(args.since, args.until, args.limit)?;
+    let stdout = std::io::stdout();
+    let mut out = std::io::BufWriter::new(stdout.lock());
+    let written = (|| -> anyhow::Result<()> {
+        if args.json {
+            for loss in &losses {
+                serde_json::to_writer(&mut out, loss)?;
+                writeln!(out)?;
+            }
+        } else if args.csv {
+            let mut csv = csv::Writer::from_writer(&mut out);
+            csv.write_record(LOSS_COLUMNS)?;
+            for loss in &losses {
+                csv.write_record(loss_row(loss))?;
+            }
+            csv.flush()?;
+        } else {
+            writeln!(
+                out,
+                "{:<24} {:<16} {:>8} {:>21} {:>11} {:>6}  boot",
+                "recorded (UTC)", "cause", "results", "row ids", "seqs", "events"
+            )?;
+            for loss in &losses {
+                let recorded: String = loss.recorded.chars().take(23).collect();
+                writeln!(
+                    out,
+                    "{recorded:<24} {:<16} {:>8} {:>21} {:>11} {:>6}  {}",
+                    loss.cause,
+                    loss.rows,
+                    format!("{}–{}", loss.first_row_id, loss.last_row_id),
+                    format!("{}–{}", loss.first_seq, loss.last_seq),
+                    loss.events,
+                    loss.boot_id
+                )?;
+            }
+            let results: u64 = losses.iter().map(|l| l.rows).sum();
+            writeln!(out, "{} losses, {results} results", losses.len())?;
+        }
+        Ok(())
+    })();
+    written.context("writing the losses to stdout")?;
+    out.flush().context("stdout")
+}
+
+/// The CSV columns of `--losses --csv`, in [`loss_row`]'s order.
+const LOSS_COLUMNS: [&str; 10] = [
+    "id",
+    "boot_id",
+    "recorded",
+    "cause",
+    "rows",
+    "first_row_id",
+    "last_row_id",
+    "first_seq",
+    "last_seq",
+    "events",
+];
+
+fn loss_row(l: &LossRecord) -> [String; 10] {
+    [
+        l.id.to_string(),
+        l.boot_id.clone(),
+        l.recorded.clone(),
+        l.cause.clone(),
+        l.rows.to_string(),
+        l.first_row_id.to_string(),
+        l.last_row_id.to_string(),
+        l.first_seq.to_string(),
+        l.last_seq.to_string(),
+        l.events.to_string(),
+    ]
+}
+
+/// The table's last line when losses were recorded in the period: how many results, by cause.
+fn losses_note(losses: &[LossRecord]) -> Option<String> {
+    if losses.is_empty() {
+        return None;
+    }
+    let mut by_cause: Vec<(&str, u64)> = Vec::new();
+    for loss in losses {
+        match by_cause.iter_mut().find(|(cause, _)| *cause == loss.cause) {
+            Some((_, rows)) => *rows += loss.rows,
+            None => by_cause.push((&loss.cause, loss.rows)),
+        }
+    }
+    let total: u64 = by_cause.iter().map(|(_, rows)| rows).sum();
+    let causes: Vec<String> = by_cause
+        .iter()
+        .map(|(cause, rows)| format!("{rows} {cause}"))
+        .collect();
+    Some(format!(
+        "and {total} results lost, recorded in this period ({}): see `treadgauge history --losses`",
+        causes.join(", ")
+    ))
 }
 
 /// Calls `each` with every selected record; the store's errors name the file.
@@ -130,6 +244,9 @@ fn print(
     }
 }
 
+/// Adds one CSV column: its name and how to read its value.
+type Put<'a> = dyn FnMut(&str, &dyn Fn(&ResultRecord) -> String) + 'a;
+
 /// The CSV columns in order, each with its value in `r` (empty without a record: the
 /// header), so that the header and the rows can never disagree. Each measurand has the same
 /// group of columns, named after it (`length_mm`, `width_grade`, …).
@@ -138,13 +255,12 @@ fn csv_columns(r: Option<&ResultRecord>) -> Vec<(String, String)> {
     let mut put = |name: &str, value: &dyn Fn(&ResultRecord) -> String| {
         out.push((name.to_owned(), r.map(value).unwrap_or_default()));
     };
-    let per_measurand = |put: &mut dyn FnMut(&str, &dyn Fn(&ResultRecord) -> String),
-                         suffix: &str,
-                         value: fn(&ResultRecord, Measurand) -> String| {
-        for m in Measurand::ALL {
-            put(&format!("{}_{suffix}", m.name()), &|r| value(r, m));
-        }
-    };
+    let per_measurand =
+        |put: &mut Put, suffix: &str, value: fn(&ResultRecord, Measurand) -> String| {
+            for m in Measurand::ALL {
+                put(&format!("{}_{suffix}", m.name()), &|r| value(r, m));
+            }
+        };
     put("id", &|r| r.id.to_string());
     put("boot_id", &|r| r.boot_id.clone());
     put("seq", &|r| r.seq.to_string());
@@ -273,5 +389,35 @@ mod tests {
         );
         let err = since_us("yesterday").expect_err("not a time");
         assert!(err.contains("`yesterday`"), "{err}");
+    }
+
+    #[test]
+    fn the_tables_last_line_counts_the_losses_by_cause() {
+        let loss = |cause: &str, rows: u64| LossRecord {
+            id: 1,
+            boot_id: "b".into(),
+            recorded: "2026-12-25T06:00:00.000000Z".into(),
+            recorded_us: 0,
+            cause: cause.into(),
+            rows,
+            first_row_id: 1,
+            last_row_id: rows as i64,
+            first_seq: 1,
+            last_seq: rows as u16,
+            events: 0,
+        };
+        assert_eq!(losses_note(&[]), None);
+        let note = losses_note(&[
+            loss("mqtt_backlog", 500),
+            loss("behind_mark", 7),
+            loss("mqtt_backlog", 200),
+        ])
+        .expect("a note");
+        assert_eq!(
+            note,
+            "and 707 results lost, recorded in this period (700 mqtt_backlog, 7 behind_mark): \
+             see `treadgauge history --losses`"
+        );
+        assert_eq!(loss_row(&loss("x", 2)).len(), LOSS_COLUMNS.len());
     }
 }

@@ -44,6 +44,11 @@ pub struct MqttConfig {
     /// `mqtts://`: the client certificate's private key, PEM.
     #[serde(default)]
     pub client_key_file: Option<PathBuf>,
+    /// The most undelivered results retention spares while the broker is away; past this the
+    /// oldest that `[store] keep_days` / `keep_rows` prune go, logged and counted (default: no
+    /// cap, nothing undelivered is pruned).
+    #[serde(default)]
+    pub max_backlog_rows: Option<u64>,
 }
 
 /// Default of `mqtt.keep_alive_s`.
@@ -132,6 +137,9 @@ fn mqtt_settings(
     if !(0.0..=600.0).contains(&mqtt.drain_s) {
         return Err("mqtt.drain_s: must be 0…600".into());
     }
+    if mqtt.max_backlog_rows == Some(0) {
+        return Err("mqtt.max_backlog_rows: must be at least 1 (leave it out for no cap)".into());
+    }
     let credentials = match (&mqtt.username, &files.password) {
         (Some(user), Some(file)) => Some(Credentials::from_file(user, file).map_err(error)?),
         (None, None) => None,
@@ -179,5 +187,6 @@ fn mqtt_settings(
         tls,
         credentials,
         drain: std::time::Duration::from_secs_f64(mqtt.drain_s),
+        max_backlog_rows: mqtt.max_backlog_rows,
     })
 }

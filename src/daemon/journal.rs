@@ -13,7 +13,9 @@ use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 
 use crate::line::{Line, LineEvent, LineJournal};
-use crate::store::{Evidence, Pruned, ResultStore, Retention, StoredResult, WriteReport};
+use crate::store::{
+    Evidence, Pruned, ResultStore, Retention, SinkCursor, Sinks, StoredResult, WriteReport,
+};
 
 /// The events queued under the line's lock, not yet written.
 #[derive(Debug, Default)]
@@ -202,11 +204,21 @@ impl StoreJournal {
         }
     }
 
-    /// One batch of pruning, the lock held for it only (the pruner, between the worker's
-    /// commits).
-    pub fn prune_batch(&self, retention: &Retention) -> Result<Pruned, crate::store::StoreError> {
+    /// One batch of pruning, sparing what `sinks` have not delivered, the lock held for it
+    /// only (the pruner, between the worker's commits).
+    pub fn prune_batch(
+        &self,
+        retention: &Retention,
+        sinks: &Sinks,
+    ) -> Result<Pruned, crate::store::StoreError> {
         let mut store = self.store.lock().unwrap_or_else(PoisonError::into_inner);
-        store.prune_batch(retention)
+        store.prune_batch_for(retention, sinks)
+    }
+
+    /// The delivery cursors the store holds.
+    pub fn sink_cursors(&self) -> Result<Vec<SinkCursor>, crate::store::StoreError> {
+        let store = self.store.lock().unwrap_or_else(PoisonError::into_inner);
+        store.sink_cursors()
     }
 
     /// This start's boot id, as the store recorded it.

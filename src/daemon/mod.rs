@@ -326,8 +326,14 @@ impl Daemon {
                 .as_ref()
                 .and_then(|store| prune::retention(store, config.plc.fifo_depth)),
         ) {
-            let pruner = prune::prune(journal.clone(), retention, self.shutdown.clone());
-            self.tasks.push(tokio::spawn(pruner));
+            let pruner = prune::Pruner {
+                journal: journal.clone(),
+                retention,
+                sinks: prune::sinks(config.mqtt.as_ref()),
+                mqtt: self.mqtt.as_ref().map(|mqtt| mqtt.link()),
+                shutdown: self.shutdown.clone(),
+            };
+            self.tasks.push(tokio::spawn(pruner.run()));
         }
         if let Some(journal) = &journal {
             let retrier = retry_spill(journal.clone(), self.shared.clone(), self.shutdown.clone());

@@ -2,11 +2,11 @@
 //! verdict (the indexes of schema v2 serve each: `results_time`, `results_recipe_time`,
 //! `results_failed_time`), newest N or all in time order; and the two writes the history needs
 //! besides commits: linking a row to its evidence files, and pruning that also says which
-//! evidence files the pruned rows had.
+//! evidence files the pruned rows had (what it spares for the sinks: [`super::retain`]).
 
 use rusqlite::{Connection, params_from_iter, types::Value};
 
-use super::{ResultRecord, ResultStore, Retention, StoreError, StoreReader, rows};
+use super::{ResultRecord, ResultStore, Retention, SinkDrop, Sinks, StoreError, StoreReader, rows};
 use crate::store::Evidence;
 
 /// Which results to read. Times are µs since the Unix epoch (the frame's UTC time).
@@ -144,6 +144,109 @@ impl StoreReader {
     }
 }
 
+/// A row of `losses`: results the store numbered (and maybe showed) but does not hold, or
+/// held but pruned before a sink delivered them. Its JSON (`history --losses --json`) is a
+/// contract like [`ResultRecord`]'s: fields are added, never renamed.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct LossRecord {
+    /// The row of `losses`.
+    pub id: i64,
+    /// The boot that recorded it.
+    pub boot_id: String,
+    /// When it was recorded (or last extended), RFC 3339 UTC with µs.
+    pub recorded: String,
+    /// The same, µs since the Unix epoch.
+    pub recorded_us: i64,
+    /// `behind_mark` (the file was behind its high-water mark at start), `spill_overflow` (the
+    /// spill of a failing store was full), `<sink>_backlog` (pruned past the sink's backlog
+    /// cap before it delivered them: `mqtt_backlog`).
+    pub cause: String,
+    /// How many results.
+    pub rows: u64,
+    /// Their row ids, first and last.
+    pub first_row_id: i64,
+    pub last_row_id: i64,
+    /// Their seqs, first and last.
+    pub first_seq: u16,
+    pub last_seq: u16,
+    /// Line events lost with them (acknowledgements, control writes; `spill_overflow` only).
+    pub events: u64,
+}
+
+/// Which losses to read: recorded from `since_us` (inclusive) to `until_us` (exclusive), the
+/// newest `limit`, in the order they were recorded.
+fn losses(
+    conn: &Connection,
+    since_us: Option<i64>,
+    until_us: Option<i64>,
+    limit: Option<usize>,
+) -> rusqlite::Result<Vec<LossRecord>> {
+    let limit = limit.map_or(-1, |n| n.min(i64::MAX as usize) as i64);
+    let mut stmt = conn.prepare(
+        "SELECT * FROM (SELECT id, boot_id, recorded_us, cause, rows, first_row_id, last_row_id,
+                               first_seq, last_seq, events
+                        FROM losses WHERE recorded_us >= ?1 AND recorded_us < ?2
+                        ORDER BY id DESC LIMIT ?3)
+         ORDER BY id",
+    )?;
+    let rows = stmt.query_map(
+        rusqlite::params![
+            since_us.unwrap_or(i64::MIN),
+            until_us.unwrap_or(i64::MAX),
+            limit
+        ],
+        |row| {
+            let recorded_us: i64 = row.get(2)?;
+            Ok(LossRecord {
+                id: row.get(0)?,
+                boot_id: row.get(1)?,
+                recorded: super::record::rfc3339_us(recorded_us.max(0) as u64),
+                recorded_us,
+                cause: row.get(3)?,
+                rows: row.get::<_, i64>(4)?.max(0) as u64,
+                first_row_id: row.get(5)?,
+                last_row_id: row.get(6)?,
+                first_seq: row.get(7)?,
+                last_seq: row.get(8)?,
+                events: row.get::<_, i64>(9)?.max(0) as u64,
+            })
+        },
+    )?;
+    rows.collect()
+}
+
+impl StoreReader {
+    /// The losses recorded from `since_us` to `until_us` (µs, either open), the newest
+    /// `limit` of them, oldest first.
+    pub fn losses(
+        &self,
+        since_us: Option<i64>,
+        until_us: Option<i64>,
+        limit: Option<usize>,
+    ) -> Result<Vec<LossRecord>, StoreError> {
+        losses(self.conn(), since_us, until_us, limit).map_err(|cause| StoreError::Sqlite {
+            path: self.path().to_owned(),
+            cause,
+        })
+    }
+
+    /// How many results were pruned before `sink` delivered them (past its backlog cap), in
+    /// all this store's history.
+    pub fn backlog_dropped(&self, sink: &str) -> Result<u64, StoreError> {
+        self.conn()
+            .query_row(
+                "SELECT coalesce(sum(rows), 0) FROM losses WHERE cause = ?1",
+                [super::backlog_cause(sink)],
+                |row| row.get::<_, i64>(0),
+            )
+            .map(|n| n.max(0) as u64)
+            .map_err(|cause| StoreError::Sqlite {
+                path: self.path().to_owned(),
+                cause,
+            })
+    }
+}
+
 /// What one batch of pruning removed.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Pruned {
@@ -151,6 +254,8 @@ pub struct Pruned {
     pub rows: usize,
     /// The evidence files those rows linked to (for the caller to delete).
     pub evidence: Vec<String>,
+    /// Of those rows, the ones a sink had not delivered (past its backlog cap), per sink.
+    pub dropped: Vec<SinkDrop>,
 }
 
 impl ResultStore {
@@ -165,37 +270,10 @@ impl ResultStore {
             .map_err(|e| self.sqlite(e))
     }
 
-    /// [`ResultStore::prune`], with the evidence files of the rows it deleted.
+    /// [`ResultStore::prune`], with the evidence files of the rows it deleted: every cursor
+    /// in `sink_cursors` holds, uncapped ([`ResultStore::prune_batch_for`] names the sinks).
     pub fn prune_batch(&mut self, retention: &Retention) -> Result<Pruned, StoreError> {
-        let ids = self.prunable(retention)?;
-        if ids.is_empty() {
-            return Ok(Pruned::default());
-        }
-        let list = ids.iter().map(i64::to_string).collect::<Vec<_>>().join(",");
-        let conn = &mut self.conn;
-        let done = (|| {
-            let tx = conn.transaction()?;
-            let evidence = {
-                let mut stmt = tx.prepare(&format!(
-                    "SELECT evidence_report, evidence_cloud FROM results WHERE id IN ({list})"
-                ))?;
-                let pairs = stmt.query_map([], |row| {
-                    Ok([
-                        row.get::<_, Option<String>>(0)?,
-                        row.get::<_, Option<String>>(1)?,
-                    ])
-                })?;
-                let mut files = Vec::new();
-                for pair in pairs {
-                    files.extend(pair?.into_iter().flatten());
-                }
-                files
-            };
-            let rows = tx.execute(&format!("DELETE FROM results WHERE id IN ({list})"), [])?;
-            tx.commit()?;
-            Ok(Pruned { rows, evidence })
-        })();
-        done.map_err(|e| self.sqlite(e))
+        self.prune_batch_for(retention, &Sinks::EveryCursor)
     }
 }
 

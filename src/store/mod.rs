@@ -23,6 +23,7 @@ mod history;
 mod mark;
 mod reader;
 mod record;
+mod retain;
 mod rows;
 mod schema;
 mod sink;
@@ -37,9 +38,10 @@ use rusqlite::{Connection, ErrorCode, OptionalExtension, params};
 
 use crate::line::{ControlState, LineEvent, LineRestore, Published};
 
-pub use history::{HistoryError, HistoryFilter, Pruned};
+pub use history::{HistoryError, HistoryFilter, LossRecord, Pruned};
 pub use reader::StoreReader;
 pub use record::{Grades, ResultRecord, ValuesMm};
+pub use retain::{ActiveSink, Held, SinkCursor, SinkDrop, SinkHold, Sinks, backlog_cause, held};
 pub use rows::{Evidence, Provenance, StoredResult, spread_mm};
 pub use schema::CURRENT as SCHEMA_VERSION;
 pub use spill::{DEFAULT_ROWS as SPILL_ROWS, Lost};
@@ -709,14 +711,21 @@ impl ResultStore {
     }
 
     /// Deletes at most `retention.batch` of the oldest rows that are beyond the age or the row
-    /// cap, sparing the newest `keep_waiting` waiting ones. Returns how many went; call it
-    /// again (off the worker, between pieces) until it returns less than the batch.
+    /// cap, sparing the newest `keep_waiting` waiting ones and every row a sink has not
+    /// delivered (above any cursor in `sink_cursors`; [`Self::prune_batch_for`] names the
+    /// sinks and their caps). Returns how many went; call it again (off the worker, between
+    /// pieces) until it returns less than the batch.
     pub fn prune(&mut self, retention: &Retention) -> Result<usize, StoreError> {
         self.prune_batch(retention).map(|pruned| pruned.rows)
     }
 
-    /// The ids of the rows one [`Self::prune`] batch deletes, oldest first.
-    fn prunable(&self, retention: &Retention) -> Result<Vec<i64>, StoreError> {
+    /// The rows (id, seq) one [`Self::prune`] batch deletes, oldest first, none above `floor`
+    /// (the newest row the sinks let go; `None`: no limit).
+    fn prunable(
+        &self,
+        retention: &Retention,
+        floor: Option<i64>,
+    ) -> Result<Vec<(i64, u16)>, StoreError> {
         let cutoff_us = retention.max_age.map_or(i64::MIN, |age| {
             now_us().saturating_sub(age.as_micros().min(i64::MAX as u128) as i64)
         });
@@ -724,23 +733,25 @@ impl ResultStore {
             .max_rows
             .map_or(i64::MAX, |n| n.min(i64::MAX as u64) as i64);
         let sql = "
-            SELECT id FROM results
+            SELECT id, seq FROM results
             WHERE (time_us < ?1
                    OR id <= coalesce((SELECT id FROM results ORDER BY id DESC
                                       LIMIT 1 OFFSET ?2), -1))
+              AND id <= ?5
               AND id NOT IN (SELECT id FROM results WHERE disposition IS NULL
                              ORDER BY id DESC LIMIT ?3)
             ORDER BY id LIMIT ?4";
-        let read = || -> rusqlite::Result<Vec<i64>> {
+        let read = || -> rusqlite::Result<Vec<(i64, u16)>> {
             let mut stmt = self.conn.prepare(sql)?;
             stmt.query_map(
                 params![
                     cutoff_us,
                     max_rows,
                     retention.keep_waiting.min(i64::MAX as usize) as i64,
-                    retention.batch.min(i64::MAX as usize) as i64
+                    retention.batch.min(i64::MAX as usize) as i64,
+                    floor.unwrap_or(i64::MAX)
                 ],
-                |row| row.get(0),
+                |row| Ok((row.get(0)?, row.get(1)?)),
             )?
             .collect()
         };

@@ -189,7 +189,7 @@ impl ResultRecord {
 }
 
 /// `us` since the epoch as RFC 3339 UTC with microseconds (the epoch itself if out of range).
-fn rfc3339_us(us: u64) -> String {
+pub(super) fn rfc3339_us(us: u64) -> String {
     let stamp = i64::try_from(us)
         .ok()
         .and_then(|us| jiff::Timestamp::from_microsecond(us).ok())

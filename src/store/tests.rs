@@ -1034,3 +1034,209 @@ fn seqs_count_back_across_the_wrap() {
     assert_eq!(seq_back(2, 3), 65_534, "1, 65535, 65534: 0 is skipped");
     assert_eq!(seq_back(1, 65_535), 1);
 }
+
+/// `n` results 400 days old, seqs 1… (row ids 1…), none waiting for the PLC but those in
+/// `waiting`.
+fn old_rows(store: &mut ResultStore, n: u16, waiting: &[u16]) {
+    let old_us = now_us() - 400 * 86_400_000_000;
+    for seq in 1..=n {
+        let mut piece = report(true, 150_000);
+        piece.timestamp_us = (old_us + i64::from(seq)) as u64;
+        let published = Published {
+            seq,
+            piece_no: u32::from(seq),
+            piece_tag: 0,
+            report: piece,
+        };
+        store
+            .commit_result(&stored(published, waiting.contains(&seq)))
+            .expect("commit");
+    }
+}
+
+fn ids_left(store: &ResultStore) -> Vec<i64> {
+    store
+        .records_after(0, 100)
+        .expect("read")
+        .iter()
+        .map(|r| r.id)
+        .collect()
+}
+
+fn mqtt(max_backlog: Option<u64>) -> Sinks {
+    Sinks::Active(vec![ActiveSink {
+        sink: "mqtt".into(),
+        max_backlog,
+    }])
+}
+
+/// Everything is beyond the age and the row cap: only what is spared stays.
+const PRUNE_ALL: Retention = Retention {
+    max_age: Some(Duration::from_secs(86_400)),
+    max_rows: Some(1),
+    batch: 100,
+    keep_waiting: 0,
+};
+
+#[test]
+fn a_result_a_configured_sink_has_not_delivered_survives_age_and_row_cap_retention() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (mut store, _) = open(&db(&dir));
+    assert_eq!(store.start_sink_cursor("mqtt").expect("cursor"), 0);
+    old_rows(&mut store, 6, &[]);
+    store.advance_sink_cursor("mqtt", 3).expect("delivered 1–3");
+    let pruned = store
+        .prune_batch_for(&PRUNE_ALL, &mqtt(None))
+        .expect("prune");
+    assert_eq!((pruned.rows, pruned.dropped.len()), (3, 0));
+    assert_eq!(ids_left(&store), [4, 5, 6], "4–6 wait for the broker");
+    // By age alone, by the row cap alone, and without naming the sinks: the same.
+    for retention in [
+        Retention {
+            max_rows: None,
+            ..PRUNE_ALL
+        },
+        Retention {
+            max_age: None,
+            ..PRUNE_ALL
+        },
+    ] {
+        assert_eq!(
+            store
+                .prune_batch_for(&retention, &mqtt(None))
+                .expect("prune")
+                .rows,
+            0
+        );
+    }
+    assert_eq!(
+        store.prune(&PRUNE_ALL).expect("prune"),
+        0,
+        "every cursor holds"
+    );
+    assert_eq!(ids_left(&store), [4, 5, 6]);
+    assert_eq!(store.sink_cursors().expect("cursors")[0].delivered_id, 3);
+    assert!(losses_in(&db(&dir)).is_empty());
+    // Once delivered, they go like any.
+    store.advance_sink_cursor("mqtt", 6).expect("delivered");
+    store
+        .prune_batch_for(&PRUNE_ALL, &mqtt(None))
+        .expect("prune");
+    assert!(ids_left(&store).is_empty(), "all beyond the age");
+}
+
+#[test]
+fn a_stale_cursor_holds_nothing_but_still_holds_for_a_caller_that_names_no_sinks() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (mut store, _) = open(&db(&dir));
+    store.start_sink_cursor("mqtt").expect("cursor at 0");
+    old_rows(&mut store, 6, &[]);
+    assert_eq!(store.prune(&PRUNE_ALL).expect("prune"), 0);
+    let none = Sinks::Active(Vec::new());
+    let (held, stale) = held(&store.sink_cursors().expect("cursors"), &none);
+    assert!(held.is_empty());
+    assert_eq!(stale.len(), 1);
+    let pruned = store.prune_batch_for(&PRUNE_ALL, &none).expect("prune");
+    assert_eq!((pruned.rows, pruned.dropped.len()), (6, 0));
+    assert!(ids_left(&store).is_empty());
+    assert_eq!(
+        store.sink_cursors().expect("cursors")[0].delivered_id,
+        0,
+        "a stale cursor is left alone"
+    );
+    assert!(
+        losses_in(&db(&dir)).is_empty(),
+        "not configured: no loss of a sink"
+    );
+}
+
+#[test]
+fn past_its_cap_a_sinks_oldest_undelivered_results_go_counted_and_its_cursor_moves() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = db(&dir);
+    let (mut store, _) = open(&path);
+    store.start_sink_cursor("mqtt").expect("cursor at 0");
+    old_rows(&mut store, 10, &[]);
+    store.advance_sink_cursor("mqtt", 2).expect("delivered 1–2");
+    // 3–10 undelivered, the cap spares the newest 3 (8–10); batches of 4.
+    let capped = Retention {
+        batch: 4,
+        ..PRUNE_ALL
+    };
+    let first = store
+        .prune_batch_for(&capped, &mqtt(Some(3)))
+        .expect("prune");
+    assert_eq!(first.rows, 4);
+    assert_eq!(
+        first.dropped,
+        [SinkDrop {
+            sink: "mqtt".into(),
+            lost: Lost {
+                rows: 2,
+                row_ids: (3, 4),
+                seqs: (3, 4)
+            },
+            delivered_id: 4,
+        }]
+    );
+    let second = store
+        .prune_batch_for(&capped, &mqtt(Some(3)))
+        .expect("prune");
+    assert_eq!((second.rows, second.dropped[0].lost.rows), (3, 3));
+    assert_eq!(second.dropped[0].delivered_id, 7);
+    assert_eq!(
+        store
+            .prune_batch_for(&capped, &mqtt(Some(3)))
+            .expect("prune")
+            .rows,
+        0
+    );
+    assert_eq!(ids_left(&store), [8, 9, 10]);
+    assert_eq!(store.sink_cursors().expect("cursors")[0].delivered_id, 7);
+    assert_eq!(
+        losses_in(&path),
+        [("mqtt_backlog".into(), 5, 3, 7, 3, 7)],
+        "one row for the drop, over its batches"
+    );
+    let reader = StoreReader::open(&path).expect("reader");
+    assert_eq!(reader.backlog_dropped("mqtt").expect("count"), 5);
+    assert_eq!(
+        reader.count_after(7).expect("backlog"),
+        3,
+        "the cap's worth waits"
+    );
+    // Two more while the broker stays away: the drop goes on in the same row.
+    old_rows(&mut store, 2, &[]);
+    let third = store
+        .prune_batch_for(&capped, &mqtt(Some(3)))
+        .expect("prune");
+    assert_eq!(third.dropped[0].lost.row_ids, (8, 9));
+    assert_eq!(losses_in(&path), [("mqtt_backlog".into(), 7, 3, 9, 3, 9)]);
+    assert_eq!(reader.backlog_dropped("mqtt").expect("count"), 7);
+    let records = reader.losses(None, None, None).expect("losses");
+    assert_eq!(records.len(), 1);
+    assert_eq!((records[0].rows, records[0].events), (7, 0));
+    assert_eq!(records[0].cause, "mqtt_backlog");
+}
+
+#[test]
+fn a_drop_moves_the_cursor_only_up_to_a_result_left_for_the_sink() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = db(&dir);
+    let (mut store, _) = open(&path);
+    store.start_sink_cursor("mqtt").expect("cursor at 0");
+    // Row 3 waits for the PLC: spared, and still to be sent.
+    old_rows(&mut store, 8, &[3]);
+    let spare_waiting = Retention {
+        keep_waiting: 1,
+        ..PRUNE_ALL
+    };
+    let pruned = store
+        .prune_batch_for(&spare_waiting, &mqtt(Some(2)))
+        .expect("prune");
+    assert_eq!(pruned.rows, 5, "1, 2, 4, 5, 6 (7–8 within the cap)");
+    assert_eq!(pruned.dropped[0].lost.rows, 5);
+    assert_eq!(pruned.dropped[0].delivered_id, 2, "not over row 3");
+    assert_eq!(ids_left(&store), [3, 7, 8]);
+    assert_eq!(losses_in(&path), [("mqtt_backlog".into(), 5, 1, 6, 1, 6)]);
+}

@@ -54,6 +54,9 @@ pub(super) struct LinkState {
     pub connected: AtomicBool,
     pub backlog: AtomicU64,
     pub delivered: AtomicI64,
+    /// Results pruned before the broker took them (past `[mqtt] max_backlog_rows`), in all the
+    /// store's history: from its `losses` at the start, counted up by the pruner since.
+    pub dropped: AtomicU64,
 }
 
 /// Why a connection ended.

@@ -10,8 +10,12 @@
 //! already there is not sent). What can arrive twice, and how a consumer drops it: see
 //! [`forward`]'s doc and `docs/operations.md` ("Results to the plant").
 //!
-//! [`spawn`] starts the forwarder task; [`MqttLink`] shows its state (connected, backlog) to
-//! the status page and `/metrics`; [`MqttForwarder::stop`] ends it cleanly.
+//! Retention never prunes a result above the cursor, except, with `[mqtt] max_backlog_rows`,
+//! the oldest past that many: they are counted in the store's `losses` (`mqtt_backlog`) and
+//! in [`MqttLink::dropped`] (`src/store/retain.rs`).
+//!
+//! [`spawn`] starts the forwarder task; [`MqttLink`] shows its state (connected, backlog,
+//! dropped) to the status page and `/metrics`; [`MqttForwarder::stop`] ends it cleanly.
 
 mod forward;
 mod message;
@@ -64,6 +68,17 @@ impl MqttLink {
     /// The broker, as `mqtt://HOST:PORT` (no credentials).
     pub fn broker(&self) -> &str {
         &self.broker
+    }
+
+    /// Results pruned before the broker acknowledged them (the backlog past
+    /// `[mqtt] max_backlog_rows`), in all the store's history (its `losses` table).
+    pub fn dropped(&self) -> u64 {
+        self.state.dropped.load(Ordering::SeqCst)
+    }
+
+    /// The pruner dropped `rows` undelivered results (and recorded them in `losses`).
+    pub fn count_dropped(&self, rows: u64) {
+        self.state.dropped.fetch_add(rows, Ordering::SeqCst);
     }
 }
 
@@ -127,6 +142,9 @@ pub fn spawn<T: Clone + Send + 'static>(
     let backlog = reader.count_after(delivered)?;
     let state = Arc::new(LinkState::default());
     state.backlog.store(backlog, Ordering::SeqCst);
+    state
+        .dropped
+        .store(reader.backlog_dropped(SINK)?, Ordering::SeqCst);
     state.delivered.store(delivered, Ordering::SeqCst);
     let stop = CancellationToken::new();
     let drain = settings.drain;

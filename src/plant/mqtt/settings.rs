@@ -242,6 +242,9 @@ pub struct MqttSettings {
     pub credentials: Option<Credentials>,
     /// At a stop, how long to go on delivering what waits before the `offline` status.
     pub drain: Duration,
+    /// The most undelivered results retention spares (`[mqtt] max_backlog_rows`); `None`:
+    /// every one.
+    pub max_backlog_rows: Option<u64>,
 }
 
 impl MqttSettings {

@@ -62,6 +62,12 @@ impl Metrics {
         self.inner.mqtt.get().map(MqttLink::backlog)
     }
 
+    /// Results pruned before the MQTT broker took them (`[mqtt] max_backlog_rows`), in all
+    /// the store's history; `None`: no MQTT link.
+    pub fn mqtt_dropped(&self) -> Option<u64> {
+        self.inner.mqtt.get().map(MqttLink::dropped)
+    }
+
     /// Connected to the MQTT broker now; `None`: no MQTT link.
     pub fn mqtt_connected(&self) -> Option<bool> {
         self.inner.mqtt.get().map(MqttLink::connected)
@@ -184,6 +190,11 @@ impl Collector for LineCollector {
         if let Some(backlog) = self.metrics.mqtt_backlog() {
             let help = "Results waiting for the MQTT broker's acknowledgement";
             gauge(e, "treadgauge_mqtt_backlog", help, backlog as f64)?;
+        }
+        if let Some(dropped) = self.metrics.mqtt_dropped() {
+            let help = "Results pruned before the MQTT broker took them ([mqtt] max_backlog_rows; \
+                        table losses, cause mqtt_backlog)";
+            counter(e, "treadgauge_mqtt_dropped", help, dropped)?;
         }
         if let Some(connected) = self.metrics.mqtt_connected() {
             let help = "Connected to the MQTT broker (1) or not (0)";
