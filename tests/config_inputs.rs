@@ -365,7 +365,7 @@ fn the_mqtt_backlog_cap_is_checked() {
         )
     };
     assert_refused(&mqtt("0"), &["mqtt.max_backlog_rows: must be at least 1"]);
-    assert_refused(&mqtt("-5"), &["max_backlog_rows"]);
+    assert_refused(&mqtt("-5"), &["treadgauge.toml:13:", "expected u64"]);
     let said = treadgauge(&["check-config".as_ref(), mqtt("100000").as_os_str()]);
     assert!(said.ok, "{}", said.stderr);
 }

@@ -1,12 +1,12 @@
 //! The results history as people and tools ask for it: records filtered by time, recipe and
 //! verdict (the indexes of schema v2 serve each: `results_time`, `results_recipe_time`,
 //! `results_failed_time`), newest N or all in time order; and the two writes the history needs
-//! besides commits: linking a row to its evidence files, and pruning that also says which
-//! evidence files the pruned rows had (what it spares for the sinks: [`super::retain`]).
+//! besides commits: linking a row to its evidence files; and the losses the store recorded
+//! (table `losses`, [`LossRecord`]). Pruning is [`super::retain`]'s.
 
 use rusqlite::{Connection, params_from_iter, types::Value};
 
-use super::{ResultRecord, ResultStore, Retention, SinkDrop, Sinks, StoreError, StoreReader, rows};
+use super::{ResultRecord, ResultStore, StoreError, StoreReader, rows};
 use crate::store::Evidence;
 
 /// Which results to read. Times are µs since the Unix epoch (the frame's UTC time).
@@ -229,33 +229,6 @@ impl StoreReader {
             cause,
         })
     }
-
-    /// How many results were pruned before `sink` delivered them (past its backlog cap), in
-    /// all this store's history.
-    pub fn backlog_dropped(&self, sink: &str) -> Result<u64, StoreError> {
-        self.conn()
-            .query_row(
-                "SELECT coalesce(sum(rows), 0) FROM losses WHERE cause = ?1",
-                [super::backlog_cause(sink)],
-                |row| row.get::<_, i64>(0),
-            )
-            .map(|n| n.max(0) as u64)
-            .map_err(|cause| StoreError::Sqlite {
-                path: self.path().to_owned(),
-                cause,
-            })
-    }
-}
-
-/// What one batch of pruning removed.
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
-pub struct Pruned {
-    /// Rows deleted.
-    pub rows: usize,
-    /// The evidence files those rows linked to (for the caller to delete).
-    pub evidence: Vec<String>,
-    /// Of those rows, the ones a sink had not delivered (past its backlog cap), per sink.
-    pub dropped: Vec<SinkDrop>,
 }
 
 impl ResultStore {
@@ -268,12 +241,6 @@ impl ResultStore {
             )
             .map(drop)
             .map_err(|e| self.sqlite(e))
-    }
-
-    /// [`ResultStore::prune`], with the evidence files of the rows it deleted: every cursor
-    /// in `sink_cursors` holds, uncapped ([`ResultStore::prune_batch_for`] names the sinks).
-    pub fn prune_batch(&mut self, retention: &Retention) -> Result<Pruned, StoreError> {
-        self.prune_batch_for(retention, &Sinks::EveryCursor)
     }
 }
 

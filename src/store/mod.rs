@@ -38,10 +38,12 @@ use rusqlite::{Connection, ErrorCode, OptionalExtension, params};
 
 use crate::line::{ControlState, LineEvent, LineRestore, Published};
 
-pub use history::{HistoryError, HistoryFilter, LossRecord, Pruned};
+pub use history::{HistoryError, HistoryFilter, LossRecord};
 pub use reader::StoreReader;
 pub use record::{Grades, ResultRecord, ValuesMm};
-pub use retain::{ActiveSink, Held, SinkCursor, SinkDrop, SinkHold, Sinks, backlog_cause, held};
+pub use retain::{
+    ActiveSink, Held, Pruned, SinkCursor, SinkDrop, SinkHold, Sinks, backlog_cause, held,
+};
 pub use rows::{Evidence, Provenance, StoredResult, spread_mm};
 pub use schema::CURRENT as SCHEMA_VERSION;
 pub use spill::{DEFAULT_ROWS as SPILL_ROWS, Lost};

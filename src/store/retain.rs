@@ -9,7 +9,7 @@
 
 use rusqlite::{OptionalExtension, params};
 
-use super::{Lost, Pruned, ResultStore, Retention, StoreError, now_us};
+use super::{Lost, ResultStore, Retention, StoreError, StoreReader, now_us};
 
 /// A configured (active) sink, as retention sees it.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -140,12 +140,47 @@ pub fn advanced(delivered: i64, last_dropped: i64, first_left: Option<i64>) -> i
         .max(delivered)
 }
 
+/// What one batch of pruning removed.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Pruned {
+    /// Rows deleted.
+    pub rows: usize,
+    /// The evidence files those rows linked to (for the caller to delete).
+    pub evidence: Vec<String>,
+    /// Of those rows, the ones a sink had not delivered (past its backlog cap), per sink.
+    pub dropped: Vec<SinkDrop>,
+}
+
 /// The `losses` cause of results pruned past `sink`'s backlog cap: `mqtt_backlog`, ….
 pub fn backlog_cause(sink: &str) -> String {
     format!("{sink}_backlog")
 }
 
+impl StoreReader {
+    /// How many results were pruned before `sink` delivered them (past its backlog cap), in
+    /// all this store's history.
+    pub fn backlog_dropped(&self, sink: &str) -> Result<u64, StoreError> {
+        self.conn()
+            .query_row(
+                "SELECT coalesce(sum(rows), 0) FROM losses WHERE cause = ?1",
+                [backlog_cause(sink)],
+                |row| row.get::<_, i64>(0),
+            )
+            .map(|n| n.max(0) as u64)
+            .map_err(|cause| StoreError::Sqlite {
+                path: self.path().to_owned(),
+                cause,
+            })
+    }
+}
+
 impl ResultStore {
+    /// [`ResultStore::prune`], with the evidence files of the rows it deleted: every cursor
+    /// in `sink_cursors` holds, uncapped ([`ResultStore::prune_batch_for`] names the sinks).
+    pub fn prune_batch(&mut self, retention: &Retention) -> Result<Pruned, StoreError> {
+        self.prune_batch_for(retention, &Sinks::EveryCursor)
+    }
+
     /// The delivery cursors the store holds, by sink name.
     pub fn sink_cursors(&self) -> Result<Vec<SinkCursor>, StoreError> {
         let read = || -> rusqlite::Result<Vec<SinkCursor>> {
