@@ -42,14 +42,6 @@ impl Scale {
             Scale::St => [35, 50, 70],
         }
     }
-
-    /// Its name in tables (`SW`, `ST`).
-    pub fn name(self) -> &'static str {
-        match self {
-            Scale::Sw => "SW",
-            Scale::St => "ST",
-        }
-    }
 }
 
 impl Measurand {
@@ -71,15 +63,6 @@ impl Measurand {
             Measurand::Length => "length",
             Measurand::Width => "width",
             Measurand::Thickness => "thickness",
-        }
-    }
-
-    /// Its name for people, capitalised (`Length`, …).
-    pub const fn title(self) -> &'static str {
-        match self {
-            Measurand::Length => "Length",
-            Measurand::Width => "Width",
-            Measurand::Thickness => "Thickness",
         }
     }
 
@@ -187,12 +170,6 @@ impl<T> PerMeasurand<T> {
     /// References to the values.
     pub fn as_ref(&self) -> PerMeasurand<&T> {
         PerMeasurand::from_fn(|m| &self.0[m.index()])
-    }
-
-    /// Pairs each value with `other`'s.
-    pub fn zip<U>(self, other: PerMeasurand<U>) -> PerMeasurand<(T, U)> {
-        let mut others = other.0.into_iter();
-        self.map(|t| (t, others.next().expect("both have one per measurand")))
     }
 }
 

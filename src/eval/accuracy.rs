@@ -564,24 +564,30 @@ pub fn markdown_mastered(summaries: &[MasteredSummary]) -> String {
     }
     out.push_str("\nMaster terms per sensor and resolution (common, projector px; thickness mm) and leave-one-pose-out RMS of L, W, T (mm):\n\n| sensor | resolution | valid teaching poses | a px | s px | t mm | LOO RMS L / W / T |\n|---|---|---|---|---|---|---|\n");
     for m in summaries {
-        if let Some(fit) = &m.fit {
-            out.push_str(&format!(
-                "| {} | {} | {} of {} | {:+.3} | {:+.3} | {:+.3} | {:.3} / {:.3} / {:.3} |\n",
-                m.before.sensor.name(),
-                m.before.mode,
-                fit.poses,
-                m.teach_poses,
-                fit.model.common_px,
-                fit.model.projector_px,
-                fit.model.thickness_mm,
-                fit.loo[0].rms_mm,
-                fit.loo[1].rms_mm,
-                fit.loo[2].rms_mm
-            ));
-        }
+        out.push_str(&master_terms_row(m));
     }
     out.push_str("\nL, W, T: measured − true, mm: mean (bias) / sample sd / max |error| over the measured held-out scenes; the same frames before and after.\n");
     out
+}
+
+/// The master-terms table's row of `m`'s sensor and resolution (empty when none was taught).
+fn master_terms_row(m: &MasteredSummary) -> String {
+    let Some(fit) = &m.fit else {
+        return String::new();
+    };
+    format!(
+        "| {} | {} | {} of {} | {:+.3} | {:+.3} | {:+.3} | {:.3} / {:.3} / {:.3} |\n",
+        m.before.sensor.name(),
+        m.before.mode,
+        fit.poses,
+        m.teach_poses,
+        fit.model.common_px,
+        fit.model.projector_px,
+        fit.model.thickness_mm,
+        fit.loo[0].rms_mm,
+        fit.loo[1].rms_mm,
+        fit.loo[2].rms_mm
+    )
 }
 
 /// A piece's name in [`PIECES`], else its size.
@@ -624,21 +630,7 @@ pub fn markdown_pieces(summaries: &[MasteredSummary]) -> String {
             continue;
         }
         seen.push(key);
-        if let Some(fit) = &m.fit {
-            out.push_str(&format!(
-                "| {} | {} | {} of {} | {:+.3} | {:+.3} | {:+.3} | {:.3} / {:.3} / {:.3} |\n",
-                m.before.sensor.name(),
-                m.before.mode,
-                fit.poses,
-                m.teach_poses,
-                fit.model.common_px,
-                fit.model.projector_px,
-                fit.model.thickness_mm,
-                fit.loo[0].rms_mm,
-                fit.loo[1].rms_mm,
-                fit.loo[2].rms_mm
-            ));
-        }
+        out.push_str(&master_terms_row(m));
     }
     out.push_str("\nL, W, T: measured − true, mm: mean (bias) / sample sd / max |error| over the measured held-out scenes; the same frames before and after.\n");
     out
