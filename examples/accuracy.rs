@@ -137,7 +137,7 @@ fn mastered(
     args: &Args,
     sensors: &[Sensor],
     modes: &[Mode],
-    pieces: &[[f64; 3]],
+    pieces: &[accuracy::Size],
     teach: &[accuracy::ScenePose],
     held_out: &[accuracy::ScenePose],
 ) -> ExitCode {

@@ -4,6 +4,7 @@
 
 use treadgauge::camera::Mode;
 use treadgauge::eval::accuracy::{self, Sensor, Summary};
+use treadgauge::measurand::Measurand;
 
 /// Scenes per sensor: enough for a bias and a spread, few enough for a quick test.
 const SCENES: usize = 5;
@@ -26,8 +27,8 @@ fn run(sensor: Sensor) -> Summary {
 fn assert_targets(s: &Summary) {
     let name = s.sensor.name();
     assert_eq!(s.refused, 0, "{name}: no whole piece refused");
-    for (k, dim) in ["length", "width"].iter().enumerate() {
-        let d = s.dimensions[k];
+    for dim in [Measurand::Length, Measurand::Width] {
+        let d = s.dimensions[dim];
         assert!(
             d.mean.abs() <= 0.15 && d.sd <= 0.15 && d.max_abs <= 0.5,
             "{name} {dim}: bias {:+.3}, sd {:.3}, max {:.3}",
@@ -36,7 +37,7 @@ fn assert_targets(s: &Summary) {
             d.max_abs
         );
     }
-    let t = s.dimensions[2];
+    let t = s.dimensions[Measurand::Thickness];
     assert!(t.mean.abs() <= 0.05, "{name} thickness bias {:+.3}", t.mean);
 }
 
@@ -61,7 +62,10 @@ fn speckle_sensor_measures_every_whole_piece() {
     // up to +2.1 px when the edge was put one shadow width short of the first belt sample).
     let s = run(Sensor::Speckle);
     assert_eq!(s.refused, 0, "speckle: no whole piece refused");
-    assert!(s.dimensions[2].mean.abs() <= 0.05, "speckle thickness");
+    assert!(
+        s.dimensions[Measurand::Thickness].mean.abs() <= 0.05,
+        "speckle thickness"
+    );
     for (k, side) in s.sides_px.iter().enumerate() {
         assert!(
             side.max_abs <= 2.0,
@@ -81,10 +85,10 @@ fn side_offsets_add_up_to_the_dimension_errors() {
             continue;
         };
         let total: f64 = sides.iter().map(|x| x[0]).sum();
+        let footprint = e[Measurand::Length] + e[Measurand::Width];
         assert!(
-            (total - (e[0] + e[1])).abs() < 0.05,
-            "sides {total:+.3} vs L+W {:+.3}",
-            e[0] + e[1]
+            (total - footprint).abs() < 0.05,
+            "sides {total:+.3} vs L+W {footprint:+.3}"
         );
     }
 }

@@ -17,6 +17,7 @@ use std::time::Duration;
 use tokio_modbus::client::Reader;
 use treadgauge::calib::master_file::MasterFile;
 use treadgauge::daemon::PublishedPiece;
+use treadgauge::measurand::{Measurand, PerMeasurand};
 use treadgauge::measure::deproject::{DisparityModel, ProjectorSide};
 use treadgauge::measure::master::{self, MasterPose};
 use treadgauge::measure::{MeasureConfig, Measurer};
@@ -276,6 +277,8 @@ async fn auto_on_the_speckle_sensor_whichever_image_axis_the_belt_runs_along() {
 
 /// The master block a line keeps for mastering: the pieces' compound, L × W × T, mm.
 const MASTER_MM: [f64; 3] = [200.0, 150.0, 25.0];
+/// The same, by measurand.
+const MASTER: PerMeasurand<f64> = PerMeasurand::from_array(MASTER_MM);
 
 /// The sensor facts of the daemon's configuration.
 const SENSOR_FACTS: DisparityModel = DisparityModel {
@@ -318,20 +321,20 @@ fn teach_speckle_master(dir: &Path, camera_yaw_deg: f64) -> PathBuf {
             MasterPose::from_measurement(&m, ProjectorSide::Right)
         })
         .collect();
-    let fit = master::fit(&poses, MASTER_MM, ProjectorSide::Right).expect("the master fits");
+    let fit = master::fit(&poses, MASTER, ProjectorSide::Right).expect("the master fits");
     eprintln!(
         "master (camera yaw {camera_yaw_deg}°): a {:+.3} px, s {:+.3} px, t {:+.3} mm; LOO RMS L {:.3} W {:.3} T {:.3} mm",
         fit.model.common_px,
         fit.model.projector_px,
         fit.model.thickness_mm,
-        fit.loo[0].rms_mm,
-        fit.loo[1].rms_mm,
-        fit.loo[2].rms_mm
+        fit.loo[Measurand::Length].rms_mm,
+        fit.loo[Measurand::Width].rms_mm,
+        fit.loo[Measurand::Thickness].rms_mm
     );
     let path = dir.join("MASTER.toml");
     MasterFile::new(
         &fit,
-        MASTER_MM,
+        MASTER,
         Some(&SENSOR_FACTS),
         image_size,
         "2026-12-15T12:00:00Z".into(),

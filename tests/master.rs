@@ -4,6 +4,7 @@
 //! by name; `MASTER.toml` round-trips.
 
 use treadgauge::calib::master_file::{self, MasterFile, MasterFileError};
+use treadgauge::measurand::{Measurand, PerMeasurand};
 use treadgauge::measure::deproject::{DisparityModel, ProjectorSide};
 use treadgauge::measure::master::{self, MasterError, MasterFit, MasterPose};
 use treadgauge::measure::{MeasureConfig, Measurement, Measurer};
@@ -15,7 +16,7 @@ use std::sync::OnceLock;
 mod support;
 
 /// The master block: 200 × 150 × 25 mm.
-const MASTER_MM: [f64; 3] = [200.0, 150.0, 25.0];
+const MASTER_MM: PerMeasurand<f64> = PerMeasurand::from_array([200.0, 150.0, 25.0]);
 
 /// The injected systematic error: the piece's right-facing side 0.7 px too far out.
 const EXTRA_EDGE_PX: f64 = 0.7;
@@ -25,9 +26,9 @@ fn master_scene(seed: u64, yaw_deg: f64, along_mm: f64, across_mm: f64) -> Synth
     SynthOptions {
         sensor_kind: SensorKind::Speckle,
         seed,
-        length_mm: MASTER_MM[0],
-        width_mm: MASTER_MM[1],
-        thickness_mm: MASTER_MM[2],
+        length_mm: MASTER_MM[Measurand::Length],
+        width_mm: MASTER_MM[Measurand::Width],
+        thickness_mm: MASTER_MM[Measurand::Thickness],
         yaw_deg,
         along_mm,
         across_mm,
@@ -100,10 +101,13 @@ fn a_master_takes_the_systematic_error_out_of_held_out_speckle_scenes() {
         "terms: a {:+.3} px, s {:+.3} px, t {:+.3} mm, condition {:.1}",
         fit.model.common_px, fit.model.projector_px, fit.model.thickness_mm, fit.condition
     );
-    for (name, r) in ["length", "width", "thickness"].iter().zip(&fit.loo) {
+    for (name, r) in fit.loo.iter() {
         println!(
-            "LOO {name:<9} mean {:+.3}  rms {:.3}  max {:.3} mm",
-            r.mean_mm, r.rms_mm, r.max_abs_mm
+            "LOO {:<9} mean {:+.3}  rms {:.3}  max {:.3} mm",
+            name.name(),
+            r.mean_mm,
+            r.rms_mm,
+            r.max_abs_mm
         );
     }
     assert_eq!(fit.poses, taught.len(), "every teaching pose measured");
@@ -116,10 +120,11 @@ fn a_master_takes_the_systematic_error_out_of_held_out_speckle_scenes() {
         assert!(m.valid, "held-out pose {i} measures: {:?}", m.flags);
         let raw = m.uncorrected_mm.expect("the master corrected it");
 
-        let corrected = [m.length_mm, m.width_mm, m.thickness_mm];
-        for k in 0..3 {
-            before[k].push(raw[k].expect("raw") - MASTER_MM[k]);
-            after[k].push(corrected[k].expect("corrected") - MASTER_MM[k]);
+        let corrected = m.values_mm();
+        for q in Measurand::ALL {
+            let k = q.index();
+            before[k].push(raw[q].expect("raw") - MASTER_MM[q]);
+            after[k].push(corrected[q].expect("corrected") - MASTER_MM[q]);
         }
     }
     for (k, name) in ["length", "width", "thickness"].iter().enumerate() {
@@ -158,9 +163,9 @@ fn a_master_takes_the_systematic_error_out_of_held_out_speckle_scenes() {
         l_max <= 2.0,
         "length: max |error| {l_max:.3} mm after mastering"
     );
-    for k in 0..2 {
+    for q in [Measurand::Length, Measurand::Width] {
         assert!(
-            fit.loo[k].rms_mm <= 1.0,
+            fit.loo[q].rms_mm <= 1.0,
             "LOO residuals are reported and bounded: {:?}",
             fit.loo
         );
@@ -276,9 +281,9 @@ fn teach_master_refuses_a_one_pose_recording_by_name() {
         "one-pose",
         support::depth_only(SynthOptions {
             frames: Some(3),
-            length_mm: MASTER_MM[0],
-            width_mm: MASTER_MM[1],
-            thickness_mm: MASTER_MM[2],
+            length_mm: MASTER_MM[Measurand::Length],
+            width_mm: MASTER_MM[Measurand::Width],
+            thickness_mm: MASTER_MM[Measurand::Thickness],
             ..SynthOptions::default()
         }),
     );

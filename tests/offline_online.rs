@@ -183,7 +183,7 @@ fn run_and_measure_resolve_the_same_measure_section() {
         },
         poses: 6,
         loo_per_pose_mm: Vec::new(),
-        loo: [LooResidual::default(); 3],
+        loo: treadgauge::measurand::PerMeasurand::from_array([LooResidual::default(); 3]),
         raw_error_mm: Vec::new(),
         condition: 1.0,
     };
@@ -194,7 +194,7 @@ fn run_and_measure_resolve_the_same_measure_section() {
     };
     MasterFile::new(
         &fit,
-        [200.0, 150.0, 25.0],
+        treadgauge::measurand::PerMeasurand::from_array([200.0, 150.0, 25.0]),
         Some(&sensor),
         size,
         "2026-12-15T06:00:00Z".into(),

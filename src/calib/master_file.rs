@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::measurand::{Measurand, PerMeasurand};
 use crate::measure::deproject::{DisparityModel, ProjectorSide};
 use crate::measure::master::{LooResidual, MasterFit, MasterModel};
 use crate::toml_file::{ConfigError, InputKind, load_toml_as};
@@ -149,7 +150,7 @@ impl MasterFile {
     /// `width` × `height`, at `taught_utc`.
     pub fn new(
         fit: &MasterFit,
-        master_mm: [f64; 3],
+        master_mm: PerMeasurand<f64>,
         sensor: Option<&DisparityModel>,
         (width, height): (u32, u32),
         taught_utc: String,
@@ -166,9 +167,9 @@ impl MasterFile {
             taught_utc,
             recording: None,
             master: MasterSection {
-                length_mm: master_mm[0],
-                width_mm: master_mm[1],
-                thickness_mm: master_mm[2],
+                length_mm: master_mm[Measurand::Length],
+                width_mm: master_mm[Measurand::Width],
+                thickness_mm: master_mm[Measurand::Thickness],
                 poses: fit.poses,
             },
             sensor: sensor.map(SensorSection::from),
@@ -180,9 +181,9 @@ impl MasterFile {
                 condition: fit.condition,
             },
             loo: LooSection {
-                length: fit.loo[0],
-                width: fit.loo[1],
-                thickness: fit.loo[2],
+                length: fit.loo[Measurand::Length],
+                width: fit.loo[Measurand::Width],
+                thickness: fit.loo[Measurand::Thickness],
             },
         }
     }

@@ -9,6 +9,7 @@ use anyhow::Context;
 
 use crate::calib::master_file::MasterFile;
 use crate::cli::measure::{MeasureOptions, measure_config};
+use crate::measurand::{Measurand, PerMeasurand};
 use crate::measure::deproject::ProjectorSide;
 use crate::measure::master::{self, MasterFit, MasterPose};
 use crate::measure::{Measurement, Measurer};
@@ -27,7 +28,7 @@ pub struct TeachMasterArgs {
     pub recording: PathBuf,
     /// The master's true size, measured by hand: `LxWxT` in mm, e.g. `200x150x25`.
     #[arg(long, value_parser = parse_size)]
-    pub master_mm: [f64; 3],
+    pub master_mm: PerMeasurand<f64>,
     /// A daemon configuration whose `[measure]` section (sensor model, ROI, running direction,
     /// belt reference) is used [default: `measure`'s defaults with the recording's sensor].
     #[arg(long)]
@@ -37,17 +38,21 @@ pub struct TeachMasterArgs {
     pub out: PathBuf,
 }
 
-fn parse_size(text: &str) -> Result<[f64; 3], String> {
+/// `LxWxT`: one value per measurand, in [`Measurand::ALL`]'s order, each a positive mm.
+fn parse_size(text: &str) -> Result<PerMeasurand<f64>, String> {
     let values: Vec<f64> = text
         .split(['x', 'X'])
         .map(|v| v.trim().parse::<f64>().map_err(|e| format!("`{v}`: {e}")))
         .collect::<Result<_, _>>()?;
-    match <[f64; 3]>::try_from(values) {
-        Ok(size) if size.iter().all(|v| v.is_finite() && *v > 0.0) => Ok(size),
+    match <[f64; Measurand::COUNT]>::try_from(values) {
+        Ok(size) if size.iter().all(|v| v.is_finite() && *v > 0.0) => {
+            Ok(PerMeasurand::from_array(size))
+        }
         Ok(_) => Err("every size must be a positive number of mm".into()),
         Err(v) => Err(format!(
-            "{} values; the size is LxWxT in mm, e.g. 200x150x25",
-            v.len()
+            "{} values; the size is {} in mm, e.g. 200x150x25",
+            v.len(),
+            Measurand::ALL.map(Measurand::letter).join("x")
         )),
     }
 }
@@ -175,7 +180,9 @@ fn median_pose(run: Vec<MasterPose>) -> MasterPose {
         }
     };
     MasterPose {
-        measured_mm: [0, 1, 2].map(|k| median(run.iter().map(|p| p.measured_mm[k]).collect())),
+        measured_mm: PerMeasurand::from_fn(|m| {
+            median(run.iter().map(|p| p.measured_mm[m]).collect())
+        }),
         mm_per_px: median(run.iter().map(|p| p.mm_per_px).collect()),
         axis_to_projector_deg: median(run.iter().map(|p| p.axis_to_projector_deg).collect()),
     }
@@ -188,23 +195,34 @@ fn print_fit(fit: &MasterFit, poses: &[Pose]) {
          projector {:+.3} px per pair, thickness {:+.3} mm",
         fit.poses, fit.condition, m.common_px, m.projector_px, m.thickness_mm
     );
+    let columns = |suffix: &str| {
+        Measurand::ALL
+            .map(|m| format!(" {:>8}", format!("{} {suffix}", m.letter())))
+            .concat()
+    };
     println!(
-        "{:>6} {:>6} {:>7} | {:>8} {:>8} {:>8} | {:>8} {:>8} {:>8}",
-        "frame", "frames", "angle°", "L raw", "W raw", "T raw", "L loo", "W loo", "T loo"
+        "{:>6} {:>6} {:>7} |{} |{}",
+        "frame",
+        "frames",
+        "angle°",
+        columns("raw"),
+        columns("loo")
     );
+    let cells = |errors: &PerMeasurand<f64>| {
+        errors
+            .values()
+            .map(|e| format!(" {e:>+8.3}"))
+            .collect::<String>()
+    };
     let valid = poses.iter().filter_map(|p| p.pose.map(|pose| (p, pose)));
     for ((p, pose), (raw, loo)) in valid.zip(fit.raw_error_mm.iter().zip(&fit.loo_per_pose_mm)) {
         println!(
-            "{:>6} {:>6} {:>7.1} | {:>+8.3} {:>+8.3} {:>+8.3} | {:>+8.3} {:>+8.3} {:>+8.3}",
+            "{:>6} {:>6} {:>7.1} |{} |{}",
             p.first_index,
             p.frames,
             pose.axis_to_projector_deg,
-            raw[0],
-            raw[1],
-            raw[2],
-            loo[0],
-            loo[1],
-            loo[2]
+            cells(raw),
+            cells(loo)
         );
     }
     for p in poses.iter().filter(|p| p.pose.is_none()) {
@@ -214,10 +232,13 @@ fn print_fit(fit: &MasterFit, poses: &[Pose]) {
         );
     }
     println!("leave-one-pose-out residuals (corrected − true), mm:");
-    for (name, r) in ["length", "width", "thickness"].iter().zip(&fit.loo) {
+    for (m, r) in fit.loo.iter() {
         println!(
-            "  {name:<9} mean {:+.3}  rms {:.3}  max {:.3}",
-            r.mean_mm, r.rms_mm, r.max_abs_mm
+            "  {:<9} mean {:+.3}  rms {:.3}  max {:.3}",
+            m.name(),
+            r.mean_mm,
+            r.rms_mm,
+            r.max_abs_mm
         );
     }
 }
@@ -228,7 +249,14 @@ mod tests {
 
     #[test]
     fn sizes_parse_and_bad_ones_are_named() {
-        assert_eq!(parse_size("200x150x25"), Ok([200.0, 150.0, 25.0]));
+        assert_eq!(
+            parse_size("200x150x25"),
+            Ok(PerMeasurand::from_array([200.0, 150.0, 25.0]))
+        );
+        assert_eq!(
+            parse_size("200x150x25").map(|s| s[Measurand::Thickness]),
+            Ok(25.0)
+        );
         assert!(
             parse_size("200x150")
                 .expect_err("refused")

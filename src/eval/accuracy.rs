@@ -26,6 +26,7 @@ use rand::{RngExt, SeedableRng};
 use serde::Serialize;
 
 use crate::camera::Mode;
+use crate::measurand::{Measurand, PerMeasurand};
 use crate::measure::deproject::{DisparityModel, ProjectorSide};
 use crate::measure::edges::BeltFrame;
 use crate::measure::master::{self, MasterFit, MasterPose};
@@ -34,16 +35,19 @@ use crate::measure::{MeasureConfig, Measurement, Measurer};
 use crate::synth::scene::{Block, BlockKind};
 use crate::synth::{FrameRenderer, SensorKind, SynthError, SynthOptions};
 
+/// A piece's true size: one value per measurand, mm.
+pub type Size = PerMeasurand<f64>;
+
 /// The piece every scene holds unless another is named: the paper's slab, length × width ×
 /// thickness, mm.
-pub const PIECE_MM: [f64; 3] = [200.0, 150.0, 26.0];
+pub const PIECE_MM: Size = PerMeasurand::from_array([200.0, 150.0, 26.0]);
 /// The paper's aliquot, mm: narrow, so each short side has only 20–25 scanlines at 640×480.
-pub const ALIQUOT_MM: [f64; 3] = [150.17, 37.00, 25.98];
+pub const ALIQUOT_MM: Size = PerMeasurand::from_array([150.17, 37.00, 25.98]);
 /// A thin piece, mm: the slab's footprint at 10 mm, so that the half-height crossing (5 mm)
 /// lies near the segmentation's 6 mm threshold and a wall is a few disparity steps high.
-pub const THIN_MM: [f64; 3] = [200.0, 150.0, 10.0];
+pub const THIN_MM: Size = PerMeasurand::from_array([200.0, 150.0, 10.0]);
 /// The pieces the tables are made for, by name.
-pub const PIECES: [(&str, [f64; 3]); 3] = [
+pub const PIECES: [(&str, Size); 3] = [
     ("slab", PIECE_MM),
     ("aliquot", ALIQUOT_MM),
     ("thin", THIN_MM),
@@ -133,9 +137,9 @@ pub fn scene_options(sensor: Sensor, mode: Mode, pose: &ScenePose) -> SynthOptio
         mode,
         seed: pose.seed,
         distance_mm: DISTANCE_MM,
-        length_mm: PIECE_MM[0],
-        width_mm: PIECE_MM[1],
-        thickness_mm: PIECE_MM[2],
+        length_mm: PIECE_MM[Measurand::Length],
+        width_mm: PIECE_MM[Measurand::Width],
+        thickness_mm: PIECE_MM[Measurand::Thickness],
         yaw_deg: pose.yaw_deg,
         along_mm: pose.along_mm,
         across_mm: pose.across_mm,
@@ -156,12 +160,12 @@ pub fn scene_options(sensor: Sensor, mode: Mode, pose: &ScenePose) -> SynthOptio
 /// What one scene gave.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SceneResult {
-    /// The piece's true length, width and thickness, mm.
-    pub piece_mm: [f64; 3],
+    /// The piece's true size, mm.
+    pub piece_mm: Size,
     /// The pose.
     pub pose: ScenePose,
-    /// Measured − true [length, width, thickness], mm; `None` when the frame was refused.
-    pub errors_mm: Option<[f64; 3]>,
+    /// Measured − true per measurand, mm; `None` when the frame was refused.
+    pub errors_mm: Option<PerMeasurand<f64>>,
     /// Per side kind ([`SIDE_NAMES`]): edge offset, [mm, px]; `None` when refused.
     pub sides: Option<[[f64; 2]; 4]>,
     /// The measurement's flags (bits), for refused frames.
@@ -180,12 +184,13 @@ fn render_scene(
     sensor: Sensor,
     mode: Mode,
     pose: &ScenePose,
-    piece_mm: [f64; 3],
+    piece_mm: Size,
 ) -> Result<Rendered, SynthError> {
+    // synth draws boxes: a measurand it cannot render is a compile error here.
     let options = SynthOptions {
-        length_mm: piece_mm[0],
-        width_mm: piece_mm[1],
-        thickness_mm: piece_mm[2],
+        length_mm: piece_mm[Measurand::Length],
+        width_mm: piece_mm[Measurand::Width],
+        thickness_mm: piece_mm[Measurand::Thickness],
         ..scene_options(sensor, mode, pose)
     };
     let (layout, debris) = options.layout()?;
@@ -222,7 +227,7 @@ pub fn evaluate_scene(
 pub fn evaluate_piece_scene(
     sensor: Sensor,
     mode: Mode,
-    piece_mm: [f64; 3],
+    piece_mm: Size,
     pose: &ScenePose,
     config: &MeasureConfig,
 ) -> Result<SceneResult, SynthError> {
@@ -234,7 +239,7 @@ pub fn evaluate_piece_scene(
 /// What a measurement of a rendered scene of a piece of size `piece_mm` gave.
 fn scene_result(
     pose: &ScenePose,
-    piece_mm: [f64; 3],
+    piece_mm: Size,
     m: &Measurement,
     rendered: &Rendered,
 ) -> SceneResult {
@@ -243,12 +248,11 @@ fn scene_result(
         .blocks
         .iter()
         .find(|b| b.kind == BlockKind::Piece);
-    let errors_mm = match (m.valid, m.length_mm, m.width_mm, m.thickness_mm) {
-        (true, Some(l), Some(w), Some(t)) => {
-            Some([l - piece_mm[0], w - piece_mm[1], t - piece_mm[2]])
-        }
-        _ => None,
-    };
+    let errors_mm = m
+        .values_mm()
+        .all()
+        .filter(|_| m.valid)
+        .map(|v| PerMeasurand::from_fn(|q| v[q] - piece_mm[q]));
     let sides = errors_mm
         .and(piece)
         .and_then(|p| side_offsets(m, p, rendered.intrinsics.fx));
@@ -368,14 +372,14 @@ pub struct Summary {
     pub sensor: Sensor,
     /// The resolution, "640x480" or "1280x1024".
     pub mode: String,
-    /// The piece's true length, width and thickness, mm.
-    pub piece_mm: [f64; 3],
+    /// The piece's true size, mm.
+    pub piece_mm: Size,
     /// Scenes rendered.
     pub scenes: usize,
-    /// Scenes whose frame was refused (no valid length, width and thickness).
+    /// Scenes whose frame was refused (not every measurand valid).
     pub refused: usize,
-    /// Errors of [length, width, thickness], mm.
-    pub dimensions: [Stats; 3],
+    /// Errors per measurand, mm.
+    pub dimensions: PerMeasurand<Stats>,
     /// Per side kind ([`SIDE_NAMES`]): edge offsets in mm and in px.
     pub sides_mm: [Stats; 4],
     /// The same in pixels.
@@ -406,7 +410,7 @@ pub fn evaluate(
 pub fn evaluate_piece(
     sensor: Sensor,
     mode: Mode,
-    piece_mm: [f64; 3],
+    piece_mm: Size,
     poses: &[ScenePose],
     config: &MeasureConfig,
     on_scene: &mut dyn FnMut(&SceneResult),
@@ -421,10 +425,10 @@ pub fn evaluate_piece(
 }
 
 /// The statistics over `results` of one sensor, resolution and piece.
-fn summarise(sensor: Sensor, mode: Mode, piece_mm: [f64; 3], results: Vec<SceneResult>) -> Summary {
-    let valid: Vec<[f64; 3]> = results.iter().filter_map(|r| r.errors_mm).collect();
+fn summarise(sensor: Sensor, mode: Mode, piece_mm: Size, results: Vec<SceneResult>) -> Summary {
+    let valid: Vec<PerMeasurand<f64>> = results.iter().filter_map(|r| r.errors_mm).collect();
     let sides: Vec<[[f64; 2]; 4]> = results.iter().filter_map(|r| r.sides).collect();
-    let column = |k: usize| Stats::of(&valid.iter().map(|e| e[k]).collect::<Vec<_>>());
+    let column = |m: Measurand| Stats::of(&valid.iter().map(|e| e[m]).collect::<Vec<_>>());
     let side =
         |k: usize, unit: usize| Stats::of(&sides.iter().map(|s| s[k][unit]).collect::<Vec<_>>());
     Summary {
@@ -433,7 +437,7 @@ fn summarise(sensor: Sensor, mode: Mode, piece_mm: [f64; 3], results: Vec<SceneR
         piece_mm,
         scenes: results.len(),
         refused: results.len() - valid.len(),
-        dimensions: std::array::from_fn(column),
+        dimensions: PerMeasurand::from_fn(column),
         sides_mm: std::array::from_fn(|k| side(k, 0)),
         sides_px: std::array::from_fn(|k| side(k, 1)),
         results,
@@ -442,7 +446,7 @@ fn summarise(sensor: Sensor, mode: Mode, piece_mm: [f64; 3], results: Vec<SceneR
 
 /// The master block of the mastered tables, L × W × T, mm: a reference piece of the same
 /// compound as [`PIECE_MM`], 1 mm thinner, as a line would keep one.
-pub const MASTER_MM: [f64; 3] = [200.0, 150.0, 25.0];
+pub const MASTER_MM: Size = PerMeasurand::from_array([200.0, 150.0, 25.0]);
 
 /// One sensor at one resolution before and after mastering.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -484,7 +488,7 @@ pub fn evaluate_mastered_pieces(
     mode: Mode,
     teach: &[ScenePose],
     held_out: &[ScenePose],
-    pieces: &[[f64; 3]],
+    pieces: &[Size],
     config: &MeasureConfig,
     on_scene: &mut dyn FnMut(&str, usize),
 ) -> Result<Vec<MasteredSummary>, SynthError> {
@@ -528,27 +532,44 @@ pub fn evaluate_mastered_pieces(
 }
 
 /// One table row of `s`: sensor, resolution, the `stage` column where there is one, scenes,
-/// refused, and bias / sd / max of L, W, T.
+/// refused, and bias / sd / max of each measurand.
 fn dimension_row(s: &Summary, stage: Option<&str>) -> String {
-    let cell = |s: &Stats| format!("{:+.3} / {:.3} / {:.3}", s.mean, s.sd, s.max_abs);
     let stage = stage.map_or(String::new(), |stage| format!(" {stage} |"));
-    let d = &s.dimensions;
+    let cells: String = s
+        .dimensions
+        .values()
+        .map(|d| format!(" {:+.3} / {:.3} / {:.3} |", d.mean, d.sd, d.max_abs))
+        .collect();
     format!(
-        "| {} | {} |{stage} {} | {} | {} | {} | {} |\n",
+        "| {} | {} |{stage} {} | {} |{cells}\n",
         s.sensor.name(),
         s.mode,
         s.scenes,
         s.refused,
-        cell(&d[0]),
-        cell(&d[1]),
-        cell(&d[2])
     )
+}
+
+/// The header cells of the measurands' columns (` L bias / sd / max |` …) and their
+/// separators (`---|` …).
+fn dimension_header() -> (String, String) {
+    (
+        Measurand::ALL
+            .map(|m| format!(" {} bias / sd / max |", m.letter()))
+            .concat(),
+        "---|".repeat(Measurand::COUNT),
+    )
+}
+
+/// `L, W, T`: the measurands' letters.
+fn letters(separator: &str) -> String {
+    Measurand::ALL.map(Measurand::letter).join(separator)
 }
 
 /// The before/after table of mastered summaries: one row per sensor, resolution and stage.
 pub fn markdown_mastered(summaries: &[MasteredSummary]) -> String {
-    let mut out = String::from(
-        "| sensor | resolution | master | scenes | refused | L bias / sd / max | W bias / sd / max | T bias / sd / max |\n|---|---|---|---|---|---|---|---|\n",
+    let (header, rule) = dimension_header();
+    let mut out = format!(
+        "| sensor | resolution | master | scenes | refused |{header}\n|---|---|---|---|---|{rule}\n"
     );
     for m in summaries {
         out.push_str(&dimension_row(&m.before, Some("before")));
@@ -562,12 +583,20 @@ pub fn markdown_mastered(summaries: &[MasteredSummary]) -> String {
             )),
         }
     }
-    out.push_str("\nMaster terms per sensor and resolution (common, projector px; thickness mm) and leave-one-pose-out RMS of L, W, T (mm):\n\n| sensor | resolution | valid teaching poses | a px | s px | t mm | LOO RMS L / W / T |\n|---|---|---|---|---|---|---|\n");
+    out.push_str(&format!("\nMaster terms per sensor and resolution (common, projector px; thickness mm) and leave-one-pose-out RMS of {} (mm):\n\n{}", letters(", "), master_terms_header()));
     for m in summaries {
         out.push_str(&master_terms_row(m));
     }
-    out.push_str("\nL, W, T: measured − true, mm: mean (bias) / sample sd / max |error| over the measured held-out scenes; the same frames before and after.\n");
+    out.push_str(&format!("\n{}: measured − true, mm: mean (bias) / sample sd / max |error| over the measured held-out scenes; the same frames before and after.\n", letters(", ")));
     out
+}
+
+/// The master-terms table's header and separator lines.
+fn master_terms_header() -> String {
+    format!(
+        "| sensor | resolution | valid teaching poses | a px | s px | t mm | LOO RMS {} |\n|---|---|---|---|---|---|---|\n",
+        letters(" / ")
+    )
 }
 
 /// The master-terms table's row of `m`'s sensor and resolution (empty when none was taught).
@@ -575,8 +604,13 @@ fn master_terms_row(m: &MasteredSummary) -> String {
     let Some(fit) = &m.fit else {
         return String::new();
     };
+    let rms: Vec<String> = fit
+        .loo
+        .values()
+        .map(|r| format!("{:.3}", r.rms_mm))
+        .collect();
     format!(
-        "| {} | {} | {} of {} | {:+.3} | {:+.3} | {:+.3} | {:.3} / {:.3} / {:.3} |\n",
+        "| {} | {} | {} of {} | {:+.3} | {:+.3} | {:+.3} | {} |\n",
         m.before.sensor.name(),
         m.before.mode,
         fit.poses,
@@ -584,28 +618,45 @@ fn master_terms_row(m: &MasteredSummary) -> String {
         fit.model.common_px,
         fit.model.projector_px,
         fit.model.thickness_mm,
-        fit.loo[0].rms_mm,
-        fit.loo[1].rms_mm,
-        fit.loo[2].rms_mm
+        rms.join(" / ")
     )
 }
 
-/// A piece's name in [`PIECES`], else its size.
-pub fn piece_name(piece_mm: [f64; 3]) -> String {
+/// A piece's name in [`PIECES`] and its size (the first measurand as given, the others to
+/// 0.01 mm), else its size alone.
+pub fn piece_name(piece_mm: Size) -> String {
+    let join = |cell: &dyn Fn(usize, f64) -> String| {
+        piece_mm
+            .values()
+            .enumerate()
+            .map(|(k, v)| cell(k, *v))
+            .collect::<Vec<_>>()
+            .join(" × ")
+    };
     PIECES
         .iter()
         .find(|(_, size)| *size == piece_mm)
         .map_or_else(
-            || format!("{} × {} × {}", piece_mm[0], piece_mm[1], piece_mm[2]),
-            |(name, size)| format!("{name} {} × {:.2} × {:.2}", size[0], size[1], size[2]),
+            || join(&|_, v| format!("{v}")),
+            |(name, _)| {
+                let size = join(&|k, v| {
+                    if k == 0 {
+                        format!("{v}")
+                    } else {
+                        format!("{v:.2}")
+                    }
+                });
+                format!("{name} {size}")
+            },
         )
 }
 
 /// The before/after table of mastered summaries of several pieces: one row per piece, sensor,
 /// resolution and stage, the piece first; then the master terms once per sensor and resolution.
 pub fn markdown_pieces(summaries: &[MasteredSummary]) -> String {
-    let mut out = String::from(
-        "| piece | sensor | resolution | master | scenes | refused | L bias / sd / max | W bias / sd / max | T bias / sd / max |\n|---|---|---|---|---|---|---|---|---|\n",
+    let (header, rule) = dimension_header();
+    let mut out = format!(
+        "| piece | sensor | resolution | master | scenes | refused |{header}\n|---|---|---|---|---|---|{rule}\n"
     );
     for m in summaries {
         let piece = piece_name(m.before.piece_mm);
@@ -622,7 +673,12 @@ pub fn markdown_pieces(summaries: &[MasteredSummary]) -> String {
             )),
         }
     }
-    out.push_str("\nMaster terms (taught once per sensor and resolution on the 200 × 150 × 25 mm block) and leave-one-pose-out RMS of L, W, T (mm):\n\n| sensor | resolution | valid teaching poses | a px | s px | t mm | LOO RMS L / W / T |\n|---|---|---|---|---|---|---|\n");
+    out.push_str(&format!(
+        "\nMaster terms (taught once per sensor and resolution on the {} mm block) and leave-one-pose-out RMS of {} (mm):\n\n{}",
+        piece_name(MASTER_MM),
+        letters(", "),
+        master_terms_header()
+    ));
     let mut seen: Vec<(Sensor, &str)> = Vec::new();
     for m in summaries {
         let key = (m.before.sensor, m.before.mode.as_str());
@@ -632,15 +688,15 @@ pub fn markdown_pieces(summaries: &[MasteredSummary]) -> String {
         seen.push(key);
         out.push_str(&master_terms_row(m));
     }
-    out.push_str("\nL, W, T: measured − true, mm: mean (bias) / sample sd / max |error| over the measured held-out scenes; the same frames before and after.\n");
+    out.push_str(&format!("\n{}: measured − true, mm: mean (bias) / sample sd / max |error| over the measured held-out scenes; the same frames before and after.\n", letters(", ")));
     out
 }
 
 /// The markdown tables of `summaries`: dimensions, then edge offsets per side.
 pub fn markdown(summaries: &[Summary]) -> String {
-    let mut out = String::from(
-        "| sensor | resolution | scenes | refused | L bias / sd / max | W bias / sd / max | T bias / sd / max |\n|---|---|---|---|---|---|---|\n",
-    );
+    let (header, rule) = dimension_header();
+    let mut out =
+        format!("| sensor | resolution | scenes | refused |{header}\n|---|---|---|---|{rule}\n");
     for s in summaries {
         out.push_str(&dimension_row(s, None));
     }
@@ -660,6 +716,103 @@ pub fn markdown(summaries: &[Summary]) -> String {
         }
         out.push('\n');
     }
-    out.push_str("\nL, W, T: measured − true, mm: mean (bias) / sample sd / max |error| over the measured scenes.\n");
+    out.push_str(&format!(
+        "\n{}: measured − true, mm: mean (bias) / sample sd / max |error| over the measured scenes.\n",
+        letters(", ")
+    ));
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn stats(mean: f64) -> Stats {
+        Stats {
+            mean,
+            sd: 0.25,
+            max_abs: 1.5,
+            n: 3,
+        }
+    }
+
+    fn summary(piece_mm: Size) -> Summary {
+        Summary {
+            sensor: Sensor::Rules,
+            mode: "640x480".into(),
+            piece_mm,
+            scenes: 4,
+            refused: 1,
+            dimensions: PerMeasurand::from_array([stats(0.125), stats(-0.5), stats(0.0)]),
+            sides_mm: [stats(0.0); 4],
+            sides_px: [stats(0.0); 4],
+            results: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn the_tables_list_each_measurand_in_order_with_its_letter() {
+        // The column layout the tables in docs/metrology.md were made with.
+        let table = markdown(&[summary(PIECE_MM)]);
+        let lines: Vec<&str> = table.lines().collect();
+        assert_eq!(
+            lines[0],
+            "| sensor | resolution | scenes | refused | L bias / sd / max | W bias / sd / max | T bias / sd / max |"
+        );
+        assert_eq!(lines[1], "|---|---|---|---|---|---|---|");
+        assert_eq!(
+            lines[2],
+            "| rules | 640x480 | 4 | 1 | +0.125 / 0.250 / 1.500 | -0.500 / 0.250 / 1.500 | +0.000 / 0.250 / 1.500 |"
+        );
+        assert!(table.ends_with(
+            "\nL, W, T: measured − true, mm: mean (bias) / sample sd / max |error| over the measured scenes.\n"
+        ));
+    }
+
+    #[test]
+    fn mastered_tables_name_the_piece_stage_and_terms() {
+        let fit = MasterFit {
+            model: master::MasterModel::none(ProjectorSide::Right),
+            poses: 7,
+            loo_per_pose_mm: Vec::new(),
+            loo: PerMeasurand::from_fn(|m| master::LooResidual {
+                rms_mm: 0.1 * (m.index() + 1) as f64,
+                ..master::LooResidual::default()
+            }),
+            raw_error_mm: Vec::new(),
+            condition: 2.0,
+        };
+        let mastered = MasteredSummary {
+            before: summary(ALIQUOT_MM),
+            after: Some(summary(ALIQUOT_MM)),
+            teach_poses: 8,
+            fit: Some(fit),
+            refused: None,
+        };
+        let table = markdown_pieces(&[mastered]);
+        let lines: Vec<&str> = table.lines().collect();
+        assert_eq!(
+            lines[0],
+            "| piece | sensor | resolution | master | scenes | refused | L bias / sd / max | W bias / sd / max | T bias / sd / max |"
+        );
+        assert_eq!(lines[1], "|---|---|---|---|---|---|---|---|---|");
+        assert_eq!(
+            lines[3],
+            "| aliquot 150.17 × 37.00 × 25.98 | rules | 640x480 | after | 4 | 1 | +0.125 / 0.250 / 1.500 | -0.500 / 0.250 / 1.500 | +0.000 / 0.250 / 1.500 |"
+        );
+        assert!(table.contains(
+            "on the 200 × 150 × 25 mm block) and leave-one-pose-out RMS of L, W, T (mm):"
+        ));
+        assert!(table.contains(
+            "| sensor | resolution | valid teaching poses | a px | s px | t mm | LOO RMS L / W / T |\n"
+        ));
+        assert!(table.contains(
+            "| rules | 640x480 | 7 of 8 | +0.000 | +0.000 | +0.000 | 0.100 / 0.200 / 0.300 |\n"
+        ));
+        assert_eq!(piece_name(PIECE_MM), "slab 200 × 150.00 × 26.00");
+        assert_eq!(
+            piece_name(PerMeasurand::from_array([1.5, 2.0, 3.25])),
+            "1.5 × 2 × 3.25"
+        );
+    }
 }

@@ -49,6 +49,7 @@ use serde::{Deserialize, Serialize};
 
 use super::Measurement;
 use super::deproject::ProjectorSide;
+use crate::measurand::{Measurand, PerMeasurand};
 
 /// Fewest valid poses a master must give (the model has three terms; leave-one-out needs
 /// more than that to say anything).
@@ -78,8 +79,8 @@ pub struct MasterModel {
 /// One pose of the master as the pipeline measured it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct MasterPose {
-    /// Measured length, width and thickness, mm (uncorrected).
-    pub measured_mm: [f64; 3],
+    /// Measured value of each measurand, mm (uncorrected).
+    pub measured_mm: PerMeasurand<f64>,
     /// Local scale of the top face, mm per pixel.
     pub mm_per_px: f64,
     /// Angle of the length axis in the image from the projector's direction, degrees.
@@ -87,12 +88,12 @@ pub struct MasterPose {
 }
 
 impl MasterPose {
-    /// The pose of a measurement, when it has every dimension and its image geometry.
+    /// The pose of a measurement, when it has every measurand and its image geometry.
     pub fn from_measurement(m: &Measurement, projector: ProjectorSide) -> Option<Self> {
-        let (l, w, t) = (m.length_mm?, m.width_mm?, m.thickness_mm?);
+        let measured_mm = m.values_mm().all()?;
         let pose = m.image_pose?;
         let pose = Self {
-            measured_mm: [l, w, t],
+            measured_mm,
             mm_per_px: pose.mm_per_px,
             axis_to_projector_deg: pose.length_axis_deg - projector_angle_deg(projector),
         };
@@ -100,7 +101,7 @@ impl MasterPose {
     }
 
     fn is_finite(&self) -> bool {
-        self.measured_mm.iter().all(|v| v.is_finite())
+        self.measured_mm.values().all(|v| v.is_finite())
             && self.mm_per_px.is_finite()
             && self.mm_per_px > 0.0
             && self.axis_to_projector_deg.is_finite()
@@ -152,12 +153,13 @@ pub struct MasterFit {
     pub model: MasterModel,
     /// Valid poses used.
     pub poses: usize,
-    /// Per pose, the error (corrected − true) of L, W, T with the model fitted on the others, mm.
-    pub loo_per_pose_mm: Vec<[f64; 3]>,
-    /// Leave-one-pose-out residuals of length, width, thickness.
-    pub loo: [LooResidual; 3],
-    /// Per pose, the error before any correction, mm.
-    pub raw_error_mm: Vec<[f64; 3]>,
+    /// Per pose, each measurand's error (corrected − true) with the model fitted on the
+    /// others, mm.
+    pub loo_per_pose_mm: Vec<PerMeasurand<f64>>,
+    /// Leave-one-pose-out residuals per measurand.
+    pub loo: PerMeasurand<LooResidual>,
+    /// Per pose, each measurand's error before any correction, mm.
+    pub raw_error_mm: Vec<PerMeasurand<f64>>,
     /// Condition number of the column-normalised design.
     pub condition: f64,
 }
@@ -198,19 +200,27 @@ pub enum MasterError {
         condition: f64,
     },
     /// The master's size is not a positive size.
-    #[error("the master's size must be three positive lengths, got {0:?} mm")]
-    BadMasterSize([f64; 3]),
+    #[error("the master's size must be a positive length per measurand, got {}", size_text(.0))]
+    BadMasterSize(PerMeasurand<f64>),
 }
 
-/// Fits the model to `poses` of a master of true size `master_mm` (L, W, T); poses with a
-/// missing or non-finite value are left out, and counted as invalid.
+/// `length 200 mm, width 150 mm, …`, for messages.
+fn size_text(size: &PerMeasurand<f64>) -> String {
+    size.iter()
+        .map(|(m, v)| format!("{m} {v} mm"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Fits the model to `poses` of a master of true size `master_mm`; poses with a missing or
+/// non-finite value are left out, and counted as invalid.
 /// `projector` is the side of the sensor the poses' angles are measured from.
 pub fn fit(
     poses: &[Option<MasterPose>],
-    master_mm: [f64; 3],
+    master_mm: PerMeasurand<f64>,
     projector: ProjectorSide,
 ) -> Result<MasterFit, MasterError> {
-    if !master_mm.iter().all(|v| v.is_finite() && *v > 0.0) {
+    if !master_mm.values().all(|v| v.is_finite() && *v > 0.0) {
         return Err(MasterError::BadMasterSize(master_mm));
     }
     let valid: Vec<MasterPose> = poses
@@ -241,8 +251,9 @@ pub fn fit(
     }
     let model =
         solve(&valid, master_mm, projector).ok_or(MasterError::IllConditioned { condition })?;
-    let raw_error_mm: Vec<[f64; 3]> = valid.iter().map(|p| error_mm(p, master_mm)).collect();
-    let loo_per_pose_mm: Vec<[f64; 3]> = (0..valid.len())
+    let raw_error_mm: Vec<PerMeasurand<f64>> =
+        valid.iter().map(|p| error_mm(p, master_mm)).collect();
+    let loo_per_pose_mm: Vec<PerMeasurand<f64>> = (0..valid.len())
         .map(|i| {
             let others: Vec<MasterPose> = valid
                 .iter()
@@ -257,8 +268,8 @@ pub fn fit(
             corrected_error_mm(&held_out, &valid[i], master_mm)
         })
         .collect();
-    let loo = [0, 1, 2].map(|k| {
-        let column: Vec<f64> = loo_per_pose_mm.iter().map(|e| e[k]).collect();
+    let loo = PerMeasurand::from_fn(|m| {
+        let column: Vec<f64> = loo_per_pose_mm.iter().map(|e| e[m]).collect();
         LooResidual::of(&column)
     });
     Ok(MasterFit {
@@ -282,61 +293,93 @@ impl MasterModel {
         }
     }
 
-    /// What the model says the pipeline adds to L, W, T at this pose, mm.
-    pub fn offsets_mm(&self, mm_per_px: f64, axis_to_projector_deg: f64) -> [f64; 3] {
+    /// What the model says the pipeline adds to each measurand at this pose, mm.
+    pub fn offsets_mm(&self, mm_per_px: f64, axis_to_projector_deg: f64) -> PerMeasurand<f64> {
         let (sin, cos) = axis_to_projector_deg.to_radians().sin_cos();
-        [
-            mm_per_px * (2.0 * self.common_px + self.projector_px * cos * cos),
-            mm_per_px * (2.0 * self.common_px + self.projector_px * sin * sin),
-            self.thickness_mm,
-        ]
+        PerMeasurand::from_fn(|m| match m {
+            Measurand::Length => mm_per_px * (2.0 * self.common_px + self.projector_px * cos * cos),
+            Measurand::Width => mm_per_px * (2.0 * self.common_px + self.projector_px * sin * sin),
+            Measurand::Thickness => self.thickness_mm,
+        })
+    }
+
+    /// What the model says the pipeline adds to `m` when the image pose is unknown, mm:
+    /// only what does not depend on the pose (the edges' offsets are in pixels).
+    fn offset_without_pose_mm(&self, m: Measurand) -> Option<f64> {
+        match m {
+            Measurand::Length | Measurand::Width => None,
+            Measurand::Thickness => Some(self.thickness_mm),
+        }
     }
 }
 
-/// Corrects a measurement's length, width and thickness; the uncorrected values go to
-/// `m.uncorrected_mm`. Dimensions that are absent stay absent; length and width need the
-/// measurement's image pose (they have it whenever the edges were fitted).
+/// Corrects a measurement's measurands; the uncorrected values go to `m.uncorrected_mm`.
+/// Values that are absent stay absent; length and width need the measurement's image pose
+/// (they have it whenever the edges were fitted).
 pub fn apply(model: &MasterModel, m: &mut Measurement) {
     let projector = model.projector;
-    if m.length_mm.is_none() && m.width_mm.is_none() && m.thickness_mm.is_none() {
+    let uncorrected = m.values_mm();
+    if uncorrected.values().all(Option::is_none) {
         return;
     }
-    m.uncorrected_mm = Some([m.length_mm, m.width_mm, m.thickness_mm]);
+    m.uncorrected_mm = Some(uncorrected);
     let offsets = m.image_pose.map(|pose| {
         model.offsets_mm(
             pose.mm_per_px,
             pose.length_axis_deg - projector_angle_deg(projector),
         )
     });
-    match offsets {
-        Some([dl, dw, dt]) => {
-            m.length_mm = m.length_mm.map(|v| v - dl);
-            m.width_mm = m.width_mm.map(|v| v - dw);
-            m.thickness_mm = m.thickness_mm.map(|v| v - dt);
+    let corrected = PerMeasurand::from_fn(|q| {
+        let offset = match offsets {
+            Some(offsets) => Some(offsets[q]),
+            None => model.offset_without_pose_mm(q),
+        };
+        match (uncorrected[q], offset) {
+            (Some(v), Some(d)) => Some(v - d),
+            (v, None) => v,
+            (None, Some(_)) => None,
         }
-        None => m.thickness_mm = m.thickness_mm.map(|v| v - model.thickness_mm),
+    });
+    // `Measurement` keeps one field per measurand; the exhaustive match names a new one.
+    for q in Measurand::ALL {
+        let field = match q {
+            Measurand::Length => &mut m.length_mm,
+            Measurand::Width => &mut m.width_mm,
+            Measurand::Thickness => &mut m.thickness_mm,
+        };
+        *field = corrected[q];
     }
 }
 
-fn error_mm(pose: &MasterPose, master_mm: [f64; 3]) -> [f64; 3] {
-    [0, 1, 2].map(|k| pose.measured_mm[k] - master_mm[k])
+fn error_mm(pose: &MasterPose, master_mm: PerMeasurand<f64>) -> PerMeasurand<f64> {
+    PerMeasurand::from_fn(|m| pose.measured_mm[m] - master_mm[m])
 }
 
-fn corrected_error_mm(model: &MasterModel, pose: &MasterPose, master_mm: [f64; 3]) -> [f64; 3] {
+fn corrected_error_mm(
+    model: &MasterModel,
+    pose: &MasterPose,
+    master_mm: PerMeasurand<f64>,
+) -> PerMeasurand<f64> {
     let offsets = model.offsets_mm(pose.mm_per_px, pose.axis_to_projector_deg);
     let raw = error_mm(pose, master_mm);
-    [0, 1, 2].map(|k| raw[k] - offsets[k])
+    PerMeasurand::from_fn(|m| raw[m] - offsets[m])
 }
 
 /// The design rows `[2k, k·share]` and targets (errors in mm) of the length and width of
 /// every pose.
-fn design(poses: &[MasterPose], master_mm: [f64; 3]) -> (nalgebra::DMatrix<f64>, Vec<f64>) {
+fn design(
+    poses: &[MasterPose],
+    master_mm: PerMeasurand<f64>,
+) -> (nalgebra::DMatrix<f64>, Vec<f64>) {
     let mut rows = Vec::with_capacity(poses.len() * 4);
     let mut targets = Vec::with_capacity(poses.len() * 2);
     for pose in poses {
         let (cos, sin) = pose.shares();
         let error = error_mm(pose, master_mm);
-        for (share, e) in [(cos, error[0]), (sin, error[1])] {
+        for (share, e) in [
+            (cos, error[Measurand::Length]),
+            (sin, error[Measurand::Width]),
+        ] {
             rows.extend([2.0 * pose.mm_per_px, pose.mm_per_px * share]);
             targets.push(e);
         }
@@ -350,7 +393,7 @@ fn design(poses: &[MasterPose], master_mm: [f64; 3]) -> (nalgebra::DMatrix<f64>,
 /// Condition number of the design with unit-norm columns (so that it measures how far apart
 /// the two terms' effects are, not their units).
 fn condition_number(poses: &[MasterPose]) -> f64 {
-    let (mut a, _) = design(poses, [0.0; 3]);
+    let (mut a, _) = design(poses, PerMeasurand::default());
     for mut column in a.column_iter_mut() {
         let norm = column.norm();
         if norm > 0.0 {
@@ -365,7 +408,7 @@ fn condition_number(poses: &[MasterPose]) -> f64 {
 /// Least squares for `(a, s)` and the mean thickness error; `None` when degenerate.
 fn solve(
     poses: &[MasterPose],
-    master_mm: [f64; 3],
+    master_mm: PerMeasurand<f64>,
     projector: ProjectorSide,
 ) -> Option<MasterModel> {
     if poses.is_empty() {
@@ -376,7 +419,7 @@ fn solve(
     let solution = a.svd(true, true).solve(&b, 1e-9).ok()?;
     let thickness_mm = poses
         .iter()
-        .map(|p| p.measured_mm[2] - master_mm[2])
+        .map(|p| p.measured_mm[Measurand::Thickness] - master_mm[Measurand::Thickness])
         .sum::<f64>()
         / poses.len() as f64;
     let model = MasterModel {
@@ -392,18 +435,15 @@ fn solve(
 mod tests {
     use super::*;
 
-    const MASTER: [f64; 3] = [200.0, 150.0, 25.0];
+    const MASTER: PerMeasurand<f64> = PerMeasurand::from_array([200.0, 150.0, 25.0]);
 
     /// A pose of a gauge whose error follows `model` exactly, plus `noise_mm` on L and W.
     fn pose(model: &MasterModel, yaw_deg: f64, noise_mm: f64) -> Option<MasterPose> {
         let k = 1.2;
-        let [dl, dw, dt] = model.offsets_mm(k, yaw_deg);
+        let offsets = model.offsets_mm(k, yaw_deg);
+        let noise = PerMeasurand::from_array([noise_mm, -noise_mm, 0.0]);
         Some(MasterPose {
-            measured_mm: [
-                MASTER[0] + dl + noise_mm,
-                MASTER[1] + dw - noise_mm,
-                MASTER[2] + dt,
-            ],
+            measured_mm: PerMeasurand::from_fn(|m| MASTER[m] + offsets[m] + noise[m]),
             mm_per_px: k,
             axis_to_projector_deg: yaw_deg,
         })
@@ -433,8 +473,16 @@ mod tests {
             "{fit:?}"
         );
         assert!((fit.model.thickness_mm - 0.1).abs() < 1e-9);
-        assert!(fit.loo.iter().all(|r| r.max_abs_mm < 0.1), "{:?}", fit.loo);
-        assert!(fit.raw_error_mm.iter().any(|e| e[1].abs() > 1.0));
+        assert!(
+            fit.loo.values().all(|r| r.max_abs_mm < 0.1),
+            "{:?}",
+            fit.loo
+        );
+        assert!(
+            fit.raw_error_mm
+                .iter()
+                .any(|e| e[Measurand::Width].abs() > 1.0)
+        );
     }
 
     #[test]
@@ -482,13 +530,52 @@ mod tests {
             ..TRUE_MODEL
         };
         apply(&model, &mut m);
-        let [dl, dw, dt] = TRUE_MODEL.offsets_mm(1.2, 10.0 - 180.0);
-        assert!((m.length_mm.expect("corrected") - (200.9 - dl)).abs() < 1e-12);
-        assert!((m.width_mm.expect("corrected") - (148.4 - dw)).abs() < 1e-12);
-        assert!((m.thickness_mm.expect("corrected") - (25.1 - dt)).abs() < 1e-12);
+        let d = TRUE_MODEL.offsets_mm(1.2, 10.0 - 180.0);
+        assert!((m.length_mm.expect("corrected") - (200.9 - d[Measurand::Length])).abs() < 1e-12);
+        assert!((m.width_mm.expect("corrected") - (148.4 - d[Measurand::Width])).abs() < 1e-12);
+        assert!(
+            (m.thickness_mm.expect("corrected") - (25.1 - d[Measurand::Thickness])).abs() < 1e-12
+        );
         assert_eq!(
             m.uncorrected_mm,
-            Some([Some(200.9), Some(148.4), Some(25.1)])
+            Some(PerMeasurand::from_array([
+                Some(200.9),
+                Some(148.4),
+                Some(25.1)
+            ]))
+        );
+    }
+
+    #[test]
+    fn apply_without_an_image_pose_corrects_thickness_alone() {
+        let mut m = crate::measure::Measurement::empty();
+        m.length_mm = Some(200.9);
+        m.thickness_mm = Some(25.1);
+        apply(&TRUE_MODEL, &mut m);
+        assert_eq!(m.length_mm, Some(200.9));
+        assert_eq!(m.width_mm, None);
+        assert!((m.thickness_mm.expect("corrected") - 25.0).abs() < 1e-12);
+        assert_eq!(
+            m.uncorrected_mm,
+            Some(PerMeasurand::from_array([Some(200.9), None, Some(25.1)]))
+        );
+        let mut nothing = crate::measure::Measurement::empty();
+        apply(&TRUE_MODEL, &mut nothing);
+        assert_eq!(nothing.uncorrected_mm, None);
+    }
+
+    #[test]
+    fn a_bad_master_size_is_refused_naming_each_measurand() {
+        let poses: Vec<_> = [-30.0, -10.0, 0.0, 10.0, 30.0]
+            .iter()
+            .map(|&y| pose(&TRUE_MODEL, y, 0.0))
+            .collect();
+        let size = PerMeasurand::from_array([200.0, -1.0, 25.0]);
+        let err = fit(&poses, size, ProjectorSide::Right).expect_err("refused");
+        assert_eq!(
+            err.to_string(),
+            "the master's size must be a positive length per measurand, got length 200 mm, \
+             width -1 mm, thickness 25 mm"
         );
     }
 }

@@ -324,9 +324,9 @@ pub struct Measurement {
     pub belt_plane: Option<[f64; 4]>,
     /// Where the fitted top face lies in the image, for corrections made in pixels.
     pub image_pose: Option<ImagePose>,
-    /// Length, width, thickness before a master's correction, mm; `None` when no master
+    /// Each measurand's value before a master's correction, mm; `None` when no master
     /// corrected this measurement.
-    pub uncorrected_mm: Option<[Option<f64>; 3]>,
+    pub uncorrected_mm: Option<PerMeasurand<Option<f64>>>,
     /// Time per stage.
     pub times: StageTimes,
 }
