@@ -387,3 +387,103 @@ fn synth_names_a_preview_frame_it_did_not_write() {
     );
     assert!(!preview.exists());
 }
+
+/// `run` on the demo with a results FIFO of one and no PLC to acknowledge: stderr is a pipe,
+/// so the log has no colour codes, and the FIFO that overflows at every piece after the first
+/// is warned about once, with the rest counted in one line at the stop.
+#[test]
+fn a_piped_log_has_no_colour_and_a_full_fifo_is_warned_once_with_a_count() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let config = demo_config(
+        dir.path(),
+        "pace = \"fast\"\n[plc]\nbind = \"127.0.0.1:0\"\nfifo_depth = 1\n[service]\ndrain_s = 0",
+    );
+    let output = Command::new(env!("CARGO_BIN_EXE_treadgauge"))
+        .args(["run", "--max-pieces", "12", "--config"])
+        .arg(&config)
+        .env_remove("JOURNAL_STREAM")
+        .env_remove("RUST_LOG")
+        .env_remove("NO_COLOR")
+        .output()
+        .expect("run treadgauge");
+    let text = stderr(&output);
+    assert!(output.status.success(), "{text}");
+    assert!(
+        !text.contains('\u{1b}'),
+        "escape codes in a piped log: {text}"
+    );
+    let full: Vec<&str> = text
+        .lines()
+        .filter(|line| line.contains("results FIFO full"))
+        .collect();
+    assert_eq!(full.len(), 2, "{text}");
+    assert!(full[0].contains("count=1 suppressed=0"), "{}", full[0]);
+    // 12 pieces into a FIFO of one: 11 dropped, 1 logged at once, 10 counted at the stop.
+    assert!(full[1].contains("count=10 suppressed=10"), "{}", full[1]);
+}
+
+/// Under systemd, stderr is the journal's stream and `JOURNAL_STREAM` names its device and
+/// inode: `log.format = "auto"` (the default) then writes native journal entries (or, where no
+/// journal is reachable, says so on stderr). A `JOURNAL_STREAM` inherited by a process whose
+/// stderr went elsewhere is ignored: lines as usual.
+#[test]
+fn the_journal_is_chosen_only_when_journal_stream_names_stderr() {
+    use std::os::unix::fs::MetadataExt as _;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let config = demo_config(
+        dir.path(),
+        "[plc]\nbind = \"127.0.0.1:0\"\n[service]\ndrain_s = 0",
+    );
+    let run = |journal_stream: &dyn Fn(&std::fs::Metadata) -> String| {
+        let path = dir.path().join("stderr.txt");
+        let file = std::fs::File::create(&path).expect("stderr file");
+        let meta = file.metadata().expect("stat");
+        let status = Command::new(env!("CARGO_BIN_EXE_treadgauge"))
+            .args(["run", "--max-pieces", "1", "--config"])
+            .arg(&config)
+            .env("JOURNAL_STREAM", journal_stream(&meta))
+            .env_remove("RUST_LOG")
+            .stderr(file)
+            .status()
+            .expect("run treadgauge");
+        let text = std::fs::read_to_string(&path).expect("stderr");
+        assert!(status.success(), "{text}");
+        text
+    };
+    let elsewhere = run(&|meta| format!("{}:{}", meta.dev(), meta.ino() + 1));
+    assert!(elsewhere.contains("treadgauge running"), "{elsewhere}");
+    assert!(
+        !elsewhere.contains("journald is not reachable"),
+        "{elsewhere}"
+    );
+    let journal = run(&|meta| format!("{}:{}", meta.dev(), meta.ino()));
+    assert!(
+        journal.contains("journald is not reachable") || !journal.contains("treadgauge running"),
+        "the journal's stream got text lines: {journal}"
+    );
+}
+
+/// `check-config` on a recipe file checks it as a recipe: the shipped one is ok with its
+/// limits said, and a wrong grade is named by field, not reported as a daemon configuration's
+/// missing `recipe` key.
+#[test]
+fn check_config_checks_a_recipe_file_as_a_recipe() {
+    let output = treadgauge(&["check-config", "config/recipe-aliquot.toml"]);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(output.status.success(), "{}", stderr(&output));
+    assert!(
+        stdout.starts_with(
+            "config/recipe-aliquot.toml: ok (recipe 1 \"aliquot 150 x 37 x 26\": length 150.17 mm grade 2"
+        ),
+        "{stdout}"
+    );
+    let dir = tempfile::tempdir().expect("tempdir");
+    let bad = dir.path().join("recipe.toml");
+    let text = std::fs::read_to_string(repo("config/recipe-aliquot.toml")).expect("recipe");
+    std::fs::write(&bad, text.replacen("grade = 2", "grade = 9", 1)).expect("write");
+    let output = treadgauge(&["check-config", bad.to_str().expect("utf-8 path")]);
+    let text = stderr(&output);
+    assert!(!output.status.success(), "{text}");
+    assert!(text.contains("length.grade"), "{text}");
+    assert!(!text.contains("missing field `recipe`"), "{text}");
+}

@@ -1,9 +1,14 @@
 //! `treadgauge check-config`: loads a configuration with everything it names (recipe,
-//! recording or camera library) and says what it would run, without running.
+//! recording or camera library) and says what it would run, without running. A recipe file
+//! given on its own (top-level measurand tables such as `[length]`, no `recipe` key) is
+//! checked as a recipe, so `check-config /etc/treadgauge/recipe.toml` does not report the
+//! daemon's missing keys.
 
 use std::path::{Path, PathBuf};
 
-use crate::config::{DaemonConfig, Source};
+use crate::config::{DaemonConfig, Source, load_recipe};
+use crate::measurand::Measurand;
+use crate::toml_file::{InputKind, load_toml_as};
 
 /// Options of `treadgauge check-config`.
 #[derive(Debug, Clone, clap::Args)]
@@ -29,9 +34,49 @@ impl CheckConfigArgs {
     }
 }
 
-/// Checks the configuration and prints one line about it.
+/// Whether the TOML table `file` is a recipe rather than a daemon configuration: it has a
+/// measurand's table at the top and no `recipe` key (no daemon configuration has either the
+/// one or lacks the other).
+fn is_recipe(file: &toml::Table) -> bool {
+    !file.contains_key("recipe") && Measurand::ALL.iter().any(|m| file.contains_key(m.name()))
+}
+
+/// Checks a recipe file and prints one line about it.
+fn check_recipe(path: &Path) -> anyhow::Result<()> {
+    let recipe = load_recipe(path)?;
+    let specs: Vec<String> = Measurand::ALL
+        .iter()
+        .map(|&m| {
+            let spec = &recipe.specs[m];
+            match (spec.lower_mm, spec.upper_mm) {
+                (None, None) => format!("{} {} mm grade {}", m.name(), spec.nominal_mm, spec.grade),
+                (lower, upper) => format!(
+                    "{} {} mm {:+} / {:+} mm",
+                    m.name(),
+                    spec.nominal_mm,
+                    lower.unwrap_or(f64::NEG_INFINITY),
+                    upper.unwrap_or(f64::INFINITY)
+                ),
+            }
+        })
+        .collect();
+    println!(
+        "{}: ok (recipe {} \"{}\": {})",
+        path.display(),
+        recipe.id,
+        recipe.name,
+        specs.join(", ")
+    );
+    Ok(())
+}
+
+/// Checks the configuration (or the recipe) and prints one line about it.
 pub fn run(args: &CheckConfigArgs) -> anyhow::Result<()> {
     let path = args.path()?;
+    // A file that does not parse as TOML is left to the daemon's loader, which names it.
+    if load_toml_as::<toml::Table>(path, InputKind::Config).is_ok_and(|file| is_recipe(&file)) {
+        return check_recipe(path);
+    }
     let config = DaemonConfig::load(path)?;
     let source = match &config.source {
         Source::Replay(replay) => format!("replay {}", replay.recording.display()),

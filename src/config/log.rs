@@ -8,7 +8,8 @@ use crate::toml_file::{ConfigError, QUOTE_CHARS, quote_prefix};
 #[derive(Debug, Clone, PartialEq, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LogConfig {
-    /// `text` for people, `json` for collectors, `journald` for the systemd journal.
+    /// `auto` (the default): `journald` under systemd, `text` elsewhere; `text` for people,
+    /// `json` for collectors, `journald` for the systemd journal.
     #[serde(default)]
     pub format: LogFormat,
     /// A tracing filter, e.g. `info` or `treadgauge=debug`.
@@ -33,8 +34,12 @@ fn default_log_level() -> String {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum LogFormat {
-    /// Human-readable lines (journald keeps them as they are).
+    /// `Journald` when stderr is the journal's stream (systemd sets `JOURNAL_STREAM` to its
+    /// device and inode), `Text` otherwise: the service logs natively without a setting, and a
+    /// shell or a pipe gets lines.
     #[default]
+    Auto,
+    /// Human-readable lines, coloured only on a terminal.
     Text,
     /// One JSON object per line.
     Json,

@@ -221,8 +221,10 @@ impl StoreJournal {
         store.sink_cursors()
     }
 
-    /// This start's boot id, as the store recorded it.
-    pub fn boot_id(&self) -> String {
+    /// This start's id as the store recorded it (a UUID v7; the store's column and the
+    /// records call it `boot_id`): the daemon's start, not the machine's boot that journald's
+    /// `_BOOT_ID` names.
+    pub fn start_id(&self) -> String {
         let store = self.store.lock().unwrap_or_else(PoisonError::into_inner);
         store.boot().id.clone()
     }
@@ -270,6 +272,51 @@ mod tests {
             provenance: Provenance::default(),
             evidence: Evidence::default(),
         }
+    }
+
+    /// A new start's id is a UUID v7; a store written before (ids of the older, UUID-shaped
+    /// but unversioned form) opens, and its old rows read back with their ids beside the new
+    /// start's.
+    #[test]
+    fn the_start_id_is_a_uuid_v7_and_a_store_with_old_form_ids_still_loads() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("old.db");
+        std::fs::copy(
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("tests/data/store-before-line-state.db"),
+            &path,
+        )
+        .expect("copy the old store");
+        let (store, _) = ResultStore::open(&path, "test", 32).expect("the old store opens");
+        let journal = StoreJournal::new(store, 16);
+        let id = journal.start_id();
+        let parsed = uuid::Uuid::parse_str(&id).expect("a UUID");
+        assert_eq!(parsed.get_version(), Some(uuid::Version::SortRand), "{id}");
+        assert_eq!(
+            parsed.hyphenated().to_string(),
+            id,
+            "lower-case, hyphenated"
+        );
+        let again = ResultStore::open(&dir.path().join("new.db"), "test", 4)
+            .expect("store")
+            .1
+            .boot
+            .id;
+        assert!(again > id, "v7 ids sort by start: {again} after {id}");
+        drop(journal);
+        let reader = crate::store::StoreReader::open(&path).expect("reader");
+        let old = reader
+            .history(&crate::store::HistoryFilter::default())
+            .expect("the old rows read");
+        assert_eq!(old.len(), 88);
+        let old_id = &old[0].boot_id;
+        assert_ne!(old_id, &id);
+        let old_uuid = uuid::Uuid::parse_str(old_id).expect("the old form is UUID-shaped");
+        assert_ne!(
+            old_uuid.get_version(),
+            Some(uuid::Version::SortRand),
+            "{old_id}"
+        );
     }
 
     #[test]

@@ -3,11 +3,12 @@
 //! recording or the live camera) into the bounded [`queue`]; the measurement thread
 //! (`worker.rs`) runs each frame through the [`Inspector`] and publishes one result per piece
 //! into the line state ([`crate::line`]); tokio tasks serve it as Modbus TCP (`crate::plc`),
-//! advance the heartbeat and ping the systemd watchdog while every task is alive
-//! (`health.rs`). Both threads are supervised (`supervise.rs`): a panic sets the error code
-//! and asks for a stop with a failure. Each published piece's evidence ([`view`]: its frame,
-//! measured again for the report picture and the cloud) goes to the status page and to the
-//! evidence writer (`evidence.rs`).
+//! advance the heartbeat, ping the systemd watchdog while every task is alive (`health.rs`)
+//! and tell systemd the line's state in one line (`notify_status.rs`). Both threads are
+//! supervised (`supervise.rs`): a panic sets the error code and asks for a stop with a
+//! failure. Each published piece's evidence ([`view`]: its frame, measured again for the
+//! report picture and the cloud) goes to the status page and to the evidence writer
+//! (`evidence.rs`).
 //!
 //! One [`CancellationToken`] ends everything; its child stops acquisition first. A stop
 //! ([`Daemon::stop`]) stops acquisition, lets the worker finish the channel and publish the
@@ -21,6 +22,7 @@ mod evidence;
 mod health;
 mod journal;
 mod kept;
+mod notify_status;
 mod prune;
 pub mod queue;
 mod supervise;
@@ -327,7 +329,7 @@ impl Daemon {
             .and_then(|reference| DriftWatch::new(reference, config.drift));
         let inspector = Inspector::new(measurer, config.tracker, drift);
         let boot_id: Arc<str> = match &journal {
-            Some(journal) => journal.boot_id().into(),
+            Some(journal) => journal.start_id().into(),
             None => crate::store::Boot::new(env!("CARGO_PKG_VERSION")).id.into(),
         };
         let views = self.start_evidence(config, detail, journal.as_ref())?;
@@ -751,6 +753,7 @@ fn spawn_tasks(
         )),
         tokio::spawn(heartbeat(shared.clone(), shutdown.clone())),
         tokio::spawn(health::watchdog(judge, shutdown.clone())),
+        tokio::spawn(notify_status::report(shared.clone(), shutdown.clone())),
     ]
 }
 

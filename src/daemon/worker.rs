@@ -16,6 +16,7 @@ use crate::line::{PieceReport, Published, SharedLine};
 use crate::measurand::{Measurand, PerMeasurand};
 use crate::measure::Measurement;
 use crate::store::{Provenance, ResultRecord, StoredResult};
+use crate::throttled_log::ThrottledLog;
 use crate::verdict::MeasurandVerdict;
 
 use super::health::Health;
@@ -87,8 +88,10 @@ pub(super) fn spawn(
             max_logged: false,
             kept: FrameRing::new(settings.lost_frames),
             last_frame_at: None,
+            fifo_full: fifo_full_log(),
         };
         worker.run(&queue);
+        worker.fifo_full.flush();
         worker.published
     })
 }
@@ -125,6 +128,19 @@ struct Worker {
     kept: FrameRing,
     /// When the last frame taken was acquired.
     last_frame_at: Option<Instant>,
+    /// The results-FIFO-full warning, at most once per [`FIFO_FULL_LOG_EVERY`].
+    fifo_full: ThrottledLog,
+}
+
+/// How often a results FIFO that keeps overflowing (no PLC acknowledging) is logged: once a
+/// minute with the count, instead of once per piece.
+pub(super) const FIFO_FULL_LOG_EVERY: Duration = Duration::from_secs(60);
+
+fn fifo_full_log() -> ThrottledLog {
+    ThrottledLog::new(
+        "results FIFO full: the oldest unacknowledged results were dropped (status b6)",
+        FIFO_FULL_LOG_EVERY,
+    )
 }
 
 /// With pieces in view, a source silent this long is taken as lost: they are published
@@ -382,10 +398,13 @@ impl Worker {
         });
         let shown = Instant::now();
         if overflowed {
-            tracing::warn!(
+            // Once per piece while no PLC acknowledges: the warning is rate-limited (with the
+            // count), the piece named at debug level.
+            tracing::debug!(
                 piece = published.piece_no,
-                "results FIFO full: the oldest unacknowledged result was dropped (status b6)"
+                "results FIFO full: the oldest unacknowledged result was dropped"
             );
+            self.fifo_full.count(None);
         }
         self.published += 1;
         log_piece(&published, &result);
@@ -632,6 +651,7 @@ mod tests {
             max_logged: false,
             kept: FrameRing::new(settings.lost_frames),
             last_frame_at: None,
+            fifo_full: fifo_full_log(),
         }
     }
 

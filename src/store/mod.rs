@@ -29,7 +29,6 @@ mod schema;
 mod sink;
 mod spill;
 
-use std::hash::{BuildHasher, Hasher};
 use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -236,10 +235,11 @@ impl std::fmt::Display for StoreWarning {
     }
 }
 
-/// This start of the daemon, as recorded in the `boots` table.
+/// This start of the daemon, as recorded in the `boots` table. "Boot" is the daemon's start,
+/// not the machine's (journald's `_BOOT_ID`).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Boot {
-    /// A 128-bit id in UUID form (time and a random part), unique per start.
+    /// This start's id, a UUID v7 (stores written before hold an older UUID-shaped form).
     pub id: String,
     /// When the store was opened, RFC 3339 UTC.
     pub started_at: String,
@@ -1058,22 +1058,13 @@ impl Boot {
     }
 }
 
-/// A new boot: time-ordered high half (µs since the epoch), random low half (std's per-process
-/// random hasher seed, so no extra dependency), in UUID form.
+/// A new boot: a UUID v7 (48 bits of Unix milliseconds, then random bits from the OS), so ids
+/// sort by start time and never repeat across restarts or machines. Stores written before keep
+/// their ids (8-4-4-4-12 hex with µs in the high half, not a valid version): they are read as
+/// text and never parsed.
 fn new_boot(software_version: &str) -> Boot {
     let now = jiff::Timestamp::now();
-    let mut hasher = std::collections::hash_map::RandomState::new().build_hasher();
-    hasher.write_u128(now.as_nanosecond() as u128);
-    hasher.write_u32(std::process::id());
-    let (high, low) = (now.as_microsecond() as u64, hasher.finish());
-    let id = format!(
-        "{:08x}-{:04x}-{:04x}-{:04x}-{:012x}",
-        high >> 32,
-        (high >> 16) & 0xffff,
-        high & 0xffff,
-        low >> 48,
-        low & 0xffff_ffff_ffff
-    );
+    let id = uuid::Uuid::now_v7().hyphenated().to_string();
     Boot {
         id,
         started_at: now.to_string(),
