@@ -37,9 +37,6 @@ _treadgauge() {
             treadgauge,gauge-study)
                 cmd="treadgauge__subcmd__gauge__subcmd__study"
                 ;;
-            treadgauge,generate-docs)
-                cmd="treadgauge__subcmd__generate__subcmd__docs"
-                ;;
             treadgauge,help)
                 cmd="treadgauge__subcmd__help"
                 ;;
@@ -94,9 +91,6 @@ _treadgauge() {
             treadgauge__subcmd__help,gauge-study)
                 cmd="treadgauge__subcmd__help__subcmd__gauge__subcmd__study"
                 ;;
-            treadgauge__subcmd__help,generate-docs)
-                cmd="treadgauge__subcmd__help__subcmd__generate__subcmd__docs"
-                ;;
             treadgauge__subcmd__help,help)
                 cmd="treadgauge__subcmd__help__subcmd__help"
                 ;;
@@ -137,7 +131,7 @@ _treadgauge() {
 
     case "${cmd}" in
         treadgauge)
-            opts="-h -V --help --version synth measure gauge-study run check-scale teach-belt teach-master eval-denoise calibrate devices record fov check-config plc-status generate-docs stats history info help"
+            opts="-h -V --help --version synth measure gauge-study run check-scale teach-belt teach-master eval-denoise calibrate devices record fov check-config plc-status stats history info help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 1 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0
@@ -384,22 +378,8 @@ _treadgauge() {
             COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
             return 0
             ;;
-        treadgauge__subcmd__generate__subcmd__docs)
-            opts="-h --help"
-            if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
-                COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
-                return 0
-            fi
-            case "${prev}" in
-                *)
-                    COMPREPLY=()
-                    ;;
-            esac
-            COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
-            return 0
-            ;;
         treadgauge__subcmd__help)
-            opts="synth measure gauge-study run check-scale teach-belt teach-master eval-denoise calibrate devices record fov check-config plc-status generate-docs stats history info help"
+            opts="synth measure gauge-study run check-scale teach-belt teach-master eval-denoise calibrate devices record fov check-config plc-status stats history info help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0
@@ -497,20 +477,6 @@ _treadgauge() {
             return 0
             ;;
         treadgauge__subcmd__help__subcmd__gauge__subcmd__study)
-            opts=""
-            if [[ ${cur} == -* || ${COMP_CWORD} -eq 3 ]] ; then
-                COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
-                return 0
-            fi
-            case "${prev}" in
-                *)
-                    COMPREPLY=()
-                    ;;
-            esac
-            COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
-            return 0
-            ;;
-        treadgauge__subcmd__help__subcmd__generate__subcmd__docs)
             opts=""
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 3 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
@@ -873,7 +839,7 @@ _treadgauge() {
             return 0
             ;;
         treadgauge__subcmd__run)
-            opts="-h --config --max-pieces --no-loop --inject-fault --help"
+            opts="-h --config --max-pieces --no-loop --help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0
@@ -884,10 +850,6 @@ _treadgauge() {
                     return 0
                     ;;
                 --max-pieces)
-                    COMPREPLY=($(compgen -f "${cur}"))
-                    return 0
-                    ;;
-                --inject-fault)
                     COMPREPLY=($(compgen -f "${cur}"))
                     return 0
                     ;;

@@ -39,8 +39,9 @@ pub struct RunArgs {
     /// Do not start the replay again at its end; stop when it is measured.
     #[arg(long)]
     pub no_loop: bool,
-    /// For tests only: inject a fault into the worker (worker-panic-after=N,
-    /// worker-stall-after=N).
+    /// For tests only: inject a fault (worker-panic-after=N, worker-stall-after=N,
+    /// source-gap-after=N: the worker panics or blocks at, or the source goes silent for 3 s
+    /// after, the Nth frame).
     #[arg(long, hide = true)]
     pub inject_fault: Option<InjectedFault>,
 }
