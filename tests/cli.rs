@@ -487,3 +487,39 @@ fn check_config_checks_a_recipe_file_as_a_recipe() {
     assert!(text.contains("length.grade"), "{text}");
     assert!(!text.contains("missing field `recipe`"), "{text}");
 }
+
+/// The package's demo (`debian/demo.toml`, installed as `/usr/share/treadgauge/demo.toml` with
+/// the recipe and the recording beside it) checks in that layout and keeps results in memory:
+/// it runs as any user and writes nothing. `.ci/run` runs the installed one.
+#[test]
+fn the_packaged_demo_checks_in_its_installed_layout_and_writes_nothing() {
+    let share = tempfile::tempdir().expect("tempdir");
+    let root = share.path();
+    std::fs::copy(repo("debian/demo.toml"), root.join("demo.toml")).expect("demo.toml");
+    std::fs::copy(
+        repo("config/recipe-aliquot.toml"),
+        root.join("recipe-aliquot.toml"),
+    )
+    .expect("recipe");
+    std::os::unix::fs::symlink(repo("tests/data/demo"), root.join("demo")).expect("recording");
+    let output = treadgauge(&[
+        "check-config",
+        root.join("demo.toml").to_str().expect("utf-8 path"),
+    ]);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(output.status.success(), "{}", stderr(&output));
+    assert!(
+        stdout.contains("no store: results in memory only"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains(&format!("replay {}", root.join("demo").display())),
+        "{stdout}"
+    );
+    let text = std::fs::read_to_string(repo("debian/demo.toml")).expect("demo.toml");
+    let sections: Vec<&str> = text.lines().filter(|l| l.starts_with('[')).collect();
+    assert!(
+        !sections.contains(&"[store]") && !sections.contains(&"[evidence]"),
+        "{sections:?}"
+    );
+}
