@@ -169,6 +169,15 @@ pub struct SynthArgs {
     /// The image side whose piece edge --extra-edge-px grows: right, left, up or down.
     #[arg(long, value_parser = parse_image_side, default_value = "right")]
     pub extra_edge_side: ImageSide,
+    /// Render profiled treads instead of slabs: `passenger` (220 mm base, 140 mm cap 16 mm
+    /// thick with a 0.8 mm crown, 3.5 mm wings, 2.5 mm edges, ends skived at 25°); the width
+    /// and thickness are the profile's, the length is --length-mm at the base. The truth of
+    /// the profile goes into the manifest's pieces.
+    #[arg(long, value_enum)]
+    pub tread: Option<TreadPreset>,
+    /// With --tread: the ends' angles from the belt, `LEAD,TRAIL` degrees (90: square cut).
+    #[arg(long, value_parser = parse_skive, requires = "tread")]
+    pub skive_deg: Option<[f64; 2]>,
 
     /// Do not write colour images.
     #[arg(long)]
@@ -242,6 +251,8 @@ impl From<SynthArgs> for SynthOptions {
             uniqueness,
             extra_edge_px,
             extra_edge_side,
+            tread,
+            skive_deg,
             no_color,
             true_depth,
             // The command line's own: see `Preview`.
@@ -250,7 +261,7 @@ impl From<SynthArgs> for SynthOptions {
             compression,
             force,
         } = args;
-        Self {
+        let options = Self {
             out,
             mode,
             frames,
@@ -299,12 +310,39 @@ impl From<SynthArgs> for SynthOptions {
             uniqueness,
             extra_edge_px,
             extra_edge_side,
+            tread: None,
             no_color,
             true_depth,
             compression,
             force,
+        };
+        match tread {
+            Some(TreadPreset::Passenger) => {
+                let mut profile = crate::synth::profiled::TreadProfile::passenger();
+                if let Some(skive) = skive_deg {
+                    profile.skive_deg = skive;
+                }
+                options.with_tread(profile)
+            }
+            None => options,
         }
     }
+}
+
+/// The treads `synth --tread` renders.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum TreadPreset {
+    /// Issue #28's passenger tread.
+    Passenger,
+}
+
+fn parse_skive(text: &str) -> Result<[f64; 2], String> {
+    let values: Vec<f64> = text
+        .split(',')
+        .map(|v| v.trim().parse::<f64>().map_err(|e| format!("`{v}`: {e}")))
+        .collect::<Result<_, _>>()?;
+    <[f64; 2]>::try_from(values)
+        .map_err(|v| format!("{} values; give two angles: LEAD,TRAIL", v.len()))
 }
 
 fn parse_image_side(text: &str) -> Result<ImageSide, String> {

@@ -129,6 +129,7 @@ impl Layout {
         Scene {
             belt: *belt,
             blocks,
+            profiled: Vec::new(),
         }
     }
 

@@ -70,11 +70,12 @@ impl SynthOptions {
             pieces: match layout {
                 Layout::Static { pieces } => pieces
                     .iter()
-                    .map(|(along, p)| PieceRecord::new(p, Some(*along)))
+                    .map(|(along, p)| PieceRecord::new(p, Some(*along)).tread(self))
                     .collect(),
-                Layout::Conveyor { pieces, .. } => {
-                    pieces.iter().map(|p| PieceRecord::new(p, None)).collect()
-                }
+                Layout::Conveyor { pieces, .. } => pieces
+                    .iter()
+                    .map(|p| PieceRecord::new(p, None).tread(self))
+                    .collect(),
             },
             debris: debris
                 .iter()
@@ -224,9 +225,24 @@ struct PieceRecord {
     #[serde(skip_serializing_if = "Option::is_none")]
     along_mm: Option<f64>,
     out_of_tolerance: bool,
+    /// A profiled tread's truth (`synth --tread`): base and cap width, area, stations,
+    /// skive angles, base length, volume.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    tread: Option<super::profiled::TreadTruth>,
 }
 
 impl PieceRecord {
+    /// The record with the tread's truth when `options` render profiled treads: the profile
+    /// scaled to this piece's width and thickness, as the renderer scales it.
+    fn tread(mut self, options: &SynthOptions) -> Self {
+        self.tread = options.tread.as_ref().map(|profile| {
+            let across = self.width_mm / profile.base_width_mm();
+            let up = self.thickness_mm / profile.max_thickness_mm();
+            profile.scaled(across, up).truth(self.length_mm)
+        });
+        self
+    }
+
     fn new(p: &PieceSpec, along_mm: Option<f64>) -> Self {
         Self {
             id: p.id,
@@ -237,6 +253,7 @@ impl PieceRecord {
             across_mm: p.across_mm,
             along_mm,
             out_of_tolerance: p.out_of_tolerance,
+            tread: None,
         }
     }
 }

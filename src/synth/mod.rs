@@ -3,12 +3,14 @@
 //! benchmarked without hardware. [`scene`] casts rays against the belt and the blocks on it,
 //! [`sensor`] forms depth by rule the way the sensor does, [`speckle`] by block matching a
 //! projected dot pattern, [`conveyor`] moves pieces through the view,
+//! [`profiled`] holds profiled treads with skived ends and casts rays against them,
 //! [`options`] holds the plain options and their defaults, `manifest` records the scene under
 //! `[extra]`, and this module renders frames and writes the recording.
 
 pub mod conveyor;
 mod manifest;
 pub mod options;
+pub mod profiled;
 pub mod scene;
 pub mod sensor;
 pub mod speckle;
@@ -144,6 +146,9 @@ impl<'a> FrameRenderer<'a> {
             _ => options.belt(),
         };
         let mut scene = layout.scene_at(&belt, debris, self.timestamp_us(index) as f64 / 1e6);
+        if let Some(tread) = &options.tread {
+            scene.profile_pieces(tread);
+        }
         if options.extra_edge_px != 0.0 {
             let fx = options.intrinsics().fx;
             let toward = options.extra_edge_side.direction();

@@ -260,6 +260,9 @@ pub struct SynthOptions {
     pub extra_edge_px: f64,
     /// The image side whose piece edge `extra_edge_px` grows.
     pub extra_edge_side: ImageSide,
+    /// A profiled tread instead of a rectangular block: every piece is this cross-section
+    /// (scaled to the piece's width and thickness) with its skived ends; `None`: a slab.
+    pub tread: Option<super::profiled::TreadProfile>,
 
     /// Do not write colour images.
     pub no_color: bool,
@@ -321,6 +324,7 @@ impl Default for SynthOptions {
             min_score: defaults::MIN_SCORE,
             uniqueness: defaults::UNIQUENESS,
             extra_edge_px: 0.0,
+            tread: None,
             extra_edge_side: ImageSide::default(),
             no_color: false,
             true_depth: false,
@@ -331,6 +335,17 @@ impl Default for SynthOptions {
 }
 
 impl SynthOptions {
+    /// These options with every piece the tread `profile`: width and thickness its base
+    /// width and largest thickness (so that the truth columns are the base's).
+    pub fn with_tread(self, profile: super::profiled::TreadProfile) -> Self {
+        Self {
+            width_mm: profile.base_width_mm(),
+            thickness_mm: profile.max_thickness_mm(),
+            tread: Some(profile),
+            ..self
+        }
+    }
+
     /// The depth camera's model: the mode's pinhole with [`SynthOptions::distortion`].
     pub fn intrinsics(&self) -> Intrinsics {
         Intrinsics {
@@ -467,6 +482,15 @@ impl SynthOptions {
             return invalid("extra-edge-px", "must lie within ±10 pixels");
         }
         self.validate_speckle()?;
+        if let Some(tread) = &self.tread {
+            tread.validate().map_err(|e| SynthError::InvalidOption {
+                option: "tread",
+                reason: e.to_string(),
+            })?;
+            if self.extra_edge_px != 0.0 {
+                return invalid("extra-edge-px", "cannot be combined with --tread");
+            }
+        }
         if self.conveyor && self.pieces == 0 {
             return invalid("pieces", "a conveyor sequence needs at least one piece");
         }

@@ -1,5 +1,6 @@
 //! Scene geometry of the synthetic camera: the belt plane seen from the camera, rectangular
-//! blocks standing on it (tread pieces and debris), and exact ray casting against both.
+//! blocks standing on it (tread pieces and debris), profiled treads standing in for pieces
+//! ([`super::profiled`]), and exact ray casting against them all.
 //! Everything is in the depth camera's frame (x right, y down, z forward), millimetres.
 
 use nalgebra::Vector3;
@@ -260,6 +261,8 @@ pub struct Scene {
     pub belt: BeltPose,
     /// Pieces and debris, in no particular order.
     pub blocks: Vec<Block>,
+    /// Profiled treads standing in for some of the blocks (whose boxes then only bound them).
+    pub profiled: Vec<super::profiled::ProfiledPrism>,
 }
 
 impl Scene {
@@ -279,7 +282,7 @@ impl Scene {
             }
         }
         for (i, block) in self.blocks.iter().enumerate() {
-            if let Some((t, face, normal)) = block.intersect(origin, dir, t_min)
+            if let Some((t, face, normal)) = self.intersect_block(i, block, origin, dir, t_min)
                 && best.is_none_or(|b| t < b.t)
             {
                 best = Some(Hit {
@@ -297,10 +300,61 @@ impl Scene {
     /// floor everything stands on).
     pub fn blocked(&self, from: &Vector3<f64>, to: &Vector3<f64>) -> bool {
         let dir = to - from;
-        self.blocks.iter().any(|block| {
-            block
-                .intersect(from, &dir, 1e-6)
+        self.blocks.iter().enumerate().any(|(i, block)| {
+            self.intersect_block(i, block, from, &dir, 1e-6)
                 .is_some_and(|(t, _, _)| t < 1.0)
         })
+    }
+
+    /// Replaces every piece block by a profiled prism of `profile` scaled to the block's width
+    /// and thickness, with its base as long as the block; the block becomes the prism's
+    /// bounding box (the ends' lean moves the top off the base).
+    pub fn profile_pieces(&mut self, profile: &super::profiled::TreadProfile) {
+        use super::profiled::{PrismPose, ProfiledPrism};
+        for (i, block) in self.blocks.iter_mut().enumerate() {
+            if block.kind != BlockKind::Piece {
+                continue;
+            }
+            let scaled = profile.scaled(
+                block.width / profile.base_width_mm(),
+                block.thickness / profile.max_thickness_mm(),
+            );
+            let pose = PrismPose {
+                origin: block.base_center,
+                axes: [block.axis_length, block.axis_width, block.axis_up],
+            };
+            let (prism, bounds) = ProfiledPrism::new(i, pose, block.length, &scaled);
+            block.length = bounds.along[1] - bounds.along[0];
+            block.width = bounds.across[1] - bounds.across[0];
+            block.thickness = bounds.top;
+            block.base_center += block.axis_length * ((bounds.along[0] + bounds.along[1]) / 2.0)
+                + block.axis_width * ((bounds.across[0] + bounds.across[1]) / 2.0);
+            self.profiled.push(prism);
+        }
+    }
+
+    /// Block `i`'s entry: its profiled prism's when it has one, else its box's.
+    fn intersect_block(
+        &self,
+        i: usize,
+        block: &Block,
+        origin: &Vector3<f64>,
+        dir: &Vector3<f64>,
+        t_min: f64,
+    ) -> Option<(f64, Face, Vector3<f64>)> {
+        use super::profiled::PrismFace;
+        match self.profiled.iter().find(|p| p.block == i) {
+            Some(prism) => prism
+                .intersect(origin, dir, t_min)
+                .map(|(t, face, normal)| {
+                    let face = match face {
+                        PrismFace::Top => Face::Top,
+                        PrismFace::Side => Face::Side,
+                        PrismFace::Bottom => Face::Bottom,
+                    };
+                    (t, face, normal)
+                }),
+            None => block.intersect(origin, dir, t_min),
+        }
     }
 }
