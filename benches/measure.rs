@@ -312,5 +312,43 @@ fn sor_grid(crit: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, pipeline, algorithms, sor_grid);
+/// The profiled-piece stage alone (issue #28) on a passenger tread at 640×480, 700 mm, after
+/// the pipeline found its belt, and the pipeline plus the stage: a profiled piece's frame.
+fn profile_stage(crit: &mut Criterion) {
+    use treadgauge::eval::profile_accuracy::nominal_of;
+    use treadgauge::measure::profile::{ProfileParams, measure_profile};
+    use treadgauge::synth::profiled::TreadProfile;
+    let tread = TreadProfile::passenger();
+    let c = case(
+        "640x480 passenger tread",
+        SynthOptions {
+            length_mm: 380.0,
+            yaw_deg: 2.0,
+            ..SynthOptions::default()
+        }
+        .with_tread(tread.clone()),
+    );
+    let nominal = nominal_of(&tread);
+    let params = ProfileParams::default();
+    let mut m = measurer(&c);
+    let found = m.measure(&c.depth);
+    let mut group = crit.benchmark_group("profile");
+    group
+        .measurement_time(Duration::from_secs(3))
+        .sample_size(20);
+    group.bench_function("stage, 640x480 passenger tread", |b| {
+        let input = m.profile_input(&c.depth, &found).expect("a belt");
+        b.iter(|| black_box(measure_profile(black_box(&input), &nominal, &params)))
+    });
+    group.bench_function("pipeline + stage, 640x480 passenger tread", |b| {
+        b.iter(|| {
+            let found = m.measure(black_box(&c.depth));
+            let input = m.profile_input(&c.depth, &found).expect("a belt");
+            black_box(measure_profile(&input, &nominal, &params)).is_ok()
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, pipeline, algorithms, sor_grid, profile_stage);
 criterion_main!(benches);

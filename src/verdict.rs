@@ -43,6 +43,252 @@ pub struct Recipe {
     pub name: String,
     /// What each measurand must meet.
     pub specs: PerMeasurand<MeasurandSpec>,
+    /// A profiled tread's cross-section, stations, skive and density (the `[profile]` table);
+    /// `None`: a slab, measured as length × width × thickness alone.
+    /// Boxed: a recipe travels in the line's events, which stay small.
+    pub profile: Option<Box<ProfileSpec>>,
+}
+
+/// A recipe's `[profile]`: the nominal cross-section as (offset from the centre line,
+/// thickness) points with an optional parabolic crown over the plateau, the stations whose
+/// thickness is judged, their tolerance, the nominal skive angle and the density.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProfileSpec {
+    /// (offset from the centre line, nominal thickness) points, mm; offsets increasing.
+    pub points_mm: Vec<[f64; 2]>,
+    /// Extra thickness at the plateau's middle, parabolic over the plateau, mm.
+    #[serde(default)]
+    pub crown_mm: f64,
+    /// Offsets from the centre line whose thickness is judged, mm, increasing, on the base.
+    #[serde(default)]
+    pub stations_mm: Vec<f64>,
+    /// ± tolerance per station, mm: one for all, or one per station.
+    #[serde(default = "default_station_tolerance")]
+    pub tolerance_mm: StationTolerance,
+    /// Nominal end angle from the belt, degrees; `None`: a square cut (90°).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub skive_deg: Option<f64>,
+    /// ± tolerance of the end angles, degrees.
+    #[serde(default = "default_skive_tolerance")]
+    pub skive_tolerance_deg: f64,
+    /// Density, g/cm³, for the mass; `None`: no mass.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub density_g_cm3: Option<f64>,
+}
+
+/// A station tolerance: one for every station or a list, one per station.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum StationTolerance {
+    /// ± mm at every station.
+    All(f64),
+    /// ± mm per station, in the stations' order.
+    Each(Vec<f64>),
+}
+
+fn default_station_tolerance() -> StationTolerance {
+    StationTolerance::All(0.5)
+}
+
+fn default_skive_tolerance() -> f64 {
+    3.0
+}
+
+impl ProfileSpec {
+    /// Checks every value, naming the field (`profile.<key>`).
+    pub fn validate(&self) -> Result<(), RecipeError> {
+        let err = |field: &str, reason: String| {
+            Err(RecipeError {
+                field: format!("profile.{field}"),
+                reason,
+            })
+        };
+        if self.points_mm.len() < 2 {
+            return err(
+                "points_mm",
+                format!("needs at least two points, got {}", self.points_mm.len()),
+            );
+        }
+        for (k, p) in self.points_mm.iter().enumerate() {
+            if !(p[0].is_finite() && p[1].is_finite()) {
+                return err("points_mm", format!("point {k} is not a number"));
+            }
+            if p[1] < 0.0 {
+                return err(
+                    "points_mm",
+                    format!(
+                        "point {k} has a negative thickness ({} mm at {} mm)",
+                        p[1], p[0]
+                    ),
+                );
+            }
+        }
+        if let Some(k) = self.points_mm.windows(2).position(|w| w[1][0] <= w[0][0]) {
+            return err(
+                "points_mm",
+                format!(
+                    "offsets must increase: point {} ({} mm) follows {} mm",
+                    k + 1,
+                    self.points_mm[k + 1][0],
+                    self.points_mm[k][0]
+                ),
+            );
+        }
+        if self.points_mm.iter().all(|p| p[1] <= 0.0) {
+            return err("points_mm", "every thickness is 0".to_owned());
+        }
+        if !(self.crown_mm.is_finite() && self.crown_mm >= 0.0) {
+            return err("crown_mm", format!("must be ≥ 0, got {}", self.crown_mm));
+        }
+        if let Some(k) = self
+            .stations_mm
+            .windows(2)
+            .position(|w| w[1].is_nan() || w[1] <= w[0])
+        {
+            return err(
+                "stations_mm",
+                format!(
+                    "must be sorted, increasing: {} follows {}",
+                    self.stations_mm[k + 1],
+                    self.stations_mm[k]
+                ),
+            );
+        }
+        let (first, last) = (
+            self.points_mm[0][0],
+            self.points_mm[self.points_mm.len() - 1][0],
+        );
+        if let Some(s) = self
+            .stations_mm
+            .iter()
+            .find(|s| !(s.is_finite() && **s > first && **s < last))
+        {
+            return err(
+                "stations_mm",
+                format!("station {s} mm lies outside the base ({first} … {last} mm)"),
+            );
+        }
+        match &self.tolerance_mm {
+            StationTolerance::All(t) if !(t.is_finite() && *t > 0.0) => {
+                return err("tolerance_mm", format!("must be positive, got {t}"));
+            }
+            StationTolerance::Each(list) if list.len() != self.stations_mm.len() => {
+                return err(
+                    "tolerance_mm",
+                    format!(
+                        "gives {} values for {} stations (give one, or one per station)",
+                        list.len(),
+                        self.stations_mm.len()
+                    ),
+                );
+            }
+            StationTolerance::Each(list) => {
+                if let Some(t) = list.iter().find(|t| !(t.is_finite() && **t > 0.0)) {
+                    return err("tolerance_mm", format!("must be positive, got {t}"));
+                }
+            }
+            StationTolerance::All(_) => {}
+        }
+        if let Some(a) = self.skive_deg
+            && !(a > 0.0 && a <= 90.0)
+        {
+            return err(
+                "skive_deg",
+                format!("must lie in (0, 90] degrees from the belt, got {a}"),
+            );
+        }
+        if !(self.skive_tolerance_deg.is_finite() && self.skive_tolerance_deg > 0.0) {
+            return err(
+                "skive_tolerance_deg",
+                format!("must be positive, got {}", self.skive_tolerance_deg),
+            );
+        }
+        if let Some(d) = self.density_g_cm3
+            && !(d.is_finite() && d > 0.0 && d < 25.0)
+        {
+            return err(
+                "density_g_cm3",
+                format!("must be a density in g/cm³ (0 < d < 25), got {d}"),
+            );
+        }
+        Ok(())
+    }
+
+    /// The ± tolerance of station `k`, mm.
+    pub fn tolerance_of(&self, k: usize) -> f64 {
+        match &self.tolerance_mm {
+            StationTolerance::All(t) => *t,
+            StationTolerance::Each(list) => list.get(k).copied().unwrap_or(0.0),
+        }
+    }
+
+    /// The nominal end angle, degrees (90 for a square cut).
+    pub fn nominal_skive_deg(&self) -> f64 {
+        self.skive_deg.unwrap_or(90.0)
+    }
+}
+
+/// The judgement of one station's thickness.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct StationVerdict {
+    /// Offset from the centre line, mm.
+    pub offset_mm: f64,
+    /// Measured thickness, mm; `None` when not measured.
+    pub thickness_mm: Option<f64>,
+    /// Measured − nominal, mm.
+    pub deviation_mm: Option<f64>,
+    /// Measured and within ± the tolerance.
+    pub pass: bool,
+}
+
+/// The judgement of a profiled piece beyond length, width and thickness.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ProfileVerdict {
+    /// Per station.
+    pub stations: Vec<StationVerdict>,
+    /// Per end, [leading, trailing]: within the skive tolerance.
+    pub skive_pass: [bool; 2],
+    /// Every station and both ends pass.
+    pub pass: bool,
+}
+
+/// Judges a profiled piece's stations (`thickness_mm[k]` at `spec.stations_mm[k]`, `None`
+/// when not measured) against the nominal thickness there (nominal deviations computed by
+/// the caller, `deviation_mm[k]`) and its end angles (`skive_deg`, `None` when not measured).
+/// Anything not measured fails.
+pub fn judge_profile(
+    spec: &ProfileSpec,
+    stations: &[(Option<f64>, Option<f64>)],
+    skive_deg: [Option<f64>; 2],
+) -> ProfileVerdict {
+    let stations: Vec<StationVerdict> = spec
+        .stations_mm
+        .iter()
+        .enumerate()
+        .map(|(k, &offset_mm)| {
+            let (thickness_mm, deviation_mm) =
+                stations.get(k).copied().map_or((None, None), |(t, d)| {
+                    (t.filter(|v| v.is_finite()), d.filter(|v| v.is_finite()))
+                });
+            StationVerdict {
+                offset_mm,
+                thickness_mm,
+                deviation_mm,
+                pass: thickness_mm.is_some()
+                    && deviation_mm.is_some_and(|d| d.abs() <= spec.tolerance_of(k)),
+            }
+        })
+        .collect();
+    let nominal = spec.nominal_skive_deg();
+    let skive_pass = skive_deg.map(|a| {
+        a.is_some_and(|a| a.is_finite() && (a - nominal).abs() <= spec.skive_tolerance_deg)
+    });
+    ProfileVerdict {
+        pass: stations.iter().all(|s| s.pass) && skive_pass.iter().all(|p| *p),
+        stations,
+        skive_pass,
+    }
 }
 
 fn default_recipe_id() -> u16 {
@@ -71,6 +317,7 @@ impl Recipe {
         Self {
             id: default_recipe_id(),
             name: String::new(),
+            profile: None,
             specs: PerMeasurand::from_fn(|m| {
                 spec(match m {
                     Measurand::Length => length_mm,
@@ -130,6 +377,9 @@ impl Recipe {
                     format!("must be ≥ 0 (a deviation above nominal), got {upper}"),
                 ));
             }
+        }
+        if let Some(profile) = &self.profile {
+            profile.validate()?;
         }
         Ok(())
     }
@@ -234,15 +484,19 @@ pub fn judge_piece(recipe: &Recipe, values_mm: PerMeasurand<Option<f64>>) -> Ver
 }
 
 /// The keys of a recipe table besides the measurands'.
-const RECIPE_KEYS: [&str; 2] = ["id", "name"];
+const RECIPE_KEYS: [&str; 3] = ["id", "name", "profile"];
 
 impl Serialize for Recipe {
     fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
-        let mut map = serializer.serialize_map(Some(RECIPE_KEYS.len() + Measurand::COUNT))?;
+        let entries = 2 + Measurand::COUNT + usize::from(self.profile.is_some());
+        let mut map = serializer.serialize_map(Some(entries))?;
         map.serialize_entry("id", &self.id)?;
         map.serialize_entry("name", &self.name)?;
         for (m, spec) in self.specs.iter() {
             map.serialize_entry(m.name(), spec)?;
+        }
+        if let Some(profile) = &self.profile {
+            map.serialize_entry("profile", profile)?;
         }
         map.end()
     }
@@ -279,6 +533,7 @@ impl<'de> Visitor<'de> for RecipeVisitor {
         };
         let mut id = None;
         let mut name = None;
+        let mut profile = None;
         let mut specs = MeasurandEntries::default();
         while let Some(key) = map.next_key::<String>()? {
             match key.as_str() {
@@ -286,6 +541,10 @@ impl<'de> Visitor<'de> for RecipeVisitor {
                 "id" => id = Some(map.next_value()?),
                 "name" if name.is_some() => return Err(de::Error::duplicate_field("name")),
                 "name" => name = Some(map.next_value()?),
+                "profile" if profile.is_some() => {
+                    return Err(de::Error::duplicate_field("profile"));
+                }
+                "profile" => profile = Some(map.next_value()?),
                 other => match Measurand::from_name(other) {
                     Some(m) => specs.put(m, map.next_value()?)?,
                     None => return Err(de::Error::unknown_field(other, &EXPECTED)),
@@ -296,6 +555,7 @@ impl<'de> Visitor<'de> for RecipeVisitor {
             id: id.unwrap_or_else(default_recipe_id),
             name: name.unwrap_or_default(),
             specs: specs.finish()?,
+            profile,
         })
     }
 }

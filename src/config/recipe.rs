@@ -27,3 +27,14 @@ pub fn resolve_recipe(written: Option<&Path>, origin: &Origin) -> Result<Recipe,
         }
     }
 }
+
+/// The nominal profile the measuring stage needs from a recipe's `[profile]`.
+pub fn nominal_profile(
+    spec: &crate::verdict::ProfileSpec,
+) -> crate::measure::profile::NominalProfile {
+    crate::measure::profile::NominalProfile {
+        points_mm: spec.points_mm.clone(),
+        crown_mm: spec.crown_mm,
+        stations_mm: spec.stations_mm.clone(),
+    }
+}

@@ -5,5 +5,6 @@
 
 pub mod accuracy;
 pub mod denoise;
+pub mod profile_accuracy;
 pub mod psnr;
 pub mod scale;

@@ -13,6 +13,9 @@
 //! 8. quality: a confidence score and the density and hole flags.
 //! 9. [`master`]: when the configuration carries a taught master, its correction of L, W, T.
 //!
+//! A profiled tread (a recipe with a profile) is measured further by [`profile`], a stage of
+//! its own on the frame and the belt the pipeline found; the slab's path does not run it.
+//!
 //! The only clock here is the stage stopwatch, which is reported and never changes a result.
 
 pub mod deproject;
@@ -22,6 +25,7 @@ pub mod icp;
 pub mod master;
 mod pipeline;
 pub mod plane;
+pub mod profile;
 pub mod ransac;
 pub mod rect;
 pub mod segment;
@@ -565,6 +569,24 @@ impl Measurer {
         let mut detail = Detail::default();
         let m = self.run(frame, Some(&mut detail));
         (m, detail)
+    }
+
+    /// What the profiled-piece stage ([`profile`]) needs of `frame` besides its depth: this
+    /// measurer's rays and depth correction, `measurement`'s belt plane and the measuring
+    /// direction; `None` when the measurement found no belt.
+    pub fn profile_input<'a>(
+        &'a self,
+        frame: &'a DepthFrame,
+        measurement: &Measurement,
+    ) -> Option<profile::ProfileInput<'a>> {
+        Some(profile::ProfileInput {
+            frame,
+            rays: &self.rays,
+            belt_plane: measurement.belt_plane?,
+            running: self.measuring_direction(),
+            depth_scale: self.config.depth_scale,
+            depth_offset_mm: self.config.depth_offset_mm,
+        })
     }
 
     /// The belt as this frame alone shows it (the taught plane ignored): a plane and its inlier

@@ -286,6 +286,7 @@ fn decode_recipe(words: &[u16; hr::COUNT], order: WordOrder) -> Recipe {
     Recipe {
         id: words[hr::RECIPE_ID],
         name: String::new(),
+        profile: None,
         specs: PerMeasurand::from_fn(|m| {
             let at = measurand_slots(m);
             MeasurandSpec {

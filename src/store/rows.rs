@@ -261,6 +261,7 @@ fn recipe(row: &Named) -> rusqlite::Result<Option<Recipe>> {
         id: row.get("recipe_id")?,
         name,
         specs,
+        profile: None,
     }))
 }
 

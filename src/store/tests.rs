@@ -286,6 +286,7 @@ fn the_control_state_and_a_plc_recipe_come_back() {
             id: 7,
             name: String::new(),
             specs: PerMeasurand::from_array([spec(160.0, 1), spec(40.0, 2), spec(26.0, 3)]),
+            profile: None,
         };
         let submit = LineCommands {
             recipe: Some((1, plc_recipe)),

@@ -20,6 +20,7 @@ use crate::recording::{IndexEntry, RecordedFrame, Recording, RecordingError, TRU
 use crate::verdict::{Recipe, Verdict};
 
 mod output;
+mod profile;
 mod summary;
 
 use output::{Truth, dump, frame_record, table_header, table_row};
@@ -554,10 +555,23 @@ impl<'a> Session<'a> {
         } else {
             (self.inspector.measure(&frame.depth), None)
         };
-        let verdict = self.recipe.as_ref().and_then(|r| frame_verdict(&m, r));
+        // A profiled tread is judged on its profile (base length and width, largest thickness,
+        // stations, ends); a slab as always.
+        let profiled = self.recipe.as_ref().and_then(|r| {
+            r.profile.as_ref().map(|spec| {
+                profile::measure_frame_profile(self.inspector.measurer(), &frame.depth, &m, r, spec)
+            })
+        });
+        let verdict = match &profiled {
+            Some(outcome) => Some(outcome.verdict),
+            None => self.recipe.as_ref().and_then(|r| frame_verdict(&m, r)),
+        };
         pass.tally(&m, verdict.as_ref(), truth.as_ref());
         let line = if options.json {
-            let record = frame_record(&frame.entry, &m, verdict, truth, options.no_timings);
+            let mut record = frame_record(&frame.entry, &m, verdict, truth, options.no_timings);
+            if let Some(outcome) = profiled {
+                record = record.with_profile(outcome);
+            }
             serde_json::to_string(&record).map_err(|e| stdout_error(std::io::Error::other(e)))?
         } else {
             table_row(

@@ -44,12 +44,28 @@ pub(super) struct FrameRecord<'a> {
     min_area_rect_mm: Option<[f64; 2]>,
     pca_box_mm: Option<[f64; 2]>,
     counts: &'a crate::measure::PointCounts,
+    /// A profiled piece's keys (only for a recipe with `[profile]`).
+    #[serde(flatten)]
+    profile: Option<super::profile::ProfileKeys>,
     #[serde(skip_serializing_if = "Option::is_none")]
     truth: Option<Truth>,
     #[serde(skip_serializing_if = "Option::is_none")]
     elapsed_us: Option<u64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     stages: Option<StageTimes>,
+}
+
+impl FrameRecord<'_> {
+    /// The line of a profiled piece: its keys added, and length, width and thickness the base
+    /// length, the base width and the largest thickness; valid when the profile was measured.
+    pub(super) fn with_profile(mut self, outcome: super::profile::ProfileOutcome) -> Self {
+        self.length_mm = outcome.values_mm[Measurand::Length];
+        self.width_mm = outcome.values_mm[Measurand::Width];
+        self.thickness_mm = outcome.values_mm[Measurand::Thickness];
+        self.valid = outcome.values_mm.values().all(|v| v.is_some());
+        self.profile = Some(outcome.keys);
+        self
+    }
 }
 
 pub(super) fn frame_record<'a>(
@@ -82,6 +98,7 @@ pub(super) fn frame_record<'a>(
         min_area_rect_mm: m.min_area_rect_mm,
         pca_box_mm: m.pca_box_mm,
         counts: &m.counts,
+        profile: None,
         truth,
         elapsed_us: (!no_timings).then_some(m.times.total_us),
         stages: (!no_timings).then_some(m.times),
