@@ -933,7 +933,7 @@ _treadgauge() {
             return 0
             ;;
         treadgauge__subcmd__synth)
-            opts="-h --mode --frames --fps --seed --distance-mm --tilt-x-deg --tilt-y-deg --camera-yaw-deg --hfov-deg --length-mm --width-mm --thickness-mm --yaw-deg --along-mm --across-mm --pieces --debris --conveyor --speed-mm-s --gap-mm --size-sigma --yaw-jitter-deg --across-jitter-mm --reject-every --baseline-mm --projector --disparity-noise-px --subpixel --unit-mm --dropout --edge-hole --edge-mix --no-shadow --ideal --tilt-change-frame --tilt-change-deg --distortion --depth-scale --sensor --window --albedo-belt --albedo-rubber --reference-mm --min-score --uniqueness --extra-edge-px --extra-edge-side --no-color --true-depth --preview --preview-frame --compression --force --help"
+            opts="-h --mode --frames --fps --seed --distance-mm --tilt-x-deg --tilt-y-deg --camera-yaw-deg --hfov-deg --length-mm --width-mm --thickness-mm --yaw-deg --along-mm --across-mm --pieces --debris --conveyor --speed-mm-s --gap-mm --size-sigma --yaw-jitter-deg --across-jitter-mm --reject-every --baseline-mm --projector --disparity-noise-px --subpixel --unit-mm --dropout --edge-hole --edge-mix --no-shadow --ideal --tilt-change-frame --tilt-change-deg --distortion --depth-scale --sensor --window --albedo-belt --albedo-rubber --reference-mm --min-score --uniqueness --extra-edge-px --extra-edge-side --tread --skive-deg --no-color --true-depth --preview --preview-frame --compression --force --help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0
@@ -1112,6 +1112,14 @@ _treadgauge() {
                     return 0
                     ;;
                 --extra-edge-side)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --tread)
+                    COMPREPLY=($(compgen -W "passenger" -- "${cur}"))
+                    return 0
+                    ;;
+                --skive-deg)
                     COMPREPLY=($(compgen -f "${cur}"))
                     return 0
                     ;;
