@@ -84,6 +84,18 @@ fn a_static_master_gives_a_type1_study_per_dimension_and_a_plot() {
     );
     let image = image::open(&plot).expect("the plot decodes");
     assert_eq!((image.width(), image.height()), (1200, 1020));
+    // The same picture as SVG beside it: XML of the same size, the titles as text.
+    let svg = std::fs::read_to_string(dir.path().join("study.svg")).expect("the SVG");
+    let doc = roxmltree::Document::parse(&svg).expect("the SVG is XML");
+    assert_eq!(doc.root_element().tag_name().name(), "svg");
+    assert_eq!(doc.root_element().attribute("height"), Some("1020"));
+    let titles = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("text"))
+        .filter_map(|n| n.text())
+        .filter(|t| t.trim().starts_with("thickness: n 25"))
+        .count();
+    assert_eq!(titles, 1, "the thickness run chart's title");
 
     let (ok, table, err) = gauge_study(&[text(&rec), "--master-mm", MASTER, "--recipe", RECIPE]);
     assert!(ok, "{err}");

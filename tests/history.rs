@@ -141,7 +141,13 @@ fn a_replay_leaves_one_row_per_logged_piece_readable_as_csv_and_json_with_its_ev
     }
     let png = std::fs::read(records[2].evidence_report.as_ref().expect("report")).expect("png");
     let picture = image::load_from_memory(&png).expect("a PNG");
-    assert_eq!((picture.width(), picture.height()), (640, 480 + 56));
+    // The frame and its depth scale (110 px); five lines of 22 px and 12 px of margin under
+    // it: the piece (no, seq, time, recipe), its limits, the verdict and failure reason, the
+    // piece's values and the shown frame's.
+    assert_eq!(
+        (picture.width(), picture.height()),
+        (640 + 110, 480 + 5 * 22 + 12)
+    );
     assert_eq!(
         std::fs::read_dir(dir.path().join("evidence"))
             .expect("dir")
@@ -217,7 +223,7 @@ async fn the_daemon_hands_out_the_last_pieces_view_with_its_report_picture() {
         .await
         .expect("join");
     let picture = image::load_from_memory(&png).expect("a PNG");
-    assert_eq!(picture.width(), 640);
+    assert_eq!(picture.width(), 640 + 110, "the frame and its depth scale");
     daemon.shutdown().await;
 }
 
@@ -443,4 +449,131 @@ fn the_losses_show_with_losses_and_in_the_tables_last_line_only() {
     let json: serde_json::Value =
         serde_json::from_str(history(&db, &["--losses", "--json"]).trim()).expect("json");
     assert_eq!(json["last_seq"], 3);
+}
+
+/// `history` with `args` (no `--db`), its stdout; fails the test on an error.
+fn history_with(args: &[&str], tz: &str) -> String {
+    let out = Command::new(BIN)
+        .arg("history")
+        .args(args)
+        .env("TZ", tz)
+        .output()
+        .expect("history");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).expect("utf-8")
+}
+
+#[test]
+fn csv_follows_the_separator_decimal_mark_and_time_zone_asked_for() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let db = dir.path().join("h.db");
+    let (mut store, _) = ResultStore::open(&db, "boot", 4).expect("open");
+    // 2026-12-15T06:00:00.250Z, length 150.123 mm.
+    let mut result = row(7, DEC_15_US + 6 * 3_600_000_000 + 250_000, 1, true, false);
+    result.published.report.measurands[treadgauge::measurand::Measurand::Length].value_um =
+        Some(150_123);
+    store.commit_result(&result).expect("commit");
+    drop(store);
+    let db = db.to_str().expect("utf-8 path");
+    // Berlin is UTC+1 in December.
+    let plain = history_with(&["--db", db, "--csv"], "Europe/Berlin");
+    let german = history_with(
+        &[
+            "--db",
+            db,
+            "--csv",
+            "--separator",
+            ";",
+            "--decimal",
+            "comma",
+            "--local-time",
+        ],
+        "Europe/Berlin",
+    );
+    let (plain_header, plain_row) = (plain.lines().next(), plain.lines().nth(1));
+    assert!(
+        plain_header.is_some_and(|h| h.starts_with(
+            "id,boot_id,seq,piece_no,piece_tag,time,length_mm,width_mm,thickness_mm,pass,"
+        )),
+        "{plain}"
+    );
+    // The boot id is the store's own (a UUID); the rest is known.
+    let boot = plain_row
+        .and_then(|r| r.split(',').nth(1))
+        .unwrap_or_default();
+    assert_eq!(
+        plain_row,
+        Some(
+            format!(
+                "1,{boot},7,7,0,2026-12-15T06:00:00.250000Z,150.123,37,26,true,true,1/1/1,1,1,1,1,\
+                 ,,,,900,,5,0.100,0.100,0.100,1,,150,37,26,,,,"
+            )
+            .as_str()
+        ),
+        "{plain}"
+    );
+    let lines: Vec<&str> = german.lines().collect();
+    assert_eq!(lines.len(), 2, "{german}");
+    assert!(
+        lines[0].starts_with(
+            "id;boot_id;seq;piece_no;piece_tag;local_time;length_mm;width_mm;thickness_mm;pass;"
+        ),
+        "{german}"
+    );
+    assert_eq!(
+        lines[1],
+        format!(
+            "1;{boot};7;7;0;2026-12-15 07:00:00,250000;150,123;37;26;true;true;1/1/1;1;1;1;1;;;;;\
+             900;;5;0,100;0,100;0,100;1;;150;37;26;;;;"
+        ),
+        "{german}"
+    );
+    // The same row with a comma separator and decimal comma: the numbers are quoted.
+    let quoted = history_with(&["--db", db, "--csv", "--decimal", "comma"], "UTC");
+    assert!(
+        quoted
+            .lines()
+            .nth(1)
+            .is_some_and(|r| r.contains(",\"150,123\",37,26,")),
+        "{quoted}"
+    );
+    let bad = Command::new(BIN)
+        .args(["history", "--db", db, "--csv", "--separator", "ab"])
+        .output()
+        .expect("history");
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        !bad.status.success() && err.contains("`ab`: the separator"),
+        "{err}"
+    );
+}
+
+#[test]
+fn config_finds_the_store_by_its_store_path() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (mut store, _) = ResultStore::open(&dir.path().join("h.db"), "boot", 4).expect("open");
+    store
+        .commit_result(&row(3, DEC_15_US, 1, true, false))
+        .expect("commit");
+    drop(store);
+    let config = support::write_file(dir.path(), "treadgauge.toml", "[store]\npath = \"h.db\"\n");
+    let json = history_with(
+        &["--config", config.to_str().expect("utf-8"), "--json"],
+        "UTC",
+    );
+    let seqs: Vec<u16> = json
+        .lines()
+        .map(|l| serde_json::from_str::<ResultRecord>(l).expect("record").seq)
+        .collect();
+    assert_eq!(seqs, [3]);
+    let both = Command::new(BIN)
+        .args(["history", "--db", "x.db", "--config"])
+        .arg(&config)
+        .output()
+        .expect("history");
+    assert!(!both.status.success(), "--db and --config conflict");
 }

@@ -472,7 +472,8 @@ fn measure_table_summary_report_and_dump() {
         "{out}"
     );
     let image = image::open(&report).expect("report decodes");
-    assert_eq!((image.width(), image.height()), (640, 536));
+    // The frame, the depth scale beside it (110 px), two text lines under it (56 px).
+    assert_eq!((image.width(), image.height()), (640 + 110, 536));
     for stage in ["belt", "piece", "top", "top_clean"] {
         let path = dump.join(format!("frame_000010_{stage}.ply"));
         let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));

@@ -131,11 +131,13 @@ fn the_json_figures_match_a_hand_computation() {
     assert_eq!(report["invalid"], 1);
     assert_eq!(report["first_time"], "2026-12-15T06:00:00.000000Z");
 
-    // Length 100.0, 100.4, 99.8, 100.2, 100.6 against grade 1 = 100 ± 2 % = 98..102:
+    // The recipe requires grade 2 (Recipe::nominal), so capability is against the limits that
+    // pass pieces: SW2 ±2.5 %, ST2 ±5.0 % (until issue 30 it was grade 1's, ±2 %/±3.5 %).
+    // Length 100.0, 100.4, 99.8, 100.2, 100.6 against grade 2 = 100 ± 2.5 % = 97.5..102.5:
     // mean 501 / 5 = 100.2; squares of the deviations 0.04 + 0.04 + 0.16 + 0 + 0.16 = 0.40,
     // s = √(0.40 / 4) = √0.1; moving ranges 0.4, 0.6, 0.4, 0.4: MR̄ = 0.45, s within =
-    // 0.45 / 1.128. Cp = 4 / (6 × 0.45 / 1.128) = 1.671111…; Cpk = 1.8 / (3 × 0.45 / 1.128)
-    // = 1.504; Pp = 4 / (6√0.1); Ppk = 1.8 / (3√0.1). I chart 100.2 ± 2.66 × 0.45 = 99.003 ..
+    // 0.45 / 1.128. Cp = 5 / (6 × 0.45 / 1.128) = 2.088…; Cpk = min(2.3, 2.7) / (3 × 0.45 /
+    // 1.128) = 1.9218…; Pp = 5 / (6√0.1); Ppk = 2.3 / (3√0.1). I chart 100.2 ± 2.66 × 0.45 = 99.003 ..
     // 101.397, MR UCL 3.267 × 0.45 = 1.47015. Grades: five grade 1, the invalid piece invalid.
     let length = &report["length"];
     assert_eq!(length["n"], 5);
@@ -144,12 +146,12 @@ fn the_json_figures_match_a_hand_computation() {
         ("mean", 100.2),
         ("sd", s),
         ("sd_within", 0.45 / 1.128),
-        ("cp", 4.0 * 1.128 / 2.7),
-        ("cpk", 1.504),
-        ("pp", 4.0 / (6.0 * s)),
-        ("ppk", 1.8 / (3.0 * s)),
-        ("lsl_mm", 98.0),
-        ("usl_mm", 102.0),
+        ("cp", 5.0 * 1.128 / 2.7),
+        ("cpk", 2.3 * 1.128 / 1.35),
+        ("pp", 5.0 / (6.0 * s)),
+        ("ppk", 2.3 / (3.0 * s)),
+        ("lsl_mm", 97.5),
+        ("usl_mm", 102.5),
     ] {
         assert_close(&length[field], expected, &format!("length.{field}"));
     }
@@ -167,6 +169,8 @@ fn the_json_figures_match_a_hand_computation() {
         );
     }
     assert_eq!(length["imr"]["beyond"], serde_json::json!([]));
+    assert_eq!(length["limits"], "grade 2 (+-2.5 %)");
+    assert_eq!(length["out_of_spec"], serde_json::json!([]));
     assert_close(&length["grade_share"]["1"], 5.0 / 6.0, "length grade 1");
     assert_close(
         &length["grade_share"]["invalid"],
@@ -174,27 +178,27 @@ fn the_json_figures_match_a_hand_computation() {
         "length invalid",
     );
 
-    // Width 40.0, 40.2, 39.9, 40.1, 40.3 against 40 ± 0.8: mean 40.1; squares 0.01 + 0.01 +
-    // 0.04 + 0 + 0.04 = 0.10, s = √0.025; MR 0.2, 0.3, 0.2, 0.2: MR̄ 0.225.
-    // Cp = 1.6 × 1.128 / 1.35; Cpk = 0.7 × 1.128 / 0.675; Pp = 1.6 / (6√0.025);
-    // Ppk = 0.7 / (3√0.025).
+    // Width 40.0, 40.2, 39.9, 40.1, 40.3 against 40 ± 1.0 (2.5 %): mean 40.1; squares 0.01 +
+    // 0.01 + 0.04 + 0 + 0.04 = 0.10, s = √0.025; MR 0.2, 0.3, 0.2, 0.2: MR̄ 0.225.
+    // Cp = 2 × 1.128 / 1.35; Cpk = min(0.9, 1.1) × 1.128 / 0.675; Pp = 2 / (6√0.025);
+    // Ppk = 0.9 / (3√0.025).
     let width = &report["width"];
     let s = 0.025f64.sqrt();
     for (field, expected) in [
         ("mean", 40.1),
         ("sd", s),
-        ("cp", 1.6 * 1.128 / 1.35),
-        ("cpk", 0.7 * 1.128 / 0.675),
-        ("pp", 1.6 / (6.0 * s)),
-        ("ppk", 0.7 / (3.0 * s)),
+        ("cp", 2.0 * 1.128 / 1.35),
+        ("cpk", 0.9 * 1.128 / 0.675),
+        ("pp", 2.0 / (6.0 * s)),
+        ("ppk", 0.9 / (3.0 * s)),
     ] {
         assert_close(&width[field], expected, &format!("width.{field}"));
     }
 
-    // Thickness 20.0, 20.0, 20.8, 21.2, 22.0 against 20 ± 3.5 % = 19.3..20.7: mean 20.8;
+    // Thickness 20.0, 20.0, 20.8, 21.2, 22.0 against 20 ± 5.0 % = 19..21: mean 20.8;
     // squares 0.64 + 0.64 + 0 + 0.16 + 1.44 = 2.88, s = √0.72; MR 0, 0.8, 0.4, 0.8: MR̄ 0.5.
-    // Cp = 1.4 × 1.128 / 3; Cpk = (20.7 − 20.8) × 1.128 / 1.5 (the mean is above USL:
-    // negative); Pp = 1.4 / (6√0.72); Ppk = −0.1 / (3√0.72). Grades (ST 3.5/5/7 %): 20.0 ×2
+    // Cp = 2 × 1.128 / 3; Cpk = (21 − 20.8) × 1.128 / 1.5; Pp = 2 / (6√0.72); Ppk = 0.2 /
+    // (3√0.72). 21.2 and 22.0 (pieces 5 and 6) are outside 19..21: out of spec. Grades (ST 3.5/5/7 %): 20.0 ×2
     // grade 1, 20.8 (+4 %) grade 2, 21.2 (+6 %) grade 3, 22.0 (+10 %) grade 4, one invalid.
     let thickness = &report["thickness"];
     let s = 0.72f64.sqrt();
@@ -202,10 +206,10 @@ fn the_json_figures_match_a_hand_computation() {
         ("mean", 20.8),
         ("sd", s),
         ("sd_within", 0.5 / 1.128),
-        ("cp", 1.4 * 1.128 / 3.0),
-        ("cpk", -0.1 * 1.128 / 1.5),
-        ("pp", 1.4 / (6.0 * s)),
-        ("ppk", -0.1 / (3.0 * s)),
+        ("cp", 2.0 * 1.128 / 3.0),
+        ("cpk", 0.2 * 1.128 / 1.5),
+        ("pp", 2.0 / (6.0 * s)),
+        ("ppk", 0.2 / (3.0 * s)),
     ] {
         assert_close(&thickness[field], expected, &format!("thickness.{field}"));
     }
@@ -218,6 +222,18 @@ fn the_json_figures_match_a_hand_computation() {
         1.0 / 6.0,
         "thickness grade 4",
     );
+    let outside: Vec<(u64, f64)> = thickness["out_of_spec"]
+        .as_array()
+        .expect("a list")
+        .iter()
+        .map(|p| {
+            (
+                p["piece_no"].as_u64().unwrap_or(0),
+                p["value_mm"].as_f64().unwrap_or(0.0),
+            )
+        })
+        .collect();
+    assert_eq!(outside, [(5, 21.2), (6, 22.0)]);
 
     let table = stats(&["--db", text(&db)]);
     let table = String::from_utf8_lossy(&table.stdout);
@@ -231,7 +247,27 @@ fn the_json_figures_match_a_hand_computation() {
         .unwrap_or_default();
     assert_eq!(
         cpk.split_whitespace().collect::<Vec<_>>(),
-        ["Cpk", "1.50", "1.17", "-0.08"],
+        ["Cpk", "1.92", "1.50", "0.15"],
+        "{table}"
+    );
+    let out = table
+        .lines()
+        .find(|l| l.starts_with("out of spec"))
+        .unwrap_or_default();
+    assert_eq!(
+        out.split_whitespace().collect::<Vec<_>>(),
+        ["out", "of", "spec", "0", "0", "2"],
+        "{table}"
+    );
+    assert!(
+        table.contains(
+            "capability against the limits pass/fail uses: length grade 2 (+-2.5 %), width \
+             grade 2 (+-2.5 %), thickness grade 2 (+-5.0 %)"
+        ),
+        "{table}"
+    );
+    assert!(
+        table.contains("thickness out of spec: piece 6 (row 6, seq 6, 2026-12-15T06:00:05.000000Z) 22.000 mm above USL"),
         "{table}"
     );
 }
@@ -333,7 +369,7 @@ fn mixed_recipes_are_refused_listing_their_ids() {
 }
 
 #[test]
-fn plot_writes_the_charts_as_pngs_of_their_sizes() {
+fn plot_writes_the_charts_as_pngs_of_their_sizes_and_svgs() {
     let dir = tempfile::tempdir().expect("tempdir");
     let db = db_with(&dir, &known_results());
     let plots = dir.path().join("charts");
@@ -355,6 +391,29 @@ fn plot_writes_the_charts_as_pngs_of_their_sizes() {
                 rgb.pixels().any(|p| p != first),
                 "{} is not blank",
                 path.display()
+            );
+            // The SVG beside it is XML: a root <svg> of the same size, its title as text.
+            let svg_path = plots.join(format!("{dimension}_{kind}.svg"));
+            let svg = std::fs::read_to_string(&svg_path).expect("the SVG");
+            let doc = roxmltree::Document::parse(&svg)
+                .unwrap_or_else(|e| panic!("{}: {e}", svg_path.display()));
+            let root = doc.root_element();
+            assert_eq!(root.tag_name().name(), "svg", "{}", svg_path.display());
+            assert_eq!(root.attribute("width"), Some(size.0.to_string().as_str()));
+            assert_eq!(root.attribute("height"), Some(size.1.to_string().as_str()));
+            let texts: Vec<&str> = doc
+                .descendants()
+                .filter(|n| n.has_tag_name("text"))
+                .filter_map(|n| n.text())
+                .map(str::trim)
+                .collect();
+            let title = texts
+                .iter()
+                .find(|t| t.starts_with(&format!("{dimension}: ")));
+            assert!(
+                title.is_some_and(|t| t.ends_with("limits grade 2")),
+                "{}: {texts:?}",
+                svg_path.display()
             );
         }
     }
@@ -384,4 +443,53 @@ fn a_missing_or_foreign_file_is_named() {
         "these are notes, not a store\n".repeat(100),
         "left alone"
     );
+}
+
+#[test]
+fn absolute_recipe_limits_replace_the_grade() {
+    // Thickness limited to −0.5 / +1.5 mm around 20: 19.5..21.5. Of 20.0, 20.0, 20.8, 21.2,
+    // 22.0 only 22.0 (piece 6) is outside; Cpk = min(21.5 − 20.8, 20.8 − 19.5) / (3 × 0.5 /
+    // 1.128) = 0.7 × 1.128 / 1.5.
+    let mut r = recipe(3);
+    r.specs[treadgauge::measurand::Measurand::Thickness].lower_mm = Some(-0.5);
+    r.specs[treadgauge::measurand::Measurand::Thickness].upper_mm = Some(1.5);
+    let results: Vec<StoredResult> = known_results()
+        .into_iter()
+        .map(|mut result| {
+            result.recipe = Some(r.clone());
+            result
+        })
+        .collect();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let db = db_with(&dir, &results);
+    let report = json(&["--db", text(&db), "--json"]);
+    let thickness = &report["thickness"];
+    assert_eq!(thickness["limits"], "recipe limits");
+    assert_close(&thickness["lsl_mm"], 19.5, "lsl");
+    assert_close(&thickness["usl_mm"], 21.5, "usl");
+    assert_close(&thickness["cpk"], 0.7 * 1.128 / 1.5, "cpk");
+    assert_eq!(thickness["out_of_spec"][0]["piece_no"], 6);
+    assert_eq!(thickness["out_of_spec"].as_array().map(Vec::len), Some(1));
+    assert_eq!(report["length"]["limits"], "grade 2 (+-2.5 %)");
+}
+
+#[test]
+fn config_finds_the_store_of_the_daemons_configuration() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    db_with(&dir, &known_results());
+    let config = dir.path().join("treadgauge.toml");
+    std::fs::write(&config, "[store]\npath = \"results.db\"\n").expect("write");
+    // Run from elsewhere: the path is resolved against the configuration's folder.
+    let report = json(&["--config", text(&config), "--json"]);
+    assert_eq!(report["pieces"], 6);
+    let none = dir.path().join("nostore.toml");
+    std::fs::write(&none, "[plc]\nbind = \"127.0.0.1:0\"\n").expect("write");
+    let output = stats(&["--config", text(&none)]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        !output.status.success() && stderr.contains("nostore.toml: no [store] section"),
+        "{stderr}"
+    );
+    let neither = stats(&[]);
+    assert!(!neither.status.success());
 }

@@ -679,13 +679,17 @@ _treadgauge() {
             return 0
             ;;
         treadgauge__subcmd__history)
-            opts="-h --db --since --until --recipe --failed --limit --json --csv --losses --help"
+            opts="-h --db --config --since --until --recipe --failed --limit --json --csv --separator --decimal --local-time --losses --help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0
             fi
             case "${prev}" in
                 --db)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --config)
                     COMPREPLY=($(compgen -f "${cur}"))
                     return 0
                     ;;
@@ -703,6 +707,14 @@ _treadgauge() {
                     ;;
                 --limit)
                     COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --separator)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --decimal)
+                    COMPREPLY=($(compgen -W "point comma" -- "${cur}"))
                     return 0
                     ;;
                 *)
@@ -899,13 +911,17 @@ _treadgauge() {
             return 0
             ;;
         treadgauge__subcmd__stats)
-            opts="-h --db --recipe --last --since --json --plot --help"
+            opts="-h --db --config --recipe --last --since --json --plot --help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0
             fi
             case "${prev}" in
                 --db)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --config)
                     COMPREPLY=($(compgen -f "${cur}"))
                     return 0
                     ;;

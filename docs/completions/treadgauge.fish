@@ -126,7 +126,7 @@ complete -c treadgauge -n "__fish_treadgauge_using_subcommand gauge-study" -l ma
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand gauge-study" -l recipe -d 'The recipe: its nominal sizes give the tolerance widths T (2 × SW1 = 4 % of nominal for length and width, 2 × ST1 = 7 % for thickness)' -r -F
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand gauge-study" -l config -d 'A daemon configuration (or a `[measure]`-only file), read as `measure --config` reads it: the study measures as the line does' -r -F
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand gauge-study" -l master -d 'A master file from `treadgauge teach-master`: the study then judges the mastered gauge (overrides the configuration\'s `[measure] master`)' -r -F
-complete -c treadgauge -n "__fish_treadgauge_using_subcommand gauge-study" -l plot -d 'Write a PNG with each dimension\'s run chart and histogram and the tolerance lines' -r -F
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand gauge-study" -l plot -d 'Write a PNG with each dimension\'s run chart and histogram and the tolerance lines, and the same picture as SVG beside it (FILE with the extension `.svg`)' -r -F
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand gauge-study" -l json -d 'Print the study as one JSON object instead of the table'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand gauge-study" -s h -l help -d 'Print help'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand run" -l config -d 'The configuration file (see config/treadgauge.toml)' -r -F
@@ -206,22 +206,28 @@ complete -c treadgauge -n "__fish_treadgauge_using_subcommand plc-status" -l wat
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand plc-status" -s h -l help -d 'Print help'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand generate-docs" -s h -l help -d 'Print help'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand stats" -l db -d 'The store file (`[store] path` of the daemon\'s configuration); opened read-only' -r -F
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand stats" -l config -d 'The daemon\'s configuration file: the store is its `[store] path`' -r -F
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand stats" -l recipe -d 'Only the results of this recipe id (required when the selection holds several)' -r
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand stats" -l last -d 'Only the newest N results (of the recipe, if given)' -r
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand stats" -l since -d 'Only the results whose frame is at or after TIME, RFC 3339 (e.g. `2026-12-15T06:00:00Z` or `2026-12-15T07:00:00+01:00`)' -r
-complete -c treadgauge -n "__fish_treadgauge_using_subcommand stats" -l plot -d 'Write each dimension\'s control chart and histogram as DIR/<dimension>_imr.png and DIR/<dimension>_hist.png (DIR is created if needed)' -r -F
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand stats" -l plot -d 'Write each dimension\'s control chart and histogram as DIR/<dimension>_imr.png and DIR/<dimension>_hist.png, and the same as .svg (DIR is created if needed)' -r -F
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand stats" -l json -d 'Print one JSON object instead of the table'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand stats" -s h -l help -d 'Print help'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand history" -l db -d 'The result store (`[store] path` of the daemon\'s configuration)' -r -F
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand history" -l config -d 'The daemon\'s configuration file: the store is its `[store] path`' -r -F
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand history" -l since -d 'Results from this time on: RFC 3339 (`2026-12-15T06:00:00+01:00`, `…Z`) or a date (`2026-12-15`, from its start, UTC)' -r
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand history" -l until -d 'Results before this time: RFC 3339, or a date (`2026-12-15`: up to the end of that day, UTC)' -r
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand history" -l recipe -d 'Results judged against this recipe id only' -r
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand history" -l limit -d 'The newest N results only (printed oldest first)' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand history" -l separator -d 'The CSV\'s field separator, one ASCII character (`;` for a spreadsheet whose decimal mark is a comma)' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand history" -l decimal -d 'The CSV\'s decimal mark in numbers: `point` (1.5) or `comma` (1,5)' -r -f -a "point\t'`1.5`'
+comma\t'`1,5`'"
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand history" -l failed -d 'Failed pieces only'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand history" -l json -d 'One JSON object per line (the history\'s record: seq, piece_no, time, length_mm, …)'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand history" -l csv -d 'CSV with a header row, for a spreadsheet'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand history" -l local-time -d 'The CSV\'s time column in this machine\'s time zone (`TZ`), as `2026-12-15 07:00:00.123456` without an offset, which spreadsheets read as a date and time; the column is then named `local_time`. Without it the time is RFC 3339 in UTC'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand history" -l losses -d 'The store\'s recorded losses instead of results: results numbered that a damaged store does not hold (`behind_mark`), dropped from a full spill (`spill_overflow`), or pruned before a sink delivered them (`mqtt_backlog`); `--since`/`--until` select when they were recorded, `--limit` the newest N'
-complete -c treadgauge -n "__fish_treadgauge_using_subcommand history" -s h -l help -d 'Print help'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand history" -s h -l help -d 'Print help (see more with \'--help\')'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand info" -s h -l help -d 'Print help'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand help; and not __fish_seen_subcommand_from synth measure gauge-study run check-scale teach-belt teach-master eval-denoise calibrate devices record fov check-config plc-status generate-docs stats history info help" -f -a "synth" -d 'Write a synthetic recording of an Astra Pro–like camera over a belt, with ground truth'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand help; and not __fish_seen_subcommand_from synth measure gauge-study run check-scale teach-belt teach-master eval-denoise calibrate devices record fov check-config plc-status generate-docs stats history info help" -f -a "measure" -d 'Measure every frame of a recording: a table (or JSON lines), a summary with the errors against ground truth where the recording has it, optional PLY dumps and a PNG report'

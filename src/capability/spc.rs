@@ -1,6 +1,7 @@
 //! Statistical process control of the measured pieces: process capability (Cp, Cpk, Pp, Ppk)
-//! against a dimension's grade-1 limits, the individuals / moving-range (I-MR) control chart,
-//! and the share of pieces in each grade. Pure arithmetic on values the caller has read; the
+//! against the limits pass/fail uses (the recipe's required grade, or its absolute limits:
+//! [`spec_limits_mm`]), the pieces outside them, the individuals / moving-range (I-MR)
+//! control chart, and the share of pieces in each grade. Pure arithmetic on values the caller has read; the
 //! command that reads the history and prints or plots these is `treadgauge stats`.
 //!
 //! Conventions (as in every SPC text, e.g. Montgomery's): the within-subgroup sigma of
@@ -9,7 +10,6 @@
 
 use serde::Serialize;
 
-use crate::capability::gauge::grade1_tolerance_mm;
 use crate::measurand::Measurand;
 use crate::verdict::Recipe;
 
@@ -75,7 +75,8 @@ fn mean(values: &[f64]) -> f64 {
 }
 
 /// Capability of `values` (mm, in production order: the moving ranges follow it) against the
-/// limits `lower`..`upper` (mm). `None` for fewer than 2 values or a value that is not finite.
+/// limits `lower`..`upper` (mm; an infinite one makes the specification one-sided: Cp and Pp
+/// are then `None`, Cpk and Ppk come from the finite side). `None` for fewer than 2 values or a value that is not finite.
 pub fn capability(values: &[f64], lower: f64, upper: f64) -> Option<Capability> {
     if values.len() < 2 || !values.iter().all(|v| v.is_finite()) {
         return None;
@@ -85,10 +86,12 @@ pub fn capability(values: &[f64], lower: f64, upper: f64) -> Option<Capability> 
     let squares: f64 = values.iter().map(|v| (v - mean).powi(2)).sum();
     let sd_overall = (squares / (n as f64 - 1.0)).sqrt();
     let sd_within = self::mean(&moving_ranges(values)) / D2;
+    // A one-sided specification (an infinite limit) has a Cpk from its one side and no Cp.
+    let two_sided = lower.is_finite() && upper.is_finite();
     let indices = |sigma: f64| {
         let usable = sigma > 0.0 && sigma.is_finite();
         (
-            usable.then(|| (upper - lower) / (6.0 * sigma)),
+            (usable && two_sided).then(|| (upper - lower) / (6.0 * sigma)),
             usable.then(|| (upper - mean).min(mean - lower) / (3.0 * sigma)),
         )
     };
@@ -203,14 +206,87 @@ impl GradeShares {
     }
 }
 
-/// The grade-1 limits of `dimension` in `recipe`, mm: nominal ∓ half the grade-1 tolerance
-/// ([`grade1_tolerance_mm`]: SW1 ±2.0 % for length and width, ST1 ±3.5 % for thickness). The
-/// recipe's explicit `lower_mm`/`upper_mm` (its acceptance limits) do not change them:
-/// capability is stated against the tightest grade, as the gauge study states Cg.
-pub fn grade1_limits_mm(recipe: &Recipe, dimension: Measurand) -> (f64, f64) {
-    let nominal = recipe.spec(dimension).nominal_mm;
-    let half = grade1_tolerance_mm(dimension, nominal) / 2.0;
-    (nominal - half, nominal + half)
+/// Where a dimension's specification limits come from: as pass/fail takes them
+/// ([`crate::verdict::judge`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LimitBasis {
+    /// The recipe's required grade: nominal ± this many tenths of a percent.
+    Grade {
+        /// The required grade, 1–3.
+        grade: u8,
+        /// Its half-width, tenths of a percent of nominal (SW2: 25 = ±2.5 %).
+        tenths_pct: i64,
+    },
+    /// The recipe's own `lower_mm`/`upper_mm` (deviations from nominal); a side not given is
+    /// open.
+    Absolute,
+}
+
+/// A dimension's specification limits, mm, and where they come from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpecLimits {
+    /// Lower limit L, mm; `-inf` when the recipe gives only an upper limit.
+    pub lower: f64,
+    /// Upper limit U, mm; `+inf` when the recipe gives only a lower limit.
+    pub upper: f64,
+    /// Where they come from.
+    pub basis: LimitBasis,
+}
+
+impl SpecLimits {
+    /// What the limits are, for people and for `--json`: `grade 2 (+-2.5 %)` or `recipe
+    /// limits (-0.800 / +1.200 mm)`.
+    pub fn describe(&self) -> String {
+        match self.basis {
+            LimitBasis::Grade { grade, tenths_pct } => format!(
+                "grade {grade} (+-{}.{} %)",
+                tenths_pct / 10,
+                tenths_pct % 10
+            ),
+            LimitBasis::Absolute => "recipe limits".to_owned(),
+        }
+    }
+
+    /// The short name of the basis: `grade 2` or `recipe limits` (a chart's line labels).
+    pub fn short(&self) -> String {
+        match self.basis {
+            LimitBasis::Grade { grade, .. } => format!("grade {grade}"),
+            LimitBasis::Absolute => "recipe limits".to_owned(),
+        }
+    }
+}
+
+/// The limits `recipe` passes `dimension` within, mm, as [`crate::verdict::judge`] applies
+/// them: with `lower_mm` or `upper_mm` given, nominal + those deviations (a side not given is
+/// open, ∓inf); else nominal ∓ the required grade's band (SW1/2/3 ±2.0/2.5/3.0 % for length
+/// and width, ST1/2/3 ±3.5/5.0/7.0 % for thickness). Judging rounds to whole micrometres, so a
+/// value within 0.5 µm of a limit may be judged either side of it.
+pub fn spec_limits_mm(recipe: &Recipe, dimension: Measurand) -> SpecLimits {
+    let spec = recipe.spec(dimension);
+    let nominal = spec.nominal_mm;
+    if spec.lower_mm.is_some() || spec.upper_mm.is_some() {
+        return SpecLimits {
+            lower: spec.lower_mm.map_or(f64::NEG_INFINITY, |l| nominal + l),
+            upper: spec.upper_mm.map_or(f64::INFINITY, |u| nominal + u),
+            basis: LimitBasis::Absolute,
+        };
+    }
+    let bands = dimension.scale().grade_tenths_pct();
+    let grade = spec.grade.clamp(1, 3);
+    let tenths_pct = bands[usize::from(grade) - 1];
+    let half = tenths_pct as f64 / 1000.0 * nominal.abs();
+    SpecLimits {
+        lower: nominal - half,
+        upper: nominal + half,
+        basis: LimitBasis::Grade { grade, tenths_pct },
+    }
+}
+
+/// Indices of `values` strictly outside `lower`..`upper` (out of specification), ascending.
+pub fn out_of_spec(values: &[f64], lower: f64, upper: f64) -> Vec<usize> {
+    (0..values.len())
+        .filter(|&i| values[i] < lower || values[i] > upper)
+        .collect()
 }
 
 #[cfg(test)]
@@ -315,16 +391,59 @@ mod tests {
     }
 
     #[test]
-    fn grade1_limits_are_nominal_plus_minus_sw1_or_st1() {
-        // Length 150: ±2.0 % = ±3 → 147..153; width 37: ±0.74 → 36.26..37.74;
-        // thickness 26: ±3.5 % = ±0.91 → 25.09..26.91. Explicit limits change nothing.
+    fn limits_follow_the_required_grade_or_the_absolute_limits() {
+        // Grade 2 (Recipe::nominal): length 150 ±2.5 % = ±3.75 → 146.25..153.75; width 37
+        // ±0.925 → 36.075..37.925; thickness 26 ST2 ±5.0 % = ±1.3 → 24.7..27.3.
         let mut recipe = Recipe::nominal(150.0, 37.0, 26.0);
-        recipe.specs[Measurand::Length].lower_mm = Some(-1.0);
-        let (l, u) = grade1_limits_mm(&recipe, Measurand::Length);
-        assert!(close(l, 147.0) && close(u, 153.0), "{l} {u}");
-        let (l, u) = grade1_limits_mm(&recipe, Measurand::Width);
-        assert!(close(l, 36.26) && close(u, 37.74), "{l} {u}");
-        let (l, u) = grade1_limits_mm(&recipe, Measurand::Thickness);
-        assert!(close(l, 25.09) && close(u, 26.91), "{l} {u}");
+        let l = spec_limits_mm(&recipe, Measurand::Length);
+        assert!(close(l.lower, 146.25) && close(l.upper, 153.75), "{l:?}");
+        assert_eq!(l.describe(), "grade 2 (+-2.5 %)");
+        let w = spec_limits_mm(&recipe, Measurand::Width);
+        assert!(close(w.lower, 36.075) && close(w.upper, 37.925), "{w:?}");
+        let t = spec_limits_mm(&recipe, Measurand::Thickness);
+        assert!(close(t.lower, 24.7) && close(t.upper, 27.3), "{t:?}");
+        assert_eq!(t.short(), "grade 2");
+        // Grade 1 and 3: ±2.0 % (147..153) and ST3 ±7.0 % (24.18..27.82).
+        recipe.specs[Measurand::Length].grade = 1;
+        recipe.specs[Measurand::Thickness].grade = 3;
+        let l = spec_limits_mm(&recipe, Measurand::Length);
+        assert!(close(l.lower, 147.0) && close(l.upper, 153.0), "{l:?}");
+        let t = spec_limits_mm(&recipe, Measurand::Thickness);
+        assert!(close(t.lower, 24.18) && close(t.upper, 27.82), "{t:?}");
+        // Explicit limits win over the grade, as in judging; a side not given is open.
+        recipe.specs[Measurand::Thickness].lower_mm = Some(-0.8);
+        recipe.specs[Measurand::Thickness].upper_mm = Some(1.2);
+        let t = spec_limits_mm(&recipe, Measurand::Thickness);
+        assert!(close(t.lower, 25.2) && close(t.upper, 27.2), "{t:?}");
+        assert_eq!(t.basis, LimitBasis::Absolute);
+        recipe.specs[Measurand::Thickness].upper_mm = None;
+        let t = spec_limits_mm(&recipe, Measurand::Thickness);
+        assert!(close(t.lower, 25.2) && t.upper == f64::INFINITY, "{t:?}");
+    }
+
+    #[test]
+    fn the_limits_agree_with_judging_at_the_boundary() {
+        // A value on the grade-2 limit passes, one micrometre beyond fails; out_of_spec marks
+        // exactly the failing ones.
+        let recipe = Recipe::nominal(150.0, 37.0, 26.0);
+        let l = spec_limits_mm(&recipe, Measurand::Length);
+        let values = [l.upper, l.upper + 0.001, l.lower, l.lower - 0.001, 150.0];
+        let judged: Vec<bool> = values
+            .iter()
+            .map(|&v| {
+                crate::verdict::judge(Measurand::Length, Some(v), recipe.spec(Measurand::Length))
+                    .pass
+            })
+            .collect();
+        assert_eq!(judged, [true, false, true, false, true]);
+        assert_eq!(out_of_spec(&values, l.lower, l.upper), vec![1, 3]);
+    }
+
+    #[test]
+    fn a_one_sided_spec_has_cpk_but_no_cp() {
+        let values = [100.0, 100.4, 99.8, 100.2, 100.6];
+        let c = capability(&values, f64::NEG_INFINITY, 102.0).expect("5 values");
+        assert_eq!((c.cp, c.pp), (None, None));
+        assert!(close_some(c.cpk, 1.8 / (3.0 * 0.45 / 1.128)), "{c:?}");
     }
 }

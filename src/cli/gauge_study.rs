@@ -41,8 +41,9 @@ pub struct GaugeStudyArgs {
     /// Print the study as one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
-    /// Write a PNG with each dimension's run chart and histogram and the tolerance lines.
-    #[arg(long)]
+    /// Write a PNG with each dimension's run chart and histogram and the tolerance lines, and
+    /// the same picture as SVG beside it (FILE with the extension `.svg`).
+    #[arg(long, value_name = "FILE")]
     pub plot: Option<PathBuf>,
 }
 

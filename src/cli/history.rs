@@ -2,12 +2,15 @@
 //! table for people, one JSON object per line (`ResultRecord`, the history's contract) or CSV
 //! with a header (flat columns a spreadsheet opens); with `--losses`, the results the store
 //! knows it lost (table `losses`, `LossRecord`), which the results table also counts in its
-//! last line. Reads the store read-only, so it runs beside the daemon.
+//! last line. Reads the store read-only, so it runs beside the daemon. The CSV's field
+//! separator, decimal mark and time zone can follow a spreadsheet's locale (`--separator ';'
+//! --decimal comma --local-time` for a German Excel). The store is named by `--db` or found
+//! from the daemon's configuration (`--config`, its `[store] path`); `stats` finds it so too.
 
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use anyhow::Context as _;
+use anyhow::{Context as _, bail};
 
 use crate::measurand::Measurand;
 use crate::store::{HistoryError, HistoryFilter, LossRecord, ResultRecord, StoreReader};
@@ -16,8 +19,11 @@ use crate::store::{HistoryError, HistoryFilter, LossRecord, ResultRecord, StoreR
 #[derive(Debug, Clone, clap::Args)]
 pub struct HistoryArgs {
     /// The result store (`[store] path` of the daemon's configuration).
-    #[arg(long, value_name = "FILE")]
-    pub db: PathBuf,
+    #[arg(long, value_name = "FILE", required_unless_present = "config")]
+    pub db: Option<PathBuf>,
+    /// The daemon's configuration file: the store is its `[store] path`.
+    #[arg(long, value_name = "FILE", conflicts_with = "db")]
+    pub config: Option<PathBuf>,
     /// Results from this time on: RFC 3339 (`2026-12-15T06:00:00+01:00`, `…Z`) or a date
     /// (`2026-12-15`, from its start, UTC).
     #[arg(long, value_name = "TIME", value_parser = since_us)]
@@ -41,12 +47,129 @@ pub struct HistoryArgs {
     /// CSV with a header row, for a spreadsheet.
     #[arg(long)]
     pub csv: bool,
+    /// The CSV's field separator, one ASCII character (`;` for a spreadsheet whose decimal
+    /// mark is a comma).
+    #[arg(long, value_name = "CHAR", default_value = ",", value_parser = separator)]
+    pub separator: u8,
+    /// The CSV's decimal mark in numbers: `point` (1.5) or `comma` (1,5).
+    #[arg(long, value_name = "MARK", default_value = "point")]
+    pub decimal: DecimalMark,
+    /// The CSV's time column in this machine's time zone (`TZ`), as `2026-12-15 07:00:00.123456`
+    /// without an offset, which spreadsheets read as a date and time; the column is then
+    /// named `local_time`. Without it the time is RFC 3339 in UTC.
+    #[arg(long)]
+    pub local_time: bool,
     /// The store's recorded losses instead of results: results numbered that a damaged store
     /// does not hold (`behind_mark`), dropped from a full spill (`spill_overflow`), or pruned
     /// before a sink delivered them (`mqtt_backlog`); `--since`/`--until` select when they
     /// were recorded, `--limit` the newest N.
     #[arg(long, conflicts_with_all = ["recipe", "failed"])]
     pub losses: bool,
+}
+
+/// The decimal mark of the CSV's numbers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum DecimalMark {
+    /// `1.5`
+    Point,
+    /// `1,5`
+    Comma,
+}
+
+/// `--separator`: one ASCII character that is not a quote, a line break or a digit.
+fn separator(text: &str) -> Result<u8, String> {
+    let text = if text == "\\t" || text == "tab" {
+        "\t"
+    } else {
+        text
+    };
+    match text.as_bytes() {
+        [byte] if byte.is_ascii() && !b"\"\r\n0123456789.".contains(byte) => Ok(*byte),
+        _ => Err(format!(
+            "`{text}`: the separator is one ASCII character such as , or ; (not a quote, a \
+             digit, a point or a line break; `tab` for a tab)"
+        )),
+    }
+}
+
+/// The store a command reads: `--db`, or the `[store] path` of `--config`'s file (resolved
+/// against its folder as the daemon resolves it).
+pub(super) fn store_path(db: Option<&Path>, config: Option<&Path>) -> anyhow::Result<PathBuf> {
+    match (db, config) {
+        (Some(db), _) => Ok(db.to_owned()),
+        (None, Some(config)) => {
+            let written = crate::config::WrittenConfig::read(config)?;
+            let Some(store) = &written.keys.store else {
+                bail!(
+                    "{}: no [store] section: the daemon keeps no result history with this \
+                     configuration",
+                    config.display()
+                );
+            };
+            Ok(crate::config::store::resolve_store(store, &written.origin)?.path)
+        }
+        (None, None) => {
+            bail!("name the store with --db FILE or the configuration with --config FILE")
+        }
+    }
+}
+
+/// An RFC 3339 time stamp as people read it: `2026-12-15 06:00:00 UTC` (seconds; the text
+/// itself when it does not parse).
+pub(super) fn readable_time(rfc3339: &str) -> String {
+    rfc3339.parse::<jiff::Timestamp>().map_or_else(
+        |_| rfc3339.to_owned(),
+        |t| t.strftime("%Y-%m-%d %H:%M:%S UTC").to_string(),
+    )
+}
+
+/// How the CSV writes numbers and times.
+#[derive(Debug, Clone)]
+struct CsvStyle {
+    comma: bool,
+    /// The time zone of the time column; `None`: RFC 3339 in UTC.
+    zone: Option<jiff::tz::TimeZone>,
+}
+
+impl CsvStyle {
+    fn of(args: &HistoryArgs) -> Self {
+        Self {
+            comma: args.decimal == DecimalMark::Comma,
+            zone: args.local_time.then(jiff::tz::TimeZone::system),
+        }
+    }
+
+    /// A number as written with a point, with this style's decimal mark.
+    fn number(&self, text: String) -> String {
+        if self.comma {
+            text.replace('.', ",")
+        } else {
+            text
+        }
+    }
+
+    fn time(&self, r: &ResultRecord) -> String {
+        let Some(zone) = &self.zone else {
+            return r.time.clone();
+        };
+        let local = i64::try_from(r.time_us)
+            .ok()
+            .and_then(|us| jiff::Timestamp::from_microsecond(us).ok())
+            .map(|t| {
+                t.to_zoned_datetime(zone.clone())
+                    .strftime("%Y-%m-%d %H:%M:%S%.6f")
+                    .to_string()
+            });
+        self.number(local.unwrap_or_else(|| r.time.clone()))
+    }
+
+    fn time_column(&self) -> &'static str {
+        if self.zone.is_some() {
+            "local_time"
+        } else {
+            "time"
+        }
+    }
 }
 
 /// `--since`: the instant a time or a date starts.
@@ -82,7 +205,8 @@ fn parse_time(text: &str, end_of_day: bool) -> Result<i64, String> {
 
 /// Prints the selected results (or losses).
 pub fn run(args: &HistoryArgs) -> anyhow::Result<()> {
-    let reader = StoreReader::open(&args.db)?;
+    let db = store_path(args.db.as_deref(), args.config.as_deref())?;
+    let reader = StoreReader::open(&db)?;
     if args.losses {
         return print_losses(&reader, args);
     }
@@ -102,10 +226,13 @@ pub fn run(args: &HistoryArgs) -> anyhow::Result<()> {
             Ok(())
         })
     } else if args.csv {
-        let mut csv = csv::Writer::from_writer(&mut out);
-        csv.write_record(csv_header())?;
+        let style = CsvStyle::of(args);
+        let mut csv = csv::WriterBuilder::new()
+            .delimiter(args.separator)
+            .from_writer(&mut out);
+        csv.write_record(csv_header(&style))?;
         let printed = print(&reader, &filter, |record| {
-            csv.write_record(csv_row(&record))?;
+            csv.write_record(csv_row(&record, &style))?;
             Ok(())
         });
         csv.flush()?;
@@ -145,7 +272,9 @@ fn print_losses(reader: &StoreReader, args: &HistoryArgs) -> anyhow::Result<()> 
                 writeln!(out)?;
             }
         } else if args.csv {
-            let mut csv = csv::Writer::from_writer(&mut out);
+            let mut csv = csv::WriterBuilder::new()
+                .delimiter(args.separator)
+                .from_writer(&mut out);
             csv.write_record(LOSS_COLUMNS)?;
             for loss in &losses {
                 csv.write_record(loss_row(loss))?;
@@ -247,9 +376,10 @@ fn print(
 /// The CSV columns in order, each with its value in `r` (empty without a record: the
 /// header), so that the header and the rows can never disagree. Each measurand has the same
 /// group of columns, named after it (`length_mm`, `width_grade`, …).
-fn csv_columns(r: Option<&ResultRecord>) -> Vec<(String, String)> {
+fn csv_columns(r: Option<&ResultRecord>, style: &CsvStyle) -> Vec<(String, String)> {
     let mut columns = CsvColumns {
         record: r,
+        style,
         out: Vec::new(),
     };
     columns.put("id", &|r| r.id.to_string());
@@ -257,8 +387,8 @@ fn csv_columns(r: Option<&ResultRecord>) -> Vec<(String, String)> {
     columns.put("seq", &|r| r.seq.to_string());
     columns.put("piece_no", &|r| r.piece_no.to_string());
     columns.put("piece_tag", &|r| r.piece_tag.to_string());
-    columns.put("time", &|r| r.time.clone());
-    columns.per_measurand("mm", |r, m| opt(r.values_mm.0[m]));
+    columns.put(style.time_column(), &|r| style.time(r));
+    columns.per_measurand_number("mm", |r, m| opt(r.values_mm.0[m]));
     columns.put("pass", &|r| r.pass.to_string());
     columns.put("valid", &|r| r.valid.to_string());
     columns.put("grades", &|r| {
@@ -267,17 +397,17 @@ fn csv_columns(r: Option<&ResultRecord>) -> Vec<(String, String)> {
     });
     columns.per_measurand("grade", |r, m| r.grades.measurands[m].to_string());
     columns.put("overall_grade", &|r| r.grades.overall.to_string());
-    columns.per_measurand("dev_mm", |r, m| opt(r.deviation_mm[m]));
+    columns.per_measurand_number("dev_mm", |r, m| opt(r.deviation_mm[m]));
     columns.put("failures", &|r| r.failures.join(" "));
     columns.put("quality", &|r| r.quality.to_string());
     columns.put("flags", &|r| r.flags.join(" "));
     columns.put("frames_used", &|r| r.frames_used.to_string());
-    columns.per_measurand("spread_mm", |r, m| um(r.spread_mm[m]));
+    columns.per_measurand_number("spread_mm", |r, m| um(r.spread_mm[m]));
     columns.put("recipe_id", &|r| r.recipe_id.to_string());
     columns.put("recipe_name", &|r| {
         opt(r.recipe.as_ref().map(|recipe| recipe.name.clone()))
     });
-    columns.per_measurand("nominal_mm", |r, m| {
+    columns.per_measurand_number("nominal_mm", |r, m| {
         opt(r.recipe.as_ref().map(|recipe| recipe.spec(m).nominal_mm))
     });
     columns.put("master", &|r| opt(r.master.clone()));
@@ -290,6 +420,7 @@ fn csv_columns(r: Option<&ResultRecord>) -> Vec<(String, String)> {
 /// The CSV columns as they are listed: their names, and their values when there is a record.
 struct CsvColumns<'a> {
     record: Option<&'a ResultRecord>,
+    style: &'a CsvStyle,
     out: Vec<(String, String)>,
 }
 
@@ -305,6 +436,20 @@ impl CsvColumns<'_> {
             self.put(&format!("{}_{suffix}", m.name()), &|r| value(r, m));
         }
     }
+
+    /// As [`Self::per_measurand`], for numbers with a fraction (the decimal mark applies).
+    fn per_measurand_number(
+        &mut self,
+        suffix: &str,
+        value: fn(&ResultRecord, Measurand) -> String,
+    ) {
+        let style = self.style;
+        for m in Measurand::ALL {
+            self.put(&format!("{}_{suffix}", m.name()), &|r| {
+                style.number(value(r, m))
+            });
+        }
+    }
 }
 
 fn opt<T: ToString>(value: Option<T>) -> String {
@@ -317,16 +462,16 @@ fn um(value: Option<f64>) -> String {
 }
 
 /// The CSV header.
-fn csv_header() -> Vec<String> {
-    csv_columns(None)
+fn csv_header(style: &CsvStyle) -> Vec<String> {
+    csv_columns(None, style)
         .into_iter()
         .map(|(name, _)| name)
         .collect()
 }
 
 /// A record's CSV row: numbers as numbers, lists space-separated, absent values empty.
-fn csv_row(r: &ResultRecord) -> Vec<String> {
-    csv_columns(Some(r))
+fn csv_row(r: &ResultRecord, style: &CsvStyle) -> Vec<String> {
+    csv_columns(Some(r), style)
         .into_iter()
         .map(|(_, value)| value)
         .collect()

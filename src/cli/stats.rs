@@ -1,8 +1,10 @@
 //! `treadgauge stats`: process capability and control charts from the results history. Reads
 //! the store read-only (beside a running daemon), selects by recipe, by time or the newest N,
 //! and per dimension prints n, mean, s within and overall, Cp, Cpk, Pp, Ppk against the
-//! recipe's grade-1 limits, the share of pieces per grade and the I-MR chart's limits with the
-//! points beyond them; `--plot` writes the charts as PNGs. The statistics are
+//! limits pass/fail uses (the recipe's required grade, or its absolute limits; the output says
+//! which), the pieces outside them, the share of pieces per grade and the I-MR chart's limits
+//! with the points beyond them; `--plot` writes the charts as PNG and SVG. The store is named
+//! by `--db` or found from the daemon's configuration (`--config`). The statistics are
 //! [`crate::capability::spc`], the pictures [`crate::render::spc_plot`].
 
 use std::collections::BTreeMap;
@@ -13,8 +15,10 @@ use anyhow::{Context, bail};
 use serde::Serialize;
 
 use crate::capability::spc::{
-    Capability, GradeShares, IndividualsChart, capability, grade1_limits_mm, individuals_chart,
+    Capability, GradeShares, IndividualsChart, SpecLimits, capability, individuals_chart,
+    out_of_spec, spec_limits_mm,
 };
+use crate::cli::history::{readable_time, store_path};
 use crate::measurand::{Measurand, PerMeasurand};
 use crate::render::spc_plot::{ControlLines, SpcSeries, write_spc_plots};
 use crate::store::{HistoryFilter, ResultRecord, StoreReader};
@@ -24,8 +28,11 @@ use crate::verdict::Recipe;
 #[derive(Debug, Clone, clap::Args)]
 pub struct StatsArgs {
     /// The store file (`[store] path` of the daemon's configuration); opened read-only.
-    #[arg(long)]
-    pub db: PathBuf,
+    #[arg(long, value_name = "FILE", required_unless_present = "config")]
+    pub db: Option<PathBuf>,
+    /// The daemon's configuration file: the store is its `[store] path`.
+    #[arg(long, value_name = "FILE", conflicts_with = "db")]
+    pub config: Option<PathBuf>,
     /// Only the results of this recipe id (required when the selection holds several).
     #[arg(long, value_name = "ID")]
     pub recipe: Option<u16>,
@@ -40,7 +47,7 @@ pub struct StatsArgs {
     #[arg(long)]
     pub json: bool,
     /// Write each dimension's control chart and histogram as DIR/<dimension>_imr.png and
-    /// DIR/<dimension>_hist.png (DIR is created if needed).
+    /// DIR/<dimension>_hist.png, and the same as .svg (DIR is created if needed).
     #[arg(long, value_name = "DIR")]
     pub plot: Option<PathBuf>,
 }
@@ -112,10 +119,15 @@ pub struct DimensionStats {
     pub pp: Option<f64>,
     pub ppk: Option<f64>,
     pub nominal_mm: f64,
-    /// Grade-1 lower limit, mm.
+    /// What the limits are: `grade 2 (+-2.5 %)` (the recipe's required grade) or `recipe
+    /// limits (absolute)` (its `lower_mm`/`upper_mm`).
+    pub limits: String,
+    /// Lower specification limit, mm (`null` when the recipe sets only an upper one).
     pub lsl_mm: f64,
-    /// Grade-1 upper limit, mm.
+    /// Upper specification limit, mm (`null` when the recipe sets only a lower one).
     pub usl_mm: f64,
+    /// The valid pieces outside LSL..USL (the ones pass/fail rejects on this dimension).
+    pub out_of_spec: Vec<BeyondPoint>,
     /// Pieces per grade (all pieces of the selection; invalid pieces count as invalid).
     pub grade_count: PerGrade<usize>,
     /// The same as shares 0–1.
@@ -214,20 +226,22 @@ fn per_grade<T: Copy>(of: impl Fn(u8) -> T) -> PerGrade<T> {
     }
 }
 
+fn point(points: &[(f64, &ResultRecord)], index: usize, value_mm: f64) -> BeyondPoint {
+    let record = points[index].1;
+    BeyondPoint {
+        index,
+        id: record.id,
+        piece_no: record.piece_no,
+        seq: record.seq,
+        time: record.time.clone(),
+        value_mm,
+    }
+}
+
 fn imr_report(points: &[(f64, &ResultRecord)]) -> Option<ImrReport> {
     let values: Vec<f64> = points.iter().map(|p| p.0).collect();
     let chart = individuals_chart(&values)?;
-    let point = |index: usize, value_mm: f64| {
-        let record = points[index].1;
-        BeyondPoint {
-            index,
-            id: record.id,
-            piece_no: record.piece_no,
-            seq: record.seq,
-            time: record.time.clone(),
-            value_mm,
-        }
-    };
+    let point = |index: usize, value_mm: f64| point(points, index, value_mm);
     Some(ImrReport {
         center: chart.center,
         ucl: chart.ucl,
@@ -247,9 +261,11 @@ fn dimension_stats(
     dimension: Measurand,
 ) -> DimensionStats {
     let points = values(records, dimension);
-    let (lsl_mm, usl_mm) = grade1_limits_mm(recipe, dimension);
+    let limits = spec_limits_mm(recipe, dimension);
+    let (lsl_mm, usl_mm) = (limits.lower, limits.upper);
     let just_values: Vec<f64> = points.iter().map(|p| p.0).collect();
     let c = capability(&just_values, lsl_mm, usl_mm);
+    let outside = out_of_spec(&just_values, lsl_mm, usl_mm);
     let grades = GradeShares::of(records.iter().map(|r| grade_of(r, dimension)));
     DimensionStats {
         n: points.len(),
@@ -261,8 +277,12 @@ fn dimension_stats(
         pp: c.and_then(|c| c.pp),
         ppk: c.and_then(|c| c.ppk),
         nominal_mm: recipe.spec(dimension).nominal_mm,
+        limits: limits.describe(),
         lsl_mm,
         usl_mm,
+        out_of_spec: (outside.iter())
+            .map(|&i| point(&points, i, just_values[i]))
+            .collect(),
         grade_count: per_grade(|g| grades.counts[usize::from(g)]),
         grade_share: per_grade(|g| grades.share(g).unwrap_or(0.0)),
         imr: imr_report(&points),
@@ -270,7 +290,7 @@ fn dimension_stats(
 }
 
 /// The statistics of `records` (the selection, in production order, read from `db`) against
-/// `recipe`'s grade-1 limits.
+/// the limits `recipe` passes pieces within.
 pub fn report(records: &[ResultRecord], recipe: &Recipe, db: &Path) -> StatsReport {
     let measurands = PerMeasurand::from_fn(|m| dimension_stats(records, recipe, m));
     let time = |r: Option<&ResultRecord>| r.map(|r| r.time.clone()).unwrap_or_default();
@@ -287,8 +307,8 @@ pub fn report(records: &[ResultRecord], recipe: &Recipe, db: &Path) -> StatsRepo
 }
 
 /// Reads the selection from the store, read-only.
-fn select(args: &StatsArgs) -> anyhow::Result<Vec<ResultRecord>> {
-    let reader = StoreReader::open(&args.db)?;
+fn select(args: &StatsArgs, db: &Path) -> anyhow::Result<Vec<ResultRecord>> {
+    let reader = StoreReader::open(db)?;
     let records = reader.history(&HistoryFilter {
         since_us: args.since.map(|t| t.as_microsecond()),
         recipe_id: args.recipe,
@@ -300,16 +320,17 @@ fn select(args: &StatsArgs) -> anyhow::Result<Vec<ResultRecord>> {
             .recipe
             .map_or(String::new(), |id| format!(" of recipe {id}"));
         let since = args.since.map_or(String::new(), |t| format!(" since {t}"));
-        bail!("{}: no results{recipe}{since}", args.db.display());
+        bail!("{}: no results{recipe}{since}", db.display());
     }
     Ok(records)
 }
 
 /// Runs `treadgauge stats`.
 pub fn run(args: &StatsArgs) -> anyhow::Result<()> {
-    let records = select(args)?;
-    let recipe = single_recipe(&records, &args.db)?;
-    let report = report(&records, &recipe, &args.db);
+    let db = store_path(args.db.as_deref(), args.config.as_deref())?;
+    let records = select(args, &db)?;
+    let recipe = single_recipe(&records, &db)?;
+    let report = report(&records, &recipe, &db);
     let mut out = std::io::stdout().lock();
     if args.json {
         serde_json::to_writer(&mut out, &report)?;
@@ -329,8 +350,11 @@ pub fn run(args: &StatsArgs) -> anyhow::Result<()> {
 struct Charted {
     name: &'static str,
     values: Vec<f64>,
+    piece_no: Vec<u32>,
     chart: IndividualsChart,
     capability: Capability,
+    limits: SpecLimits,
+    out_of_spec: Vec<usize>,
     figures: String,
 }
 
@@ -338,18 +362,23 @@ fn charted(records: &[ResultRecord], recipe: &Recipe) -> Vec<Charted> {
     let mut out = Vec::new();
     for dimension in Measurand::ALL {
         let name = dimension.name();
-        let values: Vec<f64> = values(records, dimension).iter().map(|p| p.0).collect();
-        let (lower, upper) = grade1_limits_mm(recipe, dimension);
+        let points = values(records, dimension);
+        let piece_no: Vec<u32> = points.iter().map(|p| p.1.piece_no).collect();
+        let values: Vec<f64> = points.iter().map(|p| p.0).collect();
+        let limits = spec_limits_mm(recipe, dimension);
         match (
             individuals_chart(&values),
-            capability(&values, lower, upper),
+            capability(&values, limits.lower, limits.upper),
         ) {
             (Some(chart), Some(capability)) => out.push(Charted {
                 name,
                 figures: capability.summary(),
+                out_of_spec: out_of_spec(&values, limits.lower, limits.upper),
                 values,
+                piece_no,
                 chart,
                 capability,
+                limits,
             }),
             _ => eprintln!(
                 "treadgauge: {name}: {} valid values, no chart drawn",
@@ -368,13 +397,13 @@ fn plot(
     report: &StatsReport,
 ) -> anyhow::Result<Vec<PathBuf>> {
     let subtitle = format!(
-        "recipe {} '{}', {} valid of {} pieces, {} .. {}",
+        "recipe {} '{}', {} valid of {} pieces, {} to {}",
         report.recipe_id,
         report.recipe_name,
         report.pieces - report.invalid,
         report.pieces,
-        report.first_time,
-        report.last_time
+        readable_time(&report.first_time),
+        readable_time(&report.last_time)
     );
     let charted = charted(records, recipe);
     let series: Vec<SpcSeries> = charted
@@ -382,8 +411,11 @@ fn plot(
         .map(|c| SpcSeries {
             dimension: c.name,
             values: &c.values,
+            piece_no: &c.piece_no,
             lower: c.capability.lower,
             upper: c.capability.upper,
+            limits: c.limits.short(),
+            out_of_spec: &c.out_of_spec,
             subtitle: &subtitle,
             lines: ControlLines::of(&c.chart),
             sd_overall: c.capability.sd_overall,
@@ -407,8 +439,9 @@ fn rows(report: &StatsReport) -> Vec<(&'static str, PerMeasurand<String>)> {
         |of: fn(&ImrReport) -> f64| move |s: &DimensionStats| fixed(s.imr.as_ref().map(of), 3);
     vec![
         ("nominal / mm", cells(&|s| format!("{:.3}", s.nominal_mm))),
-        ("LSL grade 1 / mm", cells(&|s| format!("{:.3}", s.lsl_mm))),
-        ("USL grade 1 / mm", cells(&|s| format!("{:.3}", s.usl_mm))),
+        ("limits", cells(&|s| limits_cell(&s.limits))),
+        ("LSL / mm", cells(&|s| limit(s.lsl_mm))),
+        ("USL / mm", cells(&|s| limit(s.usl_mm))),
         ("n", cells(&|s| s.n.to_string())),
         ("mean / mm", cells(&|s| fixed(s.mean, 3))),
         ("s within / mm", cells(&|s| fixed(s.sd_within, 4))),
@@ -422,6 +455,7 @@ fn rows(report: &StatsReport) -> Vec<(&'static str, PerMeasurand<String>)> {
         ("grade 3", cells(&share(|g| g.grade3))),
         ("grade 4", cells(&share(|g| g.grade4))),
         ("invalid", cells(&share(|g| g.invalid))),
+        ("out of spec", cells(&|s| s.out_of_spec.len().to_string())),
         ("I chart LCL / mm", cells(&imr(|c| c.lcl))),
         ("I chart CL / mm", cells(&imr(|c| c.center))),
         ("I chart UCL / mm", cells(&imr(|c| c.ucl))),
@@ -436,6 +470,24 @@ fn rows(report: &StatsReport) -> Vec<(&'static str, PerMeasurand<String>)> {
             cells(&|s| fixed_count(s.imr.as_ref().map(|c| c.mr_beyond.len()))),
         ),
     ]
+}
+
+/// A limit in the table: `-` for an open side.
+fn limit(value: f64) -> String {
+    if value.is_finite() {
+        format!("{value:.3}")
+    } else {
+        "-".to_owned()
+    }
+}
+
+/// The basis in a 12-wide cell: `grade 2` or `absolute`.
+fn limits_cell(limits: &str) -> String {
+    match limits.split(" (").next() {
+        Some("recipe limits") => "absolute".to_owned(),
+        Some(grade) => grade.to_owned(),
+        None => limits.to_owned(),
+    }
 }
 
 fn fixed_count(count: Option<usize>) -> String {
@@ -462,12 +514,32 @@ pub fn write_table(out: &mut impl Write, report: &StatsReport) -> std::io::Resul
         let cells: String = cells.values().map(|c| format!("{c:>12}")).collect();
         writeln!(out, "{label:<18}{cells}")?;
     }
+    let limits: Vec<String> = (report.measurands.iter())
+        .map(|(m, s)| format!("{} {}", m.name(), s.limits))
+        .collect();
     writeln!(
         out,
-        "capability against the grade-1 limits; s within = MR-bar / 1.128; I chart CL +- 2.66 MR-bar"
+        "capability against the limits pass/fail uses: {}",
+        limits.join(", ")
+    )?;
+    writeln!(
+        out,
+        "s within = MR-bar / 1.128; I chart CL +- 2.66 MR-bar; out of spec = outside LSL..USL"
     )?;
     for (m, s) in report.measurands.iter() {
         let name = m.name();
+        for p in &s.out_of_spec {
+            let side = if p.value_mm > s.usl_mm {
+                "above USL"
+            } else {
+                "below LSL"
+            };
+            writeln!(
+                out,
+                "{name} out of spec: piece {} (row {}, seq {}, {}) {:.3} mm {side}",
+                p.piece_no, p.id, p.seq, p.time, p.value_mm
+            )?;
+        }
         let Some(imr) = &s.imr else { continue };
         for p in &imr.beyond {
             let side = if p.value_mm > imr.ucl {

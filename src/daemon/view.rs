@@ -127,14 +127,30 @@ impl PieceView {
             .get_or_init(|| self.measurer.detail(&self.frame))
     }
 
-    /// The measurement report picture (`render::report`) as RGB: width, height, pixels.
+    /// The measurement report picture (`render::report`) as RGB: width, height, pixels. It
+    /// carries the piece's record (its number, time, recipe, limits, verdict values and
+    /// failure reason) as well as the shown frame's values.
     pub fn report_rgb(&self) -> (u32, u32, Vec<u8>) {
-        crate::render::report::render(
-            &self.frame,
-            &self.measurement,
-            self.detail(),
-            self.verdict.as_ref(),
-        )
+        let r = &self.record;
+        let values: Vec<(&str, Option<f64>)> = r
+            .values_mm
+            .0
+            .iter()
+            .map(|(m, v)| (m.letter(), *v))
+            .collect();
+        let caption = crate::render::report::PieceCaption {
+            piece_no: r.piece_no,
+            seq: r.seq,
+            time: &r.time,
+            recipe: r.recipe.as_ref(),
+            values_mm: &values,
+            frames_used: r.frames_used,
+            pass: r.pass,
+            valid: r.valid,
+            failures: &r.failures,
+            flags: &r.flags,
+        };
+        crate::render::report::render_piece(&self.frame, &self.measurement, self.detail(), &caption)
     }
 
     /// The report picture as PNG bytes, made once and kept (blocking the first time: call it

@@ -1,13 +1,14 @@
 //! The gauge study's picture: per dimension, the run chart of the master's measurements and
 //! their histogram, with the reference value, the ±0.1·T band of the type-1 convention and the
-//! mean. Drawn with plotters on its bitmap backend; its text goes through the 8 × 8 font of
-//! the other pictures, so that no system font is needed.
+//! mean. Drawn with plotters as PNG and as SVG, its text in the embedded DejaVu Sans of the
+//! other pictures (no system font needed), the axes' decimals chosen from their steps.
 
 use std::path::{Path, PathBuf};
 
+use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::render::font_backend::{Area, DrawResult, area};
+use crate::render::font_backend::{Drawn, FAMILY, area, svg_area, tick_decimals};
 
 /// One dimension of the study as drawn.
 #[derive(Debug, Clone)]
@@ -42,7 +43,17 @@ pub enum PlotError {
         path: PathBuf,
         source: image::ImageError,
     },
+    /// Writing the SVG failed.
+    #[error("{}: {source}", path.display())]
+    WriteSvg {
+        path: PathBuf,
+        source: std::io::Error,
+    },
 }
+
+/// Text sizes (plotters' line heights): captions, ticks and axis names.
+const CAPTION: u32 = 17;
+const TEXT: u32 = 16;
 
 const WIDTH: u32 = 1200;
 const ROW_HEIGHT: u32 = 340;
@@ -69,13 +80,14 @@ fn marks(series: &PlotSeries) -> [(f64, RGBColor); 4] {
     ]
 }
 
-fn run_chart(area: &Area, series: &PlotSeries) -> DrawResult {
+fn run_chart<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, series: &PlotSeries) -> Drawn<DB> {
     let (lo, hi) = value_range(series);
     let n = series.values.len() as f64;
+    let decimals = tick_decimals(lo..hi, 8);
     let mut chart = ChartBuilder::on(area)
-        .caption(&series.title, ("sans-serif", 9))
+        .caption(&series.title, (FAMILY, CAPTION))
         .margin(12)
-        .x_label_area_size(40)
+        .x_label_area_size(44)
         .y_label_area_size(90)
         .build_cartesian_2d(0.0..n + 1.0, lo..hi)?;
     chart
@@ -83,10 +95,17 @@ fn run_chart(area: &Area, series: &PlotSeries) -> DrawResult {
         .disable_mesh()
         .x_desc("measurement no.")
         .y_desc(format!("{} / mm", series.name))
-        .y_label_formatter(&|v| format!("{v:.2}"))
-        .x_label_formatter(&|v| format!("{v:.0}"))
-        .label_style(("sans-serif", 9))
-        .axis_desc_style(("sans-serif", 9))
+        .y_labels(8)
+        .y_label_formatter(&|v| format!("{v:.decimals$}"))
+        .x_label_formatter(&|v| {
+            if (v - v.round()).abs() < 1e-6 {
+                format!("{v:.0}")
+            } else {
+                String::new()
+            }
+        })
+        .label_style((FAMILY, TEXT))
+        .axis_desc_style((FAMILY, TEXT))
         .draw()?;
     for (y, color) in marks(series) {
         chart.draw_series(LineSeries::new([(0.0, y), (n + 1.0, y)], color))?;
@@ -103,7 +122,7 @@ fn run_chart(area: &Area, series: &PlotSeries) -> DrawResult {
     Ok(())
 }
 
-fn histogram(area: &Area, series: &PlotSeries) -> DrawResult {
+fn histogram<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, series: &PlotSeries) -> Drawn<DB> {
     let (lo, hi) = value_range(series);
     // Bins over the data, not over the band, so that the spread shows its shape.
     let bins = ((series.values.len() as f64).sqrt().ceil() as usize).clamp(5, 25);
@@ -124,10 +143,11 @@ fn histogram(area: &Area, series: &PlotSeries) -> DrawResult {
         counts[k] += 1;
     }
     let top = counts.iter().copied().max().unwrap_or(0) as f64 + 1.0;
+    let decimals = tick_decimals(lo..hi, 5);
     let mut chart = ChartBuilder::on(area)
-        .caption("master black, +-0.1 T red, mean blue", ("sans-serif", 9))
+        .caption("master black, +-0.1 T red, mean blue", (FAMILY, CAPTION))
         .margin(12)
-        .x_label_area_size(40)
+        .x_label_area_size(44)
         .y_label_area_size(50)
         .build_cartesian_2d(lo..hi, 0.0..top)?;
     chart
@@ -136,10 +156,16 @@ fn histogram(area: &Area, series: &PlotSeries) -> DrawResult {
         .x_labels(5)
         .x_desc(format!("{} / mm", series.name))
         .y_desc("count")
-        .x_label_formatter(&|v| format!("{v:.2}"))
-        .y_label_formatter(&|v| format!("{v:.0}"))
-        .label_style(("sans-serif", 9))
-        .axis_desc_style(("sans-serif", 9))
+        .x_label_formatter(&|v| format!("{v:.decimals$}"))
+        .y_label_formatter(&|v| {
+            if (v - v.round()).abs() < 1e-6 {
+                format!("{v:.0}")
+            } else {
+                String::new()
+            }
+        })
+        .label_style((FAMILY, TEXT))
+        .axis_desc_style((FAMILY, TEXT))
         .draw()?;
     chart.draw_series(counts.iter().enumerate().map(|(k, c)| {
         let x0 = first + k as f64 * width;
@@ -154,8 +180,7 @@ fn histogram(area: &Area, series: &PlotSeries) -> DrawResult {
     Ok(())
 }
 
-fn draw(buffer: &mut [u8], height: u32, series: &[PlotSeries]) -> DrawResult {
-    let root = area(buffer, (WIDTH, height));
+fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, series: &[PlotSeries]) -> Drawn<DB> {
     root.fill(&WHITE)?;
     for (row, s) in root
         .split_evenly((series.len().max(1), 1))
@@ -169,13 +194,27 @@ fn draw(buffer: &mut [u8], height: u32, series: &[PlotSeries]) -> DrawResult {
     root.present()
 }
 
-/// Writes the study's PNG: one row per dimension, the run chart left, the histogram right.
+/// The SVG written beside the PNG `path`: the same name with `.svg`.
+pub fn svg_path(path: &Path) -> PathBuf {
+    path.with_extension("svg")
+}
+
+/// Writes the study's PNG at `path` and the same picture as SVG at [`svg_path`]: one row per
+/// dimension, the run chart left, the histogram right.
 pub fn write_gauge_plot(path: &Path, series: &[PlotSeries]) -> Result<(), PlotError> {
     let height = ROW_HEIGHT * series.len().max(1) as u32;
     let mut buffer = vec![0u8; (WIDTH * height * 3) as usize];
-    draw(&mut buffer, height, series).map_err(|err| PlotError::Draw {
+    let failed = |err: String| PlotError::Draw {
         path: path.to_owned(),
-        message: err.to_string(),
+        message: err,
+    };
+    draw(&area(&mut buffer, (WIDTH, height)), series).map_err(|e| failed(e.to_string()))?;
+    let mut svg = String::new();
+    draw(&svg_area(&mut svg, (WIDTH, height)), series).map_err(|e| failed(e.to_string()))?;
+    let svg_file = svg_path(path);
+    std::fs::write(&svg_file, svg).map_err(|source| PlotError::WriteSvg {
+        path: svg_file.clone(),
+        source,
     })?;
     let image =
         image::RgbImage::from_raw(WIDTH, height, buffer).ok_or_else(|| PlotError::Draw {

@@ -1,20 +1,23 @@
 //! The SPC pictures of one dimension, as a person puts them in a report: the individuals /
-//! moving-range (I-MR) control chart and the histogram against the grade-1 limits. Axes carry
-//! ticks and units (mm); the control lines (UCL, CL, LCL) and the tolerance lines (LSL, USL of
-//! grade 1) are drawn and labelled with their values; points beyond the control limits are red.
-//! The figures are [`crate::capability::spc`]'s, passed in by the caller (render draws them:
-//! it sits above capability in the module graph, and capability names nothing of render's);
-//! drawing is plotters' bitmap backend with the 8 × 8 font. Each picture is available as PNG
-//! bytes (for the status page) and as files (`treadgauge stats --plot DIR`).
+//! moving-range (I-MR) control chart and the histogram against the specification limits
+//! (those pass/fail uses: the recipe's required grade or its absolute limits, named on the
+//! chart). Axes carry ticks and units (mm) with as many decimals as their step needs, the x
+//! axis the pieces' numbers; the control lines (UCL, CL, LCL) and the tolerance lines (LSL,
+//! USL) are drawn and labelled with their values; points beyond the control limits are red,
+//! points out of specification are boxed in purple. The figures are
+//! [`crate::capability::spc`]'s, passed in by the caller (render draws them: it sits above
+//! capability in the module graph, and capability names nothing of render's); text is DejaVu
+//! Sans ([`crate::render`]'s embedded font). Each picture is available as PNG bytes (for the
+//! status page), as SVG, and as files (`treadgauge stats --plot DIR`).
 
 use std::path::{Path, PathBuf};
 
+use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
-use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use crate::capability::spc::IndividualsChart;
-use crate::render::font_backend::{Area, DrawResult, area, encode_png};
+use crate::render::font_backend::{Drawn, FAMILY, area, encode_png, svg_area, tick_decimals};
 
 /// The I-MR chart's lines and the points beyond them ([`IndividualsChart`]'s fields, mm).
 #[derive(Debug, Clone, Copy)]
@@ -51,16 +54,22 @@ impl<'a> ControlLines<'a> {
 }
 
 /// One dimension's values, limits and figures, as drawn.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct SpcSeries<'a> {
     /// The dimension's name (`length`, …): the pictures' titles and file names.
     pub dimension: &'a str,
     /// The valid values in production order, mm.
     pub values: &'a [f64],
-    /// The lower grade-1 limit (LSL), mm.
+    /// Each value's piece number (the x axis' labels); empty: the values are numbered from 1.
+    pub piece_no: &'a [u32],
+    /// The lower specification limit (LSL), mm; `-inf` for none.
     pub lower: f64,
-    /// The upper grade-1 limit (USL), mm.
+    /// The upper specification limit (USL), mm; `+inf` for none.
     pub upper: f64,
+    /// What the limits are (`grade 2`, `recipe limits`): the charts name it.
+    pub limits: String,
+    /// Indices of the values outside LSL..USL.
+    pub out_of_spec: &'a [usize],
     /// A second title line: what was selected (recipe, pieces, time span).
     pub subtitle: &'a str,
     /// The control chart's lines, from the same values.
@@ -98,7 +107,7 @@ pub enum SpcPlotError {
         /// What failed.
         message: String,
     },
-    /// Writing a PNG (or making its directory) failed.
+    /// Writing a picture (or making its directory) failed.
     #[error("{}: {source}", path.display())]
     Write {
         path: PathBuf,
@@ -112,14 +121,20 @@ const CONTROL: RGBColor = RGBColor(200, 30, 30);
 const CENTER: RGBColor = RGBColor(0, 130, 0);
 const TOLERANCE: RGBColor = RGBColor(20, 70, 200);
 const BEYOND: RGBColor = RGBColor(230, 0, 0);
+/// The box around a point out of specification.
+pub const OUT_OF_SPEC: RGBColor = RGBColor(150, 0, 200);
 const BARS: RGBColor = RGBColor(170, 170, 170);
 const GRID: RGBColor = RGBColor(232, 232, 232);
 
-/// Text sizes: plotters' font sizes the 8 × 8 backend draws at 2 and 1 font pixels a glyph pixel.
+/// Text sizes (plotters' sizes: a line height, the em is 1 / 1.24 of it): the title, the
+/// labels and ticks, the subtitles.
+const TITLE: u32 = 24;
 const TEXT: u32 = 18;
-const SMALL: u32 = 9;
+const SMALL: u32 = 16;
 /// Room right of the plots for the line labels.
-const LABEL_MARGIN: u32 = 220;
+const LABEL_MARGIN: u32 = 170;
+/// The title block's height, px.
+const HEADER: u32 = 92;
 
 /// A horizontal or vertical line across a chart, with its name.
 struct Mark {
@@ -136,13 +151,16 @@ fn marks_for(chart: &ControlLines, series: &SpcSeries) -> Vec<Mark> {
         dashed,
         label: format!("{name} {at:.3}"),
     };
-    vec![
+    let mut marks = vec![
         mark(series.upper, TOLERANCE, false, "USL"),
         mark(chart.ucl, CONTROL, true, "UCL"),
         mark(chart.center, CENTER, false, "CL"),
         mark(chart.lcl, CONTROL, true, "LCL"),
         mark(series.lower, TOLERANCE, false, "LSL"),
-    ]
+    ];
+    // An open side of a one-sided specification has no line.
+    marks.retain(|m| m.at.is_finite());
+    marks
 }
 
 /// `lo..hi` widened by a share of its width on both sides (a flat range gets a small width).
@@ -154,6 +172,7 @@ fn padded(lo: f64, hi: f64, share: f64) -> std::ops::Range<f64> {
 fn span(values: impl IntoIterator<Item = f64>) -> (f64, f64) {
     values
         .into_iter()
+        .filter(|v| v.is_finite())
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
             (lo.min(v), hi.max(v))
         })
@@ -168,25 +187,62 @@ fn draw_error(series: &SpcSeries, what: &'static str) -> impl Fn(String) -> SpcP
     }
 }
 
+fn font(size: u32, color: RGBColor) -> TextStyle<'static> {
+    (FAMILY, size).into_font().color(&color)
+}
+
 /// Labels to the right of a chart at the pixel rows `ys` (each with its colour and text),
 /// pushed apart so that none overlaps its neighbour.
-fn right_labels(root: &Area, x: i32, mut labels: Vec<(i32, RGBColor, String)>) -> DrawResult {
+fn right_labels<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    x: i32,
+    mut labels: Vec<(i32, RGBColor, String)>,
+) -> Drawn<DB> {
     labels.sort_by_key(|l| l.0);
-    let height = 18;
+    let height = 20;
     let mut next_free = i32::MIN;
     for (y, color, text) in labels {
         let y = (y - height / 2).max(next_free);
         next_free = y + height;
-        let style = ("sans-serif", TEXT).into_font().color(&color);
-        root.draw(&Text::new(text, (x, y), style))?;
+        root.draw(&Text::new(text, (x, y), font(TEXT, color)))?;
     }
     Ok(())
 }
 
-fn horizontal_lines<DB: DrawingBackend>(
-    chart: &mut ChartContext<DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
-    marks: &[Mark],
-) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+/// Labels in one row at `y`, each centred on its x where there is room, pushed right of its
+/// left neighbour where there is not, and the row pulled back inside `width`.
+fn top_labels<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    y: i32,
+    width: i32,
+    mut labels: Vec<(i32, RGBColor, String)>,
+) -> Drawn<DB> {
+    labels.sort_by_key(|l| l.0);
+    let style = font(TEXT, BLACK);
+    let mut placed: Vec<(i32, i32, RGBColor, String)> = Vec::new();
+    let mut next_free = i32::MIN;
+    for (x, color, text) in labels {
+        let w = root.estimate_text_size(&text, &style)?.0 as i32;
+        let left = (x - w / 2).max(next_free).max(4);
+        next_free = left + w + 14;
+        placed.push((left, w, color, text));
+    }
+    let overflow = placed
+        .last()
+        .map_or(0, |(l, w, ..)| (l + w + 4 - width).max(0));
+    for (left, _, color, text) in placed {
+        root.draw(&Text::new(
+            text,
+            ((left - overflow).max(4), y),
+            font(TEXT, color),
+        ))?;
+    }
+    Ok(())
+}
+
+type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+fn horizontal_lines<DB: DrawingBackend>(chart: &mut Chart<DB>, marks: &[Mark]) -> Drawn<DB> {
     let (x0, x1) = (chart.x_range().start, chart.x_range().end);
     for mark in marks {
         let ends = [(x0, mark.at), (x1, mark.at)];
@@ -200,12 +256,14 @@ fn horizontal_lines<DB: DrawingBackend>(
     Ok(())
 }
 
-/// The values as a line with a dot at each, the ones in `beyond` red and larger; x runs from 1.
+/// The values as a line with a dot at each, the ones in `beyond` red and larger, the ones in
+/// `out_of_spec` boxed; x runs from 1.
 fn points<DB: DrawingBackend>(
-    chart: &mut ChartContext<DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    chart: &mut Chart<DB>,
     values: &[(f64, f64)],
     beyond: &[usize],
-) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    out_of_spec: &[usize],
+) -> Drawn<DB> {
     let radius = if values.len() > 200 { 2 } else { 3 };
     chart.draw_series(LineSeries::new(values.iter().copied(), VALUE.mix(0.45)))?;
     chart.draw_series(
@@ -219,15 +277,37 @@ fn points<DB: DrawingBackend>(
             Circle::new(p, radius + 6, BEYOND.stroke_width(2)),
         ]
     }))?;
+    let side = radius + 9;
+    chart.draw_series(out_of_spec.iter().filter_map(|&i| values.get(i)).map(|&p| {
+        EmptyElement::at(p)
+            + Rectangle::new([(-side, -side), (side, side)], OUT_OF_SPEC.stroke_width(3))
+    }))?;
     Ok(())
 }
 
-fn mesh<DB: DrawingBackend>(
-    chart: &mut ChartContext<DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
-    x_desc: &str,
-    y_desc: &str,
-    decimals: usize,
-) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+/// The x axis' label of position `x` (1-based): the piece number there, blank between pieces.
+fn piece_label(piece_no: &[u32], x: f64) -> String {
+    let at = x.round();
+    if (x - at).abs() > 1e-6 || at < 1.0 {
+        return String::new();
+    }
+    let index = at as usize - 1;
+    match piece_no.get(index) {
+        Some(no) => no.to_string(),
+        None if piece_no.is_empty() => format!("{at:.0}"),
+        None => String::new(),
+    }
+}
+
+fn mesh<DB: DrawingBackend>(chart: &mut Chart<DB>, series: &SpcSeries, y_desc: &str) -> Drawn<DB> {
+    let y = chart.y_range();
+    let decimals = tick_decimals(y, 8);
+    let x_desc = if series.piece_no.is_empty() {
+        "piece (in production order)"
+    } else {
+        "piece no. (in production order)"
+    };
+    let piece_no = series.piece_no;
     chart
         .configure_mesh()
         .bold_line_style(GRID)
@@ -236,19 +316,19 @@ fn mesh<DB: DrawingBackend>(
         .y_desc(y_desc)
         .x_labels(12)
         .y_labels(8)
-        .x_label_formatter(&|v| format!("{v:.0}"))
+        .x_label_formatter(&|v| piece_label(piece_no, *v))
         .y_label_formatter(&|v| format!("{v:.decimals$}"))
-        .label_style(("sans-serif", TEXT))
-        .axis_desc_style(("sans-serif", TEXT))
+        .label_style((FAMILY, TEXT))
+        .axis_desc_style((FAMILY, TEXT))
         .draw()
 }
 
-fn individuals_panel(
-    root: &Area,
-    panel: &Area,
+fn individuals_panel<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    panel: &DrawingArea<DB, Shift>,
     series: &SpcSeries,
     chart: &ControlLines,
-) -> DrawResult {
+) -> Drawn<DB> {
     let marks = marks_for(chart, series);
     let (lo, hi) = span(
         series
@@ -262,20 +342,15 @@ fn individuals_panel(
         .margin(10)
         .margin_right(LABEL_MARGIN)
         .x_label_area_size(50)
-        .y_label_area_size(150)
+        .y_label_area_size(110)
         .build_cartesian_2d(0.0..n + 1.0, padded(lo, hi, 0.06))?;
-    mesh(
-        &mut plot,
-        "piece (in production order)",
-        &format!("{} / mm", series.dimension),
-        3,
-    )?;
+    mesh(&mut plot, series, &format!("{} / mm", series.dimension))?;
     horizontal_lines(&mut plot, &marks)?;
     let values: Vec<(f64, f64)> = (1..)
         .map(f64::from)
         .zip(series.values.iter().copied())
         .collect();
-    points(&mut plot, &values, chart.beyond)?;
+    points(&mut plot, &values, chart.beyond, series.out_of_spec)?;
     let label_x = plot.backend_coord(&(n + 1.0, lo)).0 + 8;
     let labels = marks
         .iter()
@@ -284,12 +359,12 @@ fn individuals_panel(
     right_labels(root, label_x, labels)
 }
 
-fn moving_range_panel(
-    root: &Area,
-    panel: &Area,
+fn moving_range_panel<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    panel: &DrawingArea<DB, Shift>,
     series: &SpcSeries,
     chart: &ControlLines,
-) -> DrawResult {
+) -> Drawn<DB> {
     let ranges: Vec<(f64, f64)> = series
         .values
         .windows(2)
@@ -302,14 +377,10 @@ fn moving_range_panel(
         .margin(10)
         .margin_right(LABEL_MARGIN)
         .x_label_area_size(50)
-        .y_label_area_size(150)
+        .y_label_area_size(110)
         .build_cartesian_2d(0.0..n + 1.0, 0.0..(top * 1.12).max(1e-3))?;
-    mesh(
-        &mut plot,
-        "piece (in production order)",
-        "moving range / mm",
-        3,
-    )?;
+    // A short name: the panel is low and the rotated name must fit beside it.
+    mesh(&mut plot, series, "MR / mm")?;
     let marks = [
         Mark {
             at: chart.mr_ucl,
@@ -328,7 +399,7 @@ fn moving_range_panel(
     // The moving range ending at piece i (0-based) is drawn at piece i + 1; `mr_beyond` holds
     // those i, the ranges vector starts at i = 1.
     let beyond: Vec<usize> = chart.mr_beyond.iter().map(|i| i - 1).collect();
-    points(&mut plot, &ranges, &beyond)?;
+    points(&mut plot, &ranges, &beyond, &[])?;
     let label_x = plot.backend_coord(&(n + 1.0, 0.0)).0 + 8;
     let labels = marks
         .iter()
@@ -337,17 +408,17 @@ fn moving_range_panel(
     right_labels(root, label_x, labels)
 }
 
-fn titles(root: &Area, title: &str, lines: &[&str]) -> DrawResult {
-    root.draw(&Text::new(
-        title.to_owned(),
-        (12, 10),
-        ("sans-serif", TEXT).into_font().color(&BLACK),
-    ))?;
+fn titles<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    lines: &[&str],
+) -> Drawn<DB> {
+    root.draw(&Text::new(title.to_owned(), (14, 8), font(TITLE, BLACK)))?;
     for (k, line) in lines.iter().enumerate() {
         root.draw(&Text::new(
             (*line).to_owned(),
-            (12, 34 + 14 * k as i32),
-            ("sans-serif", SMALL).into_font().color(&VALUE),
+            (14, 36 + 18 * k as i32),
+            font(SMALL, VALUE),
         ))?;
     }
     Ok(())
@@ -365,29 +436,32 @@ fn checked(series: &SpcSeries) -> Result<(), SpcPlotError> {
     Ok(())
 }
 
-fn draw_control_chart(
-    rgb: &mut [u8],
-    size: (u32, u32),
+fn draw_control_chart<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
     series: &SpcSeries,
     chart: &ControlLines,
-) -> DrawResult {
-    let root = area(rgb, size);
+) -> Drawn<DB> {
     root.fill(&BACKGROUND)?;
-    let beyond = format!(
-        "{} of {} pieces beyond the control limits (red); UCL/LCL = CL +- 2.66 MR-bar, \
-         LSL/USL = grade-1 limits",
+    let legend = format!(
+        "red: {} of {} beyond the control limits (UCL/LCL = CL +- 2.66 MR-bar); purple box: \
+         {} outside LSL/USL ({})",
         chart.beyond.len(),
-        series.values.len()
+        series.values.len(),
+        series.out_of_spec.len(),
+        series.limits
     );
     titles(
-        &root,
-        &format!("{}: individuals and moving range (I-MR)", series.dimension),
-        &[series.subtitle, series.figures, &beyond],
+        root,
+        &format!(
+            "{}: individuals and moving range (I-MR), limits {}",
+            series.dimension, series.limits
+        ),
+        &[series.subtitle, series.figures, &legend],
     )?;
-    let body = root.margin(78, 0, 0, 0);
+    let body = root.margin(HEADER, 0, 0, 0);
     let (upper, lower) = body.split_vertically(body.dim_in_pixel().1 * 62 / 100);
-    individuals_panel(&root, &upper, series, chart)?;
-    moving_range_panel(&root, &lower, series, chart)?;
+    individuals_panel(root, &upper, series, chart)?;
+    moving_range_panel(root, &lower, series, chart)?;
     root.present()
 }
 
@@ -395,7 +469,7 @@ fn draw_control_chart(
 pub fn control_chart_rgb(series: &SpcSeries, size: (u32, u32)) -> Result<Vec<u8>, SpcPlotError> {
     checked(series)?;
     let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
-    draw_control_chart(&mut rgb, size, series, &series.lines)
+    draw_control_chart(&area(&mut rgb, size), series, &series.lines)
         .map_err(|e| draw_error(series, "control chart")(e.to_string()))?;
     Ok(rgb)
 }
@@ -406,6 +480,18 @@ pub fn control_chart_png(series: &SpcSeries, size: (u32, u32)) -> Result<Vec<u8>
     encode_png(size.0, size.1, &rgb).map_err(|e| draw_error(series, "control chart")(e.to_string()))
 }
 
+/// The I-MR control chart of `series` as an SVG document of `size` (its text as `<text>`).
+pub fn control_chart_svg(series: &SpcSeries, size: (u32, u32)) -> Result<String, SpcPlotError> {
+    checked(series)?;
+    let mut svg = String::new();
+    {
+        let root = svg_area(&mut svg, size);
+        draw_control_chart(&root, series, &series.lines)
+            .map_err(|e| draw_error(series, "control chart")(e.to_string()))?;
+    }
+    Ok(svg)
+}
+
 /// The quantile `q` (0–1) of sorted values, interpolated linearly.
 fn quantile(sorted: &[f64], q: f64) -> f64 {
     let at = q * (sorted.len() - 1) as f64;
@@ -413,42 +499,47 @@ fn quantile(sorted: &[f64], q: f64) -> f64 {
     sorted[below] + (sorted[above] - sorted[below]) * (at - below as f64)
 }
 
-/// Bins for the histogram by the Freedman–Diaconis rule (width 2·IQR / ∛n), which a few
-/// rejected pieces far out do not coarsen as they would a rule on the range or on s; 5 to 50.
-fn bin_count(values: &[f64]) -> usize {
+/// The nice number (1, 2, 2.5 or 5 times a power of ten) nearest above `raw`.
+fn nice_width(raw: f64) -> f64 {
+    let power = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 2.5, 5.0, 10.0]
+        .into_iter()
+        .find(|&m| m * power >= raw * (1.0 - 1e-9))
+        .unwrap_or(10.0);
+    step * power
+}
+
+/// The histogram's bin width, mm: the Freedman–Diaconis width 2·IQR / ∛n (which a few rejected
+/// pieces far out do not coarsen as they would a rule on the range or on s), rounded up to a
+/// nice number so that it can be stated, and widened so that the data span at most 40 bins.
+fn bin_width(values: &[f64]) -> f64 {
     let mut sorted = values.to_vec();
     sorted.sort_by(f64::total_cmp);
     let iqr = quantile(&sorted, 0.75) - quantile(&sorted, 0.25);
     let range = sorted[sorted.len() - 1] - sorted[0];
-    let width = 2.0 * iqr / (values.len() as f64).cbrt();
-    let bins = if width > 0.0 {
-        (range / width).ceil()
-    } else {
-        (values.len() as f64).sqrt().ceil()
-    };
-    (bins as usize).clamp(5, 50)
+    let mut raw = 2.0 * iqr / (values.len() as f64).cbrt();
+    if raw <= 0.0 || !raw.is_finite() {
+        raw = range / (values.len() as f64).sqrt().ceil().max(1.0);
+    }
+    if raw <= 0.0 || !raw.is_finite() {
+        return 1e-3;
+    }
+    nice_width(raw.max(range / 40.0))
 }
 
-/// Pieces per bin of `values` over `bins` equal bins from their minimum to their maximum;
-/// returns the first bin's start, the bin width and the counts.
-fn bin(values: &[f64], bins: usize) -> (f64, f64, Vec<usize>) {
-    let (first, last) = span(values.iter().copied());
-    let width = if last > first {
-        (last - first) / bins as f64
-    } else {
-        1e-3
-    };
-    let first = if last > first {
-        first
-    } else {
-        first - width * bins as f64 / 2.0
-    };
+/// Pieces per bin of `values` in bins of `width` aligned to multiples of it; returns the first
+/// bin's start and the counts.
+fn bin(values: &[f64], width: f64) -> (f64, Vec<usize>) {
+    let (lo, hi) = span(values.iter().copied());
+    // A hair of slack: 100 / 0.2 is 499.999… in binary, and the bin must start at 100.
+    let first = (lo / width + 1e-9).floor() * width;
+    let bins = (((hi - first) / width).floor() as usize + 1).max(1);
     let mut counts = vec![0usize; bins];
     for v in values {
         let k = (((v - first) / width).floor().max(0.0) as usize).min(bins - 1);
         counts[k] += 1;
     }
-    (first, width, counts)
+    (first, counts)
 }
 
 /// The normal density with the overall mean and sigma, scaled to pieces per bin.
@@ -465,24 +556,63 @@ fn normal_curve(series: &SpcSeries, width: f64, range: &std::ops::Range<f64>) ->
         .collect()
 }
 
-fn draw_histogram(rgb: &mut [u8], size: (u32, u32), series: &SpcSeries) -> DrawResult {
-    let root = area(rgb, size);
+/// The histogram's x range: the bins and the normal curve's ±3 s, widened to a limit only
+/// when that stays within twice the data's width (a limit farther out would squeeze the bars
+/// to hairlines; it is then named at the axis' edge instead).
+fn histogram_range(series: &SpcSeries, first: f64, last: f64) -> std::ops::Range<f64> {
+    let sd = if series.sd_overall.is_finite() {
+        series.sd_overall
+    } else {
+        0.0
+    };
+    let (lo, hi) = (
+        first.min(series.lines.center - 3.0 * sd),
+        last.max(series.lines.center + 3.0 * sd),
+    );
+    let reach = 2.0 * (hi - lo).max(1e-3);
+    let lo = if series.lower.is_finite() && series.lower >= lo - reach {
+        lo.min(series.lower)
+    } else {
+        lo
+    };
+    let hi = if series.upper.is_finite() && series.upper <= hi + reach {
+        hi.max(series.upper)
+    } else {
+        hi
+    };
+    padded(lo, hi, 0.04)
+}
+
+fn draw_histogram<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    series: &SpcSeries,
+) -> Drawn<DB> {
     root.fill(&BACKGROUND)?;
+    let values = series.values;
+    let width = bin_width(values);
+    let (first, counts) = bin(values, width);
+    let last = first + width * counts.len() as f64;
+    let x_range = histogram_range(series, first, last);
+    // The width exactly as it is (a nice number: 0.05, 0.2, 2.5).
+    let width_decimals = (0..=6)
+        .find(|&d| {
+            let scaled = width * 10f64.powi(d);
+            (scaled - scaled.round()).abs() < 1e-6
+        })
+        .unwrap_or(6) as usize;
     titles(
-        &root,
-        &format!("{}: histogram against the grade-1 limits", series.dimension),
+        root,
+        &format!("{}: histogram, limits {}", series.dimension, series.limits),
         &[
             series.subtitle,
             series.figures,
-            "bars: pieces per bin; curve: normal with the overall mean and s",
+            &format!(
+                "bars: pieces per bin of {width:.width_decimals$} mm; curve: normal with the \
+                 overall mean and s"
+            ),
         ],
     )?;
-    let body = root.margin(78, 0, 0, 0);
-    let values = series.values;
-    let bins = bin_count(values);
-    let (first, width, counts) = bin(values, bins);
-    let (lo, hi) = span(values.iter().copied().chain([series.lower, series.upper]));
-    let x_range = padded(lo, hi, 0.05);
+    let body = root.margin(HEADER + 30, 0, 0, 0);
     let curve = if series.sd_overall > 0.0 && series.sd_overall.is_finite() {
         normal_curve(series, width, &x_range)
     } else {
@@ -495,12 +625,13 @@ fn draw_histogram(rgb: &mut [u8], size: (u32, u32), series: &SpcSeries) -> DrawR
             .chain(curve.iter().map(|p| p.1)),
     )
     .1;
+    let x_decimals = tick_decimals(x_range.clone(), 8);
     let mut plot = ChartBuilder::on(&body)
         .margin(10)
         .margin_right(30)
         .x_label_area_size(50)
-        .y_label_area_size(80)
-        .build_cartesian_2d(x_range.clone(), 0.0..top * 1.25 + 1.0)?;
+        .y_label_area_size(70)
+        .build_cartesian_2d(x_range.clone(), 0.0..top * 1.1 + 1.0)?;
     plot.configure_mesh()
         .bold_line_style(GRID)
         .light_line_style(BACKGROUND)
@@ -508,57 +639,65 @@ fn draw_histogram(rgb: &mut [u8], size: (u32, u32), series: &SpcSeries) -> DrawR
         .y_desc("pieces")
         .x_labels(8)
         .y_labels(8)
-        .x_label_formatter(&|v| format!("{v:.2}"))
-        .y_label_formatter(&|v| format!("{v:.0}"))
-        .label_style(("sans-serif", TEXT))
-        .axis_desc_style(("sans-serif", TEXT))
+        .x_label_formatter(&|v| format!("{v:.x_decimals$}"))
+        .y_label_formatter(&|v| {
+            if (v - v.round()).abs() < 1e-9 {
+                format!("{v:.0}")
+            } else {
+                String::new()
+            }
+        })
+        .label_style((FAMILY, TEXT))
+        .axis_desc_style((FAMILY, TEXT))
         .draw()?;
     plot.draw_series(counts.iter().enumerate().map(|(k, &c)| {
         let x0 = first + k as f64 * width;
         Rectangle::new([(x0, 0.0), (x0 + width, c as f64)], BARS.filled())
     }))?;
+    plot.draw_series(
+        counts
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| **c > 0)
+            .map(|(k, &c)| {
+                let x0 = first + k as f64 * width;
+                Rectangle::new([(x0, 0.0), (x0 + width, c as f64)], WHITE.stroke_width(1))
+            }),
+    )?;
     plot.draw_series(LineSeries::new(curve, VALUE.stroke_width(2)))?;
     let y_top = plot.y_range().end;
     let lines = [
-        (
-            series.lower,
-            TOLERANCE,
-            format!("LSL {:.3}", series.lower),
-            HPos::Left,
-            0,
-        ),
-        (
-            series.upper,
-            TOLERANCE,
-            format!("USL {:.3}", series.upper),
-            HPos::Right,
-            0,
-        ),
-        (
-            series.lines.center,
-            CENTER,
-            format!("mean {:.3}", series.lines.center),
-            HPos::Center,
-            1,
-        ),
+        (series.lower, TOLERANCE, "LSL"),
+        (series.upper, TOLERANCE, "USL"),
+        (series.lines.center, CENTER, "mean"),
     ];
-    for (x, color, label, h_pos, row) in lines {
+    // The lines stay inside the plot; their names go in one row above it, pushed apart.
+    let mut labels = Vec::new();
+    let (left, right) = (
+        plot.backend_coord(&(x_range.start, 0.0)).0,
+        plot.backend_coord(&(x_range.end, 0.0)).0,
+    );
+    for (x, color, name) in lines {
+        if !x.is_finite() {
+            continue;
+        }
+        let label = format!("{name} {x:.3}");
+        if x < x_range.start {
+            labels.push((left, color, format!("<- {label}")));
+            continue;
+        }
+        if x > x_range.end {
+            labels.push((right, color, format!("{label} ->")));
+            continue;
+        }
         plot.draw_series(LineSeries::new(
             [(x, 0.0), (x, y_top)],
             color.stroke_width(2),
         ))?;
-        let (px, py) = plot.backend_coord(&(x, y_top));
-        let dx = match h_pos {
-            HPos::Left => 6,
-            HPos::Right => -6,
-            HPos::Center => 0,
-        };
-        let style = ("sans-serif", TEXT)
-            .into_font()
-            .color(&color)
-            .pos(Pos::new(h_pos, VPos::Top));
-        root.draw(&Text::new(label, (px + dx, py + 6 + 22 * row), style))?;
+        labels.push((plot.backend_coord(&(x, y_top)).0, color, label));
     }
+    let row = plot.backend_coord(&(x_range.start, y_top)).1 - 26;
+    top_labels(root, row, root.dim_in_pixel().0 as i32, labels)?;
     root.present()
 }
 
@@ -567,13 +706,25 @@ pub fn histogram_png(series: &SpcSeries, size: (u32, u32)) -> Result<Vec<u8>, Sp
     checked(series)?;
     let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
     let failed = draw_error(series, "histogram");
-    draw_histogram(&mut rgb, size, series).map_err(|e| failed(e.to_string()))?;
+    draw_histogram(&area(&mut rgb, size), series).map_err(|e| failed(e.to_string()))?;
     encode_png(size.0, size.1, &rgb).map_err(|e| failed(e.to_string()))
 }
 
-/// Writes `DIR/<dimension>_imr.png` and `DIR/<dimension>_hist.png` for each series (creating
-/// `dir` if needed) and returns the files written. A series with fewer than 2 values is an
-/// error naming its dimension, before anything is written.
+/// The histogram of `series` as an SVG document of `size`.
+pub fn histogram_svg(series: &SpcSeries, size: (u32, u32)) -> Result<String, SpcPlotError> {
+    checked(series)?;
+    let mut svg = String::new();
+    {
+        let root = svg_area(&mut svg, size);
+        draw_histogram(&root, series)
+            .map_err(|e| draw_error(series, "histogram")(e.to_string()))?;
+    }
+    Ok(svg)
+}
+
+/// Writes `DIR/<dimension>_imr.png`, `DIR/<dimension>_hist.png` and the same as `.svg` for each
+/// series (creating `dir` if needed) and returns the files written. A series with fewer than 2
+/// values is an error naming its dimension, before anything is written.
 pub fn write_spc_plots(dir: &Path, series: &[SpcSeries]) -> Result<Vec<PathBuf>, SpcPlotError> {
     for s in series {
         checked(s)?;
@@ -585,12 +736,17 @@ pub fn write_spc_plots(dir: &Path, series: &[SpcSeries]) -> Result<Vec<PathBuf>,
     let mut written = Vec::new();
     for s in series {
         let pictures = [
-            ("imr", control_chart_png(s, CONTROL_CHART_SIZE)?),
-            ("hist", histogram_png(s, HISTOGRAM_SIZE)?),
+            ("imr.png", control_chart_png(s, CONTROL_CHART_SIZE)?),
+            ("hist.png", histogram_png(s, HISTOGRAM_SIZE)?),
+            (
+                "imr.svg",
+                control_chart_svg(s, CONTROL_CHART_SIZE)?.into_bytes(),
+            ),
+            ("hist.svg", histogram_svg(s, HISTOGRAM_SIZE)?.into_bytes()),
         ];
-        for (kind, png) in pictures {
-            let path = dir.join(format!("{}_{kind}.png", s.dimension));
-            std::fs::write(&path, png).map_err(|source| SpcPlotError::Write {
+        for (kind, bytes) in pictures {
+            let path = dir.join(format!("{}_{kind}", s.dimension));
+            std::fs::write(&path, bytes).map_err(|source| SpcPlotError::Write {
                 path: path.clone(),
                 source,
             })?;
@@ -621,11 +777,15 @@ mod tests {
             beyond: chart.as_ref().map_or(empty, |c| &c.beyond),
             mr_beyond: chart.as_ref().map_or(empty, |c| &c.mr_beyond),
         };
+        let out = crate::capability::spc::out_of_spec(values, 98.0, 102.0);
         draw(&SpcSeries {
             dimension: "length",
             values,
+            piece_no: &[],
             lower: 98.0,
             upper: 102.0,
+            limits: "grade 1".to_owned(),
+            out_of_spec: &out,
             subtitle: "test",
             lines,
             sd_overall: c.map_or(0.0, |c| c.sd_overall),
@@ -653,6 +813,56 @@ mod tests {
     }
 
     #[test]
+    fn points_out_of_specification_are_boxed() {
+        let purple = |img: &image::RgbImage| img.pixels().filter(|p| p.0 == [150, 0, 200]).count();
+        let mut values: Vec<f64> = (0..40).map(|i| 100.0 + 0.1 * f64::from(i % 5)).collect();
+        let inside = drawn(&values, |s| control_chart_png(s, (900, 600))).expect("drawn");
+        assert_eq!(purple(&decoded(&inside)), 0, "all within 98..102: no box");
+        values[7] = 102.2;
+        let outside = drawn(&values, |s| control_chart_png(s, (900, 600))).expect("drawn");
+        assert!(
+            purple(&decoded(&outside)) > 40,
+            "the piece above USL is boxed"
+        );
+    }
+
+    #[test]
+    fn the_svg_is_xml_with_its_text() {
+        let values: Vec<f64> = (0..30).map(|i| 100.0 + 0.07 * f64::from(i % 7)).collect();
+        let svg = drawn(&values, |s| control_chart_svg(s, CONTROL_CHART_SIZE)).expect("drawn");
+        assert!(
+            svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"),
+            "{svg:.200}"
+        );
+        assert!(svg.contains("length: individuals and moving range (I-MR), limits grade 1"));
+        assert!(svg.contains("font-family=\"DejaVu Sans, sans-serif\""));
+        let hist = drawn(&values, |s| histogram_svg(s, HISTOGRAM_SIZE)).expect("drawn");
+        assert!(hist.contains("bars: pieces per bin of"), "{hist:.300}");
+    }
+
+    #[test]
+    fn bins_are_nice_widths_from_the_data_not_the_limits() {
+        // 100.00 .. 100.39 in 0.01 steps: IQR 0.195, n 40: 2 × 0.195 / 40^(1/3) = 0.114 → 0.2.
+        let values: Vec<f64> = (0..40).map(|i| 100.0 + 0.01 * f64::from(i)).collect();
+        let width = bin_width(&values);
+        assert!((width - 0.2).abs() < 1e-12, "{width}");
+        let (first, counts) = bin(&values, width);
+        assert!((first - 100.0).abs() < 1e-9, "{first}");
+        assert_eq!(counts.iter().sum::<usize>(), 40);
+        assert_eq!(counts.len(), 2);
+        assert_eq!(nice_width(0.03), 0.05);
+        assert_eq!(nice_width(0.21), 0.25);
+    }
+
+    #[test]
+    fn the_x_axis_is_labelled_with_piece_numbers() {
+        assert_eq!(piece_label(&[41, 42, 47], 3.0), "47");
+        assert_eq!(piece_label(&[41, 42, 47], 2.5), "");
+        assert_eq!(piece_label(&[41, 42, 47], 4.0), "");
+        assert_eq!(piece_label(&[], 4.0), "4");
+    }
+
+    #[test]
     fn too_few_values_are_refused_naming_the_dimension() {
         let err = drawn(&[100.0], |s| control_chart_png(s, CONTROL_CHART_SIZE)).expect_err("1");
         assert!(
@@ -660,7 +870,13 @@ mod tests {
             "{err}"
         );
         let dir = tempfile::tempdir().expect("temp dir");
-        assert!(drawn(&[], |s| write_spc_plots(dir.path(), &[*s])).is_err());
+        assert!(
+            drawn(&[], |s| write_spc_plots(
+                dir.path(),
+                std::slice::from_ref(s)
+            ))
+            .is_err()
+        );
         assert_eq!(std::fs::read_dir(dir.path()).expect("dir").count(), 0);
     }
 

@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use crate::capability::spc::{capability, grade1_limits_mm, individuals_chart};
+use crate::capability::spc::{capability, individuals_chart, out_of_spec, spec_limits_mm};
 use crate::measurand::Measurand;
 use crate::render::spc_plot::{ControlLines, SpcPlotError, SpcSeries, control_chart_png};
 use crate::store::ResultRecord;
@@ -36,18 +36,19 @@ fn read_png(path: &Path) -> Option<Vec<u8>> {
     bytes.starts_with(b"\x89PNG\r\n\x1a\n").then_some(bytes)
 }
 
-/// The chart's size, px: the page shows it at this size, so its 8-pixel text is not scaled.
+/// The chart's size, px: the page shows it at this size, so its text is not scaled.
 pub(super) const CHART_SIZE: (u32, u32) = (1000, 700);
 
-/// The I-MR chart of `values` (oldest first) of `dimension`, against `recipe`'s grade-1
-/// limits; a placeholder while there are fewer than two values or no recipe.
+/// The I-MR chart of `values` (oldest first) of `dimension`, against the limits `recipe`
+/// passes pieces within (its required grade or its absolute limits); a placeholder while there are fewer than two values or no recipe.
 pub(super) fn chart_png(dimension: Measurand, values: &[f64], recipe: Option<&Recipe>) -> Vec<u8> {
     let name = dimension.name();
     let (width, height) = CHART_SIZE;
     let Some(recipe) = recipe else {
         return placeholder_png(width, height, &format!("{name}: no piece this shift"));
     };
-    let (lower, upper) = grade1_limits_mm(recipe, dimension);
+    let limits = spec_limits_mm(recipe, dimension);
+    let (lower, upper) = (limits.lower, limits.upper);
     let subtitle = format!(
         "recipe {} {}, the shift's last {} pieces",
         recipe.id,
@@ -64,11 +65,15 @@ pub(super) fn chart_png(dimension: Measurand, values: &[f64], recipe: Option<&Re
         );
     };
     let figures = capability.summary();
+    let outside = out_of_spec(values, lower, upper);
     let series = SpcSeries {
         dimension: name,
         values,
+        piece_no: &[],
         lower,
         upper,
+        limits: limits.short(),
+        out_of_spec: &outside,
         subtitle: &subtitle,
         lines: ControlLines::of(&chart),
         sd_overall: capability.sd_overall,

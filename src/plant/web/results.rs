@@ -294,8 +294,12 @@ impl Shift {
             .fold((0, 0), |(n, p), s| (n + 1, p + usize::from(s.pass)));
         let capability = |dimension| {
             let recipe = self.recipes.get(&recipe_id)?;
-            let (lower, upper) = spc::grade1_limits_mm(recipe, dimension);
-            spc::capability(&self.values(recipe_id, dimension), lower, upper)
+            let limits = spc::spec_limits_mm(recipe, dimension);
+            spc::capability(
+                &self.values(recipe_id, dimension),
+                limits.lower,
+                limits.upper,
+            )
         };
         let since = i64::try_from(self.cutoff_us(now_us))
             .ok()
