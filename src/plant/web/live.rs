@@ -93,8 +93,12 @@ pub struct ShiftSummary {
     pub recipe_id: u16,
     /// Its valid pieces in the shift.
     pub recipe_pieces: usize,
-    /// Cp, Cpk, Pp, Ppk against the recipe's grade-1 limits (`None`: fewer than 2 values).
+    /// Cp, Cpk, Pp, Ppk against the limits the recipe passes pieces within (`None`: fewer
+    /// than 2 values).
     pub capability: PerMeasurand<Option<Capability>>,
+    /// What those limits are (`grade 2 (+-2.5 %)`, `recipe limits`); `None` without the
+    /// recipe.
+    pub limits: PerMeasurand<Option<String>>,
 }
 
 /// `/api/status`.

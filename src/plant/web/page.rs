@@ -151,9 +151,10 @@ fn last_piece(record: Option<&ResultRecord>) -> Markup {
                 Some(r) => {
                     p {
                         b class=(class(r.pass)) { (if r.pass { "PASS" } else { "FAIL" }) }
-                        " piece " (r.piece_no) " · seq " (r.seq) " · " (r.time)
+                        " piece " (r.piece_no) " · seq " (r.seq) " · " (readable_time(&r.time))
                     }
                     p {
+                        "the piece (fused over " (r.frames_used) " frames): "
                         @for (i, (m, value)) in r.values_mm.0.iter().enumerate() {
                             @if i > 0 { " · " }
                             (m.letter()) " " b { (mm(*value)) }
@@ -166,6 +167,9 @@ fn last_piece(record: Option<&ResultRecord>) -> Markup {
                 }
                 None => p.muted { "no piece yet" },
             }
+            p.s { "The picture is the one frame the verdict rests on: its band gives the piece's \
+                values (fused) and, apart, that frame's own." }
+            @if let Some(r) = record { (evidence_links(r)) }
             img src={ "/last.png?seq=" (record.map_or(0, |r| r.seq)) } alt="the last piece's measurement report" width="490";
         }
     }
@@ -175,7 +179,33 @@ fn ratio(value: Option<f64>) -> String {
     value.map_or("–".to_owned(), |v| format!("{v:.2}"))
 }
 
-fn capability_row(name: &str, capability: Option<&Capability>) -> Markup {
+/// `2026-12-15T08:15:00.123456Z` as `2026-12-15 08:15:00.123 UTC`.
+fn readable_time(time: &str) -> String {
+    time.parse::<jiff::Timestamp>().map_or_else(
+        |_| time.to_owned(),
+        |t| t.strftime("%Y-%m-%d %H:%M:%S%.3f UTC").to_string(),
+    )
+}
+
+/// Links to a result's evidence files (`/evidence/row<ID>_report.png`, `…_top.ply`), where the
+/// daemon kept them.
+fn evidence_links(r: &ResultRecord) -> Markup {
+    html! {
+        @if r.evidence_report.is_some() || r.evidence_cloud.is_some() {
+            span.s {
+                "evidence: "
+                @if r.evidence_report.is_some() {
+                    a href={ "/evidence/row" (r.id) "_report.png" } { "report PNG" } " "
+                }
+                @if r.evidence_cloud.is_some() {
+                    a href={ "/evidence/row" (r.id) "_top.ply" } { "top face PLY" }
+                }
+            }
+        }
+    }
+}
+
+fn capability_row(name: &str, capability: Option<&Capability>, limits: Option<&str>) -> Markup {
     html! {
         tr {
             td.l { (name) }
@@ -186,8 +216,9 @@ fn capability_row(name: &str, capability: Option<&Capability>) -> Markup {
                     td class=(class(c.cpk.is_some_and(|v| v >= 1.33))) { b { (ratio(c.cpk)) } }
                     td { (ratio(c.pp)) } td { (ratio(c.ppk)) }
                     td { (format!("{:.2} – {:.2}", c.lower, c.upper)) }
+                    td.l { (limits.unwrap_or("")) }
                 }
-                None => { td.muted colspan="8" { "fewer than 2 values" } }
+                None => { td.muted colspan="9" { "fewer than 2 values" } }
             }
         }
     }
@@ -205,12 +236,13 @@ fn shift(shift: &ShiftSummary) -> Markup {
                 " · " (shift.passed) " of " (shift.pieces) " pieces passed"
             }
             p.s { "Capability of recipe " (shift.recipe_id) " (" (shift.recipe_pieces)
-                " valid pieces) against its grade-1 limits:" }
+                " valid pieces) against the limits pass/fail uses (the recipe's required grade, \
+                or its absolute limits):" }
             table {
                 tr { th.l { "" } th { "n" } th { "mean mm" } th { "σ within" } th { "Cp" } th { "Cpk" }
-                     th { "Pp" } th { "Ppk" } th { "limits mm" } }
+                     th { "Pp" } th { "Ppk" } th { "limits mm" } th.l { "limits are" } }
                 @for (m, capability) in shift.capability.iter() {
-                    (capability_row(m.name(), capability.as_ref()))
+                    (capability_row(m.name(), capability.as_ref(), shift.limits[m].as_deref()))
                 }
             }
         }
@@ -265,7 +297,7 @@ fn table(records: &[ResultRecord]) -> Markup {
                     th { "seq" } th { "piece" } th.l { "time (UTC)" }
                     @for m in Measurand::ALL { th { (m.name()) " mm" } }
                     th { "grades" } th.l { "verdict" } th { "quality" } th { "frames" }
-                    th.l { "failures / flags" }
+                    th.l { "failures / flags" } th.l { "evidence" }
                 }
                 @for r in records {
                     tr class=(if r.pass { "pass" } else { "fail" }) {
@@ -275,6 +307,7 @@ fn table(records: &[ResultRecord]) -> Markup {
                         td class={ "l " (class(r.pass)) } { (if r.pass { "PASS" } else { "FAIL" }) }
                         td { (r.quality) } td { (r.frames_used) }
                         td.l { (r.failures.iter().chain(&r.flags).cloned().collect::<Vec<_>>().join(", ")) }
+                        td.l { (evidence_links(r)) }
                     }
                 }
             }

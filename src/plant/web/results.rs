@@ -314,6 +314,10 @@ impl Shift {
             recipe_id,
             recipe_pieces: self.values(recipe_id, Measurand::Length).len(),
             capability: PerMeasurand::from_fn(capability),
+            limits: PerMeasurand::from_fn(|dimension| {
+                let recipe = self.recipes.get(&recipe_id)?;
+                Some(spc::spec_limits_mm(recipe, dimension).describe())
+            }),
         }
     }
 }

@@ -32,6 +32,7 @@ pub(super) fn router(shared: Arc<Shared>) -> Router {
         .route("/metrics", get(prometheus))
         .route("/last.png", get(last_png))
         .route("/chart/{file}", get(chart_png))
+        .route("/evidence/{file}", get(evidence_file))
         .with_state(shared)
 }
 
@@ -184,9 +185,78 @@ async fn chart_png(State(shared): AppState, Path(file): Path<String>) -> Respons
     }
 }
 
+/// `row1234_report.png` → (1234, the report); `row1234_top.ply` → (1234, the cloud).
+fn evidence_name(file: &str) -> Option<(i64, bool)> {
+    let rest = file.strip_prefix("row")?;
+    let (id, report) = match rest.strip_suffix("_report.png") {
+        Some(id) => (id, true),
+        None => (rest.strip_suffix("_top.ply")?, false),
+    };
+    Some((id.parse().ok()?, report))
+}
+
+/// A result's evidence file, as its history row links it: only the files the store names for
+/// one of the newest results are served, never a path from the request.
+async fn evidence_file(State(shared): AppState, Path(file): Path<String>) -> Response {
+    let Some((id, report)) = evidence_name(&file) else {
+        let message = "no such evidence: use /evidence/row<ID>_report.png or row<ID>_top.ply\n";
+        return (StatusCode::NOT_FOUND, message).into_response();
+    };
+    let reading = shared.clone();
+    let found = blocking(&shared, move || {
+        let records = reading.results.newest(MAX_LIMIT).ok()?;
+        let record = records.into_iter().find(|r| r.id == id)?;
+        let path = if report {
+            record.evidence_report
+        } else {
+            record.evidence_cloud
+        }?;
+        std::fs::read(path).ok()
+    })
+    .await;
+    let kind = if report {
+        "image/png"
+    } else {
+        "application/octet-stream"
+    };
+    match found {
+        Ok(Some(bytes)) => (
+            [
+                (header::CONTENT_TYPE, kind),
+                (header::CACHE_CONTROL, "no-store"),
+            ],
+            bytes,
+        )
+            .into_response(),
+        Ok(None) => {
+            let message = format!(
+                "row {id}: no such evidence among the newest {MAX_LIMIT} results (not kept, or \
+                 pruned)\n"
+            );
+            (StatusCode::NOT_FOUND, message).into_response()
+        }
+        Err(response) => response,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn evidence_names_give_the_row_and_the_kind() {
+        assert_eq!(evidence_name("row1234_report.png"), Some((1234, true)));
+        assert_eq!(evidence_name("row7_top.ply"), Some((7, false)));
+        for bad in [
+            "row_report.png",
+            "row1234.png",
+            "../etc/passwd",
+            "rowx_top.ply",
+            "1_top.ply",
+        ] {
+            assert_eq!(evidence_name(bad), None, "{bad}");
+        }
+    }
 
     #[test]
     fn limits_are_checked_and_named() {
