@@ -100,3 +100,104 @@ impl ResultQueue {
 pub(super) fn seq_after(seq: u16) -> u16 {
     if seq == u16::MAX { 1 } else { seq + 1 }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn numbered(queue: &ResultQueue) -> Published {
+        queue.prepare(PieceReport::default(), 7)
+    }
+
+    #[test]
+    fn seq_wraps_to_one_and_never_uses_zero() {
+        assert_eq!(seq_after(1), 2);
+        assert_eq!(seq_after(u16::MAX - 1), u16::MAX);
+        assert_eq!(seq_after(u16::MAX), 1);
+        let mut queue = ResultQueue::new();
+        queue.next_seq = u16::MAX;
+        let last = numbered(&queue);
+        queue.show(last, false, 4);
+        assert_eq!(last.seq, u16::MAX);
+        assert_eq!(numbered(&queue).seq, 1);
+    }
+
+    #[test]
+    fn prepare_changes_nothing_until_the_result_is_shown() {
+        let mut queue = ResultQueue::new();
+        let first = numbered(&queue);
+        assert_eq!(numbered(&queue), first, "the same numbers until shown");
+        assert_eq!((first.seq, first.piece_no, first.piece_tag), (1, 1, 7));
+        assert!(queue.shown(true).is_none());
+        queue.show(first, true, 4);
+        let second = numbered(&queue);
+        assert_eq!((second.seq, second.piece_no), (2, 2));
+        assert_eq!(queue.shown(true), Some(&first));
+    }
+
+    #[test]
+    fn a_full_fifo_drops_its_oldest_and_says_which() {
+        let mut queue = ResultQueue::new();
+        let mut dropped = Vec::new();
+        for _ in 0..5 {
+            let p = numbered(&queue);
+            dropped.extend(queue.show(p, true, 3));
+        }
+        assert_eq!(dropped.iter().map(|p| p.seq).collect::<Vec<_>>(), [1, 2]);
+        assert_eq!(queue.waiting(true), 3);
+        assert_eq!(
+            queue.shown(true).map(|p| p.seq),
+            Some(3),
+            "oldest shown first"
+        );
+        // Depth 0 holds one, never none.
+        let mut one = ResultQueue::new();
+        let p = numbered(&one);
+        assert!(one.show(p, true, 0).is_none());
+        let p = numbered(&one);
+        assert_eq!(one.show(p, true, 0).map(|d| d.seq), Some(1));
+        assert_eq!(one.waiting(true), 1);
+    }
+
+    #[test]
+    fn only_the_shown_result_is_acknowledged_and_only_once() {
+        let mut queue = ResultQueue::new();
+        for _ in 0..3 {
+            let p = numbered(&queue);
+            queue.show(p, true, 8);
+        }
+        assert!(!queue.acknowledge(2, true), "not the shown one");
+        assert!(queue.acknowledge(1, true));
+        assert!(
+            !queue.acknowledge(1, true),
+            "a repeated acknowledge changes nothing"
+        );
+        assert_eq!(queue.shown(true).map(|p| p.seq), Some(2));
+        assert!(queue.acknowledge(2, true));
+        assert!(queue.acknowledge(3, true));
+        assert_eq!(queue.waiting(true), 0);
+        assert_eq!(
+            queue.shown(true).map(|p| p.seq),
+            Some(3),
+            "an empty FIFO shows the newest"
+        );
+    }
+
+    #[test]
+    fn latest_mode_keeps_no_fifo_and_ignores_acknowledges() {
+        let mut queue = ResultQueue::new();
+        for _ in 0..3 {
+            let p = numbered(&queue);
+            assert!(queue.show(p, false, 1).is_none());
+        }
+        assert_eq!(queue.waiting(false), 0);
+        assert_eq!(queue.shown(false).map(|p| p.seq), Some(3));
+        assert!(!queue.acknowledge(3, false));
+        // Entering buffered mode starts an empty FIFO.
+        let p = numbered(&queue);
+        queue.show(p, true, 4);
+        queue.mode_changed();
+        assert_eq!(queue.waiting(true), 0);
+        assert_eq!(queue.shown(true).map(|p| p.seq), Some(4));
+    }
+}

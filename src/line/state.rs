@@ -629,3 +629,388 @@ impl Line {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::line::status::StatusFlag;
+
+    const SETTINGS: LineSettings = LineSettings {
+        fifo_depth: 3,
+        read_only: false,
+        plc_heartbeat_timeout_ms: 2000,
+        buffered: true,
+        replay: false,
+        version: [1, 2, 3],
+    };
+
+    fn recipe(id: u16, length_mm: f64) -> Recipe {
+        Recipe {
+            id,
+            ..Recipe::nominal(length_mm, 150.0, 26.0)
+        }
+    }
+
+    fn line() -> Line {
+        let mut line = Line::new(SETTINGS, Some(recipe(1, 200.0)), 0);
+        line.start_journal();
+        line
+    }
+
+    fn report(pass: bool) -> PieceReport {
+        PieceReport {
+            pass,
+            valid: true,
+            ..PieceReport::default()
+        }
+    }
+
+    fn ack(seq: u16) -> LineCommands {
+        LineCommands {
+            acknowledge: Some(seq),
+            ..LineCommands::default()
+        }
+    }
+
+    fn command(seq: u16, command: Option<Command>) -> LineCommands {
+        LineCommands {
+            command: Some((seq, command)),
+            ..LineCommands::default()
+        }
+    }
+
+    fn submit(seq: u16, recipe: Recipe) -> LineCommands {
+        LineCommands {
+            recipe: Some((seq, recipe)),
+            ..LineCommands::default()
+        }
+    }
+
+    #[test]
+    fn a_fresh_line_is_ready_only_with_a_recipe() {
+        let status = line().status(0);
+        assert!(status.flags.ready && status.flags.recipe_valid && status.flags.camera_ok);
+        assert!(status.flags.buffered_mode && !status.flags.fault);
+        assert_eq!(status.error, ErrorCode::None);
+        assert_eq!(status.device_state, DeviceState::Ok);
+        assert_eq!(status.version, [1, 2, 3]);
+        let none = Line::new(SETTINGS, None, 0).status(0);
+        assert!(!none.flags.ready && !none.flags.recipe_valid && none.flags.fault);
+        assert_eq!(none.error, ErrorCode::RecipeInvalid);
+        assert_eq!(none.active_recipe_id, 0);
+    }
+
+    #[test]
+    fn camera_errors_fail_the_device_and_clear_without_touching_others() {
+        let mut line = line();
+        line.set_camera(CameraState::Disconnected, 0, ErrorCode::CameraDisconnected);
+        let status = line.status(0);
+        assert_eq!(status.device_state, DeviceState::Failure);
+        assert!(!status.flags.camera_ok && !status.flags.ready && status.flags.fault);
+        line.set_camera(CameraState::Ok, 300, ErrorCode::None);
+        let status = line.status(0);
+        assert_eq!(
+            (status.error, status.device_state),
+            (ErrorCode::None, DeviceState::Ok)
+        );
+        assert_eq!(status.camera_fps_x10, 300);
+        // A drift error is not the camera's: a camera reporting no error leaves it.
+        line.raise_drift(42);
+        line.set_camera(CameraState::Ok, 300, ErrorCode::None);
+        let status = line.status(0);
+        assert_eq!(status.error, ErrorCode::Drift);
+        assert_eq!(status.device_state, DeviceState::OutOfSpec);
+        assert_eq!(line.drift_frame(), Some(42));
+        line.raise_drift(99);
+        assert_eq!(line.drift_frame(), Some(42), "the first frame stands");
+    }
+
+    #[test]
+    fn store_trouble_is_maintenance_and_its_loss_is_latched_until_cleared() {
+        let mut line = line();
+        line.set_store_failing(true);
+        assert_eq!(line.status(0).device_state, DeviceState::Maintenance);
+        line.set_store_failing(false);
+        assert_eq!(line.status(0).device_state, DeviceState::Ok);
+        line.raise_store_loss();
+        line.set_store_failing(false);
+        let status = line.status(0);
+        assert_eq!(status.device_state, DeviceState::Maintenance);
+        assert_eq!(status.diagnostic_flags, DiagnosticFlag::StoreLoss.bit());
+        line.set_running_direction_mismatch(true);
+        line.apply(command(1, Some(Command::ClearLatched)), 0);
+        assert!(!line.has_diagnostic(DiagnosticFlag::StoreLoss));
+        assert!(
+            line.has_diagnostic(DiagnosticFlag::RunningDirectionMismatch),
+            "not a latched error"
+        );
+        assert_eq!(line.status(0).device_state, DeviceState::Ok);
+    }
+
+    #[test]
+    fn the_plcs_heartbeat_is_lost_only_when_it_stops_changing() {
+        let mut line = line();
+        assert!(!line.status(2000).flags.plc_heartbeat_lost);
+        assert!(line.status(2001).flags.plc_heartbeat_lost);
+        let beat = |n| LineCommands {
+            plc_heartbeat: Some(n),
+            ..LineCommands::default()
+        };
+        line.apply(beat(1), 1500);
+        assert!(!line.status(3500).flags.plc_heartbeat_lost);
+        line.apply(beat(1), 3000); // the same value is no beat
+        assert!(line.status(3501).flags.plc_heartbeat_lost);
+        line.apply(beat(2), 3600);
+        assert!(!line.status(3601).flags.plc_heartbeat_lost);
+        assert_eq!(line.plc_heartbeat(), 2);
+        // The status never goes back before the last time seen.
+        assert_eq!(line.status(0).uptime_s, 3);
+    }
+
+    #[test]
+    fn buffered_results_wait_for_their_acknowledge_and_overflow_is_latched() {
+        let mut line = line();
+        for k in 0..4 {
+            line.publish(report(k % 2 == 0));
+        }
+        assert_eq!(
+            line.take_events(),
+            [LineEvent::Dropped { seq: 1 }],
+            "the fourth result made room"
+        );
+        let status = line.status(0);
+        assert!(status.flags.buffer_overflow && status.flags.result_available);
+        assert_eq!((status.pieces_total, status.pieces_failed), (4, 2));
+        assert_eq!((status.results_dropped, status.results_waiting), (1, 3));
+        assert_eq!(line.shown().map(|p| p.seq), Some(2));
+        line.apply(ack(3), 0);
+        assert!(
+            line.take_events().is_empty(),
+            "a stale acknowledge changes nothing"
+        );
+        assert_eq!(line.last_ack_seq(), 3, "but is echoed");
+        line.apply(ack(2), 0);
+        assert_eq!(line.take_events(), [LineEvent::Acknowledged { seq: 2 }]);
+        assert_eq!(line.shown().map(|p| p.seq), Some(3));
+        line.apply(command(5, Some(Command::ClearLatched)), 0);
+        assert!(!line.status(0).flags.buffer_overflow);
+    }
+
+    #[test]
+    fn a_mode_change_clears_the_fifo_and_is_journalled_with_the_control() {
+        let mut line = line();
+        line.publish(report(true));
+        line.apply(
+            LineCommands {
+                control: Some(Control {
+                    measure_enabled: false,
+                    buffered: false,
+                }),
+                ..LineCommands::default()
+            },
+            0,
+        );
+        assert_eq!(
+            line.take_events(),
+            [
+                LineEvent::FifoCleared,
+                LineEvent::Control(ControlState {
+                    measure_enabled: false,
+                    buffered: false,
+                    plc_recipe: None,
+                })
+            ]
+        );
+        let status = line.status(0);
+        assert!(!status.flags.ready && !status.flags.buffered_mode);
+        assert_eq!(status.results_waiting, 0);
+        assert_eq!(
+            line.shown().map(|p| p.seq),
+            Some(1),
+            "latest shows the newest"
+        );
+        // Acknowledges mean nothing in latest mode.
+        line.apply(ack(1), 0);
+        assert!(line.take_events().is_empty());
+    }
+
+    #[test]
+    fn commands_run_once_per_sequence_number() {
+        let mut line = line();
+        line.publish(report(false));
+        line.set_frames_dropped(10);
+        line.take_events();
+        line.apply(command(1, Some(Command::ClearCounters)), 0);
+        assert_eq!(line.take_events(), [LineEvent::CountersCleared]);
+        let status = line.status(0);
+        assert_eq!(
+            (
+                status.pieces_total,
+                status.pieces_failed,
+                status.frames_dropped
+            ),
+            (0, 0, 0)
+        );
+        assert_eq!(
+            line.prepare(report(true)).piece_no,
+            1,
+            "piece_no counts from 1"
+        );
+        assert_eq!(line.prepare(report(true)).seq, 2, "result_seq goes on");
+        line.publish(report(true));
+        line.set_frames_dropped(12);
+        line.apply(command(1, Some(Command::ClearCounters)), 0);
+        assert!(
+            line.take_events().is_empty(),
+            "the same seq does not run it again"
+        );
+        assert_eq!(line.status(0).pieces_total, 1);
+        assert_eq!(line.status(0).frames_dropped, 2);
+        line.apply(command(2, None), 0);
+        assert_eq!(line.status(0).command_result, CommandResult::Failed);
+        assert_eq!(line.command_ack_seq(), 2);
+        line.apply(command(3, Some(Command::None)), 0);
+        assert_eq!(line.status(0).command_result, CommandResult::Ok);
+    }
+
+    #[test]
+    fn a_submitted_recipe_waits_for_the_piece_boundary_and_a_bad_one_is_rejected() {
+        let mut line = line();
+        assert!(line.piece_boundary(true).is_some(), "a piece in flight");
+        line.apply(submit(1, recipe(7, 180.0)), 0);
+        let status = line.status(0);
+        assert_eq!(status.recipe_status, RecipeStatus::Pending);
+        assert_eq!((status.active_recipe_id, status.recipe_ack_seq), (1, 1));
+        assert!(line.take_events().is_empty(), "nothing applied yet");
+        let judged = line.piece_boundary(false).expect("a recipe");
+        assert_eq!(judged.id, 7);
+        assert_eq!(line.status(0).recipe_status, RecipeStatus::Applied);
+        assert_eq!(
+            line.take_events(),
+            [LineEvent::Control(ControlState {
+                measure_enabled: true,
+                buffered: true,
+                plc_recipe: Some(recipe(7, 180.0)),
+            })]
+        );
+        // Invalid: rejected as a whole, the active one stays. The same seq again is ignored.
+        line.apply(submit(2, recipe(8, -1.0)), 0);
+        assert_eq!(line.status(0).recipe_status, RecipeStatus::Rejected);
+        assert_eq!(line.active_recipe().map(|r| r.id), Some(7));
+        line.apply(submit(2, recipe(9, 190.0)), 0);
+        assert_eq!(line.active_recipe().map(|r| r.id), Some(7));
+        // With no piece in flight a valid one applies at once, and clears a recipe error.
+        let mut bare = Line::new(SETTINGS, None, 0);
+        bare.apply(submit(1, recipe(4, 210.0)), 0);
+        assert_eq!(bare.active_recipe().map(|r| r.id), Some(4));
+        assert_eq!(bare.error(), ErrorCode::None);
+        assert!(bare.status(0).flags.ready);
+    }
+
+    fn published(seq: u16, piece_no: u32) -> Published {
+        Published {
+            seq,
+            piece_no,
+            piece_tag: 0,
+            report: report(true),
+        }
+    }
+
+    #[test]
+    fn restore_resumes_numbering_fifo_acknowledge_and_control() {
+        let waiting: Vec<Published> = (10..15).map(|s| published(s, u32::from(s))).collect();
+        let mut line = Line::new(SETTINGS, Some(recipe(1, 200.0)), 0);
+        line.restore(LineRestore {
+            waiting: waiting.clone(),
+            newest: waiting.last().copied(),
+            last_seq: Some(14),
+            last_piece_no: 14,
+            last_ack_seq: 9,
+            control: Some(ControlState {
+                measure_enabled: false,
+                buffered: true,
+                plc_recipe: Some(recipe(5, 190.0)),
+            }),
+        });
+        let status = line.status(0);
+        assert_eq!(status.results_waiting, 3, "the newest fifo_depth come back");
+        assert_eq!(line.shown().map(|p| p.seq), Some(12));
+        assert_eq!(status.last_ack_seq, 9);
+        assert!(!status.measure_enabled);
+        assert_eq!(status.active_recipe_id, 5, "the PLC's recipe is back");
+        let next = line.prepare(report(true));
+        assert_eq!((next.seq, next.piece_no), (15, 15));
+        line.apply(ack(12), 0);
+        assert_eq!(
+            line.take_events(),
+            [LineEvent::Acknowledged { seq: 12 }],
+            "the journal runs after a restore"
+        );
+    }
+
+    #[test]
+    fn restore_keeps_the_configurations_recipe_of_the_same_id_and_a_read_only_line_none() {
+        let control = ControlState {
+            measure_enabled: true,
+            buffered: false,
+            plc_recipe: Some(recipe(1, 190.0)),
+        };
+        let mut line = Line::new(SETTINGS, Some(recipe(1, 200.0)), 0);
+        line.restore(LineRestore {
+            control: Some(control.clone()),
+            ..LineRestore::default()
+        });
+        assert_eq!(
+            line.active_recipe()
+                .map(|r| r.spec(crate::measurand::Measurand::Length).nominal_mm),
+            Some(200.0),
+            "the configuration's (it may have been edited)"
+        );
+        let read_only = LineSettings {
+            read_only: true,
+            ..SETTINGS
+        };
+        let mut line = Line::new(read_only, None, 0);
+        line.restore(LineRestore {
+            control: Some(ControlState {
+                plc_recipe: Some(recipe(6, 190.0)),
+                ..control
+            }),
+            waiting: vec![published(3, 3)],
+            newest: Some(published(3, 3)),
+            last_seq: Some(u16::MAX),
+            ..LineRestore::default()
+        });
+        assert!(line.active_recipe().is_none());
+        assert_eq!(line.error(), ErrorCode::RecipeInvalid);
+        assert_eq!(line.buffered_count(), 0, "latest mode: no FIFO");
+        assert_eq!(line.shown().map(|p| p.seq), Some(3));
+        assert_eq!(
+            line.prepare(report(true)).seq,
+            1,
+            "seq wraps past 65535 to 1"
+        );
+    }
+
+    #[test]
+    fn a_line_without_a_journal_keeps_no_events() {
+        let mut line = Line::new(SETTINGS, Some(recipe(1, 200.0)), 0);
+        for _ in 0..5 {
+            line.publish(report(true));
+        }
+        line.apply(ack(2), 0);
+        assert!(line.take_events().is_empty());
+        assert!(line.status(0).flags.is_on(StatusFlag::BufferOverflow));
+    }
+
+    #[test]
+    fn publish_with_a_failed_commit_uses_no_number() {
+        let mut line = line();
+        let failed: Result<Published, &str> = line.publish_with(report(true), |_| Err("disk"));
+        assert_eq!(failed, Err("disk"));
+        assert!(line.shown().is_none());
+        assert_eq!(line.status(0).pieces_total, 0);
+        let ok: Result<Published, &str> = line.publish_with(report(true), |_| Ok(()));
+        assert_eq!(ok.map(|p| p.seq), Ok(1));
+    }
+}

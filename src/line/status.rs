@@ -403,3 +403,98 @@ pub struct LineStatus {
     /// Software version (major, minor, patch).
     pub version: [u16; 3],
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_code_reads_back_as_its_value() {
+        for c in CameraState::ALL {
+            assert_eq!(CameraState::from_code(c as u16), Some(c), "{}", c.name());
+        }
+        for e in ErrorCode::ALL {
+            assert_eq!(ErrorCode::from_code(e as u16), Some(e), "{}", e.name());
+        }
+        for d in DeviceState::ALL {
+            assert_eq!(DeviceState::from_code(d as u16), Some(d), "{}", d.name());
+        }
+        for r in RecipeStatus::ALL {
+            assert_eq!(RecipeStatus::from_code(r as u16), Some(r), "{}", r.name());
+        }
+        assert_eq!(CameraState::from_code(4), None);
+        assert_eq!(ErrorCode::from_code(7), None);
+        assert_eq!(DeviceState::from_code(5), None);
+        assert_eq!(RecipeStatus::from_code(3), None);
+    }
+
+    #[test]
+    fn only_camera_and_replay_errors_are_the_cameras() {
+        let camera: Vec<&str> = ErrorCode::ALL
+            .into_iter()
+            .filter(|e| e.is_camera())
+            .map(ErrorCode::name)
+            .collect();
+        assert_eq!(
+            camera,
+            ["camera_disconnected", "no_frames", "replay_failed"]
+        );
+    }
+
+    #[test]
+    fn each_flag_has_its_own_bit_and_name() {
+        let mut word = 0;
+        for (n, f) in StatusFlag::ALL.into_iter().enumerate() {
+            assert_eq!(f.bit(), 1 << n, "{}", f.name());
+            assert_eq!(word & f.bit(), 0);
+            word |= f.bit();
+        }
+        let mut diagnostic = 0;
+        for (n, f) in DiagnosticFlag::ALL.into_iter().enumerate() {
+            assert_eq!(f.bit(), 1 << n, "{}", f.name());
+            diagnostic |= f.bit();
+        }
+        assert_eq!(diagnostic, 0b111);
+        let mut names: Vec<&str> = StatusFlag::ALL.into_iter().map(StatusFlag::name).collect();
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(names.len(), StatusFlag::ALL.len());
+    }
+
+    #[test]
+    fn the_status_word_packs_the_named_flags_in_bit_order() {
+        let flags = StatusFlags {
+            ready: true,
+            fault: true,
+            buffer_overflow: true,
+            replay: true,
+            ..StatusFlags::default()
+        };
+        assert_eq!(flags.word(), 1 | 1 << 3 | 1 << 6 | 1 << 9);
+        assert_eq!(
+            flags.names(),
+            ["ready", "fault", "buffer_overflow", "replay"]
+        );
+        assert!(flags.is_on(StatusFlag::Fault));
+        assert!(!flags.is_on(StatusFlag::CameraOk));
+        assert_eq!(StatusFlags::default().word(), 0);
+        // Each flag alone sets exactly its bit.
+        for f in StatusFlag::ALL {
+            let mut one = StatusFlags::default();
+            let field = match f {
+                StatusFlag::Ready => &mut one.ready,
+                StatusFlag::ResultAvailable => &mut one.result_available,
+                StatusFlag::Busy => &mut one.busy,
+                StatusFlag::Fault => &mut one.fault,
+                StatusFlag::CameraOk => &mut one.camera_ok,
+                StatusFlag::RecipeValid => &mut one.recipe_valid,
+                StatusFlag::BufferOverflow => &mut one.buffer_overflow,
+                StatusFlag::PlcHeartbeatLost => &mut one.plc_heartbeat_lost,
+                StatusFlag::BufferedMode => &mut one.buffered_mode,
+                StatusFlag::Replay => &mut one.replay,
+            };
+            *field = true;
+            assert_eq!(one.word(), f.bit(), "{}", f.name());
+        }
+    }
+}
