@@ -1,7 +1,9 @@
 //! The store's high-water mark: a small side file (`FILE.seq`) beside the SQLite file that
 //! holds the last row id, `result_seq` and `piece_no` ever numbered, so that a lost `-wal`, a
 //! truncated or damaged file, or a store removed while the mark stays can never make the
-//! daemon number a result again with a seq or row id it has already shown.
+//! daemon number a result again with a seq or row id it has already shown; and the newest row
+//! that left the PLC's FIFO (acknowledged, dropped or cleared) with the last acknowledged seq,
+//! so that rows surviving such a loss are never shown to the PLC again once it took them.
 //!
 //! The file is [`FILE_LEN`] bytes, written out in full (real blocks, not a hole) when it is
 //! made, and afterwards only overwritten in place (`pwrite` + `fdatasync`), so on a full disk
@@ -19,10 +21,17 @@ use std::path::{Path, PathBuf};
 pub const FILE_LEN: u64 = 1024;
 /// Where slot 1 starts (slot 0 at 0).
 const SLOT_STRIDE: u64 = 512;
-/// A slot's bytes: magic, generation, row id, seq, seq-present, pad, piece_no, checksum.
-const SLOT_LEN: usize = 40;
+/// A slot's bytes: magic, generation, row id, seq, seq-present, pad, piece_no, retired row id,
+/// acknowledged row id, acknowledged seq, pad, checksum.
+const SLOT_LEN: usize = 64;
+/// Where the checksum starts (it covers the bytes before it).
+const SUM_AT: usize = 56;
 /// Identifies a slot (and the layout's version).
-const MAGIC: &[u8; 8] = b"TGMARK01";
+const MAGIC: &[u8; 8] = b"TGMARK02";
+/// The first layout (no FIFO fields, checksum at 32): still read, never written.
+const MAGIC_1: &[u8; 8] = b"TGMARK01";
+/// Where version 1's checksum starts.
+const SUM_AT_1: usize = 32;
 
 /// What the mark holds: the newest result ever numbered.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -33,6 +42,13 @@ pub struct Watermark {
     pub last_seq: Option<u16>,
     /// The `piece_no` of that result.
     pub last_piece_no: u32,
+    /// The newest row that left the PLC's FIFO (acknowledged, dropped unread or cleared), 0
+    /// when none is known: rows up to it are never waiting again (the FIFO leaves in order).
+    pub retired_row_id: i64,
+    /// The newest row the PLC acknowledged, 0 when none is known.
+    pub acked_row_id: i64,
+    /// Its `result_seq` (the acknowledge the PLC is shown back).
+    pub acked_seq: u16,
 }
 
 /// What [`Mark::open`] found in the file.
@@ -118,6 +134,11 @@ impl Mark {
         &self.path
     }
 
+    /// The mark as last read or written (`None`: the file holds none).
+    pub fn last(&self) -> Option<Watermark> {
+        self.last
+    }
+
     /// Overwrites the older slot with `mark` and waits for it to reach the disk. Writing the
     /// mark it already holds does nothing.
     pub fn write(&mut self, mark: Watermark) -> std::io::Result<()> {
@@ -143,28 +164,42 @@ fn encode(generation: u64, mark: &Watermark) -> [u8; SLOT_LEN] {
     slot[24..26].copy_from_slice(&mark.last_seq.unwrap_or(0).to_le_bytes());
     slot[26] = u8::from(mark.last_seq.is_some());
     slot[28..32].copy_from_slice(&mark.last_piece_no.to_le_bytes());
-    let sum = checksum(&slot[..32]);
-    slot[32..40].copy_from_slice(&sum.to_le_bytes());
+    slot[32..40].copy_from_slice(&mark.retired_row_id.to_le_bytes());
+    slot[40..48].copy_from_slice(&mark.acked_row_id.to_le_bytes());
+    slot[48..50].copy_from_slice(&mark.acked_seq.to_le_bytes());
+    let sum = checksum(&slot[..SUM_AT]);
+    slot[SUM_AT..SLOT_LEN].copy_from_slice(&sum.to_le_bytes());
     slot
 }
 
-/// An intact slot's generation and mark.
+/// An intact slot's generation and mark (either layout; version 1 knows no FIFO fields).
 fn parse(slot: Option<&[u8]>) -> Option<(u64, Watermark)> {
     let slot = slot?;
     let word =
         |range: std::ops::Range<usize>| -> Option<[u8; 8]> { slot.get(range)?.try_into().ok() };
-    if slot.get(0..8)? != MAGIC || u64::from_le_bytes(word(32..40)?) != checksum(slot.get(..32)?) {
+    let sum_at = match slot.get(0..8)? {
+        m if m == MAGIC => SUM_AT,
+        m if m == MAGIC_1 => SUM_AT_1,
+        _ => return None,
+    };
+    if u64::from_le_bytes(word(sum_at..sum_at + 8)?) != checksum(slot.get(..sum_at)?) {
         return None;
     }
     let generation = u64::from_le_bytes(word(8..16)?);
     let last_row_id = i64::from_le_bytes(word(16..24)?);
     let seq = u16::from_le_bytes(slot.get(24..26)?.try_into().ok()?);
     let piece_no = u32::from_le_bytes(slot.get(28..32)?.try_into().ok()?);
-    let mark = Watermark {
+    let mut mark = Watermark {
         last_row_id,
         last_seq: (*slot.get(26)? != 0).then_some(seq),
         last_piece_no: piece_no,
+        ..Watermark::default()
     };
+    if sum_at == SUM_AT {
+        mark.retired_row_id = i64::from_le_bytes(word(32..40)?);
+        mark.acked_row_id = i64::from_le_bytes(word(40..48)?);
+        mark.acked_seq = u16::from_le_bytes(slot.get(48..50)?.try_into().ok()?);
+    }
     Some((generation, mark))
 }
 
@@ -183,6 +218,9 @@ mod tests {
             last_row_id: row,
             last_seq: Some(seq),
             last_piece_no: row as u32,
+            retired_row_id: row - 1,
+            acked_row_id: row - 2,
+            acked_seq: seq.wrapping_sub(2),
         }
     }
 
@@ -226,5 +264,39 @@ mod tests {
             Mark::open(&store).expect("open").1,
             Found::Damaged(_)
         ));
+    }
+
+    #[test]
+    fn a_mark_of_the_first_layout_is_still_read() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let store = dir.path().join("t.db");
+        // Version 1's slot, as the previous release wrote it: no FIFO fields.
+        let mut slot = [0u8; 40];
+        slot[0..8].copy_from_slice(MAGIC_1);
+        slot[8..16].copy_from_slice(&3u64.to_le_bytes());
+        slot[16..24].copy_from_slice(&9i64.to_le_bytes());
+        slot[24..26].copy_from_slice(&9u16.to_le_bytes());
+        slot[26] = 1;
+        slot[28..32].copy_from_slice(&9u32.to_le_bytes());
+        let sum = checksum(&slot[..32]);
+        slot[32..40].copy_from_slice(&sum.to_le_bytes());
+        let mut bytes = vec![0u8; FILE_LEN as usize];
+        bytes[SLOT_STRIDE as usize..SLOT_STRIDE as usize + 40].copy_from_slice(&slot);
+        std::fs::write(Mark::path_for(&store), &bytes).expect("write");
+        let (mut m, found) = Mark::open(&store).expect("open");
+        let old = Watermark {
+            last_row_id: 9,
+            last_seq: Some(9),
+            last_piece_no: 9,
+            ..Watermark::default()
+        };
+        assert_eq!(found, Found::Mark(old));
+        // The next write goes to the other slot in the new layout, and wins.
+        m.write(mark(10, 10)).expect("write");
+        drop(m);
+        assert_eq!(
+            Mark::open(&store).expect("open").1,
+            Found::Mark(mark(10, 10))
+        );
     }
 }

@@ -14,7 +14,10 @@
 //! in a side file (`FILE.seq`, [`mark`]) written after every result, so a store that comes
 //! back behind it (a `-wal` lost, the file truncated, emptied or damaged) is reported with
 //! what is missing ([`StoreWarning::ResultsLost`], a row in `losses`) and numbering goes on
-//! above the mark. A `-wal` deleted while the store runs is noticed after the next write (its
+//! above the mark. The mark also holds the newest row that left the PLC's FIFO and the last
+//! acknowledge (written after every event that takes a row out of it), so rows that survive
+//! such a loss are not shown to the PLC again once it took them, and the acknowledge it is
+//! shown back is its last. A `-wal` deleted while the store runs is noticed after the next write (its
 //! path no longer names the file the connection writes) and its frames are checkpointed into
 //! the file before that write returns. Writes that fail are kept in a bounded [`spill`] and
 //! made by the next write that succeeds, in order, with their own row ids and seqs.
@@ -467,20 +470,45 @@ impl ResultStore {
                 )
                 .optional()?
                 .unwrap_or(0);
+            let (retired_row_id, acked_row_id) = conn.query_row(
+                &format!(
+                    "SELECT coalesce(max(CASE WHEN disposition IN ('{}', '{}', '{}') THEN id END), 0),
+                            coalesce(max(CASE WHEN disposition = '{}' THEN id END), 0)
+                     FROM results",
+                    disposition::ACKNOWLEDGED,
+                    disposition::DROPPED,
+                    disposition::CLEARED,
+                    disposition::ACKNOWLEDGED
+                ),
+                [],
+                |r| Ok((r.get(0)?, r.get(1)?)),
+            )?;
             conn.query_row(
-                "SELECT last_seq, last_piece_no FROM resume WHERE id = 1",
+                "SELECT last_seq, last_piece_no, last_ack_seq FROM resume WHERE id = 1",
                 [],
                 |r| {
                     Ok(Watermark {
                         last_row_id,
                         last_seq: r.get(0)?,
                         last_piece_no: r.get(1)?,
+                        retired_row_id,
+                        acked_row_id,
+                        acked_seq: r.get(2)?,
                     })
                 },
             )
         };
         let stored = read(&self.conn).map_err(|e| self.sqlite(e))?;
         let mut now = stored;
+        if let Some(mark) = marked {
+            // What left the FIFO: the newer of the file's record and the mark's (the mark is
+            // written after the file, so it is ahead when the file lost its last writes).
+            now.retired_row_id = now.retired_row_id.max(mark.retired_row_id);
+            if mark.acked_row_id > now.acked_row_id {
+                now.acked_row_id = mark.acked_row_id;
+                now.acked_seq = mark.acked_seq;
+            }
+        }
         let mut lost = false;
         if let Some(mark) = marked
             && mark.last_row_id > stored.last_row_id
@@ -519,7 +547,9 @@ impl ResultStore {
                 row_ids: loss.row_ids,
                 seqs: loss.seqs,
             });
-            now = mark;
+            now.last_row_id = mark.last_row_id;
+            now.last_seq = mark.last_seq;
+            now.last_piece_no = mark.last_piece_no;
             lost = true;
         }
         self.last_id = now.last_row_id;
@@ -571,10 +601,23 @@ impl ResultStore {
     pub fn write(&mut self, events: Vec<LineEvent>, result: Option<&StoredResult>) -> WriteReport {
         let now = now_us();
         let mut report = WriteReport::default();
+        // Before the events are written: they name rows by seq, as waiting ones.
+        let left = self.fifo_left(&events);
+        let mut mark = None;
+        if let Some((retired, acked)) = left {
+            let mut next = self.mark.last().unwrap_or_default();
+            next.retired_row_id = next.retired_row_id.max(retired);
+            if let Some((row, seq)) = acked
+                && row >= next.acked_row_id
+            {
+                next.acked_row_id = row;
+                next.acked_seq = seq;
+            }
+            mark = Some(next);
+        }
         if !events.is_empty() {
             report.dropped += self.spill.push(Pending::Events { events, at_us: now });
         }
-        let mut mark = None;
         if let Some(result) = result {
             self.last_id += 1;
             report.id = self.last_id;
@@ -587,6 +630,7 @@ impl ResultStore {
                 last_row_id: self.last_id,
                 last_seq: Some(result.published.seq),
                 last_piece_no: result.published.piece_no,
+                ..mark.or(self.mark.last()).unwrap_or_default()
             });
         }
         match self.flush() {
@@ -604,6 +648,49 @@ impl ResultStore {
             report.mark_error = Some(err);
         }
         report
+    }
+
+    /// What `events` take out of the PLC's FIFO: the newest row among them (acknowledged,
+    /// dropped or cleared) and the acknowledged row with its seq; `None` when they take none.
+    fn fifo_left(&self, events: &[LineEvent]) -> Option<(i64, Option<(i64, u16)>)> {
+        let mut retired = None;
+        let mut acked = None;
+        for event in events {
+            let row = match event {
+                LineEvent::Acknowledged { seq } => {
+                    let row = self.waiting_row(*seq);
+                    acked = row.map(|row| (row, *seq)).or(acked);
+                    row
+                }
+                LineEvent::Dropped { seq } => self.waiting_row(*seq),
+                LineEvent::FifoCleared => Some(self.last_id),
+                LineEvent::CountersCleared | LineEvent::Control(_) => None,
+            };
+            retired = retired.max(row);
+        }
+        retired.map(|row| (row, acked))
+    }
+
+    /// The row an event naming `seq` is about: the newest waiting one with that seq, among
+    /// those still in the spill, else in the file (`None` if none, or it cannot be read: the
+    /// mark then keeps what it held, and a restart may show that row again).
+    fn waiting_row(&self, seq: u16) -> Option<i64> {
+        let spilled = self.spill.iter().rev().find_map(|pending| match pending {
+            Pending::Row { id, result, .. } if result.buffered && result.published.seq == seq => {
+                Some(*id)
+            }
+            _ => None,
+        });
+        spilled.or_else(|| {
+            self.conn
+                .query_row(
+                    "SELECT max(id) FROM results WHERE seq = ?1 AND disposition IS NULL",
+                    [seq],
+                    |r| r.get::<_, Option<i64>>(0),
+                )
+                .ok()
+                .flatten()
+        })
     }
 
     /// Tries again to write what waits in the spill (a timer's retry).
@@ -782,13 +869,19 @@ impl ResultStore {
         fifo_depth: usize,
         warnings: &mut Vec<StoreWarning>,
     ) -> Result<LineRestore, StoreError> {
+        // Rows up to the newest that left the FIFO are not waiting, whatever the file says
+        // (it may have lost the acknowledges): the PLC took them, or they were dropped.
+        let fifo = self.mark.last().unwrap_or_default();
         let read = || -> rusqlite::Result<_> {
             let mut stmt = self.conn.prepare(
-                "SELECT * FROM (SELECT * FROM results WHERE disposition IS NULL
+                "SELECT * FROM (SELECT * FROM results WHERE disposition IS NULL AND id > ?2
                                 ORDER BY id DESC LIMIT ?1) ORDER BY id",
             )?;
             let waiting = stmt
-                .query_map([fifo_depth.max(1) as i64], rows::published)?
+                .query_map(
+                    params![fifo_depth.max(1) as i64, fifo.retired_row_id],
+                    rows::published,
+                )?
                 .collect::<rusqlite::Result<Vec<Published>>>()?;
             let newest = self
                 .conn
@@ -839,7 +932,11 @@ impl ResultStore {
             newest,
             last_seq,
             last_piece_no,
-            last_ack_seq,
+            last_ack_seq: if fifo.acked_row_id > 0 {
+                fifo.acked_seq
+            } else {
+                last_ack_seq
+            },
             control,
         })
     }

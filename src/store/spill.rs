@@ -85,7 +85,7 @@ impl Spill {
     }
 
     /// The writes, oldest first.
-    pub fn iter(&self) -> impl Iterator<Item = &Pending> {
+    pub fn iter(&self) -> impl DoubleEndedIterator<Item = &Pending> {
         self.queue.iter()
     }
 

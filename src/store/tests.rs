@@ -1027,6 +1027,107 @@ fn results_still_waiting_in_memory_at_a_crash_are_reported_lost_and_never_renumb
     assert_eq!(restored.line.last_seq, Some(4));
 }
 
+/// The seqs a restart puts back in the FIFO, and the acknowledge it shows the PLC.
+fn fifo_restored(restored: &Restored) -> (Vec<u16>, u16) {
+    (
+        restored.line.waiting.iter().map(|p| p.seq).collect(),
+        restored.line.last_ack_seq,
+    )
+}
+
+#[test]
+fn rows_the_plc_took_before_a_loss_are_not_shown_to_it_again() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = db(&dir);
+    let older = dir.path().join("older.db");
+    {
+        let (mut store, restored) = open(&path);
+        let mut map = resumed(&restored);
+        for k in 0..3 {
+            publish(&mut map, &mut store, report(true, 150_000 + k));
+        }
+        // The file as a lost -wal leaves it: seq 1-3 waiting, no acknowledge.
+        crash_copy(&path, &older);
+        let mut length = 150_010;
+        let mut publish_one = |map: &mut Line, store: &mut ResultStore| {
+            length += 1;
+            publish(map, store, report(true, length));
+        };
+        publish_one(&mut map, &mut store); // 4
+        plc_asks(&mut map, &mut store, ack(1));
+        plc_asks(&mut map, &mut store, ack(2));
+        publish_one(&mut map, &mut store); // 5
+        plc_asks(&mut map, &mut store, ack(3));
+        publish_one(&mut map, &mut store); // 6
+        plc_asks(&mut map, &mut store, ack(4));
+        publish_one(&mut map, &mut store); // 7
+        plc_asks(&mut map, &mut store, ack(5));
+        assert_eq!(map.status(0).results_waiting, 2, "6 and 7 wait");
+    }
+    std::fs::copy(&older, &path).expect("older file back");
+    std::fs::copy(
+        format!("{}-wal", older.display()),
+        format!("{}-wal", path.display()),
+    )
+    .expect("its journal back");
+    let (mut store, restored) = open(&path);
+    assert!(
+        matches!(
+            restored.warnings.as_slice(),
+            [StoreWarning::ResultsLost { rows: 4, .. }]
+        ),
+        "{:?}",
+        restored.warnings
+    );
+    // Seq 1-3 survived as waiting, but the PLC took them: not shown again under their old
+    // seqs. Seq 6 and 7 are lost (and recorded so); the PLC's last acknowledge is echoed.
+    assert_eq!(fifo_restored(&restored), (vec![], 5));
+    let mut map = resumed(&restored);
+    assert_eq!(map.shown(), None);
+    let next = publish(&mut map, &mut store, report(true, 150_020));
+    assert_eq!(next.seq, 8);
+    assert_eq!(map.shown().map(|p| p.seq), Some(8));
+    drop(store);
+    let (_, third) = open(&path);
+    assert!(third.warnings.is_empty(), "{:?}", third.warnings);
+    assert_eq!(
+        fifo_restored(&third),
+        (vec![8], 5),
+        "and not at the next start either"
+    );
+}
+
+#[test]
+fn fifo_events_the_file_could_not_take_are_kept_by_the_mark() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = db(&dir);
+    let (acked, cleared) = (dir.path().join("acked.db"), dir.path().join("cleared.db"));
+    {
+        let (mut store, restored) = open(&path);
+        let mut map = resumed(&restored);
+        for k in 0..3 {
+            publish(&mut map, &mut store, report(true, 150_000 + k));
+        }
+        store.fail_writes(true);
+        map.apply(ack(1), 0);
+        assert!(
+            store.record(&map.take_events()).is_err(),
+            "the disk is full"
+        );
+        crash_copy(&path, &acked);
+        map.apply(control(true, false), 0);
+        assert!(store.record(&map.take_events()).is_err());
+        crash_copy(&path, &cleared);
+    }
+    // Killed with the acknowledge only in memory and in the mark.
+    let (_, restored) = open(&acked);
+    assert!(restored.warnings.is_empty(), "{:?}", restored.warnings);
+    assert_eq!(fifo_restored(&restored), (vec![2, 3], 1));
+    // The FIFO cleared by a mode change (its control state lost with it): none comes back.
+    let (_, restored) = open(&cleared);
+    assert_eq!(fifo_restored(&restored), (vec![], 1));
+}
+
 #[test]
 fn seqs_count_back_across_the_wrap() {
     assert_eq!(seq_back(5, 0), 5);
