@@ -290,6 +290,8 @@ pub struct ResultStore {
     /// The `-wal` file the connection writes (device, inode), as its path named it when the
     /// connection was opened.
     wal: Option<(u64, u64)>,
+    /// Per sink, the newest row it has read to send ([`Self::claim_for_sink`]).
+    claims: std::collections::HashMap<String, i64>,
     /// Tests: every write fails, as on a full disk.
     #[cfg(test)]
     fail_writes: bool,
@@ -414,6 +416,7 @@ impl ResultStore {
             last_id: 0,
             spill: Spill::new(spill_rows),
             wal: None,
+            claims: std::collections::HashMap::new(),
             #[cfg(test)]
             fail_writes: false,
         };
@@ -809,11 +812,13 @@ impl ResultStore {
     }
 
     /// The rows (id, seq) one [`Self::prune`] batch deletes, oldest first, none above `floor`
-    /// (the newest row the sinks let go; `None`: no limit).
+    /// (the newest row the sinks let go; `None`: no limit) and none in the ranges `in_hand`
+    /// (`after < id <= through`: rows a sink holds to send).
     fn prunable(
         &self,
         retention: &Retention,
         floor: Option<i64>,
+        in_hand: &[(i64, i64)],
     ) -> Result<Vec<(i64, u16)>, StoreError> {
         let cutoff_us = retention.max_age.map_or(i64::MIN, |age| {
             now_us().saturating_sub(age.as_micros().min(i64::MAX as u128) as i64)
@@ -821,17 +826,24 @@ impl ResultStore {
         let max_rows = retention
             .max_rows
             .map_or(i64::MAX, |n| n.min(i64::MAX as u64) as i64);
-        let sql = "
+        // Integers only, formatted from i64s: nothing from outside reaches the SQL text.
+        let spared: String = in_hand
+            .iter()
+            .map(|(after, through)| format!(" AND NOT (id > {after} AND id <= {through})"))
+            .collect();
+        let sql = format!(
+            "
             SELECT id, seq FROM results
             WHERE (time_us < ?1
                    OR id <= coalesce((SELECT id FROM results ORDER BY id DESC
                                       LIMIT 1 OFFSET ?2), -1))
-              AND id <= ?5
+              AND id <= ?5{spared}
               AND id NOT IN (SELECT id FROM results WHERE disposition IS NULL
                              ORDER BY id DESC LIMIT ?3)
-            ORDER BY id LIMIT ?4";
+            ORDER BY id LIMIT ?4"
+        );
         let read = || -> rusqlite::Result<Vec<(i64, u16)>> {
-            let mut stmt = self.conn.prepare(sql)?;
+            let mut stmt = self.conn.prepare(&sql)?;
             stmt.query_map(
                 params![
                     cutoff_us,

@@ -3,7 +3,9 @@
 //! the cap, the oldest undelivered results that retention prunes anyway (`keep_days`,
 //! `keep_rows`) go: the sink's cursor is moved past them and a row of `losses`
 //! (`cause = '<sink>_backlog'`, [`backlog_cause`]) counts them. The cursor of a sink that is no
-//! longer configured is stale and holds nothing. The rule is pure ([`held`], [`SinkHold`],
+//! longer configured is stale and holds nothing. Results a sink has read to send (its claim,
+//! [`ResultStore::claim_for_sink`]) are never dropped, so a result counted as dropped is never
+//! sent. The rule is pure ([`held`], [`SinkHold`],
 //! [`prune_floor`], [`dropped`], [`advanced`]); [`ResultStore::prune_batch_for`] applies it to
 //! one batch in one transaction.
 
@@ -83,6 +85,9 @@ pub struct SinkHold {
     /// The newest undelivered result beyond the sink's cap (the cap-plus-first newest above
     /// the cursor); `None` within the cap or without one.
     pub beyond_cap: Option<i64>,
+    /// The newest result the sink has read to send: those above the cursor up to it are in
+    /// its hands and are never dropped (0: none).
+    pub claimed: i64,
 }
 
 impl SinkHold {
@@ -90,6 +95,13 @@ impl SinkHold {
     pub fn floor(&self) -> i64 {
         self.beyond_cap
             .map_or(self.delivered_id, |id| id.max(self.delivered_id))
+    }
+
+    /// The rows retention must spare below [`Self::floor`] because the sink holds them to
+    /// send: `(after, through)`, every id in `after < id <= through`; `None` when none.
+    pub fn in_hand(&self) -> Option<(i64, i64)> {
+        (self.beyond_cap.is_some() && self.claimed > self.delivered_id)
+            .then_some((self.delivered_id, self.claimed))
     }
 }
 
@@ -181,6 +193,15 @@ impl ResultStore {
         self.prune_batch_for(retention, &Sinks::EveryCursor)
     }
 
+    /// The sink `sink` holds the results up to row `through` to send (read, in flight): until
+    /// it says otherwise, retention drops none of them past its backlog cap. Say so before
+    /// reading more (with `i64::MAX`: nothing above the cursor may go while the read runs),
+    /// then with the newest row read; when the sink lets them go (a connection lost), with its
+    /// cursor.
+    pub fn claim_for_sink(&mut self, sink: &str, through: i64) {
+        self.claims.insert(sink.to_owned(), through);
+    }
+
     /// The delivery cursors the store holds, by sink name.
     pub fn sink_cursors(&self) -> Result<Vec<SinkCursor>, StoreError> {
         let read = || -> rusqlite::Result<Vec<SinkCursor>> {
@@ -231,6 +252,7 @@ impl ResultStore {
                 sink: held.cursor.sink.clone(),
                 delivered_id: delivered,
                 beyond_cap,
+                claimed: self.claims.get(&held.cursor.sink).copied().unwrap_or(0),
             })
         };
         held.iter()
@@ -250,7 +272,8 @@ impl ResultStore {
     ) -> Result<Pruned, StoreError> {
         let (held, _stale) = held(&self.sink_cursors()?, sinks);
         let holds = self.holds(&held)?;
-        let rows = self.prunable(retention, prune_floor(&holds))?;
+        let in_hand: Vec<(i64, i64)> = holds.iter().filter_map(SinkHold::in_hand).collect();
+        let rows = self.prunable(retention, prune_floor(&holds), &in_hand)?;
         if rows.is_empty() {
             return Ok(Pruned::default());
         }
@@ -362,7 +385,24 @@ mod tests {
             sink: sink.into(),
             delivered_id,
             beyond_cap,
+            claimed: 0,
         }
+    }
+
+    #[test]
+    fn rows_a_sink_holds_are_spared_only_when_its_cap_would_drop_them() {
+        let claimed = |beyond_cap, claimed| SinkHold {
+            claimed,
+            ..hold("a", 7, beyond_cap)
+        };
+        assert_eq!(claimed(Some(20), 12).in_hand(), Some((7, 12)));
+        assert_eq!(
+            claimed(None, 12).in_hand(),
+            None,
+            "within the cap nothing is dropped"
+        );
+        assert_eq!(claimed(Some(20), 7).in_hand(), None, "nothing in hand");
+        assert_eq!(claimed(Some(20), 3).in_hand(), None);
     }
 
     #[test]

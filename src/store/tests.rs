@@ -1341,3 +1341,45 @@ fn a_drop_moves_the_cursor_only_up_to_a_result_left_for_the_sink() {
     assert_eq!(ids_left(&store), [3, 7, 8]);
     assert_eq!(losses_in(&path), [("mqtt_backlog".into(), 5, 1, 6, 1, 6)]);
 }
+
+#[test]
+fn results_a_sink_has_read_to_send_are_never_dropped_past_its_cap() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = db(&dir);
+    let (mut store, _) = open(&path);
+    old_rows(&mut store, 10, &[]);
+    store.advance_sink_cursor("mqtt", 2).expect("delivered 1–2");
+    // 3–10 undelivered, the cap spares the newest 3 (8–10); the forwarder holds 3–6.
+    store.claim_for_sink("mqtt", 6);
+    let first = store
+        .prune_batch_for(&PRUNE_ALL, &mqtt(Some(3)))
+        .expect("prune");
+    assert_eq!(first.dropped.len(), 1);
+    assert_eq!(
+        (first.dropped[0].lost.rows, first.dropped[0].lost.row_ids),
+        (1, (7, 7)),
+        "only the row it has not read"
+    );
+    assert_eq!(
+        first.dropped[0].delivered_id, 2,
+        "not over the rows it holds"
+    );
+    assert_eq!(ids_left(&store), [3, 4, 5, 6, 8, 9, 10]);
+    // While it reads, nothing above its cursor goes.
+    store.claim_for_sink("mqtt", i64::MAX);
+    let reading = store
+        .prune_batch_for(&PRUNE_ALL, &mqtt(Some(3)))
+        .expect("prune");
+    assert!(reading.dropped.is_empty(), "{reading:?}");
+    // The connection lost, it lets them go: now the cap drops them, counted.
+    store.claim_for_sink("mqtt", 2);
+    let second = store
+        .prune_batch_for(&PRUNE_ALL, &mqtt(Some(3)))
+        .expect("prune");
+    assert_eq!(
+        (second.dropped[0].lost.rows, second.dropped[0].lost.row_ids),
+        (4, (3, 6))
+    );
+    assert_eq!(second.dropped[0].delivered_id, 6, "row 7 went before");
+    assert_eq!(ids_left(&store), [8, 9, 10]);
+}

@@ -11,6 +11,13 @@
 //! its PUBACK was lost. The worker is never waited for: reads use the reader's own
 //! connection, and the cursor is written through the store's mutex in a blocking task, at
 //! most once a second and at the end, never across an `.await`.
+//!
+//! Past `[mqtt] max_backlog_rows` retention drops the oldest undelivered results; it never
+//! drops one the forwarder has read to send: before each read the forwarder claims every row
+//! above its cursor, after it the rows it read ([`ResultStore::claim_for_sink`], under the
+//! store's mutex, so a drop is either committed before the read, which then does not see the
+//! row, or held back), and it lets them go when a connection ends. So a dropped result is
+//! never sent, and the count in `losses` is exact.
 
 use std::collections::{BTreeSet, HashMap, VecDeque};
 use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering};
@@ -136,6 +143,8 @@ impl<T: Clone + Send + 'static> Forwarder<T> {
                     if was_connected {
                         retry = RETRY_FIRST;
                     }
+                    // What the lost session had read is not in hand any more.
+                    self.claim(self.delivered).await;
                     self.went_down(&why, was_connected);
                     if !self.wait_retry(retry).await {
                         break;
@@ -145,7 +154,21 @@ impl<T: Clone + Send + 'static> Forwarder<T> {
             }
         }
         self.save(true).await;
+        self.claim(self.delivered).await;
         self.state.connected.store(false, Ordering::SeqCst);
+    }
+
+    /// Tells retention that the rows up to `through` are in hand ([`ResultStore::claim_for_sink`]).
+    async fn claim(&self, through: i64) {
+        let store = self.store.clone();
+        let claimed = tokio::task::spawn_blocking(move || {
+            let mut store = store.lock().unwrap_or_else(PoisonError::into_inner);
+            store.claim_for_sink(SINK, through);
+        })
+        .await;
+        if let Err(err) = claimed {
+            tracing::error!("MQTT: the store could not be told what is in hand: {err}");
+        }
     }
 
     fn options(&self) -> MqttOptions {
@@ -393,13 +416,29 @@ impl<T: Clone + Send + 'static> Forwarder<T> {
     /// the store cannot be read.
     async fn read(&mut self, after: i64) -> Option<Vec<ResultRecord>> {
         let reader = self.reader.clone();
+        let store = self.store.clone();
         let delivered = self.delivered;
         let read = tokio::task::spawn_blocking(move || {
-            let reader = reader.lock().unwrap_or_else(PoisonError::into_inner);
-            Ok::<_, crate::store::StoreError>((
-                reader.records_after(after, READ_BATCH)?,
-                reader.count_after(delivered)?,
-            ))
+            let claim = |through| {
+                let mut store = store.lock().unwrap_or_else(PoisonError::into_inner);
+                store.claim_for_sink(SINK, through);
+            };
+            // Everything above the cursor while the read runs: a drop committed before this
+            // line is not seen by the read, and none can be committed during it.
+            claim(i64::MAX);
+            let read = {
+                let reader = reader.lock().unwrap_or_else(PoisonError::into_inner);
+                reader
+                    .records_after(after, READ_BATCH)
+                    .and_then(|records| Ok((records, reader.count_after(delivered)?)))
+            };
+            // Then what is in hand: every row read before (up to `after`) and this batch.
+            let through = match &read {
+                Ok((records, _)) => records.last().map_or(after, |r| r.id.max(after)),
+                Err(_) => after,
+            };
+            claim(through);
+            read
         })
         .await;
         match read {
