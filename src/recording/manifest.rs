@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use super::RecordingError;
 use crate::frame::Intrinsics;
-use crate::toml_file::{QUOTE_CHARS, parser_message, quote_prefix};
+use crate::toml_file::{QUOTE_CHARS, one_line_toml_error, quote_prefix};
 
 /// The exact value of the `format` key.
 pub const FORMAT_NAME: &str = "treadgauge-recording";
@@ -506,11 +506,17 @@ impl Manifest {
 
     /// Parses and validates manifest text; `path` only names the file in errors.
     pub fn parse(text: &str, path: &Path) -> Result<Self, RecordingError> {
-        let file: ManifestFile =
-            toml::from_str(text).map_err(|err| RecordingError::ManifestSyntax {
+        let file: ManifestFile = toml::from_str(text).map_err(|err: toml::de::Error| {
+            // One line, like every config error: position, then the parser's words.
+            let (at, message) = one_line_toml_error(text, err.message(), err.span());
+            RecordingError::ManifestSyntax {
                 path: path.to_owned(),
-                message: parser_message(&err.to_string()),
-            })?;
+                message: match at {
+                    Some((line, column)) => format!("line {line}, column {column}: {message}"),
+                    None => message,
+                },
+            }
+        })?;
         let color_section = file.color;
         let manifest = Self {
             format: file.format,
@@ -572,5 +578,27 @@ impl Manifest {
     /// The manifest as TOML text.
     pub fn to_toml(&self) -> Result<String, toml::ser::Error> {
         toml::to_string(self)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn manifest_syntax_errors_are_one_line_naming_file_line_and_key() {
+        let path = Path::new("rec/session.toml");
+        let syntax = Manifest::parse("format = [\n", path).expect_err("bad TOML");
+        let said = syntax.to_string();
+        assert!(
+            said.starts_with("rec/session.toml: line 1, column "),
+            "{said}"
+        );
+        assert!(!said.contains('\n'), "{said}");
+        let unknown =
+            Manifest::parse("format = \"x\"\nversion = 1\nfocal = 3.0\n", path).expect_err("bad");
+        let said = unknown.to_string();
+        assert!(!said.contains('\n'), "{said}");
+        assert!(said.starts_with("rec/session.toml: "), "{said}");
     }
 }
