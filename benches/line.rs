@@ -4,8 +4,8 @@
 //! Each case (slab 200 × 150 × 26 mm and aliquot 150.17 × 37.00 × 25.98 mm, the rule-based and
 //! the speckle sensor, 640×480 at 30 fps and 1280×1024 at 7 fps) is a conveyor recording written
 //! once up front by `synth` into a temp dir (16-bit PNGs, seeded): the belt carries the pieces
-//! through the view, each with its own random turn and offset, so every frame is another pose.
-//! The frames with one whole piece in view (the truth columns) are the rotating set. Three
+//! through the view 600 mm apart, each with its own random turn and offset, so every frame is another pose.
+//! The frames with one piece in view, whole (the truth columns), are the rotating set. Three
 //! figures per case, per stage from the pipeline's own stopwatch ([`StageTimes`]), median and
 //! p90 with counts:
 //!
@@ -95,8 +95,8 @@ fn write_case(root: &Path, piece: Piece, sensor: SensorKind, mode: Mode, seed: u
         length_mm: piece.length_mm,
         width_mm: piece.width_mm,
         thickness_mm: piece.thickness_mm,
-        gap_mm: 150.0,
-        pieces: 3,
+        gap_mm: 600.0,
+        pieces: 2,
         yaw_jitter_deg: 8.0,
         across_jitter_mm: 40.0,
         sensor_kind: sensor,
@@ -115,19 +115,27 @@ fn write_case(root: &Path, piece: Piece, sensor: SensorKind, mode: Mode, seed: u
     let truth = recording
         .column("true_length_mm")
         .unwrap_or_else(|| panic!("{name}: frames.csv has no true_length_mm column"));
+    let visible = recording
+        .column("pieces_visible")
+        .unwrap_or_else(|| panic!("{name}: frames.csv has no pieces_visible column"));
+    // One piece in view and whole: a frame the line measures, not one it refuses for a second
+    // piece entering the view (whose time would be the refusal's, not the measuring's).
     let set: Vec<usize> = entries
         .iter()
         .enumerate()
-        .filter(|(_, e)| e.metadata.get(truth).is_some_and(|v| !v.is_empty()))
+        .filter(|(_, e)| {
+            e.metadata.get(truth).is_some_and(|v| !v.is_empty())
+                && e.metadata.get(visible).is_some_and(|v| !v.contains(';'))
+        })
         .map(|(i, _)| i)
         .collect();
     assert!(
         set.len() >= MIN_POSES,
-        "{name}: only {} frames with a whole piece in view, fewer than {MIN_POSES}",
+        "{name}: only {} frames with one whole piece alone in view, fewer than {MIN_POSES}",
         set.len()
     );
     println!(
-        "recording {name}: {} frames, {} with a whole piece, made in {:.0} s",
+        "recording {name}: {} frames, {} with one piece in view, whole, made in {:.0} s",
         made.frames,
         set.len(),
         started.elapsed().as_secs_f64()
