@@ -31,15 +31,12 @@ struct Args {
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    let sensors: Vec<Sensor> = match args.sensor.as_deref() {
-        None => Sensor::ALL.to_vec(),
-        Some(name) => match Sensor::ALL.iter().find(|s| s.name() == name) {
-            Some(s) => vec![*s],
-            None => {
-                eprintln!("--sensor: expected ideal, rules or speckle, got {name:?}");
-                return ExitCode::FAILURE;
-            }
-        },
+    let sensors = match Sensor::selected(args.sensor.as_deref()) {
+        Ok(sensors) => sensors,
+        Err(message) => {
+            eprintln!("{message}");
+            return ExitCode::FAILURE;
+        }
     };
     let scenes = draw_treads(args.scenes, args.seed);
     for sensor in sensors {

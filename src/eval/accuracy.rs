@@ -83,6 +83,18 @@ impl Sensor {
             Sensor::Speckle => "speckle",
         }
     }
+
+    /// The sensors a `--sensor` option selects: the one named, or all when none is.
+    pub fn selected(name: Option<&str>) -> Result<Vec<Sensor>, String> {
+        match name {
+            None => Ok(Sensor::ALL.to_vec()),
+            Some(name) => Sensor::ALL
+                .into_iter()
+                .find(|s| s.name() == name)
+                .map(|s| vec![s])
+                .ok_or_else(|| format!("--sensor: expected ideal, rules or speckle, got {name:?}")),
+        }
+    }
 }
 
 /// The four kinds of side, see the module doc.
