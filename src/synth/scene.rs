@@ -155,6 +155,17 @@ impl Block {
 
     /// Ray–box intersection by the slab method in the block's own frame: the entry parameter
     /// and the face it enters through, when the ray meets the box at a parameter > `t_min`.
+    /// Centre and radius of the sphere through the block's corners.
+    fn bounding_sphere(&self) -> (Vector3<f64>, f64) {
+        let centre = self.base_center + 0.5 * self.thickness * self.axis_up;
+        let radius = 0.5
+            * (self.length * self.length
+                + self.width * self.width
+                + self.thickness * self.thickness)
+                .sqrt();
+        (centre, radius)
+    }
+
     fn intersect(
         &self,
         origin: &Vector3<f64>,
@@ -162,13 +173,10 @@ impl Block {
         t_min: f64,
     ) -> Option<(f64, Face, Vector3<f64>)> {
         // Most rays pass far from a block: reject them with its bounding sphere first.
-        let to_middle = self.base_center + 0.5 * self.thickness * self.axis_up - origin;
+        let (centre, radius) = self.bounding_sphere();
+        let to_middle = centre - origin;
         let along = to_middle.dot(dir);
-        let radius_sq = 0.25
-            * (self.length * self.length
-                + self.width * self.width
-                + self.thickness * self.thickness);
-        if to_middle.norm_squared() - along * along / dir.norm_squared() > radius_sq {
+        if to_middle.norm_squared() - along * along / dir.norm_squared() > radius * radius {
             return None;
         }
         let rel = origin - self.base_center;
@@ -268,6 +276,40 @@ pub struct Scene {
 impl Scene {
     /// The nearest hit of the ray `origin + t·dir`, t > `t_min`.
     pub fn cast(&self, origin: &Vector3<f64>, dir: &Vector3<f64>, t_min: f64) -> Option<Hit> {
+        self.cast_among(0..self.blocks.len(), origin, dir, t_min)
+    }
+
+    /// Whether any block stands between `from` and `to` (the belt cannot occlude: it is the
+    /// floor everything stands on).
+    pub fn blocked(&self, from: &Vector3<f64>, to: &Vector3<f64>) -> bool {
+        self.blocked_among(0..self.blocks.len(), from, to)
+    }
+
+    /// The scene as a camera at the origin sees it: only the blocks that a ray through
+    /// `bounds`, or a ray from a point so seen towards a light within `light_reach_mm` of the
+    /// camera, can meet. A conveyor holds every piece of the session while a frame sees two
+    /// or three, and each ray would otherwise test them all.
+    pub fn in_view(&self, bounds: &ViewBounds, light_reach_mm: f64) -> InView<'_> {
+        let blocks = (0..self.blocks.len())
+            .filter(|&i| {
+                let block = &self.blocks[i];
+                let (centre, radius) = block.bounding_sphere();
+                bounds.may_reach(&centre, radius + light_reach_mm)
+            })
+            .collect();
+        InView {
+            scene: self,
+            blocks,
+        }
+    }
+
+    fn cast_among(
+        &self,
+        blocks: impl Iterator<Item = usize>,
+        origin: &Vector3<f64>,
+        dir: &Vector3<f64>,
+        t_min: f64,
+    ) -> Option<Hit> {
         let mut best: Option<Hit> = None;
         let denom = self.belt.normal.dot(dir);
         if denom < -1e-12 {
@@ -281,8 +323,9 @@ impl Scene {
                 });
             }
         }
-        for (i, block) in self.blocks.iter().enumerate() {
-            if let Some((t, face, normal)) = self.intersect_block(i, block, origin, dir, t_min)
+        for i in blocks {
+            if let Some((t, face, normal)) =
+                self.intersect_block(i, &self.blocks[i], origin, dir, t_min)
                 && best.is_none_or(|b| t < b.t)
             {
                 best = Some(Hit {
@@ -296,12 +339,15 @@ impl Scene {
         best
     }
 
-    /// Whether any block stands between `from` and `to` (the belt cannot occlude: it is the
-    /// floor everything stands on).
-    pub fn blocked(&self, from: &Vector3<f64>, to: &Vector3<f64>) -> bool {
+    fn blocked_among(
+        &self,
+        mut blocks: impl Iterator<Item = usize>,
+        from: &Vector3<f64>,
+        to: &Vector3<f64>,
+    ) -> bool {
         let dir = to - from;
-        self.blocks.iter().enumerate().any(|(i, block)| {
-            self.intersect_block(i, block, from, &dir, 1e-6)
+        blocks.any(|i| {
+            self.intersect_block(i, &self.blocks[i], from, &dir, 1e-6)
                 .is_some_and(|(t, _, _)| t < 1.0)
         })
     }
@@ -356,5 +402,158 @@ impl Scene {
                 }),
             None => block.intersect(origin, dir, t_min),
         }
+    }
+}
+
+/// The cone of rays a camera at the origin casts: `x/z` and `y/z` (normalised image
+/// coordinates) within these bounds, `z` forward.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ViewBounds {
+    pub x_min: f64,
+    pub x_max: f64,
+    pub y_min: f64,
+    pub y_max: f64,
+}
+
+impl ViewBounds {
+    /// The bounds of the rays through `corners`, normalised image coordinates of the image's
+    /// outline (the inside of a distorted image lies within its outline).
+    pub fn around(corners: impl IntoIterator<Item = [f64; 2]>) -> Self {
+        corners.into_iter().fold(
+            Self {
+                x_min: f64::INFINITY,
+                x_max: f64::NEG_INFINITY,
+                y_min: f64::INFINITY,
+                y_max: f64::NEG_INFINITY,
+            },
+            |b, [x, y]| Self {
+                x_min: b.x_min.min(x),
+                x_max: b.x_max.max(x),
+                y_min: b.y_min.min(y),
+                y_max: b.y_max.max(y),
+            },
+        )
+    }
+
+    /// Whether a point within `reach` of `centre` may lie inside the cone: `centre` is within
+    /// `reach` of each of the cone's bounding half-spaces (conservative at the cone's corners).
+    fn may_reach(&self, centre: &Vector3<f64>, reach: f64) -> bool {
+        // Each side plane passes through the origin; (a, b) is its normal in (x or y, z).
+        let outside = |coordinate: f64, slope: f64, sign: f64| {
+            sign * (coordinate - slope * centre.z) / (1.0 + slope * slope).sqrt()
+        };
+        outside(centre.x, self.x_max, 1.0) <= reach
+            && outside(centre.x, self.x_min, -1.0) <= reach
+            && outside(centre.y, self.y_max, 1.0) <= reach
+            && outside(centre.y, self.y_min, -1.0) <= reach
+            && centre.z >= -reach
+    }
+}
+
+/// A scene cut down to what one camera sees ([`Scene::in_view`]); hits name the scene's own
+/// block indices.
+#[derive(Debug, Clone)]
+pub struct InView<'a> {
+    scene: &'a Scene,
+    blocks: Vec<usize>,
+}
+
+impl InView<'_> {
+    /// [`Scene::cast`] for a ray within the view.
+    pub fn cast(&self, origin: &Vector3<f64>, dir: &Vector3<f64>, t_min: f64) -> Option<Hit> {
+        self.scene
+            .cast_among(self.blocks.iter().copied(), origin, dir, t_min)
+    }
+
+    /// [`Scene::blocked`] for a segment from a point in view to the light.
+    pub fn blocked(&self, from: &Vector3<f64>, to: &Vector3<f64>) -> bool {
+        self.scene
+            .blocked_among(self.blocks.iter().copied(), from, to)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Pieces every 150 mm along a 6 m belt 700 mm below the camera, slightly tilted.
+    fn long_conveyor() -> Scene {
+        let belt = BeltPose::new(700.0, 4.0, -2.0, 0.0);
+        let blocks = (0..40)
+            .map(|k| {
+                let along = -3000.0 + 150.0 * f64::from(k);
+                Block::on_belt(
+                    &belt,
+                    BlockKind::Piece,
+                    k,
+                    along,
+                    20.0,
+                    7.0,
+                    120.0,
+                    60.0,
+                    26.0,
+                )
+            })
+            .collect();
+        Scene {
+            belt,
+            blocks,
+            profiled: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn the_view_keeps_every_block_a_ray_or_a_shadow_in_it_can_meet() {
+        let scene = long_conveyor();
+        let bounds = ViewBounds::around([[-0.55, -0.4], [0.55, 0.4]]);
+        let projector = Vector3::new(75.0, 0.0, 0.0);
+        let view = scene.in_view(&bounds, projector.norm() + 1.0);
+        assert!(
+            view.blocks.len() < 12 && view.blocks.len() > 3,
+            "{:?}",
+            view.blocks
+        );
+        let mut shadowed = 0;
+        for iy in 0..=40 {
+            for ix in 0..=60 {
+                let x = bounds.x_min + (bounds.x_max - bounds.x_min) * f64::from(ix) / 60.0;
+                let y = bounds.y_min + (bounds.y_max - bounds.y_min) * f64::from(iy) / 40.0;
+                let dir = Vector3::new(x, y, 1.0);
+                let whole = scene.cast(&Vector3::zeros(), &dir, 0.0);
+                assert_eq!(view.cast(&Vector3::zeros(), &dir, 0.0), whole);
+                let hit = whole.expect("the belt is everywhere below");
+                let point = dir * hit.t + hit.normal * 1e-6;
+                let blocked = scene.blocked(&point, &projector);
+                assert_eq!(view.blocked(&point, &projector), blocked);
+                shadowed += usize::from(blocked);
+            }
+        }
+        assert!(shadowed > 0, "some belt lies in a piece's shadow");
+    }
+
+    #[test]
+    fn the_lights_reach_widens_the_view_by_as_much() {
+        let belt = BeltPose::new(700.0, 0.0, 0.0, 0.0);
+        let bounds = ViewBounds::around([[-0.1, -0.1], [0.1, 0.1]]);
+        // A tall block whose bounding sphere (radius 101 mm) lies 38 mm outside the cone.
+        let outside = Block::on_belt(
+            &belt,
+            BlockKind::Piece,
+            0,
+            0.0,
+            200.0,
+            0.0,
+            20.0,
+            20.0,
+            200.0,
+        );
+        let scene = Scene {
+            belt,
+            blocks: vec![outside],
+            profiled: Vec::new(),
+        };
+        assert!(scene.in_view(&bounds, 0.0).blocks.is_empty());
+        assert!(scene.in_view(&bounds, 30.0).blocks.is_empty());
+        assert_eq!(scene.in_view(&bounds, 45.0).blocks, vec![0]);
     }
 }

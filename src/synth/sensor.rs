@@ -8,7 +8,7 @@ use nalgebra::Vector3;
 use rand::{Rng, RngExt};
 use rand_distr::{Distribution, Normal};
 
-use super::scene::{BlockKind, Face, Hit, Scene};
+use super::scene::{BlockKind, Face, Hit, Scene, ViewBounds};
 use crate::frame::Intrinsics;
 
 /// Sensor parameters; defaults follow the Astra Pro (paper, Table 1).
@@ -193,6 +193,7 @@ pub fn render(
     };
     let origin = Vector3::zeros();
     let projector = Vector3::new(sensor.projector_side * sensor.baseline_mm, 0.0, 0.0);
+    let (blocks, whole_scene) = (scene.blocks.len(), scene);
     let focal_baseline = intrinsics.fx * sensor.baseline_mm;
     let conversion = DepthConversion {
         subpixel_steps: sensor.subpixel_steps,
@@ -203,6 +204,11 @@ pub fn render(
         unit_mm: sensor.unit_mm,
     };
     let noise = Normal::new(0.0, sensor.disparity_noise_px.max(0.0)).ok();
+
+    let bounds = image_bounds(intrinsics);
+    // Every ray below starts at the camera within `bounds`, or at a point so seen and ends at
+    // the projector; 1 mm covers the offset a shadow ray starts from.
+    let scene = scene.in_view(&bounds, projector.norm() + 1.0);
 
     // Rays through pixel corners, shared by neighbouring pixels, tell which pixels straddle an edge.
     let corner_keys: Vec<u32> = (0..=height)
@@ -228,7 +234,7 @@ pub fn render(
         kinds: vec![PixelKind::OutOfRange; width * height],
         surfaces: vec![u32::MAX; width * height],
         rgb: vec![0; width * height * 3],
-        block_visible: vec![false; scene.blocks.len()],
+        block_visible: vec![false; blocks],
     };
     let samples = sensor.edge_samples.max(1) as usize;
     for y in 0..height {
@@ -244,7 +250,7 @@ pub fn render(
             if let Some(b) = hit.block {
                 out.block_visible[b] = true;
             }
-            out.rgb[i * 3..i * 3 + 3].copy_from_slice(&shade(scene, &hit, &dir, rng));
+            out.rgb[i * 3..i * 3 + 3].copy_from_slice(&shade(whole_scene, &hit, &dir, rng));
 
             let corners = [
                 corner_keys[y * (width + 1) + x],
@@ -317,6 +323,19 @@ pub fn render(
         }
     }
     out
+}
+
+/// The cone of rays through the image: the outline of its pixels' corners, undistorted.
+fn image_bounds(intrinsics: &Intrinsics) -> ViewBounds {
+    let (width, height) = (intrinsics.width as usize, intrinsics.height as usize);
+    let (w, h) = (width as f64 - 0.5, height as f64 - 0.5);
+    let across = (0..=width).flat_map(|x| [[x as f64 - 0.5, -0.5], [x as f64 - 0.5, h]]);
+    let down = (0..=height).flat_map(|y| [[-0.5, y as f64 - 0.5], [w, y as f64 - 0.5]]);
+    ViewBounds::around(
+        across
+            .chain(down)
+            .map(|[u, v]| crate::measure::deproject::undistort(intrinsics, u, v)),
+    )
 }
 
 /// Colour of a surface point as the registered RGB camera sees it under the LED bar: a dark
