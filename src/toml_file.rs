@@ -92,6 +92,14 @@ pub enum InputKind {
     Pem,
     /// A password file (one line).
     Password,
+    /// A recording's manifest (`manifest.toml`; a few kB).
+    Manifest,
+    /// A recording's frame index (`frames.csv`, streamed row by row: about 100 bytes a frame,
+    /// so a day at 30 fps is some 300 MB).
+    FrameIndex,
+    /// A piece's evidence file the status page serves (`…_report.png`, `…_top.ply`; a top
+    /// face of 640 × 480 points is some 20 MB as PLY).
+    Evidence,
 }
 
 impl InputKind {
@@ -100,12 +108,16 @@ impl InputKind {
         const KIB: u64 = 1024;
         const MIB: u64 = 1024 * KIB;
         match self {
-            InputKind::Config | InputKind::Recipe | InputKind::Calibration | InputKind::Master => {
-                MIB
-            }
+            InputKind::Config
+            | InputKind::Recipe
+            | InputKind::Calibration
+            | InputKind::Master
+            | InputKind::Manifest => MIB,
             InputKind::BeltReference | InputKind::Toml => 16 * MIB,
             InputKind::Pem => 4 * MIB,
             InputKind::Password => 4 * KIB,
+            InputKind::Evidence => 64 * MIB,
+            InputKind::FrameIndex => 4 * 1024 * MIB,
         }
     }
 
@@ -120,6 +132,9 @@ impl InputKind {
             InputKind::Toml => "TOML file",
             InputKind::Pem => "PEM file",
             InputKind::Password => "password file",
+            InputKind::Manifest => "recording manifest",
+            InputKind::Evidence => "evidence file",
+            InputKind::FrameIndex => "frame index",
         }
     }
 }
@@ -186,31 +201,60 @@ fn file_type_words(file_type: std::fs::FileType) -> &'static str {
     }
 }
 
-/// The whole of `path`, a regular file of at most `kind`'s cap: its metadata is looked at
-/// before it is opened (a FIFO would block the open, a device never ends), looked at again
-/// through the open handle (the path may have been replaced in between), and it is read
-/// through `take(cap + 1)`, so a file that grows meanwhile is refused, not read to the end.
+/// `path` opened for reading, when it is a regular file of at most `kind`'s cap, with its
+/// length. Its metadata is looked at before it is opened (so a device or FIFO named by mistake
+/// is not even opened), and the open itself cannot block or take a terminal: it is made with
+/// `O_NONBLOCK | O_NOCTTY`, so a FIFO swapped in after that look (nobody writing: a plain open
+/// would wait for a writer for ever) or a device is opened at once, and the open descriptor's
+/// own metadata (`fstat`, not the path's, which may have been replaced again) decides. The
+/// flag is harmless on the regular file that passes: reads of regular files never block.
+pub fn open_regular(path: &Path, kind: InputKind) -> Result<(std::fs::File, u64), ReadError> {
+    check_regular(std::fs::metadata(path)?, kind)?;
+    open_checked(path, kind)
+}
+
+/// The open and the check of the open descriptor, after the look at the path: what a swap
+/// between the two meets.
+fn open_checked(path: &Path, kind: InputKind) -> Result<(std::fs::File, u64), ReadError> {
+    use std::os::unix::fs::OpenOptionsExt as _;
+    let flags = rustix::fs::OFlags::NONBLOCK | rustix::fs::OFlags::NOCTTY;
+    let file = std::fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(flags.bits() as i32)
+        .open(path)?;
+    let len = check_regular(file.metadata()?, kind)?;
+    Ok((file, len))
+}
+
+/// The length of a regular file within `kind`'s cap; anything else refused.
+fn check_regular(metadata: std::fs::Metadata, kind: InputKind) -> Result<u64, ReadError> {
+    if !metadata.file_type().is_file() {
+        return Err(ReadError::NotAFile {
+            what: file_type_words(metadata.file_type()),
+            kind,
+        });
+    }
+    if metadata.len() > kind.cap() {
+        return Err(ReadError::TooLarge {
+            size: metadata.len(),
+            kind,
+        });
+    }
+    Ok(metadata.len())
+}
+
+/// The whole of `path`, a regular file of at most `kind`'s cap, opened by [`open_regular`]
+/// (never blocking on a FIFO, never reading a device) and read through `take(cap + 1)`, so a
+/// file that grows meanwhile is refused, not read to the end.
 pub fn read_bounded(path: &Path, kind: InputKind) -> Result<Vec<u8>, ReadError> {
+    let (file, len) = open_regular(path, kind)?;
+    read_to_cap(file, len, kind)
+}
+
+/// At most cap + 1 bytes of `file` (one more than allowed says it grew, without reading the
+/// rest).
+fn read_to_cap(file: std::fs::File, len: u64, kind: InputKind) -> Result<Vec<u8>, ReadError> {
     let cap = kind.cap();
-    let check = |metadata: std::fs::Metadata| -> Result<u64, ReadError> {
-        if !metadata.file_type().is_file() {
-            return Err(ReadError::NotAFile {
-                what: file_type_words(metadata.file_type()),
-                kind,
-            });
-        }
-        if metadata.len() > cap {
-            return Err(ReadError::TooLarge {
-                size: metadata.len(),
-                kind,
-            });
-        }
-        Ok(metadata.len())
-    };
-    check(std::fs::metadata(path)?)?;
-    let file = std::fs::File::open(path)?;
-    let len = check(file.metadata()?)?;
-    // At most cap + 1 bytes: one more than allowed says it grew, without reading the rest.
     let mut bytes = Vec::with_capacity(usize::try_from(len).unwrap_or(0));
     file.take(cap + 1).read_to_end(&mut bytes)?;
     if bytes.len() as u64 > cap {
@@ -529,6 +573,46 @@ mod tests {
                 .expect_err("not text")
                 .to_string()
                 .contains("not UTF-8 text (invalid byte at offset 1)")
+        );
+    }
+
+    /// A FIFO swapped in after the look at the path (here: the open and its check called
+    /// directly, as after that look) is opened without blocking and refused by what the open
+    /// descriptor is; a plain open would wait for a writer for ever, so the answer must come
+    /// within the bound, on a thread the test can give up on.
+    #[test]
+    fn a_fifo_swapped_in_after_the_look_is_refused_without_blocking() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let fifo = dir.path().join("recipe.toml");
+        let made = std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .expect("mkfifo runs");
+        assert!(made.success(), "mkfifo {}", fifo.display());
+        let (said, answer) = std::sync::mpsc::channel();
+        let path = fifo.clone();
+        std::thread::spawn(move || {
+            let outcome = open_checked(&path, InputKind::Recipe).map(|(_, len)| len);
+            let _ = said.send(outcome.map_err(|err| err.to_string()));
+        });
+        let bound = std::time::Duration::from_secs(3);
+        let outcome = answer.recv_timeout(bound).unwrap_or_else(|_| {
+            // Unblock the stuck open so the test binary can end.
+            let _ = std::fs::OpenOptions::new().write(true).open(&fifo);
+            panic!("opening a FIFO blocked for more than {bound:?}")
+        });
+        assert_eq!(
+            outcome.expect_err("refused"),
+            "a FIFO, not a regular file (recipe expected)"
+        );
+        // The same open reads a regular file as before.
+        let file = dir.path().join("plain.toml");
+        std::fs::write(&file, "id = 1\n").expect("write");
+        let (opened, len) = open_checked(&file, InputKind::Recipe).expect("regular");
+        assert_eq!(len, 7);
+        assert_eq!(
+            read_to_cap(opened, len, InputKind::Recipe).expect("read"),
+            b"id = 1\n"
         );
     }
 

@@ -8,7 +8,7 @@ use std::path::{Component, Path, PathBuf};
 use super::images::{read_color_image, read_depth_png};
 use super::{INDEX_FILE, MANIFEST_FILE, Manifest, REQUIRED_COLUMNS, RecordingError};
 use crate::frame::{ColorFrame, DepthFrame, Intrinsics};
-use crate::toml_file::{QUOTE_CHARS, quote_prefix};
+use crate::toml_file::{InputKind, QUOTE_CHARS, ReadError, open_regular, quote_prefix};
 
 /// Gaps between consecutive frames longer than this are reported on the later row
 /// ([`IndexEntry::long_gap_us`]): one minute, far beyond any frame rate, short of a pause
@@ -169,17 +169,19 @@ impl Recording {
 }
 
 /// A manifest is a few kilobytes; one larger than this is not read into memory.
-const MAX_MANIFEST_BYTES: u64 = 1 << 20;
+const MAX_MANIFEST_BYTES: u64 = InputKind::Manifest.cap();
 
 fn read_manifest_text(path: &Path) -> Result<String, RecordingError> {
-    let file = match File::open(path) {
-        Ok(file) => file,
-        Err(err) if err.kind() == std::io::ErrorKind::NotFound => {
+    // Opened as every file a configuration names: a FIFO or device is refused without
+    // blocking on it.
+    let file = match open_regular(path, InputKind::Manifest) {
+        Ok((file, _)) => file,
+        Err(ReadError::Io(err)) if err.kind() == std::io::ErrorKind::NotFound => {
             return Err(RecordingError::ManifestMissing {
                 path: path.to_owned(),
             });
         }
-        Err(err) => return Err(RecordingError::io(path, err)),
+        Err(err) => return Err(not_readable(path, err)),
     };
     let mut text = String::new();
     file.take(MAX_MANIFEST_BYTES + 1)
@@ -196,17 +198,28 @@ fn read_manifest_text(path: &Path) -> Result<String, RecordingError> {
     Ok(text)
 }
 
+/// A recording's file that could not be opened, as an I/O error naming it.
+fn not_readable(path: &Path, err: ReadError) -> RecordingError {
+    match err {
+        ReadError::Io(err) => RecordingError::io(path, err),
+        other => RecordingError::io(
+            path,
+            std::io::Error::new(std::io::ErrorKind::InvalidInput, other.to_string()),
+        ),
+    }
+}
+
 fn open_index(dir: &Path) -> Result<csv::Reader<BufReader<File>>, RecordingError> {
     let path = dir.join(INDEX_FILE);
-    let file = match File::open(&path) {
-        Ok(file) => file,
-        Err(err) if err.kind() == std::io::ErrorKind::NotFound => {
+    let file = match open_regular(&path, InputKind::FrameIndex) {
+        Ok((file, _)) => file,
+        Err(ReadError::Io(err)) if err.kind() == std::io::ErrorKind::NotFound => {
             return Err(RecordingError::IndexHeader {
                 path,
                 found: "no such file".to_owned(),
             });
         }
-        Err(err) => return Err(RecordingError::io(path, err)),
+        Err(err) => return Err(not_readable(&path, err)),
     };
     Ok(csv::ReaderBuilder::new()
         .has_headers(false)

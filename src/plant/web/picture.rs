@@ -8,6 +8,7 @@ use crate::capability::spc::{capability, individuals_chart, out_of_spec, spec_li
 use crate::measurand::Measurand;
 use crate::render::spc_plot::{ControlLines, SpcPlotError, SpcSeries, control_chart_png};
 use crate::store::ResultRecord;
+use crate::toml_file::{InputKind, read_bounded};
 use crate::verdict::Recipe;
 
 /// The daemon's last piece, rendered on demand.
@@ -32,7 +33,8 @@ pub(super) fn newest_evidence(records: &[ResultRecord]) -> Option<Vec<u8>> {
 }
 
 fn read_png(path: &Path) -> Option<Vec<u8>> {
-    let bytes = std::fs::read(path).ok()?;
+    // Bounded and never blocking on a FIFO, as in the evidence route.
+    let bytes = read_bounded(path, InputKind::Evidence).ok()?;
     bytes.starts_with(b"\x89PNG\r\n\x1a\n").then_some(bytes)
 }
 

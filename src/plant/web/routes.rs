@@ -17,6 +17,7 @@ use super::shared::Shared;
 use super::{DEFAULT_LIMIT, MAX_LIMIT, page};
 use crate::measurand::Measurand;
 use crate::store::ResultRecord;
+use crate::toml_file::{InputKind, read_bounded};
 
 /// Size of the placeholder picture.
 const PLACEHOLDER_SIZE: (u32, u32) = (640, 360);
@@ -211,7 +212,9 @@ async fn evidence_file(State(shared): AppState, Path(file): Path<String>) -> Res
         } else {
             record.evidence_cloud
         }?;
-        std::fs::read(path).ok()
+        // Bounded and never blocking: a FIFO put in the evidence folder must not hold the
+        // page's one background thread.
+        read_bounded(std::path::Path::new(&path), InputKind::Evidence).ok()
     })
     .await;
     let kind = if report {
