@@ -2,8 +2,11 @@
 //! checked frames through ([`super::request_guard`]) and answers the rest itself, an idle
 //! timeout that counts complete requests (not bytes, so a byte every few seconds does not keep a
 //! connection), and the table of open connections behind the connection cap, which makes room
-//! for a newcomer by closing the connection that has gone longest without a request. Every line
-//! it logs about a peer goes through [`PeerLog`].
+//! for a newcomer by closing, first, the oldest connection that has never sent a request (a
+//! Modbus client asks at once; one that has not within [`UNPROVEN_GRACE`] is no PLC at work,
+//! e.g. the burst of stale connections the kernel's listen backlog holds when the daemon
+//! resumes after a stop), else the one that has gone longest without a request. Every line it
+//! logs about a peer goes through [`PeerLog`].
 
 use std::future::Future as _;
 use std::io;
@@ -27,6 +30,12 @@ const LOG_WINDOW: Duration = Duration::from_secs(60);
 const LOG_PEERS: usize = 1024;
 /// The longest a connection without a request is kept from a newcomer at the cap.
 const MAX_EVICTION_GRACE: Duration = Duration::from_secs(5);
+/// A connection that has sent no complete request this long after it was accepted gives its
+/// place to a newcomer at the cap before any connection that has. Long enough for a client's
+/// first request to arrive (one round trip after its connect; a queued connection's request
+/// is already waiting when it is accepted), short enough that a PLC reconnecting after a burst
+/// of silent connections filled the cap is served within a second.
+pub(crate) const UNPROVEN_GRACE: Duration = Duration::from_millis(500);
 
 /// One open connection in the table.
 #[derive(Debug)]
@@ -35,6 +44,8 @@ struct Slot {
     peer: SocketAddr,
     /// Its last complete request, or when it connected.
     active_at: Instant,
+    /// Whether it has sent a complete request.
+    proven: bool,
     /// Cancelled to close it.
     evict: CancellationToken,
 }
@@ -75,8 +86,9 @@ impl Connections {
         lock(&self.log).admit(peer.ip(), event, std::time::Instant::now())
     }
 
-    /// Takes `stream` from `peer` into the table, closing the longest-idle connection if the
-    /// cap is reached and it has been idle for the grace; None: refused (and logged).
+    /// Takes `stream` from `peer` into the table. At the cap it closes the oldest connection
+    /// that has sent no request within [`UNPROVEN_GRACE`], else the longest-idle one if it
+    /// has been idle for the eviction grace; None: refused (and logged).
     pub fn admit(self: &Arc<Self>, stream: TcpStream, peer: SocketAddr) -> Option<GuardedStream> {
         let now = Instant::now();
         let evict = CancellationToken::new();
@@ -88,16 +100,21 @@ impl Connections {
         let evicted = {
             let mut slots = lock(&self.slots);
             let evicted = if slots.len() >= self.max {
-                let oldest = slots
-                    .iter()
-                    .enumerate()
-                    .min_by_key(|(_, s)| s.active_at)
-                    .map(|(k, s)| (k, now.saturating_duration_since(s.active_at)));
-                match oldest {
-                    Some((k, idle)) if idle >= self.eviction_grace() => {
-                        Some((slots.swap_remove(k), idle))
-                    }
-                    _ => {
+                let oldest = |silent_only: bool, grace: Duration| {
+                    slots
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, s)| !(silent_only && s.proven))
+                        .min_by_key(|(_, s)| s.active_at)
+                        .map(|(k, s)| (k, now.saturating_duration_since(s.active_at)))
+                        .filter(|(_, idle)| *idle >= grace)
+                };
+                // The oldest connection that never asked first, then the longest idle of all:
+                // a PLC that polls is never closed for a flood of silent connections.
+                match oldest(true, UNPROVEN_GRACE).or_else(|| oldest(false, self.eviction_grace()))
+                {
+                    Some((k, idle)) => Some((slots.swap_remove(k), idle)),
+                    None => {
                         drop(slots);
                         if let Some(held_back) = self.admit_log(peer, PeerEvent::Refused) {
                             tracing::warn!(%peer, max = self.max, held_back,
@@ -113,6 +130,7 @@ impl Connections {
                 id,
                 peer,
                 active_at: now,
+                proven: false,
                 evict: evict.clone(),
             });
             evicted
@@ -141,10 +159,11 @@ impl Connections {
         })
     }
 
-    /// Marks connection `id` active now.
+    /// Marks connection `id` active now, and as one that has sent a request.
     fn touch(&self, id: u64) {
         if let Some(slot) = lock(&self.slots).iter_mut().find(|s| s.id == id) {
             slot.active_at = Instant::now();
+            slot.proven = true;
         }
     }
 

@@ -204,6 +204,17 @@ mod tests {
 
     /// A server on a loopback port over a fresh line with recipe 1, in `order`.
     async fn start(order: WordOrder) -> (SocketAddr, SharedLine, tokio::task::JoinHandle<()>) {
+        let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind");
+        let addr = listener.local_addr().expect("address");
+        let (shared, task) = serve_on(listener, order);
+        (addr, shared, task)
+    }
+
+    /// The server on `listener` (cap 4, idle timeout 30 s) over a fresh line with recipe 1.
+    fn serve_on(
+        listener: TcpListener,
+        order: WordOrder,
+    ) -> (SharedLine, tokio::task::JoinHandle<()>) {
         let settings = MapSettings {
             fifo_depth: 8,
             holding_read_only: false,
@@ -219,8 +230,6 @@ mod tests {
             epoch: Instant::now(),
             journal: None,
         };
-        let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind");
-        let addr = listener.local_addr().expect("address");
         let server = ServerSettings {
             unit_ids: Vec::new(),
             max_connections: 4,
@@ -233,7 +242,7 @@ mod tests {
             server,
             std::future::pending(),
         ));
-        (addr, shared, task)
+        (shared, task)
     }
 
     fn report(length_um: i32) -> PieceReport {
@@ -388,6 +397,85 @@ mod tests {
             .expect("write");
         assert_eq!(read_ir(&mut plc, 4, 3).await, [7, 2, 2]);
         assert_eq!(active_nominals(&mut plc, WordOrder::Cdab).await, taken);
+        task.abort();
+    }
+
+    /// A PLC that connects and reads IR 100–139 once: whether it was answered within 300 ms.
+    async fn served_once(addr: SocketAddr) -> bool {
+        let bound = Duration::from_millis(300);
+        let Ok(Ok(mut plc)) =
+            tokio::time::timeout(bound, tokio_modbus::client::tcp::connect(addr)).await
+        else {
+            return false;
+        };
+        matches!(
+            tokio::time::timeout(bound, plc.read_input_registers(100, 40)).await,
+            Ok(Ok(Ok(_)))
+        )
+    }
+
+    /// After a stop (SIGSTOP, a debugger, a VM paused) the kernel's listen backlog holds the
+    /// connections made meanwhile; on resume they are accepted in one burst and fill the cap.
+    /// Here 4 + 12 connections that never send a byte are queued before the server accepts,
+    /// then a PLC's. A PLC that retries every 100 ms must be served within 2 s (before: every
+    /// retry was refused until the silent ones had been idle for the eviction grace, 5 s), and
+    /// a PLC that polls is never closed for silent newcomers, however many come.
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_burst_of_silent_connections_at_the_cap_does_not_lock_the_plc_out() {
+        let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind");
+        let addr = listener.local_addr().expect("address");
+        let mut silent = Vec::new();
+        for _ in 0..16 {
+            silent.push(
+                TcpStream::connect(addr)
+                    .await
+                    .expect("queued in the backlog"),
+            );
+        }
+        let queued_plc = tokio::spawn(served_once(addr));
+        tokio::time::sleep(Duration::from_millis(50)).await;
+        let resumed = Instant::now();
+        let (_shared, task) = serve_on(listener, WordOrder::Abcd);
+        let mut served = queued_plc.await.expect("task");
+        let bound = Duration::from_secs(2);
+        while !served && resumed.elapsed() < bound + Duration::from_secs(1) {
+            tokio::time::sleep(Duration::from_millis(100)).await;
+            served = served_once(addr).await;
+        }
+        let took = resumed.elapsed();
+        assert!(
+            served && took <= bound,
+            "PLC served: {served}, after {took:?} (bound {bound:?})"
+        );
+
+        // A PLC polling every 20 ms while three waves of 8 silent connections come, 600 ms
+        // apart (past the grace, so they close each other): every read is answered on the
+        // one connection.
+        let mut plc = tokio_modbus::client::tcp::connect(addr)
+            .await
+            .expect("connect");
+        let (mut reads, mut failed) = (0, 0);
+        for wave in 0..3 {
+            for _ in 0..8 {
+                silent.push(TcpStream::connect(addr).await.expect("connect"));
+            }
+            let until = Instant::now() + Duration::from_millis(600);
+            while Instant::now() < until {
+                let read = tokio::time::timeout(
+                    Duration::from_millis(300),
+                    plc.read_input_registers(100, 40),
+                )
+                .await;
+                if matches!(read, Ok(Ok(Ok(_)))) {
+                    reads += 1;
+                } else {
+                    failed += 1;
+                }
+                tokio::time::sleep(Duration::from_millis(20)).await;
+            }
+            assert_eq!(failed, 0, "wave {wave}: {reads} reads answered");
+        }
+        assert!(reads > 30, "{reads} reads");
         task.abort();
     }
 }
