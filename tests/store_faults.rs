@@ -1,9 +1,11 @@
 //! The result store's faults through the real binary (issue 26, findings 2–4): a `-wal`
 //! deleted while running and then kill -9, a store truncated to 0 bytes while stopped, a store
 //! overwritten with garbage, and writes failing while running (a file-size limit set on the
-//! running daemon with `prlimit`, SIGXFSZ ignored, as a full disk fails them). In each, no
-//! `result_seq` is used twice, every loss is logged, and results made while the store could not
-//! write reach it once it can.
+//! running daemon with `prlimit`, SIGXFSZ ignored, as a full disk fails them), and the store's
+//! files made read-only while running with a PLC acknowledging (`chattr +i`: the daemon's open
+//! descriptors then fail every write, as on a file system gone read-only). In each, no
+//! `result_seq` is used twice, every loss is logged and counted, and results made while the
+//! store could not write reach it once it can.
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -40,6 +42,17 @@ fn copy_dir(from: &Path, to: &Path) {
 /// A configuration replaying the demo in a loop, latest mode (no acknowledge needed), with the
 /// store at `state/treadgauge.db`.
 fn config(dir: &Path) -> PathBuf {
+    config_with(dir, false, "")
+}
+
+/// [`config`] in buffered mode (`buffered`: the PLC acknowledges each result; no drain at the
+/// stop, where no PLC is left to take the last results) and with `store_extra` in `[store]`.
+fn config_with(dir: &Path, buffered: bool, store_extra: &str) -> PathBuf {
+    let drain = if buffered {
+        "[service]\ndrain_s = 0\n"
+    } else {
+        ""
+    };
     let recording = demo_copy(dir);
     std::fs::create_dir_all(dir.join("state")).expect("mkdir");
     let recipe = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/recipe-aliquot.toml");
@@ -49,8 +62,8 @@ fn config(dir: &Path) -> PathBuf {
         &format!(
             "recipe = \"{}\"\n[replay]\nrecording = \"{}\"\npace = \"fast\"\nloop = true\n\
              [measure.disparity]\nbaseline_mm = 75.0\nsubpixel_steps = 8\n\
-             [plc]\nbind = \"127.0.0.1:0\"\nbuffered = false\n\
-             [store]\npath = \"state/treadgauge.db\"\n",
+             [plc]\nbind = \"127.0.0.1:0\"\nbuffered = {buffered}\n\
+             [store]\npath = \"state/treadgauge.db\"\n{store_extra}{drain}",
             recipe.display(),
             recording.display()
         ),
@@ -315,4 +328,169 @@ fn writes_failing_while_running_keep_verdicts_flowing_and_reach_the_store_once_i
         "every result, those made while the store failed included, is stored in order\n{log}"
     );
     assert!(losses(&store(dir.path())).is_empty());
+}
+
+/// `chattr FLAG FILES`: whether it worked (it needs CAP_LINUX_IMMUTABLE and a file system
+/// with the flag: ext4, xfs, btrfs).
+fn chattr(flag: &str, files: &[PathBuf]) -> bool {
+    Command::new("chattr")
+        .arg(flag)
+        .args(files)
+        .status()
+        .is_ok_and(|status| status.success())
+}
+
+/// Clears the immutable flag again however the test ends, so the folder can be removed.
+struct Immutable(Vec<PathBuf>);
+
+impl Drop for Immutable {
+    fn drop(&mut self) {
+        chattr("-i", &self.0);
+    }
+}
+
+/// IR 101 b1: an unacknowledged result is shown.
+const RESULT_AVAILABLE: u16 = 1 << 1;
+
+/// A PLC that polls the result block every 20 ms and acknowledges each result once (HR 0),
+/// until `stop`; the seqs it took, in order.
+async fn acknowledge_as_a_plc(
+    addr: std::net::SocketAddr,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    taken: std::sync::Arc<std::sync::Mutex<Vec<u16>>>,
+) {
+    use tokio_modbus::client::Writer as _;
+    let mut plc = tokio_modbus::client::tcp::connect(addr)
+        .await
+        .expect("connect");
+    while !stop.load(std::sync::atomic::Ordering::SeqCst) {
+        let block = read_ir(&mut plc, 100, 40).await;
+        let (status, seq, tail) = (block[1], block[4], block[39]);
+        let last = taken.lock().expect("taken").last().copied();
+        if status & RESULT_AVAILABLE != 0 && seq == tail && last != Some(seq) {
+            taken.lock().expect("taken").push(seq);
+            tokio::time::timeout(Duration::from_secs(2), plc.write_single_register(0, seq))
+                .await
+                .expect("acknowledged in time")
+                .expect("io")
+                .expect("acknowledge");
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+}
+
+/// The store's file, journal and mark made read-only while the daemon runs in buffered mode
+/// with a PLC acknowledging, and a spill of 2 results, so that some are dropped: verdicts go
+/// on, every shown result the spill kept is stored once writes work again, the dropped ones
+/// are logged and counted in `losses` (exactly the shown seqs missing from the rows), the PLC
+/// takes no seq twice, and a restart numbers above every seq shown. The `-shm` index stays
+/// writable: SQLite maps it, and a mapped page of an immutable file is not written but
+/// faulted (SIGBUS), which no store can survive.
+#[test]
+fn a_store_made_read_only_while_running_keeps_verdicts_flowing_and_counts_what_it_drops() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::{Arc, Mutex};
+    // On the target folder's disk, where `chattr` works more often than on a tmpfs /tmp.
+    let dir = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).expect("tempdir");
+    let config = config_with(dir.path(), true, "spill_results = 2\n");
+    let service = Service::start(&config, &[], None);
+    let addr = service.modbus_addr();
+    let rt = support::runtime(1);
+    let stop = Arc::new(AtomicBool::new(false));
+    let taken = Arc::new(Mutex::new(Vec::new()));
+    let plc = rt.spawn(acknowledge_as_a_plc(addr, stop.clone(), taken.clone()));
+    let taken_count = || taken.lock().expect("taken").len();
+    let wait_taken = |n: usize| {
+        let deadline = Instant::now() + Duration::from_secs(30);
+        while taken_count() < n {
+            assert!(
+                Instant::now() < deadline,
+                "PLC took fewer than {n}\n{}",
+                service.log()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    };
+    wait_taken(3);
+    let db = store(dir.path());
+    let files: Vec<PathBuf> = ["", "-wal", ".seq"]
+        .iter()
+        .map(|suffix| PathBuf::from(format!("{}{suffix}", db.display())))
+        .collect();
+    assert!(files.iter().all(|f| f.exists()), "{files:?}");
+    let guard = Immutable(files.clone());
+    if !chattr("+i", &files) {
+        eprintln!(
+            "SKIPPED: chattr +i is not possible here (no CAP_LINUX_IMMUTABLE, or a file system without it)"
+        );
+        return;
+    }
+    service.wait_log("result store cannot write", Duration::from_secs(30));
+    let failing_from = taken_count();
+    wait_taken(failing_from + 6);
+    let diagnostics = rt.block_on(async {
+        let mut plc = tokio_modbus::client::tcp::connect(addr)
+            .await
+            .expect("connect");
+        read_ir(&mut plc, 0, 33).await
+    });
+    let store_failing = treadgauge::plc::registers::diagnostic_flags::STORE_FAILING;
+    assert_ne!(
+        diagnostics[32] & store_failing,
+        0,
+        "IR 32 b1: {diagnostics:?}"
+    );
+    assert!(chattr("-i", &files), "chattr -i");
+    drop(guard);
+    service.wait_log("result store writes again", Duration::from_secs(30));
+    let writable_from = taken_count();
+    wait_taken(writable_from + 3);
+    stop.store(true, Ordering::SeqCst);
+    rt.block_on(plc).expect("the PLC's task");
+    service.signal("TERM");
+    let (status, log) = service.wait(Duration::from_secs(30));
+    assert!(status.success(), "{status:?}: {log}");
+    assert!(
+        log.contains("high-water mark (FILE.seq) cannot be written"),
+        "{log}"
+    );
+
+    let shown = seqs_logged(&log);
+    let taken = taken.lock().expect("taken").clone();
+    let distinct: BTreeSet<u16> = taken.iter().copied().collect();
+    assert_eq!(distinct.len(), taken.len(), "a seq taken twice: {taken:?}");
+    assert!(
+        taken.iter().all(|seq| shown.contains(seq)),
+        "taken {taken:?}, shown {shown:?}"
+    );
+    let stored = seqs_stored(&db);
+    let kept: Vec<u16> = shown
+        .iter()
+        .copied()
+        .filter(|s| stored.contains(s))
+        .collect();
+    assert_eq!(
+        stored, kept,
+        "the stored rows are the shown results, in order, less the dropped (shown {shown:?})"
+    );
+    let missing = shown.len() - stored.len();
+    assert!(
+        missing > 0,
+        "a spill of 2 through 6 pieces drops some\n{log}"
+    );
+    let lost = losses(&db);
+    assert_eq!(
+        lost.iter()
+            .filter(|(cause, _)| cause == "spill_overflow")
+            .map(|(_, rows)| rows)
+            .sum::<i64>(),
+        missing as i64,
+        "{lost:?}"
+    );
+    assert!(
+        log.contains("dropped from memory while the store could not write"),
+        "{log}"
+    );
+    let later = seqs_logged(&run_for(&config, 2));
+    assert_no_seq_reused(&shown, &later, &log);
 }
