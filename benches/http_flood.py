@@ -5,7 +5,8 @@ answers by status, and the daemon's resident size and descriptors before, during
 CLIENTS keep-alive connections ask as fast as they can for SECONDS, cycling through the page,
 the JSON API, /metrics and both pictures (the page's rate limit answers most of them 429);
 meanwhile one Modbus connection reads the result block (IR 100-139, FC04) every 20 ms as a PLC
-scan does. Before the flood: the resident size cold, then after one request of every path
+scan does, in a process of its own (in the flooding event loop its reads would wait for the
+flood's coroutines, not for the daemon). Before the flood: the resident size cold, then after one request of every path
 (the first report picture and chart load the font and the drawing code once), then 3 s of
 quiet PLC reads. The figures: PLC read p50 / p99 / max quiet and under the flood, requests
 answered by status, resident size (VmRSS, MiB) cold, warm, peak and 2 s after, and the growth
@@ -15,6 +16,7 @@ usage: http_flood.py PID HTTP_PORT MODBUS_PORT [CLIENTS=64] [SECONDS=20]
 """
 import asyncio
 import collections
+import multiprocessing
 import os
 import sys
 import time
@@ -91,6 +93,21 @@ async def plc(stop, latencies):
     modbus.close()
 
 
+def plc_process(stop, out):
+    """The PLC's reads in a process of its own; the latencies put on `out`."""
+    latencies = []
+    asyncio.run(plc(stop, latencies))
+    out.put(latencies)
+
+
+def plc_apart(stop):
+    """Starts the PLC process polling until `stop` (time.monotonic, shared across processes
+    on Linux); joined by `.get()` on the returned queue."""
+    out = multiprocessing.Queue()
+    multiprocessing.Process(target=plc_process, args=(stop, out), daemon=True).start()
+    return out
+
+
 def pct(values, q):
     values = sorted(values)
     return values[min(len(values) - 1, int(q * len(values)))]
@@ -109,11 +126,12 @@ async def main():
     writer.close()
     await asyncio.sleep(1)
     warm = rss_mib()
-    quiet = []
-    await plc(time.monotonic() + 3, quiet)
+    quiet = plc_apart(time.monotonic() + 3)
+    await asyncio.sleep(3.5)
+    quiet = quiet.get()
     stop = time.monotonic() + seconds
     answers = collections.Counter()
-    flooded = []
+    flooded = plc_apart(stop)
     peak = [warm]
 
     async def watch():
@@ -121,8 +139,8 @@ async def main():
             peak[0] = max(peak[0], rss_mib())
             await asyncio.sleep(0.2)
 
-    await asyncio.gather(plc(stop, flooded), watch(),
-                         *[client(stop, answers) for _ in range(clients)])
+    await asyncio.gather(watch(), *[client(stop, answers) for _ in range(clients)])
+    flooded = flooded.get()
     await asyncio.sleep(2)
     after = rss_mib()
     statuses = {k: v for k, v in answers.items() if isinstance(k, int)}
