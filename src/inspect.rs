@@ -280,10 +280,23 @@ impl Inspector {
         measurement: &Measurement,
         recipe_for_new_piece: impl FnMut() -> Option<Recipe>,
     ) -> Vec<PieceResult> {
+        self.follow_travel(depth, None, measurement, recipe_for_new_piece)
+    }
+
+    /// [`Inspector::follow`] with the belt's travel at the frame's capture time, mm (an
+    /// encoder's; `None`: none, the travel of a piece longer than the view is estimated).
+    pub fn follow_travel(
+        &mut self,
+        depth: &DepthFrame,
+        belt_mm: Option<f64>,
+        measurement: &Measurement,
+        recipe_for_new_piece: impl FnMut() -> Option<Recipe>,
+    ) -> Vec<PieceResult> {
         self.belt_plane = measurement.belt_plane.or(self.belt_plane);
-        let pieces = self.tracker.push(
+        let pieces = self.tracker.push_travel(
             depth.index(),
             depth.timestamp_us(),
+            belt_mm,
             measurement,
             recipe_for_new_piece,
         );

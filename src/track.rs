@@ -1,11 +1,14 @@
 //! Piece tracking: on a moving belt a piece is seen in many frames. Regions are followed along
 //! the running direction (predicted by each track's speed, matched within a gate); a track's
 //! whole-in-view measurements are fused by their median when it leaves, so each physical piece
-//! gives exactly one result, in the order pieces pass. A piece never seen whole still gives
-//! one — invalid, flagged partly out of view — rather than silence. Pure: observations in,
-//! events out.
+//! gives exactly one result, in the order pieces pass. A piece longer than the view, never
+//! seen whole, is joined from its cut sightings (its leading end in some frames, its trailing
+//! end in later ones, the belt's travel between: [`crate::measure::stitch`]). A piece neither
+//! seen whole nor joinable still gives one — invalid, flagged partly out of view — rather than
+//! silence. Pure: observations in, events out.
 
 use crate::measurand::{Measurand, PerMeasurand};
+use crate::measure::stitch::{EndSighting, Stitched, join};
 use crate::measure::{Flags, Measurement};
 
 /// How pieces are followed.
@@ -162,6 +165,10 @@ pub struct Piece<R> {
     /// Travel from the first to the last whole sighting in belt coordinates, mm (`None`: seen
     /// whole fewer than twice).
     pub travel_mm: Option<[f64; 2]>,
+    /// A piece longer than the view, joined from its cut sightings: how (travel estimated or
+    /// an encoder's, the uncertainty, width and thickness along the piece). `None` for a
+    /// piece measured whole.
+    pub stitched: Option<Stitched>,
 }
 
 #[derive(Debug, Clone)]
@@ -187,6 +194,8 @@ struct Track<R> {
     steady_steps: u32,
     unsteady_steps: u32,
     samples: Vec<Sample>,
+    /// What the frames that saw it cut showed of its ends and sides.
+    ends: Vec<EndSighting>,
     done: bool,
 }
 
@@ -225,7 +234,8 @@ pub struct Tracker<R> {
 /// pieces allocates nothing in the steady state.
 #[derive(Debug, Clone, Default)]
 struct Scratch {
-    regions: Vec<([f64; 2], bool)>,
+    /// Each region's position, whether it is whole, and its place in the measurement.
+    regions: Vec<([f64; 2], bool, usize)>,
     predicted: Vec<Option<Candidate>>,
     matched: Vec<bool>,
 }
@@ -286,6 +296,19 @@ impl<R: Clone> Tracker<R> {
         frame_id: u64,
         timestamp_us: u64,
         m: &Measurement,
+        start: impl FnMut() -> R,
+    ) -> Vec<Piece<R>> {
+        self.push_travel(frame_id, timestamp_us, None, m, start)
+    }
+
+    /// [`Tracker::push`] with the belt's travel at the frame's capture time, mm (an encoder's;
+    /// `None`: none), which joins the ends of pieces longer than the view.
+    pub fn push_travel(
+        &mut self,
+        frame_id: u64,
+        timestamp_us: u64,
+        belt_mm: Option<f64>,
+        m: &Measurement,
         mut start: impl FnMut() -> R,
     ) -> Vec<Piece<R>> {
         // The buffers are taken for the frame and put back, so following allocates nothing
@@ -299,7 +322,8 @@ impl<R: Clone> Tracker<R> {
         regions.extend(
             m.regions
                 .iter()
-                .map(|r| ([r.along_mm, r.across_mm], r.whole)),
+                .enumerate()
+                .map(|(k, r)| ([r.along_mm, r.across_mm], r.whole, k)),
         );
         regions.sort_by(|a, b| dot(b.0, heading).total_cmp(&dot(a.0, heading)));
         // Predicted before any region moves a track, and only for tracks that existed before
@@ -308,7 +332,7 @@ impl<R: Clone> Tracker<R> {
         let matched = &mut scratch.matched;
         matched.clear();
         matched.resize(self.tracks.len(), false);
-        for &(at, whole) in regions.iter() {
+        for &(at, whole, region) in regions.iter() {
             let k = match nearest_unmatched(&scratch.predicted, matched, at, self.config.gate_mm) {
                 Some(k) => k,
                 None => {
@@ -326,6 +350,13 @@ impl<R: Clone> Tracker<R> {
                 && let Some(sample) = whole_sample(m, at, gate_mm, frame_id, timestamp_us)
             {
                 t.samples.push(sample);
+            }
+            if let Some(ends) = m.regions[region].ends.filter(|_| !whole) {
+                t.ends.push(EndSighting {
+                    timestamp_us,
+                    belt_mm,
+                    ends,
+                });
             }
         }
         self.age_unmatched(matched);
@@ -393,6 +424,7 @@ impl<R: Clone> Tracker<R> {
             steady_steps: 0,
             unsteady_steps: 0,
             samples: Vec::with_capacity(SAMPLES_RESERVED),
+            ends: Vec::new(),
             done: false,
         });
         self.next_id += 1;
@@ -710,6 +742,29 @@ fn finish<R>(
             *s = along_direction(*s, along);
         }
     }
+    if t.samples.is_empty()
+        && let Ok(stitched) = join(&t.ends)
+    {
+        return Piece {
+            track: t.id,
+            context: t.context,
+            fused: Some(PerMeasurand::from_fn(|m| match m {
+                Measurand::Length => stitched.length_mm,
+                Measurand::Width => stitched.width_mm,
+                Measurand::Thickness => stitched.thickness_mm,
+            })),
+            quality: stitched_quality(&stitched),
+            flags: 0,
+            // The trailing end's last frame: the one the result waited for.
+            frame_id: t.last_frame,
+            timestamp_us: t.last_us,
+            samples: t.samples,
+            frames_seen: t.frames_seen,
+            last_frame: t.last_frame,
+            travel_mm,
+            stitched: Some(stitched),
+        };
+    }
     if t.samples.len() < min_whole {
         return Piece {
             track: t.id,
@@ -723,6 +778,7 @@ fn finish<R>(
             frames_seen: t.frames_seen,
             last_frame: t.last_frame,
             travel_mm,
+            stitched: None,
         };
     }
     let fused =
@@ -751,7 +807,17 @@ fn finish<R>(
         last_frame: t.last_frame,
         samples: t.samples,
         travel_mm,
+        stitched: None,
     }
+}
+
+/// A joined piece's quality, 0–1000: 1000 / (1 + its length's uncertainty in mm), so that a
+/// joint by an encoder (tenths of a millimetre) scores high and an estimated travel (tens of
+/// millimetres) low, on the same scale as a whole piece's score is read.
+fn stitched_quality(s: &Stitched) -> u16 {
+    (1000.0 / (1.0 + s.uncertainty_mm.max(0.0)))
+        .round()
+        .clamp(1.0, 1000.0) as u16
 }
 
 #[cfg(test)]
@@ -783,6 +849,7 @@ mod tests {
                     across_mm: 0.0,
                     whole,
                     pixels: 1000,
+                    ends: None,
                 })
                 .collect(),
             counts: Default::default(),

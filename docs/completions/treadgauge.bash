@@ -705,7 +705,7 @@ _treadgauge() {
             return 0
             ;;
         treadgauge__subcmd__measure)
-            opts="-h --config --master --recipe --calibration --roi --json --no-timings --dump --report --report-frame --sor --baseline-mm --subpixel --no-snap --depth-scale --depth-offset-mm --help"
+            opts="-h --config --master --recipe --calibration --roi --json --pieces --no-timings --dump --report --report-frame --sor --baseline-mm --subpixel --no-snap --depth-scale --depth-offset-mm --help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0
@@ -911,7 +911,7 @@ _treadgauge() {
             return 0
             ;;
         treadgauge__subcmd__synth)
-            opts="-h --mode --frames --fps --seed --distance-mm --tilt-x-deg --tilt-y-deg --camera-yaw-deg --hfov-deg --length-mm --width-mm --thickness-mm --yaw-deg --along-mm --across-mm --pieces --debris --conveyor --speed-mm-s --gap-mm --size-sigma --yaw-jitter-deg --across-jitter-mm --reject-every --baseline-mm --projector --disparity-noise-px --subpixel --unit-mm --dropout --edge-hole --edge-mix --no-shadow --ideal --tilt-change-frame --tilt-change-deg --distortion --depth-scale --sensor --window --albedo-belt --albedo-rubber --reference-mm --min-score --uniqueness --extra-edge-px --extra-edge-side --tread --skive-deg --no-color --true-depth --preview --preview-frame --compression --force --help"
+            opts="-h --mode --frames --fps --seed --distance-mm --tilt-x-deg --tilt-y-deg --camera-yaw-deg --hfov-deg --length-mm --width-mm --thickness-mm --yaw-deg --along-mm --across-mm --pieces --debris --conveyor --speed-mm-s --gap-mm --size-sigma --yaw-jitter-deg --across-jitter-mm --reject-every --ripple --ripple-period-s --speed-jitter --belt-mm --baseline-mm --projector --disparity-noise-px --subpixel --unit-mm --dropout --edge-hole --edge-mix --no-shadow --ideal --tilt-change-frame --tilt-change-deg --distortion --depth-scale --sensor --window --albedo-belt --albedo-rubber --reference-mm --min-score --uniqueness --extra-edge-px --extra-edge-side --tread --skive-deg --no-color --true-depth --preview --preview-frame --compression --force --help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0
@@ -1006,6 +1006,18 @@ _treadgauge() {
                     return 0
                     ;;
                 --reject-every)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --ripple)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --ripple-period-s)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --speed-jitter)
                     COMPREPLY=($(compgen -f "${cur}"))
                     return 0
                     ;;

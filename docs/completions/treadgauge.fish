@@ -68,6 +68,9 @@ complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l size-sig
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l yaw-jitter-deg -d 'Conveyor: largest random turn of a piece, degrees (uniform ±)' -r
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l across-jitter-mm -d 'Conveyor: largest random offset of a piece across the belt, mm (uniform ±)' -r
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l reject-every -d 'Conveyor: every n-th piece is made out of tolerance (too long, thin, narrow, thick in turn); 0 for none' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l ripple -d 'Conveyor: slow ripple of the belt\'s speed, a share of it (0.05: ±5 %)' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l ripple-period-s -d 'Conveyor: period of the ripple, s' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l speed-jitter -d 'Conveyor: fast jitter of the belt\'s speed (periods 0.15–0.6 s), a share of it' -r
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l baseline-mm -d 'IR projector to IR camera distance, mm' -r
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l projector -d 'Side of the IR camera the projector is on (decides the shadow\'s side)' -r -f -a "right\t'Projector at +x (image right) of the IR camera: shadows fall left of blocks'
 left\t'Projector at −x (image left): shadows fall right of blocks'"
@@ -99,6 +102,7 @@ complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l compress
 balanced\t'The default balance'
 high\t'Smallest files, slowest'"
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l conveyor -d 'Conveyor mode: the belt moves and carries the pieces through the view one after another'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l belt-mm -d 'Conveyor: write each frame\'s cumulative belt travel, mm, in a `belt_mm` index column (an encoder\'s reading)'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l no-shadow -d 'No projector shadow'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l ideal -d 'A perfect sensor: no noise, no quantisation, no artefacts (only the unit\'s rounding)'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l no-color -d 'Do not write colour images'
@@ -120,6 +124,7 @@ complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -l subpix
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -l depth-scale -d 'Depth correction from `check-scale`: reported / true depth [default: the configuration\'s, else 1]' -r
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -l depth-offset-mm -d 'Depth correction from `check-scale`: offset, mm [default: the configuration\'s, else 0]' -r
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -l json -d 'One JSON object per frame, one per line, instead of the table'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -l pieces -d 'Follow the pieces as the daemon does and write one line per piece (JSON with --json) instead of one per frame: pieces longer than the view are joined from their frames by the belt\'s travel (`[belt]` of --config; by default the recording\'s `belt_mm` column when it has one, else estimated)'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -l no-timings -d 'Leave the per-frame and per-stage times out (byte-identical output run to run)'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -l no-snap -d 'Do not snap depth onto disparity levels even when the recording describes its sensor'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -s h -l help -d 'Print help (see more with \'--help\')'

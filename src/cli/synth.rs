@@ -93,6 +93,9 @@ pub struct SynthArgs {
     /// turn); 0 for none.
     #[arg(long, default_value_t = defaults::REJECT_EVERY)]
     pub reject_every: u32,
+    /// Conveyor: the belt's speed ripple and jitter, and its travel written.
+    #[command(flatten)]
+    pub belt: BeltMotionArgs,
 
     /// IR projector to IR camera distance, mm.
     #[arg(long, value_parser = crate::cli::values::positive_mm, default_value_t = defaults::BASELINE_MM)]
@@ -200,6 +203,36 @@ pub struct SynthArgs {
     pub force: bool,
 }
 
+/// `synth`'s options of the belt's motion (issue 29's long pieces): they convert into
+/// [`crate::synth::conveyor::BeltMotion`].
+#[derive(Debug, Clone, clap::Args)]
+pub struct BeltMotionArgs {
+    /// Conveyor: slow ripple of the belt's speed, a share of it (0.05: ±5 %).
+    #[arg(long, default_value_t = 0.0)]
+    pub ripple: f64,
+    /// Conveyor: period of the ripple, s.
+    #[arg(long, default_value_t = crate::synth::conveyor::RIPPLE_PERIOD_S)]
+    pub ripple_period_s: f64,
+    /// Conveyor: fast jitter of the belt's speed (periods 0.15–0.6 s), a share of it.
+    #[arg(long, default_value_t = 0.0)]
+    pub speed_jitter: f64,
+    /// Conveyor: write each frame's cumulative belt travel, mm, in a `belt_mm` index column
+    /// (an encoder's reading).
+    #[arg(long)]
+    pub belt_mm: bool,
+}
+
+impl From<BeltMotionArgs> for crate::synth::conveyor::BeltMotion {
+    fn from(args: BeltMotionArgs) -> Self {
+        Self {
+            ripple: args.ripple,
+            ripple_period_s: args.ripple_period_s,
+            jitter: args.speed_jitter,
+            record_travel: args.belt_mm,
+        }
+    }
+}
+
 impl From<SynthArgs> for SynthOptions {
     fn from(args: SynthArgs) -> Self {
         let SynthArgs {
@@ -228,6 +261,7 @@ impl From<SynthArgs> for SynthOptions {
             yaw_jitter_deg,
             across_jitter_mm,
             reject_every,
+            belt,
             baseline_mm,
             projector,
             disparity_noise_px,
@@ -287,6 +321,7 @@ impl From<SynthArgs> for SynthOptions {
             yaw_jitter_deg,
             across_jitter_mm,
             reject_every,
+            belt_motion: belt.into(),
             baseline_mm,
             projector,
             disparity_noise_px,

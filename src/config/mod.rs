@@ -24,6 +24,7 @@
 //! `camera.library` as a bare file name is the dynamic loader's to find, and `camera.uri` is
 //! OpenNI2's, passed on as written.
 
+pub mod belt;
 pub mod evidence;
 pub mod http;
 pub mod log;
@@ -94,6 +95,9 @@ pub struct ConfigFile {
     /// Piece tracking.
     #[serde(default)]
     pub tracker: TrackerConfig,
+    /// Where the belt's travel comes from, for pieces longer than the view.
+    #[serde(default)]
+    pub belt: belt::BeltSection,
     /// The Modbus TCP server.
     #[serde(default)]
     pub plc: PlcConfig,

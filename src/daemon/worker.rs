@@ -665,6 +665,7 @@ mod tests {
                 across_mm: 0.0,
                 whole: along_mm.abs() < 225.0,
                 pixels: 5000,
+                ends: None,
             })
             .collect();
         let alone = (regions.len() == 1 && regions[0].whole).then(|| regions[0].along_mm);

@@ -31,6 +31,7 @@ pub mod rect;
 pub mod segment;
 pub mod sor;
 mod stages;
+pub mod stitch;
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -375,6 +376,10 @@ pub struct RegionSummary {
     /// Not cut by the ROI or image border.
     pub whole: bool,
     pub pixels: usize,
+    /// What a cut region shows of its piece's ends and sides, for pieces longer than the view
+    /// (`None` for a whole region).
+    #[serde(skip)]
+    pub ends: Option<stitch::RegionEnds>,
 }
 
 /// Intermediate clouds and shapes of one measurement, for `--dump` and `--report`.

@@ -26,5 +26,9 @@ pub const MANIFEST_FILE: &str = "session.toml";
 pub const INDEX_FILE: &str = "frames.csv";
 /// The columns every index starts with, in this order.
 pub const REQUIRED_COLUMNS: [&str; 4] = ["index", "timestamp_us", "depth", "color"];
+/// The optional index column of the belt's cumulative travel at the frame's capture time, mm
+/// (an encoder's reading; `synth` writes it with `--belt-mm`). Found by name among the extra
+/// columns, wherever it stands.
+pub const BELT_COLUMN: &str = "belt_mm";
 /// Ground-truth columns written by `synth` (empty when no whole piece is in view).
 pub const TRUTH_COLUMNS: [&str; 3] = ["true_length_mm", "true_width_mm", "true_thickness_mm"];

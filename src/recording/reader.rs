@@ -6,7 +6,7 @@ use std::io::{BufReader, Read};
 use std::path::{Component, Path, PathBuf};
 
 use super::images::{read_color_image, read_depth_png};
-use super::{INDEX_FILE, MANIFEST_FILE, Manifest, REQUIRED_COLUMNS, RecordingError};
+use super::{BELT_COLUMN, INDEX_FILE, MANIFEST_FILE, Manifest, REQUIRED_COLUMNS, RecordingError};
 use crate::frame::{ColorFrame, DepthFrame, Intrinsics};
 use crate::toml_file::{QUOTE_CHARS, quote_prefix};
 
@@ -45,6 +45,9 @@ pub struct IndexEntry {
     pub color: Option<PathBuf>,
     /// Values of the extra columns, in the order of [`Recording::extra_columns`].
     pub metadata: Vec<String>,
+    /// The belt's cumulative travel at capture time, mm, when the index has a `belt_mm`
+    /// column ([`BELT_COLUMN`]) and this row fills it.
+    pub belt_mm: Option<f64>,
 }
 
 /// A decoded frame with its index row.
@@ -105,6 +108,11 @@ impl Recording {
         self.extra_columns.iter().position(|c| c == name)
     }
 
+    /// Whether the index carries the belt's travel (a `belt_mm` column, wherever it stands).
+    pub fn has_belt_travel(&self) -> bool {
+        self.column(BELT_COLUMN).is_some()
+    }
+
     /// Streams the validated index rows without decoding any image. After a bad row the
     /// iterator goes on with the next one, so a caller may skip damage and keep replaying.
     pub fn entries(&self) -> Result<IndexEntries, RecordingError> {
@@ -116,6 +124,7 @@ impl Recording {
             index_path,
             records: reader.into_records(),
             expected_columns: REQUIRED_COLUMNS.len() + self.extra_columns.len(),
+            belt_column: self.column(BELT_COLUMN).map(|k| REQUIRED_COLUMNS.len() + k),
             has_color: self.manifest.color.is_some(),
             next_index: 0,
             last_timestamp: None,
@@ -257,6 +266,8 @@ pub struct IndexEntries {
     records: csv::StringRecordsIntoIter<BufReader<File>>,
     /// Column count every row must have.
     expected_columns: usize,
+    /// Position of `belt_mm` in a row, when the header has it.
+    belt_column: Option<usize>,
     /// Whether the manifest declares colour, without which a colour path is an error.
     has_color: bool,
     /// The index the next row must carry.
@@ -353,6 +364,22 @@ impl IndexEntries {
                 )
             })?),
         };
+        // An empty cell is a frame without a reading (an encoder that had none yet).
+        let belt_mm = match self.belt_column.map(field) {
+            None | Some("") => None,
+            Some(text) => Some(
+                text.parse::<f64>()
+                    .ok()
+                    .filter(|mm| mm.is_finite())
+                    .ok_or_else(|| {
+                        row_error(
+                            BELT_COLUMN,
+                            "the belt's travel in mm (a finite number)",
+                            text,
+                        )
+                    })?,
+            ),
+        };
         for path in std::iter::once(&depth).chain(color.as_ref()) {
             self.check_frame_file(self.dir.join(path), line)?;
         }
@@ -368,6 +395,7 @@ impl IndexEntries {
                 .skip(REQUIRED_COLUMNS.len())
                 .map(|f| f.trim().to_owned())
                 .collect(),
+            belt_mm,
         })
     }
 }

@@ -1,6 +1,7 @@
 //! Scene layouts over time: a static scene (pieces and debris lying still, fresh sensor noise
-//! every frame) and a conveyor (a belt at constant speed carrying a sequence of pieces with gaps,
-//! so pieces enter, cross and leave the view), with the ground truth of each frame.
+//! every frame) and a conveyor (a belt carrying a sequence of pieces with gaps, so pieces enter,
+//! cross and leave the view; its speed steady or rippling and jittering, [`BeltMotion`]), with
+//! the ground truth of each frame and the belt's travel.
 
 use rand::{Rng, RngExt};
 use rand_distr::{Distribution, Normal};
@@ -61,7 +62,94 @@ pub enum Layout {
         start_mm: f64,
         /// The pieces in order of arrival.
         pieces: Vec<PieceSpec>,
+        /// How the speed varies about `speed_mm_s` (steady when empty).
+        speed_wave: SpeedWave,
     },
+}
+
+/// How a conveyor's speed varies, as `synth` is asked for it: a slow ripple and a faster
+/// jitter, each a share of the mean speed, and whether the travel is written (`belt_mm`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BeltMotion {
+    /// Amplitude of the slow ripple, a share of the speed (0.05: ±5 %).
+    pub ripple: f64,
+    /// Period of the ripple, s.
+    pub ripple_period_s: f64,
+    /// Amplitude of the jitter, a share of the speed: three faster waves (0.15–0.6 s periods)
+    /// whose amplitudes add up to this.
+    pub jitter: f64,
+    /// Write each frame's cumulative travel in the index's `belt_mm` column.
+    pub record_travel: bool,
+}
+
+/// Default ripple period, s: "a few per cent over seconds".
+pub const RIPPLE_PERIOD_S: f64 = 4.0;
+
+impl BeltMotion {
+    /// The waves of this motion, their phases (and the jitter's periods) drawn from `seed`
+    /// by an RNG of their own, so that the scene's other draws stay as without them.
+    pub fn waves(&self, seed: u64) -> SpeedWave {
+        let mut rng = <rand::rngs::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(
+            seed ^ 0xB0A7_5EED_0000_0029,
+        );
+        let mut waves = Vec::new();
+        if self.ripple > 0.0 && self.ripple_period_s > 0.0 {
+            let phase = rng.random_range(0.0..std::f64::consts::TAU);
+            waves.push(Wave {
+                share: self.ripple,
+                omega: std::f64::consts::TAU / self.ripple_period_s,
+                phase,
+            });
+        }
+        if self.jitter > 0.0 {
+            for _ in 0..3 {
+                let period = rng.random_range(0.15..0.6);
+                let phase = rng.random_range(0.0..std::f64::consts::TAU);
+                waves.push(Wave {
+                    share: self.jitter / 3.0,
+                    omega: std::f64::consts::TAU / period,
+                    phase,
+                });
+            }
+        }
+        SpeedWave { waves }
+    }
+}
+
+/// One sinusoid of the speed: `share` of the mean speed at angular frequency `omega`, rad/s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Wave {
+    /// Amplitude, a share of the mean speed.
+    pub share: f64,
+    /// Angular frequency, rad/s.
+    pub omega: f64,
+    /// Phase at time 0, rad.
+    pub phase: f64,
+}
+
+/// The speed's variation about its mean: v(t) = v̄ (1 + Σ share·sin(ω t + φ)); none is steady.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct SpeedWave {
+    /// The sinusoids.
+    pub waves: Vec<Wave>,
+}
+
+impl SpeedWave {
+    /// The travel at `time_s` of a belt whose mean speed is `speed_mm_s`: the integral of the
+    /// speed from 0, mm (exactly `speed_mm_s · time_s` when steady).
+    pub fn travel_mm(&self, speed_mm_s: f64, time_s: f64) -> f64 {
+        let wobble: f64 = self
+            .waves
+            .iter()
+            .map(|w| w.share / w.omega * (w.phase.cos() - (w.omega * time_s + w.phase).cos()))
+            .sum();
+        speed_mm_s * time_s + speed_mm_s * wobble
+    }
+
+    /// The slowest the belt can be, as a share of its mean speed.
+    pub fn slowest_share(&self) -> f64 {
+        1.0 - self.waves.iter().map(|w| w.share).sum::<f64>()
+    }
 }
 
 /// The ground truth of one frame.
@@ -86,7 +174,11 @@ impl Layout {
     pub fn belt_travel_mm(&self, time_s: f64) -> f64 {
         match self {
             Layout::Static { .. } => 0.0,
-            Layout::Conveyor { speed_mm_s, .. } => speed_mm_s * time_s,
+            Layout::Conveyor {
+                speed_mm_s,
+                speed_wave,
+                ..
+            } => speed_wave.travel_mm(*speed_mm_s, time_s),
         }
     }
 
@@ -142,9 +234,12 @@ impl Layout {
                 gap_mm,
                 start_mm,
                 pieces,
+                speed_wave,
             } => {
                 let train: f64 = pieces.iter().map(|p| p.length_mm + gap_mm).sum::<f64>() - gap_mm;
-                Some((view_half_length_mm + train - start_mm).max(0.0) / speed_mm_s)
+                // At the slowest the waves allow, so that the last piece has surely left.
+                let slowest = speed_mm_s * speed_wave.slowest_share();
+                Some((view_half_length_mm + train - start_mm).max(0.0) / slowest)
             }
         }
     }

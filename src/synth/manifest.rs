@@ -64,6 +64,10 @@ impl SynthOptions {
                     speed_mm_s: *speed_mm_s,
                     gap_mm: *gap_mm,
                     start_mm: *start_mm,
+                    ripple: self.belt_motion.ripple,
+                    ripple_period_s: (self.belt_motion.ripple > 0.0)
+                        .then_some(self.belt_motion.ripple_period_s),
+                    speed_jitter: self.belt_motion.jitter,
                 }),
                 Layout::Static { .. } => None,
             },
@@ -212,6 +216,18 @@ struct ConveyorRecord {
     speed_mm_s: f64,
     gap_mm: f64,
     start_mm: f64,
+    /// The speed's ripple and jitter as shares of it; absent when steady, so that a steady
+    /// belt's manifest reads as before they existed.
+    #[serde(skip_serializing_if = "is_zero")]
+    ripple: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    ripple_period_s: Option<f64>,
+    #[serde(skip_serializing_if = "is_zero")]
+    speed_jitter: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 #[derive(Serialize)]

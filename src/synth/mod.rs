@@ -22,7 +22,9 @@ use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
 
 use crate::frame::{ColorFrame, DepthFrame, FrameSizeError};
-use crate::recording::{RecordingError, RecordingWriter, TRUTH_COLUMNS, WriterOptions};
+use crate::recording::{
+    BELT_COLUMN, RecordingError, RecordingWriter, TRUTH_COLUMNS, WriterOptions,
+};
 use conveyor::{DebrisSpec, Layout, frame_truth};
 use scene::BeltPose;
 
@@ -237,6 +239,10 @@ pub fn generate_watching(
             cause: e,
         })?;
     }
+    let record_travel = options.conveyor && options.belt_motion.record_travel;
+    if record_travel {
+        columns.push(BELT_COLUMN);
+    }
     let mut writer = RecordingWriter::create(&options.out, &manifest, &columns, writer_options)?;
     let frames = options.frame_count(&layout);
     let renderer = FrameRenderer::new(options);
@@ -281,6 +287,10 @@ pub fn generate_watching(
                 writer_options.compression,
             )?;
             metadata.push(rel);
+        }
+        if record_travel {
+            let time_s = depth.timestamp_us() as f64 / 1e6;
+            metadata.push(format!("{:.4}", layout.belt_travel_mm(time_s)));
         }
         if whole.is_some() {
             frames_with_truth += 1;

@@ -211,6 +211,8 @@ pub struct SynthOptions {
     pub across_jitter_mm: f64,
     /// Conveyor: every n-th piece is made out of tolerance; 0 for none.
     pub reject_every: u32,
+    /// Conveyor: how the belt's speed ripples and jitters, and whether its travel is written.
+    pub belt_motion: super::conveyor::BeltMotion,
 
     /// IR projector to IR camera distance, mm.
     pub baseline_mm: f64,
@@ -302,6 +304,10 @@ impl Default for SynthOptions {
             yaw_jitter_deg: defaults::YAW_JITTER_DEG,
             across_jitter_mm: defaults::ACROSS_JITTER_MM,
             reject_every: defaults::REJECT_EVERY,
+            belt_motion: super::conveyor::BeltMotion {
+                ripple_period_s: super::conveyor::RIPPLE_PERIOD_S,
+                ..Default::default()
+            },
             baseline_mm: defaults::BASELINE_MM,
             projector: defaults::PROJECTOR,
             disparity_noise_px: defaults::DISPARITY_NOISE_PX,
@@ -433,6 +439,18 @@ impl SynthOptions {
             if !(value.is_finite() && value > 0.0) {
                 return invalid(option, &format!("must be a positive number, got {value}"));
             }
+        }
+        let motion = &self.belt_motion;
+        for (option, value) in [("ripple", motion.ripple), ("speed-jitter", motion.jitter)] {
+            if !(0.0..=0.3).contains(&value) {
+                return invalid(
+                    option,
+                    &format!("is a share of the speed, 0–0.3, got {value}"),
+                );
+            }
+        }
+        if !(motion.ripple_period_s.is_finite() && motion.ripple_period_s > 0.0) {
+            return invalid("ripple-period-s", "must be a positive number of seconds");
         }
         if !(self.hfov_deg > 1.0 && self.hfov_deg < 170.0) {
             return invalid("hfov-deg", "must lie between 1 and 170 degrees");
@@ -610,6 +628,7 @@ impl SynthOptions {
                     gap_mm: self.gap_mm,
                     start_mm: -view_half,
                     pieces,
+                    speed_wave: self.belt_motion.waves(self.seed),
                 },
                 debris,
             ))

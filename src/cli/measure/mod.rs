@@ -20,6 +20,7 @@ use crate::recording::{IndexEntry, RecordedFrame, Recording, RecordingError, TRU
 use crate::verdict::{Recipe, Verdict};
 
 mod output;
+mod pieces;
 mod profile;
 mod summary;
 
@@ -59,6 +60,12 @@ pub struct MeasureOptions {
     /// One JSON object per frame, one per line, instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// Follow the pieces as the daemon does and write one line per piece (JSON with --json)
+    /// instead of one per frame: pieces longer than the view are joined from their frames by
+    /// the belt's travel (`[belt]` of --config; by default the recording's `belt_mm` column
+    /// when it has one, else estimated).
+    #[arg(long)]
+    pub pieces: bool,
     /// Leave the per-frame and per-stage times out (byte-identical output run to run).
     #[arg(long)]
     pub no_timings: bool,
@@ -106,6 +113,7 @@ impl MeasureOptions {
             calibration: None,
             roi: None,
             json: false,
+            pieces: false,
             no_timings: true,
             dump: None,
             report: None,
@@ -312,6 +320,7 @@ pub fn run(options: &MeasureOptions, out: &mut dyn Write) -> Result<MeasureSumma
         pass.total += 1;
         match item {
             // The table goes to stdout between the bar's redraws, not through it.
+            Ok(frame) if options.pieces => bar.suspend(|| session.follow_frame(frame, out))?,
             Ok(frame) => bar.suspend(|| session.measure_frame(frame, &mut pass, out))?,
             Err(err) => {
                 pass.summary.damaged += 1;
@@ -319,6 +328,9 @@ pub fn run(options: &MeasureOptions, out: &mut dyn Write) -> Result<MeasureSumma
                 pass.first_damage.get_or_insert(err.to_string());
             }
         }
+    }
+    if options.pieces {
+        session.flush_pieces(out)?;
     }
     pass.finish(options, out)
 }
@@ -439,6 +451,8 @@ struct Session<'a> {
     /// for the same frame; `measure` reports frames, the daemon the pieces it follows.
     inspector: Inspector,
     truth_columns: Vec<Option<usize>>,
+    /// The belt's travel is the recording's `belt_mm` (`[belt] encoder = "recording"`).
+    recorded_travel: bool,
 }
 
 /// What measuring a recording needs, loaded: the daemon's inspection core configured as the
@@ -512,11 +526,13 @@ impl<'a> Session<'a> {
             inspector, recipe, ..
         } = open_inspector(options, recording)?;
         let truth_columns = TRUTH_COLUMNS.iter().map(|c| recording.column(c)).collect();
+        let recorded_travel = pieces::recorded_travel(options, recording)?;
         Ok(Self {
             options,
             recipe,
             inspector,
             truth_columns,
+            recorded_travel,
         })
     }
 

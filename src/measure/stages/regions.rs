@@ -13,6 +13,7 @@ use crate::measure::edges::{BeltFrame, HeightMap};
 use crate::measure::plane::Plane;
 use crate::measure::rect::Rect;
 use crate::measure::segment::{Component, Components, Labeller};
+use crate::measure::stitch::ends::find_ends;
 use crate::measure::{Detail, Flags, Measurement, Measurer, RegionSummary};
 
 /// Smallest region, pixels, whatever the configured area says.
@@ -237,11 +238,17 @@ impl Measurer {
                 .shifted(h / n)
                 .intersect_ray(&self.rays.ray_at(u / n, v / n));
             if let Some(c) = centre.map(|c| frame2d.to_2d(&c)) {
+                // A cut region may be a piece longer than the view: what it shows of its ends
+                // and sides goes to the tracker, which joins them (issue 29).
+                let ends = region
+                    .touches_border
+                    .then(|| find_ends(pixels, region.bbox, c, heights, &self.rays, frame2d));
                 summaries.push(RegionSummary {
                     along_mm: c.x,
                     across_mm: c.y,
                     whole: !region.touches_border,
                     pixels: pixels.len(),
+                    ends,
                 });
             }
         }
