@@ -256,6 +256,20 @@ impl Inspector {
         self.measurer.measure(depth)
     }
 
+    /// [`Inspector::measure`] with the colour frame taken beside the depth frame (see
+    /// [`Measurer::measure_with_colour`]); also what the colour stage did.
+    pub fn measure_with_colour(
+        &mut self,
+        depth: &DepthFrame,
+        colour: Option<&crate::measure::colour_edges::ColourView<'_>>,
+    ) -> (
+        Measurement,
+        Option<crate::measure::colour_edges::ColourOutcome>,
+    ) {
+        self.measured += 1;
+        self.measurer.measure_with_colour(depth, colour)
+    }
+
     /// [`Inspector::measure`], keeping every stage's intermediate clouds.
     pub fn measure_detailed(&mut self, depth: &DepthFrame) -> (Measurement, Detail) {
         self.measured += 1;

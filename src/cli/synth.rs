@@ -6,6 +6,7 @@ use std::path::PathBuf;
 
 use crate::camera::Mode;
 use crate::recording::PngCompression;
+use crate::synth::colour::{ColourOptions, ColourResolution};
 use crate::synth::{
     FrameWritten, ImageSide, ProjectorSide, SensorKind, SynthError, SynthOptions, defaults,
 };
@@ -173,6 +174,35 @@ pub struct SynthArgs {
     /// Do not write colour images.
     #[arg(long)]
     pub no_color: bool,
+    /// Colour from a camera as hard as a real one (its own lens and pose, LED bar, glints,
+    /// moving texture, motion blur, noise, JPEG, 0–33 ms behind depth) instead of the plain
+    /// registered shading.
+    #[arg(long)]
+    pub color: bool,
+    /// --color: the colour image's size, hd (1280×720) or vga (640×480).
+    #[arg(long, value_parser = parse_colour_resolution, default_value = "hd")]
+    pub color_resolution: ColourResolution,
+    /// --color: render on the depth camera's pixel grid (`registered_to_depth = true`).
+    #[arg(long)]
+    pub color_registered: bool,
+    /// --color: exposure time, ms (the belt smears by speed × exposure).
+    #[arg(long, default_value_t = ColourOptions::default().exposure_ms)]
+    pub color_exposure_ms: f64,
+    /// --color: diffuse reflectance of the belt (the rubber's is 0.045; near it, no contrast).
+    #[arg(long, default_value_t = ColourOptions::default().belt_albedo)]
+    pub color_belt_albedo: f64,
+    /// --color: JPEG quality of the colour stream, 1–100; 0 for none.
+    #[arg(long, default_value_t = ColourOptions::default().jpeg_quality)]
+    pub color_jpeg_quality: u8,
+    /// --color: largest delay of a colour frame after its depth frame, ms.
+    #[arg(long, default_value_t = ColourOptions::default().max_delay_ms)]
+    pub color_max_delay_ms: f64,
+    /// --color: error of the recorded depth→colour rotation, degrees (miscalibration).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub color_miscal_deg: f64,
+    /// --color: error of the recorded depth→colour translation, mm (miscalibration).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub color_miscal_mm: f64,
     /// Also write each frame's noise-free depth (exact ray cast, no artefacts) as a 16-bit PNG
     /// under `true_depth/`, named in a `true_depth` column, to score denoising against truth.
     #[arg(long)]
@@ -243,6 +273,15 @@ impl From<SynthArgs> for SynthOptions {
             extra_edge_px,
             extra_edge_side,
             no_color,
+            color,
+            color_resolution,
+            color_registered,
+            color_exposure_ms,
+            color_belt_albedo,
+            color_jpeg_quality,
+            color_max_delay_ms,
+            color_miscal_deg,
+            color_miscal_mm,
             true_depth,
             // The command line's own: see `Preview`.
             preview: _,
@@ -300,10 +339,29 @@ impl From<SynthArgs> for SynthOptions {
             extra_edge_px,
             extra_edge_side,
             no_color,
+            colour_camera: color.then_some(ColourOptions {
+                resolution: color_resolution,
+                registered: color_registered,
+                exposure_ms: color_exposure_ms,
+                belt_albedo: color_belt_albedo,
+                jpeg_quality: color_jpeg_quality,
+                max_delay_ms: color_max_delay_ms,
+                miscal_deg: color_miscal_deg,
+                miscal_mm: color_miscal_mm,
+                ..ColourOptions::default()
+            }),
             true_depth,
             compression,
             force,
         }
+    }
+}
+
+fn parse_colour_resolution(text: &str) -> Result<ColourResolution, String> {
+    match text {
+        "hd" => Ok(ColourResolution::Hd),
+        "vga" => Ok(ColourResolution::Vga),
+        other => Err(format!("`{other}`: one of hd, vga")),
     }
 }
 

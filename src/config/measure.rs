@@ -14,6 +14,7 @@ use super::origin::Origin;
 use crate::belt::BeltReference;
 use crate::calib::master_file::{self, MasterFile, MasterFileError};
 use crate::frame::Intrinsics;
+use crate::measure::colour_edges::EdgeSource;
 use crate::measure::deproject::DisparityModel;
 use crate::measure::segment::RoiShape;
 use crate::measure::{MeasureConfig, RunningDirection, SorMethod};
@@ -59,6 +60,9 @@ pub struct MeasureSection {
     pub belt_plane: Option<[f64; 4]>,
     /// `master = "MASTER.toml"`: the master file to apply, relative to the configuration file.
     pub master: Option<PathBuf>,
+    /// `"auto"` (colour edges fused with depth's when a colour frame is there and good),
+    /// `"depth"` or `"color"`: which edges give length and width.
+    pub edges: EdgeSource,
 }
 
 impl Default for MeasureSection {
@@ -81,6 +85,7 @@ impl Default for MeasureSection {
             depth_offset_mm,
             belt_plane,
             master: _,
+            edges,
         } = MeasureConfig::default();
         Self {
             roi,
@@ -100,6 +105,7 @@ impl Default for MeasureSection {
             depth_offset_mm,
             belt_plane,
             master: None,
+            edges,
         }
     }
 }
@@ -125,6 +131,7 @@ impl MeasureSection {
             depth_offset_mm: self.depth_offset_mm,
             belt_plane: self.belt_plane,
             master: None,
+            edges: self.edges,
         }
     }
 }

@@ -15,6 +15,7 @@
 //!
 //! The only clock here is the stage stopwatch, which is reported and never changes a result.
 
+pub mod colour_edges;
 pub mod deproject;
 pub mod edges;
 mod flags;
@@ -82,6 +83,8 @@ pub struct MeasureConfig {
     /// A taught master's correction, applied to every measurement at the end (the
     /// configuration names the master's file; whoever resolves it loads the model).
     pub master: Option<master::MasterModel>,
+    /// Which edges give length and width when a colour frame comes with the depth frame.
+    pub edges: colour_edges::EdgeSource,
 }
 
 fn default_height_threshold_mm() -> f64 {
@@ -129,6 +132,7 @@ impl Default for MeasureConfig {
             depth_offset_mm: 0.0,
             belt_plane: None,
             master: None,
+            edges: colour_edges::EdgeSource::Auto,
         }
     }
 }
@@ -558,6 +562,18 @@ impl Measurer {
     /// Measures one frame.
     pub fn measure(&mut self, frame: &DepthFrame) -> Measurement {
         self.run(frame, None)
+    }
+
+    /// Measures one frame with the colour frame taken beside it: length and width from the
+    /// edges `[measure] edges` names (colour fused with depth by default), the rest as
+    /// [`Measurer::measure`]; also what the colour stage did (`None` without colour or with
+    /// `edges = "depth"`, and then the same measurement as `measure`).
+    pub fn measure_with_colour(
+        &mut self,
+        frame: &DepthFrame,
+        colour: Option<&colour_edges::ColourView<'_>>,
+    ) -> (Measurement, Option<colour_edges::ColourOutcome>) {
+        self.run_with_colour(frame, None, colour)
     }
 
     /// Measures one frame and keeps the intermediate clouds.

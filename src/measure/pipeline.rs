@@ -3,6 +3,7 @@
 
 use std::time::Instant;
 
+use super::colour_edges::{self, ColourOutcome, ColourParams, ColourView, EdgeSource};
 use super::edges::BeltFrame;
 use super::rect::Rect;
 use super::stages::belt::Belt;
@@ -30,6 +31,8 @@ struct Findings {
     sides: Option<Sides>,
     image_pose: Option<ImagePose>,
     quality: Option<Quality>,
+    /// What the colour stage did, when it ran.
+    colour: Option<ColourOutcome>,
 }
 
 /// Times the stages one after the other.
@@ -65,27 +68,40 @@ impl Stopwatch {
 
 impl Measurer {
     pub(super) fn run(&mut self, frame: &DepthFrame, detail: Option<&mut Detail>) -> Measurement {
+        self.run_with_colour(frame, detail, None).0
+    }
+
+    /// [`Measurer::run`] with a colour frame for the sides (`None`: depth alone, the same
+    /// bits as `run`); also what the colour stage did.
+    pub(super) fn run_with_colour(
+        &mut self,
+        frame: &DepthFrame,
+        detail: Option<&mut Detail>,
+        colour: Option<&ColourView<'_>>,
+    ) -> (Measurement, Option<ColourOutcome>) {
         // A frame's buffer is always width × height, so its size alone tells whether it fits
         // the per-pixel tables.
         if (frame.width(), frame.height()) != (self.rays.width(), self.rays.height()) {
             // Not this camera's frame: nothing was measured, not even the time.
-            return Findings::default().into_measurement(Flags::NO_BELT, StageTimes::default());
+            let m = Findings::default().into_measurement(Flags::NO_BELT, StageTimes::default());
+            return (m, None);
         }
         let mut clock = Stopwatch::start();
         let mut found = Findings::default();
         let mut work = std::mem::take(&mut self.work);
-        let flags = match self.stages(frame, detail, &mut clock, &mut found, &mut work) {
+        let flags = match self.stages(frame, detail, colour, &mut clock, &mut found, &mut work) {
             Ok(flags) => flags,
             Err(reject) => reject.flags,
         };
         let mut measurement = found.measurement(flags, clock.finish());
+        let outcome = found.colour.take();
         self.outliers.reuse(found.cleaned.take());
         found.recycle(&mut work);
         self.work = work;
         if let Some(model) = &self.config.master {
             super::master::apply(model, &mut measurement);
         }
-        measurement
+        (measurement, outcome)
     }
 
     /// Runs the stages in order, recording each output in `found`; the flags of a complete run.
@@ -94,6 +110,7 @@ impl Measurer {
         &mut self,
         frame: &DepthFrame,
         mut detail: Option<&mut Detail>,
+        colour: Option<&ColourView<'_>>,
         clock: &mut Stopwatch,
         found: &mut Findings,
         work: &mut Workspace,
@@ -145,7 +162,7 @@ impl Measurer {
                 .boxes
                 .insert(self.boxes(&frame2d, cleaned, top_pixels, &mut work.sides));
         let coarse = boxes.coarse.ok_or(Reject::new(Flags::LOW_POINT_DENSITY))?;
-        let sides = self.fit_sides(
+        let mut sides = self.fit_sides(
             frame,
             &frame2d,
             &coarse,
@@ -153,6 +170,31 @@ impl Measurer {
             belt.depth,
             &mut work.sides,
         );
+        if let Some(view) = colour
+            && self.config.edges != EdgeSource::Depth
+        {
+            let started = Instant::now();
+            let edges = colour_edges::find_colour_edges(
+                view,
+                &frame2d,
+                &sides.fit.rect,
+                thickness,
+                &ColourParams::default(),
+            );
+            let ([length, width], mut outcome) = colour_edges::fuse_with_depth(
+                Some(edges),
+                &sides.fit,
+                [sides.length_mm, sides.width_mm],
+                self.config.edges,
+            );
+            outcome.colour_us = started.elapsed().as_micros() as u64;
+            sides.length_mm = length;
+            sides.width_mm = width;
+            if length.is_some() && width.is_some() {
+                sides.flags.remove(Flags::EDGE_NOT_FOUND);
+            }
+            found.colour = Some(outcome);
+        }
         let sides = &*found.sides.insert(sides);
         found.image_pose = self.image_pose(&frame2d, &sides.fit.rect, thickness);
         clock.times.edges_us = clock.lap();

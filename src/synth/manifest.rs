@@ -25,7 +25,10 @@ impl SynthOptions {
             },
             DepthModel::from_intrinsics(&intrinsics, self.unit_mm),
         );
-        if !self.no_color {
+        if let (false, Some(colour)) = (self.no_color, self.colour_camera) {
+            let camera = super::colour::ColourCamera::new(colour, &intrinsics, self.seed);
+            manifest.color = Some(camera.model());
+        } else if !self.no_color {
             manifest.color = Some(ColorModel {
                 width: intrinsics.width,
                 height: intrinsics.height,

@@ -3,9 +3,12 @@
 //! benchmarked without hardware. [`scene`] casts rays against the belt and the blocks on it,
 //! [`sensor`] forms depth by rule the way the sensor does, [`speckle`] by block matching a
 //! projected dot pattern, [`conveyor`] moves pieces through the view,
+//! [`colour`] renders the colour camera's frames (a separate UVC camera beside the IR one),
 //! [`options`] holds the plain options and their defaults, `manifest` records the scene under
 //! `[extra]`, and this module renders frames and writes the recording.
 
+pub mod colour;
+mod colour_shading;
 pub mod conveyor;
 mod manifest;
 pub mod options;
@@ -76,6 +79,13 @@ pub struct FrameWritten<'a> {
     pub whole_piece: bool,
 }
 
+/// Mixed into the seed of the colour camera's per-frame RNG.
+const COLOUR_SALT: u64 = 0xC010_0C01_0C01_0C01;
+
+/// The column giving a colour frame's own capture time, µs (`synth --color`: the colour
+/// camera is not synchronised with depth).
+pub const COLOR_TIMESTAMP_COLUMN: &str = "color_timestamp_us";
+
 /// The column naming a frame's noise-free depth image (`synth --true-depth`).
 pub const TRUE_DEPTH_COLUMN: &str = "true_depth";
 
@@ -118,6 +128,7 @@ pub fn render_frame(
 pub struct FrameRenderer<'a> {
     options: &'a SynthOptions,
     speckle: Option<speckle::SpeckleDevice>,
+    colour: Option<colour::ColourCamera>,
 }
 
 impl<'a> FrameRenderer<'a> {
@@ -127,7 +138,34 @@ impl<'a> FrameRenderer<'a> {
         let speckle = (options.sensor_kind == SensorKind::Speckle && !options.ideal).then(|| {
             speckle::SpeckleDevice::new(options.speckle(), &options.intrinsics(), options.seed)
         });
-        Self { options, speckle }
+        let colour = options
+            .colour_camera
+            .map(|c| colour::ColourCamera::new(c, &options.intrinsics(), options.seed));
+        Self {
+            options,
+            speckle,
+            colour,
+        }
+    }
+
+    /// The colour camera, when the options ask for one (`synth --color`).
+    pub fn colour_camera(&self) -> Option<&colour::ColourCamera> {
+        self.colour.as_ref()
+    }
+
+    /// The colour frame that follows depth frame `index` and its delay after it, µs; `None`
+    /// without a colour camera. Its noise has its own RNG, so the depth frame is the same
+    /// with or without colour.
+    pub fn render_colour(
+        &self,
+        layout: &Layout,
+        debris: &[DebrisSpec],
+        index: u32,
+    ) -> Option<(ColorFrame, u64)> {
+        let camera = self.colour.as_ref()?;
+        let mut rng = frame_rng(self.options.seed ^ COLOUR_SALT, u64::from(index));
+        let time_s = self.timestamp_us(index) as f64 / 1e6;
+        Some(camera.render(layout, debris, &self.options.belt(), time_s, &mut rng))
     }
 
     /// The scene of frame `index`, as the camera stands then.
@@ -224,6 +262,9 @@ pub fn generate_watching(
         compression: options.compression,
     };
     let mut columns: Vec<&str> = SYNTH_COLUMNS.to_vec();
+    if options.colour_camera.is_some() && !options.no_color {
+        columns.push(COLOR_TIMESTAMP_COLUMN);
+    }
     if options.true_depth {
         columns.push(TRUE_DEPTH_COLUMN);
         let dir = options.out.join("true_depth");
@@ -257,6 +298,14 @@ pub fn generate_watching(
         let id_list = |ids: &[u32]| ids.iter().map(u32::to_string).collect::<Vec<_>>().join(";");
         metadata.push(id_list(&truth.visible));
         metadata.push(id_list(&truth.whole));
+        let camera_colour = if options.no_color {
+            None
+        } else {
+            renderer.render_colour(&layout, &debris, index)
+        };
+        if let Some((_, delay_us)) = &camera_colour {
+            metadata.push((depth.timestamp_us() + delay_us).to_string());
+        }
         if options.true_depth {
             let rel = format!("true_depth/{index:06}.png");
             let counts: Vec<u16> = rendered
@@ -282,6 +331,8 @@ pub fn generate_watching(
         }
         let color = if options.no_color {
             None
+        } else if let Some((frame, _)) = camera_colour {
+            Some(frame)
         } else {
             Some(ColorFrame::new(
                 depth.width(),

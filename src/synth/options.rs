@@ -263,6 +263,9 @@ pub struct SynthOptions {
 
     /// Do not write colour images.
     pub no_color: bool,
+    /// The colour camera as a real one (`synth --color`): its own model, pose, light and
+    /// noise; `None` keeps the plain registered shading of the depth renderer.
+    pub colour_camera: Option<super::colour::ColourOptions>,
     /// Also write each frame's noise-free depth under `true_depth/`.
     pub true_depth: bool,
     /// PNG compression of the recording's images.
@@ -323,6 +326,7 @@ impl Default for SynthOptions {
             extra_edge_px: 0.0,
             extra_edge_side: ImageSide::default(),
             no_color: false,
+            colour_camera: None,
             true_depth: false,
             compression: defaults::COMPRESSION,
             force: false,

@@ -19,6 +19,7 @@ use crate::measure::{Detail, MeasureConfig, MeasureConfigError, Measurement, Mea
 use crate::recording::{IndexEntry, RecordedFrame, Recording, RecordingError, TRUTH_COLUMNS};
 use crate::verdict::{Recipe, Verdict};
 
+mod colour;
 mod output;
 mod summary;
 
@@ -438,6 +439,10 @@ struct Session<'a> {
     /// for the same frame; `measure` reports frames, the daemon the pieces it follows.
     inspector: Inspector,
     truth_columns: Vec<Option<usize>>,
+    /// The recording's colour camera, when it has colour frames.
+    colour_camera: Option<crate::measure::colour_edges::ColourCamera>,
+    /// The piece's motion, for the colour frames' delay.
+    motion: colour::Motion,
 }
 
 /// What measuring a recording needs, loaded: the daemon's inspection core configured as the
@@ -511,11 +516,14 @@ impl<'a> Session<'a> {
             inspector, recipe, ..
         } = open_inspector(options, recording)?;
         let truth_columns = TRUTH_COLUMNS.iter().map(|c| recording.column(c)).collect();
+        let colour_camera = colour::colour_camera(recording, &recording.intrinsics());
         Ok(Self {
             options,
             recipe,
             inspector,
             truth_columns,
+            colour_camera,
+            motion: colour::Motion::new(recording),
         })
     }
 
@@ -548,17 +556,42 @@ impl<'a> Session<'a> {
         let truth = self.truth(&frame.entry);
         let want_detail =
             options.dump.is_some() || (options.report.is_some() && pass.report_source.is_none());
+        let mut colour_outcome = None;
         let (m, detail) = if want_detail {
             let (m, d) = self.inspector.measure_detailed(&frame.depth);
             (m, Some(d))
+        } else if let (Some(camera), Some(image)) = (&self.colour_camera, &frame.color) {
+            let view = crate::measure::colour_edges::ColourView {
+                frame: image,
+                camera,
+                moved_mm: self.motion.moved_mm(&frame.entry),
+            };
+            let (m, outcome) = self
+                .inspector
+                .measure_with_colour(&frame.depth, Some(&view));
+            colour_outcome = outcome;
+            (m, None)
         } else {
             (self.inspector.measure(&frame.depth), None)
         };
+        self.motion.follow(&m, frame.entry.timestamp_us);
         let verdict = self.recipe.as_ref().and_then(|r| frame_verdict(&m, r));
         pass.tally(&m, verdict.as_ref(), truth.as_ref());
         let line = if options.json {
             let record = frame_record(&frame.entry, &m, verdict, truth, options.no_timings);
-            serde_json::to_string(&record).map_err(|e| stdout_error(std::io::Error::other(e)))?
+            match &colour_outcome {
+                None => serde_json::to_string(&record),
+                Some(outcome) => serde_json::to_value(&record).and_then(|mut v| {
+                    if let Some(map) = v.as_object_mut() {
+                        map.insert(
+                            "colour".into(),
+                            output::colour_record(outcome, options.no_timings),
+                        );
+                    }
+                    serde_json::to_string(&v)
+                }),
+            }
+            .map_err(|e| stdout_error(std::io::Error::other(e)))?
         } else {
             table_row(
                 frame.entry.index,

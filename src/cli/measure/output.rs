@@ -174,3 +174,26 @@ pub(super) fn table_row(
     }
     s.trim_end().to_owned()
 }
+
+/// The `colour` object of a JSON line measured with a colour frame: where length and width
+/// came from, depth's own values, the colour outline's, whether colour fell back to depth.
+pub(super) fn colour_record(
+    outcome: &crate::measure::colour_edges::ColourOutcome,
+    no_timings: bool,
+) -> serde_json::Value {
+    let edges = outcome.edges.as_ref();
+    let mut v = serde_json::json!({
+        "source": outcome.source,
+        "fallback": outcome.fallback,
+        "depth_mm": outcome.depth_mm,
+        "colour_mm": edges.map(|e| e.extent_mm),
+        "samples": edges.map(|e| e.samples),
+        "scatter_mm": edges.map(|e| e.scatter_mm),
+        "contrast": edges.map(|e| e.contrast),
+        "shift_mm": edges.map(|e| e.shift_mm),
+    });
+    if !no_timings && let Some(map) = v.as_object_mut() {
+        map.insert("colour_us".into(), outcome.colour_us.into());
+    }
+    v
+}
