@@ -170,6 +170,15 @@ pub struct SynthArgs {
     /// The image side whose piece edge --extra-edge-px grows: right, left, up or down.
     #[arg(long, value_parser = parse_image_side, default_value = "right")]
     pub extra_edge_side: ImageSide,
+    /// Render profiled treads instead of slabs: `passenger` (220 mm base, 140 mm cap 16 mm
+    /// thick with a 0.8 mm crown, 3.5 mm wings, 2.5 mm edges, ends skived at 25°); the width
+    /// and thickness are the profile's, the length is --length-mm at the base. The truth of
+    /// the profile goes into the manifest's pieces.
+    #[arg(long, value_enum)]
+    pub tread: Option<TreadPreset>,
+    /// With --tread: the ends' angles from the belt, `LEAD,TRAIL` degrees (90: square cut).
+    #[arg(long, value_parser = parse_skive, requires = "tread")]
+    pub skive_deg: Option<[f64; 2]>,
 
     /// Do not write colour images.
     #[arg(long)]
@@ -272,6 +281,8 @@ impl From<SynthArgs> for SynthOptions {
             uniqueness,
             extra_edge_px,
             extra_edge_side,
+            tread,
+            skive_deg,
             no_color,
             color,
             color_resolution,
@@ -289,7 +300,7 @@ impl From<SynthArgs> for SynthOptions {
             compression,
             force,
         } = args;
-        Self {
+        let options = Self {
             out,
             mode,
             frames,
@@ -338,6 +349,7 @@ impl From<SynthArgs> for SynthOptions {
             uniqueness,
             extra_edge_px,
             extra_edge_side,
+            tread: None,
             no_color,
             colour_camera: color.then_some(ColourOptions {
                 resolution: color_resolution,
@@ -353,6 +365,16 @@ impl From<SynthArgs> for SynthOptions {
             true_depth,
             compression,
             force,
+        };
+        match tread {
+            Some(TreadPreset::Passenger) => {
+                let mut profile = crate::synth::profiled::TreadProfile::passenger();
+                if let Some(skive) = skive_deg {
+                    profile.skive_deg = skive;
+                }
+                options.with_tread(profile)
+            }
+            None => options,
         }
     }
 }
@@ -363,6 +385,22 @@ fn parse_colour_resolution(text: &str) -> Result<ColourResolution, String> {
         "vga" => Ok(ColourResolution::Vga),
         other => Err(format!("`{other}`: one of hd, vga")),
     }
+}
+
+/// The treads `synth --tread` renders.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum TreadPreset {
+    /// Issue #28's passenger tread.
+    Passenger,
+}
+
+fn parse_skive(text: &str) -> Result<[f64; 2], String> {
+    let values: Vec<f64> = text
+        .split(',')
+        .map(|v| v.trim().parse::<f64>().map_err(|e| format!("`{v}`: {e}")))
+        .collect::<Result<_, _>>()?;
+    <[f64; 2]>::try_from(values)
+        .map_err(|v| format!("{} values; give two angles: LEAD,TRAIL", v.len()))
 }
 
 fn parse_image_side(text: &str) -> Result<ImageSide, String> {

@@ -13,6 +13,9 @@
 //! 8. quality: a confidence score and the density and hole flags.
 //! 9. [`master`]: when the configuration carries a taught master, its correction of L, W, T.
 //!
+//! A profiled tread (a recipe with a profile) is measured further by [`profile`], a stage of
+//! its own on the frame and the belt the pipeline found; the slab's path does not run it.
+//!
 //! The only clock here is the stage stopwatch, which is reported and never changes a result.
 
 pub mod colour_edges;
@@ -23,6 +26,7 @@ pub mod icp;
 pub mod master;
 mod pipeline;
 pub mod plane;
+pub mod profile;
 pub mod ransac;
 pub mod rect;
 pub mod segment;
@@ -328,9 +332,9 @@ pub struct Measurement {
     pub belt_plane: Option<[f64; 4]>,
     /// Where the fitted top face lies in the image, for corrections made in pixels.
     pub image_pose: Option<ImagePose>,
-    /// Length, width, thickness before a master's correction, mm; `None` when no master
+    /// Each measurand's value before a master's correction, mm; `None` when no master
     /// corrected this measurement.
-    pub uncorrected_mm: Option<[Option<f64>; 3]>,
+    pub uncorrected_mm: Option<PerMeasurand<Option<f64>>>,
     /// Time per stage.
     pub times: StageTimes,
 }
@@ -581,6 +585,24 @@ impl Measurer {
         let mut detail = Detail::default();
         let m = self.run(frame, Some(&mut detail));
         (m, detail)
+    }
+
+    /// What the profiled-piece stage ([`profile`]) needs of `frame` besides its depth: this
+    /// measurer's rays and depth correction, `measurement`'s belt plane and the measuring
+    /// direction; `None` when the measurement found no belt.
+    pub fn profile_input<'a>(
+        &'a self,
+        frame: &'a DepthFrame,
+        measurement: &Measurement,
+    ) -> Option<profile::ProfileInput<'a>> {
+        Some(profile::ProfileInput {
+            frame,
+            rays: &self.rays,
+            belt_plane: measurement.belt_plane?,
+            running: self.measuring_direction(),
+            depth_scale: self.config.depth_scale,
+            depth_offset_mm: self.config.depth_offset_mm,
+        })
     }
 
     /// The belt as this frame alone shows it (the taught plane ignored): a plane and its inlier

@@ -4,6 +4,7 @@
 //! [`sensor`] forms depth by rule the way the sensor does, [`speckle`] by block matching a
 //! projected dot pattern, [`conveyor`] moves pieces through the view,
 //! [`colour`] renders the colour camera's frames (a separate UVC camera beside the IR one),
+//! [`profiled`] holds profiled treads with skived ends and casts rays against them,
 //! [`options`] holds the plain options and their defaults, `manifest` records the scene under
 //! `[extra]`, and this module renders frames and writes the recording.
 
@@ -12,6 +13,7 @@ mod colour_shading;
 pub mod conveyor;
 mod manifest;
 pub mod options;
+pub mod profiled;
 pub mod scene;
 pub mod sensor;
 pub mod speckle;
@@ -182,6 +184,9 @@ impl<'a> FrameRenderer<'a> {
             _ => options.belt(),
         };
         let mut scene = layout.scene_at(&belt, debris, self.timestamp_us(index) as f64 / 1e6);
+        if let Some(tread) = &options.tread {
+            scene.profile_pieces(tread);
+        }
         if options.extra_edge_px != 0.0 {
             let fx = options.intrinsics().fx;
             let toward = options.extra_edge_side.direction();

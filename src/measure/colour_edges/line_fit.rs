@@ -144,8 +144,8 @@ mod tests {
             points[1].push(centre + normal * (75.0 + jitter) + axis * t * 2.0);
             points[3].push(centre - normal * (75.0 - jitter) + axis * t * 2.0);
         }
-        for k in 0..4 {
-            points[k].push(centre + axis * 3.0); // glints inside
+        for side in &mut points {
+            side.push(centre + axis * 3.0); // glints inside
         }
         let start = Rect {
             center: centre,
