@@ -3,19 +3,24 @@
 //!
 //! `cargo run --release --example accuracy -- [--scenes N] [--sensor ideal|rules|speckle]
 //! [--mode 640x480|1280x1024] [--seed S] [--pieces slab,aliquot,thin] [--json]
-//! [--mastered [--teach N] [--teach-seed S]]`
+//! [--mastered [--teach N] [--teach-seed S]] [--color hd|vga|registered]`
 //!
 //! `--mastered` teaches a master per sensor and resolution as `teach-master` does, on `--teach`
 //! poses of the 200 × 150 × 25 mm master block drawn from `--teach-seed`, and prints the
 //! held-out scenes' tables before and after mastering. `--pieces` measures the same poses of
 //! each named piece (slab 200 × 150 × 26, aliquot 150.17 × 37.00 × 25.98, thin 200 × 150 × 10;
 //! the slab alone by default), with one master per sensor and resolution.
+//!
+//! `--color` adds the synthetic colour camera (1280 × 720 or 640 × 480 beside the IR camera,
+//! or registered to depth) and measures the same frames with `[measure] edges` = depth, color
+//! and auto (not with `--mastered`).
 
 use std::process::ExitCode;
 
 use clap::Parser;
 use treadgauge::camera::Mode;
 use treadgauge::eval::accuracy::{self, Sensor};
+use treadgauge::synth::colour::{ColourOptions, ColourResolution};
 
 #[derive(Parser)]
 #[command(about = "Accuracy of length, width, thickness and edges on synthetic scenes")]
@@ -47,6 +52,9 @@ struct Args {
     /// With --mastered: seed of the teaching poses (their scenes' seeds follow from it).
     #[arg(long, default_value_t = 1001)]
     teach_seed: u64,
+    /// Measure with the colour camera too: hd (1280 × 720), vga (640 × 480) or registered.
+    #[arg(long)]
+    color: Option<String>,
 }
 
 fn main() -> ExitCode {
@@ -83,6 +91,28 @@ fn main() -> ExitCode {
     }
     let poses = accuracy::draw_poses(args.scenes, args.seed);
     let config = accuracy::release_config();
+    if let Some(name) = args.color.as_deref() {
+        let colour = match name {
+            "hd" => ColourOptions::default(),
+            "vga" => ColourOptions {
+                resolution: ColourResolution::Vga,
+                ..ColourOptions::default()
+            },
+            "registered" => ColourOptions {
+                registered: true,
+                ..ColourOptions::default()
+            },
+            other => {
+                eprintln!("--color: expected hd, vga or registered, got {other:?}");
+                return ExitCode::FAILURE;
+            }
+        };
+        if args.mastered {
+            eprintln!("--color: not with --mastered");
+            return ExitCode::FAILURE;
+        }
+        return with_colour(&args, &sensors, &modes, &pieces, &poses, &colour);
+    }
     if args.mastered {
         let teach = accuracy::draw_poses(args.teach, args.teach_seed);
         return mastered(&args, &sensors, &modes, &pieces, &teach, &poses);
@@ -127,6 +157,49 @@ fn main() -> ExitCode {
         println!("{}", accuracy::markdown(&of_piece));
     }
     ExitCode::SUCCESS
+}
+
+/// The tables of each edges setting on the same frames with the colour camera `colour`.
+fn with_colour(
+    args: &Args,
+    sensors: &[Sensor],
+    modes: &[Mode],
+    pieces: &[accuracy::Size],
+    poses: &[accuracy::ScenePose],
+    colour: &ColourOptions,
+) -> ExitCode {
+    let config = accuracy::release_config();
+    let mut summaries = Vec::new();
+    for &piece_mm in pieces {
+        for &mode in modes {
+            for &sensor in sensors {
+                let label = format!(
+                    "{} {} {}",
+                    accuracy::piece_name(piece_mm),
+                    sensor.name(),
+                    accuracy::mode_name(mode)
+                );
+                let result = accuracy::evaluate_piece_colour(
+                    sensor,
+                    mode,
+                    piece_mm,
+                    poses,
+                    &config,
+                    colour,
+                    &mut |done| eprint!("\r{label}: {done}/{}", poses.len()),
+                );
+                eprintln!();
+                match result {
+                    Ok(s) => summaries.push(s),
+                    Err(e) => {
+                        eprintln!("{label}: {e}");
+                        return ExitCode::FAILURE;
+                    }
+                }
+            }
+        }
+    }
+    print_tables(args.json, &summaries, accuracy::markdown_colour)
 }
 
 /// The before/after-mastering tables.

@@ -84,7 +84,8 @@ const TOLERANCE_MM: f64 = 0.35;
 
 #[test]
 fn colour_edges_recover_the_piece_within_tolerance() {
-    for seed in 0..3 {
+    // Two scenes keep the test well under 5 s; examples/accuracy.rs --color measures more.
+    for seed in 0..2 {
         let options = scene(seed, ColourOptions::default());
         let (depth_only, m, outcome) = measure(&options, EdgeSource::Color);
         assert!(!outcome.fallback, "seed {seed}: {outcome:?}");

@@ -27,11 +27,13 @@ use serde::Serialize;
 
 use crate::camera::Mode;
 use crate::measurand::{Measurand, PerMeasurand};
+use crate::measure::colour_edges::{ColourCamera, ColourView, EdgeSource};
 use crate::measure::deproject::{DisparityModel, ProjectorSide};
 use crate::measure::edges::BeltFrame;
 use crate::measure::master::{self, MasterFit, MasterPose};
 use crate::measure::plane::Plane;
 use crate::measure::{MeasureConfig, Measurement, Measurer};
+use crate::synth::colour::ColourOptions;
 use crate::synth::scene::{Block, BlockKind};
 use crate::synth::{FrameRenderer, SensorKind, SynthError, SynthOptions};
 
@@ -704,6 +706,224 @@ pub fn markdown_pieces(summaries: &[MasteredSummary]) -> String {
     out
 }
 
+/// Which edges the colour rows measure with: the three `[measure] edges` settings, in table
+/// order.
+pub const EDGE_SETTINGS: [EdgeSource; 3] = [EdgeSource::Depth, EdgeSource::Color, EdgeSource::Auto];
+
+/// One sensor, resolution and piece measured on the same frames with each of
+/// [`EDGE_SETTINGS`], the colour camera beside the depth camera.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ColourSummary {
+    /// Per setting of [`EDGE_SETTINGS`], the summary.
+    pub by_edges: Vec<(EdgeSource, Summary)>,
+    /// Per setting, frames whose colour stage fell back to depth for a dimension.
+    pub fallbacks: Vec<usize>,
+    /// The colour image's size, px.
+    pub colour_size: [u32; 2],
+}
+
+/// A rendered scene's colour frame and the colour camera its recording would describe.
+struct RenderedColour {
+    frame: crate::frame::ColorFrame,
+    camera: ColourCamera,
+}
+
+/// Renders one scene of a piece of size `piece_mm` at `pose` with the colour camera
+/// `colour` (frame 0 of both cameras, as `synth --color` writes them).
+fn render_colour_scene(
+    sensor: Sensor,
+    mode: Mode,
+    pose: &ScenePose,
+    piece_mm: Size,
+    colour: &ColourOptions,
+) -> Result<(Rendered, RenderedColour), SynthError> {
+    let options = SynthOptions {
+        length_mm: piece_mm[Measurand::Length],
+        width_mm: piece_mm[Measurand::Width],
+        thickness_mm: piece_mm[Measurand::Thickness],
+        colour_camera: Some(*colour),
+        ..scene_options(sensor, mode, pose)
+    };
+    let (layout, debris) = options.layout()?;
+    let renderer = FrameRenderer::new(&options);
+    let (_, _, depth) = renderer.render(&layout, &debris, 0)?;
+    let missing = |reason: &str| SynthError::InvalidOption {
+        option: "color",
+        reason: reason.into(),
+    };
+    let (frame, _delay_us) = renderer
+        .render_colour(&layout, &debris, 0)
+        .ok_or_else(|| missing("no colour camera"))?;
+    let model = renderer
+        .colour_camera()
+        .ok_or_else(|| missing("no colour camera"))?
+        .model();
+    let camera = ColourCamera::from_parts(
+        model.registered_to_depth,
+        (model.width, model.height),
+        model.intrinsics,
+        model.rotation,
+        model.translation_mm,
+        &options.intrinsics(),
+    )
+    .ok_or_else(|| missing("the colour camera's model is incomplete"))?;
+    Ok((
+        Rendered {
+            depth,
+            scene: renderer.scene(&layout, &debris, 0),
+            intrinsics: options.intrinsics(),
+        },
+        RenderedColour { frame, camera },
+    ))
+}
+
+/// Measures `poses` of a piece of size `piece_mm` with the colour camera `colour` once per
+/// setting of [`EDGE_SETTINGS`] on the same depth and colour frames (still pieces: the
+/// colour frame's delay moves nothing). `config`'s own `edges` is overridden.
+pub fn evaluate_piece_colour(
+    sensor: Sensor,
+    mode: Mode,
+    piece_mm: Size,
+    poses: &[ScenePose],
+    config: &MeasureConfig,
+    colour: &ColourOptions,
+    on_scene: &mut dyn FnMut(usize),
+) -> Result<ColourSummary, SynthError> {
+    let mut results: Vec<Vec<SceneResult>> = vec![Vec::new(); EDGE_SETTINGS.len()];
+    let mut fallbacks = vec![0; EDGE_SETTINGS.len()];
+    let mut colour_size = [0, 0];
+    for (k, pose) in poses.iter().enumerate() {
+        let (rendered, image) = render_colour_scene(sensor, mode, pose, piece_mm, colour)?;
+        colour_size = [image.frame.width(), image.frame.height()];
+        let view = ColourView {
+            frame: &image.frame,
+            camera: &image.camera,
+            moved_mm: [0.0; 2],
+        };
+        for (j, &edges) in EDGE_SETTINGS.iter().enumerate() {
+            let config = MeasureConfig {
+                edges,
+                ..config.clone()
+            };
+            let (m, outcome) = measurer_for(&rendered.intrinsics, &config)?
+                .measure_with_colour(&rendered.depth, Some(&view));
+            if outcome.as_ref().is_some_and(|o| o.fallback) {
+                fallbacks[j] += 1;
+            }
+            let mut result = scene_result(pose, piece_mm, &m, &rendered);
+            // Colour alone: the sides are the colour outline's (depth's rectangle else).
+            if edges == EdgeSource::Color
+                && result.errors_mm.is_some()
+                && let Some(outline) = outcome.as_ref().and_then(|o| o.edges.as_ref())
+                && let Some(sides) = colour_sides(&m, outline, &rendered)
+            {
+                result.sides = Some(sides);
+            }
+            results[j].push(result);
+        }
+        on_scene(k + 1);
+    }
+    Ok(ColourSummary {
+        by_edges: EDGE_SETTINGS
+            .iter()
+            .zip(results)
+            .map(|(&edges, r)| (edges, summarise(sensor, mode, piece_mm, r)))
+            .collect(),
+        fallbacks,
+        colour_size,
+    })
+}
+
+/// Per side kind, the colour outline's offset from the true top edge, [mm, px]: the
+/// measurement with the outline's centre, axis and extent in place of depth's rectangle.
+fn colour_sides(
+    m: &Measurement,
+    outline: &crate::measure::colour_edges::ColourEdges,
+    rendered: &Rendered,
+) -> Option<[[f64; 2]; 4]> {
+    let piece = rendered
+        .scene
+        .blocks
+        .iter()
+        .find(|b| b.kind == BlockKind::Piece)?;
+    let [length, width] = outline.extent_mm;
+    let o = outline.sides_mm;
+    let axis = Vector2::from(outline.axis);
+    let normal = Vector2::new(-axis.y, axis.x);
+    let centre = axis * ((o[0] - o[2]) / 2.0) + normal * ((o[1] - o[3]) / 2.0);
+    let colour = Measurement {
+        length_mm: Some(length?),
+        width_mm: Some(width?),
+        center_mm: Some([centre.x, centre.y]),
+        yaw_deg: Some(axis.y.atan2(axis.x).to_degrees()),
+        ..m.clone()
+    };
+    side_offsets(&colour, piece, rendered.intrinsics.fx)
+}
+
+/// The name `[measure] edges` gives a setting.
+fn edges_name(edges: EdgeSource) -> &'static str {
+    match edges {
+        EdgeSource::Depth => "depth",
+        EdgeSource::Color => "color",
+        EdgeSource::Auto => "auto",
+    }
+}
+
+/// The colour table: one row per piece, sensor, resolution and edges setting, with the
+/// frames whose colour fell back to depth.
+pub fn markdown_colour(summaries: &[ColourSummary]) -> String {
+    let (header, rule) = dimension_header();
+    let mut out = format!(
+        "| piece | sensor | resolution | colour | edges | fallback | scenes | refused |{header}\n|---|---|---|---|---|---|---|---|{rule}\n"
+    );
+    for c in summaries {
+        for ((edges, s), fallbacks) in c.by_edges.iter().zip(&c.fallbacks) {
+            out.push_str(&format!(
+                "| {} | {} | {} | {}x{} | {} | {} |",
+                piece_name(s.piece_mm),
+                s.sensor.name(),
+                s.mode,
+                c.colour_size[0],
+                c.colour_size[1],
+                edges_name(*edges),
+                fallbacks,
+            ));
+            let cells: String = s
+                .dimensions
+                .values()
+                .map(|d| format!(" {:+.3} / {:.3} / {:.3} |", d.mean, d.sd, d.max_abs))
+                .collect();
+            out.push_str(&format!(" {} | {} |{cells}\n", s.scenes, s.refused));
+        }
+    }
+    out.push_str("\nEdge offsets of depth's rectangle and of the colour outline (edges = color), measured side outside the true one positive, mean ± sd (mm):\n\n| piece | sensor | resolution | edges |");
+    for name in SIDE_NAMES {
+        out.push_str(&format!(" {name} |"));
+    }
+    out.push_str("\n|---|---|---|---|---|---|---|---|\n");
+    for c in summaries {
+        for (edges, s) in c.by_edges.iter().filter(|(e, _)| *e != EdgeSource::Auto) {
+            out.push_str(&format!(
+                "| {} | {} | {} | {} |",
+                piece_name(s.piece_mm),
+                s.sensor.name(),
+                s.mode,
+                edges_name(*edges)
+            ));
+            for mm in &s.sides_mm {
+                out.push_str(&format!(" {:+.3} ± {:.3} |", mm.mean, mm.sd));
+            }
+            out.push('\n');
+        }
+    }
+    out.push_str(&format!(
+        "\n{}: measured − true, mm: mean (bias) / sample sd / max |error| over the measured scenes; the same depth and colour frames for each edges setting; fallback: frames where colour was too weak for a dimension and depth gave it.\n",
+        letters(", ")
+    ));
+    out
+}
+
 /// The markdown tables of `summaries`: dimensions, then edge offsets per side.
 pub fn markdown(summaries: &[Summary]) -> String {
     let (header, rule) = dimension_header();
@@ -779,6 +999,33 @@ mod tests {
         assert!(table.ends_with(
             "\nL, W, T: measured − true, mm: mean (bias) / sample sd / max |error| over the measured scenes.\n"
         ));
+    }
+
+    #[test]
+    fn the_colour_table_has_a_row_per_edges_setting_with_its_fallbacks() {
+        let colour = ColourSummary {
+            by_edges: EDGE_SETTINGS
+                .iter()
+                .map(|&e| (e, summary(ALIQUOT_MM)))
+                .collect(),
+            fallbacks: vec![0, 2, 1],
+            colour_size: [1280, 720],
+        };
+        let table = markdown_colour(&[colour]);
+        let lines: Vec<&str> = table.lines().collect();
+        assert_eq!(
+            lines[0],
+            "| piece | sensor | resolution | colour | edges | fallback | scenes | refused | L bias / sd / max | W bias / sd / max | T bias / sd / max |"
+        );
+        assert_eq!(
+            lines[3],
+            "| aliquot 150.17 × 37.00 × 25.98 | rules | 640x480 | 1280x720 | color | 2 | 4 | 1 | +0.125 / 0.250 / 1.500 | -0.500 / 0.250 / 1.500 | +0.000 / 0.250 / 1.500 |"
+        );
+        assert!(lines[4].contains("| auto | 1 |"), "{}", lines[4]);
+        // The side table: depth and colour rows, not the fused one.
+        assert_eq!(table.matches("| rules | 640x480 | depth |").count(), 1);
+        assert_eq!(table.matches("| rules | 640x480 | color |").count(), 1);
+        assert_eq!(table.matches("| rules | 640x480 | auto |").count(), 0);
     }
 
     #[test]

@@ -103,6 +103,11 @@ pub struct ColourEdges {
     pub shift_mm: [f64; 2],
     /// Turn of the length axis from depth's rectangle, degrees.
     pub turn_deg: f64,
+    /// Per side, its line's offset along its outward normal (of `axis`) from the belt origin,
+    /// mm, in the belt coordinates of the colour frame's instant.
+    pub sides_mm: [f64; 4],
+    /// The fitted length axis, belt coordinates (unit).
+    pub axis: [f64; 2],
 }
 
 /// Where a dimension came from.

@@ -111,6 +111,11 @@ pub fn find_colour_edges(
         found,
         shift_mm,
         turn_deg: fit.turn_rad.to_degrees(),
+        sides_mm: fit.offsets,
+        axis: {
+            let theta = rect.axis.y.atan2(rect.axis.x) + fit.turn_rad;
+            [theta.cos(), theta.sin()]
+        },
     }
 }
 
