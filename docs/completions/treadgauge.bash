@@ -911,7 +911,7 @@ _treadgauge() {
             return 0
             ;;
         treadgauge__subcmd__synth)
-            opts="-h --mode --frames --fps --seed --distance-mm --tilt-x-deg --tilt-y-deg --camera-yaw-deg --hfov-deg --length-mm --width-mm --thickness-mm --yaw-deg --along-mm --across-mm --pieces --debris --conveyor --speed-mm-s --gap-mm --size-sigma --yaw-jitter-deg --across-jitter-mm --reject-every --ripple --ripple-period-s --speed-jitter --belt-mm --baseline-mm --projector --disparity-noise-px --subpixel --unit-mm --dropout --edge-hole --edge-mix --no-shadow --ideal --tilt-change-frame --tilt-change-deg --distortion --depth-scale --sensor --window --albedo-belt --albedo-rubber --reference-mm --min-score --uniqueness --extra-edge-px --extra-edge-side --tread --skive-deg --no-color --true-depth --preview --preview-frame --compression --force --help"
+            opts="-h --mode --frames --fps --seed --distance-mm --tilt-x-deg --tilt-y-deg --camera-yaw-deg --hfov-deg --length-mm --width-mm --thickness-mm --yaw-deg --along-mm --across-mm --pieces --debris --conveyor --speed-mm-s --gap-mm --size-sigma --yaw-jitter-deg --across-jitter-mm --reject-every --ripple --ripple-period-s --speed-jitter --belt-mm --baseline-mm --projector --disparity-noise-px --subpixel --unit-mm --dropout --edge-hole --edge-mix --no-shadow --ideal --tilt-change-frame --tilt-change-deg --distortion --depth-scale --sensor --window --albedo-belt --albedo-rubber --reference-mm --min-score --uniqueness --extra-edge-px --extra-edge-side --tread --skive-deg --no-color --color --color-resolution --color-registered --color-exposure-ms --color-belt-albedo --color-jpeg-quality --color-max-delay-ms --color-miscal-deg --color-miscal-mm --true-depth --preview --preview-frame --compression --force --help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0
@@ -1110,6 +1110,34 @@ _treadgauge() {
                     return 0
                     ;;
                 --skive-deg)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --color-resolution)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --color-exposure-ms)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --color-belt-albedo)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --color-jpeg-quality)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --color-max-delay-ms)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --color-miscal-deg)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --color-miscal-mm)
                     COMPREPLY=($(compgen -f "${cur}"))
                     return 0
                     ;;

@@ -96,6 +96,13 @@ complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l extra-ed
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l extra-edge-side -d 'The image side whose piece edge --extra-edge-px grows: right, left, up or down' -r
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l tread -d 'Render profiled treads instead of slabs: `passenger` (220 mm base, 140 mm cap 16 mm thick with a 0.8 mm crown, 3.5 mm wings, 2.5 mm edges, ends skived at 25°); the width and thickness are the profile\'s, the length is --length-mm at the base. The truth of the profile goes into the manifest\'s pieces' -r -f -a "passenger\t'Issue #28\'s passenger tread'"
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l skive-deg -d 'With --tread: the ends\' angles from the belt, `LEAD,TRAIL` degrees (90: square cut)' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l color-resolution -d '--color: the colour image\'s size, hd (1280×720) or vga (640×480)' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l color-exposure-ms -d '--color: exposure time, ms (the belt smears by speed × exposure)' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l color-belt-albedo -d '--color: diffuse reflectance of the belt (the rubber\'s is 0.045; near it, no contrast)' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l color-jpeg-quality -d '--color: JPEG quality of the colour stream, 1–100; 0 for none' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l color-max-delay-ms -d '--color: largest delay of a colour frame after its depth frame, ms' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l color-miscal-deg -d '--color: error of the recorded depth→colour rotation, degrees (miscalibration)' -r
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l color-miscal-mm -d '--color: error of the recorded depth→colour translation, mm (miscalibration)' -r
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l preview -d 'Also write a false-colour PNG preview of one depth frame here' -r -F
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l preview-frame -d 'Frame to preview [default: the first with a whole piece in view]' -r
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l compression -d 'PNG compression of the recording\'s images' -r -f -a "fast\t'Fast, larger files'
@@ -106,6 +113,8 @@ complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l belt-mm 
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l no-shadow -d 'No projector shadow'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l ideal -d 'A perfect sensor: no noise, no quantisation, no artefacts (only the unit\'s rounding)'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l no-color -d 'Do not write colour images'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l color -d 'Colour from a camera as hard as a real one (its own lens and pose, LED bar, glints, moving texture, motion blur, noise, JPEG, 0–33 ms behind depth) instead of the plain registered shading'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l color-registered -d '--color: render on the depth camera\'s pixel grid (`registered_to_depth = true`)'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l true-depth -d 'Also write each frame\'s noise-free depth (exact ray cast, no artefacts) as a 16-bit PNG under `true_depth/`, named in a `true_depth` column, to score denoising against truth'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -l force -d 'Replace an existing recording in OUT'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand synth" -s h -l help -d 'Print help (see more with \'--help\')'
