@@ -3,4 +3,6 @@
 # libclang-dev for bindgen). Pass --check to only compare (CI does).
 set -eu
 cd "$(dirname "$0")/.."
-exec cargo run --quiet --release -p openni2-sys --features generate --bin openni2-sys-generate -- "$@"
+# The dev profile: bindgen and libclang's bindings compile in about two thirds of the release
+# build's time, and generating takes a second either way.
+exec cargo run --quiet -p openni2-sys --features generate --bin openni2-sys-generate -- "$@"
