@@ -11,6 +11,7 @@ use treadgauge::measure::colour_edges::{
 };
 use treadgauge::measure::deproject::{DisparityModel, ProjectorSide};
 use treadgauge::measure::{MeasureConfig, Measurement, Measurer};
+use treadgauge::recording::{COLOR_TIMESTAMP_COLUMN, Recording};
 use treadgauge::synth::colour::{ColourOptions, ColourResolution};
 use treadgauge::synth::{FrameRenderer, SynthOptions};
 
@@ -203,4 +204,63 @@ fn the_edges_key_parses_and_a_bad_value_is_one_line_naming_it() {
         err.contains("auto") && err.contains("depth") && err.contains("color"),
         "{err}"
     );
+}
+
+/// The colour frames' capture times as the reader gives them, one per index row.
+fn colour_times(recording: &std::path::Path) -> Vec<Result<Option<u64>, String>> {
+    Recording::open(recording)
+        .expect("open")
+        .entries()
+        .expect("entries")
+        .map(|row| row.map(|e| e.color_timestamp_us).map_err(|e| e.to_string()))
+        .collect()
+}
+
+#[test]
+fn colour_times_are_read_by_name_and_a_bad_one_is_named() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let options = SynthOptions {
+        out: dir.path().join("colour"),
+        conveyor: true,
+        frames: Some(3),
+        ..scene(0, ColourOptions::default())
+    };
+    treadgauge::synth::generate(&options).expect("generate");
+    let recorded = colour_times(&options.out);
+    assert_eq!(recorded.len(), 3);
+    for (k, row) in recorded.iter().enumerate() {
+        let colour_us = row.clone().expect("row").expect("a colour time");
+        let depth_us = (k as f64 * 1e6 / options.fps).round() as u64;
+        assert!(
+            (depth_us..=depth_us + 33_334).contains(&colour_us),
+            "frame {k}: colour at {colour_us} µs, depth at {depth_us}"
+        );
+    }
+
+    let index = options.out.join("frames.csv");
+    let text = std::fs::read_to_string(&index).expect("read");
+    let header: Vec<&str> = text.lines().next().expect("header").split(',').collect();
+    let column = header
+        .iter()
+        .position(|c| *c == COLOR_TIMESTAMP_COLUMN)
+        .expect("the column");
+    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    for (line, value) in [(2, "12.5e3"), (3, "")] {
+        let mut cells: Vec<&str> = lines[line].split(',').collect();
+        cells[column] = value;
+        lines[line] = cells.join(",");
+    }
+    std::fs::write(&index, lines.join("\n") + "\n").expect("write");
+    let rows = colour_times(&options.out);
+    assert!(rows[0].as_ref().is_ok_and(Option::is_some));
+    let error = rows[1].as_ref().expect_err("malformed");
+    assert!(
+        error.contains("frames.csv")
+            && error.contains("line 3")
+            && error.contains(COLOR_TIMESTAMP_COLUMN)
+            && error.contains("12.5e3")
+            && !error.contains('\n'),
+        "{error}"
+    );
+    assert_eq!(rows[2], Ok(None), "an empty cell: no colour time");
 }

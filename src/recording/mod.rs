@@ -30,5 +30,8 @@ pub const REQUIRED_COLUMNS: [&str; 4] = ["index", "timestamp_us", "depth", "colo
 /// (an encoder's reading; `synth` writes it with `--belt-mm`). Found by name among the extra
 /// columns, wherever it stands.
 pub const BELT_COLUMN: &str = "belt_mm";
+/// The optional index column of a colour frame's own capture time, µs on the clock of
+/// `timestamp_us` (a UVC colour camera is not triggered with depth). Found by name.
+pub const COLOR_TIMESTAMP_COLUMN: &str = "color_timestamp_us";
 /// Ground-truth columns written by `synth` (empty when no whole piece is in view).
 pub const TRUTH_COLUMNS: [&str; 3] = ["true_length_mm", "true_width_mm", "true_thickness_mm"];

@@ -6,7 +6,10 @@ use std::io::{BufReader, Read};
 use std::path::{Component, Path, PathBuf};
 
 use super::images::{read_color_image, read_depth_png};
-use super::{BELT_COLUMN, INDEX_FILE, MANIFEST_FILE, Manifest, REQUIRED_COLUMNS, RecordingError};
+use super::{
+    BELT_COLUMN, COLOR_TIMESTAMP_COLUMN, INDEX_FILE, MANIFEST_FILE, Manifest, REQUIRED_COLUMNS,
+    RecordingError,
+};
 use crate::frame::{ColorFrame, DepthFrame, Intrinsics};
 use crate::toml_file::{InputKind, QUOTE_CHARS, ReadError, open_regular, quote_prefix};
 
@@ -48,6 +51,9 @@ pub struct IndexEntry {
     /// The belt's cumulative travel at capture time, mm, when the index has a `belt_mm`
     /// column ([`BELT_COLUMN`]) and this row fills it.
     pub belt_mm: Option<f64>,
+    /// The colour frame's own capture time, µs, when the index has a `color_timestamp_us`
+    /// column ([`COLOR_TIMESTAMP_COLUMN`]) and this row fills it.
+    pub color_timestamp_us: Option<u64>,
 }
 
 /// A decoded frame with its index row.
@@ -125,6 +131,9 @@ impl Recording {
             records: reader.into_records(),
             expected_columns: REQUIRED_COLUMNS.len() + self.extra_columns.len(),
             belt_column: self.column(BELT_COLUMN).map(|k| REQUIRED_COLUMNS.len() + k),
+            color_timestamp_column: self
+                .column(COLOR_TIMESTAMP_COLUMN)
+                .map(|k| REQUIRED_COLUMNS.len() + k),
             has_color: self.manifest.color.is_some(),
             next_index: 0,
             last_timestamp: None,
@@ -281,6 +290,8 @@ pub struct IndexEntries {
     expected_columns: usize,
     /// Position of `belt_mm` in a row, when the header has it.
     belt_column: Option<usize>,
+    /// Position of `color_timestamp_us` in a row, when the header has it.
+    color_timestamp_column: Option<usize>,
     /// Whether the manifest declares colour, without which a colour path is an error.
     has_color: bool,
     /// The index the next row must carry.
@@ -393,6 +404,16 @@ impl IndexEntries {
                     })?,
             ),
         };
+        let color_timestamp_us = match self.color_timestamp_column.map(field) {
+            None | Some("") => None,
+            Some(text) => Some(text.parse::<u64>().map_err(|_| {
+                row_error(
+                    COLOR_TIMESTAMP_COLUMN,
+                    "the colour frame's capture time in µs (a whole number)",
+                    text,
+                )
+            })?),
+        };
         for path in std::iter::once(&depth).chain(color.as_ref()) {
             self.check_frame_file(self.dir.join(path), line)?;
         }
@@ -409,6 +430,7 @@ impl IndexEntries {
                 .map(|f| f.trim().to_owned())
                 .collect(),
             belt_mm,
+            color_timestamp_us,
         })
     }
 }

@@ -86,9 +86,7 @@ pub struct FrameWritten<'a> {
 /// Mixed into the seed of the colour camera's per-frame RNG.
 const COLOUR_SALT: u64 = 0xC010_0C01_0C01_0C01;
 
-/// The column giving a colour frame's own capture time, µs (`synth --color`: the colour
-/// camera is not synchronised with depth).
-pub const COLOR_TIMESTAMP_COLUMN: &str = "color_timestamp_us";
+pub use crate::recording::COLOR_TIMESTAMP_COLUMN;
 
 /// The column naming a frame's noise-free depth image (`synth --true-depth`).
 pub const TRUE_DEPTH_COLUMN: &str = "true_depth";

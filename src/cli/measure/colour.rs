@@ -7,8 +7,6 @@ use crate::measure::Measurement;
 use crate::measure::colour_edges::ColourCamera;
 use crate::recording::{IndexEntry, Recording};
 
-/// The column `synth --color` writes with each colour frame's own capture time, µs.
-const COLOR_TIMESTAMP: &str = crate::synth::COLOR_TIMESTAMP_COLUMN;
 /// Fastest motion believed between two frames, mm/s: faster is two different pieces.
 const MAX_SPEED_MM_S: f64 = 3000.0;
 /// Frames further apart than this say nothing of the motion, µs.
@@ -30,23 +28,19 @@ pub(super) fn colour_camera(recording: &Recording, depth: &Intrinsics) -> Option
 /// Follows the measured centre frame to frame for the velocity over a colour frame's delay.
 #[derive(Debug, Default)]
 pub(super) struct Motion {
-    column: Option<usize>,
     last: Option<([f64; 2], u64)>,
     velocity_mm_us: [f64; 2],
 }
 
 impl Motion {
-    pub(super) fn new(recording: &Recording) -> Self {
-        Self {
-            column: recording.column(COLOR_TIMESTAMP),
-            ..Self::default()
-        }
+    pub(super) fn new() -> Self {
+        Self::default()
     }
 
     /// How far the piece moved between the depth frame of `entry` and its colour frame, mm
     /// (none when the colour time is not recorded or the motion is not known).
     pub(super) fn moved_mm(&self, entry: &IndexEntry) -> [f64; 2] {
-        let Some(colour_us) = entry.meta(self.column).and_then(|v| v.parse::<u64>().ok()) else {
+        let Some(colour_us) = entry.color_timestamp_us else {
             return [0.0; 2];
         };
         let delay = colour_us.saturating_sub(entry.timestamp_us) as f64;
