@@ -33,10 +33,6 @@ pub(super) struct Motion {
 }
 
 impl Motion {
-    pub(super) fn new() -> Self {
-        Self::default()
-    }
-
     /// How far the piece moved between the depth frame of `entry` and its colour frame, mm
     /// (none when the colour time is not recorded or the motion is not known).
     pub(super) fn moved_mm(&self, entry: &IndexEntry) -> [f64; 2] {

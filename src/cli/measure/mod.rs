@@ -540,7 +540,7 @@ impl<'a> Session<'a> {
             truth_columns,
             recorded_travel,
             colour_camera,
-            motion: colour::Motion::new(),
+            motion: colour::Motion::default(),
         })
     }
 

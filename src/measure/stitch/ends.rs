@@ -10,6 +10,8 @@ use nalgebra::Vector2;
 use crate::measure::deproject::RayTable;
 use crate::measure::edges::{BeltFrame, HeightMap};
 
+use super::CentredSums;
+
 /// An end of a piece in belt coordinates: along = `at_mm` + `slope` · across.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EndLine {
@@ -327,16 +329,7 @@ fn fit_line(points: impl Iterator<Item = (f64, f64)>) -> Option<(f64, f64, usize
 }
 
 fn least_squares(points: &[(f64, f64)]) -> Option<(f64, f64)> {
-    let n = points.len() as f64;
-    if points.len() < 2 {
-        return None;
-    }
-    let (mx, my) = points
-        .iter()
-        .fold((0.0, 0.0), |(sx, sy), (x, y)| (sx + x / n, sy + y / n));
-    let (sxx, sxy) = points.iter().fold((0.0, 0.0), |(sxx, sxy), (x, y)| {
-        (sxx + (x - mx) * (x - mx), sxy + (x - mx) * (y - my))
-    });
+    let CentredSums { mx, my, sxx, sxy } = CentredSums::of(points)?;
     let b = if sxx > 1e-9 { sxy / sxx } else { 0.0 };
     Some((my - b * mx, b))
 }

@@ -8,6 +8,7 @@
 //! to change steadily in between, and the result says so with its larger uncertainty. Width
 //! and thickness are fused over every frame, with their least and greatest along the piece.
 
+use super::CentredSums;
 use super::ends::{EndLine, RegionEnds};
 
 /// What one frame showed of a cut piece.
@@ -264,15 +265,7 @@ fn parabola(points: &[(f64, f64)]) -> Option<Motion> {
 /// y = a + b·x by least squares: (a, b, the residuals' standard deviation).
 fn line(points: &[(f64, f64)]) -> Option<(f64, f64, f64)> {
     let n = points.len() as f64;
-    if points.len() < 2 {
-        return None;
-    }
-    let (mx, my) = points
-        .iter()
-        .fold((0.0, 0.0), |(sx, sy), (x, y)| (sx + x / n, sy + y / n));
-    let (sxx, sxy) = points.iter().fold((0.0, 0.0), |(sxx, sxy), (x, y)| {
-        (sxx + (x - mx) * (x - mx), sxy + (x - mx) * (y - my))
-    });
+    let CentredSums { mx, my, sxx, sxy } = CentredSums::of(points)?;
     if sxx <= 1e-12 {
         return None;
     }

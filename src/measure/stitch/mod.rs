@@ -10,3 +10,28 @@ pub mod join;
 
 pub use ends::{EndLine, RegionEnds, SideLines};
 pub use join::{EndSighting, JoinError, Stitched, join};
+
+/// Means and centred sums of points (x, y), the terms of a least-squares line; none for fewer
+/// than two points.
+struct CentredSums {
+    mx: f64,
+    my: f64,
+    sxx: f64,
+    sxy: f64,
+}
+
+impl CentredSums {
+    fn of(points: &[(f64, f64)]) -> Option<Self> {
+        let n = points.len() as f64;
+        if points.len() < 2 {
+            return None;
+        }
+        let (mx, my) = points
+            .iter()
+            .fold((0.0, 0.0), |(sx, sy), (x, y)| (sx + x / n, sy + y / n));
+        let (sxx, sxy) = points.iter().fold((0.0, 0.0), |(sxx, sxy), (x, y)| {
+            (sxx + (x - mx) * (x - mx), sxy + (x - mx) * (y - my))
+        });
+        Some(Self { mx, my, sxx, sxy })
+    }
+}
