@@ -103,6 +103,64 @@ fn a_static_master_gives_a_type1_study_per_dimension_and_a_plot() {
         table.contains("Cgk") && table.lines().any(|l| l.starts_with("thickness")),
         "{table}"
     );
+    assert!(
+        table.contains("T = 2 x the grade-1 band: length grade 1 (+-2.0 %)"),
+        "{table}"
+    );
+
+    // Against the recipe's own limits: it requires grade 2 (SW2 ±2.5 %, ST2 ±5.0 %), so T is
+    // 5 % and 10 % of nominal and the same measurements give Cg 1.25 and 10/7 times larger.
+    let (ok, out, err) = gauge_study(&[
+        text(&rec),
+        "--master-mm",
+        MASTER,
+        "--recipe",
+        RECIPE,
+        "--json",
+        "--tolerance",
+        "recipe",
+    ]);
+    assert!(ok, "{err}");
+    let recipe_study: serde_json::Value = serde_json::from_str(out.trim()).expect("JSON");
+    for (name, nominal, pct, grade1_pct) in [
+        ("length", 150.17, 2.5, 2.0),
+        ("width", 37.0, 2.5, 2.0),
+        ("thickness", 25.98, 5.0, 3.5),
+    ] {
+        let (d, g1) = (&recipe_study[name], &study[name]);
+        let f = |v: &serde_json::Value, k: &str| v[k].as_f64().expect("a number");
+        let t = 2.0 * pct / 100.0 * nominal;
+        assert!((f(d, "tolerance_mm") - t).abs() < 1e-9, "{d}");
+        assert!(
+            (f(d, "cg") / f(g1, "cg") - pct / grade1_pct).abs() < 1e-9,
+            "{name}: {d} vs {g1}"
+        );
+        assert_eq!(d["n"], g1["n"]);
+    }
+    assert_eq!(recipe_study["width"]["tolerance_from"], "grade 2 (+-2.5 %)");
+    assert_eq!(study["width"]["tolerance_from"], "grade 1 (+-2.0 %)");
+
+    // A one-sided absolute limit has no width: refused naming the recipe file and the field.
+    let one_sided = dir.path().join("one-sided.toml");
+    let recipe_text = std::fs::read_to_string(RECIPE).expect("the recipe");
+    std::fs::write(
+        &one_sided,
+        recipe_text.replace("# upper_mm = 1.2", "upper_mm = 1.2"),
+    )
+    .expect("write");
+    let (ok, _, err) = gauge_study(&[
+        text(&rec),
+        "--master-mm",
+        MASTER,
+        "--recipe",
+        text(&one_sided),
+        "--tolerance",
+        "recipe",
+    ]);
+    assert!(
+        !ok && err.contains("one-sided.toml") && err.contains("[thickness]"),
+        "{err}"
+    );
 }
 
 #[test]

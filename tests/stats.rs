@@ -493,3 +493,120 @@ fn config_finds_the_store_of_the_daemons_configuration() {
     let neither = stats(&[]);
     assert!(!neither.status.success());
 }
+
+#[test]
+fn western_electric_rules_are_counted_with_their_pieces() {
+    // Twelve lengths alternating 100.0 / 100.2, then eight at 100.18 / 100.16: centre
+    // 2002.56 / 20 = 100.128; pieces 12..20 (100.2 then the eight) are nine in a row above it:
+    // rule 4 at pieces 19 and 20. MR̄ = (11 × 0.2 + 8 × 0.02) / 19, σ = MR̄ / 1.128 = 0.110:
+    // nothing beyond 2σ or 3σ; 1σ above is 100.238 (none), 1σ below 100.018 (the 100.0s, never 4
+    // of 5 as they alternate). So rules 1–3 flag nothing.
+    let r = recipe(3);
+    let lengths = (0..12)
+        .map(|i| 100.0 + 0.2 * f64::from(i % 2))
+        .chain((0..8).map(|i| 100.18 - 0.02 * f64::from(i % 2)));
+    let results: Vec<StoredResult> = lengths
+        .zip(1..)
+        .map(|(l, k)| piece(&r, k, [l, 40.0, 20.0], true, u64::from(k)))
+        .collect();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let db = db_with(&dir, &results);
+    let report = json(&["--db", text(&db), "--json"]);
+    let rules = &report["length"]["imr"]["run_rules"];
+    let counts: Vec<u64> = (0..4)
+        .map(|k| rules[k]["count"].as_u64().unwrap_or(99))
+        .collect();
+    assert_eq!(counts, [0, 0, 0, 2], "{rules}");
+    assert_eq!(rules[3]["rule"], 4);
+    assert_eq!(rules[3]["test"], "8 in a row on one side");
+    assert_eq!(rules[3]["piece_no"], serde_json::json!([19, 20]));
+    let table = stats(&["--db", text(&db)]);
+    let table = String::from_utf8_lossy(&table.stdout);
+    let row = table
+        .lines()
+        .find(|l| l.starts_with("WE rule 4"))
+        .unwrap_or_default();
+    assert_eq!(
+        row.split_whitespace().collect::<Vec<_>>(),
+        ["WE", "rule", "4", "2", "0", "0"],
+        "{table}"
+    );
+    assert!(
+        table.contains("length WE rule 4 (8 in a row on one side): pieces 19, 20"),
+        "{table}"
+    );
+}
+
+#[test]
+fn the_charts_x_axis_can_be_the_clock() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let db = db_with(&dir, &known_results());
+    let texts = |svg: &Path| -> Vec<String> {
+        let svg = std::fs::read_to_string(svg).expect("the SVG");
+        let doc = roxmltree::Document::parse(&svg).expect("XML");
+        doc.descendants()
+            .filter(|n| n.has_tag_name("text"))
+            .filter_map(|n| n.text())
+            .map(|t| t.trim().to_owned())
+            .collect()
+    };
+    let utc = dir.path().join("utc");
+    let output = stats(&["--db", text(&db), "--plot", text(&utc), "--x-axis", "time"]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    // The valid pieces are at 06:00:00, :01, :02, :04, :05 UTC: one-second ticks.
+    let labels = texts(&utc.join("length_imr.svg"));
+    assert!(
+        labels.iter().any(|t| t == "time (UTC), 2026-12-15"),
+        "{labels:?}"
+    );
+    for tick in ["06:00:00", "06:00:03", "06:00:05"] {
+        assert!(labels.iter().any(|t| t == tick), "{tick}: {labels:?}");
+    }
+    assert!(
+        !labels
+            .iter()
+            .any(|t| t == "piece no. (in production order)"),
+        "{labels:?}"
+    );
+    // On the local clock (TZ), the labels move by its offset.
+    let local = dir.path().join("local");
+    let output = Command::new(env!("CARGO_BIN_EXE_treadgauge"))
+        .env("TZ", "Etc/GMT-2")
+        .args(["stats", "--db", text(&db), "--plot", text(&local)])
+        .args(["--x-axis", "time", "--local-time"])
+        .output()
+        .expect("runs");
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let labels = texts(&local.join("width_imr.svg"));
+    assert!(labels.iter().any(|t| t == "08:00:05"), "{labels:?}");
+    assert!(
+        labels
+            .iter()
+            .any(|t| t.starts_with("time (local time") && t.ends_with("UTC+02), 2026-12-15")),
+        "{labels:?}"
+    );
+    // By piece stays the default.
+    let pieces = dir.path().join("pieces");
+    assert!(
+        stats(&["--db", text(&db), "--plot", text(&pieces)])
+            .status
+            .success()
+    );
+    let labels = texts(&pieces.join("length_imr.svg"));
+    assert!(
+        labels
+            .iter()
+            .any(|t| t == "piece no. (in production order)"),
+        "{labels:?}"
+    );
+    let refused = stats(&["--db", text(&db), "--x-axis", "time"]);
+    assert!(!refused.status.success(), "--x-axis needs --plot");
+}

@@ -345,7 +345,7 @@ _treadgauge() {
             return 0
             ;;
         treadgauge__subcmd__gauge__subcmd__study)
-            opts="-h --master-mm --recipe --config --master --json --plot --help"
+            opts="-h --master-mm --recipe --tolerance --config --master --json --plot --help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0
@@ -357,6 +357,10 @@ _treadgauge() {
                     ;;
                 --recipe)
                     COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --tolerance)
+                    COMPREPLY=($(compgen -W "grade1 recipe" -- "${cur}"))
                     return 0
                     ;;
                 --config)
@@ -873,7 +877,7 @@ _treadgauge() {
             return 0
             ;;
         treadgauge__subcmd__stats)
-            opts="-h --db --config --recipe --last --since --json --plot --help"
+            opts="-h --db --config --recipe --last --since --json --plot --x-axis --local-time --help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0
@@ -901,6 +905,10 @@ _treadgauge() {
                     ;;
                 --plot)
                     COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                --x-axis)
+                    COMPREPLY=($(compgen -W "piece time" -- "${cur}"))
                     return 0
                     ;;
                 *)

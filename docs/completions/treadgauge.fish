@@ -138,12 +138,14 @@ complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -l no-tim
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -l no-snap -d 'Do not snap depth onto disparity levels even when the recording describes its sensor'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand measure" -s h -l help -d 'Print help (see more with \'--help\')'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand gauge-study" -l master-mm -d 'The master\'s true size, `LENGTHxWIDTHxTHICKNESS` in mm (e.g. `200x150x25`)' -r
-complete -c treadgauge -n "__fish_treadgauge_using_subcommand gauge-study" -l recipe -d 'The recipe: its nominal sizes give the tolerance widths T (2 × SW1 = 4 % of nominal for length and width, 2 × ST1 = 7 % for thickness)' -r -F
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand gauge-study" -l recipe -d 'The recipe: its nominal sizes give the tolerance widths T (by default 2 × SW1 = 4 % of nominal for length and width, 2 × ST1 = 7 % for thickness; see `--tolerance`)' -r -F
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand gauge-study" -l tolerance -d 'The tolerance width T the indices are against: `grade1` (2 × SW1/ST1 of nominal, the usual convention for a type-1 study) or `recipe` (the width of the limits pass/fail uses: the recipe\'s required grade, or its `lower_mm`/`upper_mm`, which must then both be given)' -r -f -a "grade1\t'2 × the grade-1 band of nominal (SW1 ±2.0 %, ST1 ±3.5 %)'
+recipe\t'The width of the recipe\'s own limits (its required grade, or its absolute limits)'"
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand gauge-study" -l config -d 'A daemon configuration (or a `[measure]`-only file), read as `measure --config` reads it: the study measures as the line does' -r -F
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand gauge-study" -l master -d 'A master file from `treadgauge teach-master`: the study then judges the mastered gauge (overrides the configuration\'s `[measure] master`)' -r -F
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand gauge-study" -l plot -d 'Write a PNG with each dimension\'s run chart and histogram and the tolerance lines, and the same picture as SVG beside it (FILE with the extension `.svg`)' -r -F
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand gauge-study" -l json -d 'Print the study as one JSON object instead of the table'
-complete -c treadgauge -n "__fish_treadgauge_using_subcommand gauge-study" -s h -l help -d 'Print help'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand gauge-study" -s h -l help -d 'Print help (see more with \'--help\')'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand run" -l config -d 'The configuration file (see config/treadgauge.toml)' -r -F
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand run" -l max-pieces -d 'Stop after publishing this many pieces' -r
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand run" -l no-loop -d 'Do not start the replay again at its end; stop when it is measured'
@@ -224,8 +226,11 @@ complete -c treadgauge -n "__fish_treadgauge_using_subcommand stats" -l recipe -
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand stats" -l last -d 'Only the newest N results (of the recipe, if given)' -r
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand stats" -l since -d 'Only the results whose frame is at or after TIME, RFC 3339 (e.g. `2026-12-15T06:00:00Z` or `2026-12-15T07:00:00+01:00`)' -r
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand stats" -l plot -d 'Write each dimension\'s control chart and histogram as DIR/<dimension>_imr.png and DIR/<dimension>_hist.png, and the same as .svg (DIR is created if needed)' -r -F
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand stats" -l x-axis -d 'The charts\' x axis: the pieces\' numbers in production order, or their times (round clock times, the date in the axis title, pauses left as gaps)' -r -f -a "piece\t'The piece numbers'
+time\t'The frames\' times'"
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand stats" -l json -d 'Print one JSON object instead of the table'
-complete -c treadgauge -n "__fish_treadgauge_using_subcommand stats" -s h -l help -d 'Print help'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand stats" -l local-time -d 'With `--x-axis time`: label the clock in the local time zone (`TZ`) instead of UTC'
+complete -c treadgauge -n "__fish_treadgauge_using_subcommand stats" -s h -l help -d 'Print help (see more with \'--help\')'
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand history" -l db -d 'The result store (`[store] path` of the daemon\'s configuration)' -r -F
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand history" -l config -d 'The daemon\'s configuration file: the store is its `[store] path`' -r -F
 complete -c treadgauge -n "__fish_treadgauge_using_subcommand history" -l since -d 'Results from this time on: RFC 3339 (`2026-12-15T06:00:00+01:00`, `…Z`) or a date (`2026-12-15`, from its start, UTC)' -r

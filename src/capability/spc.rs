@@ -10,6 +10,7 @@
 
 use serde::Serialize;
 
+use crate::capability::run_rules::{RunRuleFindings, western_electric};
 use crate::measurand::Measurand;
 use crate::verdict::Recipe;
 
@@ -128,6 +129,9 @@ pub struct IndividualsChart {
     pub beyond: Vec<usize>,
     /// Indices `i` (≥ 1) whose moving range |x[i] − x[i−1]| is strictly above the MR UCL.
     pub mr_beyond: Vec<usize>,
+    /// The Western Electric run rules on the individuals, σ = MR̄ / d2
+    /// ([`crate::capability::run_rules`]).
+    pub run_rules: RunRuleFindings,
 }
 
 /// The I-MR chart of `values` (mm, in production order). `None` for fewer than 2 values or a
@@ -159,6 +163,7 @@ pub fn individuals_chart(values: &[f64]) -> Option<IndividualsChart> {
         mr_ucl,
         beyond,
         mr_beyond,
+        run_rules: western_electric(values, center, mr_center / D2),
     })
 }
 

@@ -7,10 +7,11 @@
 
 use std::path::PathBuf;
 
-use anyhow::Context;
+use anyhow::{Context, bail};
 use serde::Serialize;
 
 use crate::capability::gauge::{StudyError, Type1, grade1_tolerance_mm, type1_study};
+use crate::capability::spc::spec_limits_mm;
 use crate::cli::measure::{MeasureOptions, open_inspector};
 use crate::inspect::PieceResult;
 use crate::measurand::{Measurand, PerMeasurand};
@@ -26,10 +27,16 @@ pub struct GaugeStudyArgs {
     /// The master's true size, `LENGTHxWIDTHxTHICKNESS` in mm (e.g. `200x150x25`).
     #[arg(long, value_parser = parse_master)]
     pub master_mm: MasterSize,
-    /// The recipe: its nominal sizes give the tolerance widths T (2 × SW1 = 4 % of nominal for
-    /// length and width, 2 × ST1 = 7 % for thickness).
+    /// The recipe: its nominal sizes give the tolerance widths T (by default 2 × SW1 = 4 % of
+    /// nominal for length and width, 2 × ST1 = 7 % for thickness; see `--tolerance`).
     #[arg(long)]
     pub recipe: PathBuf,
+    /// The tolerance width T the indices are against: `grade1` (2 × SW1/ST1 of nominal, the
+    /// usual convention for a type-1 study) or `recipe` (the width of the limits pass/fail
+    /// uses: the recipe's required grade, or its `lower_mm`/`upper_mm`, which must then both
+    /// be given).
+    #[arg(long, value_enum, default_value_t = Tolerance::Grade1)]
+    pub tolerance: Tolerance,
     /// A daemon configuration (or a `[measure]`-only file), read as `measure --config` reads
     /// it: the study measures as the line does.
     #[arg(long)]
@@ -45,6 +52,15 @@ pub struct GaugeStudyArgs {
     /// the same picture as SVG beside it (FILE with the extension `.svg`).
     #[arg(long, value_name = "FILE")]
     pub plot: Option<PathBuf>,
+}
+
+/// Where the study's tolerance width T comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Tolerance {
+    /// 2 × the grade-1 band of nominal (SW1 ±2.0 %, ST1 ±3.5 %).
+    Grade1,
+    /// The width of the recipe's own limits (its required grade, or its absolute limits).
+    Recipe,
 }
 
 /// A master's size per measurand, mm.
@@ -78,6 +94,8 @@ pub struct DimensionStudy {
     pub reference_mm: f64,
     /// The tolerance width T, mm.
     pub tolerance_mm: f64,
+    /// What T is: `grade 1 (+-2.0 %)`, `grade 2 (+-2.5 %)` or `recipe limits`.
+    pub tolerance_from: String,
 }
 
 /// The piece-level study of a conveyor recording.
@@ -104,19 +122,54 @@ pub struct GaugeStudy {
     pub pieces: Option<PiecesStudy>,
 }
 
-/// Each measurand's study of `values` (one per measurement).
+/// Each measurand's tolerance width T, mm, and what it is. A one-sided recipe limit has no
+/// width: an error naming the recipe file and the measurand.
+fn tolerances(
+    recipe: &Recipe,
+    tolerance: Tolerance,
+    recipe_path: &std::path::Path,
+) -> anyhow::Result<PerMeasurand<(f64, String)>> {
+    let mut widths = PerMeasurand::from_fn(|_| (0.0, String::new()));
+    for m in Measurand::ALL {
+        let nominal = recipe.spec(m).nominal_mm;
+        widths[m] = match tolerance {
+            Tolerance::Grade1 => {
+                let band = m.scale().grade_tenths_pct()[0];
+                let from = format!("grade 1 (+-{}.{} %)", band / 10, band % 10);
+                (grade1_tolerance_mm(m, nominal), from)
+            }
+            Tolerance::Recipe => {
+                let limits = spec_limits_mm(recipe, m);
+                let width = limits.upper - limits.lower;
+                if !width.is_finite() {
+                    bail!(
+                        "{}: [{}] has only one of lower_mm/upper_mm: a one-sided limit has no \
+                         tolerance width for --tolerance recipe (use --tolerance grade1)",
+                        recipe_path.display(),
+                        m.name()
+                    );
+                }
+                (width, limits.describe())
+            }
+        };
+    }
+    Ok(widths)
+}
+
+/// Each measurand's study of `values` (one per measurement) against the widths `tolerances`.
 fn study(
     values: &[PerMeasurand<f64>],
     master: MasterSize,
-    recipe: &Recipe,
+    tolerances: &PerMeasurand<(f64, String)>,
 ) -> Result<PerMeasurand<DimensionStudy>, StudyError> {
     let one = |m: Measurand| -> Result<DimensionStudy, StudyError> {
-        let tolerance_mm = grade1_tolerance_mm(m, recipe.spec(m).nominal_mm);
+        let (tolerance_mm, from) = &tolerances[m];
         let column: Vec<f64> = values.iter().map(|v| v[m]).collect();
         Ok(DimensionStudy {
-            study: type1_study(&column, master.0[m], tolerance_mm)?,
+            study: type1_study(&column, master.0[m], *tolerance_mm)?,
             reference_mm: master.0[m],
-            tolerance_mm,
+            tolerance_mm: *tolerance_mm,
+            tolerance_from: from.clone(),
         })
     };
     let mut studies = PerMeasurand::from_fn(|_| None);
@@ -126,9 +179,13 @@ fn study(
     Ok(studies.all().expect("every measurand studied"))
 }
 
-fn pieces_study(pieces: &[PieceResult], master: MasterSize, recipe: &Recipe) -> PiecesStudy {
+fn pieces_study(
+    pieces: &[PieceResult],
+    master: MasterSize,
+    tolerances: &PerMeasurand<(f64, String)>,
+) -> PiecesStudy {
     let fused: Vec<PerMeasurand<f64>> = pieces.iter().filter_map(|p| p.piece.fused).collect();
-    match study(&fused, master, recipe) {
+    match study(&fused, master, tolerances) {
         Ok(measurands) => PiecesStudy {
             count: fused.len(),
             refused: None,
@@ -148,7 +205,11 @@ struct Measured {
     pieces: Vec<PieceResult>,
 }
 
-fn measure_master(args: &GaugeStudyArgs) -> anyhow::Result<(Measured, Recipe)> {
+/// Measures the master's recording; also returns the tolerance widths, which are checked
+/// before the first frame (a recipe that cannot give them fails at once).
+fn measure_master(
+    args: &GaugeStudyArgs,
+) -> anyhow::Result<(Measured, PerMeasurand<(f64, String)>)> {
     let recording = Recording::open(&args.recording)?;
     let options = MeasureOptions {
         config: args.config.clone(),
@@ -159,6 +220,7 @@ fn measure_master(args: &GaugeStudyArgs) -> anyhow::Result<(Measured, Recipe)> {
     let opened = open_inspector(&options, &recording)?;
     let (mut inspector, recipe) = (opened.inspector, opened.recipe);
     let recipe = recipe.context("no recipe")?;
+    let tolerances = tolerances(&recipe, args.tolerance, &args.recipe)?;
     let mut measured = Measured {
         frames: Vec::new(),
         pieces: Vec::new(),
@@ -181,15 +243,15 @@ fn measure_master(args: &GaugeStudyArgs) -> anyhow::Result<(Measured, Recipe)> {
         measured.pieces.extend(left);
     }
     measured.pieces.extend(inspector.flush());
-    Ok((measured, recipe))
+    Ok((measured, tolerances))
 }
 
 /// Measures the master's recording and makes the study (frame-level; piece-level too when
 /// the tracker followed more than one piece). Fewer than 25 valid frames is an error naming
 /// the count.
 pub fn gauge_study(args: &GaugeStudyArgs) -> anyhow::Result<(GaugeStudy, Vec<PerMeasurand<f64>>)> {
-    let (measured, recipe) = measure_master(args)?;
-    let measurands = study(&measured.frames, args.master_mm, &recipe).with_context(|| {
+    let (measured, tolerances) = measure_master(args)?;
+    let measurands = study(&measured.frames, args.master_mm, &tolerances).with_context(|| {
         format!(
             "{}: {} of its frames hold a valid measurement of the master",
             args.recording.display(),
@@ -197,7 +259,7 @@ pub fn gauge_study(args: &GaugeStudyArgs) -> anyhow::Result<(GaugeStudy, Vec<Per
         )
     })?;
     let pieces = (measured.pieces.len() > 1)
-        .then(|| pieces_study(&measured.pieces, args.master_mm, &recipe));
+        .then(|| pieces_study(&measured.pieces, args.master_mm, &tolerances));
     let result = GaugeStudy { measurands, pieces };
     Ok((result, measured.frames))
 }
@@ -219,10 +281,18 @@ fn table_row(name: &str, d: &DimensionStudy) -> String {
 
 fn print_table(args: &GaugeStudyArgs, result: &GaugeStudy) {
     let master: Vec<String> = args.master_mm.0.values().map(f64::to_string).collect();
+    let from: Vec<String> = (result.measurands.iter())
+        .map(|(m, d)| format!("{} {}", m.name(), d.tolerance_from))
+        .collect();
+    let basis = match args.tolerance {
+        Tolerance::Grade1 => "2 x the grade-1 band",
+        Tolerance::Recipe => "the width of the recipe's limits",
+    };
     println!(
-        "type-1 gauge study of {}: master {} mm, T = the recipe's grade-1 width (capable: Cg and Cgk >= 1.33)",
+        "type-1 gauge study of {}: master {} mm, T = {basis}: {} (capable: Cg and Cgk >= 1.33)",
         args.recording.display(),
-        master.join(" x ")
+        master.join(" x "),
+        from.join(", ")
     );
     let header = format!(
         "{:<10} {:>4} {:>10} {:>8} {:>9} {:>7} {:>7} {:>7}  capable",

@@ -3,7 +3,8 @@
 //! and per dimension prints n, mean, s within and overall, Cp, Cpk, Pp, Ppk against the
 //! limits pass/fail uses (the recipe's required grade, or its absolute limits; the output says
 //! which), the pieces outside them, the share of pieces per grade and the I-MR chart's limits
-//! with the points beyond them; `--plot` writes the charts as PNG and SVG. The store is named
+//! with the points beyond them and the points the Western Electric run rules flag; `--plot`
+//! writes the charts as PNG and SVG, by piece or by time (`--x-axis`). The store is named
 //! by `--db` or found from the daemon's configuration (`--config`). The statistics are
 //! [`crate::capability::spc`], the pictures [`crate::render::spc_plot`].
 
@@ -14,13 +15,14 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use serde::Serialize;
 
+use crate::capability::run_rules::RunRule;
 use crate::capability::spc::{
     Capability, GradeShares, IndividualsChart, SpecLimits, capability, individuals_chart,
     out_of_spec, spec_limits_mm,
 };
 use crate::cli::history::{readable_time, store_path};
 use crate::measurand::{Measurand, PerMeasurand};
-use crate::render::spc_plot::{ControlLines, SpcSeries, write_spc_plots};
+use crate::render::spc_plot::{ControlLines, SpcSeries, TimeAxis, write_spc_plots};
 use crate::store::{HistoryFilter, ResultRecord, StoreReader};
 use crate::verdict::Recipe;
 
@@ -50,6 +52,22 @@ pub struct StatsArgs {
     /// DIR/<dimension>_hist.png, and the same as .svg (DIR is created if needed).
     #[arg(long, value_name = "DIR")]
     pub plot: Option<PathBuf>,
+    /// The charts' x axis: the pieces' numbers in production order, or their times (round
+    /// clock times, the date in the axis title, pauses left as gaps).
+    #[arg(long, value_enum, default_value_t = XAxis::Piece, requires = "plot")]
+    pub x_axis: XAxis,
+    /// With `--x-axis time`: label the clock in the local time zone (`TZ`) instead of UTC.
+    #[arg(long)]
+    pub local_time: bool,
+}
+
+/// What the charts' x axis shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum XAxis {
+    /// The piece numbers.
+    Piece,
+    /// The frames' times.
+    Time,
 }
 
 fn parse_time(text: &str) -> Result<jiff::Timestamp, String> {
@@ -86,6 +104,22 @@ pub struct ImrReport {
     pub beyond: Vec<BeyondPoint>,
     /// Moving ranges above the MR UCL (each at the later of its two pieces).
     pub mr_beyond: Vec<BeyondPoint>,
+    /// The Western Electric run rules 1–4 on the individuals (σ = MR̄ / 1.128): per rule the
+    /// pieces it flags.
+    pub run_rules: Vec<RunRuleReport>,
+}
+
+/// One Western Electric rule's findings.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunRuleReport {
+    /// 1–4.
+    pub rule: u8,
+    /// What it tests (`2 of 3 beyond 2 sigma, same side`).
+    pub test: &'static str,
+    /// Points flagged (each at the point that completes the pattern).
+    pub count: usize,
+    /// Their piece numbers, in production order.
+    pub piece_no: Vec<u32>,
 }
 
 /// Grades 1–4 and invalid, as counts or shares.
@@ -252,6 +286,17 @@ fn imr_report(points: &[(f64, &ResultRecord)]) -> Option<ImrReport> {
         mr_beyond: (chart.mr_beyond.iter())
             .map(|&i| point(i, (values[i] - values[i - 1]).abs()))
             .collect(),
+        run_rules: RunRule::ALL
+            .map(|rule| {
+                let flagged = chart.run_rules.of(rule);
+                RunRuleReport {
+                    rule: rule.number(),
+                    test: rule.describe(),
+                    count: flagged.len(),
+                    piece_no: flagged.iter().map(|&i| points[i].1.piece_no).collect(),
+                }
+            })
+            .into(),
     })
 }
 
@@ -339,7 +384,8 @@ pub fn run(args: &StatsArgs) -> anyhow::Result<()> {
         write_table(&mut out, &report)?;
     }
     if let Some(dir) = &args.plot {
-        for path in plot(dir, &records, &recipe, &report)? {
+        let axis = PlotAxis::of(args);
+        for path in plot(dir, &records, &recipe, &report, &axis)? {
             eprintln!("wrote {}", path.display());
         }
     }
@@ -351,6 +397,7 @@ struct Charted {
     name: &'static str,
     values: Vec<f64>,
     piece_no: Vec<u32>,
+    time_us: Vec<u64>,
     chart: IndividualsChart,
     capability: Capability,
     limits: SpecLimits,
@@ -364,6 +411,7 @@ fn charted(records: &[ResultRecord], recipe: &Recipe) -> Vec<Charted> {
         let name = dimension.name();
         let points = values(records, dimension);
         let piece_no: Vec<u32> = points.iter().map(|p| p.1.piece_no).collect();
+        let time_us: Vec<u64> = points.iter().map(|p| p.1.time_us).collect();
         let values: Vec<f64> = points.iter().map(|p| p.0).collect();
         let limits = spec_limits_mm(recipe, dimension);
         match (
@@ -376,6 +424,7 @@ fn charted(records: &[ResultRecord], recipe: &Recipe) -> Vec<Charted> {
                 out_of_spec: out_of_spec(&values, limits.lower, limits.upper),
                 values,
                 piece_no,
+                time_us,
                 chart,
                 capability,
                 limits,
@@ -389,13 +438,45 @@ fn charted(records: &[ResultRecord], recipe: &Recipe) -> Vec<Charted> {
     out
 }
 
+/// The charts' x axis as asked: by piece, or by time on a named clock.
+struct PlotAxis {
+    by_time: bool,
+    /// The clock's zone (`None`: UTC).
+    tz: Option<jiff::tz::TimeZone>,
+}
+
+impl PlotAxis {
+    fn of(args: &StatsArgs) -> Self {
+        let tz = args.local_time.then(jiff::tz::TimeZone::system);
+        Self {
+            by_time: args.x_axis == XAxis::Time,
+            tz,
+        }
+    }
+
+    /// The labels' offset from UTC at `first_us` (a shift's chart does not span a change of
+    /// daylight saving time often; when it does, the labels keep the first piece's offset),
+    /// and the clock's name.
+    fn clock(&self, first_us: u64) -> (i32, String) {
+        let Some(tz) = &self.tz else {
+            return (0, "UTC".to_owned());
+        };
+        let at = jiff::Timestamp::from_microsecond(first_us as i64).unwrap_or_default();
+        let offset = tz.to_offset(at);
+        let name = tz.iana_name().map_or(String::new(), |n| format!(" {n}"));
+        (offset.seconds(), format!("local time{name}, UTC{offset}"))
+    }
+}
+
 /// Writes the charts of each dimension with 2 values or more; says which it could not draw.
 fn plot(
     dir: &Path,
     records: &[ResultRecord],
     recipe: &Recipe,
     report: &StatsReport,
+    axis: &PlotAxis,
 ) -> anyhow::Result<Vec<PathBuf>> {
+    let (offset_s, zone) = axis.clock(records.first().map_or(0, |r| r.time_us));
     let subtitle = format!(
         "recipe {} '{}', {} valid of {} pieces, {} to {}",
         report.recipe_id,
@@ -412,6 +493,11 @@ fn plot(
             dimension: c.name,
             values: &c.values,
             piece_no: &c.piece_no,
+            time_axis: axis.by_time.then_some(TimeAxis {
+                time_us: &c.time_us,
+                offset_s,
+                zone: &zone,
+            }),
             lower: c.capability.lower,
             upper: c.capability.upper,
             limits: c.limits.short(),
@@ -469,6 +555,10 @@ fn rows(report: &StatsReport) -> Vec<(&'static str, PerMeasurand<String>)> {
             "beyond MR UCL",
             cells(&|s| fixed_count(s.imr.as_ref().map(|c| c.mr_beyond.len()))),
         ),
+        ("WE rule 1", cells(&rule_count(0))),
+        ("WE rule 2", cells(&rule_count(1))),
+        ("WE rule 3", cells(&rule_count(2))),
+        ("WE rule 4", cells(&rule_count(3))),
     ]
 }
 
@@ -487,6 +577,14 @@ fn limits_cell(limits: &str) -> String {
         Some("recipe limits") => "absolute".to_owned(),
         Some(grade) => grade.to_owned(),
         None => limits.to_owned(),
+    }
+}
+
+/// The count of the Western Electric rule at `index` (0 for rule 1), `-` without a chart.
+fn rule_count(index: usize) -> impl Fn(&DimensionStats) -> String {
+    move |s: &DimensionStats| {
+        let imr = s.imr.as_ref();
+        fixed_count(imr.and_then(|c| c.run_rules.get(index)).map(|r| r.count))
     }
 }
 
@@ -526,6 +624,11 @@ pub fn write_table(out: &mut impl Write, report: &StatsReport) -> std::io::Resul
         out,
         "s within = MR-bar / 1.128; I chart CL +- 2.66 MR-bar; out of spec = outside LSL..USL"
     )?;
+    writeln!(
+        out,
+        "WE = Western Electric run rules, sigma = MR-bar / 1.128: 1 point beyond 3 sigma; 2 of 3 \
+         beyond 2 sigma, same side; 4 of 5 beyond 1 sigma, same side; 8 in a row on one side"
+    )?;
     for (m, s) in report.measurands.iter() {
         let name = m.name();
         for p in &s.out_of_spec {
@@ -551,6 +654,16 @@ pub fn write_table(out: &mut impl Write, report: &StatsReport) -> std::io::Resul
                 out,
                 "{name} beyond: piece {} (row {}, seq {}, {}) {:.3} mm {side}",
                 p.piece_no, p.id, p.seq, p.time, p.value_mm
+            )?;
+        }
+        for rule in imr.run_rules.iter().filter(|r| r.count > 0) {
+            let pieces: Vec<String> = rule.piece_no.iter().map(u32::to_string).collect();
+            writeln!(
+                out,
+                "{name} WE rule {} ({}): pieces {}",
+                rule.rule,
+                rule.test,
+                pieces.join(", ")
             )?;
         }
     }

@@ -15,7 +15,9 @@ use std::path::{Path, PathBuf};
 use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
+use crate::capability::run_rules::{RunRule, RunRuleFindings};
 use crate::capability::spc::IndividualsChart;
 use crate::render::font_backend::{Drawn, FAMILY, area, encode_png, svg_area, tick_decimals};
 
@@ -36,6 +38,9 @@ pub struct ControlLines<'a> {
     pub beyond: &'a [usize],
     /// Indices `i` whose moving range |x[i] − x[i−1]| is above the MR UCL.
     pub mr_beyond: &'a [usize],
+    /// The points the Western Electric run rules flag (rule 1 is `beyond`; rules 2–4 get
+    /// their own marker).
+    pub run_rules: &'a RunRuleFindings,
 }
 
 impl<'a> ControlLines<'a> {
@@ -49,6 +54,7 @@ impl<'a> ControlLines<'a> {
             mr_ucl: chart.mr_ucl,
             beyond: &chart.beyond,
             mr_beyond: &chart.mr_beyond,
+            run_rules: &chart.run_rules,
         }
     }
 }
@@ -62,6 +68,8 @@ pub struct SpcSeries<'a> {
     pub values: &'a [f64],
     /// Each value's piece number (the x axis' labels); empty: the values are numbered from 1.
     pub piece_no: &'a [u32],
+    /// The x axis by the values' times instead of by piece (then `piece_no` is not shown).
+    pub time_axis: Option<TimeAxis<'a>>,
     /// The lower specification limit (LSL), mm; `-inf` for none.
     pub lower: f64,
     /// The upper specification limit (USL), mm; `+inf` for none.
@@ -79,6 +87,23 @@ pub struct SpcSeries<'a> {
     /// The capability figures in one line (`capability::spc::Capability::summary`).
     pub figures: &'a str,
 }
+
+/// An x axis of clock time: each value at its time, ticks at round clock times, the date in
+/// the axis title, and the line between the points broken where production paused.
+#[derive(Debug, Clone, Copy)]
+pub struct TimeAxis<'a> {
+    /// Each value's time, µs since the Unix epoch, ascending (as the values).
+    pub time_us: &'a [u64],
+    /// The labels' clock: its offset from UTC, s (0 for UTC; the caller takes a local zone's
+    /// offset at the first value).
+    pub offset_s: i32,
+    /// The clock's name in the axis title (`UTC`, `local time UTC+01:00`).
+    pub zone: &'a str,
+}
+
+/// A pause longer than this many times the median spacing of the pieces breaks the chart's
+/// line: the points on either side are not joined, so a reader sees the pause as a pause.
+pub const GAP_FACTOR: f64 = 5.0;
 
 /// The control chart's size in pixels: the I chart above, the MR chart below.
 pub const CONTROL_CHART_SIZE: (u32, u32) = (1200, 800);
@@ -123,6 +148,8 @@ const TOLERANCE: RGBColor = RGBColor(20, 70, 200);
 const BEYOND: RGBColor = RGBColor(230, 0, 0);
 /// The box around a point out of specification.
 pub const OUT_OF_SPEC: RGBColor = RGBColor(150, 0, 200);
+/// The marker of a point a Western Electric rule 2–4 flags.
+pub const RUN_RULE: RGBColor = RGBColor(240, 140, 0);
 const BARS: RGBColor = RGBColor(170, 170, 170);
 const GRID: RGBColor = RGBColor(232, 232, 232);
 
@@ -257,15 +284,27 @@ fn horizontal_lines<DB: DrawingBackend>(chart: &mut Chart<DB>, marks: &[Mark]) -
 }
 
 /// The values as a line with a dot at each, the ones in `beyond` red and larger, the ones in
-/// `out_of_spec` boxed; x runs from 1.
+/// `out_of_spec` boxed. The line is broken before each index in `starts` (after a pause).
 fn points<DB: DrawingBackend>(
     chart: &mut Chart<DB>,
     values: &[(f64, f64)],
+    starts: &[usize],
     beyond: &[usize],
     out_of_spec: &[usize],
 ) -> Drawn<DB> {
     let radius = if values.len() > 200 { 2 } else { 3 };
-    chart.draw_series(LineSeries::new(values.iter().copied(), VALUE.mix(0.45)))?;
+    let mut bounds: Vec<usize> = starts
+        .iter()
+        .copied()
+        .filter(|&s| s < values.len())
+        .collect();
+    bounds.insert(0, 0);
+    bounds.push(values.len());
+    bounds.dedup();
+    for stretch in bounds.windows(2) {
+        let line = values[stretch[0]..stretch[1]].iter().copied();
+        chart.draw_series(LineSeries::new(line, VALUE.mix(0.45)))?;
+    }
     chart.draw_series(
         values
             .iter()
@@ -285,6 +324,183 @@ fn points<DB: DrawingBackend>(
     Ok(())
 }
 
+/// Beyond this many flagged points the rule numbers beside the markers are left out (they
+/// would overlap); the legend still counts them.
+const RULE_NUMBERS_UP_TO: usize = 40;
+
+/// The points Western Electric rules 2–4 flag: an orange triangle above each, with the rules'
+/// numbers beside it (rule 1 is "beyond the control limits": those points are already red).
+fn run_rule_marks<DB: DrawingBackend>(
+    chart: &mut Chart<DB>,
+    values: &[(f64, f64)],
+    rules: &RunRuleFindings,
+) -> Drawn<DB> {
+    let flagged: Vec<(usize, String)> = rules
+        .any()
+        .into_iter()
+        .filter_map(|i| {
+            let numbers: Vec<String> = (rules.rules_at(i).into_iter())
+                .filter(|&r| r != RunRule::OneBeyond3.number())
+                .map(|r| r.to_string())
+                .collect();
+            (!numbers.is_empty()).then(|| (i, numbers.join(",")))
+        })
+        .collect();
+    let numbered = flagged.len() <= RULE_NUMBERS_UP_TO;
+    chart.draw_series(flagged.iter().filter_map(|(i, numbers)| {
+        let &p = values.get(*i)?;
+        let label = if numbered {
+            numbers.clone()
+        } else {
+            String::new()
+        };
+        Some(
+            EmptyElement::at(p)
+                + Polygon::new(vec![(-7, -27), (7, -27), (0, -14)], RUN_RULE.filled())
+                + Text::new(label, (9, -34), font(SMALL, RUN_RULE)),
+        )
+    }))?;
+    Ok(())
+}
+
+/// The x position of each value: its number from 1, or on a time axis its time in seconds
+/// after the first value's.
+fn x_positions(series: &SpcSeries) -> Vec<f64> {
+    match series.time_axis {
+        Some(axis) => {
+            let t0 = axis.time_us.first().copied().unwrap_or(0);
+            (axis.time_us.iter())
+                .map(|&t| t.saturating_sub(t0) as f64 / 1e6)
+                .collect()
+        }
+        None => (1..=series.values.len()).map(|i| i as f64).collect(),
+    }
+}
+
+/// The x axis' range for the positions `xs`.
+fn x_range(series: &SpcSeries, xs: &[f64]) -> std::ops::Range<f64> {
+    match series.time_axis {
+        Some(_) => {
+            let last = xs.last().copied().unwrap_or(0.0);
+            let pad = (last * 0.03).max(0.5);
+            -pad..last + pad
+        }
+        None => 0.0..series.values.len() as f64 + 1.0,
+    }
+}
+
+/// Where the line starts again after a pause: the indices `i` whose step `xs[i] − xs[i−1]` is
+/// more than [`GAP_FACTOR`] times the median step (of the steps longer than 0).
+fn pauses(xs: &[f64]) -> Vec<usize> {
+    let mut steps: Vec<f64> = xs
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .filter(|s| *s > 0.0)
+        .collect();
+    if steps.is_empty() {
+        return Vec::new();
+    }
+    steps.sort_by(f64::total_cmp);
+    let limit = GAP_FACTOR * steps[steps.len() / 2];
+    (1..xs.len())
+        .filter(|&i| xs[i] - xs[i - 1] > limit)
+        .collect()
+}
+
+/// The steps a clock axis may take, s: round times a reader expects on a shift's chart.
+const CLOCK_STEPS_S: [i64; 18] = [
+    1, 2, 5, 10, 15, 30, 60, 120, 300, 600, 900, 1800, 3600, 7200, 10_800, 21_600, 43_200, 86_400,
+];
+
+/// A tick of a clock axis: where (s since the epoch on the labels' clock) and its label.
+#[derive(Debug, Clone, PartialEq)]
+struct ClockTick {
+    at: i64,
+    label: String,
+}
+
+/// The calendar date of `s` seconds since the epoch on the labels' clock, `2026-12-15`.
+fn clock_date(s: i64, format: &str) -> String {
+    jiff::Timestamp::from_second(s)
+        .map_or_else(|_| String::new(), |t| t.strftime(format).to_string())
+}
+
+/// At most `max` ticks at round clock times in `start..=end` (s since the epoch on the labels'
+/// clock): `14:05` (`14:05:30` for steps under a minute); a tick on a later day than the one
+/// before it carries its date (`12-16 00:00`), a step of a day or more only the date.
+fn clock_ticks(start: f64, end: f64, max: usize) -> Vec<ClockTick> {
+    let span = (end - start).max(0.0);
+    let max = max.max(1) as f64;
+    let step = CLOCK_STEPS_S
+        .into_iter()
+        .find(|&s| span / s as f64 <= max)
+        .unwrap_or_else(|| 86_400 * (span / max / 86_400.0).ceil().max(1.0) as i64);
+    let mut ticks = Vec::new();
+    let mut day = None;
+    let mut at = (start / step as f64).ceil() as i64 * step;
+    while at as f64 <= end {
+        let clock = at.rem_euclid(86_400);
+        let time = if step >= 86_400 {
+            clock_date(at, "%m-%d")
+        } else if step < 60 {
+            format!(
+                "{:02}:{:02}:{:02}",
+                clock / 3600,
+                clock % 3600 / 60,
+                clock % 60
+            )
+        } else {
+            format!("{:02}:{:02}", clock / 3600, clock % 3600 / 60)
+        };
+        let today = at.div_euclid(86_400);
+        let label = match day {
+            Some(before) if before != today && step < 86_400 => {
+                format!("{} {time}", clock_date(at, "%m-%d"))
+            }
+            _ => time,
+        };
+        day = Some(today);
+        ticks.push(ClockTick { at, label });
+        at += step;
+    }
+    ticks
+}
+
+/// The time axis' title: the clock and the date(s), `time (UTC), 2026-12-15`.
+fn time_title(axis: &TimeAxis) -> String {
+    let local = |us: Option<&u64>| us.map(|&t| (t / 1_000_000) as i64 + i64::from(axis.offset_s));
+    let first = local(axis.time_us.first()).map(|s| clock_date(s, "%Y-%m-%d"));
+    let last = local(axis.time_us.last()).map(|s| clock_date(s, "%Y-%m-%d"));
+    match (first, last) {
+        (Some(a), Some(b)) if a != b => format!("time ({}), {a} to {b}", axis.zone),
+        (Some(a), _) => format!("time ({}), {a}", axis.zone),
+        _ => format!("time ({})", axis.zone),
+    }
+}
+
+/// The time axis' grid lines and labels (plotters' own ticks are round numbers of seconds,
+/// not round clock times).
+fn time_ticks<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    chart: &mut Chart<DB>,
+    axis: &TimeAxis,
+) -> Drawn<DB> {
+    let t0 = axis.time_us.first().copied().unwrap_or(0);
+    let origin = (t0 / 1_000_000) as f64 + (t0 % 1_000_000) as f64 / 1e6 + f64::from(axis.offset_s);
+    let (x, y) = (chart.x_range(), chart.y_range());
+    let ticks = clock_ticks(origin + x.start, origin + x.end, 10);
+    let at = |t: &ClockTick| t.at as f64 - origin;
+    chart.draw_series(
+        (ticks.iter()).map(|t| PathElement::new(vec![(at(t), y.start), (at(t), y.end)], GRID)),
+    )?;
+    let style = font(TEXT, BLACK).pos(Pos::new(HPos::Center, VPos::Top));
+    for tick in &ticks {
+        let (px, py) = chart.backend_coord(&(at(tick), y.start));
+        root.draw(&Text::new(tick.label.clone(), (px, py + 6), style.clone()))?;
+    }
+    Ok(())
+}
+
 /// The x axis' label of position `x` (1-based): the piece number there, blank between pieces.
 fn piece_label(piece_no: &[u32], x: f64) -> String {
     let at = x.round();
@@ -299,28 +515,42 @@ fn piece_label(piece_no: &[u32], x: f64) -> String {
     }
 }
 
-fn mesh<DB: DrawingBackend>(chart: &mut Chart<DB>, series: &SpcSeries, y_desc: &str) -> Drawn<DB> {
+fn mesh<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    chart: &mut Chart<DB>,
+    series: &SpcSeries,
+    y_desc: &str,
+) -> Drawn<DB> {
     let y = chart.y_range();
     let decimals = tick_decimals(y, 8);
-    let x_desc = if series.piece_no.is_empty() {
-        "piece (in production order)"
-    } else {
-        "piece no. (in production order)"
+    let x_desc = match (&series.time_axis, series.piece_no.is_empty()) {
+        (Some(axis), _) => time_title(axis),
+        (None, true) => "piece (in production order)".to_owned(),
+        (None, false) => "piece no. (in production order)".to_owned(),
     };
     let piece_no = series.piece_no;
-    chart
-        .configure_mesh()
-        .bold_line_style(GRID)
+    let x_label = |v: &f64| piece_label(piece_no, *v);
+    let y_label = |v: &f64| format!("{v:.decimals$}");
+    let mut mesh = chart.configure_mesh();
+    mesh.bold_line_style(GRID)
         .light_line_style(BACKGROUND)
         .x_desc(x_desc)
         .y_desc(y_desc)
-        .x_labels(12)
         .y_labels(8)
-        .x_label_formatter(&|v| piece_label(piece_no, *v))
-        .y_label_formatter(&|v| format!("{v:.decimals$}"))
+        .y_label_formatter(&y_label)
         .label_style((FAMILY, TEXT))
-        .axis_desc_style((FAMILY, TEXT))
-        .draw()
+        .axis_desc_style((FAMILY, TEXT));
+    if series.time_axis.is_some() {
+        // Ticks at round clock times are drawn by `time_ticks`.
+        mesh.x_labels(0);
+    } else {
+        mesh.x_labels(12).x_label_formatter(&x_label);
+    }
+    mesh.draw()?;
+    match &series.time_axis {
+        Some(axis) => time_ticks(root, chart, axis),
+        None => Ok(()),
+    }
 }
 
 fn individuals_panel<DB: DrawingBackend>(
@@ -337,21 +567,38 @@ fn individuals_panel<DB: DrawingBackend>(
             .copied()
             .chain(marks.iter().map(|m| m.at)),
     );
-    let n = series.values.len() as f64;
+    let xs = x_positions(series);
+    let x_range = x_range(series, &xs);
+    let x_end = x_range.end;
     let mut plot = ChartBuilder::on(panel)
         .margin(10)
+        .margin_top(34)
         .margin_right(LABEL_MARGIN)
         .x_label_area_size(50)
         .y_label_area_size(110)
-        .build_cartesian_2d(0.0..n + 1.0, padded(lo, hi, 0.06))?;
-    mesh(&mut plot, series, &format!("{} / mm", series.dimension))?;
+        .build_cartesian_2d(x_range, padded(lo, hi, 0.06))?;
+    mesh(
+        root,
+        &mut plot,
+        series,
+        &format!("{} / mm", series.dimension),
+    )?;
     horizontal_lines(&mut plot, &marks)?;
-    let values: Vec<(f64, f64)> = (1..)
-        .map(f64::from)
+    let values: Vec<(f64, f64)> = xs
+        .iter()
+        .copied()
         .zip(series.values.iter().copied())
         .collect();
-    points(&mut plot, &values, chart.beyond, series.out_of_spec)?;
-    let label_x = plot.backend_coord(&(n + 1.0, lo)).0 + 8;
+    let starts = pauses(&xs);
+    points(
+        &mut plot,
+        &values,
+        &starts,
+        chart.beyond,
+        series.out_of_spec,
+    )?;
+    run_rule_marks(&mut plot, &values, chart.run_rules)?;
+    let label_x = plot.backend_coord(&(x_end, lo)).0 + 8;
     let labels = marks
         .iter()
         .map(|m| (plot.backend_coord(&(0.0, m.at)).1, m.color, m.label.clone()))
@@ -365,22 +612,25 @@ fn moving_range_panel<DB: DrawingBackend>(
     series: &SpcSeries,
     chart: &ControlLines,
 ) -> Drawn<DB> {
+    let xs = x_positions(series);
+    // The moving range ending at value i is drawn at value i's position.
     let ranges: Vec<(f64, f64)> = series
         .values
         .windows(2)
-        .zip(2..)
-        .map(|(w, i)| (f64::from(i), (w[1] - w[0]).abs()))
+        .zip(xs.iter().skip(1))
+        .map(|(w, &x)| (x, (w[1] - w[0]).abs()))
         .collect();
     let top = span(ranges.iter().map(|r| r.1)).1.max(chart.mr_ucl);
-    let n = series.values.len() as f64;
+    let x_range = x_range(series, &xs);
+    let x_end = x_range.end;
     let mut plot = ChartBuilder::on(panel)
         .margin(10)
         .margin_right(LABEL_MARGIN)
         .x_label_area_size(50)
         .y_label_area_size(110)
-        .build_cartesian_2d(0.0..n + 1.0, 0.0..(top * 1.12).max(1e-3))?;
+        .build_cartesian_2d(x_range, 0.0..(top * 1.12).max(1e-3))?;
     // A short name: the panel is low and the rotated name must fit beside it.
-    mesh(&mut plot, series, "MR / mm")?;
+    mesh(root, &mut plot, series, "MR / mm")?;
     let marks = [
         Mark {
             at: chart.mr_ucl,
@@ -396,11 +646,14 @@ fn moving_range_panel<DB: DrawingBackend>(
         },
     ];
     horizontal_lines(&mut plot, &marks)?;
-    // The moving range ending at piece i (0-based) is drawn at piece i + 1; `mr_beyond` holds
-    // those i, the ranges vector starts at i = 1.
+    // `mr_beyond` holds the later value's index i (≥ 1); the ranges vector starts at i = 1.
     let beyond: Vec<usize> = chart.mr_beyond.iter().map(|i| i - 1).collect();
-    points(&mut plot, &ranges, &beyond, &[])?;
-    let label_x = plot.backend_coord(&(n + 1.0, 0.0)).0 + 8;
+    let starts: Vec<usize> = pauses(&xs)
+        .into_iter()
+        .filter_map(|i| i.checked_sub(1))
+        .collect();
+    points(&mut plot, &ranges, &starts, &beyond, &[])?;
+    let label_x = plot.backend_coord(&(x_end, 0.0)).0 + 8;
     let labels = marks
         .iter()
         .map(|m| (plot.backend_coord(&(0.0, m.at)).1, m.color, m.label.clone()))
@@ -424,7 +677,8 @@ fn titles<DB: DrawingBackend>(
     Ok(())
 }
 
-/// Refuses a series that cannot be drawn: fewer than 2 values, or one not finite.
+/// Refuses a series that cannot be drawn: fewer than 2 values, or one not finite, or a time
+/// axis whose times do not match the values one for one.
 fn checked(series: &SpcSeries) -> Result<(), SpcPlotError> {
     let finite = series.values.iter().all(|v| v.is_finite());
     if series.values.len() < 2 || !finite {
@@ -433,8 +687,25 @@ fn checked(series: &SpcSeries) -> Result<(), SpcPlotError> {
             n: series.values.iter().filter(|v| v.is_finite()).count(),
         });
     }
+    if let Some(axis) = &series.time_axis {
+        let ordered = axis.time_us.windows(2).all(|w| w[0] <= w[1]);
+        if axis.time_us.len() != series.values.len() || !ordered {
+            return Err(SpcPlotError::Draw {
+                dimension: series.dimension.to_owned(),
+                what: "control chart",
+                message: format!(
+                    "{} times for {} values (or not in order): no time axis",
+                    axis.time_us.len(),
+                    series.values.len()
+                ),
+            });
+        }
+    }
     Ok(())
 }
+
+/// The control chart's title block is this much taller than the histogram's: one more line.
+const RULES_LINE: u32 = 18;
 
 fn draw_control_chart<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
@@ -450,15 +721,23 @@ fn draw_control_chart<DB: DrawingBackend>(
         series.out_of_spec.len(),
         series.limits
     );
+    let count = |rule: RunRule| chart.run_rules.of(rule).len();
+    let rules = format!(
+        "orange triangle: Western Electric rule 2 (2 of 3 beyond 2σ) {}, rule 3 (4 of 5 beyond \
+         1σ) {}, rule 4 (8 in a row on one side) {} points; rule 1 = red; σ = MR-bar / 1.128",
+        count(RunRule::TwoOfThreeBeyond2),
+        count(RunRule::FourOfFiveBeyond1),
+        count(RunRule::EightOnOneSide),
+    );
     titles(
         root,
         &format!(
             "{}: individuals and moving range (I-MR), limits {}",
             series.dimension, series.limits
         ),
-        &[series.subtitle, series.figures, &legend],
+        &[series.subtitle, series.figures, &legend, &rules],
     )?;
-    let body = root.margin(HEADER, 0, 0, 0);
+    let body = root.margin(HEADER + RULES_LINE, 0, 0, 0);
     let (upper, lower) = body.split_vertically(body.dim_in_pixel().1 * 62 / 100);
     individuals_panel(root, &upper, series, chart)?;
     moving_range_panel(root, &lower, series, chart)?;
@@ -768,6 +1047,7 @@ mod tests {
         let c = capability(values, 98.0, 102.0);
         let figures = c.map(|c| c.summary()).unwrap_or_default();
         let empty: &[usize] = &[];
+        let no_rules = RunRuleFindings::default();
         let lines = ControlLines {
             center: chart.as_ref().map_or(0.0, |c| c.center),
             ucl: chart.as_ref().map_or(0.0, |c| c.ucl),
@@ -776,12 +1056,14 @@ mod tests {
             mr_ucl: chart.as_ref().map_or(0.0, |c| c.mr_ucl),
             beyond: chart.as_ref().map_or(empty, |c| &c.beyond),
             mr_beyond: chart.as_ref().map_or(empty, |c| &c.mr_beyond),
+            run_rules: chart.as_ref().map_or(&no_rules, |c| &c.run_rules),
         };
         let out = crate::capability::spc::out_of_spec(values, 98.0, 102.0);
         draw(&SpcSeries {
             dimension: "length",
             values,
             piece_no: &[],
+            time_axis: None,
             lower: 98.0,
             upper: 102.0,
             limits: "grade 1".to_owned(),
@@ -860,6 +1142,128 @@ mod tests {
         assert_eq!(piece_label(&[41, 42, 47], 2.5), "");
         assert_eq!(piece_label(&[41, 42, 47], 4.0), "");
         assert_eq!(piece_label(&[], 4.0), "4");
+    }
+
+    #[test]
+    fn a_run_on_one_side_gets_the_orange_marker() {
+        let orange = |img: &image::RgbImage| img.pixels().filter(|p| p.0 == [240, 140, 0]).count();
+        let calm: Vec<f64> = (0..40).map(|i| 100.0 + 0.1 * f64::from(i % 5)).collect();
+        let png = drawn(&calm, |s| control_chart_png(s, (900, 600))).expect("drawn");
+        assert_eq!(orange(&decoded(&png)), 0, "no rule broken: no marker");
+        // Twelve values alternating 100.0 / 100.2, then eight at 100.18 / 100.16: centre
+        // 2002.56 / 20 = 100.128: the twelfth (100.2) and the eight after it are above it, a run
+        // of nine (rule 4 at its 8th and 9th), none beyond 3σ.
+        let mut run: Vec<f64> = (0..12).map(|i| 100.0 + 0.2 * f64::from(i % 2)).collect();
+        run.extend((0..8).map(|i| 100.18 - 0.02 * f64::from(i % 2)));
+        let chart = individuals_chart(&run).expect("20 values");
+        assert!(chart.beyond.is_empty(), "{chart:?}");
+        assert_eq!(chart.run_rules.of(RunRule::EightOnOneSide), &[18, 19]);
+        let png = drawn(&run, |s| control_chart_png(s, (900, 600))).expect("drawn");
+        assert!(
+            orange(&decoded(&png)) > 40,
+            "the run's last point is marked"
+        );
+        let svg = drawn(&run, |s| control_chart_svg(s, CONTROL_CHART_SIZE)).expect("drawn");
+        assert!(
+            svg.contains("rule 4 (8 in a row on one side) 2 points"),
+            "the legend counts it: {svg:.300}"
+        );
+    }
+
+    /// 2026-12-15T06:00:00Z, s since the epoch.
+    const T0_S: i64 = 1_797_314_400;
+
+    #[test]
+    fn clock_ticks_fall_on_round_clock_times() {
+        let labels = |start: i64, end: i64| -> Vec<String> {
+            (clock_ticks(start as f64, end as f64, 10).into_iter())
+                .map(|t| t.label)
+                .collect()
+        };
+        assert_eq!(
+            labels(T0_S, T0_S + 5),
+            [
+                "06:00:00", "06:00:01", "06:00:02", "06:00:03", "06:00:04", "06:00:05"
+            ]
+        );
+        // 14:03 .. 14:53 (50 min): 5-minute steps from 14:05.
+        let start = T0_S + 8 * 3600 + 3 * 60;
+        let ticks = labels(start, start + 50 * 60);
+        assert_eq!(ticks.first().map(String::as_str), Some("14:05"));
+        assert_eq!(ticks.get(1).map(String::as_str), Some("14:10"));
+        assert_eq!(ticks.len(), 10, "{ticks:?}");
+        // Across midnight the first tick of the new day carries its date.
+        let start = T0_S + 17 * 3600 + 30 * 60;
+        let ticks = labels(start, start + 3600);
+        assert_eq!(
+            ticks,
+            [
+                "23:30",
+                "23:40",
+                "23:50",
+                "12-16 00:00",
+                "00:10",
+                "00:20",
+                "00:30"
+            ]
+        );
+        // Steps of days: the date alone.
+        let days = labels(T0_S, T0_S + 30 * 86_400);
+        assert!(
+            !days.is_empty() && days.iter().all(|d| d.len() == 5 && d.as_bytes()[2] == b'-'),
+            "{days:?}"
+        );
+    }
+
+    #[test]
+    fn pauses_break_the_line_where_the_step_is_five_times_the_median() {
+        assert_eq!(pauses(&[0.0, 1.0, 2.0, 3.0, 20.0, 21.0, 22.0]), vec![4]);
+        assert_eq!(
+            pauses(&[0.0, 1.0, 2.0, 6.0]),
+            Vec::<usize>::new(),
+            "4 s is < 5 × 1 s"
+        );
+        assert_eq!(pauses(&[0.0, 0.0]), Vec::<usize>::new());
+    }
+
+    #[test]
+    fn a_time_axis_names_the_clock_and_the_date_and_labels_clock_times() {
+        let values: Vec<f64> = (0..12).map(|i| 100.0 + 0.05 * f64::from(i % 4)).collect();
+        // Eleven pieces 2 s apart from 06:00:00 UTC, then one 10 minutes later.
+        let mut times: Vec<u64> = (0..11).map(|k| (T0_S as u64 + 2 * k) * 1_000_000).collect();
+        times.push((T0_S as u64 + 600) * 1_000_000);
+        let svg = drawn(&values, |s| {
+            let series = SpcSeries {
+                time_axis: Some(TimeAxis {
+                    time_us: &times,
+                    offset_s: 3600,
+                    zone: "local time UTC+01",
+                }),
+                ..s.clone()
+            };
+            control_chart_svg(&series, CONTROL_CHART_SIZE)
+        })
+        .expect("drawn");
+        assert!(
+            svg.contains("time (local time UTC+01), 2026-12-15"),
+            "{svg:.300}"
+        );
+        assert!(svg.contains("07:00"), "the first piece's tick");
+        assert!(svg.contains("07:10"), "the last piece's tick");
+        // A time axis with a time missing is refused, naming the dimension.
+        let err = drawn(&values, |s| {
+            let series = SpcSeries {
+                time_axis: Some(TimeAxis {
+                    time_us: &times[1..],
+                    offset_s: 0,
+                    zone: "UTC",
+                }),
+                ..s.clone()
+            };
+            control_chart_png(&series, CONTROL_CHART_SIZE)
+        })
+        .expect_err("11 times for 12 values");
+        assert!(err.to_string().starts_with("length: "), "{err}");
     }
 
     #[test]

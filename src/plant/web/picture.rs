@@ -72,6 +72,7 @@ pub(super) fn chart_png(dimension: Measurand, values: &[f64], recipe: Option<&Re
         dimension: name,
         values,
         piece_no: &[],
+        time_axis: None,
         lower,
         upper,
         limits: limits.short(),
