@@ -3,7 +3,8 @@
 //!
 //! `cargo run --release --example accuracy -- [--scenes N] [--sensor ideal|rules|speckle]
 //! [--mode 640x480|1280x1024] [--seed S] [--pieces slab,aliquot,thin] [--json]
-//! [--mastered [--teach N] [--teach-seed S]] [--color hd|vga|registered]`
+//! [--mastered [--teach N] [--teach-seed S]] [--color hd|vga|registered [--led-length-mm MM]
+//! [--blur-px PX] [--jpeg-quality Q] [--plain-rubber]]]`
 //!
 //! `--mastered` teaches a master per sensor and resolution as `teach-master` does, on `--teach`
 //! poses of the 200 × 150 × 25 mm master block drawn from `--teach-seed`, and prints the
@@ -13,7 +14,9 @@
 //!
 //! `--color` adds the synthetic colour camera (1280 × 720 or 640 × 480 beside the IR camera,
 //! or registered to depth) and measures the same frames with `[measure] edges` = depth, color
-//! and auto (not with `--mastered`).
+//! and auto (not with `--mastered`). `--led-length-mm`, `--blur-px`, `--jpeg-quality` and
+//! `--plain-rubber` change that camera for a diagnosis of what moves the colour outline (see
+//! docs/metrology.md, "What moves the colour outline outwards"); the tables use none of them.
 
 use std::process::ExitCode;
 
@@ -55,6 +58,20 @@ struct Args {
     /// Measure with the colour camera too: hd (1280 × 720), vga (640 × 480) or registered.
     #[arg(long)]
     color: Option<String>,
+    /// With --color, to find what moves the colour outline (a diagnosis, not a release
+    /// setting): the LED bars' length across the belt, mm (700 by default; short bars cast
+    /// narrower penumbrae beside the walls).
+    #[arg(long)]
+    led_length_mm: Option<f64>,
+    /// With --color: the lens blur, px (0.6 by default).
+    #[arg(long)]
+    blur_px: Option<f64>,
+    /// With --color: JPEG quality, 0 for none (80 by default).
+    #[arg(long)]
+    jpeg_quality: Option<u8>,
+    /// With --color: no glints and no stripes on the rubber.
+    #[arg(long)]
+    plain_rubber: bool,
 }
 
 fn main() -> ExitCode {
@@ -106,6 +123,14 @@ fn main() -> ExitCode {
                 eprintln!("--color: expected hd, vga or registered, got {other:?}");
                 return ExitCode::FAILURE;
             }
+        };
+        let colour = ColourOptions {
+            led_length_mm: args.led_length_mm.unwrap_or(colour.led_length_mm),
+            blur_px: args.blur_px.unwrap_or(colour.blur_px),
+            jpeg_quality: args.jpeg_quality.unwrap_or(colour.jpeg_quality),
+            glint: if args.plain_rubber { 0.0 } else { colour.glint },
+            stripes: colour.stripes && !args.plain_rubber,
+            ..colour
         };
         if args.mastered {
             eprintln!("--color: not with --mastered");
