@@ -43,6 +43,7 @@ pub mod inspect;
 pub mod line;
 pub mod measurand;
 pub mod measure;
+pub mod opcua;
 pub mod plant;
 pub mod plc;
 pub mod recording;

@@ -142,6 +142,7 @@ const FORBIDDEN: &[Rule] = &[
         // no file, no socket, no runtime.
         names: Names::These(&[
             "crate::plc",
+            "crate::opcua",
             "crate::store",
             "crate::plant",
             "crate::daemon",
@@ -213,6 +214,18 @@ const FORBIDDEN: &[Rule] = &[
         ],
         why: "plant shows and forwards what the line published (store, line state, verdicts, \
               capability, pictures); it measures nothing and drives no device",
+    },
+    Rule {
+        from: Scope::Only(&["opcua"]),
+        names: Names::These(&["crate"]),
+        unless: &[
+            "crate::opcua",
+            "crate::line",
+            "crate::measurand",
+            "crate::verdict",
+        ],
+        why: "OPC UA is a view of the line state as Modbus is: it reads the line and writes line \
+              commands, never the PLC's registers, the store or a device",
     },
     Rule {
         from: Scope::Only(&["render"]),

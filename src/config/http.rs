@@ -136,7 +136,7 @@ pub fn check_distinct_binds(plc: &str, http: &str, origin: &Origin) -> Result<()
 }
 
 /// Whether binding both `a` and `b` (without `SO_REUSEPORT`) fails.
-fn binds_overlap(a: std::net::SocketAddr, b: std::net::SocketAddr) -> bool {
+pub(super) fn binds_overlap(a: std::net::SocketAddr, b: std::net::SocketAddr) -> bool {
     let covers = |wide: std::net::SocketAddr, other: std::net::SocketAddr| {
         wide.ip().is_unspecified() && (wide.is_ipv6() || other.is_ipv4())
     };

@@ -7,7 +7,7 @@
 //! defaults, nothing else) and its resolver (checks, paths resolved, files loaded), which
 //! returns the section resolved: [`source`] (`[replay]`, `[camera]`), [`measure`] (`[measure]`
 //! with `belt_reference` and `calibration`), [`recipe`], [`plc`], [`pipeline`], [`service`],
-//! [`tracker`], [`store`], [`evidence`], [`http`], [`mqtt`], [`log`]. A section that holds no
+//! [`tracker`], [`store`], [`evidence`], [`http`], [`mqtt`], [`opcua`], [`log`]. A section that holds no
 //! path and nothing to load (`[plc]`, `[pipeline]`, `[service]`, `[tracker]`, `[drift]`,
 //! `[log]`) is its own resolved type once checked. This file reads the file
 //! ([`WrittenConfig::read`], strict TOML with file, line and column in errors) and resolves it
@@ -30,6 +30,7 @@ pub mod http;
 pub mod log;
 pub mod measure;
 pub mod mqtt;
+pub mod opcua;
 pub mod origin;
 pub mod pipeline;
 pub mod plc;
@@ -49,6 +50,7 @@ pub use measure::{
     MasterChoice, MasterInUse, MeasureKeys, MeasureOverrides, MeasureSection, Measuring,
 };
 pub use mqtt::MqttConfig;
+pub use opcua::OpcUaConfig;
 pub use origin::Origin;
 pub use pipeline::PipelineConfig;
 pub use plc::PlcConfig;
@@ -121,6 +123,9 @@ pub struct ConfigFile {
     /// broker is away); off without this section.
     #[serde(default)]
     pub mqtt: Option<MqttConfig>,
+    /// The OPC UA server beside Modbus; off without this section.
+    #[serde(default)]
+    pub opcua: Option<OpcUaConfig>,
 }
 
 /// A configuration file read: its keys, and where it is (for its errors and its paths).
@@ -209,6 +214,8 @@ pub struct DaemonConfig {
     pub evidence: Option<EvidenceSettings>,
     /// The MQTT link's settings; `None` without an `[mqtt]` section.
     pub mqtt: Option<crate::plant::mqtt::MqttSettings>,
+    /// The OPC UA server's settings; `None` without an `[opcua]` section.
+    pub opcua: Option<crate::opcua::OpcUaSettings>,
 }
 
 impl DaemonConfig {
@@ -263,6 +270,18 @@ impl DaemonConfig {
         if let Some(web) = &web {
             http::check_distinct_binds(&plc.bind, &web.bind, origin)?;
         }
+        let opcua = keys
+            .opcua
+            .as_ref()
+            .map(|opcua| {
+                let others = opcua::OtherBinds {
+                    plc: &plc.bind,
+                    http: web.as_ref().map(|web| web.bind.as_str()),
+                };
+                let store = store.as_ref().map(|store| store.path.as_path());
+                opcua::resolve_opcua(opcua, others, store, origin)
+            })
+            .transpose()?;
         Ok(Self {
             path: origin.file().to_owned(),
             source,
@@ -278,6 +297,7 @@ impl DaemonConfig {
             web,
             evidence,
             mqtt,
+            opcua,
         })
     }
 }

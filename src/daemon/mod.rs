@@ -111,6 +111,9 @@ pub enum DaemonError {
     /// The status page's address (`http.bind`) could not be bound.
     #[error(transparent)]
     Http(#[from] crate::plant::web::BindError),
+    /// The OPC UA server could not be bound or set up.
+    #[error(transparent)]
+    OpcUa(#[from] crate::opcua::OpcUaError),
     /// The connection caps do not fit under the process's open-file limit.
     #[error(transparent)]
     Descriptors(#[from] descriptors::BudgetError),
@@ -200,6 +203,8 @@ pub struct Daemon {
     modbus_addr: SocketAddr,
     /// Where the status page is served (`None`: no `[http]`).
     http_addr: Option<SocketAddr>,
+    /// Where OPC UA is served (`None`: no `[opcua]`).
+    opcua_addr: Option<SocketAddr>,
     shared: SharedLine,
     /// Published results, for subscribers.
     results: broadcast::Sender<PublishedPiece>,
@@ -242,6 +247,10 @@ impl Daemon {
             Some(settings) => Some(crate::plant::web::WebServer::bind(settings.clone()).await?),
             None => None,
         };
+        let opcua = match &config.opcua {
+            Some(settings) => Some(crate::opcua::OpcUaServer::bind(settings.clone()).await?),
+            None => None,
+        };
         let shutdown = CancellationToken::new();
         let supervision = Supervision {
             stopper: Stopper(Arc::new(watch::channel(None).0)),
@@ -258,6 +267,7 @@ impl Daemon {
         let mut daemon = Self {
             modbus_addr,
             http_addr: web.as_ref().map(|web| web.addr()),
+            opcua_addr: opcua.as_ref().map(|server| server.addr()),
             shared,
             results: broadcast::channel(4096).0,
             acquisition_stop: shutdown.child_token(),
@@ -284,6 +294,22 @@ impl Daemon {
         if let Some(web) = web {
             daemon.spawn_web(web);
         }
+        if let Some(server) = opcua {
+            let pieces = daemon.results.subscribe();
+            let tasks = server.spawn(
+                daemon.shared.clone(),
+                pieces,
+                |piece: &PublishedPiece| piece.published,
+                daemon.shutdown.clone(),
+            );
+            match tasks {
+                Ok(tasks) => daemon.tasks.extend(tasks),
+                Err(err) => {
+                    daemon.shutdown.cancel();
+                    return Err(err.into());
+                }
+            }
+        }
         if let Err(err) =
             daemon.start_threads(config, (measurer, detail), factory, options, journal)
         {
@@ -298,7 +324,8 @@ impl Daemon {
         let provenance = worker::provenance(config);
         tracing::info!(master = ?provenance.master, calibration = ?provenance.calibration, "measuring with");
         let http = daemon.http_addr.map(|addr| addr.to_string());
-        tracing::info!(modbus = %modbus_addr, http, source = %describe(&config.source), recipe = config.recipe.id, "treadgauge running");
+        let opcua = daemon.opcua_addr.map(|addr| addr.to_string());
+        tracing::info!(modbus = %modbus_addr, http, opcua, source = %describe(&config.source), recipe = config.recipe.id, "treadgauge running");
         Ok(daemon)
     }
 
@@ -424,6 +451,11 @@ impl Daemon {
     /// Where the status page is served (`None` without `[http]`).
     pub fn http_addr(&self) -> Option<SocketAddr> {
         self.http_addr
+    }
+
+    /// Where OPC UA is served, with `[opcua]`.
+    pub fn opcua_addr(&self) -> Option<SocketAddr> {
+        self.opcua_addr
     }
 
     /// Serves the status page until the final cancel; it subscribes before the worker starts.

@@ -615,8 +615,10 @@ impl Line {
     }
 
     /// Validates a submitted recipe as a whole: a valid one waits for the next piece boundary
-    /// (at once when no piece is in flight), an invalid one is rejected.
-    fn submit_recipe(&mut self, recipe: Recipe) {
+    /// (at once when no piece is in flight), an invalid one is rejected. Modbus submits through
+    /// [`Self::apply`] (its sequence register decides when); a transport without one (OPC UA)
+    /// calls this directly.
+    pub fn submit_recipe(&mut self, recipe: Recipe) {
         if recipe.validate().is_ok() {
             self.pending = Some(recipe);
             self.recipe_status = RecipeStatus::Pending;

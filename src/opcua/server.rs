@@ -1,0 +1,455 @@
+//! The OPC UA server itself: async-opcua configured from [`OpcUaSettings`] (endpoints,
+//! users, certificates), the address space built from [`super::model`] and
+//! [`super::commands`], the task that keeps its values in step with the line and raises a
+//! [`ResultEvent`] per published piece, and the method calls turned into line commands.
+
+use std::collections::HashMap;
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::time::Duration;
+
+use opcua::crypto::SecurityPolicy;
+use opcua::nodes::{
+    EventNotifier, MethodBuilder, ObjectBuilder, ObjectTypeBuilder, VariableBuilder,
+};
+use opcua::server::diagnostics::NamespaceMetadata;
+use opcua::server::node_manager::memory::{SimpleNodeManager, simple_node_manager};
+use opcua::server::{ANONYMOUS_USER_TOKEN_ID, ServerBuilder, ServerHandle, ServerUserToken};
+use opcua::types::{
+    Argument, DataValue, LocalizedText, MessageSecurityMode, NodeId, ObjectId, ObjectTypeId,
+    QualifiedName, StatusCode, VariableTypeId, Variant,
+};
+use tokio::net::TcpListener;
+use tokio::sync::{Notify, broadcast};
+use tokio_util::sync::CancellationToken;
+
+use super::commands::{MethodCall, decode, methods};
+use super::event::{RESULT_EVENT_TYPE, ResultEvent};
+use super::model::{LineView, OBJECTS, last_result_values, values, variables};
+use super::settings::OpcUaSettings;
+use crate::line::{Control, LineCommands, Published, SharedLine};
+
+/// The project's namespace.
+pub const NAMESPACE: &str = "urn:treadgauge";
+
+/// How often the variables are compared with the line between pieces: a change made over
+/// Modbus (an acknowledge, a recipe) reaches OPC UA clients within this.
+const REFRESH_EVERY: Duration = Duration::from_millis(50);
+
+/// Most sessions at once: the plant's MES and a few controllers, not a crowd.
+const MAX_SESSIONS: usize = 20;
+
+/// Why the OPC UA server does not start: one line naming the key or the cause.
+#[derive(Debug, thiserror::Error)]
+pub enum OpcUaError {
+    #[error("opcua.bind {addr}: {source}")]
+    Bind {
+        addr: SocketAddr,
+        source: std::io::Error,
+    },
+    #[error("opcua: the server could not be set up: {0}")]
+    Setup(String),
+}
+
+/// The server, bound and not yet serving.
+pub struct OpcUaServer {
+    listener: TcpListener,
+    addr: SocketAddr,
+    settings: OpcUaSettings,
+}
+
+impl OpcUaServer {
+    /// Binds `settings.bind`: a taken port fails the start with the address named.
+    pub async fn bind(settings: OpcUaSettings) -> Result<Self, OpcUaError> {
+        let listener =
+            TcpListener::bind(settings.bind)
+                .await
+                .map_err(|source| OpcUaError::Bind {
+                    addr: settings.bind,
+                    source,
+                })?;
+        let addr = listener.local_addr().map_err(|source| OpcUaError::Bind {
+            addr: settings.bind,
+            source,
+        })?;
+        Ok(Self {
+            listener,
+            addr,
+            settings,
+        })
+    }
+
+    /// Where it listens (the port picked, when `bind` asked for 0).
+    pub fn addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    /// Serves until `shutdown`: the server's task and the task that follows the line.
+    /// `pieces` brings every published piece, `published` its result.
+    pub fn spawn<P: Clone + Send + 'static>(
+        self,
+        shared: SharedLine,
+        pieces: broadcast::Receiver<P>,
+        published: fn(&P) -> Published,
+        shutdown: CancellationToken,
+    ) -> Result<Vec<tokio::task::JoinHandle<()>>, OpcUaError> {
+        let (server, handle) = builder(&self.settings, self.addr, shutdown.clone())
+            .build()
+            .map_err(OpcUaError::Setup)?;
+        let manager = handle
+            .node_managers()
+            .get_of_type::<SimpleNodeManager>()
+            .ok_or_else(|| OpcUaError::Setup("no node manager for the namespace".into()))?;
+        let ns = handle
+            .get_namespace_index(NAMESPACE)
+            .ok_or_else(|| OpcUaError::Setup(format!("namespace {NAMESPACE} not registered")))?;
+        build_address_space(&manager, ns);
+        let changed = Arc::new(Notify::new());
+        for method in methods() {
+            let key = method.key();
+            let shared = shared.clone();
+            let changed = changed.clone();
+            manager
+                .inner()
+                .add_method_callback(NodeId::new(ns, key.clone()), move |args| {
+                    let call = decode(&key, args)?;
+                    let outputs = call_blocking(|| run_call(&shared, call))?;
+                    changed.notify_one();
+                    Ok(outputs)
+                });
+        }
+        if self.settings.security_none {
+            tracing::warn!(endpoint = %self.addr, "OPC UA: an endpoint without signing or encryption is offered (opcua.security_none = true)");
+        }
+        if self.settings.allow_anonymous {
+            tracing::warn!(endpoint = %self.addr, "OPC UA: anonymous sessions are accepted (opcua.allow_anonymous = true)");
+        }
+        tracing::info!(endpoint = %format!("opc.tcp://{}/", self.addr), users = self.settings.users.len(), pki = %self.settings.pki_dir.display(), "OPC UA server listening");
+        let listener = self.listener;
+        let serving = tokio::spawn(async move {
+            if let Err(err) = server.run_with(listener).await {
+                tracing::error!(error = %err, "OPC UA server stopped");
+            }
+        });
+        let follower = Follower {
+            shared,
+            handle,
+            manager,
+            ns,
+            shown: HashMap::new(),
+        };
+        let following = tokio::spawn(follower.run(pieces, published, changed, shutdown));
+        Ok(vec![serving, following])
+    }
+}
+
+fn builder(
+    settings: &OpcUaSettings,
+    addr: SocketAddr,
+    shutdown: CancellationToken,
+) -> ServerBuilder {
+    let mut token_ids: Vec<String> = settings
+        .users
+        .iter()
+        .map(|user| format!("user-{}", user.name))
+        .collect();
+    if settings.allow_anonymous {
+        token_ids.push(ANONYMOUS_USER_TOKEN_ID.to_owned());
+    }
+    let ids: Vec<&str> = token_ids.iter().map(String::as_str).collect();
+    let mut builder = ServerBuilder::new()
+        .application_name("treadgauge")
+        .application_uri("urn:treadgauge:server")
+        .product_uri("urn:treadgauge")
+        .create_sample_keypair(true)
+        .pki_dir(&settings.pki_dir)
+        .certificate_path("own/cert.der")
+        .private_key_path("private/private.pem")
+        .trust_client_certs(false)
+        .host(addr.ip().to_string())
+        .port(addr.port())
+        .discovery_urls(vec!["/".to_owned()])
+        .max_sessions(MAX_SESSIONS)
+        .with_node_manager(simple_node_manager(
+            NamespaceMetadata {
+                namespace_uri: NAMESPACE.to_owned(),
+                ..Default::default()
+            },
+            "treadgauge",
+        ))
+        .token(shutdown);
+    for user in &settings.users {
+        builder = builder.add_user_token(
+            format!("user-{}", user.name),
+            ServerUserToken::user_pass(user.name.as_str(), user.password.expose()),
+        );
+    }
+    builder = builder
+        .add_endpoint(
+            "basic256sha256_sign",
+            (
+                "/",
+                SecurityPolicy::Basic256Sha256,
+                MessageSecurityMode::Sign,
+                &ids[..],
+            ),
+        )
+        .add_endpoint(
+            "basic256sha256_sign_encrypt",
+            (
+                "/",
+                SecurityPolicy::Basic256Sha256,
+                MessageSecurityMode::SignAndEncrypt,
+                &ids[..],
+            ),
+        );
+    if settings.security_none {
+        builder = builder.add_endpoint(
+            "none",
+            (
+                "/",
+                SecurityPolicy::None,
+                MessageSecurityMode::None,
+                &ids[..],
+            ),
+        );
+    }
+    builder
+}
+
+fn qualified(ns: u16, name: &str) -> QualifiedName {
+    QualifiedName::new(ns, name)
+}
+
+/// `Treadgauge` under Objects with its objects, variables and methods, and the event type.
+fn build_address_space(manager: &SimpleNodeManager, ns: u16) {
+    let mut space = manager.address_space().write();
+    let root = NodeId::new(ns, "Treadgauge");
+    ObjectBuilder::new(&root, qualified(ns, "Treadgauge"), "Treadgauge")
+        .organized_by(ObjectId::ObjectsFolder)
+        .has_type_definition(ObjectTypeId::BaseObjectType)
+        .event_notifier(EventNotifier::SUBSCRIBE_TO_EVENTS)
+        .insert(&mut *space);
+    for object in OBJECTS {
+        ObjectBuilder::new(&NodeId::new(ns, object), qualified(ns, object), object)
+            .component_of(root.clone())
+            .has_type_definition(ObjectTypeId::BaseObjectType)
+            .insert(&mut *space);
+    }
+    for variable in variables() {
+        let key = variable.key();
+        VariableBuilder::new(
+            &NodeId::new(ns, key.as_str()),
+            qualified(ns, &variable.name),
+            variable.name.as_str(),
+        )
+        .data_type(variable.kind.data_type())
+        .value(Variant::Empty)
+        .component_of(NodeId::new(ns, variable.object))
+        .has_type_definition(VariableTypeId::BaseDataVariableType)
+        .insert(&mut *space);
+    }
+    for method in methods() {
+        let key = method.key();
+        let id = NodeId::new(ns, key.as_str());
+        let arguments = |list: &[(String, opcua::types::DataTypeId)]| -> Vec<Argument> {
+            list.iter()
+                .map(|(name, data_type)| Argument {
+                    name: name.as_str().into(),
+                    data_type: (*data_type).into(),
+                    value_rank: -1,
+                    array_dimensions: None,
+                    description: LocalizedText::null(),
+                })
+                .collect()
+        };
+        let mut builder = MethodBuilder::new(&id, qualified(ns, method.name), method.name)
+            .component_of(NodeId::new(ns, method.object))
+            .executable(true)
+            .user_executable(true);
+        if !method.inputs.is_empty() {
+            builder = builder.input_args(
+                &mut *space,
+                &NodeId::new(ns, format!("{key}.InputArguments")),
+                &arguments(&method.inputs),
+            );
+        }
+        if !method.outputs.is_empty() {
+            builder = builder.output_args(
+                &mut *space,
+                &NodeId::new(ns, format!("{key}.OutputArguments")),
+                &arguments(&method.outputs),
+            );
+        }
+        builder.insert(&mut *space);
+    }
+    let event_type = NodeId::new(ns, RESULT_EVENT_TYPE);
+    ObjectTypeBuilder::new(
+        &event_type,
+        qualified(ns, RESULT_EVENT_TYPE),
+        RESULT_EVENT_TYPE,
+    )
+    .subtype_of(ObjectTypeId::BaseEventType)
+    .insert(&mut *space);
+    for variable in variables().into_iter().filter(|v| v.object == "LastResult") {
+        VariableBuilder::new(
+            &NodeId::new(ns, format!("{RESULT_EVENT_TYPE}.{}", variable.name)),
+            qualified(ns, &variable.name),
+            variable.name.as_str(),
+        )
+        .data_type(variable.kind.data_type())
+        .property_of(event_type.clone())
+        .has_type_definition(VariableTypeId::PropertyType)
+        .has_modelling_rule(ObjectId::ModellingRule_Mandatory)
+        .insert(&mut *space);
+    }
+}
+
+/// Runs `f`, which may wait for the store's fsync, where blocking is allowed: tokio's
+/// multi-threaded runtime lets this worker block while the others go on serving.
+fn call_blocking<T>(f: impl FnOnce() -> T) -> T {
+    match tokio::runtime::Handle::try_current().map(|h| h.runtime_flavor()) {
+        Ok(tokio::runtime::RuntimeFlavor::MultiThread) => tokio::task::block_in_place(f),
+        _ => f(),
+    }
+}
+
+/// Applies a decoded call to the line, as the Modbus server applies a write; read-only
+/// lines refuse every call, as they refuse every holding write.
+fn run_call(shared: &SharedLine, call: MethodCall) -> Result<Vec<Variant>, StatusCode> {
+    let now = shared.now_ms();
+    shared.with(|line| {
+        if line.settings().read_only {
+            return Err(StatusCode::BadUserAccessDenied);
+        }
+        Ok(match call {
+            MethodCall::Acknowledge(seq) => {
+                let waiting = line.buffered_count();
+                line.apply(
+                    LineCommands {
+                        acknowledge: Some(seq),
+                        ..LineCommands::default()
+                    },
+                    now,
+                );
+                vec![Variant::Boolean(line.buffered_count() < waiting)]
+            }
+            MethodCall::SetMeasuring(on) => {
+                let control = Control {
+                    measure_enabled: on,
+                    buffered: line.buffered(),
+                };
+                line.apply(
+                    LineCommands {
+                        control: Some(control),
+                        ..LineCommands::default()
+                    },
+                    now,
+                );
+                vec![]
+            }
+            MethodCall::SelectRecipe(recipe) => {
+                line.submit_recipe(recipe);
+                vec![Variant::from(line.status(now).recipe_status.name())]
+            }
+        })
+    })
+}
+
+/// Keeps the variables in step with the line and raises the pieces' events.
+struct Follower {
+    shared: SharedLine,
+    handle: ServerHandle,
+    manager: Arc<SimpleNodeManager>,
+    ns: u16,
+    /// The values the clients have, by key: only changes are written.
+    shown: HashMap<String, Variant>,
+}
+
+impl Follower {
+    async fn run<P: Clone + Send + 'static>(
+        mut self,
+        mut pieces: broadcast::Receiver<P>,
+        published: fn(&P) -> Published,
+        changed: Arc<Notify>,
+        shutdown: CancellationToken,
+    ) {
+        let mut tick = tokio::time::interval(REFRESH_EVERY);
+        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        let mut open = true;
+        loop {
+            tokio::select! {
+                () = shutdown.cancelled() => break,
+                _ = tick.tick() => self.refresh(),
+                () = changed.notified() => self.refresh(),
+                received = pieces.recv(), if open => match received {
+                    Ok(piece) => {
+                        self.refresh();
+                        self.raise(&published(&piece));
+                    }
+                    Err(broadcast::error::RecvError::Lagged(missed)) => tracing::warn!(
+                        missed,
+                        "OPC UA: fell behind the results broadcast; these pieces raise no event"
+                    ),
+                    Err(broadcast::error::RecvError::Closed) => open = false,
+                },
+            }
+        }
+    }
+
+    /// Writes the variables whose value changed since the last look.
+    fn refresh(&mut self) {
+        let view = self.shared.with(|line| LineView {
+            status: line.status(self.shared.now_ms()),
+            shown: line.shown().copied(),
+            recipe: line.active_recipe().cloned(),
+        });
+        let mut changed: Vec<(NodeId, Variant)> = Vec::new();
+        for (key, value) in values(&view) {
+            if self.shown.get(&key) != Some(&value) {
+                self.shown.insert(key.clone(), value.clone());
+                changed.push((NodeId::new(self.ns, key), value));
+            }
+        }
+        if changed.is_empty() {
+            return;
+        }
+        let updates = changed
+            .iter()
+            .map(|(id, value)| (id, None, DataValue::new_now(value.clone())));
+        if let Err(status) = self
+            .manager
+            .set_values(self.handle.subscriptions(), updates)
+        {
+            tracing::warn!(%status, "OPC UA: variables not updated");
+        }
+    }
+
+    fn raise(&self, published: &Published) {
+        let time = super::model::time_of_us(published.report.timestamp_us);
+        let verdict = match (published.report.valid, published.report.pass) {
+            (false, _) => "invalid",
+            (true, true) => "pass",
+            (true, false) => "fail",
+        };
+        let source = NodeId::new(self.ns, "Treadgauge");
+        let event = ResultEvent::new(
+            self.ns,
+            time,
+            format!(
+                "piece {} (seq {}): {verdict}",
+                published.piece_no, published.seq
+            ),
+            source.clone(),
+            last_result_values(Some(published)),
+        );
+        let server: NodeId = ObjectId::Server.into();
+        self.handle.subscriptions().notify_events(
+            [
+                (&event as &dyn opcua::nodes::Event, &server),
+                (&event as &dyn opcua::nodes::Event, &source),
+            ]
+            .into_iter(),
+        );
+    }
+}
