@@ -12,7 +12,10 @@ quiet PLC reads. The figures: PLC read p50 / p99 / max quiet and under the flood
 answered by status, resident size (VmRSS, MiB) cold, warm, peak and 2 s after, and the growth
 from warm. A measurement, not a test: run it against a daemon with [http] (the demo has it).
 
-usage: http_flood.py PID HTTP_PORT MODBUS_PORT [CLIENTS=64] [SECONDS=20]
+usage: http_flood.py PID HTTP_PORT MODBUS_PORT [CLIENTS=64] [SECONDS=20] [PATHS]
+
+PATHS (comma-separated, e.g. `/last.png,/chart/length.png`) floods only those paths, to see
+what a part of the page costs; the warm-up still asks for every path once.
 """
 import asyncio
 import collections
@@ -28,6 +31,7 @@ clients = int(sys.argv[4]) if len(sys.argv) > 4 else 64
 seconds = float(sys.argv[5]) if len(sys.argv) > 5 else 20.0
 PATHS = ["/", "/api/status", "/api/results?limit=100", "/metrics", "/last.png",
          "/chart/length.png"]
+FLOODED = sys.argv[6].split(",") if len(sys.argv) > 6 else PATHS
 
 
 def rss_mib():
@@ -68,7 +72,7 @@ async def client(stop, answers):
         try:
             reader, writer = await asyncio.open_connection("127.0.0.1", http_port)
             while time.monotonic() < stop:
-                code = await get(reader, writer, PATHS[n % len(PATHS)])
+                code = await get(reader, writer, FLOODED[n % len(FLOODED)])
                 n += 1
                 if code is None:
                     break

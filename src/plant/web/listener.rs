@@ -330,6 +330,26 @@ impl AsyncWrite for Watched {
         polled
     }
 
+    // Forwarded so hyper writes a body with `writev` from the buffer it was handed (shared
+    // by every answer with the same picture). Without it hyper copies each body into the
+    // connection's write buffer, which keeps that size while the connection lives: under a
+    // flood, 2-3 MB per 4-8 connections at the peak (heaptrack, issue 26).
+    fn poll_write_vectored(
+        mut self: Pin<&mut Self>,
+        cx: &mut Context<'_>,
+        bufs: &[io::IoSlice<'_>],
+    ) -> Poll<io::Result<usize>> {
+        let polled = Pin::new(&mut self.stream).poll_write_vectored(cx, bufs);
+        if matches!(polled, Poll::Ready(Ok(n)) if n > 0) {
+            self.activity.touch();
+        }
+        polled
+    }
+
+    fn is_write_vectored(&self) -> bool {
+        self.stream.is_write_vectored()
+    }
+
     fn poll_flush(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<io::Result<()>> {
         Pin::new(&mut self.stream).poll_flush(cx)
     }

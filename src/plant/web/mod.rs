@@ -13,6 +13,7 @@
 //! [`WebSettings`] and a [`WebState`] and spawns [`WebServer::serve`].
 
 mod background;
+mod cache;
 mod feed;
 mod listener;
 mod live;

@@ -4,12 +4,14 @@
 use std::sync::Arc;
 
 use axum::Router;
+use axum::body::Bytes;
 use axum::extract::{Path, RawQuery, State};
 use axum::http::{StatusCode, header};
 use axum::response::{Html, IntoResponse, Response};
 use axum::routing::get;
 
 use super::background::BackgroundError;
+use super::cache::ChartKey;
 use super::live::LineSnapshot;
 use super::metrics;
 use super::picture;
@@ -132,7 +134,7 @@ async fn prometheus(State(shared): AppState) -> Response {
     ([(header::CONTENT_TYPE, metrics::CONTENT_TYPE)], text).into_response()
 }
 
-fn png(bytes: Vec<u8>) -> Response {
+fn png(bytes: Bytes) -> Response {
     (
         [
             (header::CONTENT_TYPE, "image/png"),
@@ -147,15 +149,19 @@ async fn last_png(State(shared): AppState) -> Response {
     let reading = shared.clone();
     let bytes = blocking(&shared, move || {
         let rendered = reading.picture.as_ref().and_then(|p| p.last_picture_png());
-        rendered
-            .or_else(|| {
-                let records = reading.results.newest(DEFAULT_LIMIT).ok()?;
-                picture::newest_evidence(&records)
-            })
-            .unwrap_or_else(|| {
+        let found = rendered.or_else(|| {
+            let records = reading.results.newest(DEFAULT_LIMIT).ok()?;
+            picture::newest_evidence(&records)
+        });
+        // Every answer with the same picture shares one buffer (issue 26: a flood's answers
+        // each held a copy).
+        match found {
+            Some(found) => reading.pictures.last.share(found),
+            None => reading.pictures.no_picture.get_or_draw((), || {
                 let (width, height) = PLACEHOLDER_SIZE;
                 picture::placeholder_png(width, height, "no picture yet")
-            })
+            }),
+        }
     })
     .await;
     match bytes {
@@ -176,8 +182,17 @@ async fn chart_png(State(shared): AppState, Path(file): Path<String>) -> Respons
     };
     let recipe_id = LineSnapshot::take(&shared.line).status.active_recipe_id;
     let (values, recipe) = shared.results.chart_values(recipe_id, dimension);
+    // Drawn once per key (a new piece changes it); a flood is answered from the kept one
+    // without queueing for the background thread.
+    let key = ChartKey::new(dimension, &values, recipe.as_ref());
+    if let Some(bytes) = shared.pictures.charts.get(&key) {
+        return png(bytes);
+    }
+    let drawing = shared.clone();
     match blocking(&shared, move || {
-        picture::chart_png(dimension, &values, recipe.as_ref())
+        drawing.pictures.charts.get_or_draw(key, || {
+            picture::chart_png(dimension, &values, recipe.as_ref())
+        })
     })
     .await
     {

@@ -7,6 +7,7 @@ use std::sync::{Arc, Mutex};
 use prometheus_client::registry::Registry;
 
 use super::background::Background;
+use super::cache::Pictures;
 use super::live::{LineSnapshot, LiveState};
 use super::metrics::Metrics;
 use super::picture::LastPicture;
@@ -24,6 +25,8 @@ pub(super) struct Shared {
     pub frame_latencies_us: Arc<Mutex<VecDeque<u32>>>,
     pub frames_measured: Arc<dyn Fn() -> u64 + Send + Sync>,
     pub picture: Option<Arc<dyn LastPicture>>,
+    /// The pictures as last drawn.
+    pub pictures: Pictures,
     frames: Mutex<FrameLatencies>,
     pub background: Background,
 }
@@ -40,6 +43,7 @@ impl Shared {
             frame_latencies_us: state.frame_latencies_us.clone(),
             frames_measured: state.frames_measured.clone(),
             picture: state.picture.clone(),
+            pictures: Pictures::default(),
             frames: Default::default(),
             background: Background::start(),
         }
