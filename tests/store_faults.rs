@@ -494,3 +494,109 @@ fn a_store_made_read_only_while_running_keeps_verdicts_flowing_and_counts_what_i
     let later = seqs_logged(&run_for(&config, 2));
     assert_no_seq_reused(&shown, &later, &log);
 }
+
+/// The store's `-shm` (SQLite's WAL index, which it maps into memory) made unwritable while
+/// the daemon runs with a PLC acknowledging: the next commit's write to the mapped page is a
+/// SIGBUS and the daemon dies (systemd restarts it). Started again with the `-shm` still
+/// unwritable, it runs the store without it: one ERROR line names the `-shm`, verdicts flow,
+/// the PLC takes each once, and no seq shown before is used again. Once the `-shm` is
+/// writable again a normal start reads every row. Before, the restart was refused ("attempt
+/// to write a readonly database"), so the line stayed without verdicts.
+#[test]
+fn an_unwritable_shm_costs_one_restart_and_then_verdicts_flow_without_it() {
+    use std::os::unix::process::ExitStatusExt;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::{Arc, Mutex};
+    let dir = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).expect("tempdir");
+    let config = config_with(dir.path(), true, "");
+    let db = store(dir.path());
+    let shm = PathBuf::from(format!("{}-shm", db.display()));
+    let rt = support::runtime(1);
+    let wait_taken = |taken: &Arc<Mutex<Vec<u16>>>, n: usize, service: &Service| {
+        let deadline = Instant::now() + Duration::from_secs(30);
+        while taken.lock().expect("taken").len() < n {
+            assert!(
+                Instant::now() < deadline,
+                "PLC took fewer than {n}\n{}",
+                service.log()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    };
+
+    let service = Service::start(&config, &[], None);
+    let stop = Arc::new(AtomicBool::new(false));
+    let before = Arc::new(Mutex::new(Vec::new()));
+    // This PLC's task ends in a panic when the daemon dies under it: not awaited.
+    let _plc = rt.spawn(acknowledge_as_a_plc(
+        service.modbus_addr(),
+        stop.clone(),
+        before.clone(),
+    ));
+    wait_taken(&before, 3, &service);
+    assert!(shm.exists(), "{shm:?}");
+    let guard = Immutable(vec![shm.clone()]);
+    if !chattr("+i", std::slice::from_ref(&shm)) {
+        eprintln!(
+            "SKIPPED: chattr +i is not possible here (no CAP_LINUX_IMMUTABLE, or a file system without it)"
+        );
+        return;
+    }
+    let (status, log) = service.wait(Duration::from_secs(30));
+    stop.store(true, Ordering::SeqCst);
+    assert_eq!(
+        status.signal(),
+        Some(7),
+        "killed by SIGBUS: {status:?}\n{log}"
+    );
+    let shown = seqs_logged(&log);
+
+    let service = Service::start(&config, &[], None);
+    let stop = Arc::new(AtomicBool::new(false));
+    let after = Arc::new(Mutex::new(Vec::new()));
+    let plc = rt.spawn(acknowledge_as_a_plc(
+        service.modbus_addr(),
+        stop.clone(),
+        after.clone(),
+    ));
+    wait_taken(&after, 4, &service);
+    stop.store(true, Ordering::SeqCst);
+    rt.block_on(plc).expect("the PLC's task");
+    service.signal("TERM");
+    let (status, log2) = service.wait(Duration::from_secs(30));
+    assert!(status.success(), "{status:?}: {log2}");
+    let named = format!("store index {} cannot be written", shm.display());
+    assert_eq!(
+        log2.lines()
+            .filter(|l| l.contains("ERROR") && l.contains(&named))
+            .count(),
+        1,
+        "{log2}"
+    );
+    let taken = after.lock().expect("taken").clone();
+    let distinct: BTreeSet<u16> = taken.iter().copied().collect();
+    assert_eq!(distinct.len(), taken.len(), "a seq taken twice: {taken:?}");
+    let later = seqs_logged(&log2);
+    // A result whose commit the SIGBUS cut short is in the journal but was never shown: it
+    // is shown after the restart under its own seq, once.
+    let new: Vec<u16> = later
+        .iter()
+        .copied()
+        .filter(|s| !shown.contains(s))
+        .collect();
+    assert_no_seq_reused(&shown, &new, &log2);
+    assert!(
+        new.len() >= 3,
+        "new pieces after the restart: {later:?}\n{log2}"
+    );
+
+    assert!(chattr("-i", std::slice::from_ref(&shm)), "chattr -i");
+    drop(guard);
+    let stored = seqs_stored(&db);
+    assert!(
+        new.iter().all(|s| stored.contains(s)),
+        "every result made without the -shm is in the store: {new:?} of {stored:?}"
+    );
+    let again = seqs_logged(&run_for(&config, 2));
+    assert_no_seq_reused(&later, &again, &log2);
+}

@@ -183,6 +183,15 @@ pub enum StoreWarning {
         /// What was wrong.
         problem: String,
     },
+    /// The store's `-shm` (SQLite's WAL index, mapped into memory) could not be written: the
+    /// store runs with the index in its own memory, and nothing beside the daemon can read
+    /// the file until it is restarted with a writable `-shm`.
+    ShmUnwritable {
+        /// The `-shm` file.
+        shm: PathBuf,
+        /// Why.
+        cause: String,
+    },
     /// The saved PLC recipe could not be read back; the configuration's is in force.
     UnreadableRecipe {
         /// The store file.
@@ -227,6 +236,13 @@ impl std::fmt::Display for StoreWarning {
                 "store high-water mark {} was unreadable ({problem}): written again from the \
                  store",
                 mark.display()
+            ),
+            Self::ShmUnwritable { shm, cause } => write!(
+                f,
+                "store index {} cannot be written ({cause}): results are stored without it, \
+                 but until the daemon restarts with it writable nothing else can read the \
+                 store (history, stats, the page's history, MQTT)",
+                shm.display()
             ),
             Self::UnreadableRecipe { path, problem } => write!(
                 f,
@@ -292,6 +308,9 @@ pub struct ResultStore {
     wal: Option<(u64, u64)>,
     /// Per sink, the newest row it has read to send ([`Self::claim_for_sink`]).
     claims: std::collections::HashMap<String, i64>,
+    /// The `-shm` could not be written at the start: the connection keeps the WAL index in
+    /// its own memory (exclusive locking), so reopening it must too.
+    without_shm: bool,
     /// Tests: every write fails, as on a full disk.
     #[cfg(test)]
     fail_writes: bool,
@@ -366,6 +385,20 @@ impl ResultStore {
             }
         };
         let numbered = marked.map_or(0, |m| m.last_row_id);
+        // SQLite maps `-shm` into memory, and a write to a mapped page of a file that cannot
+        // be written is a SIGBUS, not an error (issue 26). Restarted after one, the store
+        // runs without it rather than refusing to start.
+        let shm = with_suffix(path, "-shm");
+        let without_shm = match unwritable(&shm) {
+            Some(cause) => {
+                warnings.push(StoreWarning::ShmUnwritable {
+                    shm,
+                    cause: cause.to_string(),
+                });
+                true
+            }
+            None => false,
+        };
         // SQLite takes a file of 0 bytes for a new database: with results numbered, it is
         // one emptied, and set aside as damaged rather than silently started afresh.
         let emptied = numbered > 0 && std::fs::metadata(path).is_ok_and(|m| m.len() == 0);
@@ -374,7 +407,7 @@ impl ResultStore {
                 "the file is empty (0 bytes) while {numbered} result(s) were numbered with it"
             ))
         } else {
-            check(path)?
+            check(path, without_shm)?
         };
         let mut conn = match checked {
             Ok(conn) => conn,
@@ -385,7 +418,7 @@ impl ResultStore {
                     moved_to,
                     problem,
                 });
-                connect(path)?
+                connect(path, without_shm)?
             }
         };
         let sqlite = |cause| StoreError::Sqlite {
@@ -417,6 +450,7 @@ impl ResultStore {
             spill: Spill::new(spill_rows),
             wal: None,
             claims: std::collections::HashMap::new(),
+            without_shm,
             #[cfg(test)]
             fail_writes: false,
         };
@@ -788,7 +822,7 @@ impl ResultStore {
         };
         // The new connection first: while it is open, closing the old one cannot take the
         // file's lock to delete the new `-wal` by its path.
-        match connect(&self.path) {
+        match connect(&self.path, self.without_shm) {
             Ok(conn) => drop(std::mem::replace(&mut self.conn, conn)),
             Err(err) => return Some(Err(format!("reopening failed: {err}"))),
         }
@@ -1070,14 +1104,23 @@ fn apply_event(tx: &rusqlite::Transaction, event: &LineEvent, now: i64) -> rusql
     Ok(())
 }
 
-/// Opens the file with the durability settings (WAL, `synchronous = FULL`).
-fn connect(path: &Path) -> Result<Connection, StoreError> {
+/// Opens the file with the durability settings (WAL, `synchronous = FULL`); `without_shm`:
+/// in exclusive locking mode, set before the WAL is first read, so SQLite keeps the WAL index
+/// in this connection's memory and never maps `-shm` (no other connection, in this process or
+/// another, can then read the file until the daemon stops).
+fn connect(path: &Path, without_shm: bool) -> Result<Connection, StoreError> {
     let sqlite = |cause| StoreError::Sqlite {
         path: path.to_owned(),
         cause,
     };
     let conn = Connection::open(path).map_err(sqlite)?;
     conn.busy_timeout(Duration::from_secs(5)).map_err(sqlite)?;
+    if without_shm {
+        conn.query_row("PRAGMA locking_mode = EXCLUSIVE", [], |row| {
+            row.get::<_, String>(0)
+        })
+        .map_err(sqlite)?;
+    }
     let mode: String = conn
         .query_row("PRAGMA journal_mode = WAL", [], |row| row.get(0))
         .map_err(sqlite)?;
@@ -1093,14 +1136,14 @@ fn connect(path: &Path) -> Result<Connection, StoreError> {
 
 /// Opens the file and checks it: damage (not a database, a failed quick check) is the inner
 /// `Err` with what was wrong; any other failure (permissions, a full disk) is an error.
-fn check(path: &Path) -> Result<Result<Connection, String>, StoreError> {
+fn check(path: &Path, without_shm: bool) -> Result<Result<Connection, String>, StoreError> {
     let damaged = |e: &rusqlite::Error| {
         matches!(
             e.sqlite_error_code(),
             Some(ErrorCode::NotADatabase | ErrorCode::DatabaseCorrupt)
         )
     };
-    let conn = match connect(path) {
+    let conn = match connect(path, without_shm) {
         Ok(conn) => conn,
         // A file that is not a database fails already at the journal mode.
         Err(StoreError::Sqlite { cause, .. }) if damaged(&cause) => {
@@ -1122,6 +1165,26 @@ fn check(path: &Path) -> Result<Result<Connection, String>, StoreError> {
             path: path.to_owned(),
             cause,
         }),
+    }
+}
+
+/// `path` with `suffix` appended to its name (`FILE-shm`).
+fn with_suffix(path: &Path, suffix: &str) -> PathBuf {
+    let mut name = path.as_os_str().to_owned();
+    name.push(suffix);
+    PathBuf::from(name)
+}
+
+/// Why the existing file at `path` cannot be opened for writing (`None`: it can, or there is
+/// none, and SQLite makes it). Opening for writing changes nothing in it.
+fn unwritable(path: &Path) -> Option<std::io::Error> {
+    match std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .open(path)
+    {
+        Err(err) if err.kind() != std::io::ErrorKind::NotFound => Some(err),
+        _ => None,
     }
 }
 
