@@ -8,7 +8,12 @@ writes HR 2 at RATE Hz, toggling b0 (buffered mode) with b1 (measuring) kept on,
 is a change the store records. Prints p50 / p99 / max of the reads in ms for both phases and the
 writes achieved. A measurement, not a test: run it against a daemon with a [store].
 
-usage: plc_lock.py MODBUS_PORT [QUIET_S=5] [LOAD_S=20] [RATE=250]
+WRITERS connections share RATE (each writes RATE/WRITERS Hz): one connection waits for each
+write to be durable before the next (a disk's fsync bounds it), several let the journal take
+their writes in one commit. TOGGLE=0 writes the same value every time, as a PLC rewriting its
+control word each scan does (no change: nothing to journal).
+
+usage: plc_lock.py MODBUS_PORT [QUIET_S=5] [LOAD_S=20] [RATE=250] [WRITERS=1] [TOGGLE=1]
 """
 import asyncio
 import sys
@@ -20,6 +25,8 @@ port = int(sys.argv[1])
 quiet_s = float(sys.argv[2]) if len(sys.argv) > 2 else 5.0
 load_s = float(sys.argv[3]) if len(sys.argv) > 3 else 20.0
 rate = float(sys.argv[4]) if len(sys.argv) > 4 else 250.0
+writers = int(sys.argv[5]) if len(sys.argv) > 5 else 1
+toggle = (sys.argv[6] != "0") if len(sys.argv) > 6 else True
 
 
 async def reader(stop, lat):
@@ -39,11 +46,12 @@ async def reader(stop, lat):
 async def writer(stop, wlat):
     c = AsyncModbusTcpClient("127.0.0.1", port=port)
     await c.connect()
-    period = 1.0 / rate
+    period = writers / rate
     nxt = time.monotonic()
     value = 0b11
     while time.monotonic() < stop:
-        value ^= 0b01
+        if toggle:
+            value ^= 0b01
         t = time.perf_counter()
         await c.write_register(2, value)
         wlat.append((time.perf_counter() - t) * 1000)
@@ -72,9 +80,10 @@ async def main():
     await reader(time.monotonic() + quiet_s, quiet)
     stop = time.monotonic() + load_s
     loaded, writes = [], []
-    await asyncio.gather(reader(stop, loaded), writer(stop, writes))
+    await asyncio.gather(reader(stop, loaded), *[writer(stop, writes) for _ in range(writers)])
     show("plc reads, quiet", quiet, quiet_s)
-    show(f"plc reads, HR 2 written at {rate:.0f} Hz", loaded, load_s)
+    what = "toggled" if toggle else "unchanged"
+    show(f"plc reads, HR 2 written ({what}) at {rate:.0f} Hz by {writers}", loaded, load_s)
     show("HR 2 writes (to durable)", writes, load_s)
 
 
