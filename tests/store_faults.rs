@@ -364,7 +364,12 @@ async fn acknowledge_as_a_plc(
         .await
         .expect("connect");
     while !stop.load(std::sync::atomic::Ordering::SeqCst) {
-        let block = read_ir(&mut plc, 100, 40).await;
+        // A daemon that died under the PLC ends its polling (the test then sees the count).
+        let Ok(Ok(Ok(block))) =
+            tokio::time::timeout(Duration::from_secs(2), plc.read_input_registers(100, 40)).await
+        else {
+            return;
+        };
         let (status, seq, tail) = (block[1], block[4], block[39]);
         let last = taken.lock().expect("taken").last().copied();
         if status & RESULT_AVAILABLE != 0 && seq == tail && last != Some(seq) {
@@ -527,8 +532,8 @@ fn an_unwritable_shm_costs_one_restart_and_then_verdicts_flow_without_it() {
     let service = Service::start(&config, &[], None);
     let stop = Arc::new(AtomicBool::new(false));
     let before = Arc::new(Mutex::new(Vec::new()));
-    // This PLC's task ends in a panic when the daemon dies under it: not awaited.
-    let _plc = rt.spawn(acknowledge_as_a_plc(
+    // This PLC's task ends when the daemon dies under it.
+    let first_plc = rt.spawn(acknowledge_as_a_plc(
         service.modbus_addr(),
         stop.clone(),
         before.clone(),
@@ -544,6 +549,7 @@ fn an_unwritable_shm_costs_one_restart_and_then_verdicts_flow_without_it() {
     }
     let (status, log) = service.wait(Duration::from_secs(30));
     stop.store(true, Ordering::SeqCst);
+    rt.block_on(first_plc).expect("the first PLC's task");
     assert_eq!(
         status.signal(),
         Some(7),
