@@ -36,6 +36,15 @@ pub const NAMESPACE: &str = "urn:treadgauge";
 /// Modbus (an acknowledge, a recipe) reaches OPC UA clients within this.
 const REFRESH_EVERY: Duration = Duration::from_millis(50);
 
+/// How often the crate looks for notifications to publish, and the shortest publishing
+/// interval it grants: its defaults (100 ms each) put a piece up to 126 ms behind Modbus
+/// (benches/opcua_latency.py), and 10 ms still up to 38 ms under load, as a subscription
+/// publishes on the first tick after its interval ran out; the target is 20 ms p99.
+const SUBSCRIPTION_TICK_MS: u64 = 5;
+
+/// The shortest publishing interval granted: the 20 ms with room for the tick.
+const MIN_PUBLISHING_INTERVAL_MS: f64 = 10.0;
+
 /// Most sessions at once: the plant's MES and a few controllers, not a crowd.
 const MAX_SESSIONS: usize = 20;
 
@@ -170,6 +179,7 @@ fn builder(
         .port(addr.port())
         .discovery_urls(vec!["/".to_owned()])
         .max_sessions(MAX_SESSIONS)
+        .subscription_poll_interval_ms(SUBSCRIPTION_TICK_MS)
         .with_node_manager(simple_node_manager(
             NamespaceMetadata {
                 namespace_uri: NAMESPACE.to_owned(),
@@ -178,6 +188,10 @@ fn builder(
             "treadgauge",
         ))
         .token(shutdown);
+    builder
+        .limits_mut()
+        .subscriptions
+        .min_publishing_interval_ms = MIN_PUBLISHING_INTERVAL_MS;
     for user in &settings.users {
         builder = builder.add_user_token(
             format!("user-{}", user.name),
