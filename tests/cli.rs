@@ -523,3 +523,75 @@ fn the_packaged_demo_checks_in_its_installed_layout_and_writes_nothing() {
         "{sections:?}"
     );
 }
+
+/// `opcua-cert` makes the OPC UA server's certificate and key where `opcua.pki_dir` says
+/// (the key for its owner only), refuses to replace them without `--force`, and the daemon
+/// then starts with them: it makes none of its own, and both files are unchanged after it ran.
+#[test]
+fn opcua_cert_makes_the_certificate_the_daemon_then_serves_with() {
+    use std::os::unix::fs::PermissionsExt as _;
+    let dir = tempfile::tempdir().expect("tempdir");
+    std::fs::write(dir.path().join("users"), "mes:pw\n").expect("users file");
+    let config = demo_config(
+        dir.path(),
+        "pace = \"fast\"\n[plc]\nbind = \"127.0.0.1:0\"\n[service]\ndrain_s = 0\n\
+         [opcua]\nbind = \"127.0.0.1:0\"\nusers_file = \"users\"\npki_dir = \"pki\"",
+    );
+    let config_arg = config.to_str().expect("utf-8 path");
+    let made = treadgauge(&["opcua-cert", "--config", config_arg]);
+    let said = String::from_utf8_lossy(&made.stdout).into_owned();
+    assert!(made.status.success(), "{said}{}", stderr(&made));
+    let (cert, key) = (
+        dir.path().join("pki/own/cert.der"),
+        dir.path().join("pki/private/private.pem"),
+    );
+    let thumbprint = said
+        .lines()
+        .find_map(|line| line.strip_prefix("thumbprint:"))
+        .map(str::trim)
+        .unwrap_or_default();
+    assert!(
+        thumbprint.len() == 40 && thumbprint.chars().all(|c| c.is_ascii_hexdigit()),
+        "{said}"
+    );
+    assert!(said.contains(&cert.display().to_string()), "{said}");
+    let (cert_bytes, key_bytes) = (
+        std::fs::read(&cert).expect("certificate made"),
+        std::fs::read(&key).expect("key made"),
+    );
+    let mode = std::fs::metadata(&key).expect("key").permissions().mode();
+    assert_eq!(mode & 0o077, 0, "key mode {mode:o}");
+
+    let again = treadgauge(&["opcua-cert", "--config", config_arg]);
+    let text = stderr(&again);
+    assert!(!again.status.success(), "replaced without --force");
+    assert!(
+        text.contains("exists") && text.contains("--force"),
+        "{text}"
+    );
+    assert_eq!(std::fs::read(&cert).expect("certificate"), cert_bytes);
+
+    let run = Command::new(env!("CARGO_BIN_EXE_treadgauge"))
+        .args(["run", "--max-pieces", "1", "--config", config_arg])
+        .env("RUST_LOG", "info")
+        .output()
+        .expect("run treadgauge");
+    let log = stderr(&run);
+    assert!(run.status.success(), "{log}");
+    assert!(log.contains("OPC UA server listening"), "{log}");
+    assert!(
+        !log.contains("Creating sample application instance certificate")
+            && !log.contains("missing its application instance certificate"),
+        "the daemon did not take the certificate: {log}"
+    );
+    assert_eq!(std::fs::read(&cert).expect("certificate"), cert_bytes);
+    assert_eq!(std::fs::read(&key).expect("key"), key_bytes);
+
+    let forced = treadgauge(&["opcua-cert", "--force", "--config", config_arg]);
+    assert!(forced.status.success(), "{}", stderr(&forced));
+    assert_ne!(
+        std::fs::read(&cert).expect("certificate"),
+        cert_bytes,
+        "--force made a new one"
+    );
+}

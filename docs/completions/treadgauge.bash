@@ -49,6 +49,9 @@ _treadgauge() {
             treadgauge,measure)
                 cmd="treadgauge__subcmd__measure"
                 ;;
+            treadgauge,opcua-cert)
+                cmd="treadgauge__subcmd__opcua__subcmd__cert"
+                ;;
             treadgauge,plc-status)
                 cmd="treadgauge__subcmd__plc__subcmd__status"
                 ;;
@@ -103,6 +106,9 @@ _treadgauge() {
             treadgauge__subcmd__help,measure)
                 cmd="treadgauge__subcmd__help__subcmd__measure"
                 ;;
+            treadgauge__subcmd__help,opcua-cert)
+                cmd="treadgauge__subcmd__help__subcmd__opcua__subcmd__cert"
+                ;;
             treadgauge__subcmd__help,plc-status)
                 cmd="treadgauge__subcmd__help__subcmd__plc__subcmd__status"
                 ;;
@@ -131,7 +137,7 @@ _treadgauge() {
 
     case "${cmd}" in
         treadgauge)
-            opts="-h -V --help --version synth measure gauge-study run check-scale teach-belt teach-master eval-denoise calibrate devices record fov check-config plc-status stats history info help"
+            opts="-h -V --help --version synth measure gauge-study run check-scale teach-belt teach-master eval-denoise calibrate devices record fov check-config plc-status opcua-cert stats history info help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 1 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0
@@ -383,7 +389,7 @@ _treadgauge() {
             return 0
             ;;
         treadgauge__subcmd__help)
-            opts="synth measure gauge-study run check-scale teach-belt teach-master eval-denoise calibrate devices record fov check-config plc-status stats history info help"
+            opts="synth measure gauge-study run check-scale teach-belt teach-master eval-denoise calibrate devices record fov check-config plc-status opcua-cert stats history info help"
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
                 return 0
@@ -537,6 +543,20 @@ _treadgauge() {
             return 0
             ;;
         treadgauge__subcmd__help__subcmd__measure)
+            opts=""
+            if [[ ${cur} == -* || ${COMP_CWORD} -eq 3 ]] ; then
+                COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
+                return 0
+            fi
+            case "${prev}" in
+                *)
+                    COMPREPLY=()
+                    ;;
+            esac
+            COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
+            return 0
+            ;;
+        treadgauge__subcmd__help__subcmd__opcua__subcmd__cert)
             opts=""
             if [[ ${cur} == -* || ${COMP_CWORD} -eq 3 ]] ; then
                 COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
@@ -764,6 +784,24 @@ _treadgauge() {
                     return 0
                     ;;
                 --depth-offset-mm)
+                    COMPREPLY=($(compgen -f "${cur}"))
+                    return 0
+                    ;;
+                *)
+                    COMPREPLY=()
+                    ;;
+            esac
+            COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
+            return 0
+            ;;
+        treadgauge__subcmd__opcua__subcmd__cert)
+            opts="-h --config --force --help"
+            if [[ ${cur} == -* || ${COMP_CWORD} -eq 2 ]] ; then
+                COMPREPLY=( $(compgen -W "${opts}" -- "${cur}") )
+                return 0
+            fi
+            case "${prev}" in
+                --config)
                     COMPREPLY=($(compgen -f "${cur}"))
                     return 0
                     ;;

@@ -171,6 +171,16 @@ fn examples(sub: Option<&str>) -> &'static [Example] {
                 "treadgauge plc-status 127.0.0.1:5020 --watch --json",
             ),
         ],
+        Some("opcua-cert") => &[
+            (
+                "The OPC UA server's certificate before the first start (run it as the service user, who reads the key):",
+                "treadgauge opcua-cert --config /etc/treadgauge/treadgauge.toml",
+            ),
+            (
+                "A new one in place of the old (clients must trust it again):",
+                "treadgauge opcua-cert --force --config /etc/treadgauge/treadgauge.toml",
+            ),
+        ],
         Some("history") => &[
             (
                 "The failed pieces since a time:",

@@ -14,6 +14,7 @@ pub mod history;
 pub mod info;
 pub mod logging;
 pub mod measure;
+pub mod opcua_cert;
 pub mod plc_status;
 mod progress;
 pub mod record;
@@ -76,6 +77,9 @@ enum Command {
     /// Read a running daemon's diagnostics and result block over Modbus TCP and print them in
     /// words (or JSON), once or with --watch.
     PlcStatus(plc_status::PlcStatusArgs),
+    /// Make the OPC UA server's certificate and key in `opcua.pki_dir` now rather than at the
+    /// first start (refuses to replace them without --force); prints the thumbprint.
+    OpcuaCert(opcua_cert::OpcUaCertArgs),
     /// Write the man pages and shell completions (for packaging; see docs/).
     #[command(hide = true)]
     GenerateDocs(generate_docs::GenerateDocsArgs),
@@ -148,6 +152,7 @@ fn dispatch(command: Command) -> anyhow::Result<ExitCode> {
         Command::Info(args) => info::run(&args),
         Command::History(args) => history::run(&args),
         Command::PlcStatus(args) => plc_status::run(&args),
+        Command::OpcuaCert(args) => opcua_cert::run(&args),
         Command::Stats(args) => stats::run(&args),
         Command::GenerateDocs(args) => {
             generate_docs::run(&args, <Cli as clap::CommandFactory>::command())

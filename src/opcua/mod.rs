@@ -17,5 +17,7 @@ pub mod model;
 pub mod server;
 pub mod settings;
 
-pub use server::{NAMESPACE, OpcUaError, OpcUaServer};
+pub use server::{
+    MadeCertificate, NAMESPACE, OpcUaError, OpcUaServer, certificate_paths, make_certificate,
+};
 pub use settings::{OpcUaSettings, OpcUaUser, Password};

@@ -5,10 +5,11 @@
 
 use std::collections::HashMap;
 use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Duration;
 
-use opcua::crypto::SecurityPolicy;
+use opcua::crypto::{CertificateStore, SecurityPolicy, X509Data};
 use opcua::nodes::{
     EventNotifier, MethodBuilder, ObjectBuilder, ObjectTypeBuilder, VariableBuilder,
 };
@@ -16,8 +17,9 @@ use opcua::server::diagnostics::NamespaceMetadata;
 use opcua::server::node_manager::memory::{SimpleNodeManager, simple_node_manager};
 use opcua::server::{ANONYMOUS_USER_TOKEN_ID, ServerBuilder, ServerHandle, ServerUserToken};
 use opcua::types::{
-    Argument, DataValue, LocalizedText, MessageSecurityMode, NodeId, ObjectId, ObjectTypeId,
-    QualifiedName, StatusCode, VariableTypeId, Variant,
+    ApplicationDescription, ApplicationType, Argument, DataValue, LocalizedText,
+    MessageSecurityMode, NodeId, ObjectId, ObjectTypeId, QualifiedName, StatusCode, UAString,
+    VariableTypeId, Variant,
 };
 use tokio::net::TcpListener;
 use tokio::sync::{Notify, broadcast};
@@ -45,6 +47,20 @@ const SUBSCRIPTION_TICK_MS: u64 = 5;
 /// The shortest publishing interval granted: the 20 ms with room for the tick.
 const MIN_PUBLISHING_INTERVAL_MS: f64 = 10.0;
 
+/// The server's names, in its certificate and its ApplicationDescription alike.
+const APPLICATION_NAME: &str = "treadgauge";
+const APPLICATION_URI: &str = "urn:treadgauge:server";
+const PRODUCT_URI: &str = "urn:treadgauge";
+
+/// The server's certificate and key, relative to `pki_dir`.
+const CERTIFICATE_FILE: &str = "own/cert.der";
+const PRIVATE_KEY_FILE: &str = "private/private.pem";
+
+/// How long a certificate made by `opcua-cert` is valid: one made at install time outlives
+/// the crate's 365 days of a first-start certificate, so that a gauge does not lock its
+/// clients out after a year of service.
+const CERTIFICATE_DAYS: u32 = 3650;
+
 /// Most sessions at once: the plant's MES and a few controllers, not a crowd.
 const MAX_SESSIONS: usize = 20;
 
@@ -58,6 +74,68 @@ pub enum OpcUaError {
     },
     #[error("opcua: the server could not be set up: {0}")]
     Setup(String),
+    #[error("opcua.pki_dir: {} exists; give --force to replace it (clients that trust the old certificate must then trust the new one)", .0.display())]
+    CertificateExists(PathBuf),
+    #[error("opcua.pki_dir: the certificate could not be made: {0}")]
+    Certificate(String),
+}
+
+/// The server's certificate and key in `pki_dir`, where the server reads them at its start.
+pub fn certificate_paths(pki_dir: &Path) -> (PathBuf, PathBuf) {
+    (
+        pki_dir.join(CERTIFICATE_FILE),
+        pki_dir.join(PRIVATE_KEY_FILE),
+    )
+}
+
+/// A certificate made, and where.
+#[derive(Debug, Clone)]
+pub struct MadeCertificate {
+    pub certificate: PathBuf,
+    pub private_key: PathBuf,
+    /// SHA-1 of the DER certificate, hex: what a client shows to be trusted.
+    pub thumbprint: String,
+}
+
+/// Makes the server's self-signed certificate and key in `pki_dir` with the crate's own
+/// generation, the names the server gives itself, and a key readable by its owner only;
+/// refuses to replace an existing certificate or key unless `force`.
+pub fn make_certificate(pki_dir: &Path, force: bool) -> Result<MadeCertificate, OpcUaError> {
+    let (certificate, private_key) = certificate_paths(pki_dir);
+    if !force
+        && let Some(existing) = [&certificate, &private_key]
+            .into_iter()
+            .find(|p| p.exists())
+    {
+        return Err(OpcUaError::CertificateExists(existing.clone()));
+    }
+    let description = ApplicationDescription {
+        application_uri: APPLICATION_URI.into(),
+        application_name: LocalizedText::new("", APPLICATION_NAME),
+        application_type: ApplicationType::Server,
+        product_uri: PRODUCT_URI.into(),
+        gateway_server_uri: UAString::null(),
+        discovery_profile_uri: UAString::null(),
+        discovery_urls: None,
+    };
+    let mut data = X509Data::from(description);
+    data.certificate_duration_days = CERTIFICATE_DAYS;
+    let (cert, _) =
+        CertificateStore::create_certificate_and_key(&data, force, &certificate, &private_key)
+            .map_err(OpcUaError::Certificate)?;
+    restrict_to_owner(&private_key)?;
+    Ok(MadeCertificate {
+        certificate,
+        private_key,
+        thumbprint: cert.thumbprint().as_hex_string(),
+    })
+}
+
+/// The crate writes the key with the process's umask; a private key is for its owner only.
+fn restrict_to_owner(path: &Path) -> Result<(), OpcUaError> {
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600))
+        .map_err(|err| OpcUaError::Certificate(format!("{}: {err}", path.display())))
 }
 
 /// The server, bound and not yet serving.
@@ -102,9 +180,15 @@ impl OpcUaServer {
         published: fn(&P) -> Published,
         shutdown: CancellationToken,
     ) -> Result<Vec<tokio::task::JoinHandle<()>>, OpcUaError> {
+        let (_, key) = certificate_paths(&self.settings.pki_dir);
+        let key_was_there = key.exists();
         let (server, handle) = builder(&self.settings, self.addr, shutdown.clone())
             .build()
             .map_err(OpcUaError::Setup)?;
+        if !key_was_there && key.exists() {
+            // The crate made it at this first start (no `opcua-cert` ran).
+            restrict_to_owner(&key)?;
+        }
         let manager = handle
             .node_managers()
             .get_of_type::<SimpleNodeManager>()
@@ -167,13 +251,13 @@ fn builder(
     }
     let ids: Vec<&str> = token_ids.iter().map(String::as_str).collect();
     let mut builder = ServerBuilder::new()
-        .application_name("treadgauge")
-        .application_uri("urn:treadgauge:server")
-        .product_uri("urn:treadgauge")
+        .application_name(APPLICATION_NAME)
+        .application_uri(APPLICATION_URI)
+        .product_uri(PRODUCT_URI)
         .create_sample_keypair(true)
         .pki_dir(&settings.pki_dir)
-        .certificate_path("own/cert.der")
-        .private_key_path("private/private.pem")
+        .certificate_path(CERTIFICATE_FILE)
+        .private_key_path(PRIVATE_KEY_FILE)
         .trust_client_certs(false)
         .host(addr.ip().to_string())
         .port(addr.port())
