@@ -136,7 +136,7 @@ fn a_replay_leaves_one_row_per_logged_piece_readable_as_csv_and_json_with_its_ev
         for file in [&record.evidence_report, &record.evidence_cloud] {
             let file = file.as_ref().expect("linked");
             assert!(Path::new(file).is_file(), "{file}");
-            assert!(file.contains(&record.boot_id) && file.contains(&format!("row{}", record.id)));
+            assert!(file.contains(&record.run_id) && file.contains(&format!("row{}", record.id)));
         }
     }
     let png = std::fs::read(records[2].evidence_report.as_ref().expect("report")).expect("png");
@@ -442,7 +442,7 @@ fn the_losses_show_with_losses_and_in_the_tables_last_line_only() {
     let csv = history(&db, &["--losses", "--csv"]);
     assert_eq!(
         csv.lines().next(),
-        Some("id,boot_id,recorded,cause,rows,first_row_id,last_row_id,first_seq,last_seq,events")
+        Some("id,run_id,recorded,cause,rows,first_row_id,last_row_id,first_seq,last_seq,events")
     );
     // Recorded now: a period before it holds none.
     assert!(history(&db, &["--losses", "--json", "--until", "2026-12-16"]).is_empty());
@@ -497,19 +497,19 @@ fn csv_follows_the_separator_decimal_mark_and_time_zone_asked_for() {
     let (plain_header, plain_row) = (plain.lines().next(), plain.lines().nth(1));
     assert!(
         plain_header.is_some_and(|h| h.starts_with(
-            "id,boot_id,seq,piece_no,piece_tag,time,length_mm,width_mm,thickness_mm,pass,"
+            "id,run_id,seq,piece_no,piece_tag,time,length_mm,width_mm,thickness_mm,pass,"
         )),
         "{plain}"
     );
-    // The boot id is the store's own (a UUID); the rest is known.
-    let boot = plain_row
+    // The run id is the store's own (a UUID); the rest is known.
+    let run = plain_row
         .and_then(|r| r.split(',').nth(1))
         .unwrap_or_default();
     assert_eq!(
         plain_row,
         Some(
             format!(
-                "1,{boot},7,7,0,2026-12-15T06:00:00.250000Z,150.123,37,26,true,true,1/1/1,1,1,1,1,\
+                "1,{run},7,7,0,2026-12-15T06:00:00.250000Z,150.123,37,26,true,true,1/1/1,1,1,1,1,\
                  ,,,,900,,5,0.100,0.100,0.100,1,,150,37,26,,,,"
             )
             .as_str()
@@ -520,14 +520,14 @@ fn csv_follows_the_separator_decimal_mark_and_time_zone_asked_for() {
     assert_eq!(lines.len(), 2, "{german}");
     assert!(
         lines[0].starts_with(
-            "id;boot_id;seq;piece_no;piece_tag;local_time;length_mm;width_mm;thickness_mm;pass;"
+            "id;run_id;seq;piece_no;piece_tag;local_time;length_mm;width_mm;thickness_mm;pass;"
         ),
         "{german}"
     );
     assert_eq!(
         lines[1],
         format!(
-            "1;{boot};7;7;0;2026-12-15 07:00:00,250000;150,123;37;26;true;true;1/1/1;1;1;1;1;;;;;\
+            "1;{run};7;7;0;2026-12-15 07:00:00,250000;150,123;37;26;true;true;1/1/1;1;1;1;1;;;;;\
              900;;5;0,100;0,100;0,100;1;;150;37;26;;;;"
         ),
         "{german}"

@@ -1,7 +1,7 @@
 //! Results to the plant over MQTT, against a real broker: Debian's `mosquitto`, started by each
 //! test on a free port with a generated configuration. A replay through the daemon with
 //! `[store]` and `[mqtt]` delivers every result once, in id order, with `line`, `station` and
-//! `boot_id`, and leaves the retained status `online` during the run and `offline` after; a
+//! `run_id`, and leaves the retained status `online` during the run and `offline` after; a
 //! broker outage in the middle and a broker that is down at the start lose nothing and send
 //! nothing twice; a bad password file is named by `check-config`. Over TLS (a CA and server
 //! certificate made by `openssl` at test time, a TLS-only listener that wants a user name and
@@ -301,19 +301,19 @@ async fn wait_until(timeout: Duration, mut done: impl FnMut() -> bool) -> bool {
     true
 }
 
-/// The store's rows (id, seq, boot id) and the `mqtt` cursor.
+/// The store's rows (id, seq, run id) and the `mqtt` cursor.
 fn stored(dir: &Path) -> (Vec<(i64, u64, String)>, Option<i64>) {
     let reader = StoreReader::open(&dir.join("treadgauge.db")).expect("reader");
     let rows = reader
         .records_after(0, 10_000)
         .expect("rows")
         .into_iter()
-        .map(|r| (r.id, u64::from(r.seq), r.boot_id))
+        .map(|r| (r.id, u64::from(r.seq), r.run_id))
         .collect();
     (rows, reader.sink_cursor("mqtt").expect("cursor"))
 }
 
-/// Every stored row arrived exactly once, in order, with line, station and boot id, and the
+/// Every stored row arrived exactly once, in order, with line, station and run id, and the
 /// cursor stands at the newest row.
 fn assert_delivered_once_in_order(dir: &Path, results: &[Got]) {
     let (rows, cursor) = stored(dir);
@@ -327,7 +327,7 @@ fn assert_delivered_once_in_order(dir: &Path, results: &[Got]) {
             (
                 g.json["id"].as_i64().expect("id"),
                 g.json["seq"].as_u64().expect("seq"),
-                g.json["boot_id"].as_str().expect("boot_id").to_owned(),
+                g.json["run_id"].as_str().expect("run_id").to_owned(),
             )
         })
         .collect();
@@ -407,10 +407,10 @@ fn a_replay_delivers_every_result_once_in_order_with_an_online_then_offline_stat
             .await;
         assert_eq!(results.len() as u64, pieces, "one message per piece");
         assert_delivered_once_in_order(dir.path(), &results);
-        let boot_id = &results[0].json["boot_id"];
+        let run_id = &results[0].json["run_id"];
         let offline = retained_status(port).await.expect("a retained status");
         assert_eq!(offline["online"], false, "{offline}");
-        assert_eq!(&offline["boot_id"], boot_id);
+        assert_eq!(&offline["run_id"], run_id);
         let statuses = subscriber.statuses();
         assert_eq!(
             statuses.first().map(|s| s.json["online"].clone()),

@@ -81,8 +81,77 @@ fn a_store_written_before_the_line_state_opens_with_every_row_and_its_fifo() {
     assert_eq!(read, expected, "every row, in order");
     drop(store);
 
-    // Opening recorded a boot and nothing else: the rows are the file's own.
+    // Opening recorded a run and nothing else: the rows are the file's own.
     let after = read_with_sql(&path);
     assert_eq!(after.rows, before.rows);
     assert_eq!(after.waiting, before.waiting);
+}
+
+/// The start ids (run, then every row's) straight from the file, under the column name `column`
+/// in table `runs_table`.
+fn start_ids(path: &Path, runs_table: &str, column: &str) -> (Vec<String>, Vec<String>) {
+    let conn = rusqlite::Connection::open(path).expect("the file opens");
+    let ids = |sql: &str| {
+        conn.prepare(sql)
+            .and_then(|mut stmt| {
+                stmt.query_map([], |r| r.get(0))?
+                    .collect::<rusqlite::Result<Vec<String>>>()
+            })
+            .expect(sql)
+    };
+    (
+        ids(&format!("SELECT {column} FROM {runs_table} ORDER BY id")),
+        ids(&format!("SELECT {column} FROM results ORDER BY id")),
+    )
+}
+
+/// Issue 30 item 11: a store written while the start's id was `boot_id` (table `boots`) opens,
+/// is migrated to `run_id` (table `runs`), and every run and row keeps its id; the history
+/// reads them under the new name, and no `boot_id` column is left.
+#[test]
+fn a_store_from_before_the_run_id_rename_migrates_and_keeps_its_ids() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let path = dir.path().join("treadgauge.db");
+    std::fs::copy(Path::new(env!("CARGO_MANIFEST_DIR")).join(FIXTURE), &path).expect("copy");
+    let (old_runs, old_rows) = start_ids(&path, "boots", "boot_id");
+    assert!(!old_runs.is_empty() && old_rows.len() == 88);
+
+    let (store, restored) = ResultStore::open(&path, "test", FIFO_DEPTH).expect("it opens");
+    let new_run = store.run().id.clone();
+    assert_eq!(restored.run.id, new_run);
+    drop(store);
+
+    let (runs, rows) = start_ids(&path, "runs", "run_id");
+    let mut expected_runs = old_runs.clone();
+    expected_runs.push(new_run.clone());
+    assert_eq!(
+        runs, expected_runs,
+        "the old runs keep their ids, this one is added"
+    );
+    assert_eq!(
+        rows, old_rows,
+        "every row keeps the id of the run that made it"
+    );
+    let conn = rusqlite::Connection::open(&path).expect("the file opens");
+    let left: i64 = conn
+        .query_row(
+            "SELECT count(*) FROM sqlite_master WHERE sql LIKE '%boot_id%' OR name LIKE '%boot%'",
+            [],
+            |r| r.get(0),
+        )
+        .expect("schema");
+    assert_eq!(left, 0, "no table, column or index is named for a boot");
+
+    let reader = treadgauge::store::StoreReader::open(&path).expect("reader");
+    let history = reader
+        .history(&treadgauge::store::HistoryFilter::default())
+        .expect("history");
+    let mut read: Vec<(i64, String)> = history.into_iter().map(|r| (r.id, r.run_id)).collect();
+    read.sort();
+    let read: Vec<String> = read.into_iter().map(|(_, id)| id).collect();
+    assert_eq!(
+        read, old_rows,
+        "the history names each row's run by its old id"
+    );
+    assert!(!read.contains(&new_run));
 }

@@ -283,7 +283,7 @@ fn print_losses(reader: &StoreReader, args: &HistoryArgs) -> anyhow::Result<()> 
         } else {
             writeln!(
                 out,
-                "{:<24} {:<16} {:>8} {:>21} {:>11} {:>6}  boot",
+                "{:<24} {:<16} {:>8} {:>21} {:>11} {:>6}  run",
                 "recorded (UTC)", "cause", "results", "row ids", "seqs", "events"
             )?;
             for loss in &losses {
@@ -296,7 +296,7 @@ fn print_losses(reader: &StoreReader, args: &HistoryArgs) -> anyhow::Result<()> 
                     format!("{}–{}", loss.first_row_id, loss.last_row_id),
                     format!("{}–{}", loss.first_seq, loss.last_seq),
                     loss.events,
-                    loss.boot_id
+                    loss.run_id
                 )?;
             }
             let results: u64 = losses.iter().map(|l| l.rows).sum();
@@ -311,7 +311,7 @@ fn print_losses(reader: &StoreReader, args: &HistoryArgs) -> anyhow::Result<()> 
 /// The CSV columns of `--losses --csv`, in [`loss_row`]'s order.
 const LOSS_COLUMNS: [&str; 10] = [
     "id",
-    "boot_id",
+    "run_id",
     "recorded",
     "cause",
     "rows",
@@ -325,7 +325,7 @@ const LOSS_COLUMNS: [&str; 10] = [
 fn loss_row(l: &LossRecord) -> [String; 10] {
     [
         l.id.to_string(),
-        l.boot_id.clone(),
+        l.run_id.clone(),
         l.recorded.clone(),
         l.cause.clone(),
         l.rows.to_string(),
@@ -383,7 +383,7 @@ fn csv_columns(r: Option<&ResultRecord>, style: &CsvStyle) -> Vec<(String, Strin
         out: Vec::new(),
     };
     columns.put("id", &|r| r.id.to_string());
-    columns.put("boot_id", &|r| r.boot_id.clone());
+    columns.put("run_id", &|r| r.run_id.clone());
     columns.put("seq", &|r| r.seq.to_string());
     columns.put("piece_no", &|r| r.piece_no.to_string());
     columns.put("piece_tag", &|r| r.piece_tag.to_string());
@@ -551,7 +551,7 @@ mod tests {
     fn the_tables_last_line_counts_the_losses_by_cause() {
         let loss = |cause: &str, rows: u64| LossRecord {
             id: 1,
-            boot_id: "b".into(),
+            run_id: "b".into(),
             recorded: "2026-12-25T06:00:00.000000Z".into(),
             recorded_us: 0,
             cause: cause.into(),

@@ -6,8 +6,8 @@
 //!
 //! The worker never waits here: the channel to the writer is bounded and a piece offered while
 //! it is full is skipped and counted. File names start with the frame's UTC time (so name order
-//! is age order) and carry the boot id, the seq and the row id, so they never collide across
-//! restarts: `20261215T081500.123456Z_<boot id>_seq00042_row1234_fail_report.png` and
+//! is age order) and carry the run id, the seq and the row id, so they never collide across
+//! restarts: `20261215T081500.123456Z_<run id>_seq00042_row1234_fail_report.png` and
 //! `…_top.ply`. Only files named so are ever counted or deleted.
 
 use std::collections::VecDeque;
@@ -207,7 +207,7 @@ fn stem(view: &PieceView) -> String {
         .collect();
     format!(
         "{time}_{}_seq{:05}_row{}_{}",
-        record.boot_id,
+        record.run_id,
         record.seq,
         record.id,
         if record.pass { "pass" } else { "fail" }

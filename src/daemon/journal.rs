@@ -222,11 +222,11 @@ impl StoreJournal {
     }
 
     /// This start's id as the store recorded it (a UUID v7; the store's column and the
-    /// records call it `boot_id`): the daemon's start, not the machine's boot that journald's
+    /// records call it `run_id`): the daemon's start, not the machine's boot that journald's
     /// `_BOOT_ID` names.
     pub fn start_id(&self) -> String {
         let store = self.store.lock().unwrap_or_else(PoisonError::into_inner);
-        store.boot().id.clone()
+        store.run().id.clone()
     }
 }
 
@@ -300,7 +300,7 @@ mod tests {
         let again = ResultStore::open(&dir.path().join("new.db"), "test", 4)
             .expect("store")
             .1
-            .boot
+            .run
             .id;
         assert!(again > id, "v7 ids sort by start: {again} after {id}");
         drop(journal);
@@ -309,7 +309,7 @@ mod tests {
             .history(&crate::store::HistoryFilter::default())
             .expect("the old rows read");
         assert_eq!(old.len(), 88);
-        let old_id = &old[0].boot_id;
+        let old_id = &old[0].run_id;
         assert_ne!(old_id, &id);
         let old_uuid = uuid::Uuid::parse_str(old_id).expect("the old form is UUID-shaped");
         assert_ne!(

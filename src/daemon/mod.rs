@@ -328,9 +328,9 @@ impl Daemon {
             .as_ref()
             .and_then(|reference| DriftWatch::new(reference, config.drift));
         let inspector = Inspector::new(measurer, config.tracker, drift);
-        let boot_id: Arc<str> = match &journal {
+        let run_id: Arc<str> = match &journal {
             Some(journal) => journal.start_id().into(),
-            None => crate::store::Boot::new(env!("CARGO_PKG_VERSION")).id.into(),
+            None => crate::store::Run::new(env!("CARGO_PKG_VERSION")).id.into(),
         };
         let views = self.start_evidence(config, detail, journal.as_ref())?;
         if let (Some(journal), Some(retention)) = (
@@ -359,7 +359,7 @@ impl Daemon {
             health: self.supervision.health.clone(),
             frame_latency_us: self.frame_latency_us.clone(),
             journal,
-            boot_id,
+            run_id,
             provenance: worker::provenance(config),
             views,
         };

@@ -44,8 +44,8 @@ pub(super) struct Links {
     pub frame_latency_us: Arc<Mutex<VecDeque<u32>>>,
     /// The result store, where one is configured.
     pub journal: Option<super::journal::StoreJournal>,
-    /// This start's boot id (the store's, or a fresh one without a store).
-    pub boot_id: Arc<str>,
+    /// This start's run id (the store's, or a fresh one without a store).
+    pub run_id: Arc<str>,
     /// The master and calibration in force, stored with every result.
     pub provenance: Provenance,
     /// Where each published piece's view goes: the daemon's last one, the evidence writer.
@@ -384,7 +384,7 @@ impl Worker {
         // store's spill under it.
         let journal = self.links.journal.as_ref();
         let id = journal.map_or(0, |journal| journal.commit(&stored));
-        let record = Arc::new(ResultRecord::of(id, &self.links.boot_id, &stored));
+        let record = Arc::new(ResultRecord::of(id, &self.links.run_id, &stored));
         let (published, overflowed) = self.links.shared.with(|map| {
             let dropped_before = map.results_dropped();
             if let Some(journal) = journal {
@@ -635,7 +635,7 @@ mod tests {
                 health: Arc::default(),
                 frame_latency_us: latency_window(),
                 journal: None,
-                boot_id: "test".into(),
+                run_id: "test".into(),
                 provenance: Provenance::default(),
                 views: super::super::evidence::Views {
                     last: Default::default(),

@@ -151,8 +151,8 @@ impl StoreReader {
 pub struct LossRecord {
     /// The row of `losses`.
     pub id: i64,
-    /// The boot that recorded it.
-    pub boot_id: String,
+    /// The run that recorded it.
+    pub run_id: String,
     /// When it was recorded (or last extended), RFC 3339 UTC with µs.
     pub recorded: String,
     /// The same, µs since the Unix epoch.
@@ -183,7 +183,7 @@ fn losses(
 ) -> rusqlite::Result<Vec<LossRecord>> {
     let limit = limit.map_or(-1, |n| n.min(i64::MAX as usize) as i64);
     let mut stmt = conn.prepare(
-        "SELECT * FROM (SELECT id, boot_id, recorded_us, cause, rows, first_row_id, last_row_id,
+        "SELECT * FROM (SELECT id, run_id, recorded_us, cause, rows, first_row_id, last_row_id,
                                first_seq, last_seq, events
                         FROM losses WHERE recorded_us >= ?1 AND recorded_us < ?2
                         ORDER BY id DESC LIMIT ?3)
@@ -199,7 +199,7 @@ fn losses(
             let recorded_us: i64 = row.get(2)?;
             Ok(LossRecord {
                 id: row.get(0)?,
-                boot_id: row.get(1)?,
+                run_id: row.get(1)?,
                 recorded: super::record::rfc3339_us(recorded_us.max(0) as u64),
                 recorded_us,
                 cause: row.get(3)?,

@@ -1,6 +1,6 @@
 //! The embedded result store (SQLite, one file): every published result with the recipe it was
-//! judged against and the boot that made it, acknowledgements, and the PLC-written control
-//! state, so that a restart resumes the handshake where it stood (issue 13) and the results
+//! judged against and the run (daemon start) that made it, acknowledgements, and the PLC-written
+//! control state, so that a restart resumes the handshake where it stood (issue 13) and the results
 //! history can be read from the same file (issue 14).
 //!
 //! Durability: WAL journal, `synchronous = FULL`, so a call that returned `Ok` survives a
@@ -238,10 +238,10 @@ impl std::fmt::Display for StoreWarning {
     }
 }
 
-/// This start of the daemon, as recorded in the `boots` table. "Boot" is the daemon's start,
-/// not the machine's (journald's `_BOOT_ID`).
+/// This start of the daemon (one run), as recorded in the `runs` table: the daemon's start, not
+/// the machine's boot (journald's `_BOOT_ID`), hence not called a boot.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Boot {
+pub struct Run {
     /// This start's id, a UUID v7 (stores written before hold an older UUID-shaped form).
     pub id: String,
     /// When the store was opened, RFC 3339 UTC.
@@ -256,7 +256,7 @@ pub struct Restored {
     /// For [`crate::line::Line::restore`].
     pub line: LineRestore,
     /// This start.
-    pub boot: Boot,
+    pub run: Run,
     /// To log as warnings (a damaged file moved aside, …).
     pub warnings: Vec<StoreWarning>,
 }
@@ -280,7 +280,7 @@ pub struct Retention {
 pub struct ResultStore {
     conn: Connection,
     path: PathBuf,
-    boot: Boot,
+    run: Run,
     /// The side file with the high-water mark.
     mark: Mark,
     /// The highest row id given to a result, written or still in the spill.
@@ -320,7 +320,7 @@ pub struct WriteReport {
 }
 
 impl ResultStore {
-    /// Opens (or creates) the store at `path`, migrates it forward, records this boot and
+    /// Opens (or creates) the store at `path`, migrates it forward, records this run and
     /// returns what to resume: the newest `fifo_depth` waiting results in order, the last seq
     /// and piece number used, the last acknowledged seq and the saved control state. A missing
     /// parent directory is an error naming the path (the store does not create directories:
@@ -401,17 +401,17 @@ impl ResultStore {
             });
         }
         schema::migrate(&mut conn, schema::CURRENT).map_err(sqlite)?;
-        let boot = new_boot(software_version);
+        let run = new_run(software_version);
         conn.execute(
-            "INSERT INTO boots (boot_id, started_us, started_at, software_version)
+            "INSERT INTO runs (run_id, started_us, started_at, software_version)
              VALUES (?1, ?2, ?3, ?4)",
-            params![boot.id, now_us(), boot.started_at, boot.software_version],
+            params![run.id, now_us(), run.started_at, run.software_version],
         )
         .map_err(sqlite)?;
         let mut store = Self {
             conn,
             path: path.to_owned(),
-            boot: boot.clone(),
+            run: run.clone(),
             mark,
             last_id: 0,
             spill: Spill::new(spill_rows),
@@ -432,7 +432,7 @@ impl ResultStore {
             store,
             Restored {
                 line,
-                boot,
+                run,
                 warnings,
             },
         ))
@@ -444,8 +444,8 @@ impl ResultStore {
     }
 
     /// This start.
-    pub fn boot(&self) -> &Boot {
-        &self.boot
+    pub fn run(&self) -> &Run {
+        &self.run
     }
 
     fn sqlite(&self, cause: rusqlite::Error) -> StoreError {
@@ -523,7 +523,7 @@ impl ResultStore {
                 row_ids: (stored.last_row_id + 1, mark.last_row_id),
                 seqs: (seq_back(last_seq, rows - 1), last_seq),
             };
-            let boot_id = self.boot.id.clone();
+            let run_id = self.run.id.clone();
             let written = (|| -> rusqlite::Result<()> {
                 let tx = self.conn.transaction()?;
                 tx.execute(
@@ -540,7 +540,7 @@ impl ResultStore {
                         [mark.last_row_id],
                     )?;
                 }
-                record_loss(&tx, &boot_id, "behind_mark", &loss, 0)?;
+                record_loss(&tx, &run_id, "behind_mark", &loss, 0)?;
                 tx.commit()
             })();
             written.map_err(|e| self.sqlite(e))?;
@@ -720,7 +720,7 @@ impl ResultStore {
                 Some("injected: database or disk is full".into()),
             )));
         }
-        let boot_id = self.boot.id.clone();
+        let run_id = self.run.id.clone();
         let spill = &self.spill;
         let conn = &mut self.conn;
         let written = (|| -> rusqlite::Result<usize> {
@@ -733,7 +733,7 @@ impl ResultStore {
                         result,
                         committed_us,
                     } => {
-                        insert_row(&tx, *id, result, &boot_id, *committed_us)?;
+                        insert_row(&tx, *id, result, &run_id, *committed_us)?;
                         rows += 1;
                     }
                     Pending::Events { events, at_us } => {
@@ -744,7 +744,7 @@ impl ResultStore {
                 }
             }
             if let Some(lost) = &spill.lost {
-                record_loss(&tx, &boot_id, "spill_overflow", lost, spill.events_lost)?;
+                record_loss(&tx, &run_id, "spill_overflow", lost, spill.events_lost)?;
             }
             tx.commit()?;
             Ok(rows)
@@ -959,10 +959,10 @@ fn insert_row(
     tx: &rusqlite::Transaction,
     id: i64,
     result: &StoredResult,
-    boot_id: &str,
+    run_id: &str,
     committed_us: i64,
 ) -> rusqlite::Result<()> {
-    let mut columns = rows::columns(result, boot_id, committed_us);
+    let mut columns = rows::columns(result, run_id, committed_us);
     columns.insert(0, ("id".into(), rusqlite::types::Value::Integer(id)));
     let sql = rows::insert_sql(&columns);
     tx.execute(
@@ -980,17 +980,17 @@ fn insert_row(
 /// A row of `losses`: results numbered (and shown) that the store does not hold.
 fn record_loss(
     tx: &rusqlite::Transaction,
-    boot_id: &str,
+    run_id: &str,
     cause: &str,
     lost: &Lost,
     events_lost: u64,
 ) -> rusqlite::Result<()> {
     tx.execute(
-        "INSERT INTO losses (boot_id, recorded_us, cause, rows, first_row_id, last_row_id,
+        "INSERT INTO losses (run_id, recorded_us, cause, rows, first_row_id, last_row_id,
                              first_seq, last_seq, events)
          VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)",
         params![
-            boot_id,
+            run_id,
             now_us(),
             cause,
             lost.rows.min(i64::MAX as u64) as i64,
@@ -1160,21 +1160,21 @@ fn now_us() -> i64 {
     jiff::Timestamp::now().as_microsecond()
 }
 
-impl Boot {
-    /// A new boot id for a start without a store (the store makes its own at open).
+impl Run {
+    /// A new run id for a start without a store (the store makes its own at open).
     pub fn new(software_version: &str) -> Self {
-        new_boot(software_version)
+        new_run(software_version)
     }
 }
 
-/// A new boot: a UUID v7 (48 bits of Unix milliseconds, then random bits from the OS), so ids
+/// A new run: a UUID v7 (48 bits of Unix milliseconds, then random bits from the OS), so ids
 /// sort by start time and never repeat across restarts or machines. Stores written before keep
 /// their ids (8-4-4-4-12 hex with µs in the high half, not a valid version): they are read as
 /// text and never parsed.
-fn new_boot(software_version: &str) -> Boot {
+fn new_run(software_version: &str) -> Run {
     let now = jiff::Timestamp::now();
     let id = uuid::Uuid::now_v7().hyphenated().to_string();
-    Boot {
+    Run {
         id,
         started_at: now.to_string(),
         software_version: software_version.to_owned(),

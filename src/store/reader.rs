@@ -108,6 +108,6 @@ pub(super) fn record(
     row: &Row,
     index: Option<&rows::ColumnIndex>,
 ) -> rusqlite::Result<ResultRecord> {
-    let (id, boot_id, stored) = rows::record_parts(row, index)?;
-    Ok(ResultRecord::of(id, &boot_id, &stored))
+    let (id, run_id, stored) = rows::record_parts(row, index)?;
+    Ok(ResultRecord::of(id, &run_id, &stored))
 }

@@ -80,7 +80,7 @@ pub struct ResultRecord {
     /// store (0: not stored, the daemon runs without `[store]`).
     pub id: i64,
     /// The daemon start that made it: with `seq`, the key a consumer de-duplicates by.
-    pub boot_id: String,
+    pub run_id: String,
     /// The PLC's `result_seq` (1…65535, wraps).
     pub seq: u16,
     pub piece_no: u32,
@@ -142,14 +142,14 @@ fn mm(um: Option<i32>) -> Option<f64> {
 }
 
 impl ResultRecord {
-    /// The record of `stored`, row `id` of the store, made by boot `boot_id`.
-    pub fn of(id: i64, boot_id: &str, stored: &StoredResult) -> Self {
+    /// The record of `stored`, row `id` of the store, made by run `run_id`.
+    pub fn of(id: i64, run_id: &str, stored: &StoredResult) -> Self {
         let p = &stored.published;
         let r = &p.report;
         let verdicts = r.measurands;
         Self {
             id,
-            boot_id: boot_id.to_owned(),
+            run_id: run_id.to_owned(),
             seq: p.seq,
             piece_no: p.piece_no,
             piece_tag: p.piece_tag,
@@ -246,7 +246,7 @@ mod tests {
 
     #[test]
     fn a_record_names_what_the_words_pack() {
-        let record = ResultRecord::of(12, "boot", &stored());
+        let record = ResultRecord::of(12, "run", &stored());
         assert_eq!(record.values_mm.0[Length], Some(206.3));
         assert_eq!(record.deviation_mm[Length], Some(6.3));
         assert_eq!(record.deviation_pct[Length], Some(3.15));
@@ -259,7 +259,7 @@ mod tests {
 
     #[test]
     fn a_record_round_trips_through_json() {
-        let record = ResultRecord::of(12, "boot", &stored());
+        let record = ResultRecord::of(12, "run", &stored());
         let json = serde_json::to_string(&record).expect("serialise");
         assert!(json.contains("\"length_mm\":206.3"), "{json}");
         assert!(

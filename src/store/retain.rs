@@ -283,7 +283,7 @@ impl ResultStore {
             .map(|(id, _)| id.to_string())
             .collect::<Vec<_>>()
             .join(",");
-        let boot_id = self.boot.id.clone();
+        let run_id = self.run.id.clone();
         let conn = &mut self.conn;
         let done = (|| {
             let tx = conn.transaction()?;
@@ -317,7 +317,7 @@ impl ResultStore {
                      WHERE sink = ?1 AND delivered_id < ?2",
                     params![drop.sink, drop.delivered_id, now_us()],
                 )?;
-                record_drop(&tx, &boot_id, drop, before)?;
+                record_drop(&tx, &run_id, drop, before)?;
             }
             tx.commit()?;
             Ok(Pruned {
@@ -330,21 +330,21 @@ impl ResultStore {
     }
 }
 
-/// Records `drop` in `losses`: a drop that goes on where this boot's previous drop for the sink
+/// Records `drop` in `losses`: a drop that goes on where this run's previous drop for the sink
 /// ended (the cursor stood at its last row, `before`) extends that row, so a long outage is one
 /// row, not one per batch.
 fn record_drop(
     tx: &rusqlite::Transaction,
-    boot_id: &str,
+    run_id: &str,
     drop: &SinkDrop,
     before: i64,
 ) -> rusqlite::Result<()> {
     let cause = backlog_cause(&drop.sink);
     let previous: Option<(i64, i64)> = tx
         .query_row(
-            "SELECT id, last_row_id FROM losses WHERE cause = ?1 AND boot_id = ?2
+            "SELECT id, last_row_id FROM losses WHERE cause = ?1 AND run_id = ?2
              ORDER BY id DESC LIMIT 1",
-            params![cause, boot_id],
+            params![cause, run_id],
             |r| Ok((r.get(0)?, r.get(1)?)),
         )
         .optional()?;
@@ -365,7 +365,7 @@ fn record_drop(
             )?;
             Ok(())
         }
-        _ => super::record_loss(tx, boot_id, &cause, lost, 0),
+        _ => super::record_loss(tx, run_id, &cause, lost, 0),
     }
 }
 

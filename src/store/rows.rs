@@ -98,16 +98,16 @@ fn opt_text(v: &Option<String>) -> Value {
     v.clone().map_or(Value::Null, Value::Text)
 }
 
-/// The columns and values of `result`'s row, committed at `committed_us` by boot `boot_id`.
+/// The columns and values of `result`'s row, committed at `committed_us` by run `run_id`.
 pub(super) fn columns(
     result: &StoredResult,
-    boot_id: &str,
+    run_id: &str,
     committed_us: i64,
 ) -> Vec<(String, Value)> {
     let p = &result.published;
     let r = &p.report;
     let mut out: Vec<(String, Value)> = vec![
-        ("boot_id".into(), Value::Text(boot_id.into())),
+        ("run_id".into(), Value::Text(run_id.into())),
         ("committed_us".into(), int(committed_us)),
         ("seq".into(), int(p.seq)),
         ("piece_no".into(), int(p.piece_no)),
@@ -290,7 +290,7 @@ fn stored_named(row: &Named) -> rusqlite::Result<StoredResult> {
     })
 }
 
-/// What the history's record of a row (selected with `SELECT *`) is made of: its id, its boot
+/// What the history's record of a row (selected with `SELECT *`) is made of: its id, its run
 /// and the stored result. The columns are found through `index` where one was built (once per
 /// statement: a lookup by name scans every column, which is most of the time of a long read
 /// otherwise).
@@ -299,7 +299,7 @@ pub(super) fn record_parts(
     index: Option<&ColumnIndex>,
 ) -> rusqlite::Result<(i64, String, StoredResult)> {
     let row = Named { row, index };
-    Ok((row.get("id")?, row.get("boot_id")?, stored_named(&row)?))
+    Ok((row.get("id")?, row.get("run_id")?, stored_named(&row)?))
 }
 
 /// A statement's column positions by name.

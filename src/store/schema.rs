@@ -113,8 +113,21 @@ CREATE TABLE losses (
 );
 ";
 
+/// Version 5: the daemon's start is a run, not a boot (issue 30 item 11): `boots` becomes
+/// `runs` and every `boot_id` column `run_id`, so the name cannot be taken for journald's
+/// `_BOOT_ID` (the machine's boot). A rename in place: the ids, the rows and the unique
+/// constraint stay as they were; the index by start is renamed with its column.
+const V5: &str = "
+ALTER TABLE boots RENAME TO runs;
+ALTER TABLE runs RENAME COLUMN boot_id TO run_id;
+ALTER TABLE results RENAME COLUMN boot_id TO run_id;
+ALTER TABLE losses RENAME COLUMN boot_id TO run_id;
+DROP INDEX results_boot;
+CREATE INDEX results_run ON results (run_id);
+";
+
 /// Step `n` takes the schema from version `n` to `n + 1`.
-const MIGRATIONS: &[&str] = &[V1, V2, V3, V4];
+const MIGRATIONS: &[&str] = &[V1, V2, V3, V4, V5];
 
 /// The schema version this build writes and reads.
 pub const CURRENT: u32 = MIGRATIONS.len() as u32;

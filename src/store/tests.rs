@@ -184,28 +184,28 @@ fn a_result_round_trips_with_every_field() {
     );
     assert_eq!(store.results_after(id, 10).expect("read").len(), 1);
     assert_eq!(store.results_after(last, 10).expect("read"), vec![]);
-    let boot: String = store
+    let run: String = store
         .conn
-        .query_row("SELECT boot_id FROM results", [], |r| r.get(0))
-        .expect("boot id");
-    assert_eq!(boot, store.boot().id);
+        .query_row("SELECT run_id FROM results", [], |r| r.get(0))
+        .expect("run id");
+    assert_eq!(run, store.run().id);
 }
 
 #[test]
 fn a_restart_shows_the_plc_the_same_fifo_and_numbers_on() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let (before, first_boot) = {
+    let (before, first_run) = {
         let (mut store, restored) = open(&db(&dir));
         let mut map = resumed(&restored);
         for k in 0..4 {
             publish(&mut map, &mut store, report(k % 2 == 0, 150_000 + k));
         }
         plc_asks(&mut map, &mut store, ack(1));
-        (plc_view(&map), store.boot().id.clone())
+        (plc_view(&map), store.run().id.clone())
         // Dropped without any shutdown: what is on disk is what a kill -9 leaves.
     };
     let (mut store, restored) = open(&db(&dir));
-    assert_ne!(restored.boot.id, first_boot, "a new boot id per start");
+    assert_ne!(restored.run.id, first_run, "a new run id per start");
     let seqs: Vec<u16> = restored.line.waiting.iter().map(|p| p.seq).collect();
     assert_eq!(seqs, [2, 3, 4], "unacknowledged, in order");
     let mut map = resumed(&restored);
@@ -377,7 +377,7 @@ fn a_version_1_store_is_migrated_and_keeps_its_results() {
             },
             true,
         ),
-        "old-boot",
+        "old-run",
         1,
     );
     let later = [
@@ -388,6 +388,12 @@ fn a_version_1_store_is_migrated_and_keeps_its_results() {
         "evidence_cloud",
     ];
     columns.retain(|(name, _)| !later.contains(&name.as_str()) && !name.ends_with("_spread_mm"));
+    // Version 1 named the start's id `boot_id` (`run_id` from version 5).
+    for (name, _) in &mut columns {
+        if name == "run_id" {
+            *name = "boot_id".into();
+        }
+    }
     conn.execute(
         &rows::insert_sql(&columns),
         rusqlite::params_from_iter(columns.iter().map(|(_, v)| v)),
@@ -617,7 +623,7 @@ fn every_measurand_has_its_columns() {
         piece_tag: 0,
         report: report(true, 150_000),
     };
-    let written = rows::columns(&stored(published, true), "boot", 0);
+    let written = rows::columns(&stored(published, true), "run", 0);
     let group = |m: Measurand| -> Vec<String> {
         let prefix = format!("{}_", m.name());
         written
@@ -681,7 +687,7 @@ fn a_reader_reads_records_beside_the_writer_and_refuses_what_is_not_a_store() {
     let records = reader.records_after(0, 10).expect("read");
     assert_eq!(records.len(), 1);
     assert_eq!((records[0].id, records[0].seq), (id, 1));
-    assert_eq!(records[0].boot_id, store.boot().id);
+    assert_eq!(records[0].run_id, store.run().id);
     assert_eq!(
         records[0].evidence_cloud.as_deref(),
         Some("evidence/000001.ply")

@@ -113,7 +113,7 @@ impl Drop for Session {
 /// The forwarder task's state.
 pub(super) struct Forwarder<T> {
     pub settings: Arc<MqttSettings>,
-    pub boot_id: String,
+    pub run_id: String,
     pub store: Arc<Mutex<ResultStore>>,
     pub reader: Arc<Mutex<StoreReader>>,
     pub state: Arc<LinkState>,
@@ -180,7 +180,7 @@ impl<T: Clone + Send + 'static> Forwarder<T> {
             .set_max_packet_size(1 << 20, 1 << 20)
             .set_last_will(LastWill::new(
                 s.status_topic(),
-                Status::now(false, &self.boot_id).payload(),
+                Status::now(false, &self.run_id).payload(),
                 QoS::AtLeastOnce,
                 true,
             ));
@@ -304,7 +304,7 @@ impl<T: Clone + Send + 'static> Forwarder<T> {
             Event::Incoming(Packet::ConnAck(_)) => {
                 s.connected = true;
                 self.came_up();
-                let status = Status::now(true, &self.boot_id).payload();
+                let status = Status::now(true, &self.run_id).payload();
                 let topic = self.settings.status_topic();
                 if s.client
                     .try_publish(topic, QoS::AtLeastOnce, true, status)
@@ -346,7 +346,7 @@ impl<T: Clone + Send + 'static> Forwarder<T> {
     async fn goodbye(&mut self, s: &mut Session) {
         self.save(true).await;
         let until = Instant::now() + GOODBYE;
-        let offline = Status::now(false, &self.boot_id).payload();
+        let offline = Status::now(false, &self.run_id).payload();
         if s.client
             .try_publish(
                 self.settings.status_topic(),

@@ -1,5 +1,5 @@
 //! The payloads: a result is the history's JSON object ([`ResultRecord`]) with the topic's
-//! `line` and `station` added (its `id`, `boot_id` and `seq` are in the record); the retained
+//! `line` and `station` added (its `id`, `run_id` and `seq` are in the record); the retained
 //! status says whether this gauge is online, which start of the daemon it is and its version.
 
 use serde::Serialize;
@@ -32,7 +32,7 @@ pub struct Status {
     /// `true` while connected; `false` after a clean stop or as the broker's last will.
     pub online: bool,
     /// The daemon start publishing.
-    pub boot_id: String,
+    pub run_id: String,
     /// treadgauge's version.
     pub version: String,
     /// UTC, RFC 3339: when this status was made (for the last will: when the connection it
@@ -42,10 +42,10 @@ pub struct Status {
 
 impl Status {
     /// The status now.
-    pub fn now(online: bool, boot_id: &str) -> Self {
+    pub fn now(online: bool, run_id: &str) -> Self {
         Self {
             online,
-            boot_id: boot_id.to_owned(),
+            run_id: run_id.to_owned(),
             version: env!("CARGO_PKG_VERSION").to_owned(),
             time: format!("{:.3}", jiff::Timestamp::now()),
         }

@@ -129,14 +129,10 @@ pub fn spawn<T: Clone + Send + 'static>(
     store: Arc<Mutex<ResultStore>>,
     wake: broadcast::Receiver<T>,
 ) -> Result<MqttForwarder, StoreError> {
-    let (delivered, path, boot_id) = {
+    let (delivered, path, run_id) = {
         let mut writer = store.lock().unwrap_or_else(PoisonError::into_inner);
         let delivered = writer.start_sink_cursor(SINK)?;
-        (
-            delivered,
-            writer.path().to_owned(),
-            writer.boot().id.clone(),
-        )
+        (delivered, writer.path().to_owned(), writer.run().id.clone())
     };
     let reader = StoreReader::open(&path)?;
     let backlog = reader.count_after(delivered)?;
@@ -161,7 +157,7 @@ pub fn spawn<T: Clone + Send + 'static>(
     );
     let forwarder = Forwarder {
         settings: Arc::new(settings),
-        boot_id,
+        run_id,
         store,
         reader: Arc::new(Mutex::new(reader)),
         state,
