@@ -345,6 +345,14 @@ impl Inspector {
         pieces.into_iter().map(PieceResult::judge).collect()
     }
 
+    /// The piece the frame just followed was a whole sample of: its track number (as the
+    /// finished piece's `track`) and recipe. Ask after [`Inspector::follow`].
+    pub fn sampled(&self) -> Option<(u64, Option<&Recipe>)> {
+        self.tracker
+            .sampled()
+            .map(|(id, recipe)| (id, recipe.as_ref()))
+    }
+
     /// Whether a piece is being followed.
     pub fn busy(&self) -> bool {
         self.tracker.busy()

@@ -8,6 +8,7 @@
 //! silence. Pure: observations in, events out.
 
 use crate::measurand::{Measurand, PerMeasurand};
+use crate::measure::profile::ProfileMeasurement;
 use crate::measure::stitch::{EndSighting, Stitched, join};
 use crate::measure::{Flags, Measurement};
 
@@ -227,6 +228,8 @@ pub struct Tracker<R> {
     direction: DirectionLearner,
     /// Per-frame buffers of [`Tracker::push`], kept for their capacity.
     scratch: Scratch,
+    /// The track number of the piece the last frame's whole sample went to, if any.
+    sampled: Option<u64>,
 }
 
 /// What [`Tracker::push`] works in for one frame: the regions in order, the tracks' predicted
@@ -271,7 +274,20 @@ impl<R: Clone> Tracker<R> {
                 news: None,
             },
             scratch: Scratch::default(),
+            sampled: None,
         }
+    }
+
+    /// The piece the last frame's measurement was a whole sample of: its track number (as
+    /// [`Piece::track`]) and context. A caller that measures more of that frame for the piece
+    /// (a profiled tread's cross-section) keys it by this number and finds it again in the
+    /// piece's samples when the piece leaves.
+    pub fn sampled(&self) -> Option<(u64, &R)> {
+        let id = self.sampled?;
+        self.tracks
+            .iter()
+            .find(|t| t.id == id && !t.done)
+            .map(|t| (t.id, &t.context))
     }
 
     /// Whether a piece is being followed.
@@ -332,6 +348,7 @@ impl<R: Clone> Tracker<R> {
         let matched = &mut scratch.matched;
         matched.clear();
         matched.resize(self.tracks.len(), false);
+        let mut sampled = None;
         for &(at, whole, region) in regions.iter() {
             let k = match nearest_unmatched(&scratch.predicted, matched, at, self.config.gate_mm) {
                 Some(k) => k,
@@ -350,6 +367,7 @@ impl<R: Clone> Tracker<R> {
                 && let Some(sample) = whole_sample(m, at, gate_mm, frame_id, timestamp_us)
             {
                 t.samples.push(sample);
+                sampled = Some(t.id);
             }
             if let Some(ends) = m.regions[region].ends.filter(|_| !whole) {
                 t.ends.push(EndSighting {
@@ -361,6 +379,7 @@ impl<R: Clone> Tracker<R> {
         }
         self.age_unmatched(matched);
         self.scratch = scratch;
+        self.sampled = sampled;
         self.drain()
     }
 
@@ -820,6 +839,92 @@ fn stitched_quality(s: &Stitched) -> u16 {
         .clamp(1.0, 1000.0) as u16
 }
 
+/// A profiled piece's cross-section fused over the frames it was measured whole in: every
+/// value the median of the frames' (per station, per end), as [`Piece::fused`] is for length,
+/// width and thickness, so that one frame's bad fit (a glint on a wing, an end half in shadow)
+/// moves nothing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FusedProfile {
+    /// Frames fused.
+    pub frames: usize,
+    /// Width at belt level, mm.
+    pub base_width_mm: f64,
+    /// Width of the cap, mm.
+    pub cap_width_mm: f64,
+    /// Cross-section area, mm².
+    pub area_mm2: f64,
+    /// Largest thickness, mm.
+    pub max_thickness_mm: f64,
+    /// Per station, in the recipe's order: (offset from the centre line, thickness,
+    /// thickness − nominal), mm.
+    pub stations: Vec<(f64, f64, Option<f64>)>,
+    /// RMS against the nominal profile, mm.
+    pub rms_to_nominal_mm: Option<f64>,
+    /// End angles from the belt, [leading, trailing], degrees.
+    pub skive_deg: [f64; 2],
+    /// Per end: the angle was fitted to the face seen in most of the frames (else inferred).
+    pub skive_measured: [bool; 2],
+    /// Length at the base along the centre line, mm.
+    pub length_base_mm: f64,
+    /// Volume, cm³.
+    pub volume_cm3: f64,
+    /// The measured thickness profile of the frame whose base width is nearest the fused one
+    /// (offset, thickness per bin, mm): a curve to draw, one frame's, never fused.
+    pub profile_mm: Vec<[f64; 2]>,
+}
+
+/// Fuses a piece's per-frame profiles ([`FusedProfile`]); `None` without any. Frames whose
+/// station count differs from the first's (another recipe's) are left out.
+pub fn fuse_profiles(profiles: &[ProfileMeasurement]) -> Option<FusedProfile> {
+    let first = profiles.first()?;
+    let used: Vec<&ProfileMeasurement> = profiles
+        .iter()
+        .filter(|p| p.stations.len() == first.stations.len())
+        .collect();
+    let med = |f: &dyn Fn(&ProfileMeasurement) -> f64| median(used.iter().map(|p| f(p)).collect());
+    let med_opt = |f: &dyn Fn(&ProfileMeasurement) -> Option<f64>| {
+        let v: Vec<f64> = used.iter().filter_map(|p| f(p)).collect();
+        (!v.is_empty()).then(|| median(v))
+    };
+    let stations = (0..first.stations.len())
+        .map(|k| {
+            (
+                first.stations[k].offset_mm,
+                med(&|p| p.stations[k].thickness_mm),
+                med_opt(&|p| p.stations[k].deviation_mm),
+            )
+        })
+        .collect();
+    let base_width_mm = med(&|p| p.base_width_mm);
+    let nearest = used
+        .iter()
+        .min_by(|a, b| {
+            (a.base_width_mm - base_width_mm)
+                .abs()
+                .total_cmp(&(b.base_width_mm - base_width_mm).abs())
+        })
+        .map_or_else(Vec::new, |p| p.profile_mm.clone());
+    let end = |e: usize| {
+        let measured = used.iter().filter(|p| p.ends[e].angle_measured).count();
+        (med(&|p| p.ends[e].angle_deg), 2 * measured > used.len())
+    };
+    let (lead, trail) = (end(0), end(1));
+    Some(FusedProfile {
+        frames: used.len(),
+        base_width_mm,
+        cap_width_mm: med(&|p| p.cap_width_mm),
+        area_mm2: med(&|p| p.area_mm2),
+        max_thickness_mm: med(&|p| p.max_thickness_mm),
+        stations,
+        rms_to_nominal_mm: med_opt(&|p| p.rms_to_nominal_mm),
+        skive_deg: [lead.0, trail.0],
+        skive_measured: [lead.1, trail.1],
+        length_base_mm: med(&|p| p.length_base_mm),
+        volume_cm3: med(&|p| p.volume_cm3),
+        profile_mm: nearest,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1163,5 +1268,59 @@ mod tests {
         assert!((turned.yaw_deg - 100.0).abs() < 1e-9, "{}", turned.yaw_deg);
         let back = along_direction(s, [0.0, -1.0]);
         assert!((back.yaw_deg + 80.0).abs() < 1e-9, "{}", back.yaw_deg);
+    }
+
+    fn profile(base: f64, station: f64, skive: f64, measured: bool) -> ProfileMeasurement {
+        use crate::measure::profile::{EndValue, StationValue};
+        let end = EndValue {
+            angle_deg: skive,
+            angle_measured: measured,
+            ramp: measured,
+            foot_mm: 0.0,
+            top_mm: 0.0,
+        };
+        ProfileMeasurement {
+            base_width_mm: base,
+            cap_width_mm: base - 80.0,
+            area_mm2: base * 12.0,
+            max_thickness_mm: station + 0.5,
+            stations: vec![StationValue {
+                offset_mm: 0.0,
+                thickness_mm: station,
+                deviation_mm: Some(station - 16.0),
+                samples: 10,
+            }],
+            rms_to_nominal_mm: Some(0.1),
+            profile_mm: vec![[0.0, station]],
+            ends: [end, end],
+            length_base_mm: 300.0,
+            volume_cm3: base,
+            belt_local_mm: [0.0, 0.2],
+            yaw_deg: 0.0,
+            leading_foot_mm: [0.0; 2],
+            trailing_foot_mm: [0.0; 2],
+        }
+    }
+
+    /// The median per value: one frame's wild fit (a wing lost, an end in shadow) moves
+    /// nothing; the drawn curve is the frame nearest the fused base width; an end counts as
+    /// measured when most frames measured it.
+    #[test]
+    fn profiles_fuse_by_their_median_per_value() {
+        let frames = [
+            profile(220.0, 16.1, 25.0, true),
+            profile(221.0, 16.3, 26.0, true),
+            profile(150.0, 9.0, 60.0, false),
+            profile(219.5, 16.2, 24.0, false),
+            profile(220.5, 16.0, 25.5, true),
+        ];
+        let fused = fuse_profiles(&frames).expect("fused");
+        assert_eq!(fused.frames, 5);
+        assert_eq!(fused.base_width_mm, 220.0);
+        assert_eq!(fused.stations, vec![(0.0, 16.1, Some(16.1 - 16.0))]);
+        assert_eq!(fused.skive_deg, [25.5, 25.5]);
+        assert_eq!(fused.skive_measured, [true, true]);
+        assert_eq!(fused.profile_mm, vec![[0.0, 16.1]]);
+        assert!(fuse_profiles(&[]).is_none());
     }
 }

@@ -49,6 +49,10 @@ pub struct Recipe {
     pub profile: Option<Box<ProfileSpec>>,
 }
 
+/// Most stations a `[profile]` may list: what the register map's profile block, the line's
+/// report and so every output hold (issue 28: the issue's passenger tread has 7).
+pub const MAX_STATIONS: usize = 12;
+
 /// A recipe's `[profile]`: the nominal cross-section as (offset from the centre line,
 /// thickness) points with an optional parabolic crown over the plateau, the stations whose
 /// thickness is judged, their tolerance, the nominal skive angle and the density.
@@ -140,6 +144,15 @@ impl ProfileSpec {
         }
         if !(self.crown_mm.is_finite() && self.crown_mm >= 0.0) {
             return err("crown_mm", format!("must be ≥ 0, got {}", self.crown_mm));
+        }
+        if self.stations_mm.len() > MAX_STATIONS {
+            return err(
+                "stations_mm",
+                format!(
+                    "at most {MAX_STATIONS} stations (the PLC's profile block holds {MAX_STATIONS}), got {}",
+                    self.stations_mm.len()
+                ),
+            );
         }
         if let Some(k) = self
             .stations_mm

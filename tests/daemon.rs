@@ -195,7 +195,7 @@ async fn buffered_handshake_one_result_per_piece_and_a_recipe_change() {
         .await
         .expect("io")
         .expect("read");
-    assert_eq!(diag[0], 0x0101);
+    assert_eq!(diag[0], 0x0102);
     assert_eq!(diag[4], 9, "recipe 9 active");
     assert_eq!(i32_at(&diag, 11), PIECES as i32, "pieces_total");
     assert_eq!(i32_at(&diag, 15), 0, "no result dropped");
@@ -559,7 +559,7 @@ async fn connection_cap_idle_timeout_and_unit_allow_list() {
     let n = a.read(&mut reply).await.expect("read");
     assert_eq!(
         &reply[7..n],
-        &[0x04, 2, 0x01, 0x01],
+        &[0x04, 2, 0x01, 0x02],
         "allowed unit answered"
     );
     b.write_all(&read_ir0(2)).await.expect("write");
@@ -583,6 +583,219 @@ async fn connection_cap_idle_timeout_and_unit_allow_list() {
     let mut d = tokio::net::TcpStream::connect(addr).await.expect("d");
     d.write_all(&read_ir0(1)).await.expect("write");
     let n = d.read(&mut reply).await.expect("read");
-    assert_eq!(&reply[7..n], &[0x04, 2, 0x01, 0x01]);
+    assert_eq!(&reply[7..n], &[0x04, 2, 0x01, 0x02]);
     daemon.shutdown().await;
+}
+
+/// Profiled treads through the daemon (issue 28 item 6): a conveyor of passenger treads, every
+/// second one out of tolerance (too long, then too thin: its cap stations fail), replayed
+/// with a recipe that has a `[profile]`. Every per-station verdict the PLC reads in the
+/// profile block (IR 40–99, read with the result block in one request) is the one the
+/// manifest's true profile gives at the recipe's stations, and the store holds the same values.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn profiled_treads_give_per_station_verdicts_in_the_registers_and_the_store() {
+    use treadgauge::measure::profile::NominalProfile;
+    use treadgauge::plc::map::profile_bits;
+    use treadgauge::synth::profiled::TreadProfile;
+
+    const TREADS: usize = 4;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let tread = TreadProfile::passenger();
+    let scene = support::depth_only(
+        SynthOptions {
+            conveyor: true,
+            fps: 10.0,
+            speed_mm_s: 800.0,
+            gap_mm: 150.0,
+            pieces: TREADS as u32,
+            reject_every: 2,
+            seed: 28,
+            ..SynthOptions::default()
+        }
+        .with_tread(tread.clone()),
+    );
+    let (recording, _) = support::write_recording(dir.path(), "treads", scene);
+    let pieces = support::true_pieces(&recording);
+    // Cap and centre ±0.6 mm; the shoulders (a steep slope, where a tenth of a millimetre
+    // across is most of a tenth in thickness) ±1.5; the wings ±1.0.
+    let tolerance = [1.0, 1.5, 0.6, 0.6, 0.6, 1.5, 1.0];
+    let points: Vec<String> = tread
+        .points_mm
+        .iter()
+        .map(|[c, t]| format!("[{c}, {t}]"))
+        .collect();
+    let stations: Vec<String> = tread.stations_mm.iter().map(f64::to_string).collect();
+    let tolerances: Vec<String> = tolerance.iter().map(f64::to_string).collect();
+    support::write_file(
+        dir.path(),
+        "recipe.toml",
+        &format!(
+            "id = 4\nname = \"passenger\"\n[length]\nnominal_mm = {}\n[width]\nnominal_mm = 220.0\n\
+             [thickness]\nnominal_mm = 16.8\n[profile]\npoints_mm = [{}]\ncrown_mm = {}\n\
+             stations_mm = [{}]\ntolerance_mm = [{}]\nskive_deg = 25.0\nskive_tolerance_deg = 3.0\n\
+             density_g_cm3 = 1.15\n",
+            SynthOptions::default().length_mm,
+            points.join(", "),
+            tread.crown_mm,
+            stations.join(", "),
+            tolerances.join(", "),
+        ),
+    );
+    let config = support::write_file(
+        dir.path(),
+        "treadgauge.toml",
+        &format!(
+            "recipe = \"recipe.toml\"\n[replay]\nrecording = \"{}\"\npace = \"fast\"\nloop = false\n\
+             [tracker]\nbelt_speed_mm_s = 800.0\n[store]\npath = \"results.db\"\n\
+             [plc]\nbind = \"127.0.0.1:0\"\nfifo_depth = 16\n",
+            recording.display()
+        ),
+    );
+    let daemon = support::start_daemon(&config, support::replay_once()).await;
+    let mut plc = tokio_modbus::client::tcp::connect(daemon.modbus_addr())
+        .await
+        .expect("connect");
+    let mut blocks: Vec<Vec<u16>> = Vec::new();
+    let mut last_consumed = 0u16;
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while blocks.len() < TREADS && Instant::now() < deadline {
+        // IR 40–139: the profile block and the result block, one snapshot.
+        let words = plc
+            .read_input_registers(40, 100)
+            .await
+            .expect("io")
+            .expect("read");
+        let at = |a: usize| words[a - 40];
+        if at(101) & status::RESULT_AVAILABLE != 0 && at(104) != last_consumed {
+            assert_eq!(
+                (at(40), at(99), at(139)),
+                (at(104), at(104), at(104)),
+                "one snapshot"
+            );
+            last_consumed = at(104);
+            blocks.push(words.clone());
+            plc.write_single_register(0, last_consumed)
+                .await
+                .expect("io")
+                .expect("ack");
+        } else {
+            tokio::time::sleep(Duration::from_millis(2)).await;
+        }
+    }
+    assert_eq!(daemon.shutdown().await, TREADS as u64);
+    assert_eq!(blocks.len(), TREADS, "one result per tread");
+
+    let reader =
+        treadgauge::store::StoreReader::open(&dir.path().join("results.db")).expect("the store");
+    let records = reader
+        .history(&treadgauge::store::HistoryFilter::default())
+        .expect("history");
+    assert_eq!(records.len(), TREADS);
+    let i32_at = |w: &[u16], a: usize| (u32::from(w[a - 40]) << 16 | u32::from(w[a - 39])) as i32;
+    for (k, ((words, truth), record)) in blocks.iter().zip(&pieces).zip(&records).enumerate() {
+        let at = |a: usize| words[a - 40];
+        let t = truth["tread"].as_table().expect("the tread's truth");
+        let true_points: Vec<[f64; 2]> = t["points_mm"]
+            .as_array()
+            .expect("points")
+            .iter()
+            .map(|p| {
+                let p = p.as_array().expect("point");
+                [p[0].as_float().expect("c"), p[1].as_float().expect("t")]
+            })
+            .collect();
+        let true_profile = NominalProfile {
+            points_mm: true_points,
+            crown_mm: t["crown_mm"].as_float().expect("crown"),
+            stations_mm: tread.stations_mm.clone(),
+        };
+        let nominal = NominalProfile {
+            points_mm: tread.points_mm.clone(),
+            crown_mm: tread.crown_mm,
+            stations_mm: tread.stations_mm.clone(),
+        };
+        assert_eq!(at(42), tread.stations_mm.len() as u16, "piece {k}");
+        let profile = record.profile.as_ref().expect("the stored profile");
+        assert_eq!(
+            record.seq,
+            at(104),
+            "piece {k}: the store's row is the PLC's result"
+        );
+        for (s, &offset) in tread.stations_mm.iter().enumerate() {
+            let want = true_profile.thickness_at(offset).expect("on the base");
+            let deviation = want - nominal.thickness_at(offset).expect("on the base");
+            assert!(
+                (deviation.abs() - tolerance[s]).abs() > 0.25,
+                "piece {k} station {s}: the scene sits on the tolerance ({deviation:.2} vs ±{})",
+                tolerance[s]
+            );
+            let expect_pass = deviation.abs() <= tolerance[s];
+            let pass = at(43) & (1 << s) != 0;
+            assert_eq!(
+                pass, expect_pass,
+                "piece {k} station {s} at {offset} mm: true deviation {deviation:.2}"
+            );
+            let thickness_um = i32_at(words, 60 + 2 * s);
+            assert!(
+                (f64::from(thickness_um) / 1000.0 - want).abs() < 0.4,
+                "piece {k} station {s}: {thickness_um} µm vs true {want:.3} mm"
+            );
+            let stored = profile.stations[s];
+            assert_eq!(
+                stored.pass, pass,
+                "piece {k} station {s}: store and registers"
+            );
+            assert_eq!(
+                stored.thickness_mm.map(|mm| (mm * 1000.0).round() as i32),
+                Some(thickness_um)
+            );
+            assert_eq!(
+                stored.deviation_mm.map(|mm| (mm * 1000.0).round() as i16),
+                Some(at(84 + s) as i16)
+            );
+        }
+        let flags = at(41);
+        assert!(
+            flags & profile_bits::VALID != 0,
+            "piece {k}: profile measured"
+        );
+        let skives = [at(52) as i16, at(53) as i16].map(|c| f64::from(c) / 100.0);
+        assert!(
+            skives.iter().all(|a| (a - 25.0).abs() < 1.5),
+            "piece {k}: skives {skives:?}"
+        );
+        assert!(
+            flags & profile_bits::SKIVE_LEAD_PASS != 0
+                && flags & profile_bits::SKIVE_TRAIL_PASS != 0
+        );
+        assert_eq!(profile.skive_deg, skives.map(Some));
+        let base_width_um = i32_at(words, 44);
+        assert_eq!(
+            i32_at(words, 114),
+            base_width_um,
+            "IR 114 is the base width"
+        );
+        assert!(
+            (f64::from(base_width_um) / 1000.0 - truth["width_mm"].as_float().expect("w")).abs()
+                < 1.0,
+            "piece {k}: base width {base_width_um}"
+        );
+        assert_eq!(
+            profile.base_width_mm,
+            Some(f64::from(base_width_um) / 1000.0)
+        );
+        assert_eq!(
+            profile.volume_cm3,
+            Some(f64::from(i32_at(words, 56)) / 1000.0)
+        );
+        let stations_pass = (0..tread.stations_mm.len()).all(|s| at(43) & (1 << s) != 0);
+        assert_eq!(flags & profile_bits::PASS != 0, stations_pass, "piece {k}");
+        let expect_pass = !truth["out_of_tolerance"].as_bool().expect("bool");
+        assert_eq!(
+            at(107) & verdict_bits::PASS != 0,
+            expect_pass,
+            "piece {k}: {truth:?}"
+        );
+        assert_eq!(record.pass, expect_pass);
+    }
 }

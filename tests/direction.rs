@@ -105,7 +105,7 @@ async fn run_daemon(config: &Path, frames: u64) -> (Vec<PublishedPiece>, u16) {
     while let Ok(p) = results.try_recv() {
         pieces.push(p);
     }
-    assert_eq!(diagnostics[0], 0x0101, "map version 1.1");
+    assert_eq!(diagnostics[0], 0x0102, "map version 1.2");
     (pieces, diagnostics[32])
 }
 

@@ -251,6 +251,7 @@ fn row(seq: u16, time_us: u64, recipe_id: u16, pass: bool, buffered: bool) -> St
                 timestamp_us: time_us,
                 frame_id: u32::from(seq),
                 latency_ms: 5,
+                profile: None,
             },
         },
         recipe: Some(Recipe {

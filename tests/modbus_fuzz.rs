@@ -112,7 +112,7 @@ async fn fc15_with_more_coils_than_bytes_is_answered_and_the_connection_lives_on
     let reply = exchange(&mut stream, &mbap(8, &READ_IR0)).await;
     assert_eq!(
         reply,
-        [0, 8, 0, 0, 0, 5, 1, 0x04, 2, 0x01, 0x01],
+        [0, 8, 0, 0, 0, 5, 1, 0x04, 2, 0x01, 0x02],
         "same connection"
     );
     // FC16 with quantity 0x8000 and byte count 0 (0x8000 × 2 overflows a u16).
@@ -423,7 +423,7 @@ proptest! {
                 MapOp::Tick => map.tick(now),
             }
             let ir = map.input_registers(now);
-            prop_assert_eq!(ir[0], 0x0101, "map_version");
+            prop_assert_eq!(ir[0], 0x0102, "map_version");
             prop_assert_eq!(ir[104], ir[139], "one consistent result block");
             prop_assert!(map.buffered_count() <= 4, "the FIFO holds its depth");
         }

@@ -61,7 +61,7 @@ def still_serving(port=PORT):
     c = client(port)
     rr = c.read_input_registers(0, count=1)
     c.close()
-    return not rr.isError() and rr.registers[0] == 0x0101
+    return not rr.isError() and rr.registers[0] == 0x0102
 
 
 def start_daemon(binary, tmp, port, extra=""):
@@ -117,7 +117,7 @@ def run_checks(daemon):
                 break
         except Exception:
             time.sleep(0.2)
-    check("daemon serves map_version 0x0101", still_serving())
+    check("daemon serves map_version 0x0102", still_serving())
 
     # pymodbus as the PLC: three results, read in one request, decoded ABCD, acknowledged.
     c = client()
@@ -147,7 +147,7 @@ def run_checks(daemon):
     echo = c.read_input_registers(7, count=1).registers[0]
     check("pymodbus: result_ack_echo shows the last acknowledge", echo == consumed, f"{echo} vs {consumed}")
     mirror = c.read_holding_registers(1000, count=40)
-    check("pymodbus: FC03 mirror of IR 0-39", not mirror.isError() and mirror.registers[0] == 0x0101)
+    check("pymodbus: FC03 mirror of IR 0-39", not mirror.isError() and mirror.registers[0] == 0x0102)
     rr = c.read_input_registers(50, count=1)
     check("exception 02 for an address outside the map", rr.isError() and rr.exception_code == 2, str(rr))
     # pymodbus will not send more than 125 registers, so this one goes raw.
@@ -164,7 +164,7 @@ def run_checks(daemon):
     # mbpoll, another independent client.
     out = subprocess.run(["mbpoll", "-m", "tcp", "-p", str(PORT), "-a", "1", "-0", "-r", "0", "-c", "1", "-t", "3", "-1", "127.0.0.1"],
                          capture_output=True, text=True, timeout=20)
-    check("mbpoll: FC04 reads map_version 257", out.returncode == 0 and "[0]: \t257" in out.stdout, out.stdout + out.stderr)
+    check("mbpoll: FC04 reads map_version 258", out.returncode == 0 and "[0]: \t258" in out.stdout, out.stdout + out.stderr)
     out = subprocess.run(["mbpoll", "-m", "tcp", "-p", str(PORT), "-a", "1", "-0", "-r", "1100", "-c", "40", "-t", "4", "-1", "127.0.0.1"],
                          capture_output=True, text=True, timeout=20)
     check("mbpoll: FC03 reads the 40-register result mirror", out.returncode == 0 and "[1139]:" in out.stdout, out.stdout + out.stderr)

@@ -78,13 +78,18 @@ fn map() -> PlcMap {
 fn input_registers() -> BTreeSet<u16> {
     let mut ir = documented("Result block");
     ir.extend(documented("Diagnostics"));
+    ir.extend(documented("Extension: profile block"));
     ir
 }
 
 #[test]
 fn the_document_holds_the_contract_tables_and_the_decisions() {
     let ir = input_registers();
-    assert_eq!(ir.len(), 80, "IR 0–39 and 100–139: {ir:?}");
+    assert_eq!(
+        ir.len(),
+        140,
+        "IR 0–39, 40–99 (map 1.2) and 100–139: {ir:?}"
+    );
     let hr = documented("Holding registers");
     assert_eq!(hr.len(), 18, "HR 0–6 and 10–20: {hr:?}");
     assert!(addressing("IR", "reserved").contains(&35));
@@ -113,7 +118,7 @@ fn every_input_register_served_is_documented_and_every_documented_one_is_served(
         );
     }
     let outside = addressing("IR", "outside the map");
-    assert!(outside.contains(&40) && outside.contains(&99) && outside.contains(&140));
+    assert!(outside.contains(&140) && !outside.contains(&40) && !outside.contains(&99));
     assert!(
         outside
             .iter()

@@ -71,7 +71,7 @@ async fn plc_status_prints_what_the_daemon_published() {
     let length_mm = first.dimensions.expect("valid piece").into_array()[0];
     let shown = result["length"]["mm"].as_f64().expect("length mm");
     assert!((shown - length_mm).abs() < 0.001, "{shown} vs {length_mm}");
-    assert_eq!(read["diagnostics"]["map_version"], "1.1");
+    assert_eq!(read["diagnostics"]["map_version"], "1.2");
     assert_eq!(
         read["diagnostics"]["software_version"],
         env!("CARGO_PKG_VERSION")

@@ -62,6 +62,7 @@ fn report(pass: bool, length_um: Option<i32>, frame_id: u32) -> PieceReport {
         timestamp_us: 1_765_785_600_000_000 + u64::from(frame_id) * 100_000,
         frame_id,
         latency_ms: 11 + frame_id as u16 % 7,
+        profile: None,
     }
 }
 
@@ -86,7 +87,13 @@ fn recipe_block(
 /// One step's outcome: the write's answer (0 ok, else the exception's code) and both images.
 fn image(map: &PlcMap, now_ms: u64, answer: u16) -> Vec<u16> {
     let mut words = vec![answer];
-    words.extend(map.input_registers(now_ms));
+    let mut input = map.input_registers(now_ms);
+    // Map 1.2 added the profile block (IR 40–99), which a slab's results leave 0, and so
+    // changed only `map_version`: the hashes below were taken under 1.1, and every other
+    // word must still be as it was.
+    assert_eq!(input[0], 0x0102, "map_version 1.2");
+    input[0] = 0x0101;
+    words.extend(input);
     words.extend(
         map.read_holding_registers(0, 21, now_ms)
             .expect("HR 0-20 read"),

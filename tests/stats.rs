@@ -50,6 +50,7 @@ fn piece(
                 timestamp_us: T0_US + seconds * 1_000_000,
                 frame_id: u32::from(seq),
                 latency_ms: 5,
+                profile: None,
             },
         },
         recipe: Some(recipe.clone()),

@@ -23,6 +23,7 @@ mod health;
 mod journal;
 mod kept;
 mod notify_status;
+mod profiled;
 mod prune;
 pub mod queue;
 mod supervise;

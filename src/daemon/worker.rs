@@ -21,6 +21,7 @@ use crate::verdict::MeasurandVerdict;
 
 use super::health::Health;
 use super::kept::FrameRing;
+use super::profiled::{self, ProfileFrames};
 use super::queue::{Acquired, FrameQueue, Pop, utc_us};
 use super::supervise::{StopReason, Stopper, Supervision};
 use super::view::PieceView;
@@ -89,6 +90,7 @@ pub(super) fn spawn(
             kept: FrameRing::new(settings.lost_frames),
             last_frame_at: None,
             fifo_full: fifo_full_log(),
+            profiles: ProfileFrames::default(),
         };
         worker.run(&queue);
         worker.fifo_full.flush();
@@ -130,6 +132,8 @@ struct Worker {
     last_frame_at: Option<Instant>,
     /// The results-FIFO-full warning, at most once per [`FIFO_FULL_LOG_EVERY`].
     fifo_full: ThrottledLog,
+    /// The cross-sections of the profiled pieces in view, per frame.
+    profiles: ProfileFrames,
 }
 
 /// How often a results FIFO that keeps overflowing (no PLC acknowledging) is logged: once a
@@ -265,6 +269,10 @@ impl Worker {
         if let Some(report) = self.inspector.take_direction_report() {
             direction_reported(&report, &self.links.shared);
         }
+        // Outside the frame budget, which is the slab pipeline's: only a profiled recipe
+        // pays for it, on the frames that sample a piece whole.
+        self.profiles
+            .measure(&self.inspector, &frame.depth, &measurement);
         let completing_frame_at = frame.at;
         self.kept.keep(frame.depth, measurement);
         for piece in finished {
@@ -370,7 +378,17 @@ impl Worker {
             .find(|(id, _, _)| *id == result.piece.frame_id)
             .map_or((Instant::now(), utc_us()), |(_, at, utc)| (*at, *utc));
         let latency_ms = at.elapsed().as_millis().min(u128::from(u16::MAX)) as u16;
-        let report = piece_report(&result, utc, latency_ms);
+        let frames = self.profiles.take(result.piece.track);
+        let profiled = result.piece.context.as_ref().and_then(|recipe| {
+            let spec = recipe.profile.as_deref()?;
+            Some(profiled::judge(
+                recipe,
+                spec,
+                &frames,
+                result.piece.fused.is_some(),
+            ))
+        });
+        let report = piece_report(&result, profiled.as_ref(), utc, latency_ms);
         let busy = self.inspector.busy();
         // Numbered under the lock, made durable outside it (an fsync must not stall the PLC's
         // reads), then shown: the PLC never sees a result a restart could lose.
@@ -511,14 +529,25 @@ fn direction_reported(report: &crate::inspect::DirectionReport, shared: &SharedL
 }
 
 /// The PLC's view of a piece result: `utc_us` of the frame it rests on, `latency_ms` from that
-/// frame's acquisition to now.
-fn piece_report(result: &PieceResult, utc_us: u64, latency_ms: u16) -> PieceReport {
+/// frame's acquisition to now. A profiled piece (`profiled`) is judged on its profile.
+fn piece_report(
+    result: &PieceResult,
+    profiled: Option<&profiled::Judged>,
+    utc_us: u64,
+    latency_ms: u16,
+) -> PieceReport {
     let piece = &result.piece;
-    let verdict = result.verdict;
+    let verdict = match profiled {
+        Some(judged) => Some(judged.verdict),
+        None => result.verdict,
+    };
     let dim = |v: Option<&MeasurandVerdict>| v.copied().unwrap_or_default();
     PieceReport {
-        pass: result.passes(),
-        valid: piece.fused.is_some(),
+        pass: verdict.is_some_and(|v| v.pass),
+        valid: match profiled {
+            Some(judged) => judged.report.valid,
+            None => piece.fused.is_some(),
+        },
         measurands: PerMeasurand::from_fn(|m| dim(verdict.as_ref().map(|v| &v.measurands[m]))),
         overall_grade: verdict.map_or(0, |v| u16::from(v.overall_grade)),
         quality: piece.quality,
@@ -527,6 +556,7 @@ fn piece_report(result: &PieceResult, utc_us: u64, latency_ms: u16) -> PieceRepo
         timestamp_us: utc_us,
         frame_id: piece.frame_id as u32,
         latency_ms,
+        profile: profiled.map(|judged| judged.report),
     }
 }
 
@@ -652,6 +682,7 @@ mod tests {
             kept: FrameRing::new(settings.lost_frames),
             last_frame_at: None,
             fifo_full: fifo_full_log(),
+            profiles: ProfileFrames::default(),
         }
     }
 

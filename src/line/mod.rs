@@ -21,7 +21,9 @@ pub mod state;
 pub mod status;
 
 pub use journal::{ControlState, LineEvent, LineRestore};
-pub use result::{PieceReport, Published, VerdictFlag};
+pub use result::{
+    PROFILE_STATIONS, PieceReport, ProfileReport, Published, StationReport, VerdictFlag,
+};
 pub use shared::{Durable, LineJournal, SharedLine};
 pub use state::{Command, Control, Line, LineCommands, LineSettings};
 pub use status::{

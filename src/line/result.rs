@@ -28,6 +28,72 @@ pub struct PieceReport {
     pub frame_id: u32,
     /// Frame capture to publication, ms.
     pub latency_ms: u16,
+    /// A profiled tread's cross-section, skived ends and volume (a recipe with `[profile]`);
+    /// `None` for a slab. Held inline, in integers as the registers carry them, so that the
+    /// report stays `Copy` and publishing allocates nothing.
+    pub profile: Option<ProfileReport>,
+}
+
+/// Stations a [`ProfileReport`] holds: as many as the register map's profile block has room
+/// for (IR 60–95); a recipe may list no more (`profile.stations_mm`).
+pub const PROFILE_STATIONS: usize = crate::verdict::MAX_STATIONS;
+
+/// The thickness at one station of a profiled piece.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct StationReport {
+    /// Offset from the centre line, µm (the recipe's).
+    pub offset_um: i32,
+    /// Measured thickness, µm; `None` when not measured.
+    pub thickness_um: Option<i32>,
+    /// Measured − nominal, µm.
+    pub deviation_um: Option<i32>,
+    /// ± tolerance, µm (the recipe's).
+    pub tolerance_um: i32,
+    /// Measured and within ± the tolerance.
+    pub pass: bool,
+}
+
+/// A profiled piece's result beyond length, width and thickness (which are then its base
+/// length, base width and largest thickness), fused over the frames it was seen whole in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ProfileReport {
+    /// The profile was measured (in at least one frame).
+    pub valid: bool,
+    /// Every station and both ends pass (never when not valid).
+    pub pass: bool,
+    /// Frames fused.
+    pub frames: u16,
+    /// Width at belt level, wings included, µm.
+    pub base_width_um: Option<i32>,
+    /// Width of the cap, µm.
+    pub cap_width_um: Option<i32>,
+    /// Cross-section area, 0.01 mm².
+    pub area_mm2_x100: Option<i32>,
+    /// RMS of the profile against the nominal, µm.
+    pub rms_to_nominal_um: Option<i32>,
+    /// End angles from the belt, [leading, trailing], 0.01°.
+    pub skive_cdeg: [Option<i16>; 2],
+    /// Per end: the angle was fitted to the face the camera saw (false: inferred).
+    pub skive_measured: [bool; 2],
+    /// Per end: measured and within the recipe's skive tolerance.
+    pub skive_pass: [bool; 2],
+    /// Length at the base along the centre line, µm.
+    pub length_base_um: Option<i32>,
+    /// Volume, mm³.
+    pub volume_mm3: Option<i32>,
+    /// Mass from the recipe's density, mg (`None` without a density).
+    pub mass_mg: Option<i32>,
+    /// Stations used in [`Self::stations`].
+    pub station_count: u8,
+    /// Per station, in the recipe's order; the first [`Self::station_count`] hold values.
+    pub stations: [StationReport; PROFILE_STATIONS],
+}
+
+impl ProfileReport {
+    /// The recipe's stations.
+    pub fn stations(&self) -> &[StationReport] {
+        &self.stations[..usize::from(self.station_count).min(PROFILE_STATIONS)]
+    }
 }
 
 /// A published result.

@@ -1,4 +1,4 @@
-//! The register map (`plc-interface.md`, map version 1.1) as a view of the line state: reads
+//! The register map (`plc-interface.md`, map version 1.2) as a view of the line state: reads
 //! encode the [`Line`] into input and holding registers (through [`super::encode`]), writes
 //! are checked against the contract and decoded into [`LineCommands`]. The meaning (control,
 //! acknowledgements, commands, recipes, counters) is the line's; the map keeps only the words
@@ -10,12 +10,16 @@
 //! the PLC without a server.
 
 use super::encode::{InputWords, encode_active_recipe, encode_shown, status_word};
-use super::registers::{MAP_VERSION, command, control, hr, ir, measurand_slots, quantity};
+use super::registers::{
+    INVALID_I16, INVALID_I32, MAP_VERSION, command, control, hr, ir, measurand_slots,
+    profile_flags, quantity,
+};
 use crate::line::{Command, Control, Line, LineCommands, LineSettings};
 use crate::measurand::PerMeasurand;
 use crate::verdict::{MeasurandSpec, Recipe};
 
 pub use super::encode::WordOrder;
+pub use super::registers::profile_flags as profile_bits;
 pub use super::registers::{diagnostic_flags, error_code, status, verdict_bits};
 
 /// A Modbus exception, for protocol errors only.
@@ -177,8 +181,7 @@ impl std::ops::DerefMut for PlcMap {
 }
 
 impl Registers<'_> {
-    /// Input registers 0–139 as one snapshot (40–99 are outside the map and read as 0 here;
-    /// the server refuses to serve them).
+    /// Input registers 0–139 as one snapshot.
     pub fn input_registers(&self, now_ms: u64) -> [u16; ir::COUNT] {
         input_registers(self.line, self.word_order, now_ms)
     }
@@ -329,11 +332,58 @@ pub fn input_registers(line: &Line, order: WordOrder, now_ms: u64) -> [u16; ir::
     out.put_u32(ir::UPTIME_S, s.uptime_s);
     encode_active_recipe(&mut out, line.active_recipe());
     encode_shown(&mut out, line.shown());
+    encode_profile(&mut out, line.shown());
     out.words
 }
 
-/// Input registers for FC04, or for FC03 on their mirrors: a request must lie inside one
-/// block (diagnostics or result block).
+/// The profile block, IR 40–99 (map 1.2): the shown result's profile, all 0 when it has none
+/// (a slab recipe's results leave the block as a 1.1 map had it).
+fn encode_profile(out: &mut InputWords, shown: Option<&crate::line::Published>) {
+    let Some((seq, p)) = shown.and_then(|s| s.report.profile.as_ref().map(|p| (s.seq, p))) else {
+        return;
+    };
+    let bit = |on: bool, b: u16| if on { b } else { 0 };
+    out.words[ir::PROFILE_SEQ] = seq;
+    out.words[ir::PROFILE_FLAGS] = bit(p.valid, profile_flags::VALID)
+        | bit(p.pass, profile_flags::PASS)
+        | bit(p.skive_pass[0], profile_flags::SKIVE_LEAD_PASS)
+        | bit(p.skive_pass[1], profile_flags::SKIVE_TRAIL_PASS)
+        | bit(p.skive_measured[0], profile_flags::SKIVE_LEAD_MEASURED)
+        | bit(p.skive_measured[1], profile_flags::SKIVE_TRAIL_MEASURED);
+    let stations = p.stations();
+    out.words[ir::STATION_COUNT] = stations.len() as u16;
+    out.words[ir::STATION_PASS] = stations
+        .iter()
+        .enumerate()
+        .fold(0, |w, (k, s)| w | bit(s.pass, 1 << k));
+    let i32_or = |v: Option<i32>| v.unwrap_or(INVALID_I32);
+    out.put_i32(ir::BASE_WIDTH_UM, i32_or(p.base_width_um));
+    out.put_i32(ir::CAP_WIDTH_UM, i32_or(p.cap_width_um));
+    out.put_i32(ir::AREA_MM2_X100, i32_or(p.area_mm2_x100));
+    out.put_i32(ir::RMS_TO_NOMINAL_UM, i32_or(p.rms_to_nominal_um));
+    out.words[ir::SKIVE_LEAD_CDEG] = p.skive_cdeg[0].unwrap_or(INVALID_I16) as u16;
+    out.words[ir::SKIVE_TRAIL_CDEG] = p.skive_cdeg[1].unwrap_or(INVALID_I16) as u16;
+    out.put_i32(ir::LENGTH_BASE_UM, i32_or(p.length_base_um));
+    out.put_i32(ir::VOLUME_MM3, i32_or(p.volume_mm3));
+    out.put_i32(ir::MASS_MG, i32_or(p.mass_mg));
+    for k in 0..crate::line::PROFILE_STATIONS {
+        let s = stations.get(k);
+        out.put_i32(
+            ir::STATION_THICKNESS_UM + 2 * k,
+            i32_or(s.and_then(|s| s.thickness_um)),
+        );
+        // Saturating, away from the sentinel: a tread's deviations are millimetres.
+        let dev = s.and_then(|s| s.deviation_um).map_or(INVALID_I16, |d| {
+            d.clamp(-i32::from(i16::MAX), i32::from(i16::MAX)) as i16
+        });
+        out.words[ir::STATION_DEV_UM + k] = dev as u16;
+    }
+    out.words[ir::PROFILE_SEQ_TAIL] = seq;
+}
+
+/// Input registers for FC04, or for FC03 on their mirrors: a request must lie inside the
+/// diagnostics block or inside IR 40–139 (the profile block, the result block, or both in one
+/// snapshot).
 fn read_input(
     line: &Line,
     order: WordOrder,
@@ -343,7 +393,8 @@ fn read_input(
 ) -> Result<Vec<u16>, Exception> {
     let (start, end) = (usize::from(start), usize::from(start) + usize::from(count));
     let in_block = |block: std::ops::Range<usize>| start >= block.start && end <= block.end;
-    if !(in_block(ir::DIAGNOSTICS) || in_block(ir::RESULT_BLOCK)) {
+    let profile_and_result = ir::PROFILE_BLOCK.start..ir::RESULT_BLOCK.end;
+    if !(in_block(ir::DIAGNOSTICS) || in_block(profile_and_result)) {
         return Err(Exception::IllegalAddress);
     }
     Ok(input_registers(line, order, now_ms)[start..end].to_vec())
@@ -457,6 +508,7 @@ mod tests {
             timestamp_us: 0x0102_0304_0506_0708,
             frame_id: 70_000,
             latency_ms: 12,
+            profile: None,
         }
     }
 
@@ -468,11 +520,104 @@ mod tests {
         (u32::from(ir[a]) << 16 | u32::from(ir[a + 1])) as i32
     }
 
+    /// The profile block (IR 40–99) carries the shown result's profile word for word, one
+    /// snapshot with the result block; a slab's result leaves it 0.
+    #[test]
+    fn the_profile_block_shows_the_shown_result_s_profile_and_a_slab_leaves_it_zero() {
+        use crate::line::{ProfileReport, StationReport};
+        let mut m = map();
+        m.publish(report(true, 150_000));
+        let slab = m.input_registers(0);
+        assert!(
+            slab[40..100].iter().all(|w| *w == 0),
+            "{:?}",
+            &slab[40..100]
+        );
+        let mut profile = ProfileReport {
+            valid: true,
+            pass: false,
+            frames: 4,
+            base_width_um: Some(219_400),
+            cap_width_um: Some(139_600),
+            area_mm2_x100: Some(275_122),
+            rms_to_nominal_um: Some(180),
+            skive_cdeg: [Some(2_498), None],
+            skive_measured: [true, false],
+            skive_pass: [true, false],
+            length_base_um: Some(300_200),
+            volume_mm3: Some(550_755),
+            mass_mg: None,
+            station_count: 2,
+            ..ProfileReport::default()
+        };
+        profile.stations[0] = StationReport {
+            offset_um: -35_000,
+            thickness_um: Some(16_610),
+            deviation_um: Some(-190),
+            tolerance_um: 500,
+            pass: true,
+        };
+        profile.stations[1] = StationReport {
+            offset_um: 0,
+            thickness_um: Some(15_100),
+            deviation_um: Some(-50_000),
+            tolerance_um: 500,
+            pass: false,
+        };
+        m.write_holding_registers(0, &[1], 0).expect("ack");
+        let published = m.publish(PieceReport {
+            profile: Some(profile),
+            ..report(false, 150_000)
+        });
+        let ir = m
+            .read_input_registers(40, 100, 0)
+            .expect("IR 40-139 in one read");
+        let at = |a: usize| ir[a - 40];
+        let i32_of = |a: usize| (u32::from(at(a)) << 16 | u32::from(at(a + 1))) as i32;
+        assert_eq!(
+            (at(40), at(99), at(104)),
+            (published.seq, published.seq, published.seq)
+        );
+        assert_eq!(
+            at(41),
+            profile_flags::VALID
+                | profile_flags::SKIVE_LEAD_PASS
+                | profile_flags::SKIVE_LEAD_MEASURED
+        );
+        assert_eq!((at(42), at(43)), (2, 0b01));
+        assert_eq!(
+            [44, 46, 48, 50, 54, 56, 58].map(i32_of),
+            [219_400, 139_600, 275_122, 180, 300_200, 550_755, i32::MIN]
+        );
+        assert_eq!((at(52), at(53)), (2_498, 0x8000));
+        assert_eq!(
+            (i32_of(60), i32_of(62), i32_of(64)),
+            (16_610, 15_100, i32::MIN)
+        );
+        assert_eq!(
+            (at(84) as i16, at(85) as i16, at(86)),
+            (-190, -32_767, 0x8000)
+        );
+        assert_eq!(&ir[96 - 40..99 - 40], &[0, 0, 0]);
+        assert!(
+            m.read_input_registers(39, 2, 0).is_err(),
+            "no read across blocks 0-39 and 40-"
+        );
+        assert_eq!(
+            m.read_holding_registers(1040, 100, 0).expect("the mirror"),
+            ir,
+            "FC03 mirror"
+        );
+    }
+
     #[test]
     fn empty_block_reads_invalid_sentinels() {
         let m = map();
         let ir = m.input_registers(0);
-        assert_eq!(ir[0], 0x0101, "map 1.1: the contract's 1.0 and IR 32");
+        assert_eq!(
+            ir[0], 0x0102,
+            "map 1.2: the contract's 1.0, IR 32 and the profile block"
+        );
         assert_eq!(ir[32], 0, "no diagnostic flag on a fresh map");
         assert_eq!(ir[104], 0, "no result yet");
         assert_eq!(i32_at(&ir, 112), i32::MIN);

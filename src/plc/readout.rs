@@ -380,12 +380,13 @@ mod tests {
                 timestamp_us: 0x0123_4567_89ab,
                 frame_id: 77,
                 latency_ms: 12,
+                profile: None,
             });
             let read = readout(&map, order);
             let d = &read.diagnostics;
             assert_eq!(
                 (d.map_version.as_str(), d.software_version.as_str()),
-                ("1.1", "1.2.3")
+                ("1.2", "1.2.3")
             );
             assert!(d.diagnostic_flags.is_empty());
             assert_eq!(d.nominal_mm, [Some(200.0), Some(150.0), Some(26.0)]);

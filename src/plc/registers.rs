@@ -1,5 +1,5 @@
-//! The register map of `plc-interface.md` (map version 1.1: the contract's 1.0 and treadgauge's
-//! extension in its reserved space, IR 32 diagnostic flags) in code: every address, bit and code
+//! The register map of `plc-interface.md` (map version 1.2: the contract's 1.0 and treadgauge's
+//! extensions, IR 32 diagnostic flags (1.1) and the profile block IR 40–99 (1.2)) in code: every address, bit and code
 //! the PLC programmer writes against, named once. The contract fixes them for good once shipped,
 //! so nothing else in `plc` spells a bare address or bit. Addresses are 0-based PDU addresses;
 //! 32- and 64-bit values start at the named address and span 2 or 4 registers. The *names* of
@@ -15,9 +15,10 @@ use crate::line::{
 pub use crate::line::CameraState;
 use crate::measurand::Measurand;
 
-/// `map_version`, IR 0: 1.1 (the contract's 1.0, plus IR 32 [`ir::DIAGNOSTIC_FLAGS`] in its
-/// reserved space: "additions go into reserved space and bump map_version").
-pub const MAP_VERSION: u16 = 0x0101;
+/// `map_version`, IR 0: 1.2 (the contract's 1.0, plus IR 32 [`ir::DIAGNOSTIC_FLAGS`] in 1.1
+/// and the profile block [`ir::PROFILE_BLOCK`] in 1.2, both in space 1.0 left unused:
+/// "additions go into reserved space and bump map_version").
+pub const MAP_VERSION: u16 = 0x0102;
 /// The invalid / not measured sentinel of int32 lengths.
 pub const INVALID_I32: i32 = i32::MIN;
 /// The invalid sentinel of int16 relative deviations.
@@ -31,7 +32,10 @@ pub mod ir {
     pub const DIAGNOSTICS: Range<usize> = 0..40;
     /// The result block, IR 100–139, read in one request.
     pub const RESULT_BLOCK: Range<usize> = 100..140;
-    /// Registers 0…139 as one snapshot (40–99 lie outside the map).
+    /// The profile block, IR 40–99 (map 1.2): a profiled tread's result, read with the result
+    /// block in one request (IR 40–139) so that both are one snapshot.
+    pub const PROFILE_BLOCK: Range<usize> = 40..100;
+    /// Registers 0…139 as one snapshot.
     pub const COUNT: usize = 140;
 
     // Diagnostics.
@@ -83,6 +87,41 @@ pub mod ir {
     pub const SOFTWARE_VERSION: usize = 29;
     /// [`super::diagnostic_flags`] bits (treadgauge's extension, map 1.1).
     pub const DIAGNOSTIC_FLAGS: usize = 32;
+
+    // The profile block (map 1.2). All 0 while the shown result has no profile (a slab
+    // recipe, or no result shown).
+    /// u16, the `result_seq` of the shown result when it has a profile; 0 otherwise.
+    pub const PROFILE_SEQ: usize = 40;
+    /// [`super::profile_flags`] bits.
+    pub const PROFILE_FLAGS: usize = 41;
+    /// u16, the recipe's stations (0–12).
+    pub const STATION_COUNT: usize = 42;
+    /// Bits, b k: station k passes.
+    pub const STATION_PASS: usize = 43;
+    /// i32 µm, width at belt level.
+    pub const BASE_WIDTH_UM: usize = 44;
+    /// i32 µm.
+    pub const CAP_WIDTH_UM: usize = 46;
+    /// i32, 0.01 mm².
+    pub const AREA_MM2_X100: usize = 48;
+    /// i32 µm.
+    pub const RMS_TO_NOMINAL_UM: usize = 50;
+    /// i16, 0.01°, the leading end's angle from the belt.
+    pub const SKIVE_LEAD_CDEG: usize = 52;
+    /// i16, 0.01°.
+    pub const SKIVE_TRAIL_CDEG: usize = 53;
+    /// i32 µm, the length at the base along the centre line.
+    pub const LENGTH_BASE_UM: usize = 54;
+    /// i32 mm³.
+    pub const VOLUME_MM3: usize = 56;
+    /// i32 mg (invalid without a density).
+    pub const MASS_MG: usize = 58;
+    /// 12 × i32 µm, station k's thickness at `STATION_THICKNESS_UM + 2k`.
+    pub const STATION_THICKNESS_UM: usize = 60;
+    /// 12 × i16 µm, station k's measured − nominal at `STATION_DEV_UM + k` (saturating).
+    pub const STATION_DEV_UM: usize = 84;
+    /// u16, copy of [`PROFILE_SEQ`]; a difference means a torn read.
+    pub const PROFILE_SEQ_TAIL: usize = 99;
 
     // The result block.
     /// u16, +1 every 100 ms.
@@ -363,6 +402,22 @@ pub mod quality_flags {
     /// Measurement interrupted: the source was lost or measuring switched off while the piece
     /// was in view (treadgauge's extension in the register's unused bits).
     pub const INTERRUPTED: u16 = 1 << 6;
+}
+
+/// Profile flag bits, IR 41 (map 1.2).
+pub mod profile_flags {
+    /// The profile was measured.
+    pub const VALID: u16 = 1 << 0;
+    /// Every station and both ends pass.
+    pub const PASS: u16 = 1 << 1;
+    /// The leading end's angle is within tolerance.
+    pub const SKIVE_LEAD_PASS: u16 = 1 << 2;
+    /// The trailing end's angle is within tolerance.
+    pub const SKIVE_TRAIL_PASS: u16 = 1 << 3;
+    /// The leading end's angle was fitted to the face the camera saw (0: inferred).
+    pub const SKIVE_LEAD_MEASURED: u16 = 1 << 4;
+    /// The trailing end's angle was fitted to its face.
+    pub const SKIVE_TRAIL_MEASURED: u16 = 1 << 5;
 }
 
 /// Diagnostic flag bits, IR 32 (treadgauge's extension in the contract's reserved space): the

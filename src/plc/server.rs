@@ -266,6 +266,7 @@ mod tests {
             timestamp_us: 0x0102_0304_0506_0708,
             frame_id: 0x0009_000a,
             latency_ms: 12,
+            profile: None,
         }
     }
 

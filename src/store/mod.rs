@@ -24,6 +24,7 @@
 
 mod history;
 mod mark;
+mod profile;
 mod reader;
 mod record;
 mod retain;
@@ -41,6 +42,7 @@ use rusqlite::{Connection, ErrorCode, OptionalExtension, params};
 use crate::line::{ControlState, LineEvent, LineRestore, Published};
 
 pub use history::{HistoryError, HistoryFilter, LossRecord};
+pub use profile::{ProfileRecord, StationRecord};
 pub use reader::StoreReader;
 pub use record::{Grades, ResultRecord, ValuesMm};
 pub use retain::{

@@ -13,6 +13,7 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use crate::measurand::{Measurand, PerMeasurand};
 use crate::measure::Flags;
 use crate::store::StoredResult;
+use crate::store::profile::ProfileRecord;
 use crate::verdict::{MeasurandVerdict, Recipe};
 
 /// Grades on the SW/ST scales: 1–3 the tightest met, 4 outside grade 3, 0 invalid.
@@ -135,6 +136,10 @@ pub struct ResultRecord {
     pub evidence_report: Option<String>,
     /// The top-face point cloud kept for this piece.
     pub evidence_cloud: Option<String>,
+    /// A profiled tread's cross-section, ends, volume and mass (a recipe with `[profile]`);
+    /// absent for a slab, so a slab's record is as it always was.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub profile: Option<ProfileRecord>,
 }
 
 fn mm(um: Option<i32>) -> Option<f64> {
@@ -184,6 +189,7 @@ impl ResultRecord {
             calibration: stored.provenance.calibration.clone(),
             evidence_report: stored.evidence.report.clone(),
             evidence_cloud: stored.evidence.cloud.clone(),
+            profile: r.profile.as_ref().map(ProfileRecord::of),
         }
     }
 }
@@ -233,6 +239,7 @@ mod tests {
                     timestamp_us: 1_765_785_600_000_123,
                     frame_id: 990,
                     latency_ms: 12,
+                    profile: None,
                 },
             },
             recipe: Some(Recipe::nominal(200.0, 150.0, 26.0)),

@@ -9,9 +9,11 @@ use rusqlite::types::{FromSql, Value};
 use rusqlite::{Row, Statement};
 
 use crate::inspect::PieceResult;
-use crate::line::{PieceReport, Published};
+use crate::line::{PieceReport, ProfileReport, Published};
 use crate::measurand::{Measurand, PerMeasurand};
 use crate::track::Sample;
+
+use super::profile::ProfileRecord;
 use crate::verdict::{MeasurandSpec, MeasurandVerdict, Recipe};
 
 /// One result to make durable.
@@ -137,6 +139,7 @@ pub(super) fn columns(
         ),
         ("evidence_report".into(), opt_text(&result.evidence.report)),
         ("evidence_cloud".into(), opt_text(&result.evidence.cloud)),
+        ("profile".into(), profile_json(r)),
         (
             "disposition".into(),
             if result.buffered {
@@ -166,6 +169,32 @@ pub(super) fn columns(
         ]);
     }
     out
+}
+
+/// The `profile` column of `report`: its [`ProfileRecord`] as JSON (NULL for a slab).
+fn profile_json(report: &PieceReport) -> Value {
+    report
+        .profile
+        .as_ref()
+        .and_then(|p| serde_json::to_string(&ProfileRecord::of(p)).ok())
+        .map_or(Value::Null, Value::Text)
+}
+
+/// The profile a row's `profile` column holds; a column that does not parse is an error
+/// naming it (as a damaged value in any other column is).
+fn profile_of(row: &Named) -> rusqlite::Result<Option<ProfileReport>> {
+    let Some(text) = row.get::<Option<String>>("profile")? else {
+        return Ok(None);
+    };
+    let bad = |reason: String| {
+        rusqlite::Error::FromSqlConversionFailure(
+            0,
+            rusqlite::types::Type::Text,
+            format!("column `profile`: {reason}").into(),
+        )
+    };
+    let record: ProfileRecord = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    record.report().map(Some).map_err(bad)
 }
 
 /// The `INSERT` for `columns` (placeholders in the same order).
@@ -219,6 +248,7 @@ fn published_named(row: &Named) -> rusqlite::Result<Published> {
             timestamp_us: timestamp as u64,
             frame_id: row.get("frame_id")?,
             latency_ms: row.get("latency_ms")?,
+            profile: profile_of(row)?,
         },
     })
 }

@@ -126,8 +126,16 @@ DROP INDEX results_boot;
 CREATE INDEX results_run ON results (run_id);
 ";
 
+/// Version 6: a profiled tread's cross-section (issue 28): one JSON column, NULL for a slab.
+/// JSON rather than columns because the number of stations is the recipe's (up to 12), and
+/// the history, MQTT and `stats` read the object whole; the PLC-facing words come back from
+/// it exactly ([`super::record::ProfileRecord`]).
+const V6: &str = "
+ALTER TABLE results ADD COLUMN profile TEXT;
+";
+
 /// Step `n` takes the schema from version `n` to `n + 1`.
-const MIGRATIONS: &[&str] = &[V1, V2, V3, V4, V5];
+const MIGRATIONS: &[&str] = &[V1, V2, V3, V4, V5, V6];
 
 /// The schema version this build writes and reads.
 pub const CURRENT: u32 = MIGRATIONS.len() as u32;

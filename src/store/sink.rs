@@ -125,6 +125,7 @@ mod tests {
                     timestamp_us: 1_765_785_600_000_000,
                     frame_id: 1,
                     latency_ms: 5,
+                    profile: None,
                 },
             },
             recipe: None,

@@ -45,6 +45,7 @@ fn report(pass: bool, length_um: i32) -> PieceReport {
         timestamp_us: 0xF102_0304_0506_0708,
         frame_id: 70_001,
         latency_ms: 12,
+        profile: None,
     }
 }
 
@@ -386,6 +387,7 @@ fn a_version_1_store_is_migrated_and_keeps_its_results() {
         "calibration",
         "evidence_report",
         "evidence_cloud",
+        "profile",
     ];
     columns.retain(|(name, _)| !later.contains(&name.as_str()) && !name.ends_with("_spread_mm"));
     // Version 1 named the start's id `boot_id` (`run_id` from version 5).
