@@ -798,4 +798,39 @@ async fn profiled_treads_give_per_station_verdicts_in_the_registers_and_the_stor
         );
         assert_eq!(record.pass, expect_pass);
     }
+
+    // `history --csv`: one thickness column per station, the values the store holds.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_treadgauge"))
+        .args(["history", "--csv", "--db"])
+        .arg(dir.path().join("results.db"))
+        .output()
+        .expect("history");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).expect("utf-8");
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let column = |name: &str| header.iter().position(|h| *h == name).expect(name);
+    assert!(header.iter().all(|h| *h != "station_8_mm"), "{header:?}");
+    let mut rows = 0;
+    for (line, record) in lines.zip(&records) {
+        let cells: Vec<&str> = line.split(',').collect();
+        let profile = record.profile.as_ref().expect("profile");
+        for s in 0..tread.stations_mm.len() {
+            let cell: f64 = cells[column(&format!("station_{}_mm", s + 1))]
+                .parse()
+                .expect("a thickness");
+            assert_eq!(Some(cell), profile.stations[s].thickness_mm);
+        }
+        let failed: Vec<String> = (0..tread.stations_mm.len())
+            .filter(|s| !profile.stations[*s].pass)
+            .map(|s| (s + 1).to_string())
+            .collect();
+        assert_eq!(cells[column("stations_failed")], failed.join(" "));
+        rows += 1;
+    }
+    assert_eq!(rows, TREADS);
 }

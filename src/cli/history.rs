@@ -13,7 +13,9 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context as _, bail};
 
 use crate::measurand::Measurand;
-use crate::store::{HistoryError, HistoryFilter, LossRecord, ResultRecord, StoreReader};
+use crate::store::{
+    HistoryError, HistoryFilter, LossRecord, ProfileRecord, ResultRecord, StoreReader,
+};
 
 /// Options of `treadgauge history`.
 #[derive(Debug, Clone, clap::Args)]
@@ -230,9 +232,10 @@ pub fn run(args: &HistoryArgs) -> anyhow::Result<()> {
         let mut csv = csv::WriterBuilder::new()
             .delimiter(args.separator)
             .from_writer(&mut out);
-        csv.write_record(csv_header(&style))?;
+        let stations = reader.profile_stations(&filter)?;
+        csv.write_record(csv_header(&style, stations))?;
         let printed = print(&reader, &filter, |record| {
-            csv.write_record(csv_row(&record, &style))?;
+            csv.write_record(csv_row(&record, &style, stations))?;
             Ok(())
         });
         csv.flush()?;
@@ -375,8 +378,14 @@ fn print(
 
 /// The CSV columns in order, each with its value in `r` (empty without a record: the
 /// header), so that the header and the rows can never disagree. Each measurand has the same
-/// group of columns, named after it (`length_mm`, `width_grade`, …).
-fn csv_columns(r: Option<&ResultRecord>, style: &CsvStyle) -> Vec<(String, String)> {
+/// group of columns, named after it (`length_mm`, `width_grade`, …). With profiled results in
+/// the selection (`stations` > 0) the profile's columns follow, one thickness per station
+/// (`station_1_mm` … in the recipe's order); a slab-only selection has none, as before.
+fn csv_columns(
+    r: Option<&ResultRecord>,
+    style: &CsvStyle,
+    stations: usize,
+) -> Vec<(String, String)> {
     let mut columns = CsvColumns {
         record: r,
         style,
@@ -414,7 +423,52 @@ fn csv_columns(r: Option<&ResultRecord>, style: &CsvStyle) -> Vec<(String, Strin
     columns.put("calibration", &|r| opt(r.calibration.clone()));
     columns.put("evidence_report", &|r| opt(r.evidence_report.clone()));
     columns.put("evidence_cloud", &|r| opt(r.evidence_cloud.clone()));
+    if stations > 0 {
+        profile_columns(&mut columns, stations);
+    }
     columns.out
+}
+
+/// The profile's CSV columns (empty in a slab's row).
+fn profile_columns(columns: &mut CsvColumns<'_>, stations: usize) {
+    let style = columns.style;
+    let number = |value: fn(&ProfileRecord) -> Option<f64>| {
+        move |r: &ResultRecord| style.number(opt(r.profile.as_ref().and_then(value)))
+    };
+    columns.put("profile_pass", &|r| opt(r.profile.as_ref().map(|p| p.pass)));
+    columns.put("base_width_mm", &number(|p| p.base_width_mm));
+    columns.put("cap_width_mm", &number(|p| p.cap_width_mm));
+    columns.put("area_mm2", &number(|p| p.area_mm2));
+    columns.put("rms_to_nominal_mm", &number(|p| p.rms_to_nominal_mm));
+    columns.put("skive_lead_deg", &number(|p| p.skive_deg[0]));
+    columns.put("skive_trail_deg", &number(|p| p.skive_deg[1]));
+    columns.put("length_base_mm", &number(|p| p.length_base_mm));
+    columns.put("volume_cm3", &number(|p| p.volume_cm3));
+    columns.put("mass_g", &number(|p| p.mass_g));
+    // Station numbers from 1, as people count them on a drawing.
+    columns.put("stations_failed", &|r| {
+        let failed: Vec<String> = r
+            .profile
+            .iter()
+            .flat_map(|p| {
+                p.stations
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, s)| !s.pass)
+                    .map(|(k, _)| (k + 1).to_string())
+            })
+            .collect();
+        failed.join(" ")
+    });
+    for k in 0..stations {
+        columns.put(&format!("station_{}_mm", k + 1), &|r| {
+            style.number(opt(r
+                .profile
+                .as_ref()
+                .and_then(|p| p.stations.get(k))
+                .and_then(|s| s.thickness_mm)))
+        });
+    }
 }
 
 /// The CSV columns as they are listed: their names, and their values when there is a record.
@@ -462,16 +516,16 @@ fn um(value: Option<f64>) -> String {
 }
 
 /// The CSV header.
-fn csv_header(style: &CsvStyle) -> Vec<String> {
-    csv_columns(None, style)
+fn csv_header(style: &CsvStyle, stations: usize) -> Vec<String> {
+    csv_columns(None, style, stations)
         .into_iter()
         .map(|(name, _)| name)
         .collect()
 }
 
 /// A record's CSV row: numbers as numbers, lists space-separated, absent values empty.
-fn csv_row(r: &ResultRecord, style: &CsvStyle) -> Vec<String> {
-    csv_columns(Some(r), style)
+fn csv_row(r: &ResultRecord, style: &CsvStyle, stations: usize) -> Vec<String> {
+    csv_columns(Some(r), style, stations)
         .into_iter()
         .map(|(_, value)| value)
         .collect()

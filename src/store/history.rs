@@ -130,6 +130,26 @@ impl StoreReader {
             .map_err(HistoryError::Each)
     }
 
+    /// The most stations a profiled result `filter` selects has (0: none is profiled), for
+    /// outputs whose columns are fixed before the first row (the CSV's one per station).
+    pub fn profile_stations(&self, filter: &HistoryFilter) -> Result<usize, StoreError> {
+        let (sql, values) = filter.sql();
+        self.conn()
+            .query_row(
+                &format!(
+                    "SELECT coalesce(max(json_array_length(profile, '$.stations')), 0)
+                     FROM ({sql})"
+                ),
+                params_from_iter(values),
+                |row| row.get::<_, i64>(0),
+            )
+            .map(|n| n.max(0) as usize)
+            .map_err(|cause| StoreError::Sqlite {
+                path: self.path().to_owned(),
+                cause,
+            })
+    }
+
     /// How many results the store holds.
     pub fn count(&self) -> Result<u64, StoreError> {
         self.conn()
