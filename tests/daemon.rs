@@ -833,4 +833,48 @@ async fn profiled_treads_give_per_station_verdicts_in_the_registers_and_the_stor
         rows += 1;
     }
     assert_eq!(rows, TREADS);
+
+    // `stats --json`: capability per station against the station's tolerance.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_treadgauge"))
+        .args(["stats", "--json", "--db"])
+        .arg(dir.path().join("results.db"))
+        .output()
+        .expect("stats");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stats: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    let stations = stats["stations"].as_array().expect("stations");
+    assert_eq!(stations.len(), tread.stations_mm.len());
+    for (s, st) in stations.iter().enumerate() {
+        let thickness: Vec<f64> = records
+            .iter()
+            .filter_map(|r| r.profile.as_ref()?.stations[s].thickness_mm)
+            .collect();
+        let failed = records
+            .iter()
+            .filter(|r| r.profile.as_ref().is_some_and(|p| !p.stations[s].pass))
+            .count();
+        assert_eq!(st["n"], TREADS, "station {s}");
+        assert_eq!(st["failed"].as_u64(), Some(failed as u64), "station {s}");
+        assert_eq!(st["tolerance_mm"].as_f64(), Some(tolerance[s]));
+        let nominal = NominalProfile {
+            points_mm: tread.points_mm.clone(),
+            crown_mm: tread.crown_mm,
+            stations_mm: tread.stations_mm.clone(),
+        }
+        .thickness_at(tread.stations_mm[s])
+        .expect("nominal");
+        let got_nominal = st["nominal_mm"].as_f64().expect("nominal");
+        assert!(
+            (got_nominal - nominal).abs() < 0.002,
+            "station {s}: {got_nominal} vs {nominal}"
+        );
+        let mean = thickness.iter().sum::<f64>() / thickness.len() as f64;
+        let got_mean = st["capability"]["mean"].as_f64().expect("mean");
+        assert!((got_mean - mean).abs() < 1e-9, "station {s}");
+        assert!(st["capability"]["cpk"].is_number(), "station {s}: {st}");
+    }
 }

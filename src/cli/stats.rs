@@ -152,6 +152,60 @@ pub struct StatsReport {
     /// One per measurand, keyed by its name.
     #[serde(flatten)]
     pub measurands: PerMeasurand<DimensionStats>,
+    /// A profiled tread's stations (absent for slabs): capability of each station's
+    /// thickness against its own tolerance.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub stations: Vec<StationStats>,
+}
+
+/// One station of a profiled tread across the selection: its thickness's capability against
+/// nominal ± the station's tolerance (the limits its pass/fail uses).
+#[derive(Debug, Clone, Serialize)]
+pub struct StationStats {
+    /// Station number from 1, in the recipe's order.
+    pub station: usize,
+    /// Offset from the centre line, mm.
+    pub offset_mm: f64,
+    /// Nominal thickness there, mm (measured − deviation, as the daemon judged it).
+    pub nominal_mm: f64,
+    /// ± tolerance, mm.
+    pub tolerance_mm: f64,
+    /// Pieces with the station measured.
+    pub n: usize,
+    /// Of all profiled pieces, those whose station failed (not measured counts).
+    pub failed: usize,
+    /// Mean, s within and overall, Cp, Cpk, Pp, Ppk; `None` with fewer than 2 values.
+    pub capability: Option<Capability>,
+}
+
+/// The per-station statistics of the selection's profiled results (none for slabs).
+fn station_stats(records: &[ResultRecord]) -> Vec<StationStats> {
+    let profiles: Vec<&crate::store::ProfileRecord> =
+        records.iter().filter_map(|r| r.profile.as_ref()).collect();
+    let count = profiles.iter().map(|p| p.stations.len()).max().unwrap_or(0);
+    (0..count)
+        .filter_map(|k| {
+            let at: Vec<_> = profiles.iter().filter_map(|p| p.stations.get(k)).collect();
+            let first = at.first()?;
+            let nominal_mm = at
+                .iter()
+                .find_map(|s| Some(s.thickness_mm? - s.deviation_mm?))?;
+            let values: Vec<f64> = at.iter().filter_map(|s| s.thickness_mm).collect();
+            let (lower, upper) = (
+                nominal_mm - first.tolerance_mm,
+                nominal_mm + first.tolerance_mm,
+            );
+            Some(StationStats {
+                station: k + 1,
+                offset_mm: first.offset_mm,
+                nominal_mm,
+                tolerance_mm: first.tolerance_mm,
+                n: values.len(),
+                failed: at.iter().filter(|s| !s.pass).count(),
+                capability: capability(&values, lower, upper),
+            })
+        })
+        .collect()
 }
 
 /// The one recipe (by its nominals) the selection was judged against; several is an error
@@ -303,6 +357,7 @@ pub fn report(records: &[ResultRecord], recipe: &Recipe, db: &Path) -> StatsRepo
         first_time: time(records.first()),
         last_time: time(records.last()),
         measurands,
+        stations: station_stats(records),
     }
 }
 
@@ -494,6 +549,38 @@ fn fixed_count(count: Option<usize>) -> String {
     count.map_or("-".to_owned(), |c| c.to_string())
 }
 
+/// The profiled tread's stations, one line each, against each station's own tolerance.
+fn write_stations(out: &mut impl Write, stations: &[StationStats]) -> std::io::Result<()> {
+    if stations.is_empty() {
+        return Ok(());
+    }
+    writeln!(
+        out,
+        "{:<8}{:>10}{:>16}{:>5}{:>7}{:>10}{:>10}{:>7}{:>7}",
+        "station", "offset", "nominal +- tol", "n", "failed", "mean", "s within", "Cp", "Cpk"
+    )?;
+    for s in stations {
+        let c = s.capability.as_ref();
+        writeln!(
+            out,
+            "{:<8}{:>10.1}{:>16}{:>5}{:>7}{:>10}{:>10}{:>7}{:>7}",
+            s.station,
+            s.offset_mm,
+            format!("{:.2} +- {:.2}", s.nominal_mm, s.tolerance_mm),
+            s.n,
+            s.failed,
+            fixed(c.map(|c| c.mean), 3),
+            fixed(c.map(|c| c.sd_within), 4),
+            fixed(c.and_then(|c| c.cp), 2),
+            fixed(c.and_then(|c| c.cpk), 2),
+        )?;
+    }
+    writeln!(
+        out,
+        "stations: capability of each station's thickness against nominal +- its tolerance"
+    )
+}
+
 /// The table for people: a heading, one row per figure, one column per dimension, then the
 /// pieces beyond the I chart's limits.
 pub fn write_table(out: &mut impl Write, report: &StatsReport) -> std::io::Result<()> {
@@ -526,6 +613,7 @@ pub fn write_table(out: &mut impl Write, report: &StatsReport) -> std::io::Resul
         out,
         "s within = MR-bar / 1.128; I chart CL +- 2.66 MR-bar; out of spec = outside LSL..USL"
     )?;
+    write_stations(out, &report.stations)?;
     for (m, s) in report.measurands.iter() {
         let name = m.name();
         for p in &s.out_of_spec {
