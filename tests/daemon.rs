@@ -647,6 +647,7 @@ async fn profiled_treads_give_per_station_verdicts_in_the_registers_and_the_stor
         &format!(
             "recipe = \"recipe.toml\"\n[replay]\nrecording = \"{}\"\npace = \"fast\"\nloop = false\n\
              [tracker]\nbelt_speed_mm_s = 800.0\n[store]\npath = \"results.db\"\n\
+             [http]\nbind = \"127.0.0.1:0\"\nrefresh_s = 0\n\
              [plc]\nbind = \"127.0.0.1:0\"\nfifo_depth = 16\n",
             recording.display()
         ),
@@ -682,6 +683,26 @@ async fn profiled_treads_give_per_station_verdicts_in_the_registers_and_the_stor
             tokio::time::sleep(Duration::from_millis(2)).await;
         }
     }
+    // The page shows the last tread's stations; the thin one last failed its cap stations,
+    // drawn red.
+    let base = format!("http://{}", daemon.http_addr().expect("[http] is on"));
+    let (page, picture) = tokio::task::spawn_blocking(move || {
+        let get = |path: &str| {
+            ureq::get(&format!("{base}{path}"))
+                .call()
+                .unwrap_or_else(|e| panic!("GET {path}: {e}"))
+                .body_mut()
+                .read_to_vec()
+                .expect("body")
+        };
+        (get("/"), get("/profile.png"))
+    })
+    .await
+    .expect("requests");
+    assert!(String::from_utf8_lossy(&page).contains("/profile.png"));
+    let picture = image::load_from_memory(&picture).expect("a PNG").to_rgb8();
+    assert_eq!(picture.dimensions(), (720, 400), "not the placeholder");
+    assert!(picture.pixels().filter(|p| p.0 == [220, 30, 30]).count() > 20);
     assert_eq!(daemon.shutdown().await, TREADS as u64);
     assert_eq!(blocks.len(), TREADS, "one result per tread");
 

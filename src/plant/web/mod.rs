@@ -19,6 +19,7 @@ mod live;
 mod metrics;
 mod page;
 mod picture;
+mod profile_picture;
 mod results;
 mod routes;
 mod shared;

@@ -171,6 +171,11 @@ fn last_piece(record: Option<&ResultRecord>) -> Markup {
                 values (fused) and, apart, that frame's own." }
             @if let Some(r) = record { (evidence_links(r)) }
             img src={ "/last.png?seq=" (record.map_or(0, |r| r.seq)) } alt="the last piece's measurement report" width="490";
+            @if let Some(r) = record.filter(|r| r.profile.is_some()) {
+                p.s { "The tread's thickness at the recipe's stations (fused over its frames) \
+                    against the nominal band, failed stations in red:" }
+                img src={ "/profile.png?seq=" (r.seq) } alt="the last tread's profile at its stations" width="490";
+            }
         }
     }
 }

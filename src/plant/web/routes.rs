@@ -32,6 +32,7 @@ pub(super) fn router(shared: Arc<Shared>) -> Router {
         .route("/api/results", get(api_results))
         .route("/metrics", get(prometheus))
         .route("/last.png", get(last_png))
+        .route("/profile.png", get(profile_png))
         .route("/chart/{file}", get(chart_png))
         .route("/evidence/{file}", get(evidence_file))
         .with_state(shared)
@@ -155,6 +156,27 @@ async fn last_png(State(shared): AppState) -> Response {
             .unwrap_or_else(|| {
                 let (width, height) = PLACEHOLDER_SIZE;
                 picture::placeholder_png(width, height, "no picture yet")
+            })
+    })
+    .await;
+    match bytes {
+        Ok(bytes) => png(bytes),
+        Err(response) => response,
+    }
+}
+
+/// The last profiled tread's stations against the nominal band; a placeholder without one.
+async fn profile_png(State(shared): AppState) -> Response {
+    let reading = shared.clone();
+    let bytes = blocking(&shared, move || {
+        let records = reading.results.newest(DEFAULT_LIMIT).ok();
+        records
+            .as_deref()
+            .and_then(super::profile_picture::newest_profiled)
+            .and_then(super::profile_picture::profile_png)
+            .unwrap_or_else(|| {
+                let (width, height) = PLACEHOLDER_SIZE;
+                picture::placeholder_png(width, height, "no profiled tread yet")
             })
     })
     .await;
