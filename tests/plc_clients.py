@@ -148,8 +148,13 @@ def run_checks(daemon):
     check("pymodbus: result_ack_echo shows the last acknowledge", echo == consumed, f"{echo} vs {consumed}")
     mirror = c.read_holding_registers(1000, count=40)
     check("pymodbus: FC03 mirror of IR 0-39", not mirror.isError() and mirror.registers[0] == 0x0102)
-    rr = c.read_input_registers(50, count=1)
+    rr = c.read_input_registers(140, count=1)
     check("exception 02 for an address outside the map", rr.isError() and rr.exception_code == 2, str(rr))
+    # Map 1.2: the profile block IR 40-99 reads with the result block in one request; the demo's
+    # slab recipe leaves it all 0.
+    rr = c.read_input_registers(40, count=100)
+    check("pymodbus: IR 40-139 in one read, a slab's profile block all 0",
+          not rr.isError() and all(w == 0 for w in rr.registers[:60]), str(rr))
     # pymodbus will not send more than 125 registers, so this one goes raw.
     reply = raw_exchange(mbap(bytes([0x04, 0, 100, 0, 126])))
     check("exception 03 for a quantity over 125", reply[7:9] == bytes([0x84, 0x03]), reply.hex())
