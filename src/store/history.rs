@@ -130,6 +130,26 @@ impl StoreReader {
             .map_err(HistoryError::Each)
     }
 
+    /// The most stations a profiled result `filter` selects has (0: none is profiled), for
+    /// outputs whose columns are fixed before the first row (the CSV's one per station).
+    pub fn profile_stations(&self, filter: &HistoryFilter) -> Result<usize, StoreError> {
+        let (sql, values) = filter.sql();
+        self.conn()
+            .query_row(
+                &format!(
+                    "SELECT coalesce(max(json_array_length(profile, '$.stations')), 0)
+                     FROM ({sql})"
+                ),
+                params_from_iter(values),
+                |row| row.get::<_, i64>(0),
+            )
+            .map(|n| n.max(0) as usize)
+            .map_err(|cause| StoreError::Sqlite {
+                path: self.path().to_owned(),
+                cause,
+            })
+    }
+
     /// How many results the store holds.
     pub fn count(&self) -> Result<u64, StoreError> {
         self.conn()
@@ -151,8 +171,8 @@ impl StoreReader {
 pub struct LossRecord {
     /// The row of `losses`.
     pub id: i64,
-    /// The boot that recorded it.
-    pub boot_id: String,
+    /// The run that recorded it.
+    pub run_id: String,
     /// When it was recorded (or last extended), RFC 3339 UTC with µs.
     pub recorded: String,
     /// The same, µs since the Unix epoch.
@@ -183,7 +203,7 @@ fn losses(
 ) -> rusqlite::Result<Vec<LossRecord>> {
     let limit = limit.map_or(-1, |n| n.min(i64::MAX as usize) as i64);
     let mut stmt = conn.prepare(
-        "SELECT * FROM (SELECT id, boot_id, recorded_us, cause, rows, first_row_id, last_row_id,
+        "SELECT * FROM (SELECT id, run_id, recorded_us, cause, rows, first_row_id, last_row_id,
                                first_seq, last_seq, events
                         FROM losses WHERE recorded_us >= ?1 AND recorded_us < ?2
                         ORDER BY id DESC LIMIT ?3)
@@ -199,7 +219,7 @@ fn losses(
             let recorded_us: i64 = row.get(2)?;
             Ok(LossRecord {
                 id: row.get(0)?,
-                boot_id: row.get(1)?,
+                run_id: row.get(1)?,
                 recorded: super::record::rfc3339_us(recorded_us.max(0) as u64),
                 recorded_us,
                 cause: row.get(3)?,

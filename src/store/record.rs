@@ -13,6 +13,7 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use crate::measurand::{Measurand, PerMeasurand};
 use crate::measure::Flags;
 use crate::store::StoredResult;
+use crate::store::profile::ProfileRecord;
 use crate::verdict::{MeasurandVerdict, Recipe};
 
 /// Grades on the SW/ST scales: 1–3 the tightest met, 4 outside grade 3, 0 invalid.
@@ -80,7 +81,7 @@ pub struct ResultRecord {
     /// store (0: not stored, the daemon runs without `[store]`).
     pub id: i64,
     /// The daemon start that made it: with `seq`, the key a consumer de-duplicates by.
-    pub boot_id: String,
+    pub run_id: String,
     /// The PLC's `result_seq` (1…65535, wraps).
     pub seq: u16,
     pub piece_no: u32,
@@ -135,6 +136,10 @@ pub struct ResultRecord {
     pub evidence_report: Option<String>,
     /// The top-face point cloud kept for this piece.
     pub evidence_cloud: Option<String>,
+    /// A profiled tread's cross-section, ends, volume and mass (a recipe with `[profile]`);
+    /// absent for a slab, so a slab's record is as it always was.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub profile: Option<ProfileRecord>,
 }
 
 fn mm(um: Option<i32>) -> Option<f64> {
@@ -142,14 +147,14 @@ fn mm(um: Option<i32>) -> Option<f64> {
 }
 
 impl ResultRecord {
-    /// The record of `stored`, row `id` of the store, made by boot `boot_id`.
-    pub fn of(id: i64, boot_id: &str, stored: &StoredResult) -> Self {
+    /// The record of `stored`, row `id` of the store, made by run `run_id`.
+    pub fn of(id: i64, run_id: &str, stored: &StoredResult) -> Self {
         let p = &stored.published;
         let r = &p.report;
         let verdicts = r.measurands;
         Self {
             id,
-            boot_id: boot_id.to_owned(),
+            run_id: run_id.to_owned(),
             seq: p.seq,
             piece_no: p.piece_no,
             piece_tag: p.piece_tag,
@@ -184,6 +189,7 @@ impl ResultRecord {
             calibration: stored.provenance.calibration.clone(),
             evidence_report: stored.evidence.report.clone(),
             evidence_cloud: stored.evidence.cloud.clone(),
+            profile: r.profile.as_ref().map(ProfileRecord::of),
         }
     }
 }
@@ -233,6 +239,7 @@ mod tests {
                     timestamp_us: 1_765_785_600_000_123,
                     frame_id: 990,
                     latency_ms: 12,
+                    profile: None,
                 },
             },
             recipe: Some(Recipe::nominal(200.0, 150.0, 26.0)),
@@ -246,7 +253,7 @@ mod tests {
 
     #[test]
     fn a_record_names_what_the_words_pack() {
-        let record = ResultRecord::of(12, "boot", &stored());
+        let record = ResultRecord::of(12, "run", &stored());
         assert_eq!(record.values_mm.0[Length], Some(206.3));
         assert_eq!(record.deviation_mm[Length], Some(6.3));
         assert_eq!(record.deviation_pct[Length], Some(3.15));
@@ -259,7 +266,7 @@ mod tests {
 
     #[test]
     fn a_record_round_trips_through_json() {
-        let record = ResultRecord::of(12, "boot", &stored());
+        let record = ResultRecord::of(12, "run", &stored());
         let json = serde_json::to_string(&record).expect("serialise");
         assert!(json.contains("\"length_mm\":206.3"), "{json}");
         assert!(

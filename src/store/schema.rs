@@ -113,8 +113,29 @@ CREATE TABLE losses (
 );
 ";
 
+/// Version 5: the daemon's start is a run, not a boot (issue 30 item 11): `boots` becomes
+/// `runs` and every `boot_id` column `run_id`, so the name cannot be taken for journald's
+/// `_BOOT_ID` (the machine's boot). A rename in place: the ids, the rows and the unique
+/// constraint stay as they were; the index by start is renamed with its column.
+const V5: &str = "
+ALTER TABLE boots RENAME TO runs;
+ALTER TABLE runs RENAME COLUMN boot_id TO run_id;
+ALTER TABLE results RENAME COLUMN boot_id TO run_id;
+ALTER TABLE losses RENAME COLUMN boot_id TO run_id;
+DROP INDEX results_boot;
+CREATE INDEX results_run ON results (run_id);
+";
+
+/// Version 6: a profiled tread's cross-section (issue 28): one JSON column, NULL for a slab.
+/// JSON rather than columns because the number of stations is the recipe's (up to 12), and
+/// the history, MQTT and `stats` read the object whole; the PLC-facing words come back from
+/// it exactly ([`super::record::ProfileRecord`]).
+const V6: &str = "
+ALTER TABLE results ADD COLUMN profile TEXT;
+";
+
 /// Step `n` takes the schema from version `n` to `n + 1`.
-const MIGRATIONS: &[&str] = &[V1, V2, V3, V4];
+const MIGRATIONS: &[&str] = &[V1, V2, V3, V4, V5, V6];
 
 /// The schema version this build writes and reads.
 pub const CURRENT: u32 = MIGRATIONS.len() as u32;

@@ -20,6 +20,7 @@ mod live;
 mod metrics;
 mod page;
 mod picture;
+mod profile_picture;
 mod results;
 mod routes;
 mod shared;
