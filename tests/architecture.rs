@@ -223,6 +223,8 @@ const FORBIDDEN: &[Rule] = &[
             "crate::line",
             "crate::measurand",
             "crate::verdict",
+            // Leaf helper: the gate's refused and failed accepts, logged once a minute.
+            "crate::throttled_log",
         ],
         why: "OPC UA is a view of the line state as Modbus is: it reads the line and writes line \
               commands, never the PLC's registers, the store or a device",

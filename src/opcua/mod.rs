@@ -7,12 +7,14 @@
 //! - [`model`]: the object model and its values at one instant of the line (pure).
 //! - [`commands`]: the methods and their arguments decoded (pure).
 //! - [`event`]: `ResultEventType`, one event per piece.
+//! - [`gate`]: the public port, capped, piped to the server on loopback.
 //! - [`server`]: async-opcua set up from the above, and the task that follows the line.
 //!
-//! Imports `line`, `measurand` and `verdict` only; the daemon starts it.
+//! Imports `line`, `measurand`, `verdict` and `throttled_log` only; the daemon starts it.
 
 pub mod commands;
 pub mod event;
+pub mod gate;
 pub mod model;
 pub mod server;
 pub mod settings;

@@ -218,12 +218,26 @@ impl OpcUaServer {
             tracing::warn!(endpoint = %self.addr, "OPC UA: anonymous sessions are accepted (opcua.allow_anonymous = true)");
         }
         tracing::info!(endpoint = %format!("opc.tcp://{}/", self.addr), users = self.settings.users.len(), pki = %self.settings.pki_dir.display(), "OPC UA server listening");
-        let listener = self.listener;
+        // The crate accepts on a loopback port of its own; the public port is the gate's.
+        let loopback = SocketAddr::from(([127, 0, 0, 1], 0));
+        let bind_error = |source| OpcUaError::Bind {
+            addr: loopback,
+            source,
+        };
+        let inner = std::net::TcpListener::bind(loopback).map_err(bind_error)?;
+        inner.set_nonblocking(true).map_err(bind_error)?;
+        let inner_addr = inner.local_addr().map_err(bind_error)?;
+        let inner = TcpListener::from_std(inner).map_err(bind_error)?;
         let serving = tokio::spawn(async move {
-            if let Err(err) = server.run_with(listener).await {
+            if let Err(err) = server.run_with(inner).await {
                 tracing::error!(error = %err, "OPC UA server stopped");
             }
         });
+        let gate = tokio::spawn(super::gate::serve(
+            self.listener,
+            inner_addr,
+            shutdown.clone(),
+        ));
         let follower = Follower {
             shared,
             handle,
@@ -232,7 +246,7 @@ impl OpcUaServer {
             shown: HashMap::new(),
         };
         let following = tokio::spawn(follower.run(pieces, published, changed, shutdown));
-        Ok(vec![serving, following])
+        Ok(vec![serving, gate, following])
     }
 }
 
