@@ -187,7 +187,7 @@ async fn profile_png(State(shared): AppState) -> Response {
     })
     .await;
     match bytes {
-        Ok(bytes) => png(bytes),
+        Ok(bytes) => png(bytes.into()),
         Err(response) => response,
     }
 }
