@@ -157,7 +157,7 @@ mod tests {
         let passes = serde_json::json!({"length": true, "width": true, "thickness": true});
         let grades = serde_json::json!({"length": 1, "width": 1, "thickness": 1, "overall": 1});
         let mut record: ResultRecord = serde_json::from_value(serde_json::json!({
-            "id": id, "boot_id": "b", "seq": id, "piece_no": id, "piece_tag": 0,
+            "id": id, "run_id": "b", "seq": id, "piece_no": id, "piece_tag": 0,
             "time": "2026-12-25T00:00:00Z", "time_us": now_us, "frame_id": id, "latency_ms": 1,
             "pass": true, "valid": true,
             "length_mm": length_mm, "width_mm": 150.0, "thickness_mm": 26.0,
